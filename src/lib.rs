@@ -1,0 +1,26 @@
+//! # asg — Anisotropic Spherical Gaussians
+//!
+//! A reference implementation of Anisotropic Spherical Gaussians (Xu, Sun, Dong, Zhao, Wu, Hu:
+//! *Anisotropic Spherical Gaussians*, ACM TOG 32(6), SIGGRAPH Asia 2013):
+//!
+//! - [`math`]: the ASG operators in pure Rust, generic over `f32` and `f64`, in numerically stable
+//!   forms, one module per operator, each function naming the equation it implements;
+//! - [`reference`]: brute-force ground truth in `f64` (adaptive quadrature on the sphere), sharing no
+//!   formula with the closed forms, against which every approximation is tested;
+//! - `gpu` (feature `gpu`): bulk evaluation through raw Vulkan (`ash`), owned or embedded in a host
+//!   engine's device.
+//!
+//! The formulas, their provenance and their measured accuracy are in `ASG-REFERENCE.md` of the
+//! project's shared folder; section numbers in the docs refer to it.
+
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod math;
+pub mod reference;
+
+#[cfg(feature = "gpu")]
+pub mod gpu;
+
+pub use error::{Error, Result};
+pub use math::{Asg, Frame, Real, Sg, Vec3};

@@ -1,0 +1,245 @@
+//! The two lobe types and their evaluation: the ASG of paper Eq. 1 / ASG-REFERENCE 1.1 and the SG
+//! (von Mises–Fisher) of the supplemental §1, with the mappings between them (ASG-REFERENCE 1.2).
+//!
+//! Amplitudes are kept as natural logarithms, so amplitudes from `1e-30` to `1e30` (and the
+//! `e^{−e3}` factors of products) neither overflow nor underflow in `f32`; a zero amplitude is
+//! `log c = −∞` (the zero lobe, what a product of disjoint lobes gives).
+
+use super::frame::{unit, Frame};
+use super::real::{Real, Vec3};
+use crate::error::{Error, Result};
+
+/// An anisotropic spherical Gaussian
+/// `G(v) = c · max(v·z, 0) · exp(−λ (v·x)² − μ (v·y)²)` (paper Eq. 1, ASG-REFERENCE 1.1),
+/// with `λ, μ ≥ 0` and `c ≥ 0` stored as `log c`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Asg<T> {
+    frame: Frame<T>,
+    lambda: T,
+    mu: T,
+    log_c: T,
+}
+
+/// A spherical Gaussian in the supplemental's convention `G(v) = c · exp(2ν (v·p − 1))`
+/// (supplemental §1; the usual graphics sharpness is `s = 2ν`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sg<T> {
+    axis: Vec3<T>,
+    nu: T,
+    log_c: T,
+}
+
+fn bandwidth<T: Real>(what: &'static str, b: T) -> Result<T> {
+    if !b.is_finite() || b < T::zero() {
+        return Err(Error::invalid(
+            what,
+            format!("{b} (a bandwidth must be finite and >= 0)"),
+        ));
+    }
+    Ok(b)
+}
+
+/// Validates an amplitude `c ≥ 0` and returns `log c` (`−∞` for zero).
+pub fn log_amplitude<T: Real>(c: T) -> Result<T> {
+    if !c.is_finite() || c < T::zero() {
+        return Err(Error::invalid(
+            "amplitude",
+            format!("{c} (an amplitude must be finite and >= 0)"),
+        ));
+    }
+    Ok(c.ln())
+}
+
+fn check_log_c<T: Real>(log_c: T) -> Result<T> {
+    if log_c.is_nan() || log_c == T::infinity() {
+        return Err(Error::invalid(
+            "log amplitude",
+            format!("{log_c} (must be finite or -inf)"),
+        ));
+    }
+    Ok(log_c)
+}
+
+impl<T: Real> Asg<T> {
+    /// An ASG with amplitude `c`, validated: finite bandwidths `λ, μ ≥ 0` and `c ≥ 0`.
+    pub fn new(frame: Frame<T>, lambda: T, mu: T, c: T) -> Result<Self> {
+        Self::with_log_amplitude(frame, lambda, mu, log_amplitude(c)?)
+    }
+
+    /// An ASG given `log c` (finite, or `−∞` for the zero lobe).
+    pub fn with_log_amplitude(frame: Frame<T>, lambda: T, mu: T, log_c: T) -> Result<Self> {
+        Ok(Self {
+            frame,
+            lambda: bandwidth("lambda", lambda)?,
+            mu: bandwidth("mu", mu)?,
+            log_c: check_log_c(log_c)?,
+        })
+    }
+
+    /// Builds from parts an operator has already made valid. Bandwidths are clamped at 0 and a NaN
+    /// amplitude (only possible from a bug) turns into the zero lobe, so an operator can never
+    /// hand out an invalid lobe.
+    pub(crate) fn from_parts(frame: Frame<T>, lambda: T, mu: T, log_c: T) -> Self {
+        let log_c = if log_c.is_nan() {
+            T::neg_infinity()
+        } else {
+            log_c
+        };
+        Self {
+            frame,
+            lambda: lambda.max(T::zero()),
+            mu: mu.max(T::zero()),
+            log_c,
+        }
+    }
+
+    /// The zero lobe around `frame` (`c = 0`).
+    pub fn zero(frame: Frame<T>) -> Self {
+        Self::from_parts(frame, T::zero(), T::zero(), T::neg_infinity())
+    }
+
+    /// The lobe's frame `[x, y, z]`.
+    pub fn frame(&self) -> &Frame<T> {
+        &self.frame
+    }
+    /// Bandwidth λ along `x`.
+    pub fn lambda(&self) -> T {
+        self.lambda
+    }
+    /// Bandwidth μ along `y`.
+    pub fn mu(&self) -> T {
+        self.mu
+    }
+    /// `log c`, the natural log of the amplitude (`−∞` for the zero lobe).
+    pub fn log_c(&self) -> T {
+        self.log_c
+    }
+    /// The amplitude `c` (may overflow to `+∞` in `f32` for `log c > 88.7`; use [`Asg::log_c`]).
+    pub fn c(&self) -> T {
+        self.log_c.exp()
+    }
+    /// True for the zero lobe.
+    pub fn is_zero(&self) -> bool {
+        self.log_c == T::neg_infinity()
+    }
+
+    /// The same function with `λ ≥ μ`, by the handedness-preserving swap
+    /// `G(v; [x,y,z], [λ,μ]) = G(v; [y,−x,z], [μ,λ])` (ASG-REFERENCE 1.1, 8.10).
+    pub fn sorted(&self) -> Self {
+        if self.lambda >= self.mu {
+            *self
+        } else {
+            Self {
+                frame: self.frame.swapped(),
+                lambda: self.mu,
+                mu: self.lambda,
+                log_c: self.log_c,
+            }
+        }
+    }
+
+    /// The same lobe with its amplitude multiplied by `e^{delta}`.
+    pub fn scaled_log(&self, delta: T) -> Self {
+        Self::from_parts(self.frame, self.lambda, self.mu, self.log_c + delta)
+    }
+
+    /// The lobe in another precision.
+    pub fn cast<U: Real>(&self) -> Asg<U> {
+        Asg::from_parts(
+            self.frame.cast(),
+            U::of(self.lambda.f64()),
+            U::of(self.mu.f64()),
+            U::of(self.log_c.f64()),
+        )
+    }
+
+    /// `G(v)` for a unit direction `v` (paper Eq. 1) in the stable form of ASG-REFERENCE 8.4–8.5:
+    /// one `exp` of `log c − λ (v·x)² − μ (v·y)²` (which underflows safely to 0 for huge
+    /// bandwidths), times the smooth term `max(v·z, 0)`; never `sin²θ = 1 − (v·z)²`.
+    pub fn eval(&self, v: Vec3<T>) -> T {
+        asg_eval(self, v)
+    }
+
+    /// `ln G(v)` (`−∞` where `G(v) = 0`), for lobes whose values leave the `f32` range.
+    pub fn log_eval(&self, v: Vec3<T>) -> T {
+        let l = self.frame.to_local(v);
+        let s = l.z.max(T::zero());
+        self.log_c - self.lambda * l.x * l.x - self.mu * l.y * l.y + s.ln()
+    }
+}
+
+/// `G(v)` of an ASG (paper Eq. 1; see [`Asg::eval`]). GLSL twin: `asg_eval` in `glsl/asg.glsl`.
+pub fn asg_eval<T: Real>(g: &Asg<T>, v: Vec3<T>) -> T {
+    let l = g.frame.to_local(v);
+    let smooth = l.z.max(T::zero());
+    if smooth == T::zero() {
+        return T::zero();
+    }
+    (g.log_c - g.lambda * l.x * l.x - g.mu * l.y * l.y).exp() * smooth
+}
+
+impl<T: Real> Sg<T> {
+    /// An SG `c · exp(2ν (v·p − 1))`, validated: unit axis, finite `ν ≥ 0`, `c ≥ 0`.
+    pub fn new(axis: Vec3<T>, nu: T, c: T) -> Result<Self> {
+        Self::with_log_amplitude(axis, nu, log_amplitude(c)?)
+    }
+    /// An SG given `log c`.
+    pub fn with_log_amplitude(axis: Vec3<T>, nu: T, log_c: T) -> Result<Self> {
+        Ok(Self {
+            axis: unit("sg.p", axis)?,
+            nu: bandwidth("nu", nu)?,
+            log_c: check_log_c(log_c)?,
+        })
+    }
+    /// The lobe axis `p`.
+    pub fn axis(&self) -> Vec3<T> {
+        self.axis
+    }
+    /// Bandwidth ν (sharpness `2ν`).
+    pub fn nu(&self) -> T {
+        self.nu
+    }
+    /// `log c`.
+    pub fn log_c(&self) -> T {
+        self.log_c
+    }
+    /// The amplitude `c`.
+    pub fn c(&self) -> T {
+        self.log_c.exp()
+    }
+    /// The SG in another precision.
+    pub fn cast<U: Real>(&self) -> Sg<U> {
+        Sg {
+            axis: self.axis.cast::<U>().normalize(),
+            nu: U::of(self.nu.f64()),
+            log_c: U::of(self.log_c.f64()),
+        }
+    }
+    /// `c · exp(2ν (v·p − 1))` in the stable form `exp(log c − ν |v − p|²)`
+    /// (ASG-REFERENCE 8.5: `2(1 − v·p) = |v − p|²`, exact to f32 rounding even at ν = 1e6).
+    pub fn eval(&self, v: Vec3<T>) -> T {
+        sg_eval(self, v)
+    }
+}
+
+/// `c · exp(2ν (v·p − 1))` of an SG (supplemental §1; see [`Sg::eval`]). GLSL twin: `sg_eval`.
+pub fn sg_eval<T: Real>(g: &Sg<T>, v: Vec3<T>) -> T {
+    (g.log_c - g.nu * (v - g.axis).length_squared()).exp()
+}
+
+/// The supplemental §1 approximation of an SG by an ASG with equal bandwidths:
+/// `G_iso(v; p, ν) ≈ G(v; [x, y, p], [ν, ν], c)` (ASG-REFERENCE 1.2), tangents from
+/// [`Frame::from_unit_axis`].
+pub fn sg_to_asg<T: Real>(sg: &Sg<T>) -> Asg<T> {
+    Asg::from_parts(Frame::from_unit_axis(sg.axis), sg.nu, sg.nu, sg.log_c)
+}
+
+/// The isotropic fallback of an ASG: the SG with the same axis, amplitude and large-bandwidth
+/// integral, `ν = √(λμ)` (sharpness `2√(λμ)`, ASG-REFERENCE 1.2).
+pub fn asg_to_sg<T: Real>(asg: &Asg<T>) -> Sg<T> {
+    Sg {
+        axis: asg.frame.z(),
+        nu: (asg.lambda * asg.mu).sqrt(),
+        log_c: asg.log_c,
+    }
+}
