@@ -1,1 +1,31 @@
-//! TODO
+//! The convolution of an ASG with an SG kernel, approximated by one ASG (ASG-REFERENCE 4; the
+//! paper's convolution operator, as in BakingLab's `ConvolveASG_SG`).
+
+use super::lobe::{Asg, Sg};
+use super::real::Real;
+use crate::error::{Error, Result};
+
+/// `(G ⋆ H)(v) = ∫ G(u) · c_H exp(2ν(u·v − 1)) du ≈ c c_H π/√((λ+ν)(μ+ν)) · G(v; [x,y,z],
+/// [λν/(λ+ν), μν/(μ+ν)], 1)` (ASG-REFERENCE 4: the tangent-plane Gaussian convolution). The SG is
+/// an unnormalised rotation-invariant kernel: its axis is ignored. Reliable (≤ 3 %) for ν ≳ 10.
+///
+/// Errors with [`Error::OutOfDomain`] when the scale is not finite (ν = 0 with a zero bandwidth).
+/// GLSL twin: `asg_convolve_sg`.
+pub fn convolve<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<Asg<T>> {
+    let (l, m, nu) = (asg.lambda(), asg.mu(), sg.nu());
+    let (ln, mn) = (l + nu, m + nu);
+    let log_scale = T::PI().ln() - T::of(0.5) * (ln.ln() + mn.ln());
+    if !log_scale.is_finite() {
+        return Err(Error::OutOfDomain {
+            method: "convolve",
+            why: format!("lambda={l}, mu={m}, nu={nu}: (lambda+nu)(mu+nu) = 0 has no finite scale"),
+        });
+    }
+    let harmonic = |b: T, bn: T| if bn > T::zero() { b * nu / bn } else { T::zero() };
+    Ok(Asg::from_parts(
+        *asg.frame(),
+        harmonic(l, ln),
+        harmonic(m, mn),
+        asg.log_c() + sg.log_c() + log_scale,
+    ))
+}

@@ -1,1 +1,47 @@
-//! TODO
+//! Inner products `∫ f(v) g(v) dv` of ASGs and SGs (ASG-REFERENCE 5).
+
+use super::convolve::convolve;
+use super::integral::{integral, IntegralMethod};
+use super::lobe::{Asg, Sg};
+use super::product::{product, ProductMethod};
+use super::real::Real;
+use crate::error::Result;
+
+/// `⟨G, H⟩ ≈ (G ⋆ H)(p)`: the convolution of ASG-REFERENCE 4 evaluated at the SG's axis
+/// (ASG-REFERENCE 5). Within 1–2 % near the ASG axis for ν ≥ 10; exactly 0 for `p·z ≤ 0` where the
+/// true value is small but not 0 (documented limitation of the operator).
+/// GLSL twin: `asg_inner_sg`.
+pub fn inner_asg_sg<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
+    Ok(convolve(asg, sg)?.eval(sg.axis()))
+}
+
+/// `⟨G1, G2⟩ ≈ ∫ (G1·G2)`: the integral (2) of the product lobe (3) (ASG-REFERENCE 5; what the
+/// public HLSL implementation does). GLSL twin: `asg_inner_asg`.
+pub fn inner_asg_asg<T: Real>(
+    a: &Asg<T>,
+    b: &Asg<T>,
+    product_method: ProductMethod,
+    integral_method: IntegralMethod,
+) -> Result<T> {
+    integral(&product(a, b, product_method), integral_method)
+}
+
+/// The exact inner product of two SGs (ASG-REFERENCE 5 and 8.9), with sharpness `s_k = 2ν_k` and
+/// `r = |s1 p1 + s2 p2|`: `2π c1 c2 e^{r − s1 − s2} (1 − e^{−2r})/r`, in the stable form
+/// `r − s1 − s2 = −2 s1 s2 (1 − p1·p2)/(r + s1 + s2)`, `1 − p1·p2 = ½|p1 − p2|²`, and
+/// `(1 − e^{−2r})/r = 2·one_minus_exp_over(2r)` (never `sinh(r)` or `e^{s}`).
+/// GLSL twin: `sg_inner_sg`.
+pub fn inner_sg_sg<T: Real>(a: &Sg<T>, b: &Sg<T>) -> T {
+    let two = T::of(2.0);
+    let (s1, s2) = (two * a.nu(), two * b.nu());
+    let one_minus_dot = T::of(0.5) * (a.axis() - b.axis()).length_squared();
+    let r = (a.axis() * s1 + b.axis() * s2).length();
+    let den = r + s1 + s2;
+    let exponent = if den > T::zero() {
+        -two * s1 * s2 * one_minus_dot / den
+    } else {
+        T::zero()
+    };
+    let log = a.log_c() + b.log_c() + exponent;
+    two * T::PI() * two * super::special::one_minus_exp_over(two * r) * log.exp()
+}
