@@ -1,0 +1,113 @@
+//! Shared helpers of the integration tests: random frames and lobes from a fixed seed, rotations.
+#![allow(dead_code)]
+
+use asg::math::{Asg, Frame, Real, Sg, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A deterministic RNG for a test (fixed seed per test name).
+pub fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+/// A uniformly random unit vector.
+pub fn unit_vec(r: &mut impl Rng) -> Vec3<f64> {
+    loop {
+        let v = Vec3::new(
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+            r.random_range(-1.0..1.0),
+        );
+        let l = v.length();
+        if l > 0.1 && l <= 1.0 {
+            return v * (1.0 / l);
+        }
+    }
+}
+
+/// A 3×3 rotation (row-major) from a unit quaternion.
+#[derive(Clone, Copy, Debug)]
+pub struct Rotation(pub [[f64; 3]; 3]);
+
+impl Rotation {
+    /// A uniformly random rotation (random unit quaternion).
+    pub fn random(r: &mut impl Rng) -> Self {
+        let (u1, u2, u3): (f64, f64, f64) = (r.random(), r.random(), r.random());
+        let tau = std::f64::consts::TAU;
+        let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+        let (w, x, y, z) = (
+            a * (tau * u2).sin(),
+            a * (tau * u2).cos(),
+            b * (tau * u3).sin(),
+            b * (tau * u3).cos(),
+        );
+        Self([
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        ])
+    }
+    /// The rotation by `angle` about the unit `axis` (Rodrigues).
+    pub fn about(axis: Vec3<f64>, angle: f64) -> Self {
+        let (s, c) = angle.sin_cos();
+        let (x, y, z) = (axis.x, axis.y, axis.z);
+        let t = 1.0 - c;
+        Self([
+            [c + x * x * t, x * y * t - z * s, x * z * t + y * s],
+            [y * x * t + z * s, c + y * y * t, y * z * t - x * s],
+            [z * x * t - y * s, z * y * t + x * s, c + z * z * t],
+        ])
+    }
+    /// `R v`.
+    pub fn apply(&self, v: Vec3<f64>) -> Vec3<f64> {
+        let m = &self.0;
+        Vec3::new(
+            m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
+            m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+            m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z,
+        )
+    }
+    /// The rotated frame.
+    pub fn frame(&self, f: &Frame<f64>) -> Frame<f64> {
+        Frame::new(self.apply(f.x()), self.apply(f.y()), self.apply(f.z())).expect("rotated frame")
+    }
+    /// The rotated ASG.
+    pub fn asg(&self, g: &Asg<f64>) -> Asg<f64> {
+        Asg::with_log_amplitude(self.frame(g.frame()), g.lambda(), g.mu(), g.log_c()).unwrap()
+    }
+    /// The rotated SG.
+    pub fn sg(&self, g: &Sg<f64>) -> Sg<f64> {
+        Sg::with_log_amplitude(self.apply(g.axis()), g.nu(), g.log_c()).unwrap()
+    }
+}
+
+/// The standard frame `[e_x, e_y, e_z]`.
+pub fn identity_frame<T: Real>() -> Frame<T> {
+    let (o, z) = (T::one(), T::zero());
+    Frame::new(Vec3::new(o, z, z), Vec3::new(z, o, z), Vec3::new(z, z, o)).unwrap()
+}
+
+/// A random frame (uniformly random rotation of the identity).
+pub fn random_frame(r: &mut impl Rng) -> Frame<f64> {
+    Rotation::random(r).frame(&identity_frame())
+}
+
+/// An ASG with the given frame and bandwidths, amplitude 1.
+pub fn asg(frame: Frame<f64>, lambda: f64, mu: f64) -> Asg<f64> {
+    Asg::new(frame, lambda, mu, 1.0).unwrap()
+}
+
+/// An ASG around the standard frame rotated by `tilt` about the axis (1,1,0)/√2 and twisted by
+/// `twist` about its own axis: the "lobe 2 tilted and twisted" setup of ASG-REFERENCE 3.3.
+pub fn tilted(lambda: f64, mu: f64, tilt_deg: f64, twist_deg: f64) -> Asg<f64> {
+    let id = identity_frame::<f64>();
+    let tilt = Rotation::about(Vec3::new(1.0, 1.0, 0.0).normalize(), tilt_deg.to_radians());
+    let f = tilt.frame(&id);
+    let twist = Rotation::about(f.z(), twist_deg.to_radians());
+    asg(twist.frame(&f), lambda, mu)
+}
+
+/// Log-uniform sample in `[lo, hi]`.
+pub fn log_uniform(r: &mut impl Rng, lo: f64, hi: f64) -> f64 {
+    (r.random_range(lo.ln()..=hi.ln())).exp()
+}
