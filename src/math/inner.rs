@@ -5,14 +5,26 @@ use super::integral::{integral, IntegralMethod};
 use super::lobe::{Asg, Sg};
 use super::product::{product, ProductMethod};
 use super::real::Real;
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// `⟨G, H⟩ ≈ (G ⋆ H)(p)`: the convolution of ASG-REFERENCE 4 evaluated at the SG's axis
 /// (ASG-REFERENCE 5). Within 1–2 % near the ASG axis for ν ≥ 10; exactly 0 for `p·z ≤ 0` where the
 /// true value is small but not 0 (documented limitation of the operator).
 /// GLSL twin: `asg_inner_sg`.
 pub fn inner_asg_sg<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
-    Ok(convolve(asg, sg)?.eval(sg.axis()))
+    finite("inner/asg-sg", convolve(asg, sg)?.eval(sg.axis()))
+}
+
+/// Passes a finite value on; a value that overflowed the type becomes [`Error::OutOfDomain`].
+fn finite<T: Real>(method: &'static str, x: T) -> Result<T> {
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(Error::OutOfDomain {
+            method,
+            why: format!("the inner product is {x}: it exceeds the range of the precision"),
+        })
+    }
 }
 
 /// `⟨G1, G2⟩ ≈ ∫ (G1·G2)`: the integral (2) of the product lobe (3) (ASG-REFERENCE 5; what the
@@ -30,8 +42,8 @@ pub fn inner_asg_asg<T: Real>(
 /// `r = |s1 p1 + s2 p2|`: `2π c1 c2 e^{r − s1 − s2} (1 − e^{−2r})/r`, in the stable form
 /// `r − s1 − s2 = −2 s1 s2 (1 − p1·p2)/(r + s1 + s2)`, `1 − p1·p2 = ½|p1 − p2|²`, and
 /// `(1 − e^{−2r})/r = 2·one_minus_exp_over(2r)` (never `sinh(r)` or `e^{s}`).
-/// GLSL twin: `sg_inner_sg`.
-pub fn inner_sg_sg<T: Real>(a: &Sg<T>, b: &Sg<T>) -> T {
+/// Errors only when the value overflows the precision. GLSL twin: `sg_inner_sg`.
+pub fn inner_sg_sg<T: Real>(a: &Sg<T>, b: &Sg<T>) -> Result<T> {
     let two = T::of(2.0);
     let (s1, s2) = (two * a.nu(), two * b.nu());
     let one_minus_dot = T::of(0.5) * (a.axis() - b.axis()).length_squared();
@@ -43,5 +55,6 @@ pub fn inner_sg_sg<T: Real>(a: &Sg<T>, b: &Sg<T>) -> T {
         T::zero()
     };
     let log = a.log_c() + b.log_c() + exponent;
-    two * T::PI() * two * super::special::one_minus_exp_over(two * r) * log.exp()
+    let value = two * T::PI() * two * super::special::one_minus_exp_over(two * r) * log.exp();
+    finite("inner/sg-sg", value)
 }

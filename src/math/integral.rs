@@ -4,7 +4,7 @@
 //!
 //! | method | formula | worst relative error, λ, μ ∈ [1e-3, 1e6] |
 //! |---|---|---|
-//! | [`IntegralMethod::Exact`] | hybrid: [`integral_quadrature`] for μ < 5, else [`integral_closed`] with exact F and k3 = λ/μ | ≤ 1e-4 (tested) |
+//! | [`IntegralMethod::Exact`] | hybrid: [`integral_quadrature`] for μ < 8, else [`integral_closed`] with exact F and k3 = λ/μ | ≤ 1e-4 (tested) |
 //! | [`IntegralMethod::Closed`] | paper Eq. 9 with exact `F = 2π·i0e(a/2)`, either k3 | large for μ ≪ 1 (invalid there) |
 //! | [`IntegralMethod::Paper`] | paper Eq. 9 with the supplemental's printed rational F and k3 | printed F is off by up to 4× (ASG-REFERENCE 2.3) |
 //! | [`IntegralMethod::Refit`] | Eq. 9 with the same rational form refitted to the exact F, k3 = λ/μ | as Closed, plus 3.5e-4 on F |
@@ -150,8 +150,7 @@ pub fn integral_quadrature<T: Real>(lambda: T, mu: T) -> T {
     } else {
         T::one()
     };
-    let piece = |t0: T, t1: T| -> T {
-        let (s0, s1) = (t0.sqrt(), t1.sqrt());
+    let gauss = |s0: T, s1: T| -> T {
         let (mid, half) = (T::of(0.5) * (s0 + s1), T::of(0.5) * (s1 - s0));
         let g = |s: T| {
             let t = s * s;
@@ -164,6 +163,11 @@ pub fn integral_quadrature<T: Real>(lambda: T, mu: T) -> T {
         }
         sum * half
     };
+    let piece = |t0: T, t1: T| -> T {
+        let (s0, s1) = (t0.sqrt(), t1.sqrt());
+        let sm = T::of(0.5) * (s0 + s1);
+        gauss(s0, sm) + gauss(sm, s1)
+    };
     let mut total = piece(T::zero(), t1);
     if t1 < T::one() {
         total = total + piece(t1, T::one());
@@ -171,11 +175,13 @@ pub fn integral_quadrature<T: Real>(lambda: T, mu: T) -> T {
     T::PI() * total
 }
 
-/// Below this μ the hybrid uses the quadrature; above it, the closed form (ASG-REFERENCE 2.5).
-pub const HYBRID_MU: f64 = 5.0;
+/// Below this μ the hybrid uses the quadrature; above it, the closed form (ASG-REFERENCE 2.5 uses
+/// 5 with a coarser quadrature; measured here: the closed form with k3 = λ/μ is within 2.3e-6 for
+/// μ ≥ 8, the quadrature within 4e-5 for μ ≤ 10).
+pub const HYBRID_MU: f64 = 8.0;
 
 /// The hybrid "exact" unit-amplitude integral of ASG-REFERENCE 2.5: [`integral_quadrature`] for
-/// μ < 5, else [`integral_closed`] with the exact F and k3 = λ/μ. GLSL twin: `integral_exact`.
+/// μ < [`HYBRID_MU`], else [`integral_closed`] with the exact F and k3 = λ/μ. GLSL twin: `integral_exact`.
 pub fn integral_exact<T: Real>(lambda: T, mu: T) -> T {
     if lambda.min(mu) < T::of(HYBRID_MU) {
         integral_quadrature(lambda, mu)
@@ -204,15 +210,23 @@ pub fn integral<T: Real>(asg: &Asg<T>, method: IntegralMethod) -> Result<T> {
         return Ok(T::zero());
     }
     let unit = unit_integral(asg.lambda(), asg.mu(), method);
-    let value = unit * asg.c();
-    if !value.is_finite() || value < T::zero() {
+    if !unit.is_finite() || unit < T::zero() {
         return Err(Error::OutOfDomain {
             method: method.name(),
             why: format!(
-                "integral of ASG (lambda={}, mu={}, log c={}) is {value}; the closed forms need \
-                 mu > 0 (and are invalid for mu << 1): use method \"exact\"",
+                "no finite integral for lambda={}, mu={}: the closed forms need mu > 0 (and are \
+                 invalid for mu << 1); use method \"exact\"",
                 asg.lambda(),
-                asg.mu(),
+                asg.mu()
+            ),
+        });
+    }
+    let value = unit * asg.c();
+    if !value.is_finite() {
+        return Err(Error::OutOfDomain {
+            method: method.name(),
+            why: format!(
+                "the integral (log c = {}) exceeds the range of the precision",
                 asg.log_c()
             ),
         });

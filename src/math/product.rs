@@ -112,124 +112,178 @@ pub fn sym3_eigen<T: Real>(m: [[T; 3]; 3]) -> ([T; 3], [Vec3<T>; 3]) {
     )
 }
 
-/// Eigen-decomposition of the symmetric 2×2 matrix `[[p, q], [q, r]]` (ASG-REFERENCE 6.2/8.8:
-/// `(p+r)/2 ± √(((p−r)/2)² + q²)`, angle `½ atan2(2q, p − r)`, well defined at p = r, q = 0).
-/// Returns `(larger, smaller, angle of the larger's eigenvector)`. GLSL twin: `sym2_eigen`.
+/// Eigen-decomposition of the symmetric 2×2 matrix `[[p, q], [q, r]]` (ASG-REFERENCE 6.2/8.8) in
+/// a cancellation-free form: with `d = |p − r|/2` and `ρ = √(d² + q²)`, the eigenvalues are
+/// `max(p, r) + q²/(ρ + d)` and `min(p, r) − q²/(ρ + d)` (the textbook `(p+r)/2 ± ρ` loses the
+/// small eigenvalue next to a large one in f32); angle `½ atan2(2q, p − r)`, well defined at
+/// `p = r, q = 0`. Returns `(larger, smaller, angle of the larger's eigenvector)`.
+/// GLSL twin: `sym2_eigen`.
 pub fn sym2_eigen<T: Real>(p: T, q: T, r: T) -> (T, T, T) {
-    let mean = T::of(0.5) * (p + r);
-    let rad = (T::of(0.5) * (p - r)).hypot(q);
+    let d = T::of(0.5) * (p - r).abs();
+    let rho = d.hypot(q);
+    let corr = if rho + d > T::zero() {
+        q * q / (rho + d)
+    } else {
+        T::zero()
+    };
     let psi = T::of(0.5) * (T::of(2.0) * q).atan2(p - r);
-    (mean + rad, mean - rad, psi)
+    (p.max(r) + corr, p.min(r) - corr, psi)
 }
 
-/// The lobe with axis `z`, bandwidths and orientation from the tangent-plane 2×2 form
-/// `[[p, q], [q, r]]` in the basis `(t1, t2)` of `z`, minus `shift` on both eigenvalues, and
-/// scaled by `(eigenvalue − shift)·scale`.
-fn lobe_from_tangent_form<T: Real>(
-    z: Vec3<T>,
-    t: &Frame<T>,
-    (p, q, r): (T, T, T),
-    shift: T,
-    scale: T,
-    log_c: T,
-) -> Asg<T> {
-    let (e1, e2, psi) = sym2_eigen(p, q, r);
-    let x = t.x() * psi.cos() + t.y() * psi.sin();
-    let y = z.cross(x);
-    Asg::from_parts(
-        Frame::from_orthonormal(x, y, z),
-        (e1 - shift) * scale,
-        (e2 - shift) * scale,
-        log_c,
-    )
+/// A symmetric bilinear form on the tangent plane of an axis, eigen-decomposed.
+#[derive(Clone, Copy, Debug)]
+struct TangentEigen<T> {
+    /// Unit eigenvector of the larger eigenvalue.
+    x: Vec3<T>,
+    /// Unit eigenvector of the smaller eigenvalue (`z × x`).
+    y: Vec3<T>,
+    e1: T,
+    e2: T,
 }
+
+/// Eigen-decomposes the tangent-plane form `form(u, w)` at the unit axis `z` in two passes: the
+/// first finds the eigen-directions, the second re-evaluates the form in that rotated basis, where
+/// it is diagonal up to rounding, so a small eigenvalue next to a huge one keeps its own relative
+/// accuracy (ASG-REFERENCE 8.8: in f32 a single pass loses it). GLSL twin: `tangent_eigen`.
+fn tangent_eigen<T: Real>(z: Vec3<T>, form: impl Fn(Vec3<T>, Vec3<T>) -> T) -> TangentEigen<T> {
+    let rotated = |t1: Vec3<T>, t2: Vec3<T>| {
+        let (_, _, psi) = sym2_eigen(form(t1, t1), form(t1, t2), form(t2, t2));
+        let u = t1 * psi.cos() + t2 * psi.sin();
+        (u, z.cross(u))
+    };
+    let t = Frame::from_unit_axis(z);
+    let (u, w) = rotated(t.x(), t.y());
+    let (e1, e2, psi) = sym2_eigen(form(u, u), form(u, w), form(w, w));
+    let x = u * psi.cos() + w * psi.sin();
+    TangentEigen {
+        x,
+        y: z.cross(x),
+        e1,
+        e2,
+    }
+}
+
+/// One damped Newton step on the sphere: `z ← normalize(z − H⁻¹ g)` with the tangent Hessian `h`
+/// (already eigen-decomposed) and the gradient `grad(u)` along tangent `u`; the step is clamped to
+/// length 0.5 and directions without positive curvature are not moved along.
+fn newton_step<T: Real>(z: Vec3<T>, h: &TangentEigen<T>, grad: impl Fn(Vec3<T>) -> T) -> Vec3<T> {
+    let tiny = T::epsilon() * h.e1.abs();
+    let along = |e: T, u: Vec3<T>| if e > tiny { -grad(u) / e } else { T::zero() };
+    let (s1, s2) = (along(h.e1, h.x), along(h.e2, h.y));
+    let len = s1.hypot(s2);
+    let f = if len > T::of(0.5) { T::of(0.5) / len } else { T::one() };
+    (z + h.x * (s1 * f) + h.y * (s2 * f)).normalize()
+}
+
+/// Newton steps that polish the paper's axis (the minimiser of `vᵀMv` on the sphere): a 3×3
+/// eigen-solve in f32 resolves the two small eigenvectors only to `ε‖M‖/gap`, up to 0.1 rad for a
+/// 1e6 bandwidth; two steps on the lobe-evaluated form restore them.
+pub const PAPER_REFINEMENT: usize = 2;
 
 /// The paper's product (ASG-REFERENCE 3.1–3.2): the new axis is the eigenvector `u3` of the
 /// smallest eigenvalue `e3` of `M = M_a + M_b` (sign: the larger `S(z';z_a) S(z';z_b)`), the
 /// bandwidths are the tangent-plane form at `u3` minus `e3` (exact for the exponent), and
 /// `log c' = log c_a + log c_b − e3 + ln S(z';z_a) + ln S(z';z_b)` (smooth terms frozen).
-/// GLSL twin: `product_paper`.
+/// The eigen-solve is Jacobi on `M`, polished by [`PAPER_REFINEMENT`] Newton steps on the form
+/// evaluated from the lobes. GLSL twin: `product_paper`.
 pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
     let (za, zb) = (a.frame().z(), b.frame().z());
-    let axes = [Vec3::new(T::one(), T::zero(), T::zero()), Vec3::new(T::zero(), T::one(), T::zero()), Vec3::new(T::zero(), T::zero(), T::one())];
-    let mut m = [[T::zero(); 3]; 3];
-    for i in 0..3 {
-        for j in 0..3 {
-            m[i][j] = product_form(a, b, axes[i], axes[j]);
-        }
-    }
+    let (o, n) = (T::one(), T::zero());
+    let axes = [Vec3::new(o, n, n), Vec3::new(n, o, n), Vec3::new(n, n, o)];
+    let m = axes.map(|u| axes.map(|w| product_form(a, b, u, w)));
     let (_, u) = sym3_eigen(m);
     let u3 = u[2];
-    let s_plus = u3.dot(za).max(T::zero()) * u3.dot(zb).max(T::zero());
-    let s_minus = (-u3.dot(za)).max(T::zero()) * (-u3.dot(zb)).max(T::zero());
-    let z = if s_plus >= s_minus { u3 } else { -u3 };
-    let smooth = s_plus.max(s_minus);
-    if a.is_zero() || b.is_zero() || smooth <= T::zero() {
+    let s_plus = u3.dot(za).max(n) * u3.dot(zb).max(n);
+    let s_minus = (-u3.dot(za)).max(n) * (-u3.dot(zb)).max(n);
+    let mut z = if s_plus >= s_minus { u3 } else { -u3 };
+    if a.is_zero() || b.is_zero() || s_plus.max(s_minus) <= n {
         return Asg::zero(Frame::from_unit_axis(z));
     }
-    let t = Frame::from_unit_axis(z);
-    let e3 = product_form(a, b, z, z);
-    let form = (
-        product_form(a, b, t.x(), t.x()),
-        product_form(a, b, t.x(), t.y()),
-        product_form(a, b, t.y(), t.y()),
-    );
+    let form = |u: Vec3<T>, w: Vec3<T>| product_form(a, b, u, w);
+    for _ in 0..PAPER_REFINEMENT {
+        let zmz = form(z, z);
+        let two = T::of(2.0);
+        let h = tangent_eigen(z, |u, w| two * form(u, w) - two * zmz * u.dot(w));
+        z = newton_step(z, &h, |u| two * form(u, z));
+    }
+    let smooth = z.dot(za).max(n) * z.dot(zb).max(n);
+    if smooth <= n {
+        return Asg::zero(Frame::from_unit_axis(z));
+    }
+    let e3 = form(z, z);
+    let h = tangent_eigen(z, form);
     let log_c = a.log_c() + b.log_c() - e3 + smooth.ln();
-    lobe_from_tangent_form(z, &t, form, e3, T::one(), log_c)
+    Asg::from_parts(
+        Frame::from_orthonormal(h.x, h.y, z),
+        h.e1 - e3,
+        h.e2 - e3,
+        log_c,
+    )
 }
 
 /// Newton iterations of the Laplace product (fixed, so the GLSL twin runs the same steps).
 pub const LAPLACE_ITERATIONS: usize = 6;
 
 /// The Laplace product (ASG-REFERENCE 3.2, our refinement): minimise
-/// `Φ(v) = vᵀMv − ln(v·z_a) − ln(v·z_b)` over the sphere by Newton steps in the tangent plane
-/// (start: the paper's axis; step clamped to 0.5), then `(λ', μ') = (eig(H) − 1)/2` with `H` the
-/// tangent Hessian of Φ at the peak and `log c' = log c_a c_b − Φ(z)`. GLSL twin: `product_laplace`.
+/// `Φ(v) = vᵀMv − ln(v·z_a) − ln(v·z_b)` over the sphere by [`LAPLACE_ITERATIONS`] Newton steps in
+/// the tangent plane (start: the least Φ of the paper's axis, `z_a`, `z_b` and their bisector; step
+/// clamped to 0.5), then
+/// `(λ', μ') = (eig(H) − 1)/2` with `H` the tangent Hessian of Φ at the peak (the −1 removes the new
+/// lobe's own smooth-term curvature) and `log c' = log c_a c_b − Φ(z)`.
+/// GLSL twin: `product_laplace`.
 pub fn product_laplace<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
-    let start = product_paper(a, b);
-    if start.is_zero() {
-        return start;
-    }
     let (za, zb) = (a.frame().z(), b.frame().z());
-    let floor = T::of(1e-9);
-    let two = T::of(2.0);
-    let mut z = start.frame().z();
-    let mut k = 0;
-    loop {
-        let t = Frame::from_unit_axis(z);
-        let zmz = product_form(a, b, z, z);
-        let (sa, sb) = (z.dot(za).max(floor), z.dot(zb).max(floor));
-        let qa = (t.x().dot(za) / sa, t.y().dot(za) / sa);
-        let qb = (t.x().dot(zb) / sb, t.y().dot(zb) / sb);
-        let h11 = two * product_form(a, b, t.x(), t.x()) - two * zmz + qa.0 * qa.0 + qb.0 * qb.0 + two;
-        let h12 = two * product_form(a, b, t.x(), t.y()) + qa.0 * qa.1 + qb.0 * qb.1;
-        let h22 = two * product_form(a, b, t.y(), t.y()) - two * zmz + qa.1 * qa.1 + qb.1 * qb.1 + two;
-        if k == LAPLACE_ITERATIONS {
-            let (ca, cb) = (z.dot(za), z.dot(zb));
-            if ca <= T::zero() || cb <= T::zero() {
-                return Asg::zero(t);
-            }
-            let log_c = a.log_c() + b.log_c() - zmz + ca.ln() + cb.ln();
-            // (eig(H) − 1)/2: shift 1, scale ½.
-            return lobe_from_tangent_form(z, &t, (h11, h12, h22), T::one(), T::of(0.5), log_c);
+    let (two, floor) = (T::of(2.0), T::of(1e-9));
+    let form = |u: Vec3<T>, w: Vec3<T>| product_form(a, b, u, w);
+    // Start: the candidate of least Φ among the paper's axis, both lobe axes and their bisector
+    // (the paper's axis alone can lie outside both hemispheres when a belt meets a broad lobe).
+    let phi = |v: Vec3<T>| {
+        let (ca, cb) = (v.dot(za), v.dot(zb));
+        if ca > T::zero() && cb > T::zero() {
+            form(v, v) - ca.ln() - cb.ln()
+        } else {
+            T::infinity()
         }
-        let g1 = two * product_form(a, b, t.x(), z) - qa.0 - qb.0;
-        let g2 = two * product_form(a, b, t.y(), z) - qa.1 - qb.1;
-        let det = h11 * h22 - h12 * h12;
-        if !(det > T::zero()) || !(h11 > T::zero()) {
-            // Not a local minimum yet (should not happen from the paper's start): stop here.
-            k = LAPLACE_ITERATIONS;
-            continue;
+    };
+    let paper = product_paper(a, b).frame().z();
+    let mut best = (T::infinity(), paper);
+    for v in [paper, za, zb, (za + zb).normalize()] {
+        let f = phi(v);
+        if f < best.0 {
+            best = (f, v);
         }
-        let mut s1 = -(h22 * g1 - h12 * g2) / det;
-        let mut s2 = -(h11 * g2 - h12 * g1) / det;
-        let len = s1.hypot(s2);
-        if len > T::of(0.5) {
-            let f = T::of(0.5) / len;
-            s1 = s1 * f;
-            s2 = s2 * f;
-        }
-        z = (z + t.x() * s1 + t.y() * s2).normalize();
-        k += 1;
     }
+    if a.is_zero() || b.is_zero() || best.0 == T::infinity() {
+        return Asg::zero(Frame::from_unit_axis(paper));
+    }
+    // Tangent Hessian of Φ at z: 2 uᵀMw − 2 zᵀMz (u·w) + Σ_k [(u·z_k)(w·z_k)/(z·z_k)² + u·w].
+    let hessian = |z: Vec3<T>| {
+        let zmz = form(z, z);
+        let (sa, sb) = (z.dot(za).max(floor), z.dot(zb).max(floor));
+        tangent_eigen(z, move |u, w| {
+            two * form(u, w) - two * zmz * u.dot(w)
+                + u.dot(za) * w.dot(za) / (sa * sa)
+                + u.dot(zb) * w.dot(zb) / (sb * sb)
+                + two * u.dot(w)
+        })
+    };
+    let mut z = best.1;
+    for _ in 0..LAPLACE_ITERATIONS {
+        let (sa, sb) = (z.dot(za).max(floor), z.dot(zb).max(floor));
+        let grad = |u: Vec3<T>| two * form(u, z) - u.dot(za) / sa - u.dot(zb) / sb;
+        z = newton_step(z, &hessian(z), grad);
+    }
+    let (ca, cb) = (z.dot(za), z.dot(zb));
+    if ca <= T::zero() || cb <= T::zero() {
+        return Asg::zero(Frame::from_unit_axis(z));
+    }
+    let h = hessian(z);
+    let log_c = a.log_c() + b.log_c() - form(z, z) + ca.ln() + cb.ln();
+    let half = T::of(0.5);
+    Asg::from_parts(
+        Frame::from_orthonormal(h.x, h.y, z),
+        (h.e1 - T::one()) * half,
+        (h.e2 - T::one()) * half,
+        log_c,
+    )
 }
