@@ -38,14 +38,26 @@ struct Setup {
 fn setup(seed: u64, max_angle: f64) -> Setup {
     let r = &mut rng(seed);
     let fa = random_frame(r);
-    let a = Asg::new(fa, log_uniform(r, 1e-3, 1e6), log_uniform(r, 1e-3, 1e6), 1.0).unwrap();
+    let a = Asg::new(
+        fa,
+        log_uniform(r, 1e-3, 1e6),
+        log_uniform(r, 1e-3, 1e6),
+        1.0,
+    )
+    .unwrap();
     // b: a's frame tilted by up to max_angle about a random tangent direction, then twisted.
     let t = unit_vec(r);
     let tangent = (t - fa.z() * t.dot(fa.z())).normalize();
     let tilt = Rotation::about(tangent, rand::Rng::random_range(r, 0.0..max_angle));
     let fb = tilt.frame(&fa);
     let fb = Rotation::about(fb.z(), rand::Rng::random_range(r, 0.0..6.3)).frame(&fb);
-    let b = Asg::new(fb, log_uniform(r, 1e-3, 1e6), log_uniform(r, 1e-3, 1e6), 2.5).unwrap();
+    let b = Asg::new(
+        fb,
+        log_uniform(r, 1e-3, 1e6),
+        log_uniform(r, 1e-3, 1e6),
+        2.5,
+    )
+    .unwrap();
     let sg = Sg::new(unit_vec(r), log_uniform(r, 1e-2, 1e5), 0.7).unwrap();
     let mut dirs = vec![a.frame().z(), b.frame().z()];
     dirs.extend((0..16).map(|_| unit_vec(r)));
@@ -65,7 +77,12 @@ fn close(x: f64, y: f64, rel: f64) -> bool {
 
 /// Values of two lobes at the same directions agree; for directions near the lobe, the relative
 /// bound; far out where the value is below `1e-12` of the peak, an absolute bound at that level.
-fn same_lobe(p: &Asg<f64>, q: &Asg<f64>, dirs: &[Vec3<f64>], rel: f64) -> Result<(), TestCaseError> {
+fn same_lobe(
+    p: &Asg<f64>,
+    q: &Asg<f64>,
+    dirs: &[Vec3<f64>],
+    rel: f64,
+) -> Result<(), TestCaseError> {
     let peak = p.c().max(q.c());
     for &v in dirs.iter().chain([p.frame().z(), q.frame().z()].iter()) {
         let (x, y) = (p.eval(v), q.eval(v));
@@ -83,7 +100,12 @@ fn product_is_symmetric() {
         .run(&(any::<u64>(), 0.0..3.0f64), |(seed, angle)| {
             let s = setup(seed, angle);
             for m in ProductMethod::ALL {
-                same_lobe(&product(&s.a, &s.b, m), &product(&s.b, &s.a, m), &s.dirs, 1e-6)?;
+                same_lobe(
+                    &product(&s.a, &s.b, m),
+                    &product(&s.b, &s.a, m),
+                    &s.dirs,
+                    1e-6,
+                )?;
             }
             Ok(())
         })
@@ -121,7 +143,10 @@ fn operators_are_rotation_invariant() {
             for (&v, &rv) in s.dirs.iter().zip(&rdirs) {
                 prop_assert!(close(c.eval(v), rc.eval(rv), 1e-8) || c.eval(v) < 1e-250);
             }
-            let (i, ri) = (inner_asg_sg(&s.a, &s.sg).unwrap(), inner_asg_sg(&ra, &rsg).unwrap());
+            let (i, ri) = (
+                inner_asg_sg(&s.a, &s.sg).unwrap(),
+                inner_asg_sg(&ra, &rsg).unwrap(),
+            );
             prop_assert!(close(i, ri, 1e-8) || i < 1e-250, "inner asg.sg {i} vs {ri}");
             Ok(())
         })
@@ -145,7 +170,12 @@ fn lambda_mu_swap_with_frame_swap_is_the_same_lobe() {
                 }
             }
             for m in ProductMethod::ALL {
-                same_lobe(&product(&s.a, &s.b, m), &product(&sa, &sb, m), &s.dirs, 1e-6)?;
+                same_lobe(
+                    &product(&s.a, &s.b, m),
+                    &product(&sa, &sb, m),
+                    &s.dirs,
+                    1e-6,
+                )?;
             }
             Ok(())
         })
@@ -159,8 +189,13 @@ fn convolution_with_a_sharp_normalised_sg_approaches_the_identity() {
     runner(100)
         .run(&any::<u64>(), |seed| {
             let r = &mut rng(seed);
-            let g = Asg::new(random_frame(r), log_uniform(r, 1e-3, 1e3), log_uniform(r, 1e-3, 1e3), 1.0)
-                .unwrap();
+            let g = Asg::new(
+                random_frame(r),
+                log_uniform(r, 1e-3, 1e3),
+                log_uniform(r, 1e-3, 1e3),
+                1.0,
+            )
+            .unwrap();
             let mut last = f64::INFINITY;
             for nu in [1e5, 1e7, 1e9] {
                 let kernel = Sg::new(g.frame().z(), nu, nu / std::f64::consts::PI).unwrap();

@@ -13,7 +13,20 @@ use asg::math::{Asg, Frame, Real, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec, Rotation};
 use rand::Rng;
 
-const BANDWIDTHS: [f64; 12] = [1e-3, 1e-2, 0.1, 0.5, 1.0, 1.0 + 1e-6, 3.0, 10.0, 100.0, 1e4, 1e5, 1e6];
+const BANDWIDTHS: [f64; 12] = [
+    1e-3,
+    1e-2,
+    0.1,
+    0.5,
+    1.0,
+    1.0 + 1e-6,
+    3.0,
+    10.0,
+    100.0,
+    1e4,
+    1e5,
+    1e6,
+];
 const AMPLITUDES: [f64; 5] = [1e-30, 1e-10, 1.0, 1e10, 1e30];
 
 fn all_finite<T: Real>(g: &Asg<T>) -> bool {
@@ -31,13 +44,19 @@ fn check_finite<T: Real>(a: &Asg<f64>, b: &Asg<f64>, sg: &Sg<f64>, dirs: &[Vec3<
     let (a, b, sg) = (a.cast::<T>(), b.cast::<T>(), sg.cast::<T>());
     for &v in dirs {
         let v = v.cast::<T>();
-        assert!(a.eval(v).is_finite() && a.eval(v) >= T::zero(), "eval {a:?} at {v:?}");
+        assert!(
+            a.eval(v).is_finite() && a.eval(v) >= T::zero(),
+            "eval {a:?} at {v:?}"
+        );
         assert!(sg.eval(v).is_finite());
     }
     // The exact integral is defined everywhere; the closed forms are allowed a typed error where
     // their formula has no finite value (never a NaN).
     let i = integral(&a, IntegralMethod::Exact).expect("exact integral");
-    assert!(i.is_finite() && i >= T::zero(), "exact integral {i} of {a:?}");
+    assert!(
+        i.is_finite() && i >= T::zero(),
+        "exact integral {i} of {a:?}"
+    );
     for m in IntegralMethod::ALL {
         if let Ok(i) = integral(&a, m) {
             assert!(i.is_finite(), "{m:?} integral {i} of {a:?}");
@@ -74,7 +93,14 @@ fn no_nan_or_inf_on_the_stiff_grid() {
                 let fa = random_frame(r);
                 let a = Asg::new(fa, l, m, c).unwrap();
                 // Partner lobes: coaxial, near, 90°, 135°, 180° (antipodal) away.
-                for angle in [0.0, 1e-3, 0.3, 90f64.to_radians(), 135f64.to_radians(), std::f64::consts::PI] {
+                for angle in [
+                    0.0,
+                    1e-3,
+                    0.3,
+                    90f64.to_radians(),
+                    135f64.to_radians(),
+                    std::f64::consts::PI,
+                ] {
                     let t = unit_vec(r);
                     let tangent = (t - fa.z() * t.dot(fa.z())).normalize();
                     let fb = Rotation::about(tangent, angle).frame(&fa);
@@ -100,13 +126,25 @@ fn antipodal_and_disjoint_lobes_give_the_zero_lobe() {
         let f = random_frame(r);
         let a = Asg::new(f, log_uniform(r, 1e-3, 1e6), log_uniform(r, 1e-3, 1e6), 1.0).unwrap();
         let flipped = Frame::new(f.x(), -f.y(), -f.z()).unwrap();
-        let b = Asg::new(flipped, log_uniform(r, 1e-3, 1e6), log_uniform(r, 1e-3, 1e6), 1.0).unwrap();
+        let b = Asg::new(
+            flipped,
+            log_uniform(r, 1e-3, 1e6),
+            log_uniform(r, 1e-3, 1e6),
+            1.0,
+        )
+        .unwrap();
         for m in ProductMethod::ALL {
             let p = product(&a, &b, m);
             assert!(p.is_zero(), "{m:?}: antipodal product not zero: {p:?}");
             let pf = product(&a.cast::<f32>(), &b.cast::<f32>(), m);
-            assert!(pf.is_zero(), "{m:?} f32: antipodal product not zero: {pf:?}");
-            assert_eq!(inner_asg_asg(&a, &b, m, IntegralMethod::Exact).unwrap(), 0.0);
+            assert!(
+                pf.is_zero(),
+                "{m:?} f32: antipodal product not zero: {pf:?}"
+            );
+            assert_eq!(
+                inner_asg_asg(&a, &b, m, IntegralMethod::Exact).unwrap(),
+                0.0
+            );
         }
     }
 }
@@ -140,11 +178,23 @@ fn f32_products_track_f64() {
     let (mut worst, mut skipped) = (0.0f64, 0);
     for _ in 0..2000 {
         let fa = random_frame(r);
-        let a = Asg::new(fa, log_uniform(r, 1e-3, 1e6), log_uniform(r, 1e-3, 1e6), 1.0).unwrap();
+        let a = Asg::new(
+            fa,
+            log_uniform(r, 1e-3, 1e6),
+            log_uniform(r, 1e-3, 1e6),
+            1.0,
+        )
+        .unwrap();
         let t = unit_vec(r);
         let tangent = (t - fa.z() * t.dot(fa.z())).normalize();
         let fb = Rotation::about(tangent, r.random_range(0.0..0.5)).frame(&fa);
-        let b = Asg::new(fb, log_uniform(r, 1e-3, 1e6), log_uniform(r, 1e-3, 1e6), 1.0).unwrap();
+        let b = Asg::new(
+            fb,
+            log_uniform(r, 1e-3, 1e6),
+            log_uniform(r, 1e-3, 1e6),
+            1.0,
+        )
+        .unwrap();
         for m in ProductMethod::ALL {
             let p = product(&a, &b, m);
             if p.is_zero() || p.log_c() < -80.0 {
@@ -156,11 +206,27 @@ fn f32_products_track_f64() {
             }
             let q = product(&a.cast::<f32>(), &b.cast::<f32>(), m).cast::<f64>();
             let f = p.frame();
-            for (sx, sy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.5), (2.0, -2.0), (0.7, 1.4)] {
-                let v = (f.z() + f.x() * (sx / (2.0 * p.lambda() + 1.0).sqrt()) + f.y() * (sy / (2.0 * p.mu() + 1.0).sqrt())).normalize();
+            for (sx, sy) in [
+                (0.0, 0.0),
+                (1.0, 0.0),
+                (0.0, 1.0),
+                (-1.0, 0.5),
+                (2.0, -2.0),
+                (0.7, 1.4),
+            ] {
+                let v = (f.z()
+                    + f.x() * (sx / (2.0 * p.lambda() + 1.0).sqrt())
+                    + f.y() * (sy / (2.0 * p.mu() + 1.0).sqrt()))
+                .normalize();
                 let d = (p.eval(v) - q.eval(v)).abs() / p.c();
                 worst = worst.max(d);
-                assert!(d < 1e-3, "{m:?} at ({sx},{sy}): {} vs {} (peak {})\n{a:?}\n{b:?}", p.eval(v), q.eval(v), p.c());
+                assert!(
+                    d < 1e-3,
+                    "{m:?} at ({sx},{sy}): {} vs {} (peak {})\n{a:?}\n{b:?}",
+                    p.eval(v),
+                    q.eval(v),
+                    p.c()
+                );
             }
         }
     }

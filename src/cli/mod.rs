@@ -1,0 +1,4 @@
+//! The subcommands of the `asg` binary. Each one is a module with its clap arguments and a `run`
+//! function; `main.rs` only dispatches.
+
+pub mod eval;
