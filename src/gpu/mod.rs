@@ -1,1 +1,27 @@
-//! Vulkan backend.
+//! Vulkan compute backend (feature `gpu`): knows buffers and kernels, no ASG math.
+//!
+//! - [`Context`]: owned ([`Context::new`], feature `loader`) or imported from a host engine
+//!   ([`Context::import`]); picks a real GPU, or lavapipe (`ASG_DEVICE=lavapipe`); optional
+//!   validation with the messages collected ([`ValidationLog`], `ASG_VALIDATION=1`).
+//! - [`Buffer`]: typed buffers on gpu-allocator; [`BufferRange`]: what kernels bind.
+//! - [`Kernel`]: compute pipelines from the SPIR-V that `build.rs` compiles from `glsl/*.comp`,
+//!   created lazily with specialization constants (0 = workgroup size).
+//! - [`layout`]: the `#[repr(C)]` twins of the kernels' std430 structs.
+//! - Bulk operations, each as a blocking call and a `record_*` form:
+//!   [`Context::eval_asg`] / [`Context::record_eval`].
+
+pub mod buffer;
+pub mod context;
+pub mod eval;
+pub mod kernel;
+pub mod layout;
+pub mod parity;
+pub mod shaders;
+
+pub use ash;
+pub use buffer::{Buffer, BufferRange, MemoryUse};
+pub use context::{Context, ContextOptions, DeviceInfo, HostDevice, ValidationLog, INSTALL_HINT};
+pub use eval::{Timed, EVAL_KERNEL};
+pub use kernel::{Bindings, Kernel, KernelSpec, DEFAULT_WORKGROUP_SIZE};
+pub use layout::{GpuAsg, GpuDir, GpuSg, Range};
+pub use parity::ScalarFn;

@@ -1,0 +1,101 @@
+// Device twins of the Rust math (src/math/*), function by function, same names.
+// f32 numerics follow ASG-REFERENCE section 8; every function names the equation it implements.
+#ifndef ASG_GLSL
+#define ASG_GLSL
+
+// An ASG G(v) = c * max(v.z, 0) * exp(-lambda (v.x)^2 - mu (v.y)^2) with frame [x, y, z] and the
+// amplitude as log c (src/math/lobe.rs `Asg`).
+struct Asg {
+    vec3 x;
+    vec3 y;
+    vec3 z;
+    float lambda;
+    float mu;
+    float log_c;
+};
+
+// An SG c * exp(2 nu (v.p - 1)) in the supplemental's convention (src/math/lobe.rs `Sg`).
+struct Sg {
+    vec3 p;
+    float nu;
+    float log_c;
+};
+
+// Below this exp() is 0 in f32 (e^-103.3 is the smallest subnormal). Exponent arguments are
+// clamped here so that log c = -inf (the zero lobe) never reaches exp(): GLSL leaves exp(-inf)
+// unspecified, the clamp gives the same 0 the Rust twin gets.
+const float ASG_EXP_FLOOR = -128.0;
+
+// G(v) of an ASG: paper Eq. 1 / ASG-REFERENCE 1.1, in the stable form of ASG-REFERENCE 8.4-8.5:
+// one exp of log c - lambda (v.x)^2 - mu (v.y)^2 (underflows safely to 0 for huge bandwidths), times
+// the smooth term max(v.z, 0); never sin^2 = 1 - (v.z)^2. Rust twin: math::lobe::asg_eval.
+float asg_eval(Asg g, vec3 v) {
+    float lx = dot(v, g.x);
+    float ly = dot(v, g.y);
+    float smooth_term = max(dot(v, g.z), 0.0);
+    if (smooth_term == 0.0) {
+        return 0.0;
+    }
+    float e = g.log_c - g.lambda * lx * lx - g.mu * ly * ly;
+    return exp(max(e, ASG_EXP_FLOOR)) * smooth_term;
+}
+
+// c * exp(2 nu (v.p - 1)) of an SG (supplemental section 1) in the stable form
+// exp(log c - nu |v - p|^2) (ASG-REFERENCE 8.5: 2 (1 - v.p) = |v - p|^2, exact to f32 rounding even
+// at nu = 1e6). Rust twin: math::lobe::sg_eval.
+float sg_eval(Sg g, vec3 v) {
+    vec3 d = v - g.p;
+    float e = g.log_c - g.nu * dot(d, d);
+    return exp(max(e, ASG_EXP_FLOOR));
+}
+
+// (1 - e^-k) / k for k >= 0, with the limit 1 at k = 0 (ASG-REFERENCE 8.1: the naive form is
+// 4.6 % off in f32 at k = 1e-6). GLSL has no expm1, so below k = 0.5 the Taylor series
+// sum_n (-k)^n / (n+1)! to n = 8 (truncation < 5e-10), above it the direct form, whose
+// cancellation costs at most ~1.5 eps there. Rust twin: math::special::one_minus_exp_over (which
+// uses expm1 above 1e-3; both are the same function to f32 rounding).
+float one_minus_exp_over(float k) {
+    if (k < 0.5) {
+        return 1.0 - k * (1.0 / 2.0
+                 - k * (1.0 / 6.0
+                 - k * (1.0 / 24.0
+                 - k * (1.0 / 120.0
+                 - k * (1.0 / 720.0
+                 - k * (1.0 / 5040.0
+                 - k * (1.0 / 40320.0
+                 - k * (1.0 / 362880.0))))))));
+    }
+    return (1.0 - exp(-k)) / k;
+}
+
+// Exponentially scaled modified Bessel function i0e(x) = e^-x I0(x), by the Abramowitz-Stegun
+// 9.8.1 / 9.8.2 polynomials (max. relative error 4.7e-7, ASG-REFERENCE 2.3).
+// Rust twin: math::special::bessel_i0e.
+float bessel_i0e(float x) {
+    x = abs(x);
+    if (x < 3.75) {
+        float t = x / 3.75;
+        float t2 = t * t;
+        float p = 1.0
+            + t2 * (3.5156229
+            + t2 * (3.0899424
+            + t2 * (1.2067492
+            + t2 * (0.2659732
+            + t2 * (0.0360768
+            + t2 * 0.0045813)))));
+        return p * exp(-x);
+    }
+    float t = 3.75 / x;
+    float p = 0.39894228
+        + t * (0.01328592
+        + t * (0.00225319
+        + t * (-0.00157565
+        + t * (0.00916281
+        + t * (-0.02057706
+        + t * (0.02635537
+        + t * (-0.01647633
+        + t * 0.00392377)))))));
+    return p * inversesqrt(x);
+}
+
+#endif

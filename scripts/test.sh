@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The test command: system setup, the device in the log, then every target's tests on the
+# Vulkan device (lavapipe where there is no GPU) with validation on. A missing device fails
+# (ASG_REQUIRE_GPU=1) instead of skipping.
+#
+# Not --release: the test profile is opt-level 2 (dependencies too, Cargo.toml), so one
+# build serves `cargo build` and the tests; --release would compile everything a second time.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/setup.sh
+
+export ASG_REQUIRE_GPU=1
+export ASG_VALIDATION=1
+
+if command -v vulkaninfo >/dev/null 2>&1; then
+    echo "test: vulkaninfo --summary"
+    # vulkaninfo warns about a missing display / XDG_RUNTIME_DIR on headless hosts; harmless.
+    vulkaninfo --summary 2>/dev/null || echo "test: vulkaninfo failed (no device?)"
+fi
+
+echo "test: + cargo test --all-targets $*"
+cargo test --all-targets "$@"

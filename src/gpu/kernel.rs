@@ -1,0 +1,389 @@
+//! Compute kernels: a pipeline built from embedded SPIR-V with specialization constants
+//! (constant 0 is always the workgroup size), a descriptor set layout of N storage buffers, and
+//! the [`Range`] push constants. Kernels are created lazily on first use, through the context's
+//! `VkPipelineCache`, and live as long as the [`Context`].
+
+use std::sync::Arc;
+
+use ash::vk;
+
+use super::buffer::BufferRange;
+use super::context::{vk_error, Context};
+use super::layout::Range;
+use crate::error::{Error, Result};
+
+/// The workgroup size used unless a call asks for another (specialization constant 0).
+pub const DEFAULT_WORKGROUP_SIZE: u32 = 64;
+
+/// Static description of one `glsl/*.comp` kernel.
+#[derive(Clone, Copy, Debug)]
+pub struct KernelSpec {
+    /// The kernel's file stem (`"eval"` for `glsl/eval.comp`).
+    pub name: &'static str,
+    /// Its SPIR-V (from [`super::shaders`]).
+    pub spirv: &'static [u32],
+    /// Byte stride of the element in each storage-buffer binding `0..N`, in binding order.
+    pub strides: &'static [u32],
+}
+
+/// Identifies a built pipeline: kernel name and specialization constants.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub(crate) struct KernelKey {
+    name: &'static str,
+    constants: Vec<u32>,
+}
+
+/// A built compute pipeline and its layouts. Owned by the [`Context`], which destroys it.
+#[derive(Debug)]
+pub struct Kernel {
+    spec: KernelSpec,
+    constants: Vec<u32>,
+    set_layout: vk::DescriptorSetLayout,
+    pipeline_layout: vk::PipelineLayout,
+    pipeline: vk::Pipeline,
+}
+
+impl Kernel {
+    /// The kernel's description.
+    pub fn spec(&self) -> &KernelSpec {
+        &self.spec
+    }
+    /// Its workgroup size (specialization constant 0).
+    pub fn workgroup_size(&self) -> u32 {
+        self.constants[0]
+    }
+    /// Its specialization constants, by constant id.
+    pub fn constants(&self) -> &[u32] {
+        &self.constants
+    }
+    /// The pipeline (for hosts that record it themselves).
+    pub fn pipeline(&self) -> vk::Pipeline {
+        self.pipeline
+    }
+    /// The pipeline layout: set 0 = the storage buffers, push constants = [`Range`].
+    pub fn pipeline_layout(&self) -> vk::PipelineLayout {
+        self.pipeline_layout
+    }
+
+    /// Destroys the Vulkan objects. Only the context calls this, once, when the device is idle.
+    pub(crate) unsafe fn destroy(&self, device: &ash::Device) {
+        // SAFETY: per the caller contract, nothing uses these objects any more.
+        unsafe {
+            device.destroy_pipeline(self.pipeline, None);
+            device.destroy_pipeline_layout(self.pipeline_layout, None);
+            device.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+
+    fn build(ctx: &Context, spec: KernelSpec, constants: Vec<u32>) -> Result<Self> {
+        let device = ctx.device();
+        let bindings: Vec<_> = (0..spec.strides.len() as u32)
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            })
+            .collect();
+        let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+        // Objects are destroyed by `Guard` unless the build gets to the end.
+        let mut guard = Guard {
+            device,
+            set_layout: None,
+            pipeline_layout: None,
+            module: None,
+        };
+        // SAFETY: valid device and create info referring to locals.
+        let set_layout = unsafe { device.create_descriptor_set_layout(&set_info, None) }
+            .map_err(vk_error("vkCreateDescriptorSetLayout"))?;
+        guard.set_layout = Some(set_layout);
+
+        let push = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+            .offset(0)
+            .size(core::mem::size_of::<Range>() as u32)];
+        let set_layouts = [set_layout];
+        let layout_info = vk::PipelineLayoutCreateInfo::default()
+            .set_layouts(&set_layouts)
+            .push_constant_ranges(&push);
+        // SAFETY: as above.
+        let pipeline_layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
+            .map_err(vk_error("vkCreatePipelineLayout"))?;
+        guard.pipeline_layout = Some(pipeline_layout);
+
+        let module_info = vk::ShaderModuleCreateInfo::default().code(spec.spirv);
+        // SAFETY: `spirv` is a complete SPIR-V module compiled by build.rs.
+        let module = unsafe { device.create_shader_module(&module_info, None) }
+            .map_err(vk_error("vkCreateShaderModule"))?;
+        guard.module = Some(module);
+
+        let entries: Vec<_> = (0..constants.len() as u32)
+            .map(|id| vk::SpecializationMapEntry {
+                constant_id: id,
+                offset: id * 4,
+                size: 4,
+            })
+            .collect();
+        let data: &[u8] = bytemuck::cast_slice(&constants);
+        let specialization = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(data);
+        let stage = vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::COMPUTE)
+            .module(module)
+            .name(c"main")
+            .specialization_info(&specialization);
+        let info = [vk::ComputePipelineCreateInfo::default()
+            .stage(stage)
+            .layout(pipeline_layout)];
+        // SAFETY: all referenced objects are alive; the cache belongs to this device.
+        let pipeline =
+            unsafe { device.create_compute_pipelines(ctx.pipeline_cache(), &info, None) }
+                .map_err(|(_, r)| vk_error("vkCreateComputePipelines")(r))?[0];
+        // The module is no longer needed once the pipeline exists.
+        guard.set_layout = None;
+        guard.pipeline_layout = None;
+        drop(guard);
+        Ok(Self {
+            spec,
+            constants,
+            set_layout,
+            pipeline_layout,
+            pipeline,
+        })
+    }
+}
+
+/// Destroys the partial objects of a failed (or, for the module, finished) kernel build.
+struct Guard<'d> {
+    device: &'d ash::Device,
+    set_layout: Option<vk::DescriptorSetLayout>,
+    pipeline_layout: Option<vk::PipelineLayout>,
+    module: Option<vk::ShaderModule>,
+}
+
+impl Drop for Guard<'_> {
+    fn drop(&mut self) {
+        // SAFETY: each object was created in `Kernel::build` and is used by nothing alive (a
+        // shader module may be destroyed once its pipeline exists).
+        unsafe {
+            if let Some(m) = self.module.take() {
+                self.device.destroy_shader_module(m, None);
+            }
+            if let Some(l) = self.pipeline_layout.take() {
+                self.device.destroy_pipeline_layout(l, None);
+            }
+            if let Some(l) = self.set_layout.take() {
+                self.device.destroy_descriptor_set_layout(l, None);
+            }
+        }
+    }
+}
+
+impl Context {
+    /// The kernel `spec` specialised with `constants` (constant 0 = workgroup size, which must
+    /// be between 1 and the device's `maxComputeWorkGroupSize[0]`), built on first use.
+    pub fn kernel(&self, spec: KernelSpec, constants: &[u32]) -> Result<Arc<Kernel>> {
+        let wg = constants.first().copied().unwrap_or(0);
+        let info = self.info();
+        if wg == 0
+            || wg > info.max_compute_work_group_size[0]
+            || wg > info.max_compute_work_group_invocations
+        {
+            return Err(Error::Batch(format!(
+                "kernel {}: workgroup size {wg} outside 1..={}",
+                spec.name,
+                info.max_compute_work_group_size[0].min(info.max_compute_work_group_invocations)
+            )));
+        }
+        let key = KernelKey {
+            name: spec.name,
+            constants: constants.to_vec(),
+        };
+        // Held while building, so two threads never build the same kernel twice.
+        let mut cache = self.kernel_cache();
+        if let Some(k) = cache.get(&key) {
+            return Ok(Arc::clone(k));
+        }
+        let kernel = Arc::new(Kernel::build(self, spec, constants.to_vec())?);
+        cache.insert(key, Arc::clone(&kernel));
+        Ok(kernel)
+    }
+
+    /// Binds `buffers` (one per binding of `kernel`, in order) into a descriptor set owned by the
+    /// returned [`Bindings`]. Checks offsets against `minStorageBufferOffsetAlignment`, sizes
+    /// against `maxStorageBufferRange` and that each range holds whole elements.
+    pub fn bind(&self, kernel: Arc<Kernel>, buffers: &[BufferRange]) -> Result<Bindings<'_>> {
+        let strides = kernel.spec.strides;
+        if buffers.len() != strides.len() {
+            return Err(Error::Batch(format!(
+                "kernel {} takes {} buffers, got {}",
+                kernel.spec.name,
+                strides.len(),
+                buffers.len()
+            )));
+        }
+        let info = self.info();
+        let mut capacity = u64::MAX;
+        for (i, (b, &stride)) in buffers.iter().zip(strides).enumerate() {
+            let align = info.min_storage_buffer_offset_alignment.max(1);
+            if b.offset % align != 0 {
+                return Err(Error::Batch(format!(
+                    "kernel {} binding {i}: offset {} is not a multiple of \
+                     minStorageBufferOffsetAlignment = {align}",
+                    kernel.spec.name, b.offset
+                )));
+            }
+            if b.size == 0 || b.size > u64::from(info.max_storage_buffer_range) {
+                return Err(Error::Batch(format!(
+                    "kernel {} binding {i}: size {} outside 1..=maxStorageBufferRange = {}",
+                    kernel.spec.name, b.size, info.max_storage_buffer_range
+                )));
+            }
+            capacity = capacity.min(b.size / u64::from(stride));
+        }
+
+        let device = self.device();
+        let sizes = [vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::STORAGE_BUFFER,
+            descriptor_count: strides.len() as u32,
+        }];
+        let pool_info = vk::DescriptorPoolCreateInfo::default()
+            .max_sets(1)
+            .pool_sizes(&sizes);
+        // SAFETY: valid device; the pool is destroyed by `Bindings::drop` (or below).
+        let pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
+            .map_err(vk_error("vkCreateDescriptorPool"))?;
+        let layouts = [kernel.set_layout];
+        let alloc = vk::DescriptorSetAllocateInfo::default()
+            .descriptor_pool(pool)
+            .set_layouts(&layouts);
+        // SAFETY: the pool has room for exactly this set.
+        let set = match unsafe { device.allocate_descriptor_sets(&alloc) } {
+            Ok(s) => s[0],
+            Err(r) => {
+                // SAFETY: the pool is unused.
+                unsafe { device.destroy_descriptor_pool(pool, None) };
+                return Err(vk_error("vkAllocateDescriptorSets")(r));
+            }
+        };
+        let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
+            .iter()
+            .map(|b| {
+                [vk::DescriptorBufferInfo {
+                    buffer: b.buffer,
+                    offset: b.offset,
+                    range: b.size,
+                }]
+            })
+            .collect();
+        let writes: Vec<_> = infos
+            .iter()
+            .enumerate()
+            .map(|(i, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(i as u32)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set is not in use; the buffers are valid (caller's responsibility for
+        // host buffers, checked sizes above).
+        unsafe { device.update_descriptor_sets(&writes, &[]) };
+        Ok(Bindings {
+            ctx: self,
+            kernel,
+            pool,
+            set,
+            capacity,
+        })
+    }
+}
+
+/// A kernel with its storage buffers bound (a descriptor set in its own small pool). It must
+/// stay alive until every command buffer that recorded it has finished executing.
+pub struct Bindings<'a> {
+    ctx: &'a Context,
+    kernel: Arc<Kernel>,
+    pool: vk::DescriptorPool,
+    set: vk::DescriptorSet,
+    capacity: u64,
+}
+
+impl Bindings<'_> {
+    /// The bound kernel.
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+    /// How many elements every bound range holds (the smallest over the bindings).
+    pub fn capacity(&self) -> u64 {
+        self.capacity
+    }
+
+    /// Records the kernel over elements `[base, base + count)` into `cmd`: binds the pipeline
+    /// and the set, then one dispatch per at most `maxComputeWorkGroupCount[0]` workgroups, each
+    /// with its own [`Range`] push constants. The dispatches write disjoint elements, so no
+    /// barrier is recorded between them, nor before or after (the caller's job).
+    ///
+    /// # Safety
+    /// `cmd` must be a primary or secondary command buffer of this context's device in the
+    /// recording state, for a queue family with compute; the bound buffers must be valid when
+    /// it executes, and `self` must outlive its execution.
+    pub unsafe fn record(&self, cmd: vk::CommandBuffer, base: u32, count: u32) -> Result<()> {
+        let end = u64::from(base) + u64::from(count);
+        if count == 0 || end > self.capacity {
+            return Err(Error::Batch(format!(
+                "kernel {}: elements {base}..{end} outside the bound buffers' 0..{}",
+                self.kernel.spec.name, self.capacity
+            )));
+        }
+        let device = self.ctx.device();
+        let wg = u64::from(self.kernel.workgroup_size());
+        let max_groups = u64::from(self.ctx.info().max_compute_work_group_count[0]);
+        let per_dispatch = (max_groups * wg).min(u64::from(u32::MAX)) as u32;
+        // SAFETY: per the caller contract; pipeline, layout and set are alive.
+        unsafe {
+            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.kernel.pipeline);
+            device.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                self.kernel.pipeline_layout,
+                0,
+                &[self.set],
+                &[],
+            );
+        }
+        let mut done = 0u32;
+        while done < count {
+            let n = (count - done).min(per_dispatch);
+            let range = Range {
+                count: n,
+                base: base + done,
+            };
+            let groups = u64::from(n).div_ceil(wg) as u32;
+            // SAFETY: as above; the push range matches the layout's.
+            unsafe {
+                device.cmd_push_constants(
+                    cmd,
+                    self.kernel.pipeline_layout,
+                    vk::ShaderStageFlags::COMPUTE,
+                    0,
+                    bytemuck::bytes_of(&range),
+                );
+                device.cmd_dispatch(cmd, groups, 1, 1);
+            }
+            done += n;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for Bindings<'_> {
+    fn drop(&mut self) {
+        // SAFETY: created in `Context::bind`; destroying the pool frees the set. The caller
+        // guarantees no pending command buffer uses it.
+        unsafe { self.ctx.device().destroy_descriptor_pool(self.pool, None) };
+    }
+}

@@ -1,0 +1,87 @@
+//! Buffer layouts: the `#[repr(C)]` twins of the std430 structs in `glsl/layout.glsl`, and the
+//! conversions from the math types into them. Data layout only, no math.
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::math::{Asg, Sg, Vec3};
+
+/// One ASG as the kernels read it (std430 `AsgPacked`, 48 bytes, stride 48):
+/// `x_lambda = (x, λ)`, `y_mu = (y, μ)`, `z_log_c = (z, log c)`; `log c = −∞` is the zero lobe.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuAsg {
+    /// Tangent axis `x` and bandwidth `λ`.
+    pub x_lambda: [f32; 4],
+    /// Tangent axis `y` and bandwidth `μ`.
+    pub y_mu: [f32; 4],
+    /// Lobe axis `z` and `log c`.
+    pub z_log_c: [f32; 4],
+}
+
+impl From<&Asg<f32>> for GpuAsg {
+    fn from(g: &Asg<f32>) -> Self {
+        let f = g.frame();
+        let (x, y, z) = (f.x(), f.y(), f.z());
+        Self {
+            x_lambda: [x.x, x.y, x.z, g.lambda()],
+            y_mu: [y.x, y.y, y.z, g.mu()],
+            z_log_c: [z.x, z.y, z.z, g.log_c()],
+        }
+    }
+}
+
+/// One SG as the kernels read it (std430 `SgPacked`, 32 bytes): `p_nu = (p, ν)`,
+/// `log_c[0] = log c` (the other three unused, zero).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuSg {
+    /// Axis `p` and bandwidth `ν`.
+    pub p_nu: [f32; 4],
+    /// `[log c, 0, 0, 0]`.
+    pub log_c: [f32; 4],
+}
+
+impl From<&Sg<f32>> for GpuSg {
+    fn from(g: &Sg<f32>) -> Self {
+        let p = g.axis();
+        Self {
+            p_nu: [p.x, p.y, p.z, g.nu()],
+            log_c: [g.log_c(), 0.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// A direction as the kernels read it (std430 `vec4`, 16 bytes): `[x, y, z, 0]`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuDir(pub [f32; 4]);
+
+impl From<&Vec3<f32>> for GpuDir {
+    fn from(v: &Vec3<f32>) -> Self {
+        Self([v.x, v.y, v.z, 0.0])
+    }
+}
+
+/// Every kernel's push constants (`Range` in `glsl/layout.glsl`, 8 bytes): the dispatch
+/// processes elements `[base, base + count)` of its buffers.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct Range {
+    /// Number of elements this dispatch processes.
+    pub count: u32,
+    /// Index of the first element, in every bound buffer.
+    pub base: u32,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_match_std430() {
+        assert_eq!(core::mem::size_of::<GpuAsg>(), 48);
+        assert_eq!(core::mem::size_of::<GpuSg>(), 32);
+        assert_eq!(core::mem::size_of::<GpuDir>(), 16);
+        assert_eq!(core::mem::size_of::<Range>(), 8);
+    }
+}

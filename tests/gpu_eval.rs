@@ -1,0 +1,421 @@
+//! GPU evaluation against the Rust math in f64: `glsl/eval.comp` (`asg_eval`) and the scalar
+//! twins of `glsl/asg.glsl`, on lavapipe (or `ASG_DEVICE`), with the validation layer on and
+//! every validation message an error.
+//!
+//! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
+//! `ASG_REQUIRE_GPU=1`: then a missing device fails them (CI must never skip silently).
+#![cfg(feature = "loader")]
+
+use asg::gpu::ash::vk;
+use asg::gpu::{
+    Buffer, Context, ContextOptions, GpuAsg, GpuDir, HostDevice, ScalarFn, ValidationLog,
+};
+use asg::math::lobe::asg_eval;
+use asg::math::special::{bessel_i0e, one_minus_exp_over};
+use asg::{Asg, Error, Frame, Vec3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const EPS: f64 = f32::EPSILON as f64;
+
+fn gpu_required() -> bool {
+    let set = |name: &str| {
+        std::env::var(name).is_ok_and(|v| {
+            let v = v.trim().to_ascii_lowercase();
+            !v.is_empty() && v != "0" && v != "false" && v != "no"
+        })
+    };
+    set("CI") || set("ASG_REQUIRE_GPU")
+}
+
+/// A validated context on lavapipe (unless `ASG_DEVICE` says otherwise), or `None` (skip).
+fn context(test: &str) -> Option<Context> {
+    let options = ContextOptions {
+        validation: true,
+        device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
+    };
+    match Context::with_options(&options) {
+        Ok(ctx) => {
+            eprintln!(
+                "{test}: device {} ({:?}, Vulkan {})",
+                ctx.info().name,
+                ctx.info().device_type,
+                ctx.info().api_version_string()
+            );
+            Some(ctx)
+        }
+        Err(Error::NoDevice(why)) if !gpu_required() => {
+            eprintln!(
+                "SKIP {test}: no Vulkan device: {why} (set CI=true or ASG_REQUIRE_GPU=1 to fail)"
+            );
+            None
+        }
+        Err(e) => {
+            panic!("{test}: a Vulkan device is required (CI or ASG_REQUIRE_GPU is set) but: {e}")
+        }
+    }
+}
+
+fn assert_clean(test: &str, log: &ValidationLog) {
+    let messages = log.messages();
+    assert!(
+        messages.is_empty(),
+        "{test}: {} validation message(s):\n{}",
+        messages.len(),
+        messages.join("\n")
+    );
+}
+
+fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
+    loop {
+        let v: Vec3<f64> = Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let l2 = v.length_squared();
+        if l2 > 1e-4 && l2 <= 1.0 {
+            return v * (1.0 / l2.sqrt());
+        }
+    }
+}
+
+fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
+    let z = unit(rng);
+    let t = unit(rng);
+    let x = (t - z * t.dot(z)).normalize();
+    let y = z.cross(x);
+    // Both handednesses occur in the wild.
+    let y = if rng.random_bool(0.5) { y } else { -y };
+    Frame::new(x, y, z).expect("orthonormal by construction")
+}
+
+fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    (rng.random_range(lo.ln()..hi.ln())).exp()
+}
+
+/// Random lobes (bandwidths log-uniform in 1e-3..1e6, log c in -20..20, a few zero and
+/// underflowing lobes) and directions: half uniform on the sphere, half within a few
+/// bandwidth-widths of the lobe axis, where the values are not all zero.
+fn random_batch(n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut lobes = Vec::with_capacity(n);
+    let mut dirs = Vec::with_capacity(n);
+    for i in 0..n {
+        let frame = random_frame(&mut rng);
+        let lambda = log_uniform(&mut rng, 1e-3, 1e6);
+        let mu = log_uniform(&mut rng, 1e-3, 1e6);
+        let log_c = match i % 50 {
+            0 => f64::NEG_INFINITY,
+            1 => -95.0,
+            _ => rng.random_range(-20.0..20.0),
+        };
+        let lobe = Asg::with_log_amplitude(frame, lambda, mu, log_c).expect("valid lobe");
+        let v = if rng.random_bool(0.5) {
+            unit(&mut rng)
+        } else {
+            let a: f64 = rng.random_range(-2.5..2.5);
+            let b: f64 = rng.random_range(-2.5..2.5);
+            frame
+                .from_local(Vec3::new(a / lambda.sqrt(), b / mu.sqrt(), 1.0))
+                .normalize()
+        };
+        lobes.push(lobe.cast::<f32>());
+        dirs.push(v.cast::<f32>());
+    }
+    (lobes, dirs)
+}
+
+/// The f32 error bound for `asg_eval` at `(g, v)`, from the f64 reference.
+///
+/// The f32 kernel computes `l = (v·x, v·y, v·z)` with an absolute error of a few eps (the
+/// inputs themselves are rounded to f32), so the exponent `e = log c − λ lx² − μ ly²` carries an
+/// absolute error of about `eps (|log c| + λ lx² + μ ly² + 2λ|lx| + 2μ|ly|)` (rounding of the
+/// terms plus `∂e/∂lx · δlx`), and GLSL's `exp` adds `(3 + 2|e|)` ulp. The smooth term
+/// `max(lz, 0)` has an absolute error of a few eps. Bound, with a safety factor 8:
+/// `|gpu − ref| ≤ 8 eps (1 + |e| + S) G + 8 eps e^e + 2e-38` (the last for f32 subnormals,
+/// which a device may flush to zero).
+fn bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
+    let l = g.frame().to_local(v);
+    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
+    if g.is_zero() {
+        return 2e-38;
+    }
+    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
+    let s = log_c.abs()
+        + lam * l.x * l.x
+        + mu * l.y * l.y
+        + 2.0 * lam * l.x.abs()
+        + 2.0 * mu * l.y.abs();
+    let value = asg_eval(g, v);
+    8.0 * EPS * (1.0 + e.abs() + s) * value + 8.0 * EPS * e.exp() + 2e-38
+}
+
+#[test]
+fn eval_matches_f64_reference() {
+    let Some(ctx) = context("eval_matches_f64_reference") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let n = 4096;
+    let (lobes, dirs) = random_batch(n, 0x5eed_a5a5);
+    let timed = ctx.eval_asg_timed(&lobes, &dirs).expect("gpu eval");
+    let gpu = timed.value;
+    assert_eq!(gpu.len(), n);
+    eprintln!("eval: {n} lobes, device time {:?}", timed.device_time);
+
+    let mut worst = (0.0f64, 0usize);
+    let mut nonzero = 0;
+    let mut failures = Vec::new();
+    for (i, ((g, v), &got)) in lobes.iter().zip(&dirs).zip(&gpu).enumerate() {
+        assert!(
+            got.is_finite(),
+            "element {i}: GPU value {got} is not finite"
+        );
+        let (g64, v64) = (g.cast::<f64>(), v.cast::<f64>());
+        let want = asg_eval(&g64, v64);
+        if want > 1e-30 {
+            nonzero += 1;
+        }
+        let err = (f64::from(got) - want).abs();
+        let tol = bound(&g64, v64);
+        let ratio = err / tol;
+        if ratio > worst.0 {
+            worst = (ratio, i);
+        }
+        if err > tol {
+            failures.push(format!(
+                "element {i}: gpu {got:e} vs f64 {want:e} (|err| {err:e} > bound {tol:e}); \
+                 lambda {} mu {} log_c {} v {:?}",
+                g.lambda(),
+                g.mu(),
+                g.log_c(),
+                v
+            ));
+        }
+    }
+    eprintln!(
+        "eval: {nonzero}/{n} reference values > 1e-30; worst |err|/bound = {:.3} at element {}",
+        worst.0, worst.1
+    );
+    assert!(
+        failures.is_empty(),
+        "{} of {n} elements outside the bound:\n{}",
+        failures.len(),
+        failures
+            .iter()
+            .take(20)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    assert!(
+        nonzero > n / 4,
+        "test batch too sparse: {nonzero} non-zero values"
+    );
+    assert_clean("eval_matches_f64_reference", &log);
+    drop(ctx);
+    // Messages from device and instance destruction count too.
+    assert_clean("eval_matches_f64_reference (after drop)", &log);
+}
+
+#[test]
+fn record_eval_into_host_command_buffer() {
+    let Some(ctx) = context("record_eval_into_host_command_buffer") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    // The host-engine path: the test owns the command pool, command buffer, fence and
+    // barriers, and records two ranges (base 0 and base 333, the second not a multiple of the
+    // workgroup size) against buffers it binds itself. The result must equal the blocking call.
+    let n = 1000usize;
+    let (lobes, dirs) = random_batch(n, 7);
+    let whole = ctx.eval_asg(&lobes, &dirs).expect("blocking eval");
+
+    let mut lobe_buf = Buffer::<GpuAsg>::upload(&ctx, n, "test.lobes").unwrap();
+    let mut dir_buf = Buffer::<GpuDir>::upload(&ctx, n, "test.dirs").unwrap();
+    let out_buf = Buffer::<f32>::readback(&ctx, n, "test.values").unwrap();
+    lobe_buf
+        .write(0, &lobes.iter().map(GpuAsg::from).collect::<Vec<_>>())
+        .unwrap();
+    dir_buf
+        .write(0, &dirs.iter().map(GpuDir::from).collect::<Vec<_>>())
+        .unwrap();
+    let bindings = ctx
+        .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
+        .unwrap();
+    let device = ctx.device();
+    // SAFETY (test as host): plain object creation / recording / submission on the context's
+    // device and queue, each object destroyed below after the fence wait.
+    unsafe {
+        let pool = device
+            .create_command_pool(
+                &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family_index()),
+                None,
+            )
+            .unwrap();
+        let cmd = device
+            .allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )
+            .unwrap()[0];
+        device
+            .begin_command_buffer(cmd, &vk::CommandBufferBeginInfo::default())
+            .unwrap();
+        // Out of range: refused, nothing recorded.
+        assert!(matches!(
+            ctx.record_eval(cmd, &bindings, 900, 101),
+            Err(Error::Batch(_))
+        ));
+        ctx.record_eval(cmd, &bindings, 0, 333).unwrap();
+        ctx.record_eval(cmd, &bindings, 333, (n - 333) as u32)
+            .unwrap();
+        let barrier = [vk::MemoryBarrier::default()
+            .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+            .dst_access_mask(vk::AccessFlags::HOST_READ)];
+        device.cmd_pipeline_barrier(
+            cmd,
+            vk::PipelineStageFlags::COMPUTE_SHADER,
+            vk::PipelineStageFlags::HOST,
+            vk::DependencyFlags::empty(),
+            &barrier,
+            &[],
+            &[],
+        );
+        device.end_command_buffer(cmd).unwrap();
+        let fence = device
+            .create_fence(&vk::FenceCreateInfo::default(), None)
+            .unwrap();
+        let cmds = [cmd];
+        device
+            .queue_submit(
+                ctx.queue(),
+                &[vk::SubmitInfo::default().command_buffers(&cmds)],
+                fence,
+            )
+            .unwrap();
+        device.wait_for_fences(&[fence], true, u64::MAX).unwrap();
+        device.destroy_fence(fence, None);
+        device.destroy_command_pool(pool, None);
+    }
+    let recorded = out_buf.read(0, n).unwrap();
+    assert_eq!(whole, recorded);
+    drop(bindings);
+    assert_clean("record_eval_into_host_command_buffer", &log);
+}
+
+#[test]
+fn eval_rejects_bad_batches() {
+    let Some(ctx) = context("eval_rejects_bad_batches") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let (lobes, dirs) = random_batch(4, 1);
+    match ctx.eval_asg(&[], &[]) {
+        Err(Error::Batch(why)) => assert!(why.contains("empty"), "{why}"),
+        other => panic!("empty batch: expected Error::Batch, got {other:?}"),
+    }
+    match ctx.eval_asg(&lobes, &dirs[..3]) {
+        Err(Error::Batch(why)) => assert!(why.contains("4 lobes but 3 directions"), "{why}"),
+        other => panic!("mismatched lengths: expected Error::Batch, got {other:?}"),
+    }
+    match ctx.eval_scalar(ScalarFn::BesselI0e, &[]) {
+        Err(Error::Batch(_)) => {}
+        other => panic!("empty scalar batch: expected Error::Batch, got {other:?}"),
+    }
+    assert_clean("eval_rejects_bad_batches", &log);
+}
+
+#[test]
+fn special_functions_match_rust_twins() {
+    let Some(ctx) = context("special_functions_match_rust_twins") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    // 0, then log-spaced 1e-9 .. 1e4 (both branches of each function and their joins).
+    let mut xs = vec![0.0f32, 1e-3, 0.5, 3.75];
+    xs.extend((0..=520).map(|i| 10f64.powf(-9.0 + 13.0 * f64::from(i) / 520.0) as f32));
+    for (f, name, rel) in [
+        (ScalarFn::OneMinusExpOver, "one_minus_exp_over", 8.0 * EPS),
+        (ScalarFn::BesselI0e, "bessel_i0e", 8.0 * EPS),
+    ] {
+        let gpu = ctx.eval_scalar(f, &xs).expect("gpu scalar");
+        let mut worst = 0.0f64;
+        for (&x, &got) in xs.iter().zip(&gpu) {
+            let x64 = f64::from(x);
+            let want = match f {
+                ScalarFn::OneMinusExpOver => one_minus_exp_over(x64),
+                ScalarFn::BesselI0e => bessel_i0e(x64),
+            };
+            let err = (f64::from(got) - want).abs() / want;
+            worst = worst.max(err);
+            assert!(
+                err <= rel,
+                "{name}({x:e}): gpu {got:e} vs f64 twin {want:e}, relative error {err:e} > {rel:e}"
+            );
+        }
+        eprintln!("{name}: worst relative error vs f64 twin {worst:.2e} (bound {rel:.2e})");
+    }
+    assert_clean("special_functions_match_rust_twins", &log);
+}
+
+#[test]
+fn validation_layer_is_active() {
+    // Guards the zero-message assertions above against a silently missing layer: an invalid
+    // (but harmless) call must be reported. Buffer usage 0 violates
+    // VUID-VkBufferCreateInfo-usage-requiredbitmask; drivers ignore the usage of an unbound buffer.
+    let Some(ctx) = context("validation_layer_is_active") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let info = vk::BufferCreateInfo::default()
+        .size(16)
+        .usage(vk::BufferUsageFlags::empty());
+    // SAFETY (test): deliberately invalid usage flags on an otherwise valid create call; the
+    // buffer is destroyed right away.
+    unsafe {
+        if let Ok(b) = ctx.device().create_buffer(&info, None) {
+            ctx.device().destroy_buffer(b, None);
+        }
+    }
+    let messages = log.take();
+    assert!(
+        messages.iter().any(|m| m.contains("usage")),
+        "expected a validation error for usage 0, got {messages:?}"
+    );
+    assert_clean("validation_layer_is_active", &log);
+}
+
+#[test]
+fn imported_context_leaves_host_objects_alone() {
+    // The embedding case: a "host" (here an owned context) lends its device; the imported
+    // context evaluates, is dropped, and the host's device must still work.
+    let Some(host) = context("imported_context_leaves_host_objects_alone") else {
+        return;
+    };
+    let log = host.validation_log();
+    let (lobes, dirs) = random_batch(256, 11);
+    let expected = host.eval_asg(&lobes, &dirs).expect("host eval");
+    {
+        let lent = HostDevice {
+            instance: host.instance().clone(),
+            physical_device: host.physical_device(),
+            device: host.device().clone(),
+            queue_family_index: host.queue_family_index(),
+            queue: host.queue(),
+        };
+        // SAFETY: the handles belong together and outlive `guest` (dropped in this block);
+        // nothing else submits to the queue meanwhile.
+        let guest = unsafe { Context::import(lent) }.expect("import");
+        assert!(!guest.is_owned());
+        assert_eq!(guest.eval_asg(&lobes, &dirs).expect("guest eval"), expected);
+    }
+    assert_eq!(
+        host.eval_asg(&lobes, &dirs).expect("host eval after guest"),
+        expected
+    );
+    assert_clean("imported_context_leaves_host_objects_alone", &log);
+}
