@@ -163,29 +163,60 @@ fn tangent_eigen<T: Real>(z: Vec3<T>, form: impl Fn(Vec3<T>, Vec3<T>) -> T) -> T
     }
 }
 
-/// One damped Newton step on the sphere: `z ← normalize(z − H⁻¹ g)` with the tangent Hessian `h`
-/// (already eigen-decomposed) and the gradient `grad(u)` along tangent `u`; the step is clamped to
-/// length 0.5 and directions without positive curvature are not moved along.
-fn newton_step<T: Real>(z: Vec3<T>, h: &TangentEigen<T>, grad: impl Fn(Vec3<T>) -> T) -> Vec3<T> {
-    let tiny = T::epsilon() * h.e1.abs();
-    let along = |e: T, u: Vec3<T>| if e > tiny { -grad(u) / e } else { T::zero() };
+/// Halvings of a step before [`descend`] gives up (the minimum is reached to rounding).
+const LINE_SEARCH_HALVINGS: usize = 12;
+
+/// One safeguarded Newton step of a minimisation of `phi` on the sphere from `z` (where
+/// `phi(z) = phi_z`): Newton along the eigen-directions of the tangent Hessian `h` with positive
+/// curvature, a downhill step of 0.25 along any other, the whole clamped to length 0.5, then halved
+/// until `phi` decreases. `None` when no decrease is found: `z` is the minimum to rounding.
+/// GLSL twin: `descend`.
+fn descend<T: Real>(
+    z: Vec3<T>,
+    phi_z: T,
+    h: &TangentEigen<T>,
+    grad: impl Fn(Vec3<T>) -> T,
+    phi: impl Fn(Vec3<T>) -> T,
+) -> Option<(Vec3<T>, T)> {
+    let tiny = T::epsilon() * h.e1.abs().max(T::one());
+    let along = |e: T, u: Vec3<T>| {
+        let g = grad(u);
+        if e > tiny {
+            -g / e
+        } else if g != T::zero() {
+            -T::of(0.25).copysign(g)
+        } else {
+            T::zero()
+        }
+    };
     let (s1, s2) = (along(h.e1, h.x), along(h.e2, h.y));
     let len = s1.hypot(s2);
-    let f = if len > T::of(0.5) { T::of(0.5) / len } else { T::one() };
-    (z + h.x * (s1 * f) + h.y * (s2 * f)).normalize()
+    let mut f = if len > T::of(0.5) { T::of(0.5) / len } else { T::one() };
+    if !(len > T::zero()) {
+        return None;
+    }
+    for _ in 0..LINE_SEARCH_HALVINGS {
+        let c = (z + h.x * (s1 * f) + h.y * (s2 * f)).normalize();
+        let pc = phi(c);
+        if pc < phi_z {
+            return Some((c, pc));
+        }
+        f = f * T::of(0.5);
+    }
+    None
 }
 
 /// Newton steps that polish the paper's axis (the minimiser of `vᵀMv` on the sphere): a 3×3
 /// eigen-solve in f32 resolves the two small eigenvectors only to `ε‖M‖/gap`, up to 0.1 rad for a
-/// 1e6 bandwidth; two steps on the lobe-evaluated form restore them.
-pub const PAPER_REFINEMENT: usize = 2;
+/// 1e6 bandwidth; Newton steps on the lobe-evaluated form restore them.
+pub const PAPER_REFINEMENT: usize = 3;
 
 /// The paper's product (ASG-REFERENCE 3.1–3.2): the new axis is the eigenvector `u3` of the
 /// smallest eigenvalue `e3` of `M = M_a + M_b` (sign: the larger `S(z';z_a) S(z';z_b)`), the
 /// bandwidths are the tangent-plane form at `u3` minus `e3` (exact for the exponent), and
 /// `log c' = log c_a + log c_b − e3 + ln S(z';z_a) + ln S(z';z_b)` (smooth terms frozen).
-/// The eigen-solve is Jacobi on `M`, polished by [`PAPER_REFINEMENT`] Newton steps on the form
-/// evaluated from the lobes. GLSL twin: `product_paper`.
+/// The eigen-solve is Jacobi on `M`, polished by at most [`PAPER_REFINEMENT`] safeguarded Newton
+/// steps on the form evaluated from the lobes. GLSL twin: `product_paper`.
 pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
     let (za, zb) = (a.frame().z(), b.frame().z());
     let (o, n) = (T::one(), T::zero());
@@ -200,11 +231,14 @@ pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
         return Asg::zero(Frame::from_unit_axis(z));
     }
     let form = |u: Vec3<T>, w: Vec3<T>| product_form(a, b, u, w);
+    let two = T::of(2.0);
+    let mut zmz = form(z, z);
     for _ in 0..PAPER_REFINEMENT {
-        let zmz = form(z, z);
-        let two = T::of(2.0);
         let h = tangent_eigen(z, |u, w| two * form(u, w) - two * zmz * u.dot(w));
-        z = newton_step(z, &h, |u| two * form(u, z));
+        match descend(z, zmz, &h, |u| two * form(u, z), |v| form(v, v)) {
+            Some((next, value)) => (z, zmz) = (next, value),
+            None => break,
+        }
     }
     let smooth = z.dot(za).max(n) * z.dot(zb).max(n);
     if smooth <= n {
@@ -221,13 +255,13 @@ pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
     )
 }
 
-/// Newton iterations of the Laplace product (fixed, so the GLSL twin runs the same steps).
-pub const LAPLACE_ITERATIONS: usize = 6;
+/// Most Newton iterations of the Laplace product (it stops earlier once Φ no longer decreases).
+pub const LAPLACE_ITERATIONS: usize = 16;
 
 /// The Laplace product (ASG-REFERENCE 3.2, our refinement): minimise
-/// `Φ(v) = vᵀMv − ln(v·z_a) − ln(v·z_b)` over the sphere by [`LAPLACE_ITERATIONS`] Newton steps in
-/// the tangent plane (start: the least Φ of the paper's axis, `z_a`, `z_b` and their bisector; step
-/// clamped to 0.5), then
+/// `Φ(v) = vᵀMv − ln(v·z_a) − ln(v·z_b)` over the sphere by at most [`LAPLACE_ITERATIONS`]
+/// safeguarded Newton steps in the tangent plane (start: the least Φ of the paper's axis, `z_a`,
+/// `z_b` and their bisector; steps clamped to 0.5 and halved until Φ decreases), then
 /// `(λ', μ') = (eig(H) − 1)/2` with `H` the tangent Hessian of Φ at the peak (the −1 removes the new
 /// lobe's own smooth-term curvature) and `log c' = log c_a c_b − Φ(z)`.
 /// GLSL twin: `product_laplace`.
@@ -267,11 +301,14 @@ pub fn product_laplace<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
                 + two * u.dot(w)
         })
     };
-    let mut z = best.1;
+    let (mut phi_z, mut z) = best;
     for _ in 0..LAPLACE_ITERATIONS {
         let (sa, sb) = (z.dot(za).max(floor), z.dot(zb).max(floor));
         let grad = |u: Vec3<T>| two * form(u, z) - u.dot(za) / sa - u.dot(zb) / sb;
-        z = newton_step(z, &hessian(z), grad);
+        match descend(z, phi_z, &hessian(z), grad, phi) {
+            Some((next, value)) => (z, phi_z) = (next, value),
+            None => break,
+        }
     }
     let (ca, cb) = (z.dot(za), z.dot(zb));
     if ca <= T::zero() || cb <= T::zero() {
