@@ -98,4 +98,66 @@ float bessel_i0e(float x) {
     return p * inversesqrt(x);
 }
 
+// -inf, the log c of the zero lobe, built from its bits (GLSL has no infinity literal).
+float asg_neg_inf() {
+    return uintBitsToFloat(0xff800000u);
+}
+
+// A quiet NaN, written by kernels to flag "no finite value" (the host turns it into an error).
+float asg_nan() {
+    return uintBitsToFloat(0x7fc00000u);
+}
+
+// True for the zero lobe (log c = -inf). Written as a comparison, not isinf(), so that a compiler
+// assuming no infinities cannot drop it; finite log c below -3e38 counts as zero too (it is).
+bool asg_is_zero(Asg g) {
+    return g.log_c < -3.0e38;
+}
+
+// copysign(1, x) by the sign bit, as Rust's f32::copysign (sign(x) is 0 at x = 0, and -0.0 >= 0
+// is true, so neither matches Rust for signed zeros).
+float copysign_one(float x) {
+    return uintBitsToFloat((floatBitsToUint(x) & 0x80000000u) | 0x3f800000u);
+}
+
+// sqrt(x^2 + y^2) without overflow or underflow of the squares (Rust f32::hypot).
+float hypot(float x, float y) {
+    float ax = abs(x);
+    float ay = abs(y);
+    float m = max(ax, ay);
+    if (m == 0.0) {
+        return 0.0;
+    }
+    float s = min(ax, ay) / m;
+    return m * sqrt(1.0 + s * s);
+}
+
+// The right-handed frame around the unit axis z with the branch-free tangents of Duff et al. 2017.
+// Rust twin: math::frame::Frame::from_unit_axis. Returns the frame as the columns x, y, z.
+mat3 frame_from_unit_axis(vec3 z) {
+    float sgn = copysign_one(z.z);
+    float a = -1.0 / (sgn + z.z);
+    float b = z.x * z.y * a;
+    vec3 x = vec3(1.0 + sgn * z.x * z.x * a, sgn * b, -sgn * z.x);
+    vec3 y = vec3(b, sgn + z.y * z.y * a, -z.y);
+    return mat3(x, y, z);
+}
+
+// The zero lobe around the unit axis z (Rust twin: math::lobe::Asg::zero with
+// Frame::from_unit_axis).
+Asg asg_zero(vec3 z) {
+    mat3 f = frame_from_unit_axis(z);
+    return Asg(f[0], f[1], f[2], 0.0, 0.0, asg_neg_inf());
+}
+
+// An operator's result with bandwidths clamped at 0 (Rust twin: math::lobe::Asg::from_parts; a NaN
+// log c cannot be detected reliably here: the host's unpacking rejects it).
+Asg asg_from_parts(vec3 x, vec3 y, vec3 z, float lambda, float mu, float log_c) {
+    return Asg(x, y, z, max(lambda, 0.0), max(mu, 0.0), log_c);
+}
+
+#include "integral.glsl"
+#include "product.glsl"
+#include "inner.glsl"
+
 #endif

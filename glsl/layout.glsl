@@ -17,6 +17,10 @@ Asg asg_unpack(AsgPacked p) {
     return Asg(p.x_lambda.xyz, p.y_mu.xyz, p.z_log_c.xyz, p.x_lambda.w, p.y_mu.w, p.z_log_c.w);
 }
 
+AsgPacked asg_pack(Asg g) {
+    return AsgPacked(vec4(g.x, g.lambda), vec4(g.y, g.mu), vec4(g.z, g.log_c));
+}
+
 // One SG in a storage buffer (32 bytes): src/gpu/layout.rs `GpuSg`.
 //   p_nu = (p, nu), log_c.x = log c (yzw unused).
 struct SgPacked {

@@ -5,7 +5,7 @@
 //!
 //! - [`math`]: the ASG operators in pure Rust, generic over `f32` and `f64`, in numerically stable
 //!   forms, one module per operator, each function naming the equation it implements;
-//! - [`reference`]: brute-force ground truth in `f64` (adaptive quadrature on the sphere), sharing no
+//! - [`reference`](mod@reference): brute-force ground truth in `f64` (adaptive quadrature on the sphere), sharing no
 //!   formula with the closed forms, against which every approximation is tested;
 //! - `gpu` (feature `gpu`): bulk evaluation through raw Vulkan (`ash`), owned or embedded in a host
 //!   engine's device.
@@ -21,6 +21,9 @@ pub mod reference;
 
 #[cfg(feature = "gpu")]
 pub mod gpu;
+
+#[cfg(feature = "render")]
+pub mod render;
 
 pub use error::{Error, Result};
 pub use math::{Asg, Frame, Real, Sg, Vec3};

@@ -12,8 +12,15 @@ use serde_json::{json, Value};
 
 /// Runs `asg <args>` with `input` on stdin; returns stdout's lines parsed as JSON and the exit code.
 fn run(args: &[&str], input: &str) -> Result<(Vec<Value>, i32)> {
+    let (lines, code, _) = run_env(args, input, &[])?;
+    Ok((lines, code))
+}
+
+/// As [`run`], with extra environment variables, also returning stderr.
+fn run_env(args: &[&str], input: &str, env: &[(&str, &str)]) -> Result<(Vec<Value>, i32, String)> {
     let mut child = Command::new(env!("CARGO_BIN_EXE_asg"))
         .args(args)
+        .envs(env.iter().copied())
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -28,12 +35,13 @@ fn run(args: &[&str], input: &str) -> Result<(Vec<Value>, i32)> {
         .map_err(|_| anyhow!("stdin writer panicked"))?
         .context("writing stdin")?;
     let stdout = String::from_utf8(out.stdout).context("stdout is not UTF-8")?;
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     let lines = stdout
         .lines()
         .map(|l| serde_json::from_str(l).with_context(|| format!("answer is not JSON: {l}")))
         .collect::<Result<Vec<Value>>>()?;
     let code = out.status.code().context("killed by a signal")?;
-    Ok((lines, code))
+    Ok((lines, code, stderr))
 }
 
 fn eval(input: &str) -> Result<(Vec<Value>, i32)> {
@@ -419,21 +427,303 @@ fn f32_precision_answers_close_to_f64() -> Result<()> {
     Ok(())
 }
 
+/// True when `CI` or `ASG_REQUIRE_GPU` is set: then a missing Vulkan device fails the GPU tests.
+fn gpu_required() -> bool {
+    let set = |name: &str| {
+        std::env::var(name).is_ok_and(|v| {
+            let v = v.trim().to_ascii_lowercase();
+            !v.is_empty() && v != "0" && v != "false" && v != "no"
+        })
+    };
+    set("CI") || set("ASG_REQUIRE_GPU")
+}
+
+/// Whether `asg eval --backend gpu` finds a Vulkan device. Without one, prints `SKIP` and returns
+/// false, unless [`gpu_required`]: then it fails.
+fn gpu_available(test: &str) -> Result<bool> {
+    let probe = lines(&[json!({"op": "eval", "asg": lobe_a(), "v": [0.0, 0.0, 1.0]})]);
+    let (answers, _) = run(&["eval", "--backend", "gpu"], &probe)?;
+    let why = answers
+        .first()
+        .and_then(|a| a["error"].as_str())
+        .filter(|e| e.contains("no Vulkan device"));
+    match why {
+        None => Ok(true),
+        Some(why) if !gpu_required() => {
+            eprintln!("SKIP {test}: {why} (set CI=true or ASG_REQUIRE_GPU=1 to fail)");
+            Ok(false)
+        }
+        Some(why) => Err(anyhow!(
+            "{test}: a Vulkan device is required (CI or ASG_REQUIRE_GPU is set) but: {why}"
+        )),
+    }
+}
+
+/// Validation messages the GPU backend printed (`ASG_VALIDATION=1`): none allowed.
+fn ensure_no_validation_messages(stderr: &str) -> Result<()> {
+    let messages: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("vulkan: "))
+        .collect();
+    ensure!(
+        messages.is_empty(),
+        "{} validation message(s):\n{}",
+        messages.len(),
+        messages.join("\n")
+    );
+    Ok(())
+}
+
 #[test]
-fn gpu_backend_answers_error_lines_not_a_crash() -> Result<()> {
+fn gpu_backend_answers_every_line_in_order_not_a_crash() -> Result<()> {
+    if !gpu_available("gpu_backend_answers_every_line_in_order_not_a_crash")? {
+        return Ok(());
+    }
     let reqs = every_request();
     let mut input = lines(&reqs);
     input.push_str("{oops\n");
-    let (answers, code) = run(&["eval", "--backend", "gpu"], &input)?;
-    ensure!(answers.len() == reqs.len() + 1 && code == 1, "{answers:?}");
+    let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+    ensure!(answers.len() == reqs.len() + 1, "{answers:?}");
     for (req, a) in reqs.iter().zip(&answers) {
         ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
-        ensure!(error(a)?.contains("GPU backend"), "{a}");
+        match (req["op"].as_str(), a["error"].as_str()) {
+            (Some("eval"), _) => expect_keys(req, a)?,
+            // An op whose kernel is not wired yet says so; a wired one answers in full.
+            (_, Some(why)) => ensure!(why.contains("GPU backend"), "{req} -> {a}"),
+            (_, None) => expect_keys(req, a)?,
+        }
     }
     ensure!(error(&answers[reqs.len()])?.contains("not valid JSON"));
+    ensure!(
+        code == 1,
+        "a bad line must make the exit code 1, got {code}"
+    );
+    ensure_no_validation_messages(&stderr)?;
     // GPU is f32 only: asking for f64 is a usage error (exit 2), not a silent downgrade.
     let (answers, code) = run(&["eval", "--backend", "gpu", "--precision", "f64"], "")?;
     ensure!(answers.is_empty() && code == 2, "{code}");
+    Ok(())
+}
+
+/// Deterministic eval requests: bandwidths 0.1..1000 (log-spaced), amplitudes 0.1..10, frames of
+/// both handednesses, directions within a few lobe widths of the axis (so the exponent stays in
+/// -20..3 and most values are far from zero) plus a few in the lower hemisphere (exactly 0).
+fn eval_requests(n: usize) -> Vec<Value> {
+    (0..n)
+        .map(|i| {
+            let t = i as f64;
+            let frac = |k: f64| (t * k).fract();
+            let zc = 1.0 - 2.0 * (t + 0.5) / n as f64;
+            let r = (1.0 - zc * zc).sqrt();
+            let phi = t * 2.399_963_229_728_653;
+            let z = Vec3::new(r * phi.cos(), r * phi.sin(), zc);
+            let f = Frame::from_axis(z).expect("unit axis");
+            let (x, y) = if i % 2 == 0 {
+                (f.x(), f.y())
+            } else {
+                (f.x(), -f.y())
+            };
+            let lambda = 0.1 * 1e4f64.powf(frac(0.618_034));
+            let mu = 0.1 * 1e4f64.powf(frac(0.414_214));
+            let c = 0.1 * 100f64.powf(frac(0.732_051));
+            let (a, b) = (frac(0.236_068) * 6.0 - 3.0, frac(0.317_837) * 6.0 - 3.0);
+            let w = if i % 37 == 5 { -1.0 } else { 1.0 };
+            let v =
+                (x * (a / (lambda.sqrt() + 1.0)) + y * (b / (mu.sqrt() + 1.0)) + z * w).normalize();
+            json!({
+                "op": "eval",
+                "asg": {"x": x.to_array(), "y": y.to_array(), "z": z.to_array(),
+                        "lambda": lambda, "mu": mu, "c": c},
+                "v": v.to_array(),
+            })
+        })
+        .collect()
+}
+
+/// `--backend gpu` eval answers against `--backend cpu --precision f32`, with other ops and a bad
+/// line interleaved, ids of several JSON types.
+///
+/// Bound: `|gpu - cpu| <= 1e-5 |cpu| + 1e-30`. Both compute the same f32 formula
+/// `c max(v.z, 0) exp(-λ (v.x)^2 - μ (v.y)^2)`; they differ in the order of the dot products'
+/// roundings (an exponent error of a few eps times λ|v.x| + μ|v.y|, below 1e-6 here) and in the
+/// device's `exp`, which GLSL allows `3 + 2|e|` ulp (at most 43 ulp = 5e-6 for |e| <= 20).
+#[test]
+fn gpu_eval_matches_cpu_f32_in_order_with_ids() -> Result<()> {
+    if !gpu_available("gpu_eval_matches_cpu_f32_in_order_with_ids")? {
+        return Ok(());
+    }
+    let mut reqs = Vec::new();
+    let evals = eval_requests(600);
+    let others = every_request();
+    for (i, e) in evals.into_iter().enumerate() {
+        reqs.push(e);
+        // Interleave the other ops (each with and without a method) between the evals.
+        if i % 20 == 3 {
+            reqs.push(others[(i / 20) % others.len()].clone());
+        }
+    }
+    for (i, r) in reqs.iter_mut().enumerate() {
+        r["id"] = match i % 3 {
+            0 => json!(i),
+            1 => json!(format!("req-{i}")),
+            _ => json!({"n": i}),
+        };
+    }
+    let mut input = lines(&reqs);
+    input.push_str("not json\n");
+    let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+    let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
+    ensure!(gpu.len() == reqs.len() + 1 && cpu.len() == reqs.len() + 1);
+    ensure!(
+        gpu_code == 1 && cpu_code == 1,
+        "the bad last line makes both exit 1"
+    );
+    ensure!(error(&gpu[reqs.len()])?.contains("not valid JSON"));
+    let (mut worst, mut evals, mut nonzero) = (0.0f64, 0, 0);
+    for ((req, g), c) in reqs.iter().zip(&gpu).zip(&cpu) {
+        ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
+        ensure!(c["id"] == req["id"], "cpu: order or id lost: {req} -> {c}");
+        if req["op"] != "eval" {
+            continue;
+        }
+        let (got, want) = (value(g)?, value(c)?);
+        let err = (got - want).abs();
+        let tol = 1e-5 * want.abs() + 1e-30;
+        ensure!(
+            err <= tol,
+            "{req}: gpu {got:e} vs cpu f32 {want:e}, |err| {err:e} > {tol:e}"
+        );
+        worst = worst.max(err / tol);
+        evals += 1;
+        if want > 1e-6 {
+            nonzero += 1;
+        }
+    }
+    eprintln!(
+        "gpu eval vs cpu f32: {evals} values, {nonzero} > 1e-6, worst |err|/bound {worst:.3}"
+    );
+    ensure!(
+        nonzero > evals * 3 / 4,
+        "test values too sparse: {nonzero} of {evals}"
+    );
+    ensure_no_validation_messages(&stderr)?;
+    Ok(())
+}
+
+/// Every other op and method through `--backend gpu` against `--backend cpu --precision f32`,
+/// with requests that have no finite answer (the closed-form integral at mu = 0) mixed into the
+/// batches: only those lines are errors, the others of the same batch are answered.
+///
+/// Bounds: values within `1e-4` relative; answered lobes: lambda and mu within `1e-4` relative
+/// (+1e-6), log c and the axes within `1e-4` absolute. Both backends evaluate the same f32
+/// formulas; they differ in operation order and in the device's `exp`/`log`/`sqrt` (a few ulp,
+/// more through the product's Newton iterations and the integral's quadrature), well below 1e-4.
+#[test]
+fn gpu_ops_match_cpu_f32_and_out_of_domain_lines_stay_local() -> Result<()> {
+    if !gpu_available("gpu_ops_match_cpu_f32_and_out_of_domain_lines_stay_local")? {
+        return Ok(());
+    }
+    let flat = asg_json([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], 8.0, 0.0, 1.0);
+    let mut reqs = every_request();
+    let n = reqs.len();
+    reqs.insert(
+        3,
+        json!({"op": "integral", "method": "closed", "asg": flat.clone()}),
+    );
+    reqs.push(json!({"op": "integral", "method": "closed", "asg": flat}));
+    reqs.extend(every_request());
+    for (i, r) in reqs.iter_mut().enumerate() {
+        r["id"] = json!(i);
+    }
+    let bad = [3usize, n + 1];
+    let input = lines(&reqs);
+    let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+    let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
+    ensure!(gpu.len() == reqs.len() && cpu.len() == reqs.len());
+    ensure!(gpu_code == 1 && cpu_code == 1);
+    let near = |a: &Value, b: &Value, rel: f64, abs: f64| -> Result<()> {
+        let (x, y) = (a.as_f64().context("number")?, b.as_f64().context("number")?);
+        ensure!((x - y).abs() <= rel * y.abs() + abs, "gpu {x} vs cpu {y}");
+        Ok(())
+    };
+    for (i, ((req, g), c)) in reqs.iter().zip(&gpu).zip(&cpu).enumerate() {
+        ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
+        if bad.contains(&i) {
+            ensure!(error(g)?.contains("no finite"), "{req} -> {g}");
+            ensure!(c.get("error").is_some(), "cpu answered {req} -> {c}");
+            continue;
+        }
+        expect_keys(req, g)?;
+        if let Some(y) = c.get("value") {
+            near(&g["value"], y, 1e-4, 1e-30).with_context(|| format!("{req}"))?;
+        } else {
+            let (ga, ca) = (&g["asg"], &c["asg"]);
+            for k in ["lambda", "mu"] {
+                near(&ga[k], &ca[k], 1e-4, 1e-6).with_context(|| format!("{k} of {req}"))?;
+            }
+            near(&ga["log_c"], &ca["log_c"], 0.0, 1e-4).with_context(|| format!("{req}"))?;
+            for k in ["x", "y", "z"] {
+                for j in 0..3 {
+                    near(&ga[k][j], &ca[k][j], 0.0, 1e-4)
+                        .with_context(|| format!("{k}[{j}] of {req}"))?;
+                }
+            }
+        }
+    }
+    ensure_no_validation_messages(&stderr)?;
+    Ok(())
+}
+
+/// Without a Vulkan device (forced here: a device name that matches nothing, and a loader that
+/// finds no driver) every GPU request line is an error that says what to install, the stream goes
+/// on, the exit code is 1, and nothing panics. The CPU backend never creates a context, so the
+/// same environment does not disturb it; nor does the GPU backend for input with no valid request.
+#[test]
+fn gpu_backend_without_a_device_says_what_to_install() -> Result<()> {
+    let reqs = every_request();
+    let mut input = lines(&reqs);
+    input.push_str("{oops\n");
+    let hint = "apt-get install mesa-vulkan-drivers libvulkan1";
+    for env in [
+        // (Validation off: the layer need not be installed for this test.)
+        [
+            ("ASG_DEVICE", "no-such-device-anywhere"),
+            ("ASG_VALIDATION", "0"),
+        ],
+        [
+            ("VK_ICD_FILENAMES", "/nonexistent/icd.json"),
+            ("VK_DRIVER_FILES", "/nonexistent/icd.json"),
+        ],
+    ] {
+        let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &env)?;
+        ensure!(answers.len() == reqs.len() + 1, "{env:?}: {answers:?}");
+        for (req, a) in reqs.iter().zip(&answers) {
+            ensure!(
+                a["id"] == req["id"],
+                "{env:?}: order or id lost: {req} -> {a}"
+            );
+            let why = error(a)?;
+            ensure!(
+                why.contains(hint) && why.contains("GPU backend"),
+                "{env:?}: {a}"
+            );
+        }
+        ensure!(error(&answers[reqs.len()])?.contains("not valid JSON"));
+        ensure!(code == 1, "{env:?}: exit code {code}");
+        ensure!(!stderr.contains("panicked"), "{env:?}: {stderr}");
+
+        let (answers, code, _) = run_env(&["eval", "--backend", "cpu"], &lines(&reqs), &env)?;
+        ensure!(
+            code == 0 && answers.len() == reqs.len(),
+            "{env:?}: cpu backend disturbed"
+        );
+        let (answers, code, _) = run_env(&["eval", "--backend", "gpu"], "{oops\n", &env)?;
+        ensure!(code == 1 && answers.len() == 1);
+        ensure!(
+            !error(&answers[0])?.contains(hint),
+            "{env:?}: context made for no request"
+        );
+    }
     Ok(())
 }
 

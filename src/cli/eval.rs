@@ -9,8 +9,9 @@
 //! 1. [`parse_line`]: text → JSON → a validated [`Job`] of library types in the working precision
 //!    (every structural and domain error is reported here, naming the offending field);
 //! 2. an answering stage: [`compute`] (the CPU backend, one job at a time, streamed) or
-//!    [`gpu_batch`] (the GPU backend: all lines are read first, jobs are grouped by op, one batch
-//!    per op, answers put back in input order);
+//!    [`gpu_batch`] (the GPU backend: all lines are read first, jobs are grouped by op and method
+//!    ([`BatchKey`]), one bulk call per group on one Vulkan context, answers put back in input
+//!    order);
 //! 3. [`render`]: an [`Answer`] (or error) → one JSON line; a non-finite number becomes an error
 //!    rather than invalid JSON.
 //!
@@ -403,8 +404,10 @@ fn run_cpu<T: Real>(
     Ok(all_ok)
 }
 
-/// The GPU backend: reads every line, validates in f32, runs one [`gpu_batch`] per op, then writes
-/// the answers in input order.
+/// The GPU backend: reads every line, validates in f32, creates the Vulkan context (once, and
+/// only if some line is a valid request), runs one [`gpu_batch`] per [`BatchKey`] (op and
+/// methods, in order of first appearance), then writes the answers in input order. Without a device every request line is
+/// answered with an error saying what to install.
 fn run_gpu(reader: &mut BufReader<impl Read>, output: &mut impl Write) -> anyhow::Result<bool> {
     let mut parsed: Vec<Parsed<f32>> = Vec::new();
     let mut buf = Vec::new();
@@ -417,25 +420,36 @@ fn run_gpu(reader: &mut BufReader<impl Read>, output: &mut impl Write) -> anyhow
         .iter()
         .map(|p| p.job.as_ref().err().map(|e| Err(e.clone())))
         .collect();
-    let mut ops: Vec<&'static str> = parsed
-        .iter()
-        .filter_map(|p| p.job.as_ref().ok().map(Job::op))
-        .collect();
-    ops.sort_unstable();
-    ops.dedup();
-    for op in ops {
-        let (idx, jobs): (Vec<usize>, Vec<&Job<f32>>) = parsed
-            .iter()
-            .enumerate()
-            .filter_map(|(i, p)| p.job.as_ref().ok().filter(|j| j.op() == op).map(|j| (i, j)))
-            .unzip();
-        let results = gpu_batch(op, &jobs);
-        for (k, i) in idx.into_iter().enumerate() {
-            answers[i] = Some(results.get(k).cloned().unwrap_or_else(|| {
-                Err(format!(
-                    "op \"{op}\": the batch returned no answer for this request"
-                ))
-            }));
+    // Batches in order of first appearance; each holds the indices of its requests.
+    let mut batches: Vec<(BatchKey, Vec<usize>)> = Vec::new();
+    for (i, p) in parsed.iter().enumerate() {
+        if let Ok(job) = &p.job {
+            let key = job.batch_key();
+            match batches.iter_mut().find(|(k, _)| *k == key) {
+                Some((_, idx)) => idx.push(i),
+                None => batches.push((key, vec![i])),
+            }
+        }
+    }
+    if !batches.is_empty() {
+        let ctx = gpu_context();
+        for (key, idx) in batches {
+            let jobs: Vec<&Job<f32>> = idx
+                .iter()
+                .filter_map(|&i| parsed[i].job.as_ref().ok())
+                .collect();
+            let results = match &ctx {
+                Ok(ctx) => gpu_batch(ctx, &jobs),
+                Err(why) => jobs.iter().map(|_| Err(why.clone())).collect(),
+            };
+            for (k, i) in idx.into_iter().enumerate() {
+                answers[i] = Some(results.get(k).cloned().unwrap_or_else(|| {
+                    Err(format!(
+                        "op \"{}\": the GPU batch returned no answer for this request",
+                        key.op()
+                    ))
+                }));
+            }
         }
     }
     let mut all_ok = true;
@@ -449,16 +463,212 @@ fn run_gpu(reader: &mut BufReader<impl Read>, output: &mut impl Write) -> anyhow
     Ok(all_ok)
 }
 
-/// Answers one batch of same-op jobs on the GPU, one result per job, in order.
+/// The Vulkan context for `--backend gpu` (the environment applies: `ASG_DEVICE`,
+/// `ASG_VALIDATION`, see [`asg::gpu::ContextOptions`]), or the answer every GPU request gets
+/// without one: what failed and what to install.
+fn gpu_context() -> Result<asg::gpu::Context, String> {
+    asg::gpu::Context::new().map_err(|e| match e {
+        // These already say what to install.
+        Error::NoDevice(why) => format!("the GPU backend has no Vulkan device: {why}"),
+        other => format!(
+            "the GPU backend could not create its Vulkan context: {other}; if no Vulkan driver \
+             is installed, {}",
+            asg::gpu::INSTALL_HINT
+        ),
+    })
+}
+
+/// What one GPU batch holds: requests of one op with the same methods (each method is a
+/// different kernel or specialisation).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BatchKey {
+    /// `eval`.
+    Eval,
+    /// `integral` with this method.
+    Integral(IntegralMethod),
+    /// `product` with this method.
+    Product(ProductMethod),
+    /// `convolve`.
+    Convolve,
+    /// `inner` of an ASG and an SG.
+    InnerSg,
+    /// `inner` of two ASGs with these product and integral methods.
+    InnerAsg(ProductMethod, IntegralMethod),
+}
+
+impl BatchKey {
+    /// The `"op"` name.
+    pub fn op(self) -> &'static str {
+        match self {
+            BatchKey::Eval => "eval",
+            BatchKey::Integral(_) => "integral",
+            BatchKey::Product(_) => "product",
+            BatchKey::Convolve => "convolve",
+            BatchKey::InnerSg | BatchKey::InnerAsg(..) => "inner",
+        }
+    }
+}
+
+impl<T> Job<T> {
+    /// The GPU batch this job belongs to.
+    pub fn batch_key(&self) -> BatchKey {
+        match self {
+            Job::Eval { .. } => BatchKey::Eval,
+            Job::Integral { method, .. } => BatchKey::Integral(*method),
+            Job::Product { method, .. } => BatchKey::Product(*method),
+            Job::Convolve { .. } => BatchKey::Convolve,
+            Job::InnerSg { .. } => BatchKey::InnerSg,
+            Job::InnerAsg {
+                product, integral, ..
+            } => BatchKey::InnerAsg(*product, *integral),
+        }
+    }
+}
+
+/// Answers one batch of jobs with the same [`BatchKey`] on the GPU, one result per job, in
+/// order, with one bulk call of [`asg::gpu::Context`] (which chunks internally where the device
+/// needs it): `eval_asg`, `integral`, `product`, `convolve`, `inner_asg_sg`, `inner_asg_asg`.
 ///
-/// Not wired yet: the Vulkan kernels land in `asg::gpu` in another issue; until then every request
-/// is answered with an error saying so.
-pub fn gpu_batch(op: &str, jobs: &[&Job<f32>]) -> Vec<Result<Answer, String>> {
-    let why = format!(
-        "the GPU backend is not available yet: bulk kernels for op \"{op}\" are not wired into \
-         `asg eval` (use --backend cpu)"
-    );
-    jobs.iter().map(|_| Err(why.clone())).collect()
+/// A blocking call fails the whole batch with [`Error::OutOfDomain`] when some element has no
+/// finite value (where the CPU twin errs too); the batch is then split in halves and retried
+/// ([`bisect`]), so only the requests without a finite answer get that error.
+pub fn gpu_batch(ctx: &asg::gpu::Context, jobs: &[&Job<f32>]) -> Vec<Result<Answer, String>> {
+    let Some(first) = jobs.first() else {
+        return Vec::new();
+    };
+    let key = first.batch_key();
+    if jobs.iter().any(|j| j.batch_key() != key) {
+        return jobs
+            .iter()
+            .map(|_| Err("internal: a GPU batch mixes ops or methods".into()))
+            .collect();
+    }
+    let op = key.op();
+    let value = |v: f32| Answer::Value(f64::from(v));
+    let lobe = |g: Asg<f32>| Answer::of_asg(&g);
+    // Each arm gathers the batch's inputs once, then answers sub-ranges of them.
+    match key {
+        BatchKey::Eval => {
+            let (lobes, dirs): (Vec<Asg<f32>>, Vec<Vec3<f32>>) = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::Eval { asg, v } => Some((*asg, *v)),
+                    _ => None,
+                })
+                .unzip();
+            bisect(op, jobs.len(), value, &|r| {
+                ctx.eval_asg(&lobes[r.clone()], &dirs[r])
+            })
+        }
+        BatchKey::Integral(method) => {
+            let lobes: Vec<Asg<f32>> = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::Integral { asg, .. } => Some(*asg),
+                    _ => None,
+                })
+                .collect();
+            bisect(op, jobs.len(), value, &|r| ctx.integral(&lobes[r], method))
+        }
+        BatchKey::Product(method) => {
+            let (a, b): (Vec<Asg<f32>>, Vec<Asg<f32>>) = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::Product { a, b, .. } => Some((*a, *b)),
+                    _ => None,
+                })
+                .unzip();
+            bisect(op, jobs.len(), lobe, &|r| {
+                ctx.product(&a[r.clone()], &b[r], method)
+            })
+        }
+        BatchKey::Convolve => {
+            let (asgs, sgs): (Vec<Asg<f32>>, Vec<Sg<f32>>) = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::Convolve { asg, sg } => Some((*asg, *sg)),
+                    _ => None,
+                })
+                .unzip();
+            bisect(op, jobs.len(), lobe, &|r| {
+                ctx.convolve(&asgs[r.clone()], &sgs[r])
+            })
+        }
+        BatchKey::InnerSg => {
+            let (asgs, sgs): (Vec<Asg<f32>>, Vec<Sg<f32>>) = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::InnerSg { asg, sg } => Some((*asg, *sg)),
+                    _ => None,
+                })
+                .unzip();
+            bisect(op, jobs.len(), value, &|r| {
+                ctx.inner_asg_sg(&asgs[r.clone()], &sgs[r])
+            })
+        }
+        BatchKey::InnerAsg(product, integral) => {
+            let (a, b): (Vec<Asg<f32>>, Vec<Asg<f32>>) = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::InnerAsg { a, b, .. } => Some((*a, *b)),
+                    _ => None,
+                })
+                .unzip();
+            bisect(op, jobs.len(), value, &|r| {
+                ctx.inner_asg_asg(&a[r.clone()], &b[r], product, integral)
+            })
+        }
+    }
+}
+
+/// Answers elements `0..n` with `call` on the whole range; where it fails with
+/// [`Error::OutOfDomain`] (some element without a finite value), answers each half on its own,
+/// down to single requests, so the error lands only on the requests it is about (a batch with `k`
+/// such requests costs about `2 k log2 n` extra calls). Other errors fail the range they hit.
+fn bisect<T>(
+    op: &str,
+    n: usize,
+    answer: impl Fn(T) -> Answer + Copy,
+    call: &dyn Fn(std::ops::Range<usize>) -> asg::Result<Vec<T>>,
+) -> Vec<Result<Answer, String>> {
+    fn go<T>(
+        op: &str,
+        range: std::ops::Range<usize>,
+        answer: impl Fn(T) -> Answer + Copy,
+        call: &dyn Fn(std::ops::Range<usize>) -> asg::Result<Vec<T>>,
+        out: &mut Vec<Result<Answer, String>>,
+    ) {
+        let len = range.len();
+        match call(range.clone()) {
+            Ok(values) if values.len() == len => {
+                out.extend(values.into_iter().map(|v| Ok(answer(v))))
+            }
+            Ok(values) => out.extend(range.map(|_| {
+                Err(format!(
+                    "op \"{op}\": the GPU batch returned {} answers for {len} requests",
+                    values.len()
+                ))
+            })),
+            Err(Error::OutOfDomain { .. }) if len > 1 => {
+                let mid = range.start + len / 2;
+                go(op, range.start..mid, answer, call, out);
+                go(op, mid..range.end, answer, call, out);
+            }
+            Err(e @ Error::OutOfDomain { .. }) => {
+                out.push(Err(format!("op \"{op}\" on the GPU: {e}")))
+            }
+            Err(e) => out.extend(range.map(|_| {
+                Err(format!(
+                    "op \"{op}\": the GPU batch of {len} request(s) failed: {e}"
+                ))
+            })),
+        }
+    }
+    let mut out = Vec::with_capacity(n);
+    if n > 0 {
+        go(op, 0..n, answer, call, &mut out);
+    }
+    out
 }
 
 fn precision_of<T: Real>() -> Precision {

@@ -9,8 +9,9 @@ use std::time::Duration;
 
 use ash::vk;
 
-use super::buffer::{Buffer, BufferRange};
+use super::buffer::BufferRange;
 use super::context::{vk_error, Context};
+use super::elementwise::packed;
 use super::kernel::{Bindings, KernelSpec, DEFAULT_WORKGROUP_SIZE};
 use super::layout::{GpuAsg, GpuDir};
 use super::shaders;
@@ -88,55 +89,10 @@ impl Context {
         max_chunk: usize,
     ) -> Result<Timed<Vec<f32>>> {
         check_batch(lobes.len(), dirs.len())?;
-        let n = lobes.len();
-        let range = self.info().max_storage_buffer_range as usize;
-        let chunk = n
-            .min(max_chunk)
-            .min(range / core::mem::size_of::<GpuAsg>())
-            .max(1);
-
-        let mut lobe_buf = Buffer::<GpuAsg>::upload(self, chunk, "eval.lobes")?;
-        let mut dir_buf = Buffer::<GpuDir>::upload(self, chunk, "eval.dirs")?;
-        let out_buf = Buffer::<f32>::readback(self, chunk, "eval.values")?;
-        let bindings = self.eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())?;
-        let timer = Timer::new(self)?;
-
-        let mut values = Vec::with_capacity(n);
-        let mut total = timer.as_ref().map(|_| Duration::ZERO);
-        let mut packed_lobes = Vec::with_capacity(chunk);
-        let mut packed_dirs = Vec::with_capacity(chunk);
-        for start in (0..n).step_by(chunk) {
-            let end = (start + chunk).min(n);
-            packed_lobes.clear();
-            packed_lobes.extend(lobes[start..end].iter().map(GpuAsg::from));
-            packed_dirs.clear();
-            packed_dirs.extend(dirs[start..end].iter().map(GpuDir::from));
-            lobe_buf.write(0, &packed_lobes)?;
-            dir_buf.write(0, &packed_dirs)?;
-            let count = (end - start) as u32;
-            self.submit_and_wait(|cmd| {
-                if let Some(t) = &timer {
-                    t.begin(self, cmd);
-                }
-                // SAFETY: `cmd` is recording on this device; buffers and bindings outlive the
-                // wait inside `submit_and_wait`. Host writes before vkQueueSubmit need no barrier.
-                unsafe { self.record_eval(cmd, &bindings, 0, count) }?;
-                if let Some(t) = &timer {
-                    t.end(self, cmd);
-                }
-                host_read_barrier(self, cmd);
-                Ok(())
-            })?;
-            if let (Some(t), Some(total)) = (&timer, total.as_mut()) {
-                *total += t.elapsed(self)?;
-            }
-            values.extend(out_buf.read(0, end - start)?);
-        }
-        drop(bindings);
-        Ok(Timed {
-            value: values,
-            device_time: total,
-        })
+        let kernel = self.kernel(EVAL_KERNEL, &[DEFAULT_WORKGROUP_SIZE])?;
+        let lobes = packed::<_, GpuAsg>(lobes);
+        let dirs = packed::<_, GpuDir>(dirs);
+        self.run_elementwise(kernel, &[&lobes, &dirs], max_chunk)
     }
 
     /// Binds buffers for [`Context::record_eval`]: `lobes` holds [`GpuAsg`] (48 bytes each),

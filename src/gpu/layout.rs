@@ -3,7 +3,8 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::math::{Asg, Sg, Vec3};
+use crate::error::{Error, Result};
+use crate::math::{Asg, Frame, Sg, Vec3};
 
 /// One ASG as the kernels read it (std430 `AsgPacked`, 48 bytes, stride 48):
 /// `x_lambda = (x, λ)`, `y_mu = (y, μ)`, `z_log_c = (z, log c)`; `log c = −∞` is the zero lobe.
@@ -27,6 +28,28 @@ impl From<&Asg<f32>> for GpuAsg {
             y_mu: [y.x, y.y, y.z, g.mu()],
             z_log_c: [z.x, z.y, z.z, g.log_c()],
         }
+    }
+}
+
+impl GpuAsg {
+    /// The lobe a kernel wrote, validated so that no NaN or Inf can leave the library: every
+    /// component finite (`log c` may be `−∞`, the zero lobe), bandwidths `≥ 0`, the frame
+    /// orthonormal within [`crate::math::frame::FRAME_TOLERANCE`] (it is re-orthonormalised in
+    /// f32). The zero lobe's frame is only required to have a finite, non-zero `z`.
+    ///
+    /// Errors: [`Error::InvalidInput`] naming the offending component.
+    pub fn to_asg(&self) -> Result<Asg<f32>> {
+        let v = |a: &[f32; 4]| Vec3::new(a[0], a[1], a[2]);
+        let (x, y, z) = (v(&self.x_lambda), v(&self.y_mu), v(&self.z_log_c));
+        let (lambda, mu, log_c) = (self.x_lambda[3], self.y_mu[3], self.z_log_c[3]);
+        if log_c == f32::NEG_INFINITY {
+            let len = z.length();
+            if !z.is_finite() || len == 0.0 || !len.is_finite() {
+                return Err(Error::invalid("lobe.z", format!("{z:?} of a zero lobe")));
+            }
+            return Ok(Asg::zero(Frame::from_unit_axis(z * (1.0 / len))));
+        }
+        Asg::with_log_amplitude(Frame::new(x, y, z)?, lambda, mu, log_c)
     }
 }
 

@@ -8,13 +8,18 @@
 //!   created lazily with specialization constants (0 = workgroup size).
 //! - [`layout`]: the `#[repr(C)]` twins of the kernels' std430 structs.
 //! - Bulk operations, each as a blocking call and a `record_*` form:
-//!   [`Context::eval_asg`] / [`Context::record_eval`].
+//!   [`Context::eval_asg`] / [`Context::record_eval`], and in [`ops`] [`Context::integral`],
+//!   [`Context::product`], [`Context::convolve`], [`Context::inner_asg_sg`],
+//!   [`Context::inner_asg_asg`] with their `record_*` forms; all share one generic chunked
+//!   element-wise dispatch.
 
 pub mod buffer;
 pub mod context;
+mod elementwise;
 pub mod eval;
 pub mod kernel;
 pub mod layout;
+pub mod ops;
 pub mod parity;
 pub mod shaders;
 
@@ -24,4 +29,8 @@ pub use context::{Context, ContextOptions, DeviceInfo, HostDevice, ValidationLog
 pub use eval::{Timed, EVAL_KERNEL};
 pub use kernel::{Bindings, Kernel, KernelSpec, DEFAULT_WORKGROUP_SIZE};
 pub use layout::{GpuAsg, GpuDir, GpuSg, Range};
+pub use ops::{
+    integral_constant, product_constant, CONVOLVE_KERNEL, INNER_ASG_KERNEL, INNER_SG_KERNEL,
+    INTEGRAL_KERNEL, PRODUCT_KERNEL,
+};
 pub use parity::ScalarFn;

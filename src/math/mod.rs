@@ -9,9 +9,11 @@ pub mod frame;
 pub mod inner;
 pub mod integral;
 pub mod lobe;
+pub mod ndf;
 pub mod product;
 pub mod real;
 pub mod special;
+pub mod warp;
 
 pub use frame::Frame;
 pub use lobe::{Asg, Sg};

@@ -86,15 +86,15 @@ pub fn sym3_eigen<T: Real>(m: [[T; 3]; 3]) -> ([T; 3], [Vec3<T>; 3]) {
             };
             let c = T::one() / (t * t + T::one()).sqrt();
             let s = t * c;
-            for r in 0..3 {
-                let (arp, arq) = (a[r][p], a[r][q]);
-                a[r][p] = c * arp - s * arq;
-                a[r][q] = s * arp + c * arq;
+            for row in a.iter_mut() {
+                let (arp, arq) = (row[p], row[q]);
+                row[p] = c * arp - s * arq;
+                row[q] = s * arp + c * arq;
             }
+            let (rp, rq) = (a[p], a[q]);
             for r in 0..3 {
-                let (apr, aqr) = (a[p][r], a[q][r]);
-                a[p][r] = c * apr - s * aqr;
-                a[q][r] = s * apr + c * aqr;
+                a[p][r] = c * rp[r] - s * rq[r];
+                a[q][r] = s * rp[r] + c * rq[r];
             }
             for row in v.iter_mut() {
                 let (vp, vq) = (row[p], row[q]);
@@ -192,7 +192,7 @@ fn descend<T: Real>(
     let (s1, s2) = (along(h.e1, h.x), along(h.e2, h.y));
     let len = s1.hypot(s2);
     let mut f = if len > T::of(0.5) { T::of(0.5) / len } else { T::one() };
-    if !(len > T::zero()) {
+    if len.is_nan() || len <= T::zero() {
         return None;
     }
     for _ in 0..LINE_SEARCH_HALVINGS {

@@ -1,0 +1,1 @@
+//! NDFs as ASGs (ASG-REFERENCE 6.1).

@@ -1,0 +1,1 @@
+//! The spherical warp (ASG-REFERENCE 6.2).

@@ -1,0 +1,3 @@
+//! The shading application: environment light, scenes, and images (feature `render`).
+
+pub mod envmap;
