@@ -4,6 +4,7 @@
 //! the supplemental or ASG-REFERENCE that it implements, and has a GLSL twin of the same name in
 //! `glsl/asg.glsl` where the device needs it.
 
+pub mod brdf;
 pub mod convolve;
 pub mod frame;
 pub mod inner;
