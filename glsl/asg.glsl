@@ -132,6 +132,21 @@ float hypot(float x, float y) {
     return m * sqrt(1.0 + s * s);
 }
 
+// ln(1 + x) for x > -1, accurate for small |x| (Rust f32::ln_1p). Below |x| = 0.25 the series
+// 2 atanh(t) = 2 (t + t^3/3 + ... + t^9/9) with t = x / (2 + x) (|t| <= 1/7, truncation < 1e-9
+// relative), so no log() of a number near 1 is taken: Vulkan allows log an absolute 2^-21 error
+// on [0.5, 2], i.e. no relative accuracy at all for ln(1 + 1e-6). Above, log(1 + x) (relative
+// error a few ulp there).
+float log1p(float x) {
+    if (abs(x) < 0.25) {
+        float t = x / (2.0 + x);
+        float t2 = t * t;
+        return 2.0 * t
+            * (1.0 + t2 * (1.0 / 3.0 + t2 * (1.0 / 5.0 + t2 * (1.0 / 7.0 + t2 * (1.0 / 9.0)))));
+    }
+    return log(1.0 + x);
+}
+
 // The right-handed frame around the unit axis z with the branch-free tangents of Duff et al. 2017.
 // Rust twin: math::frame::Frame::from_unit_axis. Returns the frame as the columns x, y, z.
 mat3 frame_from_unit_axis(vec3 z) {

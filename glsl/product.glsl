@@ -163,7 +163,7 @@ TangentEigen tangent_eigen(Asg a, Asg b, TangentForm f, vec3 z) {
 // Phi(v) = v^T M v - ln(v.za) - ln(v.zb), the negative log of the unit-amplitude product
 // (ASG-REFERENCE 3.2); outside both hemispheres PHI_OUTSIDE, where Rust has +inf (a finite
 // stand-in, so that no compiler assumption about infinities can change a comparison; real values
-// are capped at 1e38 below it). Part of product_laplace (a closure in Rust).
+// are capped at 1e38 below it). Part of product_laplace (a closure in Rust); picks the start.
 const float PHI_OUTSIDE = 3.0e38;
 
 float product_laplace_phi(Asg a, Asg b, vec3 v) {
@@ -175,15 +175,47 @@ float product_laplace_phi(Asg a, Asg b, vec3 v) {
     return PHI_OUTSIDE;
 }
 
-// One safeguarded Newton step of a minimisation on the sphere from z (phi(z) = phi_z): Newton
-// along the eigen-directions of the tangent Hessian h with positive curvature, a downhill step of
-// 0.25 along any other, the whole clamped to length 0.5, then halved (LINE_SEARCH_HALVINGS = 12)
-// until phi decreases. g1 = grad(h.x), g2 = grad(h.y). phi is v^T M v (laplace = false, the paper
-// polish) or product_laplace_phi. Updates (z, phi_z) and returns true on a decrease; false (Rust:
-// None) when none is found: z is the minimum to rounding. Rust twin: descend (private; parity
-// through the products).
-bool descend(Asg a, Asg b, bool laplace, inout vec3 z, inout float phi_z, TangentEigen h, float g1,
-             float g2) {
+// The decrease phi(z + d) - phi(z) of the objective of a descent step d from z (d in z's tangent
+// plane), computed as a difference, not as two values subtracted: in f32, v^T M v and Phi carry
+// rounding of eps * (sum of |terms|), far above the decrease of the last Newton steps near a
+// stiff peak (v^T M v ~ 1e2 with bandwidths ~5e5: noise ~1e-4, decrease ~1e-6), so comparing two
+// values stops the descent early at random; and |z + d| != 1 and the rounding of normalize()
+// (inversesqrt on the device) must not count either. So phi is extended to a degree-0
+// homogeneous function (equal to it on the sphere):
+//   Q(v) = v^T M v / |v|^2,  Phi(v) = Q(v) - ln(v.za) - ln(v.zb) + ln |v|^2,
+// with c = z + d, zz = z.z, cc = |c|^2 = zz + 2 z.d + d.d:
+//   Q(c) - Q(z) = [(2 d^T M z + d^T M d) zz - z^T M z (2 z.d + d.d)] / (cc zz)
+//   Phi(c) - Phi(z) = Q(c) - Q(z) - ln1p(d.za / z.za) - ln1p(d.zb / z.zb)
+//                     + ln1p((2 z.d + d.d) / zz)
+// (every term proportional to d, with relative accuracy). laplace = false: Q, the paper polish
+// (v^T M v); true: Phi, PHI_OUTSIDE when c leaves either hemisphere.
+// Rust twin: the `decrease` closures of product_paper / product_laplace.
+float product_decrease(Asg a, Asg b, bool laplace, vec3 z, vec3 d) {
+    float zz = dot(z, z);
+    float zd2 = 2.0 * dot(z, d) + dot(d, d);
+    float num = (2.0 * product_form(a, b, d, z) + product_form(a, b, d, d)) * zz
+        - product_form(a, b, z, z) * zd2;
+    float dq = num / ((zz + zd2) * zz);
+    if (!laplace) {
+        return dq;
+    }
+    vec3 c = z + d;
+    float sa = dot(z, a.z);
+    float sb = dot(z, b.z);
+    if (!(dot(c, a.z) > 0.0 && dot(c, b.z) > 0.0)) {
+        return PHI_OUTSIDE;
+    }
+    return dq - log1p(dot(d, a.z) / sa) - log1p(dot(d, b.z) / sb) + log1p(zd2 / zz);
+}
+
+// One safeguarded Newton step of a minimisation on the sphere from z: Newton along the
+// eigen-directions of the tangent Hessian h with positive curvature, a downhill step of 0.25
+// along any other, the whole clamped to length 0.5, then halved (LINE_SEARCH_HALVINGS = 12)
+// until product_decrease is negative. g1 = grad(h.x), g2 = grad(h.y). The objective is v^T M v
+// (laplace = false, the paper polish) or Phi (true). Updates z and returns true on a decrease;
+// false (Rust: None) when none is found: z is the minimum to rounding. Rust twin: descend
+// (private; parity through the products).
+bool descend(Asg a, Asg b, bool laplace, inout vec3 z, TangentEigen h, float g1, float g2) {
     float tiny = 1.1920929e-7 * max(abs(h.e1), 1.0);
     float s1 = h.e1 > tiny ? -g1 / h.e1 : (g1 != 0.0 ? -0.25 * copysign_one(g1) : 0.0);
     float s2 = h.e2 > tiny ? -g2 / h.e2 : (g2 != 0.0 ? -0.25 * copysign_one(g2) : 0.0);
@@ -193,11 +225,9 @@ bool descend(Asg a, Asg b, bool laplace, inout vec3 z, inout float phi_z, Tangen
         return false;
     }
     for (int k = 0; k < 12; k++) {
-        vec3 c = normalize(z + h.x * (s1 * f) + h.y * (s2 * f));
-        float pc = laplace ? product_laplace_phi(a, b, c) : product_form(a, b, c, c);
-        if (pc < phi_z) {
-            z = c;
-            phi_z = pc;
+        vec3 d = h.x * (s1 * f) + h.y * (s2 * f);
+        if (product_decrease(a, b, laplace, z, d) < 0.0) {
+            z = normalize(z + d);
             return true;
         }
         f = f * 0.5;
@@ -230,12 +260,12 @@ Asg product_paper(Asg a, Asg b) {
     if (asg_is_zero(a) || asg_is_zero(b) || max(s_plus, s_minus) <= 0.0) {
         return asg_zero(z);
     }
-    float zmz = product_form(a, b, z, z);
     for (int k = 0; k < 3; k++) {
+        float zmz = product_form(a, b, z, z);
         TangentEigen h = tangent_eigen(a, b, TangentForm(2.0, 2.0 * zmz, false, 1.0, 1.0), z);
         float g1 = 2.0 * product_form(a, b, h.x, z);
         float g2 = 2.0 * product_form(a, b, h.y, z);
-        if (!descend(a, b, false, z, zmz, h, g1, g2)) {
+        if (!descend(a, b, false, z, h, g1, g2)) {
             break;
         }
     }
@@ -284,14 +314,13 @@ Asg product_laplace(Asg a, Asg b) {
         return asg_zero(paper);
     }
     vec3 z = best;
-    float phi_z = best_phi;
     for (int k = 0; k < 16; k++) {
         float sa = max(dot(z, za), 1e-9);
         float sb = max(dot(z, zb), 1e-9);
         TangentEigen h = product_laplace_hessian(a, b, z);
         float g1 = 2.0 * product_form(a, b, h.x, z) - dot(h.x, za) / sa - dot(h.x, zb) / sb;
         float g2 = 2.0 * product_form(a, b, h.y, z) - dot(h.y, za) / sa - dot(h.y, zb) / sb;
-        if (!descend(a, b, true, z, phi_z, h, g1, g2)) {
+        if (!descend(a, b, true, z, h, g1, g2)) {
             break;
         }
     }

@@ -1,7 +1,9 @@
 //! `asg`: the command-line tool of the `asg` crate (Anisotropic Spherical Gaussians).
 //!
 //! - `asg eval`: the JSON Lines interface to every operator (DESIGN.md, "The `asg eval` interface");
-//! - `asg` with no subcommand: the main job ([`main_job`]).
+//! - `asg render`: render a scene by the ASG method (GPU and CPU) against ground truth;
+//! - `asg sky`: write the built-in environment as EXR;
+//! - `asg` with no subcommand: the main job ([`main_job`]), `asg render` on the built-in scene.
 
 #![warn(missing_docs)]
 
@@ -27,21 +29,26 @@ enum Command {
     /// Answer JSON Lines requests on stdin (eval, integral, product, convolve, inner, ...), one
     /// JSON line per request on stdout.
     Eval(cli::eval::EvalArgs),
+    /// Render a scene (default: three anisotropic spheres under the built-in sky) by the ASG
+    /// method on the Vulkan device and the CPU, against a ground-truth render; write EXR and PNG
+    /// images and print a table of error and time.
+    Render(cli::render::RenderArgs),
+    /// Write the built-in environment (sky, sun, bright regions) as a lat-long EXR file.
+    Sky {
+        /// Output file (.exr); a .png preview is written beside it.
+        #[arg(default_value = "sky.exr")]
+        path: std::path::PathBuf,
+        /// Height in texels (width = 2 × height).
+        #[arg(long, default_value_t = 256)]
+        height: usize,
+    },
 }
 
-/// The main job of `cargo run --release` with no arguments.
-///
-/// For now it points at `asg eval` and the example requests; the rendering issue replaces it with
-/// the default scene's render.
+/// The main job of `cargo run --release` with no arguments: `asg render` on the built-in
+/// default scene (the supplemental's Fig. 4 Ashikhmin–Shirley spheres under the built-in sky),
+/// with and without the warp's cross term, images into `out/`, and the table of error and time.
 fn main_job() -> anyhow::Result<ExitCode> {
-    println!(
-        "asg {}: Anisotropic Spherical Gaussians (Xu et al. 2013)\n\n\
-         Evaluate every operator through JSON Lines on stdin:\n  \
-         asg eval < examples/requests.jsonl\n  \
-         cargo run --release -- eval < examples/requests.jsonl\n\n\
-         `asg eval --help` lists every op and method; `asg --help` lists the subcommands.",
-        env!("CARGO_PKG_VERSION")
-    );
+    cli::render::run(&cli::render::RenderArgs::default())?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -49,6 +56,14 @@ fn main_job() -> anyhow::Result<ExitCode> {
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         None => main_job(),
+        Some(Command::Render(args)) => {
+            cli::render::run(&args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Sky { path, height }) => {
+            cli::render::write_sky(&path, height)?;
+            Ok(ExitCode::SUCCESS)
+        }
         Some(Command::Eval(args)) => {
             if let Err(why) = args.mode() {
                 let mut cmd = Cli::command();

@@ -7,6 +7,7 @@ use std::process::{Command, Stdio};
 use anyhow::{anyhow, ensure, Context, Result};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
+use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Frame, Vec3};
 use serde_json::{json, Value};
 
@@ -131,17 +132,30 @@ fn expect_keys(req: &Value, answer: &Value) -> Result<()> {
         "id not echoed: {req} -> {answer}"
     );
     ensure!(answer.get("error").is_none(), "{req} -> {answer}");
-    match req["op"].as_str() {
-        Some("product" | "convolve") => {
-            let g = &answer["asg"];
-            for k in ["x", "y", "z"] {
-                ensure!(g[k].as_array().map(Vec::len) == Some(3), "{k} in {answer}");
-            }
-            for k in ["lambda", "mu", "c", "log_c"] {
-                ensure!(g[k].is_number(), "{k} in {answer}");
-            }
-            lib_asg(g).with_context(|| format!("answer is not a valid ASG: {answer}"))?;
+    let lobe = |g: &Value| -> Result<()> {
+        for k in ["x", "y", "z"] {
+            ensure!(g[k].as_array().map(Vec::len) == Some(3), "{k} in {answer}");
         }
+        for k in ["lambda", "mu", "c"] {
+            ensure!(g[k].is_number(), "{k} in {answer}");
+        }
+        // log_c is null only for the zero lobe (a back-facing warp).
+        ensure!(
+            g["log_c"].is_number() || (g["log_c"].is_null() && g["c"] == json!(0.0)),
+            "log_c in {answer}"
+        );
+        lib_asg(g).with_context(|| format!("answer is not a valid ASG: {answer}"))?;
+        Ok(())
+    };
+    match (req["op"].as_str(), req["model"].as_str()) {
+        (Some("ndf"), Some("ggx")) => {
+            let gs = answer["asgs"].as_array().context("no \"asgs\"")?;
+            ensure!(!gs.is_empty(), "{answer}");
+            for g in gs {
+                lobe(g)?;
+            }
+        }
+        (Some("product" | "convolve" | "ndf" | "warp"), _) => lobe(&answer["asg"])?,
         _ => {
             ensure!(value(answer)?.is_finite(), "{answer}");
         }
@@ -327,13 +341,15 @@ fn bad_lines_are_answered_with_errors_that_name_the_field_and_the_stream_goes_on
         ("[1, 2, 3]".into(), vec!["object"]),
         (
             json!({"op": "ndf", "model": "ashikhmin-shirley"}).to_string(),
-            vec!["ndf", "not implemented"],
+            vec!["missing", "\"nu\""],
         ),
         (
             json!({"op": "warp", "o": [0, 0, 1]}).to_string(),
-            vec!["warp", "not implemented"],
+            vec!["missing", "\"ndf\""],
         ),
     ];
+    let mut bad = bad;
+    bad.extend(bad_shading_lines());
     let good = json!({"op": "integral", "asg": a}).to_string();
     let mut input = String::new();
     for (line, _) in &bad {
@@ -357,6 +373,62 @@ fn bad_lines_are_answered_with_errors_that_name_the_field_and_the_stream_goes_on
     }
     ensure!(code == 1, "exit code {code} after bad lines");
     Ok(())
+}
+
+/// Bad `ndf` and `warp` lines and the words their errors must contain (the field, the value).
+fn bad_shading_lines() -> Vec<(String, Vec<&'static str>)> {
+    let t = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let as_ndf = |nu: f64, nv: f64| {
+        json!({"op": "ndf", "model": "ashikhmin-shirley", "nu": nu, "nv": nv,
+               "t": t[0], "b": t[1], "n": t[2]})
+    };
+    let mut no_nv = as_ndf(10.0, 10.0);
+    let mut non_orthogonal = as_ndf(10.0, 10.0);
+    let mut non_unit_n = as_ndf(10.0, 10.0);
+    let mut phong = as_ndf(10.0, 10.0);
+    let mut wrong_params = as_ndf(10.0, 10.0);
+    if let Some(m) = no_nv.as_object_mut() {
+        m.remove("nv");
+    }
+    non_orthogonal["b"] = json!([0.6, 0.8, 0.0]);
+    non_unit_n["n"] = json!([0.0, 0.0, 2.0]);
+    phong["model"] = json!("phong");
+    wrong_params["ax"] = json!(0.1);
+    let rough = |model: &str, ax: f64| json!({"op": "ndf", "model": model, "ax": ax, "ay": 0.2, "t": t[0], "b": t[1], "n": t[2]});
+    let warp = |o: [f64; 3]| json!({"op": "warp", "ndf": lobe_a(), "o": o});
+    let mut magic = warp([0.0, 0.0, 1.0]);
+    magic["method"] = json!("magic");
+    vec![
+        (as_ndf(-3.0, 10.0).to_string(), vec!["\"nu\"", "-3"]),
+        (as_ndf(10.0, -0.5).to_string(), vec!["\"nv\"", "-0.5"]),
+        (no_nv.to_string(), vec!["missing", "\"nv\""]),
+        (
+            non_orthogonal.to_string(),
+            vec!["\"t\"", "\"b\"", "orthogonal"],
+        ),
+        (non_unit_n.to_string(), vec!["\"n\"", "length"]),
+        (
+            phong.to_string(),
+            vec!["model", "phong", "ashikhmin-shirley", "ggx"],
+        ),
+        (wrong_params.to_string(), vec!["unknown field", "\"ax\""]),
+        (rough("ggx", 1.5).to_string(), vec!["\"ax\"", "1.5", "<= 1"]),
+        (rough("beckmann", 0.0).to_string(), vec!["\"ax\"", "> 0"]),
+        (warp([0.0, 0.0, 1.1]).to_string(), vec!["\"o\"", "length"]),
+        (warp([0.0, 0.0, 0.0]).to_string(), vec!["\"o\"", "length"]),
+        (
+            magic.to_string(),
+            vec!["method", "magic", "full", "no-cross"],
+        ),
+        (
+            json!({"op": "warp", "ndf": lobe_a()}).to_string(),
+            vec!["missing", "\"o\""],
+        ),
+        (
+            json!({"op": "ndf", "nu": 1, "nv": 1, "t": t[0], "b": t[1], "n": t[2]}).to_string(),
+            vec!["missing", "\"model\""],
+        ),
+    ]
 }
 
 #[test]
@@ -424,6 +496,425 @@ fn f32_precision_answers_close_to_f64() -> Result<()> {
             && error(&answers[0])?.contains("asg.lambda")
             && error(&answers[0])?.contains("f32")
     );
+    Ok(())
+}
+
+/// Rotation of `v` about `axis` by `angle` (Rodrigues).
+fn rotate(v: Vec3<f64>, axis: Vec3<f64>, angle: f64) -> Vec3<f64> {
+    let k = axis.normalize();
+    let (s, c) = angle.sin_cos();
+    v * c + k.cross(v) * s + k * (k.dot(v) * (1.0 - c))
+}
+
+/// A right-handed tangent frame `[t, b, n]` tilted away from the coordinate axes, so that no
+/// component is trivially 0 or 1.
+fn tilted_frame() -> [Vec3<f64>; 3] {
+    let axis = Vec3::new(1.0, 2.0, 3.0);
+    [
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.0, 1.0, 0.0),
+        Vec3::new(0.0, 0.0, 1.0),
+    ]
+    .map(|v| rotate(v, axis, 0.7))
+}
+
+fn vec_of(v: &Value) -> Result<Vec3<f64>> {
+    let a = v.as_array().with_context(|| format!("not an array: {v}"))?;
+    ensure!(a.len() == 3, "not 3 components: {v}");
+    let c = |i: usize| a[i].as_f64().with_context(|| format!("not a number: {v}"));
+    Ok(Vec3::new(c(0)?, c(1)?, c(2)?))
+}
+
+fn num(v: &Value, key: &str) -> Result<f64> {
+    v[key]
+        .as_f64()
+        .with_context(|| format!("no number \"{key}\" in {v}"))
+}
+
+/// Whether `got` is `want` within `tol` in every component.
+fn near_vec(got: Vec3<f64>, want: Vec3<f64>, tol: f64) -> bool {
+    (got - want).length() <= tol
+}
+
+/// The bandwidth of an answered lobe along the tangent direction `d`: `lambda` if its x axis is
+/// (anti)parallel to `d`, `mu` if its y axis is.
+fn bandwidth_along(lobe: &Value, d: Vec3<f64>, tol: f64) -> Result<f64> {
+    let (x, y) = (vec_of(&lobe["x"])?, vec_of(&lobe["y"])?);
+    if (x.dot(d).abs() - 1.0).abs() <= tol {
+        num(lobe, "lambda")
+    } else if (y.dot(d).abs() - 1.0).abs() <= tol {
+        num(lobe, "mu")
+    } else {
+        Err(anyhow!("no axis of {lobe} is along {d:?}"))
+    }
+}
+
+fn frame_json(f: &[Vec3<f64>; 3]) -> (Value, Value, Value) {
+    (
+        json!(f[0].to_array()),
+        json!(f[1].to_array()),
+        json!(f[2].to_array()),
+    )
+}
+
+/// An NDF lobe as request JSON on the frame `[t, b, n]`.
+fn ndf_lobe(f: &[Vec3<f64>; 3], lambda: f64, mu: f64, c: f64) -> Value {
+    let (x, y, z) = frame_json(f);
+    json!({"x": x, "y": y, "z": z, "lambda": lambda, "mu": mu, "c": c})
+}
+
+/// The view at `theta` from `n`, in the plane of `t` and `n`.
+fn view(f: &[Vec3<f64>; 3], theta: f64) -> Vec3<f64> {
+    f[0] * theta.sin() + f[2] * theta.cos()
+}
+
+/// Checks `ndf` answers against the formulas of ASG-REFERENCE 6.1, written out here
+/// independently of the library: Ashikhmin-Shirley `(nu, nv)` is the lobe on `[t, b, n]` with
+/// bandwidths `[nu/2, nv/2]` and `c = sqrt((nu+1)(nv+1))/(2 pi)`; a left-handed `[t, -b, n]` is
+/// kept as given.
+#[test]
+fn ndf_ashikhmin_shirley_is_the_tangent_frame_with_half_exponents_and_its_normalisation(
+) -> Result<()> {
+    let f = tilted_frame();
+    let left = [f[0], -f[1], f[2]];
+    let cases = [
+        (100.0, 10.0, f),
+        (10.0, 100.0, f),
+        (0.0, 0.0, f),
+        (20000.0, 800.0, f),
+        (88.9, 900.0, left),
+    ];
+    let reqs: Vec<Value> = cases
+        .iter()
+        .map(|(nu, nv, fr)| {
+            let (t, b, n) = frame_json(fr);
+            json!({"op": "ndf", "model": "ashikhmin-shirley", "nu": nu, "nv": nv,
+                   "t": t, "b": b, "n": n})
+        })
+        .collect();
+    let (answers, code) = eval(&lines(&reqs))?;
+    ensure!(code == 0 && answers.len() == cases.len(), "{answers:?}");
+    for ((nu, nv, fr), a) in cases.iter().zip(&answers) {
+        let g = &a["asg"];
+        for (k, want) in ["x", "y", "z"].iter().zip(fr) {
+            ensure!(near_vec(vec_of(&g[k])?, *want, 1e-12), "{k} of {a}");
+        }
+        ensure!(close(num(g, "lambda")?, nu / 2.0, 1e-12), "{a}");
+        ensure!(close(num(g, "mu")?, nv / 2.0, 1e-12), "{a}");
+        let c = ((nu + 1.0) * (nv + 1.0)).sqrt() / (2.0 * std::f64::consts::PI);
+        ensure!(close(num(g, "c")?, c, 1e-12), "c of {a}: want {c}");
+        ensure!((num(g, "log_c")? - c.ln()).abs() < 1e-12, "log_c of {a}");
+    }
+    Ok(())
+}
+
+/// The extension models: Beckmann `(ax, ay)` is one lobe `[1/ax^2, 1/ay^2]`,
+/// `c = 1/(pi ax ay)`; GGX is answered as `"asgs"`, several lobes on the same frame whose sum at
+/// the normal is GGX's peak `1/(pi ax ay)` to the fit's 1.2 % (the 3-lobe weights sum to 0.989).
+#[test]
+fn ndf_beckmann_is_one_lobe_and_ggx_a_sum_of_lobes_keeping_the_peak() -> Result<()> {
+    let f = tilted_frame();
+    let (t, b, n) = frame_json(&f);
+    let (ax, ay) = (0.1, 0.3);
+    let reqs = [
+        json!({"op": "ndf", "model": "beckmann", "ax": ax, "ay": ay, "t": t, "b": b, "n": n}),
+        json!({"op": "ndf", "model": "ggx", "ax": ax, "ay": ay, "t": t, "b": b, "n": n}),
+    ];
+    let (answers, code) = eval(&lines(&reqs))?;
+    ensure!(code == 0 && answers.len() == 2, "{answers:?}");
+    let peak = 1.0 / (std::f64::consts::PI * ax * ay);
+    let g = &answers[0]["asg"];
+    ensure!(close(num(g, "lambda")?, 1.0 / (ax * ax), 1e-12), "{g}");
+    ensure!(close(num(g, "mu")?, 1.0 / (ay * ay), 1e-12), "{g}");
+    ensure!(close(num(g, "c")?, peak, 1e-12), "{g}");
+    ensure!(
+        answers[1].get("asg").is_none(),
+        "ggx answers \"asgs\": {}",
+        answers[1]
+    );
+    let lobes = answers[1]["asgs"]
+        .as_array()
+        .with_context(|| format!("no \"asgs\" in {}", answers[1]))?;
+    ensure!(lobes.len() >= 2, "{}", answers[1]);
+    let mut sum = 0.0;
+    for g in lobes {
+        for (k, want) in ["x", "y", "z"].iter().zip(&f) {
+            ensure!(near_vec(vec_of(&g[k])?, *want, 1e-12), "{k} of {g}");
+        }
+        // Narrower along t (ax < ay).
+        ensure!(num(g, "lambda")? >= num(g, "mu")?, "{g}");
+        lib_asg(g)?;
+        sum += num(g, "c")?;
+    }
+    ensure!(close(sum, peak, 0.02), "sum of c {sum} vs GGX peak {peak}");
+    Ok(())
+}
+
+/// At normal view (`o = n`) the warp is the isotropic-Jacobian case. By hand from supplemental
+/// Eq. 9-11 with `x' = t`, so `a = 1`, `b = 0`, and `o.n = 1`: `A = lambda/4`, `B = 0`,
+/// `C = mu/4`: the lobe keeps its axes, its bandwidths are quartered, its amplitude kept. Both
+/// methods agree there (B = 0 anyway), for either order of the bandwidths.
+#[test]
+fn warp_at_normal_view_quarters_the_bandwidths() -> Result<()> {
+    let f = tilted_frame();
+    let mut reqs = Vec::new();
+    for (lambda, mu) in [(40.0, 10.0), (4.0, 40.0)] {
+        for m in WarpMethod::ALL {
+            reqs.push(json!({"op": "warp", "method": m.name(),
+                             "ndf": ndf_lobe(&f, lambda, mu, 1.5), "o": f[2].to_array()}));
+        }
+    }
+    let (answers, code) = eval(&lines(&reqs))?;
+    ensure!(code == 0 && answers.len() == reqs.len(), "{answers:?}");
+    for (req, a) in reqs.iter().zip(&answers) {
+        let g = &a["asg"];
+        let (lambda, mu) = (num(&req["ndf"], "lambda")?, num(&req["ndf"], "mu")?);
+        ensure!(near_vec(vec_of(&g["z"])?, f[2], 1e-9), "{req} -> {a}");
+        ensure!(
+            close(bandwidth_along(g, f[0], 1e-9)?, lambda / 4.0, 1e-9),
+            "{a}"
+        );
+        ensure!(
+            close(bandwidth_along(g, f[1], 1e-9)?, mu / 4.0, 1e-9),
+            "{a}"
+        );
+        ensure!(close(num(g, "c")?, 1.5, 1e-12), "{a}");
+    }
+    Ok(())
+}
+
+/// A 60-degree view in the plane of `t` and `n`: the warped lobe's axis is the mirror direction
+/// `2(o.n)n - o`. With the NDF's axes in and across the incidence plane, `x' = b`, `a = 0`,
+/// `b = 1`, so Eq. 9-11 give `mu/(4 cos^2 60) = mu` along `b` and `lambda/4` across, and both
+/// methods agree. A back-facing view (120 degrees) gives the zero lobe: c = 0, log_c null.
+#[test]
+fn warp_at_60_degrees_centres_the_lobe_on_the_mirror_direction() -> Result<()> {
+    let f = tilted_frame();
+    let (lambda, mu) = (40.0, 4.0);
+    let theta = 60f64.to_radians();
+    let o = view(&f, theta);
+    let mut reqs: Vec<Value> = WarpMethod::ALL
+        .iter()
+        .map(|m| {
+            json!({"op": "warp", "method": m.name(), "ndf": ndf_lobe(&f, lambda, mu, 0.8),
+                   "o": o.to_array()})
+        })
+        .collect();
+    reqs.push(json!({"op": "warp", "ndf": ndf_lobe(&f, lambda, mu, 0.8),
+                     "o": view(&f, 120f64.to_radians()).to_array()}));
+    let (answers, code) = eval(&lines(&reqs))?;
+    ensure!(code == 0 && answers.len() == 3, "{answers:?}");
+    let mirror = f[2] * (2.0 * o.dot(f[2])) - o;
+    for a in &answers[..2] {
+        let g = &a["asg"];
+        ensure!(
+            near_vec(vec_of(&g["z"])?, mirror, 1e-9),
+            "axis of {a}, want {mirror:?}"
+        );
+        let cos2 = theta.cos().powi(2);
+        ensure!(
+            close(bandwidth_along(g, f[1], 1e-9)?, mu / (4.0 * cos2), 1e-9),
+            "{a}"
+        );
+        let across = num(g, "lambda")? + num(g, "mu")? - bandwidth_along(g, f[1], 1e-9)?;
+        ensure!(close(across, lambda / 4.0, 1e-9), "{a}");
+        ensure!(close(num(g, "c")?, 0.8, 1e-12), "{a}");
+    }
+    let zero = &answers[2]["asg"];
+    ensure!(
+        zero["c"].as_f64() == Some(0.0) && zero["log_c"].is_null(),
+        "back-facing: {zero}"
+    );
+    lib_asg(zero).context("the zero lobe is a valid ASG")?;
+    Ok(())
+}
+
+/// The NDF frame rotated 30 degrees about `n` against the 60-degree incidence plane: `x' = b0`
+/// (the unrotated `b`), `a = t.x' = sin 30`, `b = b.x' = cos 30`, `d = cos 60`. By hand,
+/// `A = (lambda a^2 + mu b^2)/(4 d^2)`, `B = (mu - lambda) a b/(4 d)`, `C = (mu a^2 + lambda b^2)/4`.
+/// `no-cross` drops B: bandwidths A along `x'` and C across. `full` keeps it: its bandwidths are
+/// the eigenvalues of [[A, B], [B, C]], i.e. sum A + C and product AC - B^2 — a different lobe.
+#[test]
+fn warp_no_cross_and_full_differ_for_a_frame_rotated_against_the_incidence_plane() -> Result<()> {
+    let f = tilted_frame();
+    let rot = 30f64.to_radians();
+    let r = [rotate(f[0], f[2], rot), rotate(f[1], f[2], rot), f[2]];
+    let (lambda, mu) = (40.0, 4.0);
+    let theta = 60f64.to_radians();
+    let o = view(&f, theta);
+    let reqs: Vec<Value> = ["full", "no-cross"]
+        .iter()
+        .map(|m| {
+            json!({"op": "warp", "method": m, "ndf": ndf_lobe(&r, lambda, mu, 1.0),
+                   "o": o.to_array()})
+        })
+        .collect();
+    let (answers, code) = eval(&lines(&reqs))?;
+    ensure!(code == 0 && answers.len() == 2, "{answers:?}");
+    let (a, b, d) = (rot.sin(), rot.cos(), theta.cos());
+    let big_a = (lambda * a * a + mu * b * b) / (4.0 * d * d);
+    let big_b = (mu - lambda) * a * b / (4.0 * d);
+    let big_c = (mu * a * a + lambda * b * b) / 4.0;
+    let mirror = f[2] * (2.0 * o.dot(f[2])) - o;
+    let (full, no_cross) = (&answers[0]["asg"], &answers[1]["asg"]);
+    for g in [full, no_cross] {
+        ensure!(near_vec(vec_of(&g["z"])?, mirror, 1e-9), "axis of {g}");
+    }
+    ensure!(
+        close(bandwidth_along(no_cross, f[1], 1e-9)?, big_a, 1e-9),
+        "{no_cross}"
+    );
+    let (l, m) = (num(no_cross, "lambda")?, num(no_cross, "mu")?);
+    ensure!(close(l + m - big_a, big_c, 1e-9), "{no_cross}");
+    let (l, m) = (num(full, "lambda")?, num(full, "mu")?);
+    ensure!(close(l + m, big_a + big_c, 1e-9), "{full}");
+    ensure!(close(l * m, big_a * big_c - big_b * big_b, 1e-9), "{full}");
+    // A clear difference, not rounding: the largest bandwidths differ by > 10 %.
+    let nc_max = num(no_cross, "lambda")?.max(num(no_cross, "mu")?);
+    ensure!(
+        (l.max(m) - nc_max).abs() > 0.1 * nc_max,
+        "{full} vs {no_cross}"
+    );
+    Ok(())
+}
+
+/// One request per NDF model and warp method (and the normal-view and back-facing warps), with
+/// ids.
+fn shading_requests() -> Vec<Value> {
+    let f = tilted_frame();
+    let r = [rotate(f[0], f[2], 0.5), rotate(f[1], f[2], 0.5), f[2]];
+    let (t, b, n) = frame_json(&f);
+    let o = view(&f, 1.0);
+    let mut reqs = vec![
+        json!({"op": "ndf", "model": "ashikhmin-shirley", "nu": 100, "nv": 10,
+               "t": t, "b": b, "n": n}),
+        json!({"op": "ndf", "model": "beckmann", "ax": 0.1, "ay": 0.3, "t": t, "b": b, "n": n}),
+        json!({"op": "ndf", "model": "ggx", "ax": 0.2, "ay": 0.05, "t": t, "b": b, "n": n}),
+        json!({"op": "warp", "ndf": ndf_lobe(&r, 50.0, 5.0, 1.3), "o": o.to_array()}),
+        json!({"op": "warp", "ndf": ndf_lobe(&f, 30.0, 300.0, 0.2), "o": f[2].to_array()}),
+        json!({"op": "warp", "ndf": ndf_lobe(&r, 50.0, 5.0, 1.3), "o": (-f[2]).to_array()}),
+    ];
+    for m in WarpMethod::ALL {
+        reqs.push(json!({"op": "warp", "method": m.name(),
+                         "ndf": ndf_lobe(&r, 200.0, 20.0, 2.0), "o": view(&f, 1.3).to_array()}));
+    }
+    for (i, r) in reqs.iter_mut().enumerate() {
+        r["id"] = json!(format!("shading-{i}"));
+    }
+    reqs
+}
+
+/// All lobes of an answer (`"asg"` or the `"asgs"` list).
+fn answer_lobes(a: &Value) -> Result<Vec<&Value>> {
+    match (a.get("asg"), a.get("asgs").and_then(Value::as_array)) {
+        (Some(g), None) => Ok(vec![g]),
+        (None, Some(gs)) => Ok(gs.iter().collect()),
+        _ => Err(anyhow!("no \"asg\" or \"asgs\" in {a}")),
+    }
+}
+
+/// `--precision f32` answers `ndf` and `warp` close to f64: bandwidths within 1e-5 relative,
+/// log c and the axes within 1e-5 absolute (single roundings of a few f32 operations); the zero
+/// lobe stays the zero lobe.
+#[test]
+fn ndf_and_warp_in_f32_answer_close_to_f64() -> Result<()> {
+    let reqs = shading_requests();
+    let input = lines(&reqs);
+    let (f64s, c64) = run(&["eval", "--precision", "f64"], &input)?;
+    let (f32s, c32) = run(&["eval", "--precision", "f32"], &input)?;
+    ensure!(c64 == 0 && c32 == 0, "{f64s:?}\n{f32s:?}");
+    ensure!(f32s.len() == reqs.len() && f64s.len() == reqs.len());
+    for ((req, a32), a64) in reqs.iter().zip(&f32s).zip(&f64s) {
+        expect_keys(req, a32)?;
+        let (l32, l64) = (answer_lobes(a32)?, answer_lobes(a64)?);
+        ensure!(l32.len() == l64.len(), "{a32} vs {a64}");
+        for (g32, g64) in l32.iter().zip(&l64) {
+            for k in ["lambda", "mu"] {
+                let (x, y) = (num(g32, k)?, num(g64, k)?);
+                ensure!(
+                    (x - y).abs() <= 1e-5 * y.abs() + 1e-6,
+                    "{k}: {a32} vs {a64}"
+                );
+            }
+            match (g32["log_c"].as_f64(), g64["log_c"].as_f64()) {
+                (Some(x), Some(y)) => ensure!((x - y).abs() <= 1e-5, "log_c: {a32} vs {a64}"),
+                (None, None) => ensure!(g32["log_c"].is_null() && g32["c"] == json!(0.0)),
+                _ => return Err(anyhow!("zero lobe in one precision only: {a32} vs {a64}")),
+            }
+            if g64["c"] != json!(0.0) {
+                for k in ["x", "y", "z"] {
+                    ensure!(
+                        near_vec(vec_of(&g32[k])?, vec_of(&g64[k])?, 1e-5),
+                        "{k}: {a32} vs {a64}"
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `--backend gpu` has no kernel for `ndf` and `warp` yet: their lines get an error saying so
+/// (and pointing at the CPU backend), whether or not a device exists — they never need one, so
+/// no Vulkan context is made for them — while the other lines are answered as before (here,
+/// without a device, with what to install).
+#[test]
+fn gpu_backend_answers_ndf_and_warp_with_a_no_kernel_error() -> Result<()> {
+    let shading = shading_requests();
+    let mut reqs = shading.clone();
+    reqs.insert(
+        2,
+        json!({"id": "eval", "op": "eval", "asg": lobe_a(), "v": [0.0, 0.0, 1.0]}),
+    );
+    let env = [
+        ("ASG_DEVICE", "no-such-device-anywhere"),
+        ("ASG_VALIDATION", "0"),
+    ];
+    let hint = "apt-get install mesa-vulkan-drivers libvulkan1";
+    let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &lines(&reqs), &env)?;
+    ensure!(answers.len() == reqs.len() && code == 1, "{answers:?}");
+    ensure!(!stderr.contains("panicked"), "{stderr}");
+    for (req, a) in reqs.iter().zip(&answers) {
+        ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
+        let why = error(a)?;
+        match req["op"].as_str() {
+            Some(op @ ("ndf" | "warp")) => ensure!(
+                why.contains(&format!("no GPU kernel for op {op}"))
+                    && why.contains("--backend cpu")
+                    && !why.contains(hint),
+                "{req} -> {a}"
+            ),
+            _ => ensure!(why.contains(hint), "{req} -> {a}"),
+        }
+    }
+    Ok(())
+}
+
+/// With a device: the `ndf` and `warp` lines of a mixed stream get the no-kernel error, the
+/// other ops are answered in full, in order, without validation messages.
+#[test]
+fn gpu_backend_with_a_device_answers_the_rest_around_ndf_and_warp() -> Result<()> {
+    if !gpu_available("gpu_backend_with_a_device_answers_the_rest_around_ndf_and_warp")? {
+        return Ok(());
+    }
+    let mut reqs = Vec::new();
+    for (s, o) in shading_requests().into_iter().zip(every_request()) {
+        reqs.push(s);
+        reqs.push(o);
+    }
+    let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &lines(&reqs), &[])?;
+    ensure!(answers.len() == reqs.len() && code == 1, "{answers:?}");
+    for (req, a) in reqs.iter().zip(&answers) {
+        ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
+        match req["op"].as_str() {
+            Some(op @ ("ndf" | "warp")) => ensure!(
+                error(a)?.contains(&format!("no GPU kernel for op {op}")),
+                "{req} -> {a}"
+            ),
+            _ => expect_keys(req, a)?,
+        }
+    }
+    ensure_no_validation_messages(&stderr)?;
     Ok(())
 }
 
@@ -757,6 +1248,28 @@ fn the_example_file_is_answered_line_by_line() -> Result<()> {
             m.name()
         );
     }
+    for m in WarpMethod::ALL {
+        ensure!(
+            text.contains(&format!("\"method\":\"{}\"", m.name())),
+            "example lacks warp method {}",
+            m.name()
+        );
+    }
+    for model in ["ashikhmin-shirley", "beckmann", "ggx"] {
+        ensure!(
+            text.contains(&format!("\"model\":\"{model}\"")),
+            "example lacks {model}"
+        );
+    }
+    for (a, text_line) in answers
+        .iter()
+        .zip(text.lines().filter(|l| !l.trim().is_empty()))
+    {
+        if text_line.contains("\"op\":\"ndf\"") || text_line.contains("\"op\":\"warp\"") {
+            let bad = text_line.contains("\"id\":\"bad");
+            ensure!(bad == a.get("error").is_some(), "{text_line} -> {a}");
+        }
+    }
     Ok(())
 }
 
@@ -779,6 +1292,7 @@ fn help_lists_every_op_and_method() -> Result<()> {
         .map(IntegralMethod::name)
         .into_iter()
         .chain(ProductMethod::ALL.map(ProductMethod::name))
+        .chain(WarpMethod::ALL.map(WarpMethod::name))
     {
         ensure!(
             help.lines()
@@ -787,16 +1301,31 @@ fn help_lists_every_op_and_method() -> Result<()> {
         );
     }
     ensure!(help.contains("log_c"));
+    for word in [
+        "ashikhmin-shirley",
+        "beckmann",
+        "ggx",
+        "\"asgs\"",
+        "zero lobe",
+        "no kernel for ndf and warp",
+    ] {
+        ensure!(help.contains(word), "help lacks {word}");
+    }
     Ok(())
 }
 
+/// `asg --help` lists the `eval` subcommand. (With no subcommand `asg` runs the main job, the
+/// default scene's render: not a test of this file.)
 #[test]
-fn no_subcommand_points_at_asg_eval() -> Result<()> {
-    let out = Command::new(env!("CARGO_BIN_EXE_asg")).output()?;
+fn top_level_help_lists_asg_eval() -> Result<()> {
+    let out = Command::new(env!("CARGO_BIN_EXE_asg"))
+        .arg("--help")
+        .output()?;
     ensure!(out.status.success());
     let text = String::from_utf8(out.stdout)?;
     ensure!(
-        text.contains("asg eval") && text.contains("examples/requests.jsonl"),
+        text.lines()
+            .any(|l| l.trim_start().starts_with("eval ") && l.contains("JSON")),
         "{text}"
     );
     Ok(())

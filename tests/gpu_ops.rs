@@ -110,15 +110,149 @@ fn well_conditioned_paper(a: &Asg<f64>, b: &Asg<f64>) -> bool {
     ev[1] - ev[2] > 1e-4 * ev[0]
 }
 
-/// True where a product is well defined in f32 (the rule of tests/stiff.rs): a non-zero f64
-/// product whose geometric factor `e^{log c' − log c_a − log c_b}` is above e^-80 (f32 range),
-/// and for the paper method a well-conditioned eigenproblem.
-fn product_defined(a: &Asg<f64>, b: &Asg<f64>, p: &Asg<f64>, m: ProductMethod) -> bool {
-    !p.is_zero()
-        && !a.is_zero()
-        && !b.is_zero()
-        && p.log_c() - a.log_c() - b.log_c() >= -80.0
-        && (m == ProductMethod::Laplace || well_conditioned_paper(a, b))
+/// Why a pair is left out of a product comparison (each reason counted and printed).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Skip {
+    /// The geometric factor `e^{log c' − log c_a − log c_b}` (f64) below e^-80 (the rule of
+    /// tests/stiff.rs): the factors barely overlap, `Φ` at the peak is large and so is the f32
+    /// rounding of `log c'` (`ε Σ|terms|` of `vᵀMv`); also where the f64 product is zero.
+    Tiny,
+    /// Paper method: the smallest eigenvalue gap of `M` below 1e-4 ‖M‖ (tests/stiff.rs): the
+    /// paper's axis is not defined to f32 rounding.
+    IllConditioned,
+    /// [`grazing`].
+    Grazing,
+    /// [`bimodal`].
+    Bimodal,
+}
+
+/// Grazing: the product axis `z'` (f64) within `GRAZING_*` of a factor's hemisphere boundary,
+/// `min(z'·z_a, z'·z_b) < t`. Laplace: the peak curvature has the term `1/(z'·z_k)²` (≥ 1e4 below
+/// t = 1e-2), so position and curvature hang on the f32 rounding of `z'·z_k`; measured, the f32
+/// CPU twin itself is then off by up to 3e-2 ([`lobe_deviation`]), the device by up to 4e-2 (and
+/// within 2e-3 + 2 × the CPU's deviation above t). Paper: the frozen `ln(z'·z_k)` only, harmless
+/// down to t = 1e-4.
+const GRAZING_LAPLACE: f64 = 1e-2;
+const GRAZING_PAPER: f64 = 1e-4;
+
+fn grazing(a: &Asg<f64>, b: &Asg<f64>, p: &Asg<f64>, m: ProductMethod) -> bool {
+    let z = p.frame().z();
+    let t = match m {
+        ProductMethod::Laplace => GRAZING_LAPLACE,
+        ProductMethod::Paper => GRAZING_PAPER,
+    };
+    z.dot(a.frame().z()).min(z.dot(b.frame().z())) < t
+}
+
+/// Bimodal (Laplace only): the true product `a(v) b(v)` has a second local maximum, more than
+/// three of the f64 product lobe's broad widths `1/√(2μ'+1)` away from the f64 peak `z'`, whose
+/// log value is within 1 (a factor e) of the value at `z'` (or above it: the f64 descent, too,
+/// finds a local peak). One ASG cannot be "the" product there, and which peak a descent reaches
+/// depends on rounding (f64, the f32 CPU twin and the device each pick their own). Maxima are
+/// climbed by `asg::reference::find_peak` (f64, finite differences, independent of the product
+/// code) on `ln a + ln b` from `−z'`, both signs of the paper's axis, `z_a`, `z_b`, their bisector
+/// and the axes the f32 CPU twin and the device returned (these last two find the peak each
+/// one chose, whatever it is).
+fn bimodal(a: &Asg<f64>, b: &Asg<f64>, p: &Asg<f64>, device: Vec3<f64>, cpu: Vec3<f64>) -> bool {
+    let log_f = |v: Vec3<f64>| a.log_eval(v) + b.log_eval(v);
+    let z = p.frame().z();
+    let peak = log_f(z);
+    let paper = product(a, b, ProductMethod::Paper).frame().z();
+    let (za, zb) = (a.frame().z(), b.frame().z());
+    let widest = [a.lambda(), a.mu(), b.lambda(), b.mu(), p.lambda(), p.mu()]
+        .into_iter()
+        .fold(0.0, f64::max);
+    let scale = 1.0 / (2.0 * widest + 1.0).sqrt();
+    let apart = 3.0 / (2.0 * p.mu().min(p.lambda()) + 1.0).sqrt();
+    [-z, -paper, paper, za, zb, (za + zb).normalize(), device, cpu]
+        .into_iter()
+        .filter(|s| s.is_finite())
+        .filter_map(|s| asg::reference::find_peak(log_f, &[s], scale))
+        .any(|v| (v - z).length() > apart && log_f(v) > peak - 1.0)
+}
+
+/// Classifies a pair of non-zero lobes with a non-zero f64 product (f32 inputs widened): `None`
+/// to check it.
+fn product_skip(
+    a: &Asg<f64>,
+    b: &Asg<f64>,
+    p: &Asg<f64>,
+    m: ProductMethod,
+    device: &Asg<f64>,
+    cpu: &Asg<f64>,
+) -> Option<Skip> {
+    if p.log_c() - a.log_c() - b.log_c() < -80.0 {
+        Some(Skip::Tiny)
+    } else if m == ProductMethod::Paper && !well_conditioned_paper(a, b) {
+        Some(Skip::IllConditioned)
+    } else if grazing(a, b, p, m) {
+        Some(Skip::Grazing)
+    } else if m == ProductMethod::Laplace && bimodal(a, b, p, device.frame().z(), cpu.frame().z())
+    {
+        Some(Skip::Bimodal)
+    } else {
+        None
+    }
+}
+
+/// Where the f64 product is zero (disjoint lobes) the device must give the zero lobe too, but for
+/// a lobe that is negligible ([`Skip::Tiny`] by its own geometric factor), an axis at a hemisphere
+/// boundary (min(z'·z_a, z'·z_b) < [`GRAZING_LAPLACE`], where the f32 sign test may go either
+/// way; [`Skip::Grazing`]), or (paper) an ill-conditioned eigenproblem, whose f32 axis decides
+/// the zero test. `Err` for a device lobe none of that excuses.
+fn zero_skip(
+    a: &Asg<f64>,
+    b: &Asg<f64>,
+    m: ProductMethod,
+    device: &Asg<f64>,
+) -> Result<Option<Skip>, String> {
+    let z = device.frame().z();
+    if device.is_zero() {
+        Ok(None)
+    } else if device.log_c() - a.log_c() - b.log_c() < -80.0 {
+        Ok(Some(Skip::Tiny))
+    } else if z.dot(a.frame().z()).min(z.dot(b.frame().z())) < GRAZING_LAPLACE {
+        Ok(Some(Skip::Grazing))
+    } else if m == ProductMethod::Paper && !well_conditioned_paper(a, b) {
+        Ok(Some(Skip::IllConditioned))
+    } else {
+        Err(format!("f64 product zero, device {device:?}\n a {a:?}\n b {b:?}"))
+    }
+}
+
+/// Counts of skipped pairs per reason, printed as fractions of all pairs considered.
+#[derive(Default)]
+struct Skips {
+    pairs: usize,
+    counts: [usize; 4],
+}
+
+impl Skips {
+    fn add(&mut self, s: Option<Skip>) {
+        self.pairs += 1;
+        if let Some(s) = s {
+            self.counts[s as usize] += 1;
+        }
+    }
+    fn finish(&self, what: &str) {
+        let f = |k: usize| 100.0 * self.counts[k] as f64 / self.pairs.max(1) as f64;
+        let total: usize = self.counts.iter().sum();
+        eprintln!(
+            "{what}: of {} pairs skipped {:.2} % tiny, {:.2} % ill-conditioned, {:.2} % \
+             grazing, {:.2} % bimodal ({:.2} % in all)",
+            self.pairs,
+            f(0),
+            f(1),
+            f(2),
+            f(3),
+            100.0 * total as f64 / self.pairs.max(1) as f64
+        );
+        assert!(
+            4 * total < self.pairs,
+            "{what}: skipping {total} of {} pairs is not a minority",
+            self.pairs
+        );
+    }
 }
 
 /// max over six directions within two widths of the f64 lobe's peak of
@@ -244,10 +378,42 @@ fn integral_matches_f64_twin() {
     assert_clean("integral_matches_f64_twin", &log);
 }
 
+/// The GPU lobe with λ' × 1.01: a deliberately wrong answer, which the bound must reject on most
+/// checked pairs (else it could not fail).
+fn perturbed(q: &Asg<f64>) -> Asg<f64> {
+    Asg::with_log_amplitude(*q.frame(), q.lambda() * 1.01, q.mu(), q.log_c()).unwrap()
+}
+
+/// Counts how often the bound would reject a [`perturbed`] answer.
+#[derive(Default)]
+struct Power {
+    checked: usize,
+    rejected: usize,
+}
+
+impl Power {
+    fn add(&mut self, err: f64, tol: f64) {
+        self.checked += 1;
+        self.rejected += usize::from(!(err <= tol));
+    }
+    fn finish(&self, what: &str) {
+        eprintln!(
+            "{what}: lambda' x 1.01 would fail the bound on {} of {} checked pairs",
+            self.rejected, self.checked
+        );
+        assert!(
+            2 * self.rejected > self.checked,
+            "{what}: the bound is too loose to catch a 1 % bandwidth error"
+        );
+    }
+}
+
 /// Products, both methods, 100k stiff pairs each (1 in 20 antipodal, 1 in 10 grazing, 1 in 20 at
-/// 135°, the rest 0..0.5 rad apart; log c ±69). Antipodal pairs must give the zero lobe. Where
-/// the product is well defined ([`product_defined`]), bound: [`lobe_deviation`] ≤ 2e-3 (the f32
-/// CPU product meets 1e-3 in tests/stiff.rs; the device adds its `atan`/`sin`/`cos`).
+/// 135°, the rest 0..0.5 rad apart; log c ±69). Antipodal pairs must give the zero lobe. Pairs not
+/// [`product_defined`], [`grazing`] or (Laplace) [`bimodal`] are skipped, counted per reason
+/// (< 25 % in all). Bound on the rest: [`lobe_deviation`] ≤ 2e-3 + 2 d32, with d32 the f32 CPU
+/// twin's own deviation from f64 (f32 conditioning of the pair: the device is held to 2e-3 beyond
+/// twice that). A λ' 1 % off fails this bound on most pairs (checked).
 #[test]
 fn product_matches_f64_twin() {
     let Some(ctx) = context("product_matches_f64_twin") else {
@@ -270,8 +436,12 @@ fn product_matches_f64_twin() {
             t.device_time,
             start.elapsed(),
         );
-        let mut w = Worst::new(format!("product/{} (bound 2e-3 of peak)", method.name()));
-        let mut skipped = 0;
+        let mut w = Worst::new(format!(
+            "product/{} (bound 2e-3 + 2 d32 of peak)",
+            method.name()
+        ));
+        let (mut skips, mut power) = (Skips::default(), Power::default());
+        let mut zeros = 0;
         for i in 0..n {
             let q = t.value[i].cast::<f64>();
             if anti[i] {
@@ -282,26 +452,38 @@ fn product_matches_f64_twin() {
                 continue;
             }
             let (a64, b64) = (a[i].cast::<f64>(), b[i].cast::<f64>());
-            if !product_defined(&a64, &b64, &want[i], method) {
-                skipped += 1;
+            if a64.is_zero() || b64.is_zero() {
+                assert!(q.is_zero(), "{method:?} element {i}: zero factor, product {q:?}");
+                continue;
+            }
+            if want[i].is_zero() {
+                let skip = zero_skip(&a64, &b64, method, &q)
+                    .unwrap_or_else(|e| panic!("{method:?} element {i}: {e}"));
+                skips.add(skip);
+                zeros += usize::from(skip.is_none());
+                continue;
+            }
+            let cpu32 = product(&a[i], &b[i], method).cast::<f64>();
+            let skip = product_skip(&a64, &b64, &want[i], method, &q, &cpu32);
+            skips.add(skip);
+            if skip.is_some() {
                 continue;
             }
             let d = lobe_deviation(&want[i], &q);
-            let cpu32 = product(&a[i], &b[i], method).cast::<f64>();
             let d32 = lobe_deviation(&want[i], &cpu32);
-            // The f32 CPU twin itself strays from f64 on some grazing / stiff pairs: the device is
-            // held to 2e-3 beyond twice that.
-            w.add(i, d, 2e-3 + 2.0 * d32, || {
+            let tol = 2e-3 + 2.0 * d32;
+            power.add(lobe_deviation(&want[i], &perturbed(&q)), tol);
+            w.add(i, d, tol, || {
                 format!(
                     "cpu f32 dev {d32:e}\n a {:?}\n b {:?}\n f64 {:?}\n gpu {:?}\n c32 {:?}",
                     a[i], b[i], want[i], q, cpu32
                 )
             });
         }
-        eprintln!(
-            "product/{}: {skipped} pairs not well defined in f32 (skipped)",
-            method.name()
-        );
+        let what = format!("product/{}", method.name());
+        eprintln!("{what}: {zeros} disjoint pairs zero on the device as in f64");
+        skips.finish(&what);
+        power.finish(&what);
         w.finish();
     }
     assert_clean("product_matches_f64_twin", &log);
@@ -451,6 +633,9 @@ fn inner_asg_sg_matches_f64_twin() {
     assert_clean("inner_asg_sg_matches_f64_twin", &log);
 }
 
+/// Relative bound of the ASG·ASG inner product test (beyond twice the f32 CPU twin's error).
+const INNER_REL: f64 = 2e-3;
+
 /// ASG·ASG inner products: 60k stiff pairs with (laplace, exact), 30k (paper, exact), 5k for each
 /// other integral method with laplace; log c ±40 per lobe (values within f32). Where the product
 /// is well defined ([`product_defined`]) and the f64 value is above 1e-30, bound: relative 2e-2
@@ -491,38 +676,50 @@ fn inner_asg_asg_matches_f64_twin() {
             }
             Err(e) => panic!("gpu inner asg.asg {pm:?} {im:?}: {e}"),
         };
+        // The device's product lobes, for the bimodal rule (the kernel runs the same product).
+        let lobes = ctx.product(&a, &b, pm).expect("gpu product");
         let start = std::time::Instant::now();
-        let mut w = Worst::new(format!(
-            "inner_asg_asg/{}/{} (bound 2e-2 rel)",
-            pm.name(),
-            im.name()
-        ));
-        let mut skipped = 0;
+        let what = format!("inner_asg_asg/{}/{}", pm.name(), im.name());
+        let mut w = Worst::new(format!("{what} (bound {INNER_REL:e} rel + 2 d32)"));
+        let (mut skips, mut power) = (Skips::default(), Power::default());
         for i in 0..n {
             let (a64, b64) = (a[i].cast::<f64>(), b[i].cast::<f64>());
             let p = product(&a64, &b64, pm);
-            let Ok(want) = inner_asg_asg(&a64, &b64, pm, im) else {
-                skipped += 1;
-                continue;
-            };
-            if !product_defined(&a64, &b64, &p, pm) || want < 1e-30 {
-                skipped += 1;
+            let want = inner_asg_asg(&a64, &b64, pm, im);
+            let got = f64::from(t.value[i]);
+            let q = lobes[i].cast::<f64>();
+            if a64.is_zero() || b64.is_zero() {
+                assert_eq!((want.ok(), got), (Some(0.0), 0.0), "{what} element {i}");
                 continue;
             }
-            let got = f64::from(t.value[i]);
+            if p.is_zero() {
+                assert_eq!(want.ok(), Some(0.0), "{what} element {i}");
+                let skip = zero_skip(&a64, &b64, pm, &q)
+                    .unwrap_or_else(|e| panic!("{what} element {i}: {e}"));
+                assert!(skip.is_some() || got == 0.0, "{what} element {i}: {got:e} for 0");
+                skips.add(skip);
+                continue;
+            }
+            let want = want.expect("f64 inner product of a non-zero product");
+            let cpu32 = product(&a[i], &b[i], pm).cast::<f64>();
+            let skip = product_skip(&a64, &b64, &p, pm, &q, &cpu32)
+                .or((want < 1e-30).then_some(Skip::Tiny));
+            skips.add(skip);
+            if skip.is_some() {
+                continue;
+            }
             let d32 = inner_asg_asg(&a[i], &b[i], pm, im)
                 .map_or(f64::INFINITY, |x| (f64::from(x) - want).abs());
-            w.add(i, (got - want).abs(), 2e-2 * want + 2.0 * d32, || {
-                format!("gpu {got:e} f64 {want:e}\n a {:?}\n b {:?}", a[i], b[i])
+            let tol = INNER_REL * want + 2.0 * d32;
+            // λ' × 1.01 scales the integral by about 1/√1.01.
+            power.add((got / 1.01f64.sqrt() - want).abs(), tol);
+            w.add(i, (got - want).abs(), tol, || {
+                format!("gpu {got:e} f64 {want:e} d32 {d32:e}\n a {:?}\n b {:?}", a[i], b[i])
             });
         }
-        timed_note(
-            &format!("inner_asg_asg/{}/{}", pm.name(), im.name()),
-            n,
-            t.device_time,
-            start.elapsed(),
-        );
-        eprintln!("  {skipped} pairs skipped (not well defined)");
+        timed_note(&what, n, t.device_time, start.elapsed());
+        skips.finish(&what);
+        power.finish(&what);
         w.finish();
     }
     assert_clean("inner_asg_asg_matches_f64_twin", &log);

@@ -15,8 +15,9 @@
 //! 3. [`render`]: an [`Answer`] (or error) → one JSON line; a non-finite number becomes an error
 //!    rather than invalid JSON.
 //!
-//! Adding an op (the `ndf` and `warp` of the shading issue) is one [`OPS`] entry, one [`Job`]
-//! variant, one arm in [`parse_request`] and one in [`compute`].
+//! Adding an op is one [`OPS`] entry, one [`Job`] variant, one arm in [`parse_request`] and one in
+//! [`compute`], and one [`BatchKey`] (answered "no GPU kernel yet" until [`gpu_batch`] has an arm
+//! for it, as `ndf` and `warp` are now).
 
 use std::fmt::Write as _;
 use std::io::{BufRead, BufReader, Read, Write};
@@ -24,7 +25,9 @@ use std::io::{BufRead, BufReader, Read, Write};
 use anyhow::Context as _;
 use asg::math::frame::{unit, FRAME_TOLERANCE};
 use asg::math::integral::{integral, IntegralMethod, K3};
+use asg::math::ndf::NdfModel;
 use asg::math::product::{product, ProductMethod};
+use asg::math::warp::{warp, WarpMethod};
 use asg::math::{convolve::convolve, inner};
 use asg::math::{Asg, Frame, Real, Sg, Vec3};
 use asg::Error;
@@ -88,7 +91,7 @@ impl EvalArgs {
 }
 
 /// One operator of the interface: its request and answer shapes and what it computes, for
-/// `--help` and for the "known ops" of error messages.
+/// `--help` and for the "known ops" of error messages. (`about` may hold line breaks.)
 #[derive(Clone, Copy, Debug)]
 pub struct OpInfo {
     /// The `"op"` value.
@@ -141,26 +144,40 @@ pub const OPS: &[OpInfo] = &[
     },
     OpInfo {
         name: "ndf",
-        request: r#"{"op":"ndf","model":"ashikhmin-shirley","nu":NU,"nv":NV,"t":..,"b":..,"n":..}"#,
+        request: r#"{"op":"ndf","model":"ashikhmin-shirley","nu":NU,"nv":NV,"t":[..],"b":[..],"n":[..]}"#,
         answer: r#"{"asg":ASG}"#,
-        about: "the NDF lobe in half-vector space (not implemented yet: the shading issue)",
+        about: "the Ashikhmin-Shirley NDF as one lobe in half-vector space (ref. 6.1): frame \
+                [t,b,n],\nbandwidths [nu/2,nv/2], c = sqrt((nu+1)(nv+1))/(2 pi); nu, nv >= 0; \
+                t, b, n orthonormal\n(like an ASG's x, y, z)",
+    },
+    OpInfo {
+        name: "ndf",
+        request: r#"{"op":"ndf","model":"beckmann"|"ggx","ax":AX,"ay":AY,"t":[..],"b":[..],"n":[..]}"#,
+        answer: r#"{"asg":ASG} (beckmann) | {"asgs":[ASG,ASG,ASG]} (ggx)"#,
+        about: "(extension) anisotropic Beckmann as one lobe [1/ax^2,1/ay^2], c = 1/(pi ax ay),\n\
+                or GGX as a sum of 3 lobes on the frame [t,b,n] (ref. 6.1); ax, ay > 0, and <= 1 \
+                for ggx",
     },
     OpInfo {
         name: "warp",
-        request: r#"{"op":"warp","ndf":ASG,"o":[x,y,z]}"#,
+        request: r#"{"op":"warp","ndf":ASG,"o":[x,y,z][,"method":M]}"#,
         answer: r#"{"asg":ASG}"#,
-        about:
-            "the NDF lobe warped to light space for view o (not implemented yet: the shading issue)",
+        about: "the NDF lobe warped to incident-light space for the unit view o (paper Eq. 25, \
+                suppl. Eq. 9-11,\nref. 6.2): axis 2(o.z)z - o, amplitude unchanged, no Jacobian \
+                applied; a back-facing lobe\n(o.z <= 0) gives the zero lobe (c = 0, log_c null)",
     },
 ];
 
-/// Ops of the contract that later issues implement: answered with an error saying so.
-const NOT_YET: &[(&str, &str)] = &[("ndf", "the shading issue"), ("warp", "the shading issue")];
+/// Ops of the contract that later issues implement, with the issue: answered with an error saying
+/// so. None at present.
+const NOT_YET: &[(&str, &str)] = &[];
 
 /// The default integral method: the most accurate one.
 pub const DEFAULT_INTEGRAL: IntegralMethod = IntegralMethod::Exact;
 /// The default product method: the most accurate one.
 pub const DEFAULT_PRODUCT: ProductMethod = ProductMethod::Laplace;
+/// The default warp method: the most accurate one.
+pub const DEFAULT_WARP: WarpMethod = WarpMethod::Full;
 
 /// One line on an integral method, for `--help`. (An exhaustive match: a new method must say what
 /// it is before it compiles.)
@@ -197,6 +214,17 @@ pub fn product_method_about(m: ProductMethod) -> &'static str {
     }
 }
 
+/// One line on a warp method, for `--help`.
+pub fn warp_method_about(m: WarpMethod) -> &'static str {
+    match m {
+        WarpMethod::Full => "the full quadratic form, supplemental Eq. 9-11",
+        WarpMethod::NoCross => {
+            "Eq. 10 (the cross term) dropped, as isotropic-only code does; exact only for NDF axes\n\
+             \x20           in and across the incidence plane (ref. 6.2)"
+        }
+    }
+}
+
 /// The text after the options in `asg eval --help`: types, every op, every method, answers, errors.
 pub fn help_text() -> String {
     let mut s = String::new();
@@ -211,9 +239,15 @@ pub fn help_text() -> String {
          = C exp(2N (v.p - 1))\n\nOps:"
     );
     for op in OPS {
-        let _ = writeln!(s, "  {:<9}{}", op.name, op.about);
+        let about = op.about.replace('\n', "\n           ");
+        let _ = writeln!(s, "  {:<9}{about}", op.name);
         let _ = writeln!(s, "           {} -> {}", op.request, op.answer);
     }
+    let _ = writeln!(
+        s,
+        "\nNDF models (\"model\" of ndf): {}",
+        NdfModel::<f64>::NAMES.join(", ")
+    );
     let _ = writeln!(
         s,
         "\nIntegral methods (\"method\" of integral, \"integral_method\" of inner a,b; default {}):",
@@ -230,14 +264,24 @@ pub fn help_text() -> String {
     for m in ProductMethod::ALL {
         let _ = writeln!(s, "  {:<10}{}", m.name(), product_method_about(m));
     }
+    let _ = writeln!(
+        s,
+        "\nWarp methods (\"method\" of warp; default {}):",
+        DEFAULT_WARP.name()
+    );
+    for m in WarpMethod::ALL {
+        let _ = writeln!(s, "  {:<10}{}", m.name(), warp_method_about(m));
+    }
     let _ = write!(
         s,
-        "\nAnswers: {{\"value\":F}} or {{\"asg\":ASG}}; an answered ASG also carries \"log_c\" (ln c, \
+        "\nAnswers: {{\"value\":F}}, {{\"asg\":ASG}} or {{\"asgs\":[ASG,..]}}; an answered ASG also carries \"log_c\" (ln c, \
          exact even where\nc underflows to 0; null for the zero lobe). A request's \"id\" (any JSON \
          value) is echoed.\nA bad line is answered {{\"error\":\"line N: <what and why>\"}} and the \
          stream goes on;\nthe exit status is 1 if any line failed, else 0. Blank lines are skipped.\nNumbers are \
          JSON f64; with --precision f32, f32 results are written in their shortest f32 form.\n\
          \"ref. N\" is section N of ASG-REFERENCE.md.\n\n\
+         --backend gpu has no kernel for ndf and warp yet: their lines are answered with an \
+         error (use --backend cpu).\n\n\
          Example: asg eval < examples/requests.jsonl"
     );
     s
@@ -294,6 +338,22 @@ pub enum Job<T> {
         /// The integral method.
         integral: IntegralMethod,
     },
+    /// The lobes of a microfacet NDF (validated parameters).
+    Ndf {
+        /// The model and its parameters.
+        model: NdfModel<T>,
+        /// The tangent frame `[t, b, n]`.
+        frame: Frame<T>,
+    },
+    /// An NDF lobe warped to incident-light space.
+    Warp {
+        /// The NDF lobe in half-vector space.
+        ndf: Asg<T>,
+        /// The unit view direction.
+        o: Vec3<T>,
+        /// How.
+        method: WarpMethod,
+    },
 }
 
 impl<T> Job<T> {
@@ -305,38 +365,53 @@ impl<T> Job<T> {
             Job::Product { .. } => "product",
             Job::Convolve { .. } => "convolve",
             Job::InnerSg { .. } | Job::InnerAsg { .. } => "inner",
+            Job::Ndf { .. } => "ndf",
+            Job::Warp { .. } => "warp",
         }
     }
 }
 
-/// A successful answer, in f64 (exactly widened from the working precision).
+/// An answered lobe, in f64 (exactly widened from the working precision), the amplitude as
+/// `log c` (`−∞` for the zero lobe).
 #[derive(Clone, Debug, PartialEq)]
-pub enum Answer {
-    /// `{"value":F}`.
-    Value(f64),
-    /// `{"asg":...}`, the amplitude as `log c` (`−∞` for the zero lobe).
-    Asg {
-        /// Axes x, y, z.
-        frame: [[f64; 3]; 3],
-        /// Bandwidth λ.
-        lambda: f64,
-        /// Bandwidth μ.
-        mu: f64,
-        /// `ln c`.
-        log_c: f64,
-    },
+pub struct Lobe {
+    /// Axes x, y, z.
+    pub frame: [[f64; 3]; 3],
+    /// Bandwidth λ.
+    pub lambda: f64,
+    /// Bandwidth μ.
+    pub mu: f64,
+    /// `ln c`.
+    pub log_c: f64,
 }
 
-impl Answer {
-    fn of_asg<T: Real>(g: &Asg<T>) -> Self {
+impl Lobe {
+    fn of<T: Real>(g: &Asg<T>) -> Self {
         let f = g.frame();
         let w = |v: Vec3<T>| [v.x.f64(), v.y.f64(), v.z.f64()];
-        Answer::Asg {
+        Lobe {
             frame: [w(f.x()), w(f.y()), w(f.z())],
             lambda: g.lambda().f64(),
             mu: g.mu().f64(),
             log_c: g.log_c().f64(),
         }
+    }
+}
+
+/// A successful answer.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Answer {
+    /// `{"value":F}`.
+    Value(f64),
+    /// `{"asg":ASG}`.
+    Asg(Lobe),
+    /// `{"asgs":[ASG,..]}`: a sum of lobes (the GGX NDF).
+    Asgs(Vec<Lobe>),
+}
+
+impl Answer {
+    fn of_asg<T: Real>(g: &Asg<T>) -> Self {
+        Answer::Asg(Lobe::of(g))
     }
 }
 
@@ -405,9 +480,10 @@ fn run_cpu<T: Real>(
 }
 
 /// The GPU backend: reads every line, validates in f32, creates the Vulkan context (once, and
-/// only if some line is a valid request), runs one [`gpu_batch`] per [`BatchKey`] (op and
-/// methods, in order of first appearance), then writes the answers in input order. Without a device every request line is
-/// answered with an error saying what to install.
+/// only if some line is a valid request of an op with a kernel), runs one [`gpu_batch`] per
+/// [`BatchKey`] (op and methods, in order of first appearance), then writes the answers in input
+/// order. Without a device every request line of an op with a kernel is answered with an error
+/// saying what to install; lines of an op without one ([`BatchKey::has_gpu_kernel`]) say so.
 fn run_gpu(reader: &mut BufReader<impl Read>, output: &mut impl Write) -> anyhow::Result<bool> {
     let mut parsed: Vec<Parsed<f32>> = Vec::new();
     let mut buf = Vec::new();
@@ -432,15 +508,23 @@ fn run_gpu(reader: &mut BufReader<impl Read>, output: &mut impl Write) -> anyhow
         }
     }
     if !batches.is_empty() {
-        let ctx = gpu_context();
+        let ctx = batches
+            .iter()
+            .any(|(k, _)| k.has_gpu_kernel())
+            .then(gpu_context);
         for (key, idx) in batches {
             let jobs: Vec<&Job<f32>> = idx
                 .iter()
                 .filter_map(|&i| parsed[i].job.as_ref().ok())
                 .collect();
             let results = match &ctx {
-                Ok(ctx) => gpu_batch(ctx, &jobs),
-                Err(why) => jobs.iter().map(|_| Err(why.clone())).collect(),
+                _ if !key.has_gpu_kernel() => no_gpu_kernel(key, jobs.len()),
+                Some(Ok(ctx)) => gpu_batch(ctx, &jobs),
+                Some(Err(why)) => jobs.iter().map(|_| Err(why.clone())).collect(),
+                None => jobs
+                    .iter()
+                    .map(|_| Err("internal: no GPU context was made for this batch".into()))
+                    .collect(),
             };
             for (k, i) in idx.into_iter().enumerate() {
                 answers[i] = Some(results.get(k).cloned().unwrap_or_else(|| {
@@ -494,6 +578,10 @@ pub enum BatchKey {
     InnerSg,
     /// `inner` of two ASGs with these product and integral methods.
     InnerAsg(ProductMethod, IntegralMethod),
+    /// `ndf` of this model (no GPU kernel yet).
+    Ndf(&'static str),
+    /// `warp` with this method (no GPU kernel yet).
+    Warp(WarpMethod),
 }
 
 impl BatchKey {
@@ -505,8 +593,33 @@ impl BatchKey {
             BatchKey::Product(_) => "product",
             BatchKey::Convolve => "convolve",
             BatchKey::InnerSg | BatchKey::InnerAsg(..) => "inner",
+            BatchKey::Ndf(_) => "ndf",
+            BatchKey::Warp(_) => "warp",
         }
     }
+
+    /// Whether [`gpu_batch`] has a kernel for this batch; the others are answered by
+    /// [`no_gpu_kernel`] (and need no Vulkan context).
+    pub fn has_gpu_kernel(self) -> bool {
+        match self {
+            BatchKey::Eval
+            | BatchKey::Integral(_)
+            | BatchKey::Product(_)
+            | BatchKey::Convolve
+            | BatchKey::InnerSg
+            | BatchKey::InnerAsg(..) => true,
+            BatchKey::Ndf(_) | BatchKey::Warp(_) => false,
+        }
+    }
+}
+
+/// The answers of a batch whose op has no GPU kernel yet: one error per request, saying so.
+fn no_gpu_kernel(key: BatchKey, n: usize) -> Vec<Result<Answer, String>> {
+    let op = key.op();
+    let why = format!(
+        "the GPU backend has no GPU kernel for op {op} yet; use --backend cpu for \"op\":\"{op}\""
+    );
+    (0..n).map(|_| Err(why.clone())).collect()
 }
 
 impl<T> Job<T> {
@@ -521,6 +634,12 @@ impl<T> Job<T> {
             Job::InnerAsg {
                 product, integral, ..
             } => BatchKey::InnerAsg(*product, *integral),
+            Job::Ndf { model, .. } => BatchKey::Ndf(match model {
+                NdfModel::AshikhminShirley { .. } => "ashikhmin-shirley",
+                NdfModel::Beckmann { .. } => "beckmann",
+                NdfModel::Ggx { .. } => "ggx",
+            }),
+            Job::Warp { method, .. } => BatchKey::Warp(*method),
         }
     }
 }
@@ -528,6 +647,7 @@ impl<T> Job<T> {
 /// Answers one batch of jobs with the same [`BatchKey`] on the GPU, one result per job, in
 /// order, with one bulk call of [`asg::gpu::Context`] (which chunks internally where the device
 /// needs it): `eval_asg`, `integral`, `product`, `convolve`, `inner_asg_sg`, `inner_asg_asg`.
+/// Ops without a kernel yet (`ndf`, `warp`) get [`no_gpu_kernel`]'s errors.
 ///
 /// A blocking call fails the whole batch with [`Error::OutOfDomain`] when some element has no
 /// finite value (where the CPU twin errs too); the batch is then split in halves and retried
@@ -618,6 +738,7 @@ pub fn gpu_batch(ctx: &asg::gpu::Context, jobs: &[&Job<f32>]) -> Vec<Result<Answ
                 ctx.inner_asg_asg(&a[r.clone()], &b[r], product, integral)
             })
         }
+        BatchKey::Ndf(_) | BatchKey::Warp(_) => no_gpu_kernel(key, jobs.len()),
     }
 }
 
@@ -1031,6 +1152,98 @@ fn product_method(obj: &Map<String, Value>, key: &str) -> Result<ProductMethod, 
     )
 }
 
+fn warp_method(obj: &Map<String, Value>, key: &str) -> Result<WarpMethod, String> {
+    parse_method(
+        obj,
+        key,
+        "warp",
+        &WarpMethod::ALL,
+        WarpMethod::name,
+        DEFAULT_WARP,
+    )
+}
+
+const NDF_WHAT: &str = r#"op "ndf" is {"op":"ndf","model":"ashikhmin-shirley","nu":NU,"nv":NV,"t":[..],"b":[..],"n":[..]} or {"op":"ndf","model":"beckmann"|"ggx","ax":AX,"ay":AY,"t":..,"b":..,"n":..}"#;
+
+/// An `ndf` request: the model and its parameters, validated (GGX's lobes also need `α ≤ 1`), and
+/// the tangent frame `[t, b, n]`, validated like an ASG's `[x, y, z]`.
+fn parse_ndf<T: Real>(obj: &Map<String, Value>) -> Result<Job<T>, String> {
+    let known = NdfModel::<T>::NAMES.join(", ");
+    let m = field(obj, "", "model", &format!("one of: {known}"))?;
+    let name = m.as_str().ok_or_else(|| {
+        format!(
+            "field \"model\": expected a string naming the NDF model (one of: {known}), got {}",
+            kind(m)
+        )
+    })?;
+    let param = |key: &str| -> Result<T, String> {
+        let x = number(field(obj, "", key, NDF_WHAT)?, key)?;
+        to_t(x, key)
+    };
+    let params = |a: &str, b: &str| -> Result<(T, T), String> {
+        check_keys(
+            obj,
+            "",
+            &["op", "id", "model", a, b, "t", "b", "n"],
+            &format!("op \"ndf\" with model \"{name}\""),
+        )?;
+        Ok((param(a)?, param(b)?))
+    };
+    let model = match name {
+        "ashikhmin-shirley" => {
+            let (nu, nv) = params("nu", "nv")?;
+            NdfModel::AshikhminShirley { nu, nv }
+        }
+        "beckmann" => {
+            let (ax, ay) = params("ax", "ay")?;
+            NdfModel::Beckmann { ax, ay }
+        }
+        "ggx" => {
+            let (ax, ay) = params("ax", "ay")?;
+            NdfModel::Ggx { ax, ay }
+        }
+        other => {
+            return Err(format!(
+                "field \"model\": unknown NDF model \"{other}\" (known: {known})"
+            ))
+        }
+    };
+    model.validate().map_err(|e| lib_error("", e))?;
+    if let NdfModel::Ggx { ax, ay } = model {
+        for (key, a) in [("ax", ax), ("ay", ay)] {
+            if a > T::one() {
+                return Err(format!(
+                    "field \"{key}\": {a} > 1 (GGX's ASG lobes need a roughness <= 1: GGX is \
+                     then flatter than uniform and no lobe sum fits it)"
+                ));
+            }
+        }
+    }
+    let axis = |key: &str| {
+        vec3::<T>(
+            field(obj, "", key, "op \"ndf\" needs the tangent frame t, b, n")?,
+            key,
+        )
+    };
+    let (t, b, n) = (axis("t")?, axis("b")?, axis("n")?);
+    let frame = Frame::new(t, b, n).map_err(|e| match e {
+        Error::InvalidInput { what: "frame", why } => {
+            format!("fields \"t\", \"b\", \"n\" (the tangent frame): {why}")
+        }
+        Error::InvalidInput { what, why } => {
+            let key = match what {
+                "frame.x" => "t",
+                "frame.y" => "b",
+                "frame.z" => "n",
+                other => other,
+            };
+            format!("field \"{key}\": {why}")
+        }
+        other => format!("fields \"t\", \"b\", \"n\": {other}"),
+    })?;
+    Ok(Job::Ndf { model, frame })
+}
+
 fn known_ops() -> String {
     let mut names: Vec<&str> = OPS.iter().map(|o| o.name).collect();
     names.dedup();
@@ -1129,6 +1342,23 @@ pub fn parse_request<T: Real>(obj: &Map<String, Value>) -> Result<Job<T>, String
                 }
             }
         }
+        "ndf" => parse_ndf(obj),
+        "warp" => {
+            takes(&["op", "id", "ndf", "o", "method"])?;
+            let method = warp_method(obj, "method")?;
+            let ndf = parse_asg(obj, "ndf", op)?;
+            let o = vec3::<T>(
+                field(
+                    obj,
+                    "",
+                    "o",
+                    "op \"warp\" needs the unit view direction [x,y,z]",
+                )?,
+                "o",
+            )?;
+            let o = unit("o", o).map_err(|e| lib_error("", e))?;
+            Ok(Job::Warp { ndf, o, method })
+        }
         other => match NOT_YET.iter().find(|(name, _)| *name == other) {
             Some((name, issue)) => Err(format!(
                 "op \"{name}\" is not implemented yet (see {issue})"
@@ -1163,6 +1393,24 @@ pub fn compute<T: Real>(job: &Job<T>) -> Result<Answer, String> {
                 .map_err(fail)?
                 .f64(),
         ),
+        Job::Ndf { model, frame } => {
+            let lobes = model.lobes(frame).map_err(fail)?;
+            match model {
+                // The sum of lobes is a list, even where it has one lobe.
+                NdfModel::Ggx { .. } => Answer::Asgs(lobes.iter().map(Lobe::of).collect()),
+                _ => match lobes.as_slice() {
+                    [g] => Answer::of_asg(g),
+                    _ => {
+                        return Err(format!(
+                            "internal: model \"{}\" gave {} lobes, not 1",
+                            model.name(),
+                            lobes.len()
+                        ))
+                    }
+                },
+            }
+        }
+        Job::Warp { ndf, o, method } => Answer::of_asg(&warp(ndf, *o, *method).map_err(fail)?),
     })
 }
 
@@ -1178,48 +1426,62 @@ fn json_number(x: f64, p: Precision) -> Option<String> {
     serde_json::Number::from_f64(x).map(|n| n.to_string())
 }
 
-/// The body of an answer (`"value":..` or `"asg":{..}`), or why it cannot be written.
-fn answer_body(a: &Answer, p: Precision) -> Result<String, String> {
+/// An answered lobe as a JSON object `{..}`, or why it cannot be written.
+fn lobe_json(g: &Lobe, p: Precision) -> Result<String, String> {
     let num = |x: f64, what: &str| {
         json_number(x, p).ok_or_else(|| format!("the result's {what} is {x}, not a finite number"))
     };
+    let Lobe {
+        frame,
+        lambda,
+        mu,
+        log_c,
+    } = g;
+    let c = log_c.exp();
+    if !c.is_finite() {
+        return Err(format!(
+            "the result's amplitude c = e^{log_c} overflows f64 (log_c = {log_c})"
+        ));
+    }
+    let mut s = String::from("{");
+    for (name, axis) in ["x", "y", "z"].iter().zip(frame) {
+        let _ = write!(
+            s,
+            "\"{name}\":[{},{},{}],",
+            num(axis[0], "axis")?,
+            num(axis[1], "axis")?,
+            num(axis[2], "axis")?
+        );
+    }
+    let log_c_text = if *log_c == f64::NEG_INFINITY {
+        "null".to_string()
+    } else {
+        num(*log_c, "log_c")?
+    };
+    let _ = write!(
+        s,
+        "\"lambda\":{},\"mu\":{},\"c\":{},\"log_c\":{log_c_text}}}",
+        num(*lambda, "lambda")?,
+        num(*mu, "mu")?,
+        num(c, "c")?
+    );
+    Ok(s)
+}
+
+/// The body of an answer (`"value":..`, `"asg":{..}` or `"asgs":[..]`), or why it cannot be
+/// written.
+fn answer_body(a: &Answer, p: Precision) -> Result<String, String> {
     match a {
-        Answer::Value(v) => Ok(format!("\"value\":{}", num(*v, "value")?)),
-        Answer::Asg {
-            frame,
-            lambda,
-            mu,
-            log_c,
-        } => {
-            let c = log_c.exp();
-            if !c.is_finite() {
-                return Err(format!(
-                    "the result's amplitude c = e^{log_c} overflows f64 (log_c = {log_c})"
-                ));
-            }
-            let mut s = String::from("\"asg\":{");
-            for (name, axis) in ["x", "y", "z"].iter().zip(frame) {
-                let _ = write!(
-                    s,
-                    "\"{name}\":[{},{},{}],",
-                    num(axis[0], "axis")?,
-                    num(axis[1], "axis")?,
-                    num(axis[2], "axis")?
-                );
-            }
-            let log_c_text = if *log_c == f64::NEG_INFINITY {
-                "null".to_string()
-            } else {
-                num(*log_c, "log_c")?
-            };
-            let _ = write!(
-                s,
-                "\"lambda\":{},\"mu\":{},\"c\":{},\"log_c\":{log_c_text}}}",
-                num(*lambda, "lambda")?,
-                num(*mu, "mu")?,
-                num(c, "c")?
-            );
-            Ok(s)
+        Answer::Value(v) => json_number(*v, p)
+            .map(|x| format!("\"value\":{x}"))
+            .ok_or_else(|| format!("the result's value is {v}, not a finite number")),
+        Answer::Asg(g) => Ok(format!("\"asg\":{}", lobe_json(g, p)?)),
+        Answer::Asgs(gs) => {
+            let lobes = gs
+                .iter()
+                .map(|g| lobe_json(g, p))
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(format!("\"asgs\":[{}]", lobes.join(",")))
         }
     }
 }

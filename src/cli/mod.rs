@@ -2,3 +2,4 @@
 //! function; `main.rs` only dispatches.
 
 pub mod eval;
+pub mod render;

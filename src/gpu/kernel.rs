@@ -378,6 +378,55 @@ impl Bindings<'_> {
         }
         Ok(())
     }
+
+    /// Records one dispatch of `groups = [x, y, z]` workgroups with `range` as the push
+    /// constants into `cmd` (binds the pipeline and the set first), for kernels whose
+    /// invocations are not one per bound element, e.g. a 2-D grid over an image whose rows are
+    /// `range`. The kernel itself maps invocations to elements and must keep its writes within
+    /// the bound buffers: unlike [`Bindings::record`] there is no capacity check. No barrier is
+    /// recorded before or after (the caller's job).
+    ///
+    /// Errors: [`Error::Batch`] when a group count is 0 or above `maxComputeWorkGroupCount`.
+    ///
+    /// # Safety
+    /// As for [`Bindings::record`].
+    pub unsafe fn record_groups(
+        &self,
+        cmd: vk::CommandBuffer,
+        groups: [u32; 3],
+        range: Range,
+    ) -> Result<()> {
+        let max = self.ctx.info().max_compute_work_group_count;
+        if groups.iter().zip(max).any(|(&g, m)| g == 0 || g > m) {
+            return Err(Error::Batch(format!(
+                "kernel {}: {groups:?} workgroups outside 1..={max:?}",
+                self.kernel.spec.name
+            )));
+        }
+        let device = self.ctx.device();
+        // SAFETY: per the caller contract; pipeline, layout and set are alive; the push range
+        // matches the layout's.
+        unsafe {
+            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.kernel.pipeline);
+            device.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                self.kernel.pipeline_layout,
+                0,
+                &[self.set],
+                &[],
+            );
+            device.cmd_push_constants(
+                cmd,
+                self.kernel.pipeline_layout,
+                vk::ShaderStageFlags::COMPUTE,
+                0,
+                bytemuck::bytes_of(&range),
+            );
+            device.cmd_dispatch(cmd, groups[0], groups[1], groups[2]);
+        }
+        Ok(())
+    }
 }
 
 impl Drop for Bindings<'_> {

@@ -1,0 +1,468 @@
+// Device twins of the shading application, function by function, same names as in Rust:
+//   src/math/warp.rs    warp, warp_jacobian (+ warp_isotropic, the isotropic-only fast path)
+//   src/math/brdf.rs    fresnel_schlick, smith_g1, specular_brdf
+//   src/math/ndf.rs     ashikhmin_shirley_ndf, beckmann_ndf, ggx_ndf (the true D, for lights)
+//   src/math/inner.rs   inner_sg_sg (+ inner_asg_rgb_sg / inner_sg_rgb_sg: three channels at once)
+//   src/render/trace.rs camera_ray, intersect, tangent_frame
+//   src/render/shade.rs shade_asg; src/render/mod.rs background
+// f32 numerics follow ASG-REFERENCE section 8. Included by shade.comp.
+//
+// background, intersect and shade_asg read the kernel's buffers and specialization constants, which the
+// including kernel declares before the include (see shade.comp): the constants ANISOTROPIC,
+// WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT, LIGHT_COUNT,
+// LOBE_COUNT, and the buffers `header`, `objects[]`, `materials[]`, `sgs[]`, `lights[]` of the
+// structs of shading_layout.glsl (std430 twins of the #[repr(C)] structs in src/render/gpu.rs).
+#ifndef ASG_SHADING_GLSL
+#define ASG_SHADING_GLSL
+
+#include "asg.glsl"
+
+#include "shading_layout.glsl"
+
+// ---------------------------------------------------------------------------------------------
+// Pure functions.
+
+const float SHADE_PI = 3.14159265358979;
+
+// Rust twins: math::warp::GRAZING_EPSILON, NORMAL_VIEW_EPSILON.
+const float GRAZING_EPSILON = 1e-4;
+const float NORMAL_VIEW_EPSILON = 1e-6;
+
+// Rust twin: math::warp::WarpMethod (Full, NoCross).
+const uint WARP_FULL = 0u;
+const uint WARP_NO_CROSS = 1u;
+
+// The NDF lobe warped from half-vector space to incident-light space for the unit view o: paper
+// Eq. 25 with supplemental Eq. 9 (A), Eq. 10 (B, 0 for WARP_NO_CROSS) and Eq. 11 (C)
+// (ASG-REFERENCE 6.2): z_i = 2 (o.z_h) z_h - o, x' = normalize(z_h x o) (x_h at normal view),
+// y'_i = z_i x x', a = x_h.x', b = y^_h.x' with the right-handed y^_h = z_h x x_h,
+// d = max(o.z_h, GRAZING_EPSILON); the new lobe is the eigen-decomposition of [[A, B], [B, C]]
+// (sym2_eigen, product.glsl). Amplitude unchanged, no Jacobian. Back-facing (o.z_h <= 0) or zero
+// lobe: the zero lobe. Rust twin: math::warp::warp.
+Asg warp(Asg ndf, vec3 o, uint method) {
+    vec3 xh = ndf.x;
+    vec3 zh = ndf.z;
+    float oz = dot(o, zh);
+    vec3 zi = normalize(zh * (2.0 * oz) - o);
+    if (oz <= 0.0 || asg_is_zero(ndf)) {
+        return asg_zero(zi);
+    }
+    vec3 yh = cross(zh, xh);
+    vec3 c = cross(zh, o);
+    vec3 xp = length(c) < NORMAL_VIEW_EPSILON ? xh : c;
+    xp = normalize(xp - zi * dot(xp, zi));
+    vec3 yp = cross(zi, xp);
+    float a = dot(xh, xp);
+    float b = dot(yh, xp);
+    float l = ndf.lambda;
+    float m = ndf.mu;
+    float d = max(oz, GRAZING_EPSILON);
+    float big_a = (l * a * a + m * b * b) / (4.0 * d * d);
+    float big_b = method == WARP_FULL ? (m - l) * a * b / (4.0 * d) : 0.0;
+    float big_c = (m * a * a + l * b * b) / 4.0;
+    vec4 e = sym2_eigen(big_a, big_b, big_c);
+    vec3 xi = xp * e.z + yp * e.w;
+    vec3 yi = cross(zi, xi);
+    return asg_from_parts(xi, yi, zi, e.x, e.y, ndf.log_c);
+}
+
+// warp for an isotropic lobe (lambda = mu, the isotropic-only kernel): with a^2 + b^2 = 1
+// (x' is a unit vector in the plane of x_h, y_h up to rounding) Eq. 9-11 reduce to
+// A = lambda / (4 d^2), B = 0, C = lambda / 4, already diagonal in [x', y'_i]: no projection onto
+// the NDF frame and no eigen-solve (the BakingLab / VSGL isotropic warp, ASG-REFERENCE 6.2).
+// The same lobe as warp() to f32 rounding (where rounding gives A < C, warp() returns the
+// axis-swapped form of the same function). Rust twin: math::warp::warp with lambda = mu.
+Asg warp_isotropic(Asg ndf, vec3 o) {
+    vec3 zh = ndf.z;
+    float oz = dot(o, zh);
+    vec3 zi = normalize(zh * (2.0 * oz) - o);
+    if (oz <= 0.0 || asg_is_zero(ndf)) {
+        return asg_zero(zi);
+    }
+    vec3 c = cross(zh, o);
+    vec3 xp = length(c) < NORMAL_VIEW_EPSILON ? ndf.x : c;
+    xp = normalize(xp - zi * dot(xp, zi));
+    float d = max(oz, GRAZING_EPSILON);
+    float l = ndf.lambda;
+    return asg_from_parts(xp, cross(zi, xp), zi, l / (4.0 * d * d), l / 4.0, ndf.log_c);
+}
+
+// dh/di = 1/(4 (o.h)) frozen at h = z_h: 1/(4 max(o.z_h, GRAZING_EPSILON)), 0 for o.z_h <= 0
+// (ASG-REFERENCE 6.2). Rust twin: math::warp::warp_jacobian.
+float warp_jacobian(Asg ndf, vec3 o) {
+    float oz = dot(o, ndf.z);
+    if (oz <= 0.0) {
+        return 0.0;
+    }
+    return 1.0 / (4.0 * max(oz, GRAZING_EPSILON));
+}
+
+// Schlick: F = F0 + (1 - F0)(1 - cos)^5 with cos clamped to [0, 1]. Rust twin:
+// math::brdf::fresnel_schlick.
+float fresnel_schlick(float f0, float cos_theta) {
+    float t = 1.0 - clamp(cos_theta, 0.0, 1.0);
+    float t2 = t * t;
+    return f0 + (1.0 - f0) * (t2 * t2 * t);
+}
+
+// v in the local coordinates (v.t, v.b, v.n) of the frame (columns t, b, n).
+vec3 to_local(mat3 frame, vec3 v) {
+    return vec3(dot(v, frame[0]), dot(v, frame[1]), dot(v, frame[2]));
+}
+
+// Smith masking G1(v) = 1/(1 + Lambda(v)), a = (v.n)/sqrt(ax^2 (v.t)^2 + ay^2 (v.b)^2):
+// GGX Lambda = (sqrt(1 + 1/a^2) - 1)/2 exactly, evaluated as G1 = 2a/(a + sqrt(a^2 + 1)) (the
+// same value without 1/a^2 overflowing at grazing v); Beckmann Walter et al. 2007's rational
+// Lambda = (1 - 1.259a + 0.396a^2)/(3.535a + 2.181a^2) for a < 1.6, else 0; Ashikhmin-Shirley 1.
+// 0 for v.n <= 0. Rust twin: math::brdf::smith_g1.
+float smith_g1(uint model, vec2 alpha, mat3 frame, vec3 v) {
+    vec3 l = to_local(frame, v);
+    if (l.z <= 0.0) {
+        return 0.0;
+    }
+    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+        return 1.0;
+    }
+    float px = alpha.x * l.x;
+    float py = alpha.y * l.y;
+    float proj = sqrt(px * px + py * py);
+    if (proj == 0.0) {
+        return 1.0;
+    }
+    float a = l.z / proj;
+    if (model == NDF_GGX) {
+        return 2.0 * a / (a + sqrt(a * a + 1.0));
+    }
+    float lambda = a < 1.6 ? (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a) : 0.0;
+    return 1.0 / (1.0 + lambda);
+}
+
+// h in local coordinates, normalised; z <= 0 (below the surface or zero h) flags "D = 0".
+vec3 local_upper(vec3 h, mat3 frame) {
+    vec3 l = to_local(frame, h);
+    float len2 = dot(l, l);
+    if (!(len2 > 0.0)) {
+        return vec3(0.0);
+    }
+    return l * inversesqrt(len2);
+}
+
+// The true Ashikhmin-Shirley NDF (ASG-REFERENCE 6.1):
+// sqrt((nu+1)(nv+1))/(2 pi) (h.n)^((nu (h.t)^2 + nv (h.b)^2)/(1 - (h.n)^2)), in the stable form
+// exp(log c + k ln z), k = (nu x^2 + nv y^2)/s, s = x^2 + y^2 (never 1 - z^2),
+// ln z = log1p(-s)/2 for s <= 1/2. Rust twin: math::ndf::ashikhmin_shirley_ndf.
+float ashikhmin_shirley_ndf(vec3 h, mat3 frame, float nu, float nv) {
+    vec3 l = local_upper(h, frame);
+    if (l.z <= 0.0) {
+        return 0.0;
+    }
+    float log_c = 0.5 * (log1p(nu) + log1p(nv)) - log(2.0 * SHADE_PI);
+    float x2 = l.x * l.x;
+    float y2 = l.y * l.y;
+    float s = x2 + y2;
+    if (s == 0.0) {
+        return exp(log_c);
+    }
+    float k = nu * (x2 / s) + nv * (y2 / s);
+    float ln_z = s <= 0.5 ? 0.5 * log1p(-s) : log(l.z);
+    return exp(max(log_c + k * ln_z, ASG_EXP_FLOOR));
+}
+
+// The true anisotropic Beckmann NDF exp(-((h.t/ax)^2 + (h.b/ay)^2)/(h.n)^2)/(pi ax ay (h.n)^4),
+// as one exp of the summed logarithms. Rust twin: math::ndf::beckmann_ndf.
+float beckmann_ndf(vec3 h, mat3 frame, float ax, float ay) {
+    vec3 l = local_upper(h, frame);
+    if (l.z <= 0.0) {
+        return 0.0;
+    }
+    float tx = l.x / ax;
+    float ty = l.y / ay;
+    float e = -(tx * tx + ty * ty) / (l.z * l.z);
+    float log_c = -(log(SHADE_PI) + log(ax) + log(ay));
+    return exp(max(log_c + e - 4.0 * log(l.z), ASG_EXP_FLOOR));
+}
+
+// The true anisotropic GGX NDF 1/(pi ax ay ((h.t/ax)^2 + (h.b/ay)^2 + (h.n)^2)^2), as c / q / q.
+// Rust twin: math::ndf::ggx_ndf.
+float ggx_ndf(vec3 h, mat3 frame, float ax, float ay) {
+    vec3 l = local_upper(h, frame);
+    if (l.z <= 0.0) {
+        return 0.0;
+    }
+    float tx = l.x / ax;
+    float ty = l.y / ay;
+    float q = tx * tx + ty * ty + l.z * l.z;
+    return 1.0 / (SHADE_PI * ax * ay) / q / q;
+}
+
+// The specular BRDF without Fresnel, h = normalize(i + o): Beckmann/GGX D G/(4 (n.i)(n.o)) with
+// G = G1(i) G1(o) when shadowing (else 1), Ashikhmin-Shirley D/(4 (h.i) max(n.i, n.o)). Returns
+// (value, o.h); (0, 0) below either horizon. Rust twin: math::brdf::specular_brdf.
+vec2 specular_brdf(uint model, vec2 params, mat3 frame, vec3 i, vec3 o, bool shadowing) {
+    vec3 n = frame[2];
+    float ni = dot(n, i);
+    float no = dot(n, o);
+    if (ni <= 0.0 || no <= 0.0) {
+        return vec2(0.0);
+    }
+    vec3 h = normalize(i + o);
+    float oh = dot(o, h);
+    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+        float d = ashikhmin_shirley_ndf(h, frame, params.x, params.y);
+        return vec2(d / (4.0 * oh * max(ni, no)), oh);
+    }
+    float d = model == NDF_GGX ? ggx_ndf(h, frame, params.x, params.y)
+                               : beckmann_ndf(h, frame, params.x, params.y);
+    float g = shadowing ? smith_g1(model, params, frame, i) * smith_g1(model, params, frame, o)
+                        : 1.0;
+    return vec2(d * g / (4.0 * ni * no), oh);
+}
+
+// Three SGs sharing axis p and bandwidth nu (an RGB lobe), log amplitudes per channel.
+struct RgbSg {
+    vec3 p;
+    float nu;
+    vec3 log_c;
+};
+
+RgbSg rgb_sg_unpack(RgbSgPacked s) {
+    return RgbSg(s.p_nu.xyz, s.p_nu.w, s.log_c.xyz);
+}
+
+// <G, H_k> for the three channels k of an RGB SG: inner_asg_sg (inner.glsl: the convolution of
+// ASG-REFERENCE 4 evaluated at the SG's axis, ASG-REFERENCE 5) with the channel-independent part
+// (log scale, convolved bandwidths, projections of p) computed once. Where inner_asg_sg is NaN
+// (the Rust twin errs and shade_asg takes 0) the value is 0. Rust twin: math::inner::inner_asg_sg
+// per channel.
+vec3 inner_asg_rgb_sg(Asg g, RgbSg h) {
+    float ln = g.lambda + h.nu;
+    float mn = g.mu + h.nu;
+    float pz = dot(h.p, g.z);
+    if (!(ln > 0.0 && mn > 0.0) || pz <= 0.0) {
+        return vec3(0.0);
+    }
+    float log_scale = 1.1447298858494002 - 0.5 * (log(ln) + log(mn));
+    float lh = max(g.lambda * h.nu / ln, 0.0);
+    float mh = max(g.mu * h.nu / mn, 0.0);
+    float lx = dot(h.p, g.x);
+    float ly = dot(h.p, g.y);
+    float quad = lh * lx * lx + mh * ly * ly;
+    vec3 e = (vec3(g.log_c) + h.log_c + log_scale) - quad;
+    vec3 v = exp(max(e, vec3(ASG_EXP_FLOOR))) * pz;
+    return mix(v, vec3(0.0), greaterThan(v, vec3(3.4e38)));
+}
+
+// The exact SG inner product 2 pi c1 c2 e^(r - s1 - s2) (1 - e^(-2r))/r, s_k = 2 nu_k,
+// r = |s1 p1 + s2 p2|, in the stable form r - s1 - s2 = -2 s1 s2 (1 - p1.p2)/(r + s1 + s2),
+// 1 - p1.p2 = |p1 - p2|^2/2 (ASG-REFERENCE 5, 8.9). Rust twin: math::inner::inner_sg_sg.
+float inner_sg_sg(Sg a, Sg b) {
+    float s1 = 2.0 * a.nu;
+    float s2 = 2.0 * b.nu;
+    vec3 dp = a.p - b.p;
+    float one_minus_dot = 0.5 * dot(dp, dp);
+    float r = length(a.p * s1 + b.p * s2);
+    float den = r + s1 + s2;
+    float exponent = den > 0.0 ? -2.0 * s1 * s2 * one_minus_dot / den : 0.0;
+    float lg = a.log_c + b.log_c + exponent;
+    return 4.0 * SHADE_PI * one_minus_exp_over(2.0 * r) * exp(max(lg, ASG_EXP_FLOOR));
+}
+
+// inner_sg_sg of the three channels of an RGB SG with one SG b. Rust twin: inner_sg_sg per
+// channel.
+vec3 inner_sg_rgb_sg(RgbSg a, Sg b) {
+    float s1 = 2.0 * a.nu;
+    float s2 = 2.0 * b.nu;
+    vec3 dp = a.p - b.p;
+    float one_minus_dot = 0.5 * dot(dp, dp);
+    float r = length(a.p * s1 + b.p * s2);
+    float den = r + s1 + s2;
+    float exponent = den > 0.0 ? -2.0 * s1 * s2 * one_minus_dot / den : 0.0;
+    vec3 lg = (a.log_c + b.log_c) + exponent;
+    return 4.0 * SHADE_PI * one_minus_exp_over(2.0 * r) * exp(max(lg, vec3(ASG_EXP_FLOOR)));
+}
+
+// The clamped cosine as an SG (nu, c) = (1.0665, 1.17). Rust twin: math::brdf::COSINE_SG.
+const float COSINE_SG_NU = 1.0665;
+const float COSINE_SG_C = 1.17;
+
+// The unit direction through the image point (x, y) in pixels ((0, 0) = top left).
+// Rust twin: render::trace::CameraBasis::ray.
+vec3 camera_ray(ShadeHeader cam, float x, float y) {
+    float sx = 2.0 * x / float(cam.size.x) - 1.0;
+    float sy = 1.0 - 2.0 * y / float(cam.size.y);
+    return normalize(cam.forward.xyz + cam.right.xyz * sx + cam.up.xyz * sy);
+}
+
+// The frame [t, b, n] (columns) with t the projection of `tangent` into the plane of n, any
+// tangent (frame_from_unit_axis) where it vanishes. Rust twin: render::trace::tangent_frame.
+mat3 tangent_frame(vec3 n, vec3 tangent) {
+    vec3 t = tangent - n * dot(tangent, n);
+    if (length(t) < 1e-9) {
+        return frame_from_unit_axis(n);
+    }
+    t = normalize(t);
+    return mat3(t, cross(n, t), n);
+}
+
+// What a ray hit (render::trace::Hit); found = false for a miss.
+struct Hit {
+    bool found;
+    float t;
+    vec3 point;
+    mat3 frame;
+    uint material;
+};
+
+// The SG mixture's radiance in direction dir: sum_k c_k exp(-nu |dir - p|^2).
+// Rust twin: render::background.
+vec3 background(vec3 dir) {
+    vec3 out_rgb = vec3(0.0);
+    for (uint k = 0u; k < SG_COUNT; ++k) {
+        RgbSg s = rgb_sg_unpack(sgs[k]);
+        vec3 d = dir - s.p;
+        out_rgb += exp(max(s.log_c - s.nu * dot(d, d), vec3(ASG_EXP_FLOOR)));
+    }
+    return out_rgb;
+}
+
+// The nearest hit of origin + t dir (t > 1e-9, dir unit) among the header's objects. Spheres use
+// the stable discriminant r^2 - |oc - (oc.dir) dir|^2 (Hearn-Baker; the same number as the Rust
+// twin's b^2 - (|oc|^2 - r^2) without its cancellation) and the normal normalize(oc + t dir).
+// Rust twin: render::trace::intersect.
+Hit intersect(vec3 origin, vec3 dir) {
+    bool found = false;
+    float best_t = 0.0;
+    vec3 best_n = vec3(0.0, 0.0, 1.0);
+    vec3 best_tangent = vec3(0.0);
+    uint material = 0u;
+    uint count = header.size.z;
+    for (uint k = 0u; k < count; ++k) {
+        ObjectPacked ob = objects[k];
+        float t;
+        vec3 n;
+        vec3 tangent;
+        if (ob.info.x == OBJECT_SPHERE) {
+            vec3 oc = origin - ob.a.xyz;
+            float r = ob.a.w;
+            float b = dot(oc, dir);
+            vec3 perp = oc - dir * b;
+            float disc = r * r - dot(perp, perp);
+            if (disc < 0.0) {
+                continue;
+            }
+            float sq = sqrt(disc);
+            t = -b - sq > 1e-9 ? -b - sq : -b + sq;
+            if (t <= 1e-9) {
+                continue;
+            }
+            n = normalize(oc + dir * t);
+            tangent = cross(ob.b.xyz, n);
+        } else {
+            n = ob.b.xyz;
+            float denom = dot(dir, n);
+            if (abs(denom) < 1e-12) {
+                continue;
+            }
+            t = dot(ob.a.xyz - origin, n) / denom;
+            if (t <= 1e-9) {
+                continue;
+            }
+            tangent = ob.c.xyz;
+        }
+        if (!found || t < best_t) {
+            found = true;
+            best_t = t;
+            best_n = n;
+            best_tangent = tangent;
+            material = ob.info.y;
+        }
+    }
+    return Hit(found, best_t, origin + dir * best_t, tangent_frame(best_n, best_tangent),
+               material);
+}
+
+// Outgoing radiance towards o (unit, towards the eye) by the ASG method (ASG-REFERENCE 6.3):
+// specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k> (Ashikhmin-Shirley: its own
+// (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse (k_d/pi) sum_k <SG_k, cos>,
+// directional lights with the true BRDF. A feature whose specialization constant is off is
+// compiled out. Rust twin: render::shade::shade_asg (warp method: WARP_CROSS).
+vec3 shade_asg(Hit hit, vec3 o) {
+    mat3 f = hit.frame;
+    vec3 n = f[2];
+    float no = dot(n, o);
+    vec3 out_rgb = vec3(0.0);
+    if (no <= 0.0) {
+        return out_rgb;
+    }
+    MaterialPacked m = materials[hit.material];
+    uint model = m.info.x;
+    bool is_as = HAS_AS && (!HAS_MICROFACET || model == NDF_ASHIKHMIN_SHIRLEY);
+    bool fresnel = FRESNEL && (m.info.y & MATERIAL_FRESNEL) != 0u;
+    bool shadowing = SHADOWING && !is_as && (m.info.y & MATERIAL_SHADOWING) != 0u;
+    uint lobes = min(m.info.z, uint(LOBE_COUNT_MAX));
+    for (uint j = 0u; j < LOBE_COUNT; ++j) {
+        if (j >= lobes) {
+            break;
+        }
+        vec4 p = m.lobes[j];
+        Asg lobe = Asg(f[0], f[1], n, p.x, p.y, p.z);
+        Asg w = ANISOTROPIC ? warp(lobe, o, WARP_CROSS ? WARP_FULL : WARP_NO_CROSS)
+                            : warp_isotropic(lobe, o);
+        if (asg_is_zero(w)) {
+            continue;
+        }
+        float ni = dot(n, w.z);
+        if (ni <= 0.0) {
+            continue;
+        }
+        float oh = dot(o, n);
+        float frozen;
+        if (is_as) {
+            frozen = ni / (4.0 * oh * max(ni, no));
+        } else {
+            float g = shadowing ? smith_g1(model, m.params.xy, f, w.z) * smith_g1(model, m.params.xy, f, o)
+                                : 1.0;
+            frozen = g / (4.0 * no);
+        }
+        vec3 fr = vec3(1.0);
+        if (fresnel) {
+            fr = vec3(fresnel_schlick(m.fresnel.x, oh), fresnel_schlick(m.fresnel.y, oh),
+                      fresnel_schlick(m.fresnel.z, oh));
+        }
+        vec3 acc = vec3(0.0);
+        for (uint k = 0u; k < SG_COUNT; ++k) {
+            acc += inner_asg_rgb_sg(w, rgb_sg_unpack(sgs[k]));
+        }
+        out_rgb += m.specular.rgb * fr * frozen * acc;
+    }
+    if (DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
+        Sg cosine = Sg(n, COSINE_SG_NU, log(COSINE_SG_C));
+        vec3 acc = vec3(0.0);
+        for (uint k = 0u; k < SG_COUNT; ++k) {
+            acc += inner_sg_rgb_sg(rgb_sg_unpack(sgs[k]), cosine);
+        }
+        out_rgb += m.diffuse.rgb / SHADE_PI * acc;
+    }
+    for (uint k = 0u; k < LIGHT_COUNT; ++k) {
+        vec3 l = lights[k].direction.xyz;
+        float nl = dot(n, l);
+        if (nl <= 0.0) {
+            continue;
+        }
+        vec2 s = specular_brdf(is_as ? NDF_ASHIKHMIN_SHIRLEY : model, m.params.xy, f, l, o,
+                               shadowing);
+        vec3 fr = vec3(1.0);
+        if (fresnel) {
+            fr = vec3(fresnel_schlick(m.fresnel.x, s.y), fresnel_schlick(m.fresnel.y, s.y),
+                      fresnel_schlick(m.fresnel.z, s.y));
+        }
+        vec3 brdf = m.specular.rgb * fr * s.x;
+        if (DIFFUSE) {
+            brdf += m.diffuse.rgb / SHADE_PI;
+        }
+        out_rgb += brdf * nl * lights[k].radiance.rgb;
+    }
+    return out_rgb;
+}
+
+#endif

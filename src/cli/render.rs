@@ -1,0 +1,245 @@
+//! `asg render` and the main job: render a scene (the built-in default or a scene file) by the
+//! ASG method on the Vulkan device and on the CPU, with the full warp and without its cross term,
+//! against a ground-truth render; write EXR and PNG images and print a table of relative L2
+//! error and run time.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context as _, Result};
+use asg::math::warp::WarpMethod;
+use asg::render::features::{cull, Features};
+use asg::render::image::Image;
+use asg::render::scene::Scene;
+use asg::render::sgfit::{fit_sgs_with_progress, FitOptions, RgbSg};
+use asg::render::shade::Grid;
+use asg::render::{self, BUILTIN_SKY_HEIGHT};
+use indicatif::{ProgressBar, ProgressStyle};
+
+/// Options of `asg render`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// Scene file (JSON, see `asg::render::scene`); default: the built-in three-sphere scene.
+    #[arg(long)]
+    pub scene: Option<PathBuf>,
+    /// Output folder for the images.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Image width (the built-in scene only; a scene file sets its own).
+    #[arg(long, default_value_t = 288)]
+    pub width: u32,
+    /// Image height (the built-in scene only).
+    #[arg(long, default_value_t = 96)]
+    pub height: u32,
+    /// Gauss–Legendre panels per axis of the reference quadrature (8 nodes each).
+    #[arg(long, default_value_t = 16)]
+    pub reference_panels: usize,
+    /// Skip the Vulkan device (CPU variants only).
+    #[arg(long)]
+    pub no_gpu: bool,
+    /// Override the scene's SG lobe count.
+    #[arg(long)]
+    pub sg_lobes: Option<usize>,
+}
+
+impl Default for RenderArgs {
+    fn default() -> Self {
+        Self {
+            scene: None,
+            out: PathBuf::from("out"),
+            width: 288,
+            height: 96,
+            reference_panels: 16,
+            no_gpu: false,
+            sg_lobes: None,
+        }
+    }
+}
+
+/// One row of the table.
+struct Row {
+    variant: String,
+    rel_l2: f64,
+    time: Duration,
+    device_time: Option<Duration>,
+}
+
+fn bar(len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template("{msg:<28} [{bar:40}] {pos}/{len} ({elapsed})")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+fn save(img: &Image, out: &Path, name: &str) -> Result<()> {
+    img.write_exr(&out.join(format!("{name}.exr")))?;
+    img.write_png(&out.join(format!("{name}.png")), 0.0)?;
+    Ok(())
+}
+
+/// Runs `asg render` (and, with default options, the main job).
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let mut scene = match &args.scene {
+        Some(p) => Scene::load(p)?,
+        None => Scene::default_scene(args.width, args.height),
+    };
+    if let Some(n) = args.sg_lobes {
+        scene.sg_lobes = n;
+    }
+    scene.validate()?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    let out = &args.out;
+    println!(
+        "asg render: {} ({}x{}, {} objects), images into {}/",
+        args.scene.as_ref().map_or("built-in scene".into(), |p| p.display().to_string()),
+        scene.camera.width,
+        scene.camera.height,
+        scene.objects.len(),
+        out.display()
+    );
+
+    let env = render::environment(&scene)?;
+    for w in env.warnings() {
+        println!("environment: warning: {w}");
+    }
+    if args.scene.is_none() {
+        env.write_exr(out.join("environment.exr"))?;
+        env.write_png(out.join("environment.png"), 0.0)?;
+    }
+    let prepared = render::prepare(&scene)?;
+
+    let t = Instant::now();
+    let pb = bar(0, "fitting SG lobes");
+    let fit = fit_sgs_with_progress(&env, scene.sg_lobes, &FitOptions::default(), &mut |p| {
+        pb.set_length(p.total as u64);
+        pb.set_position(p.step as u64);
+    })?;
+    pb.finish_and_clear();
+    let sgs: Vec<RgbSg> = cull(&fit.lobes);
+    println!(
+        "environment: {}x{} texels, {} SG lobes (after culling {}) fitted in {:.2?}: rel L2 {:.3e}, energy ratio {:.4}/{:.4}/{:.4}",
+        env.width(),
+        env.height(),
+        fit.lobes.len(),
+        sgs.len(),
+        t.elapsed(),
+        fit.rel_l2,
+        fit.energy_ratio[0],
+        fit.energy_ratio[1],
+        fit.energy_ratio[2]
+    );
+
+    let grid = Grid {
+        panels: args.reference_panels,
+        nodes: 8,
+    };
+    let pb = bar(scene.camera.height as u64, "reference (f64, true BRDF)");
+    let t = Instant::now();
+    let reference = render::render_reference(&scene, &env, &prepared, grid, &|done, _| {
+        pb.set_position(done as u64)
+    });
+    pb.finish_and_clear();
+    let reference_time = t.elapsed();
+    save(&reference, out, "reference")?;
+
+    let mut rows = vec![Row {
+        variant: format!("reference ({}² nodes/pixel)", 8 * grid.panels),
+        rel_l2: 0.0,
+        time: reference_time,
+        device_time: None,
+    }];
+
+    #[allow(unused_mut)]
+    let mut gpu = if args.no_gpu { None } else { gpu_context() };
+    for warp in WarpMethod::ALL {
+        let name = warp.name();
+        if let Some(ctx) = &gpu {
+            let features = Features::of_scene(&scene, &prepared, &sgs, warp);
+            let t = Instant::now();
+            let r = gpu_render_stub(ctx, &scene, &features)?; // GPU-WIRE
+            let time = t.elapsed();
+            let img = rgba_to_image(&r.value, scene.camera.width, scene.camera.height);
+            save(&img, out, &format!("asg-gpu-{name}"))?;
+            rows.push(Row {
+                variant: format!("ASG, warp {name}, GPU f32"),
+                rel_l2: img.rel_l2(&reference)?,
+                time,
+                device_time: r.device_time,
+            });
+        }
+        let t = Instant::now();
+        let img = render::render_cpu(&scene, &prepared, &sgs, warp);
+        let time = t.elapsed();
+        save(&img, out, &format!("asg-cpu-{name}"))?;
+        rows.push(Row {
+            variant: format!("ASG, warp {name}, CPU f64"),
+            rel_l2: img.rel_l2(&reference)?,
+            time,
+            device_time: None,
+        });
+    }
+    if gpu.is_none() && !args.no_gpu {
+        println!("(no Vulkan device: GPU rows skipped; install mesa-vulkan-drivers libvulkan1)");
+    }
+    gpu.take();
+
+    println!("\n| variant | rel. L2 vs reference | time (host) | time (device) |");
+    println!("|---|---|---|---|");
+    for r in &rows {
+        println!(
+            "| {} | {} | {:.1} ms | {} |",
+            r.variant,
+            if r.rel_l2 == 0.0 { "—".to_string() } else { format!("{:.2} %", 100.0 * r.rel_l2) },
+            r.time.as_secs_f64() * 1e3,
+            r.device_time.map_or("—".into(), |d| format!("{:.2} ms", d.as_secs_f64() * 1e3))
+        );
+    }
+    println!(
+        "\nimages: {}/{{reference,asg-gpu-full,asg-gpu-no-cross,asg-cpu-full,asg-cpu-no-cross}}.{{exr,png}}{}",
+        out.display(),
+        if args.scene.is_none() { ", environment.{exr,png}" } else { "" }
+    );
+    let _ = BUILTIN_SKY_HEIGHT;
+    Ok(())
+}
+
+fn gpu_context() -> Option<asg::gpu::Context> {
+    match asg::gpu::Context::new() {
+        Ok(c) => {
+            println!("device: {}", c.info().name);
+            Some(c)
+        }
+        Err(e) => {
+            println!("device: none ({e})");
+            None
+        }
+    }
+}
+
+fn rgba_to_image(px: &[[f32; 4]], width: u32, height: u32) -> Image {
+    let mut img = Image::new(width as usize, height as usize);
+    for (d, s) in img.pixels.iter_mut().zip(px) {
+        *d = [s[0], s[1], s[2]];
+    }
+    img
+}
+
+/// `asg sky`: writes the built-in environment as a lat-long EXR (and a PNG preview).
+pub fn write_sky(path: &Path, height: usize) -> Result<()> {
+    let env = asg::render::envmap::EnvMap::default_sky(height)?;
+    env.write_exr(path)?;
+    let png = path.with_extension("png");
+    env.write_png(&png, 0.0)?;
+    println!("wrote {} and {} ({}x{})", path.display(), png.display(), env.width(), env.height());
+    Ok(())
+}
+
+// GPU-WIRE: temporary until src/render/gpu.rs lands.
+fn gpu_render_stub(_: &asg::gpu::Context, _: &Scene, _: &Features) -> Result<asg::gpu::Timed<Vec<[f32; 4]>>> {
+    anyhow::bail!("GPU shading not wired yet")
+}

@@ -1,0 +1,100 @@
+//! What a scene needs: the analysis that decides which shading features the GPU kernel is built
+//! with (as specialization constants) and which work is not dispatched at all (DESIGN `scene`).
+//!
+//! A feature a scene does not use is compiled out: isotropic materials skip the anisotropic warp
+//! (`B = 0`, `a, b` need no frame projection), no lights → no light loop, no Fresnel → no Schlick
+//! term, no shadowing → no Smith terms, no diffuse → no cosine-SG products, and the light and
+//! lobe counts are compile-time loop bounds. Environment SG lobes whose energy is provably below
+//! [`CULL_FRACTION`] of the total are dropped before upload.
+
+use crate::math::special::one_minus_exp_over;
+use crate::math::warp::WarpMethod;
+
+use super::scene::Scene;
+use super::sgfit::RgbSg;
+use super::shade::Prepared;
+
+/// SG lobes with energy (the lobe's integral, summed over the channels) below this fraction of the
+/// environment's total are culled: their contribution to any pixel is bounded by the same
+/// fraction of the largest possible environment contribution (every BRDF factor is ≤ its value
+/// for the whole environment).
+pub const CULL_FRACTION: f64 = 1e-6;
+
+/// The shading features (specialization constants of `glsl/shade.comp`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Features {
+    /// Some material is anisotropic (the warp's cross term and frame projections).
+    pub anisotropic: bool,
+    /// The full warp (supplemental Eq. 9–11) or the one without Eq. 10.
+    pub warp: WarpMethod,
+    /// Some material has Schlick Fresnel.
+    pub fresnel: bool,
+    /// Some microfacet material has Smith shadowing.
+    pub shadowing: bool,
+    /// Some material has a diffuse term.
+    pub diffuse: bool,
+    /// Some material is Ashikhmin–Shirley (its own denominator).
+    pub ashikhmin_shirley: bool,
+    /// Some material is a microfacet model (Beckmann or GGX).
+    pub microfacet: bool,
+    /// Environment SG lobes after culling (the light loop's bound).
+    pub sg_count: u32,
+    /// Directional lights.
+    pub light_count: u32,
+    /// Most NDF lobes of any material.
+    pub lobe_count: u32,
+}
+
+impl Features {
+    /// Everything on, with the given counts: the general kernel, against which specialised ones
+    /// are checked.
+    pub fn general(warp: WarpMethod, sg_count: u32, light_count: u32, lobe_count: u32) -> Self {
+        Self {
+            anisotropic: true,
+            warp,
+            fresnel: true,
+            shadowing: true,
+            diffuse: true,
+            ashikhmin_shirley: true,
+            microfacet: true,
+            sg_count,
+            light_count,
+            lobe_count,
+        }
+    }
+
+    /// What `scene` (with its materials prepared and its environment's SG lobes, already
+    /// [`cull`]ed) needs.
+    pub fn of_scene(scene: &Scene, prepared: &[Prepared], sgs: &[RgbSg], warp: WarpMethod) -> Self {
+        let ms = || scene.materials.iter();
+        let is_as = |m: &super::scene::Material| {
+            matches!(m.ndf, super::scene::Ndf::AshikhminShirley { .. })
+        };
+        Self {
+            anisotropic: ms().any(|m| !m.ndf.is_isotropic()),
+            warp,
+            fresnel: ms().any(|m| m.fresnel.is_some()),
+            shadowing: ms().any(|m| m.shadowing && !is_as(m)),
+            diffuse: ms().any(|m| m.diffuse.iter().any(|&d| d > 0.0)),
+            ashikhmin_shirley: ms().any(is_as),
+            microfacet: ms().any(|m| !is_as(m)),
+            sg_count: sgs.len() as u32,
+            light_count: scene.lights.len() as u32,
+            lobe_count: prepared.iter().map(|p| p.lobes.len()).max().unwrap_or(0) as u32,
+        }
+    }
+}
+
+/// The SG lobes whose energy is at least [`CULL_FRACTION`] of the total (the rest cannot
+/// contribute more than that fraction to any pixel).
+pub fn cull(sgs: &[RgbSg]) -> Vec<RgbSg> {
+    // ∫ c exp(2ν(v·p − 1)) dv = 4π c (1 − e^{−4ν})/(4ν), summed over the channels.
+    let energy = |s: &RgbSg| {
+        s.c.iter().sum::<f64>() * 4.0 * std::f64::consts::PI * one_minus_exp_over(4.0 * s.nu)
+    };
+    let total: f64 = sgs.iter().map(energy).sum();
+    sgs.iter()
+        .filter(|s| energy(s) >= CULL_FRACTION * total)
+        .copied()
+        .collect()
+}

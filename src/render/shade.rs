@@ -1,0 +1,282 @@
+//! Shading a hit point, two ways (ASG-REFERENCE 6.3):
+//!
+//! - [`shade_asg`]: the paper's method, on the CPU in f64 — the twin of the GPU kernel
+//!   `glsl/shade.comp`: each NDF lobe warped to incident space (6.2), its inner products with the
+//!   environment's SG lobes (5), Fresnel, shadowing and the BRDF denominator frozen at the lobe
+//!   centre; diffuse from the SG lobes against a cosine SG; directional lights with the true BRDF.
+//! - [`shade_reference`]: ground truth in f64 — the true BRDF integrated against the true
+//!   (unfitted) environment map by composite Gauss–Legendre quadrature in half-vector space.
+
+use crate::error::Result;
+use crate::math::brdf::{fresnel_schlick, smith_g1, specular_brdf, COSINE_SG};
+use crate::math::inner::{inner_asg_sg, inner_sg_sg};
+use crate::math::ndf::NdfModel;
+use crate::math::warp::{warp, WarpMethod};
+use crate::math::{Asg, Frame, Sg, Vec3};
+
+use super::scene::{Light, Material, Ndf};
+use super::sgfit::RgbSg;
+use super::trace::Hit;
+
+/// RGB radiance.
+pub type Rgb = [f64; 3];
+
+/// A material ready for shading: its NDF model and the model's ASG lobes in the local frame
+/// `[t, b, n] = identity` (bandwidths and log amplitudes; every lobe shares the shading frame).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Prepared {
+    /// The scene material.
+    pub material: Material,
+    /// The NDF model.
+    pub model: NdfModel<f64>,
+    /// `(λ, μ, log c)` of each NDF lobe.
+    pub lobes: Vec<(f64, f64, f64)>,
+}
+
+/// The math model of a scene NDF.
+pub fn ndf_model(ndf: &Ndf) -> NdfModel<f64> {
+    match *ndf {
+        Ndf::AshikhminShirley { nu, nv } => NdfModel::AshikhminShirley { nu, nv },
+        Ndf::Beckmann { ax, ay } => NdfModel::Beckmann { ax, ay },
+        Ndf::Ggx { ax, ay } => NdfModel::Ggx { ax, ay },
+    }
+}
+
+impl Prepared {
+    /// Fits the material's NDF by ASG lobes (ASG-REFERENCE 6.1).
+    pub fn new(material: &Material) -> Result<Self> {
+        let model = ndf_model(&material.ndf);
+        let id = Frame::new(
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        )?;
+        let lobes = model
+            .lobes(&id)?
+            .iter()
+            .map(|g| {
+                // The lobes share the frame's axes; keep λ along t even if a fit sorted them.
+                let along_t = g.frame().x().x.abs() > 0.5;
+                let (l, m) = if along_t { (g.lambda(), g.mu()) } else { (g.mu(), g.lambda()) };
+                (l, m, g.log_c())
+            })
+            .collect();
+        Ok(Self {
+            material: material.clone(),
+            model,
+            lobes,
+        })
+    }
+
+    /// The material's NDF lobes around a shading frame.
+    pub fn lobes_at(&self, frame: &Frame<f64>) -> Vec<Asg<f64>> {
+        self.lobes
+            .iter()
+            .map(|&(l, m, c)| Asg::from_parts(*frame, l, m, c))
+            .collect()
+    }
+
+    fn fresnel(&self, cos: f64) -> Rgb {
+        match self.material.fresnel {
+            Some(f0) => f0.map(|f| fresnel_schlick(f, cos)),
+            None => [1.0; 3],
+        }
+    }
+}
+
+/// The per-channel SG of an RGB lobe.
+fn channel(sg: &RgbSg, k: usize) -> Option<Sg<f64>> {
+    Sg::new(sg.axis, sg.nu, sg.c[k]).ok()
+}
+
+/// Outgoing radiance towards `o` (unit, from the hit towards the eye) by the ASG method
+/// (module docs). `warp_method` selects the full warp or the one without the cross term.
+pub fn shade_asg(
+    hit: &Hit,
+    o: Vec3<f64>,
+    mat: &Prepared,
+    sgs: &[RgbSg],
+    lights: &[Light],
+    warp_method: WarpMethod,
+) -> Rgb {
+    let f = &hit.frame;
+    let n = f.z();
+    let no = n.dot(o);
+    let mut out = [0.0; 3];
+    if no <= 0.0 {
+        return out;
+    }
+    let m = &mat.material;
+    // Specular: Σ_j [F(o·z_h) G(z_i, o) / (4 (n·o))] Σ_k ⟨Ŵ_j, SG_k⟩ (ASG-REFERENCE 6.3).
+    for lobe in mat.lobes_at(f) {
+        let Ok(w) = warp(&lobe, o, warp_method) else {
+            continue;
+        };
+        if w.is_zero() {
+            continue;
+        }
+        let (zh, zi) = (lobe.frame().z(), w.frame().z());
+        let ni = n.dot(zi);
+        if ni <= 0.0 {
+            continue;
+        }
+        let oh = o.dot(zh);
+        let frozen = match mat.model {
+            NdfModel::AshikhminShirley { .. } => ni / (4.0 * oh * ni.max(no)),
+            _ => {
+                let g = if m.shadowing {
+                    smith_g1(&mat.model, f, zi) * smith_g1(&mat.model, f, o)
+                } else {
+                    1.0
+                };
+                g / (4.0 * no)
+            }
+        };
+        let fr = mat.fresnel(oh);
+        for sg in sgs {
+            for k in 0..3 {
+                if let Some(s) = channel(sg, k) {
+                    let v = inner_asg_sg(&w, &s).unwrap_or(0.0);
+                    out[k] += m.specular[k] * fr[k] * frozen * v;
+                }
+            }
+        }
+    }
+    // Diffuse: (k_d/π) Σ_k ⟨SG_k, cosine SG⟩.
+    if m.diffuse.iter().any(|&d| d > 0.0) {
+        let cos = Sg::new(n, COSINE_SG.0, COSINE_SG.1).expect("unit normal");
+        for sg in sgs {
+            for k in 0..3 {
+                if let Some(s) = channel(sg, k) {
+                    out[k] += m.diffuse[k] / std::f64::consts::PI * inner_sg_sg(&s, &cos).unwrap_or(0.0);
+                }
+            }
+        }
+    }
+    add_lights(&mut out, f, o, mat, lights);
+    out
+}
+
+/// Directional lights with the true BRDF: `f(l, o) (n·l) E`.
+fn add_lights(out: &mut Rgb, f: &Frame<f64>, o: Vec3<f64>, mat: &Prepared, lights: &[Light]) {
+    let n = f.z();
+    let m = &mat.material;
+    for light in lights {
+        let l = Vec3::from_array(light.direction).normalize();
+        let nl = n.dot(l);
+        if nl <= 0.0 {
+            continue;
+        }
+        let (spec, oh) = specular_brdf(&mat.model, f, l, o, m.shadowing);
+        let fr = mat.fresnel(oh);
+        for k in 0..3 {
+            let brdf = m.diffuse[k] / std::f64::consts::PI + m.specular[k] * fr[k] * spec;
+            out[k] += brdf * nl * light.radiance[k];
+        }
+    }
+}
+
+/// Gauss–Legendre panels per axis and nodes per panel of the reference quadrature.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Grid {
+    /// Panels per axis.
+    pub panels: usize,
+    /// Gauss–Legendre nodes per panel (≤ 8).
+    pub nodes: usize,
+}
+
+impl Default for Grid {
+    /// 16 panels × 8 nodes = 128 nodes per axis, 16384 BRDF × environment evaluations per pixel.
+    fn default() -> Self {
+        Self { panels: 16, nodes: 8 }
+    }
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1] for 8 points.
+const GL8: [(f64, f64); 8] = [
+    (-0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
+    (-0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
+    (-0.525_532_409_916_329, 0.313_706_645_877_887_3),
+    (-0.183_434_642_495_65, 0.362_683_783_378_362),
+    (0.183_434_642_495_65, 0.362_683_783_378_362),
+    (0.525_532_409_916_329, 0.313_706_645_877_887_3),
+    (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
+    (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
+];
+
+/// Composite 8-point Gauss–Legendre nodes on `[a, b]` in `panels` panels.
+fn composite(a: f64, b: f64, panels: usize) -> Vec<(f64, f64)> {
+    let h = (b - a) / panels as f64;
+    (0..panels)
+        .flat_map(|p| {
+            let mid = a + (p as f64 + 0.5) * h;
+            GL8.iter().map(move |&(x, w)| (mid + 0.5 * h * x, 0.5 * h * w))
+        })
+        .collect()
+}
+
+/// Ground-truth outgoing radiance (module docs): the specular part
+/// `∫ L(i) f_s(i, o) (n·i) di` over the half vector `h = normalize(n + a t + b b)`,
+/// `i = 2(o·h)h − o`, `di = 4 (o·h) dh`, `dh = da db / (1 + a² + b²)^{3/2}`, with
+/// `a = σ_t sinh(s)`, `b = σ_b sinh(r)` (σ the NDF lobe's widths, so nodes crowd where the NDF is
+/// and still reach 88° for heavy tails), composite Gauss–Legendre in `s` and `r`; plus the
+/// diffuse irradiance `diffuse_irradiance` (`∫ L (n·i)⁺ di`, computed by the caller) times
+/// `k_d/π`, plus the directional lights.
+pub fn shade_reference(
+    hit: &Hit,
+    o: Vec3<f64>,
+    mat: &Prepared,
+    env: &impl Fn(Vec3<f64>) -> Rgb,
+    diffuse_irradiance: Rgb,
+    lights: &[Light],
+    grid: Grid,
+) -> Rgb {
+    let f = &hit.frame;
+    let (t, b, n) = (f.x(), f.y(), f.z());
+    let mut out = [0.0; 3];
+    if n.dot(o) <= 0.0 {
+        return out;
+    }
+    let m = &mat.material;
+    // Lobe widths from the first NDF lobe: e^{−λ a²} falls to e^{−1} at a = 1/√λ.
+    let (l, mu, _) = mat.lobes[0];
+    let (sa, sb) = (1.0 / (l + 0.5).sqrt(), 1.0 / (mu + 0.5).sqrt());
+    let reach = 40.0;
+    let (smax, rmax) = ((reach / sa).asinh(), (reach / sb).asinh());
+    let (ns, nr) = (composite(-smax, smax, grid.panels), composite(-rmax, rmax, grid.panels));
+    let mut spec = [0.0; 3];
+    for &(s, ws) in &ns {
+        let a = sa * s.sinh();
+        let da = sa * s.cosh() * ws;
+        for &(r, wr) in &nr {
+            let bb = sb * r.sinh();
+            let db = sb * r.cosh() * wr;
+            let q = 1.0 + a * a + bb * bb;
+            let h = (n + t * a + b * bb) * (1.0 / q.sqrt());
+            let oh = o.dot(h);
+            if oh <= 0.0 {
+                continue;
+            }
+            let i = h * (2.0 * oh) - o;
+            let ni = n.dot(i);
+            if ni <= 0.0 {
+                continue;
+            }
+            let (fs, _) = specular_brdf(&mat.model, f, i, o, m.shadowing);
+            if fs == 0.0 {
+                continue;
+            }
+            let weight = fs * ni * 4.0 * oh * da * db / (q * q.sqrt());
+            let fr = mat.fresnel(oh);
+            let li = env(i);
+            for k in 0..3 {
+                spec[k] += weight * fr[k] * li[k];
+            }
+        }
+    }
+    for k in 0..3 {
+        out[k] = m.specular[k] * spec[k] + m.diffuse[k] / std::f64::consts::PI * diffuse_irradiance[k];
+    }
+    add_lights(&mut out, f, o, mat, lights);
+    out
+}

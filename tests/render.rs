@@ -1,0 +1,74 @@
+//! The shading application on the CPU: the ground-truth renderer converges, the ASG method
+//! (f64 twin of the GPU kernel) is within stated bounds of it with the full warp and clearly
+//! better than without the cross term, and scene files are validated.
+
+use asg::math::warp::WarpMethod;
+use asg::math::Vec3;
+use asg::render::envmap::EnvMap;
+use asg::render::features::cull;
+use asg::render::scene::Scene;
+use asg::render::sgfit::{fit_sgs, FitOptions};
+use asg::render::shade::Grid;
+use asg::render::{self, image::Image};
+
+/// A smooth test environment (sky gradient and one broad bright blob), so the reference's
+/// quadrature converges fast and the comparison measures the ASG method, not the fit.
+fn smooth_env() -> EnvMap {
+    let p = Vec3::new(0.64, 0.48, 0.6f64).normalize();
+    EnvMap::from_fn(128, |d| {
+        let sky = 0.3 + 0.7 * d.z.max(0.0);
+        let blob = 20.0 * (200.0 * (d.dot(p) - 1.0)).exp();
+        [(sky + blob) as f32, (0.8 * sky + blob) as f32, (0.6 * sky + 0.9 * blob) as f32]
+    })
+    .unwrap()
+}
+
+fn reference(scene: &Scene, env: &EnvMap, panels: usize) -> Image {
+    let prepared = render::prepare(scene).unwrap();
+    render::render_reference(scene, env, &prepared, Grid { panels, nodes: 8 }, &|_, _| {})
+}
+
+#[test]
+fn reference_converges_and_asg_method_is_within_bounds() {
+    let scene = Scene::default_scene(72, 24);
+    let env = smooth_env();
+    let (coarse, fine) = (reference(&scene, &env, 12), reference(&scene, &env, 24));
+    let conv = coarse.rel_l2(&fine).unwrap();
+    println!("reference: 96² vs 192² nodes per pixel: rel L2 {conv:.2e}");
+    assert!(conv < 5e-4, "{conv}");
+    assert!(fine.is_valid());
+
+    let prepared = render::prepare(&scene).unwrap();
+    let fit = fit_sgs(&env, scene.sg_lobes, &FitOptions::default()).unwrap();
+    let sgs = cull(&fit.lobes);
+    let full = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::Full).rel_l2(&fine).unwrap();
+    let nocross = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::NoCross).rel_l2(&fine).unwrap();
+    println!("ASG (fit rel L2 {:.2e}): full warp {full:.4}, no cross term {nocross:.4}", fit.rel_l2);
+    // Measured 8.5e-2 and 0.48: bounds +20 %, and the cross term must matter.
+    assert!(full < 0.10, "{full}");
+    assert!(nocross > 3.0 * full, "{nocross} vs {full}");
+}
+
+#[test]
+fn scene_files_are_validated_with_clear_errors() {
+    let good = r#"{"camera": {"eye": [0, -5, 0], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30,
+        "width": 8, "height": 8},
+      "materials": [{"specular": [1, 1, 1], "ndf": {"model": "beckmann", "ax": 0.1, "ay": 0.3}}],
+      "objects": [{"sphere": {"center": [0, 0, 0], "radius": 1}, "material": 0}]}"#;
+    let s = Scene::from_json(good).unwrap();
+    assert_eq!(s.sg_lobes, 24);
+    for (bad, needle) in [
+        (good.replace("\"radius\": 1", "\"radius\": -1"), "radius"),
+        (good.replace("\"material\": 0}", "\"material\": 3}"), "material"),
+        (good.replace("\"ax\": 0.1", "\"ax\": -0.1"), "ax"),
+        (good.replace("\"fov_deg\": 30", "\"fov_deg\": 0"), "fov"),
+        (good.replace("\"up\": [0, 0, 1]", "\"up\": [0, 1, 0]"), "parallel"),
+        (good.replace("beckmann", "phong"), "scene"),
+        (good.replace("\"width\": 8", "\"widht\": 8"), "widht"),
+        (good.replace("{\"sphere\"", "{\"cube\""), "cube"),
+        ("{".to_string(), "scene"),
+    ] {
+        let e = Scene::from_json(&bad).unwrap_err().to_string();
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+}

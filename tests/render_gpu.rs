@@ -1,0 +1,549 @@
+//! The shading kernel (`glsl/shade.comp`, `asg::render::gpu::render_gpu`) against its CPU twin
+//! (`trace::intersect` + `shade::shade_asg` in f64), and its specialisations against the
+//! general kernel, on lavapipe (or `ASG_DEVICE`) with the validation layer on and every
+//! validation message an error.
+//!
+//! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
+//! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
+#![cfg(all(feature = "loader", feature = "render"))]
+
+mod common_gpu;
+
+use asg::gpu::Context;
+use asg::math::warp::WarpMethod;
+use asg::render::features::Features;
+use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
+use asg::render::prepare;
+use asg::render::scene::{
+    Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere,
+};
+use asg::render::sgfit::RgbSg;
+use asg::render::shade::{shade_asg, Prepared};
+use asg::render::trace::{intersect, CameraBasis};
+use asg::{Error, Vec3};
+
+use common_gpu::{assert_clean, context};
+
+fn dir(x: f64, y: f64, z: f64) -> Vec3<f64> {
+    Vec3::new(x, y, z).normalize()
+}
+
+/// A small hand-made environment (+z up): sky, ground, a warm horizon, two patches and a sharp
+/// sun (ν = 2000), so the test does not depend on the SG fitter.
+fn test_sgs() -> Vec<RgbSg> {
+    vec![
+        RgbSg {
+            axis: dir(0.0, 0.0, 1.0),
+            nu: 1.5,
+            c: [0.4, 0.55, 0.9],
+        },
+        RgbSg {
+            axis: dir(0.0, 0.0, -1.0),
+            nu: 1.0,
+            c: [0.25, 0.2, 0.15],
+        },
+        RgbSg {
+            axis: dir(1.0, 0.3, 0.1),
+            nu: 8.0,
+            c: [1.2, 0.8, 0.4],
+        },
+        RgbSg {
+            axis: dir(-0.5, -0.8, 0.4),
+            nu: 30.0,
+            c: [0.5, 1.0, 3.0],
+        },
+        RgbSg {
+            axis: dir(-0.3, -0.6, 0.75),
+            nu: 150.0,
+            c: [20.0, 16.0, 0.0],
+        },
+        RgbSg {
+            axis: dir(0.4, -0.5, 0.77),
+            nu: 2000.0,
+            c: [3000.0, 2700.0, 2200.0],
+        },
+    ]
+}
+
+/// `count` SG lobes on a spiral over the sphere plus the sun (for the timing scene).
+fn spiral_sgs(count: usize) -> Vec<RgbSg> {
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let mut out: Vec<RgbSg> = (0..count - 1)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / (count - 1) as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = golden * k as f64;
+            let t = k as f64 / count as f64;
+            RgbSg {
+                axis: dir(r * phi.cos(), r * phi.sin(), z),
+                nu: 2.0 + 60.0 * t,
+                c: [0.5 + t, 0.8 - 0.5 * t, 0.3 + 0.2 * t],
+            }
+        })
+        .collect();
+    out.push(test_sgs()[5]);
+    out
+}
+
+fn sphere(center: [f64; 3], radius: f64, material: usize, axis: [f64; 3]) -> Object {
+    Object {
+        sphere: Some(Sphere { center, radius }),
+        plane: None,
+        material,
+        tangent_axis: Some(axis),
+    }
+}
+
+fn material(ndf: Ndf, diffuse: f64, fresnel: Option<[f64; 3]>, shadowing: bool) -> Material {
+    Material {
+        diffuse: [diffuse, 0.8 * diffuse, 0.6 * diffuse],
+        specular: [0.9, 0.85, 0.8],
+        ndf,
+        fresnel,
+        shadowing,
+    }
+}
+
+fn camera(width: u32, height: u32) -> Camera {
+    Camera {
+        eye: [0.3, -7.0, 2.6],
+        target: [0.0, 0.0, 0.3],
+        up: [0.0, 0.0, 1.0],
+        fov_deg: 42.0,
+        width,
+        height,
+    }
+}
+
+/// Beckmann and GGX (anisotropic and not), Ashikhmin–Shirley, a plane, two lights, Fresnel,
+/// shadowing and diffuse: every feature of the kernel.
+fn mixed_scene(width: u32, height: u32) -> Scene {
+    Scene {
+        camera: camera(width, height),
+        environment: Environment::default(),
+        sg_lobes: 6,
+        lights: vec![
+            Light {
+                direction: [0.5, -0.4, 0.8],
+                radiance: [3.0, 2.8, 2.5],
+            },
+            Light {
+                direction: [-0.7, -0.2, 0.4],
+                radiance: [0.5, 0.7, 1.2],
+            },
+        ],
+        materials: vec![
+            material(
+                Ndf::Beckmann { ax: 0.08, ay: 0.25 },
+                0.1,
+                Some([0.9, 0.7, 0.5]),
+                true,
+            ),
+            material(Ndf::Ggx { ax: 0.15, ay: 0.05 }, 0.0, None, true),
+            material(Ndf::Ggx { ax: 0.2, ay: 0.2 }, 0.3, Some([0.04; 3]), false),
+            material(Ndf::Beckmann { ax: 0.3, ay: 0.3 }, 0.4, None, false),
+            material(
+                Ndf::AshikhminShirley { nu: 50.0, nv: 400.0 },
+                0.05,
+                Some([0.95, 0.64, 0.54]),
+                true,
+            ),
+        ],
+        objects: vec![
+            sphere([-2.3, 0.0, 0.0], 1.0, 0, [0.0, 0.0, 1.0]),
+            sphere([0.0, 0.3, 0.0], 1.0, 1, [0.3, 0.2, 1.0]),
+            sphere([2.3, 0.0, 0.0], 1.0, 2, [0.0, 1.0, 0.0]),
+            sphere([1.0, -1.8, -0.55], 0.45, 4, [1.0, 0.0, 0.3]),
+            Object {
+                sphere: None,
+                plane: Some(Plane {
+                    point: [0.0, 0.0, -1.0],
+                    normal: [0.0, 0.0, 1.0],
+                    tangent: Some([1.0, 1.0, 0.0]),
+                }),
+                material: 3,
+                tangent_axis: None,
+            },
+        ],
+    }
+}
+
+/// Isotropic materials, no Fresnel, no lights, no shadowing, no diffuse (the features the
+/// specialised kernel leaves out), with Ashikhmin–Shirley and both microfacet models.
+fn plain_scene(width: u32, height: u32) -> Scene {
+    Scene {
+        camera: camera(width, height),
+        environment: Environment::default(),
+        sg_lobes: 6,
+        lights: Vec::new(),
+        materials: vec![
+            material(Ndf::Ggx { ax: 0.1, ay: 0.1 }, 0.0, None, false),
+            material(Ndf::Beckmann { ax: 0.2, ay: 0.2 }, 0.0, None, false),
+            material(
+                Ndf::AshikhminShirley {
+                    nu: 300.0,
+                    nv: 300.0,
+                },
+                0.0,
+                None,
+                false,
+            ),
+        ],
+        objects: vec![
+            sphere([-2.3, 0.0, 0.0], 1.0, 0, [0.0, 0.0, 1.0]),
+            sphere([0.0, 0.3, 0.0], 1.0, 1, [0.3, 0.2, 1.0]),
+            sphere([2.3, 0.0, 0.0], 1.0, 2, [0.0, 1.0, 0.0]),
+            Object {
+                sphere: None,
+                plane: Some(Plane {
+                    point: [0.0, 0.0, -1.0],
+                    normal: [0.0, 0.0, 1.0],
+                    tangent: None,
+                }),
+                material: 1,
+                tangent_axis: None,
+            },
+        ],
+    }
+}
+
+/// The CPU twin, pixel by pixel: `None` for a miss.
+fn render_cpu_twin(
+    scene: &Scene,
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    warp: WarpMethod,
+) -> Vec<Option<[f64; 3]>> {
+    let cam = CameraBasis::new(&scene.camera);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let mut out = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            let d = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+            out.push(intersect(scene, cam.eye, d).map(|hit| {
+                shade_asg(
+                    &hit,
+                    -d,
+                    &prepared[hit.material],
+                    sgs,
+                    &scene.lights,
+                    warp,
+                )
+            }));
+        }
+    }
+    out
+}
+
+/// Parity bound of the GPU image against the f64 twin, per channel of every hit pixel:
+/// `|gpu − cpu| ≤ REL · |cpu| + ABS · max(cpu image)`.
+///
+/// Why this size: the kernel is f32 throughout. Its hit points and normals carry ~1e-6 rad of
+/// rounding (eye 7 units away, ε·|t| ≈ 5e-7), and a lobe of bandwidth ν turns a direction error
+/// δ at angle θ from its axis into a relative change `2ν θ δ` of `exp(−ν θ²)`: with the sun's
+/// ν = 2000 (convolved bandwidths up to ~2000) that is ~4e-4 at θ ≈ 0.1; near silhouettes the
+/// warp's `1/(o·n)²` and the discriminant's square root amplify it further, but only where the
+/// pixel is dark. 1e-3 of the pixel with a floor of 1e-4 of the brightest pixel covers both
+/// with margin; a wrong formula (a lost factor, a swapped axis, a missing cross term) is off by
+/// percents to orders of magnitude.
+const PARITY_REL: f64 = 1e-3;
+const PARITY_ABS: f64 = 1e-4;
+
+/// Compares a GPU image with the CPU twin: the same hit/miss mask and the parity bound. Returns
+/// (worst relative error over pixels above 1e-3 of the max, worst error / image max).
+fn compare(name: &str, gpu: &[[f32; 4]], cpu: &[Option<[f64; 3]>]) -> (f64, f64) {
+    assert_eq!(gpu.len(), cpu.len(), "{name}: pixel count");
+    let max = cpu
+        .iter()
+        .flatten()
+        .flat_map(|p| p.iter().copied())
+        .fold(0.0f64, f64::max);
+    assert!(max > 0.0, "{name}: black image");
+    let (mut worst_rel, mut worst_abs) = (0.0f64, 0.0f64);
+    let mut hits = 0;
+    for (i, (g, c)) in gpu.iter().zip(cpu).enumerate() {
+        match c {
+            None => assert_eq!(g[3], 0.0, "{name}: pixel {i} hit on the GPU, missed on the CPU"),
+            Some(c) => {
+                hits += 1;
+                assert_eq!(g[3], 1.0, "{name}: pixel {i} missed on the GPU, hit on the CPU");
+                for k in 0..3 {
+                    let (gv, cv) = (f64::from(g[k]), c[k]);
+                    assert!(gv.is_finite(), "{name}: pixel {i} channel {k} is {gv}");
+                    let err = (gv - cv).abs();
+                    assert!(
+                        err <= PARITY_REL * cv.abs() + PARITY_ABS * max,
+                        "{name}: pixel {i} channel {k}: GPU {gv} vs CPU {cv} \
+                         (error {err:.3e}, {:.3e} relative, {:.3e} of the max {max:.4})",
+                        err / cv.abs(),
+                        err / max
+                    );
+                    worst_abs = worst_abs.max(err / max);
+                    if cv.abs() > 1e-3 * max {
+                        worst_rel = worst_rel.max(err / cv.abs());
+                    }
+                }
+            }
+        }
+    }
+    assert!(hits > gpu.len() / 10, "{name}: only {hits} hits");
+    eprintln!(
+        "{name}: {hits} hit pixels, worst relative error {worst_rel:.3e} (pixels above 1e-3 of \
+         the max), worst error / max {worst_abs:.3e}, max {max:.3}"
+    );
+    (worst_rel, worst_abs)
+}
+
+fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: WarpMethod) {
+    let prepared = prepare(scene).unwrap();
+    let features = Features::of_scene(scene, &prepared, sgs, warp);
+    let gpu = render_gpu(ctx, scene, &prepared, sgs, &features).unwrap();
+    let cpu = render_cpu_twin(scene, &prepared, sgs, warp);
+    compare(name, &gpu.value, &cpu);
+    // The general kernel renders the same scene to the same bound.
+    let general = Features::general(
+        warp,
+        features.sg_count,
+        features.light_count,
+        features.lobe_count,
+    );
+    let gpu = render_gpu(ctx, scene, &prepared, sgs, &general).unwrap();
+    compare(&format!("{name} (general kernel)"), &gpu.value, &cpu);
+}
+
+#[test]
+fn gpu_matches_cpu_twin_default_scene() {
+    let test = "gpu_matches_cpu_twin_default_scene";
+    let Some(ctx) = context(test) else { return };
+    let scene = Scene::default_scene(48, 32);
+    for warp in WarpMethod::ALL {
+        let name = format!("default scene, warp {}", warp.name());
+        gpu_vs_cpu(&ctx, &name, &scene, &test_sgs(), warp);
+    }
+    assert_clean(test, &ctx.validation_log());
+}
+
+#[test]
+fn gpu_matches_cpu_twin_mixed_scene() {
+    let test = "gpu_matches_cpu_twin_mixed_scene";
+    let Some(ctx) = context(test) else { return };
+    let scene = mixed_scene(48, 32);
+    scene.validate().unwrap();
+    let prepared = prepare(&scene).unwrap();
+    let f = Features::of_scene(&scene, &prepared, &test_sgs(), WarpMethod::Full);
+    assert!(f.anisotropic && f.fresnel && f.shadowing && f.diffuse);
+    assert!(f.ashikhmin_shirley && f.microfacet && f.light_count == 2 && f.lobe_count == 3);
+    for warp in WarpMethod::ALL {
+        let name = format!("mixed scene, warp {}", warp.name());
+        gpu_vs_cpu(&ctx, &name, &scene, &test_sgs(), warp);
+    }
+    // No environment at all (the SG binding is a placeholder, SG_COUNT = 0): lights only.
+    gpu_vs_cpu(&ctx, "mixed scene, lights only", &scene, &[], WarpMethod::Full);
+    assert_clean(test, &ctx.validation_log());
+}
+
+/// Bound of the specialised kernel against the general one, per channel:
+/// `|a − b| ≤ 1e-5 |b| + 1e-6 max`. The kernels run the same f32 code except the isotropic
+/// warp, which drops `a² + b² = 1` (a few ulp of the warped bandwidths); in `exp(−q)` that is a
+/// relative change of about `q · 2e-7`, below 1e-5 for the terms (`q ≲ 40`) that are not already
+/// below 1e-6 of the image.
+const SPECIALISED_REL: f64 = 1e-5;
+const SPECIALISED_ABS: f64 = 1e-6;
+
+fn specialised_vs_general(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg]) {
+    let prepared = prepare(scene).unwrap();
+    for warp in WarpMethod::ALL {
+        let special = Features::of_scene(scene, &prepared, sgs, warp);
+        let general = Features::general(
+            warp,
+            special.sg_count,
+            special.light_count,
+            special.lobe_count,
+        );
+        assert_ne!(shade_constants(&special), shade_constants(&general));
+        let a = render_gpu(ctx, scene, &prepared, sgs, &special).unwrap().value;
+        let b = render_gpu(ctx, scene, &prepared, sgs, &general).unwrap().value;
+        let max = b
+            .iter()
+            .flat_map(|p| p[..3].iter().map(|&v| f64::from(v)))
+            .fold(0.0f64, f64::max);
+        assert!(max > 0.0);
+        let (mut worst_rel, mut worst_abs, mut identical) = (0.0f64, 0.0f64, 0usize);
+        for (i, (pa, pb)) in a.iter().zip(&b).enumerate() {
+            assert_eq!(pa[3], pb[3], "{name}: pixel {i} hit/miss differs");
+            if pa == pb {
+                identical += 1;
+            }
+            for k in 0..3 {
+                let (va, vb) = (f64::from(pa[k]), f64::from(pb[k]));
+                let err = (va - vb).abs();
+                assert!(
+                    err <= SPECIALISED_REL * vb.abs() + SPECIALISED_ABS * max,
+                    "{name}, warp {}: pixel {i} channel {k}: specialised {va} vs general {vb}",
+                    warp.name()
+                );
+                worst_abs = worst_abs.max(err / max);
+                if vb.abs() > 1e-3 * max {
+                    worst_rel = worst_rel.max(err / vb.abs());
+                }
+            }
+        }
+        eprintln!(
+            "{name}, warp {}: specialised {:?} vs general: {identical}/{} pixels bit-identical, \
+             worst relative {worst_rel:.3e}, worst / max {worst_abs:.3e}",
+            warp.name(),
+            special,
+            a.len()
+        );
+    }
+}
+
+#[test]
+fn specialised_kernel_equals_general_kernel() {
+    let test = "specialised_kernel_equals_general_kernel";
+    let Some(ctx) = context(test) else { return };
+    let sgs = test_sgs();
+    // Isotropic, no Fresnel, lights, shadowing or diffuse; both model families.
+    specialised_vs_general(&ctx, "plain scene", &plain_scene(48, 32), &sgs);
+    // Anisotropic Ashikhmin–Shirley only (no microfacet code), no Fresnel, no diffuse.
+    let mut scene = Scene::default_scene(48, 32);
+    for m in &mut scene.materials {
+        m.fresnel = None;
+        m.diffuse = [0.0; 3];
+    }
+    specialised_vs_general(&ctx, "Ashikhmin-Shirley only", &scene, &sgs);
+    assert_clean(test, &ctx.validation_log());
+}
+
+/// Prints (does not assert) the device time of the general and the specialised kernel on the
+/// plain scene (which needs no anisotropy, Fresnel, shadowing, diffuse or lights), with 24 SG
+/// lobes; 160×96 pixels on a CPU device, 1920×1080 on a GPU.
+#[test]
+fn specialised_kernel_timing() {
+    let test = "specialised_kernel_timing";
+    let Some(ctx) = context(test) else { return };
+    let (w, h) = if ctx.info().is_cpu() { (160, 96) } else { (1920, 1080) };
+    let scene = plain_scene(w, h);
+    let prepared = prepare(&scene).unwrap();
+    let sgs = spiral_sgs(24);
+    let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let general = Features::general(
+        WarpMethod::Full,
+        special.sg_count,
+        special.light_count,
+        special.lobe_count,
+    );
+    let time = |f: &Features| {
+        // The first call builds the pipeline; the minimum of the runs after it is reported.
+        render_gpu(&ctx, &scene, &prepared, &sgs, f).unwrap();
+        (0..5)
+            .filter_map(|_| {
+                render_gpu(&ctx, &scene, &prepared, &sgs, f)
+                    .unwrap()
+                    .device_time
+            })
+            .min()
+    };
+    let (tg, ts) = (time(&general), time(&special));
+    match (tg, ts) {
+        (Some(tg), Some(ts)) => eprintln!(
+            "{test}: {w}x{h} px, {} SG lobes, {} NDF lobes max, device {}: general kernel \
+             {:.3} ms, specialised {:.3} ms, ratio general/specialised {:.2}",
+            sgs.len(),
+            special.lobe_count,
+            ctx.info().name,
+            tg.as_secs_f64() * 1e3,
+            ts.as_secs_f64() * 1e3,
+            tg.as_secs_f64() / ts.as_secs_f64()
+        ),
+        _ => eprintln!("{test}: the device has no timestamps"),
+    }
+    assert_clean(test, &ctx.validation_log());
+}
+
+#[test]
+fn bad_inputs_are_typed_errors() {
+    let scene = mixed_scene(8, 8);
+    let prepared = prepare(&scene).unwrap();
+    let sgs = test_sgs();
+    let ok = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    check_inputs(&scene, &prepared, &sgs, &ok).unwrap();
+    let bad = |f: Features, sgs: &[RgbSg], what: &str| {
+        match check_inputs(&scene, &prepared, sgs, &f) {
+            Err(Error::InvalidInput { why, .. }) => {
+                assert!(why.contains(what), "{why:?} should mention {what:?}")
+            }
+            other => panic!("expected an InvalidInput error about {what}, got {other:?}"),
+        }
+    };
+    bad(
+        Features {
+            lobe_count: LOBE_COUNT_MAX as u32 + 1,
+            ..ok
+        },
+        &sgs,
+        "lobe_count",
+    );
+    bad(
+        Features {
+            lobe_count: 2,
+            ..ok
+        },
+        &sgs,
+        "lobe_count",
+    );
+    bad(
+        Features {
+            sg_count: 65,
+            ..ok
+        },
+        &sgs,
+        "sg_count",
+    );
+    bad(
+        Features {
+            sg_count: 5,
+            ..ok
+        },
+        &sgs,
+        "sg_count",
+    );
+    bad(
+        Features {
+            light_count: 1,
+            ..ok
+        },
+        &sgs,
+        "light_count",
+    );
+    bad(
+        Features {
+            anisotropic: false,
+            ..ok
+        },
+        &sgs,
+        "anisotropic",
+    );
+    bad(
+        Features {
+            fresnel: false,
+            ..ok
+        },
+        &sgs,
+        "fresnel",
+    );
+    let mut nan = sgs.clone();
+    nan[2].nu = f64::NAN;
+    bad(ok, &nan, "lobe 2");
+    // An empty scene and mismatched materials.
+    let mut empty = scene.clone();
+    empty.objects.clear();
+    assert!(matches!(
+        check_inputs(&empty, &prepared, &sgs, &ok),
+        Err(Error::InvalidInput { .. })
+    ));
+    assert!(matches!(
+        check_inputs(&scene, &prepared[..2], &sgs, &ok),
+        Err(Error::InvalidInput { .. })
+    ));
+}
