@@ -287,7 +287,7 @@ TangentEigen product_laplace_hessian(Asg a, Asg b, vec3 z) {
     return tangent_eigen(a, b, TangentForm(2.0, 2.0 * zmz, true, sa, sb), z);
 }
 
-// The Laplace product (ASG-REFERENCE 3.2): at most LAPLACE_ITERATIONS = 16 safeguarded Newton
+// The Laplace product (ASG-REFERENCE 3.2): at most LAPLACE_ITERATIONS = 64 safeguarded Newton
 // steps (descend) on Phi from the
 // least-Phi start among the paper's axis, za, zb and their bisector; (lambda', mu') =
 // (eig(H) - 1)/2 of the tangent Hessian at the peak, log c' = log c_a c_b - Phi(z).
@@ -314,7 +314,7 @@ Asg product_laplace(Asg a, Asg b) {
         return asg_zero(paper);
     }
     vec3 z = best;
-    for (int k = 0; k < 16; k++) {
+    for (int k = 0; k < 64; k++) {
         float sa = max(dot(z, za), 1e-9);
         float sb = max(dot(z, zb), 1e-9);
         TangentEigen h = product_laplace_hessian(a, b, z);

@@ -164,11 +164,20 @@ fn bimodal(a: &Asg<f64>, b: &Asg<f64>, p: &Asg<f64>, device: Vec3<f64>, cpu: Vec
         .fold(0.0, f64::max);
     let scale = 1.0 / (2.0 * widest + 1.0).sqrt();
     let apart = 3.0 / (2.0 * p.mu().min(p.lambda()) + 1.0).sqrt();
-    [-z, -paper, paper, za, zb, (za + zb).normalize(), device, cpu]
-        .into_iter()
-        .filter(|s| s.is_finite())
-        .filter_map(|s| asg::reference::find_peak(log_f, &[s], scale))
-        .any(|v| (v - z).length() > apart && log_f(v) > peak - 1.0)
+    [
+        -z,
+        -paper,
+        paper,
+        za,
+        zb,
+        (za + zb).normalize(),
+        device,
+        cpu,
+    ]
+    .into_iter()
+    .filter(|s| s.is_finite())
+    .filter_map(|s| asg::reference::find_peak(log_f, &[s], scale))
+    .any(|v| (v - z).length() > apart && log_f(v) > peak - 1.0)
 }
 
 /// Classifies a pair of non-zero lobes with a non-zero f64 product (f32 inputs widened): `None`
@@ -187,8 +196,7 @@ fn product_skip(
         Some(Skip::IllConditioned)
     } else if grazing(a, b, p, m) {
         Some(Skip::Grazing)
-    } else if m == ProductMethod::Laplace && bimodal(a, b, p, device.frame().z(), cpu.frame().z())
-    {
+    } else if m == ProductMethod::Laplace && bimodal(a, b, p, device.frame().z(), cpu.frame().z()) {
         Some(Skip::Bimodal)
     } else {
         None
@@ -216,7 +224,9 @@ fn zero_skip(
     } else if m == ProductMethod::Paper && !well_conditioned_paper(a, b) {
         Ok(Some(Skip::IllConditioned))
     } else {
-        Err(format!("f64 product zero, device {device:?}\n a {a:?}\n b {b:?}"))
+        Err(format!(
+            "f64 product zero, device {device:?}\n a {a:?}\n b {b:?}"
+        ))
     }
 }
 
@@ -453,7 +463,10 @@ fn product_matches_f64_twin() {
             }
             let (a64, b64) = (a[i].cast::<f64>(), b[i].cast::<f64>());
             if a64.is_zero() || b64.is_zero() {
-                assert!(q.is_zero(), "{method:?} element {i}: zero factor, product {q:?}");
+                assert!(
+                    q.is_zero(),
+                    "{method:?} element {i}: zero factor, product {q:?}"
+                );
                 continue;
             }
             if want[i].is_zero() {
@@ -637,9 +650,12 @@ fn inner_asg_sg_matches_f64_twin() {
 const INNER_REL: f64 = 2e-3;
 
 /// ASG·ASG inner products: 60k stiff pairs with (laplace, exact), 30k (paper, exact), 5k for each
-/// other integral method with laplace; log c ±40 per lobe (values within f32). Where the product
-/// is well defined ([`product_defined`]) and the f64 value is above 1e-30, bound: relative 2e-2
-/// (the product's axis/bandwidth rounding, amplified by the bandwidths, reaches the integral).
+/// other integral method with laplace; log c ±40 per lobe (values within f32). Where the f64
+/// product is zero the device value must be 0 ([`zero_skip`]). Pairs whose product is skipped by
+/// the rules of [`product_matches_f64_twin`] ([`product_skip`], the device's product lobe from
+/// the product kernel) or whose f64 value is below 1e-30 are skipped and counted (< 25 %).
+/// Bound on the rest: `|gpu − f64| ≤ INNER_REL · f64 + 2 d32`, d32 the f32 CPU twin's error. An
+/// integral 0.5 % off (λ' × 1.01) fails it on most pairs (checked).
 #[test]
 fn inner_asg_asg_matches_f64_twin() {
     let Some(ctx) = context("inner_asg_asg_matches_f64_twin") else {
@@ -696,7 +712,10 @@ fn inner_asg_asg_matches_f64_twin() {
                 assert_eq!(want.ok(), Some(0.0), "{what} element {i}");
                 let skip = zero_skip(&a64, &b64, pm, &q)
                     .unwrap_or_else(|e| panic!("{what} element {i}: {e}"));
-                assert!(skip.is_some() || got == 0.0, "{what} element {i}: {got:e} for 0");
+                assert!(
+                    skip.is_some() || got == 0.0,
+                    "{what} element {i}: {got:e} for 0"
+                );
                 skips.add(skip);
                 continue;
             }
@@ -714,7 +733,10 @@ fn inner_asg_asg_matches_f64_twin() {
             // λ' × 1.01 scales the integral by about 1/√1.01.
             power.add((got / 1.01f64.sqrt() - want).abs(), tol);
             w.add(i, (got - want).abs(), tol, || {
-                format!("gpu {got:e} f64 {want:e} d32 {d32:e}\n a {:?}\n b {:?}", a[i], b[i])
+                format!(
+                    "gpu {got:e} f64 {want:e} d32 {d32:e}\n a {:?}\n b {:?}",
+                    a[i], b[i]
+                )
             });
         }
         timed_note(&what, n, t.device_time, start.elapsed());

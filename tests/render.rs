@@ -25,7 +25,8 @@ fn smooth_env() -> EnvMap {
 
 fn reference(scene: &Scene, env: &EnvMap, panels: usize) -> Image {
     let prepared = render::prepare(scene).unwrap();
-    render::render_reference(scene, env, &prepared, Grid { panels, nodes: 8 }, &|_, _| {})
+    let light = render::TruthLight::of_envmap(env).unwrap();
+    render::render_reference(scene, &light, &prepared, Grid { panels, nodes: 8 }, &|_, _| {})
 }
 
 #[test]

@@ -13,13 +13,11 @@ use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
-use asg::render::prepare;
-use asg::render::scene::{
-    Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere,
-};
+use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
 use asg::render::shade::{shade_asg, Prepared};
 use asg::render::trace::{intersect, CameraBasis};
+use asg::render::{background, prepare};
 use asg::{Error, Vec3};
 
 use common_gpu::{assert_clean, context};
@@ -143,7 +141,10 @@ fn mixed_scene(width: u32, height: u32) -> Scene {
             material(Ndf::Ggx { ax: 0.2, ay: 0.2 }, 0.3, Some([0.04; 3]), false),
             material(Ndf::Beckmann { ax: 0.3, ay: 0.3 }, 0.4, None, false),
             material(
-                Ndf::AshikhminShirley { nu: 50.0, nv: 400.0 },
+                Ndf::AshikhminShirley {
+                    nu: 50.0,
+                    nv: 400.0,
+                },
                 0.05,
                 Some([0.95, 0.64, 0.54]),
                 true,
@@ -207,29 +208,26 @@ fn plain_scene(width: u32, height: u32) -> Scene {
     }
 }
 
-/// The CPU twin, pixel by pixel: `None` for a miss.
+/// The CPU twin, pixel by pixel: (hit, radiance); a miss has the SG mixture's radiance.
 fn render_cpu_twin(
     scene: &Scene,
     prepared: &[Prepared],
     sgs: &[RgbSg],
     warp: WarpMethod,
-) -> Vec<Option<[f64; 3]>> {
+) -> Vec<(bool, [f64; 3])> {
     let cam = CameraBasis::new(&scene.camera);
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mut out = Vec::with_capacity((w * h) as usize);
     for y in 0..h {
         for x in 0..w {
             let d = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
-            out.push(intersect(scene, cam.eye, d).map(|hit| {
-                shade_asg(
-                    &hit,
-                    -d,
-                    &prepared[hit.material],
-                    sgs,
-                    &scene.lights,
-                    warp,
-                )
-            }));
+            out.push(match intersect(scene, cam.eye, d) {
+                Some(hit) => (
+                    true,
+                    shade_asg(&hit, -d, &prepared[hit.material], sgs, &scene.lights, warp),
+                ),
+                None => (false, background(sgs, d)),
+            });
         }
     }
     out
@@ -249,47 +247,47 @@ fn render_cpu_twin(
 const PARITY_REL: f64 = 1e-3;
 const PARITY_ABS: f64 = 1e-4;
 
-/// Compares a GPU image with the CPU twin: the same hit/miss mask and the parity bound. Returns
-/// (worst relative error over pixels above 1e-3 of the max, worst error / image max).
-fn compare(name: &str, gpu: &[[f32; 4]], cpu: &[Option<[f64; 3]>]) -> (f64, f64) {
+/// Compares a GPU image with the CPU twin: the same hit/miss mask and the parity bound on every
+/// pixel (misses: the SG mixture). Returns (worst relative error over values above 1e-3 of the
+/// max, worst error / image max).
+fn compare(name: &str, gpu: &[[f32; 4]], cpu: &[(bool, [f64; 3])]) -> (f64, f64) {
     assert_eq!(gpu.len(), cpu.len(), "{name}: pixel count");
     let max = cpu
         .iter()
-        .flatten()
-        .flat_map(|p| p.iter().copied())
+        .flat_map(|p| p.1.iter().copied())
         .fold(0.0f64, f64::max);
     assert!(max > 0.0, "{name}: black image");
     let (mut worst_rel, mut worst_abs) = (0.0f64, 0.0f64);
-    let mut hits = 0;
-    for (i, (g, c)) in gpu.iter().zip(cpu).enumerate() {
-        match c {
-            None => assert_eq!(g[3], 0.0, "{name}: pixel {i} hit on the GPU, missed on the CPU"),
-            Some(c) => {
-                hits += 1;
-                assert_eq!(g[3], 1.0, "{name}: pixel {i} missed on the GPU, hit on the CPU");
-                for k in 0..3 {
-                    let (gv, cv) = (f64::from(g[k]), c[k]);
-                    assert!(gv.is_finite(), "{name}: pixel {i} channel {k} is {gv}");
-                    let err = (gv - cv).abs();
-                    assert!(
-                        err <= PARITY_REL * cv.abs() + PARITY_ABS * max,
-                        "{name}: pixel {i} channel {k}: GPU {gv} vs CPU {cv} \
-                         (error {err:.3e}, {:.3e} relative, {:.3e} of the max {max:.4})",
-                        err / cv.abs(),
-                        err / max
-                    );
-                    worst_abs = worst_abs.max(err / max);
-                    if cv.abs() > 1e-3 * max {
-                        worst_rel = worst_rel.max(err / cv.abs());
-                    }
-                }
+    let hits = cpu.iter().filter(|p| p.0).count();
+    for (i, (g, (hit, c))) in gpu.iter().zip(cpu).enumerate() {
+        let alpha = if *hit { 1.0 } else { 0.0 };
+        assert_eq!(
+            g[3], alpha,
+            "{name}: pixel {i}: GPU alpha {} but CPU hit = {hit}",
+            g[3]
+        );
+        for k in 0..3 {
+            let (gv, cv) = (f64::from(g[k]), c[k]);
+            assert!(gv.is_finite(), "{name}: pixel {i} channel {k} is {gv}");
+            let err = (gv - cv).abs();
+            assert!(
+                err <= PARITY_REL * cv.abs() + PARITY_ABS * max,
+                "{name}: pixel {i} channel {k} (hit {hit}): GPU {gv} vs CPU {cv} \
+                 (error {err:.3e}, {:.3e} relative, {:.3e} of the max {max:.4})",
+                err / cv.abs(),
+                err / max
+            );
+            worst_abs = worst_abs.max(err / max);
+            if cv.abs() > 1e-3 * max {
+                worst_rel = worst_rel.max(err / cv.abs());
             }
         }
     }
     assert!(hits > gpu.len() / 10, "{name}: only {hits} hits");
     eprintln!(
-        "{name}: {hits} hit pixels, worst relative error {worst_rel:.3e} (pixels above 1e-3 of \
-         the max), worst error / max {worst_abs:.3e}, max {max:.3}"
+        "{name}: {hits}/{} hit pixels, worst relative error {worst_rel:.3e} (values above 1e-3 \
+         of the max), worst error / max {worst_abs:.3e}, max {max:.3}",
+        gpu.len()
     );
     (worst_rel, worst_abs)
 }
@@ -338,7 +336,13 @@ fn gpu_matches_cpu_twin_mixed_scene() {
         gpu_vs_cpu(&ctx, &name, &scene, &test_sgs(), warp);
     }
     // No environment at all (the SG binding is a placeholder, SG_COUNT = 0): lights only.
-    gpu_vs_cpu(&ctx, "mixed scene, lights only", &scene, &[], WarpMethod::Full);
+    gpu_vs_cpu(
+        &ctx,
+        "mixed scene, lights only",
+        &scene,
+        &[],
+        WarpMethod::Full,
+    );
     assert_clean(test, &ctx.validation_log());
 }
 
@@ -361,8 +365,12 @@ fn specialised_vs_general(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg
             special.lobe_count,
         );
         assert_ne!(shade_constants(&special), shade_constants(&general));
-        let a = render_gpu(ctx, scene, &prepared, sgs, &special).unwrap().value;
-        let b = render_gpu(ctx, scene, &prepared, sgs, &general).unwrap().value;
+        let a = render_gpu(ctx, scene, &prepared, sgs, &special)
+            .unwrap()
+            .value;
+        let b = render_gpu(ctx, scene, &prepared, sgs, &general)
+            .unwrap()
+            .value;
         let max = b
             .iter()
             .flat_map(|p| p[..3].iter().map(|&v| f64::from(v)))
@@ -422,7 +430,11 @@ fn specialised_kernel_equals_general_kernel() {
 fn specialised_kernel_timing() {
     let test = "specialised_kernel_timing";
     let Some(ctx) = context(test) else { return };
-    let (w, h) = if ctx.info().is_cpu() { (160, 96) } else { (1920, 1080) };
+    let (w, h) = if ctx.info().is_cpu() {
+        (160, 96)
+    } else {
+        (1920, 1080)
+    };
     let scene = plain_scene(w, h);
     let prepared = prepare(&scene).unwrap();
     let sgs = spiral_sgs(24);
@@ -468,14 +480,13 @@ fn bad_inputs_are_typed_errors() {
     let sgs = test_sgs();
     let ok = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
     check_inputs(&scene, &prepared, &sgs, &ok).unwrap();
-    let bad = |f: Features, sgs: &[RgbSg], what: &str| {
-        match check_inputs(&scene, &prepared, sgs, &f) {
+    let bad =
+        |f: Features, sgs: &[RgbSg], what: &str| match check_inputs(&scene, &prepared, sgs, &f) {
             Err(Error::InvalidInput { why, .. }) => {
                 assert!(why.contains(what), "{why:?} should mention {what:?}")
             }
             other => panic!("expected an InvalidInput error about {what}, got {other:?}"),
-        }
-    };
+        };
     bad(
         Features {
             lobe_count: LOBE_COUNT_MAX as u32 + 1,
@@ -492,22 +503,8 @@ fn bad_inputs_are_typed_errors() {
         &sgs,
         "lobe_count",
     );
-    bad(
-        Features {
-            sg_count: 65,
-            ..ok
-        },
-        &sgs,
-        "sg_count",
-    );
-    bad(
-        Features {
-            sg_count: 5,
-            ..ok
-        },
-        &sgs,
-        "sg_count",
-    );
+    bad(Features { sg_count: 65, ..ok }, &sgs, "sg_count");
+    bad(Features { sg_count: 5, ..ok }, &sgs, "sg_count");
     bad(
         Features {
             light_count: 1,

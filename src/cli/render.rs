@@ -13,7 +13,7 @@ use asg::render::image::Image;
 use asg::render::scene::Scene;
 use asg::render::sgfit::{fit_sgs_with_progress, FitOptions, RgbSg};
 use asg::render::shade::Grid;
-use asg::render::{self, BUILTIN_SKY_HEIGHT};
+use asg::render;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Options of `asg render`.
@@ -59,7 +59,8 @@ impl Default for RenderArgs {
 /// One row of the table.
 struct Row {
     variant: String,
-    rel_l2: f64,
+    rel_l2: Option<f64>,
+    rel_l2_sg: Option<f64>,
     time: Duration,
     device_time: Option<Duration>,
 }
@@ -138,36 +139,57 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         panels: args.reference_panels,
         nodes: 8,
     };
-    let pb = bar(scene.camera.height as u64, "reference (f64, true BRDF)");
-    let t = Instant::now();
-    let reference = render::render_reference(&scene, &env, &prepared, grid, &|done, _| {
-        pb.set_position(done as u64)
-    });
-    pb.finish_and_clear();
-    let reference_time = t.elapsed();
-    save(&reference, out, "reference")?;
+    // Two ground truths: under the true map (what a user sees: the fit's error included) and
+    // under the fitted SG light (the ASG method's own error: NDF fit, warp, frozen factors,
+    // inner products).
+    let map_light = render::TruthLight::of_envmap(&env)?;
+    let sg_light = render::TruthLight::of_sgs(&sgs)?;
+    let mut truth = Vec::new();
+    for (name, light) in [("reference", &map_light), ("reference-sg-light", &sg_light)] {
+        let pb = bar(scene.camera.height as u64, &format!("{name} (f64, true BRDF)"));
+        let t = Instant::now();
+        let img = render::render_reference(&scene, light, &prepared, grid, &|done, _| {
+            pb.set_position(done as u64)
+        });
+        pb.finish_and_clear();
+        save(&img, out, name)?;
+        truth.push((img, t.elapsed()));
+    }
+    let (reference, reference_sg) = (&truth[0].0, &truth[1].0);
 
-    let mut rows = vec![Row {
-        variant: format!("reference ({}² nodes/pixel)", 8 * grid.panels),
-        rel_l2: 0.0,
-        time: reference_time,
-        device_time: None,
-    }];
+    let mut rows = vec![
+        Row {
+            variant: format!("reference, true map ({}² nodes/pixel)", 8 * grid.panels),
+            rel_l2: None,
+            rel_l2_sg: reference.rel_l2(reference_sg).ok(),
+            time: truth[0].1,
+            device_time: None,
+        },
+        Row {
+            variant: "reference, SG light".into(),
+            rel_l2: reference_sg.rel_l2(reference).ok(),
+            rel_l2_sg: None,
+            time: truth[1].1,
+            device_time: None,
+        },
+    ];
 
-    #[allow(unused_mut)]
-    let mut gpu = if args.no_gpu { None } else { gpu_context() };
+    let gpu = if args.no_gpu { None } else { gpu_context() };
     for warp in WarpMethod::ALL {
         let name = warp.name();
         if let Some(ctx) = &gpu {
             let features = Features::of_scene(&scene, &prepared, &sgs, warp);
+            // Warm-up: the first call builds the specialised pipeline.
+            render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
             let t = Instant::now();
-            let r = gpu_render_stub(ctx, &scene, &features)?; // GPU-WIRE
+            let r = render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
             let time = t.elapsed();
             let img = rgba_to_image(&r.value, scene.camera.width, scene.camera.height);
             save(&img, out, &format!("asg-gpu-{name}"))?;
             rows.push(Row {
                 variant: format!("ASG, warp {name}, GPU f32"),
-                rel_l2: img.rel_l2(&reference)?,
+                rel_l2: Some(img.rel_l2(reference)?),
+                rel_l2_sg: Some(img.rel_l2(reference_sg)?),
                 time,
                 device_time: r.device_time,
             });
@@ -178,7 +200,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         save(&img, out, &format!("asg-cpu-{name}"))?;
         rows.push(Row {
             variant: format!("ASG, warp {name}, CPU f64"),
-            rel_l2: img.rel_l2(&reference)?,
+            rel_l2: Some(img.rel_l2(reference)?),
+            rel_l2_sg: Some(img.rel_l2(reference_sg)?),
             time,
             device_time: None,
         });
@@ -186,25 +209,28 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if gpu.is_none() && !args.no_gpu {
         println!("(no Vulkan device: GPU rows skipped; install mesa-vulkan-drivers libvulkan1)");
     }
-    gpu.take();
+    drop(gpu);
 
-    println!("\n| variant | rel. L2 vs reference | time (host) | time (device) |");
-    println!("|---|---|---|---|");
+    let pct = |x: Option<f64>| x.map_or("—".to_string(), |x| format!("{:.2} %", 100.0 * x));
+    println!(
+        "\n| variant | rel. L2 vs reference (true map) | rel. L2 vs reference (SG light) | time (host) | time (device) |"
+    );
+    println!("|---|---|---|---|---|");
     for r in &rows {
         println!(
-            "| {} | {} | {:.1} ms | {} |",
+            "| {} | {} | {} | {:.1} ms | {} |",
             r.variant,
-            if r.rel_l2 == 0.0 { "—".to_string() } else { format!("{:.2} %", 100.0 * r.rel_l2) },
+            pct(r.rel_l2),
+            pct(r.rel_l2_sg),
             r.time.as_secs_f64() * 1e3,
             r.device_time.map_or("—".into(), |d| format!("{:.2} ms", d.as_secs_f64() * 1e3))
         );
     }
     println!(
-        "\nimages: {}/{{reference,asg-gpu-full,asg-gpu-no-cross,asg-cpu-full,asg-cpu-no-cross}}.{{exr,png}}{}",
+        "\nimages in {}/: reference, reference-sg-light, asg-{{gpu,cpu}}-{{full,no-cross}} (.exr and .png){}",
         out.display(),
-        if args.scene.is_none() { ", environment.{exr,png}" } else { "" }
+        if args.scene.is_none() { ", environment" } else { "" }
     );
-    let _ = BUILTIN_SKY_HEIGHT;
     Ok(())
 }
 
@@ -237,9 +263,4 @@ pub fn write_sky(path: &Path, height: usize) -> Result<()> {
     env.write_png(&png, 0.0)?;
     println!("wrote {} and {} ({}x{})", path.display(), png.display(), env.width(), env.height());
     Ok(())
-}
-
-// GPU-WIRE: temporary until src/render/gpu.rs lands.
-fn gpu_render_stub(_: &asg::gpu::Context, _: &Scene, _: &Features) -> Result<asg::gpu::Timed<Vec<[f32; 4]>>> {
-    anyhow::bail!("GPU shading not wired yet")
 }

@@ -256,7 +256,7 @@ pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
 }
 
 /// Most Newton iterations of the Laplace product (it stops earlier once Φ no longer decreases).
-pub const LAPLACE_ITERATIONS: usize = 16;
+pub const LAPLACE_ITERATIONS: usize = 64;
 
 /// The Laplace product (ASG-REFERENCE 3.2, our refinement): minimise
 /// `Φ(v) = vᵀMv − ln(v·z_a) − ln(v·z_b)` over the sphere by at most [`LAPLACE_ITERATIONS`]

@@ -282,9 +282,7 @@ pub fn check_inputs(
         if !ok {
             return Err(Error::invalid(
                 "SG lobe",
-                format!(
-                    "lobe {k} {s:?}: needs a unit axis, finite nu >= 0 and amplitudes >= 0"
-                ),
+                format!("lobe {k} {s:?}: needs a unit axis, finite nu >= 0 and amplitudes >= 0"),
             ));
         }
     }
@@ -488,11 +486,8 @@ fn render_rows(
     let materials = upload(ctx, &pack_materials(prepared), "shade materials")?;
     let sg_buf = upload(ctx, &pack_sgs(sgs), "shade SG lobes")?;
     let lights = upload(ctx, &pack_lights(scene), "shade lights")?;
-    let pixels = Buffer::<[f32; 4]>::readback(
-        ctx,
-        chunk_rows as usize * width as usize,
-        "shade pixels",
-    )?;
+    let pixels =
+        Buffer::<[f32; 4]>::readback(ctx, chunk_rows as usize * width as usize, "shade pixels")?;
     let bindings = ctx.bind(
         kernel,
         &[

@@ -181,7 +181,7 @@ fn add_lights(out: &mut Rgb, f: &Frame<f64>, o: Vec3<f64>, mat: &Prepared, light
 pub struct Grid {
     /// Panels per axis.
     pub panels: usize,
-    /// Gauss–Legendre nodes per panel (≤ 8).
+    /// Gauss–Legendre nodes per panel.
     pub nodes: usize,
 }
 
@@ -192,34 +192,51 @@ impl Default for Grid {
     }
 }
 
-/// Gauss–Legendre nodes and weights on [−1, 1] for 8 points.
-const GL8: [(f64, f64); 8] = [
-    (-0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
-    (-0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
-    (-0.525_532_409_916_329, 0.313_706_645_877_887_3),
-    (-0.183_434_642_495_65, 0.362_683_783_378_362),
-    (0.183_434_642_495_65, 0.362_683_783_378_362),
-    (0.525_532_409_916_329, 0.313_706_645_877_887_3),
-    (0.796_666_477_413_626_7, 0.222_381_034_453_374_5),
-    (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
-];
-
-/// Composite 8-point Gauss–Legendre nodes on `[a, b]` in `panels` panels.
-fn composite(a: f64, b: f64, panels: usize) -> Vec<(f64, f64)> {
-    let h = (b - a) / panels as f64;
-    (0..panels)
-        .flat_map(|p| {
-            let mid = a + (p as f64 + 0.5) * h;
-            GL8.iter().map(move |&(x, w)| (mid + 0.5 * h * x, 0.5 * h * w))
+/// `n`-point Gauss–Legendre nodes and weights on [−1, 1], by Newton's method on the Legendre
+/// polynomial (accurate to rounding for the small `n` used here).
+pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
+    (0..n)
+        .map(|k| {
+            let mut x = (std::f64::consts::PI * (k as f64 + 0.75) / (n as f64 + 0.5)).cos();
+            let mut dp = 1.0;
+            for _ in 0..100 {
+                let (mut p0, mut p1) = (1.0, x);
+                for j in 2..=n {
+                    let p2 = ((2 * j - 1) as f64 * x * p1 - (j - 1) as f64 * p0) / j as f64;
+                    p0 = p1;
+                    p1 = p2;
+                }
+                let pn = if n == 0 { 1.0 } else { p1 };
+                dp = n as f64 * (x * pn - p0) / (x * x - 1.0);
+                let dx = pn / dp;
+                x -= dx;
+                if dx.abs() < 1e-15 {
+                    break;
+                }
+            }
+            (x, 2.0 / ((1.0 - x * x) * dp * dp))
         })
         .collect()
 }
 
-/// Ground-truth outgoing radiance (module docs): the specular part
+/// Composite Gauss–Legendre nodes on `[a, b]`: `panels` panels of `nodes` points.
+fn composite(a: f64, b: f64, grid: Grid) -> Vec<(f64, f64)> {
+    let gl = gauss_legendre(grid.nodes);
+    let h = (b - a) / grid.panels as f64;
+    (0..grid.panels)
+        .flat_map(|p| {
+            let mid = a + (p as f64 + 0.5) * h;
+            gl.iter().map(move |&(x, w)| (mid + 0.5 * h * x, 0.5 * h * w)).collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Ground-truth outgoing radiance (module docs): the specular part against the background `env`
 /// `∫ L(i) f_s(i, o) (n·i) di` over the half vector `h = normalize(n + a t + b b)`,
 /// `i = 2(o·h)h − o`, `di = 4 (o·h) dh`, `dh = da db / (1 + a² + b²)^{3/2}`, with
 /// `a = σ_t sinh(s)`, `b = σ_b sinh(r)` (σ the NDF lobe's widths, so nodes crowd where the NDF is
 /// and still reach 88° for heavy tails), composite Gauss–Legendre in `s` and `r`; plus the
+/// hot part of the environment as `(direction, L dω)` nodes (`split_hot` in the module above); plus the
 /// diffuse irradiance `diffuse_irradiance` (`∫ L (n·i)⁺ di`, computed by the caller) times
 /// `k_d/π`, plus the directional lights.
 pub fn shade_reference(
@@ -227,6 +244,7 @@ pub fn shade_reference(
     o: Vec3<f64>,
     mat: &Prepared,
     env: &impl Fn(Vec3<f64>) -> Rgb,
+    hot: &[(Vec3<f64>, Rgb)],
     diffuse_irradiance: Rgb,
     lights: &[Light],
     grid: Grid,
@@ -243,7 +261,7 @@ pub fn shade_reference(
     let (sa, sb) = (1.0 / (l + 0.5).sqrt(), 1.0 / (mu + 0.5).sqrt());
     let reach = 40.0;
     let (smax, rmax) = ((reach / sa).asinh(), (reach / sb).asinh());
-    let (ns, nr) = (composite(-smax, smax, grid.panels), composite(-rmax, rmax, grid.panels));
+    let (ns, nr) = (composite(-smax, smax, grid), composite(-rmax, rmax, grid));
     let mut spec = [0.0; 3];
     for &(s, ws) in &ns {
         let a = sa * s.sinh();
@@ -272,6 +290,18 @@ pub fn shade_reference(
             for k in 0..3 {
                 spec[k] += weight * fr[k] * li[k];
             }
+        }
+    }
+    // The hot part: `Σ_nodes f_s(i, o) F (n·i) · L_hot dω` over the hot texels' own nodes.
+    for &(i, l) in hot {
+        let (fs, oh) = specular_brdf(&mat.model, f, i, o, m.shadowing);
+        if fs == 0.0 {
+            continue;
+        }
+        let w = fs * n.dot(i);
+        let fr = mat.fresnel(oh);
+        for k in 0..3 {
+            spec[k] += w * fr[k] * l[k];
         }
     }
     for k in 0..3 {
