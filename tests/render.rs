@@ -73,3 +73,40 @@ fn scene_files_are_validated_with_clear_errors() {
         assert!(e.contains(needle), "{needle}: {e}");
     }
 }
+
+#[test]
+fn default_sky_sun_is_resolved_and_method_error_is_bounded() {
+    // The built-in sky's sun is 1° wide (sub-texel at 512×256): the reference integrates its hot
+    // texels by their own nodes, so it converges like a smooth sky; the ASG method is measured
+    // against the ground truth under the fitted SG light (its own error, apart from the fit).
+    let scene = Scene::default_scene(144, 48);
+    let env = render::environment(&scene).unwrap();
+    let prepared = render::prepare(&scene).unwrap();
+    let map = render::TruthLight::of_envmap(&env).unwrap();
+    let (coarse, fine) = (
+        render::render_reference(&scene, &map, &prepared, Grid { panels: 12, nodes: 8 }, &|_, _| {}),
+        render::render_reference(&scene, &map, &prepared, Grid { panels: 24, nodes: 8 }, &|_, _| {}),
+    );
+    let conv = coarse.rel_l2(&fine).unwrap();
+    let fit = fit_sgs(&env, scene.sg_lobes, &FitOptions::default()).unwrap();
+    let sgs = cull(&fit.lobes);
+    let sg_light = render::TruthLight::of_sgs(&sgs).unwrap();
+    let truth_sg = render::render_reference(&scene, &sg_light, &prepared, Grid { panels: 16, nodes: 8 }, &|_, _| {});
+    let full = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::Full);
+    let nocross = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::NoCross);
+    let (e_full, e_nc) = (full.rel_l2(&truth_sg).unwrap(), nocross.rel_l2(&truth_sg).unwrap());
+    let e_map = full.rel_l2(&fine).unwrap();
+    println!(
+        "default sky: reference 96² vs 192²: {conv:.2e}; ASG full vs SG-light truth {e_full:.4}, \
+         no-cross {e_nc:.4}; full vs true-map truth {e_map:.4}"
+    );
+    assert!(conv < 2e-3, "{conv}");
+    assert!(e_full < BOUND_FULL && e_nc > 2.5 * e_full, "{e_full} {e_nc}");
+    assert!(e_map < BOUND_MAP, "{e_map}");
+}
+
+/// Measured on the 144×48 default scene (printed by the test: 0.131 and 0.154) + ~20 %. At
+/// 72×24 the same errors are 0.33 and 0.36 (fewer pixels, highlights weigh more): image errors
+/// depend on resolution, so the bounds are for this one.
+const BOUND_FULL: f64 = 0.16;
+const BOUND_MAP: f64 = 0.19;
