@@ -670,28 +670,42 @@ fn inner_asg_asg_matches_f64_twin() {
         runs.push((ProductMethod::Laplace, m, 5_000));
     }
     for (k, (pm, im, n)) in runs.into_iter().enumerate() {
-        let (a, b, _) = product_pairs(n, 500 + k as u64, 40.0);
-        let t = match ctx.inner_asg_asg_timed(&a, &b, pm, im) {
-            Ok(t) => t,
-            // Closed forms at a product with μ' ≈ 0: the CPU twin errs there too (checked below).
-            Err(Error::OutOfDomain { why, .. }) if im != IntegralMethod::Exact => {
-                eprintln!(
-                    "inner_asg_asg/{}/{}: out of domain: {why}",
-                    pm.name(),
-                    im.name()
-                );
-                let i: usize = why
-                    .strip_prefix("element ")
-                    .and_then(|s| s.split(':').next())
-                    .and_then(|s| s.parse().ok())
-                    .expect("element index in the message");
-                let cpu = inner_asg_asg(&a[i].cast::<f64>(), &b[i].cast::<f64>(), pm, im);
-                let cpu32 = inner_asg_asg(&a[i], &b[i], pm, im);
-                eprintln!("  CPU f64 there: {cpu:?}; CPU f32: {cpu32:?}");
-                continue;
+        let (mut a, mut b, _) = product_pairs(n, 500 + k as u64, 40.0);
+        // Closed forms at a product with μ' ≈ 0 have no finite value: the device says which
+        // element; the CPU twin must err there too; the element is dropped and the batch rerun.
+        let mut dropped = 0;
+        let t = loop {
+            match ctx.inner_asg_asg_timed(&a, &b, pm, im) {
+                Ok(t) => break t,
+                Err(Error::OutOfDomain { why, .. }) if im != IntegralMethod::Exact => {
+                    let i: usize = why
+                        .strip_prefix("element ")
+                        .and_then(|s| s.split(':').next())
+                        .and_then(|s| s.parse().ok())
+                        .expect("element index in the message");
+                    let cpu = inner_asg_asg(&a[i].cast::<f64>(), &b[i].cast::<f64>(), pm, im);
+                    let cpu32 = inner_asg_asg(&a[i], &b[i], pm, im);
+                    assert!(
+                        cpu.is_err() || cpu32.is_err(),
+                        "{pm:?}/{im:?}: device out of domain ({why}) but CPU f64 {cpu:?}, f32 \
+                         {cpu32:?}"
+                    );
+                    a.remove(i);
+                    b.remove(i);
+                    dropped += 1;
+                    assert!(dropped <= n / 100, "{pm:?}/{im:?}: too many out of domain");
+                }
+                Err(e) => panic!("gpu inner asg.asg {pm:?} {im:?}: {e}"),
             }
-            Err(e) => panic!("gpu inner asg.asg {pm:?} {im:?}: {e}"),
         };
+        let n = a.len();
+        if dropped > 0 {
+            eprintln!(
+                "inner_asg_asg/{}/{}: {dropped} pairs out of domain on device and CPU (dropped)",
+                pm.name(),
+                im.name()
+            );
+        }
         // The device's product lobes, for the bimodal rule (the kernel runs the same product).
         let lobes = ctx.product(&a, &b, pm).expect("gpu product");
         let start = std::time::Instant::now();

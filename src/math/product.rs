@@ -166,18 +166,35 @@ fn tangent_eigen<T: Real>(z: Vec3<T>, form: impl Fn(Vec3<T>, Vec3<T>) -> T) -> T
 /// Halvings of a step before [`descend`] gives up (the minimum is reached to rounding).
 const LINE_SEARCH_HALVINGS: usize = 12;
 
-/// One safeguarded Newton step of a minimisation of `phi` on the sphere from `z` (where
-/// `phi(z) = phi_z`): Newton along the eigen-directions of the tangent Hessian `h` with positive
-/// curvature, a downhill step of 0.25 along any other, the whole clamped to length 0.5, then halved
-/// until `phi` decreases. `None` when no decrease is found: `z` is the minimum to rounding.
+/// The change `Q(z + d) − Q(z)` of `Q(v) = vᵀMv / |v|²` (equal to `vᵀMv` on the sphere, and
+/// degree-0 homogeneous, so `|z + d| ≠ 1` and the rounding of `normalize` do not count) for a step
+/// `d` from `z`, as a difference, not as two values subtracted: with `zz = z·z`,
+/// `e = 2 z·d + d·d`, it is `[(2 dᵀMz + dᵀMd) zz − zᵀMz e] / ((zz + e) zz)`, every term
+/// proportional to `d`. In f32, `vᵀMv` itself carries a rounding of `ε Σ|terms|` (≈1e-4 at
+/// `vᵀMv` ≈ 1e2 with 5e5 bandwidths), far above the decrease of the last Newton steps, so comparing
+/// two values stops the descent early at random. Returns `(Q(z + d) − Q(z), e / zz)`.
+/// GLSL twin: part of `product_decrease`.
+fn form_decrease<T: Real>(a: &Asg<T>, b: &Asg<T>, z: Vec3<T>, d: Vec3<T>) -> (T, T) {
+    let two = T::of(2.0);
+    let zz = z.dot(z);
+    let e = two * z.dot(d) + d.dot(d);
+    let num = (two * product_form(a, b, d, z) + product_form(a, b, d, d)) * zz
+        - product_form(a, b, z, z) * e;
+    (num / ((zz + e) * zz), e / zz)
+}
+
+/// One safeguarded Newton step of a minimisation on the sphere from `z`: Newton along the
+/// eigen-directions of the tangent Hessian `h` with positive curvature, a downhill step of 0.25
+/// along any other, the whole clamped to length 0.5, then halved until the objective decreases:
+/// `decrease(z, d)` is `φ(z + d) − φ(z)` computed as a difference ([`form_decrease`]), `+∞`
+/// outside the domain. `None` when no decrease is found: `z` is the minimum to rounding.
 /// GLSL twin: `descend`.
 fn descend<T: Real>(
     z: Vec3<T>,
-    phi_z: T,
     h: &TangentEigen<T>,
     grad: impl Fn(Vec3<T>) -> T,
-    phi: impl Fn(Vec3<T>) -> T,
-) -> Option<(Vec3<T>, T)> {
+    decrease: impl Fn(Vec3<T>, Vec3<T>) -> T,
+) -> Option<Vec3<T>> {
     let tiny = T::epsilon() * h.e1.abs().max(T::one());
     let along = |e: T, u: Vec3<T>| {
         let g = grad(u);
@@ -196,10 +213,9 @@ fn descend<T: Real>(
         return None;
     }
     for _ in 0..LINE_SEARCH_HALVINGS {
-        let c = (z + h.x * (s1 * f) + h.y * (s2 * f)).normalize();
-        let pc = phi(c);
-        if pc < phi_z {
-            return Some((c, pc));
+        let d = h.x * (s1 * f) + h.y * (s2 * f);
+        if decrease(z, d) < T::zero() {
+            return Some((z + d).normalize());
         }
         f = f * T::of(0.5);
     }
@@ -232,11 +248,11 @@ pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
     }
     let form = |u: Vec3<T>, w: Vec3<T>| product_form(a, b, u, w);
     let two = T::of(2.0);
-    let mut zmz = form(z, z);
     for _ in 0..PAPER_REFINEMENT {
+        let zmz = form(z, z);
         let h = tangent_eigen(z, |u, w| two * form(u, w) - two * zmz * u.dot(w));
-        match descend(z, zmz, &h, |u| two * form(u, z), |v| form(v, v)) {
-            Some((next, value)) => (z, zmz) = (next, value),
+        match descend(z, &h, |u| two * form(u, z), |z, d| form_decrease(a, b, z, d).0) {
+            Some(next) => z = next,
             None => break,
         }
     }
@@ -301,12 +317,22 @@ pub fn product_laplace<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
                 + two * u.dot(w)
         })
     };
-    let (mut phi_z, mut z) = best;
+    // Φ(z + d) − Φ(z) of the homogeneous extension Φ(v) = Q(v) − ln(v·z_a) − ln(v·z_b) + ln|v|²
+    // (= Φ on the sphere), as a difference (see form_decrease); +∞ outside either hemisphere.
+    let decrease = |z: Vec3<T>, d: Vec3<T>| {
+        let c = z + d;
+        if !(c.dot(za) > T::zero() && c.dot(zb) > T::zero()) {
+            return T::infinity();
+        }
+        let (dq, e) = form_decrease(a, b, z, d);
+        dq - (d.dot(za) / z.dot(za)).ln_1p() - (d.dot(zb) / z.dot(zb)).ln_1p() + e.ln_1p()
+    };
+    let mut z = best.1;
     for _ in 0..LAPLACE_ITERATIONS {
         let (sa, sb) = (z.dot(za).max(floor), z.dot(zb).max(floor));
         let grad = |u: Vec3<T>| two * form(u, z) - u.dot(za) / sa - u.dot(zb) / sb;
-        match descend(z, phi_z, &hessian(z), grad, phi) {
-            Some((next, value)) => (z, phi_z) = (next, value),
+        match descend(z, &hessian(z), grad, decrease) {
+            Some(next) => z = next,
             None => break,
         }
     }
