@@ -296,7 +296,7 @@ impl HostInstance {
                 }
             }
             let r = rank(props.device_type);
-            if best.as_ref().map_or(true, |b| r > b.0) {
+            if best.as_ref().is_none_or(|b| r > b.0) {
                 best = Some((r, pd, family as u32, name));
             }
         }

@@ -58,8 +58,14 @@ fn fig6_triples_match_ground_truth() {
             c.lambda(),
             c.mu()
         );
-        assert!(peak_err.abs() <= peak_bound, "({l},{m},{nu}): peak {peak_err:+.3e} > {peak_bound}");
-        assert!(worst <= profile_bound, "({l},{m},{nu}): profile {worst:.3e} > {profile_bound}");
+        assert!(
+            peak_err.abs() <= peak_bound,
+            "({l},{m},{nu}): peak {peak_err:+.3e} > {peak_bound}"
+        );
+        assert!(
+            worst <= profile_bound,
+            "({l},{m},{nu}): profile {worst:.3e} > {profile_bound}"
+        );
     }
 }
 
@@ -68,7 +74,10 @@ fn sharp_kernels_are_reliable() {
     // ASG-REFERENCE 4's rule of thumb: within 3 % for ν ≥ 10, on random lobes with λ, μ ≥ 1.
     let r = &mut rng(16);
     for _ in 0..12 {
-        let (l, m) = (common::log_uniform(r, 1.0, 1e3), common::log_uniform(r, 1.0, 1e3));
+        let (l, m) = (
+            common::log_uniform(r, 1.0, 1e3),
+            common::log_uniform(r, 1.0, 1e3),
+        );
         let nu = common::log_uniform(r, 10.0, 1e4);
         let g = asg(random_frame(r), l, m);
         let kernel = Sg::new(Vec3::new(0.0, 0.0, 1.0), nu, 2.0).unwrap();

@@ -317,7 +317,7 @@ impl Worst {
             self.err = err;
             self.at = i;
         }
-        if !(err <= tol) && self.failures.len() < 20 {
+        if (err.is_nan() || err > tol) && self.failures.len() < 20 {
             self.failures
                 .push(format!("element {i}: err {err:e} > {tol:e}: {}", detail()));
         }
@@ -404,7 +404,7 @@ struct Power {
 impl Power {
     fn add(&mut self, err: f64, tol: f64) {
         self.checked += 1;
-        self.rejected += usize::from(!(err <= tol));
+        self.rejected += usize::from(err.is_nan() || err > tol);
     }
     fn finish(&self, what: &str) {
         eprintln!(

@@ -40,12 +40,21 @@ fn asg_sg_is_within_2_percent_near_the_axis_for_sharp_lights() {
     let r = &mut rng(22);
     let mut worst = 0.0f64;
     for _ in 0..30 {
-        let g = Asg::new(random_frame(r), log_uniform(r, 1.0, 1e3), log_uniform(r, 1.0, 1e3), 2.0).unwrap();
+        let g = Asg::new(
+            random_frame(r),
+            log_uniform(r, 1.0, 1e3),
+            log_uniform(r, 1.0, 1e3),
+            2.0,
+        )
+        .unwrap();
         let nu = log_uniform(r, 10.0, 1e3);
         // Light within a fraction of the lobe's width of its axis.
         let f = g.frame();
         let w = 0.5 / (1.0 + g.lambda().max(g.mu())).sqrt();
-        let p = (f.z() + f.x() * (w * r.random_range(-1.0..1.0)) + f.y() * (w * r.random_range(-1.0..1.0))).normalize();
+        let p = (f.z()
+            + f.x() * (w * r.random_range(-1.0..1.0))
+            + f.y() * (w * r.random_range(-1.0..1.0)))
+        .normalize();
         let sg = Sg::new(p, nu, 3.0).unwrap();
         let truth = reference::inner_asg_sg(&g, &sg).value;
         let e = inner_asg_sg(&g, &sg).unwrap() / truth - 1.0;
@@ -59,7 +68,8 @@ fn asg_sg_is_within_2_percent_near_the_axis_for_sharp_lights() {
     let sg = Sg::new(Vec3::new(t.sin(), 0.0, t.cos()), 1.0, 1.0).unwrap();
     assert_eq!(inner_asg_sg(&g, &sg).unwrap(), 0.0);
     let truth = reference::inner_asg_sg(&g, &sg).value;
-    let on_axis = reference::inner_asg_sg(&g, &Sg::new(Vec3::new(0.0, 0.0, 1.0), 1.0, 1.0).unwrap()).value;
+    let on_axis =
+        reference::inner_asg_sg(&g, &Sg::new(Vec3::new(0.0, 0.0, 1.0), 1.0, 1.0).unwrap()).value;
     println!("asg.sg at 95 deg: truth {truth:.3} (on-axis {on_axis:.3}), operator 0");
     assert!(truth > 0.05 && truth / on_axis > 0.1, "{truth} {on_axis}");
 }
@@ -69,19 +79,33 @@ fn asg_asg_tracks_the_product_integral() {
     // ⟨G1, G2⟩ = ∫ product lobe: accuracy is the product's integral error (ASG-REFERENCE 3.3);
     // the Laplace route is the better one. Fig. 5 pairs at tilts 0/15/30°, no twist.
     let mut worst = [0.0f64; 2];
-    for (l1, m1, l2, m2) in [(3.0, 3.0, 3.0, 3.0), (10.0, 1.0, 50.0, 1.0), (1000.0, 1.0, 1.0, 1.0), (100.0, 10.0, 100.0, 10.0)] {
+    for (l1, m1, l2, m2) in [
+        (3.0, 3.0, 3.0, 3.0),
+        (10.0, 1.0, 50.0, 1.0),
+        (1000.0, 1.0, 1.0, 1.0),
+        (100.0, 10.0, 100.0, 10.0),
+    ] {
         let a = common::asg(common::identity_frame(), l1, m1);
         for tilt in [0.0, 15.0, 30.0] {
             let b = tilted(l2, m2, tilt, 0.0);
             let truth = reference::inner_asg_asg(&a, &b).value;
-            for (k, m) in [ProductMethod::Paper, ProductMethod::Laplace].into_iter().enumerate() {
+            for (k, m) in [ProductMethod::Paper, ProductMethod::Laplace]
+                .into_iter()
+                .enumerate()
+            {
                 let e = inner_asg_asg(&a, &b, m, IntegralMethod::Exact).unwrap() / truth - 1.0;
                 worst[k] = worst[k].max(e.abs());
             }
         }
     }
-    println!("asg.asg worst |rel err|: paper {:.2e}, laplace {:.2e}", worst[0], worst[1]);
-    assert!(worst[1] < 0.09 && worst[0] < 0.28 && worst[1] < worst[0], "{worst:?}");
+    println!(
+        "asg.asg worst |rel err|: paper {:.2e}, laplace {:.2e}",
+        worst[0], worst[1]
+    );
+    assert!(
+        worst[1] < 0.09 && worst[0] < 0.28 && worst[1] < worst[0],
+        "{worst:?}"
+    );
 }
 
 use rand::Rng;

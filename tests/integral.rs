@@ -41,7 +41,14 @@ fn f_truth(a: f64) -> f64 {
         rel_tol: 1e-13,
         ..quad::Options::default()
     };
-    quad::integrate(|p| (-a * p.cos().powi(2)).exp(), 0.0, std::f64::consts::TAU, &bp, &opts).value
+    quad::integrate(
+        |p| (-a * p.cos().powi(2)).exp(),
+        0.0,
+        std::f64::consts::TAU,
+        &bp,
+        &opts,
+    )
+    .value
 }
 
 #[test]
@@ -53,15 +60,25 @@ fn exact_is_within_1e_4_everywhere_against_sphere_quadrature() {
         for &m in &GRID {
             let g = Asg::new(random_frame(r), l, m, 1.7).unwrap();
             let truth = reference::integral(&g);
-            assert!(truth.rel_error() < 1e-8, "reference not converged at ({l},{m}): {truth:?}");
+            assert!(
+                truth.rel_error() < 1e-8,
+                "reference not converged at ({l},{m}): {truth:?}"
+            );
             for (e, prec) in [
-                (integral(&g, IntegralMethod::Exact).unwrap() / truth.value - 1.0, "f64"),
                 (
-                    integral(&g.cast::<f32>(), IntegralMethod::Exact).unwrap() as f64 / truth.value - 1.0,
+                    integral(&g, IntegralMethod::Exact).unwrap() / truth.value - 1.0,
+                    "f64",
+                ),
+                (
+                    integral(&g.cast::<f32>(), IntegralMethod::Exact).unwrap() as f64 / truth.value
+                        - 1.0,
                     "f32",
                 ),
             ] {
-                assert!(e.abs() <= 1e-4, "{prec} exact at ({l},{m}): rel err {e:.3e}");
+                assert!(
+                    e.abs() <= 1e-4,
+                    "{prec} exact at ({l},{m}): rel err {e:.3e}"
+                );
                 worst = worst.max(e.abs());
             }
         }
@@ -75,14 +92,21 @@ fn exact_is_within_1e_4_on_a_dense_sweep() {
     let mut worst = (0.0f64, 0.0, 0.0);
     for i in 0..=90 {
         for j in 0..=i {
-            let (l, m) = (1e-3 * 10f64.powf(i as f64 / 10.0), 1e-3 * 10f64.powf(j as f64 / 10.0));
-            let e = unit_integral(l, m, IntegralMethod::Exact) / reference::integral_1d(l, m).value - 1.0;
+            let (l, m) = (
+                1e-3 * 10f64.powf(i as f64 / 10.0),
+                1e-3 * 10f64.powf(j as f64 / 10.0),
+            );
+            let e = unit_integral(l, m, IntegralMethod::Exact) / reference::integral_1d(l, m).value
+                - 1.0;
             if e.abs() > worst.0.abs() {
                 worst = (e, l, m);
             }
         }
     }
-    println!("exact, dense sweep: worst {:.2e} at ({:.3e}, {:.3e})", worst.0, worst.1, worst.2);
+    println!(
+        "exact, dense sweep: worst {:.2e} at ({:.3e}, {:.3e})",
+        worst.0, worst.1, worst.2
+    );
     assert!(worst.0.abs() <= 1e-4 && worst.0.abs() > 1e-7, "{worst:?}");
 }
 
@@ -105,10 +129,19 @@ fn closed_forms_match_the_reference_table() {
     ];
     for (m, mu_min, bound) in cases {
         let (e, l, mu) = worst(m, mu_min);
-        println!("{:<10} mu >= {mu_min:<3}: worst {e:+.2e} at ({l}, {mu})", m.name());
-        assert!(e.abs() <= bound, "{m:?}, mu >= {mu_min}: {e:+.3e} at ({l},{mu}) > {bound}");
+        println!(
+            "{:<10} mu >= {mu_min:<3}: worst {e:+.2e} at ({l}, {mu})",
+            m.name()
+        );
+        assert!(
+            e.abs() <= bound,
+            "{m:?}, mu >= {mu_min}: {e:+.3e} at ({l},{mu}) > {bound}"
+        );
         // ...and not far below it: the table is reproduced, not just bounded.
-        assert!(e.abs() >= bound / 3.0, "{m:?}, mu >= {mu_min}: {e:+.3e} suspiciously small");
+        assert!(
+            e.abs() >= bound / 3.0,
+            "{m:?}, mu >= {mu_min}: {e:+.3e} suspiciously small"
+        );
     }
     // Refit: as closed with k3 = λ/μ plus the fit's 3.5e-4 on F, damped by e^{−μ}.
     let (e, _, _) = worst(IntegralMethod::Refit, 3.0);
@@ -118,12 +151,20 @@ fn closed_forms_match_the_reference_table() {
         unit_integral(1.0f64, 1e-4, IntegralMethod::Closed(K3::Printed)),
         reference::integral_1d(1.0, 1e-4).value,
     );
-    assert!((closed - 134.9).abs() < 0.1 && (truth - 2.518).abs() < 1e-3, "{closed} {truth}");
+    assert!(
+        (closed - 134.9).abs() < 0.1 && (truth - 2.518).abs() < 1e-3,
+        "{closed} {truth}"
+    );
     // Simple obeys its bound e^{−μ}/(1 − e^{−μ}) (ASG-REFERENCE 2.4) for every pair.
     for &l in &GRID {
         for &m in GRID.iter().filter(|&&m| m <= l) {
-            let e = unit_integral(l, m, IntegralMethod::Simple) / reference::integral_1d(l, m).value - 1.0;
-            assert!(e >= -1e-12 && e <= 1.0001 * (-m).exp() / -(-m).exp_m1() + 1e-12, "simple ({l},{m}): {e}");
+            let e = unit_integral(l, m, IntegralMethod::Simple)
+                / reference::integral_1d(l, m).value
+                - 1.0;
+            assert!(
+                e >= -1e-12 && e <= 1.0001 * (-m).exp() / -(-m).exp_m1() + 1e-12,
+                "simple ({l},{m}): {e}"
+            );
         }
     }
 }
@@ -145,7 +186,10 @@ fn published_rational_f_is_off_by_up_to_4x() {
         let truth = f_truth(a);
         let got = f_paper(a) / truth;
         println!("F_paper({a}) / F({a}) = {got:.4}");
-        assert!((got - ratio).abs() < 6e-4, "a={a}: ratio {got} vs published-check {ratio}");
+        assert!(
+            (got - ratio).abs() < 6e-4,
+            "a={a}: ratio {got} vs published-check {ratio}"
+        );
         // The exact F used by `closed` is F itself (A&S i0e: 4.7e-7).
         assert!((f_exact(a) / truth - 1.0).abs() < 5e-7, "f_exact({a})");
     }
@@ -154,7 +198,11 @@ fn published_rational_f_is_off_by_up_to_4x() {
     for l in [10.0, 50.0, 100.0, 1000.0] {
         let truth = reference::integral_1d(l, 1.0).value;
         let rel = |m| unit_integral::<f64>(l, 1.0, m) / truth - 1.0;
-        let (p, c, s) = (rel(IntegralMethod::Paper), rel(IntegralMethod::Closed(K3::Printed)), rel(IntegralMethod::Simple));
+        let (p, c, s) = (
+            rel(IntegralMethod::Paper),
+            rel(IntegralMethod::Closed(K3::Printed)),
+            rel(IntegralMethod::Simple),
+        );
         println!("(λ, μ) = ({l}, 1): paper {p:+.3}, closed {c:+.4}, simple {s:+.3}");
         assert!((0.135..0.155).contains(&p), "paper at ({l},1): {p}");
         assert!((0.005..0.013).contains(&c), "closed at ({l},1): {c}");
@@ -166,7 +214,11 @@ fn published_rational_f_is_off_by_up_to_4x() {
 fn refit_rational_f_is_within_4e_4() {
     let mut worst = 0.0f64;
     for i in 0..=120 {
-        let a = if i == 0 { 0.0 } else { 1e-3 * 10f64.powf(i as f64 / 10.0) };
+        let a = if i == 0 {
+            0.0
+        } else {
+            1e-3 * 10f64.powf(i as f64 / 10.0)
+        };
         let truth = if a > 1e6 { f_exact(a) } else { f_truth(a) };
         worst = worst.max((f_refit(a) / truth - 1.0).abs());
         // The printed form in f32 must not collapse to 0 at huge a (ASG-REFERENCE 8.3).

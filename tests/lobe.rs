@@ -35,7 +35,10 @@ fn sg_vs_equal_bandwidth_asg_matches_the_supplemental_cases() {
             worst = worst.max((sg.eval(v) - a.eval(v)).abs());
         }
         println!("nu={nu}: max |SG - ASG| = {worst:.2e}");
-        assert!(worst <= 1.1 * expected && worst >= 0.9 * expected, "nu={nu}: {worst:.3e} vs {expected}");
+        assert!(
+            worst <= 1.1 * expected && worst >= 0.9 * expected,
+            "nu={nu}: {worst:.3e} vs {expected}"
+        );
     }
 }
 
@@ -53,7 +56,10 @@ fn sg_and_asg_integrals_differ_as_measured() {
         .value;
         let asg_truth = reference::integral(&sg_to_asg(&sg)).value;
         let d = asg_truth / sg_truth - 1.0;
-        assert!((d / expected - 1.0).abs() < 0.03, "nu={nu}: {d:.3e} vs {expected}");
+        assert!(
+            (d / expected - 1.0).abs() < 0.03,
+            "nu={nu}: {d:.3e} vs {expected}"
+        );
         // The exact closed forms agree with the quadrature.
         assert!((sg_integral(&sg) / sg_truth - 1.0).abs() < 1e-9);
         let exact = integral(&sg_to_asg(&sg), IntegralMethod::Exact).unwrap();
@@ -65,8 +71,13 @@ fn sg_and_asg_integrals_differ_as_measured() {
 fn asg_to_sg_keeps_axis_amplitude_and_large_bandwidth_integral() {
     let r = &mut rng(9);
     for _ in 0..50 {
-        let g = Asg::new(random_frame(r), common::log_uniform(r, 20.0, 1e5), common::log_uniform(r, 20.0, 1e5), 3.0)
-            .unwrap();
+        let g = Asg::new(
+            random_frame(r),
+            common::log_uniform(r, 20.0, 1e5),
+            common::log_uniform(r, 20.0, 1e5),
+            3.0,
+        )
+        .unwrap();
         let s = asg_to_sg(&g);
         assert_eq!(s.axis(), g.frame().z());
         assert!((s.c() - 3.0).abs() < 1e-12);
@@ -86,7 +97,8 @@ fn evaluation_is_stable_for_huge_bandwidths_and_amplitudes() {
         let p = unit_vec(r);
         let sg = Sg::new(p, 1e6, 1.0).unwrap();
         let t = unit_vec(r);
-        let v = (p + (t - p * t.dot(p)).normalize() * rand::Rng::random_range(r, 0.0..2.5e-3)).normalize();
+        let v = (p + (t - p * t.dot(p)).normalize() * rand::Rng::random_range(r, 0.0..2.5e-3))
+            .normalize();
         let exact = sg.eval(v);
         let f32v = sg.cast::<f32>().eval(v.cast::<f32>()) as f64;
         if exact > 1e-30 {
@@ -121,10 +133,16 @@ fn bad_lobes_are_rejected_with_what_and_why() {
         let e = Asg::new(f, l, m, c).unwrap_err().to_string();
         assert!(e.contains(what), "{e}");
     }
-    let e = Sg::new(Vec3::new(0.0, 0.0, 2.0), 1.0, 1.0).unwrap_err().to_string();
-    assert!(e.contains("length"), "{e}");
-    let e = asg::math::Frame::new(Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.6, 0.8, 0.0), Vec3::new(0.0, 0.0, 1.0))
+    let e = Sg::new(Vec3::new(0.0, 0.0, 2.0), 1.0, 1.0)
         .unwrap_err()
         .to_string();
+    assert!(e.contains("length"), "{e}");
+    let e = asg::math::Frame::new(
+        Vec3::new(1.0, 0.0, 0.0),
+        Vec3::new(0.6, 0.8, 0.0),
+        Vec3::new(0.0, 0.0, 1.0),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("orthogonal"), "{e}");
 }

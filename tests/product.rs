@@ -22,19 +22,51 @@ struct Row {
 /// falls outside a factor's hemisphere and the freeze gives the zero lobe; for Laplace, two
 /// crossing belts): asserting "≤ 1" there could not fail, so only the median is asserted.
 const ROWS: [Row; 7] = [
-    Row { pair: (3.0, 3.0, 3.0, 3.0), paper: (8.5e-2, Some(0.20)), laplace: (1.35e-2, Some(6.0e-2)) },
-    Row { pair: (10.0, 1.0, 50.0, 1.0), paper: (0.12, None), laplace: (1.5e-2, Some(0.80)) },
-    Row { pair: (1000.0, 1.0, 100.0, 1.0), paper: (3.8e-2, None), laplace: (6.2e-4, None) },
-    Row { pair: (1000.0, 1.0, 1.0, 1.0), paper: (0.144, Some(0.33)), laplace: (4.2e-2, Some(0.125)) },
-    Row { pair: (100.0, 1.0, 5.0, 1.0), paper: (0.119, None), laplace: (2.6e-2, Some(0.35)) },
-    Row { pair: (100.0, 10.0, 100.0, 10.0), paper: (2.0e-2, None), laplace: (5.7e-4, Some(0.83)) },
-    Row { pair: (1000.0, 100.0, 1000.0, 100.0), paper: (4.1e-3, None), laplace: (9.2e-6, Some(0.84)) },
+    Row {
+        pair: (3.0, 3.0, 3.0, 3.0),
+        paper: (8.5e-2, Some(0.20)),
+        laplace: (1.35e-2, Some(6.0e-2)),
+    },
+    Row {
+        pair: (10.0, 1.0, 50.0, 1.0),
+        paper: (0.12, None),
+        laplace: (1.5e-2, Some(0.80)),
+    },
+    Row {
+        pair: (1000.0, 1.0, 100.0, 1.0),
+        paper: (3.8e-2, None),
+        laplace: (6.2e-4, None),
+    },
+    Row {
+        pair: (1000.0, 1.0, 1.0, 1.0),
+        paper: (0.144, Some(0.33)),
+        laplace: (4.2e-2, Some(0.125)),
+    },
+    Row {
+        pair: (100.0, 1.0, 5.0, 1.0),
+        paper: (0.119, None),
+        laplace: (2.6e-2, Some(0.35)),
+    },
+    Row {
+        pair: (100.0, 10.0, 100.0, 10.0),
+        paper: (2.0e-2, None),
+        laplace: (5.7e-4, Some(0.83)),
+    },
+    Row {
+        pair: (1000.0, 100.0, 1000.0, 100.0),
+        paper: (4.1e-3, None),
+        laplace: (9.2e-6, Some(0.84)),
+    },
 ];
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 #[test]
@@ -46,11 +78,16 @@ fn fig5_pairs_match_ground_truth() {
         for tilt in [0.0, 15.0, 30.0, 60.0] {
             for twist in [0.0, 45.0, 90.0] {
                 let b = tilted(l2, m2, tilt, twist);
-                for (k, m) in [ProductMethod::Paper, ProductMethod::Laplace].into_iter().enumerate() {
+                for (k, m) in [ProductMethod::Paper, ProductMethod::Laplace]
+                    .into_iter()
+                    .enumerate()
+                {
                     let p = product(&a, &b, m);
                     let e = reference::product_l2(&a, &b, &p);
                     errs[k].0.push(e.rel_l2);
-                    errs[k].1.push((e.integral_approx.value / e.integral_true.value - 1.0).abs());
+                    errs[k]
+                        .1
+                        .push((e.integral_approx.value / e.integral_true.value - 1.0).abs());
                 }
             }
         }
@@ -67,7 +104,13 @@ fn fig5_pairs_match_ground_truth() {
         assert!(within(p, row.paper), "paper {p:?} > {:?}", row.paper);
         assert!(within(l, row.laplace), "laplace {l:?} > {:?}", row.laplace);
         // ...and near them: the medians are reproduced, not just bounded.
-        assert!(p.0 >= row.paper.0 / 2.0 && l.0 >= row.laplace.0 / 2.0, "{p:?} {l:?}");
-        assert!(l.0 < p.0, "Laplace should beat the freeze on the median: {l:?} vs {p:?}");
+        assert!(
+            p.0 >= row.paper.0 / 2.0 && l.0 >= row.laplace.0 / 2.0,
+            "{p:?} {l:?}"
+        );
+        assert!(
+            l.0 < p.0,
+            "Laplace should beat the freeze on the median: {l:?} vs {p:?}"
+        );
     }
 }

@@ -18,7 +18,11 @@ fn smooth_env() -> EnvMap {
     EnvMap::from_fn(128, |d| {
         let sky = 0.3 + 0.7 * d.z.max(0.0);
         let blob = 20.0 * (200.0 * (d.dot(p) - 1.0)).exp();
-        [(sky + blob) as f32, (0.8 * sky + blob) as f32, (0.6 * sky + 0.9 * blob) as f32]
+        [
+            (sky + blob) as f32,
+            (0.8 * sky + blob) as f32,
+            (0.6 * sky + 0.9 * blob) as f32,
+        ]
     })
     .unwrap()
 }
@@ -26,7 +30,13 @@ fn smooth_env() -> EnvMap {
 fn reference(scene: &Scene, env: &EnvMap, panels: usize) -> Image {
     let prepared = render::prepare(scene).unwrap();
     let light = render::TruthLight::of_envmap(env).unwrap();
-    render::render_reference(scene, &light, &prepared, Grid { panels, nodes: 8 }, &|_, _| {})
+    render::render_reference(
+        scene,
+        &light,
+        &prepared,
+        Grid { panels, nodes: 8 },
+        &|_, _| {},
+    )
 }
 
 #[test]
@@ -42,9 +52,16 @@ fn reference_converges_and_asg_method_is_within_bounds() {
     let prepared = render::prepare(&scene).unwrap();
     let fit = fit_sgs(&env, scene.sg_lobes, &FitOptions::default()).unwrap();
     let sgs = cull(&fit.lobes);
-    let full = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::Full).rel_l2(&fine).unwrap();
-    let nocross = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::NoCross).rel_l2(&fine).unwrap();
-    println!("ASG (fit rel L2 {:.2e}): full warp {full:.4}, no cross term {nocross:.4}", fit.rel_l2);
+    let full = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::Full)
+        .rel_l2(&fine)
+        .unwrap();
+    let nocross = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::NoCross)
+        .rel_l2(&fine)
+        .unwrap();
+    println!(
+        "ASG (fit rel L2 {:.2e}): full warp {full:.4}, no cross term {nocross:.4}",
+        fit.rel_l2
+    );
     // Measured 8.5e-2 and 0.48: bounds +20 %, and the cross term must matter.
     assert!(full < 0.10, "{full}");
     assert!(nocross > 3.0 * full, "{nocross} vs {full}");
@@ -60,10 +77,16 @@ fn scene_files_are_validated_with_clear_errors() {
     assert_eq!(s.sg_lobes, 24);
     for (bad, needle) in [
         (good.replace("\"radius\": 1", "\"radius\": -1"), "radius"),
-        (good.replace("\"material\": 0}", "\"material\": 3}"), "material"),
+        (
+            good.replace("\"material\": 0}", "\"material\": 3}"),
+            "material",
+        ),
         (good.replace("\"ax\": 0.1", "\"ax\": -0.1"), "ax"),
         (good.replace("\"fov_deg\": 30", "\"fov_deg\": 0"), "fov"),
-        (good.replace("\"up\": [0, 0, 1]", "\"up\": [0, 1, 0]"), "parallel"),
+        (
+            good.replace("\"up\": [0, 0, 1]", "\"up\": [0, 1, 0]"),
+            "parallel",
+        ),
         (good.replace("beckmann", "phong"), "scene"),
         (good.replace("\"width\": 8", "\"widht\": 8"), "widht"),
         (good.replace("{\"sphere\"", "{\"cube\""), "cube"),
@@ -84,24 +107,57 @@ fn default_sky_sun_is_resolved_and_method_error_is_bounded() {
     let prepared = render::prepare(&scene).unwrap();
     let map = render::TruthLight::of_envmap(&env).unwrap();
     let (coarse, fine) = (
-        render::render_reference(&scene, &map, &prepared, Grid { panels: 12, nodes: 8 }, &|_, _| {}),
-        render::render_reference(&scene, &map, &prepared, Grid { panels: 24, nodes: 8 }, &|_, _| {}),
+        render::render_reference(
+            &scene,
+            &map,
+            &prepared,
+            Grid {
+                panels: 12,
+                nodes: 8,
+            },
+            &|_, _| {},
+        ),
+        render::render_reference(
+            &scene,
+            &map,
+            &prepared,
+            Grid {
+                panels: 24,
+                nodes: 8,
+            },
+            &|_, _| {},
+        ),
     );
     let conv = coarse.rel_l2(&fine).unwrap();
     let fit = fit_sgs(&env, scene.sg_lobes, &FitOptions::default()).unwrap();
     let sgs = cull(&fit.lobes);
     let sg_light = render::TruthLight::of_sgs(&sgs).unwrap();
-    let truth_sg = render::render_reference(&scene, &sg_light, &prepared, Grid { panels: 16, nodes: 8 }, &|_, _| {});
+    let truth_sg = render::render_reference(
+        &scene,
+        &sg_light,
+        &prepared,
+        Grid {
+            panels: 16,
+            nodes: 8,
+        },
+        &|_, _| {},
+    );
     let full = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::Full);
     let nocross = render::render_cpu(&scene, &prepared, &sgs, WarpMethod::NoCross);
-    let (e_full, e_nc) = (full.rel_l2(&truth_sg).unwrap(), nocross.rel_l2(&truth_sg).unwrap());
+    let (e_full, e_nc) = (
+        full.rel_l2(&truth_sg).unwrap(),
+        nocross.rel_l2(&truth_sg).unwrap(),
+    );
     let e_map = full.rel_l2(&fine).unwrap();
     println!(
         "default sky: reference 96² vs 192²: {conv:.2e}; ASG full vs SG-light truth {e_full:.4}, \
          no-cross {e_nc:.4}; full vs true-map truth {e_map:.4}"
     );
     assert!(conv < 2e-3, "{conv}");
-    assert!(e_full < BOUND_FULL && e_nc > 2.5 * e_full, "{e_full} {e_nc}");
+    assert!(
+        e_full < BOUND_FULL && e_nc > 2.5 * e_full,
+        "{e_full} {e_nc}"
+    );
     assert!(e_map < BOUND_MAP, "{e_map}");
 }
 

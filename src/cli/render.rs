@@ -8,12 +8,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result};
 use asg::math::warp::WarpMethod;
+use asg::render;
 use asg::render::features::{cull, Features};
 use asg::render::image::Image;
 use asg::render::scene::Scene;
 use asg::render::sgfit::{fit_sgs_with_progress, FitOptions, RgbSg};
 use asg::render::shade::Grid;
-use asg::render;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Options of `asg render`.
@@ -97,7 +97,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let out = &args.out;
     println!(
         "asg render: {} ({}x{}, {} objects), images into {}/",
-        args.scene.as_ref().map_or("built-in scene".into(), |p| p.display().to_string()),
+        args.scene
+            .as_ref()
+            .map_or("built-in scene".into(), |p| p.display().to_string()),
         scene.camera.width,
         scene.camera.height,
         scene.objects.len(),
@@ -146,7 +148,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let sg_light = render::TruthLight::of_sgs(&sgs)?;
     let mut truth = Vec::new();
     for (name, light) in [("reference", &map_light), ("reference-sg-light", &sg_light)] {
-        let pb = bar(scene.camera.height as u64, &format!("{name} (f64, true BRDF)"));
+        let pb = bar(
+            scene.camera.height as u64,
+            &format!("{name} (f64, true BRDF)"),
+        );
         let t = Instant::now();
         let img = render::render_reference(&scene, light, &prepared, grid, &|done, _| {
             pb.set_position(done as u64)
@@ -223,7 +228,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             pct(r.rel_l2),
             pct(r.rel_l2_sg),
             r.time.as_secs_f64() * 1e3,
-            r.device_time.map_or("—".into(), |d| format!("{:.2} ms", d.as_secs_f64() * 1e3))
+            r.device_time
+                .map_or("—".into(), |d| format!("{:.2} ms", d.as_secs_f64() * 1e3))
         );
     }
     println!(
@@ -261,6 +267,12 @@ pub fn write_sky(path: &Path, height: usize) -> Result<()> {
     env.write_exr(path)?;
     let png = path.with_extension("png");
     env.write_png(&png, 0.0)?;
-    println!("wrote {} and {} ({}x{})", path.display(), png.display(), env.width(), env.height());
+    println!(
+        "wrote {} and {} ({}x{})",
+        path.display(),
+        png.display(),
+        env.width(),
+        env.height()
+    );
     Ok(())
 }

@@ -709,7 +709,7 @@ fn pick_physical_device(
             }
         }
         let rank = type_rank(props.device_type);
-        if best.map_or(true, |(r, _, _)| rank > r) {
+        if best.is_none_or(|(r, _, _)| rank > r) {
             best = Some((rank, pd, family as u32));
         }
     }

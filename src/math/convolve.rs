@@ -21,7 +21,13 @@ pub fn convolve<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<Asg<T>> {
             why: format!("lambda={l}, mu={m}, nu={nu}: (lambda+nu)(mu+nu) = 0 has no finite scale"),
         });
     }
-    let harmonic = |b: T, bn: T| if bn > T::zero() { b * nu / bn } else { T::zero() };
+    let harmonic = |b: T, bn: T| {
+        if bn > T::zero() {
+            b * nu / bn
+        } else {
+            T::zero()
+        }
+    };
     Ok(Asg::from_parts(
         *asg.frame(),
         harmonic(l, ln),

@@ -37,7 +37,11 @@ impl<T: Real> Frame<T> {
     /// orthogonal within [`FRAME_TOLERANCE`]. The axes are then re-orthonormalised exactly
     /// (Gram–Schmidt keeping `z`, then `x`; `y` keeps its handedness).
     pub fn new(x: Vec3<T>, y: Vec3<T>, z: Vec3<T>) -> Result<Self> {
-        let (x, y, z) = (unit("frame.x", x)?, unit("frame.y", y)?, unit("frame.z", z)?);
+        let (x, y, z) = (
+            unit("frame.x", x)?,
+            unit("frame.y", y)?,
+            unit("frame.z", z)?,
+        );
         for (name, d) in [("x·y", x.dot(y)), ("y·z", y.dot(z)), ("z·x", z.dot(x))] {
             if d.f64().abs() > FRAME_TOLERANCE {
                 return Err(Error::invalid(

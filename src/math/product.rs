@@ -104,7 +104,11 @@ pub fn sym3_eigen<T: Real>(m: [[T; 3]; 3]) -> ([T; 3], [Vec3<T>; 3]) {
         }
     }
     let mut idx = [0usize, 1, 2];
-    idx.sort_by(|&i, &j| a[j][j].partial_cmp(&a[i][i]).unwrap_or(core::cmp::Ordering::Equal));
+    idx.sort_by(|&i, &j| {
+        a[j][j]
+            .partial_cmp(&a[i][i])
+            .unwrap_or(core::cmp::Ordering::Equal)
+    });
     let col = |j: usize| Vec3::new(v[0][j], v[1][j], v[2][j]).normalize();
     (
         [a[idx[0]][idx[0]], a[idx[1]][idx[1]], a[idx[2]][idx[2]]],
@@ -208,7 +212,11 @@ fn descend<T: Real>(
     };
     let (s1, s2) = (along(h.e1, h.x), along(h.e2, h.y));
     let len = s1.hypot(s2);
-    let mut f = if len > T::of(0.5) { T::of(0.5) / len } else { T::one() };
+    let mut f = if len > T::of(0.5) {
+        T::of(0.5) / len
+    } else {
+        T::one()
+    };
     if len.is_nan() || len <= T::zero() {
         return None;
     }
@@ -251,7 +259,12 @@ pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
     for _ in 0..PAPER_REFINEMENT {
         let zmz = form(z, z);
         let h = tangent_eigen(z, |u, w| two * form(u, w) - two * zmz * u.dot(w));
-        match descend(z, &h, |u| two * form(u, z), |z, d| form_decrease(a, b, z, d).0) {
+        match descend(
+            z,
+            &h,
+            |u| two * form(u, z),
+            |z, d| form_decrease(a, b, z, d).0,
+        ) {
             Some(next) => z = next,
             None => break,
         }

@@ -6,14 +6,7 @@ use core::ops::{Add, Mul, Neg, Sub};
 
 /// A floating-point scalar the ASG math runs in: implemented for `f32` and `f64`.
 pub trait Real:
-    num_traits::Float
-    + num_traits::FloatConst
-    + Debug
-    + Display
-    + Default
-    + Send
-    + Sync
-    + 'static
+    num_traits::Float + num_traits::FloatConst + Debug + Display + Default + Send + Sync + 'static
 {
     /// Machine epsilon of the type, as `f64`.
     const EPSILON_F64: f64;
@@ -111,7 +104,11 @@ impl<T: Real> Vec3<T> {
     /// Converts the components to another [`Real`] type.
     #[inline]
     pub fn cast<U: Real>(self) -> Vec3<U> {
-        Vec3::new(U::of(self.x.f64()), U::of(self.y.f64()), U::of(self.z.f64()))
+        Vec3::new(
+            U::of(self.x.f64()),
+            U::of(self.y.f64()),
+            U::of(self.z.f64()),
+        )
     }
 }
 

@@ -477,7 +477,7 @@ pub fn find_peak(
                 break;
             }
         }
-        if best.map_or(true, |(b, _)| phi > b) {
+        if best.is_none_or(|(b, _)| phi > b) {
             best = Some((phi, v));
         }
     }

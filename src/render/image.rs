@@ -55,7 +55,10 @@ impl Image {
 
     /// True when every value is finite and non-negative.
     pub fn is_valid(&self) -> bool {
-        self.pixels.iter().flatten().all(|x| x.is_finite() && *x >= 0.0)
+        self.pixels
+            .iter()
+            .flatten()
+            .all(|x| x.is_finite() && *x >= 0.0)
     }
 
     fn flat(&self) -> Vec<f32> {

@@ -57,7 +57,9 @@ fn per_pixel(
     progress: &(dyn Fn(usize, usize) + Sync),
     f: &(dyn Fn(usize, usize) -> Rgb + Sync),
 ) -> Image {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(height.max(1));
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(height.max(1));
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
     let mut rows: Vec<(usize, Vec<[f32; 3]>)> = std::thread::scope(|s| {
@@ -171,7 +173,7 @@ pub fn split_hot(env: &EnvMap) -> Result<SplitEnv> {
     for j in 0..h {
         for i in 0..w {
             let t = env.texel(i, j);
-            if !(lum(t) > HOT_FACTOR * mean) {
+            if lum(t) <= HOT_FACTOR * mean {
                 continue;
             }
             texels[j * w + i] = [0.0; 3];
@@ -188,7 +190,8 @@ pub fn split_hot(env: &EnvMap) -> Result<SplitEnv> {
                     let tent = (1.0 - x.abs()) * (1.0 - y.abs());
                     let theta = std::f64::consts::PI * v;
                     // dω = sin θ dθ dφ, dθ = π dv, dφ = 2π du.
-                    let domega = theta.sin() * std::f64::consts::PI * dv * 2.0 * std::f64::consts::PI * du;
+                    let domega =
+                        theta.sin() * std::f64::consts::PI * dv * 2.0 * std::f64::consts::PI * du;
                     let weight = tent * wx * wy * domega;
                     hot.push((EnvMap::dir(u, v), t.map(|c| c as f64 * weight)));
                 }
@@ -286,16 +289,14 @@ pub fn render_reference(
     per_pixel(w, h, progress, &|x, y| {
         let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
         match intersect(scene, cam.eye, dir) {
-            Some(hit) => {
-                let mat = &prepared[hit.material];
-                let e = if mat.material.diffuse.iter().any(|&d| d > 0.0) {
-                    irradiance(&light.irradiance, hit.frame.z())
-                } else {
-                    [0.0; 3]
-                };
-                let bg = |d: Vec3<f64>| (light.background)(d);
-                shade_reference(&hit, -dir, mat, &bg, &light.hot, e, &scene.lights, grid)
-            }
+            Some(hit) => shade_reference(
+                &hit,
+                -dir,
+                &prepared[hit.material],
+                light,
+                &scene.lights,
+                grid,
+            ),
             None => (light.miss)(dir),
         }
     })
@@ -309,7 +310,14 @@ pub fn render_cpu(scene: &Scene, prepared: &[Prepared], sgs: &[RgbSg], warp: War
     per_pixel(w, h, &|_, _| {}, &|x, y| {
         let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
         match intersect(scene, cam.eye, dir) {
-            Some(hit) => shade_asg(&hit, -dir, &prepared[hit.material], sgs, &scene.lights, warp),
+            Some(hit) => shade_asg(
+                &hit,
+                -dir,
+                &prepared[hit.material],
+                sgs,
+                &scene.lights,
+                warp,
+            ),
             None => background(sgs, dir),
         }
     })

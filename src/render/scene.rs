@@ -214,7 +214,10 @@ fn unit(what: &'static str, v: [f64; 3]) -> Result<Vec3<f64>> {
     let v = Vec3::from_array(v);
     let l = v.length();
     if !(l.is_finite() && l > 1e-12) {
-        return Err(Error::invalid(what, format!("{v:?} is not a usable direction")));
+        return Err(Error::invalid(
+            what,
+            format!("{v:?} is not a usable direction"),
+        ));
     }
     Ok(v * (1.0 / l))
 }
@@ -223,7 +226,10 @@ fn finite(what: &'static str, v: &[f64]) -> Result<()> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
-        Err(Error::invalid(what, format!("{v:?} has a non-finite value")))
+        Err(Error::invalid(
+            what,
+            format!("{v:?} has a non-finite value"),
+        ))
     }
 }
 
@@ -256,13 +262,22 @@ impl Scene {
     pub fn validate(&self) -> Result<()> {
         let c = &self.camera;
         finite("camera", &[c.eye, c.target, c.up].concat())?;
-        let view = unit("camera view direction (target - eye)", sub(c.target, c.eye).to_array())?;
+        let view = unit(
+            "camera view direction (target - eye)",
+            sub(c.target, c.eye).to_array(),
+        )?;
         let up = unit("camera.up", c.up)?;
         if view.cross(up).length() < 1e-6 {
-            return Err(Error::invalid("camera.up", "parallel to the view direction"));
+            return Err(Error::invalid(
+                "camera.up",
+                "parallel to the view direction",
+            ));
         }
         if !(c.fov_deg > 0.0 && c.fov_deg < 180.0) {
-            return Err(Error::invalid("camera.fov_deg", format!("{} not in (0, 180)", c.fov_deg)));
+            return Err(Error::invalid(
+                "camera.fov_deg",
+                format!("{} not in (0, 180)", c.fov_deg),
+            ));
         }
         if c.width == 0 || c.height == 0 || c.width > 8192 || c.height > 8192 {
             return Err(Error::invalid(
@@ -295,7 +310,10 @@ impl Scene {
             }
         }
         if self.materials.is_empty() || self.objects.is_empty() {
-            return Err(Error::invalid("scene", "needs at least one material and one object"));
+            return Err(Error::invalid(
+                "scene",
+                "needs at least one material and one object",
+            ));
         }
         for m in &self.materials {
             m.validate()?;
@@ -304,20 +322,34 @@ impl Scene {
             if o.material >= self.materials.len() {
                 return Err(Error::invalid(
                     "object.material",
-                    format!("index {} but {} materials", o.material, self.materials.len()),
+                    format!(
+                        "index {} but {} materials",
+                        o.material,
+                        self.materials.len()
+                    ),
                 ));
             }
             match (&o.sphere, &o.plane) {
                 (Some(Sphere { center, radius }), None) => {
                     finite("sphere.center", center)?;
                     if !(radius.is_finite() && *radius > 0.0) {
-                        return Err(Error::invalid("sphere.radius", format!("{radius} must be > 0")));
+                        return Err(Error::invalid(
+                            "sphere.radius",
+                            format!("{radius} must be > 0"),
+                        ));
                     }
                     if let Some(a) = o.tangent_axis {
                         unit("object.tangent_axis", a)?;
                     }
                 }
-                (None, Some(Plane { point, normal, tangent })) => {
+                (
+                    None,
+                    Some(Plane {
+                        point,
+                        normal,
+                        tangent,
+                    }),
+                ) => {
                     finite("plane.point", point)?;
                     let n = unit("plane.normal", *normal)?;
                     if let Some(t) = tangent {
@@ -390,7 +422,10 @@ impl Material {
         }
         if let Some(f) = self.fresnel {
             if f.iter().any(|&x| !(0.0..=1.0).contains(&x)) {
-                return Err(Error::invalid("material.fresnel", format!("{f:?} not in [0, 1]")));
+                return Err(Error::invalid(
+                    "material.fresnel",
+                    format!("{f:?} not in [0, 1]"),
+                ));
             }
         }
         let positive = |what, x: f64| {

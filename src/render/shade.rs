@@ -17,6 +17,7 @@ use crate::math::{Asg, Frame, Sg, Vec3};
 use super::scene::{Light, Material, Ndf};
 use super::sgfit::RgbSg;
 use super::trace::Hit;
+use super::{irradiance, TruthLight};
 
 /// RGB radiance.
 pub type Rgb = [f64; 3];
@@ -57,7 +58,11 @@ impl Prepared {
             .map(|g| {
                 // The lobes share the frame's axes; keep λ along t even if a fit sorted them.
                 let along_t = g.frame().x().x.abs() > 0.5;
-                let (l, m) = if along_t { (g.lambda(), g.mu()) } else { (g.mu(), g.lambda()) };
+                let (l, m) = if along_t {
+                    (g.lambda(), g.mu())
+                } else {
+                    (g.mu(), g.lambda())
+                };
                 (l, m, g.log_c())
             })
             .collect();
@@ -84,9 +89,9 @@ impl Prepared {
     }
 }
 
-/// The per-channel SG of an RGB lobe.
+/// The per-channel SG of an RGB lobe (`None` for an invalid one).
 fn channel(sg: &RgbSg, k: usize) -> Option<Sg<f64>> {
-    Sg::new(sg.axis, sg.nu, sg.c[k]).ok()
+    sg.channel(k).ok()
 }
 
 /// Outgoing radiance towards `o` (unit, from the hit towards the eye) by the ASG method
@@ -146,9 +151,9 @@ pub fn shade_asg(
     if m.diffuse.iter().any(|&d| d > 0.0) {
         let cos = Sg::new(n, COSINE_SG.0, COSINE_SG.1).expect("unit normal");
         for sg in sgs {
-            for k in 0..3 {
+            for (k, (o, kd)) in out.iter_mut().zip(m.diffuse).enumerate() {
                 if let Some(s) = channel(sg, k) {
-                    out[k] += m.diffuse[k] / std::f64::consts::PI * inner_sg_sg(&s, &cos).unwrap_or(0.0);
+                    *o += kd / std::f64::consts::PI * inner_sg_sg(&s, &cos).unwrap_or(0.0);
                 }
             }
         }
@@ -188,7 +193,10 @@ pub struct Grid {
 impl Default for Grid {
     /// 16 panels × 8 nodes = 128 nodes per axis, 16384 BRDF × environment evaluations per pixel.
     fn default() -> Self {
-        Self { panels: 16, nodes: 8 }
+        Self {
+            panels: 16,
+            nodes: 8,
+        }
     }
 }
 
@@ -226,29 +234,31 @@ fn composite(a: f64, b: f64, grid: Grid) -> Vec<(f64, f64)> {
     (0..grid.panels)
         .flat_map(|p| {
             let mid = a + (p as f64 + 0.5) * h;
-            gl.iter().map(move |&(x, w)| (mid + 0.5 * h * x, 0.5 * h * w)).collect::<Vec<_>>()
+            gl.iter()
+                .map(move |&(x, w)| (mid + 0.5 * h * x, 0.5 * h * w))
+                .collect::<Vec<_>>()
         })
         .collect()
 }
 
-/// Ground-truth outgoing radiance (module docs): the specular part against the background `env`
+/// Ground-truth outgoing radiance (module docs) under `light`: the specular part against its
+/// smooth part
 /// `∫ L(i) f_s(i, o) (n·i) di` over the half vector `h = normalize(n + a t + b b)`,
 /// `i = 2(o·h)h − o`, `di = 4 (o·h) dh`, `dh = da db / (1 + a² + b²)^{3/2}`, with
 /// `a = σ_t sinh(s)`, `b = σ_b sinh(r)` (σ the NDF lobe's widths, so nodes crowd where the NDF is
 /// and still reach 88° for heavy tails), composite Gauss–Legendre in `s` and `r`; plus the
-/// hot part of the environment as `(direction, L dω)` nodes (`split_hot` in the module above); plus the
-/// diffuse irradiance `diffuse_irradiance` (`∫ L (n·i)⁺ di`, computed by the caller) times
-/// `k_d/π`, plus the directional lights.
+/// hot part as its `(direction, L dω)` nodes ([`TruthLight`]); plus the diffuse irradiance
+/// `∫ L (n·i)⁺ di` from the light's samples times `k_d/π`; plus the directional lights.
 pub fn shade_reference(
     hit: &Hit,
     o: Vec3<f64>,
     mat: &Prepared,
-    env: &impl Fn(Vec3<f64>) -> Rgb,
-    hot: &[(Vec3<f64>, Rgb)],
-    diffuse_irradiance: Rgb,
+    light: &TruthLight<'_>,
     lights: &[Light],
     grid: Grid,
 ) -> Rgb {
+    let env = &light.background;
+    let hot = &light.hot[..];
     let f = &hit.frame;
     let (t, b, n) = (f.x(), f.y(), f.z());
     let mut out = [0.0; 3];
@@ -304,8 +314,14 @@ pub fn shade_reference(
             spec[k] += w * fr[k] * l[k];
         }
     }
+    let diffuse_irradiance = if m.diffuse.iter().any(|&d| d > 0.0) {
+        irradiance(&light.irradiance, n)
+    } else {
+        [0.0; 3]
+    };
     for k in 0..3 {
-        out[k] = m.specular[k] * spec[k] + m.diffuse[k] / std::f64::consts::PI * diffuse_irradiance[k];
+        out[k] =
+            m.specular[k] * spec[k] + m.diffuse[k] / std::f64::consts::PI * diffuse_irradiance[k];
     }
     add_lights(&mut out, f, o, mat, lights);
     out

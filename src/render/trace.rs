@@ -80,7 +80,9 @@ pub fn intersect(scene: &Scene, origin: Vec3<f64>, dir: Vec3<f64>) -> Option<Hit
             }
             let p = origin + dir * t;
             let n = (p - c) * (1.0 / s.radius);
-            let axis = o.tangent_axis.map_or(Vec3::new(0.0, 1.0, 0.0), Vec3::from_array);
+            let axis = o
+                .tangent_axis
+                .map_or(Vec3::new(0.0, 1.0, 0.0), Vec3::from_array);
             (t, p, tangent_frame(n, axis.cross(n)))
         } else if let Some(pl) = &o.plane {
             let n = Vec3::from_array(pl.normal).normalize();
@@ -92,7 +94,9 @@ pub fn intersect(scene: &Scene, origin: Vec3<f64>, dir: Vec3<f64>) -> Option<Hit
             if t <= 1e-9 {
                 continue;
             }
-            let tangent = pl.tangent.map_or(Vec3::new(0.0, 0.0, 0.0), Vec3::from_array);
+            let tangent = pl
+                .tangent
+                .map_or(Vec3::new(0.0, 0.0, 0.0), Vec3::from_array);
             (t, origin + dir * t, tangent_frame(n, tangent))
         } else {
             continue;
