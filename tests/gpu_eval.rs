@@ -6,65 +6,18 @@
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them (CI must never skip silently).
 #![cfg(feature = "loader")]
 
+mod common_gpu;
+
 use asg::gpu::ash::vk;
-use asg::gpu::{
-    Buffer, Context, ContextOptions, GpuAsg, GpuDir, HostDevice, ScalarFn, ValidationLog,
-};
+use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice, ScalarFn};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
+use common_gpu::{assert_clean, context};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const EPS: f64 = f32::EPSILON as f64;
-
-fn gpu_required() -> bool {
-    let set = |name: &str| {
-        std::env::var(name).is_ok_and(|v| {
-            let v = v.trim().to_ascii_lowercase();
-            !v.is_empty() && v != "0" && v != "false" && v != "no"
-        })
-    };
-    set("CI") || set("ASG_REQUIRE_GPU")
-}
-
-/// A validated context on lavapipe (unless `ASG_DEVICE` says otherwise), or `None` (skip).
-fn context(test: &str) -> Option<Context> {
-    let options = ContextOptions {
-        validation: true,
-        device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
-    };
-    match Context::with_options(&options) {
-        Ok(ctx) => {
-            eprintln!(
-                "{test}: device {} ({:?}, Vulkan {})",
-                ctx.info().name,
-                ctx.info().device_type,
-                ctx.info().api_version_string()
-            );
-            Some(ctx)
-        }
-        Err(Error::NoDevice(why)) if !gpu_required() => {
-            eprintln!(
-                "SKIP {test}: no Vulkan device: {why} (set CI=true or ASG_REQUIRE_GPU=1 to fail)"
-            );
-            None
-        }
-        Err(e) => {
-            panic!("{test}: a Vulkan device is required (CI or ASG_REQUIRE_GPU is set) but: {e}")
-        }
-    }
-}
-
-fn assert_clean(test: &str, log: &ValidationLog) {
-    let messages = log.messages();
-    assert!(
-        messages.is_empty(),
-        "{test}: {} validation message(s):\n{}",
-        messages.len(),
-        messages.join("\n")
-    );
-}
 
 fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
     loop {
