@@ -16,15 +16,8 @@
 #[path = "../examples/embed.rs"]
 mod embed;
 
-fn gpu_required() -> bool {
-    let set = |name: &str| {
-        std::env::var(name).is_ok_and(|v| {
-            let v = v.trim().to_ascii_lowercase();
-            !v.is_empty() && v != "0" && v != "false" && v != "no"
-        })
-    };
-    set("CI") || set("ASG_REQUIRE_GPU")
-}
+mod common_gpu;
+use common_gpu::gpu_required;
 
 #[test]
 fn host_engine_embeds_the_library() {

@@ -8,9 +8,12 @@
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails it.
 #![cfg(feature = "loader")]
 
-use asg::gpu::{Context, ContextOptions, GpuAsg};
+use asg::gpu::GpuAsg;
 use asg::math::lobe::asg_eval;
-use asg::{Asg, Error, Frame, Vec3};
+use asg::{Asg, Frame, Vec3};
+use common_gpu::context;
+
+mod common_gpu;
 
 /// Lobes in the big batch.
 const N: usize = 3_200_000;
@@ -21,35 +24,6 @@ const PIECE: usize = 1_000_003;
 /// 38 MB of directions, the two outputs 13 MB each, the library's chunk buffers 68 MB (lavapipe's
 /// device memory is host memory); the rest is the driver, the validation layer and slack.
 const PEAK_RSS_LIMIT: u64 = 1 << 30;
-
-fn gpu_required() -> bool {
-    let set = |name: &str| {
-        std::env::var(name).is_ok_and(|v| {
-            let v = v.trim().to_ascii_lowercase();
-            !v.is_empty() && v != "0" && v != "false" && v != "no"
-        })
-    };
-    set("CI") || set("ASG_REQUIRE_GPU")
-}
-
-fn context(test: &str) -> Option<Context> {
-    let options = ContextOptions {
-        validation: true,
-        device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
-    };
-    match Context::with_options(&options) {
-        Ok(ctx) => Some(ctx),
-        Err(Error::NoDevice(why)) if !gpu_required() => {
-            eprintln!(
-                "SKIP {test}: no Vulkan device: {why} (set CI=true or ASG_REQUIRE_GPU=1 to fail)"
-            );
-            None
-        }
-        Err(e) => {
-            panic!("{test}: a Vulkan device is required (CI or ASG_REQUIRE_GPU is set) but: {e}")
-        }
-    }
-}
 
 /// Peak resident set size of this process in bytes (Linux `VmHWM`), if known.
 fn peak_rss() -> Option<u64> {
