@@ -854,12 +854,12 @@ fn ndf_and_warp_in_f32_answer_close_to_f64() -> Result<()> {
     Ok(())
 }
 
-/// `--backend gpu` has no kernel for `ndf` and `warp` yet: their lines get an error saying so
-/// (and pointing at the CPU backend), whether or not a device exists — they never need one, so
-/// no Vulkan context is made for them — while the other lines are answered as before (here,
-/// without a device, with what to install).
+/// `--backend gpu` has no kernel for the GGX `ndf` (1-4 lobes per element) yet: its line gets
+/// an error saying so (and pointing at the CPU backend), whether or not a device exists — it never
+/// needs one — while the other lines, `ndf` of the other models and `warp` included, are answered
+/// as before (here, without a device, with what to install).
 #[test]
-fn gpu_backend_answers_ndf_and_warp_with_a_no_kernel_error() -> Result<()> {
+fn gpu_backend_answers_ggx_ndf_with_a_no_kernel_error() -> Result<()> {
     let shading = shading_requests();
     let mut reqs = shading.clone();
     reqs.insert(
@@ -877,24 +877,26 @@ fn gpu_backend_answers_ndf_and_warp_with_a_no_kernel_error() -> Result<()> {
     for (req, a) in reqs.iter().zip(&answers) {
         ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
         let why = error(a)?;
-        match req["op"].as_str() {
-            Some(op @ ("ndf" | "warp")) => ensure!(
-                why.contains(&format!("no GPU kernel for op {op}"))
+        if req["model"] == "ggx" {
+            ensure!(
+                why.contains("no GPU kernel for op ndf")
                     && why.contains("--backend cpu")
                     && !why.contains(hint),
                 "{req} -> {a}"
-            ),
-            _ => ensure!(why.contains(hint), "{req} -> {a}"),
+            );
+        } else {
+            ensure!(why.contains(hint), "{req} -> {a}");
         }
     }
     Ok(())
 }
 
-/// With a device: the `ndf` and `warp` lines of a mixed stream get the no-kernel error, the
-/// other ops are answered in full, in order, without validation messages.
+/// With a device: the GGX `ndf` lines of a mixed stream get the no-kernel error, every other
+/// line (`ndf` of the other models and `warp` included) is answered in full, in order, without
+/// validation messages.
 #[test]
-fn gpu_backend_with_a_device_answers_the_rest_around_ndf_and_warp() -> Result<()> {
-    if !gpu_available("gpu_backend_with_a_device_answers_the_rest_around_ndf_and_warp")? {
+fn gpu_backend_with_a_device_answers_the_rest_around_ggx() -> Result<()> {
+    if !gpu_available("gpu_backend_with_a_device_answers_the_rest_around_ggx")? {
         return Ok(());
     }
     let mut reqs = Vec::new();
@@ -906,14 +908,102 @@ fn gpu_backend_with_a_device_answers_the_rest_around_ndf_and_warp() -> Result<()
     ensure!(answers.len() == reqs.len() && code == 1, "{answers:?}");
     for (req, a) in reqs.iter().zip(&answers) {
         ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
-        match req["op"].as_str() {
-            Some(op @ ("ndf" | "warp")) => ensure!(
-                error(a)?.contains(&format!("no GPU kernel for op {op}")),
+        if req["model"] == "ggx" {
+            ensure!(
+                error(a)?.contains("no GPU kernel for op ndf"),
                 "{req} -> {a}"
-            ),
-            _ => expect_keys(req, a)?,
+            );
+        } else {
+            expect_keys(req, a)?;
         }
     }
+    ensure_no_validation_messages(&stderr)?;
+    Ok(())
+}
+
+/// `--backend gpu` answers `ndf` (Ashikhmin-Shirley, Beckmann) and `warp` (both methods; normal,
+/// tilted, grazing and back-facing views; a bad view) like `--backend cpu --precision f32`:
+/// bandwidths within 1e-5 relative (+1e-6), log c and the axes within 1e-5 absolute; zero lobes
+/// and errors on the same lines.
+#[test]
+fn gpu_ndf_and_warp_match_cpu_f32() -> Result<()> {
+    if !gpu_available("gpu_ndf_and_warp_match_cpu_f32")? {
+        return Ok(());
+    }
+    let f = tilted_frame();
+    let r = [rotate(f[0], f[2], 0.7), rotate(f[1], f[2], 0.7), f[2]];
+    let (t, b, n) = frame_json(&f);
+    let mut reqs: Vec<Value> = shading_requests()
+        .into_iter()
+        .filter(|q| q["model"] != "ggx")
+        .collect();
+    for (nu, nv) in [(0.0, 0.0), (1e-3, 5.0), (1e4, 1e6)] {
+        reqs.push(
+            json!({"op": "ndf", "model": "ashikhmin-shirley", "nu": nu, "nv": nv,
+                         "t": t, "b": b, "n": n}),
+        );
+    }
+    for (ax, ay) in [(1e-3, 1.0), (0.5, 0.5)] {
+        reqs.push(json!({"op": "ndf", "model": "beckmann", "ax": ax, "ay": ay,
+                         "t": t, "b": b, "n": n}));
+    }
+    for (k, theta) in [0.0, 0.3, 0.9, 1.3, 1.55, 1.5707, 1.6, 3.0]
+        .into_iter()
+        .enumerate()
+    {
+        for m in WarpMethod::ALL {
+            let (l, mu) = [(50.0, 5.0), (1e4, 10.0), (3.0, 3.0), (1e-2, 1e3)][k % 4];
+            reqs.push(json!({"op": "warp", "method": m.name(),
+                             "ndf": ndf_lobe(&r, l, mu, 0.5), "o": view(&f, theta).to_array()}));
+        }
+    }
+    reqs.push(json!({"op": "warp", "ndf": ndf_lobe(&r, 5.0, 5.0, 0.5), "o": [0.0, 0.0, 2.0]}));
+    for (i, q) in reqs.iter_mut().enumerate() {
+        q["id"] = json!(i);
+    }
+    let input = lines(&reqs);
+    let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+    let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
+    ensure!(gpu.len() == reqs.len() && cpu.len() == reqs.len());
+    ensure!(
+        gpu_code == 1 && cpu_code == 1,
+        "the bad view makes both exit 1"
+    );
+    let mut worst = 0.0f64;
+    for ((req, g), c) in reqs.iter().zip(&gpu).zip(&cpu) {
+        ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
+        if c.get("error").is_some() {
+            ensure!(g.get("error").is_some(), "{req}: cpu {c} but gpu {g}");
+            continue;
+        }
+        expect_keys(req, g)?;
+        let (gl, cl) = (answer_lobes(g)?, answer_lobes(c)?);
+        ensure!(gl.len() == 1 && cl.len() == 1, "{g} vs {c}");
+        let (x, y) = (gl[0], cl[0]);
+        for k in ["lambda", "mu"] {
+            let (u, v) = (num(x, k)?, num(y, k)?);
+            let tol = 1e-5 * v.abs() + 1e-6;
+            ensure!((u - v).abs() <= tol, "{k}: gpu {g} vs cpu {c}");
+            worst = worst.max((u - v).abs() / tol);
+        }
+        match (x["log_c"].as_f64(), y["log_c"].as_f64()) {
+            (Some(u), Some(v)) => {
+                ensure!((u - v).abs() <= 1e-5, "log_c: gpu {g} vs cpu {c}");
+                for k in ["x", "y", "z"] {
+                    ensure!(
+                        near_vec(vec_of(&x[k])?, vec_of(&y[k])?, 1e-5),
+                        "{k}: gpu {g} vs cpu {c}"
+                    );
+                }
+            }
+            (None, None) => ensure!(x["c"] == json!(0.0), "{g}"),
+            _ => return Err(anyhow!("zero lobe on one backend only: gpu {g} vs cpu {c}")),
+        }
+    }
+    eprintln!(
+        "gpu ndf/warp vs cpu f32: {} lines, worst bandwidth |err|/bound {worst:.3}",
+        reqs.len()
+    );
     ensure_no_validation_messages(&stderr)?;
     Ok(())
 }

@@ -991,3 +991,400 @@ fn ops_reject_bad_batches_and_out_of_domain_inputs() {
     let _ = K3::Printed;
     assert_clean("ops_reject_bad_batches_and_out_of_domain_inputs", &log);
 }
+
+// ---------------------------------------------------------------- warp and ndf
+
+/// The tangent-plane quadratic form `λ x xᵀ + μ y yᵀ` of a lobe: the function up to the
+/// amplitude, independent of the eigen-decomposition's choices (axis order at λ ≈ μ, the sign of
+/// the axes, the frame's handedness).
+fn quadratic_form(g: &Asg<f64>) -> [[f64; 3]; 3] {
+    let f = g.frame();
+    let (x, y) = (f.x().to_array(), f.y().to_array());
+    let mut q = [[0.0; 3]; 3];
+    for (i, row) in q.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = g.lambda() * x[i] * x[j] + g.mu() * y[i] * y[j];
+        }
+    }
+    q
+}
+
+fn form_distance(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> f64 {
+    let mut s = 0.0;
+    for i in 0..3 {
+        for j in 0..3 {
+            s += (a[i][j] - b[i][j]).powi(2);
+        }
+    }
+    s.sqrt()
+}
+
+/// Below this `|z_h × o|` the no-cross warp is not compared ([`warp_matches_f64_twin`]).
+const NO_CROSS_NORMAL: f64 = 1e-5;
+
+/// A view for NDF lobe `z` of class `i % 10`: 0–3 uniform on the sphere (half back-facing),
+/// 4–5 grazing within 1e-3 rad of the lobe's horizon on either side, 6 back-facing (below the
+/// horizon by more than 1e-3), 7 the normal view `o = z`, 8 near-normal (1e-8..1e-4 rad off,
+/// across `NORMAL_VIEW_EPSILON`), 9 front-facing uniform.
+fn warp_view(r: &mut ChaCha8Rng, z: Vec3<f64>, i: usize) -> Vec3<f64> {
+    let tangent = |r: &mut ChaCha8Rng| {
+        let t = unit_vec(r);
+        (t - z * t.dot(z)).normalize()
+    };
+    let at = |t: Vec3<f64>, elevation: f64| (t * elevation.cos() + z * elevation.sin()).normalize();
+    match i % 10 {
+        0..=3 => unit_vec(r),
+        4 | 5 => {
+            let t = tangent(r);
+            at(t, r.random_range(-1e-3..1e-3))
+        }
+        6 => {
+            let t = tangent(r);
+            at(t, -r.random_range(1e-3..std::f64::consts::FRAC_PI_2))
+        }
+        7 => z,
+        8 => {
+            let t = tangent(r);
+            at(t, std::f64::consts::FRAC_PI_2 - log_uniform(r, 1e-8, 1e-4))
+        }
+        _ => {
+            let v = unit_vec(r);
+            if v.dot(z) < 0.0 {
+                -v
+            } else {
+                v
+            }
+        }
+    }
+}
+
+/// NDF lobes and views for the warp kernel, in f32: bandwidths log-uniform in 1e-3..1e6 (every
+/// 50th the zero lobe), log c ±69, frames of both handednesses, views of [`warp_view`].
+fn warp_inputs(n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
+    let r = &mut rng(seed);
+    (0..n)
+        .map(|i| {
+            let g = lobe(r, 1e-3, LN_1E30, true).cast::<f32>();
+            let z = g.cast::<f64>().frame().z();
+            let o = warp_view(r, z, i);
+            (g, Vec3::new(o.x as f32, o.y as f32, o.z as f32))
+        })
+        .unzip()
+}
+
+/// Warp, both methods, 200k NDF lobes × views of every class ([`warp_inputs`]) against the f64
+/// twin on the f32 inputs widened. Bounds:
+/// - the quadratic forms `λ x xᵀ + μ y yᵀ` ([`quadratic_form`]) within
+///   `16 eps (λ + μ) / (4 d²) · (1 + 1/d)` (Frobenius), `d = max(o·z_h, ε)` (f64, ε =
+///   `GRAZING_EPSILON`): the f32 rounding of `d = o·z_h` (absolute ~eps) is relative `eps/d` in
+///   `A ∝ 1/d²` and `B ∝ 1/d`; Weyl's bound puts both bandwidths within the same distance, and
+///   the form does not depend on the (ill-defined) tangent `x'` at normal view;
+/// - the lobe axis `z_i` within 16 eps; `log c` equal (the amplitude is copied);
+/// - no-cross only: plus `16 eps |λ − μ| / (4 d) / |z_h × o|` (f64), the f32 direction error
+///   `~eps/|z_h × o|` of the incidence-plane tangent `x'` times the dropped cross term's scale
+///   (no-cross is not rotation invariant); views with `0 < |z_h × o| < 1e-5` are not compared for
+///   no-cross (there `x'` has no f32 direction, and below `NORMAL_VIEW_EPSILON` f32 and f64 may
+///   pick `x_h` and `z_h × o` differently: counted, under 10 %);
+/// - the zero lobe exactly where the f64 twin gives one (back-facing views, zero lobes), except
+///   views with `|o·z_h| ≤ 4 eps` (f64), where the f32 rounding of `o·z_h` decides the side
+///   (counted, a tiny minority).
+#[test]
+fn warp_matches_f64_twin() {
+    use asg::math::warp::{warp, WarpMethod, GRAZING_EPSILON};
+    let Some(ctx) = context("warp_matches_f64_twin") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let n = 200_000;
+    let (ndfs, views) = warp_inputs(n, 800);
+    for method in WarpMethod::ALL {
+        let t = ctx.warp_timed(&ndfs, &views, method).expect("gpu warp");
+        let start = std::time::Instant::now();
+        let want: Vec<Asg<f64>> = ndfs
+            .iter()
+            .zip(&views)
+            .map(|(g, o)| warp(&g.cast::<f64>(), o.cast::<f64>(), method).unwrap())
+            .collect();
+        timed_note(
+            &format!("warp/{}", method.name()),
+            n,
+            t.device_time,
+            start.elapsed(),
+        );
+        let mut wq = Worst::new(format!(
+            "warp/{} quadratic form (bound 16 eps (l+m)/(4d^2) (1+1/d) [+ no-cross term])",
+            method.name()
+        ));
+        let mut wz = Worst::new(format!("warp/{} axis z_i (bound 16 eps)", method.name()));
+        let (mut sided, mut zeros, mut normal) = (0usize, 0usize, 0usize);
+        for i in 0..n {
+            let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
+            let g = ndfs[i].cast::<f64>();
+            let o = views[i].cast::<f64>().normalize();
+            let oz = o.dot(g.frame().z());
+            assert!(
+                q.lambda().is_finite() && q.mu().is_finite() && !q.log_c().is_nan(),
+                "element {i}: {q:?}"
+            );
+            if oz.abs() <= 4.0 * EPS && q.is_zero() != p.is_zero() {
+                sided += 1;
+                continue;
+            }
+            assert_eq!(
+                q.is_zero(),
+                p.is_zero(),
+                "element {i}: device {q:?} vs f64 {p:?} (o.z_h = {oz:e})"
+            );
+            wz.add(
+                i,
+                (q.frame().z() - p.frame().z()).length(),
+                16.0 * EPS,
+                || format!("{:?} vs {:?}", q.frame().z(), p.frame().z()),
+            );
+            if p.is_zero() {
+                zeros += 1;
+                continue;
+            }
+            assert_eq!(q.log_c(), p.log_c(), "element {i}: log c");
+            let d = oz.max(GRAZING_EPSILON);
+            let mut scale = (g.lambda() + g.mu()) / (4.0 * d * d) * (1.0 + 1.0 / d);
+            if method == WarpMethod::NoCross {
+                // Dropping B is not rotation invariant: the result depends on x' =
+                // normalize(z_h × o), whose f32 direction is off by ~eps/|z_h × o|.
+                let s = g.frame().z().cross(o).length();
+                if s > 0.0 && s < NO_CROSS_NORMAL {
+                    normal += 1;
+                    continue;
+                }
+                scale += (g.lambda() - g.mu()).abs() / (4.0 * d) / s;
+            }
+            let err = form_distance(&quadratic_form(&q), &quadratic_form(p));
+            wq.add(i, err, 16.0 * EPS * scale, || {
+                format!("device {q:?}\n f64 {p:?}\n ndf {g:?}, o {o:?}, o.z_h {oz:e}")
+            });
+        }
+        eprintln!(
+            "warp/{}: {zeros} zero lobes matched, {sided} views within 4 eps of the horizon on \
+             different sides, {normal} near-normal views not compared (no-cross, |z_h x o| < {})",
+            method.name(),
+            NO_CROSS_NORMAL
+        );
+        assert!(normal * 10 < n, "{normal} near-normal views skipped");
+        assert!(sided * 1000 < n, "{sided} side disagreements");
+        wq.finish();
+        wz.finish();
+    }
+    assert_clean("warp_matches_f64_twin", &log);
+}
+
+/// NDF lobes, Ashikhmin–Shirley (`n_u, n_v` log-uniform in 1e-3..1e6, every 20th 0) and
+/// Beckmann (`α` log-uniform in 1e-3..2), 100k each, frames of both handednesses, against the
+/// f64 twins on the f32 inputs widened. Bounds: bandwidths relative 4 eps; `log c` absolute
+/// `16 eps (Σ|terms| + 1)` (`ln1p n_u`, `ln1p n_v`, `ln 2π`; `ln π`, `ln α_x`, `ln α_y`); axes
+/// within 1e-6 (the frame passes through, re-orthonormalised on unpacking).
+#[test]
+fn ndf_matches_f64_twin() {
+    use asg::math::ndf::NdfModel;
+    let Some(ctx) = context("ndf_matches_f64_twin") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let n = 100_000;
+    let r = &mut rng(900);
+    let frames: Vec<Frame<f32>> = (0..n).map(|_| frame(r).cast::<f32>()).collect();
+    let exponent = |r: &mut ChaCha8Rng, i: usize| {
+        if i % 20 == 0 {
+            0.0
+        } else {
+            log_uniform(r, 1e-3, 1e6) as f32
+        }
+    };
+    let as_models: Vec<NdfModel<f32>> = (0..n)
+        .map(|i| NdfModel::AshikhminShirley {
+            nu: exponent(r, i),
+            nv: exponent(r, i + 7),
+        })
+        .collect();
+    let beckmann_models: Vec<NdfModel<f32>> = (0..n)
+        .map(|_| NdfModel::Beckmann {
+            ax: log_uniform(r, 1e-3, 2.0) as f32,
+            ay: log_uniform(r, 1e-3, 2.0) as f32,
+        })
+        .collect();
+    for models in [as_models, beckmann_models] {
+        let name = models[0].name();
+        let t = ctx.ndf_timed(&frames, &models).expect("gpu ndf");
+        let start = std::time::Instant::now();
+        let want: Vec<(Asg<f64>, f64)> = frames
+            .iter()
+            .zip(&models)
+            .map(|(f, m)| {
+                let f = f.cast::<f64>();
+                match *m {
+                    NdfModel::AshikhminShirley { nu, nv } => {
+                        let (nu, nv) = (f64::from(nu), f64::from(nv));
+                        let terms = nu.ln_1p() + nv.ln_1p() + (2.0 * std::f64::consts::PI).ln();
+                        (
+                            asg::math::ndf::ashikhmin_shirley(&f, nu, nv).unwrap(),
+                            terms,
+                        )
+                    }
+                    NdfModel::Beckmann { ax, ay } => {
+                        let (ax, ay) = (f64::from(ax), f64::from(ay));
+                        let terms = std::f64::consts::PI.ln() + ax.ln().abs() + ay.ln().abs();
+                        (asg::math::ndf::beckmann(&f, ax, ay).unwrap(), terms)
+                    }
+                    NdfModel::Ggx { .. } => unreachable!(),
+                }
+            })
+            .collect();
+        timed_note(&format!("ndf/{name}"), n, t.device_time, start.elapsed());
+        let mut wb = Worst::new(format!("ndf/{name} bandwidths (bound 4 eps rel)"));
+        let mut wc = Worst::new(format!("ndf/{name} log c (bound 16 eps (sum |terms| + 1))"));
+        let mut wf = Worst::new(format!("ndf/{name} frame (bound 1e-6)"));
+        for i in 0..n {
+            let (q, (p, terms)) = (t.value[i].cast::<f64>(), &want[i]);
+            for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
+                wb.add(i, (x - y).abs(), 4.0 * EPS * y + 1e-44, || format!("{x} vs {y}"));
+            }
+            wc.add(
+                i,
+                (q.log_c() - p.log_c()).abs(),
+                16.0 * EPS * (terms + 1.0),
+                || format!("{} vs {}", q.log_c(), p.log_c()),
+            );
+            let (fq, fp) = (q.frame(), p.frame());
+            let d = [(fq.x(), fp.x()), (fq.y(), fp.y()), (fq.z(), fp.z())]
+                .iter()
+                .map(|(u, v)| (*u - *v).length())
+                .fold(0.0, f64::max);
+            wf.add(i, d, 1e-6, || format!("{fq:?} vs {fp:?}"));
+        }
+        wb.finish();
+        wc.finish();
+        wf.finish();
+    }
+    assert_clean("ndf_matches_f64_twin", &log);
+}
+
+/// Warp and ndf: the `record_*` forms equal the blocking calls bit for bit; bad batches are
+/// [`Error::Batch`], non-unit views and bad parameters [`Error::InvalidInput`] naming the
+/// element, a Beckmann bandwidth beyond f32 [`Error::OutOfDomain`].
+#[test]
+fn warp_and_ndf_record_forms_and_errors() {
+    use asg::gpu::{GpuDir, GpuNdf, NdfKind};
+    use asg::math::ndf::NdfModel;
+    use asg::math::warp::WarpMethod;
+    let Some(ctx) = context("warp_and_ndf_record_forms_and_errors") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let n = 1000usize;
+    let (ndfs, views) = warp_inputs(n, 1000);
+    let r = &mut rng(1001);
+    let frames: Vec<Frame<f32>> = (0..n).map(|_| frame(r).cast::<f32>()).collect();
+    let models: Vec<NdfModel<f32>> = (0..n)
+        .map(|_| NdfModel::Beckmann {
+            ax: log_uniform(r, 1e-2, 1.0) as f32,
+            ay: log_uniform(r, 1e-2, 1.0) as f32,
+        })
+        .collect();
+    let pl: Vec<GpuAsg> = ndfs.iter().map(GpuAsg::from).collect();
+    let pv: Vec<GpuDir> = views.iter().map(|v| GpuDir::from(&v.normalize())).collect();
+    let pn: Vec<GpuNdf> = frames
+        .iter()
+        .zip(&models)
+        .map(|(f, m)| match *m {
+            NdfModel::Beckmann { ax, ay } => GpuNdf::new(f, ax, ay),
+            _ => unreachable!(),
+        })
+        .collect();
+    let mut bl = Buffer::<GpuAsg>::upload(&ctx, n, "test.ndf").unwrap();
+    let mut bv = Buffer::<GpuDir>::upload(&ctx, n, "test.o").unwrap();
+    let mut bn = Buffer::<GpuNdf>::upload(&ctx, n, "test.ndfreq").unwrap();
+    bl.write(0, &pl).unwrap();
+    bv.write(0, &pv).unwrap();
+    bn.write(0, &pn).unwrap();
+    let out_w = Buffer::<GpuAsg>::readback(&ctx, n, "test.warp").unwrap();
+    let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
+    let wm = WarpMethod::Full;
+    let bw = ctx
+        .warp_bindings(wm, bl.range(), bv.range(), out_w.range())
+        .unwrap();
+    let bd = ctx
+        .ndf_bindings(NdfKind::Beckmann, bn.range(), out_n.range())
+        .unwrap();
+    host_submit(&ctx, |cmd| unsafe {
+        // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
+        assert!(matches!(
+            ctx.record_warp(cmd, &bd, 0, 10),
+            Err(Error::Batch(_))
+        ));
+        assert!(matches!(
+            ctx.record_ndf(cmd, &bw, 0, 10),
+            Err(Error::Batch(_))
+        ));
+        for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
+            ctx.record_warp(cmd, &bw, base, count).unwrap();
+            ctx.record_ndf(cmd, &bd, base, count).unwrap();
+        }
+    });
+    let read = |b: &Buffer<GpuAsg>| -> Vec<Asg<f32>> {
+        b.read(0, n)
+            .unwrap()
+            .iter()
+            .map(|p| p.to_asg().unwrap())
+            .collect()
+    };
+    assert_eq!(read(&out_w), ctx.warp(&ndfs, &views, wm).unwrap());
+    assert_eq!(read(&out_n), ctx.ndf(&frames, &models).unwrap());
+    drop((bw, bd));
+
+    let batch = |res: asg::Result<Vec<Asg<f32>>>, what: &str, needle: &str| match res {
+        Err(Error::Batch(why)) => assert!(why.contains(needle), "{what}: {why}"),
+        other => panic!("{what}: expected Error::Batch, got {other:?}"),
+    };
+    let invalid = |res: asg::Result<Vec<Asg<f32>>>, what: &str, needle: &str| match res {
+        Err(e @ Error::InvalidInput { .. }) => {
+            assert!(e.to_string().contains(needle), "{what}: {e}")
+        }
+        other => panic!("{what}: expected Error::InvalidInput, got {other:?}"),
+    };
+    batch(ctx.warp(&[], &[], wm), "warp empty", "empty");
+    batch(
+        ctx.warp(&ndfs[..3], &views[..2], wm),
+        "warp mismatch",
+        "3 NDF lobes but 2 views",
+    );
+    let mut bad_views = views[..4].to_vec();
+    bad_views[2] = Vec3::new(0.0, 0.0, 2.0);
+    invalid(
+        ctx.warp(&ndfs[..4], &bad_views, wm),
+        "warp non-unit",
+        "element 2",
+    );
+    bad_views[2] = Vec3::new(f32::NAN, 0.0, 1.0);
+    invalid(
+        ctx.warp(&ndfs[..4], &bad_views, wm),
+        "warp NaN view",
+        "element 2",
+    );
+    batch(ctx.ndf(&[], &[]), "ndf empty", "empty");
+    let mut mixed = models[..3].to_vec();
+    mixed[1] = NdfModel::AshikhminShirley { nu: 1.0, nv: 2.0 };
+    batch(
+        ctx.ndf(&frames[..3], &mixed),
+        "ndf mixed",
+        "one model per batch",
+    );
+    mixed[1] = NdfModel::Ggx { ax: 0.1, ay: 0.2 };
+    batch(ctx.ndf(&frames[..3], &mixed), "ndf ggx", "no GPU kernel");
+    mixed[1] = NdfModel::Beckmann { ax: -0.1, ay: 0.2 };
+    invalid(ctx.ndf(&frames[..3], &mixed), "ndf negative", "element 1");
+    mixed[1] = NdfModel::Beckmann { ax: 1e-25, ay: 0.2 };
+    match ctx.ndf(&frames[..3], &mixed) {
+        Err(Error::OutOfDomain { why, .. }) => assert!(why.contains("element 1"), "{why}"),
+        other => panic!("ndf tiny alpha: expected Error::OutOfDomain, got {other:?}"),
+    }
+    assert_clean("warp_and_ndf_record_forms_and_errors", &log);
+}

@@ -9,7 +9,7 @@ use asg::math::inner::{inner_asg_asg, inner_asg_sg};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::{Asg, Sg, Vec3};
-use common::{log_uniform, random_frame, rng, unit_vec, Rotation};
+use common::{log_uniform, random_asg, random_frame, rng, tilted_frame, unit_vec, Rotation};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 
@@ -38,18 +38,10 @@ struct Setup {
 fn setup(seed: u64, max_angle: f64) -> Setup {
     let r = &mut rng(seed);
     let fa = random_frame(r);
-    let a = Asg::new(
-        fa,
-        log_uniform(r, 1e-3, 1e6),
-        log_uniform(r, 1e-3, 1e6),
-        1.0,
-    )
-    .unwrap();
+    let a = random_asg(r, fa, 1.0);
     // b: a's frame tilted by up to max_angle about a random tangent direction, then twisted.
-    let t = unit_vec(r);
-    let tangent = (t - fa.z() * t.dot(fa.z())).normalize();
-    let tilt = Rotation::about(tangent, rand::Rng::random_range(r, 0.0..max_angle));
-    let fb = tilt.frame(&fa);
+    let angle = rand::Rng::random_range(r, 0.0..max_angle);
+    let fb = tilted_frame(r, &fa, angle);
     let fb = Rotation::about(fb.z(), rand::Rng::random_range(r, 0.0..6.3)).frame(&fb);
     let b = Asg::new(
         fb,

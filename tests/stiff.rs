@@ -10,7 +10,7 @@ use asg::math::inner::{inner_asg_asg, inner_asg_sg, inner_sg_sg};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::{Asg, Frame, Real, Sg, Vec3};
-use common::{log_uniform, random_frame, rng, unit_vec, Rotation};
+use common::{log_uniform, random_asg, random_frame, rng, tilted_frame, unit_vec};
 use rand::Rng;
 
 const BANDWIDTHS: [f64; 12] = [
@@ -101,9 +101,7 @@ fn no_nan_or_inf_on_the_stiff_grid() {
                     135f64.to_radians(),
                     std::f64::consts::PI,
                 ] {
-                    let t = unit_vec(r);
-                    let tangent = (t - fa.z() * t.dot(fa.z())).normalize();
-                    let fb = Rotation::about(tangent, angle).frame(&fa);
+                    let fb = tilted_frame(r, &fa, angle);
                     let bl = BANDWIDTHS[r.random_range(0..BANDWIDTHS.len())];
                     let bm = BANDWIDTHS[r.random_range(0..BANDWIDTHS.len())];
                     let b = Asg::new(fb, bl, bm, AMPLITUDES[r.random_range(0..5)]).unwrap();
@@ -178,23 +176,10 @@ fn f32_products_track_f64() {
     let (mut worst, mut skipped) = (0.0f64, 0);
     for _ in 0..2000 {
         let fa = random_frame(r);
-        let a = Asg::new(
-            fa,
-            log_uniform(r, 1e-3, 1e6),
-            log_uniform(r, 1e-3, 1e6),
-            1.0,
-        )
-        .unwrap();
-        let t = unit_vec(r);
-        let tangent = (t - fa.z() * t.dot(fa.z())).normalize();
-        let fb = Rotation::about(tangent, r.random_range(0.0..0.5)).frame(&fa);
-        let b = Asg::new(
-            fb,
-            log_uniform(r, 1e-3, 1e6),
-            log_uniform(r, 1e-3, 1e6),
-            1.0,
-        )
-        .unwrap();
+        let a = random_asg(r, fa, 1.0);
+        let angle = r.random_range(0.0..0.5);
+        let fb = tilted_frame(r, &fa, angle);
+        let b = random_asg(r, fb, 1.0);
         for m in ProductMethod::ALL {
             let p = product(&a, &b, m);
             if p.is_zero() || p.log_c() < -80.0 {

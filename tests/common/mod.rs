@@ -93,6 +93,25 @@ impl Rotation {
     }
 }
 
+/// `f` tilted by `angle` about a random direction in its tangent plane (the axis moves by
+/// exactly `angle`).
+pub fn tilted_frame(r: &mut impl Rng, f: &Frame<f64>, angle: f64) -> Frame<f64> {
+    let t = unit_vec(r);
+    let tangent = (t - f.z() * t.dot(f.z())).normalize();
+    Rotation::about(tangent, angle).frame(f)
+}
+
+/// An ASG with bandwidths log-uniform in [1e-3, 1e6] and amplitude `c`.
+pub fn random_asg(r: &mut impl Rng, frame: Frame<f64>, c: f64) -> Asg<f64> {
+    Asg::new(
+        frame,
+        log_uniform(r, 1e-3, 1e6),
+        log_uniform(r, 1e-3, 1e6),
+        c,
+    )
+    .unwrap()
+}
+
 /// The standard frame `[e_x, e_y, e_z]`.
 pub fn identity_frame<T: Real>() -> Frame<T> {
     let (o, z) = (T::one(), T::zero());

@@ -1,0 +1,253 @@
+//! `asg bench` driven as a program: it runs, writes its files, and measures errors against the
+//! reference (a deliberately wrong method shows its error). No timing is asserted.
+#![cfg(feature = "cli")]
+
+use std::collections::HashSet;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{ensure, Context, Result};
+
+/// A fresh, empty folder under the system's temporary directory.
+fn scratch(name: &str) -> Result<PathBuf> {
+    let dir = std::env::temp_dir().join(format!("asg-bench-{}-{name}", std::process::id()));
+    if dir.exists() {
+        std::fs::remove_dir_all(&dir)?;
+    }
+    std::fs::create_dir_all(&dir)?;
+    Ok(dir)
+}
+
+/// Runs `asg bench <args> --out <out>`; returns stdout.
+fn bench(args: &[&str], out: &Path) -> Result<String> {
+    let o = Command::new(env!("CARGO_BIN_EXE_asg"))
+        .arg("bench")
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .context("starting asg bench")?;
+    let stdout = String::from_utf8(o.stdout).context("stdout is not UTF-8")?;
+    ensure!(
+        o.status.success(),
+        "asg bench failed ({}):\n{stdout}\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    Ok(stdout)
+}
+
+/// One parsed CSV row: the key and the numeric columns by name.
+struct CsvRow {
+    op: String,
+    method: String,
+    backend: String,
+    fields: Vec<(String, String)>,
+}
+
+impl CsvRow {
+    fn num(&self, name: &str) -> Result<f64> {
+        let v = self
+            .fields
+            .iter()
+            .find(|(k, _)| k == name)
+            .with_context(|| format!("no column {name}"))?;
+        v.1.parse::<f64>()
+            .with_context(|| format!("column {name} = {:?} is not a number", v.1))
+    }
+}
+
+fn read_csv(path: &Path) -> Result<Vec<CsvRow>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path:?}"))?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .context("empty CSV")?
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    ensure!(
+        header[..3] == ["op", "method", "backend"],
+        "header {header:?}"
+    );
+    lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            ensure!(
+                cells.len() == header.len(),
+                "row {l:?}: {} cells",
+                cells.len()
+            );
+            Ok(CsvRow {
+                op: cells[0].into(),
+                method: cells[1].into(),
+                backend: cells[2].into(),
+                fields: header
+                    .iter()
+                    .cloned()
+                    .zip(cells.iter().map(|c| c.to_string()))
+                    .collect(),
+            })
+        })
+        .collect()
+}
+
+/// The operator–method pairs the harness must cover, and whether each has a device kernel.
+fn expected() -> Vec<(&'static str, &'static str, bool)> {
+    let mut v = vec![("eval", "-", true)];
+    for m in ["exact", "closed", "closed-k3", "paper", "refit", "simple"] {
+        v.push(("integral", m, true));
+    }
+    for m in ["laplace", "paper"] {
+        v.push(("product", m, true));
+    }
+    v.push(("convolve", "-", true));
+    v.push(("inner asg.sg", "-", true));
+    for m in ["laplace+exact", "paper+exact"] {
+        v.push(("inner asg.asg", m, true));
+    }
+    for m in ["full", "no-cross"] {
+        v.push(("warp", m, false));
+    }
+    v
+}
+
+fn gpu_required() -> bool {
+    ["CI", "ASG_REQUIRE_GPU"].iter().any(|name| {
+        std::env::var(name).is_ok_and(|v| {
+            let v = v.trim().to_ascii_lowercase();
+            !v.is_empty() && v != "0" && v != "false" && v != "no"
+        })
+    })
+}
+
+#[test]
+fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
+    let out = scratch("quick")?;
+    let stdout = bench(&["--quick"], &out)?;
+    let has_gpu = !stdout.contains("GPU rows omitted");
+    if !has_gpu {
+        ensure!(
+            !gpu_required(),
+            "CI or ASG_REQUIRE_GPU is set but the bench found no device:\n{stdout}"
+        );
+        eprintln!("NOTE: no Vulkan device, GPU rows not checked");
+    }
+    ensure!(
+        stdout.contains("| operator | method | backend |"),
+        "no table:\n{stdout}"
+    );
+
+    let rows = read_csv(&out.join("bench.csv"))?;
+    let keys: HashSet<(String, String, String)> = rows
+        .iter()
+        .map(|r| (r.op.clone(), r.method.clone(), r.backend.clone()))
+        .collect();
+    ensure!(keys.len() == rows.len(), "duplicate rows");
+    for (op, method, on_gpu) in expected() {
+        let mut backends = vec!["cpu-f64", "cpu-f32"];
+        if on_gpu && has_gpu {
+            backends.push("gpu-f32");
+        }
+        for b in backends {
+            ensure!(
+                keys.contains(&(op.to_string(), method.to_string(), b.to_string())),
+                "no CSV row for {op} / {method} / {b}"
+            );
+        }
+    }
+    if !has_gpu {
+        ensure!(
+            rows.iter().all(|r| r.backend != "gpu-f32"),
+            "GPU rows without a device"
+        );
+    }
+    for r in &rows {
+        let (samples, failed) = (r.num("samples")?, r.num("failed")?);
+        ensure!(
+            samples > 0.0 && failed <= samples,
+            "{}/{}: counts",
+            r.op,
+            r.method
+        );
+        // Every row has some finite answers, and errors that are numbers.
+        let med = r.num("median_err")?;
+        ensure!(
+            med.is_finite() && med >= 0.0,
+            "{}/{}/{}: median {med}",
+            r.op,
+            r.method,
+            r.backend
+        );
+        ensure!(
+            r.num("max_err")? >= med,
+            "{}/{}: max < median",
+            r.op,
+            r.method
+        );
+        ensure!(
+            r.num("host_eps_best")? > 0.0,
+            "{}/{}: no throughput",
+            r.op,
+            r.method
+        );
+    }
+    // The exact integral is exact, the paper's printed F is not (ASG-REFERENCE 2.3).
+    let err = |op: &str, m: &str| -> Result<f64> {
+        rows.iter()
+            .find(|r| r.op == op && r.method == m && r.backend == "cpu-f64")
+            .context("row")?
+            .num("median_err")
+    };
+    ensure!(err("integral", "exact")? < 1e-5);
+    ensure!(err("integral", "paper")? > err("integral", "exact")?);
+
+    let png = std::fs::read(out.join("bench.png"))?;
+    ensure!(
+        png.starts_with(b"\x89PNG\r\n\x1a\n"),
+        "bench.png is not a PNG"
+    );
+    let md = std::fs::read_to_string(out.join("bench.md"))?;
+    ensure!(
+        md.contains("| integral | exact | cpu-f64 |"),
+        "bench.md lacks rows"
+    );
+    std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+/// The harness's errors come from the reference: an integral deliberately off by 10 % measures a
+/// median error of 0.1 on every backend, while the exact method's stays small.
+#[test]
+fn injected_wrong_method_shows_its_error() -> Result<()> {
+    let out = scratch("inject")?;
+    let args = [
+        "--no-gpu",
+        "--samples",
+        "10",
+        "--batch",
+        "64",
+        "--runs",
+        "1",
+        "--inject-wrong",
+        "1.1",
+    ];
+    bench(&args, &out)?;
+    let rows = read_csv(&out.join("bench.csv"))?;
+    for backend in ["cpu-f64", "cpu-f32"] {
+        let row = |m: &str| {
+            rows.iter()
+                .find(|r| r.op == "integral" && r.method == m && r.backend == backend)
+                .with_context(|| format!("no integral/{m}/{backend} row"))
+        };
+        let wrong = row("injected")?.num("median_err")?;
+        ensure!(
+            (wrong - 0.1).abs() < 1e-3,
+            "{backend}: injected ×1.1 measured {wrong}"
+        );
+        let exact = row("exact")?.num("median_err")?;
+        ensure!(exact < 1e-5, "{backend}: exact measured {exact}");
+    }
+    std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
