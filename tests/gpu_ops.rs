@@ -1242,10 +1242,12 @@ fn ndf_matches_f64_twin() {
         let mut wb = Worst::new(format!("ndf/{name} bandwidths (bound 4 eps rel)"));
         let mut wc = Worst::new(format!("ndf/{name} log c (bound 16 eps (sum |terms| + 1))"));
         let mut wf = Worst::new(format!("ndf/{name} frame (bound 1e-6)"));
-        for i in 0..n {
-            let (q, (p, terms)) = (t.value[i].cast::<f64>(), &want[i]);
+        for (i, (g, (p, terms))) in t.value.iter().zip(&want).enumerate() {
+            let q = g.cast::<f64>();
             for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
-                wb.add(i, (x - y).abs(), 4.0 * EPS * y + 1e-44, || format!("{x} vs {y}"));
+                wb.add(i, (x - y).abs(), 4.0 * EPS * y + 1e-44, || {
+                    format!("{x} vs {y}")
+                });
             }
             wc.add(
                 i,

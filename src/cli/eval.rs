@@ -17,7 +17,7 @@
 //!
 //! Adding an op is one [`OPS`] entry, one [`Job`] variant, one arm in [`parse_request`] and one in
 //! [`compute`], and one [`BatchKey`] (answered "no GPU kernel yet" until [`gpu_batch`] has an arm
-//! for it, as `ndf` and `warp` are now).
+//! for it, as `ndf` with the GGX model is now).
 
 use std::fmt::Write as _;
 use std::io::{BufRead, BufReader, Read, Write};
@@ -578,9 +578,9 @@ pub enum BatchKey {
     InnerSg,
     /// `inner` of two ASGs with these product and integral methods.
     InnerAsg(ProductMethod, IntegralMethod),
-    /// `ndf` of this model (no GPU kernel yet).
+    /// `ndf` of this model (no GPU kernel for `"ggx"` yet: its fit is 1-4 lobes per element).
     Ndf(&'static str),
-    /// `warp` with this method (no GPU kernel yet).
+    /// `warp` with this method.
     Warp(WarpMethod),
 }
 
@@ -607,8 +607,9 @@ impl BatchKey {
             | BatchKey::Product(_)
             | BatchKey::Convolve
             | BatchKey::InnerSg
-            | BatchKey::InnerAsg(..) => true,
-            BatchKey::Ndf(_) | BatchKey::Warp(_) => false,
+            | BatchKey::InnerAsg(..)
+            | BatchKey::Warp(_) => true,
+            BatchKey::Ndf(model) => model != "ggx",
         }
     }
 }
@@ -646,8 +647,9 @@ impl<T> Job<T> {
 
 /// Answers one batch of jobs with the same [`BatchKey`] on the GPU, one result per job, in
 /// order, with one bulk call of [`asg::gpu::Context`] (which chunks internally where the device
-/// needs it): `eval_asg`, `integral`, `product`, `convolve`, `inner_asg_sg`, `inner_asg_asg`.
-/// Ops without a kernel yet (`ndf`, `warp`) get [`no_gpu_kernel`]'s errors.
+/// needs it): `eval_asg`, `integral`, `product`, `convolve`, `inner_asg_sg`, `inner_asg_asg`,
+/// `warp`, `ndf`. Batches without a kernel yet (`ndf` with the GGX model) get
+/// [`no_gpu_kernel`]'s errors.
 ///
 /// A blocking call fails the whole batch with [`Error::OutOfDomain`] when some element has no
 /// finite value (where the CPU twin errs too); the batch is then split in halves and retried
@@ -738,7 +740,31 @@ pub fn gpu_batch(ctx: &asg::gpu::Context, jobs: &[&Job<f32>]) -> Vec<Result<Answ
                 ctx.inner_asg_asg(&a[r.clone()], &b[r], product, integral)
             })
         }
-        BatchKey::Ndf(_) | BatchKey::Warp(_) => no_gpu_kernel(key, jobs.len()),
+        BatchKey::Warp(method) => {
+            let (ndfs, views): (Vec<Asg<f32>>, Vec<Vec3<f32>>) = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::Warp { ndf, o, .. } => Some((*ndf, *o)),
+                    _ => None,
+                })
+                .unzip();
+            bisect(op, jobs.len(), lobe, &|r| {
+                ctx.warp(&ndfs[r.clone()], &views[r], method)
+            })
+        }
+        BatchKey::Ndf(_) if !key.has_gpu_kernel() => no_gpu_kernel(key, jobs.len()),
+        BatchKey::Ndf(_) => {
+            let (frames, models): (Vec<Frame<f32>>, Vec<NdfModel<f32>>) = jobs
+                .iter()
+                .filter_map(|j| match j {
+                    Job::Ndf { model, frame } => Some((*frame, *model)),
+                    _ => None,
+                })
+                .unzip();
+            bisect(op, jobs.len(), lobe, &|r| {
+                ctx.ndf(&frames[r.clone()], &models[r])
+            })
+        }
     }
 }
 

@@ -85,6 +85,38 @@ impl From<&Vec3<f32>> for GpuDir {
     }
 }
 
+/// One NDF request as `glsl/ndf.comp` reads it (std430 `NdfPacked`, 48 bytes): `t_p = (t, p)`,
+/// `b_q = (b, q)`, `n = (n, 0)` for the tangent frame `[t, b, n]` and the model's two parameters
+/// (`(n_u, n_v)` for Ashikhmin–Shirley, `(α_x, α_y)` for Beckmann).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuNdf {
+    /// Tangent `t` and the first parameter.
+    pub t_p: [f32; 4],
+    /// Bitangent `b` and the second parameter.
+    pub b_q: [f32; 4],
+    /// Normal `n` (w unused, zero).
+    pub n: [f32; 4],
+}
+
+impl GpuNdf {
+    /// The request for the frame `[t, b, n]` and parameters `(p, q)`.
+    pub fn new(frame: &Frame<f32>, p: f32, q: f32) -> Self {
+        let (t, b, n) = (frame.x(), frame.y(), frame.z());
+        Self {
+            t_p: [t.x, t.y, t.z, p],
+            b_q: [b.x, b.y, b.z, q],
+            n: [n.x, n.y, n.z, 0.0],
+        }
+    }
+}
+
+impl From<&GpuNdf> for GpuNdf {
+    fn from(p: &GpuNdf) -> Self {
+        *p
+    }
+}
+
 /// Every kernel's push constants (`Range` in `glsl/layout.glsl`, 8 bytes): the dispatch
 /// processes elements `[base, base + count)` of its buffers.
 #[repr(C)]
@@ -105,6 +137,7 @@ mod tests {
         assert_eq!(core::mem::size_of::<GpuAsg>(), 48);
         assert_eq!(core::mem::size_of::<GpuSg>(), 32);
         assert_eq!(core::mem::size_of::<GpuDir>(), 16);
+        assert_eq!(core::mem::size_of::<GpuNdf>(), 48);
         assert_eq!(core::mem::size_of::<Range>(), 8);
     }
 }

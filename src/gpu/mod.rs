@@ -10,8 +10,8 @@
 //! - Bulk operations, each as a blocking call and a `record_*` form:
 //!   [`Context::eval_asg`] / [`Context::record_eval`], and in [`ops`] [`Context::integral`],
 //!   [`Context::product`], [`Context::convolve`], [`Context::inner_asg_sg`],
-//!   [`Context::inner_asg_asg`] with their `record_*` forms; all share one generic chunked
-//!   element-wise dispatch.
+//!   [`Context::inner_asg_asg`], [`Context::warp`], [`Context::ndf`] with their `record_*`
+//!   forms; all share one generic chunked element-wise dispatch.
 
 pub mod buffer;
 pub mod context;
@@ -28,9 +28,9 @@ pub use buffer::{Buffer, BufferRange, MemoryUse};
 pub use context::{Context, ContextOptions, DeviceInfo, HostDevice, ValidationLog, INSTALL_HINT};
 pub use eval::{Timed, EVAL_KERNEL};
 pub use kernel::{Bindings, Kernel, KernelSpec, DEFAULT_WORKGROUP_SIZE};
-pub use layout::{GpuAsg, GpuDir, GpuSg, Range};
+pub use layout::{GpuAsg, GpuDir, GpuNdf, GpuSg, Range};
 pub use ops::{
-    integral_constant, product_constant, CONVOLVE_KERNEL, INNER_ASG_KERNEL, INNER_SG_KERNEL,
-    INTEGRAL_KERNEL, PRODUCT_KERNEL,
+    integral_constant, ndf_constant, product_constant, warp_constant, NdfKind, CONVOLVE_KERNEL,
+    INNER_ASG_KERNEL, INNER_SG_KERNEL, INTEGRAL_KERNEL, NDF_KERNEL, PRODUCT_KERNEL, WARP_KERNEL,
 };
 pub use parity::ScalarFn;

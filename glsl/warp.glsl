@@ -1,0 +1,82 @@
+// Device twins of src/math/warp.rs: warp, warp_jacobian (+ warp_isotropic, the isotropic-only
+// fast path) and their constants. Pure functions, no buffers: included by shading.glsl (the
+// shading kernel) and warp.comp (the bulk warp). f32 numerics follow ASG-REFERENCE section 8.
+#ifndef ASG_WARP_GLSL
+#define ASG_WARP_GLSL
+
+#include "asg.glsl"
+
+// Rust twins: math::warp::GRAZING_EPSILON, NORMAL_VIEW_EPSILON.
+const float GRAZING_EPSILON = 1e-4;
+const float NORMAL_VIEW_EPSILON = 1e-6;
+
+// Rust twin: math::warp::WarpMethod (Full, NoCross).
+const uint WARP_FULL = 0u;
+const uint WARP_NO_CROSS = 1u;
+
+// The NDF lobe warped from half-vector space to incident-light space for the unit view o: paper
+// Eq. 25 with supplemental Eq. 9 (A), Eq. 10 (B, 0 for WARP_NO_CROSS) and Eq. 11 (C)
+// (ASG-REFERENCE 6.2): z_i = 2 (o.z_h) z_h - o, x' = normalize(z_h x o) (x_h at normal view),
+// y'_i = z_i x x', a = x_h.x', b = y^_h.x' with the right-handed y^_h = z_h x x_h,
+// d = max(o.z_h, GRAZING_EPSILON); the new lobe is the eigen-decomposition of [[A, B], [B, C]]
+// (sym2_eigen, product.glsl). Amplitude unchanged, no Jacobian. Back-facing (o.z_h <= 0) or zero
+// lobe: the zero lobe. Rust twin: math::warp::warp.
+Asg warp(Asg ndf, vec3 o, uint method) {
+    vec3 xh = ndf.x;
+    vec3 zh = ndf.z;
+    float oz = dot(o, zh);
+    vec3 zi = normalize(zh * (2.0 * oz) - o);
+    if (oz <= 0.0 || asg_is_zero(ndf)) {
+        return asg_zero(zi);
+    }
+    vec3 yh = cross(zh, xh);
+    vec3 c = cross(zh, o);
+    vec3 xp = length(c) < NORMAL_VIEW_EPSILON ? xh : c;
+    xp = normalize(xp - zi * dot(xp, zi));
+    vec3 yp = cross(zi, xp);
+    float a = dot(xh, xp);
+    float b = dot(yh, xp);
+    float l = ndf.lambda;
+    float m = ndf.mu;
+    float d = max(oz, GRAZING_EPSILON);
+    float big_a = (l * a * a + m * b * b) / (4.0 * d * d);
+    float big_b = method == WARP_FULL ? (m - l) * a * b / (4.0 * d) : 0.0;
+    float big_c = (m * a * a + l * b * b) / 4.0;
+    vec4 e = sym2_eigen(big_a, big_b, big_c);
+    vec3 xi = xp * e.z + yp * e.w;
+    vec3 yi = cross(zi, xi);
+    return asg_from_parts(xi, yi, zi, e.x, e.y, ndf.log_c);
+}
+
+// warp for an isotropic lobe (lambda = mu, the isotropic-only kernel): with a^2 + b^2 = 1
+// (x' is a unit vector in the plane of x_h, y_h up to rounding) Eq. 9-11 reduce to
+// A = lambda / (4 d^2), B = 0, C = lambda / 4, already diagonal in [x', y'_i]: no projection onto
+// the NDF frame and no eigen-solve (the BakingLab / VSGL isotropic warp, ASG-REFERENCE 6.2).
+// The same lobe as warp() to f32 rounding (where rounding gives A < C, warp() returns the
+// axis-swapped form of the same function). Rust twin: math::warp::warp with lambda = mu.
+Asg warp_isotropic(Asg ndf, vec3 o) {
+    vec3 zh = ndf.z;
+    float oz = dot(o, zh);
+    vec3 zi = normalize(zh * (2.0 * oz) - o);
+    if (oz <= 0.0 || asg_is_zero(ndf)) {
+        return asg_zero(zi);
+    }
+    vec3 c = cross(zh, o);
+    vec3 xp = length(c) < NORMAL_VIEW_EPSILON ? ndf.x : c;
+    xp = normalize(xp - zi * dot(xp, zi));
+    float d = max(oz, GRAZING_EPSILON);
+    float l = ndf.lambda;
+    return asg_from_parts(xp, cross(zi, xp), zi, l / (4.0 * d * d), l / 4.0, ndf.log_c);
+}
+
+// dh/di = 1/(4 (o.h)) frozen at h = z_h: 1/(4 max(o.z_h, GRAZING_EPSILON)), 0 for o.z_h <= 0
+// (ASG-REFERENCE 6.2). Rust twin: math::warp::warp_jacobian.
+float warp_jacobian(Asg ndf, vec3 o) {
+    float oz = dot(o, ndf.z);
+    if (oz <= 0.0) {
+        return 0.0;
+    }
+    return 1.0 / (4.0 * max(oz, GRAZING_EPSILON));
+}
+
+#endif
