@@ -217,6 +217,10 @@ float product_decrease(Asg a, Asg b, bool laplace, vec3 z, vec3 d) {
 // (private; parity through the products).
 bool descend(Asg a, Asg b, bool laplace, inout vec3 z, TangentEigen h, float g1, float g2) {
     float tiny = 1.1920929e-7 * max(abs(h.e1), 1.0);
+    // Converged: predicted decrease 1/2 g^T H^-1 g below 16 eps^2 (Rust: the same test).
+    if (h.e2 > tiny && 0.5 * (g1 * g1 / h.e1 + g2 * g2 / h.e2) <= 16.0 * 1.1920929e-7 * 1.1920929e-7) {
+        return false;
+    }
     float s1 = h.e1 > tiny ? -g1 / h.e1 : (g1 != 0.0 ? -0.25 * copysign_one(g1) : 0.0);
     float s2 = h.e2 > tiny ? -g2 / h.e2 : (g2 != 0.0 ? -0.25 * copysign_one(g2) : 0.0);
     float len = hypot(s1, s2);

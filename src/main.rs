@@ -2,6 +2,7 @@
 //!
 //! - `asg eval`: the JSON Lines interface to every operator (DESIGN.md, "The `asg eval` interface");
 //! - `asg render`: render a scene by the ASG method (GPU and CPU) against ground truth;
+//! - `asg bench`: error against run time of every operator, method and backend;
 //! - `asg sky`: write the built-in environment as EXR;
 //! - `asg` with no subcommand: the main job ([`main_job`]), `asg render` on the built-in scene.
 
@@ -33,6 +34,9 @@ enum Command {
     /// method on the Vulkan device and the CPU, against a ground-truth render; write EXR and PNG
     /// images and print a table of error and time.
     Render(cli::render::RenderArgs),
+    /// Measure error against run time for every operator, method and backend (CPU f64, CPU
+    /// f32, GPU); write a Markdown table (also on stdout), a CSV and a PNG plot.
+    Bench(cli::bench::BenchArgs),
     /// Write the built-in environment (sky, sun, bright regions) as a lat-long EXR file.
     Sky {
         /// Output file (.exr); a .png preview is written beside it.
@@ -58,6 +62,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         None => main_job(),
         Some(Command::Render(args)) => {
             cli::render::run(&args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Bench(args)) => {
+            cli::bench::run(&args)?;
             Ok(ExitCode::SUCCESS)
         }
         Some(Command::Sky { path, height }) => {

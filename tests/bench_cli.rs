@@ -107,7 +107,7 @@ fn expected() -> Vec<(&'static str, &'static str, bool)> {
         v.push(("inner asg.asg", m, true));
     }
     for m in ["full", "no-cross"] {
-        v.push(("warp", m, false));
+        v.push(("warp", m, true));
     }
     v
 }

@@ -191,7 +191,8 @@ fn form_decrease<T: Real>(a: &Asg<T>, b: &Asg<T>, z: Vec3<T>, d: Vec3<T>) -> (T,
 /// eigen-directions of the tangent Hessian `h` with positive curvature, a downhill step of 0.25
 /// along any other, the whole clamped to length 0.5, then halved until the objective decreases:
 /// `decrease(z, d)` is `φ(z + d) − φ(z)` computed as a difference ([`form_decrease`]), `+∞`
-/// outside the domain. `None` when no decrease is found: `z` is the minimum to rounding.
+/// outside the domain. `None` when converged (the predicted decrease ½ gᵀH⁻¹g is below 16ε²)
+/// or when no decrease is found: `z` is the minimum to rounding.
 /// GLSL twin: `descend`.
 fn descend<T: Real>(
     z: Vec3<T>,
@@ -200,8 +201,16 @@ fn descend<T: Real>(
     decrease: impl Fn(Vec3<T>, Vec3<T>) -> T,
 ) -> Option<Vec3<T>> {
     let tiny = T::epsilon() * h.e1.abs().max(T::one());
-    let along = |e: T, u: Vec3<T>| {
-        let g = grad(u);
+    let (g1, g2) = (grad(h.x), grad(h.y));
+    // Converged: the predicted decrease ½ gᵀH⁻¹g puts the axis within 4ε of the lobe's width
+    // along every direction (quadratic convergence: at most one step short).
+    if h.e2 > tiny
+        && T::of(0.5) * (g1 * g1 / h.e1 + g2 * g2 / h.e2)
+            <= T::of(16.0) * T::epsilon() * T::epsilon()
+    {
+        return None;
+    }
+    let along = |e: T, g: T| {
         if e > tiny {
             -g / e
         } else if g != T::zero() {
@@ -210,7 +219,7 @@ fn descend<T: Real>(
             T::zero()
         }
     };
-    let (s1, s2) = (along(h.e1, h.x), along(h.e2, h.y));
+    let (s1, s2) = (along(h.e1, g1), along(h.e2, g2));
     let len = s1.hypot(s2);
     let mut f = if len > T::of(0.5) {
         T::of(0.5) / len

@@ -1,0 +1,216 @@
+//! Criterion benchmarks of every kernel, CPU (f32 and f64, one thread) and GPU (the blocking
+//! device calls: pack, upload, dispatch, readback), in elements per second
+//! (`Throughput::Elements`), so that regressions show with `cargo bench --bench kernels`.
+//!
+//! Measurement is kept short (1 s per benchmark after 0.3 s warm-up, 10 samples). Without a
+//! Vulkan device the GPU group is skipped with a message. Under `cargo test --all-targets`
+//! criterion runs each benchmark once, as a smoke test. Error against time, on all cores, with
+//! ratios, is `asg bench`.
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use asg::math::convolve::convolve;
+use asg::math::inner::{inner_asg_asg, inner_asg_sg};
+use asg::math::integral::{integral, IntegralMethod};
+use asg::math::ndf::ashikhmin_shirley;
+use asg::math::product::{product, ProductMethod};
+use asg::math::warp::{warp, WarpMethod};
+use asg::math::{Asg, Frame, Real, Sg, Vec3};
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion, Throughput};
+
+/// Elements per CPU batch.
+const CPU_N: usize = 4096;
+/// Elements per GPU batch.
+const GPU_N: usize = 1 << 16;
+
+/// A deterministic spread of lobes: golden-angle axes, bandwidths log-spaced in [0.5, 1e4]
+/// (where every integral method has a finite value), amplitude 1.
+fn lobes<T: Real>(n: usize, salt: usize) -> Vec<Asg<T>> {
+    (0..n)
+        .map(|i| {
+            let t = (i as f64 + 0.5) / n as f64;
+            let phi = (i + salt) as f64 * 2.399_963_229_728_653;
+            let z = 1.0 - 2.0 * t;
+            let r = (1.0 - z * z).sqrt();
+            let axis = Vec3::new(T::of(r * phi.cos()), T::of(r * phi.sin()), T::of(z));
+            let f = Frame::from_unit_axis(axis.normalize());
+            let frac = |k: usize| ((i * k + salt) % n) as f64 / n as f64;
+            let l = 0.5 * 2e4f64.powf(frac(7919));
+            let m = 0.5 * 2e4f64.powf(frac(104_729));
+            Asg::new(f, T::of(l), T::of(m), T::one()).expect("valid lobe")
+        })
+        .collect()
+}
+
+/// SGs with bandwidths log-spaced in [10, 1e4], axes those of `lobes`.
+fn sgs<T: Real>(lobes: &[Asg<T>]) -> Vec<Sg<T>> {
+    let n = lobes.len();
+    lobes
+        .iter()
+        .enumerate()
+        .map(|(i, a)| {
+            let nu = 10.0 * 1e3f64.powf(((i * 31) % n) as f64 / n as f64);
+            Sg::new(a.frame().z(), T::of(nu), T::one()).expect("valid SG")
+        })
+        .collect()
+}
+
+/// Views for the warp: 30° off each lobe's axis.
+fn views<T: Real>(lobes: &[Asg<T>]) -> Vec<Vec3<T>> {
+    lobes
+        .iter()
+        .map(|a| {
+            let f = a.frame();
+            (f.z() * T::of(0.866) + f.x() * T::of(0.5)).normalize()
+        })
+        .collect()
+}
+
+fn cpu_group<T: Real>(g: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>, label: &str) {
+    let a = lobes::<T>(CPU_N, 0);
+    let b = lobes::<T>(CPU_N, 17);
+    let s = sgs(&a);
+    let dirs: Vec<Vec3<T>> = a
+        .iter()
+        .map(|g| (g.frame().z() + g.frame().x() * T::of(0.05)).normalize())
+        .collect();
+    let ndfs: Vec<Asg<T>> = a
+        .iter()
+        .map(|g| ashikhmin_shirley(g.frame(), g.lambda(), g.mu()).expect("valid NDF"))
+        .collect();
+    let o = views(&ndfs);
+    g.throughput(Throughput::Elements(CPU_N as u64));
+    g.bench_function(format!("{label}/eval"), |bn| {
+        bn.iter(|| {
+            a.iter()
+                .zip(&dirs)
+                .map(|(g, v)| g.eval(*v))
+                .fold(T::zero(), |s, x| s + x)
+        })
+    });
+    for m in IntegralMethod::ALL {
+        g.bench_function(format!("{label}/integral/{}", m.name()), |bn| {
+            bn.iter(|| {
+                a.iter()
+                    .filter_map(|g| integral(g, m).ok())
+                    .fold(T::zero(), |s, x| s + x)
+            })
+        });
+    }
+    for m in ProductMethod::ALL {
+        g.bench_function(format!("{label}/product/{}", m.name()), |bn| {
+            bn.iter(|| {
+                a.iter()
+                    .zip(&b)
+                    .map(|(x, y)| product(x, y, m).lambda())
+                    .fold(T::zero(), |s, x| s + x)
+            })
+        });
+        g.bench_function(format!("{label}/inner-asg-asg/{}", m.name()), |bn| {
+            bn.iter(|| {
+                a.iter()
+                    .zip(&b)
+                    .filter_map(|(x, y)| inner_asg_asg(x, y, m, IntegralMethod::Exact).ok())
+                    .fold(T::zero(), |s, x| s + x)
+            })
+        });
+    }
+    g.bench_function(format!("{label}/convolve"), |bn| {
+        bn.iter(|| {
+            a.iter()
+                .zip(&s)
+                .filter_map(|(x, y)| convolve(x, y).ok())
+                .map(|g| g.mu())
+                .fold(T::zero(), |s, x| s + x)
+        })
+    });
+    g.bench_function(format!("{label}/inner-asg-sg"), |bn| {
+        bn.iter(|| {
+            a.iter()
+                .zip(&s)
+                .filter_map(|(x, y)| inner_asg_sg(x, y).ok())
+                .fold(T::zero(), |s, x| s + x)
+        })
+    });
+    for m in WarpMethod::ALL {
+        g.bench_function(format!("{label}/warp/{}", m.name()), |bn| {
+            bn.iter(|| {
+                ndfs.iter()
+                    .zip(&o)
+                    .filter_map(|(n, v)| warp(n, *v, m).ok())
+                    .map(|g| g.lambda())
+                    .fold(T::zero(), |s, x| s + x)
+            })
+        });
+    }
+}
+
+fn cpu(c: &mut Criterion) {
+    let mut g = c.benchmark_group("cpu");
+    cpu_group::<f32>(&mut g, "f32");
+    cpu_group::<f64>(&mut g, "f64");
+    g.finish();
+}
+
+fn gpu(c: &mut Criterion) {
+    let ctx = match asg::gpu::Context::new() {
+        Ok(ctx) => ctx,
+        Err(e) => {
+            println!("SKIP gpu benchmarks: no Vulkan device ({e})");
+            return;
+        }
+    };
+    println!("gpu benchmarks on {}", ctx.info().name);
+    let a = lobes::<f32>(GPU_N, 0);
+    let b = lobes::<f32>(GPU_N, 17);
+    let s = sgs(&a);
+    let dirs: Vec<Vec3<f32>> = a
+        .iter()
+        .map(|g| (g.frame().z() + g.frame().x() * 0.05).normalize())
+        .collect();
+    let mut g = c.benchmark_group("gpu");
+    g.throughput(Throughput::Elements(GPU_N as u64));
+    g.bench_function("eval", |bn| {
+        bn.iter(|| black_box(ctx.eval_asg(&a, &dirs).expect("eval")))
+    });
+    for m in IntegralMethod::ALL {
+        g.bench_function(format!("integral/{}", m.name()), |bn| {
+            bn.iter(|| black_box(ctx.integral(&a, m).expect("integral")))
+        });
+    }
+    for m in ProductMethod::ALL {
+        g.bench_function(format!("product/{}", m.name()), |bn| {
+            bn.iter(|| black_box(ctx.product(&a, &b, m).expect("product")))
+        });
+        g.bench_function(format!("inner-asg-asg/{}", m.name()), |bn| {
+            bn.iter(|| {
+                black_box(
+                    ctx.inner_asg_asg(&a, &b, m, IntegralMethod::Exact)
+                        .expect("inner"),
+                )
+            })
+        });
+    }
+    g.bench_function("convolve", |bn| {
+        bn.iter(|| black_box(ctx.convolve(&a, &s).expect("convolve")))
+    });
+    g.bench_function("inner-asg-sg", |bn| {
+        bn.iter(|| black_box(ctx.inner_asg_sg(&a, &s).expect("inner")))
+    });
+    g.finish();
+}
+
+fn config() -> Criterion {
+    Criterion::default()
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(1))
+        .sample_size(10)
+}
+
+criterion_group! {
+    name = kernels;
+    config = config();
+    targets = cpu, gpu
+}
+criterion_main!(kernels);
