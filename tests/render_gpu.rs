@@ -544,3 +544,51 @@ fn bad_inputs_are_typed_errors() {
         Err(Error::InvalidInput { .. })
     ));
 }
+
+/// Small renders on the device against the ground-truth render (the true BRDF under the same SG
+/// light, `render::TruthLight::of_sgs`): relative L2 per variant, stated and asserted. Measured on
+/// the 96×32 default scene with the hand-made SG set (printed: 0.067 and 0.74) + ~20 %; no-cross
+/// must be clearly worse than the full warp.
+#[test]
+fn gpu_renders_match_the_reference_within_stated_bounds() {
+    let Some(ctx) = context("gpu_renders_match_the_reference_within_stated_bounds") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let scene = Scene::default_scene(96, 32);
+    let prepared = prepare(&scene).unwrap();
+    let sgs = test_sgs();
+    let light = asg::render::TruthLight::of_sgs(&sgs).unwrap();
+    let grid = asg::render::shade::Grid {
+        panels: 16,
+        nodes: 8,
+    };
+    let truth = asg::render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
+    let mut errs = Vec::new();
+    for (warp, bound) in [
+        (WarpMethod::Full, GPU_VS_TRUTH_FULL),
+        (WarpMethod::NoCross, GPU_VS_TRUTH_NOCROSS),
+    ] {
+        let features = Features::of_scene(&scene, &prepared, &sgs, warp);
+        let px = render_gpu(&ctx, &scene, &prepared, &sgs, &features)
+            .unwrap()
+            .value;
+        let mut img = asg::render::image::Image::new(96, 32);
+        for (d, s) in img.pixels.iter_mut().zip(&px) {
+            *d = [s[0], s[1], s[2]];
+        }
+        assert!(img.is_valid());
+        let e = img.rel_l2(&truth).unwrap();
+        println!(
+            "GPU render, warp {}: rel L2 vs reference {e:.4} (bound {bound})",
+            warp.name()
+        );
+        assert!(e <= bound, "{warp:?}: {e}");
+        errs.push(e);
+    }
+    assert!(errs[1] > 2.0 * errs[0], "{errs:?}");
+    assert_clean("gpu_renders_match_the_reference_within_stated_bounds", &log);
+}
+
+const GPU_VS_TRUTH_FULL: f64 = 0.08;
+const GPU_VS_TRUTH_NOCROSS: f64 = 0.88;
