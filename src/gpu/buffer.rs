@@ -1,9 +1,36 @@
 //! Typed device buffers on gpu-allocator, and [`BufferRange`], the (buffer, offset, size) triple
 //! that kernels bind — the host engine's own buffers as well as ours.
 //!
-//! Today every buffer is host-visible (lavapipe's only memory is device-local *and*
-//! host-visible, and `Upload`/`Readback` memory exists on every device); a staging path for
-//! [`MemoryUse::DeviceOnly`] buffers will copy through `Upload`/`Readback` buffers.
+//! # Which path the host's reads and writes take
+//!
+//! The buffers kernels read and write ([`Buffer::storage`], [`MemoryUse::DeviceOnly`]) live in
+//! device-local memory. [`Buffer::write`] and [`Buffer::read`] reach them one of two ways, chosen
+//! per buffer by the memory type the allocator actually gave it ([`Buffer::memory_properties`]):
+//!
+//! - **Direct mapping**, where that memory is also `HOST_VISIBLE | HOST_COHERENT`: lavapipe
+//!   (whose only memory type is device-local, host-visible, coherent and cached), unified-memory
+//!   GPUs, discrete GPUs with resizable BAR. A write or read is one `memcpy` through the
+//!   persistent mapping; no command is recorded. Costs: on lavapipe and UMA nothing beyond the
+//!   copy; through a BAR, host reads are uncached and slow (writes are fine).
+//! - **Staging**, where it is not (most discrete GPUs), or when the context forces it
+//!   ([`Staging::Always`], `ASG_FORCE_STAGING=1`): a write fills a host-visible
+//!   [`MemoryUse::Upload`] buffer and records `vkCmdCopyBuffer` into the device-local one, a
+//!   read copies into a [`MemoryUse::Readback`] buffer and maps that. Costs: one extra copy each
+//!   way on the device (PCIe bandwidth on a discrete GPU), the staging buffer's memory, and for
+//!   the stand-alone [`Buffer::write`] / [`Buffer::read`] one allocation, one submission and one
+//!   fence wait per call. The blocking bulk calls avoid the last part: they keep their staging
+//!   buffers for the whole batch and record upload copies, dispatch and readback copy into one
+//!   command buffer per chunk.
+//!
+//! The barriers of the staging path (global `VkMemoryBarrier`s):
+//! `TRANSFER_WRITE → SHADER_READ` between the upload copy and the dispatch, `SHADER_WRITE →
+//! TRANSFER_READ` between the dispatch and the readback copy, and `TRANSFER_WRITE → HOST_READ`
+//! before the host maps the readback buffer. The direct path needs only `SHADER_WRITE →
+//! HOST_READ` after the dispatch (host writes before `vkQueueSubmit` are visible to it).
+//!
+//! [`MemoryUse::Upload`] and [`MemoryUse::Readback`] buffers are host memory by role (always
+//! host-visible and coherent): they are always mapped directly; they are what staging goes
+//! through, and what a host may bind itself for the `record_*` forms.
 
 use std::marker::PhantomData;
 
@@ -15,14 +42,31 @@ use gpu_allocator::MemoryLocation;
 use super::context::{vk_error, Context};
 use crate::error::{Error, Result};
 
+/// Whether [`Buffer::write`] / [`Buffer::read`] (and the blocking bulk calls) may map
+/// device-local memory directly, or always copy through staging buffers. Set with
+/// [`super::ContextOptions::staging`] or the environment variable `ASG_FORCE_STAGING=1`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Staging {
+    /// Map device-local memory where it is host-visible and host-coherent, stage where not.
+    #[default]
+    Auto,
+    /// Always stage, even where the memory could be mapped: exercises (and measures) the
+    /// discrete-GPU path on lavapipe.
+    Always,
+}
+
 /// Where a buffer's memory lives, by how it is used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MemoryUse {
-    /// Written by the host, read by kernels (host-visible, device-local where possible).
+    /// Written by the host, read by the device (host-visible and coherent, device-local where
+    /// possible): kernel inputs a host binds itself, and upload staging buffers.
     Upload,
-    /// Written by kernels, read back by the host (host-visible, cached where possible).
+    /// Written by the device, read back by the host (host-visible and coherent, cached where
+    /// possible): kernel outputs a host binds itself, and readback staging buffers.
     Readback,
-    /// Only touched by the device (fastest on discrete GPUs; may not be host-visible).
+    /// Device-local memory, what the blocking calls' kernels read and write (fastest on discrete
+    /// GPUs). The host reaches it by mapping where it is host-visible, by staging otherwise (see
+    /// the module docs).
     DeviceOnly,
 }
 
@@ -33,6 +77,82 @@ impl MemoryUse {
             MemoryUse::Readback => MemoryLocation::GpuToCpu,
             MemoryUse::DeviceOnly => MemoryLocation::GpuOnly,
         }
+    }
+}
+
+/// A pipeline stage and the memory accesses made there: one side of a [`memory_barrier`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Access {
+    stage: vk::PipelineStageFlags,
+    access: vk::AccessFlags,
+}
+
+/// Kernel reads of storage buffers.
+pub(crate) const SHADER_READ: Access = Access {
+    stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+    access: vk::AccessFlags::SHADER_READ,
+};
+/// Kernel writes of storage buffers.
+pub(crate) const SHADER_WRITE: Access = Access {
+    stage: vk::PipelineStageFlags::COMPUTE_SHADER,
+    access: vk::AccessFlags::SHADER_WRITE,
+};
+/// The source side of `vkCmdCopyBuffer`.
+pub(crate) const TRANSFER_READ: Access = Access {
+    stage: vk::PipelineStageFlags::TRANSFER,
+    access: vk::AccessFlags::TRANSFER_READ,
+};
+/// The destination side of `vkCmdCopyBuffer`.
+pub(crate) const TRANSFER_WRITE: Access = Access {
+    stage: vk::PipelineStageFlags::TRANSFER,
+    access: vk::AccessFlags::TRANSFER_WRITE,
+};
+/// Host reads through a mapping (after the fence wait).
+pub(crate) const HOST_READ: Access = Access {
+    stage: vk::PipelineStageFlags::HOST,
+    access: vk::AccessFlags::HOST_READ,
+};
+/// Any earlier device write of a buffer (kernel or copy): what a stand-alone copy waits for.
+const DEVICE_WRITES: Access = Access {
+    stage: vk::PipelineStageFlags::from_raw(
+        vk::PipelineStageFlags::COMPUTE_SHADER.as_raw() | vk::PipelineStageFlags::TRANSFER.as_raw(),
+    ),
+    access: vk::AccessFlags::from_raw(
+        vk::AccessFlags::SHADER_WRITE.as_raw() | vk::AccessFlags::TRANSFER_WRITE.as_raw(),
+    ),
+};
+/// Any later device access of a buffer (kernel or copy): what a stand-alone upload is made
+/// visible to.
+const DEVICE_ACCESSES: Access = Access {
+    stage: vk::PipelineStageFlags::from_raw(
+        vk::PipelineStageFlags::COMPUTE_SHADER.as_raw() | vk::PipelineStageFlags::TRANSFER.as_raw(),
+    ),
+    access: vk::AccessFlags::from_raw(
+        vk::AccessFlags::SHADER_READ.as_raw()
+            | vk::AccessFlags::SHADER_WRITE.as_raw()
+            | vk::AccessFlags::TRANSFER_READ.as_raw()
+            | vk::AccessFlags::TRANSFER_WRITE.as_raw(),
+    ),
+};
+
+/// Records a global memory barrier: the `src` accesses of earlier commands happen before, and
+/// are visible to, the `dst` accesses of later ones (in submission order, across submissions).
+pub(crate) fn memory_barrier(ctx: &Context, cmd: vk::CommandBuffer, src: Access, dst: Access) {
+    let barrier = [vk::MemoryBarrier::default()
+        .src_access_mask(src.access)
+        .dst_access_mask(dst.access)];
+    // SAFETY: callers pass a command buffer of this device in the recording state (all of them
+    // record inside `Context::submit_and_wait`).
+    unsafe {
+        ctx.device().cmd_pipeline_barrier(
+            cmd,
+            src.stage,
+            dst.stage,
+            vk::DependencyFlags::empty(),
+            &barrier,
+            &[],
+            &[],
+        );
     }
 }
 
@@ -53,13 +173,16 @@ pub struct Buffer<'a, T: Pod> {
     ctx: &'a Context,
     raw: vk::Buffer,
     allocation: Option<Allocation>,
+    memory: MemoryUse,
     len: usize,
     _elements: PhantomData<T>,
 }
 
 impl<'a, T: Pod> Buffer<'a, T> {
     /// A buffer of `len` elements (`len > 0`) for `usage`, in memory for `memory`. `name` shows up
-    /// in allocator reports.
+    /// in allocator reports. The staging path copies from and into [`MemoryUse::DeviceOnly`]
+    /// buffers, so give those `TRANSFER_SRC | TRANSFER_DST` usage (as [`Buffer::storage`] does)
+    /// to use [`Buffer::write`] / [`Buffer::read`] on them.
     pub fn new(
         ctx: &'a Context,
         len: usize,
@@ -114,28 +237,46 @@ impl<'a, T: Pod> Buffer<'a, T> {
             ctx,
             raw,
             allocation: Some(allocation),
+            memory,
             len,
             _elements: PhantomData,
         })
     }
 
-    /// A storage buffer in host-visible memory, for kernel inputs written by the host.
+    /// A storage buffer in device-local memory ([`MemoryUse::DeviceOnly`]), what the blocking
+    /// calls' kernels read and write. [`Buffer::write`] / [`Buffer::read`] map it directly or
+    /// stage, as the module docs say ([`Buffer::is_staged`] tells which).
+    pub fn storage(ctx: &'a Context, len: usize, name: &str) -> Result<Self> {
+        Self::new(
+            ctx,
+            len,
+            vk::BufferUsageFlags::STORAGE_BUFFER
+                | vk::BufferUsageFlags::TRANSFER_SRC
+                | vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryUse::DeviceOnly,
+            name,
+        )
+    }
+
+    /// A storage buffer in host-visible memory ([`MemoryUse::Upload`]), for kernel inputs written
+    /// by the host; also the source of upload copies.
     pub fn upload(ctx: &'a Context, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
             len,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
             MemoryUse::Upload,
             name,
         )
     }
 
-    /// A storage buffer in host-visible memory, for kernel outputs read back by the host.
+    /// A storage buffer in host-visible memory ([`MemoryUse::Readback`]), for kernel outputs read
+    /// back by the host; also the destination of readback copies.
     pub fn readback(ctx: &'a Context, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
             len,
-            vk::BufferUsageFlags::STORAGE_BUFFER,
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST,
             MemoryUse::Readback,
             name,
         )
@@ -165,11 +306,33 @@ impl<'a, T: Pod> Buffer<'a, T> {
             size: self.size_bytes(),
         }
     }
-    /// True when the host can read and write the buffer directly (coherent mapping).
+    /// What the buffer was created for.
+    pub fn memory_use(&self) -> MemoryUse {
+        self.memory
+    }
+    /// The property flags of the memory type the allocator chose (lavapipe: `DEVICE_LOCAL |
+    /// HOST_VISIBLE | HOST_COHERENT | HOST_CACHED` for every buffer).
+    pub fn memory_properties(&self) -> vk::MemoryPropertyFlags {
+        self.allocation
+            .as_ref()
+            .map_or(vk::MemoryPropertyFlags::empty(), |a| a.memory_properties())
+    }
+    /// True when the memory is mapped into the host's address space (host-visible).
     pub fn is_mapped(&self) -> bool {
         self.allocation
             .as_ref()
             .is_some_and(|a| a.mapped_ptr().is_some())
+    }
+    /// True when [`Buffer::write`] / [`Buffer::read`] go through staging copies: a
+    /// [`MemoryUse::DeviceOnly`] buffer whose memory is not both host-visible and host-coherent,
+    /// or any `DeviceOnly` buffer of a context with [`Staging::Always`]. False for `Upload` and
+    /// `Readback` buffers (always mapped).
+    pub fn is_staged(&self) -> bool {
+        let coherent = self.memory_properties().contains(
+            vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT,
+        );
+        self.memory == MemoryUse::DeviceOnly
+            && (self.ctx.staging() == Staging::Always || !coherent || !self.is_mapped())
     }
 
     fn mapped(&self) -> Result<&[T]> {
@@ -177,9 +340,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
             .allocation
             .as_ref()
             .and_then(|a| a.mapped_slice())
-            .ok_or_else(|| {
-                Error::Memory("buffer is not host-visible (staging is not implemented yet)".into())
-            })?;
+            .ok_or_else(|| Error::Memory("buffer is not host-visible".into()))?;
         bytemuck::try_cast_slice(&bytes[..self.len * core::mem::size_of::<T>()])
             .map_err(|e| Error::Memory(format!("mapped buffer: {e}")))
     }
@@ -190,46 +351,114 @@ impl<'a, T: Pod> Buffer<'a, T> {
             .allocation
             .as_mut()
             .and_then(|a| a.mapped_slice_mut())
-            .ok_or_else(|| {
-                Error::Memory("buffer is not host-visible (staging is not implemented yet)".into())
-            })?;
+            .ok_or_else(|| Error::Memory("buffer is not host-visible".into()))?;
         bytemuck::try_cast_slice_mut(&mut bytes[..n])
             .map_err(|e| Error::Memory(format!("mapped buffer: {e}")))
     }
 
-    /// Copies `data` into elements `[first, first + data.len())`. The memory is host-coherent;
-    /// the device sees the write once a later `vkQueueSubmit` happens (no GPU work may be using
-    /// the range meanwhile).
-    pub fn write(&mut self, first: usize, data: &[T]) -> Result<()> {
-        let len = self.len;
-        let dst = self.mapped_mut()?;
-        let end = first
-            .checked_add(data.len())
-            .filter(|&e| e <= len)
-            .ok_or_else(|| {
-                Error::Batch(format!(
-                    "write of {} at {first} exceeds buffer length {len}",
-                    data.len()
-                ))
-            })?;
-        dst[first..end].copy_from_slice(data);
-        Ok(())
-    }
-
-    /// Reads elements `[first, first + count)`. The device's writes must have been made
-    /// visible to the host first (a `HOST_READ` barrier, then a fence wait).
-    pub fn read(&self, first: usize, count: usize) -> Result<Vec<T>> {
-        let src = self.mapped()?;
-        let end = first
+    /// The end of elements `[first, first + count)`, if within the buffer.
+    fn span(&self, what: &str, first: usize, count: usize) -> Result<usize> {
+        first
             .checked_add(count)
             .filter(|&e| e <= self.len)
             .ok_or_else(|| {
                 Error::Batch(format!(
-                    "read of {count} at {first} exceeds buffer length {}",
+                    "{what} of {count} at {first} exceeds buffer length {}",
                     self.len
                 ))
-            })?;
-        Ok(src[first..end].to_vec())
+            })
+    }
+
+    /// Copies `data` into elements `[first, first + data.len())`.
+    ///
+    /// - Mapped directly (not [`Buffer::is_staged`]): a `memcpy` into the coherent mapping; the
+    ///   device sees it once a later `vkQueueSubmit` happens, and no GPU work may be using the
+    ///   range meanwhile.
+    /// - Staged: fills a new [`MemoryUse::Upload`] buffer and submits a copy into this one,
+    ///   between barriers that order it after earlier kernel and copy accesses and make it
+    ///   visible to later ones (`TRANSFER_WRITE → SHADER_READ | SHADER_WRITE | TRANSFER_*`);
+    ///   blocks until the copy is done.
+    pub fn write(&mut self, first: usize, data: &[T]) -> Result<()> {
+        let end = self.span("write", first, data.len())?;
+        if data.is_empty() {
+            return Ok(());
+        }
+        if !self.is_staged() {
+            self.mapped_mut()?[first..end].copy_from_slice(data);
+            return Ok(());
+        }
+        let ctx = self.ctx;
+        let mut stage = Buffer::<T>::upload(ctx, data.len(), "staging upload")?;
+        stage.write(0, data)?;
+        ctx.submit_and_wait(|cmd| {
+            memory_barrier(ctx, cmd, DEVICE_WRITES, TRANSFER_WRITE);
+            // SAFETY: `cmd` is recording; both buffers outlive the wait in `submit_and_wait`.
+            unsafe { stage.record_copy(cmd, 0, self, first, data.len()) }?;
+            memory_barrier(ctx, cmd, TRANSFER_WRITE, DEVICE_ACCESSES);
+            Ok(())
+        })
+    }
+
+    /// Reads elements `[first, first + count)`.
+    ///
+    /// - Mapped directly: the device's writes must have been made visible to the host first
+    ///   (a `HOST_READ` barrier, then a fence wait).
+    /// - Staged: submits a copy into a new [`MemoryUse::Readback`] buffer (after a barrier on
+    ///   earlier kernel and copy writes, `→ TRANSFER_READ`; then `TRANSFER_WRITE → HOST_READ`),
+    ///   waits for it and reads that; earlier device work must have been submitted first.
+    pub fn read(&self, first: usize, count: usize) -> Result<Vec<T>> {
+        let end = self.span("read", first, count)?;
+        if count == 0 {
+            return Ok(Vec::new());
+        }
+        if !self.is_staged() {
+            return Ok(self.mapped()?[first..end].to_vec());
+        }
+        let ctx = self.ctx;
+        let stage = Buffer::<T>::readback(ctx, count, "staging readback")?;
+        ctx.submit_and_wait(|cmd| {
+            memory_barrier(ctx, cmd, DEVICE_WRITES, TRANSFER_READ);
+            // SAFETY: `cmd` is recording; both buffers outlive the wait in `submit_and_wait`.
+            unsafe { self.record_copy(cmd, first, &stage, 0, count) }?;
+            memory_barrier(ctx, cmd, TRANSFER_WRITE, HOST_READ);
+            Ok(())
+        })?;
+        stage.read(0, count)
+    }
+
+    /// Records `vkCmdCopyBuffer` of elements `[first, first + count)` of `self` to elements
+    /// `[dst_first, dst_first + count)` of `dst`. Records no barrier: the caller orders it
+    /// (`TRANSFER_READ` of `self`, `TRANSFER_WRITE` of `dst`).
+    ///
+    /// # Safety
+    /// `cmd` must be recording, on this context's device; both buffers must outlive its
+    /// execution.
+    pub(crate) unsafe fn record_copy(
+        &self,
+        cmd: vk::CommandBuffer,
+        first: usize,
+        dst: &Buffer<'_, T>,
+        dst_first: usize,
+        count: usize,
+    ) -> Result<()> {
+        if count == 0 {
+            return Err(Error::Batch("copy of 0 elements".into()));
+        }
+        self.span("copy", first, count)?;
+        dst.span("copy", dst_first, count)?;
+        let size = core::mem::size_of::<T>() as vk::DeviceSize;
+        let region = [vk::BufferCopy {
+            src_offset: first as vk::DeviceSize * size,
+            dst_offset: dst_first as vk::DeviceSize * size,
+            size: count as vk::DeviceSize * size,
+        }];
+        // SAFETY: per the caller contract; the region lies within both buffers (checked above).
+        unsafe {
+            self.ctx
+                .device()
+                .cmd_copy_buffer(cmd, self.raw, dst.raw, &region)
+        };
+        Ok(())
     }
 }
 

@@ -11,6 +11,7 @@ use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use gpu_allocator::{AllocationSizes, AllocatorDebugSettings};
 
+use super::buffer::Staging;
 use super::kernel::{Kernel, KernelKey};
 use crate::error::{Error, Result};
 
@@ -46,20 +47,35 @@ pub struct ContextOptions {
     /// variable `ASG_DEVICE`; if that is unset too, a discrete GPU is preferred, then an
     /// integrated one, a virtual one, and a CPU device last.
     pub device: Option<String>,
+    /// How the blocking calls reach device-local buffers: [`Staging::Auto`] (the default) maps
+    /// them where their memory is host-visible and coherent and stages through copies where not;
+    /// [`Staging::Always`] stages everywhere, which runs the discrete-GPU path on lavapipe. Also
+    /// forced by the environment variable `ASG_FORCE_STAGING=1`. See [`super::buffer`].
+    pub staging: Staging,
 }
 
 impl ContextOptions {
     /// The options with the environment applied: `ASG_VALIDATION=1` turns validation on,
-    /// `ASG_DEVICE` picks the device unless [`ContextOptions::device`] is already set.
+    /// `ASG_DEVICE` picks the device unless [`ContextOptions::device`] is already set,
+    /// `ASG_FORCE_STAGING=1` makes staging [`Staging::Always`].
     pub fn resolved(&self) -> Self {
         Self {
             validation: self.validation || env_flag("ASG_VALIDATION"),
+            staging: resolve_staging(self.staging),
             device: self.device.clone().or_else(|| {
                 std::env::var("ASG_DEVICE")
                     .ok()
                     .filter(|s| !s.trim().is_empty())
             }),
         }
+    }
+}
+
+fn resolve_staging(staging: Staging) -> Staging {
+    if env_flag("ASG_FORCE_STAGING") {
+        Staging::Always
+    } else {
+        staging
     }
 }
 
@@ -197,6 +213,23 @@ struct Owned {
 
 /// The Vulkan backend's context: a device, one compute queue, memory, and the kernels.
 ///
+/// **Memory.** The blocking calls ([`Context::eval_asg`], [`Context::integral`], …) keep their
+/// kernels' buffers in device-local memory ([`super::Buffer::storage`]) and reach them one of two
+/// ways, per buffer, by the memory type it got (details and costs in [`super::buffer`]):
+/// - *direct mapping* where device-local memory is also host-visible and coherent (lavapipe,
+///   unified-memory and resizable-BAR GPUs): inputs are packed straight into the buffers, outputs
+///   read from them; each chunk is one submission of the dispatch and a `SHADER_WRITE →
+///   HOST_READ` barrier;
+/// - *staging* where it is not (most discrete GPUs) or when [`ContextOptions::staging`] is
+///   [`Staging::Always`] (`ASG_FORCE_STAGING=1`): inputs are packed into host-visible upload
+///   buffers, and each chunk is one command buffer of upload copies, `TRANSFER_WRITE →
+///   SHADER_READ`, the dispatch, `SHADER_WRITE → TRANSFER_READ`, the readback copy and
+///   `TRANSFER_WRITE → HOST_READ`. It costs a device-side copy of every input and output
+///   (over PCIe on a discrete GPU) and twice the chunk buffers' memory, and keeps the kernels
+///   on the fast memory.
+///
+/// Both paths give bitwise the same results.
+///
 /// Dropping it waits for the device to go idle and destroys what the library created, in
 /// reverse order; an imported context leaves the host's device and instance alone.
 pub struct Context {
@@ -213,6 +246,7 @@ pub struct Context {
     info: DeviceInfo,
     owned: Option<Owned>,
     validation: ValidationLog,
+    staging: Staging,
 }
 
 impl Context {
@@ -368,6 +402,7 @@ impl Context {
             queue,
             Some(owned),
             validation,
+            options.staging,
         ))
     }
 
@@ -394,6 +429,7 @@ impl Context {
             host.queue,
             None,
             ValidationLog::default(),
+            resolve_staging(Staging::Auto),
         ))
     }
 
@@ -407,6 +443,7 @@ impl Context {
         queue: vk::Queue,
         owned: Option<Owned>,
         validation: ValidationLog,
+        staging: Staging,
     ) -> Self {
         let info = device_info(&instance, physical_device, queue_family_index);
         Self {
@@ -422,6 +459,7 @@ impl Context {
             info,
             owned,
             validation,
+            staging,
         }
     }
 
@@ -437,6 +475,12 @@ impl Context {
     /// imported contexts, whose host owns the messengers).
     pub fn validation_log(&self) -> ValidationLog {
         self.validation.clone()
+    }
+    /// Whether device-local buffers are staged even where they could be mapped (see
+    /// [`ContextOptions::staging`]; an imported context is [`Staging::Auto`] unless
+    /// `ASG_FORCE_STAGING=1`).
+    pub fn staging(&self) -> Staging {
+        self.staging
     }
     /// The logical device (for hosts recording the `record_*` forms).
     pub fn device(&self) -> &ash::Device {

@@ -1,5 +1,7 @@
-//! The generic element-wise dispatch every blocking bulk call uses: pack each input chunk into an
-//! upload buffer, dispatch the kernel over the chunk, read the outputs back. Chunks are at most
+//! The generic element-wise dispatch every blocking bulk call uses: pack each input chunk into
+//! device-local buffers (directly, or through upload staging buffers and copies), dispatch the
+//! kernel over the chunk, read the outputs back (directly, or through a readback copy); one
+//! command buffer per chunk. Chunks are at most
 //! [`super::eval::MAX_CHUNK_ELEMENTS`] elements and what one storage-buffer binding may hold, so a batch of any
 //! size fits the device's limits. Knows layouts (strides) and kernels, no ASG math.
 
@@ -9,9 +11,11 @@ use std::time::Duration;
 
 use bytemuck::Pod;
 
-use super::buffer::Buffer;
+use super::buffer::{
+    memory_barrier, Buffer, HOST_READ, SHADER_READ, SHADER_WRITE, TRANSFER_READ, TRANSFER_WRITE,
+};
 use super::context::Context;
-use super::eval::{host_read_barrier, Timed, Timer};
+use super::eval::{Timed, Timer};
 use super::kernel::Kernel;
 use crate::error::{Error, Result};
 
@@ -80,7 +84,12 @@ pub(crate) fn check_elementwise(op: &str, names: &[&str], lens: &[usize]) -> Res
 
 impl Context {
     /// Runs `kernel` (bindings: the `inputs` in order, then one output of `O`) over every element,
-    /// in chunks of at most `max_chunk` elements: one upload, submission and readback per chunk.
+    /// in chunks of at most `max_chunk` elements, one submission per chunk. The kernel's buffers
+    /// are device-local ([`Buffer::storage`]); where the host cannot map them (or the context
+    /// forces staging) each input has an upload staging buffer and the output a readback one, and
+    /// the chunk's command buffer records upload copies, `TRANSFER_WRITE → SHADER_READ`, the
+    /// dispatch, `SHADER_WRITE → TRANSFER_READ`, the readback copy and `TRANSFER_WRITE →
+    /// HOST_READ`; mapped directly, just the dispatch and `SHADER_WRITE → HOST_READ`.
     /// The inputs must have equal, non-zero lengths (callers check with [`check_elementwise`]).
     pub(crate) fn run_elementwise<O: Pod>(
         &self,
@@ -105,12 +114,25 @@ impl Context {
         let range = self.info().max_storage_buffer_range as usize;
         let chunk = n.min(max_chunk).min(range / widest).max(1);
 
-        let mut buffers = inputs
+        // The kernel's buffers, and a staging buffer beside each one the host cannot map.
+        let mut in_bufs = inputs
             .iter()
-            .map(|s| Buffer::<u8>::upload(self, chunk * s.stride(), name))
+            .map(|s| Buffer::<u8>::storage(self, chunk * s.stride(), name))
             .collect::<Result<Vec<_>>>()?;
-        let out_buf = Buffer::<O>::readback(self, chunk, name)?;
-        let ranges: Vec<_> = buffers
+        let mut in_stages = in_bufs
+            .iter()
+            .map(|b| {
+                b.is_staged()
+                    .then(|| Buffer::<u8>::upload(self, b.len(), name))
+                    .transpose()
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let out_buf = Buffer::<O>::storage(self, chunk, name)?;
+        let out_stage = out_buf
+            .is_staged()
+            .then(|| Buffer::<O>::readback(self, chunk, name))
+            .transpose()?;
+        let ranges: Vec<_> = in_bufs
             .iter()
             .map(|b| b.range())
             .chain([out_buf.range()])
@@ -123,28 +145,51 @@ impl Context {
         let mut bytes = Vec::new();
         for start in (0..n).step_by(chunk) {
             let end = (start + chunk).min(n);
-            for (source, buffer) in inputs.iter().zip(buffers.iter_mut()) {
+            let count = end - start;
+            for ((source, buffer), stage) in inputs.iter().zip(&mut in_bufs).zip(&mut in_stages) {
                 source.pack(start, end, &mut bytes);
-                buffer.write(0, &bytes)?;
+                // Mapped memory (the buffer's own or its staging buffer's): a plain memcpy.
+                stage.as_mut().unwrap_or(buffer).write(0, &bytes)?;
             }
-            let count = (end - start) as u32;
             self.submit_and_wait(|cmd| {
+                let mut uploaded = false;
+                for ((source, buffer), stage) in inputs.iter().zip(&in_bufs).zip(&in_stages) {
+                    if let Some(stage) = stage {
+                        // SAFETY: `cmd` is recording; the buffers outlive the wait in
+                        // `submit_and_wait`, and the previous chunk's reads of `buffer` finished
+                        // before its fence was waited on.
+                        unsafe { stage.record_copy(cmd, 0, buffer, 0, count * source.stride()) }?;
+                        uploaded = true;
+                    }
+                }
+                if uploaded {
+                    memory_barrier(self, cmd, TRANSFER_WRITE, SHADER_READ);
+                }
                 if let Some(t) = &timer {
                     t.begin(self, cmd);
                 }
                 // SAFETY: `cmd` is recording on this device; buffers and bindings outlive the
                 // wait inside `submit_and_wait`. Host writes before vkQueueSubmit need no barrier.
-                unsafe { bindings.record(cmd, 0, count) }?;
+                unsafe { bindings.record(cmd, 0, count as u32) }?;
                 if let Some(t) = &timer {
                     t.end(self, cmd);
                 }
-                host_read_barrier(self, cmd);
+                match &out_stage {
+                    Some(stage) => {
+                        memory_barrier(self, cmd, SHADER_WRITE, TRANSFER_READ);
+                        // SAFETY: as above.
+                        unsafe { out_buf.record_copy(cmd, 0, stage, 0, count) }?;
+                        memory_barrier(self, cmd, TRANSFER_WRITE, HOST_READ);
+                    }
+                    None => memory_barrier(self, cmd, SHADER_WRITE, HOST_READ),
+                }
                 Ok(())
             })?;
             if let (Some(t), Some(total)) = (&timer, total.as_mut()) {
                 *total += t.elapsed(self)?;
             }
-            values.extend(out_buf.read(0, end - start)?);
+            // Mapped memory again: the readback buffer, or the output itself.
+            values.extend(out_stage.as_ref().unwrap_or(&out_buf).read(0, count)?);
         }
         drop(bindings);
         Ok(Timed {

@@ -39,7 +39,9 @@ pub struct Timed<T> {
     /// The result.
     pub value: T,
     /// Time between the timestamps written before and after the dispatches, summed over
-    /// chunks; `None` where the queue has no timestamps. Upload and readback are not included.
+    /// chunks; `None` where the queue has no timestamps. Host packing and reading are not
+    /// included; on the staging path the start timestamp (`TOP_OF_PIPE`) may precede the end of
+    /// the upload copies, so part of them can be counted.
     pub device_time: Option<Duration>,
 }
 
@@ -256,6 +258,7 @@ mod tests {
         let options = ContextOptions {
             validation: true,
             device: Some("lavapipe".into()),
+            ..Default::default()
         };
         let ctx = match Context::with_options(&options) {
             Ok(c) => c,

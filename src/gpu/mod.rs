@@ -3,7 +3,9 @@
 //! - [`Context`]: owned ([`Context::new`], feature `loader`) or imported from a host engine
 //!   ([`Context::import`]); picks a real GPU, or lavapipe (`ASG_DEVICE=lavapipe`); optional
 //!   validation with the messages collected ([`ValidationLog`], `ASG_VALIDATION=1`).
-//! - [`Buffer`]: typed buffers on gpu-allocator; [`BufferRange`]: what kernels bind.
+//! - [`Buffer`]: typed buffers on gpu-allocator, device-local for the kernels, reached by direct
+//!   mapping where that memory is host-visible and by staging copies where not ([`Staging`],
+//!   `ASG_FORCE_STAGING=1`); [`BufferRange`]: what kernels bind.
 //! - [`Kernel`]: compute pipelines from the SPIR-V that `build.rs` compiles from `glsl/*.comp`,
 //!   created lazily with specialization constants (0 = workgroup size).
 //! - [`layout`]: the `#[repr(C)]` twins of the kernels' std430 structs.
@@ -24,7 +26,7 @@ pub mod parity;
 pub mod shaders;
 
 pub use ash;
-pub use buffer::{Buffer, BufferRange, MemoryUse};
+pub use buffer::{Buffer, BufferRange, MemoryUse, Staging};
 pub use context::{Context, ContextOptions, DeviceInfo, HostDevice, ValidationLog, INSTALL_HINT};
 pub use eval::{Timed, EVAL_KERNEL};
 pub use kernel::{Bindings, Kernel, KernelSpec, DEFAULT_WORKGROUP_SIZE};

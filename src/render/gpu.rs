@@ -175,7 +175,8 @@ fn features_error(why: String) -> Error {
 
 /// Checks that `features` can render the scene on the kernel: the counts match the data and fit
 /// the kernel's arrays (SG lobes ≤ [`MAX_SG_LOBES`], lights ≤ [`MAX_LIGHTS`], 1 ≤ lobes ≤
-/// [`LOBE_COUNT_MAX`]), every feature the scene uses is on (a feature that is off is compiled
+/// [`LOBE_COUNT_MAX`]), every material's lobes on-axis (no [`Prepared::with_lobes`] lists:
+/// [`Prepared::has_off_axis_lobes`]), every feature the scene uses is on (a feature that is off is compiled
 /// out, so the image would be silently wrong), one prepared material per scene material, and the
 /// SG lobes valid (unit axis, finite `ν ≥ 0` and amplitudes `≥ 0`).
 ///
@@ -199,6 +200,15 @@ pub fn check_inputs(
         ));
     }
     for (k, p) in prepared.iter().enumerate() {
+        if p.has_off_axis_lobes() {
+            return Err(Error::invalid(
+                "prepared materials",
+                format!(
+                    "material {k} has off-axis NDF lobes (each with its own axis, e.g. an SG fit); \
+                     the kernel holds only lobes in the shading frame: render it with render_cpu"
+                ),
+            ));
+        }
         if p.lobes.is_empty() || p.lobes.len() > LOBE_COUNT_MAX {
             return Err(Error::invalid(
                 "prepared materials",
@@ -545,6 +555,7 @@ mod tests {
         let options = ContextOptions {
             validation: true,
             device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
+            ..Default::default()
         };
         let ctx = match Context::with_options(&options) {
             Ok(c) => c,

@@ -140,7 +140,7 @@ pub fn irradiance(samples: &[(Vec3<f64>, Rgb)], n: Vec3<f64>) -> Rgb {
 /// since the bilinear lookup is linear in the texels. Hot texels (luminance above
 /// [`HOT_FACTOR`] × the map's mean: the sun) are zeroed in `background` and integrated
 /// separately: each hot texel `k` contributes `T_k · hat_k(i)`, its bilinear basis function
-/// (support: the 2 × 2 texel cells around its centre), which [`hot_nodes`] turns into
+/// (support: the 2 × 2 texel cells around its centre), which [`split_hot`] turns into
 /// quadrature nodes in `(φ, θ)` once per image. A sun smaller than a texel is then integrated as
 /// exactly as a broad sky, at a few thousand BRDF evaluations per pixel.
 pub struct SplitEnv {

@@ -18,17 +18,28 @@ pub fn gpu_required() -> bool {
 
 /// A validated context on lavapipe (unless `ASG_DEVICE` says otherwise), or `None` (skip).
 pub fn context(test: &str) -> Option<Context> {
+    context_with(test, ContextOptions::default())
+}
+
+/// As [`context`], with `options` for the rest (e.g. `staging`); validation is always on, and
+/// the device is lavapipe / `ASG_DEVICE` unless `options.device` names one.
+pub fn context_with(test: &str, options: ContextOptions) -> Option<Context> {
     let options = ContextOptions {
         validation: true,
-        device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
+        device: options
+            .device
+            .clone()
+            .or_else(|| Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into()))),
+        ..options
     };
     match Context::with_options(&options) {
         Ok(ctx) => {
             eprintln!(
-                "{test}: device {} ({:?}, Vulkan {})",
+                "{test}: device {} ({:?}, Vulkan {}, staging {:?})",
                 ctx.info().name,
                 ctx.info().device_type,
-                ctx.info().api_version_string()
+                ctx.info().api_version_string(),
+                ctx.staging()
             );
             Some(ctx)
         }

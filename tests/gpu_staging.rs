@@ -1,0 +1,379 @@
+//! The staging path (device-local buffers reached through upload / readback copies, what a
+//! discrete GPU needs) against direct mapping (what lavapipe, UMA and ReBAR GPUs allow): with
+//! `Staging::Always` every blocking operator must give bitwise the same results as with
+//! `Staging::Auto` on the same inputs, a chunked eval batch included; `Buffer::write` /
+//! `Buffer::read` must round-trip through staging at every size; and the validation layer
+//! (synchronization validation too, where the layer offers it) must stay silent.
+//!
+//! On lavapipe `Auto` maps directly (its only memory type is device-local and host-visible), so
+//! the two contexts really take the two paths. With `ASG_FORCE_STAGING=1` (or on a GPU without
+//! host-visible device memory) both contexts stage, and the comparison still holds.
+//!
+//! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
+//! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
+#![cfg(feature = "loader")]
+
+mod common;
+mod common_gpu;
+
+use asg::gpu::ash::vk;
+use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, Staging};
+use asg::math::integral::IntegralMethod;
+use asg::math::product::ProductMethod;
+use asg::{Asg, Sg, Vec3};
+use common::{log_uniform, random_frame, rng, unit_vec};
+use common_gpu::{assert_clean, context_with};
+use rand::Rng;
+
+/// Elements of each operator's batch in the comparison.
+const N: usize = 3001;
+/// Elements of the chunked eval batch: more than one chunk of 2^20, not a multiple of it.
+const N_CHUNKED: usize = (1 << 20) + 4099;
+
+/// The direct-mapping context (`Staging::Auto`) and the forced-staging one, or `None` (skip).
+fn contexts(test: &str) -> Option<(Context, Context)> {
+    let direct = context_with(test, ContextOptions::default())?;
+    let staged = context_with(
+        test,
+        ContextOptions {
+            staging: Staging::Always,
+            ..Default::default()
+        },
+    )?;
+    assert_eq!(staged.staging(), Staging::Always);
+    let probe = |ctx: &Context| {
+        Buffer::<u32>::storage(ctx, 1, "probe")
+            .expect("probe buffer")
+            .is_staged()
+    };
+    assert!(probe(&staged), "Staging::Always must stage");
+    let direct_staged = probe(&direct);
+    eprintln!(
+        "{test}: Auto context {} (device-local memory {:?})",
+        if direct_staged {
+            "stages too (ASG_FORCE_STAGING or no host-visible device memory)"
+        } else {
+            "maps directly"
+        },
+        Buffer::<u32>::storage(&direct, 1, "probe")
+            .expect("probe buffer")
+            .memory_properties()
+    );
+    if direct.info().is_cpu() && std::env::var_os("ASG_FORCE_STAGING").is_none() {
+        assert!(
+            !direct_staged,
+            "lavapipe's memory is host-visible: Auto must map it"
+        );
+    }
+    Some((direct, staged))
+}
+
+/// Moderate random lobes (bandwidths 0.1..1000, amplitudes 0.1..10, both handednesses), so
+/// every operator has a finite answer.
+fn lobes(n: usize, seed: u64) -> Vec<Asg<f32>> {
+    let r = &mut rng(seed);
+    (0..n)
+        .map(|_| {
+            let f = random_frame(r);
+            let f = if r.random_bool(0.5) {
+                f
+            } else {
+                asg::Frame::new(f.x(), -f.y(), f.z()).unwrap()
+            };
+            Asg::new(
+                f,
+                log_uniform(r, 0.1, 1e3),
+                log_uniform(r, 0.1, 1e3),
+                log_uniform(r, 0.1, 10.0),
+            )
+            .unwrap()
+            .cast::<f32>()
+        })
+        .collect()
+}
+
+fn sgs(n: usize, seed: u64) -> Vec<Sg<f32>> {
+    let r = &mut rng(seed);
+    (0..n)
+        .map(|_| {
+            Sg::new(
+                unit_vec(r),
+                log_uniform(r, 0.1, 1e3),
+                log_uniform(r, 0.1, 10.0),
+            )
+            .unwrap()
+            .cast::<f32>()
+        })
+        .collect()
+}
+
+/// Directions near each lobe's axis (so most values are not 0).
+fn dirs_near(lobes: &[Asg<f32>], seed: u64) -> Vec<Vec3<f32>> {
+    let r = &mut rng(seed);
+    lobes
+        .iter()
+        .map(|l| {
+            let f = l.frame();
+            let (a, b): (f32, f32) = (r.random_range(-2.0..2.0), r.random_range(-2.0..2.0));
+            f.from_local(Vec3::new(a / l.lambda().sqrt(), b / l.mu().sqrt(), 1.0))
+                .normalize()
+        })
+        .collect()
+}
+
+fn assert_same_values(what: &str, direct: &[f32], staged: &[f32]) {
+    assert_eq!(direct.len(), staged.len(), "{what}: lengths");
+    let bad: Vec<usize> = (0..direct.len())
+        .filter(|&i| direct[i].to_bits() != staged[i].to_bits())
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "{what}: {} of {} values differ; first at {}: {:e} (direct) vs {:e} (staged)",
+        bad.len(),
+        direct.len(),
+        bad[0],
+        direct[bad[0]],
+        staged[bad[0]]
+    );
+}
+
+fn assert_same_lobes(what: &str, direct: &[Asg<f32>], staged: &[Asg<f32>]) {
+    assert_eq!(direct.len(), staged.len(), "{what}: lengths");
+    let bytes = |l: &Asg<f32>| bytemuck::bytes_of(&GpuAsg::from(l)).to_vec();
+    let bad: Vec<usize> = (0..direct.len())
+        .filter(|&i| bytes(&direct[i]) != bytes(&staged[i]))
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "{what}: {} of {} lobes differ; first at {}: {:?} (direct) vs {:?} (staged)",
+        bad.len(),
+        direct.len(),
+        bad[0],
+        direct[bad[0]],
+        staged[bad[0]]
+    );
+}
+
+#[test]
+fn staged_operators_equal_direct_mapping_bitwise() {
+    let test = "staged_operators_equal_direct_mapping_bitwise";
+    let Some((direct, staged)) = contexts(test) else {
+        return;
+    };
+    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
+    let a = lobes(N, 1);
+    let b = lobes(N, 2);
+    let s = sgs(N, 3);
+    let v = dirs_near(&a, 4);
+
+    for ctx in [&direct, &staged] {
+        // Not garbage: most eval values near the axes are well above 0.
+        let values = ctx.eval_asg(&a, &v).unwrap();
+        assert!(values.iter().filter(|&&x| x > 1e-3).count() > N / 2);
+    }
+    assert_same_values(
+        "eval",
+        &direct.eval_asg(&a, &v).unwrap(),
+        &staged.eval_asg(&a, &v).unwrap(),
+    );
+    // (The closed forms have no finite value for some of these lobes: exact and simple do.)
+    for method in [IntegralMethod::Exact, IntegralMethod::Simple] {
+        assert_same_values(
+            &format!("integral {}", method.name()),
+            &direct.integral(&a, method).unwrap(),
+            &staged.integral(&a, method).unwrap(),
+        );
+    }
+    for method in [ProductMethod::Laplace, ProductMethod::Paper] {
+        assert_same_lobes(
+            &format!("product {method:?}"),
+            &direct.product(&a, &b, method).unwrap(),
+            &staged.product(&a, &b, method).unwrap(),
+        );
+        assert_same_values(
+            &format!("inner asg-asg {method:?}"),
+            &direct
+                .inner_asg_asg(&a, &b, method, IntegralMethod::Exact)
+                .unwrap(),
+            &staged
+                .inner_asg_asg(&a, &b, method, IntegralMethod::Exact)
+                .unwrap(),
+        );
+    }
+    assert_same_lobes(
+        "convolve",
+        &direct.convolve(&a, &s).unwrap(),
+        &staged.convolve(&a, &s).unwrap(),
+    );
+    assert_same_values(
+        "inner asg-sg",
+        &direct.inner_asg_sg(&a, &s).unwrap(),
+        &staged.inner_asg_sg(&a, &s).unwrap(),
+    );
+    eprintln!("{test}: eval, integral, product, inner, convolve: bitwise equal on {N} elements");
+
+    assert_clean(&format!("{test} (direct)"), &log_d);
+    assert_clean(&format!("{test} (staged)"), &log_s);
+    drop((direct, staged));
+    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
+    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+}
+
+#[test]
+fn staged_chunked_eval_equals_direct_mapping_bitwise() {
+    let test = "staged_chunked_eval_equals_direct_mapping_bitwise";
+    let Some((direct, staged)) = contexts(test) else {
+        return;
+    };
+    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
+    let a = lobes(N_CHUNKED, 5);
+    let v = dirs_near(&a, 6);
+    let want = direct.eval_asg(&a, &v).unwrap();
+    let got = staged.eval_asg(&a, &v).unwrap();
+    assert_same_values("chunked eval", &want, &got);
+    // Both chunks hold real values (the second chunk starts at 2^20).
+    for range in [0..1 << 20, 1 << 20..N_CHUNKED] {
+        let n = range.len();
+        let nonzero = got[range].iter().filter(|&&x| x > 1e-3).count();
+        assert!(nonzero > n / 2, "only {nonzero} of {n} values > 1e-3");
+    }
+    eprintln!("{test}: bitwise equal on {N_CHUNKED} elements (2 chunks)");
+    assert_clean(&format!("{test} (direct)"), &log_d);
+    assert_clean(&format!("{test} (staged)"), &log_s);
+    drop((direct, staged));
+    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
+    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+}
+
+#[test]
+fn buffer_write_read_round_trip_through_staging() {
+    let test = "buffer_write_read_round_trip_through_staging";
+    let Some(ctx) = context_with(
+        test,
+        ContextOptions {
+            staging: Staging::Always,
+            ..Default::default()
+        },
+    ) else {
+        return;
+    };
+    let log = ctx.validation_log();
+    // Host buffers are never staged (they are what staging goes through).
+    assert!(!Buffer::<u32>::upload(&ctx, 4, "up").unwrap().is_staged());
+    assert!(!Buffer::<u32>::readback(&ctx, 4, "rb").unwrap().is_staged());
+
+    // Small, medium (not a multiple of anything), large (20 MB).
+    for n in [1usize, 3, 4099, 5_000_011] {
+        let mut buf = Buffer::<u32>::storage(&ctx, n, "round trip").unwrap();
+        assert_eq!(buf.memory_use(), MemoryUse::DeviceOnly);
+        assert!(buf.is_staged());
+        let pattern: Vec<u32> = (0..n as u32)
+            .map(|i| i.wrapping_mul(2_654_435_761) ^ 0xA5A5_A5A5)
+            .collect();
+        buf.write(0, &pattern).unwrap();
+        assert_eq!(buf.read(0, n).unwrap(), pattern, "n = {n}: whole buffer");
+
+        // A partial write in the middle, then partial reads across and inside it.
+        let (first, count) = (n / 3, (n / 2).max(1).min(n - n / 3));
+        let patch: Vec<u32> = (0..count as u32).map(|i| !i).collect();
+        buf.write(first, &patch).unwrap();
+        let mut want = pattern.clone();
+        want[first..first + count].copy_from_slice(&patch);
+        assert_eq!(buf.read(0, n).unwrap(), want, "n = {n}: after patch");
+        assert_eq!(
+            buf.read(first, count).unwrap(),
+            patch,
+            "n = {n}: the patch alone"
+        );
+        // Empty reads and writes are no-ops; out-of-range ones are refused.
+        buf.write(n, &[]).unwrap();
+        assert!(buf.read(n, 0).unwrap().is_empty());
+        assert!(buf.write(n, &[1]).is_err());
+        assert!(buf.read(n - 1, 2).is_err());
+    }
+    eprintln!("{test}: round trips at 1, 3, 4099, 5000011 elements");
+    assert_clean(test, &log);
+    drop(ctx);
+    assert_clean(&format!("{test} (after drop)"), &log);
+}
+
+#[test]
+fn record_eval_on_staged_buffers_needs_no_host_barriers() {
+    // The host-engine path on device-local buffers written and read through staging: the staged
+    // write ends with a barrier to every later kernel or copy access, and the staged read starts
+    // with one after every earlier kernel or copy write, so the host's own submission between
+    // them records just the dispatch.
+    let test = "record_eval_on_staged_buffers_needs_no_host_barriers";
+    let Some(ctx) = context_with(
+        test,
+        ContextOptions {
+            staging: Staging::Always,
+            ..Default::default()
+        },
+    ) else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let n = 1000usize;
+    let a = lobes(n, 7);
+    let v = dirs_near(&a, 8);
+    let whole = ctx.eval_asg(&a, &v).unwrap();
+
+    let mut lobe_buf = Buffer::<GpuAsg>::storage(&ctx, n, "test.lobes").unwrap();
+    let mut dir_buf = Buffer::<GpuDir>::storage(&ctx, n, "test.dirs").unwrap();
+    let out_buf = Buffer::<f32>::storage(&ctx, n, "test.values").unwrap();
+    lobe_buf
+        .write(0, &a.iter().map(GpuAsg::from).collect::<Vec<_>>())
+        .unwrap();
+    dir_buf
+        .write(0, &v.iter().map(GpuDir::from).collect::<Vec<_>>())
+        .unwrap();
+    let bindings = ctx
+        .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
+        .unwrap();
+    let device = ctx.device();
+    // SAFETY (test as host): plain object creation / recording / submission on the context's
+    // device and queue, each object destroyed below after the fence wait.
+    unsafe {
+        let pool = device
+            .create_command_pool(
+                &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family_index()),
+                None,
+            )
+            .unwrap();
+        let cmd = device
+            .allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )
+            .unwrap()[0];
+        device
+            .begin_command_buffer(cmd, &vk::CommandBufferBeginInfo::default())
+            .unwrap();
+        ctx.record_eval(cmd, &bindings, 0, n as u32).unwrap();
+        device.end_command_buffer(cmd).unwrap();
+        let fence = device
+            .create_fence(&vk::FenceCreateInfo::default(), None)
+            .unwrap();
+        let cmds = [cmd];
+        device
+            .queue_submit(
+                ctx.queue(),
+                &[vk::SubmitInfo::default().command_buffers(&cmds)],
+                fence,
+            )
+            .unwrap();
+        device.wait_for_fences(&[fence], true, u64::MAX).unwrap();
+        device.destroy_fence(fence, None);
+        device.destroy_command_pool(pool, None);
+    }
+    let recorded = out_buf.read(0, n).unwrap();
+    assert_same_values("record_eval on staged buffers", &whole, &recorded);
+    drop(bindings);
+    assert_clean(test, &log);
+    drop((lobe_buf, dir_buf, out_buf));
+    drop(ctx);
+    assert_clean(&format!("{test} (after drop)"), &log);
+}
