@@ -375,15 +375,26 @@ fn integral_matches_f64_twin() {
             t.device_time,
             start.elapsed(),
         );
-        let mut w = Worst::new(format!("integral/{} (bound 2e-4 rel)", method.name()));
+        // Relative 2e-5 where the value is a normal f32 with room to spare (the device's `exp` of
+        // log c up to ±69 alone is allowed 3 + 2|x| ulp ≈ 8e-6, Vulkan spec); below 1e-35
+        // (amplitudes to 1e-30 times small integrals reach f32's subnormals) an absolute 1e-40.
+        let mut w = Worst::new(format!("integral/{} (bound 2e-5 rel)", method.name()));
+        let mut tiny = Worst::new(format!(
+            "integral/{} below 1e-35 (bound 1e-40 abs)",
+            method.name()
+        ));
         for (i, (&got, &want)) in t.value.iter().zip(&want).enumerate() {
             assert!(got.is_finite());
             let err = (f64::from(got) - want).abs();
-            w.add(i, err, 2e-4 * want + 1e-44, || {
-                format!("gpu {got:e} f64 {want:e} {:?}", lobes[i])
-            });
+            let detail = || format!("gpu {got:e} f64 {want:e} {:?}", lobes[i]);
+            if want > 1e-35 {
+                w.add(i, err / want, 2e-5, detail);
+            } else {
+                tiny.add(i, err, 1e-40, detail);
+            }
         }
         w.finish();
+        tiny.finish();
     }
     assert_clean("integral_matches_f64_twin", &log);
 }
