@@ -41,6 +41,9 @@
 //! backend, each mark labelled with its method). Besides, the ratios of GPU to CPU-f32
 //! throughput per kernel, and the bulk eval's bandwidth against a memcpy measured in the same run.
 //!
+//! `--fig1` runs the paper's Fig. 1 experiment instead ([`fig1`]: 1 ASG against 1, 3, …, 15 SGs,
+//! image error and render time; `fig1.md`, `fig1.csv`).
+//!
 //! A hidden `--inject-wrong F` adds an `integral` method `injected` = exact × F, to check that
 //! the harness measures against the reference (its median error must be |F − 1|).
 
@@ -62,6 +65,8 @@ use asg::math::warp::{warp, WarpMethod};
 use asg::math::{Asg, Frame, Sg, Vec3};
 use asg::reference::{self, Hint, Tolerance};
 use indicatif::{ProgressBar, ProgressStyle};
+
+pub mod fig1;
 
 /// Options of `asg bench`.
 #[derive(clap::Args, Debug, Clone)]
@@ -91,6 +96,15 @@ pub struct BenchArgs {
     /// Check of the harness itself: add an integral method "injected" = exact × this factor.
     #[arg(long, hide = true)]
     pub inject_wrong: Option<f64>,
+    /// Run the paper's Fig. 1 experiment instead (1 ASG against 1, 3, …, 15 SGs for the
+    /// Ashikhmin-Shirley (88.9, 900) sphere: image error against the ground truth and render
+    /// time); writes fig1.md, fig1.csv and fig1-*.png. About 10 s on 2 cores at the default
+    /// size; a mode of its own, not part of --quick or the operator table.
+    #[arg(long)]
+    pub fig1: bool,
+    /// Image side in pixels of --fig1.
+    #[arg(long, default_value_t = 96)]
+    pub fig1_size: u32,
 }
 
 impl Default for BenchArgs {
@@ -104,6 +118,8 @@ impl Default for BenchArgs {
             batch: None,
             runs: None,
             inject_wrong: None,
+            fig1: false,
+            fig1_size: 96,
         }
     }
 }
@@ -1064,8 +1080,17 @@ pub fn csv(rows: &[Row]) -> String {
 
 // ------------------------------------------------------------------------------- run
 
-/// Runs `asg bench`.
+/// Runs `asg bench` (or, with `--fig1`, the Fig. 1 experiment of [`fig1`]).
 pub fn run(args: &BenchArgs) -> Result<()> {
+    if args.fig1 {
+        fig1::run(&fig1::Fig1Options {
+            size: args.fig1_size.max(1),
+            runs: args.runs.unwrap_or(3).max(1),
+            no_gpu: args.no_gpu,
+            out: &args.out,
+        })?;
+        return Ok(());
+    }
     let started = Instant::now();
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
     let cfg = Config {

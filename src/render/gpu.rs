@@ -176,9 +176,9 @@ fn features_error(why: String) -> Error {
 /// Checks that `features` can render the scene on the kernel: the counts match the data and fit
 /// the kernel's arrays (SG lobes ≤ [`MAX_SG_LOBES`], lights ≤ [`MAX_LIGHTS`], 1 ≤ lobes ≤
 /// [`LOBE_COUNT_MAX`]), every material's lobes on-axis (no [`Prepared::with_lobes`] lists:
-/// [`Prepared::has_off_axis_lobes`]), every feature the scene uses is on (a feature that is off is compiled
-/// out, so the image would be silently wrong), one prepared material per scene material, and the
-/// SG lobes valid (unit axis, finite `ν ≥ 0` and amplitudes `≥ 0`).
+/// [`Prepared::has_off_axis_lobes`]), every feature the scene uses is on (a feature that is off
+/// is compiled out, so the image would be silently wrong), one prepared material per scene
+/// material, and the SG lobes valid (unit axis, finite `ν ≥ 0` and amplitudes `≥ 0`).
 ///
 /// Errors: [`Error::InvalidInput`] naming what does not fit (and the scene's own validation
 /// errors, e.g. a scene without objects).

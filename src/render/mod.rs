@@ -17,6 +17,7 @@ pub mod gpu;
 pub mod image;
 pub mod scene;
 pub mod sgfit;
+pub mod sgndf;
 pub mod shade;
 pub mod trace;
 
