@@ -997,6 +997,93 @@ fn bench_warp(h: &mut Harness, seed: u64) {
     h.gpu = ctx;
 }
 
+/// One row of the bulk-evaluation bandwidth section: values per second (device time) of a
+/// large batch, and the bytes each value moves.
+struct BulkRow {
+    label: String,
+    bytes_per_value: f64,
+    rate: Option<Throughput>,
+}
+
+/// Bulk evaluation at bandwidth-test sizes, on the device (device time): the element-wise
+/// [`Context::eval_asg`] (48-byte lobe + 16-byte direction in, 4 bytes out = 68 B per value) on
+/// `n_elementwise` pairs, and [`Context::eval_lobes_directions_timed`] (directions as three f32
+/// arrays) for 1 and 4 lobes against `n_dirs` directions (12 + 4·L bytes per direction). The
+/// variants are interleaved: each round runs every variant once, after one warm-up round, so
+/// machine noise hits them alike.
+fn bulk_eval(ctx: &Context, n_elementwise: usize, n_dirs: usize, runs: usize) -> Vec<BulkRow> {
+    let mut rng = Rng(0x5eed_b01c);
+    let draw_lobe = |rng: &mut Rng| -> Asg<f32> {
+        let a = lobe(rng, Class::Ordinary);
+        round(&a).1
+    };
+    let dirs: Vec<Vec3<f32>> = (0..n_dirs).map(|_| round_v(rng.unit()).1).collect();
+    let lobes4: Vec<Asg<f32>> = (0..4).map(|_| draw_lobe(&mut rng)).collect();
+    let pair_lobes: Vec<Asg<f32>> = (0..n_elementwise).map(|i| lobes4[i % 4]).collect();
+    let pair_dirs = &dirs[..n_elementwise.min(n_dirs)];
+    let pair_lobes = &pair_lobes[..pair_dirs.len()];
+    type Variant<'a> = (
+        String,
+        f64,
+        usize,
+        Box<dyn Fn() -> asg::Result<Option<Duration>> + 'a>,
+    );
+    let variants: Vec<Variant<'_>> = vec![
+        (
+            format!("eval element-wise ({} pairs)", pair_dirs.len()),
+            68.0,
+            pair_dirs.len(),
+            Box::new(|| {
+                ctx.eval_asg_timed(pair_lobes, pair_dirs)
+                    .map(|t| t.device_time)
+            }),
+        ),
+        (
+            format!("eval_directions 1 lobe × {n_dirs} dirs (SoA)"),
+            16.0,
+            n_dirs,
+            Box::new(|| {
+                ctx.eval_lobes_directions_timed(&lobes4[..1], &dirs)
+                    .map(|t| t.device_time)
+            }),
+        ),
+        (
+            format!("eval_directions 4 lobes × {n_dirs} dirs (SoA)"),
+            (12.0 + 16.0) / 4.0,
+            4 * n_dirs,
+            Box::new(|| {
+                ctx.eval_lobes_directions_timed(&lobes4, &dirs)
+                    .map(|t| t.device_time)
+            }),
+        ),
+    ];
+    let mut times: Vec<Vec<Duration>> = vec![Vec::new(); variants.len()];
+    let mut failed = vec![false; variants.len()];
+    for round in 0..=runs {
+        for (k, (_, _, _, f)) in variants.iter().enumerate() {
+            match f() {
+                Ok(Some(d)) if round > 0 => times[k].push(d),
+                Ok(_) => {}
+                Err(_) => failed[k] = true,
+            }
+        }
+    }
+    variants
+        .iter()
+        .zip(times)
+        .zip(failed)
+        .map(|(((label, bytes, values, _), t), failed)| BulkRow {
+            label: label.clone(),
+            bytes_per_value: *bytes,
+            rate: if failed {
+                None
+            } else {
+                Throughput::of(*values, &t)
+            },
+        })
+        .collect()
+}
+
 /// Bytes per second of a plain copy of a large buffer (read + write counted), best of `runs`.
 fn memcpy_bandwidth(bytes: usize, runs: usize) -> f64 {
     let n = bytes / 8;
@@ -1172,8 +1259,18 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     h.pb.set_message("memcpy bandwidth");
     let copy_bytes = if args.quick { 64 << 20 } else { 256 << 20 };
     let copy_bps = memcpy_bandwidth(copy_bytes, h.cfg.runs);
+    h.pb.set_message("bulk eval bandwidth");
+    let bulk = h.gpu.as_ref().map(|ctx| {
+        let (pairs, dirs) = if args.quick {
+            (1 << 20, 1 << 22)
+        } else {
+            (1 << 22, 1 << 24)
+        };
+        bulk_eval(ctx, pairs, dirs, h.cfg.runs)
+    });
     h.pb.finish_and_clear();
 
+    let h_gpu_wg = h.gpu.as_ref().map(|c| c.workgroup_size());
     let rows = h.rows;
     let table = markdown(&rows);
     let mut summary = String::new();
@@ -1199,6 +1296,28 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             bps / 1e9,
             100.0 * bps / copy_bps
         );
+    }
+    if let Some(ctx) = &h_gpu_wg {
+        summary += &format!(
+            "bulk eval on the device (workgroup size {ctx}, device time; best / median of the \
+             interleaved runs):\n"
+        );
+    }
+    for b in bulk.iter().flatten() {
+        match b.rate {
+            Some(t) => {
+                summary += &format!(
+                    "  {}: {:.0} / {:.0} M values/s, {:.0} B/value → {:.2} GB/s = {:.1} % of memcpy\n",
+                    b.label,
+                    t.best / 1e6,
+                    t.median / 1e6,
+                    b.bytes_per_value,
+                    t.best * b.bytes_per_value / 1e9,
+                    100.0 * t.best * b.bytes_per_value / copy_bps
+                );
+            }
+            None => summary += &format!("  {}: failed\n", b.label),
+        }
     }
     let ratios: Vec<String> = rows
         .iter()

@@ -12,7 +12,7 @@ use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use gpu_allocator::{AllocationSizes, AllocatorDebugSettings};
 
 use super::buffer::Staging;
-use super::kernel::{Kernel, KernelKey};
+use super::kernel::{Kernel, KernelKey, DEFAULT_WORKGROUP_SIZE};
 use crate::error::{Error, Result};
 
 /// What to install when no Vulkan loader or device is found (Debian / Ubuntu).
@@ -52,6 +52,11 @@ pub struct ContextOptions {
     /// [`Staging::Always`] stages everywhere, which runs the discrete-GPU path on lavapipe. Also
     /// forced by the environment variable `ASG_FORCE_STAGING=1`. See [`super::buffer`].
     pub staging: Staging,
+    /// Workgroup size (invocations, specialization constant 0) of every element-wise kernel.
+    /// `None` reads the environment variable `ASG_WORKGROUP_SIZE`; if that is unset too,
+    /// [`DEFAULT_WORKGROUP_SIZE`]. Creation fails with [`Error::InvalidInput`] when it is 0 or
+    /// above the device's `maxComputeWorkGroupInvocations` / `maxComputeWorkGroupSize[0]`.
+    pub workgroup_size: Option<u32>,
 }
 
 impl ContextOptions {
@@ -62,6 +67,7 @@ impl ContextOptions {
         Self {
             validation: self.validation || env_flag("ASG_VALIDATION"),
             staging: resolve_staging(self.staging),
+            workgroup_size: self.workgroup_size.or_else(env_workgroup_size),
             device: self.device.clone().or_else(|| {
                 std::env::var("ASG_DEVICE")
                     .ok()
@@ -69,6 +75,31 @@ impl ContextOptions {
             }),
         }
     }
+}
+
+/// `ASG_WORKGROUP_SIZE` as a number; unset or blank is `None`, anything else not a `u32` is
+/// `Some(0)`, which creation rejects.
+fn env_workgroup_size() -> Option<u32> {
+    let v = std::env::var("ASG_WORKGROUP_SIZE").ok()?;
+    let v = v.trim();
+    (!v.is_empty()).then(|| v.parse().unwrap_or(0))
+}
+
+/// Checks a workgroup size against the device's limits.
+fn check_workgroup_size(wg: u32, info: &DeviceInfo) -> Result<u32> {
+    let max = info.max_compute_work_group_size[0].min(info.max_compute_work_group_invocations);
+    if wg == 0 || wg > max {
+        return Err(Error::InvalidInput {
+            what: "workgroup_size",
+            why: format!(
+                "{wg} outside 1..={max} (maxComputeWorkGroupInvocations / \
+                 maxComputeWorkGroupSize[0] of {}); set by ContextOptions::workgroup_size or \
+                 ASG_WORKGROUP_SIZE (0 = not a number)",
+                info.name
+            ),
+        });
+    }
+    Ok(wg)
 }
 
 fn resolve_staging(staging: Staging) -> Staging {
@@ -247,6 +278,7 @@ pub struct Context {
     owned: Option<Owned>,
     validation: ValidationLog,
     staging: Staging,
+    workgroup_size: u32,
 }
 
 impl Context {
@@ -393,7 +425,7 @@ impl Context {
         };
         partial.device = None;
         partial.instance = None;
-        Ok(Self::assemble(
+        Self::assemble(
             parts,
             instance,
             physical_device,
@@ -403,7 +435,8 @@ impl Context {
             Some(owned),
             validation,
             options.staging,
-        ))
+        )
+        .with_workgroup_size(options.workgroup_size)
     }
 
     /// A context on a host engine's device (the embedding case). The library creates only its
@@ -420,7 +453,7 @@ impl Context {
             &host.device,
             host.queue_family_index,
         )?;
-        Ok(Self::assemble(
+        Self::assemble(
             parts,
             host.instance,
             host.physical_device,
@@ -430,7 +463,8 @@ impl Context {
             None,
             ValidationLog::default(),
             resolve_staging(Staging::Auto),
-        ))
+        )
+        .with_workgroup_size(env_workgroup_size())
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -460,7 +494,23 @@ impl Context {
             owned,
             validation,
             staging,
+            workgroup_size: DEFAULT_WORKGROUP_SIZE,
         }
+    }
+
+    /// Sets the element-wise kernels' workgroup size (`None`: the default), checked against the
+    /// device; on error the context is dropped (destroying what it owns).
+    fn with_workgroup_size(mut self, wg: Option<u32>) -> Result<Self> {
+        self.workgroup_size =
+            check_workgroup_size(wg.unwrap_or(DEFAULT_WORKGROUP_SIZE), &self.info)?;
+        Ok(self)
+    }
+
+    /// The workgroup size every element-wise kernel is built with
+    /// ([`ContextOptions::workgroup_size`], `ASG_WORKGROUP_SIZE`, else
+    /// [`DEFAULT_WORKGROUP_SIZE`]).
+    pub fn workgroup_size(&self) -> u32 {
+        self.workgroup_size
     }
 
     /// The chosen device's properties and limits.

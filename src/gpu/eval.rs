@@ -12,7 +12,7 @@ use ash::vk;
 use super::buffer::BufferRange;
 use super::context::{vk_error, Context};
 use super::elementwise::packed;
-use super::kernel::{Bindings, KernelSpec, DEFAULT_WORKGROUP_SIZE};
+use super::kernel::{Bindings, KernelSpec};
 use super::layout::{GpuAsg, GpuDir};
 use super::shaders;
 use crate::error::{Error, Result};
@@ -91,7 +91,7 @@ impl Context {
         max_chunk: usize,
     ) -> Result<Timed<Vec<f32>>> {
         check_batch(lobes.len(), dirs.len())?;
-        let kernel = self.kernel(EVAL_KERNEL, &[DEFAULT_WORKGROUP_SIZE])?;
+        let kernel = self.kernel(EVAL_KERNEL, &[self.workgroup_size()])?;
         let lobes = packed::<_, GpuAsg>(lobes);
         let dirs = packed::<_, GpuDir>(dirs);
         self.run_elementwise(kernel, &[&lobes, &dirs], max_chunk)
@@ -100,14 +100,14 @@ impl Context {
     /// Binds buffers for [`Context::record_eval`]: `lobes` holds [`GpuAsg`] (48 bytes each),
     /// `dirs` [`GpuDir`] (16 bytes), `values` `f32`; each range must start at a multiple of
     /// `minStorageBufferOffsetAlignment` and be at most `maxStorageBufferRange` bytes. Uses the
-    /// eval kernel with [`DEFAULT_WORKGROUP_SIZE`], built on first use.
+    /// eval kernel with [`Context::workgroup_size`], built on first use.
     pub fn eval_bindings(
         &self,
         lobes: BufferRange,
         dirs: BufferRange,
         values: BufferRange,
     ) -> Result<Bindings<'_>> {
-        let kernel = self.kernel(EVAL_KERNEL, &[DEFAULT_WORKGROUP_SIZE])?;
+        let kernel = self.kernel(EVAL_KERNEL, &[self.workgroup_size()])?;
         self.bind(kernel, &[lobes, dirs, values])
     }
 

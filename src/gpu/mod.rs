@@ -10,7 +10,8 @@
 //!   created lazily with specialization constants (0 = workgroup size).
 //! - [`layout`]: the `#[repr(C)]` twins of the kernels' std430 structs.
 //! - Bulk operations, each as a blocking call and a `record_*` form:
-//!   [`Context::eval_asg`] / [`Context::record_eval`], and in [`ops`] [`Context::integral`],
+//!   [`Context::eval_asg`] / [`Context::record_eval`], [`Context::eval_directions`] (few lobes ×
+//!   many directions, structure-of-arrays directions), and in [`ops`] [`Context::integral`],
 //!   [`Context::product`], [`Context::convolve`], [`Context::inner_asg_sg`],
 //!   [`Context::inner_asg_asg`], [`Context::warp`], [`Context::ndf`] with their `record_*`
 //!   forms; all share one generic chunked element-wise dispatch.
@@ -19,6 +20,7 @@ pub mod buffer;
 pub mod context;
 mod elementwise;
 pub mod eval;
+pub mod eval_dirs;
 pub mod kernel;
 pub mod layout;
 pub mod ops;
@@ -29,6 +31,7 @@ pub use ash;
 pub use buffer::{Buffer, BufferRange, MemoryUse, Staging};
 pub use context::{Context, ContextOptions, DeviceInfo, HostDevice, ValidationLog, INSTALL_HINT};
 pub use eval::{Timed, EVAL_KERNEL};
+pub use eval_dirs::EVAL_DIRS_KERNEL;
 pub use kernel::{Bindings, Kernel, KernelSpec, DEFAULT_WORKGROUP_SIZE};
 pub use layout::{GpuAsg, GpuDir, GpuNdf, GpuSg, Range};
 pub use ops::{

@@ -30,7 +30,7 @@ use super::buffer::BufferRange;
 use super::context::Context;
 use super::elementwise::{check_elementwise, finite_values, packed};
 use super::eval::{Timed, MAX_CHUNK_ELEMENTS};
-use super::kernel::{Bindings, KernelSpec, DEFAULT_WORKGROUP_SIZE};
+use super::kernel::{Bindings, KernelSpec};
 use super::layout::{GpuAsg, GpuDir, GpuNdf, GpuSg};
 use super::shaders;
 use crate::error::{Error, Result};
@@ -217,7 +217,7 @@ impl Context {
         check_elementwise("integral", &["lobes"], &[lobes.len()])?;
         let kernel = self.kernel(
             INTEGRAL_KERNEL,
-            &[DEFAULT_WORKGROUP_SIZE, integral_constant(method)],
+            &[self.workgroup_size(), integral_constant(method)],
         )?;
         let lobes = packed::<_, GpuAsg>(lobes);
         let t = self.run_elementwise::<f32>(kernel, &[&lobes], MAX_CHUNK_ELEMENTS)?;
@@ -237,7 +237,7 @@ impl Context {
     ) -> Result<Bindings<'_>> {
         let kernel = self.kernel(
             INTEGRAL_KERNEL,
-            &[DEFAULT_WORKGROUP_SIZE, integral_constant(method)],
+            &[self.workgroup_size(), integral_constant(method)],
         )?;
         self.bind(kernel, &[lobes, values])
     }
@@ -287,7 +287,7 @@ impl Context {
         check_elementwise("product", &["lobes a", "lobes b"], &[a.len(), b.len()])?;
         let kernel = self.kernel(
             PRODUCT_KERNEL,
-            &[DEFAULT_WORKGROUP_SIZE, product_constant(method)],
+            &[self.workgroup_size(), product_constant(method)],
         )?;
         let (a, b) = (packed::<_, GpuAsg>(a), packed::<_, GpuAsg>(b));
         let t = self.run_elementwise::<GpuAsg>(kernel, &[&a, &b], MAX_CHUNK_ELEMENTS)?;
@@ -307,7 +307,7 @@ impl Context {
     ) -> Result<Bindings<'_>> {
         let kernel = self.kernel(
             PRODUCT_KERNEL,
-            &[DEFAULT_WORKGROUP_SIZE, product_constant(method)],
+            &[self.workgroup_size(), product_constant(method)],
         )?;
         self.bind(kernel, &[a, b, out])
     }
@@ -348,7 +348,7 @@ impl Context {
         sgs: &[Sg<f32>],
     ) -> Result<Timed<Vec<Asg<f32>>>> {
         check_elementwise("convolve", &["ASGs", "SGs"], &[asgs.len(), sgs.len()])?;
-        let kernel = self.kernel(CONVOLVE_KERNEL, &[DEFAULT_WORKGROUP_SIZE])?;
+        let kernel = self.kernel(CONVOLVE_KERNEL, &[self.workgroup_size()])?;
         let (a, s) = (packed::<_, GpuAsg>(asgs), packed::<_, GpuSg>(sgs));
         let t = self.run_elementwise::<GpuAsg>(kernel, &[&a, &s], MAX_CHUNK_ELEMENTS)?;
         if let Some(i) = t.value.iter().position(|p| p.z_log_c[3].is_nan()) {
@@ -377,7 +377,7 @@ impl Context {
         sgs: BufferRange,
         out: BufferRange,
     ) -> Result<Bindings<'_>> {
-        let kernel = self.kernel(CONVOLVE_KERNEL, &[DEFAULT_WORKGROUP_SIZE])?;
+        let kernel = self.kernel(CONVOLVE_KERNEL, &[self.workgroup_size()])?;
         self.bind(kernel, &[asgs, sgs, out])
     }
 
@@ -416,7 +416,7 @@ impl Context {
         sgs: &[Sg<f32>],
     ) -> Result<Timed<Vec<f32>>> {
         check_elementwise("inner_asg_sg", &["ASGs", "SGs"], &[asgs.len(), sgs.len()])?;
-        let kernel = self.kernel(INNER_SG_KERNEL, &[DEFAULT_WORKGROUP_SIZE])?;
+        let kernel = self.kernel(INNER_SG_KERNEL, &[self.workgroup_size()])?;
         let (a, s) = (packed::<_, GpuAsg>(asgs), packed::<_, GpuSg>(sgs));
         let t = self.run_elementwise::<f32>(kernel, &[&a, &s], MAX_CHUNK_ELEMENTS)?;
         Ok(Timed {
@@ -433,7 +433,7 @@ impl Context {
         sgs: BufferRange,
         values: BufferRange,
     ) -> Result<Bindings<'_>> {
-        let kernel = self.kernel(INNER_SG_KERNEL, &[DEFAULT_WORKGROUP_SIZE])?;
+        let kernel = self.kernel(INNER_SG_KERNEL, &[self.workgroup_size()])?;
         self.bind(kernel, &[asgs, sgs, values])
     }
 
@@ -488,7 +488,7 @@ impl Context {
         let kernel = self.kernel(
             INNER_ASG_KERNEL,
             &[
-                DEFAULT_WORKGROUP_SIZE,
+                self.workgroup_size(),
                 product_constant(product_method),
                 integral_constant(integral_method),
             ],
@@ -514,7 +514,7 @@ impl Context {
         let kernel = self.kernel(
             INNER_ASG_KERNEL,
             &[
-                DEFAULT_WORKGROUP_SIZE,
+                self.workgroup_size(),
                 product_constant(product_method),
                 integral_constant(integral_method),
             ],
@@ -578,10 +578,7 @@ impl Context {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        let kernel = self.kernel(
-            WARP_KERNEL,
-            &[DEFAULT_WORKGROUP_SIZE, warp_constant(method)],
-        )?;
+        let kernel = self.kernel(WARP_KERNEL, &[self.workgroup_size(), warp_constant(method)])?;
         let (l, v) = (packed::<_, GpuAsg>(ndfs), packed::<_, GpuDir>(&views));
         let t = self.run_elementwise::<GpuAsg>(kernel, &[&l, &v], MAX_CHUNK_ELEMENTS)?;
         Ok(Timed {
@@ -599,10 +596,7 @@ impl Context {
         views: BufferRange,
         out: BufferRange,
     ) -> Result<Bindings<'_>> {
-        let kernel = self.kernel(
-            WARP_KERNEL,
-            &[DEFAULT_WORKGROUP_SIZE, warp_constant(method)],
-        )?;
+        let kernel = self.kernel(WARP_KERNEL, &[self.workgroup_size(), warp_constant(method)])?;
         self.bind(kernel, &[ndfs, views, out])
     }
 
@@ -679,7 +673,7 @@ impl Context {
             requests.push(GpuNdf::new(frame, p, q));
         }
         let kind = kind.unwrap_or(NdfKind::AshikhminShirley);
-        let kernel = self.kernel(NDF_KERNEL, &[DEFAULT_WORKGROUP_SIZE, ndf_constant(kind)])?;
+        let kernel = self.kernel(NDF_KERNEL, &[self.workgroup_size(), ndf_constant(kind)])?;
         let r = packed::<_, GpuNdf>(&requests);
         let t = self.run_elementwise::<GpuAsg>(kernel, &[&r], MAX_CHUNK_ELEMENTS)?;
         if let Some(i) = t.value.iter().position(|p| p.z_log_c[3].is_nan()) {
@@ -706,7 +700,7 @@ impl Context {
         ndfs: BufferRange,
         out: BufferRange,
     ) -> Result<Bindings<'_>> {
-        let kernel = self.kernel(NDF_KERNEL, &[DEFAULT_WORKGROUP_SIZE, ndf_constant(kind)])?;
+        let kernel = self.kernel(NDF_KERNEL, &[self.workgroup_size(), ndf_constant(kind)])?;
         self.bind(kernel, &[ndfs, out])
     }
 

@@ -5,7 +5,7 @@
 use super::buffer::Buffer;
 use super::context::Context;
 use super::eval::host_read_barrier;
-use super::kernel::{KernelSpec, DEFAULT_WORKGROUP_SIZE};
+use super::kernel::KernelSpec;
 use super::shaders;
 use crate::error::{Error, Result};
 
@@ -37,7 +37,7 @@ impl Context {
                 xs.len()
             )));
         }
-        let kernel = self.kernel(PARITY_KERNEL, &[DEFAULT_WORKGROUP_SIZE, f as u32])?;
+        let kernel = self.kernel(PARITY_KERNEL, &[self.workgroup_size(), f as u32])?;
         let mut input = Buffer::<f32>::upload(self, xs.len(), "parity.in")?;
         let output = Buffer::<f32>::readback(self, xs.len(), "parity.out")?;
         input.write(0, xs)?;
