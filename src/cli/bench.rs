@@ -997,6 +997,91 @@ fn bench_warp(h: &mut Harness, seed: u64) {
     h.gpu = ctx;
 }
 
+/// Shading (ASG-REFERENCE 6.3): the built-in three-sphere scene, small, under its sky's fitted SG
+/// light, rendered by the ASG method with the full warp and without its cross term, on the CPU
+/// (f64 twin) and the GPU, against the ground truth under the same SG light (the method's own
+/// error, apart from the light fit). One error sample per row: `median err` is the image's
+/// relative L2 error, `max err` the largest per-pixel error relative to the reference's brightest
+/// pixel. Throughput is pixels per second (host time for the CPU, device time for the GPU).
+fn bench_shading(h: &mut Harness, quick: bool) -> Result<()> {
+    use asg::render::{self, features::Features, image::Image, scene::Scene, shade::Grid};
+    h.pb.set_message("shading (fit + reference)");
+    let (w, hgt) = if quick { (72, 24) } else { (144, 48) };
+    let scene = Scene::default_scene(w, hgt);
+    let env = render::environment(&scene)?;
+    let fit = asg::render::sgfit::fit_sgs(&env, scene.sg_lobes, &Default::default())?;
+    let sgs = render::features::cull(&fit.lobes);
+    let prepared = render::prepare(&scene)?;
+    let light = render::TruthLight::of_sgs(&sgs)?;
+    let grid = Grid { panels: 12, nodes: 8 };
+    let truth = render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
+    let peak = truth.pixels.iter().flatten().fold(0.0f32, |m, &x| m.max(x)) as f64;
+    let errors = |img: &Image| -> (f64, f64) {
+        let l2 = img.rel_l2(&truth).unwrap_or(f64::NAN);
+        let worst = img
+            .pixels
+            .iter()
+            .zip(&truth.pixels)
+            .flat_map(|(a, b)| (0..3).map(move |k| (a[k] as f64 - b[k] as f64).abs()))
+            .fold(0.0, f64::max);
+        (l2, worst / peak)
+    };
+    let pixels = (w * hgt) as usize;
+    for m in WarpMethod::ALL {
+        h.pb.set_message(format!("shading {}", m.name()));
+        let img = render::render_cpu(&scene, &prepared, &sgs, m);
+        let (l2, worst) = errors(&img);
+        let times = time_runs(h.cfg.runs, || {
+            black_box(render::render_cpu(&scene, &prepared, &sgs, m));
+        });
+        let cpu = Throughput::of(pixels, &times);
+        h.rows.push(Row {
+            op: "shading",
+            method: m.name().to_string(),
+            backend: Backend::CpuF64,
+            samples: 1,
+            failed: 0,
+            median_err: l2,
+            max_err: worst,
+            batch: pixels,
+            host: cpu,
+            device: None,
+            gpu_over_cpu: None,
+        });
+        if let Some(ctx) = &h.gpu {
+            let features = Features::of_scene(&scene, &prepared, &sgs, m);
+            let first = render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
+            let mut img = Image::new(w as usize, hgt as usize);
+            for (d, p) in img.pixels.iter_mut().zip(&first.value) {
+                *d = [p[0], p[1], p[2]];
+            }
+            let (l2, worst) = errors(&img);
+            let mut device = Vec::new();
+            let host = time_runs(h.cfg.runs, || {
+                if let Ok(t) = render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features) {
+                    device.extend(t.device_time);
+                }
+            });
+            let device = Throughput::of(pixels, &device);
+            h.rows.push(Row {
+                op: "shading",
+                method: m.name().to_string(),
+                backend: Backend::Gpu,
+                samples: 1,
+                failed: 0,
+                median_err: l2,
+                max_err: worst,
+                batch: pixels,
+                host: Throughput::of(pixels, &host),
+                device,
+                // The shading twin on the CPU is f64 only: the ratio is against it.
+                gpu_over_cpu: device.zip(cpu).map(|(g, c)| g.best / c.best),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// One row of the bulk-evaluation bandwidth section: values per second (device time) of a
 /// large batch, and the bytes each value moves.
 struct BulkRow {
@@ -1256,6 +1341,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     bench_inner_sg(&mut h, seed.wrapping_add(4));
     bench_inner_asg(&mut h, seed.wrapping_add(5));
     bench_warp(&mut h, seed.wrapping_add(6));
+    bench_shading(&mut h, args.quick)?;
     h.pb.set_message("memcpy bandwidth");
     let copy_bytes = if args.quick { 64 << 20 } else { 256 << 20 };
     let copy_bps = memcpy_bandwidth(copy_bytes, h.cfg.runs);
