@@ -870,3 +870,26 @@ fn device_info(instance: &ash::Instance, pd: vk::PhysicalDevice, family: u32) ->
         memory_heaps: mem.memory_heaps_as_slice().iter().map(|h| h.size).collect(),
     }
 }
+
+/// The unit tests' device: a validated context on lavapipe (or `ASG_DEVICE`), or `None` with a
+/// SKIP line when there is none — unless `CI` is set or `ASG_REQUIRE_GPU=1`, then it panics
+/// (CI must never skip the GPU tests silently).
+#[cfg(all(test, feature = "loader"))]
+pub(crate) fn test_context(test: &str) -> Option<Context> {
+    let options = ContextOptions {
+        validation: true,
+        device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
+        ..Default::default()
+    };
+    match Context::with_options(&options) {
+        Ok(c) => Some(c),
+        Err(Error::NoDevice(why))
+            if std::env::var_os("CI").is_none()
+                && std::env::var("ASG_REQUIRE_GPU").as_deref() != Ok("1") =>
+        {
+            eprintln!("SKIP {test}: {why}");
+            None
+        }
+        Err(e) => panic!("{test}: a Vulkan device is required: {e}"),
+    }
+}

@@ -215,26 +215,13 @@ impl Context {
 #[cfg(all(test, feature = "loader"))]
 mod tests {
     use super::*;
-    use crate::gpu::ContextOptions;
     use crate::math::Frame;
 
     #[test]
     fn chunked_eval_dirs_equals_one_chunk() {
-        let options = ContextOptions {
-            validation: true,
-            device: Some("lavapipe".into()),
-            ..Default::default()
-        };
-        let ctx = match Context::with_options(&options) {
-            Ok(c) => c,
-            Err(Error::NoDevice(why))
-                if std::env::var_os("CI").is_none()
-                    && std::env::var("ASG_REQUIRE_GPU").as_deref() != Ok("1") =>
-            {
-                eprintln!("SKIP chunked_eval_dirs_equals_one_chunk: {why}");
-                return;
-            }
-            Err(e) => panic!("a Vulkan device is required: {e}"),
+        let Some(ctx) = crate::gpu::context::test_context("chunked_eval_dirs_equals_one_chunk")
+        else {
+            return;
         };
         let lobes: Vec<Asg<f32>> = (0..3)
             .map(|i| {

@@ -547,26 +547,12 @@ fn render_rows(
 #[cfg(all(test, feature = "loader"))]
 mod tests {
     use super::*;
-    use crate::gpu::ContextOptions;
     use crate::math::Vec3;
 
     #[test]
     fn row_chunks_equal_one_dispatch() {
-        let options = ContextOptions {
-            validation: true,
-            device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
-            ..Default::default()
-        };
-        let ctx = match Context::with_options(&options) {
-            Ok(c) => c,
-            Err(Error::NoDevice(why))
-                if std::env::var_os("CI").is_none()
-                    && std::env::var("ASG_REQUIRE_GPU").as_deref() != Ok("1") =>
-            {
-                eprintln!("SKIP row_chunks_equal_one_dispatch: {why}");
-                return;
-            }
-            Err(e) => panic!("a Vulkan device is required: {e}"),
+        let Some(ctx) = crate::gpu::context::test_context("row_chunks_equal_one_dispatch") else {
+            return;
         };
         let scene = Scene::default_scene(20, 13);
         let prepared = super::super::prepare(&scene).unwrap();

@@ -1122,7 +1122,7 @@ impl<'a> Lm<'a> {
 
 /// Solves `m x = b` in place for a symmetric positive definite `m` (`p × p`, row-major);
 /// false if `m` is not numerically positive definite.
-fn cholesky_solve(m: &mut [f64], b: &mut [f64], p: usize) -> bool {
+pub(crate) fn cholesky_solve(m: &mut [f64], b: &mut [f64], p: usize) -> bool {
     for j in 0..p {
         let mut s = m[j * p + j];
         for k in 0..j {

@@ -33,6 +33,7 @@
 //! 384² quadrature), against 5.02e-3 for the model's single ASG: one ASG holds the NDF about as
 //! well as 9 SGs. About 1.8 s for all eight fits on 2 cores.
 
+use super::sgfit::cholesky_solve;
 use crate::error::{Error, Result};
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
@@ -284,44 +285,6 @@ fn nnls(q: &NdfQuadrature, lobes: &mut [Lobe]) {
     for (l, ck) in lobes.iter_mut().zip(c) {
         l.c = ck.max(1e-9 * cmax);
     }
-}
-
-/// Solves `m x = b` in place for a symmetric positive definite `m` (`p × p`, row-major); false
-/// if `m` is not numerically positive definite.
-fn cholesky_solve(m: &mut [f64], b: &mut [f64], p: usize) -> bool {
-    for j in 0..p {
-        let mut s = m[j * p + j];
-        for k in 0..j {
-            s -= m[j * p + k] * m[j * p + k];
-        }
-        if s <= 0.0 || !s.is_finite() {
-            return false;
-        }
-        let d = s.sqrt();
-        m[j * p + j] = d;
-        for i in j + 1..p {
-            let mut s = m[i * p + j];
-            for k in 0..j {
-                s -= m[i * p + k] * m[j * p + k];
-            }
-            m[i * p + j] = s / d;
-        }
-    }
-    for i in 0..p {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= m[i * p + k] * b[k];
-        }
-        b[i] = s / m[i * p + i];
-    }
-    for i in (0..p).rev() {
-        let mut s = b[i];
-        for k in i + 1..p {
-            s -= m[k * p + i] * b[k];
-        }
-        b[i] = s / m[i * p + i];
-    }
-    true
 }
 
 /// Levenberg–Marquardt from `lobes` until a step lowers the objective by less than `tol`
