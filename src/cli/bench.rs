@@ -1013,7 +1013,10 @@ fn bench_shading(h: &mut Harness, quick: bool) -> Result<()> {
     let sgs = render::features::cull(&fit.lobes);
     let prepared = render::prepare(&scene)?;
     let light = render::TruthLight::of_sgs(&sgs)?;
-    let grid = Grid { panels: 12, nodes: 8 };
+    let grid = Grid {
+        panels: 12,
+        nodes: 8,
+    };
     let truth = render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
     let peak = truth.pixels.iter().flatten().fold(0.0f32, |m, &x| m.max(x)) as f64;
     let errors = |img: &Image| -> (f64, f64) {
