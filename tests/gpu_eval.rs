@@ -13,7 +13,7 @@ use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice, ScalarFn};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context};
+use common_gpu::{assert_clean, context, host_submit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -197,63 +197,19 @@ fn record_eval_into_host_command_buffer() {
     let bindings = ctx
         .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
         .unwrap();
-    let device = ctx.device();
-    // SAFETY (test as host): plain object creation / recording / submission on the context's
-    // device and queue, each object destroyed below after the fence wait.
-    unsafe {
-        let pool = device
-            .create_command_pool(
-                &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family_index()),
-                None,
-            )
-            .unwrap();
-        let cmd = device
-            .allocate_command_buffers(
-                &vk::CommandBufferAllocateInfo::default()
-                    .command_pool(pool)
-                    .level(vk::CommandBufferLevel::PRIMARY)
-                    .command_buffer_count(1),
-            )
-            .unwrap()[0];
-        device
-            .begin_command_buffer(cmd, &vk::CommandBufferBeginInfo::default())
-            .unwrap();
-        // Out of range: refused, nothing recorded.
-        assert!(matches!(
-            ctx.record_eval(cmd, &bindings, 900, 101),
-            Err(Error::Batch(_))
-        ));
-        ctx.record_eval(cmd, &bindings, 0, 333).unwrap();
-        ctx.record_eval(cmd, &bindings, 333, (n - 333) as u32)
-            .unwrap();
-        let barrier = [vk::MemoryBarrier::default()
-            .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-            .dst_access_mask(vk::AccessFlags::HOST_READ)];
-        device.cmd_pipeline_barrier(
-            cmd,
-            vk::PipelineStageFlags::COMPUTE_SHADER,
-            vk::PipelineStageFlags::HOST,
-            vk::DependencyFlags::empty(),
-            &barrier,
-            &[],
-            &[],
-        );
-        device.end_command_buffer(cmd).unwrap();
-        let fence = device
-            .create_fence(&vk::FenceCreateInfo::default(), None)
-            .unwrap();
-        let cmds = [cmd];
-        device
-            .queue_submit(
-                ctx.queue(),
-                &[vk::SubmitInfo::default().command_buffers(&cmds)],
-                fence,
-            )
-            .unwrap();
-        device.wait_for_fences(&[fence], true, u64::MAX).unwrap();
-        device.destroy_fence(fence, None);
-        device.destroy_command_pool(pool, None);
-    }
+    host_submit(&ctx, true, |cmd| {
+        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
+        unsafe {
+            // Out of range: refused, nothing recorded.
+            assert!(matches!(
+                ctx.record_eval(cmd, &bindings, 900, 101),
+                Err(Error::Batch(_))
+            ));
+            ctx.record_eval(cmd, &bindings, 0, 333).unwrap();
+            ctx.record_eval(cmd, &bindings, 333, (n - 333) as u32)
+                .unwrap();
+        }
+    });
     let recorded = out_buf.read(0, n).unwrap();
     assert_eq!(whole, recorded);
     drop(bindings);

@@ -12,8 +12,7 @@
 mod common;
 mod common_gpu;
 
-use asg::gpu::ash::vk;
-use asg::gpu::{Buffer, Context, GpuAsg, GpuSg};
+use asg::gpu::{Buffer, GpuAsg, GpuSg};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg};
 use asg::math::integral::{integral, IntegralMethod, K3};
@@ -21,7 +20,7 @@ use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec, Rotation};
-use common_gpu::{assert_clean, context};
+use common_gpu::{assert_clean, context, host_submit};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -773,61 +772,6 @@ fn inner_asg_asg_matches_f64_twin() {
     assert_clean("inner_asg_asg_matches_f64_twin", &log);
 }
 
-/// Runs `record` into a command buffer the test owns (as a host engine would), with a
-/// COMPUTE → HOST barrier after it, and waits.
-fn host_submit(ctx: &Context, record: impl FnOnce(vk::CommandBuffer)) {
-    let device = ctx.device();
-    // SAFETY (test as host): plain object creation / recording / submission on the context's
-    // device and queue, each object destroyed after the fence wait.
-    unsafe {
-        let pool = device
-            .create_command_pool(
-                &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family_index()),
-                None,
-            )
-            .unwrap();
-        let cmd = device
-            .allocate_command_buffers(
-                &vk::CommandBufferAllocateInfo::default()
-                    .command_pool(pool)
-                    .level(vk::CommandBufferLevel::PRIMARY)
-                    .command_buffer_count(1),
-            )
-            .unwrap()[0];
-        device
-            .begin_command_buffer(cmd, &vk::CommandBufferBeginInfo::default())
-            .unwrap();
-        record(cmd);
-        let barrier = [vk::MemoryBarrier::default()
-            .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-            .dst_access_mask(vk::AccessFlags::HOST_READ)];
-        device.cmd_pipeline_barrier(
-            cmd,
-            vk::PipelineStageFlags::COMPUTE_SHADER,
-            vk::PipelineStageFlags::HOST,
-            vk::DependencyFlags::empty(),
-            &barrier,
-            &[],
-            &[],
-        );
-        device.end_command_buffer(cmd).unwrap();
-        let fence = device
-            .create_fence(&vk::FenceCreateInfo::default(), None)
-            .unwrap();
-        let cmds = [cmd];
-        device
-            .queue_submit(
-                ctx.queue(),
-                &[vk::SubmitInfo::default().command_buffers(&cmds)],
-                fence,
-            )
-            .unwrap();
-        device.wait_for_fences(&[fence], true, u64::MAX).unwrap();
-        device.destroy_fence(fence, None);
-        device.destroy_command_pool(pool, None);
-    }
-}
-
 /// The `record_*` forms, into a host command buffer in two ranges (base 0 and 333), equal the
 /// blocking calls bit for bit; bindings of another kernel are refused.
 #[test]
@@ -870,7 +814,7 @@ fn record_forms_equal_blocking_calls() {
     let bia = ctx
         .inner_asg_asg_bindings(pm, im, ba.range(), bb.range(), out_iasg.range())
         .unwrap();
-    host_submit(&ctx, |cmd| unsafe {
+    host_submit(&ctx, true, |cmd| unsafe {
         // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
         assert!(matches!(
             ctx.record_product(cmd, &bi, 0, 10),
@@ -1328,7 +1272,7 @@ fn warp_and_ndf_record_forms_and_errors() {
     let bd = ctx
         .ndf_bindings(NdfKind::Beckmann, bn.range(), out_n.range())
         .unwrap();
-    host_submit(&ctx, |cmd| unsafe {
+    host_submit(&ctx, true, |cmd| unsafe {
         // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
         assert!(matches!(
             ctx.record_warp(cmd, &bd, 0, 10),

@@ -16,13 +16,12 @@
 mod common;
 mod common_gpu;
 
-use asg::gpu::ash::vk;
 use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, Staging};
 use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::{Asg, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec};
-use common_gpu::{assert_clean, context_with};
+use common_gpu::{assert_clean, context_with, host_submit};
 use rand::Rng;
 
 /// Elements of each operator's batch in the comparison.
@@ -331,44 +330,12 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
     let bindings = ctx
         .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
         .unwrap();
-    let device = ctx.device();
-    // SAFETY (test as host): plain object creation / recording / submission on the context's
-    // device and queue, each object destroyed below after the fence wait.
-    unsafe {
-        let pool = device
-            .create_command_pool(
-                &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family_index()),
-                None,
-            )
-            .unwrap();
-        let cmd = device
-            .allocate_command_buffers(
-                &vk::CommandBufferAllocateInfo::default()
-                    .command_pool(pool)
-                    .level(vk::CommandBufferLevel::PRIMARY)
-                    .command_buffer_count(1),
-            )
-            .unwrap()[0];
-        device
-            .begin_command_buffer(cmd, &vk::CommandBufferBeginInfo::default())
-            .unwrap();
-        ctx.record_eval(cmd, &bindings, 0, n as u32).unwrap();
-        device.end_command_buffer(cmd).unwrap();
-        let fence = device
-            .create_fence(&vk::FenceCreateInfo::default(), None)
-            .unwrap();
-        let cmds = [cmd];
-        device
-            .queue_submit(
-                ctx.queue(),
-                &[vk::SubmitInfo::default().command_buffers(&cmds)],
-                fence,
-            )
-            .unwrap();
-        device.wait_for_fences(&[fence], true, u64::MAX).unwrap();
-        device.destroy_fence(fence, None);
-        device.destroy_command_pool(pool, None);
-    }
+    host_submit(&ctx, false, |cmd| {
+        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
+        unsafe {
+            ctx.record_eval(cmd, &bindings, 0, n as u32).unwrap();
+        }
+    });
     let recorded = out_buf.read(0, n).unwrap();
     assert_same_values("record_eval on staged buffers", &whole, &recorded);
     drop(bindings);

@@ -2,6 +2,7 @@
 //! the skip/require rule, and the zero-validation-messages assertion (as in tests/gpu_eval.rs).
 #![allow(dead_code)]
 
+use asg::gpu::ash::vk;
 use asg::gpu::{Context, ContextOptions, ValidationLog};
 use asg::Error;
 
@@ -64,4 +65,61 @@ pub fn assert_clean(test: &str, log: &ValidationLog) {
         messages.len(),
         messages.join("\n")
     );
+}
+
+/// Runs `record` into a command buffer the test owns (as a host engine would), followed by a
+/// COMPUTE → HOST barrier when `host_barrier` is set, submits it on the context's queue and waits.
+pub fn host_submit(ctx: &Context, host_barrier: bool, record: impl FnOnce(vk::CommandBuffer)) {
+    let device = ctx.device();
+    // SAFETY (test as host): plain object creation / recording / submission on the context's
+    // device and queue, each object destroyed after the fence wait.
+    unsafe {
+        let pool = device
+            .create_command_pool(
+                &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family_index()),
+                None,
+            )
+            .unwrap();
+        let cmd = device
+            .allocate_command_buffers(
+                &vk::CommandBufferAllocateInfo::default()
+                    .command_pool(pool)
+                    .level(vk::CommandBufferLevel::PRIMARY)
+                    .command_buffer_count(1),
+            )
+            .unwrap()[0];
+        device
+            .begin_command_buffer(cmd, &vk::CommandBufferBeginInfo::default())
+            .unwrap();
+        record(cmd);
+        if host_barrier {
+            let barrier = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                .dst_access_mask(vk::AccessFlags::HOST_READ)];
+            device.cmd_pipeline_barrier(
+                cmd,
+                vk::PipelineStageFlags::COMPUTE_SHADER,
+                vk::PipelineStageFlags::HOST,
+                vk::DependencyFlags::empty(),
+                &barrier,
+                &[],
+                &[],
+            );
+        }
+        device.end_command_buffer(cmd).unwrap();
+        let fence = device
+            .create_fence(&vk::FenceCreateInfo::default(), None)
+            .unwrap();
+        let cmds = [cmd];
+        device
+            .queue_submit(
+                ctx.queue(),
+                &[vk::SubmitInfo::default().command_buffers(&cmds)],
+                fence,
+            )
+            .unwrap();
+        device.wait_for_fences(&[fence], true, u64::MAX).unwrap();
+        device.destroy_fence(fence, None);
+        device.destroy_command_pool(pool, None);
+    }
 }
