@@ -2,7 +2,8 @@
 //   src/math/warp.rs    warp, warp_jacobian (+ warp_isotropic): in warp.glsl, included here
 //   src/math/brdf.rs    fresnel_schlick, smith_g1, specular_brdf
 //   src/math/ndf.rs     ashikhmin_shirley_ndf, beckmann_ndf, ggx_ndf (the true D, for lights)
-//   src/math/inner.rs   inner_sg_sg (+ inner_asg_rgb_sg / inner_sg_rgb_sg: three channels at once)
+//   src/math/inner.rs   inner_sg_sg, inner_sg_sg_terms (+ inner_asg_rgb_sg / inner_sg_rgb_sg:
+//                       three channels at once)
 //   src/render/trace.rs camera_ray, intersect, tangent_frame
 //   src/render/shade.rs shade_asg; src/render/mod.rs background
 // f32 numerics follow ASG-REFERENCE section 8. Included by shade.comp.
@@ -180,33 +181,33 @@ vec3 inner_asg_rgb_sg(Asg g, RgbSg h) {
     return mix(v, vec3(0.0), greaterThan(v, vec3(3.4e38)));
 }
 
-// The exact SG inner product 2 pi c1 c2 e^(r - s1 - s2) (1 - e^(-2r))/r, s_k = 2 nu_k,
-// r = |s1 p1 + s2 p2|, in the stable form r - s1 - s2 = -2 s1 s2 (1 - p1.p2)/(r + s1 + s2),
-// 1 - p1.p2 = |p1 - p2|^2/2 (ASG-REFERENCE 5, 8.9). Rust twin: math::inner::inner_sg_sg.
-float inner_sg_sg(Sg a, Sg b) {
-    float s1 = 2.0 * a.nu;
-    float s2 = 2.0 * b.nu;
-    vec3 dp = a.p - b.p;
+// The amplitude-independent part of the exact SG inner product (ASG-REFERENCE 5, 8.9): with
+// s_k = 2 nu_k and r = |s1 p1 + s2 p2|, returns (4 pi (1 - e^(-2r))/(2r), r - s1 - s2), the
+// exponent in the stable form -2 s1 s2 (1 - p1.p2)/(r + s1 + s2), 1 - p1.p2 = |p1 - p2|^2/2.
+// Rust twin: math::inner::inner_sg_sg_terms.
+vec2 inner_sg_sg_terms(vec3 pa, float nua, vec3 pb, float nub) {
+    float s1 = 2.0 * nua;
+    float s2 = 2.0 * nub;
+    vec3 dp = pa - pb;
     float one_minus_dot = 0.5 * dot(dp, dp);
-    float r = length(a.p * s1 + b.p * s2);
+    float r = length(pa * s1 + pb * s2);
     float den = r + s1 + s2;
     float exponent = den > 0.0 ? -2.0 * s1 * s2 * one_minus_dot / den : 0.0;
-    float lg = a.log_c + b.log_c + exponent;
-    return 4.0 * SHADE_PI * one_minus_exp_over(2.0 * r) * exp(max(lg, ASG_EXP_FLOOR));
+    return vec2(4.0 * SHADE_PI * one_minus_exp_over(2.0 * r), exponent);
 }
 
-// inner_sg_sg of the three channels of an RGB SG with one SG b. Rust twin: inner_sg_sg per
-// channel.
+// The exact SG inner product 2 pi c1 c2 e^(r - s1 - s2) (1 - e^(-2r))/r.
+// Rust twin: math::inner::inner_sg_sg.
+float inner_sg_sg(Sg a, Sg b) {
+    vec2 t = inner_sg_sg_terms(a.p, a.nu, b.p, b.nu);
+    return t.x * exp(max(a.log_c + b.log_c + t.y, ASG_EXP_FLOOR));
+}
+
+// inner_sg_sg of the three channels of an RGB SG with one SG b (the terms computed once).
+// Rust twin: inner_sg_sg per channel.
 vec3 inner_sg_rgb_sg(RgbSg a, Sg b) {
-    float s1 = 2.0 * a.nu;
-    float s2 = 2.0 * b.nu;
-    vec3 dp = a.p - b.p;
-    float one_minus_dot = 0.5 * dot(dp, dp);
-    float r = length(a.p * s1 + b.p * s2);
-    float den = r + s1 + s2;
-    float exponent = den > 0.0 ? -2.0 * s1 * s2 * one_minus_dot / den : 0.0;
-    vec3 lg = (a.log_c + b.log_c) + exponent;
-    return 4.0 * SHADE_PI * one_minus_exp_over(2.0 * r) * exp(max(lg, vec3(ASG_EXP_FLOOR)));
+    vec2 t = inner_sg_sg_terms(a.p, a.nu, b.p, b.nu);
+    return t.x * exp(max((a.log_c + b.log_c) + t.y, vec3(ASG_EXP_FLOOR)));
 }
 
 // The clamped cosine as an SG (nu, c) = (1.0665, 1.17). Rust twin: math::brdf::COSINE_SG.

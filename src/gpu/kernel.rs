@@ -317,6 +317,43 @@ impl Bindings<'_> {
     pub fn kernel(&self) -> &Kernel {
         &self.kernel
     }
+    /// Binds the kernel's pipeline and this descriptor set on `cmd`.
+    ///
+    /// # Safety
+    /// `cmd` is recording on this context's device (as for [`Bindings::record`]).
+    unsafe fn bind_pipeline_and_set(&self, cmd: vk::CommandBuffer) {
+        let device = self.ctx.device();
+        // SAFETY: per the caller contract; pipeline, layout and set are alive.
+        unsafe {
+            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.kernel.pipeline);
+            device.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                self.kernel.pipeline_layout,
+                0,
+                &[self.set],
+                &[],
+            );
+        }
+    }
+
+    /// Pushes `range` as the kernel's push constants (the layout's only push range).
+    ///
+    /// # Safety
+    /// As for [`Bindings::bind_pipeline_and_set`].
+    unsafe fn push_range(&self, cmd: vk::CommandBuffer, range: Range) {
+        // SAFETY: per the caller contract; the push range matches the layout's.
+        unsafe {
+            self.ctx.device().cmd_push_constants(
+                cmd,
+                self.kernel.pipeline_layout,
+                vk::ShaderStageFlags::COMPUTE,
+                0,
+                bytemuck::bytes_of(&range),
+            );
+        }
+    }
+
     /// How many elements every bound range holds (the smallest over the bindings).
     pub fn capacity(&self) -> u64 {
         self.capacity
@@ -343,18 +380,8 @@ impl Bindings<'_> {
         let wg = u64::from(self.kernel.workgroup_size());
         let max_groups = u64::from(self.ctx.info().max_compute_work_group_count[0]);
         let per_dispatch = (max_groups * wg).min(u64::from(u32::MAX)) as u32;
-        // SAFETY: per the caller contract; pipeline, layout and set are alive.
-        unsafe {
-            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.kernel.pipeline);
-            device.cmd_bind_descriptor_sets(
-                cmd,
-                vk::PipelineBindPoint::COMPUTE,
-                self.kernel.pipeline_layout,
-                0,
-                &[self.set],
-                &[],
-            );
-        }
+        // SAFETY: per the caller contract.
+        unsafe { self.bind_pipeline_and_set(cmd) };
         let mut done = 0u32;
         while done < count {
             let n = (count - done).min(per_dispatch);
@@ -363,15 +390,9 @@ impl Bindings<'_> {
                 base: base + done,
             };
             let groups = u64::from(n).div_ceil(wg) as u32;
-            // SAFETY: as above; the push range matches the layout's.
+            // SAFETY: as above.
             unsafe {
-                device.cmd_push_constants(
-                    cmd,
-                    self.kernel.pipeline_layout,
-                    vk::ShaderStageFlags::COMPUTE,
-                    0,
-                    bytemuck::bytes_of(&range),
-                );
+                self.push_range(cmd, range);
                 device.cmd_dispatch(cmd, groups, 1, 1);
             }
             done += n;
@@ -404,25 +425,10 @@ impl Bindings<'_> {
             )));
         }
         let device = self.ctx.device();
-        // SAFETY: per the caller contract; pipeline, layout and set are alive; the push range
-        // matches the layout's.
+        // SAFETY: per the caller contract.
         unsafe {
-            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.kernel.pipeline);
-            device.cmd_bind_descriptor_sets(
-                cmd,
-                vk::PipelineBindPoint::COMPUTE,
-                self.kernel.pipeline_layout,
-                0,
-                &[self.set],
-                &[],
-            );
-            device.cmd_push_constants(
-                cmd,
-                self.kernel.pipeline_layout,
-                vk::ShaderStageFlags::COMPUTE,
-                0,
-                bytemuck::bytes_of(&range),
-            );
+            self.bind_pipeline_and_set(cmd);
+            self.push_range(cmd, range);
             device.cmd_dispatch(cmd, groups[0], groups[1], groups[2]);
         }
         Ok(())

@@ -4,7 +4,7 @@ use super::convolve::convolve;
 use super::integral::{integral, IntegralMethod};
 use super::lobe::{Asg, Sg};
 use super::product::{product, ProductMethod};
-use super::real::Real;
+use super::real::{Real, Vec3};
 use crate::error::{Error, Result};
 
 /// `⟨G, H⟩ ≈ (G ⋆ H)(p)`: the convolution of ASG-REFERENCE 4 evaluated at the SG's axis
@@ -44,17 +44,28 @@ pub fn inner_asg_asg<T: Real>(
 /// `(1 − e^{−2r})/r = 2·one_minus_exp_over(2r)` (never `sinh(r)` or `e^{s}`).
 /// Errors only when the value overflows the precision. GLSL twin: `sg_inner_sg`.
 pub fn inner_sg_sg<T: Real>(a: &Sg<T>, b: &Sg<T>) -> Result<T> {
+    let (scale, exponent) = inner_sg_sg_terms(a.axis(), a.nu(), b.axis(), b.nu());
+    finite(
+        "inner/sg-sg",
+        scale * (a.log_c() + b.log_c() + exponent).exp(),
+    )
+}
+
+/// The amplitude-independent part of [`inner_sg_sg`] (ASG-REFERENCE 5, 8.9): with `s_k = 2ν_k`
+/// and `r = |s1 p1 + s2 p2|`, returns `(4π (1 − e^{−2r})/(2r), r − s1 − s2)`, the exponent in the
+/// stable form `−2 s1 s2 (1 − p1·p2)/(r + s1 + s2)`, `1 − p1·p2 = ½|p1 − p2|²`. The shading kernel
+/// computes it once for the three channels of an RGB light lobe. GLSL twin: `inner_sg_sg_terms`.
+pub fn inner_sg_sg_terms<T: Real>(pa: Vec3<T>, nua: T, pb: Vec3<T>, nub: T) -> (T, T) {
     let two = T::of(2.0);
-    let (s1, s2) = (two * a.nu(), two * b.nu());
-    let one_minus_dot = T::of(0.5) * (a.axis() - b.axis()).length_squared();
-    let r = (a.axis() * s1 + b.axis() * s2).length();
+    let (s1, s2) = (two * nua, two * nub);
+    let one_minus_dot = T::of(0.5) * (pa - pb).length_squared();
+    let r = (pa * s1 + pb * s2).length();
     let den = r + s1 + s2;
     let exponent = if den > T::zero() {
         -two * s1 * s2 * one_minus_dot / den
     } else {
         T::zero()
     };
-    let log = a.log_c() + b.log_c() + exponent;
-    let value = two * T::PI() * two * super::special::one_minus_exp_over(two * r) * log.exp();
-    finite("inner/sg-sg", value)
+    let scale = T::of(4.0) * T::PI() * super::special::one_minus_exp_over(two * r);
+    (scale, exponent)
 }
