@@ -189,7 +189,7 @@ float product_laplace_phi(Asg a, Asg b, vec3 v) {
 //                     + ln1p((2 z.d + d.d) / zz)
 // (every term proportional to d, with relative accuracy). laplace = false: Q, the paper polish
 // (v^T M v); true: Phi, PHI_OUTSIDE when c leaves either hemisphere.
-// Rust twin: the `decrease` closures of product_paper / product_laplace.
+// Rust twin: math::product::product_decrease (private; parity through the products).
 float product_decrease(Asg a, Asg b, bool laplace, vec3 z, vec3 d) {
     float zz = dot(z, z);
     float zd2 = 2.0 * dot(z, d) + dot(d, d);

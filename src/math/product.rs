@@ -170,27 +170,37 @@ fn tangent_eigen<T: Real>(z: Vec3<T>, form: impl Fn(Vec3<T>, Vec3<T>) -> T) -> T
 /// Halvings of a step before [`descend`] gives up (the minimum is reached to rounding).
 const LINE_SEARCH_HALVINGS: usize = 12;
 
-/// The change `Q(z + d) − Q(z)` of `Q(v) = vᵀMv / |v|²` (equal to `vᵀMv` on the sphere, and
-/// degree-0 homogeneous, so `|z + d| ≠ 1` and the rounding of `normalize` do not count) for a step
-/// `d` from `z`, as a difference, not as two values subtracted: with `zz = z·z`,
-/// `e = 2 z·d + d·d`, it is `[(2 dᵀMz + dᵀMd) zz − zᵀMz e] / ((zz + e) zz)`, every term
-/// proportional to `d`. In f32, `vᵀMv` itself carries a rounding of `ε Σ|terms|` (≈1e-4 at
-/// `vᵀMv` ≈ 1e2 with 5e5 bandwidths), far above the decrease of the last Newton steps, so comparing
-/// two values stops the descent early at random. Returns `(Q(z + d) − Q(z), e / zz)`.
-/// GLSL twin: part of `product_decrease`.
-fn form_decrease<T: Real>(a: &Asg<T>, b: &Asg<T>, z: Vec3<T>, d: Vec3<T>) -> (T, T) {
+/// The change of the descent's objective for a step `d` from `z`, as a difference, not as two
+/// values subtracted. The objective is `Q(v) = vᵀMv / |v|²` (equal to `vᵀMv` on the sphere, and
+/// degree-0 homogeneous, so `|z + d| ≠ 1` and the rounding of `normalize` do not count) for the
+/// paper's axis polish, and for `laplace` its extension `Φ(v) = Q(v) − ln(v·z_a) − ln(v·z_b) +
+/// ln|v|²` (= Φ of ASG-REFERENCE 3.2 on the sphere; `+∞` outside either hemisphere). With
+/// `zz = z·z`, `e = 2 z·d + d·d`: `ΔQ = [(2 dᵀMz + dᵀMd) zz − zᵀMz e] / ((zz + e) zz)` and
+/// `ΔΦ = ΔQ − ln1p(d·z_a / z·z_a) − ln1p(d·z_b / z·z_b) + ln1p(e / zz)`, every term proportional
+/// to `d`. In f32, `vᵀMv` itself carries a rounding of `ε Σ|terms|` (≈1e-4 at `vᵀMv` ≈ 1e2 with
+/// 5e5 bandwidths), far above the decrease of the last Newton steps, so comparing two values
+/// stops the descent early at random. GLSL twin: `product_decrease`.
+fn product_decrease<T: Real>(a: &Asg<T>, b: &Asg<T>, laplace: bool, z: Vec3<T>, d: Vec3<T>) -> T {
     let two = T::of(2.0);
     let zz = z.dot(z);
     let e = two * z.dot(d) + d.dot(d);
     let num = (two * product_form(a, b, d, z) + product_form(a, b, d, d)) * zz
         - product_form(a, b, z, z) * e;
-    (num / ((zz + e) * zz), e / zz)
+    let dq = num / ((zz + e) * zz);
+    if !laplace {
+        return dq;
+    }
+    let (za, zb, c) = (a.frame().z(), b.frame().z(), z + d);
+    if !(c.dot(za) > T::zero() && c.dot(zb) > T::zero()) {
+        return T::infinity();
+    }
+    dq - (d.dot(za) / z.dot(za)).ln_1p() - (d.dot(zb) / z.dot(zb)).ln_1p() + (e / zz).ln_1p()
 }
 
 /// One safeguarded Newton step of a minimisation on the sphere from `z`: Newton along the
 /// eigen-directions of the tangent Hessian `h` with positive curvature, a downhill step of 0.25
 /// along any other, the whole clamped to length 0.5, then halved until the objective decreases:
-/// `decrease(z, d)` is `φ(z + d) − φ(z)` computed as a difference ([`form_decrease`]), `+∞`
+/// `decrease(z, d)` is `φ(z + d) − φ(z)` computed as a difference ([`product_decrease`]), `+∞`
 /// outside the domain. `None` when converged (the predicted decrease ½ gᵀH⁻¹g is below 16ε²)
 /// or when no decrease is found: `z` is the minimum to rounding.
 /// GLSL twin: `descend`.
@@ -272,7 +282,7 @@ pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
             z,
             &h,
             |u| two * form(u, z),
-            |z, d| form_decrease(a, b, z, d).0,
+            |z, d| product_decrease(a, b, false, z, d),
         ) {
             Some(next) => z = next,
             None => break,
@@ -339,16 +349,7 @@ pub fn product_laplace<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
                 + two * u.dot(w)
         })
     };
-    // Φ(z + d) − Φ(z) of the homogeneous extension Φ(v) = Q(v) − ln(v·z_a) − ln(v·z_b) + ln|v|²
-    // (= Φ on the sphere), as a difference (see form_decrease); +∞ outside either hemisphere.
-    let decrease = |z: Vec3<T>, d: Vec3<T>| {
-        let c = z + d;
-        if !(c.dot(za) > T::zero() && c.dot(zb) > T::zero()) {
-            return T::infinity();
-        }
-        let (dq, e) = form_decrease(a, b, z, d);
-        dq - (d.dot(za) / z.dot(za)).ln_1p() - (d.dot(zb) / z.dot(zb)).ln_1p() + e.ln_1p()
-    };
+    let decrease = |z: Vec3<T>, d: Vec3<T>| product_decrease(a, b, true, z, d);
     let mut z = best.1;
     for _ in 0..LAPLACE_ITERATIONS {
         let (sa, sb) = (z.dot(za).max(floor), z.dot(zb).max(floor));
