@@ -1,5 +1,5 @@
 // Device twins of the Rust math (src/math/*), function by function, same names.
-// f32 numerics follow ASG-REFERENCE section 8; every function names the equation it implements.
+// f32 numerics follow docs/math.md section 8; every function names the equation it implements.
 #ifndef ASG_GLSL
 #define ASG_GLSL
 
@@ -26,7 +26,7 @@ struct Sg {
 // unspecified, the clamp gives the same 0 the Rust twin gets.
 const float ASG_EXP_FLOOR = -128.0;
 
-// G(v) of an ASG: paper Eq. 1 / ASG-REFERENCE 1.1, in the stable form of ASG-REFERENCE 8.4-8.5:
+// G(v) of an ASG: paper Eq. 1 / docs/math.md §1.1, in the stable form of docs/math.md §8.4-8.5:
 // one exp of log c - lambda (v.x)^2 - mu (v.y)^2 (underflows safely to 0 for huge bandwidths), times
 // the smooth term max(v.z, 0); never sin^2 = 1 - (v.z)^2. Rust twin: math::lobe::asg_eval.
 float asg_eval(Asg g, vec3 v) {
@@ -41,7 +41,7 @@ float asg_eval(Asg g, vec3 v) {
 }
 
 // c * exp(2 nu (v.p - 1)) of an SG (supplemental section 1) in the stable form
-// exp(log c - nu |v - p|^2) (ASG-REFERENCE 8.5: 2 (1 - v.p) = |v - p|^2, exact to f32 rounding even
+// exp(log c - nu |v - p|^2) (docs/math.md §8.5: 2 (1 - v.p) = |v - p|^2, exact to f32 rounding even
 // at nu = 1e6). Rust twin: math::lobe::sg_eval.
 float sg_eval(Sg g, vec3 v) {
     vec3 d = v - g.p;
@@ -49,7 +49,7 @@ float sg_eval(Sg g, vec3 v) {
     return exp(max(e, ASG_EXP_FLOOR));
 }
 
-// (1 - e^-k) / k for k >= 0, with the limit 1 at k = 0 (ASG-REFERENCE 8.1: the naive form is
+// (1 - e^-k) / k for k >= 0, with the limit 1 at k = 0 (docs/math.md §8.1: the naive form is
 // 4.6 % off in f32 at k = 1e-6). GLSL has no expm1, so below k = 0.5 the Taylor series
 // sum_n (-k)^n / (n+1)! to n = 8 (truncation < 5e-10), above it the direct form, whose
 // cancellation costs at most ~1.5 eps there. Rust twin: math::special::one_minus_exp_over (which
@@ -69,7 +69,7 @@ float one_minus_exp_over(float k) {
 }
 
 // Exponentially scaled modified Bessel function i0e(x) = e^-x I0(x), by the Abramowitz-Stegun
-// 9.8.1 / 9.8.2 polynomials (max. relative error 4.7e-7, ASG-REFERENCE 2.3).
+// 9.8.1 / 9.8.2 polynomials (max. relative error 4.7e-7, docs/math.md §2.3).
 // Rust twin: math::special::bessel_i0e.
 float bessel_i0e(float x) {
     x = abs(x);

@@ -1,10 +1,10 @@
-// Device twins of src/math/convolve.rs and src/math/inner.rs (ASG-REFERENCE 4, 5). Included by
+// Device twins of src/math/convolve.rs and src/math/inner.rs (docs/math.md §4, 5). Included by
 // asg.glsl after integral.glsl and product.glsl.
 #ifndef ASG_INNER_GLSL
 #define ASG_INNER_GLSL
 
 // (G * H)(v) ~= c c_H pi/sqrt((l+nu)(m+nu)) G(v; [x,y,z], [l nu/(l+nu), m nu/(m+nu)], 1)
-// (ASG-REFERENCE 4, the tangent-plane Gaussian convolution; the SG's axis is ignored). The scale is
+// (docs/math.md §4, the tangent-plane Gaussian convolution; the SG's axis is ignored). The scale is
 // kept in log c: log pi - (ln(l+nu) + ln(m+nu))/2. Where the Rust twin returns Error::OutOfDomain
 // ((l+nu)(m+nu) = 0: no finite scale) the result's log c is NaN, which the host turns into that
 // error. Rust twin: convolve.
@@ -20,7 +20,7 @@ Asg convolve(Asg g, Sg h) {
     return asg_from_parts(g.x, g.y, g.z, lh, mh, g.log_c + h.log_c + log_scale);
 }
 
-// <G, H> ~= (G * H)(p), the convolution evaluated at the SG's axis (ASG-REFERENCE 5). NaN where the
+// <G, H> ~= (G * H)(p), the convolution evaluated at the SG's axis (docs/math.md §5). NaN where the
 // Rust twin errs (no finite scale, or a value beyond f32). Rust twin: inner_asg_sg.
 float inner_asg_sg(Asg g, Sg h) {
     Asg c = convolve(g, h);
@@ -32,7 +32,7 @@ float inner_asg_sg(Asg g, Sg h) {
     return v <= 3.4e38 ? v : asg_nan();
 }
 
-// <G1, G2> ~= integral of the product lobe (ASG-REFERENCE 5). NaN where the Rust twin errs.
+// <G1, G2> ~= integral of the product lobe (docs/math.md §5). NaN where the Rust twin errs.
 // Rust twin: inner_asg_asg.
 float inner_asg_asg(Asg a, Asg b, uint product_method, uint integral_method) {
     return integral(product(a, b, product_method), integral_method);

@@ -1,5 +1,5 @@
-// Device twins of src/math/integral.rs: the integral of an ASG over the sphere (ASG-REFERENCE 2;
-// paper Eq. 5, 8, 9; supplemental sections 2-4), in the f32-stable forms of ASG-REFERENCE 8.2-8.3.
+// Device twins of src/math/integral.rs: the integral of an ASG over the sphere (docs/math.md §2;
+// paper Eq. 5, 8, 9; supplemental sections 2-4), in the f32-stable forms of docs/math.md §8.2-8.3.
 // Included by asg.glsl.
 #ifndef ASG_INTEGRAL_GLSL
 #define ASG_INTEGRAL_GLSL
@@ -18,13 +18,13 @@ const uint F_EXACT = 0u;
 const uint F_PAPER = 1u;
 const uint F_REFIT = 2u;
 
-// F(a) = 2 pi i0e(a/2) (supplemental section 4; ASG-REFERENCE 2.2). Rust twin: f_exact.
+// F(a) = 2 pi i0e(a/2) (supplemental section 4; docs/math.md §2.2). Rust twin: f_exact.
 float f_exact(float a) {
     return 2.0 * 3.14159265358979 * bessel_i0e(a * 0.5);
 }
 
 // The rational form of supplemental Eq. 8 in t = 1/a for a >= 1, so a^4 never overflows
-// (ASG-REFERENCE 8.3). c = (p1..p4, q1..q4). Rust twin: f_rational.
+// (docs/math.md §8.3). c = (p1..p4, q1..q4). Rust twin: f_rational.
 float f_rational(float a, float c[8]) {
     if (a < 1.0) {
         float num = ((c[0] * a + c[1]) * a + c[2]) * a + c[3];
@@ -43,7 +43,7 @@ float f_paper(float a) {
     return f_rational(a, c);
 }
 
-// The refitted constants (ASG-REFERENCE 2.3; Rust: F_REFIT). Rust twin: f_refit.
+// The refitted constants (docs/math.md §2.3; Rust: F_REFIT). Rust twin: f_refit.
 float f_refit(float a) {
     float c[8] = float[8](12.566, 32.571, 107.86, 529.53, 2.0344, 9.039, 16.059, 13.415);
     return f_rational(a, c);
@@ -59,12 +59,12 @@ float integral_f(uint which, float a) {
     return f_exact(a);
 }
 
-// pi / sqrt(lambda mu), the large-bandwidth limit (ASG-REFERENCE 2.4). Rust twin: integral_simple.
+// pi / sqrt(lambda mu), the large-bandwidth limit (docs/math.md §2.4). Rust twin: integral_simple.
 float integral_simple(float lambda, float mu) {
     return 3.14159265358979 / sqrt(lambda * mu);
 }
 
-// Paper Eq. 9 (ASG-REFERENCE 2.2), unit amplitude, bandwidths sorted so lambda >= mu:
+// Paper Eq. 9 (docs/math.md §2.2), unit amplitude, bandwidths sorted so lambda >= mu:
 // pi/sqrt(lm) - e^-m/(2l) [F(l-m) + ((l-m)/m) F(l-m+k3)], k3 = (l-m)/m (printed) or l/m
 // (curvature). Invalid for mu << 1 (2.5). Rust twin: integral_closed (f chosen by `which`).
 float integral_closed(float lambda, float mu, bool curvature, uint which) {
@@ -105,7 +105,7 @@ float integral_quadrature_piece(float m, float beta, float t0, float t1) {
     return integral_quadrature_gauss(m, beta, s0, sm) + integral_quadrature_gauss(m, beta, sm, s1);
 }
 
-// The fallback quadrature of ASG-REFERENCE 2.5: I = pi int_0^1 e^{-mu t} i0e(beta t) dt,
+// The fallback quadrature of docs/math.md §2.5: I = pi int_0^1 e^{-mu t} i0e(beta t) dt,
 // beta = (l - m)/2, split at t1 = min(1, 16/beta), t = s^2, 2 x 2 x 8-point Gauss-Legendre (32 nodes).
 // Rust twin: integral_quadrature.
 float integral_quadrature(float lambda, float mu) {
@@ -120,7 +120,7 @@ float integral_quadrature(float lambda, float mu) {
     return 3.14159265358979 * total;
 }
 
-// The hybrid of ASG-REFERENCE 2.5: quadrature for min(l, m) < HYBRID_MU = 8, else the closed form
+// The hybrid of docs/math.md §2.5: quadrature for min(l, m) < HYBRID_MU = 8, else the closed form
 // with exact F and k3 = l/m. Rust twin: integral_exact.
 float integral_exact(float lambda, float mu) {
     if (min(lambda, mu) < 8.0) {

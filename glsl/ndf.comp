@@ -1,7 +1,7 @@
 #version 450
 // Bulk NDF lobes, element-wise: out[i] = the one ASG of model MODEL around the tangent frame
 // [t, b, n] of ndf[i] with parameters (p, q) (Rust twins math::ndf::ashikhmin_shirley,
-// math::ndf::beckmann; ASG-REFERENCE 6.1). Host side: src/gpu/ops.rs (which validates the
+// math::ndf::beckmann; docs/math.md §6.1). Host side: src/gpu/ops.rs (which validates the
 // frames and parameters first). A NaN log c marks a lobe whose bandwidth is not finite in f32.
 //
 // Bindings (set 0, std430): 0: NdfPacked ndf[] (48 B)   1: AsgPacked out[]

@@ -1,5 +1,5 @@
 // Device twins of src/math/product.rs: the product of two ASGs approximated by one ASG
-// (ASG-REFERENCE 3, 8.8, 8.9). Included by asg.glsl.
+// (docs/math.md §3, 8.8, 8.9). Included by asg.glsl.
 #ifndef ASG_PRODUCT_GLSL
 #define ASG_PRODUCT_GLSL
 
@@ -7,7 +7,7 @@
 const uint PRODUCT_PAPER = 0u;
 const uint PRODUCT_LAPLACE = 1u;
 
-// v^T (M_a + M_b) w from the lobes, not from a rounded matrix (ASG-REFERENCE 8.8).
+// v^T (M_a + M_b) w from the lobes, not from a rounded matrix (docs/math.md §8.8).
 // Rust twin: product_form.
 float product_form(Asg a, Asg b, vec3 v, vec3 w) {
     float fa = a.lambda * dot(v, a.x) * dot(w, a.x) + a.mu * dot(v, a.y) * dot(w, a.y);
@@ -15,7 +15,7 @@ float product_form(Asg a, Asg b, vec3 v, vec3 w) {
     return fa + fb;
 }
 
-// Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations (ASG-REFERENCE 8.8),
+// Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations (docs/math.md §8.8),
 // at most 12 sweeps: eigenvalues descending in `values`, unit eigenvectors in `vectors`.
 // m[i][j] = row i, column j (symmetric). Rust twin: sym3_eigen.
 void sym3_eigen(float m[3][3], out vec3 values, out vec3 vectors[3]) {
@@ -80,7 +80,7 @@ void sym3_eigen(float m[3][3], out vec3 values, out vec3 vectors[3]) {
     }
 }
 
-// The symmetric 2x2 [[p, q], [q, r]] in the cancellation-free form (ASG-REFERENCE 6.2/8.8):
+// The symmetric 2x2 [[p, q], [q, r]] in the cancellation-free form (docs/math.md §6.2/8.8):
 // d = |p - r|/2, rho = hypot(d, q), eigenvalues max(p, r) + q^2/(rho + d) and
 // min(p, r) - q^2/(rho + d); the larger one's eigenvector at angle psi = atan2(2q, p - r)/2.
 // Returns (larger, smaller, cos psi, sin psi). Rust twin: sym2_eigen, which returns psi itself.
@@ -144,7 +144,7 @@ float tangent_form(Asg a, Asg b, TangentForm f, vec3 u, vec3 w) {
 
 // Two-pass eigen-decomposition of the tangent form at the unit axis z: the first pass finds the
 // eigen-directions, the second re-evaluates the form in that rotated basis, where it is diagonal
-// up to rounding (ASG-REFERENCE 8.8). Rust twin: tangent_eigen (private; parity through the
+// up to rounding (docs/math.md §8.8). Rust twin: tangent_eigen (private; parity through the
 // products).
 TangentEigen tangent_eigen(Asg a, Asg b, TangentForm f, vec3 z) {
     mat3 t = frame_from_unit_axis(z);
@@ -161,7 +161,7 @@ TangentEigen tangent_eigen(Asg a, Asg b, TangentForm f, vec3 z) {
 }
 
 // Phi(v) = v^T M v - ln(v.za) - ln(v.zb), the negative log of the unit-amplitude product
-// (ASG-REFERENCE 3.2); outside both hemispheres PHI_OUTSIDE, where Rust has +inf (a finite
+// (docs/math.md §3.2); outside both hemispheres PHI_OUTSIDE, where Rust has +inf (a finite
 // stand-in, so that no compiler assumption about infinities can change a comparison; real values
 // are capped at 1e38 below it). Part of product_laplace (a closure in Rust); picks the start.
 const float PHI_OUTSIDE = 3.0e38;
@@ -239,7 +239,7 @@ bool descend(Asg a, Asg b, bool laplace, inout vec3 z, TangentEigen h, float g1,
     return false;
 }
 
-// The paper's product (ASG-REFERENCE 3.1-3.2): axis = eigenvector of the smallest eigenvalue of
+// The paper's product (docs/math.md §3.1-3.2): axis = eigenvector of the smallest eigenvalue of
 // M = M_a + M_b by Jacobi (sign: the larger S(z'; za) S(z'; zb)), polished by at most
 // PAPER_REFINEMENT = 3 safeguarded Newton steps (descend) on the lobe-evaluated form; bandwidths = tangent form at z minus e3; log c' =
 // log c_a + log c_b - e3 + ln S(z'; za) + ln S(z'; zb). Disjoint/antipodal/zero lobes give the zero
@@ -291,7 +291,7 @@ TangentEigen product_laplace_hessian(Asg a, Asg b, vec3 z) {
     return tangent_eigen(a, b, TangentForm(2.0, 2.0 * zmz, true, sa, sb), z);
 }
 
-// The Laplace product (ASG-REFERENCE 3.2): at most LAPLACE_ITERATIONS = 64 safeguarded Newton
+// The Laplace product (docs/math.md §3.2): at most LAPLACE_ITERATIONS = 64 safeguarded Newton
 // steps (descend) on Phi from the
 // least-Phi start among the paper's axis, za, zb and their bisector; (lambda', mu') =
 // (eig(H) - 1)/2 of the tangent Hessian at the peak, log c' = log c_a c_b - Phi(z).

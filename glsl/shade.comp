@@ -1,7 +1,7 @@
 #version 450
 // The shading application on the device: one invocation per pixel on a 2-D grid, a camera ray
 // against the scene's spheres and planes (intersect), shading by the ASG method (shade_asg,
-// ASG-REFERENCE 6.3), RGBA32F out (alpha 1 = hit; a miss gets the SG mixture's radiance and
+// docs/math.md §6.3), RGBA32F out (alpha 1 = hit; a miss gets the SG mixture's radiance and
 // alpha 0). Host side and the #[repr(C)] twins of the buffers: src/render/gpu.rs.
 //
 // Bindings (set 0, std430 storage buffers):

@@ -6,7 +6,7 @@
 //                       three channels at once)
 //   src/render/trace.rs camera_ray, intersect, tangent_frame
 //   src/render/shade.rs shade_asg; src/render/mod.rs background
-// f32 numerics follow ASG-REFERENCE section 8. Included by shade.comp.
+// f32 numerics follow docs/math.md section 8. Included by shade.comp.
 //
 // background, intersect and shade_asg read the kernel's buffers and specialization constants, which the
 // including kernel declares before the include (see shade.comp): the constants ANISOTROPIC,
@@ -76,7 +76,7 @@ vec3 local_upper(vec3 h, mat3 frame) {
     return l * inversesqrt(len2);
 }
 
-// The true Ashikhmin-Shirley NDF (ASG-REFERENCE 6.1):
+// The true Ashikhmin-Shirley NDF (docs/math.md §6.1):
 // sqrt((nu+1)(nv+1))/(2 pi) (h.n)^((nu (h.t)^2 + nv (h.b)^2)/(1 - (h.n)^2)), in the stable form
 // exp(log c + k ln z), k = (nu x^2 + nv y^2)/s, s = x^2 + y^2 (never 1 - z^2),
 // ln z = log1p(-s)/2 for s <= 1/2. Rust twin: math::ndf::ashikhmin_shirley_ndf.
@@ -159,7 +159,7 @@ RgbSg rgb_sg_unpack(RgbSgPacked s) {
 }
 
 // <G, H_k> for the three channels k of an RGB SG: inner_asg_sg (inner.glsl: the convolution of
-// ASG-REFERENCE 4 evaluated at the SG's axis, ASG-REFERENCE 5) with the channel-independent part
+// docs/math.md §4 evaluated at the SG's axis, docs/math.md §5) with the channel-independent part
 // (log scale, convolved bandwidths, projections of p) computed once. Where inner_asg_sg is NaN
 // (the Rust twin errs and shade_asg takes 0) the value is 0. Rust twin: math::inner::inner_asg_sg
 // per channel.
@@ -181,7 +181,7 @@ vec3 inner_asg_rgb_sg(Asg g, RgbSg h) {
     return mix(v, vec3(0.0), greaterThan(v, vec3(3.4e38)));
 }
 
-// The amplitude-independent part of the exact SG inner product (ASG-REFERENCE 5, 8.9): with
+// The amplitude-independent part of the exact SG inner product (docs/math.md §5, 8.9): with
 // s_k = 2 nu_k and r = |s1 p1 + s2 p2|, returns (4 pi (1 - e^(-2r))/(2r), r - s1 - s2), the
 // exponent in the stable form -2 s1 s2 (1 - p1.p2)/(r + s1 + s2), 1 - p1.p2 = |p1 - p2|^2/2.
 // Rust twin: math::inner::inner_sg_sg_terms.
@@ -310,7 +310,7 @@ Hit intersect(vec3 origin, vec3 dir) {
                material);
 }
 
-// Outgoing radiance towards o (unit, towards the eye) by the ASG method (ASG-REFERENCE 6.3):
+// Outgoing radiance towards o (unit, towards the eye) by the ASG method (docs/math.md §6.3):
 // specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k> (Ashikhmin-Shirley: its own
 // (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse (k_d/pi) sum_k <SG_k, cos>,
 // directional lights with the true BRDF. A feature whose specialization constant is off is

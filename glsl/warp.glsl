@@ -1,6 +1,6 @@
 // Device twins of src/math/warp.rs: warp, warp_jacobian (+ warp_isotropic, the isotropic-only
 // fast path) and their constants. Pure functions, no buffers: included by shading.glsl (the
-// shading kernel) and warp.comp (the bulk warp). f32 numerics follow ASG-REFERENCE section 8.
+// shading kernel) and warp.comp (the bulk warp). f32 numerics follow docs/math.md section 8.
 #ifndef ASG_WARP_GLSL
 #define ASG_WARP_GLSL
 
@@ -16,7 +16,7 @@ const uint WARP_NO_CROSS = 1u;
 
 // The NDF lobe warped from half-vector space to incident-light space for the unit view o: paper
 // Eq. 25 with supplemental Eq. 9 (A), Eq. 10 (B, 0 for WARP_NO_CROSS) and Eq. 11 (C)
-// (ASG-REFERENCE 6.2): z_i = 2 (o.z_h) z_h - o, x' = normalize(z_h x o) (x_h at normal view),
+// (docs/math.md §6.2): z_i = 2 (o.z_h) z_h - o, x' = normalize(z_h x o) (x_h at normal view),
 // y'_i = z_i x x', a = x_h.x', b = y^_h.x' with the right-handed y^_h = z_h x x_h,
 // d = max(o.z_h, GRAZING_EPSILON); the new lobe is the eigen-decomposition of [[A, B], [B, C]]
 // (sym2_eigen, product.glsl). Amplitude unchanged, no Jacobian. Back-facing (o.z_h <= 0) or zero
@@ -51,7 +51,7 @@ Asg warp(Asg ndf, vec3 o, uint method) {
 // warp for an isotropic lobe (lambda = mu, the isotropic-only kernel): with a^2 + b^2 = 1
 // (x' is a unit vector in the plane of x_h, y_h up to rounding) Eq. 9-11 reduce to
 // A = lambda / (4 d^2), B = 0, C = lambda / 4, already diagonal in [x', y'_i]: no projection onto
-// the NDF frame and no eigen-solve (the BakingLab / VSGL isotropic warp, ASG-REFERENCE 6.2).
+// the NDF frame and no eigen-solve (the BakingLab / VSGL isotropic warp, docs/math.md §6.2).
 // The same lobe as warp() to f32 rounding (where rounding gives A < C, warp() returns the
 // axis-swapped form of the same function). Rust twin: math::warp::warp with lambda = mu.
 Asg warp_isotropic(Asg ndf, vec3 o) {
@@ -70,7 +70,7 @@ Asg warp_isotropic(Asg ndf, vec3 o) {
 }
 
 // dh/di = 1/(4 (o.h)) frozen at h = z_h: 1/(4 max(o.z_h, GRAZING_EPSILON)), 0 for o.z_h <= 0
-// (ASG-REFERENCE 6.2). Rust twin: math::warp::warp_jacobian.
+// (docs/math.md §6.2). Rust twin: math::warp::warp_jacobian.
 float warp_jacobian(Asg ndf, vec3 o) {
     float oz = dot(o, ndf.z);
     if (oz <= 0.0) {

@@ -10,8 +10,8 @@
 //! - `gpu` (feature `gpu`): bulk evaluation through raw Vulkan (`ash`), owned or embedded in a host
 //!   engine's device.
 //!
-//! The formulas, their provenance and their measured accuracy are in `ASG-REFERENCE.md` of the
-//! project's shared folder; section numbers in the docs refer to it.
+//! The formulas, their provenance and their measured accuracy are in the repository.s
+//! `docs/math.md`; section numbers in the docs (§n.m) refer to it.
 
 #![warn(missing_docs)]
 

@@ -1,6 +1,6 @@
 //! `asg`: the command-line tool of the `asg` crate (Anisotropic Spherical Gaussians).
 //!
-//! - `asg eval`: the JSON Lines interface to every operator (DESIGN.md, "The `asg eval` interface");
+//! - `asg eval`: the JSON Lines interface to every operator (docs/eval.md, "The `asg eval` interface");
 //! - `asg render`: render a scene by the ASG method (GPU and CPU) against ground truth;
 //! - `asg bench`: error against run time of every operator, method and backend;
 //! - `asg sky`: write the built-in environment as EXR;

@@ -192,7 +192,7 @@ fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
             r.method
         );
     }
-    // The exact integral is exact, the paper's printed F is not (ASG-REFERENCE 2.3).
+    // The exact integral is exact, the paper's printed F is not (docs/math.md §2.3).
     let err = |op: &str, m: &str| -> Result<f64> {
         rows.iter()
             .find(|r| r.op == op && r.method == m && r.backend == "cpu-f64")

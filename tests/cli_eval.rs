@@ -1,4 +1,4 @@
-//! `asg eval` driven as a program, through stdin and stdout: the JSON Lines contract of DESIGN.md.
+//! `asg eval` driven as a program, through stdin and stdout: the JSON Lines contract of docs/eval.md.
 #![cfg(feature = "cli")]
 
 use std::io::Write;
@@ -568,7 +568,7 @@ fn view(f: &[Vec3<f64>; 3], theta: f64) -> Vec3<f64> {
     f[0] * theta.sin() + f[2] * theta.cos()
 }
 
-/// Checks `ndf` answers against the formulas of ASG-REFERENCE 6.1, written out here
+/// Checks `ndf` answers against the formulas of docs/math.md §6.1, written out here
 /// independently of the library: Ashikhmin-Shirley `(nu, nv)` is the lobe on `[t, b, n]` with
 /// bandwidths `[nu/2, nv/2]` and `c = sqrt((nu+1)(nv+1))/(2 pi)`; a left-handed `[t, -b, n]` is
 /// kept as given.

@@ -1,7 +1,7 @@
 //! Convolution of an ASG with an SG against ground truth (`reference::convolve_at`, quadrature of
 //! `∫ G(u) exp(2ν(u·v − 1)) du`), on the supplemental's 14 Fig. 6 triples (λ, μ, ν): the relative
 //! error at the peak and the largest error along profiles in x, y and the diagonal, relative to the
-//! peak (ASG-REFERENCE 4).
+//! peak (docs/math.md §4).
 
 mod common;
 
@@ -11,7 +11,7 @@ use asg::reference;
 use common::{asg, random_frame, rng};
 
 /// (λ, μ, ν, bound on |peak rel err|, bound on max |err|/peak). Bounds: measured here (printed)
-/// + 20 %; ASG-REFERENCE 4 lists the same numbers for 8 of the triples.
+/// + 20 %; docs/math.md §4 lists the same numbers for 8 of the triples.
 const TRIPLES: [(f64, f64, f64, f64, f64); 14] = [
     (100.0, 1.0, 1.0, 1.01e-01, 3.19e-01),
     (100.0, 1.0, 10.0, 2.09e-02, 3.32e-02),
@@ -71,7 +71,7 @@ fn fig6_triples_match_ground_truth() {
 
 #[test]
 fn sharp_kernels_are_reliable() {
-    // ASG-REFERENCE 4's rule of thumb: within 3 % for ν ≥ 10, on random lobes with λ, μ ≥ 1.
+    // docs/math.md §4's rule of thumb: within 3 % for ν ≥ 10, on random lobes with λ, μ ≥ 1.
     let r = &mut rng(16);
     for _ in 0..12 {
         let (l, m) = (

@@ -344,7 +344,7 @@ fn timed_note(what: &str, n: usize, device: Option<std::time::Duration>, cpu: st
 
 /// Integral, every method. Bound: `|gpu − cpu64| ≤ 2e-5 · cpu64` (relative to the f64 twin of the
 /// same method on the same f32 lobe). The closed forms (closed, closed-k3, paper, refit) are only
-/// valid for μ ≳ 1 (ASG-REFERENCE 2.5) and cancel in f32 below, so they are swept with bandwidths
+/// valid for μ ≳ 1 (docs/math.md §2.5) and cancel in f32 below, so they are swept with bandwidths
 /// in 1..1e6; exact and simple over 1e-3..1e6. 300k exact + 5 × 60k others. Values below 1e-35
 /// (f32 subnormals) are held to an absolute 1e-40 instead.
 #[test]

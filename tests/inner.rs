@@ -1,5 +1,5 @@
 //! Inner products against ground truth (sphere quadrature of the pointwise product,
-//! ASG-REFERENCE 5).
+//! docs/math.md §5).
 
 mod common;
 
@@ -36,7 +36,7 @@ fn sg_sg_is_exact_including_antipodal_and_sharp() {
 
 #[test]
 fn asg_sg_is_within_2_percent_near_the_axis_for_sharp_lights() {
-    // ASG-REFERENCE 5 (C7): within 1–2 % near the axis for ν ≥ 10; exactly 0 for p·z ≤ 0.
+    // docs/math.md §5 (C7): within 1–2 % near the axis for ν ≥ 10; exactly 0 for p·z ≤ 0.
     let r = &mut rng(22);
     let mut worst = 0.0f64;
     for _ in 0..30 {
@@ -76,7 +76,7 @@ fn asg_sg_is_within_2_percent_near_the_axis_for_sharp_lights() {
 
 #[test]
 fn asg_asg_tracks_the_product_integral() {
-    // ⟨G1, G2⟩ = ∫ product lobe: accuracy is the product's integral error (ASG-REFERENCE 3.3);
+    // ⟨G1, G2⟩ = ∫ product lobe: accuracy is the product's integral error (docs/math.md §3.3);
     // the Laplace route is the better one. Fig. 5 pairs at tilts 0/15/30°, no twist.
     let mut worst = [0.0f64; 2];
     for (l1, m1, l2, m2) in [

@@ -9,7 +9,7 @@ use asg::math::Asg;
 use asg::reference::{self, quad};
 use common::{random_frame, rng};
 
-/// ASG-REFERENCE 2.5's bandwidth grid.
+/// docs/math.md §2.5's bandwidth grid.
 const GRID: [f64; 16] = [
     1e-3, 0.01, 0.1, 0.3, 1.0, 2.0, 3.0, 5.0, 10.0, 20.0, 50.0, 100.0, 1e3, 1e4, 1e5, 1e6,
 ];
@@ -112,7 +112,7 @@ fn exact_is_within_1e_4_on_a_dense_sweep() {
 
 #[test]
 fn closed_forms_match_the_reference_table() {
-    // ASG-REFERENCE 2.5 (worst signed relative error per μ range; bounds = table + ~25 %).
+    // docs/math.md §2.5 (worst signed relative error per μ range; bounds = table + ~25 %).
     let cases: [(IntegralMethod, f64, f64); 12] = [
         (IntegralMethod::Closed(K3::Printed), 1.0, 5.3e-2),
         (IntegralMethod::Closed(K3::Printed), 3.0, 2.9e-3),
@@ -146,7 +146,7 @@ fn closed_forms_match_the_reference_table() {
     // Refit: as closed with k3 = λ/μ plus the fit's 3.5e-4 on F, damped by e^{−μ}.
     let (e, _, _) = worst(IntegralMethod::Refit, 3.0);
     assert!(e.abs() <= 1e-3, "refit {e}");
-    // The closed form is invalid for μ ≪ 1 (ASG-REFERENCE 2.5): (1, 1e-4) → 134.9 vs 2.518.
+    // The closed form is invalid for μ ≪ 1 (docs/math.md §2.5): (1, 1e-4) → 134.9 vs 2.518.
     let (closed, truth) = (
         unit_integral(1.0f64, 1e-4, IntegralMethod::Closed(K3::Printed)),
         reference::integral_1d(1.0, 1e-4).value,
@@ -155,7 +155,7 @@ fn closed_forms_match_the_reference_table() {
         (closed - 134.9).abs() < 0.1 && (truth - 2.518).abs() < 1e-3,
         "{closed} {truth}"
     );
-    // Simple obeys its bound e^{−μ}/(1 − e^{−μ}) (ASG-REFERENCE 2.4) for every pair.
+    // Simple obeys its bound e^{−μ}/(1 − e^{−μ}) (docs/math.md §2.4) for every pair.
     for &l in &GRID {
         for &m in GRID.iter().filter(|&&m| m <= l) {
             let e = unit_integral(l, m, IntegralMethod::Simple)
@@ -171,7 +171,7 @@ fn closed_forms_match_the_reference_table() {
 
 #[test]
 fn published_rational_f_is_off_by_up_to_4x() {
-    // ASG-REFERENCE 2.3 ("Surprise 2"): ratio printed-rational / exact F.
+    // docs/math.md §2.3 ("Surprise 2"): ratio printed-rational / exact F.
     let expected = [
         (0.0, 0.9999),
         (0.2, 0.9996),
@@ -194,7 +194,7 @@ fn published_rational_f_is_off_by_up_to_4x() {
         assert!((f_exact(a) / truth - 1.0).abs() < 5e-7, "f_exact({a})");
     }
     // The paper's own integral values at its μ = 1 bandwidth pairs: +14 … +15 %, exact F
-    // +0.6 … +1.2 %, π/√(λμ) +19 … +20 % (ASG-REFERENCE 2.5).
+    // +0.6 … +1.2 %, π/√(λμ) +19 … +20 % (docs/math.md §2.5).
     for l in [10.0, 50.0, 100.0, 1000.0] {
         let truth = reference::integral_1d(l, 1.0).value;
         let rel = |m| unit_integral::<f64>(l, 1.0, m) / truth - 1.0;
@@ -221,7 +221,7 @@ fn refit_rational_f_is_within_4e_4() {
         };
         let truth = if a > 1e6 { f_exact(a) } else { f_truth(a) };
         worst = worst.max((f_refit(a) / truth - 1.0).abs());
-        // The printed form in f32 must not collapse to 0 at huge a (ASG-REFERENCE 8.3).
+        // The printed form in f32 must not collapse to 0 at huge a (docs/math.md §8.3).
         assert!(f_paper(a as f32) > 0.0 && f_refit(a as f32) > 0.0);
     }
     println!("refit F: worst relative error on [0, 1e9]: {worst:.2e}");

@@ -1,4 +1,4 @@
-//! Lobe evaluation and the SG ↔ ASG mapping (supplemental §1, its Fig. 1 cases; ASG-REFERENCE 1.2),
+//! Lobe evaluation and the SG ↔ ASG mapping (supplemental §1, its Fig. 1 cases; docs/math.md §1.2),
 //! against the exact SG and ground-truth integrals.
 
 mod common;
@@ -11,7 +11,7 @@ use common::{random_frame, rng, unit_vec, Rotation};
 
 #[test]
 fn sg_vs_equal_bandwidth_asg_matches_the_supplemental_cases() {
-    // max |SG − ASG[ν,ν]| over θ (peak 1), ASG-REFERENCE 1.2 (C1); bounds +10 %, and reproduced
+    // max |SG − ASG[ν,ν]| over θ (peak 1), docs/math.md §1.2 (C1); bounds +10 %, and reproduced
     // to within 10 % below too.
     let cases = [
         (2.0, 6.1e-2),
@@ -89,7 +89,7 @@ fn asg_to_sg_keeps_axis_amplitude_and_large_bandwidth_integral() {
 
 #[test]
 fn evaluation_is_stable_for_huge_bandwidths_and_amplitudes() {
-    // ASG-REFERENCE 8.4/8.5: no overflow from e^{+λ}; the SG at ν = 1e6 keeps f32 accuracy
+    // docs/math.md §8.4/8.5: no overflow from e^{+λ}; the SG at ν = 1e6 keeps f32 accuracy
     // (the naive exp(2ν(v·p − 1)) is 10 % off there, C18).
     let r = &mut rng(12);
     let mut worst = 0.0f64;

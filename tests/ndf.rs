@@ -1,4 +1,4 @@
-//! The NDF lobes (ASG-REFERENCE 6.1) against the true NDFs, by the `reference` sphere quadrature:
+//! The NDF lobes (docs/math.md §6.1) against the true NDFs, by the `reference` sphere quadrature:
 //! relative L2 errors of the fits (Ashikhmin–Shirley reproduces K8), the normalisation of each
 //! true `D`, stability at `h = n`, `f32`, and bad input.
 
@@ -43,7 +43,7 @@ fn within(what: &str, got: f64, measured: f64) {
     );
 }
 
-/// (n_u, n_v, measured relative L2); ASG-REFERENCE K8: 4.1e-2, 5.0e-3, 5.5e-4, 2.2e-3.
+/// (n_u, n_v, measured relative L2); docs/math.md §9 (K8): 4.1e-2, 5.0e-3, 5.5e-4, 2.2e-3.
 const AS_CASES: [(f64, f64, f64); 4] = [
     (10.0, 100.0, 4.1457e-2),
     (88.9, 900.0, 5.0228e-3),

@@ -1,7 +1,7 @@
 //! The product operator against the true pointwise product (relative L2 error on the sphere and
 //! the product's integral, by `reference` quadrature): the supplemental's Fig. 5 bandwidth pairs
 //! and two sharper ones, lobe 2 tilted 0/15/30/60° about (1,1,0) and twisted 0/45/90°
-//! (ASG-REFERENCE 3.3).
+//! (docs/math.md §3.3).
 
 mod common;
 
@@ -16,7 +16,7 @@ struct Row {
     laplace: (f64, Option<f64>),
 }
 
-/// Measured here (the test prints it; ASG-REFERENCE 3.3 measured the same setup in numpy and got
+/// Measured here (the test prints it; docs/math.md §3.3 measured the same setup in numpy and got
 /// the same medians), bounds = measured + 20 %. A worst-case bound of `None` marks rows where one
 /// of the 12 orientations has a product no single ASG of that method represents (the paper's axis
 /// falls outside a factor's hemisphere and the freeze gives the zero lobe; for Laplace, two

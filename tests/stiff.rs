@@ -168,7 +168,7 @@ fn f32_integral_matches_f64_on_extreme_ratios() {
 
 /// f32 products track f64: the f32 product lobe, evaluated at directions within two widths of its
 /// peak, stays within 1e-3 of the f64 product's peak value. (Products are formed from the lobes,
-/// not from a rounded matrix, ASG-REFERENCE 8.8; what remains is f32 rounding of the axis and of
+/// not from a rounded matrix, docs/math.md §8.8; what remains is f32 rounding of the axis and of
 /// the Newton steps, amplified by the bandwidths.)
 #[test]
 fn f32_products_track_f64() {

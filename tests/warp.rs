@@ -1,4 +1,4 @@
-//! The spherical warp (supplemental Eq. 9–11, ASG-REFERENCE 6.2) against the exact warped NDF
+//! The spherical warp (supplemental Eq. 9–11, docs/math.md §6.2) against the exact warped NDF
 //! `W(i) = D(normalize(i + o))`, integrated by the `reference` sphere quadrature; the quadratic
 //! form against a finite-difference Hessian of the true warped exponent (C8); grazing, back-facing
 //! and normal views in `f32` and `f64`.
@@ -127,7 +127,7 @@ fn c8_quadratic_form_matches_finite_differences() {
     let o = view(55.0, 20.0);
     let (fd, xp, yp) = fd_form(&d, o);
     eprintln!("C8 finite differences: {fd:?}");
-    // ASG-REFERENCE C8's finite-difference Hessian (half of it), to its printed digits.
+    // docs/math.md §9 (C8)'s finite-difference Hessian (half of it), to its printed digits.
     for (got, want) in fd.iter().zip([43.63104, -28.33101, 70.64583]) {
         assert!((got - want).abs() < 2e-5, "FD {got} vs C8 {want}");
     }
@@ -279,7 +279,7 @@ fn amplitude_unchanged_and_jacobian() {
     }
     let oz = o.dot(d.frame().z());
     assert!((warp_jacobian(&d, o).unwrap() - 1.0 / (4.0 * oz)).abs() < 1e-15);
-    // ∫Ŵ ≈ 4 (o·z_h) ∫D (ASG-REFERENCE 6.2, the invariant λ_i μ_i = λμ/(16 (o·z_h)²)): the warped
+    // ∫Ŵ ≈ 4 (o·z_h) ∫D (docs/math.md §6.2, the invariant λ_i μ_i = λμ/(16 (o·z_h)²)): the warped
     // lobe times the Jacobian keeps a sharp NDF's integral (both integrals by quadrature).
     let d = Asg::new(*ndf(1e4, 2e3, 30.0).frame(), 1e4, 2e3, 1.0).unwrap();
     let o = view(40.0, 0.0);

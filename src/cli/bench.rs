@@ -997,7 +997,7 @@ fn bench_warp(h: &mut Harness, seed: u64) {
     h.gpu = ctx;
 }
 
-/// Shading (ASG-REFERENCE 6.3): the built-in three-sphere scene, small, under its sky's fitted SG
+/// Shading (docs/math.md §6.3): the built-in three-sphere scene, small, under its sky's fitted SG
 /// light, rendered by the ASG method with the full warp and without its cross term, on the CPU
 /// (f64 twin) and the GPU, against the ground truth under the same SG light (the method's own
 /// error, apart from the light fit). One error sample per row: `median err` is the image's

@@ -1,4 +1,4 @@
-//! `asg eval`: the JSON Lines interface of DESIGN.md ("The `asg eval` interface (contract)").
+//! `asg eval`: the JSON Lines interface of docs/eval.md ("The `asg eval` interface (contract)").
 //!
 //! Each non-blank line of stdin is one request; each gets exactly one answer line on stdout, in
 //! input order: `{"value":F}`, `{"asg":ASG}` or `{"error":"line N: <what and why>"}`, echoing the
@@ -96,7 +96,7 @@ impl EvalArgs {
 pub struct OpInfo {
     /// The `"op"` value.
     pub name: &'static str,
-    /// The request's shape, as in DESIGN.md.
+    /// The request's shape, as in docs/eval.md.
     pub request: &'static str,
     /// The answer's shape.
     pub answer: &'static str,
@@ -104,7 +104,7 @@ pub struct OpInfo {
     pub about: &'static str,
 }
 
-/// Every op of the contract, in the order of DESIGN.md.
+/// Every op of the contract, in the order of docs/eval.md.
 pub const OPS: &[OpInfo] = &[
     OpInfo {
         name: "eval",
@@ -279,7 +279,7 @@ pub fn help_text() -> String {
          value) is echoed.\nA bad line is answered {{\"error\":\"line N: <what and why>\"}} and the \
          stream goes on;\nthe exit status is 1 if any line failed, else 0. Blank lines are skipped.\nNumbers are \
          JSON f64; with --precision f32, f32 results are written in their shortest f32 form.\n\
-         \"ref. N\" is section N of ASG-REFERENCE.md.\n\n\
+         \"ref. N\" is section N of docs/math.md.\n\n\
          --backend gpu has no kernel for ndf and warp yet: their lines are answered with an \
          error (use --backend cpu).\n\n\
          Example: asg eval < examples/requests.jsonl"

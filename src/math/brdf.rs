@@ -1,4 +1,4 @@
-//! The BRDF factors that the shading integral (ASG-REFERENCE 6.3) freezes at a lobe's centre, and
+//! The BRDF factors that the shading integral (docs/math.md §6.3) freezes at a lobe's centre, and
 //! the full specular BRDFs that the reference renderer and direct lights evaluate:
 //! Schlick's Fresnel, Smith shadowing–masking, and `D·G/(4 (n·i)(n·o))` (Beckmann, GGX) or
 //! Ashikhmin–Shirley's `D/(4 (h·i) max(n·i, n·o))`.

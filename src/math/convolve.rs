@@ -1,4 +1,4 @@
-//! The convolution of an ASG with an SG kernel, approximated by one ASG (ASG-REFERENCE 4; the
+//! The convolution of an ASG with an SG kernel, approximated by one ASG (docs/math.md §4; the
 //! paper's convolution operator, as in BakingLab's `ConvolveASG_SG`).
 
 use super::lobe::{Asg, Sg};
@@ -6,7 +6,7 @@ use super::real::Real;
 use crate::error::{Error, Result};
 
 /// `(G ⋆ H)(v) = ∫ G(u) · c_H exp(2ν(u·v − 1)) du ≈ c c_H π/√((λ+ν)(μ+ν)) · G(v; [x,y,z],
-/// [λν/(λ+ν), μν/(μ+ν)], 1)` (ASG-REFERENCE 4: the tangent-plane Gaussian convolution). The SG is
+/// [λν/(λ+ν), μν/(μ+ν)], 1)` (docs/math.md §4: the tangent-plane Gaussian convolution). The SG is
 /// an unnormalised rotation-invariant kernel: its axis is ignored. Reliable (≤ 3 %) for ν ≳ 10.
 ///
 /// Errors with [`Error::OutOfDomain`] when the scale is not finite (ν = 0 with a zero bandwidth).

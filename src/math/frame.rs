@@ -1,5 +1,5 @@
 //! Orthonormal frames `[x, y, z]`: `z` is a lobe's axis, `x` and `y` its tangent axes
-//! (ASG-REFERENCE 1.1).
+//! (docs/math.md §1.1).
 
 use super::real::{Real, Vec3};
 use crate::error::{Error, Result};
@@ -97,7 +97,7 @@ impl<T: Real> Frame<T> {
         T::one().copysign(self.x.cross(self.y).dot(self.z))
     }
     /// The frame `[y, −x, z]`: the same handedness, tangents rotated by 90° (used to swap λ and μ,
-    /// ASG-REFERENCE 1.1).
+    /// docs/math.md §1.1).
     pub fn swapped(&self) -> Self {
         Self {
             x: self.y,

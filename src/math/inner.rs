@@ -1,4 +1,4 @@
-//! Inner products `∫ f(v) g(v) dv` of ASGs and SGs (ASG-REFERENCE 5).
+//! Inner products `∫ f(v) g(v) dv` of ASGs and SGs (docs/math.md §5).
 
 use super::convolve::convolve;
 use super::integral::{integral, IntegralMethod};
@@ -7,8 +7,8 @@ use super::product::{product, ProductMethod};
 use super::real::{Real, Vec3};
 use crate::error::{Error, Result};
 
-/// `⟨G, H⟩ ≈ (G ⋆ H)(p)`: the convolution of ASG-REFERENCE 4 evaluated at the SG's axis
-/// (ASG-REFERENCE 5). Within 1–2 % near the ASG axis for ν ≥ 10; exactly 0 for `p·z ≤ 0` where the
+/// `⟨G, H⟩ ≈ (G ⋆ H)(p)`: the convolution of docs/math.md §4 evaluated at the SG's axis
+/// (docs/math.md §5). Within 1–2 % near the ASG axis for ν ≥ 10; exactly 0 for `p·z ≤ 0` where the
 /// true value is small but not 0 (documented limitation of the operator).
 /// GLSL twin: `asg_inner_sg`.
 pub fn inner_asg_sg<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
@@ -27,7 +27,7 @@ fn finite<T: Real>(method: &'static str, x: T) -> Result<T> {
     }
 }
 
-/// `⟨G1, G2⟩ ≈ ∫ (G1·G2)`: the integral (2) of the product lobe (3) (ASG-REFERENCE 5; what the
+/// `⟨G1, G2⟩ ≈ ∫ (G1·G2)`: the integral (2) of the product lobe (3) (docs/math.md §5; what the
 /// public HLSL implementation does). GLSL twin: `asg_inner_asg`.
 pub fn inner_asg_asg<T: Real>(
     a: &Asg<T>,
@@ -38,7 +38,7 @@ pub fn inner_asg_asg<T: Real>(
     integral(&product(a, b, product_method), integral_method)
 }
 
-/// The exact inner product of two SGs (ASG-REFERENCE 5 and 8.9), with sharpness `s_k = 2ν_k` and
+/// The exact inner product of two SGs (docs/math.md §5 and 8.9), with sharpness `s_k = 2ν_k` and
 /// `r = |s1 p1 + s2 p2|`: `2π c1 c2 e^{r − s1 − s2} (1 − e^{−2r})/r`, in the stable form
 /// `r − s1 − s2 = −2 s1 s2 (1 − p1·p2)/(r + s1 + s2)`, `1 − p1·p2 = ½|p1 − p2|²`, and
 /// `(1 − e^{−2r})/r = 2·one_minus_exp_over(2r)` (never `sinh(r)` or `e^{s}`).
@@ -51,7 +51,7 @@ pub fn inner_sg_sg<T: Real>(a: &Sg<T>, b: &Sg<T>) -> Result<T> {
     )
 }
 
-/// The amplitude-independent part of [`inner_sg_sg`] (ASG-REFERENCE 5, 8.9): with `s_k = 2ν_k`
+/// The amplitude-independent part of [`inner_sg_sg`] (docs/math.md §5, 8.9): with `s_k = 2ν_k`
 /// and `r = |s1 p1 + s2 p2|`, returns `(4π (1 − e^{−2r})/(2r), r − s1 − s2)`, the exponent in the
 /// stable form `−2 s1 s2 (1 − p1·p2)/(r + s1 + s2)`, `1 − p1·p2 = ½|p1 − p2|²`. The shading kernel
 /// computes it once for the three channels of an RGB light lobe. GLSL twin: `inner_sg_sg_terms`.

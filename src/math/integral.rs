@@ -1,4 +1,4 @@
-//! The integral of an ASG over the sphere (ASG-REFERENCE 2; paper Eq. 5, 8, 9; supplemental §2–4).
+//! The integral of an ASG over the sphere (docs/math.md §2; paper Eq. 5, 8, 9; supplemental §2–4).
 //!
 //! Every method computes `c · I(λ, μ)` where `I` is the integral of the unit-amplitude lobe:
 //!
@@ -6,7 +6,7 @@
 //! |---|---|---|
 //! | [`IntegralMethod::Exact`] | hybrid: [`integral_quadrature`] for μ < 8, else [`integral_closed`] with exact F and k3 = λ/μ | ≤ 1e-4 (tested) |
 //! | [`IntegralMethod::Closed`] | paper Eq. 9 with exact `F = 2π·i0e(a/2)`, either k3 | large for μ ≪ 1 (invalid there) |
-//! | [`IntegralMethod::Paper`] | paper Eq. 9 with the supplemental's printed rational F and k3 | printed F is off by up to 4× (ASG-REFERENCE 2.3) |
+//! | [`IntegralMethod::Paper`] | paper Eq. 9 with the supplemental's printed rational F and k3 | printed F is off by up to 4× (docs/math.md §2.3) |
 //! | [`IntegralMethod::Refit`] | Eq. 9 with the same rational form refitted to the exact F, k3 = λ/μ | as Closed, plus 3.5e-4 on F |
 //! | [`IntegralMethod::Simple`] | `π/√(λμ)` (large-bandwidth limit) | ≤ e^{−μ}/(1 − e^{−μ}) |
 //!
@@ -23,14 +23,14 @@ pub enum K3 {
     /// `k3 = (λ − μ)/μ`, as printed in the supplemental §3 (and used by every public implementation).
     Printed,
     /// `k3 = λ/μ`, what the supplemental's own condition (preserve the second derivative of `1/k`
-    /// at φ = π/2) actually gives (ASG-REFERENCE 2.2, "Surprise 1"); slightly better.
+    /// at φ = π/2) actually gives (docs/math.md §2.2, "Surprise 1"); slightly better.
     Curvature,
 }
 
 /// How to integrate an ASG; see the module table.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum IntegralMethod {
-    /// The hybrid of ASG-REFERENCE 2.5: accurate to 1e-4 for every λ, μ (the default).
+    /// The hybrid of docs/math.md §2.5: accurate to 1e-4 for every λ, μ (the default).
     Exact,
     /// Paper Eq. 9 with the exact F and the given k3. Invalid for μ ≪ 1.
     Closed(K3),
@@ -38,10 +38,10 @@ pub enum IntegralMethod {
     /// reproduce the paper. The printed constants do not approximate F: the ratio to the exact F
     /// falls to 0.64 at a = 2 and to 1/4 as a → ∞, giving +15 % integral error at (λ, μ) = (5, 1).
     Paper,
-    /// Paper Eq. 9 with the rational form refitted to the exact F (ASG-REFERENCE 2.3) and k3 = λ/μ:
+    /// Paper Eq. 9 with the rational form refitted to the exact F (docs/math.md §2.3) and k3 = λ/μ:
     /// no Bessel function, accuracy close to [`IntegralMethod::Closed`].
     Refit,
-    /// `π / √(λμ)` (ASG-REFERENCE 2.4).
+    /// `π / √(λμ)` (docs/math.md §2.4).
     Simple,
 }
 
@@ -74,19 +74,19 @@ impl IntegralMethod {
 
 /// The supplemental's printed constants of Eq. 8 (p1..p4, q1..q4).
 pub const F_PAPER: [f64; 8] = [0.7846, 3.185, 8.775, 51.51, 0.2126, 0.808, 1.523, 1.305];
-/// The same rational form refitted to the exact F (ASG-REFERENCE 2.3: max. rel. error 3.5e-4).
+/// The same rational form refitted to the exact F (docs/math.md §2.3: max. rel. error 3.5e-4).
 pub const F_REFIT: [f64; 8] = [
     12.566, 32.571, 107.86, 529.53, 2.0344, 9.039, 16.059, 13.415,
 ];
 
 /// `F(a) = ∫_0^{2π} exp(−a cos²φ) dφ = 2π · i0e(a/2)` (supplemental §4 definition; the identity is
-/// ASG-REFERENCE 2.2). GLSL twin: `f_exact`.
+/// docs/math.md §2.2). GLSL twin: `f_exact`.
 pub fn f_exact<T: Real>(a: T) -> T {
     T::of(2.0) * T::PI() * bessel_i0e(a * T::of(0.5))
 }
 
 /// The rational form of supplemental Eq. 8, `sqrt((p1a³+p2a²+p3a+p4)/(a⁴+q1a³+q2a²+q3a+q4))`,
-/// evaluated in `t = 1/a` for `a ≥ 1` so that `a⁴` never overflows (ASG-REFERENCE 8.3).
+/// evaluated in `t = 1/a` for `a ≥ 1` so that `a⁴` never overflows (docs/math.md §8.3).
 pub fn f_rational<T: Real>(a: T, c: &[f64; 8]) -> T {
     let [p1, p2, p3, p4, q1, q2, q3, q4] = c.map(T::of);
     if a < T::one() {
@@ -111,13 +111,13 @@ pub fn f_refit<T: Real>(a: T) -> T {
     f_rational(a, &F_REFIT)
 }
 
-/// `π / √(λμ)`, the unit-amplitude integral for large bandwidths (ASG-REFERENCE 2.4).
+/// `π / √(λμ)`, the unit-amplitude integral for large bandwidths (docs/math.md §2.4).
 /// GLSL twin: `integral_simple`.
 pub fn integral_simple<T: Real>(lambda: T, mu: T) -> T {
     T::PI() / (lambda * mu).sqrt()
 }
 
-/// Paper Eq. 9 (ASG-REFERENCE 2.2) for unit amplitude, with bandwidths sorted so that λ ≥ μ:
+/// Paper Eq. 9 (docs/math.md §2.2) for unit amplitude, with bandwidths sorted so that λ ≥ μ:
 /// `π/√(λμ) − e^{−μ}/(2λ) · [F(λ−μ) + ((λ−μ)/μ) · F(λ−μ+k3)]`. Invalid for μ ≪ 1 (2.5).
 /// GLSL twin: `integral_closed`.
 pub fn integral_closed<T: Real>(lambda: T, mu: T, k3: K3, f: impl Fn(T) -> T) -> T {
@@ -138,7 +138,7 @@ const GL8: [(f64, f64); 4] = [
     (0.960_289_856_497_536_3, 0.101_228_536_290_376_3),
 ];
 
-/// The fallback quadrature of ASG-REFERENCE 2.5 (from the exact form of 2.1):
+/// The fallback quadrature of docs/math.md §2.5 (from the exact form of 2.1):
 /// `I = π ∫_0^1 e^{−μ t} i0e(β t) dt`, β = (λ−μ)/2 (λ ≥ μ), split at `t1 = min(1, 16/β)`,
 /// `t = s²` on each piece, 8-point Gauss–Legendre per piece. Exact in the limits μ → 0 (the Bessel
 /// form) and λ = μ. GLSL twin: `integral_quadrature`.
@@ -175,12 +175,12 @@ pub fn integral_quadrature<T: Real>(lambda: T, mu: T) -> T {
     T::PI() * total
 }
 
-/// Below this μ the hybrid uses the quadrature; above it, the closed form (ASG-REFERENCE 2.5 uses
+/// Below this μ the hybrid uses the quadrature; above it, the closed form (docs/math.md §2.5 uses
 /// 5 with a coarser quadrature; measured here: the closed form with k3 = λ/μ is within 2.3e-6 for
 /// μ ≥ 8, the quadrature within 4e-5 for μ ≤ 10).
 pub const HYBRID_MU: f64 = 8.0;
 
-/// The hybrid "exact" unit-amplitude integral of ASG-REFERENCE 2.5: [`integral_quadrature`] for
+/// The hybrid "exact" unit-amplitude integral of docs/math.md §2.5: [`integral_quadrature`] for
 /// μ < [`HYBRID_MU`], else [`integral_closed`] with the exact F and k3 = λ/μ. GLSL twin: `integral_exact`.
 pub fn integral_exact<T: Real>(lambda: T, mu: T) -> T {
     if lambda.min(mu) < T::of(HYBRID_MU) {
@@ -201,7 +201,7 @@ pub fn unit_integral<T: Real>(lambda: T, mu: T, method: IntegralMethod) -> T {
     }
 }
 
-/// `∫_{S²} G(v) dv` of an ASG by the given method (paper Eq. 5/9, ASG-REFERENCE 2).
+/// `∫_{S²} G(v) dv` of an ASG by the given method (paper Eq. 5/9, docs/math.md §2).
 ///
 /// Errors with [`Error::OutOfDomain`] when the method's formula has no finite value there (the
 /// closed forms and `simple` at μ = 0) or the result overflows; the zero lobe integrates to 0.
@@ -234,7 +234,7 @@ pub fn integral<T: Real>(asg: &Asg<T>, method: IntegralMethod) -> Result<T> {
     Ok(value)
 }
 
-/// The exact integral of an SG, `c · π (1 − e^{−4ν})/ν` (ASG-REFERENCE 1.2), stable for ν → 0.
+/// The exact integral of an SG, `c · π (1 − e^{−4ν})/ν` (docs/math.md §1.2), stable for ν → 0.
 /// GLSL twin: `sg_integral`.
 pub fn sg_integral<T: Real>(sg: &super::lobe::Sg<T>) -> T {
     T::of(4.0) * T::PI() * one_minus_exp_over(T::of(4.0) * sg.nu()) * sg.c()

@@ -1,5 +1,5 @@
-//! The two lobe types and their evaluation: the ASG of paper Eq. 1 / ASG-REFERENCE 1.1 and the SG
-//! (von Mises–Fisher) of the supplemental §1, with the mappings between them (ASG-REFERENCE 1.2).
+//! The two lobe types and their evaluation: the ASG of paper Eq. 1 / docs/math.md §1.1 and the SG
+//! (von Mises–Fisher) of the supplemental §1, with the mappings between them (docs/math.md §1.2).
 //!
 //! Amplitudes are kept as natural logarithms, so amplitudes from `1e-30` to `1e30` (and the
 //! `e^{−e3}` factors of products) neither overflow nor underflow in `f32`; a zero amplitude is
@@ -10,7 +10,7 @@ use super::real::{Real, Vec3};
 use crate::error::{Error, Result};
 
 /// An anisotropic spherical Gaussian
-/// `G(v) = c · max(v·z, 0) · exp(−λ (v·x)² − μ (v·y)²)` (paper Eq. 1, ASG-REFERENCE 1.1),
+/// `G(v) = c · max(v·z, 0) · exp(−λ (v·x)² − μ (v·y)²)` (paper Eq. 1, docs/math.md §1.1),
 /// with `λ, μ ≥ 0` and `c ≥ 0` stored as `log c`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Asg<T> {
@@ -124,7 +124,7 @@ impl<T: Real> Asg<T> {
     }
 
     /// The same function with `λ ≥ μ`, by the handedness-preserving swap
-    /// `G(v; [x,y,z], [λ,μ]) = G(v; [y,−x,z], [μ,λ])` (ASG-REFERENCE 1.1, 8.10).
+    /// `G(v; [x,y,z], [λ,μ]) = G(v; [y,−x,z], [μ,λ])` (docs/math.md §1.1, 8.10).
     pub fn sorted(&self) -> Self {
         if self.lambda >= self.mu {
             *self
@@ -153,7 +153,7 @@ impl<T: Real> Asg<T> {
         )
     }
 
-    /// `G(v)` for a unit direction `v` (paper Eq. 1) in the stable form of ASG-REFERENCE 8.4–8.5:
+    /// `G(v)` for a unit direction `v` (paper Eq. 1) in the stable form of docs/math.md §8.4–8.5:
     /// one `exp` of `log c − λ (v·x)² − μ (v·y)²` (which underflows safely to 0 for huge
     /// bandwidths), times the smooth term `max(v·z, 0)`; never `sin²θ = 1 − (v·z)²`.
     pub fn eval(&self, v: Vec3<T>) -> T {
@@ -216,7 +216,7 @@ impl<T: Real> Sg<T> {
         }
     }
     /// `c · exp(2ν (v·p − 1))` in the stable form `exp(log c − ν |v − p|²)`
-    /// (ASG-REFERENCE 8.5: `2(1 − v·p) = |v − p|²`, exact to f32 rounding even at ν = 1e6).
+    /// (docs/math.md §8.5: `2(1 − v·p) = |v − p|²`, exact to f32 rounding even at ν = 1e6).
     pub fn eval(&self, v: Vec3<T>) -> T {
         sg_eval(self, v)
     }
@@ -228,14 +228,14 @@ pub fn sg_eval<T: Real>(g: &Sg<T>, v: Vec3<T>) -> T {
 }
 
 /// The supplemental §1 approximation of an SG by an ASG with equal bandwidths:
-/// `G_iso(v; p, ν) ≈ G(v; [x, y, p], [ν, ν], c)` (ASG-REFERENCE 1.2), tangents from
+/// `G_iso(v; p, ν) ≈ G(v; [x, y, p], [ν, ν], c)` (docs/math.md §1.2), tangents from
 /// [`Frame::from_unit_axis`].
 pub fn sg_to_asg<T: Real>(sg: &Sg<T>) -> Asg<T> {
     Asg::from_parts(Frame::from_unit_axis(sg.axis), sg.nu, sg.nu, sg.log_c)
 }
 
 /// The isotropic fallback of an ASG: the SG with the same axis, amplitude and large-bandwidth
-/// integral, `ν = √(λμ)` (sharpness `2√(λμ)`, ASG-REFERENCE 1.2).
+/// integral, `ν = √(λμ)` (sharpness `2√(λμ)`, docs/math.md §1.2).
 pub fn asg_to_sg<T: Real>(asg: &Asg<T>) -> Sg<T> {
     Sg {
         axis: asg.frame.z(),

@@ -1,7 +1,7 @@
 //! The ASG math in pure Rust, generic over `f32` and `f64`; knows nothing of Vulkan.
 //!
 //! One module per operator, named after it. Every public function names the equation of the paper,
-//! the supplemental or ASG-REFERENCE that it implements, and has a GLSL twin of the same name in
+//! the supplemental or docs/math.md that it implements, and has a GLSL twin of the same name in
 //! `glsl/asg.glsl` where the device needs it.
 
 pub mod brdf;

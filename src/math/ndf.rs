@@ -1,5 +1,5 @@
 //! Microfacet normal distribution functions (NDFs) as ASG lobes in half-vector space
-//! (ASG-REFERENCE 6.1).
+//! (docs/math.md §6.1).
 //!
 //! Three models, each with its true `D(h)` (stable forms, `0` for `h·n ≤ 0`) and its ASG lobes:
 //!
@@ -172,7 +172,7 @@ fn ashikhmin_shirley_log_c<T: Real>(nu: T, nv: T) -> T {
     T::of(0.5) * (nu.ln_1p() + nv.ln_1p()) - (T::of(2.0) * T::PI()).ln()
 }
 
-/// The Ashikhmin–Shirley NDF as one ASG (ASG-REFERENCE 6.1):
+/// The Ashikhmin–Shirley NDF as one ASG (docs/math.md §6.1):
 /// `G(h; [t, b, n], [n_u/2, n_v/2], √((n_u+1)(n_v+1))/(2π))`, from `ln cos θ ≈ −½ sin²θ` in the
 /// exponent of [`ashikhmin_shirley_ndf`] (the ASG's own `max(h·n, 0)` is left as the extra
 /// factor; absorbing it with `(n − 1)/2` is about 2× worse, 6.1). Same normalisation as the true
@@ -189,7 +189,7 @@ pub fn ashikhmin_shirley<T: Real>(frame: &Frame<T>, nu: T, nv: T) -> Result<Asg<
     )
 }
 
-/// The true Ashikhmin–Shirley NDF (ASG-REFERENCE 6.1; Ashikhmin & Shirley 2000)
+/// The true Ashikhmin–Shirley NDF (docs/math.md §6.1; Ashikhmin & Shirley 2000)
 /// `D_AS(h) = √((n_u+1)(n_v+1))/(2π) · (h·n)^{(n_u (h·t)² + n_v (h·b)²)/(1 − (h·n)²)}`
 /// around `frame = [t, b, n]`, normalised as `∫ D dω_h = 1` ([`Normalization::SolidAngle`]).
 ///
@@ -222,7 +222,7 @@ fn microfacet_log_c<T: Real>(ax: T, ay: T) -> T {
     -(T::PI().ln() + ax.ln() + ay.ln())
 }
 
-/// The anisotropic Beckmann NDF as one ASG (ASG-REFERENCE 6.1, leading-order match):
+/// The anisotropic Beckmann NDF as one ASG (docs/math.md §6.1, leading-order match):
 /// `G(h; [t, b, n], [1/α_x², 1/α_y²], 1/(π α_x α_y))`. (Matching the peak curvature instead,
 /// `λ = 1/α_x² − 5/2`, measures worse in L2 for α ≤ 0.5, so the leading order is kept.)
 /// Errors for roughnesses that are not finite and `> 0`.
@@ -298,7 +298,7 @@ pub const GGX_FITS: [&[(f64, f64)]; 4] = [
 ];
 
 /// Anisotropic GGX as `count` ASG lobes (1 to 4) sharing the frame `[t, b, n]`
-/// (ASG-REFERENCE 6.1: "heavy tails need several lobes").
+/// (docs/math.md §6.1: "heavy tails need several lobes").
 ///
 /// With `(x, y, z)` the local coordinates of `h`, GGX is exactly
 /// `D = f(λ' x² + μ' y²) / (π α_x α_y)` with `f(t) = 1/(1 + t)²`, `λ' = 1/α_x² − 1`,

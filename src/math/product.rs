@@ -1,4 +1,4 @@
-//! The product of two ASGs approximated by one ASG (ASG-REFERENCE 3; the paper's product operator).
+//! The product of two ASGs approximated by one ASG (docs/math.md §3; the paper's product operator).
 //!
 //! The exponents add exactly: `−vᵀ(M1 + M2)v` with `M_k = λ_k x_k x_kᵀ + μ_k y_k y_kᵀ` (3.1); on the
 //! sphere that is again one ASG exponent up to the factor `e^{−e3}`. What no single ASG can hold is
@@ -15,10 +15,10 @@ use super::real::{Real, Vec3};
 /// How to approximate the product lobe.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ProductMethod {
-    /// Exact exponent by a stable eigen-solve, smooth terms frozen at the new axis (ASG-REFERENCE
+    /// Exact exponent by a stable eigen-solve, smooth terms frozen at the new axis (docs/math.md
     /// 3.1–3.2, what the paper's public implementations do).
     Paper,
-    /// Newton on the true log-product to its peak, then the curvature there (ASG-REFERENCE 3.2):
+    /// Newton on the true log-product to its peak, then the curvature there (docs/math.md §3.2):
     /// typically 5–50× smaller L2 error than [`ProductMethod::Paper`] (3.3). The default.
     Laplace,
 }
@@ -49,7 +49,7 @@ pub fn product<T: Real>(a: &Asg<T>, b: &Asg<T>, method: ProductMethod) -> Asg<T>
 
 /// The quadratic form `vᵀ(M_a + M_b)w = Σ_k λ_k (v·x_k)(w·x_k) + μ_k (v·y_k)(w·y_k)`, evaluated from
 /// the lobes rather than from a rounded matrix, so that small bandwidths survive next to huge ones
-/// in `f32` (ASG-REFERENCE 8.8). GLSL twin: `product_form`.
+/// in `f32` (docs/math.md §8.8). GLSL twin: `product_form`.
 pub fn product_form<T: Real>(a: &Asg<T>, b: &Asg<T>, v: Vec3<T>, w: Vec3<T>) -> T {
     let one = |g: &Asg<T>| {
         let f = g.frame();
@@ -58,7 +58,7 @@ pub fn product_form<T: Real>(a: &Asg<T>, b: &Asg<T>, v: Vec3<T>, w: Vec3<T>) -> 
     one(a) + one(b)
 }
 
-/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations (ASG-REFERENCE 8.8:
+/// Eigen-decomposition of a symmetric 3×3 matrix by cyclic Jacobi rotations (docs/math.md §8.8:
 /// well defined at repeated eigenvalues, unlike the trigonometric closed form). Returns the
 /// eigenvalues in descending order and the matching unit eigenvectors. GLSL twin: `sym3_eigen`.
 pub fn sym3_eigen<T: Real>(m: [[T; 3]; 3]) -> ([T; 3], [Vec3<T>; 3]) {
@@ -116,7 +116,7 @@ pub fn sym3_eigen<T: Real>(m: [[T; 3]; 3]) -> ([T; 3], [Vec3<T>; 3]) {
     )
 }
 
-/// Eigen-decomposition of the symmetric 2×2 matrix `[[p, q], [q, r]]` (ASG-REFERENCE 6.2/8.8) in
+/// Eigen-decomposition of the symmetric 2×2 matrix `[[p, q], [q, r]]` (docs/math.md §6.2/8.8) in
 /// a cancellation-free form: with `d = |p − r|/2` and `ρ = √(d² + q²)`, the eigenvalues are
 /// `max(p, r) + q²/(ρ + d)` and `min(p, r) − q²/(ρ + d)` (the textbook `(p+r)/2 ± ρ` loses the
 /// small eigenvalue next to a large one in f32); angle `½ atan2(2q, p − r)`, well defined at
@@ -148,7 +148,7 @@ struct TangentEigen<T> {
 /// Eigen-decomposes the tangent-plane form `form(u, w)` at the unit axis `z` in two passes: the
 /// first finds the eigen-directions, the second re-evaluates the form in that rotated basis, where
 /// it is diagonal up to rounding, so a small eigenvalue next to a huge one keeps its own relative
-/// accuracy (ASG-REFERENCE 8.8: in f32 a single pass loses it). GLSL twin: `tangent_eigen`.
+/// accuracy (docs/math.md §8.8: in f32 a single pass loses it). GLSL twin: `tangent_eigen`.
 fn tangent_eigen<T: Real>(z: Vec3<T>, form: impl Fn(Vec3<T>, Vec3<T>) -> T) -> TangentEigen<T> {
     let rotated = |t1: Vec3<T>, t2: Vec3<T>| {
         let (_, _, psi) = sym2_eigen(form(t1, t1), form(t1, t2), form(t2, t2));
@@ -174,7 +174,7 @@ const LINE_SEARCH_HALVINGS: usize = 12;
 /// values subtracted. The objective is `Q(v) = vᵀMv / |v|²` (equal to `vᵀMv` on the sphere, and
 /// degree-0 homogeneous, so `|z + d| ≠ 1` and the rounding of `normalize` do not count) for the
 /// paper's axis polish, and for `laplace` its extension `Φ(v) = Q(v) − ln(v·z_a) − ln(v·z_b) +
-/// ln|v|²` (= Φ of ASG-REFERENCE 3.2 on the sphere; `+∞` outside either hemisphere). With
+/// ln|v|²` (= Φ of docs/math.md §3.2 on the sphere; `+∞` outside either hemisphere). With
 /// `zz = z·z`, `e = 2 z·d + d·d`: `ΔQ = [(2 dᵀMz + dᵀMd) zz − zᵀMz e] / ((zz + e) zz)` and
 /// `ΔΦ = ΔQ − ln1p(d·z_a / z·z_a) − ln1p(d·z_b / z·z_b) + ln1p(e / zz)`, every term proportional
 /// to `d`. In f32, `vᵀMv` itself carries a rounding of `ε Σ|terms|` (≈1e-4 at `vᵀMv` ≈ 1e2 with
@@ -254,7 +254,7 @@ fn descend<T: Real>(
 /// 1e6 bandwidth; Newton steps on the lobe-evaluated form restore them.
 pub const PAPER_REFINEMENT: usize = 3;
 
-/// The paper's product (ASG-REFERENCE 3.1–3.2): the new axis is the eigenvector `u3` of the
+/// The paper's product (docs/math.md §3.1–3.2): the new axis is the eigenvector `u3` of the
 /// smallest eigenvalue `e3` of `M = M_a + M_b` (sign: the larger `S(z';z_a) S(z';z_b)`), the
 /// bandwidths are the tangent-plane form at `u3` minus `e3` (exact for the exponent), and
 /// `log c' = log c_a + log c_b − e3 + ln S(z';z_a) + ln S(z';z_b)` (smooth terms frozen).
@@ -306,7 +306,7 @@ pub fn product_paper<T: Real>(a: &Asg<T>, b: &Asg<T>) -> Asg<T> {
 /// Most Newton iterations of the Laplace product (it stops earlier once Φ no longer decreases).
 pub const LAPLACE_ITERATIONS: usize = 64;
 
-/// The Laplace product (ASG-REFERENCE 3.2, our refinement): minimise
+/// The Laplace product (docs/math.md §3.2, our refinement): minimise
 /// `Φ(v) = vᵀMv − ln(v·z_a) − ln(v·z_b)` over the sphere by at most [`LAPLACE_ITERATIONS`]
 /// safeguarded Newton steps in the tangent plane (start: the least Φ of the paper's axis, `z_a`,
 /// `z_b` and their bisector; steps clamped to 0.5 and halved until Φ decreases), then

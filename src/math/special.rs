@@ -1,10 +1,10 @@
 //! Small special functions the closed forms need, each in the form that stays accurate in `f32`
-//! (ASG-REFERENCE 8).
+//! (docs/math.md §8).
 
 use super::real::Real;
 
 /// `(1 − e^{−k}) / k` for `k ≥ 0`, via `−expm1(−k)/k`, with the limit 1 at `k = 0`
-/// (ASG-REFERENCE 8.1: the naive form is 4.6 % off in f32 at k = 1e-6).
+/// (docs/math.md §8.1: the naive form is 4.6 % off in f32 at k = 1e-6).
 /// GLSL twin: `one_minus_exp_over` (series below 1e-3, where GLSL has no expm1).
 pub fn one_minus_exp_over<T: Real>(k: T) -> T {
     if k < T::of(1e-3) {
@@ -16,7 +16,7 @@ pub fn one_minus_exp_over<T: Real>(k: T) -> T {
 }
 
 /// Exponentially scaled modified Bessel function `i0e(x) = e^{−x} I0(x)` for `x ≥ 0`, by the
-/// Abramowitz–Stegun 9.8.1 / 9.8.2 polynomials (max. relative error 4.7e-7, ASG-REFERENCE 2.3).
+/// Abramowitz–Stegun 9.8.1 / 9.8.2 polynomials (max. relative error 4.7e-7, docs/math.md §2.3).
 /// GLSL twin: `bessel_i0e`.
 pub fn bessel_i0e<T: Real>(x: T) -> T {
     let x = x.abs();

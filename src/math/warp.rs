@@ -1,5 +1,5 @@
 //! The spherical warp of an NDF lobe from half-vector space to incident-light space
-//! (paper Eq. 25; supplemental §6 Eq. 9–11; ASG-REFERENCE 6.2).
+//! (paper Eq. 25; supplemental §6 Eq. 9–11; docs/math.md §6.2).
 //!
 //! For a view `o` the exact warped NDF is `W(i) = D(h(i))`, `h(i) = normalize(i + o)`; the warp
 //! approximates it, for one ASG lobe `D`, by the ASG centred on the mirror direction
@@ -18,7 +18,7 @@
 //! **Views.** Back-facing microfacets (`o·z_h ≤ 0`: the lobe's axis faces away from the viewer,
 //! no reflection through it reaches `o`) give the zero lobe. Near grazing, `A ∝ 1/(o·z_h)²` and
 //! `B ∝ 1/(o·z_h)` blow up (the lobe degenerates to a line, its integral `∝ o·z_h → 0`); `o·z_h` is
-//! clamped at [`GRAZING_EPSILON`] in Eq. 9–10 (ASG-REFERENCE 8.7). At normal view (`o ≈ z_h`) the
+//! clamped at [`GRAZING_EPSILON`] in Eq. 9–10 (docs/math.md §8.7). At normal view (`o ≈ z_h`) the
 //! incidence plane is undefined and `x' = x_h` is used (8.6): the Jacobian is isotropic there.
 
 use super::frame::{unit, Frame};
@@ -34,7 +34,7 @@ pub enum WarpMethod {
     Full,
     /// Eq. 10 (the cross term `B`) dropped: what isotropic-only code does. Exact when the NDF's
     /// axes are aligned with the incidence plane (or the NDF is isotropic), 0.5–0.84 relative L2
-    /// error once they are rotated against it (ASG-REFERENCE 6.2).
+    /// error once they are rotated against it (docs/math.md §6.2).
     NoCross,
 }
 
@@ -54,7 +54,7 @@ impl WarpMethod {
     }
 }
 
-/// The smallest `o·z_h` used in Eq. 9–10 (ASG-REFERENCE 8.7). Between `0` and this the lobe
+/// The smallest `o·z_h` used in Eq. 9–10 (docs/math.md §8.7). Between `0` and this the lobe
 /// keeps the bandwidths of `o·z_h = ε`: across the incidence plane it is then `ε/(o·z_h)` times
 /// wider than the exact warp, its integral `∝ ε` instead of `∝ o·z_h` — an error confined to
 /// views within 1e-4 rad of the microfacet's horizon. In exchange, bandwidths stay below
@@ -62,7 +62,7 @@ impl WarpMethod {
 /// in `f32`.
 pub const GRAZING_EPSILON: f64 = 1e-4;
 
-/// Below this `|z_h × o|` the view is taken as normal and `x' = x_h` (ASG-REFERENCE 8.6). There
+/// Below this `|z_h × o|` the view is taken as normal and `x' = x_h` (docs/math.md §8.6). There
 /// `o·z_h = 1 − O(1e-12)`: Eq. 9–11 are rotation invariant to that order, so any tangent serves.
 pub const NORMAL_VIEW_EPSILON: f64 = 1e-6;
 
@@ -74,7 +74,7 @@ fn facing<T: Real>(ndf: &Asg<T>, o: Vec3<T>) -> Result<(Vec3<T>, T)> {
 
 /// The NDF lobe `ndf = G(h; [x_h, y_h, z_h], [λ, μ], c)` warped to incident-light space for the
 /// unit view `o` (pointing away from the surface): paper Eq. 25 with the supplemental's Eq. 9–11
-/// (ASG-REFERENCE 6.2).
+/// (docs/math.md §6.2).
 ///
 /// `z_i = 2(o·z_h) z_h − o`, `x' = normalize(z_h × o)` (`x_h` at normal view, below
 /// [`NORMAL_VIEW_EPSILON`]), `y'_i = z_i × x'`, `a = x_h·x'`, `b = ŷ_h·x'` with

@@ -34,7 +34,7 @@ pub use sphere::{find_peak, Hint, Tolerance};
 
 use crate::math::{Asg, Frame, Sg, Vec3};
 
-/// `∫_{S²} G(v) dω` of an ASG (ASG-REFERENCE 2), by sphere quadrature in the lobe's own frame.
+/// `∫_{S²} G(v) dω` of an ASG (docs/math.md §2), by sphere quadrature in the lobe's own frame.
 pub fn integral(g: &Asg<f64>) -> Estimate {
     sphere::integrate(
         |v| g.eval(v),
@@ -53,7 +53,7 @@ fn half_one_minus_exp_over(k: f64) -> f64 {
     }
 }
 
-/// `∫G / c` for bandwidths `λ, μ ≥ 0` by the exact 1-D reduction of ASG-REFERENCE 2.1,
+/// `∫G / c` for bandwidths `λ, μ ≥ 0` by the exact 1-D reduction of docs/math.md §2.1,
 /// `∫_0^{2π} (1 − e^{−k(φ)}) / (2k(φ)) dφ` with `k(φ) = λ cos²φ + μ sin²φ`, integrated adaptively
 /// (target 1e-13 relative) with breakpoints graded at `φ = 0, π/2, π, 3π/2, 2π`, where `1/k` peaks
 /// (width `√(max(μ, 1)/λ)` for `λ ≥ μ`, and the mirror image otherwise).
@@ -206,22 +206,22 @@ fn product_value(lobes: &[Lobe], v: Vec3<f64>) -> f64 {
     }
 }
 
-/// `⟨G, H⟩ = ∫ G(v) H(v) dω` of an ASG and an SG (ASG-REFERENCE 5).
+/// `⟨G, H⟩ = ∫ G(v) H(v) dω` of an ASG and an SG (docs/math.md §5).
 pub fn inner_asg_sg(a: &Asg<f64>, s: &Sg<f64>) -> Estimate {
     integrate_product(&[Lobe::A(a), Lobe::S(s)], Tolerance::default())
 }
 
-/// `⟨G1, G2⟩ = ∫ G1(v) G2(v) dω` of two ASGs (ASG-REFERENCE 5).
+/// `⟨G1, G2⟩ = ∫ G1(v) G2(v) dω` of two ASGs (docs/math.md §5).
 pub fn inner_asg_asg(a: &Asg<f64>, b: &Asg<f64>) -> Estimate {
     integrate_product(&[Lobe::A(a), Lobe::A(b)], Tolerance::default())
 }
 
-/// `⟨H1, H2⟩ = ∫ H1(v) H2(v) dω` of two SGs (exact form in ASG-REFERENCE 5, not used here).
+/// `⟨H1, H2⟩ = ∫ H1(v) H2(v) dω` of two SGs (exact form in docs/math.md §5, not used here).
 pub fn inner_sg_sg(a: &Sg<f64>, b: &Sg<f64>) -> Estimate {
     integrate_product(&[Lobe::S(a), Lobe::S(b)], Tolerance::default())
 }
 
-/// The convolution of an ASG with an SG kernel at the direction `v` (ASG-REFERENCE 4):
+/// The convolution of an ASG with an SG kernel at the direction `v` (docs/math.md §4):
 /// `∫ G(u) · c_s exp(2ν(u·v − 1)) du`, the kernel centred at `v` (the SG's own axis is ignored).
 /// `v` is normalised first; a zero or non-finite `v` gives a NaN estimate.
 pub fn convolve_at(a: &Asg<f64>, s: &Sg<f64>, v: Vec3<f64>) -> Estimate {
@@ -276,7 +276,7 @@ pub fn l2_rel(
 }
 
 /// How well an approximate product lobe matches the true pointwise product of two ASGs
-/// (ASG-REFERENCE 3.3).
+/// (docs/math.md §3.3).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProductL2 {
     /// Relative L2 error `√(∫(approx − a·b)² / ∫(a·b)²)`.

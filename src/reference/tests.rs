@@ -152,7 +152,7 @@ fn sg_integral() {
 
 #[test]
 fn sg_sg_inner_product() {
-    // 2π c1 c2 e^{r − s1 − s2} (1 − e^{−2r}) / r, s = 2ν, r = |s1 p1 + s2 p2| (ASG-REFERENCE 5).
+    // 2π c1 c2 e^{r − s1 − s2} (1 − e^{−2r}) / r, s = 2ν, r = |s1 p1 + s2 p2| (docs/math.md §5).
     let pairs = [
         (1e-3, 1e-3),
         (0.5, 2.0),

@@ -1,5 +1,5 @@
 //! The shading application (feature `render`): anisotropic BRDFs under environment light, the
-//! paper's rendering use of ASGs (ASG-REFERENCE 6).
+//! paper's rendering use of ASGs (docs/math.md §6).
 //!
 //! - [`scene`]: the scene format; [`trace`]: camera rays and intersection;
 //! - [`envmap`]: lat-long EXR environments and the built-in sky; [`sgfit`]: their SG mixtures;

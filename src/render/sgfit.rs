@@ -89,7 +89,7 @@ impl RgbSg {
     }
 
     /// `[c_R, c_G, c_B] · exp(−ν |v − p|²)` (= `exp(2ν (v·p − 1))` for unit `v`, in the stable
-    /// form of ASG-REFERENCE 8.5).
+    /// form of docs/math.md §8.5).
     pub fn eval(&self, v: Vec3<f64>) -> [f64; 3] {
         let g = (-self.nu * (v - self.axis).length_squared()).exp();
         [self.c[0] * g, self.c[1] * g, self.c[2] * g]

@@ -1,5 +1,5 @@
 //! N isotropic SGs for an NDF: the paper's own Fig. 1 experiment (one ASG against 1, 3, …, 15
-//! SGs for a highly anisotropic BRDF; ASG-REFERENCE 6.1 and 7).
+//! SGs for a highly anisotropic BRDF; docs/math.md §6.1 and 7).
 //!
 //! [`fit_sg_ndf`] fits a model's true `D(h)` ([`NdfModel::eval`], e.g. Ashikhmin–Shirley
 //! `(88.9, 900)`) in half-vector space by `N` lobes
@@ -8,7 +8,7 @@
 //! G_k(h) = c_k · max(h·p_k, 0) · exp(−ν_k (1 − (h·p_k)²))
 //! ```
 //!
-//! — the supplemental's SG as an ASG with `λ = μ = ν` (ASG-REFERENCE 1.2), the form the shading
+//! — the supplemental's SG as an ASG with `λ = μ = ν` (docs/math.md §1.2), the form the shading
 //! code warps and convolves — each with its own axis `p_k` anywhere on the upper hemisphere,
 //! `ν_k > 0` and `c_k ≥ 0`. The lobes go into [`super::shade::Prepared::with_lobes`] (off-axis
 //! lobes), so the same renderer ([`super::render_cpu`]) draws "N SGs" and "1 ASG" materials.
@@ -44,7 +44,7 @@ use super::shade::{gauss_legendre, local_frame, model_lobes, Grid};
 /// The lobe counts of the paper's Fig. 1: 1, 3, …, 15 SGs.
 pub const FIG1_COUNTS: [usize; 8] = [1, 3, 5, 7, 9, 11, 13, 15];
 
-/// The paper's Fig. 1 numbers (ASG-REFERENCE 7): `(lobes, L2 error, frames per second)` for
+/// The paper's Fig. 1 numbers (docs/math.md §7): `(lobes, L2 error, frames per second)` for
 /// 1, 3, …, 15 SGs, then one ASG as `(0, 0.10 %, 125)`.
 pub const PAPER_FIG1: [(usize, f64, f64); 9] = [
     (1, 0.092, 180.0),

@@ -1,4 +1,4 @@
-//! Shading a hit point, two ways (ASG-REFERENCE 6.3):
+//! Shading a hit point, two ways (docs/math.md §6.3):
 //!
 //! - [`shade_asg`]: the paper's method, on the CPU in f64 — the twin of the GPU kernel
 //!   `glsl/shade.comp`: each NDF lobe warped to incident space (6.2), its inner products with the
@@ -64,7 +64,7 @@ pub fn local_frame() -> Frame<f64> {
     )
 }
 
-/// The model's own (on-axis) ASG lobes as `(λ along t, μ along b, log c)` (ASG-REFERENCE 6.1).
+/// The model's own (on-axis) ASG lobes as `(λ along t, μ along b, log c)` (docs/math.md §6.1).
 pub fn model_lobes(model: &NdfModel<f64>) -> Result<Vec<(f64, f64, f64)>> {
     let id = Frame::new(
         Vec3::new(1.0, 0.0, 0.0),
@@ -88,7 +88,7 @@ pub fn model_lobes(model: &NdfModel<f64>) -> Result<Vec<(f64, f64, f64)>> {
 }
 
 impl Prepared {
-    /// Fits the material's NDF by ASG lobes (ASG-REFERENCE 6.1).
+    /// Fits the material's NDF by ASG lobes (docs/math.md §6.1).
     pub fn new(material: &Material) -> Result<Self> {
         let model = ndf_model(&material.ndf);
         let lobes = model_lobes(&model)?;
@@ -219,7 +219,7 @@ pub fn shade_asg(
         return out;
     }
     let m = &mat.material;
-    // Specular: Σ_j [F(o·z_h) G(z_i, o) / (4 (n·o))] Σ_k ⟨Ŵ_j, SG_k⟩ (ASG-REFERENCE 6.3), with
+    // Specular: Σ_j [F(o·z_h) G(z_i, o) / (4 (n·o))] Σ_k ⟨Ŵ_j, SG_k⟩ (docs/math.md §6.3), with
     // z_h each lobe's own axis (the normal n for on-axis lobes) and z_i its warped axis.
     for lobe in mat.lobes_at(f) {
         let Ok(w) = warp(&lobe, o, warp_method) else {

@@ -129,7 +129,7 @@ pub fn asg(frame: Frame<f64>, lambda: f64, mu: f64) -> Asg<f64> {
 }
 
 /// An ASG around the standard frame rotated by `tilt` about the axis (1,1,0)/√2 and twisted by
-/// `twist` about its own axis: the "lobe 2 tilted and twisted" setup of ASG-REFERENCE 3.3.
+/// `twist` about its own axis: the "lobe 2 tilted and twisted" setup of docs/math.md §3.3.
 pub fn tilted(lambda: f64, mu: f64, tilt_deg: f64, twist_deg: f64) -> Asg<f64> {
     let id = identity_frame::<f64>();
     let tilt = Rotation::about(Vec3::new(1.0, 1.0, 0.0).normalize(), tilt_deg.to_radians());
