@@ -10,7 +10,7 @@
 //! - `gpu` (feature `gpu`): bulk evaluation through raw Vulkan (`ash`), owned or embedded in a host
 //!   engine's device.
 //!
-//! The formulas, their provenance and their measured accuracy are in the repository.s
+//! The formulas, their provenance and their measured accuracy are in the repository's
 //! `docs/math.md`; section numbers in the docs (§n.m) refer to it.
 
 #![warn(missing_docs)]
