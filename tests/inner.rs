@@ -109,3 +109,89 @@ fn asg_asg_tracks_the_product_integral() {
 }
 
 use rand::Rng;
+
+/// The Laplace ASG·SG route against quadrature over contract ν from 0.1 to 1e4 and SG axes from
+/// 0° to 180° off the ASG axis (tilted in the λ plane, the μ plane and between): the table this
+/// prints is the README's; the bound is the measured worst with a margin, checked from below too.
+/// Values below 1e-6 of the on-axis value count absolutely (relative error of a vanishing tail is
+/// noise for shading).
+#[test]
+fn asg_sg_laplace_holds_for_wide_and_off_axis_sgs() {
+    use asg::math::inner::{inner_asg_sg_with, InnerSgMethod};
+    let asgs = [(44.45, 450.0), (10.0, 1.0), (1000.0, 100.0), (2.0, 0.5)];
+    let nus = [0.1, 0.5, 2.0, 10.0, 100.0, 1e4];
+    let angles = [
+        0.0, 30.0, 60.0, 80.0, 89.0, 91.0, 100.0, 120.0, 150.0, 180.0,
+    ];
+    // Worst of laplace on the sharp ASGs (λ, μ ≥ 44), of laplace on the wide ones, of paper.
+    let mut worst = [0.0f64; 3];
+    for &(l, m) in &asgs {
+        let g = Asg::new(common::identity_frame(), l, m, 1.0).unwrap();
+        for &nu in &nus {
+            let mut row = [String::new(), String::new()];
+            for &deg in &angles {
+                let mut e_max = [0.0f64; 2];
+                for tw in [0.0f64, 45.0, 90.0] {
+                    let (t, w) = (f64::to_radians(deg), tw.to_radians());
+                    let p = Vec3::new(t.sin() * w.cos(), t.sin() * w.sin(), t.cos());
+                    let sg = Sg::new(p, nu, 1.0).unwrap();
+                    let on = Sg::new(Vec3::new(0.0, 0.0, 1.0), nu, 1.0).unwrap();
+                    let truth = reference::inner_asg_sg(&g, &sg).value;
+                    let scale = reference::inner_asg_sg(&g, &on).value;
+                    for (k, mth) in [InnerSgMethod::Laplace, InnerSgMethod::Paper]
+                        .into_iter()
+                        .enumerate()
+                    {
+                        let got = inner_asg_sg_with(&g, &sg, mth).unwrap();
+                        let e = (got - truth).abs() / truth.max(1e-6 * scale);
+                        e_max[k] = e_max[k].max(e);
+                    }
+                }
+                let sharp = l.min(m) >= 44.0;
+                worst[if sharp { 0 } else { 1 }] = worst[if sharp { 0 } else { 1 }].max(e_max[0]);
+                worst[2] = worst[2].max(e_max[1]);
+                for k in 0..2 {
+                    row[k] += &format!(" {:8.1e}", e_max[k]);
+                }
+            }
+            println!("({l}, {m}) nu {nu:7}: laplace{}", row[0]);
+            println!("({l}, {m}) nu {nu:7}: paper  {}", row[1]);
+        }
+    }
+    println!(
+        "angles {angles:?}; worst laplace sharp {:.2e}, wide {:.2e}; paper {:.2e}",
+        worst[0], worst[1], worst[2]
+    );
+    // Measured: 1.2e-3 (sharp), 0.73 (wide: (10, 1), (2, 0.5) at ν 2–10 near 90°, where the
+    // fitted lobe's hemisphere is not the ASG's), paper 63.
+    assert!(
+        worst[0] < 1.5e-3 && worst[0] > 8e-4,
+        "laplace sharp {}",
+        worst[0]
+    );
+    assert!(
+        worst[1] < 0.8 && worst[1] > 0.5,
+        "laplace wide {}",
+        worst[1]
+    );
+    assert!(worst[2] > 10.0, "paper {}", worst[2]);
+}
+
+/// The night case: ASG (44, 450), SG contract ν 0.5 at 91°, 100°, 120° from the ASG
+/// axis, where quadrature gives 0.0081, 0.0070, 0.0050 and the convolution route 0.
+#[test]
+fn asg_sg_laplace_is_not_zero_behind_the_lobe() {
+    use asg::math::inner::{inner_asg_sg_with, InnerSgMethod};
+    let g = Asg::new(common::identity_frame(), 44.0, 450.0, 1.0).unwrap();
+    for (deg, quad) in [(91.0f64, 0.0081), (100.0, 0.0070), (120.0, 0.0050)] {
+        let t = deg.to_radians();
+        let sg = Sg::new(Vec3::new(t.sin(), 0.0, t.cos()), 0.5, 1.0).unwrap();
+        let truth = reference::inner_asg_sg(&g, &sg).value;
+        let got = inner_asg_sg_with(&g, &sg, InnerSgMethod::Laplace).unwrap();
+        let paper = inner_asg_sg_with(&g, &sg, InnerSgMethod::Paper).unwrap();
+        println!("{deg} deg: truth {truth:.5} laplace {got:.5} paper {paper:.5}");
+        assert!((truth - quad).abs() < 6e-5, "{truth}");
+        assert_eq!(paper, 0.0);
+        assert!((got / truth - 1.0).abs() < 0.05, "{got} vs {truth}");
+    }
+}

@@ -1,6 +1,7 @@
 //! Inner products `∫ f(v) g(v) dv` of ASGs and SGs (docs/math.md §5).
 
 use super::convolve::convolve;
+use super::frame::Frame;
 use super::integral::{integral, IntegralMethod};
 use super::lobe::{Asg, Sg};
 use super::product::{product, ProductMethod};
@@ -68,4 +69,165 @@ pub fn inner_sg_sg_terms<T: Real>(pa: Vec3<T>, nua: T, pb: Vec3<T>, nub: T) -> (
     };
     let scale = T::of(4.0) * T::PI() * super::special::one_minus_exp_over(two * r);
     (scale, exponent)
+}
+
+/// How [`inner_asg_sg_with`] computes `⟨G, H⟩` of an ASG and an SG.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum InnerSgMethod {
+    /// The true product `G·H` fitted by one ASG at its peak, then integrated exactly
+    /// ([`inner_asg_sg_laplace`]): accurate for wide and off-axis SGs, also behind the ASG's
+    /// hemisphere. The default.
+    #[default]
+    Laplace,
+    /// The convolution route of the public implementations ([`inner_asg_sg`]): 0 once the SG axis
+    /// is behind the ASG's hemisphere.
+    Paper,
+}
+
+impl InnerSgMethod {
+    /// Both methods, the default first.
+    pub const ALL: [InnerSgMethod; 2] = [InnerSgMethod::Laplace, InnerSgMethod::Paper];
+    /// The method's name in `asg eval` requests.
+    pub fn name(self) -> &'static str {
+        match self {
+            InnerSgMethod::Laplace => "laplace",
+            InnerSgMethod::Paper => "paper",
+        }
+    }
+    /// The method with the given name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// `⟨G, H⟩` of an ASG and an SG by the given method.
+pub fn inner_asg_sg_with<T: Real>(asg: &Asg<T>, sg: &Sg<T>, method: InnerSgMethod) -> Result<T> {
+    match method {
+        InnerSgMethod::Laplace => inner_asg_sg_laplace(asg, sg),
+        InnerSgMethod::Paper => inner_asg_sg(asg, sg),
+    }
+}
+
+/// Most Newton steps of [`inner_asg_sg_laplace`] (it stops once the step is below rounding).
+pub const INNER_LAPLACE_ITERATIONS: usize = 40;
+
+/// `Φ(v) = λ v_x² + μ v_y² − ln v_z − 2ν (p·v − 1)` in the ASG's local coordinates (the negative
+/// log of `G·H` up to the amplitudes), `+∞` outside the ASG's hemisphere, with its tangent
+/// gradient and tangent Hessian in the basis `t1, t2` at `v`:
+/// `g_k = 2 t_kᵀ M v − t_k·z / v_z − 2ν t_k·p`,
+/// `H_kl = 2 t_kᵀ M t_l − 2 vᵀMv δ_kl + (t_k·z)(t_l·z)/v_z² + δ_kl + 2ν (p·v) δ_kl`
+/// (the Riemannian Hessian on the sphere: Euclidean Hessian minus `(∇Φ·v) I`).
+/// GLSL twin: `laplace_sg_terms`.
+pub fn laplace_sg_terms<T: Real>(
+    lambda: T,
+    mu: T,
+    nu: T,
+    p: Vec3<T>,
+    v: Vec3<T>,
+    t1: Vec3<T>,
+    t2: Vec3<T>,
+) -> (T, [T; 2], [T; 3]) {
+    let two = T::of(2.0);
+    let form = |a: Vec3<T>, b: Vec3<T>| lambda * a.x * b.x + mu * a.y * b.y;
+    let vmv = form(v, v);
+    // 1 − p·v = ½|p − v|², stable for sharp SGs (docs/math.md §8.5).
+    let phi = if v.z > T::zero() {
+        vmv - v.z.ln() + nu * (p - v).length_squared()
+    } else {
+        T::infinity()
+    };
+    let vz = v.z.max(T::of(1e-30));
+    let g = [t1, t2].map(|t| two * form(t, v) - t.z / vz - two * nu * t.dot(p));
+    let diag = -two * vmv + T::one() + two * nu * p.dot(v);
+    let h11 = two * form(t1, t1) + t1.z * t1.z / (vz * vz) + diag;
+    let h12 = two * form(t1, t2) + t1.z * t2.z / (vz * vz);
+    let h22 = two * form(t2, t2) + t2.z * t2.z / (vz * vz) + diag;
+    (phi, g, [h11, h12, h22])
+}
+
+/// `⟨G, H⟩` by the Laplace product of the ASG with the *true* SG (our method, docs/math.md §5):
+/// minimise `Φ` of [`laplace_sg_terms`] over the ASG's hemisphere by safeguarded Newton steps
+/// (start: the better of the ASG axis and the SG axis; Newton where the tangent Hessian is
+/// positive definite, else a step of 0.25 rad downhill; steps clamped to 0.5 rad and halved until
+/// `Φ` decreases), then one ASG at the peak `v*`: bandwidths `(eig(H) − 1)/2` (the `−1` is the new
+/// lobe's own smooth term; clamped at 0), `log c' = log c_G + log c_H − Φ(v*)`, integrated by the
+/// exact integral of docs/math.md §2.5. Unlike the convolution route it is not 0 for SG axes behind
+/// the ASG's hemisphere (the case: ASG (44, 450), SG ν = 0.5 at 91–120° from the axis),
+/// and it holds for wide SGs (accuracy in `tests/inner.rs`). GLSL twin: `inner_asg_sg_laplace`.
+pub fn inner_asg_sg_laplace<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
+    if asg.is_zero() {
+        return Ok(T::zero());
+    }
+    let (l, m, nu) = (asg.lambda(), asg.mu(), sg.nu());
+    let p = asg.frame().to_local(sg.axis());
+    let z = Vec3::new(T::zero(), T::zero(), T::one());
+    let phi_at = |v: Vec3<T>| {
+        let f = Frame::from_unit_axis(v);
+        laplace_sg_terms(l, m, nu, p, v, f.x(), f.y())
+    };
+    let mut v = z;
+    let mut cur = phi_at(z);
+    if p.z > T::zero() {
+        let at_p = phi_at(p);
+        if at_p.0 < cur.0 {
+            v = p;
+            cur = at_p;
+        }
+    }
+    let (half, quarter) = (T::of(0.5), T::of(0.25));
+    for _ in 0..INNER_LAPLACE_ITERATIONS {
+        let f = Frame::from_unit_axis(v);
+        let (phi, g, [h11, h12, h22]) = cur;
+        let det = h11 * h22 - h12 * h12;
+        let (mut s1, mut s2) = if h11 > T::zero() && det > T::zero() {
+            (
+                -(h22 * g[0] - h12 * g[1]) / det,
+                -(h11 * g[1] - h12 * g[0]) / det,
+            )
+        } else {
+            let gn = g[0].hypot(g[1]);
+            if gn == T::zero() {
+                break;
+            }
+            (-g[0] / gn * quarter, -g[1] / gn * quarter)
+        };
+        let len = s1.hypot(s2);
+        if !len.is_finite() || len <= T::of(4.0) * T::epsilon() {
+            break;
+        }
+        if len > half {
+            s1 = s1 * half / len;
+            s2 = s2 * half / len;
+        }
+        let mut moved = false;
+        for _ in 0..30 {
+            let c = (v + f.x() * s1 + f.y() * s2).normalize();
+            let next = phi_at(c);
+            if next.0 <= phi {
+                v = c;
+                cur = next;
+                moved = true;
+                break;
+            }
+            s1 = s1 * half;
+            s2 = s2 * half;
+        }
+        if !moved {
+            break;
+        }
+    }
+    let (phi, _, [h11, h12, h22]) = cur;
+    if !phi.is_finite() {
+        return Ok(T::zero());
+    }
+    let (e1, e2, _) = super::product::sym2_eigen(h11, h12, h22);
+    let (bl, bm) = (
+        ((e1 - T::one()) * half).max(T::zero()),
+        ((e2 - T::one()) * half).max(T::zero()),
+    );
+    let unit = super::integral::unit_integral(bl, bm, IntegralMethod::Exact);
+    finite(
+        "inner/asg-sg-laplace",
+        unit * (asg.log_c() + sg.log_c() - phi).exp(),
+    )
 }
