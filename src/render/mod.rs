@@ -10,11 +10,14 @@
 //! This module's functions render whole images on the CPU: [`render_reference`] (ground truth,
 //! threaded, with progress) and [`render_cpu`] (the ASG method in f64).
 
+pub mod cubature;
 pub mod envmap;
 pub mod features;
 #[cfg(feature = "gpu")]
 pub mod gpu;
+pub mod grid;
 pub mod image;
+pub mod point;
 pub mod scene;
 pub mod sgfit;
 pub mod sgndf;

@@ -183,7 +183,8 @@ impl Prepared {
         }
     }
 
-    fn fresnel(&self, cos: f64) -> Rgb {
+    /// Schlick's Fresnel of the material at `cos = o·h` (1 without Fresnel), per channel.
+    pub fn fresnel(&self, cos: f64) -> Rgb {
         match self.material.fresnel {
             Some(f0) => f0.map(|f| fresnel_schlick(f, cos)),
             None => [1.0; 3],
@@ -211,7 +212,20 @@ pub fn shade_asg(
     lights: &[Light],
     warp_method: WarpMethod,
 ) -> Rgb {
-    let f = &hit.frame;
+    shade_asg_at(&hit.frame, o, mat, sgs, lights, warp_method)
+}
+
+/// [`shade_asg`] at a shading frame `[t, b, n]` instead of a hit: the one implementation of the
+/// paper's pipeline, run by the renderer and by the per-point shading op
+/// ([`super::point::PointMethod::Paper`]).
+pub fn shade_asg_at(
+    f: &Frame<f64>,
+    o: Vec3<f64>,
+    mat: &Prepared,
+    sgs: &[RgbSg],
+    lights: &[Light],
+    warp_method: WarpMethod,
+) -> Rgb {
     let n = f.z();
     let no = n.dot(o);
     let mut out = [0.0; 3];
@@ -270,8 +284,8 @@ pub fn shade_asg(
     out
 }
 
-/// Directional lights with the true BRDF: `f(l, o) (n·l) E`.
-fn add_lights(out: &mut Rgb, f: &Frame<f64>, o: Vec3<f64>, mat: &Prepared, lights: &[Light]) {
+/// Adds the directional lights with the true BRDF: `f(l, o) (n·l) E` (every method shares it).
+pub fn add_lights(out: &mut Rgb, f: &Frame<f64>, o: Vec3<f64>, mat: &Prepared, lights: &[Light]) {
     let n = f.z();
     let m = &mat.material;
     for light in lights {
