@@ -38,4 +38,95 @@ float inner_asg_asg(Asg a, Asg b, uint product_method, uint integral_method) {
     return integral(product(a, b, product_method), integral_method);
 }
 
+// Phi(v) = l v.x^2 + m v.y^2 - ln v.z + nu |p - v|^2 in the ASG's local coordinates (+inf outside
+// its hemisphere), its tangent gradient and its tangent Hessian in the basis t1, t2 at v
+// (docs/math.md §5). Returns (phi, g1, g2) in the vec3 and (h11, h12, h22) through `hess`.
+// Rust twin: laplace_sg_terms.
+vec3 laplace_sg_terms(float l, float m, float nu, vec3 p, vec3 v, vec3 t1, vec3 t2, out vec3 hess) {
+    float vmv = l * v.x * v.x + m * v.y * v.y;
+    float phi = v.z > 0.0 ? vmv - log(v.z) + nu * dot(p - v, p - v) : 1.0 / 0.0;
+    float vz = max(v.z, 1e-30);
+    float g1 = 2.0 * (l * t1.x * v.x + m * t1.y * v.y) - t1.z / vz - 2.0 * nu * dot(t1, p);
+    float g2 = 2.0 * (l * t2.x * v.x + m * t2.y * v.y) - t2.z / vz - 2.0 * nu * dot(t2, p);
+    float diag = -2.0 * vmv + 1.0 + 2.0 * nu * dot(p, v);
+    float h11 = 2.0 * (l * t1.x * t1.x + m * t1.y * t1.y) + t1.z * t1.z / (vz * vz) + diag;
+    float h12 = 2.0 * (l * t1.x * t2.x + m * t1.y * t2.y) + t1.z * t2.z / (vz * vz);
+    float h22 = 2.0 * (l * t2.x * t2.x + m * t2.y * t2.y) + t2.z * t2.z / (vz * vz) + diag;
+    hess = vec3(h11, h12, h22);
+    return vec3(phi, g1, g2);
+}
+
+// <G, H> by the Laplace product of the ASG with the true SG, integrated exactly (docs/math.md
+// §5): safeguarded Newton on Phi from the better of the ASG axis and the SG axis, then one ASG at
+// the peak with bandwidths (eig(H) - 1)/2 and log c' = log c_G + log c_H - Phi. NaN where the Rust
+// twin errs. Rust twin: inner_asg_sg_laplace.
+float inner_asg_sg_laplace(Asg g, Sg h) {
+    if (asg_is_zero(g)) {
+        return 0.0;
+    }
+    vec3 p = vec3(dot(h.p, g.x), dot(h.p, g.y), dot(h.p, g.z));
+    vec3 v = vec3(0.0, 0.0, 1.0);
+    mat3 f = frame_from_unit_axis(v);
+    vec3 hess;
+    vec3 cur = laplace_sg_terms(g.lambda, g.mu, h.nu, p, v, f[0], f[1], hess);
+    if (p.z > 0.0) {
+        mat3 fp = frame_from_unit_axis(p);
+        vec3 hp;
+        vec3 at_p = laplace_sg_terms(g.lambda, g.mu, h.nu, p, p, fp[0], fp[1], hp);
+        if (at_p.x < cur.x) {
+            v = p;
+            cur = at_p;
+            hess = hp;
+        }
+    }
+    for (int it = 0; it < 40; ++it) {
+        f = frame_from_unit_axis(v);
+        float det = hess.x * hess.z - hess.y * hess.y;
+        vec2 s;
+        if (hess.x > 0.0 && det > 0.0) {
+            s = vec2(-(hess.z * cur.y - hess.y * cur.z), -(hess.x * cur.z - hess.y * cur.y)) / det;
+        } else {
+            float gn = length(cur.yz);
+            if (gn == 0.0) {
+                break;
+            }
+            s = -cur.yz / gn * 0.25;
+        }
+        float len = length(s);
+        if (!(len <= 3.4e38) || len <= 4.0 * 1.1920929e-7) {
+            break;
+        }
+        if (len > 0.5) {
+            s *= 0.5 / len;
+        }
+        bool moved = false;
+        for (int k = 0; k < 30; ++k) {
+            vec3 c = normalize(v + f[0] * s.x + f[1] * s.y);
+            mat3 fc = frame_from_unit_axis(c);
+            vec3 hc;
+            vec3 next = laplace_sg_terms(g.lambda, g.mu, h.nu, p, c, fc[0], fc[1], hc);
+            if (next.x <= cur.x) {
+                v = c;
+                cur = next;
+                hess = hc;
+                moved = true;
+                break;
+            }
+            s *= 0.5;
+        }
+        if (!moved) {
+            break;
+        }
+    }
+    if (!(cur.x <= 3.4e38)) {
+        return 0.0;
+    }
+    vec4 e = sym2_eigen(hess.x, hess.y, hess.z);
+    float bl = max((e.x - 1.0) * 0.5, 0.0);
+    float bm = max((e.y - 1.0) * 0.5, 0.0);
+    float unit = integral_exact(bl, bm);
+    float value = unit * exp(max(g.log_c + h.log_c - cur.x, ASG_EXP_FLOOR));
+    return value <= 3.4e38 ? value : asg_nan();
+}
+
 #endif

@@ -1,7 +1,13 @@
-//! Per-point shading against ground truth on the single-light grid (`asg::render::grid`).
+//! Per-point shading against ground truth on the single-light grid (`asg::render::grid`), and
+//! the failure modes the issue found in renders: the night map's wide light off or behind the
+//! warped lobe, and Beckmann's bright rim at grazing view.
 
-use asg::render::grid::{self, Record};
-use asg::render::point::PointMethod;
+use asg::math::Vec3;
+use asg::render::grid::{self, Record, Stats};
+use asg::render::point::{diffuse_integral, light_terms, shade_point, Point, PointMethod};
+use asg::render::scene::{Material, Ndf};
+use asg::render::sgfit::RgbSg;
+use asg::render::shade::{local_frame, Prepared};
 
 const METHODS: [PointMethod; 3] = [
     PointMethod::Cubature,
@@ -69,5 +75,241 @@ fn sample_grid() {
             "{e:.3} {:?} ref {:?} vals {:?}",
             r.case, r.reference, r.values
         );
+    }
+}
+
+/// Every 23rd case of the grid (all models, views, sharpness values and offsets occur).
+fn sample() -> Vec<grid::Case> {
+    grid::cases().into_iter().step_by(23).collect()
+}
+
+fn stats(records: &[Record], m: PointMethod, keep: impl Fn(&grid::Case, usize) -> bool) -> Stats {
+    Stats::of(&grid::errors_where(records, m, keep))
+}
+
+/// The default method within the measured numbers on a sample of the grid (bounds: measured
+/// with a margin, from above and below), better than `tok24` and `paper` in every θo and every
+/// s bucket (median and p90), and `tok24` refusing the non-GGX models.
+#[test]
+fn grid_sample_default_beats_the_anchors() {
+    let records = run(&sample(), None);
+    println!("{}", grid::table(&records, &METHODS));
+    let c = stats(&records, PointMethod::Cubature, |_, _| true);
+    println!("cubature sample: {c:?}");
+    // Measured on this sample: median MED, p90 P90, max MAX.
+    assert!(c.median < 2.0e-3 && c.median > 5e-4, "{c:?}");
+    assert!(c.p90 < 8e-3 && c.p90 > 2e-3, "{c:?}");
+    assert!(c.max < 4e-2 && c.max > 1e-2, "{c:?}");
+    type Keep = Box<dyn Fn(&grid::Case, usize) -> bool>;
+    let mut buckets: Vec<(String, Keep)> = Vec::new();
+    for t in grid::THETA_O {
+        buckets.push((format!("theta_o {t}"), Box::new(move |c, _| c.theta_o == t)));
+    }
+    for s in grid::SHARPNESS {
+        buckets.push((format!("s {s}"), Box::new(move |c, _| c.sharpness == s)));
+    }
+    for (name, keep) in &buckets {
+        let ours = stats(&records, PointMethod::Cubature, keep);
+        for other in [PointMethod::Tok24, PointMethod::Paper] {
+            let them = stats(&records, other, keep);
+            if them.count == 0 {
+                continue;
+            }
+            assert!(
+                ours.median < them.median && ours.p90 < them.p90,
+                "{name}: cubature {ours:?} vs {} {them:?}",
+                other.name()
+            );
+        }
+    }
+    let refused = records
+        .iter()
+        .filter(|r| r.errors(PointMethod::Tok24).is_none())
+        .all(|r| r.case.model != 0);
+    assert!(refused, "tok24 refuses exactly the non-GGX models");
+}
+
+/// The grid's numbers come from the reference: a method scaled by 1.05 shows a 5 % error.
+#[test]
+fn a_perturbed_method_shows_up_in_the_grid() {
+    let cases: Vec<_> = grid::cases().into_iter().step_by(97).collect();
+    let records = run(&cases, Some((PointMethod::Cubature, 1.05)));
+    let s = stats(&records, PointMethod::Cubature, |_, _| true);
+    println!("perturbed cubature: {s:?}");
+    assert!((s.median - 0.05).abs() < 3e-3 && s.bias > 0.045, "{s:?}");
+    let t = stats(&records, PointMethod::Paper, |_, _| true);
+    assert!(t.median > 5e-3, "paper unchanged: {t:?}");
+}
+
+/// The diffuse term's 1-D integral against sphere quadrature, light above, at and below the
+/// horizon, wide and sharp.
+#[test]
+fn diffuse_integral_matches_quadrature() {
+    let mat = Prepared::new(&Material {
+        diffuse: [0.5; 3],
+        specular: [1.0; 3],
+        ndf: Ndf::Beckmann { ax: 0.3, ay: 0.3 },
+        fresnel: None,
+        shadowing: true,
+    })
+    .unwrap();
+    let o = Vec3::new(0.0, 0.0, 1.0);
+    let mut worst = 0.0f64;
+    for nu in [0.05, 0.5, 5.0, 50.0, 5e3] {
+        for deg in [0.0f64, 30.0, 80.0, 90.0, 95.0, 120.0, 170.0] {
+            let t = deg.to_radians();
+            let p = Vec3::new(t.sin(), 0.0, t.cos());
+            let truth = light_terms(PointMethod::Reference, &Point { mat: &mat, o }, p, nu)
+                .unwrap()
+                .diffuse;
+            let got = diffuse_integral(t.cos(), nu);
+            let e = (got - truth).abs() / truth.max(1e-12);
+            if truth > 1e-30 {
+                worst = worst.max(e);
+            }
+        }
+    }
+    println!("diffuse integral worst rel err {worst:.2e}");
+    // Measured 4.3e-5 (small ν, light near the horizon).
+    assert!(worst < 6e-5 && worst > 1e-6, "{worst}");
+}
+
+/// Relative error of `method` at one point under one SG light (contract ν) of colour 1.
+fn point_error(mat: &Material, o: Vec3<f64>, p: Vec3<f64>, nu: f64, method: PointMethod) -> f64 {
+    let prep = Prepared::new(mat).unwrap();
+    let light = [RgbSg::new(p, nu, [1.0; 3]).unwrap()];
+    let f = local_frame();
+    let truth = shade_point(PointMethod::Reference, &f, o, &prep, &light, &[]).unwrap()[0];
+    let got = shade_point(method, &f, o, &prep, &light, &[]).unwrap()[0];
+    got / truth - 1.0
+}
+
+/// The night map's failure: Ashikhmin–Shirley (88.9, 900) (the ASG (44, 450)) under a wide light
+/// (contract ν 0.5) 60–120° off the warped lobe's axis. `paper` is far too dark and black once
+/// the light is behind the lobe; the default holds.
+#[test]
+fn night_wide_light_off_and_behind_the_lobe() {
+    let mat = Material {
+        diffuse: [0.0; 3],
+        specular: [1.0; 3],
+        ndf: Ndf::AshikhminShirley {
+            nu: 88.9,
+            nv: 900.0,
+        },
+        fresnel: None,
+        shadowing: false,
+    };
+    let t = 30f64.to_radians();
+    let o = Vec3::new(t.sin(), 0.0, t.cos());
+    let mirror = Vec3::new(-o.x, 0.0, o.z);
+    let (mut ours, mut paper) = (0.0f64, f64::INFINITY);
+    for deg in [60.0f64, 80.0, 91.0, 100.0, 120.0] {
+        // The mirror direction turned by `deg` within the plane of incidence, over the normal
+        // (120°: on the horizon).
+        let d = deg.to_radians();
+        let up = Vec3::new(t.cos(), 0.0, t.sin());
+        let p = (mirror * d.cos() + up * d.sin()).normalize();
+        let e = point_error(&mat, o, p, 0.5, PointMethod::Cubature);
+        let ep = point_error(&mat, o, p, 0.5, PointMethod::Paper);
+        println!("{deg} deg: cubature {e:+.2e}, paper {ep:+.3}");
+        ours = ours.max(e.abs());
+        paper = paper.min(ep.abs());
+    }
+    assert!(ours < 1e-2 && ours > 1e-5, "cubature worst {ours}");
+    assert!(paper > 0.2, "paper's best {paper}");
+}
+
+/// Beckmann's bright rim: the issue's sphere 3 material at grazing views under wide and medium
+/// lights at the mirror direction and overhead.
+#[test]
+fn grazing_rim_beckmann() {
+    let mat = Material {
+        diffuse: [0.2; 3],
+        specular: [1.0; 3],
+        ndf: Ndf::Beckmann { ax: 0.3, ay: 0.05 },
+        fresnel: Some([0.04; 3]),
+        shadowing: true,
+    };
+    let (mut ours, mut paper) = (0.0f64, 0.0f64);
+    for deg in [80.0f64, 85.0, 88.0] {
+        for tau in [0.0f64, 90.0] {
+            let (t, a) = (deg.to_radians(), tau.to_radians());
+            let o = Vec3::new(t.sin() * a.cos(), t.sin() * a.sin(), t.cos());
+            let mirror = Vec3::new(-o.x, -o.y, o.z);
+            for p in [mirror, Vec3::new(0.0, 0.0, 1.0)] {
+                for nu in [5.0, 50.0] {
+                    let e = point_error(&mat, o, p, nu, PointMethod::Cubature);
+                    let ep = point_error(&mat, o, p, nu, PointMethod::Paper);
+                    println!(
+                        "{deg} deg tau {tau} p {p:?} nu {nu}: cubature {e:+.2e}, paper {ep:+.3}"
+                    );
+                    ours = ours.max(e.abs());
+                    paper = paper.max(ep.abs());
+                }
+            }
+        }
+    }
+    assert!(ours < 3e-2 && ours > 1e-4, "cubature worst {ours}");
+    assert!(paper > 0.3, "paper worst {paper}");
+}
+
+/// `tok24` refuses what it does not hold, with a typed error.
+#[test]
+fn tok24_refuses_other_models() {
+    for ndf in [
+        Ndf::Beckmann { ax: 0.2, ay: 0.2 },
+        Ndf::AshikhminShirley { nu: 50.0, nv: 50.0 },
+    ] {
+        let mat = Material {
+            diffuse: [0.0; 3],
+            specular: [1.0; 3],
+            ndf,
+            fresnel: None,
+            shadowing: true,
+        };
+        let prep = Prepared::new(&mat).unwrap();
+        let light = [RgbSg::new(Vec3::new(0.0, 0.0, 1.0), 5.0, [1.0; 3]).unwrap()];
+        let r = shade_point(
+            PointMethod::Tok24,
+            &local_frame(),
+            Vec3::new(0.0, 0.0, 1.0),
+            &prep,
+            &light,
+            &[],
+        );
+        assert!(matches!(r, Err(asg::Error::OutOfDomain { .. })), "{r:?}");
+    }
+}
+
+#[test]
+#[ignore]
+fn debug_case() {
+    use asg::render::cubature::{specular, Rule};
+    let c = grid::Case {
+        model: 0,
+        alpha: (0.05, 0.05),
+        theta_o: 85.0,
+        tangent: 45.0,
+        sharpness: 1000.0,
+        offset: 2,
+    };
+    let r = grid::terms(&c, PointMethod::Reference).unwrap();
+    let mat = Prepared::new(&c.material(0.04, 0.2)).unwrap();
+    let (o, p) = c.geometry();
+    for rule in [
+        Rule::default(),
+        Rule {
+            radial: 12,
+            rays: 24,
+            newton: 8,
+        },
+        Rule {
+            radial: 24,
+            rays: 64,
+            newton: 12,
+        },
+    ] {
+        let (a, _) = specular(&Point { mat: &mat, o }, p, 500.0, &rule);
+        println!("{rule:?}: {a:e} vs ref {:e}: {:+.3e}", r.a, a / r.a - 1.0);
     }
 }

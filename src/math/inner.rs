@@ -155,8 +155,15 @@ pub fn laplace_sg_terms<T: Real>(
 /// the ASG's hemisphere (the case: ASG (44, 450), SG ν = 0.5 at 91–120° from the axis),
 /// and it holds for wide SGs (accuracy in `tests/inner.rs`). GLSL twin: `inner_asg_sg_laplace`.
 pub fn inner_asg_sg_laplace<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
+    Ok(laplace_sg_peak(asg, sg)?.map_or(T::zero(), |(_, v)| v))
+}
+
+/// The peak `v*` (world coordinates) of `G·H` and `⟨G, H⟩` by [`inner_asg_sg_laplace`]; `None`
+/// for the zero lobe or a product without a peak in the ASG's hemisphere. Shading evaluates its
+/// slowly varying factors at `v*` ([`crate::render::point`]'s `paper-peak`).
+pub fn laplace_sg_peak<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<Option<(Vec3<T>, T)>> {
     if asg.is_zero() {
-        return Ok(T::zero());
+        return Ok(None);
     }
     let (l, m, nu) = (asg.lambda(), asg.mu(), sg.nu());
     let p = asg.frame().to_local(sg.axis());
@@ -218,7 +225,7 @@ pub fn inner_asg_sg_laplace<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
     }
     let (phi, _, [h11, h12, h22]) = cur;
     if !phi.is_finite() {
-        return Ok(T::zero());
+        return Ok(None);
     }
     let (e1, e2, _) = super::product::sym2_eigen(h11, h12, h22);
     let (bl, bm) = (
@@ -226,8 +233,9 @@ pub fn inner_asg_sg_laplace<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
         ((e2 - T::one()) * half).max(T::zero()),
     );
     let unit = super::integral::unit_integral(bl, bm, IntegralMethod::Exact);
-    finite(
+    let value = finite(
         "inner/asg-sg-laplace",
         unit * (asg.log_c() + sg.log_c() - phi).exp(),
-    )
+    )?;
+    Ok(Some((asg.frame().from_local(v), value)))
 }

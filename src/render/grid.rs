@@ -11,8 +11,8 @@
 //!   (`o = (sin θ_o cos τ, sin θ_o sin τ, cos θ_o)` in `[t, b, n]`);
 //! - SG sharpness `s ∈ {10, 1e2, 1e3, 1e4}` in `exp(s(v·p − 1))` (contract `nu = s/2`), axis at the
 //!   mirror direction and `k ∈ {1, 2}` lobe widths off it, sideways (perpendicular to the plane of
-//!   incidence), the lobe width `w = √(1/s + (α_⊥ cos θ_o)²)` with `α_⊥` the roughness across the
-//!   plane of incidence;
+//!   incidence), the lobe width `w = min(√(1/s + (α_⊥ cos θ_o)²), 0.5)` with `α_⊥` the roughness
+//!   across the plane of incidence (the cap keeps every light axis above the horizon);
 //! - `F0 ∈ {1, 0.04}` (Schlick), diffuse albedo `0` or `0.2`, specular 1, Smith shadowing on for
 //!   GGX and Beckmann.
 //!
@@ -32,6 +32,9 @@ pub const MODELS: [&str; 3] = ["ggx", "beckmann", "ashikhmin-shirley"];
 pub const THETA_O: [f64; 4] = [0.0, 45.0, 70.0, 85.0];
 /// The SG sharpness values `s` (contract `nu = s/2`).
 pub const SHARPNESS: [f64; 4] = [10.0, 1e2, 1e3, 1e4];
+/// The largest lobe width (radians) of the offsets, so that every light axis stays above the
+/// horizon (a sideways turn by `d ≤ 1` keeps `p·n = cos d cos θ_o > 0`).
+pub const MAX_WIDTH: f64 = 0.5;
 /// The diffuse albedo of the "diffuse on" cases.
 pub const DIFFUSE: f64 = 0.2;
 
@@ -85,7 +88,9 @@ impl Case {
         let side = Vec3::new(-tau.sin(), tau.cos(), 0.0);
         let (ax, ay) = self.alpha;
         let a_perp = ((ax * tau.sin()).powi(2) + (ay * tau.cos()).powi(2)).sqrt();
-        let w = (1.0 / self.sharpness + (a_perp * th.cos()).powi(2)).sqrt();
+        let w = (1.0 / self.sharpness + (a_perp * th.cos()).powi(2))
+            .sqrt()
+            .min(MAX_WIDTH);
         let d = w * self.offset as f64;
         (o, (mirror * d.cos() + side * d.sin()).normalize())
     }

@@ -16,7 +16,8 @@
 use std::f64::consts::PI;
 
 use crate::error::{Error, Result};
-use crate::math::brdf::specular_brdf;
+use crate::math::brdf::{smith_g1, specular_brdf};
+use crate::math::inner::laplace_sg_peak;
 use crate::math::ndf::NdfModel;
 use crate::math::warp::{warp, WarpMethod};
 use crate::math::{Frame, Sg, Vec3};
@@ -42,12 +43,18 @@ pub enum PointMethod {
     /// Half-vector cubature of the true BRDF·cosine against each light ([`super::cubature`]).
     #[default]
     Cubature,
+    /// The paper's warped lobes with the Laplace ASG·SG inner product
+    /// ([`crate::math::inner::laplace_sg_peak`]) and the factors (Fresnel, shadowing, the BRDF
+    /// denominator, the cosine) at the peak of each product of a warped lobe and the light
+    /// instead of at the lobe centre ([`paper_peak`]); diffuse by [`diffuse_integral`].
+    PaperPeak,
 }
 
 impl PointMethod {
     /// Every method, the default first.
-    pub const ALL: [PointMethod; 4] = [
+    pub const ALL: [PointMethod; 5] = [
         PointMethod::Cubature,
+        PointMethod::PaperPeak,
         PointMethod::Tok24,
         PointMethod::Paper,
         PointMethod::Reference,
@@ -59,6 +66,7 @@ impl PointMethod {
             PointMethod::Paper => "paper",
             PointMethod::Tok24 => "tok24",
             PointMethod::Cubature => "cubature",
+            PointMethod::PaperPeak => "paper-peak",
         }
     }
     /// The method with the given name.
@@ -158,6 +166,18 @@ pub fn light_terms(
         PointMethod::Reference => Ok(reference_terms(pt, p, nu, with_b, with_diffuse)),
         PointMethod::Cubature => {
             let (a, b) = cubature::specular(pt, p, nu, &cubature::Rule::default());
+            Ok(LightTerms {
+                a,
+                b,
+                diffuse: if with_diffuse {
+                    diffuse_integral(p.z, nu)
+                } else {
+                    0.0
+                },
+            })
+        }
+        PointMethod::PaperPeak => {
+            let (a, b) = paper_peak(pt, p, nu)?;
             Ok(LightTerms {
                 a,
                 b,
@@ -308,16 +328,16 @@ fn gl8_unit() -> [(f64, f64); 8] {
 /// `∫ exp(2ν(v·p − 1)) max(v·n, 0) dv` for a unit SG with `p·n = cos γ` (our diffuse term):
 /// around `p`, with `u = 1 − cos θ`, it is `2π ∫_0^2 e^{−2νu} A(u) du` where `A` is the azimuthal
 /// mean of the clamped cosine on the circle `θ` (`a = cos γ cos θ`, `b = sin γ sin θ`: `a` for
-/// `a ≥ |b|`, `0` for `a ≤ −|b|`, else `(a·acos(−a/|b|) + √(b² − a²))/π`); the exponential is
-/// taken out by the substitution `t = (1 − e^{−2νu})/(1 − e^{−4ν})` and `A` integrated by 8-point
-/// Gauss–Legendre on each of the three pieces between its kinks `θ = |π/2 − γ|`, `π/2 + γ`.
-/// Within 1e-6 of quadrature (`tests/shade_point.rs`).
+/// `a ≥ |b|`, `0` for `a ≤ −|b|`, else `(a·acos(−a/|b|) + √(b² − a²))/π`). Each of the three
+/// pieces between A's kinks `θ = |π/2 − γ|`, `π − |π/2 − γ|` is cut into panels of width `1/ν`
+/// (12 at most, then one for the rest), and on each the exponential is taken out by the
+/// substitution `t ∝ 1 − e^{−2ν(u − u0)}` and `A` integrated by 8-point Gauss–Legendre.
+/// Within 4.3e-5 of quadrature (`tests/shade_point.rs`).
 pub fn diffuse_integral(cos_gamma: f64, nu: f64) -> f64 {
     let c = cos_gamma.clamp(-1.0, 1.0);
     let (sg, cg) = ((1.0 - c * c).max(0.0).sqrt(), c);
     let gamma = cg.acos();
     let s = 2.0 * nu;
-    let total = -(-2.0 * s).exp_m1(); // 1 − e^{−4ν}
     let mean = |u: f64| {
         let ct = 1.0 - u;
         let st = (u * (2.0 - u)).max(0.0).sqrt();
@@ -330,24 +350,42 @@ pub fn diffuse_integral(cos_gamma: f64, nu: f64) -> f64 {
             (a * (-a / b).clamp(-1.0, 1.0).acos() + (b * b - a * a).max(0.0).sqrt()) / PI
         }
     };
-    // t(u) and u(t) of the substitution.
-    let t_of = |u: f64| -(-s * u).exp_m1() / total;
-    let u_of = |t: f64| -(-(t * total)).ln_1p() / s;
-    let kinks =
-        [(PI / 2.0 - gamma).abs(), (PI / 2.0 + gamma).min(PI)].map(|th| t_of(1.0 - th.cos()));
-    let edges = [0.0, kinks[0].min(kinks[1]), kinks[0].max(kinks[1]), 1.0];
+    // ∫_{u0}^{u1} e^{−su} A du = e^{−s u0} (T/s) ∫_0^1 A(u0 − ln(1 − tT)/s) dt, T = 1 − e^{−sΔ}.
+    let panel = |u0: f64, u1: f64| {
+        let t_span = -(-s * (u1 - u0)).exp_m1();
+        // The cosine map t = (1 − cos πy)/2 crowds the nodes at the panel's ends, where A has
+        // √-type behaviour at a kink (A − a ∝ ε^{3/2}, and √(u(2 − u)) at γ = 90°).
+        let inner: f64 = gl8_unit()
+            .iter()
+            .map(|&(y, w)| {
+                let t = 0.5 * (1.0 - (PI * y).cos());
+                let dt = 0.5 * PI * (PI * y).sin();
+                w * dt * mean((u0 - (-(t * t_span)).ln_1p() / s).min(u1))
+            })
+            .sum();
+        (-s * u0).exp() * t_span / s * inner
+    };
+    // The kinks of A: θ = |π/2 − γ| and π − |π/2 − γ| (where |a| = |b|).
+    let k1 = (PI / 2.0 - gamma).abs();
+    let edges = [0.0, 1.0 - k1.cos(), 1.0 - (PI - k1).cos(), 2.0];
     let mut sum = 0.0;
-    for w in edges.windows(2) {
-        let (t0, t1) = (w[0], w[1]);
-        if t1 <= t0 {
-            continue;
+    for piece in edges.windows(2) {
+        let (mut u, end) = (piece[0], piece[1]);
+        // Panels of sΔ = 2 (the substitution's singularity stays 0.16 widths beyond each
+        // panel), 12 of them, then the rest (below e^{−24} of the piece's start) in one.
+        for _ in 0..12 {
+            if u >= end {
+                break;
+            }
+            let next = (u + 2.0 / s).min(end);
+            sum += panel(u, next);
+            u = next;
         }
-        for (x, wt) in gl8_unit() {
-            sum += wt * (t1 - t0) * mean(u_of(t0 + (t1 - t0) * x));
+        if u < end {
+            sum += panel(u, end);
         }
     }
-    // ∫ e^{−su} A du = (1 − e^{−2s})/s ∫ A dt.
-    2.0 * PI * total / s * sum
+    2.0 * PI * sum
 }
 
 /// The error function to 1.2e-7 absolute (Numerical Recipes' `erfc` by Chebyshev fit).
@@ -442,4 +480,46 @@ fn tok24(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> Result<(f64, f64)> {
     let sg_int = 2.0 * PI * -(-2.0 * s).exp_m1() / s;
     let a = vis * lobe * sg_int;
     Ok((a, a * schlick_weight(o.dot(h))))
+}
+
+/// `(a, b)` of [`LightTerms`] by the paper's warped lobes, each against the light by the Laplace
+/// inner product, with the factors at the product's peak `i = v*`, `h = normalize(i + o)`:
+/// `G1(i) G1(o)/(4 n·o)` (Beckmann, GGX; 1 without shadowing) or Ashikhmin–Shirley's
+/// `(n·i)/(4 (o·h) max(n·i, n·o))`, and the Fresnel weight `m(o·h)`; a peak below the horizon
+/// contributes nothing.
+fn paper_peak(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> Result<(f64, f64)> {
+    let sg = Sg::new(p, nu, 1.0)?;
+    let (o, id) = (pt.o, identity());
+    let (mut a, mut b) = (0.0, 0.0);
+    for lobe in pt.mat.lobes_at(&id) {
+        let w = warp(&lobe, o, WarpMethod::Full)?;
+        if w.is_zero() {
+            continue;
+        }
+        let Some((i, value)) = laplace_sg_peak(&w, &sg)? else {
+            continue;
+        };
+        if i.z <= 0.0 {
+            continue;
+        }
+        let h = (i + o).normalize();
+        let oh = o.dot(h);
+        if oh <= 0.0 {
+            continue;
+        }
+        let factor = match pt.mat.model {
+            NdfModel::AshikhminShirley { .. } => i.z / (4.0 * oh * i.z.max(o.z)),
+            model => {
+                let g = if pt.mat.material.shadowing {
+                    smith_g1(&model, &id, i) * smith_g1(&model, &id, o)
+                } else {
+                    1.0
+                };
+                g / (4.0 * o.z)
+            }
+        };
+        a += value * factor;
+        b += value * factor * schlick_weight(oh);
+    }
+    Ok((a, b))
 }
