@@ -313,3 +313,69 @@ fn debug_case() {
         println!("{rule:?}: {a:e} vs ref {:e}: {:+.3e}", r.a, a / r.a - 1.0);
     }
 }
+
+/// Accuracy against cost of the cubature's sizes on a sample of the grid (the README's table):
+/// `cargo test --release --features render --test shade_point -- --ignored --nocapture rule_sweep`
+#[test]
+#[ignore]
+fn rule_sweep() {
+    use asg::render::cubature::{evaluations, specular, Rule};
+    let cases: Vec<_> = grid::cases().into_iter().step_by(7).collect();
+    let refs: Vec<_> = cases
+        .iter()
+        .map(|c| grid::terms(c, PointMethod::Reference).unwrap())
+        .collect();
+    for rule in [
+        Rule {
+            radial: 4,
+            rays: 6,
+            newton: 3,
+        },
+        Rule {
+            radial: 5,
+            rays: 8,
+            newton: 3,
+        },
+        Rule {
+            radial: 6,
+            rays: 10,
+            newton: 4,
+        },
+        Rule {
+            radial: 8,
+            rays: 12,
+            newton: 4,
+        },
+        Rule {
+            radial: 8,
+            rays: 16,
+            newton: 5,
+        },
+        Rule {
+            radial: 12,
+            rays: 24,
+            newton: 6,
+        },
+    ] {
+        let before = evaluations();
+        let mut errs = Vec::new();
+        for (c, r) in cases.iter().zip(&refs) {
+            let mat = Prepared::new(&c.material(0.04, 0.0)).unwrap();
+            let (o, p) = c.geometry();
+            let (a, b) = specular(&Point { mat: &mat, o }, p, 0.5 * c.sharpness, &rule);
+            errs.push(a / r.a - 1.0);
+            if (a / r.a - 1.0).abs() > 0.02 && std::env::var("ASG_SWEEP_WORST").is_ok() {
+                println!("  {:+.3} {c:?}", a / r.a - 1.0);
+            }
+            errs.push((0.04 * a + 0.96 * b) / (0.04 * r.a + 0.96 * r.b) - 1.0);
+        }
+        let per = (evaluations() - before) as f64 / cases.len() as f64;
+        let s = Stats::of(&errs);
+        println!(
+            "{rule:?}: {per:.0} evaluations/light; median {:.3} % p90 {:.3} % max {:.2} %",
+            100.0 * s.median,
+            100.0 * s.p90,
+            100.0 * s.max
+        );
+    }
+}

@@ -20,6 +20,20 @@ use super::point::{schlick_weight, specular_integrand, Point};
 use crate::math::ndf::NdfModel;
 use crate::math::Vec3;
 
+thread_local! {
+    /// Evaluations of the integrand on this thread (for cost reports, [`evaluations`]).
+    static EVALUATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// How many times this thread has evaluated the BRDF·light integrand so far (cost reports).
+pub fn evaluations() -> usize {
+    EVALUATIONS.with(|c| c.get())
+}
+
+/// Whitened distance from the guide's peak to the horizon below which [`polar_rule`] doubles
+/// its rays and adds two radial nodes.
+pub const HORIZON_BULK: f64 = 4.0;
+
 /// The cubature's sizes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Rule {
@@ -44,6 +58,7 @@ impl Default for Rule {
 
 /// The local half vector's slope `(x, y)` → the integrand `J` of the module docs, and `o·h`.
 fn eval(pt: &Point<'_>, p: Vec3<f64>, nu: f64, x: f64, y: f64) -> (f64, f64) {
+    EVALUATIONS.with(|c| c.set(c.get() + 1));
     let q = 1.0 + x * x + y * y;
     let h = Vec3::new(x, y, 1.0) * (1.0 / q.sqrt());
     let oh = pt.o.dot(h);
@@ -214,19 +229,37 @@ fn polar_rule(
     let jac = 1.0 / (e1 * e2).sqrt();
     let (ox, oy) = (pt.o.x / pt.o.z, pt.o.y / pt.o.z);
     let r0 = 1.0 / pt.o.z;
-    let gl = super::shade::gauss_legendre(rule.radial);
-    let (mut a, mut b) = (0.0, 0.0);
-    for k in 0..rule.rays {
-        let phi = (k as f64 + 0.5) * std::f64::consts::TAU / rule.rays as f64;
+    // Where the ray centre + r d(φ) leaves the horizon disc (centre inside): r_max(φ).
+    let (qx, qy) = (centre.0 - ox, centre.1 - oy);
+    let cc = qx * qx + qy * qy - r0 * r0;
+    let exit = |phi: f64| {
         let (cp, sp) = (phi.cos(), phi.sin());
         let d = [a1[0] * cp + a2[0] * sp, a1[1] * cp + a2[1] * sp];
-        // Where the ray centre + r d leaves the horizon disc (centre inside).
-        let (qx, qy) = (centre.0 - ox, centre.1 - oy);
         let aa = d[0] * d[0] + d[1] * d[1];
         let bb = 2.0 * (d[0] * qx + d[1] * qy);
-        let cc = qx * qx + qy * qy - r0 * r0;
+        let rmax = if cc < 0.0 {
+            -2.0 * cc / (bb + (bb * bb - 4.0 * aa * cc).sqrt())
+        } else {
+            0.0
+        };
+        (d, rmax)
+    };
+    // A horizon through the bulk of the lobe (within HORIZON_BULK whitened widths) makes the ray
+    // integrals a rough function of φ: twice the rays and two more radial nodes there.
+    let near = (0..32)
+        .map(|k| exit(k as f64 * std::f64::consts::TAU / 32.0).1)
+        .fold(f64::INFINITY, f64::min);
+    let (rays, radial) = if near < HORIZON_BULK {
+        (2 * rule.rays, rule.radial + 2)
+    } else {
+        (rule.rays, rule.radial)
+    };
+    let gl = super::shade::gauss_legendre(radial);
+    let (mut a, mut b) = (0.0, 0.0);
+    for k in 0..rays {
+        let phi = (k as f64 + 0.5) * std::f64::consts::TAU / rays as f64;
+        let (d, rmax) = exit(phi);
         let umax = if cc < 0.0 {
-            let rmax = -2.0 * cc / (bb + (bb * bb - 4.0 * aa * cc).sqrt());
             let t = rmax * rmax / 4.0;
             t / (1.0 + t)
         } else {
@@ -242,7 +275,7 @@ fn polar_rule(
             if v == 0.0 {
                 continue;
             }
-            let wt = w * 2.0 / g * jac * std::f64::consts::TAU / rule.rays as f64;
+            let wt = w * 2.0 / g * jac * std::f64::consts::TAU / rays as f64;
             a += wt * v;
             b += wt * v * schlick_weight(oh);
         }
