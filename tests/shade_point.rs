@@ -9,8 +9,9 @@ use asg::render::scene::{Material, Ndf};
 use asg::render::sgfit::RgbSg;
 use asg::render::shade::{local_frame, Prepared};
 
-const METHODS: [PointMethod; 3] = [
+const METHODS: [PointMethod; 4] = [
     PointMethod::Cubature,
+    PointMethod::PaperPeak,
     PointMethod::Tok24,
     PointMethod::Paper,
 ];
@@ -96,10 +97,10 @@ fn grid_sample_default_beats_the_anchors() {
     println!("{}", grid::table(&records, &METHODS));
     let c = stats(&records, PointMethod::Cubature, |_, _| true);
     println!("cubature sample: {c:?}");
-    // Measured on this sample: median MED, p90 P90, max MAX.
-    assert!(c.median < 2.0e-3 && c.median > 5e-4, "{c:?}");
-    assert!(c.p90 < 8e-3 && c.p90 > 2e-3, "{c:?}");
-    assert!(c.max < 4e-2 && c.max > 1e-2, "{c:?}");
+    // Measured on this sample: median 7.5e-4, p90 1.2e-3, max 8.8e-3.
+    assert!(c.median < 1.0e-3 && c.median > 5e-4, "{c:?}");
+    assert!(c.p90 < 1.6e-3 && c.p90 > 8e-4, "{c:?}");
+    assert!(c.max < 1.2e-2 && c.max > 5e-3, "{c:?}");
     type Keep = Box<dyn Fn(&grid::Case, usize) -> bool>;
     let mut buckets: Vec<(String, Keep)> = Vec::new();
     for t in grid::THETA_O {
