@@ -50,35 +50,6 @@ fn full_grid() {
     }
 }
 
-/// A sample for exploring: every `ASG_GRID_STRIDE`-th case.
-#[test]
-#[ignore]
-fn sample_grid() {
-    let stride: usize = std::env::var("ASG_GRID_STRIDE")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(17);
-    let cases: Vec<_> = grid::cases().into_iter().step_by(stride).collect();
-    let t = std::time::Instant::now();
-    let records = run(&cases, None);
-    println!("{} cases in {:.1?}", cases.len(), t.elapsed());
-    println!("{}", grid::table(&records, &METHODS));
-    let mut worst: Vec<_> = records
-        .iter()
-        .filter_map(|r| {
-            r.errors(PointMethod::Cubature)
-                .map(|e| (e[0].abs().max(e[1].abs()), r))
-        })
-        .collect();
-    worst.sort_by(|a, b| b.0.total_cmp(&a.0));
-    for (e, r) in worst.iter().take(8) {
-        println!(
-            "{e:.3} {:?} ref {:?} vals {:?}",
-            r.case, r.reference, r.values
-        );
-    }
-}
-
 /// Every 23rd case of the grid (all models, views, sharpness values and offsets occur).
 fn sample() -> Vec<grid::Case> {
     grid::cases().into_iter().step_by(23).collect()
@@ -279,39 +250,6 @@ fn tok24_refuses_other_models() {
             &[],
         );
         assert!(matches!(r, Err(asg::Error::OutOfDomain { .. })), "{r:?}");
-    }
-}
-
-#[test]
-#[ignore]
-fn debug_case() {
-    use asg::render::cubature::{specular, Rule};
-    let c = grid::Case {
-        model: 0,
-        alpha: (0.05, 0.05),
-        theta_o: 85.0,
-        tangent: 45.0,
-        sharpness: 1000.0,
-        offset: 2,
-    };
-    let r = grid::terms(&c, PointMethod::Reference).unwrap();
-    let mat = Prepared::new(&c.material(0.04, 0.2)).unwrap();
-    let (o, p) = c.geometry();
-    for rule in [
-        Rule::default(),
-        Rule {
-            radial: 12,
-            rays: 24,
-            newton: 8,
-        },
-        Rule {
-            radial: 24,
-            rays: 64,
-            newton: 12,
-        },
-    ] {
-        let (a, _) = specular(&Point { mat: &mat, o }, p, 500.0, &rule);
-        println!("{rule:?}: {a:e} vs ref {:e}: {:+.3e}", r.a, a / r.a - 1.0);
     }
 }
 

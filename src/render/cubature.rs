@@ -76,7 +76,7 @@ fn eval(pt: &Point<'_>, p: Vec3<f64>, nu: f64, x: f64, y: f64) -> (f64, f64) {
 /// `−ln` of the guide: `J` without Ashikhmin–Shirley's kink factor `min(1, n·i/n·o)`.
 fn guide(pt: &Point<'_>, p: Vec3<f64>, nu: f64, x: f64, y: f64) -> f64 {
     let (v, oh) = eval(pt, p, nu, x, y);
-    if !(v > 0.0) {
+    if v.is_nan() || v <= 0.0 {
         return f64::INFINITY;
     }
     let mut g = -v.ln();

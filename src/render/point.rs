@@ -154,7 +154,7 @@ pub fn light_terms(
     p: Vec3<f64>,
     nu: f64,
 ) -> Result<LightTerms> {
-    if !(nu.is_finite() && nu > 0.0) || !p.is_finite() || (p.length() - 1.0).abs() > 1e-6 {
+    if !(nu.is_finite() && nu > 0.0 && p.is_finite()) || (p.length() - 1.0).abs() > 1e-6 {
         return Err(Error::invalid(
             "SG light",
             format!("axis {p:?}, nu {nu} (a unit axis and a finite nu > 0)"),
@@ -461,7 +461,7 @@ fn tok24(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> Result<(f64, f64)> {
     let den = 1.0 + tr + det;
     let (a11, a12, a22) = ((s11 + det) / den, s12 / den, (s22 + det) / den);
     let h = (o + p).normalize();
-    if !(h.z > 0.0) {
+    if h.z.is_nan() || h.z <= 0.0 {
         return Ok((0.0, 0.0));
     }
     // Symmetric GGX with the α² matrix A: D = 1/(π √det A (h_xyᵀ A⁻¹ h_xy + h_z²)²).
