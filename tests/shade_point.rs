@@ -187,8 +187,9 @@ fn night_wide_light_off_and_behind_the_lobe() {
         ours = ours.max(e.abs());
         paper = paper.min(ep.abs());
     }
-    assert!(ours < 1e-2 && ours > 1e-5, "cubature worst {ours}");
-    assert!(paper > 0.2, "paper's best {paper}");
+    // Measured: cubature within 3.3e-4, paper 41–100 % too dark.
+    assert!(ours < 5e-4 && ours > 1e-4, "cubature worst {ours}");
+    assert!(paper > 0.35, "paper's best {paper}");
 }
 
 /// Beckmann's bright rim: the sphere 3 material at grazing views under wide and medium
@@ -221,8 +222,9 @@ fn grazing_rim_beckmann() {
             }
         }
     }
-    assert!(ours < 3e-2 && ours > 1e-4, "cubature worst {ours}");
-    assert!(paper > 0.3, "paper worst {paper}");
+    // Measured: cubature within 1.7e-4, paper up to 60 %.
+    assert!(ours < 3e-4 && ours > 5e-5, "cubature worst {ours}");
+    assert!(paper > 0.5, "paper worst {paper}");
 }
 
 /// `tok24` refuses what it does not hold, with a typed error.
