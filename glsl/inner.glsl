@@ -56,6 +56,35 @@ vec3 laplace_sg_terms(float l, float m, float nu, vec3 p, vec3 v, vec3 t1, vec3 
     return vec3(phi, g1, g2);
 }
 
+// Integral over v.z > 0 of v.z exp(-l v.x^2 - m v.y^2 - nu |p - v|^2) (unit amplitudes, ASG-local
+// p): 16-point Gauss-Legendre in theta in [0, pi/2] times 32 azimuths, dv = sin(theta) dtheta dphi.
+// Rust twin: hemisphere_rule.
+float hemisphere_rule(float l, float m, float nu, vec3 p) {
+    const float X[8] = float[8](0.09501250983763744, 0.2816035507792589, 0.4580167776572274,
+        0.6178762444026438, 0.755404408355003, 0.8656312023878317, 0.9445750230732326,
+        0.9894009349916499);
+    const float W[8] = float[8](0.1894506104550685, 0.1826034150449236, 0.1691565193950025,
+        0.1495959888165767, 0.1246289712555339, 0.09515851168249278, 0.06225352393864789,
+        0.02715245941175409);
+    float sum = 0.0;
+    for (int k = 0; k < 16; ++k) {
+        float x = k < 8 ? -X[k] : X[k - 8];
+        float w = W[k < 8 ? k : k - 8];
+        float theta = 0.7853981633974483 * (1.0 + x);
+        float st = sin(theta);
+        float ct = cos(theta);
+        float ring = 0.0;
+        for (int j = 0; j < 32; ++j) {
+            float phi = (float(j) + 0.5) * 0.19634954084936207;
+            vec3 v = vec3(st * cos(phi), st * sin(phi), ct);
+            vec3 d = p - v;
+            ring += ct * exp(max(-l * v.x * v.x - m * v.y * v.y - nu * dot(d, d), ASG_EXP_FLOOR));
+        }
+        sum += w * st * ring;
+    }
+    return sum * 0.7853981633974483 * 0.19634954084936207;
+}
+
 // <G, H> by the Laplace product of the ASG with the true SG, integrated exactly (docs/math.md
 // §5): safeguarded Newton on Phi from the better of the ASG axis and the SG axis, then one ASG at
 // the peak with bandwidths (eig(H) - 1)/2 and log c' = log c_G + log c_H - Phi. NaN where the Rust
@@ -124,8 +153,13 @@ float inner_asg_sg_laplace(Asg g, Sg h) {
     vec4 e = sym2_eigen(hess.x, hess.y, hess.z);
     float bl = max((e.x - 1.0) * 0.5, 0.0);
     float bm = max((e.y - 1.0) * 0.5, 0.0);
-    float unit = integral_exact(bl, bm);
-    float value = unit * exp(max(g.log_c + h.log_c - cur.x, ASG_EXP_FLOOR));
+    float value;
+    if (max(bl, bm) < 64.0) {
+        // Wide products: the fixed hemisphere rule (Rust: LAPLACE_WIDE).
+        value = hemisphere_rule(g.lambda, g.mu, h.nu, p) * exp(max(g.log_c + h.log_c, ASG_EXP_FLOOR));
+    } else {
+        value = integral_exact(bl, bm) * exp(max(g.log_c + h.log_c - cur.x, ASG_EXP_FLOOR));
+    }
     return value <= 3.4e38 ? value : asg_nan();
 }
 

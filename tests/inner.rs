@@ -162,15 +162,15 @@ fn asg_sg_laplace_holds_for_wide_and_off_axis_sgs() {
         "angles {angles:?}; worst laplace sharp {:.2e}, wide {:.2e}; paper {:.2e}",
         worst[0], worst[1], worst[2]
     );
-    // Measured: 1.2e-3 (sharp), 0.73 (wide: (10, 1), (2, 0.5) at ν 2–10 near 90°, where the
-    // fitted lobe's hemisphere is not the ASG's), paper 63.
+    // Measured: 1.2e-3 (sharp), 7.9e-2 (wide: (10, 1), (2, 0.5) under an SG of ν 100 at the
+    // ASG's rim, 89–91°; the hemisphere rule takes the wider products), paper 63.
     assert!(
         worst[0] < 1.5e-3 && worst[0] > 8e-4,
         "laplace sharp {}",
         worst[0]
     );
     assert!(
-        worst[1] < 0.8 && worst[1] > 0.5,
+        worst[1] < 0.1 && worst[1] > 0.05,
         "laplace wide {}",
         worst[1]
     );

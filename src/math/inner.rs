@@ -151,7 +151,8 @@ pub fn laplace_sg_terms<T: Real>(
 /// positive definite, else a step of 0.25 rad downhill; steps clamped to 0.5 rad and halved until
 /// `Φ` decreases), then one ASG at the peak `v*`: bandwidths `(eig(H) − 1)/2` (the `−1` is the new
 /// lobe's own smooth term; clamped at 0), `log c' = log c_G + log c_H − Φ(v*)`, integrated by the
-/// exact integral of docs/math.md §2.5. Unlike the convolution route it is not 0 for SG axes behind
+/// exact integral of docs/math.md §2.5 — or, for a product wider than 0.125 rad every way
+/// ([`LAPLACE_WIDE`]), by the fixed [`hemisphere_rule`]. Unlike the convolution route it is not 0 for SG axes behind
 /// the ASG's hemisphere (the case: ASG (44, 450), SG ν = 0.5 at 91–120° from the axis),
 /// and it holds for wide SGs (accuracy in `tests/inner.rs`). GLSL twin: `inner_asg_sg_laplace`.
 pub fn inner_asg_sg_laplace<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
@@ -232,10 +233,55 @@ pub fn laplace_sg_peak<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<Option<(Vec3
         ((e1 - T::one()) * half).max(T::zero()),
         ((e2 - T::one()) * half).max(T::zero()),
     );
-    let unit = super::integral::unit_integral(bl, bm, IntegralMethod::Exact);
-    let value = finite(
-        "inner/asg-sg-laplace",
-        unit * (asg.log_c() + sg.log_c() - phi).exp(),
-    )?;
+    let value = if bl.max(bm) < T::of(LAPLACE_WIDE) {
+        hemisphere_rule(l, m, nu, p) * (asg.log_c() + sg.log_c()).exp()
+    } else {
+        let unit = super::integral::unit_integral(bl, bm, IntegralMethod::Exact);
+        unit * (asg.log_c() + sg.log_c() - phi).exp()
+    };
+    let value = finite("inner/asg-sg-laplace", value)?;
     Ok(Some((asg.frame().from_local(v), value)))
+}
+
+/// Below this largest fitted bandwidth (a product wider than 0.125 rad every way) the one-lobe fit
+/// of [`inner_asg_sg_laplace`] is replaced by [`hemisphere_rule`]: there the fitted lobe's
+/// hemisphere is not the ASG's (up to 73 % off at (10, 1) with ν = 10 near 90°; 5e-6 with the rule).
+pub const LAPLACE_WIDE: f64 = 64.0;
+
+/// 16-point Gauss–Legendre nodes on [−1, 1] (positive half) and weights.
+const GL16: [(f64, f64); 8] = [
+    (0.095_012_509_837_637_44, 0.189_450_610_455_068_5),
+    (0.281_603_550_779_258_9, 0.182_603_415_044_923_6),
+    (0.458_016_777_657_227_4, 0.169_156_519_395_002_5),
+    (0.617_876_244_402_643_8, 0.149_595_988_816_576_7),
+    (0.755_404_408_355_003, 0.124_628_971_255_533_9),
+    (0.865_631_202_387_831_7, 0.095_158_511_682_492_78),
+    (0.944_575_023_073_232_6, 0.062_253_523_938_647_89),
+    (0.989_400_934_991_649_9, 0.027_152_459_411_754_09),
+];
+
+/// `∫_{v_z > 0} v_z exp(−λ v_x² − μ v_y² − ν|p − v|²) dv` (unit amplitudes, ASG-local `p`) by a
+/// fixed product rule: 16-point Gauss–Legendre in the polar angle `θ ∈ [0, π/2]` times 32 equally
+/// spaced azimuths, `dv = sin θ dθ dφ`. For wide products only ([`LAPLACE_WIDE`]).
+/// GLSL twin: `hemisphere_rule`.
+pub fn hemisphere_rule<T: Real>(lambda: T, mu: T, nu: T, p: Vec3<T>) -> T {
+    let half_pi = T::FRAC_PI_2();
+    let mut sum = T::zero();
+    for (x, w) in GL16 {
+        for sign in [-T::one(), T::one()] {
+            let theta = half_pi * T::of(0.5) * (T::one() + sign * T::of(x));
+            let (st, ct) = theta.sin_cos();
+            let mut ring = T::zero();
+            for k in 0..32 {
+                let phi = T::of((k as f64 + 0.5) * std::f64::consts::TAU / 32.0);
+                let (sp, cp) = phi.sin_cos();
+                let v = Vec3::new(st * cp, st * sp, ct);
+                let e = -lambda * v.x * v.x - mu * v.y * v.y - nu * (p - v).length_squared();
+                ring = ring + ct * e.exp();
+            }
+            sum = sum + T::of(w) * st * ring;
+        }
+    }
+    // θ weights: (π/4)·w; φ weights: 2π/32.
+    sum * half_pi * T::of(0.5) * T::of(std::f64::consts::TAU / 32.0)
 }
