@@ -266,38 +266,20 @@ fn rule_sweep() {
         .iter()
         .map(|c| grid::terms(c, PointMethod::Reference).unwrap())
         .collect();
-    for rule in [
-        Rule {
-            radial: 4,
-            rays: 6,
-            newton: 3,
-        },
-        Rule {
-            radial: 5,
-            rays: 8,
-            newton: 3,
-        },
-        Rule {
-            radial: 6,
-            rays: 10,
-            newton: 4,
-        },
-        Rule {
-            radial: 8,
-            rays: 12,
-            newton: 4,
-        },
-        Rule {
-            radial: 8,
-            rays: 16,
-            newton: 5,
-        },
-        Rule {
-            radial: 12,
-            rays: 24,
-            newton: 6,
-        },
+    for (radial, rays, newton) in [
+        (4, 6, 3),
+        (5, 8, 3),
+        (6, 8, 3),
+        (6, 10, 3),
+        (6, 10, 4),
+        (8, 12, 4),
+        (12, 24, 6),
     ] {
+        let rule = Rule {
+            radial,
+            rays,
+            newton,
+        };
         let before = evaluations();
         let mut errs = Vec::new();
         for (c, r) in cases.iter().zip(&refs) {

@@ -5,6 +5,8 @@
 //! - [`envmap`]: lat-long EXR environments and the built-in sky; [`sgfit`]: their SG mixtures;
 //! - [`shade`]: per-pixel shading by the ASG method (CPU twin of the GPU kernel) and by ground
 //!   truth; [`features`]: what a scene needs (the kernel's specialisation);
+//! - [`point`]: one point under SG lights, light by light, by `reference`, `paper`, `tok24`,
+//!   `paper-peak` and the default [`cubature`]; [`grid`]: their accuracy grid;
 //! - [`gpu`]: the shading kernel on the Vulkan device; [`image`]: images and their error.
 //!
 //! This module's functions render whole images on the CPU: [`render_reference`] (ground truth,

@@ -105,8 +105,9 @@ fn identity() -> Frame<f64> {
 /// The radiance leaving towards `o` (module docs) under the SG lights `sgs` (contract convention
 /// `c·exp(2ν(v·p − 1))`) and the directional `lights`, by `method`.
 ///
-/// Errors: a non-unit or non-orthonormal frame, a non-finite `o`, `tok24` on a model it does not
-/// hold, an invalid light lobe. `o` below the surface (`n·o ≤ 0`) gives black.
+/// Errors: a zero or non-finite `o`, `tok24` on a model it does not hold, an invalid light lobe
+/// ([`Error::InvalidInput`] or [`Error::OutOfDomain`]). `o` below the surface (`n·o ≤ 0`) gives
+/// black (plus nothing: directional lights need `n·o > 0` too).
 pub fn shade_point(
     method: PointMethod,
     frame: &Frame<f64>,

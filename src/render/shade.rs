@@ -6,6 +6,11 @@
 //!   centre; diffuse from the SG lobes against a cosine SG; directional lights with the true BRDF.
 //! - [`shade_reference`]: ground truth in f64 — the true BRDF integrated against the true
 //!   (unfitted) environment map by composite Gauss–Legendre quadrature in half-vector space.
+//!
+//! [`shade_asg_at`] is the same pipeline at a bare shading frame: the per-point shading op
+//! ([`super::point`], method `paper`) runs it, so the renderer and the op share one implementation;
+//! the point op's other methods (`cubature`, the default, `paper-peak`, `tok24`, `reference`) use
+//! [`add_lights`] and [`Prepared`] from here.
 
 use crate::error::Result;
 use crate::math::brdf::{fresnel_schlick, smith_g1, specular_brdf, COSINE_SG};
