@@ -30,7 +30,7 @@ pub fn evaluations() -> usize {
     EVALUATIONS.with(|c| c.get())
 }
 
-/// Whitened distance from the guide's peak to the horizon below which [`polar_rule`] doubles
+/// Whitened distance from the guide's peak to the horizon below which the polar rule doubles
 /// its rays and adds two radial nodes.
 pub const HORIZON_BULK: f64 = 4.0;
 

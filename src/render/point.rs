@@ -46,7 +46,7 @@ pub enum PointMethod {
     /// The paper's warped lobes with the Laplace ASG·SG inner product
     /// ([`crate::math::inner::laplace_sg_peak`]) and the factors (Fresnel, shadowing, the BRDF
     /// denominator, the cosine) at the peak of each product of a warped lobe and the light
-    /// instead of at the lobe centre ([`paper_peak`]); diffuse by [`diffuse_integral`].
+    /// instead of at the lobe centre; diffuse by [`diffuse_integral`].
     PaperPeak,
 }
 
