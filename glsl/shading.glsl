@@ -394,4 +394,194 @@ vec3 shade_asg(Hit hit, vec3 o) {
     return out_rgb;
 }
 
+// ---------------------------------------------------------------------------------------------
+// The per-light half-vector cubature (src/render/cubature.rs), in the local frame [t, b, n] =
+// identity: o and the light axis p local, the SG exp(2 nu (v.p - 1)) of unit amplitude.
+
+// The point and light the cubature integrates (Rust: render::point::Point plus the light).
+struct CubaturePoint {
+    uint model;
+    vec2 params;
+    bool shadowing;
+    vec3 o;
+    vec3 p;
+    float nu;
+};
+
+// The integrand J = L(i) f_s(i, o) (n.i) 4 (o.h) / (1 + x^2 + y^2)^(3/2) at the half-vector slope
+// (x, y), and o.h. Rust twin: render::cubature::eval (with point::specular_integrand).
+vec2 cubature_eval(CubaturePoint c, float x, float y) {
+    float q = 1.0 + x * x + y * y;
+    vec3 h = vec3(x, y, 1.0) / sqrt(q);
+    float oh = dot(c.o, h);
+    if (oh <= 0.0) {
+        return vec2(0.0);
+    }
+    vec3 i = h * (2.0 * oh) - c.o;
+    if (i.z <= 0.0) {
+        return vec2(0.0, oh);
+    }
+    vec2 f = specular_brdf(c.model, c.params, mat3(1.0), i, c.o, c.shadowing);
+    if (f.x == 0.0) {
+        return vec2(0.0, oh);
+    }
+    vec3 d = i - c.p;
+    float v = f.x * i.z * exp(max(-c.nu * dot(d, d), ASG_EXP_FLOOR));
+    return vec2(v * 4.0 * oh / (q * sqrt(q)), oh);
+}
+
+// -ln of the guide: J without Ashikhmin-Shirley's min(1, n.i/n.o). Rust twin: cubature::guide.
+float cubature_guide(CubaturePoint c, float x, float y) {
+    vec2 e = cubature_eval(c, x, y);
+    if (!(e.x > 0.0)) {
+        return 1.0 / 0.0;
+    }
+    float g = -log(e.x);
+    if (c.model == NDF_ASHIKHMIN_SHIRLEY) {
+        float ni = max(2.0 * e.y / sqrt(1.0 + x * x + y * y) - c.o.z, 1e-30);
+        if (ni < c.o.z) {
+            g -= log(c.o.z / ni);
+        }
+    }
+    return g;
+}
+
+// Radial Gauss-Legendre nodes (positive half) and weights for 6 and 8 points.
+const float CUB_GL6_X[3] = float[3](0.2386191860831969, 0.6612093864662645, 0.9324695142031521);
+const float CUB_GL6_W[3] = float[3](0.4679139345726910, 0.3607615730481386, 0.1713244923791704);
+const float CUB_GL8_X[4] = float[4](0.1834346424956498, 0.5255324099163290, 0.7966664774136267,
+    0.9602898564975363);
+const float CUB_GL8_W[4] = float[4](0.3626837833783620, 0.3137066458778873, 0.2223810344533745,
+    0.1012285362903763);
+
+// (a, b) of point::LightTerms by the cubature (default rule: 6 radial nodes x 10 rays, 4 Newton
+// steps; 8 x 20 where the horizon passes within 4 whitened widths of the peak).
+// Rust twin: render::cubature::specular with Rule::default().
+vec2 cubature_specular(CubaturePoint c) {
+    float fx = cubature_guide(c, 0.0, 0.0);
+    float x = 0.0;
+    float y = 0.0;
+    vec3 hl = c.o + c.p;
+    if (hl.z > 1e-6) {
+        float v = cubature_guide(c, hl.x / hl.z, hl.y / hl.z);
+        if (v < fx) {
+            fx = v;
+            x = hl.x / hl.z;
+            y = hl.y / hl.z;
+        }
+    }
+    if (!(fx <= 3.4e38)) {
+        return vec2(0.0);
+    }
+    float alpha = c.model == NDF_ASHIKHMIN_SHIRLEY
+        ? sqrt(2.0 / (max(c.params.x, c.params.y) + 2.0)) : min(c.params.x, c.params.y);
+    float width = max(min(0.5 * alpha, 0.5 / sqrt(2.0 * c.nu) * max(c.o.z, 0.05)), 1e-6);
+    vec3 hess = vec3(1.0 / (width * width), 0.0, 1.0 / (width * width));
+    vec2 oc = c.o.xy / c.o.z;
+    float r0 = 1.0 / c.o.z;
+    const int NEWTON = 4;
+    for (int step = 0; step <= NEWTON; ++step) {
+        float room = r0 - length(vec2(x, y) - oc);
+        float d = max(min(0.25 * width, 0.3 * room), 1e-9);
+        float px = cubature_guide(c, x + d, y);
+        float mx = cubature_guide(c, x - d, y);
+        float py = cubature_guide(c, x, y + d);
+        float my = cubature_guide(c, x, y - d);
+        float pp = cubature_guide(c, x + d, y + d);
+        float pm = cubature_guide(c, x + d, y - d);
+        float mp = cubature_guide(c, x - d, y + d);
+        float mm = cubature_guide(c, x - d, y - d);
+        vec2 g = vec2(px - mx, py - my) / (2.0 * d);
+        vec3 h = vec3((px - 2.0 * fx + mx) / (d * d), (pp - pm - mp + mm) / (4.0 * d * d),
+            (py - 2.0 * fx + my) / (d * d));
+        if (any(isinf(g)) || any(isnan(g)) || any(isinf(h)) || any(isnan(h))) {
+            break;
+        }
+        float det = h.x * h.z - h.y * h.y;
+        bool pd = h.x > 0.0 && det > 0.0;
+        if (pd) {
+            hess = h;
+            float lmax = 0.5 * (h.x + h.z) + sqrt(0.25 * (h.x - h.z) * (h.x - h.z) + h.y * h.y);
+            width = 1.0 / sqrt(lmax);
+        }
+        if (step == NEWTON) {
+            break;
+        }
+        vec2 s = pd ? vec2(-(h.z * g.x - h.y * g.y), -(h.x * g.y - h.y * g.x)) / det
+                    : -g / max(length(g), 1e-30) * width;
+        float len = length(s);
+        float cap = 0.5 * room;
+        if (len > cap) {
+            s *= cap / len;
+        }
+        bool moved = false;
+        for (int k = 0; k < 8; ++k) {
+            float v = cubature_guide(c, x + s.x, y + s.y);
+            if (v < fx) {
+                x += s.x;
+                y += s.y;
+                fx = v;
+                moved = true;
+                break;
+            }
+            s *= 0.5;
+        }
+        if (!moved) {
+            break;
+        }
+    }
+    // The polar Student-t(2) rule around (x, y) in Hessian-whitened coordinates.
+    vec4 e = sym2_eigen(hess.x, hess.y, hess.z);
+    float floor_e = 1e-6 * max(abs(e.x), 1e-12);
+    float e1 = max(abs(e.x), floor_e);
+    float e2 = max(abs(e.y), floor_e);
+    vec2 a1 = vec2(e.z, e.w) / sqrt(e1);
+    vec2 a2 = vec2(-e.w, e.z) / sqrt(e2);
+    float jac = 1.0 / sqrt(e1 * e2);
+    vec2 q = vec2(x, y) - oc;
+    float cc = dot(q, q) - r0 * r0;
+    float near = 1.0 / 0.0;
+    for (int k = 0; k < 32; ++k) {
+        float phi = float(k) * 0.19634954084936207;
+        vec2 dir = a1 * cos(phi) + a2 * sin(phi);
+        float aa = dot(dir, dir);
+        float bb = 2.0 * dot(dir, q);
+        near = min(near, cc < 0.0 ? -2.0 * cc / (bb + sqrt(bb * bb - 4.0 * aa * cc)) : 0.0);
+    }
+    bool bulk = near < 4.0;
+    int rays = bulk ? 20 : 10;
+    int half_nodes = bulk ? 4 : 3;
+    vec2 sum = vec2(0.0);
+    for (int k = 0; k < rays; ++k) {
+        float phi = (float(k) + 0.5) * 6.283185307179586 / float(rays);
+        vec2 dir = a1 * cos(phi) + a2 * sin(phi);
+        float aa = dot(dir, dir);
+        float bb = 2.0 * dot(dir, q);
+        float umax = 1.0;
+        if (cc < 0.0) {
+            float rmax = -2.0 * cc / (bb + sqrt(bb * bb - 4.0 * aa * cc));
+            float t = rmax * rmax / 4.0;
+            umax = t / (1.0 + t);
+        }
+        for (int j = 0; j < 2 * half_nodes; ++j) {
+            int m = j < half_nodes ? j : j - half_nodes;
+            float xg = bulk ? CUB_GL8_X[m] : CUB_GL6_X[m];
+            float wg = bulk ? CUB_GL8_W[m] : CUB_GL6_W[m];
+            xg = j < half_nodes ? -xg : xg;
+            float u = 0.5 * umax * (xg + 1.0);
+            float w = 0.5 * umax * wg;
+            float r = sqrt(4.0 * u / (1.0 - u));
+            float gu = (1.0 - u) * (1.0 - u);
+            vec2 ev = cubature_eval(c, x + r * dir.x, y + r * dir.y);
+            if (ev.x == 0.0) {
+                continue;
+            }
+            float wt = w * 2.0 / gu * jac * 6.283185307179586 / float(rays);
+            float m5 = pow(1.0 - clamp(ev.y, 0.0, 1.0), 5.0);
+            sum += wt * ev.x * vec2(1.0, m5);
+        }
+    }
+    return sum;
+}
+
 #endif
