@@ -11,7 +11,7 @@ use asg::reference;
 use common::{asg, random_frame, rng};
 
 /// (λ, μ, ν, bound on |peak rel err|, bound on max |err|/peak). Bounds: measured here (printed)
-/// + 20 %; docs/math.md §4 lists the same numbers for 8 of the triples.
+/// + 20 %; docs/math.md §4 lists the measured numbers.
 const TRIPLES: [(f64, f64, f64, f64, f64); 14] = [
     (100.0, 1.0, 1.0, 1.01e-01, 3.19e-01),
     (100.0, 1.0, 10.0, 2.09e-02, 3.32e-02),

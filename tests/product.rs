@@ -16,11 +16,12 @@ struct Row {
     laplace: (f64, Option<f64>),
 }
 
-/// Measured here (the test prints it; docs/math.md §3.3 measured the same setup in numpy and got
-/// the same medians), bounds = measured + 20 %. A worst-case bound of `None` marks rows where one
-/// of the 12 orientations has a product no single ASG of that method represents (the paper's axis
-/// falls outside a factor's hemisphere and the freeze gives the zero lobe; for Laplace, two
-/// crossing belts): asserting "≤ 1" there could not fail, so only the median is asserted.
+/// Measured here (the test prints it; the numpy study of docs/math.md §3.3 measured the same setup
+/// and got medians within a factor 2), bounds = measured + 20 %. A worst-case bound of `None`
+/// marks rows where one of the 12 orientations has a product no single ASG of that method
+/// represents (the paper's axis falls outside a factor's hemisphere and the freeze gives the zero
+/// lobe; for Laplace, two crossing belts): asserting "≤ 1" there could not fail, so only the
+/// median is asserted.
 const ROWS: [Row; 7] = [
     Row {
         pair: (3.0, 3.0, 3.0, 3.0),

@@ -86,20 +86,24 @@ fn same_lobe(
     Ok(())
 }
 
+/// Every product method gives the same lobe (within 1e-6, [`same_lobe`]) for both pairs.
+fn same_products(
+    (a, b): (&Asg<f64>, &Asg<f64>),
+    (c, d): (&Asg<f64>, &Asg<f64>),
+    dirs: &[Vec3<f64>],
+) -> Result<(), TestCaseError> {
+    for m in ProductMethod::ALL {
+        same_lobe(&product(a, b, m), &product(c, d, m), dirs, 1e-6)?;
+    }
+    Ok(())
+}
+
 #[test]
 fn product_is_symmetric() {
     runner(200)
         .run(&(any::<u64>(), 0.0..3.0f64), |(seed, angle)| {
             let s = setup(seed, angle);
-            for m in ProductMethod::ALL {
-                same_lobe(
-                    &product(&s.a, &s.b, m),
-                    &product(&s.b, &s.a, m),
-                    &s.dirs,
-                    1e-6,
-                )?;
-            }
-            Ok(())
+            same_products((&s.a, &s.b), (&s.b, &s.a), &s.dirs)
         })
         .unwrap();
 }
@@ -161,15 +165,7 @@ fn lambda_mu_swap_with_frame_swap_is_the_same_lobe() {
                     prop_assert!(close(x, y, 1e-12), "{m:?}: {x} vs {y}");
                 }
             }
-            for m in ProductMethod::ALL {
-                same_lobe(
-                    &product(&s.a, &s.b, m),
-                    &product(&sa, &sb, m),
-                    &s.dirs,
-                    1e-6,
-                )?;
-            }
-            Ok(())
+            same_products((&s.a, &s.b), (&sa, &sb), &s.dirs)
         })
         .unwrap();
 }

@@ -33,7 +33,7 @@
 //! 384² quadrature), against 5.02e-3 for the model's single ASG: one ASG holds the NDF about as
 //! well as 9 SGs. About 1.8 s for all eight fits on 2 cores.
 
-use super::sgfit::cholesky_solve;
+use super::sgfit::{damped_step, Step};
 use crate::error::{Error, Result};
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
@@ -344,64 +344,45 @@ fn levenberg_marquardt(
                 }
             }
         }
-        for i in 0..p {
-            for j in 0..i {
-                a[i * p + j] = a[j * p + i];
-            }
-        }
-        let dmax = (0..p).map(|i| a[i * p + i]).fold(0.0f64, f64::max);
-        if dmax <= 0.0 {
-            return it;
-        }
-        let mut stepped = false;
-        for _ in 0..12 {
-            let mut m = a.clone();
-            for i in 0..p {
-                m[i * p + i] += damping * a[i * p + i].max(dmax * 1e-9) + dmax * 1e-15;
-            }
-            let mut delta: Vec<f64> = grad.iter().map(|g| -g).collect();
-            if !cholesky_solve(&mut m, &mut delta, p) {
-                damping *= 10.0;
-                continue;
-            }
-            let trial: Vec<Lobe> = lobes
-                .iter()
-                .zip(&frames)
-                .zip(delta.chunks_exact(PER))
-                .map(|((l, fr), d)| {
-                    let (mut dx, mut dy) = (d[0], d[1]);
-                    let len = (dx * dx + dy * dy).sqrt();
-                    if len > 0.2 {
-                        dx *= 0.2 / len;
-                        dy *= 0.2 / len;
-                    }
-                    let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
-                    if axis.z <= 1e-3 {
-                        axis = l.p;
-                    }
-                    Lobe {
-                        p: axis,
-                        nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
-                        c: l.c * d[3].clamp(-3.0, 3.0).exp(),
-                    }
-                })
-                .collect();
-            let ft = objective(q, &trial);
-            if ft < f {
-                let improved = (f - ft) / f;
-                f = ft;
-                lobes.copy_from_slice(&trial);
-                damping = (damping * 0.3).max(1e-12);
-                stepped = improved > tol;
-                break;
-            }
-            damping *= 8.0;
-            if damping > 1e12 {
-                break;
-            }
-        }
-        if !stepped {
-            return it + 1;
+        let step = damped_step(
+            &mut a,
+            &grad,
+            p,
+            12,
+            &mut damping,
+            &mut f,
+            lobes,
+            |delta, lobes| {
+                lobes
+                    .iter()
+                    .zip(&frames)
+                    .zip(delta.chunks_exact(PER))
+                    .map(|((l, fr), d)| {
+                        let (mut dx, mut dy) = (d[0], d[1]);
+                        let len = (dx * dx + dy * dy).sqrt();
+                        if len > 0.2 {
+                            dx *= 0.2 / len;
+                            dy *= 0.2 / len;
+                        }
+                        let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
+                        if axis.z <= 1e-3 {
+                            axis = l.p;
+                        }
+                        Lobe {
+                            p: axis,
+                            nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
+                            c: l.c * d[3].clamp(-3.0, 3.0).exp(),
+                        }
+                    })
+                    .collect()
+            },
+            |trial| objective(q, trial),
+        );
+        match step {
+            Step::Flat => return it,
+            Step::Rejected => return it + 1,
+            Step::Accepted { improvement } if !(improvement > tol) => return it + 1,
+            Step::Accepted { .. } => {}
         }
     }
     iterations
