@@ -2,6 +2,21 @@
 //! the full specular BRDFs that the reference renderer and direct lights evaluate:
 //! Schlick's Fresnel, Smith shadowing–masking, and `D·G/(4 (n·i)(n·o))` (Beckmann, GGX) or
 //! Ashikhmin–Shirley's `D/(4 (h·i) max(n·i, n·o))`.
+//!
+//! ```
+//! use asg::math::brdf::{fresnel_schlick, COSINE_SG};
+//! use asg::math::integral::sg_integral;
+//! use asg::{Sg, Vec3};
+//!
+//! // Schlick: F0 at normal incidence, 1 at grazing.
+//! assert_eq!(fresnel_schlick(0.04, 1.0), 0.04);
+//! assert!((fresnel_schlick(0.04f64, 0.0) - 1.0).abs() < 1e-15);
+//! // The cosine SG integrates to 8 % more than the clamped cosine it stands for (∫ = π).
+//! let cosine = Sg::new(Vec3::new(0.0, 0.0, 1.0), COSINE_SG.0, COSINE_SG.1)?;
+//! let excess = sg_integral(&cosine) / std::f64::consts::PI - 1.0;
+//! assert!((0.07..0.09).contains(&excess), "{excess}");
+//! # Ok::<(), asg::Error>(())
+//! ```
 
 use super::frame::Frame;
 use super::ndf::NdfModel;

@@ -1,5 +1,24 @@
 //! The convolution of an ASG with an SG kernel, approximated by one ASG (docs/math.md §4; the
 //! paper's convolution operator, as in BakingLab's `ConvolveASG_SG`).
+//!
+//! ```
+//! use asg::math::convolve::convolve;
+//! use asg::{reference, Asg, Frame, Sg, Vec3};
+//!
+//! let z: Vec3<f64> = Vec3::new(0.0, 0.0, 1.0);
+//! let g = Asg::new(Frame::from_axis(z)?, 100.0, 10.0, 1.0)?;
+//! let kernel = Sg::new(z, 100.0, 1.0)?; // its axis is ignored: a rotation-invariant kernel
+//! let c = convolve(&g, &kernel)?;
+//! // Same frame, harmonic bandwidths λν/(λ+ν), μν/(μ+ν).
+//! assert_eq!(c.frame(), g.frame());
+//! assert!((c.lambda() - 50.0).abs() < 1e-12 && (c.mu() - 1000.0 / 110.0).abs() < 1e-12);
+//! // Against the convolution integral by quadrature, at the peak: 2.6e-3 for this
+//! // supplemental Fig. 6 triple (docs/math.md §4).
+//! let truth = reference::convolve_at(&g, &kernel, z).value;
+//! let err = c.eval(z) / truth - 1.0;
+//! assert!(err.abs() < 3.2e-3 && err.abs() > 2e-3, "{err}");
+//! # Ok::<(), asg::Error>(())
+//! ```
 
 use super::lobe::{Asg, Sg};
 use super::real::Real;

@@ -10,6 +10,27 @@ pub const FRAME_TOLERANCE: f64 = 1e-4;
 
 /// An orthonormal frame. `x × y` is `+z` (right-handed) or `−z` (left-handed); both are accepted,
 /// and evaluation does not care, but operators that build a frame build right-handed ones.
+///
+/// ```
+/// use asg::{Frame, Vec3};
+///
+/// // A right-handed frame around an axis (tangents chosen branch-free).
+/// let z = Vec3::new(0.0, 0.6, 0.8);
+/// let f = Frame::from_axis(z)?;
+/// assert!((f.x().cross(f.y()) - f.z()).length() < 1e-15);
+/// assert_eq!(f.handedness(), 1.0);
+/// let local = f.to_local(z);
+/// assert!((local - Vec3::new(0.0, 0.0, 1.0)).length() < 1e-15);
+///
+/// // Three axes are validated: unit length and mutually orthogonal within 1e-4.
+/// let skew = Frame::new(
+///     Vec3::new(1.0, 0.0, 0.0),
+///     Vec3::new(0.6, 0.8, 0.0),
+///     Vec3::new(0.0, 0.0, 1.0),
+/// );
+/// assert!(skew.unwrap_err().to_string().contains("orthogonal"));
+/// # Ok::<(), asg::Error>(())
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Frame<T> {
     x: Vec3<T>,

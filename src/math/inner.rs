@@ -1,4 +1,29 @@
 //! Inner products `∫ f(v) g(v) dv` of ASGs and SGs (docs/math.md §5).
+//!
+//! ```
+//! use asg::math::inner::{inner_asg_sg, inner_sg_sg};
+//! use asg::{reference, Asg, Frame, Sg, Vec3};
+//!
+//! let z = Vec3::new(0.0, 0.0, 1.0);
+//! // SG·SG is exact, also for sharp lobes (no sinh(r), no e^{s}).
+//! let t = 0.01f64;
+//! let a = Sg::new(z, 5e3, 1.0)?;
+//! let b = Sg::new(Vec3::new(0.0, t.sin(), t.cos()), 4e3, 2.0)?;
+//! let truth = reference::inner_sg_sg(&a, &b).value;
+//! assert!((inner_sg_sg(&a, &b)? / truth - 1.0).abs() < 1e-8);
+//!
+//! // ASG·SG: the convolution evaluated at the SG's axis; close near the lobe for sharp lights…
+//! let g = Asg::new(Frame::from_axis(z)?, 10.0, 1.0, 1.0)?;
+//! let near = Sg::new(z, 100.0, 1.0)?;
+//! let truth = reference::inner_asg_sg(&g, &near).value;
+//! assert!((inner_asg_sg(&g, &near)? / truth - 1.0).abs() < 6e-3); // measured 4.5e-3
+//! // …and exactly 0 behind it, where the truth is not (docs/math.md §5).
+//! let s = 95f64.to_radians();
+//! let behind = Sg::new(Vec3::new(s.sin(), 0.0, s.cos()), 1.0, 1.0)?;
+//! assert_eq!(inner_asg_sg(&g, &behind)?, 0.0);
+//! assert!((0.10..0.11).contains(&reference::inner_asg_sg(&g, &behind).value)); // 0.107
+//! # Ok::<(), asg::Error>(())
+//! ```
 
 use super::convolve::convolve;
 use super::integral::{integral, IntegralMethod};

@@ -11,6 +11,26 @@
 //! | [`IntegralMethod::Simple`] | `π/√(λμ)` (large-bandwidth limit) | ≤ e^{−μ}/(1 − e^{−μ}) |
 //!
 //! The measured numbers are in the README and in `tests/integral.rs`, against `reference`.
+//!
+//! ```
+//! use asg::math::integral::{integral, IntegralMethod};
+//! use asg::{reference, Asg, Frame, Vec3};
+//!
+//! let frame = Frame::from_axis(Vec3::new(0.0, 0.0, 1.0))?;
+//! // A sharp lobe integrates to π/√(λμ) up to e^{−μ} (docs/math.md §2.4).
+//! let sharp = Asg::new(frame, 1e4, 100.0, 1.0)?;
+//! let exact = integral(&sharp, IntegralMethod::Exact)?;
+//! assert!((exact / (std::f64::consts::PI / (1e4f64 * 100.0).sqrt()) - 1.0).abs() < 1e-9);
+//!
+//! // A broad one, against the ground truth (the exact 1-D reduction, docs/math.md §2.1):
+//! let broad = Asg::new(frame, 5.0, 1.0, 1.0)?;
+//! let truth = reference::integral_1d(5.0, 1.0).value;
+//! let err = |m| integral(&broad, m).unwrap() / truth - 1.0;
+//! assert!(err(IntegralMethod::Exact).abs() < 1e-4);
+//! // The supplemental's printed rational F is 15 % off here (docs/math.md §2.3, 2.5).
+//! assert!((0.13..0.17).contains(&err(IntegralMethod::Paper)));
+//! # Ok::<(), asg::Error>(())
+//! ```
 
 use super::lobe::Asg;
 use super::real::Real;

@@ -12,6 +12,32 @@ use crate::error::{Error, Result};
 /// An anisotropic spherical Gaussian
 /// `G(v) = c · max(v·z, 0) · exp(−λ (v·x)² − μ (v·y)²)` (paper Eq. 1, docs/math.md §1.1),
 /// with `λ, μ ≥ 0` and `c ≥ 0` stored as `log c`.
+///
+/// ```
+/// use asg::{Asg, Frame, Vec3};
+///
+/// // Around +z, narrow along x (λ = 40), broader along y (μ = 10), peak value 2.
+/// let frame: Frame<f64> = Frame::new(
+///     Vec3::new(1.0, 0.0, 0.0),
+///     Vec3::new(0.0, 1.0, 0.0),
+///     Vec3::new(0.0, 0.0, 1.0),
+/// )?;
+/// let g = Asg::new(frame, 40.0, 10.0, 2.0)?;
+/// assert!((g.eval(Vec3::new(0.0, 0.0, 1.0)) - 2.0).abs() < 1e-15); // the peak, c
+///
+/// // 0.1 rad towards x: c · cos θ · exp(−λ sin²θ).
+/// let t = 0.1f64;
+/// let v = Vec3::new(t.sin(), 0.0, t.cos());
+/// let expected = 2.0 * t.cos() * (-40.0 * t.sin().powi(2)).exp();
+/// assert!((g.eval(v) / expected - 1.0).abs() < 1e-14);
+/// // Behind the lobe (v·z ≤ 0) it is exactly zero.
+/// assert_eq!(g.eval(Vec3::new(0.0, 0.6, -0.8)), 0.0);
+///
+/// // Bad input is a typed error that says what and why, never a NaN later.
+/// let e = Asg::new(frame, -1.0, 10.0, 2.0).unwrap_err();
+/// assert!(e.to_string().contains("lambda"));
+/// # Ok::<(), asg::Error>(())
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Asg<T> {
     frame: Frame<T>,
@@ -22,6 +48,30 @@ pub struct Asg<T> {
 
 /// A spherical Gaussian in the supplemental's convention `G(v) = c · exp(2ν (v·p − 1))`
 /// (supplemental §1; the usual graphics sharpness is `s = 2ν`).
+///
+/// ```
+/// use asg::math::lobe::sg_to_asg;
+/// use asg::{Sg, Vec3};
+///
+/// let sg = Sg::new(Vec3::new(0.0, 0.0, 1.0), 10.0, 1.0)?;
+/// // c · exp(2ν (v·p − 1)): at 60° from the axis, e^{−ν}.
+/// let v = Vec3::new(0.75f64.sqrt(), 0.0, 0.5);
+/// assert!((sg.eval(v) / (-10.0f64).exp() - 1.0).abs() < 1e-12);
+///
+/// // The supplemental's ASG with equal bandwidths [ν, ν] is close: the largest difference over
+/// // θ is 1.2e-2 at ν = 10 (docs/math.md §1.2).
+/// let a = sg_to_asg(&sg);
+/// assert_eq!((a.lambda(), a.mu()), (10.0, 10.0));
+/// let worst = (0..=2000)
+///     .map(|k| {
+///         let t = std::f64::consts::PI * k as f64 / 2000.0;
+///         let v = Vec3::new(t.sin(), 0.0, t.cos());
+///         (sg.eval(v) - a.eval(v)).abs()
+///     })
+///     .fold(0.0, f64::max);
+/// assert!(worst > 1.1e-2 && worst < 1.3e-2, "{worst}");
+/// # Ok::<(), asg::Error>(())
+/// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sg<T> {
     axis: Vec3<T>,

@@ -21,6 +21,23 @@
 //! 5.4e-2 at (0.1, 0.3), 0.22 at (0.3, 0.6) and 0.5; GGX (3 lobes) 1.2e-2 for α ≤ 0.2, 2.1e-2 at
 //! (0.1, 0.3), 0.13–0.14 at (0.3, 0.6) and 0.5. All three are leading-order (small-α) matches and get worse as the
 //! lobes broaden.
+//!
+//! ```
+//! use asg::math::ndf::{ashikhmin_shirley, ashikhmin_shirley_ndf};
+//! use asg::{Frame, Vec3};
+//!
+//! // The supplemental's Fig. 4 material as one lobe around the tangent frame [t, b, n].
+//! let tbn = Frame::from_axis(Vec3::new(0.0, 0.0, 1.0))?;
+//! let lobe = ashikhmin_shirley(&tbn, 88.9, 900.0)?;
+//! assert_eq!((lobe.lambda(), lobe.mu()), (44.45, 450.0));
+//! // The same peak as the true D, and within 0.2 % of it near the peak.
+//! let d = |h: Vec3<f64>| ashikhmin_shirley_ndf(h, &tbn, 88.9, 900.0);
+//! let n = tbn.z();
+//! assert!((lobe.eval(n) / d(n) - 1.0).abs() < 1e-12);
+//! let h = Vec3::new(0.05, 0.01, 1.0).normalize();
+//! assert!((lobe.eval(h) / d(h) - 1.0).abs() < 2e-3);
+//! # Ok::<(), asg::Error>(())
+//! ```
 
 use super::frame::Frame;
 use super::lobe::Asg;

@@ -7,6 +7,28 @@
 //! peak and matches the curvature there (our refinement, 3.2).
 //!
 //! Disjoint or antipodal lobes, whose product has no positive peak, give the zero lobe, never NaN.
+//!
+//! ```
+//! use asg::math::product::{product, ProductMethod};
+//! use asg::{reference, Asg, Frame, Vec3};
+//!
+//! // Two lobes whose axes are 0.2 rad apart.
+//! let t = 0.2f64;
+//! let a = Asg::new(Frame::from_axis(Vec3::new(0.0, 0.0, 1.0))?, 100.0, 10.0, 1.0)?;
+//! let b = Asg::new(Frame::from_axis(Vec3::new(0.0, t.sin(), t.cos()))?, 100.0, 10.0, 1.0)?;
+//! let laplace = product(&a, &b, ProductMethod::Laplace);
+//! let paper = product(&a, &b, ProductMethod::Paper);
+//! // Relative L2 error against the true pointwise product a(v)·b(v), by sphere quadrature.
+//! let err_laplace = reference::product_l2(&a, &b, &laplace).rel_l2;
+//! let err_paper = reference::product_l2(&a, &b, &paper).rel_l2;
+//! // Measured: 4.5e-4 and 1.2e-2 (the smooth terms move the true peak off the paper's axis).
+//! assert!(err_laplace < 6e-4 && err_paper > 1e-2, "{err_laplace} {err_paper}");
+//!
+//! // Antipodal lobes have no common support: the zero lobe, not NaN.
+//! let c = Asg::new(Frame::from_axis(Vec3::new(0.0, 0.0, -1.0))?, 100.0, 10.0, 1.0)?;
+//! assert!(product(&a, &c, ProductMethod::Laplace).is_zero());
+//! # Ok::<(), asg::Error>(())
+//! ```
 
 use super::frame::Frame;
 use super::lobe::Asg;

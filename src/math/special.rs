@@ -5,7 +5,21 @@ use super::real::Real;
 
 /// `(1 − e^{−k}) / k` for `k ≥ 0`, via `−expm1(−k)/k`, with the limit 1 at `k = 0`
 /// (docs/math.md §8.1: the naive form is 4.6 % off in f32 at k = 1e-6).
-/// GLSL twin: `one_minus_exp_over` (series below 1e-3, where GLSL has no expm1).
+/// GLSL twin: `one_minus_exp_over` (GLSL has no expm1: a longer series below 0.5, the direct form
+/// above, the same function to f32 rounding).
+///
+/// ```
+/// use asg::math::special::one_minus_exp_over;
+///
+/// // In f32 at k = 1e-6 the naive (1 − e^{−k})/k loses most of its digits to cancellation
+/// // (1.3 % off with a correctly rounded `exp`, 4.6 % with numpy's, docs/math.md §8.1).
+/// let k = 1e-6f32;
+/// let truth = -(-1e-6f64).exp_m1() / 1e-6;
+/// let naive = (1.0 - (-k).exp()) / k;
+/// assert!((naive as f64 / truth - 1.0).abs() > 1e-2);
+/// assert!((one_minus_exp_over(k) as f64 / truth - 1.0).abs() < 2e-7);
+/// assert_eq!(one_minus_exp_over(0.0f32), 1.0);
+/// ```
 pub fn one_minus_exp_over<T: Real>(k: T) -> T {
     if k < T::of(1e-3) {
         // 1 − k/2 + k²/6 − k³/24: the error term k⁴/120 < 1e-14 here.

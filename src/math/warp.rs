@@ -20,6 +20,27 @@
 //! `B ∝ 1/(o·z_h)` blow up (the lobe degenerates to a line, its integral `∝ o·z_h → 0`); `o·z_h` is
 //! clamped at [`GRAZING_EPSILON`] in Eq. 9–10 (docs/math.md §8.7). At normal view (`o ≈ z_h`) the
 //! incidence plane is undefined and `x' = x_h` is used (8.6): the Jacobian is isotropic there.
+//!
+//! ```
+//! use asg::math::warp::{warp, warp_jacobian, WarpMethod};
+//! use asg::{reference, Asg, Frame, Vec3};
+//!
+//! let ndf = Asg::new(Frame::from_axis(Vec3::new(0.0, 0.0, 1.0))?, 1e4, 2e3, 1.0)?;
+//! let t = 40f64.to_radians();
+//! let o = Vec3::new(t.sin(), 0.0, t.cos());
+//! let w = warp(&ndf, o, WarpMethod::Full)?;
+//! // Centred on the mirror direction of o, the NDF's amplitude unchanged.
+//! assert!((w.frame().z() - Vec3::new(-t.sin(), 0.0, t.cos())).length() < 1e-12);
+//! assert_eq!(w.log_c(), ndf.log_c());
+//! // With the Jacobian 1/(4 o·z_h) the warped lobe keeps the NDF's integral
+//! // (docs/math.md §6.2; both integrals by sphere quadrature).
+//! let ratio = reference::integral(&w).value * warp_jacobian(&ndf, o)?
+//!     / reference::integral(&ndf).value;
+//! assert!((ratio - 1.0).abs() < 1e-6, "{ratio}");
+//! // A back-facing microfacet lobe reflects nothing towards o.
+//! assert!(warp(&ndf, Vec3::new(0.0, 0.0, -1.0), WarpMethod::Full)?.is_zero());
+//! # Ok::<(), asg::Error>(())
+//! ```
 
 use super::frame::{unit, Frame};
 use super::lobe::Asg;

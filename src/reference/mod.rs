@@ -35,6 +35,18 @@ pub use sphere::{find_peak, Hint, Tolerance};
 use crate::math::{Asg, Frame, Sg, Vec3};
 
 /// `∫_{S²} G(v) dω` of an ASG (docs/math.md §2), by sphere quadrature in the lobe's own frame.
+///
+/// ```
+/// use asg::{reference, Asg, Frame, Vec3};
+///
+/// // An isotropic lobe has the exact integral c π (1 − e^{−ν})/ν (docs/math.md §2.1).
+/// let g = Asg::new(Frame::from_axis(Vec3::new(0.6, 0.0, 0.8))?, 3.0, 3.0, 2.0)?;
+/// let est = reference::integral(&g);
+/// let exact = 2.0 * std::f64::consts::PI * -(-3.0f64).exp_m1() / 3.0;
+/// assert!((est.value / exact - 1.0).abs() < 1e-11);
+/// assert!(est.rel_error() < 1e-9); // the quadrature's own error estimate
+/// # Ok::<(), asg::Error>(())
+/// ```
 pub fn integral(g: &Asg<f64>) -> Estimate {
     sphere::integrate(
         |v| g.eval(v),
@@ -61,6 +73,18 @@ fn half_one_minus_exp_over(k: f64) -> f64 {
 /// An independent second route to the ASG integral (one dimension instead of two; the reduction
 /// is exact, the supplemental's Eq. 1–6, and no part of the closed forms), used to check
 /// [`integral`] and as a fast reference for integral sweeps (~0.05 ms a call).
+///
+/// ```
+/// use asg::{reference, Asg, Frame, Vec3};
+///
+/// // The same number as the 2-D sphere quadrature, for a lobe in any frame.
+/// let g = Asg::new(Frame::from_axis(Vec3::new(0.0, 0.8, -0.6))?, 50.0, 1.0, 1.0)?;
+/// let (one_d, two_d) = (reference::integral_1d(50.0, 1.0), reference::integral(&g));
+/// assert!((one_d.value / two_d.value - 1.0).abs() < 1e-11);
+/// // μ = 0 has the exact Bessel form π (i0e(λ/2) + i1e(λ/2)) (docs/math.md §2.1); at λ = 10:
+/// assert!((reference::integral_1d(10.0, 0.0).value - 1.091745).abs() < 1e-6);
+/// # Ok::<(), asg::Error>(())
+/// ```
 pub fn integral_1d(lambda: f64, mu: f64) -> Estimate {
     let (hi, lo) = (lambda.max(mu), lambda.min(mu));
     let w = if hi > 0.0 {
@@ -217,6 +241,20 @@ pub fn inner_asg_asg(a: &Asg<f64>, b: &Asg<f64>) -> Estimate {
 }
 
 /// `⟨H1, H2⟩ = ∫ H1(v) H2(v) dω` of two SGs (exact form in docs/math.md §5, not used here).
+///
+/// ```
+/// use asg::{reference, Sg, Vec3};
+///
+/// let (p1, p2) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 0.6, 0.8));
+/// let (a, b) = (Sg::new(p1, 3.0, 1.5)?, Sg::new(p2, 20.0, 0.5)?);
+/// // The exact form, with sharpness s = 2ν and r = |s1 p1 + s2 p2|:
+/// // 2π c1 c2 e^{r − s1 − s2} (1 − e^{−2r}) / r.
+/// let (s1, s2) = (6.0f64, 40.0f64);
+/// let r = (p1 * s1 + p2 * s2).length();
+/// let exact = 2.0 * std::f64::consts::PI * 0.75 * (r - s1 - s2).exp() * -(-2.0 * r).exp_m1() / r;
+/// assert!((reference::inner_sg_sg(&a, &b).value / exact - 1.0).abs() < 1e-10);
+/// # Ok::<(), asg::Error>(())
+/// ```
 pub fn inner_sg_sg(a: &Sg<f64>, b: &Sg<f64>) -> Estimate {
     integrate_product(&[Lobe::S(a), Lobe::S(b)], Tolerance::default())
 }
@@ -224,6 +262,19 @@ pub fn inner_sg_sg(a: &Sg<f64>, b: &Sg<f64>) -> Estimate {
 /// The convolution of an ASG with an SG kernel at the direction `v` (docs/math.md §4):
 /// `∫ G(u) · c_s exp(2ν(u·v − 1)) du`, the kernel centred at `v` (the SG's own axis is ignored).
 /// `v` is normalised first; a zero or non-finite `v` gives a NaN estimate.
+///
+/// ```
+/// use asg::{reference, Asg, Frame, Sg, Vec3};
+///
+/// // A very sharp kernel normalised to unit integral reproduces the lobe (to O(λ/ν)).
+/// let g = Asg::new(Frame::from_axis(Vec3::new(0.0, 0.0, 1.0))?, 10.0, 5.0, 1.0)?;
+/// let nu = 1e5;
+/// let kernel = Sg::new(Vec3::new(0.0, 0.0, 1.0), nu, nu / std::f64::consts::PI)?;
+/// let v = Vec3::new(0.1f64.sin(), 0.0, 0.1f64.cos());
+/// let smoothed = reference::convolve_at(&g, &kernel, v).value;
+/// assert!((smoothed / g.eval(v) - 1.0).abs() < 1e-4); // measured 6.8e-5
+/// # Ok::<(), asg::Error>(())
+/// ```
 pub fn convolve_at(a: &Asg<f64>, s: &Sg<f64>, v: Vec3<f64>) -> Estimate {
     match Sg::with_log_amplitude(v.normalize(), s.nu(), s.log_c()) {
         Ok(kernel) => inner_asg_sg(a, &kernel),
@@ -252,6 +303,17 @@ pub struct L2Error {
 /// 1e-8 relative, `∫(f_approx − f_true)²` to 1e-6 relative or 1e-24 of `∫ f_true²` (so an exact
 /// approximation, whose error is rounding noise, stops early): `rel` is good to ~1e-6 of itself,
 /// down to 1e-12.
+///
+/// ```
+/// use asg::reference::{l2_rel, Hint};
+/// use asg::{Asg, Frame, Vec3};
+///
+/// let g = Asg::new(Frame::from_axis(Vec3::new(0.0, 0.0, 1.0))?, 1e3, 20.0, 1.0)?;
+/// // 1 % too bright everywhere is a relative L2 error of 1e-2.
+/// let e = l2_rel(|v| g.eval(v), |v| 1.01 * g.eval(v), g.frame(), &Hint::of_asg(&g));
+/// assert!((e.rel - 1e-2).abs() < 1e-8);
+/// # Ok::<(), asg::Error>(())
+/// ```
 pub fn l2_rel(
     f_true: impl Fn(Vec3<f64>) -> f64,
     f_approx: impl Fn(Vec3<f64>) -> f64,
