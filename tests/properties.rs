@@ -67,6 +67,15 @@ fn close(x: f64, y: f64, rel: f64) -> bool {
     (x - y).abs() <= rel * x.abs().max(y.abs()) + 1e-300
 }
 
+/// Runs `check` on 200 random [`Setup`]s (seeds and axis angles up to 3 rad), deterministically.
+fn for_setups(check: impl Fn(Setup) -> Result<(), TestCaseError>) {
+    runner(200)
+        .run(&(any::<u64>(), 0.0..3.0f64), |(seed, angle)| {
+            check(setup(seed, angle))
+        })
+        .unwrap();
+}
+
 /// Values of two lobes at the same directions agree; for directions near the lobe, the relative
 /// bound; far out where the value is below `1e-12` of the peak, an absolute bound at that level.
 fn same_lobe(
@@ -100,74 +109,63 @@ fn same_products(
 
 #[test]
 fn product_is_symmetric() {
-    runner(200)
-        .run(&(any::<u64>(), 0.0..3.0f64), |(seed, angle)| {
-            let s = setup(seed, angle);
-            same_products((&s.a, &s.b), (&s.b, &s.a), &s.dirs)
-        })
-        .unwrap();
+    for_setups(|s| same_products((&s.a, &s.b), (&s.b, &s.a), &s.dirs));
 }
 
 #[test]
 fn operators_are_rotation_invariant() {
-    runner(200)
-        .run(&(any::<u64>(), 0.0..3.0f64), |(seed, angle)| {
-            let s = setup(seed, angle);
-            let r = s.rot;
-            let (ra, rb, rsg) = (r.asg(&s.a), r.asg(&s.b), r.sg(&s.sg));
-            let rdirs: Vec<_> = s.dirs.iter().map(|&v| r.apply(v)).collect();
-            // Evaluation: G_R(R v) = G(v).
+    for_setups(|s| {
+        let r = s.rot;
+        let (ra, rb, rsg) = (r.asg(&s.a), r.asg(&s.b), r.sg(&s.sg));
+        let rdirs: Vec<_> = s.dirs.iter().map(|&v| r.apply(v)).collect();
+        // Evaluation: G_R(R v) = G(v).
+        for (&v, &rv) in s.dirs.iter().zip(&rdirs) {
+            prop_assert!(close(s.a.eval(v), ra.eval(rv), 1e-8) || s.a.eval(v) < 1e-250);
+        }
+        for m in ProductMethod::ALL {
+            let (p, rp) = (product(&s.a, &s.b, m), product(&ra, &rb, m));
             for (&v, &rv) in s.dirs.iter().zip(&rdirs) {
-                prop_assert!(close(s.a.eval(v), ra.eval(rv), 1e-8) || s.a.eval(v) < 1e-250);
-            }
-            for m in ProductMethod::ALL {
-                let (p, rp) = (product(&s.a, &s.b, m), product(&ra, &rb, m));
-                for (&v, &rv) in s.dirs.iter().zip(&rdirs) {
-                    let (x, y) = (p.eval(v), rp.eval(rv));
-                    prop_assert!(
-                        close(x, y, 1e-6) || (x - y).abs() <= 1e-12 * p.c().max(rp.c()),
-                        "{m:?} at {v:?}: {x} vs {y}"
-                    );
-                }
-                let (i, ri) = (
-                    inner_asg_asg(&s.a, &s.b, m, IntegralMethod::Exact).unwrap(),
-                    inner_asg_asg(&ra, &rb, m, IntegralMethod::Exact).unwrap(),
+                let (x, y) = (p.eval(v), rp.eval(rv));
+                prop_assert!(
+                    close(x, y, 1e-6) || (x - y).abs() <= 1e-12 * p.c().max(rp.c()),
+                    "{m:?} at {v:?}: {x} vs {y}"
                 );
-                prop_assert!(close(i, ri, 1e-6), "{m:?} inner {i} vs {ri}");
-            }
-            let (c, rc) = (convolve(&s.a, &s.sg).unwrap(), convolve(&ra, &rsg).unwrap());
-            for (&v, &rv) in s.dirs.iter().zip(&rdirs) {
-                prop_assert!(close(c.eval(v), rc.eval(rv), 1e-8) || c.eval(v) < 1e-250);
             }
             let (i, ri) = (
-                inner_asg_sg(&s.a, &s.sg).unwrap(),
-                inner_asg_sg(&ra, &rsg).unwrap(),
+                inner_asg_asg(&s.a, &s.b, m, IntegralMethod::Exact).unwrap(),
+                inner_asg_asg(&ra, &rb, m, IntegralMethod::Exact).unwrap(),
             );
-            prop_assert!(close(i, ri, 1e-8) || i < 1e-250, "inner asg.sg {i} vs {ri}");
-            Ok(())
-        })
-        .unwrap();
+            prop_assert!(close(i, ri, 1e-6), "{m:?} inner {i} vs {ri}");
+        }
+        let (c, rc) = (convolve(&s.a, &s.sg).unwrap(), convolve(&ra, &rsg).unwrap());
+        for (&v, &rv) in s.dirs.iter().zip(&rdirs) {
+            prop_assert!(close(c.eval(v), rc.eval(rv), 1e-8) || c.eval(v) < 1e-250);
+        }
+        let (i, ri) = (
+            inner_asg_sg(&s.a, &s.sg).unwrap(),
+            inner_asg_sg(&ra, &rsg).unwrap(),
+        );
+        prop_assert!(close(i, ri, 1e-8) || i < 1e-250, "inner asg.sg {i} vs {ri}");
+        Ok(())
+    });
 }
 
 #[test]
 fn lambda_mu_swap_with_frame_swap_is_the_same_lobe() {
-    runner(200)
-        .run(&(any::<u64>(), 0.0..3.0f64), |(seed, angle)| {
-            let s = setup(seed, angle);
-            let swap = |g: &Asg<f64>| {
-                Asg::with_log_amplitude(g.frame().swapped(), g.mu(), g.lambda(), g.log_c()).unwrap()
-            };
-            let (sa, sb) = (swap(&s.a), swap(&s.b));
-            same_lobe(&s.a, &sa, &s.dirs, 1e-12)?;
-            same_lobe(&s.a, &s.a.sorted(), &s.dirs, 1e-12)?;
-            for m in IntegralMethod::ALL {
-                if let (Ok(x), Ok(y)) = (integral(&s.a, m), integral(&sa, m)) {
-                    prop_assert!(close(x, y, 1e-12), "{m:?}: {x} vs {y}");
-                }
+    for_setups(|s| {
+        let swap = |g: &Asg<f64>| {
+            Asg::with_log_amplitude(g.frame().swapped(), g.mu(), g.lambda(), g.log_c()).unwrap()
+        };
+        let (sa, sb) = (swap(&s.a), swap(&s.b));
+        same_lobe(&s.a, &sa, &s.dirs, 1e-12)?;
+        same_lobe(&s.a, &s.a.sorted(), &s.dirs, 1e-12)?;
+        for m in IntegralMethod::ALL {
+            if let (Ok(x), Ok(y)) = (integral(&s.a, m), integral(&sa, m)) {
+                prop_assert!(close(x, y, 1e-12), "{m:?}: {x} vs {y}");
             }
-            same_products((&s.a, &s.b), (&sa, &sb), &s.dirs)
-        })
-        .unwrap();
+        }
+        same_products((&s.a, &s.b), (&sa, &sb), &s.dirs)
+    });
 }
 
 #[test]

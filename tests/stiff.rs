@@ -10,7 +10,7 @@ use asg::math::inner::{inner_asg_asg, inner_asg_sg, inner_sg_sg};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::{Asg, Frame, Real, Sg, Vec3};
-use common::{log_uniform, random_asg, random_frame, rng, tilted_frame, unit_vec};
+use common::{log_uniform, near_peak, random_asg, random_frame, rng, tilted_frame, unit_vec};
 use rand::Rng;
 
 const BANDWIDTHS: [f64; 12] = [
@@ -190,24 +190,12 @@ fn f32_products_track_f64() {
                 continue;
             }
             let q = product(&a.cast::<f32>(), &b.cast::<f32>(), m).cast::<f64>();
-            let f = p.frame();
-            for (sx, sy) in [
-                (0.0, 0.0),
-                (1.0, 0.0),
-                (0.0, 1.0),
-                (-1.0, 0.5),
-                (2.0, -2.0),
-                (0.7, 1.4),
-            ] {
-                let v = (f.z()
-                    + f.x() * (sx / (2.0 * p.lambda() + 1.0).sqrt())
-                    + f.y() * (sy / (2.0 * p.mu() + 1.0).sqrt()))
-                .normalize();
+            for v in near_peak(&p) {
                 let d = (p.eval(v) - q.eval(v)).abs() / p.c();
                 worst = worst.max(d);
                 assert!(
                     d < 1e-3,
-                    "{m:?} at ({sx},{sy}): {} vs {} (peak {})\n{a:?}\n{b:?}",
+                    "{m:?} at {v:?}: {} vs {} (peak {})\n{a:?}\n{b:?}",
                     p.eval(v),
                     q.eval(v),
                     p.c()

@@ -33,7 +33,7 @@
 //! 384² quadrature), against 5.02e-3 for the model's single ASG: one ASG holds the NDF about as
 //! well as 9 SGs. About 1.8 s for all eight fits on 2 cores.
 
-use super::sgfit::{damped_step, Step};
+use super::sgfit::{add_outer_upper, damped_step, mirror_upper, nnls_descent, Step};
 use crate::error::{Error, Result};
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
@@ -248,39 +248,16 @@ fn nnls(q: &NdfQuadrature, lobes: &mut [Lobe]) {
         for (gl, l) in g.iter_mut().zip(&unit) {
             *gl = l.eval(*h).map_or(0.0, |v| v.0);
         }
+        add_outer_upper(&mut gram, &g, *w);
         for a in 0..n {
-            if g[a] == 0.0 {
-                continue;
-            }
-            let wa = w * g[a];
-            rhs[a] += wa * d;
-            for b in a..n {
-                gram[a * n + b] += wa * g[b];
+            if g[a] != 0.0 {
+                rhs[a] += w * g[a] * d;
             }
         }
     }
-    for a in 0..n {
-        for b in 0..a {
-            gram[a * n + b] = gram[b * n + a];
-        }
-    }
+    mirror_upper(&mut gram, n);
     let mut c: Vec<f64> = lobes.iter().map(|l| l.c).collect();
-    for _ in 0..2000 {
-        let mut change = 0.0f64;
-        for a in 0..n {
-            let diag = gram[a * n + a];
-            if diag <= 0.0 {
-                continue;
-            }
-            let r = rhs[a] - (0..n).map(|b| gram[a * n + b] * c[b]).sum::<f64>();
-            let new = (c[a] + r / diag).max(0.0);
-            change = change.max((new - c[a]).abs() / (new.abs() + 1e-300));
-            c[a] = new;
-        }
-        if change < 1e-13 {
-            break;
-        }
-    }
+    nnls_descent(&gram, &rhs, &mut c, 2000, 1e-13, 1e-300);
     let cmax = c.iter().copied().fold(0.0f64, f64::max).max(1e-300);
     for (l, ck) in lobes.iter_mut().zip(c) {
         l.c = ck.max(1e-9 * cmax);
@@ -380,9 +357,8 @@ fn levenberg_marquardt(
         );
         match step {
             Step::Flat => return it,
-            Step::Rejected => return it + 1,
-            Step::Accepted { improvement } if !(improvement > tol) => return it + 1,
-            Step::Accepted { .. } => {}
+            Step::Accepted { improvement } if improvement > tol => {}
+            Step::Accepted { .. } | Step::Rejected => return it + 1,
         }
     }
     iterations

@@ -138,6 +138,27 @@ pub fn tilted(lambda: f64, mu: f64, tilt_deg: f64, twist_deg: f64) -> Asg<f64> {
     asg(twist.frame(&f), lambda, mu)
 }
 
+/// Six directions within two widths of the lobe's peak: offsets `(s_x, s_y)` from its axis along
+/// its tangents in units of `1/√(2λ + 1)` and `1/√(2μ + 1)` (the widths including the smooth
+/// term), `(0, 0), (1, 0), (0, 1), (−1, ½), (2, −2), (0.7, 1.4)`.
+pub fn near_peak(g: &Asg<f64>) -> [Vec3<f64>; 6] {
+    let f = g.frame();
+    [
+        (0.0, 0.0),
+        (1.0, 0.0),
+        (0.0, 1.0),
+        (-1.0, 0.5),
+        (2.0, -2.0),
+        (0.7, 1.4),
+    ]
+    .map(|(sx, sy): (f64, f64)| {
+        (f.z()
+            + f.x() * (sx / (2.0 * g.lambda() + 1.0).sqrt())
+            + f.y() * (sy / (2.0 * g.mu() + 1.0).sqrt()))
+        .normalize()
+    })
+}
+
 /// Log-uniform sample in `[lo, hi]`.
 pub fn log_uniform(r: &mut impl Rng, lo: f64, hi: f64) -> f64 {
     (r.random_range(lo.ln()..=hi.ln())).exp()

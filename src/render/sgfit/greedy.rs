@@ -4,6 +4,7 @@
 // Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
 #![allow(clippy::needless_range_loop)]
 
+use super::linalg::{add_outer_upper, mirror_upper, nnls_descent};
 use super::samples::Samples;
 use super::{lum, RgbSg, CUTOFF};
 use crate::math::Vec3;
@@ -120,42 +121,22 @@ pub(super) fn nnls_amplitudes(s: &Samples, lobes: &mut [RgbSg], floor: f64) {
             g[l] = if t < CUTOFF { (-t).exp() } else { 0.0 };
         }
         let w = s.w[k];
+        add_outer_upper(&mut gram, &g, w);
         for a in 0..n {
             if g[a] == 0.0 {
                 continue;
             }
             let wa = w * g[a];
-            for b in a..n {
-                gram[a * n + b] += wa * g[b];
-            }
             for ch in 0..3 {
                 rhs[a][ch] += wa * s.val[k][ch];
             }
         }
     }
-    for a in 0..n {
-        for b in 0..a {
-            gram[a * n + b] = gram[b * n + a];
-        }
-    }
+    mirror_upper(&mut gram, n);
     for ch in 0..3 {
         let mut c: Vec<f64> = lobes.iter().map(|l| l.c[ch]).collect();
-        for _ in 0..500 {
-            let mut change = 0.0f64;
-            for a in 0..n {
-                let d = gram[a * n + a];
-                if d <= 0.0 {
-                    continue;
-                }
-                let r: f64 = rhs[a][ch] - (0..n).map(|b| gram[a * n + b] * c[b]).sum::<f64>();
-                let new = (c[a] + r / d).max(0.0);
-                change = change.max((new - c[a]).abs() / (new.abs() + floor));
-                c[a] = new;
-            }
-            if change < 1e-12 {
-                break;
-            }
-        }
+        let rhs_ch: Vec<f64> = rhs.iter().map(|r| r[ch]).collect();
+        nnls_descent(&gram, &rhs_ch, &mut c, 500, 1e-12, floor);
         for (l, lobe) in lobes.iter_mut().enumerate() {
             lobe.c[ch] = c[l].max(floor);
         }

@@ -1,10 +1,11 @@
 //! Levenberg–Marquardt on `(tangent-plane axis, log ν, log c_R, log c_G, log c_B)` per lobe
-//! (stages 1–3 of the fit, module docs of [`super`]), and the Cholesky solve it shares with the
-//! SG fits of NDFs.
+//! (stages 1–3 of the fit, module docs of [`super`]), and the damped step it shares with the SG fits
+//! of NDFs.
 
 // Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
 #![allow(clippy::needless_range_loop)]
 
+use super::linalg::{cholesky_solve, mirror_upper};
 use super::samples::Samples;
 use super::{eval_lobes, RgbSg, CUTOFF, NU_MAX, NU_MIN};
 use crate::math::Frame;
@@ -183,11 +184,7 @@ pub(crate) fn damped_step<L: Copy>(
     trial: impl Fn(&[f64], &[L]) -> Vec<L>,
     objective: impl Fn(&[L]) -> f64,
 ) -> Step {
-    for i in 0..p {
-        for j in 0..i {
-            a[i * p + j] = a[j * p + i];
-        }
-    }
+    mirror_upper(a, p);
     let dmax = (0..p).map(|i| a[i * p + i]).fold(0.0f64, f64::max);
     if dmax <= 0.0 {
         return Step::Flat;
@@ -217,42 +214,4 @@ pub(crate) fn damped_step<L: Copy>(
         }
     }
     Step::Rejected
-}
-
-/// Solves `m x = b` in place for a symmetric positive definite `m` (`p × p`, row-major);
-/// false if `m` is not numerically positive definite.
-pub(crate) fn cholesky_solve(m: &mut [f64], b: &mut [f64], p: usize) -> bool {
-    for j in 0..p {
-        let mut s = m[j * p + j];
-        for k in 0..j {
-            s -= m[j * p + k] * m[j * p + k];
-        }
-        if s <= 0.0 || !s.is_finite() {
-            return false;
-        }
-        let d = s.sqrt();
-        m[j * p + j] = d;
-        for i in j + 1..p {
-            let mut s = m[i * p + j];
-            for k in 0..j {
-                s -= m[i * p + k] * m[j * p + k];
-            }
-            m[i * p + j] = s / d;
-        }
-    }
-    for i in 0..p {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= m[i * p + k] * b[k];
-        }
-        b[i] = s / m[i * p + i];
-    }
-    for i in (0..p).rev() {
-        let mut s = b[i];
-        for k in i + 1..p {
-            s -= m[k * p + i] * b[k];
-        }
-        b[i] = s / m[i * p + i];
-    }
-    true
 }

@@ -45,6 +45,7 @@
 mod greedy;
 mod hot_spots;
 mod levenberg_marquardt;
+mod linalg;
 mod samples;
 
 use crate::error::{Error, Result};
@@ -56,6 +57,7 @@ use greedy::{greedy_candidate, nnls_amplitudes};
 use hot_spots::{find_hot_spots, fit_hot_spot, split_hot_spot};
 pub(crate) use levenberg_marquardt::{damped_step, Step};
 use levenberg_marquardt::{lm, Lm};
+pub(crate) use linalg::{add_outer_upper, mirror_upper, nnls_descent};
 use samples::build_samples;
 
 /// An RGB spherical Gaussian `c_k · exp(2ν (v·p − 1))` per channel `k`, the three channels
