@@ -33,7 +33,7 @@
 //! 384² quadrature), against 5.02e-3 for the model's single ASG: one ASG holds the NDF about as
 //! well as 9 SGs. About 1.8 s for all eight fits on 2 cores.
 
-use super::sgfit::{add_outer_upper, damped_step, mirror_upper, nnls_descent, Step};
+use super::sgfit::{add_outer_upper, mirror_upper, nnls_descent, Damping, Step};
 use crate::error::{Error, Result};
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
@@ -264,6 +264,34 @@ fn nnls(q: &NdfQuadrature, lobes: &mut [Lobe]) {
     }
 }
 
+/// The lobes moved by the Levenberg–Marquardt step `delta` (`PER` entries per lobe: the axis step
+/// along its frame's `x` and `y`, clamped to 0.2 and kept above the horizon, then `ln ν` and
+/// `ln c` steps clamped to ±2 and ±3).
+fn moved(lobes: &[Lobe], frames: &[Frame<f64>], delta: &[f64]) -> Vec<Lobe> {
+    lobes
+        .iter()
+        .zip(frames)
+        .zip(delta.chunks_exact(PER))
+        .map(|((l, fr), d)| {
+            let (mut dx, mut dy) = (d[0], d[1]);
+            let len = (dx * dx + dy * dy).sqrt();
+            if len > 0.2 {
+                dx *= 0.2 / len;
+                dy *= 0.2 / len;
+            }
+            let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
+            if axis.z <= 1e-3 {
+                axis = l.p;
+            }
+            Lobe {
+                p: axis,
+                nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
+                c: l.c * d[3].clamp(-3.0, 3.0).exp(),
+            }
+        })
+        .collect()
+}
+
 /// Levenberg–Marquardt from `lobes` until a step lowers the objective by less than `tol`
 /// (relative) or after `iterations`; returns the iterations taken.
 fn levenberg_marquardt(
@@ -274,8 +302,11 @@ fn levenberg_marquardt(
 ) -> usize {
     let n = lobes.len();
     let p = n * PER;
-    let mut f = objective(q, lobes);
-    let mut damping = 1e-3;
+    let mut damping = Damping {
+        lambda: 1e-3,
+        f: objective(q, lobes),
+        tries: 12,
+    };
     let mut act: Vec<(usize, [f64; PER])> = Vec::with_capacity(n);
     for it in 0..iterations {
         let frames: Vec<Frame<f64>> = lobes.iter().map(|l| Frame::from_unit_axis(l.p)).collect();
@@ -321,40 +352,8 @@ fn levenberg_marquardt(
                 }
             }
         }
-        let step = damped_step(
-            &mut a,
-            &grad,
-            p,
-            12,
-            &mut damping,
-            &mut f,
-            lobes,
-            |delta, lobes| {
-                lobes
-                    .iter()
-                    .zip(&frames)
-                    .zip(delta.chunks_exact(PER))
-                    .map(|((l, fr), d)| {
-                        let (mut dx, mut dy) = (d[0], d[1]);
-                        let len = (dx * dx + dy * dy).sqrt();
-                        if len > 0.2 {
-                            dx *= 0.2 / len;
-                            dy *= 0.2 / len;
-                        }
-                        let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
-                        if axis.z <= 1e-3 {
-                            axis = l.p;
-                        }
-                        Lobe {
-                            p: axis,
-                            nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
-                            c: l.c * d[3].clamp(-3.0, 3.0).exp(),
-                        }
-                    })
-                    .collect()
-            },
-            |trial| objective(q, trial),
-        );
+        let trial = |delta: &[f64], lobes: &[Lobe]| moved(lobes, &frames, delta);
+        let step = damping.step(&mut a, &grad, lobes, |t| objective(q, t), trial);
         match step {
             Step::Flat => return it,
             Step::Accepted { improvement } if improvement > tol => {}

@@ -16,9 +16,8 @@ pub(super) struct Lm<'a> {
     s: &'a Samples,
     base: &'a [[f64; 3]],
     floor: f64,
-    lambda: f64,
-    /// Current objective `Σ w |base + model − val|²`.
-    pub(super) f: f64,
+    /// Marquardt's damping and the current objective `Σ w |base + model − val|²`.
+    damping: Damping,
 }
 
 pub(super) fn lm(s: &Samples, base: &[[f64; 3]], lobes: &mut [RgbSg], iters: usize, floor: f64) {
@@ -36,11 +35,19 @@ impl<'a> Lm<'a> {
             s,
             base,
             floor,
-            lambda: 1e-3,
-            f: 0.0,
+            damping: Damping {
+                lambda: 1e-3,
+                f: 0.0,
+                tries: 10,
+            },
         };
-        st.f = st.objective(lobes);
+        st.damping.f = st.objective(lobes);
         st
+    }
+
+    /// The current objective `Σ w |base + model − val|²`.
+    pub(super) fn f(&self) -> f64 {
+        self.damping.f
     }
 
     fn objective(&self, lobes: &[RgbSg]) -> f64 {
@@ -56,7 +63,7 @@ impl<'a> Lm<'a> {
 
     /// One iteration; false when converged (no step lowers the error).
     pub(super) fn iterate(&mut self, lobes: &mut [RgbSg]) -> bool {
-        if self.f <= 0.0 {
+        if self.damping.f <= 0.0 {
             return false;
         }
         let n = lobes.len();
@@ -112,25 +119,17 @@ impl<'a> Lm<'a> {
                 }
             }
         }
-        let (mut damping, mut f) = (self.lambda, self.f);
-        let step = damped_step(
-            &mut a,
-            &grad,
-            p,
-            10,
-            &mut damping,
-            &mut f,
-            lobes,
-            |delta, lobes| {
-                lobes
-                    .iter()
-                    .enumerate()
-                    .map(|(l, lobe)| self.apply(lobe, &frames[l], &delta[l * PER..(l + 1) * PER]))
-                    .collect()
-            },
-            |trial| self.objective(trial),
-        );
-        (self.lambda, self.f) = (damping, f);
+        let mut damping = self.damping;
+        let trial = |delta: &[f64], lobes: &[RgbSg]| -> Vec<RgbSg> {
+            let at = |l: usize| &delta[l * PER..(l + 1) * PER];
+            lobes
+                .iter()
+                .enumerate()
+                .map(|(l, lobe)| self.apply(lobe, &frames[l], at(l)))
+                .collect()
+        };
+        let step = damping.step(&mut a, &grad, lobes, |t| self.objective(t), trial);
+        self.damping = damping;
         matches!(step, Step::Accepted { improvement } if improvement > 1e-12)
     }
 
@@ -151,7 +150,7 @@ impl<'a> Lm<'a> {
     }
 }
 
-/// The outcome of [`damped_step`].
+/// The outcome of [`Damping::step`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Step {
     /// The normal matrix is zero: no parameter moves the objective.
@@ -165,53 +164,63 @@ pub(crate) enum Step {
     },
 }
 
-/// One Levenberg–Marquardt step with Marquardt's diagonal damping, shared by the environment fit
-/// and the SG fits of NDFs. `a` holds the upper triangle of the Gauss–Newton matrix `JᵀWJ`
-/// (`p × p`, row-major; mirrored here) and `grad` the gradient `JᵀW r`. For up to `tries`
-/// dampings it solves `(A + damping · max(diag A, 1e-9 max diag A) + 1e-15 max diag A) δ = −grad`
-/// (a failed factorisation multiplies `damping` by 10), builds `trial(δ, lobes)` and takes it when
-/// `objective` falls below `*f` (then `damping` shrinks by 0.3, floored at 1e-12), else
-/// multiplies `damping` by 8 and stops beyond 1e12. Only steps that lower the objective are taken.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn damped_step<L: Copy>(
-    a: &mut [f64],
-    grad: &[f64],
-    p: usize,
-    tries: usize,
-    damping: &mut f64,
-    f: &mut f64,
-    lobes: &mut [L],
-    trial: impl Fn(&[f64], &[L]) -> Vec<L>,
-    objective: impl Fn(&[L]) -> f64,
-) -> Step {
-    mirror_upper(a, p);
-    let dmax = (0..p).map(|i| a[i * p + i]).fold(0.0f64, f64::max);
-    if dmax <= 0.0 {
-        return Step::Flat;
+/// The state of a Levenberg–Marquardt descent with Marquardt's diagonal damping, shared by the
+/// environment fit and the SG fits of NDFs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Damping {
+    /// The damping factor.
+    pub(crate) lambda: f64,
+    /// The current value of the objective.
+    pub(crate) f: f64,
+    /// How many dampings one [`Damping::step`] tries.
+    pub(crate) tries: usize,
+}
+
+impl Damping {
+    /// One step. `a` holds the upper triangle of the Gauss–Newton matrix `JᵀWJ` (`p × p`,
+    /// row-major, `p = grad.len()`; mirrored here) and `grad` the gradient `JᵀW r`. For up to
+    /// `tries` dampings it solves `(A + λ · max(diag A, 1e-9 max diag A) + 1e-15 max diag A) δ =
+    /// −grad` (a failed factorisation multiplies λ by 10), builds `trial(δ, lobes)` and takes it
+    /// when `objective` falls below `f` (then λ shrinks by 0.3, floored at 1e-12), else multiplies
+    /// λ by 8 and stops beyond 1e12. Only steps that lower the objective are taken.
+    pub(crate) fn step<L: Copy>(
+        &mut self,
+        a: &mut [f64],
+        grad: &[f64],
+        lobes: &mut [L],
+        objective: impl Fn(&[L]) -> f64,
+        trial: impl Fn(&[f64], &[L]) -> Vec<L>,
+    ) -> Step {
+        let p = grad.len();
+        mirror_upper(a, p);
+        let dmax = (0..p).map(|i| a[i * p + i]).fold(0.0f64, f64::max);
+        if dmax <= 0.0 {
+            return Step::Flat;
+        }
+        for _ in 0..self.tries {
+            let mut m = a.to_vec();
+            for i in 0..p {
+                m[i * p + i] += self.lambda * a[i * p + i].max(dmax * 1e-9) + dmax * 1e-15;
+            }
+            let mut delta: Vec<f64> = grad.iter().map(|g| -g).collect();
+            if !cholesky_solve(&mut m, &mut delta, p) {
+                self.lambda *= 10.0;
+                continue;
+            }
+            let candidate = trial(&delta, lobes);
+            let ft = objective(&candidate);
+            if ft < self.f {
+                let improvement = (self.f - ft) / self.f;
+                self.f = ft;
+                lobes.copy_from_slice(&candidate);
+                self.lambda = (self.lambda * 0.3).max(1e-12);
+                return Step::Accepted { improvement };
+            }
+            self.lambda *= 8.0;
+            if self.lambda > 1e12 {
+                break;
+            }
+        }
+        Step::Rejected
     }
-    for _ in 0..tries {
-        let mut m = a.to_vec();
-        for i in 0..p {
-            m[i * p + i] += *damping * a[i * p + i].max(dmax * 1e-9) + dmax * 1e-15;
-        }
-        let mut delta: Vec<f64> = grad.iter().map(|g| -g).collect();
-        if !cholesky_solve(&mut m, &mut delta, p) {
-            *damping *= 10.0;
-            continue;
-        }
-        let candidate = trial(&delta, lobes);
-        let ft = objective(&candidate);
-        if ft < *f {
-            let improvement = (*f - ft) / *f;
-            *f = ft;
-            lobes.copy_from_slice(&candidate);
-            *damping = (*damping * 0.3).max(1e-12);
-            return Step::Accepted { improvement };
-        }
-        *damping *= 8.0;
-        if *damping > 1e12 {
-            break;
-        }
-    }
-    Step::Rejected
 }

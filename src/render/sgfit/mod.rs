@@ -55,8 +55,8 @@ use crate::render::envmap::EnvMap;
 
 use greedy::{greedy_candidate, nnls_amplitudes};
 use hot_spots::{find_hot_spots, fit_hot_spot, split_hot_spot};
-pub(crate) use levenberg_marquardt::{damped_step, Step};
 use levenberg_marquardt::{lm, Lm};
+pub(crate) use levenberg_marquardt::{Damping, Step};
 pub(crate) use linalg::{add_outer_upper, mirror_upper, nnls_descent};
 use samples::build_samples;
 
@@ -381,7 +381,7 @@ pub fn fit_sgs_with_progress(
                 stage: FitStage::Refine,
                 step,
                 total,
-                rel_err2: if e2 > 0.0 { state.f / e2 } else { 0.0 },
+                rel_err2: if e2 > 0.0 { state.f() / e2 } else { 0.0 },
             });
             if !more {
                 break;
@@ -393,7 +393,7 @@ pub fn fit_sgs_with_progress(
                 stage: FitStage::Refine,
                 step,
                 total,
-                rel_err2: if e2 > 0.0 { state.f / e2 } else { 0.0 },
+                rel_err2: if e2 > 0.0 { state.f() / e2 } else { 0.0 },
             });
         }
     }
