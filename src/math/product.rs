@@ -144,6 +144,21 @@ pub fn sym3_eigen<T: Real>(m: [[T; 3]; 3]) -> ([T; 3], [Vec3<T>; 3]) {
 /// small eigenvalue next to a large one in f32); angle `½ atan2(2q, p − r)`, well defined at
 /// `p = r, q = 0`. Returns `(larger, smaller, angle of the larger's eigenvector)`.
 /// GLSL twin: `sym2_eigen`.
+///
+/// ```
+/// use asg::math::product::sym2_eigen;
+///
+/// // A small eigenvalue next to a huge one, in f32 (docs/math.md §8.8): the eigenvalues of
+/// // [[1e6, 1], [1, 1e-2]] are 1e6 + 1e-6 and 1e-2 − 1e-6.
+/// let (p, q, r) = (1e6f32, 1.0f32, 1e-2f32);
+/// let (big, small, _) = sym2_eigen(p, q, r);
+/// assert!((small / (1e-2 - 1e-6) - 1.0).abs() < 1e-6 && big == 1e6);
+/// // The textbook (p + r)/2 − √(((p − r)/2)² + q²) has no digit of it left.
+/// let textbook = 0.5 * (p + r) - (0.25 * (p - r) * (p - r) + q * q).sqrt();
+/// assert!((textbook / small - 1.0).abs() > 0.5);
+/// // Well defined at repeated eigenvalues.
+/// assert_eq!(sym2_eigen(2.0f32, 0.0, 2.0), (2.0, 2.0, 0.0));
+/// ```
 pub fn sym2_eigen<T: Real>(p: T, q: T, r: T) -> (T, T, T) {
     let d = T::of(0.5) * (p - r).abs();
     let rho = d.hypot(q);
