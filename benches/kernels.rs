@@ -172,7 +172,7 @@ fn gpu(c: &mut Criterion) {
     let mut g = c.benchmark_group("gpu");
     g.throughput(Throughput::Elements(GPU_N as u64));
     g.bench_function("eval", |bn| {
-        bn.iter(|| black_box(ctx.eval_asg(&a, &dirs).expect("eval")))
+        bn.iter(|| black_box(ctx.eval(&a, &dirs).expect("eval")))
     });
     for m in IntegralMethod::ALL {
         g.bench_function(format!("integral/{}", m.name()), |bn| {

@@ -9,7 +9,7 @@
 //! 3. creates its own buffers and memory (inputs in host-visible memory at aligned offsets of one
 //!    buffer, the values in device-local memory, a host-visible readback buffer);
 //! 4. records into its own command buffer: a `vkCmdFillBuffer` of the value range (NaN, so an
-//!    element the kernel missed shows), the barrier `record_eval` asks for, the library's eval
+//!    element the kernel missed shows), the barrier `Context::record` asks for, the library's eval
 //!    (in two ranges), a barrier, a copy to the readback buffer, a barrier to the host;
 //! 5. submits on its own queue, waits on its own fence, checks the values against the CPU
 //!    (`asg::math::lobe::asg_eval` in f64 on the same f32 lobes);
@@ -24,6 +24,7 @@ use std::sync::{Arc, Mutex};
 
 use anyhow::{anyhow, bail, ensure, Context as _, Result};
 use asg::gpu::ash::{self, vk};
+use asg::gpu::ops::Eval;
 use asg::gpu::{Context, GpuAsg, GpuDir, HostDevice};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Frame, Vec3};
@@ -695,22 +696,25 @@ pub fn run() -> Result<Summary> {
         !lib.is_owned(),
         "an imported context must not own the device"
     );
-    let bindings = lib.eval_bindings(
-        asg::gpu::BufferRange {
-            buffer: input_buf,
-            offset: 0,
-            size: lobe_bytes,
-        },
-        asg::gpu::BufferRange {
-            buffer: input_buf,
-            offset: dir_offset,
-            size: dir_bytes,
-        },
-        asg::gpu::BufferRange {
-            buffer: values_buf,
-            offset: 0,
-            size: value_bytes,
-        },
+    let bindings = lib.bindings(
+        &Eval,
+        &[
+            asg::gpu::BufferRange {
+                buffer: input_buf,
+                offset: 0,
+                size: lobe_bytes,
+            },
+            asg::gpu::BufferRange {
+                buffer: input_buf,
+                offset: dir_offset,
+                size: dir_bytes,
+            },
+            asg::gpu::BufferRange {
+                buffer: values_buf,
+                offset: 0,
+                size: value_bytes,
+            },
+        ],
     )?;
 
     let transfer_write = (
@@ -723,7 +727,7 @@ pub fn run() -> Result<Summary> {
         // Host work before: poison the value range with NaN (0x7fc00000).
         // SAFETY: `cmd` is recording; `values` has TRANSFER_DST usage, size a multiple of 4.
         unsafe { d.cmd_fill_buffer(cmd, values_buf, 0, value_bytes, 0x7fc0_0000) };
-        // record_eval's "before" rule: the fill (a write) must finish before the kernel writes.
+        // record's "before" rule: the fill (a write) must finish before the kernel writes.
         host.barrier(
             cmd,
             transfer_write,
@@ -737,10 +741,10 @@ pub fn run() -> Result<Summary> {
         // SAFETY: `cmd` is recording on the device the context was imported from, for a compute
         // family; buffers and `bindings` live until after the fence wait inside `submit`.
         unsafe {
-            lib.record_eval(cmd, &bindings, 0, split)?;
-            lib.record_eval(cmd, &bindings, split, n as u32 - split)?;
+            lib.record(cmd, &bindings, 0, split)?;
+            lib.record(cmd, &bindings, split, n as u32 - split)?;
         }
-        // record_eval's "after" rule: values written at COMPUTE_SHADER / SHADER_WRITE, read by
+        // record's "after" rule: values written at COMPUTE_SHADER / SHADER_WRITE, read by
         // a copy.
         host.barrier(
             cmd,

@@ -1,13 +1,20 @@
 //! The crate's error type: every rejected input and every failed device call says what and why.
+//!
+//! One variant per kind of mistake: a bad value ([`Error::InvalidInput`], a bad workgroup size
+//! included, wherever it is given), a malformed batch or binding ([`Error::Batch`]), no finite
+//! answer ([`Error::OutOfDomain`]), and for the device: none usable ([`Error::NoDevice`]), out
+//! of memory ([`Error::OutOfMemory`]), lost ([`Error::DeviceLost`]), any other failed call
+//! ([`Error::Vulkan`]), and host access to memory that cannot be mapped ([`Error::Memory`]).
 
 /// Errors of the `asg` library.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// An input value is out of its domain (NaN, negative bandwidth, non-unit vector, ...).
+    /// An input value is out of its domain (NaN, negative bandwidth, non-unit vector, a
+    /// workgroup size beyond the device's limits, ...).
     #[error("invalid {what}: {why}")]
     InvalidInput {
-        /// Which input (e.g. "frame", "lambda").
+        /// Which input (e.g. "frame", "lambda", "workgroup_size").
         what: &'static str,
         /// Why it was rejected, with the offending value.
         why: String,
@@ -23,7 +30,7 @@ pub enum Error {
     /// No Vulkan loader or no usable device.
     #[error("no Vulkan device: {0}")]
     NoDevice(String),
-    /// A Vulkan call failed.
+    /// A Vulkan call failed (other than running out of memory or losing the device).
     #[error("Vulkan call {call} failed: {result}")]
     Vulkan {
         /// The failing entry point.
@@ -31,10 +38,20 @@ pub enum Error {
         /// The `VkResult`, as text.
         result: String,
     },
-    /// Device memory could not be allocated or mapped.
+    /// Device or host memory ran out (`VK_ERROR_OUT_OF_DEVICE_MEMORY`,
+    /// `VK_ERROR_OUT_OF_HOST_MEMORY`, the allocator's out-of-memory, or the context's memory
+    /// budget). Nothing was left allocated: the context stays usable, e.g. for a smaller batch.
+    #[error("out of memory: {0}")]
+    OutOfMemory(String),
+    /// The device was lost (`VK_ERROR_DEVICE_LOST`: a driver crash, a GPU reset, a kernel that
+    /// ran too long). The context cannot be used any more: drop it and create a new one.
+    #[error("device lost: {0}")]
+    DeviceLost(String),
+    /// Host access to device memory failed (a buffer that is not host-visible was mapped, or
+    /// the allocator could not be created).
     #[error("device memory: {0}")]
     Memory(String),
-    /// A batch was malformed (empty, mismatched lengths, too large).
+    /// A batch was malformed (empty, mismatched lengths, too large for a binding or a dispatch).
     #[error("bad batch: {0}")]
     Batch(String),
 }
@@ -50,4 +67,34 @@ impl Error {
             why: why.into(),
         }
     }
+
+    /// The error of a failed Vulkan call `call`: out-of-memory results become
+    /// [`Error::OutOfMemory`], `VK_ERROR_DEVICE_LOST` [`Error::DeviceLost`], with what to do;
+    /// anything else [`Error::Vulkan`].
+    #[cfg(feature = "gpu")]
+    pub fn from_vk(call: &'static str, result: ash::vk::Result) -> Self {
+        use ash::vk::Result as R;
+        match result {
+            R::ERROR_OUT_OF_DEVICE_MEMORY | R::ERROR_OUT_OF_HOST_MEMORY => {
+                Error::OutOfMemory(format!(
+                    "{call} returned {result:?}; use smaller batches or images, free buffers, \
+                     or a device with more memory (the context stays usable)"
+                ))
+            }
+            R::ERROR_DEVICE_LOST => Error::DeviceLost(format!(
+                "{call} returned {result:?} (a driver crash, a GPU reset or a kernel that ran \
+                 too long); drop the context and create a new one"
+            )),
+            _ => Error::Vulkan {
+                call,
+                result: format!("{result:?}"),
+            },
+        }
+    }
+}
+
+/// Maps a failed Vulkan call to its [`Error`] ([`Error::from_vk`]), for `map_err`.
+#[cfg(feature = "gpu")]
+pub(crate) fn vk_error(call: &'static str) -> impl Fn(ash::vk::Result) -> Error {
+    move |r| Error::from_vk(call, r)
 }

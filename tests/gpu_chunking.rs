@@ -87,14 +87,14 @@ fn a_batch_larger_than_one_binding_equals_the_same_work_in_pieces() {
     }
 
     let (lobes, dirs) = batch(N);
-    let whole = ctx.eval_asg(&lobes, &dirs).expect("one blocking call");
+    let whole = ctx.eval(&lobes, &dirs).expect("one blocking call");
     assert_eq!(whole.len(), N);
 
     let mut pieces = Vec::with_capacity(N);
     for start in (0..N).step_by(PIECE) {
         let end = (start + PIECE).min(N);
         pieces.extend(
-            ctx.eval_asg(&lobes[start..end], &dirs[start..end])
+            ctx.eval(&lobes[start..end], &dirs[start..end])
                 .expect("one piece"),
         );
     }

@@ -9,7 +9,9 @@
 mod common_gpu;
 
 use asg::gpu::ash::vk;
-use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice, ScalarFn};
+use asg::gpu::ops::Eval;
+use asg::gpu::parity::ScalarFn;
+use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
@@ -112,7 +114,7 @@ fn eval_matches_f64_reference() {
     let log = ctx.validation_log();
     let n = 4096;
     let (lobes, dirs) = random_batch(n, 0x5eed_a5a5);
-    let timed = ctx.eval_asg_timed(&lobes, &dirs).expect("gpu eval");
+    let timed = ctx.run_timed(&Eval, (&lobes, &dirs)).expect("gpu eval");
     let gpu = timed.value;
     assert_eq!(gpu.len(), n);
     eprintln!("eval: {n} lobes, device time {:?}", timed.device_time);
@@ -183,7 +185,7 @@ fn record_eval_into_host_command_buffer() {
     // workgroup size) against buffers it binds itself. The result must equal the blocking call.
     let n = 1000usize;
     let (lobes, dirs) = random_batch(n, 7);
-    let whole = ctx.eval_asg(&lobes, &dirs).expect("blocking eval");
+    let whole = ctx.eval(&lobes, &dirs).expect("blocking eval");
 
     let mut lobe_buf = Buffer::<GpuAsg>::upload(&ctx, n, "test.lobes").unwrap();
     let mut dir_buf = Buffer::<GpuDir>::upload(&ctx, n, "test.dirs").unwrap();
@@ -195,19 +197,18 @@ fn record_eval_into_host_command_buffer() {
         .write(0, &dirs.iter().map(GpuDir::from).collect::<Vec<_>>())
         .unwrap();
     let bindings = ctx
-        .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
+        .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
         .unwrap();
     host_submit(&ctx, true, |cmd| {
         // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
         unsafe {
             // Out of range: refused, nothing recorded.
             assert!(matches!(
-                ctx.record_eval(cmd, &bindings, 900, 101),
+                ctx.record(cmd, &bindings, 900, 101),
                 Err(Error::Batch(_))
             ));
-            ctx.record_eval(cmd, &bindings, 0, 333).unwrap();
-            ctx.record_eval(cmd, &bindings, 333, (n - 333) as u32)
-                .unwrap();
+            ctx.record(cmd, &bindings, 0, 333).unwrap();
+            ctx.record(cmd, &bindings, 333, (n - 333) as u32).unwrap();
         }
     });
     let recorded = out_buf.read(0, n).unwrap();
@@ -223,11 +224,11 @@ fn eval_rejects_bad_batches() {
     };
     let log = ctx.validation_log();
     let (lobes, dirs) = random_batch(4, 1);
-    match ctx.eval_asg(&[], &[]) {
+    match ctx.eval(&[], &[]) {
         Err(Error::Batch(why)) => assert!(why.contains("empty"), "{why}"),
         other => panic!("empty batch: expected Error::Batch, got {other:?}"),
     }
-    match ctx.eval_asg(&lobes, &dirs[..3]) {
+    match ctx.eval(&lobes, &dirs[..3]) {
         Err(Error::Batch(why)) => assert!(why.contains("4 lobes but 3 directions"), "{why}"),
         other => panic!("mismatched lengths: expected Error::Batch, got {other:?}"),
     }
@@ -307,7 +308,7 @@ fn imported_context_leaves_host_objects_alone() {
     };
     let log = host.validation_log();
     let (lobes, dirs) = random_batch(256, 11);
-    let expected = host.eval_asg(&lobes, &dirs).expect("host eval");
+    let expected = host.eval(&lobes, &dirs).expect("host eval");
     {
         let lent = HostDevice {
             instance: host.instance().clone(),
@@ -320,10 +321,10 @@ fn imported_context_leaves_host_objects_alone() {
         // nothing else submits to the queue meanwhile.
         let guest = unsafe { Context::import(lent) }.expect("import");
         assert!(!guest.is_owned());
-        assert_eq!(guest.eval_asg(&lobes, &dirs).expect("guest eval"), expected);
+        assert_eq!(guest.eval(&lobes, &dirs).expect("guest eval"), expected);
     }
     assert_eq!(
-        host.eval_asg(&lobes, &dirs).expect("host eval after guest"),
+        host.eval(&lobes, &dirs).expect("host eval after guest"),
         expected
     );
     assert_clean("imported_context_leaves_host_objects_alone", &log);

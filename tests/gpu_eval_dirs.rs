@@ -1,4 +1,4 @@
-//! `Context::eval_directions` / `eval_lobes_directions_timed` (`glsl/eval_dirs.comp`: few lobes
+//! `Context::eval_directions` / `eval_directions_timed` (`glsl/eval_dirs.comp`: few lobes
 //! × many structure-of-arrays directions) against the f64 `asg_eval` and, bitwise, against the
 //! element-wise `eval_asg`; both staging paths; and the selectable workgroup size
 //! (`ContextOptions::workgroup_size`): same values at every size, typed error outside the
@@ -91,12 +91,12 @@ fn bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
     8.0 * EPS * (1.0 + e.abs() + s) * asg_eval(g, v) + 8.0 * EPS * e.exp() + 2e-38
 }
 
-/// `eval_lobes_directions_timed` checked against f64 and, bitwise, against `eval_asg` with
+/// `eval_directions_timed` checked against f64 and, bitwise, against `eval_asg` with
 /// each lobe repeated (the same f32 inputs reach the same `asg_eval`).
 fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
     let (nl, n) = (lobes.len(), dirs.len());
     let got = ctx
-        .eval_lobes_directions_timed(lobes, dirs)
+        .eval_directions_timed(lobes, dirs)
         .expect("eval_lobes_directions")
         .value;
     assert_eq!(got.len(), nl * n);
@@ -104,7 +104,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
     for (l, g) in lobes.iter().enumerate() {
         let g64 = g.cast::<f64>();
         let repeated = vec![*g; n];
-        let pairwise = ctx.eval_asg(&repeated, dirs).expect("eval_asg");
+        let pairwise = ctx.eval(&repeated, dirs).expect("eval_asg");
         for (i, v) in dirs.iter().enumerate() {
             let value = got[l * n + i];
             assert_eq!(
@@ -141,16 +141,16 @@ fn eval_directions_matches_f64_and_elementwise() {
     // The single-lobe form is column 1 of the same call.
     let (one, _) = batch(1, 1, 0xd1_5eed ^ 1);
     let single = ctx
-        .eval_directions(&one[0], &dirs)
+        .eval_directions(&one[..1], &dirs)
         .expect("eval_directions");
     assert_eq!(single, check(&ctx, &one, &dirs));
     // Rejected batches.
     assert!(matches!(
-        ctx.eval_directions(&one[0], &[]),
+        ctx.eval_directions(&one[..1], &[]),
         Err(Error::Batch(_))
     ));
     assert!(matches!(
-        ctx.eval_lobes_directions_timed(&[], &dirs),
+        ctx.eval_directions_timed(&[], &dirs),
         Err(Error::Batch(_))
     ));
     assert_clean("eval_directions_matches_f64_and_elementwise", &log);
@@ -167,10 +167,7 @@ fn eval_directions_staged_equals_mapped() {
     let Some(mapped) = context("eval_directions_staged_equals_mapped") else {
         return;
     };
-    let want = mapped
-        .eval_lobes_directions_timed(&lobes, &dirs)
-        .unwrap()
-        .value;
+    let want = mapped.eval_directions_timed(&lobes, &dirs).unwrap().value;
     assert_clean("eval_directions (mapped)", &mapped.validation_log());
     drop(mapped);
     let staged = context_with(
@@ -183,10 +180,7 @@ fn eval_directions_staged_equals_mapped() {
     .expect("a device was found above");
     let log = staged.validation_log();
     assert_eq!(
-        staged
-            .eval_lobes_directions_timed(&lobes, &dirs)
-            .unwrap()
-            .value,
+        staged.eval_directions_timed(&lobes, &dirs).unwrap().value,
         want
     );
     drop(staged);
@@ -216,11 +210,8 @@ fn workgroup_size_changes_no_value() {
             assert_eq!(ctx.workgroup_size(), w);
         }
         let log = ctx.validation_log();
-        let pairs = ctx.eval_asg(&pair_lobes, &dirs).unwrap();
-        let grid = ctx
-            .eval_lobes_directions_timed(&lobes, &dirs)
-            .unwrap()
-            .value;
+        let pairs = ctx.eval(&pair_lobes, &dirs).unwrap();
+        let grid = ctx.eval_directions_timed(&lobes, &dirs).unwrap().value;
         match &reference {
             None => reference = Some((pairs, grid)),
             Some((p, g)) => {

@@ -12,6 +12,7 @@
 mod common;
 mod common_gpu;
 
+use asg::gpu::ops::{Convolve, InnerAsgAsg, InnerAsgSg, Integral, Ndf, Product, Warp};
 use asg::gpu::{Buffer, GpuAsg, GpuSg};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg};
@@ -363,7 +364,9 @@ fn integral_matches_f64_twin() {
         let lobes: Vec<Asg<f32>> = (0..n)
             .map(|_| lobe(r, lo, LN_1E30, true).cast::<f32>())
             .collect();
-        let t = ctx.integral_timed(&lobes, method).expect("gpu integral");
+        let t = ctx
+            .run_timed(&Integral { method }, &lobes)
+            .expect("gpu integral");
         let start = std::time::Instant::now();
         let want: Vec<f64> = lobes
             .iter()
@@ -444,7 +447,9 @@ fn product_matches_f64_twin() {
     for (k, method) in ProductMethod::ALL.into_iter().enumerate() {
         let n = 100_000;
         let (a, b, anti) = product_pairs(n, 200 + k as u64, LN_1E30);
-        let t = ctx.product_timed(&a, &b, method).expect("gpu product");
+        let t = ctx
+            .run_timed(&Product { method }, (&a, &b))
+            .expect("gpu product");
         let start = std::time::Instant::now();
         let want: Vec<Asg<f64>> = a
             .iter()
@@ -543,7 +548,9 @@ fn convolve_matches_f64_twin() {
         .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
         .collect();
     let kernels = sgs(r, n, -LN_1E30, LN_1E30);
-    let t = ctx.convolve_timed(&asgs, &kernels).expect("gpu convolve");
+    let t = ctx
+        .run_timed(&Convolve, (&asgs, &kernels))
+        .expect("gpu convolve");
     let start = std::time::Instant::now();
     let want: Vec<Asg<f64>> = asgs
         .iter()
@@ -616,7 +623,7 @@ fn inner_asg_sg_matches_f64_twin() {
         *k = Sg::with_log_amplitude(p.cast::<f32>().normalize(), k.nu(), k.log_c()).unwrap();
     }
     let t = ctx
-        .inner_asg_sg_timed(&asgs, &kernels)
+        .run_timed(&InnerAsgSg, (&asgs, &kernels))
         .expect("gpu inner asg.sg");
     let start = std::time::Instant::now();
     let want: Vec<f64> = asgs
@@ -686,7 +693,13 @@ fn inner_asg_asg_matches_f64_twin() {
         // element; the CPU twin must err there too; the element is dropped and the batch rerun.
         let mut dropped = 0;
         let t = loop {
-            match ctx.inner_asg_asg_timed(&a, &b, pm, im) {
+            match ctx.run_timed(
+                &InnerAsgAsg {
+                    product: pm,
+                    integral: im,
+                },
+                (&a, &b),
+            ) {
                 Ok(t) => break t,
                 Err(Error::OutOfDomain { why, .. }) if im != IntegralMethod::Exact => {
                     let i: usize = why
@@ -800,36 +813,41 @@ fn record_forms_equal_blocking_calls() {
     let out_iasg = Buffer::<f32>::readback(&ctx, n, "test.iasg").unwrap();
     let (pm, im) = (ProductMethod::Laplace, IntegralMethod::Exact);
     let bp = ctx
-        .product_bindings(pm, ba.range(), bb.range(), out_lobes.range())
+        .bindings(
+            &Product { method: pm },
+            &[ba.range(), bb.range(), out_lobes.range()],
+        )
         .unwrap();
     let bc = ctx
-        .convolve_bindings(ba.range(), bs.range(), out_conv.range())
+        .bindings(&Convolve, &[ba.range(), bs.range(), out_conv.range()])
         .unwrap();
     let bi = ctx
-        .integral_bindings(im, ba.range(), out_int.range())
+        .bindings(&Integral { method: im }, &[ba.range(), out_int.range()])
         .unwrap();
     let bis = ctx
-        .inner_asg_sg_bindings(ba.range(), bs.range(), out_isg.range())
+        .bindings(&InnerAsgSg, &[ba.range(), bs.range(), out_isg.range()])
         .unwrap();
     let bia = ctx
-        .inner_asg_asg_bindings(pm, im, ba.range(), bb.range(), out_iasg.range())
+        .bindings(
+            &InnerAsgAsg {
+                product: pm,
+                integral: im,
+            },
+            &[ba.range(), bb.range(), out_iasg.range()],
+        )
         .unwrap();
     host_submit(&ctx, true, |cmd| unsafe {
         // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
         assert!(matches!(
-            ctx.record_product(cmd, &bi, 0, 10),
-            Err(Error::Batch(_))
-        ));
-        assert!(matches!(
-            ctx.record_integral(cmd, &bi, 900, 101),
+            ctx.record(cmd, &bi, 900, 101),
             Err(Error::Batch(_))
         ));
         for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
-            ctx.record_product(cmd, &bp, base, count).unwrap();
-            ctx.record_convolve(cmd, &bc, base, count).unwrap();
-            ctx.record_integral(cmd, &bi, base, count).unwrap();
-            ctx.record_inner_asg_sg(cmd, &bis, base, count).unwrap();
-            ctx.record_inner_asg_asg(cmd, &bia, base, count).unwrap();
+            ctx.record(cmd, &bp, base, count).unwrap();
+            ctx.record(cmd, &bc, base, count).unwrap();
+            ctx.record(cmd, &bi, base, count).unwrap();
+            ctx.record(cmd, &bis, base, count).unwrap();
+            ctx.record(cmd, &bia, base, count).unwrap();
         }
     });
     let lobes: Vec<Asg<f32>> = out_lobes
@@ -1054,7 +1072,9 @@ fn warp_matches_f64_twin() {
     let n = 200_000;
     let (ndfs, views) = warp_inputs(n, 800);
     for method in WarpMethod::ALL {
-        let t = ctx.warp_timed(&ndfs, &views, method).expect("gpu warp");
+        let t = ctx
+            .run_timed(&Warp { method }, (&ndfs, &views))
+            .expect("gpu warp");
         let start = std::time::Instant::now();
         let want: Vec<Asg<f64>> = ndfs
             .iter()
@@ -1169,7 +1189,9 @@ fn ndf_matches_f64_twin() {
         .collect();
     for models in [as_models, beckmann_models] {
         let name = models[0].name();
-        let t = ctx.ndf_timed(&frames, &models).expect("gpu ndf");
+        let t = ctx
+            .run_timed(&Ndf::of_batch(&models), (&frames, &models))
+            .expect("gpu ndf");
         let start = std::time::Instant::now();
         let want: Vec<(Asg<f64>, f64)> = frames
             .iter()
@@ -1230,7 +1252,8 @@ fn ndf_matches_f64_twin() {
 /// element, a Beckmann bandwidth beyond f32 [`Error::OutOfDomain`].
 #[test]
 fn warp_and_ndf_record_forms_and_errors() {
-    use asg::gpu::{GpuDir, GpuNdf, NdfKind};
+    use asg::gpu::ops::NdfKind;
+    use asg::gpu::{GpuDir, GpuNdf};
     use asg::math::ndf::NdfModel;
     use asg::math::warp::WarpMethod;
     let Some(ctx) = context("warp_and_ndf_record_forms_and_errors") else {
@@ -1267,24 +1290,24 @@ fn warp_and_ndf_record_forms_and_errors() {
     let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
     let wm = WarpMethod::Full;
     let bw = ctx
-        .warp_bindings(wm, bl.range(), bv.range(), out_w.range())
+        .bindings(
+            &Warp { method: wm },
+            &[bl.range(), bv.range(), out_w.range()],
+        )
         .unwrap();
     let bd = ctx
-        .ndf_bindings(NdfKind::Beckmann, bn.range(), out_n.range())
+        .bindings(
+            &Ndf {
+                kind: NdfKind::Beckmann,
+            },
+            &[bn.range(), out_n.range()],
+        )
         .unwrap();
     host_submit(&ctx, true, |cmd| unsafe {
         // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
-        assert!(matches!(
-            ctx.record_warp(cmd, &bd, 0, 10),
-            Err(Error::Batch(_))
-        ));
-        assert!(matches!(
-            ctx.record_ndf(cmd, &bw, 0, 10),
-            Err(Error::Batch(_))
-        ));
         for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
-            ctx.record_warp(cmd, &bw, base, count).unwrap();
-            ctx.record_ndf(cmd, &bd, base, count).unwrap();
+            ctx.record(cmd, &bw, base, count).unwrap();
+            ctx.record(cmd, &bd, base, count).unwrap();
         }
     });
     let read = |b: &Buffer<GpuAsg>| -> Vec<Asg<f32>> {

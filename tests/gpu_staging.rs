@@ -16,6 +16,7 @@
 mod common;
 mod common_gpu;
 
+use asg::gpu::ops::Eval;
 use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, Staging};
 use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
@@ -167,13 +168,13 @@ fn staged_operators_equal_direct_mapping_bitwise() {
 
     for ctx in [&direct, &staged] {
         // Not garbage: most eval values near the axes are well above 0.
-        let values = ctx.eval_asg(&a, &v).unwrap();
+        let values = ctx.eval(&a, &v).unwrap();
         assert!(values.iter().filter(|&&x| x > 1e-3).count() > N / 2);
     }
     assert_same_values(
         "eval",
-        &direct.eval_asg(&a, &v).unwrap(),
-        &staged.eval_asg(&a, &v).unwrap(),
+        &direct.eval(&a, &v).unwrap(),
+        &staged.eval(&a, &v).unwrap(),
     );
     // (The closed forms have no finite value for some of these lobes: exact and simple do.)
     for method in [IntegralMethod::Exact, IntegralMethod::Simple] {
@@ -227,8 +228,8 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
     let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
     let a = lobes(N_CHUNKED, 5);
     let v = dirs_near(&a, 6);
-    let want = direct.eval_asg(&a, &v).unwrap();
-    let got = staged.eval_asg(&a, &v).unwrap();
+    let want = direct.eval(&a, &v).unwrap();
+    let got = staged.eval(&a, &v).unwrap();
     assert_same_values("chunked eval", &want, &got);
     // Both chunks hold real values (the second chunk starts at 2^20).
     for range in [0..1 << 20, 1 << 20..N_CHUNKED] {
@@ -316,7 +317,7 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
     let n = 1000usize;
     let a = lobes(n, 7);
     let v = dirs_near(&a, 8);
-    let whole = ctx.eval_asg(&a, &v).unwrap();
+    let whole = ctx.eval(&a, &v).unwrap();
 
     let mut lobe_buf = Buffer::<GpuAsg>::storage(&ctx, n, "test.lobes").unwrap();
     let mut dir_buf = Buffer::<GpuDir>::storage(&ctx, n, "test.dirs").unwrap();
@@ -328,12 +329,12 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
         .write(0, &v.iter().map(GpuDir::from).collect::<Vec<_>>())
         .unwrap();
     let bindings = ctx
-        .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
+        .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
         .unwrap();
     host_submit(&ctx, false, |cmd| {
         // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
         unsafe {
-            ctx.record_eval(cmd, &bindings, 0, n as u32).unwrap();
+            ctx.record(cmd, &bindings, 0, n as u32).unwrap();
         }
     });
     let recorded = out_buf.read(0, n).unwrap();

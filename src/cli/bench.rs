@@ -55,6 +55,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context as _, Result};
+use asg::gpu::ops::{Convolve, Eval, InnerAsgAsg, InnerAsgSg, Integral, Product, Warp};
 use asg::gpu::{Context, Timed};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg};
@@ -694,8 +695,8 @@ fn bench_eval(h: &mut Harness, seed: u64) -> Option<f64> {
     let (tl, td) = unzip2(&inputs.thr32);
     let ctx = h.gpu.take();
     let gpu = ctx.as_ref().map(|ctx| GpuCase {
-        err: Box::new(|r: Range<usize>| widened(ctx.eval_asg_timed(&el[r.clone()], &ed[r]))),
-        thr: Box::new(|| ctx.eval_asg_timed(&tl, &td).map(|t| t.device_time)),
+        err: Box::new(|r: Range<usize>| widened(ctx.run_timed(&Eval, (&el[r.clone()], &ed[r])))),
+        thr: Box::new(|| ctx.run_timed(&Eval, (&tl, &td)).map(|t| t.device_time)),
     });
     h.case(
         "eval",
@@ -735,10 +736,13 @@ fn bench_integral(h: &mut Harness, seed: u64, inject: Option<f64>) {
         let (e32, t32) = (&inputs.err32, &inputs.thr32);
         let gpu = ctx.as_ref().map(|ctx| GpuCase {
             err: Box::new(move |r: Range<usize>| {
-                widened(ctx.integral_timed(&e32[r], m))
+                widened(ctx.run_timed(&Integral { method: m }, &e32[r]))
                     .map(|v| v.into_iter().map(|x| x * f).collect())
             }),
-            thr: Box::new(move || ctx.integral_timed(t32, m).map(|t| t.device_time)),
+            thr: Box::new(move || {
+                ctx.run_timed(&Integral { method: m }, t32)
+                    .map(|t| t.device_time)
+            }),
         });
         let f32_ = f as f32;
         h.case(
@@ -840,8 +844,13 @@ fn bench_product(h: &mut Harness, seed: u64) {
     let ctx = h.gpu.take();
     for m in ProductMethod::ALL {
         let gpu = ctx.as_ref().map(|ctx| GpuCase {
-            err: Box::new(|r: Range<usize>| widened(ctx.product_timed(&ea[r.clone()], &eb[r], m))),
-            thr: Box::new(|| ctx.product_timed(&ta, &tb, m).map(|t| t.device_time)),
+            err: Box::new(|r: Range<usize>| {
+                widened(ctx.run_timed(&Product { method: m }, (&ea[r.clone()], &eb[r])))
+            }),
+            thr: Box::new(|| {
+                ctx.run_timed(&Product { method: m }, (&ta, &tb))
+                    .map(|t| t.device_time)
+            }),
         });
         let e64 = &inputs.err64;
         h.case(
@@ -876,8 +885,10 @@ fn bench_convolve(h: &mut Harness, seed: u64) {
     let (ta, ts) = unzip2(&inputs.thr32);
     let ctx = h.gpu.take();
     let gpu = ctx.as_ref().map(|ctx| GpuCase {
-        err: Box::new(|r: Range<usize>| widened(ctx.convolve_timed(&ea[r.clone()], &es[r]))),
-        thr: Box::new(|| ctx.convolve_timed(&ta, &ts).map(|t| t.device_time)),
+        err: Box::new(|r: Range<usize>| {
+            widened(ctx.run_timed(&Convolve, (&ea[r.clone()], &es[r])))
+        }),
+        thr: Box::new(|| ctx.run_timed(&Convolve, (&ta, &ts)).map(|t| t.device_time)),
     });
     h.case(
         "convolve",
@@ -909,8 +920,13 @@ fn bench_inner_sg(h: &mut Harness, seed: u64) {
     let (ta, ts) = unzip2(&inputs.thr32);
     let ctx = h.gpu.take();
     let gpu = ctx.as_ref().map(|ctx| GpuCase {
-        err: Box::new(|r: Range<usize>| widened(ctx.inner_asg_sg_timed(&ea[r.clone()], &es[r]))),
-        thr: Box::new(|| ctx.inner_asg_sg_timed(&ta, &ts).map(|t| t.device_time)),
+        err: Box::new(|r: Range<usize>| {
+            widened(ctx.run_timed(&InnerAsgSg, (&ea[r.clone()], &es[r])))
+        }),
+        thr: Box::new(|| {
+            ctx.run_timed(&InnerAsgSg, (&ta, &ts))
+                .map(|t| t.device_time)
+        }),
     });
     h.case(
         "inner asg.sg",
@@ -938,11 +954,23 @@ fn bench_inner_asg(h: &mut Harness, seed: u64) {
     for m in ProductMethod::ALL {
         let gpu = ctx.as_ref().map(|ctx| GpuCase {
             err: Box::new(|r: Range<usize>| {
-                widened(ctx.inner_asg_asg_timed(&ea[r.clone()], &eb[r], m, im))
+                widened(ctx.run_timed(
+                    &InnerAsgAsg {
+                        product: m,
+                        integral: im,
+                    },
+                    (&ea[r.clone()], &eb[r]),
+                ))
             }),
             thr: Box::new(|| {
-                ctx.inner_asg_asg_timed(&ta, &tb, m, im)
-                    .map(|t| t.device_time)
+                ctx.run_timed(
+                    &InnerAsgAsg {
+                        product: m,
+                        integral: im,
+                    },
+                    (&ta, &tb),
+                )
+                .map(|t| t.device_time)
             }),
         });
         h.case(
@@ -966,8 +994,13 @@ fn bench_warp(h: &mut Harness, seed: u64) {
     let ctx = h.gpu.take();
     for m in WarpMethod::ALL {
         let gpu = ctx.as_ref().map(|ctx| GpuCase {
-            err: Box::new(|r: Range<usize>| widened(ctx.warp_timed(&en[r.clone()], &eo[r], m))),
-            thr: Box::new(|| ctx.warp_timed(&tn, &to, m).map(|t| t.device_time)),
+            err: Box::new(|r: Range<usize>| {
+                widened(ctx.run_timed(&Warp { method: m }, (&en[r.clone()], &eo[r])))
+            }),
+            thr: Box::new(|| {
+                ctx.run_timed(&Warp { method: m }, (&tn, &to))
+                    .map(|t| t.device_time)
+            }),
         });
         h.case(
             "warp",
@@ -1122,7 +1155,7 @@ fn bulk_eval(ctx: &Context, n_elementwise: usize, n_dirs: usize, runs: usize) ->
             68.0,
             pair_dirs.len(),
             Box::new(|| {
-                ctx.eval_asg_timed(pair_lobes, pair_dirs)
+                ctx.run_timed(&Eval, (pair_lobes, pair_dirs))
                     .map(|t| t.device_time)
             }),
         ),
@@ -1131,7 +1164,7 @@ fn bulk_eval(ctx: &Context, n_elementwise: usize, n_dirs: usize, runs: usize) ->
             16.0,
             n_dirs,
             Box::new(|| {
-                ctx.eval_lobes_directions_timed(&lobes4[..1], &dirs)
+                ctx.eval_directions_timed(&lobes4[..1], &dirs)
                     .map(|t| t.device_time)
             }),
         ),
@@ -1140,7 +1173,7 @@ fn bulk_eval(ctx: &Context, n_elementwise: usize, n_dirs: usize, runs: usize) ->
             (12.0 + 16.0) / 4.0,
             4 * n_dirs,
             Box::new(|| {
-                ctx.eval_lobes_directions_timed(&lobes4, &dirs)
+                ctx.eval_directions_timed(&lobes4, &dirs)
                     .map(|t| t.device_time)
             }),
         ),

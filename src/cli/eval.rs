@@ -679,7 +679,7 @@ pub fn gpu_batch(ctx: &asg::gpu::Context, jobs: &[&Job<f32>]) -> Vec<Result<Answ
                 })
                 .unzip();
             bisect(op, jobs.len(), value, &|r| {
-                ctx.eval_asg(&lobes[r.clone()], &dirs[r])
+                ctx.eval(&lobes[r.clone()], &dirs[r])
             })
         }
         BatchKey::Integral(method) => {

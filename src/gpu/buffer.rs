@@ -39,21 +39,9 @@ use bytemuck::Pod;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 
-use super::context::{vk_error, Context};
-use crate::error::{Error, Result};
-
-/// Whether [`Buffer::write`] / [`Buffer::read`] (and the blocking bulk calls) may map
-/// device-local memory directly, or always copy through staging buffers. Set with
-/// [`super::ContextOptions::staging`] or the environment variable `ASG_FORCE_STAGING=1`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Staging {
-    /// Map device-local memory where it is host-visible and host-coherent, stage where not.
-    #[default]
-    Auto,
-    /// Always stage, even where the memory could be mapped: exercises (and measures) the
-    /// discrete-GPU path on lavapipe.
-    Always,
-}
+use super::device::Device;
+use super::options::Staging;
+use crate::error::{vk_error, Error, Result};
 
 /// Where a buffer's memory lives, by how it is used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -137,14 +125,14 @@ const DEVICE_ACCESSES: Access = Access {
 
 /// Records a global memory barrier: the `src` accesses of earlier commands happen before, and
 /// are visible to, the `dst` accesses of later ones (in submission order, across submissions).
-pub(crate) fn memory_barrier(ctx: &Context, cmd: vk::CommandBuffer, src: Access, dst: Access) {
+pub(crate) fn memory_barrier(dev: &Device, cmd: vk::CommandBuffer, src: Access, dst: Access) {
     let barrier = [vk::MemoryBarrier::default()
         .src_access_mask(src.access)
         .dst_access_mask(dst.access)];
     // SAFETY: callers pass a command buffer of this device in the recording state (all of them
-    // record inside `Context::submit_and_wait`).
+    // record inside `Device::submit_and_wait`).
     unsafe {
-        ctx.device().cmd_pipeline_barrier(
+        dev.device().cmd_pipeline_barrier(
             cmd,
             src.stage,
             dst.stage,
@@ -167,11 +155,13 @@ pub struct BufferRange {
     pub size: vk::DeviceSize,
 }
 
-/// A buffer of `len` elements of `T`, created and freed by the library; it borrows the
-/// [`Context`] so it cannot outlive it.
+/// A buffer of `len` elements of `T`, created and freed by the library; it borrows the device
+/// (a [`super::Context`] or its [`Device`]) so it cannot outlive it.
 pub struct Buffer<'a, T: Pod> {
-    ctx: &'a Context,
+    ctx: &'a Device,
     raw: vk::Buffer,
+    /// Bytes accounted against the device's memory budget.
+    reserved: u64,
     allocation: Option<Allocation>,
     memory: MemoryUse,
     len: usize,
@@ -183,13 +173,14 @@ impl<'a, T: Pod> Buffer<'a, T> {
     /// in allocator reports. The staging path copies from and into [`MemoryUse::DeviceOnly`]
     /// buffers, so give those `TRANSFER_SRC | TRANSFER_DST` usage (as [`Buffer::storage`] does)
     /// to use [`Buffer::write`] / [`Buffer::read`] on them.
-    pub fn new(
-        ctx: &'a Context,
+    pub fn new<D: AsRef<Device> + ?Sized>(
+        ctx: &'a D,
         len: usize,
         usage: vk::BufferUsageFlags,
         memory: MemoryUse,
         name: &str,
     ) -> Result<Self> {
+        let ctx: &'a Device = ctx.as_ref();
         let size = (len as u64)
             .checked_mul(core::mem::size_of::<T>() as u64)
             .filter(|&s| s > 0)
@@ -206,6 +197,11 @@ impl<'a, T: Pod> Buffer<'a, T> {
             unsafe { device.create_buffer(&info, None) }.map_err(vk_error("vkCreateBuffer"))?;
         // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { device.get_buffer_memory_requirements(raw) };
+        if let Err(e) = ctx.reserve(requirements.size, name) {
+            // SAFETY: unbound, unused buffer created above.
+            unsafe { device.destroy_buffer(raw, None) };
+            return Err(e);
+        }
         let allocation = ctx
             .allocator()
             .allocate(&AllocationCreateDesc {
@@ -215,10 +211,11 @@ impl<'a, T: Pod> Buffer<'a, T> {
                 linear: true,
                 allocation_scheme: AllocationScheme::GpuAllocatorManaged,
             })
-            .map_err(|e| Error::Memory(format!("buffer {name} ({size} bytes): {e}")));
+            .map_err(|e| allocation_error(name, size, e));
         let allocation = match allocation {
             Ok(a) => a,
             Err(e) => {
+                ctx.release(requirements.size);
                 // SAFETY: unbound, unused buffer created above.
                 unsafe { device.destroy_buffer(raw, None) };
                 return Err(e);
@@ -231,11 +228,13 @@ impl<'a, T: Pod> Buffer<'a, T> {
             // SAFETY: unused buffer; the allocation is returned to the allocator.
             unsafe { device.destroy_buffer(raw, None) };
             let _ = ctx.allocator().free(allocation);
-            return Err(vk_error("vkBindBufferMemory")(r));
+            ctx.release(requirements.size);
+            return Err(Error::from_vk("vkBindBufferMemory", r));
         }
         Ok(Self {
             ctx,
             raw,
+            reserved: requirements.size,
             allocation: Some(allocation),
             memory,
             len,
@@ -246,7 +245,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
     /// A storage buffer in device-local memory ([`MemoryUse::DeviceOnly`]), what the blocking
     /// calls' kernels read and write. [`Buffer::write`] / [`Buffer::read`] map it directly or
     /// stage, as the module docs say ([`Buffer::is_staged`] tells which).
-    pub fn storage(ctx: &'a Context, len: usize, name: &str) -> Result<Self> {
+    pub fn storage<D: AsRef<Device> + ?Sized>(ctx: &'a D, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
             len,
@@ -260,7 +259,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
 
     /// A storage buffer in host-visible memory ([`MemoryUse::Upload`]), for kernel inputs written
     /// by the host; also the source of upload copies.
-    pub fn upload(ctx: &'a Context, len: usize, name: &str) -> Result<Self> {
+    pub fn upload<D: AsRef<Device> + ?Sized>(ctx: &'a D, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
             len,
@@ -272,7 +271,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
 
     /// A storage buffer in host-visible memory ([`MemoryUse::Readback`]), for kernel outputs read
     /// back by the host; also the destination of readback copies.
-    pub fn readback(ctx: &'a Context, len: usize, name: &str) -> Result<Self> {
+    pub fn readback<D: AsRef<Device> + ?Sized>(ctx: &'a D, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
             len,
@@ -470,5 +469,18 @@ impl<T: Pod> Drop for Buffer<'_, T> {
         if let Some(a) = self.allocation.take() {
             let _ = self.ctx.allocator().free(a);
         }
+        self.ctx.release(self.reserved);
+    }
+}
+
+/// The error of a failed allocation: the allocator's out-of-memory is [`Error::OutOfMemory`],
+/// with what to do; anything else [`Error::Memory`].
+fn allocation_error(name: &str, size: u64, e: gpu_allocator::AllocationError) -> Error {
+    match e {
+        gpu_allocator::AllocationError::OutOfMemory => Error::OutOfMemory(format!(
+            "buffer {name} ({size} bytes): the device has no memory block left for it; use \
+             smaller batches or images, or free buffers (the context stays usable)"
+        )),
+        other => Error::Memory(format!("buffer {name} ({size} bytes): {other}")),
     }
 }

@@ -1,19 +1,18 @@
 //! Compute kernels: a pipeline built from embedded SPIR-V with specialization constants
 //! (constant 0 is always the workgroup size), a descriptor set layout of N storage buffers, and
-//! the [`Range`] push constants. Kernels are created lazily on first use, through the context's
-//! `VkPipelineCache`, and live as long as the [`Context`].
+//! the [`DispatchRange`] push constants. Kernels are created lazily on first use, through the
+//! device's `VkPipelineCache`, kept in a [`KernelCache`] and live as long as the context that
+//! owns the cache; [`Bindings`] bind buffers to one and record its dispatches.
 
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 use ash::vk;
 
 use super::buffer::BufferRange;
-use super::context::{vk_error, Context};
-use super::layout::Range;
-use crate::error::{Error, Result};
-
-/// The workgroup size used unless a call asks for another (specialization constant 0).
-pub const DEFAULT_WORKGROUP_SIZE: u32 = 64;
+use super::device::Device;
+use super::layout::DispatchRange;
+use crate::error::{vk_error, Error, Result};
 
 /// Static description of one `glsl/*.comp` kernel.
 #[derive(Clone, Copy, Debug)]
@@ -33,7 +32,8 @@ pub(crate) struct KernelKey {
     constants: Vec<u32>,
 }
 
-/// A built compute pipeline and its layouts. Owned by the [`Context`], which destroys it.
+/// A built compute pipeline and its layouts. Owned by the context's [`KernelCache`], which
+/// destroys it.
 #[derive(Debug)]
 pub struct Kernel {
     spec: KernelSpec,
@@ -60,13 +60,13 @@ impl Kernel {
     pub fn pipeline(&self) -> vk::Pipeline {
         self.pipeline
     }
-    /// The pipeline layout: set 0 = the storage buffers, push constants = [`Range`].
+    /// The pipeline layout: set 0 = the storage buffers, push constants = [`DispatchRange`].
     pub fn pipeline_layout(&self) -> vk::PipelineLayout {
         self.pipeline_layout
     }
 
-    /// Destroys the Vulkan objects. Only the context calls this, once, when the device is idle.
-    pub(crate) unsafe fn destroy(&self, device: &ash::Device) {
+    /// Destroys the Vulkan objects. Only the cache calls this, once, when the device is idle.
+    unsafe fn destroy(&self, device: &ash::Device) {
         // SAFETY: per the caller contract, nothing uses these objects any more.
         unsafe {
             device.destroy_pipeline(self.pipeline, None);
@@ -75,8 +75,8 @@ impl Kernel {
         }
     }
 
-    fn build(ctx: &Context, spec: KernelSpec, constants: Vec<u32>) -> Result<Self> {
-        let device = ctx.device();
+    fn build(dev: &Device, spec: KernelSpec, constants: Vec<u32>) -> Result<Self> {
+        let device = dev.device();
         let bindings: Vec<_> = (0..spec.strides.len() as u32)
             .map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
@@ -102,7 +102,7 @@ impl Kernel {
         let push = [vk::PushConstantRange::default()
             .stage_flags(vk::ShaderStageFlags::COMPUTE)
             .offset(0)
-            .size(core::mem::size_of::<Range>() as u32)];
+            .size(core::mem::size_of::<DispatchRange>() as u32)];
         let set_layouts = [set_layout];
         let layout_info = vk::PipelineLayoutCreateInfo::default()
             .set_layouts(&set_layouts)
@@ -139,8 +139,8 @@ impl Kernel {
             .layout(pipeline_layout)];
         // SAFETY: all referenced objects are alive; the cache belongs to this device.
         let pipeline =
-            unsafe { device.create_compute_pipelines(ctx.pipeline_cache(), &info, None) }
-                .map_err(|(_, r)| vk_error("vkCreateComputePipelines")(r))?[0];
+            unsafe { device.create_compute_pipelines(dev.pipeline_cache(), &info, None) }
+                .map_err(|(_, r)| Error::from_vk("vkCreateComputePipelines", r))?[0];
         // The module is no longer needed once the pipeline exists.
         guard.set_layout = None;
         guard.pipeline_layout = None;
@@ -181,40 +181,64 @@ impl Drop for Guard<'_> {
     }
 }
 
-impl Context {
-    /// The kernel `spec` specialised with `constants` (constant 0 = workgroup size, which must
-    /// be between 1 and the device's `maxComputeWorkGroupSize[0]`), built on first use.
-    pub fn kernel(&self, spec: KernelSpec, constants: &[u32]) -> Result<Arc<Kernel>> {
-        let wg = constants.first().copied().unwrap_or(0);
-        let info = self.info();
-        if wg == 0
-            || wg > info.max_compute_work_group_size[0]
-            || wg > info.max_compute_work_group_invocations
-        {
-            return Err(Error::Batch(format!(
-                "kernel {}: workgroup size {wg} outside 1..={}",
-                spec.name,
-                info.max_compute_work_group_size[0].min(info.max_compute_work_group_invocations)
-            )));
-        }
+/// The built kernels of one context, by kernel name and specialization constants.
+#[derive(Default)]
+pub(crate) struct KernelCache(Mutex<HashMap<KernelKey, Arc<Kernel>>>);
+
+impl KernelCache {
+    /// The kernel `spec` specialised with `constants`, built on `dev` on first use. The caller
+    /// checks constant 0 (the workgroup size) against the device first.
+    pub(crate) fn get(
+        &self,
+        dev: &Device,
+        spec: KernelSpec,
+        constants: &[u32],
+    ) -> Result<Arc<Kernel>> {
         let key = KernelKey {
             name: spec.name,
             constants: constants.to_vec(),
         };
         // Held while building, so two threads never build the same kernel twice.
-        let mut cache = self.kernel_cache();
+        let mut cache = self.0.lock().unwrap_or_else(|p| p.into_inner());
         if let Some(k) = cache.get(&key) {
             return Ok(Arc::clone(k));
         }
-        let kernel = Arc::new(Kernel::build(self, spec, constants.to_vec())?);
+        let kernel = Arc::new(Kernel::build(dev, spec, constants.to_vec())?);
         cache.insert(key, Arc::clone(&kernel));
         Ok(kernel)
     }
 
-    /// Binds `buffers` (one per binding of `kernel`, in order) into a descriptor set owned by the
-    /// returned [`Bindings`]. Checks offsets against `minStorageBufferOffsetAlignment`, sizes
+    /// Destroys every kernel.
+    ///
+    /// # Safety
+    /// `dev` is the device they were built on, idle, and no [`Bindings`] of them is alive.
+    pub(crate) unsafe fn destroy(&mut self, dev: &Device) {
+        for (_, kernel) in self.0.get_mut().unwrap_or_else(|p| p.into_inner()).drain() {
+            // SAFETY: per the caller contract.
+            unsafe { kernel.destroy(dev.device()) };
+        }
+    }
+}
+
+/// A kernel with its storage buffers bound (a descriptor set in its own small pool). It must
+/// stay alive until every command buffer that recorded it has finished executing.
+pub struct Bindings<'a> {
+    dev: &'a Device,
+    kernel: Arc<Kernel>,
+    pool: vk::DescriptorPool,
+    set: vk::DescriptorSet,
+    capacity: u64,
+}
+
+impl<'a> Bindings<'a> {
+    /// Binds `buffers` (one per binding of `kernel`, in order) into a descriptor set owned by
+    /// the returned value. Checks offsets against `minStorageBufferOffsetAlignment`, sizes
     /// against `maxStorageBufferRange` and that each range holds whole elements.
-    pub fn bind(&self, kernel: Arc<Kernel>, buffers: &[BufferRange]) -> Result<Bindings<'_>> {
+    pub(crate) fn new(
+        dev: &'a Device,
+        kernel: Arc<Kernel>,
+        buffers: &[BufferRange],
+    ) -> Result<Self> {
         let strides = kernel.spec.strides;
         if buffers.len() != strides.len() {
             return Err(Error::Batch(format!(
@@ -224,7 +248,7 @@ impl Context {
                 buffers.len()
             )));
         }
-        let info = self.info();
+        let info = dev.info();
         let mut capacity = u64::MAX;
         for (i, (b, &stride)) in buffers.iter().zip(strides).enumerate() {
             let align = info.min_storage_buffer_offset_alignment.max(1);
@@ -244,7 +268,7 @@ impl Context {
             capacity = capacity.min(b.size / u64::from(stride));
         }
 
-        let device = self.device();
+        let device = dev.device();
         let sizes = [vk::DescriptorPoolSize {
             ty: vk::DescriptorType::STORAGE_BUFFER,
             descriptor_count: strides.len() as u32,
@@ -265,7 +289,7 @@ impl Context {
             Err(r) => {
                 // SAFETY: the pool is unused.
                 unsafe { device.destroy_descriptor_pool(pool, None) };
-                return Err(vk_error("vkAllocateDescriptorSets")(r));
+                return Err(Error::from_vk("vkAllocateDescriptorSets", r));
             }
         };
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = buffers
@@ -293,26 +317,14 @@ impl Context {
         // host buffers, checked sizes above).
         unsafe { device.update_descriptor_sets(&writes, &[]) };
         Ok(Bindings {
-            ctx: self,
+            dev,
             kernel,
             pool,
             set,
             capacity,
         })
     }
-}
 
-/// A kernel with its storage buffers bound (a descriptor set in its own small pool). It must
-/// stay alive until every command buffer that recorded it has finished executing.
-pub struct Bindings<'a> {
-    ctx: &'a Context,
-    kernel: Arc<Kernel>,
-    pool: vk::DescriptorPool,
-    set: vk::DescriptorSet,
-    capacity: u64,
-}
-
-impl Bindings<'_> {
     /// The bound kernel.
     pub fn kernel(&self) -> &Kernel {
         &self.kernel
@@ -322,7 +334,7 @@ impl Bindings<'_> {
     /// # Safety
     /// `cmd` is recording on this context's device (as for [`Bindings::record`]).
     unsafe fn bind_pipeline_and_set(&self, cmd: vk::CommandBuffer) {
-        let device = self.ctx.device();
+        let device = self.dev.device();
         // SAFETY: per the caller contract; pipeline, layout and set are alive.
         unsafe {
             device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.kernel.pipeline);
@@ -341,10 +353,10 @@ impl Bindings<'_> {
     ///
     /// # Safety
     /// As for [`Bindings::bind_pipeline_and_set`].
-    unsafe fn push_range(&self, cmd: vk::CommandBuffer, range: Range) {
+    unsafe fn push_range(&self, cmd: vk::CommandBuffer, range: DispatchRange) {
         // SAFETY: per the caller contract; the push range matches the layout's.
         unsafe {
-            self.ctx.device().cmd_push_constants(
+            self.dev.device().cmd_push_constants(
                 cmd,
                 self.kernel.pipeline_layout,
                 vk::ShaderStageFlags::COMPUTE,
@@ -361,7 +373,7 @@ impl Bindings<'_> {
 
     /// Records the kernel over elements `[base, base + count)` into `cmd`: binds the pipeline
     /// and the set, then one dispatch per at most `maxComputeWorkGroupCount[0]` workgroups, each
-    /// with its own [`Range`] push constants. The dispatches write disjoint elements, so no
+    /// with its own [`DispatchRange`] push constants. The dispatches write disjoint elements, so no
     /// barrier is recorded between them, nor before or after (the caller's job).
     ///
     /// # Safety
@@ -376,16 +388,16 @@ impl Bindings<'_> {
                 self.kernel.spec.name, self.capacity
             )));
         }
-        let device = self.ctx.device();
+        let device = self.dev.device();
         let wg = u64::from(self.kernel.workgroup_size());
-        let max_groups = u64::from(self.ctx.info().max_compute_work_group_count[0]);
+        let max_groups = u64::from(self.dev.info().max_compute_work_group_count[0]);
         let per_dispatch = (max_groups * wg).min(u64::from(u32::MAX)) as u32;
         // SAFETY: per the caller contract.
         unsafe { self.bind_pipeline_and_set(cmd) };
         let mut done = 0u32;
         while done < count {
             let n = (count - done).min(per_dispatch);
-            let range = Range {
+            let range = DispatchRange {
                 count: n,
                 base: base + done,
             };
@@ -415,16 +427,16 @@ impl Bindings<'_> {
         &self,
         cmd: vk::CommandBuffer,
         groups: [u32; 3],
-        range: Range,
+        range: DispatchRange,
     ) -> Result<()> {
-        let max = self.ctx.info().max_compute_work_group_count;
+        let max = self.dev.info().max_compute_work_group_count;
         if groups.iter().zip(max).any(|(&g, m)| g == 0 || g > m) {
             return Err(Error::Batch(format!(
                 "kernel {}: {groups:?} workgroups outside 1..={max:?}",
                 self.kernel.spec.name
             )));
         }
-        let device = self.ctx.device();
+        let device = self.dev.device();
         // SAFETY: per the caller contract.
         unsafe {
             self.bind_pipeline_and_set(cmd);
@@ -437,8 +449,8 @@ impl Bindings<'_> {
 
 impl Drop for Bindings<'_> {
     fn drop(&mut self) {
-        // SAFETY: created in `Context::bind`; destroying the pool frees the set. The caller
+        // SAFETY: created in `Bindings::new`; destroying the pool frees the set. The caller
         // guarantees no pending command buffer uses it.
-        unsafe { self.ctx.device().destroy_descriptor_pool(self.pool, None) };
+        unsafe { self.dev.device().destroy_descriptor_pool(self.pool, None) };
     }
 }

@@ -1,5 +1,8 @@
-//! Buffer layouts: the `#[repr(C)]` twins of the std430 structs in `glsl/layout.glsl`, and the
-//! conversions from the math types into them. Data layout only, no math.
+//! Buffer layouts: the `#[repr(C)]` twins of the std430 structs in `glsl/layout.glsl`, the
+//! conversions from the math types into them, and [`Source`], one input binding packed chunk by
+//! chunk. Data layout only, no math.
+
+use std::marker::PhantomData;
 
 use bytemuck::{Pod, Zeroable};
 
@@ -111,21 +114,77 @@ impl GpuNdf {
     }
 }
 
-impl From<&GpuNdf> for GpuNdf {
-    fn from(p: &GpuNdf) -> Self {
-        *p
-    }
-}
-
-/// Every kernel's push constants (`Range` in `glsl/layout.glsl`, 8 bytes): the dispatch
+/// Every kernel's push constants (`Range` in `glsl/layout.glsl`, 8 bytes; named so as not to
+/// shadow [`std::ops::Range`]): the dispatch
 /// processes elements `[base, base + count)` of its buffers.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Pod, Zeroable)]
-pub struct Range {
+pub struct DispatchRange {
     /// Number of elements this dispatch processes.
     pub count: u32,
     /// Index of the first element, in every bound buffer.
     pub base: u32,
+}
+
+/// One input binding of a kernel, as the blocking calls upload it: `len` elements, packed
+/// `stride` bytes each, packed a chunk at a time (so a huge batch is never packed whole).
+pub trait Source {
+    /// Number of elements.
+    fn len(&self) -> usize;
+    /// True when there are no elements.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Bytes per packed element (the binding's std430 stride).
+    fn stride(&self) -> usize;
+    /// Replaces the contents of `out` with the packed bytes of elements `start..end`.
+    fn pack(&self, start: usize, end: usize, out: &mut Vec<u8>);
+}
+
+/// A slice of host values `S` packed into the layout struct `P` on the fly, chunk by chunk.
+pub struct Packed<'s, S, P> {
+    items: &'s [S],
+    _layout: PhantomData<P>,
+}
+
+/// `items` as an input binding of layout `P` (e.g. `packed::<_, GpuAsg>(&lobes)`).
+pub fn packed<S, P>(items: &[S]) -> Packed<'_, S, P> {
+    Packed {
+        items,
+        _layout: PhantomData,
+    }
+}
+
+impl<S, P> Source for Packed<'_, S, P>
+where
+    P: Pod + for<'x> From<&'x S>,
+{
+    fn len(&self) -> usize {
+        self.items.len()
+    }
+    fn stride(&self) -> usize {
+        core::mem::size_of::<P>()
+    }
+    fn pack(&self, start: usize, end: usize, out: &mut Vec<u8>) {
+        out.clear();
+        for item in &self.items[start..end] {
+            out.extend_from_slice(bytemuck::bytes_of(&P::from(item)));
+        }
+    }
+}
+
+/// Values already in their layout.
+impl<P: Pod> Source for Vec<P> {
+    fn len(&self) -> usize {
+        self.as_slice().len()
+    }
+    fn stride(&self) -> usize {
+        core::mem::size_of::<P>()
+    }
+    fn pack(&self, start: usize, end: usize, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend_from_slice(bytemuck::cast_slice(&self[start..end]));
+    }
 }
 
 #[cfg(test)]
@@ -138,6 +197,6 @@ mod tests {
         assert_eq!(core::mem::size_of::<GpuSg>(), 32);
         assert_eq!(core::mem::size_of::<GpuDir>(), 16);
         assert_eq!(core::mem::size_of::<GpuNdf>(), 48);
-        assert_eq!(core::mem::size_of::<Range>(), 8);
+        assert_eq!(core::mem::size_of::<DispatchRange>(), 8);
     }
 }

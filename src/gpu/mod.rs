@@ -1,41 +1,66 @@
 //! Vulkan compute backend (feature `gpu`): knows buffers and kernels, no ASG math.
 //!
+//! Layers, each file importing only the ones below it:
+//!
+//! | layer | file | what |
+//! |---|---|---|
+//! | device | `options.rs`, `validation.rs`, `physical.rs`, `device.rs` | [`ContextOptions`], [`ValidationLog`], [`DeviceInfo`], [`Device`]: instance, device, queue, allocator, the one submission path, the memory budget |
+//! | memory, kernels, timing | `buffer.rs`, `layout.rs`, `kernel.rs`, `timing.rs` | [`Buffer`], [`BufferRange`], the std430 twins ([`GpuAsg`], …) and [`Source`], [`Kernel`] and [`Bindings`], [`Timed`] |
+//! | context | `context.rs` | [`Context`]: a [`Device`] plus its kernels |
+//! | dispatch | `run.rs` | the one chunked dispatch every blocking call runs on |
+//! | operators | `op.rs`, `ops.rs`, `eval_dirs.rs`, `parity.rs` | [`Op`] and its generic forms; the operators; eval over directions; the parity test hook |
+//!
+//! `impl Context` blocks, one per concern, in the file that owns it: `context.rs` (creation,
+//! [`Context::kernel`], [`Context::bind`]), `op.rs` (the generic forms [`Context::run`],
+//! [`Context::run_timed`], [`Context::bindings`], [`Context::record`]), `ops.rs` (one blocking
+//! shorthand per operator: [`Context::eval`], [`Context::integral`], …), `eval_dirs.rs`
+//! ([`Context::eval_directions`] and its timed form), `parity.rs` ([`Context::eval_scalar`]).
+//! Everything about the device itself is `impl Device` in `device.rs`; a context dereferences
+//! to its device.
+//!
 //! - [`Context`]: owned ([`Context::new`], feature `loader`) or imported from a host engine
 //!   ([`Context::import`]); picks a real GPU, or lavapipe (`ASG_DEVICE=lavapipe`); optional
-//!   validation with the messages collected ([`ValidationLog`], `ASG_VALIDATION=1`).
+//!   validation with the messages collected ([`ValidationLog`], `ASG_VALIDATION=1`) and logged
+//!   through the `log` crate; an optional memory budget ([`ContextOptions::memory_budget`]).
 //! - [`Buffer`]: typed buffers on gpu-allocator, device-local for the kernels, reached by direct
 //!   mapping where that memory is host-visible and by staging copies where not ([`Staging`],
 //!   `ASG_FORCE_STAGING=1`); [`BufferRange`]: what kernels bind.
 //! - [`Kernel`]: compute pipelines from the SPIR-V that `build.rs` compiles from `glsl/*.comp`,
 //!   created lazily with specialization constants (0 = workgroup size).
 //! - [`layout`]: the `#[repr(C)]` twins of the kernels' std430 structs.
-//! - Bulk operations, each as a blocking call and a `record_*` form:
-//!   [`Context::eval_asg`] / [`Context::record_eval`], [`Context::eval_directions`] (few lobes ×
-//!   many directions, structure-of-arrays directions), and in [`ops`] [`Context::integral`],
-//!   [`Context::product`], [`Context::convolve`], [`Context::inner_asg_sg`],
-//!   [`Context::inner_asg_asg`], [`Context::warp`], [`Context::ndf`] with their `record_*`
-//!   forms; all share one generic chunked element-wise dispatch.
+//! - [`ops`]: the bulk operators, each an [`Op`] with the blocking, timed, bindings and record
+//!   forms derived by one generic path ([`op`]); [`Context::eval_directions`] (few lobes × many
+//!   directions) and the shading kernel ([`crate::render::gpu`]) run on the same chunked
+//!   dispatch.
 
 pub mod buffer;
-pub mod context;
-mod elementwise;
-pub mod eval;
-pub mod eval_dirs;
-pub mod kernel;
+mod context;
+mod device;
+mod eval_dirs;
+mod kernel;
 pub mod layout;
+pub mod op;
 pub mod ops;
+mod options;
 pub mod parity;
+mod physical;
+pub(crate) mod run;
 pub mod shaders;
+mod timing;
+mod validation;
 
 pub use ash;
-pub use buffer::{Buffer, BufferRange, MemoryUse, Staging};
-pub use context::{Context, ContextOptions, DeviceInfo, HostDevice, ValidationLog, INSTALL_HINT};
-pub use eval::{Timed, EVAL_KERNEL};
-pub use eval_dirs::EVAL_DIRS_KERNEL;
-pub use kernel::{Bindings, Kernel, KernelSpec, DEFAULT_WORKGROUP_SIZE};
-pub use layout::{GpuAsg, GpuDir, GpuNdf, GpuSg, Range};
-pub use ops::{
-    integral_constant, ndf_constant, product_constant, warp_constant, NdfKind, CONVOLVE_KERNEL,
-    INNER_ASG_KERNEL, INNER_SG_KERNEL, INTEGRAL_KERNEL, NDF_KERNEL, PRODUCT_KERNEL, WARP_KERNEL,
-};
-pub use parity::ScalarFn;
+pub use buffer::{Buffer, BufferRange, MemoryUse};
+pub use context::Context;
+pub use device::{Device, HostDevice};
+pub use kernel::{Bindings, Kernel, KernelSpec};
+pub use layout::{DispatchRange, GpuAsg, GpuDir, GpuNdf, GpuSg, Source};
+pub use op::{Op, OpBindings};
+pub use options::{ContextOptions, Staging, DEFAULT_WORKGROUP_SIZE, INSTALL_HINT};
+pub use physical::DeviceInfo;
+pub use run::MAX_CHUNK_ELEMENTS;
+pub use timing::Timed;
+pub use validation::ValidationLog;
+
+#[cfg(all(test, feature = "loader"))]
+pub(crate) use context::test_context;

@@ -1,20 +1,13 @@
-//! Device evaluation of the scalar special functions of `glsl/asg.glsl`
-//! (`glsl/parity.comp`), for parity tests against their Rust twins in
-//! [`crate::math::special`].
+//! A test hook, not part of the operator API: device evaluation of the scalar special functions
+//! of `glsl/asg.glsl` (`glsl/parity.comp`), for parity tests against their Rust twins in
+//! [`crate::math::special`]. An [`Op`] like the operators, so it runs on the same path.
 
-use super::buffer::Buffer;
 use super::context::Context;
-use super::eval::host_read_barrier;
 use super::kernel::KernelSpec;
+use super::layout::Source;
+use super::op::{check_elementwise, Op};
 use super::shaders;
-use crate::error::{Error, Result};
-
-/// `glsl/parity.comp`: bindings 0 = `f32` inputs, 1 = `f32` outputs.
-pub const PARITY_KERNEL: KernelSpec = KernelSpec {
-    name: "parity",
-    spirv: shaders::PARITY,
-    strides: &[4, 4],
-};
+use crate::error::Result;
 
 /// A scalar GLSL function (specialization constant 1 of `glsl/parity.comp`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -26,28 +19,39 @@ pub enum ScalarFn {
     BesselI0e = 1,
 }
 
+/// `values[i] = f(xs[i])`: bindings 0 = `f32` inputs, 1 = `f32` outputs; constant 1 = `f`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Scalar {
+    /// The function.
+    pub f: ScalarFn,
+}
+
+impl Op for Scalar {
+    type Input<'a> = &'a [f32];
+    type Output = f32;
+    type Raw = f32;
+    const NAME: &'static str = "eval_scalar";
+    const KERNEL: KernelSpec = KernelSpec {
+        name: "parity",
+        spirv: shaders::PARITY,
+        strides: &[4, 4],
+    };
+    fn constants(&self) -> Vec<u32> {
+        vec![self.f as u32]
+    }
+    fn sources<'a>(&self, xs: Self::Input<'a>) -> Result<Vec<Box<dyn Source + 'a>>> {
+        check_elementwise(Self::NAME, &["inputs"], &[xs.len()])?;
+        Ok(vec![Box::new(xs.to_vec())])
+    }
+    fn outputs(&self, _: Self::Input<'_>, raw: Vec<f32>) -> Result<Vec<f32>> {
+        Ok(raw)
+    }
+}
+
 impl Context {
-    /// `f(x)` for every `x` on the device (one chunk: at most `maxStorageBufferRange / 4`
-    /// inputs). Errors: [`Error::Batch`] for an empty or oversized input.
+    /// `f(x)` for every `x` on the device: [`Scalar`]. Errors: [`crate::Error::Batch`] for an
+    /// empty input.
     pub fn eval_scalar(&self, f: ScalarFn, xs: &[f32]) -> Result<Vec<f32>> {
-        let limit = self.info().max_storage_buffer_range as usize / 4;
-        if xs.is_empty() || xs.len() > limit {
-            return Err(Error::Batch(format!(
-                "eval_scalar takes 1..={limit} inputs, got {}",
-                xs.len()
-            )));
-        }
-        let kernel = self.kernel(PARITY_KERNEL, &[self.workgroup_size(), f as u32])?;
-        let mut input = Buffer::<f32>::upload(self, xs.len(), "parity.in")?;
-        let output = Buffer::<f32>::readback(self, xs.len(), "parity.out")?;
-        input.write(0, xs)?;
-        let bindings = self.bind(kernel, &[input.range(), output.range()])?;
-        self.submit_and_wait(|cmd| {
-            // SAFETY: `cmd` is recording; buffers and bindings outlive the wait.
-            unsafe { bindings.record(cmd, 0, xs.len() as u32) }?;
-            host_read_barrier(self, cmd);
-            Ok(())
-        })?;
-        output.read(0, xs.len())
+        self.run(&Scalar { f }, xs)
     }
 }

@@ -5,7 +5,10 @@
 //! [`render_gpu`] packs the scene into the buffers below, builds the kernel specialised on the
 //! [`Features`] (lazily; the [`Context`] caches it by its constants), dispatches an 8×8-workgroup
 //! grid over the image in row chunks that fit the dispatch and buffer limits, and reads the
-//! pixels back.
+//! pixels back, on the same chunked dispatch as the bulk operators (the scene bound whole, a
+//! chunk of rows per submission; staged where the device memory is not host-visible). It is
+//! not an [`crate::gpu::Op`]: not element-wise (the scene is bound whole, one invocation per
+//! pixel of a 2-D grid), so it has no `bindings`/`record` form.
 //!
 //! Buffer layouts (std430 twins in `glsl/shading_layout.glsl`, all `vec4`-granular):
 //!
@@ -21,13 +24,14 @@
 //! An empty SG or light list binds a one-element placeholder that the kernel never reads (its
 //! loop bound, the specialization constant, is 0).
 
-use std::time::Duration;
+use std::time::Instant;
 
+use ash::vk;
 use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
-use crate::gpu::eval::{host_read_barrier, Timer};
-use crate::gpu::{shaders, Buffer, Context, KernelSpec, Range, Timed};
+use crate::gpu::run::{run_chunked, Grid, Input};
+use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, Timed};
 use crate::math::warp::WarpMethod;
 
 use super::features::Features;
@@ -415,15 +419,51 @@ pub fn pack_lights(scene: &Scene) -> Vec<GpuLight> {
         .collect()
 }
 
-/// An upload buffer holding `items` (or one zeroed placeholder element when there are none).
-fn upload<'a, T: Pod>(ctx: &'a Context, items: &[T], name: &str) -> Result<Buffer<'a, T>> {
-    let mut buf = Buffer::upload(ctx, items.len().max(1), name)?;
+/// `items` as a bound-whole input (one zeroed placeholder element when there are none).
+fn whole<T: Pod>(items: Vec<T>) -> Vec<T> {
     if items.is_empty() {
-        buf.write(0, &[T::zeroed()])?;
+        vec![T::zeroed()]
     } else {
-        buf.write(0, items)?;
+        items
     }
-    Ok(buf)
+}
+
+/// The image in chunks of rows: an 8×8-workgroup grid per chunk, rows `range.base..` of
+/// `range.count`.
+struct Rows {
+    height: usize,
+    width: usize,
+    chunk: usize,
+    groups_x: u32,
+}
+
+impl Grid for Rows {
+    fn units(&self) -> usize {
+        self.height
+    }
+    fn chunk(&self) -> usize {
+        self.chunk
+    }
+    fn output_len(&self, rows: usize) -> usize {
+        rows * self.width
+    }
+    unsafe fn record(
+        &self,
+        bindings: &Bindings<'_>,
+        cmd: vk::CommandBuffer,
+        start: usize,
+        rows: usize,
+    ) -> Result<()> {
+        let rows = rows as u32;
+        let groups = [self.groups_x, rows.div_ceil(WORKGROUP[1]), 1];
+        let range = DispatchRange {
+            count: rows,
+            base: start as u32,
+        };
+        // SAFETY: forwarded caller contract; the kernel writes only rows `0..rows` of the
+        // output (it checks `row < range.count` and `x < width`).
+        unsafe { bindings.record_groups(cmd, groups, range) }
+    }
 }
 
 /// Renders `scene` on the device by the ASG method (`glsl/shade.comp`, the f32 twin of
@@ -433,14 +473,16 @@ fn upload<'a, T: Pod>(ctx: &'a Context, items: &[T], name: &str) -> Result<Buffe
 ///
 /// Returns the pixels row-major, `width × height`, RGBA: alpha 1 where the ray hit an object,
 /// 0 for a miss (RGB then the SG mixture's radiance, as [`super::background`]), with the device
-/// time of the dispatches (`None` without timestamps; upload and readback not included).
+/// time of the dispatches (`None` without timestamps; upload and readback not included) and the
+/// wall time of the whole call.
 ///
 /// Rows are rendered in chunks that fit `maxComputeWorkGroupCount[1]` and
 /// `maxStorageBufferRange`: one submission and readback per chunk.
 ///
 /// Errors: [`check_inputs`]' ([`Error::InvalidInput`]: counts beyond the kernel's arrays or not
 /// matching the data, a feature the scene needs switched off, an invalid or empty scene), and
-/// the device's ([`Error::Vulkan`], [`Error::Memory`], [`Error::Batch`]).
+/// the device's ([`Error::OutOfMemory`] for an image the device memory cannot hold, leaving the
+/// context usable; [`Error::DeviceLost`], [`Error::Vulkan`], [`Error::Batch`]).
 pub fn render_gpu(
     ctx: &Context,
     scene: &Scene,
@@ -460,6 +502,7 @@ fn render_rows(
     features: &Features,
     max_rows: u32,
 ) -> Result<Timed<Vec<[f32; 4]>>> {
+    let start = Instant::now();
     check_inputs(scene, prepared, sgs, features)?;
     let (width, height) = (scene.camera.width, scene.camera.height);
     let info = ctx.info();
@@ -491,57 +534,30 @@ fn render_rows(
     }
 
     let kernel = ctx.kernel(SHADE_KERNEL, &shade_constants(features))?;
-    let header = upload(ctx, &[pack_header(scene)], "shade header")?;
-    let objects = upload(ctx, &pack_objects(scene), "shade objects")?;
-    let materials = upload(ctx, &pack_materials(prepared), "shade materials")?;
-    let sg_buf = upload(ctx, &pack_sgs(sgs), "shade SG lobes")?;
-    let lights = upload(ctx, &pack_lights(scene), "shade lights")?;
-    let pixels =
-        Buffer::<[f32; 4]>::readback(ctx, chunk_rows as usize * width as usize, "shade pixels")?;
-    let bindings = ctx.bind(
-        kernel,
-        &[
-            header.range(),
-            objects.range(),
-            materials.range(),
-            sg_buf.range(),
-            lights.range(),
-            pixels.range(),
-        ],
-    )?;
-    let timer = Timer::new(ctx)?;
-    let mut total = timer.as_ref().map(|_| Duration::ZERO);
+    let header = vec![pack_header(scene)];
+    let objects = whole(pack_objects(scene));
+    let materials = whole(pack_materials(prepared));
+    let sg_lobes = whole(pack_sgs(sgs));
+    let lights = whole(pack_lights(scene));
+    let inputs: [&dyn Source; 5] = [&header, &objects, &materials, &sg_lobes, &lights];
+    let grid = Rows {
+        height: height as usize,
+        width: width as usize,
+        chunk: chunk_rows as usize,
+        groups_x,
+    };
     let mut out = Vec::with_capacity(width as usize * height as usize);
-    let mut base = 0u32;
-    while base < height {
-        let rows = chunk_rows.min(height - base);
-        let groups = [groups_x, rows.div_ceil(WORKGROUP[1]), 1];
-        ctx.submit_and_wait(|cmd| {
-            if let Some(t) = &timer {
-                t.begin(ctx, cmd);
-            }
-            // SAFETY: `cmd` is recording on this device; the buffers and bindings outlive the
-            // wait inside `submit_and_wait`; the kernel writes only rows `0..rows` of `pixels`
-            // (it checks `row < range.count` and `x < width`). Host writes before vkQueueSubmit
-            // need no barrier.
-            unsafe { bindings.record_groups(cmd, groups, Range { count: rows, base }) }?;
-            if let Some(t) = &timer {
-                t.end(ctx, cmd);
-            }
-            host_read_barrier(ctx, cmd);
+    let device_time = run_chunked::<[f32; 4]>(
+        ctx,
+        kernel,
+        &inputs.map(Input::Whole),
+        &grid,
+        &mut |_, _, pixels| {
+            out.extend(pixels);
             Ok(())
-        })?;
-        if let (Some(t), Some(total)) = (&timer, total.as_mut()) {
-            *total += t.elapsed(ctx)?;
-        }
-        out.extend(pixels.read(0, rows as usize * width as usize)?);
-        base += rows;
-    }
-    drop(bindings);
-    Ok(Timed {
-        value: out,
-        device_time: total,
-    })
+        },
+    )?;
+    Ok(Timed::since(start, out, device_time))
 }
 
 #[cfg(all(test, feature = "loader"))]
@@ -551,7 +567,7 @@ mod tests {
 
     #[test]
     fn row_chunks_equal_one_dispatch() {
-        let Some(ctx) = crate::gpu::context::test_context("row_chunks_equal_one_dispatch") else {
+        let Some(ctx) = crate::gpu::test_context("row_chunks_equal_one_dispatch") else {
             return;
         };
         let scene = Scene::default_scene(20, 13);
