@@ -41,7 +41,7 @@ use gpu_allocator::MemoryLocation;
 
 use super::device::Device;
 use super::options::Staging;
-use crate::error::{vk_error, Error, Result};
+use crate::error::{Error, Result};
 
 /// Where a buffer's memory lives, by how it is used.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -194,7 +194,14 @@ impl<'a, T: Pod> Buffer<'a, T> {
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid device and create info; the buffer is destroyed in Drop or below.
         let raw =
-            unsafe { device.create_buffer(&info, None) }.map_err(vk_error("vkCreateBuffer"))?;
+            unsafe { device.create_buffer(&info, None) }.map_err(|r| {
+                match Error::from_vk("vkCreateBuffer", r) {
+                    Error::OutOfMemory(why) => {
+                        Error::OutOfMemory(format!("buffer {name} ({size} bytes): {why}"))
+                    }
+                    other => other,
+                }
+            })?;
         // SAFETY: `raw` was just created on this device.
         let requirements = unsafe { device.get_buffer_memory_requirements(raw) };
         if let Err(e) = ctx.reserve(requirements.size, name) {
