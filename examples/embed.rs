@@ -19,13 +19,10 @@
 //! `cargo run --example embed --features loader` (the default features include it);
 //! `tests/embed.rs` drives [`run`] with the validation layer on.
 
-use std::ffi::{c_void, CStr};
-use std::sync::{Arc, Mutex};
-
 use anyhow::{anyhow, bail, ensure, Context as _, Result};
 use asg::gpu::ash::{self, vk};
 use asg::gpu::ops::Eval;
-use asg::gpu::{Context, GpuAsg, GpuDir, HostDevice};
+use asg::gpu::{Context, GpuAsg, GpuDir, HostDevice, ValidationLog, ValidationSetup};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Frame, Vec3};
 
@@ -70,32 +67,6 @@ pub struct Summary {
     pub host_usable_after_drop: bool,
 }
 
-/// The example's messages, shared with the debug callback.
-type Log = Arc<Mutex<Vec<String>>>;
-
-/// Records each validation message (warnings and errors) into the `Log` behind `user`.
-unsafe extern "system" fn record_message(
-    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
-    _types: vk::DebugUtilsMessageTypeFlagsEXT,
-    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
-    user: *mut c_void,
-) -> vk::Bool32 {
-    // SAFETY: the layer passes valid callback data (or null) for the duration of the call; its
-    // message is NUL-terminated or null, which `message_as_c_str` handles.
-    let text = unsafe { data.as_ref() }
-        .and_then(|d| unsafe { d.message_as_c_str() })
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let line = format!("[{severity:?}] {text}");
-    eprintln!("host validation: {line}");
-    // SAFETY: `user` is `Arc::as_ptr` of the host's log, which the host keeps alive until after
-    // the messenger and the instance are destroyed.
-    if let Some(log) = unsafe { (user as *const Mutex<Vec<String>>).as_ref() } {
-        log.lock().unwrap_or_else(|p| p.into_inner()).push(line);
-    }
-    vk::FALSE
-}
-
 /// A host-owned buffer with its own memory, mapped when host-visible.
 struct HostBuffer {
     buffer: vk::Buffer,
@@ -109,7 +80,7 @@ struct HostInstance {
     entry: ash::Entry,
     instance: ash::Instance,
     debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
-    log: Log,
+    log: ValidationLog,
     validation: bool,
 }
 
@@ -151,8 +122,6 @@ fn env_flag(name: &str) -> bool {
     std::env::var(name).is_ok_and(|v| matches!(v.trim(), "1" | "true" | "yes" | "on"))
 }
 
-const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
-
 impl HostInstance {
     /// Loads Vulkan and creates the instance (+ a recording messenger when `ASG_VALIDATION=1`).
     fn new() -> Result<Self> {
@@ -160,61 +129,28 @@ impl HostInstance {
         let entry = unsafe { ash::Entry::load() }
             .map_err(|e| NoDevice(format!("cannot load the Vulkan loader ({e})")))?;
         let validation = env_flag("ASG_VALIDATION");
-        let log: Log = Arc::default();
-
-        let mut layers = Vec::new();
-        let mut extensions = Vec::new();
-        let mut sync_validation = false;
-        if validation {
-            // SAFETY: enumeration on a loaded entry.
-            let available = unsafe { entry.enumerate_instance_layer_properties() }?;
-            ensure!(
-                available
-                    .iter()
-                    .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER)),
-                "ASG_VALIDATION=1 but VK_LAYER_KHRONOS_validation is not installed \
-                 (apt-get install vulkan-validationlayers)"
-            );
-            layers.push(VALIDATION_LAYER.as_ptr());
-            extensions.push(ash::ext::debug_utils::NAME.as_ptr());
-            // SAFETY: as above.
-            let layer_ext =
-                unsafe { entry.enumerate_instance_extension_properties(Some(VALIDATION_LAYER)) }
-                    .unwrap_or_default();
-            sync_validation = layer_ext
-                .iter()
-                .any(|e| e.extension_name_as_c_str() == Ok(ash::ext::validation_features::NAME));
-            if sync_validation {
-                extensions.push(ash::ext::validation_features::NAME.as_ptr());
-            }
-        }
-        let mut messenger_info = vk::DebugUtilsMessengerCreateInfoEXT::default()
-            .message_severity(
-                vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                    | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
-            )
-            .message_type(
-                vk::DebugUtilsMessageTypeFlagsEXT::GENERAL
-                    | vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                    | vk::DebugUtilsMessageTypeFlagsEXT::PERFORMANCE,
-            )
-            .pfn_user_callback(Some(record_message))
-            .user_data(Arc::as_ptr(&log) as *mut c_void);
-        let enables = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
-        let mut features =
-            vk::ValidationFeaturesEXT::default().enabled_validation_features(&enables);
+        let log = ValidationLog::default();
+        // The layers and extensions validation needs, as the library enables them for its own
+        // instances, and a messenger that feeds the host's log.
+        let setup = if validation {
+            ValidationSetup::query(&entry)?
+        } else {
+            ValidationSetup::default()
+        };
+        let mut messenger_info = log.messenger_info();
+        let mut features = setup.features();
         let app = vk::ApplicationInfo::default()
             .application_name(c"asg-embed-example")
             .engine_name(c"example-engine")
             .api_version(vk::API_VERSION_1_1);
         let mut instance_info = vk::InstanceCreateInfo::default()
             .application_info(&app)
-            .enabled_layer_names(&layers)
-            .enabled_extension_names(&extensions);
+            .enabled_layer_names(&setup.layers)
+            .enabled_extension_names(&setup.extensions);
         if validation {
             // Chained: also reports on vkCreateInstance / vkDestroyInstance.
             instance_info = instance_info.push_next(&mut messenger_info);
-            if sync_validation {
+            if setup.synchronization {
                 instance_info = instance_info.push_next(&mut features);
             }
         }
@@ -532,6 +468,40 @@ impl Host {
         result
     }
 
+    /// Records a copy of the first `size` bytes of `src` into `dst`, after earlier transfer
+    /// writes and made visible to host reads (`TRANSFER_WRITE → TRANSFER_READ`, the copy,
+    /// `TRANSFER_WRITE → HOST_READ`).
+    fn copy_for_host(
+        &self,
+        cmd: vk::CommandBuffer,
+        src: vk::Buffer,
+        dst: vk::Buffer,
+        size: vk::DeviceSize,
+    ) {
+        let transfer_write = (
+            vk::PipelineStageFlags::TRANSFER,
+            vk::AccessFlags::TRANSFER_WRITE,
+        );
+        let transfer_read = (
+            vk::PipelineStageFlags::TRANSFER,
+            vk::AccessFlags::TRANSFER_READ,
+        );
+        self.barrier(cmd, transfer_write, transfer_read);
+        let region = [vk::BufferCopy {
+            src_offset: 0,
+            dst_offset: 0,
+            size,
+        }];
+        // SAFETY: `cmd` is recording (only called inside `submit`); both buffers have the
+        // transfer usages and hold `size` bytes.
+        unsafe { self.device.cmd_copy_buffer(cmd, src, dst, &region) };
+        self.barrier(
+            cmd,
+            transfer_write,
+            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
+        );
+    }
+
     /// A global memory barrier from `src` to `dst` (stage, access).
     fn barrier(
         &self,
@@ -757,18 +727,7 @@ pub fn run() -> Result<Summary> {
                 vk::AccessFlags::TRANSFER_READ,
             ),
         );
-        let region = [vk::BufferCopy {
-            src_offset: 0,
-            dst_offset: 0,
-            size: value_bytes,
-        }];
-        // SAFETY: both buffers have the transfer usages; the region is inside both.
-        unsafe { d.cmd_copy_buffer(cmd, values_buf, readback_buf, &region) };
-        host.barrier(
-            cmd,
-            transfer_write,
-            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
-        );
+        host.copy_for_host(cmd, values_buf, readback_buf, value_bytes);
         Ok(())
     })?;
     let gpu = host.read_f32(readback, n)?;
@@ -805,36 +764,17 @@ pub fn run() -> Result<Summary> {
         let d = &host.device;
         // SAFETY: as for the first submission.
         unsafe { d.cmd_fill_buffer(cmd, values_buf, 0, value_bytes, 1.0f32.to_bits()) };
-        host.barrier(
-            cmd,
-            transfer_write,
-            (
-                vk::PipelineStageFlags::TRANSFER,
-                vk::AccessFlags::TRANSFER_READ,
-            ),
-        );
-        let region = [vk::BufferCopy {
-            src_offset: 0,
-            dst_offset: 0,
-            size: value_bytes,
-        }];
-        // SAFETY: as above.
-        unsafe { d.cmd_copy_buffer(cmd, values_buf, readback_buf, &region) };
-        host.barrier(
-            cmd,
-            transfer_write,
-            (vk::PipelineStageFlags::HOST, vk::AccessFlags::HOST_READ),
-        );
+        host.copy_for_host(cmd, values_buf, readback_buf, value_bytes);
         Ok(())
     })?;
     let host_usable_after_drop = host.read_f32(readback, n)?.iter().all(|&x| x == 1.0);
 
     let device = host.picked.name.clone();
     let validation = host.inst.validation;
-    let log = Arc::clone(&host.inst.log);
+    let log = host.inst.log.clone();
     // The host destroys its own objects (messages from their destruction are recorded too).
     drop(host);
-    let validation_messages = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    let validation_messages = log.messages();
     Ok(Summary {
         device,
         validation,

@@ -209,3 +209,10 @@ pub(crate) fn test_context(test: &str) -> Option<Context> {
         Err(e) => panic!("{test}: a Vulkan device is required: {e}"),
     }
 }
+
+/// Fails a unit test if the validation layer reported anything on `ctx`.
+#[cfg(all(test, feature = "loader"))]
+pub(crate) fn assert_validation_clean(ctx: &Context) {
+    let messages = ctx.validation_log().messages();
+    assert!(messages.is_empty(), "{messages:?}");
+}

@@ -4,7 +4,6 @@
 //! destroys only its own objects). Also the one submission path ([`Device::submit_and_wait`])
 //! and the memory budget. Knows nothing of buffers or kernels.
 
-use std::ffi::CStr;
 use std::mem::ManuallyDrop;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, MutexGuard};
@@ -15,12 +14,10 @@ use gpu_allocator::{AllocationSizes, AllocatorDebugSettings};
 
 use super::options::{resolve_staging, ContextOptions, Staging, INSTALL_HINT};
 use super::physical::{device_info, pick_physical_device, DeviceInfo};
-use super::validation::ValidationLog;
+use super::validation::{ValidationLog, ValidationSetup};
 use crate::error::{vk_error, Error, Result};
 
-const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
-
-/// A Vulkan device supplied by a host engine, for [`Context::import`]. The host keeps
+/// A Vulkan device supplied by a host engine, for [`super::Context::import`]. The host keeps
 /// ownership: the library never destroys any of these.
 #[derive(Clone)]
 pub struct HostDevice {
@@ -74,39 +71,11 @@ impl Device {
     pub(crate) fn create(entry: ash::Entry, options: &ContextOptions) -> Result<Self> {
         let validation = ValidationLog::default();
 
-        let mut layers = Vec::new();
-        let mut extensions = Vec::new();
-        // Synchronization validation also checks the barriers (where the layer offers it).
-        let mut sync_validation = false;
-        if options.validation {
-            // SAFETY: plain enumeration calls on a loaded entry.
-            let available = unsafe { entry.enumerate_instance_layer_properties() }
-                .map_err(vk_error("vkEnumerateInstanceLayerProperties"))?;
-            if !available
-                .iter()
-                .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER))
-            {
-                return Err(Error::NoDevice(
-                    "validation was requested (ASG_VALIDATION=1 or ContextOptions::validation) \
-                     but VK_LAYER_KHRONOS_validation is not installed; install it with \
-                     `apt-get install vulkan-validationlayers`"
-                        .into(),
-                ));
-            }
-            layers.push(VALIDATION_LAYER.as_ptr());
-            extensions.push(ash::ext::debug_utils::NAME.as_ptr());
-            // SAFETY: as above, for the layer's own extensions.
-            let layer_ext =
-                unsafe { entry.enumerate_instance_extension_properties(Some(VALIDATION_LAYER)) }
-                    .unwrap_or_default();
-            sync_validation = layer_ext
-                .iter()
-                .any(|e| e.extension_name_as_c_str() == Ok(ash::ext::validation_features::NAME));
-            if sync_validation {
-                extensions.push(ash::ext::validation_features::NAME.as_ptr());
-            }
-        }
-
+        let setup = if options.validation {
+            ValidationSetup::query(&entry)?
+        } else {
+            ValidationSetup::default()
+        };
         let mut messenger_info = validation.messenger_info();
 
         let app = vk::ApplicationInfo::default()
@@ -115,15 +84,13 @@ impl Device {
             .api_version(vk::API_VERSION_1_1);
         let mut instance_info = vk::InstanceCreateInfo::default()
             .application_info(&app)
-            .enabled_layer_names(&layers)
-            .enabled_extension_names(&extensions);
-        let enables = [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
-        let mut features =
-            vk::ValidationFeaturesEXT::default().enabled_validation_features(&enables);
+            .enabled_layer_names(&setup.layers)
+            .enabled_extension_names(&setup.extensions);
+        let mut features = setup.features();
         if options.validation {
             // Also reports on vkCreateInstance / vkDestroyInstance themselves.
             instance_info = instance_info.push_next(&mut messenger_info);
-            if sync_validation {
+            if setup.synchronization {
                 instance_info = instance_info.push_next(&mut features);
             }
         }

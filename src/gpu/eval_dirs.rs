@@ -21,7 +21,7 @@ use ash::vk;
 use super::context::Context;
 use super::kernel::{Bindings, KernelSpec};
 use super::layout::{packed, DispatchRange, GpuAsg, Source};
-use super::run::{run_chunked, Grid, Input, MAX_CHUNK_ELEMENTS};
+use super::run::{run_chunked, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
 use super::shaders;
 use super::timing::Timed;
 use crate::error::{Error, Result};
@@ -66,19 +66,11 @@ impl Source for Axis<'_> {
 
 /// Directions in chunks of a multiple of 4, `lobes` values each, one invocation per `vec4`.
 struct Directions {
-    n: usize,
     lobes: usize,
-    chunk: usize,
     workgroup: usize,
 }
 
 impl Grid for Directions {
-    fn units(&self) -> usize {
-        self.n
-    }
-    fn chunk(&self) -> usize {
-        self.chunk
-    }
     fn output_len(&self, units: usize) -> usize {
         4 * units.div_ceil(4) * self.lobes
     }
@@ -162,10 +154,12 @@ impl Context {
             .min((range / 4 / nl) & !3)
             .max(4);
         let grid = Directions {
-            n,
             lobes: nl,
-            chunk,
             workgroup: wg,
+        };
+        let chunks = Chunks {
+            units: n,
+            size: chunk,
         };
         let lobe_source = packed::<_, GpuAsg>(lobes);
         let axes = [0, 1, 2].map(|axis| Axis { dirs, axis });
@@ -176,13 +170,19 @@ impl Context {
             Input::Chunked(&axes[2]),
         ];
         let mut values = vec![0.0f32; n * nl];
-        let device_time =
-            run_chunked::<f32>(self, kernel, &inputs, &grid, &mut |first, count, out| {
+        let device_time = run_chunked::<f32>(
+            self,
+            kernel,
+            &inputs,
+            chunks,
+            &grid,
+            &mut |first, count, out| {
                 for (l, row) in out.chunks_exact(4 * count.div_ceil(4)).enumerate() {
                     values[l * n + first..l * n + first + count].copy_from_slice(&row[..count]);
                 }
                 Ok(())
-            })?;
+            },
+        )?;
         Ok(Timed::since(start, values, device_time))
     }
 }
@@ -218,10 +218,6 @@ mod tests {
         assert_eq!(whole.value, chunked.value);
         assert_eq!(whole.value.len(), 3000);
         assert!(whole.value.iter().any(|&v| v > 0.1));
-        assert!(
-            ctx.validation_log().is_empty(),
-            "{:?}",
-            ctx.validation_log().messages()
-        );
+        crate::gpu::assert_validation_clean(&ctx);
     }
 }

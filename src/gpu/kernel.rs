@@ -25,6 +25,18 @@ pub struct KernelSpec {
     pub strides: &'static [u32],
 }
 
+impl KernelSpec {
+    /// The kernel `name` (its name in errors and in the kernel cache) of `spirv`, with the
+    /// element strides of its bindings in binding order.
+    pub const fn new(name: &'static str, spirv: &'static [u32], strides: &'static [u32]) -> Self {
+        Self {
+            name,
+            spirv,
+            strides,
+        }
+    }
+}
+
 /// Identifies a built pipeline: kernel name and specialization constants.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub(crate) struct KernelKey {
@@ -32,8 +44,8 @@ pub(crate) struct KernelKey {
     constants: Vec<u32>,
 }
 
-/// A built compute pipeline and its layouts. Owned by the context's [`KernelCache`], which
-/// destroys it.
+/// A built compute pipeline and its layouts. Owned by the context's kernel cache, which
+/// destroys it with the context.
 #[derive(Debug)]
 pub struct Kernel {
     spec: KernelSpec,

@@ -174,6 +174,20 @@ where
 }
 
 /// Values already in their layout.
+impl<P: Pod> Source for &[P] {
+    fn len(&self) -> usize {
+        <[P]>::len(self)
+    }
+    fn stride(&self) -> usize {
+        core::mem::size_of::<P>()
+    }
+    fn pack(&self, start: usize, end: usize, out: &mut Vec<u8>) {
+        out.clear();
+        out.extend_from_slice(bytemuck::cast_slice(&self[start..end]));
+    }
+}
+
+/// Values already in their layout, owned.
 impl<P: Pod> Source for Vec<P> {
     fn len(&self) -> usize {
         self.as_slice().len()
@@ -182,8 +196,7 @@ impl<P: Pod> Source for Vec<P> {
         core::mem::size_of::<P>()
     }
     fn pack(&self, start: usize, end: usize, out: &mut Vec<u8>) {
-        out.clear();
-        out.extend_from_slice(bytemuck::cast_slice(&self[start..end]));
+        self.as_slice().pack(start, end, out);
     }
 }
 

@@ -60,7 +60,7 @@ pub use options::{ContextOptions, Staging, DEFAULT_WORKGROUP_SIZE, INSTALL_HINT}
 pub use physical::DeviceInfo;
 pub use run::MAX_CHUNK_ELEMENTS;
 pub use timing::Timed;
-pub use validation::ValidationLog;
+pub use validation::{ValidationLog, ValidationSetup, VALIDATION_LAYER};
 
 #[cfg(all(test, feature = "loader"))]
-pub(crate) use context::test_context;
+pub(crate) use context::{assert_validation_clean, test_context};

@@ -21,7 +21,7 @@ use bytemuck::Pod;
 use super::buffer::BufferRange;
 use super::context::Context;
 use super::kernel::{Bindings, KernelSpec};
-use super::layout::{GpuAsg, Source};
+use super::layout::{packed, GpuAsg, Source};
 use super::run::{run_chunked, Elementwise, Input, MAX_CHUNK_ELEMENTS};
 use super::timing::Timed;
 use crate::error::{Error, Result};
@@ -37,9 +37,8 @@ pub trait Op {
     type Output;
     /// One element of the kernel's output binding (its last binding), as the device writes it.
     type Raw: Pod;
-    /// The operator's name in errors (e.g. `"integral"`).
-    const NAME: &'static str;
-    /// The kernel: bindings `0..N-1` the inputs, `N` the output of [`Op::Raw`].
+    /// The kernel: bindings `0..N-1` the inputs, `N` the output of [`Op::Raw`]; its name is the
+    /// operator's in errors (e.g. `"integral"`).
     const KERNEL: KernelSpec;
 
     /// Specialization constants from id 1 on (constant 0 is the context's workgroup size):
@@ -49,7 +48,7 @@ pub trait Op {
     }
     /// Checks a batch (non-empty, equal lengths, valid values) and returns one packed source
     /// per input binding, in binding order.
-    fn sources<'a>(&self, input: Self::Input<'a>) -> Result<Vec<Box<dyn Source + 'a>>>;
+    fn sources<'a>(&self, input: Self::Input<'a>) -> Sources<'a>;
     /// Turns the kernel's raw output into results, checking it: a NaN mark becomes the CPU
     /// twin's [`Error::OutOfDomain`], a lobe is validated, so no NaN or Inf leaves a blocking
     /// call.
@@ -120,14 +119,21 @@ impl Context {
             .chain([core::mem::size_of::<O::Raw>()])
             .max()
             .unwrap_or(1);
-        let grid = Elementwise::new(self, n, widest, max_chunk);
+        let chunks = Elementwise::chunks(self, n, widest, max_chunk);
         let inputs: Vec<_> = sources.iter().map(|s| Input::Chunked(&**s)).collect();
         let kernel = self.kernel(O::KERNEL, &self.op_constants(op))?;
         let mut raw = Vec::with_capacity(n);
-        let device_time = run_chunked::<O::Raw>(self, kernel, &inputs, &grid, &mut |_, _, v| {
-            raw.extend(v);
-            Ok(())
-        })?;
+        let device_time = run_chunked::<O::Raw>(
+            self,
+            kernel,
+            &inputs,
+            chunks,
+            &Elementwise,
+            &mut |_, _, v| {
+                raw.extend(v);
+                Ok(())
+            },
+        )?;
         let value = op.outputs(input, raw)?;
         Ok(Timed::since(start, value, device_time))
     }
@@ -215,6 +221,35 @@ impl Context {
         constants.extend(op.constants());
         constants
     }
+}
+
+/// Packed sources of a batch, as [`Op::sources`] returns them.
+pub(crate) type Sources<'a> = Result<Vec<Box<dyn Source + 'a>>>;
+
+/// The one input of an element-wise operator `op`, checked and packed as `P`.
+pub(crate) fn one<'a, S, P>(op: &str, name: &str, items: &'a [S]) -> Sources<'a>
+where
+    P: Pod + for<'x> From<&'x S>,
+    S: 'a,
+{
+    check_elementwise(op, &[name], &[items.len()])?;
+    Ok(vec![Box::new(packed::<S, P>(items))])
+}
+
+/// The two inputs of an element-wise operator `op`, checked (equal lengths) and packed as `P`
+/// and `Q`.
+pub(crate) fn two<'a, S, P, T, Q>(op: &str, names: [&str; 2], a: &'a [S], b: &'a [T]) -> Sources<'a>
+where
+    P: Pod + for<'x> From<&'x S>,
+    Q: Pod + for<'x> From<&'x T>,
+    S: 'a,
+    T: 'a,
+{
+    check_elementwise(op, &names, &[a.len(), b.len()])?;
+    Ok(vec![
+        Box::new(packed::<S, P>(a)),
+        Box::new(packed::<T, Q>(b)),
+    ])
 }
 
 /// Checks an element-wise batch: non-empty, every input the same length, indices within `u32`.

@@ -30,8 +30,10 @@
 
 use super::context::Context;
 use super::kernel::KernelSpec;
-use super::layout::{packed, GpuAsg, GpuDir, GpuNdf, GpuSg, Source};
-use super::op::{check_elementwise, finite_values, lobes_from_device, nan_lobe, Op};
+use super::layout::{packed, GpuAsg, GpuDir, GpuNdf, GpuSg};
+use super::op::{
+    check_elementwise, finite_values, lobes_from_device, nan_lobe, one, two, Op, Sources,
+};
 use super::shaders;
 use crate::error::{Error, Result};
 use crate::math::frame::unit;
@@ -47,9 +49,6 @@ const F32: u32 = core::mem::size_of::<f32>() as u32;
 const DIR: u32 = core::mem::size_of::<GpuDir>() as u32;
 const NDF: u32 = core::mem::size_of::<GpuNdf>() as u32;
 
-/// Packed sources of a batch, boxed for [`Op::sources`].
-type Sources<'a> = Result<Vec<Box<dyn Source + 'a>>>;
-
 /// `values[i] = asg_eval(lobes[i], dirs[i])`: bindings 0 = [`GpuAsg`] lobes, 1 = [`GpuDir`]
 /// directions, 2 = `f32` values. Input `(lobes, dirs)`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -59,22 +58,9 @@ impl Op for Eval {
     type Input<'a> = (&'a [Asg<f32>], &'a [Vec3<f32>]);
     type Output = f32;
     type Raw = f32;
-    const NAME: &'static str = "eval";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "eval",
-        spirv: shaders::EVAL,
-        strides: &[ASG, DIR, F32],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("eval", shaders::EVAL, &[ASG, DIR, F32]);
     fn sources<'a>(&self, (lobes, dirs): Self::Input<'a>) -> Sources<'a> {
-        check_elementwise(
-            Self::NAME,
-            &["lobes", "directions"],
-            &[lobes.len(), dirs.len()],
-        )?;
-        Ok(vec![
-            Box::new(packed::<_, GpuAsg>(lobes)),
-            Box::new(packed::<_, GpuDir>(dirs)),
-        ])
+        two::<_, GpuAsg, _, GpuDir>(Self::KERNEL.name, ["lobes", "directions"], lobes, dirs)
     }
     fn outputs(&self, _: Self::Input<'_>, raw: Vec<f32>) -> Result<Vec<f32>> {
         Ok(raw)
@@ -93,18 +79,12 @@ impl Op for Integral {
     type Input<'a> = &'a [Asg<f32>];
     type Output = f32;
     type Raw = f32;
-    const NAME: &'static str = "integral";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "integral",
-        spirv: shaders::INTEGRAL,
-        strides: &[ASG, F32],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("integral", shaders::INTEGRAL, &[ASG, F32]);
     fn constants(&self) -> Vec<u32> {
         vec![integral_constant(self.method)]
     }
     fn sources<'a>(&self, lobes: Self::Input<'a>) -> Sources<'a> {
-        check_elementwise(Self::NAME, &["lobes"], &[lobes.len()])?;
-        Ok(vec![Box::new(packed::<_, GpuAsg>(lobes))])
+        one::<_, GpuAsg>(Self::KERNEL.name, "lobes", lobes)
     }
     fn outputs(&self, _: Self::Input<'_>, raw: Vec<f32>) -> Result<Vec<f32>> {
         finite_values(self.method.name(), raw)
@@ -124,24 +104,15 @@ impl Op for Product {
     type Input<'a> = (&'a [Asg<f32>], &'a [Asg<f32>]);
     type Output = Asg<f32>;
     type Raw = GpuAsg;
-    const NAME: &'static str = "product";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "product",
-        spirv: shaders::PRODUCT,
-        strides: &[ASG, ASG, ASG],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("product", shaders::PRODUCT, &[ASG, ASG, ASG]);
     fn constants(&self) -> Vec<u32> {
         vec![product_constant(self.method)]
     }
     fn sources<'a>(&self, (a, b): Self::Input<'a>) -> Sources<'a> {
-        check_elementwise(Self::NAME, &["lobes a", "lobes b"], &[a.len(), b.len()])?;
-        Ok(vec![
-            Box::new(packed::<_, GpuAsg>(a)),
-            Box::new(packed::<_, GpuAsg>(b)),
-        ])
+        two::<_, GpuAsg, _, GpuAsg>(Self::KERNEL.name, ["lobes a", "lobes b"], a, b)
     }
     fn outputs(&self, _: Self::Input<'_>, raw: Vec<GpuAsg>) -> Result<Vec<Asg<f32>>> {
-        lobes_from_device(Self::NAME, raw)
+        lobes_from_device(Self::KERNEL.name, raw)
     }
 }
 
@@ -155,18 +126,9 @@ impl Op for Convolve {
     type Input<'a> = (&'a [Asg<f32>], &'a [Sg<f32>]);
     type Output = Asg<f32>;
     type Raw = GpuAsg;
-    const NAME: &'static str = "convolve";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "convolve",
-        spirv: shaders::CONVOLVE,
-        strides: &[ASG, SG, ASG],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("convolve", shaders::CONVOLVE, &[ASG, SG, ASG]);
     fn sources<'a>(&self, (asgs, sgs): Self::Input<'a>) -> Sources<'a> {
-        check_elementwise(Self::NAME, &["ASGs", "SGs"], &[asgs.len(), sgs.len()])?;
-        Ok(vec![
-            Box::new(packed::<_, GpuAsg>(asgs)),
-            Box::new(packed::<_, GpuSg>(sgs)),
-        ])
+        two::<_, GpuAsg, _, GpuSg>(Self::KERNEL.name, ["ASGs", "SGs"], asgs, sgs)
     }
     fn outputs(&self, (asgs, sgs): Self::Input<'_>, raw: Vec<GpuAsg>) -> Result<Vec<Asg<f32>>> {
         if let Some(i) = nan_lobe(&raw) {
@@ -181,7 +143,7 @@ impl Op for Convolve {
                 ),
             });
         }
-        lobes_from_device(Self::NAME, raw)
+        lobes_from_device(Self::KERNEL.name, raw)
     }
 }
 
@@ -194,18 +156,9 @@ impl Op for InnerAsgSg {
     type Input<'a> = (&'a [Asg<f32>], &'a [Sg<f32>]);
     type Output = f32;
     type Raw = f32;
-    const NAME: &'static str = "inner_asg_sg";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "inner_sg",
-        spirv: shaders::INNER_SG,
-        strides: &[ASG, SG, F32],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("inner_asg_sg", shaders::INNER_SG, &[ASG, SG, F32]);
     fn sources<'a>(&self, (asgs, sgs): Self::Input<'a>) -> Sources<'a> {
-        check_elementwise(Self::NAME, &["ASGs", "SGs"], &[asgs.len(), sgs.len()])?;
-        Ok(vec![
-            Box::new(packed::<_, GpuAsg>(asgs)),
-            Box::new(packed::<_, GpuSg>(sgs)),
-        ])
+        two::<_, GpuAsg, _, GpuSg>(Self::KERNEL.name, ["ASGs", "SGs"], asgs, sgs)
     }
     fn outputs(&self, _: Self::Input<'_>, raw: Vec<f32>) -> Result<Vec<f32>> {
         finite_values("inner/asg-sg", raw)
@@ -227,12 +180,8 @@ impl Op for InnerAsgAsg {
     type Input<'a> = (&'a [Asg<f32>], &'a [Asg<f32>]);
     type Output = f32;
     type Raw = f32;
-    const NAME: &'static str = "inner_asg_asg";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "inner_asg",
-        spirv: shaders::INNER_ASG,
-        strides: &[ASG, ASG, F32],
-    };
+    const KERNEL: KernelSpec =
+        KernelSpec::new("inner_asg_asg", shaders::INNER_ASG, &[ASG, ASG, F32]);
     fn constants(&self) -> Vec<u32> {
         vec![
             product_constant(self.product),
@@ -240,11 +189,7 @@ impl Op for InnerAsgAsg {
         ]
     }
     fn sources<'a>(&self, (a, b): Self::Input<'a>) -> Sources<'a> {
-        check_elementwise(Self::NAME, &["lobes a", "lobes b"], &[a.len(), b.len()])?;
-        Ok(vec![
-            Box::new(packed::<_, GpuAsg>(a)),
-            Box::new(packed::<_, GpuAsg>(b)),
-        ])
+        two::<_, GpuAsg, _, GpuAsg>(Self::KERNEL.name, ["lobes a", "lobes b"], a, b)
     }
     fn outputs(&self, _: Self::Input<'_>, raw: Vec<f32>) -> Result<Vec<f32>> {
         finite_values(self.integral.name(), raw)
@@ -267,18 +212,13 @@ impl Op for Warp {
     type Input<'a> = (&'a [Asg<f32>], &'a [Vec3<f32>]);
     type Output = Asg<f32>;
     type Raw = GpuAsg;
-    const NAME: &'static str = "warp";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "warp",
-        spirv: shaders::WARP,
-        strides: &[ASG, DIR, ASG],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("warp", shaders::WARP, &[ASG, DIR, ASG]);
     fn constants(&self) -> Vec<u32> {
         vec![warp_constant(self.method)]
     }
     fn sources<'a>(&self, (ndfs, views): Self::Input<'a>) -> Sources<'a> {
         check_elementwise(
-            Self::NAME,
+            Self::KERNEL.name,
             &["NDF lobes", "views"],
             &[ndfs.len(), views.len()],
         )?;
@@ -294,7 +234,7 @@ impl Op for Warp {
         Ok(vec![Box::new(packed::<_, GpuAsg>(ndfs)), Box::new(views)])
     }
     fn outputs(&self, _: Self::Input<'_>, raw: Vec<GpuAsg>) -> Result<Vec<Asg<f32>>> {
-        lobes_from_device(Self::NAME, raw)
+        lobes_from_device(Self::KERNEL.name, raw)
     }
 }
 
@@ -313,18 +253,13 @@ impl Op for Ndf {
     type Input<'a> = (&'a [Frame<f32>], &'a [NdfModel<f32>]);
     type Output = Asg<f32>;
     type Raw = GpuAsg;
-    const NAME: &'static str = "ndf";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "ndf",
-        spirv: shaders::NDF,
-        strides: &[NDF, ASG],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("ndf", shaders::NDF, &[NDF, ASG]);
     fn constants(&self) -> Vec<u32> {
         vec![ndf_constant(self.kind)]
     }
     fn sources<'a>(&self, (frames, models): Self::Input<'a>) -> Sources<'a> {
         check_elementwise(
-            Self::NAME,
+            Self::KERNEL.name,
             &["frames", "models"],
             &[frames.len(), models.len()],
         )?;
@@ -356,7 +291,7 @@ impl Op for Ndf {
                 ),
             });
         }
-        lobes_from_device(Self::NAME, raw)
+        lobes_from_device(Self::KERNEL.name, raw)
     }
 }
 
@@ -538,10 +473,6 @@ mod tests {
         let chunked = ctx.run_chunks(&Eval, (&lobes, &dirs), 97).unwrap();
         assert_eq!(whole.value, chunked.value);
         assert!(whole.value.iter().any(|&v| v > 0.1));
-        assert!(
-            ctx.validation_log().is_empty(),
-            "{:?}",
-            ctx.validation_log().messages()
-        );
+        crate::gpu::assert_validation_clean(&ctx);
     }
 }

@@ -39,7 +39,7 @@ pub struct ContextOptions {
     /// How the blocking calls reach device-local buffers: [`Staging::Auto`] (the default) maps
     /// them where their memory is host-visible and coherent and stages through copies where not;
     /// [`Staging::Always`] stages everywhere, which runs the discrete-GPU path on lavapipe. Also
-    /// forced by the environment variable `ASG_FORCE_STAGING=1`. See [`super::buffer`].
+    /// forced by the environment variable `ASG_FORCE_STAGING=1`. See [`super::Buffer`].
     pub staging: Staging,
     /// Workgroup size (invocations, specialization constant 0) of every element-wise kernel.
     /// `None` reads the environment variable `ASG_WORKGROUP_SIZE`; if that is unset too,

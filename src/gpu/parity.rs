@@ -4,8 +4,7 @@
 
 use super::context::Context;
 use super::kernel::KernelSpec;
-use super::layout::Source;
-use super::op::{check_elementwise, Op};
+use super::op::{check_elementwise, Op, Sources};
 use super::shaders;
 use crate::error::Result;
 
@@ -30,18 +29,13 @@ impl Op for Scalar {
     type Input<'a> = &'a [f32];
     type Output = f32;
     type Raw = f32;
-    const NAME: &'static str = "eval_scalar";
-    const KERNEL: KernelSpec = KernelSpec {
-        name: "parity",
-        spirv: shaders::PARITY,
-        strides: &[4, 4],
-    };
+    const KERNEL: KernelSpec = KernelSpec::new("eval_scalar", shaders::PARITY, &[4, 4]);
     fn constants(&self) -> Vec<u32> {
         vec![self.f as u32]
     }
-    fn sources<'a>(&self, xs: Self::Input<'a>) -> Result<Vec<Box<dyn Source + 'a>>> {
-        check_elementwise(Self::NAME, &["inputs"], &[xs.len()])?;
-        Ok(vec![Box::new(xs.to_vec())])
+    fn sources<'a>(&self, xs: Self::Input<'a>) -> Sources<'a> {
+        check_elementwise(Self::KERNEL.name, &["inputs"], &[xs.len()])?;
+        Ok(vec![Box::new(xs)])
     }
     fn outputs(&self, _: Self::Input<'_>, raw: Vec<f32>) -> Result<Vec<f32>> {
         Ok(raw)

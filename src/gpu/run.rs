@@ -35,12 +35,18 @@ pub(crate) enum Input<'s> {
     Chunked(&'s dyn Source),
 }
 
-/// How a run's units of work are chunked and dispatched.
-pub(crate) trait Grid {
+/// How many units of work a run has, and how many one chunk takes (the chunked inputs'
+/// buffers hold that many elements).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Chunks {
     /// Units of work in all.
-    fn units(&self) -> usize;
-    /// Units per chunk (the chunked inputs' buffers hold this many elements).
-    fn chunk(&self) -> usize;
+    pub units: usize,
+    /// Units per chunk.
+    pub size: usize,
+}
+
+/// What a chunk of a run writes and how it is dispatched.
+pub(crate) trait Grid {
     /// Output elements a chunk of `units` units writes, from the start of the output buffer.
     fn output_len(&self, units: usize) -> usize;
     /// Records the dispatches of the chunk of `units` units starting at unit `start`.
@@ -59,30 +65,19 @@ pub(crate) trait Grid {
 
 /// The [`Grid`] of an element-wise kernel: unit `i` is element `i` of every input and of the
 /// output, dispatched with [`Bindings::record`].
-pub(crate) struct Elementwise {
-    /// Elements in all.
-    pub n: usize,
-    /// Elements per chunk.
-    pub chunk: usize,
-}
+pub(crate) struct Elementwise;
 
 impl Elementwise {
     /// `n` elements in chunks of at most `max_chunk` that keep every binding (the widest
     /// element `widest` bytes) within `maxStorageBufferRange`.
-    pub(crate) fn new(dev: &Device, n: usize, widest: usize, max_chunk: usize) -> Self {
+    pub(crate) fn chunks(dev: &Device, n: usize, widest: usize, max_chunk: usize) -> Chunks {
         let range = dev.info().max_storage_buffer_range as usize;
-        let chunk = n.min(max_chunk).min(range / widest.max(1)).max(1);
-        Self { n, chunk }
+        let size = n.min(max_chunk).min(range / widest.max(1)).max(1);
+        Chunks { units: n, size }
     }
 }
 
 impl Grid for Elementwise {
-    fn units(&self) -> usize {
-        self.n
-    }
-    fn chunk(&self) -> usize {
-        self.chunk
-    }
     fn output_len(&self, units: usize) -> usize {
         units
     }
@@ -126,7 +121,7 @@ impl<'a, T: Pod> Staged<'a, T> {
 }
 
 /// Runs `kernel` (bindings: `inputs` in order, then one output of `O`) over every unit of
-/// `grid`, one submission per chunk, handing each chunk's output (its
+/// `chunks`, one submission per chunk dispatched as `grid` says, handing each chunk's output (its
 /// [`Grid::output_len`] elements) to `sink(start, units, values)`. Where the host cannot map
 /// the buffers (or the device forces staging) each input has an upload staging buffer and the
 /// output a readback one, and the chunk's command buffer records the upload copies,
@@ -140,11 +135,12 @@ pub(crate) fn run_chunked<O: Pod>(
     dev: &Device,
     kernel: Arc<Kernel>,
     inputs: &[Input<'_>],
+    chunks: Chunks,
     grid: &dyn Grid,
     sink: &mut dyn FnMut(usize, usize, Vec<O>) -> Result<()>,
 ) -> Result<Option<Duration>> {
     let name = kernel.spec().name;
-    let (n, chunk) = (grid.units(), grid.chunk());
+    let (n, chunk) = (chunks.units, chunks.size);
     if n == 0 || chunk == 0 {
         return Err(Error::Batch(format!("{name}: empty batch")));
     }

@@ -1,10 +1,79 @@
-//! The validation layer's messages: collected in a [`ValidationLog`] and passed to the `log`
-//! crate (errors as `log::error!`, the rest as `log::warn!`, target `asg::vulkan`).
+//! Validation: what an instance enables for it ([`ValidationSetup`]), and the layer's messages,
+//! collected in a [`ValidationLog`] and passed to the `log` crate (errors as `log::error!`, the
+//! rest as `log::warn!`, target `asg::vulkan`). An owned context uses both; a host engine may
+//! use them for its own instance.
 
-use std::ffi::c_void;
+use std::ffi::{c_char, c_void, CStr};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use ash::vk;
+
+use crate::error::{vk_error, Error, Result};
+
+/// The Khronos validation layer.
+pub const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
+
+/// Synchronization validation (also checks the barriers), where the layer offers it.
+const ENABLES: [vk::ValidationFeatureEnableEXT; 1] =
+    [vk::ValidationFeatureEnableEXT::SYNCHRONIZATION_VALIDATION];
+
+/// The instance layers and extensions validation needs: [`VALIDATION_LAYER`],
+/// `VK_EXT_debug_utils` (for [`ValidationLog::messenger_info`]), and `VK_EXT_validation_features`
+/// where the layer offers it (then chain [`ValidationSetup::features`] into
+/// `VkInstanceCreateInfo` for synchronization validation). The default enables nothing.
+#[derive(Clone, Debug, Default)]
+pub struct ValidationSetup {
+    /// Layer names for `VkInstanceCreateInfo::ppEnabledLayerNames` (static strings).
+    pub layers: Vec<*const c_char>,
+    /// Extension names for `ppEnabledExtensionNames` (static strings).
+    pub extensions: Vec<*const c_char>,
+    /// Whether synchronization validation is available (`VK_EXT_validation_features`).
+    pub synchronization: bool,
+}
+
+impl ValidationSetup {
+    /// What `entry`'s loader offers for validation.
+    ///
+    /// Errors: [`Error::NoDevice`] saying what to install when the layer is missing.
+    pub fn query(entry: &ash::Entry) -> Result<Self> {
+        // SAFETY: plain enumeration calls on a loaded entry.
+        let available = unsafe { entry.enumerate_instance_layer_properties() }
+            .map_err(vk_error("vkEnumerateInstanceLayerProperties"))?;
+        if !available
+            .iter()
+            .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER))
+        {
+            return Err(Error::NoDevice(
+                "validation was requested (ASG_VALIDATION=1 or ContextOptions::validation) but \
+                 VK_LAYER_KHRONOS_validation is not installed; install it with \
+                 `apt-get install vulkan-validationlayers`"
+                    .into(),
+            ));
+        }
+        // SAFETY: as above, for the layer's own extensions.
+        let layer_ext =
+            unsafe { entry.enumerate_instance_extension_properties(Some(VALIDATION_LAYER)) }
+                .unwrap_or_default();
+        let synchronization = layer_ext
+            .iter()
+            .any(|e| e.extension_name_as_c_str() == Ok(ash::ext::validation_features::NAME));
+        let mut extensions = vec![ash::ext::debug_utils::NAME.as_ptr()];
+        if synchronization {
+            extensions.push(ash::ext::validation_features::NAME.as_ptr());
+        }
+        Ok(Self {
+            layers: vec![VALIDATION_LAYER.as_ptr()],
+            extensions,
+            synchronization,
+        })
+    }
+
+    /// The `VkValidationFeaturesEXT` that turns synchronization validation on (chain it only
+    /// when [`ValidationSetup::synchronization`]).
+    pub fn features(&self) -> vk::ValidationFeaturesEXT<'static> {
+        vk::ValidationFeaturesEXT::default().enabled_validation_features(&ENABLES)
+    }
+}
 
 /// The messages the validation layer (and loader) reported, warnings and errors, in order.
 /// Cheap to clone; clones share the log, so it can be read after the context is gone
@@ -30,9 +99,10 @@ impl ValidationLog {
         self.0.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// The messenger create info that feeds this log; the log must outlive the messenger (and
-    /// the instance, when chained into `vkCreateInstance`).
-    pub(crate) fn messenger_info(&self) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
+    /// A messenger create info (warnings and errors, general, validation and performance) that
+    /// feeds this log and the `log` crate. The log (or a clone) must outlive the messenger, and
+    /// the instance when chained into `vkCreateInstance`.
+    pub fn messenger_info(&self) -> vk::DebugUtilsMessengerCreateInfoEXT<'static> {
         vk::DebugUtilsMessengerCreateInfoEXT::default()
             .message_severity(
                 vk::DebugUtilsMessageSeverityFlagsEXT::WARNING

@@ -30,7 +30,7 @@ use ash::vk;
 use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
-use crate::gpu::run::{run_chunked, Grid, Input};
+use crate::gpu::run::{run_chunked, Chunks, Grid, Input};
 use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, Timed};
 use crate::math::warp::WarpMethod;
 
@@ -431,19 +431,11 @@ fn whole<T: Pod>(items: Vec<T>) -> Vec<T> {
 /// The image in chunks of rows: an 8×8-workgroup grid per chunk, rows `range.base..` of
 /// `range.count`.
 struct Rows {
-    height: usize,
     width: usize,
-    chunk: usize,
     groups_x: u32,
 }
 
 impl Grid for Rows {
-    fn units(&self) -> usize {
-        self.height
-    }
-    fn chunk(&self) -> usize {
-        self.chunk
-    }
     fn output_len(&self, rows: usize) -> usize {
         rows * self.width
     }
@@ -541,16 +533,19 @@ fn render_rows(
     let lights = whole(pack_lights(scene));
     let inputs: [&dyn Source; 5] = [&header, &objects, &materials, &sg_lobes, &lights];
     let grid = Rows {
-        height: height as usize,
         width: width as usize,
-        chunk: chunk_rows as usize,
         groups_x,
+    };
+    let chunks = Chunks {
+        units: height as usize,
+        size: chunk_rows as usize,
     };
     let mut out = Vec::with_capacity(width as usize * height as usize);
     let device_time = run_chunked::<[f32; 4]>(
         ctx,
         kernel,
         &inputs.map(Input::Whole),
+        chunks,
         &grid,
         &mut |_, _, pixels| {
             out.extend(pixels);
@@ -591,10 +586,6 @@ mod tests {
         assert_eq!(whole.value, chunked.value);
         assert!(whole.value.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
         assert!(whole.value.iter().any(|p| p[3] == 0.0));
-        assert!(
-            ctx.validation_log().is_empty(),
-            "{:?}",
-            ctx.validation_log().messages()
-        );
+        crate::gpu::assert_validation_clean(&ctx);
     }
 }
