@@ -15,25 +15,11 @@ use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context, host_submit};
+use common_gpu::{assert_clean, context, eval_bound, host_submit, log_uniform, unit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const EPS: f64 = f32::EPSILON as f64;
-
-fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
-    loop {
-        let v: Vec3<f64> = Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let l2 = v.length_squared();
-        if l2 > 1e-4 && l2 <= 1.0 {
-            return v * (1.0 / l2.sqrt());
-        }
-    }
-}
 
 fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
     let z = unit(rng);
@@ -43,10 +29,6 @@ fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
     // Both handednesses occur in the wild.
     let y = if rng.random_bool(0.5) { y } else { -y };
     Frame::new(x, y, z).expect("orthonormal by construction")
-}
-
-fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    (rng.random_range(lo.ln()..hi.ln())).exp()
 }
 
 /// Random lobes (bandwidths log-uniform in 1e-3..1e6, log c in -20..20, a few zero and
@@ -81,31 +63,6 @@ fn random_batch(n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
     (lobes, dirs)
 }
 
-/// The f32 error bound for `asg_eval` at `(g, v)`, from the f64 reference.
-///
-/// The f32 kernel computes `l = (v·x, v·y, v·z)` with an absolute error of a few eps (the
-/// inputs themselves are rounded to f32), so the exponent `e = log c − λ lx² − μ ly²` carries an
-/// absolute error of about `eps (|log c| + λ lx² + μ ly² + 2λ|lx| + 2μ|ly|)` (rounding of the
-/// terms plus `∂e/∂lx · δlx`), and GLSL's `exp` adds `(3 + 2|e|)` ulp. The smooth term
-/// `max(lz, 0)` has an absolute error of a few eps. Bound, with a safety factor 8:
-/// `|gpu − ref| ≤ 8 eps (1 + |e| + S) G + 8 eps e^e + 2e-38` (the last for f32 subnormals,
-/// which a device may flush to zero).
-fn bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
-    let l = g.frame().to_local(v);
-    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
-    if g.is_zero() {
-        return 2e-38;
-    }
-    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
-    let s = log_c.abs()
-        + lam * l.x * l.x
-        + mu * l.y * l.y
-        + 2.0 * lam * l.x.abs()
-        + 2.0 * mu * l.y.abs();
-    let value = asg_eval(g, v);
-    8.0 * EPS * (1.0 + e.abs() + s) * value + 8.0 * EPS * e.exp() + 2e-38
-}
-
 #[test]
 fn eval_matches_f64_reference() {
     let Some(ctx) = context("eval_matches_f64_reference") else {
@@ -133,7 +90,7 @@ fn eval_matches_f64_reference() {
             nonzero += 1;
         }
         let err = (f64::from(got) - want).abs();
-        let tol = bound(&g64, v64);
+        let tol = eval_bound(&g64, v64);
         let ratio = err / tol;
         if ratio > worst.0 {
             worst = (ratio, i);

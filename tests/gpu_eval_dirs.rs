@@ -11,29 +11,11 @@ mod common_gpu;
 use asg::gpu::{Context, ContextOptions, Staging};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context, context_with, gpu_required};
+use common_gpu::{
+    assert_clean, context, context_with, eval_bound, gpu_required, log_uniform, unit,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const EPS: f64 = f32::EPSILON as f64;
-
-fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
-    loop {
-        let v: Vec3<f64> = Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let l2 = v.length_squared();
-        if l2 > 1e-4 && l2 <= 1.0 {
-            return v * (1.0 / l2.sqrt());
-        }
-    }
-}
-
-fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    (rng.random_range(lo.ln()..hi.ln())).exp()
-}
 
 /// `nl` lobes (bandwidths log-uniform in 1e-3..1e6, log c in -20..20; lobe 0 is the zero lobe
 /// when `nl > 2`) and `n` directions: half uniform, half within a few widths of some lobe's axis.
@@ -75,22 +57,6 @@ fn batch(nl: usize, n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
     (lobes64.iter().map(|g| g.cast::<f32>()).collect(), dirs)
 }
 
-/// The f32 error bound of tests/gpu_eval.rs (`bound` there, derivation in its comment).
-fn bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
-    if g.is_zero() {
-        return 2e-38;
-    }
-    let l = g.frame().to_local(v);
-    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
-    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
-    let s = log_c.abs()
-        + lam * l.x * l.x
-        + mu * l.y * l.y
-        + 2.0 * lam * l.x.abs()
-        + 2.0 * mu * l.y.abs();
-    8.0 * EPS * (1.0 + e.abs() + s) * asg_eval(g, v) + 8.0 * EPS * e.exp() + 2e-38
-}
-
 /// `eval_directions_timed` checked against f64 and, bitwise, against `eval_asg` with
 /// each lobe repeated (the same f32 inputs reach the same `asg_eval`).
 fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
@@ -116,7 +82,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
             let want = asg_eval(&g64, v.cast::<f64>());
             nonzero += usize::from(want > 1e-30);
             let err = (f64::from(value) - want).abs();
-            let tol = bound(&g64, v.cast::<f64>());
+            let tol = eval_bound(&g64, v.cast::<f64>());
             assert!(
                 err <= tol,
                 "lobe {l} direction {i}: gpu {value:e} vs f64 {want:e} (|err| {err:e} > {tol:e})"

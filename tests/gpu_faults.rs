@@ -11,7 +11,7 @@
 mod common_gpu;
 
 use asg::gpu::ash::vk;
-use asg::gpu::{Buffer, ContextOptions};
+use asg::gpu::{Buffer, Context, ContextOptions};
 use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Frame, Vec3};
 use asg::render::features::Features;
@@ -49,6 +49,15 @@ fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
     (lobes, dirs)
 }
 
+/// A validated context with a memory budget of [`BUDGET`].
+fn budget_context(test: &str) -> Option<Context> {
+    let options = ContextOptions {
+        memory_budget: Some(BUDGET),
+        ..Default::default()
+    };
+    context_with(test, options)
+}
+
 fn out_of_memory<T: std::fmt::Debug>(what: &str, r: Result<T, Error>, needle: &str) {
     match r {
         Err(Error::OutOfMemory(why)) => {
@@ -62,13 +71,7 @@ fn out_of_memory<T: std::fmt::Debug>(what: &str, r: Result<T, Error>, needle: &s
 #[test]
 fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable() {
     let test = "a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable";
-    let Some(ctx) = context_with(
-        test,
-        ContextOptions {
-            memory_budget: Some(BUDGET),
-            ..Default::default()
-        },
-    ) else {
+    let Some(ctx) = budget_context(test) else {
         return;
     };
     let Some(free) = context(test) else {
@@ -109,13 +112,7 @@ fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable(
 #[test]
 fn an_image_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable() {
     let test = "an_image_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable";
-    let Some(ctx) = context_with(
-        test,
-        ContextOptions {
-            memory_budget: Some(BUDGET),
-            ..Default::default()
-        },
-    ) else {
+    let Some(ctx) = budget_context(test) else {
         return;
     };
     let sgs = [RgbSg {

@@ -336,6 +336,49 @@ impl Worst {
     }
 }
 
+/// Device lobes against f64 ones: bandwidths within `bandwidth_eps` eps relative, `log c`
+/// within a bound given per element, frames within 1e-6.
+struct LobeWorst {
+    bandwidths: Worst,
+    log_c: Worst,
+    frame: Worst,
+    bandwidth_eps: f64,
+}
+
+impl LobeWorst {
+    fn new(what: &str, bandwidth_eps: f64, log_c_bound: &str) -> Self {
+        Self {
+            bandwidths: Worst::new(format!("{what} bandwidths (bound {bandwidth_eps} eps rel)")),
+            log_c: Worst::new(format!("{what} log c (bound {log_c_bound})")),
+            frame: Worst::new(format!("{what} frame (bound 1e-6)")),
+            bandwidth_eps,
+        }
+    }
+    /// Element `i`: the device's lobe `q` against the f64 twin's `p`, `|Δ log c| ≤ log_c_tol`.
+    fn add(&mut self, i: usize, q: &Asg<f64>, p: &Asg<f64>, log_c_tol: f64) {
+        for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
+            let tol = self.bandwidth_eps * EPS * y + 1e-44;
+            self.bandwidths
+                .add(i, (x - y).abs(), tol, || format!("{x} vs {y}"));
+        }
+        self.log_c
+            .add(i, (q.log_c() - p.log_c()).abs(), log_c_tol, || {
+                format!("{} vs {}", q.log_c(), p.log_c())
+            });
+        let (fq, fp) = (q.frame(), p.frame());
+        let d = [(fq.x(), fp.x()), (fq.y(), fp.y()), (fq.z(), fp.z())]
+            .iter()
+            .map(|(u, v)| (*u - *v).length())
+            .fold(0.0, f64::max);
+        self.frame.add(i, d, 1e-6, || format!("{fq:?} vs {fp:?}"));
+    }
+    fn finish(self) {
+        self.bandwidths.finish();
+        self.log_c.finish();
+        self.frame.finish();
+    }
+}
+
 fn timed_note(what: &str, n: usize, device: Option<std::time::Duration>, cpu: std::time::Duration) {
     eprintln!(
         "{what}: {n} elements, device {:?}, CPU f64 reference {:?}",
@@ -558,19 +601,12 @@ fn convolve_matches_f64_twin() {
         .map(|(g, s)| convolve(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
         .collect();
     timed_note("convolve", n, t.device_time, start.elapsed());
-    let mut wb = Worst::new("convolve bandwidths (bound 8 eps rel)");
-    let mut wc = Worst::new("convolve log c (bound 8 eps x sum of |terms|)");
-    let mut wf = Worst::new("convolve frame (bound 1e-6)");
+    let mut worst = LobeWorst::new("convolve", 8.0, "8 eps x sum of |terms|");
     for i in 0..n {
         let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
         if p.is_zero() {
             assert!(q.is_zero(), "element {i}: {q:?} for the zero lobe");
             continue;
-        }
-        for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
-            wb.add(i, (x - y).abs(), 8.0 * EPS * y + 1e-44, || {
-                format!("{x} vs {y}")
-            });
         }
         // log c' = log c + log c_H + ln pi - (ln(l+nu) + ln(m+nu))/2: rounding of each term.
         let (g, k) = (asgs[i].cast::<f64>(), kernels[i].cast::<f64>());
@@ -579,19 +615,9 @@ fn convolve_matches_f64_twin() {
             + (g.lambda() + k.nu()).ln().abs()
             + (g.mu() + k.nu()).ln().abs()
             + 2.0;
-        wc.add(i, (q.log_c() - p.log_c()).abs(), 8.0 * EPS * terms, || {
-            format!("{} vs {}", q.log_c(), p.log_c())
-        });
-        let (fq, fp) = (q.frame(), p.frame());
-        let d = [(fq.x(), fp.x()), (fq.y(), fp.y()), (fq.z(), fp.z())]
-            .iter()
-            .map(|(u, v)| (*u - *v).length())
-            .fold(0.0, f64::max);
-        wf.add(i, d, 1e-6, || format!("{fq:?} vs {fp:?}"));
+        worst.add(i, &q, p, 8.0 * EPS * terms);
     }
-    wb.finish();
-    wc.finish();
-    wf.finish();
+    worst.finish();
     assert_clean("convolve_matches_f64_twin", &log);
 }
 
@@ -1217,32 +1243,12 @@ fn ndf_matches_f64_twin() {
             })
             .collect();
         timed_note(&format!("ndf/{name}"), n, t.device_time, start.elapsed());
-        let mut wb = Worst::new(format!("ndf/{name} bandwidths (bound 4 eps rel)"));
-        let mut wc = Worst::new(format!("ndf/{name} log c (bound 16 eps (sum |terms| + 1))"));
-        let mut wf = Worst::new(format!("ndf/{name} frame (bound 1e-6)"));
+        let what = format!("ndf/{name}");
+        let mut worst = LobeWorst::new(&what, 4.0, "16 eps (sum |terms| + 1)");
         for (i, (g, (p, terms))) in t.value.iter().zip(&want).enumerate() {
-            let q = g.cast::<f64>();
-            for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
-                wb.add(i, (x - y).abs(), 4.0 * EPS * y + 1e-44, || {
-                    format!("{x} vs {y}")
-                });
-            }
-            wc.add(
-                i,
-                (q.log_c() - p.log_c()).abs(),
-                16.0 * EPS * (terms + 1.0),
-                || format!("{} vs {}", q.log_c(), p.log_c()),
-            );
-            let (fq, fp) = (q.frame(), p.frame());
-            let d = [(fq.x(), fp.x()), (fq.y(), fp.y()), (fq.z(), fp.z())]
-                .iter()
-                .map(|(u, v)| (*u - *v).length())
-                .fold(0.0, f64::max);
-            wf.add(i, d, 1e-6, || format!("{fq:?} vs {fp:?}"));
+            worst.add(i, &g.cast::<f64>(), p, 16.0 * EPS * (terms + 1.0));
         }
-        wb.finish();
-        wc.finish();
-        wf.finish();
+        worst.finish();
     }
     assert_clean("ndf_matches_f64_twin", &log);
 }

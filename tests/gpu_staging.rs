@@ -30,16 +30,19 @@ const N: usize = 3001;
 /// Elements of the chunked eval batch: more than one chunk of 2^20, not a multiple of it.
 const N_CHUNKED: usize = (1 << 20) + 4099;
 
+/// A validated context that stages every device-local buffer.
+fn staged_context(test: &str) -> Option<Context> {
+    let options = ContextOptions {
+        staging: Staging::Always,
+        ..Default::default()
+    };
+    context_with(test, options)
+}
+
 /// The direct-mapping context (`Staging::Auto`) and the forced-staging one, or `None` (skip).
 fn contexts(test: &str) -> Option<(Context, Context)> {
     let direct = context_with(test, ContextOptions::default())?;
-    let staged = context_with(
-        test,
-        ContextOptions {
-            staging: Staging::Always,
-            ..Default::default()
-        },
-    )?;
+    let staged = staged_context(test)?;
     assert_eq!(staged.staging(), Staging::Always);
     let probe = |ctx: &Context| {
         Buffer::<u32>::storage(ctx, 1, "probe")
@@ -248,13 +251,7 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
 #[test]
 fn buffer_write_read_round_trip_through_staging() {
     let test = "buffer_write_read_round_trip_through_staging";
-    let Some(ctx) = context_with(
-        test,
-        ContextOptions {
-            staging: Staging::Always,
-            ..Default::default()
-        },
-    ) else {
+    let Some(ctx) = staged_context(test) else {
         return;
     };
     let log = ctx.validation_log();
@@ -304,13 +301,7 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
     // with one after every earlier kernel or copy write, so the host's own submission between
     // them records just the dispatch.
     let test = "record_eval_on_staged_buffers_needs_no_host_barriers";
-    let Some(ctx) = context_with(
-        test,
-        ContextOptions {
-            staging: Staging::Always,
-            ..Default::default()
-        },
-    ) else {
+    let Some(ctx) = staged_context(test) else {
         return;
     };
     let log = ctx.validation_log();

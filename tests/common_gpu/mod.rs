@@ -1,10 +1,61 @@
 //! Shared setup of the GPU integration tests: a validated context on lavapipe (or `ASG_DEVICE`),
-//! the skip/require rule, and the zero-validation-messages assertion (as in tests/gpu_eval.rs).
+//! the skip/require rule, the zero-validation-messages assertion, random unit vectors and
+//! log-uniform numbers, and the f32 error bound of `asg_eval` on the device.
 #![allow(dead_code)]
 
 use asg::gpu::ash::vk;
 use asg::gpu::{Context, ContextOptions, ValidationLog};
-use asg::Error;
+use asg::math::lobe::asg_eval;
+use asg::{Asg, Error, Vec3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+const EPS: f64 = f32::EPSILON as f64;
+
+/// A uniformly random unit vector (rejection sampling in the cube).
+pub fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
+    loop {
+        let v: Vec3<f64> = Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let l2 = v.length_squared();
+        if l2 > 1e-4 && l2 <= 1.0 {
+            return v * (1.0 / l2.sqrt());
+        }
+    }
+}
+
+/// A log-uniform number in `lo..hi`.
+pub fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    (rng.random_range(lo.ln()..hi.ln())).exp()
+}
+
+/// The f32 error bound for `asg_eval` at `(g, v)`, from the f64 reference.
+///
+/// The f32 kernel computes `l = (v·x, v·y, v·z)` with an absolute error of a few eps (the
+/// inputs themselves are rounded to f32), so the exponent `e = log c − λ lx² − μ ly²` carries an
+/// absolute error of about `eps (|log c| + λ lx² + μ ly² + 2λ|lx| + 2μ|ly|)` (rounding of the
+/// terms plus `∂e/∂lx · δlx`), and GLSL's `exp` adds `(3 + 2|e|)` ulp. The smooth term
+/// `max(lz, 0)` has an absolute error of a few eps. Bound, with a safety factor 8:
+/// `|gpu − ref| ≤ 8 eps (1 + |e| + S) G + 8 eps e^e + 2e-38` (the last for f32 subnormals,
+/// which a device may flush to zero).
+pub fn eval_bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
+    let l = g.frame().to_local(v);
+    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
+    if g.is_zero() {
+        return 2e-38;
+    }
+    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
+    let s = log_c.abs()
+        + lam * l.x * l.x
+        + mu * l.y * l.y
+        + 2.0 * lam * l.x.abs()
+        + 2.0 * mu * l.y.abs();
+    let value = asg_eval(g, v);
+    8.0 * EPS * (1.0 + e.abs() + s) * value + 8.0 * EPS * e.exp() + 2e-38
+}
 
 /// True when a missing device must fail the test (`CI` or `ASG_REQUIRE_GPU` set and not "0").
 pub fn gpu_required() -> bool {
