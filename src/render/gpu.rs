@@ -501,10 +501,14 @@ fn render_rows(
     if WORKGROUP[1] > info.max_compute_work_group_size[1]
         || WORKGROUP[0] * WORKGROUP[1] > info.max_compute_work_group_invocations
     {
-        return Err(Error::Batch(format!(
-            "shade: the device does not support {}x{} workgroups",
-            WORKGROUP[0], WORKGROUP[1]
-        )));
+        return Err(Error::invalid(
+            "workgroup_size",
+            format!(
+                "shade: {}x{} outside the device's maxComputeWorkGroupSize / \
+                 maxComputeWorkGroupInvocations",
+                WORKGROUP[0], WORKGROUP[1]
+            ),
+        ));
     }
     let groups_x = width.div_ceil(WORKGROUP[0]);
     if groups_x > info.max_compute_work_group_count[0] {
