@@ -21,7 +21,7 @@ use asg::render::scene::Scene;
 use asg::render::sgfit::RgbSg;
 use asg::Error;
 
-use common_gpu::{assert_clean, context, context_with};
+use common_gpu::{context, context_with, drop_clean};
 
 /// One MiB: room for a few thousand eval elements per chunk, far less than 100,000.
 const BUDGET: u64 = 1 << 20;
@@ -104,9 +104,7 @@ fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable(
     assert_eq!(got, free.eval(&lobes[..small], &dirs[..small]).unwrap());
     assert!(got.iter().any(|&v| v > 0.1));
     assert_eq!(ctx.memory_in_use(), 0);
-    let log = ctx.validation_log();
-    drop(ctx);
-    assert_clean(test, &log);
+    drop_clean(test, ctx);
 }
 
 #[test]
@@ -132,9 +130,7 @@ fn an_image_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable
     let image = render(20, 13).unwrap().value;
     assert_eq!(image.len(), 20 * 13);
     assert!(image.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
-    let log = ctx.validation_log();
-    drop(ctx);
-    assert_clean(test, &log);
+    drop_clean(test, ctx);
 }
 
 #[test]
@@ -152,9 +148,7 @@ fn a_buffer_larger_than_the_device_heap_is_a_typed_error() {
     assert_eq!(ctx.memory_in_use(), 0);
     let (lobes, dirs) = batch(100);
     assert_eq!(ctx.eval(&lobes, &dirs).unwrap().len(), 100);
-    let log = ctx.validation_log();
-    drop(ctx);
-    assert_clean(test, &log);
+    drop_clean(test, ctx);
 }
 
 #[test]

@@ -21,7 +21,7 @@ use ash::vk;
 use super::context::Context;
 use super::kernel::{Bindings, KernelSpec};
 use super::layout::{packed, DispatchRange, GpuAsg, Source};
-use super::run::{run_chunked, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
+use super::run::{run_chunked, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
 use super::shaders;
 use super::timing::Timed;
 use crate::error::{Error, Result};
@@ -74,14 +74,8 @@ impl Grid for Directions {
     fn output_len(&self, units: usize) -> usize {
         4 * units.div_ceil(4) * self.lobes
     }
-    unsafe fn record(
-        &self,
-        bindings: &Bindings<'_>,
-        cmd: vk::CommandBuffer,
-        _start: usize,
-        units: usize,
-    ) -> Result<()> {
-        let count4 = units.div_ceil(4);
+    unsafe fn record(&self, b: &Bindings, cmd: vk::CommandBuffer, at: Chunk) -> Result<()> {
+        let count4 = at.units.div_ceil(4);
         let groups = count4.div_ceil(self.workgroup) as u32;
         let range = DispatchRange {
             count: count4 as u32,
@@ -89,7 +83,7 @@ impl Grid for Directions {
         };
         // SAFETY: forwarded caller contract; the kernel writes vec4s [0, count4 * lobes) of
         // the chunk-sized output.
-        unsafe { bindings.record_groups(cmd, [groups, 1, 1], range) }
+        unsafe { b.record_groups(cmd, [groups, 1, 1], range) }
     }
 }
 
@@ -190,31 +184,39 @@ impl Context {
 #[cfg(all(test, feature = "loader"))]
 mod tests {
     use super::*;
+    use crate::gpu::ops::Eval;
     use crate::math::Frame;
 
+    /// The element-wise eval ([`Context::run`]'s chunking) and eval over directions give the
+    /// same values in one chunk and in many (97 elements; 97 rounds up to 100 directions: 10
+    /// chunks, the last one padded).
     #[test]
-    fn chunked_eval_dirs_equals_one_chunk() {
-        let Some(ctx) = crate::gpu::test_context("chunked_eval_dirs_equals_one_chunk") else {
+    fn chunked_evals_equal_one_chunk() {
+        let Some(ctx) = crate::gpu::test_context("chunked_evals_equal_one_chunk") else {
             return;
         };
-        let lobes: Vec<Asg<f32>> = (0..3)
+        let lobes: Vec<Asg<f32>> = (0..1000)
             .map(|i| {
-                let z = Vec3::new(0.1 * i as f32, 0.2, 0.9).normalize();
+                let t = i as f32 * 0.01;
+                let z = Vec3::new(t.sin() * 0.6, t.cos() * 0.6, 0.8);
                 let frame = Frame::from_axis(z).unwrap();
-                Asg::new(frame, 2.0 + i as f32, 5.0, 1.5).unwrap()
+                Asg::new(frame, 1.0 + i as f32, 0.5 + 0.3 * i as f32, 2.0).unwrap()
             })
             .collect();
         let dirs: Vec<Vec3<f32>> = (0..1000)
             .map(|i| {
                 let t = i as f32 * 0.013;
-                Vec3::new(t.cos() * 0.4, t.sin() * 0.4, 1.0).normalize()
+                Vec3::new(t.cos() * 0.3, t.sin() * 0.3, 1.0).normalize()
             })
             .collect();
-        let whole = ctx
-            .eval_directions_chunked(&lobes, &dirs, usize::MAX)
-            .unwrap();
-        // 97 rounds up to 100 directions per chunk: 10 chunks, the last one padded.
-        let chunked = ctx.eval_directions_chunked(&lobes, &dirs, 97).unwrap();
+        let whole = ctx.run_chunks(&Eval, (&lobes, &dirs), usize::MAX).unwrap();
+        let chunked = ctx.run_chunks(&Eval, (&lobes, &dirs), 97).unwrap();
+        assert_eq!(whole.value, chunked.value);
+        assert!(whole.value.iter().any(|&v| v > 0.1));
+
+        let few = &lobes[..3];
+        let whole = ctx.eval_directions_chunked(few, &dirs, usize::MAX).unwrap();
+        let chunked = ctx.eval_directions_chunked(few, &dirs, 97).unwrap();
         assert_eq!(whole.value, chunked.value);
         assert_eq!(whole.value.len(), 3000);
         assert!(whole.value.iter().any(|&v| v > 0.1));

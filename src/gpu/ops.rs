@@ -445,34 +445,3 @@ impl Ndf {
         Self { kind }
     }
 }
-
-#[cfg(all(test, feature = "loader"))]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn chunked_blocking_eval_equals_one_chunk() {
-        let Some(ctx) = crate::gpu::test_context("chunked_blocking_eval_equals_one_chunk") else {
-            return;
-        };
-        let lobes: Vec<Asg<f32>> = (0..1000)
-            .map(|i| {
-                let t = i as f32 * 0.01;
-                let z = Vec3::new(t.sin() * 0.6, t.cos() * 0.6, 0.8);
-                let frame = Frame::from_axis(z).unwrap();
-                Asg::new(frame, 1.0 + i as f32, 0.5 + 0.3 * i as f32, 2.0).unwrap()
-            })
-            .collect();
-        let dirs: Vec<Vec3<f32>> = (0..1000)
-            .map(|i| {
-                let t = i as f32 * 0.013;
-                Vec3::new(t.cos() * 0.3, t.sin() * 0.3, 1.0).normalize()
-            })
-            .collect();
-        let whole = ctx.run_chunks(&Eval, (&lobes, &dirs), usize::MAX).unwrap();
-        let chunked = ctx.run_chunks(&Eval, (&lobes, &dirs), 97).unwrap();
-        assert_eq!(whole.value, chunked.value);
-        assert!(whole.value.iter().any(|&v| v > 0.1));
-        crate::gpu::assert_validation_clean(&ctx);
-    }
-}

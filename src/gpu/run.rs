@@ -45,22 +45,25 @@ pub(crate) struct Chunks {
     pub size: usize,
 }
 
+/// One chunk of a run: `units` units of work from unit `start` on.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Chunk {
+    /// The first unit.
+    pub start: usize,
+    /// How many units.
+    pub units: usize,
+}
+
 /// What a chunk of a run writes and how it is dispatched.
 pub(crate) trait Grid {
     /// Output elements a chunk of `units` units writes, from the start of the output buffer.
     fn output_len(&self, units: usize) -> usize;
-    /// Records the dispatches of the chunk of `units` units starting at unit `start`.
+    /// Records the dispatches of the chunk `at`.
     ///
     /// # Safety
     /// `cmd` is recording on the bindings' device; the bound buffers and `bindings` outlive
     /// its execution.
-    unsafe fn record(
-        &self,
-        bindings: &Bindings<'_>,
-        cmd: vk::CommandBuffer,
-        start: usize,
-        units: usize,
-    ) -> Result<()>;
+    unsafe fn record(&self, b: &Bindings, cmd: vk::CommandBuffer, at: Chunk) -> Result<()>;
 }
 
 /// The [`Grid`] of an element-wise kernel: unit `i` is element `i` of every input and of the
@@ -81,15 +84,9 @@ impl Grid for Elementwise {
     fn output_len(&self, units: usize) -> usize {
         units
     }
-    unsafe fn record(
-        &self,
-        bindings: &Bindings<'_>,
-        cmd: vk::CommandBuffer,
-        _start: usize,
-        units: usize,
-    ) -> Result<()> {
+    unsafe fn record(&self, b: &Bindings, cmd: vk::CommandBuffer, at: Chunk) -> Result<()> {
         // SAFETY: forwarded caller contract; the chunk's elements sit at 0..units.
-        unsafe { bindings.record(cmd, 0, units as u32) }
+        unsafe { b.record(cmd, 0, at.units as u32) }
     }
 }
 
@@ -202,7 +199,7 @@ pub(crate) fn run_chunked<O: Pod>(
             }
             // SAFETY: `cmd` is recording on this device; buffers and bindings outlive the wait
             // inside `submit_and_wait`.
-            unsafe { grid.record(&bindings, cmd, start, units) }?;
+            unsafe { grid.record(&bindings, cmd, Chunk { start, units }) }?;
             if let Some(t) = &timer {
                 t.end(cmd);
             }

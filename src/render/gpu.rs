@@ -30,7 +30,7 @@ use ash::vk;
 use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
-use crate::gpu::run::{run_chunked, Chunks, Grid, Input};
+use crate::gpu::run::{run_chunked, Chunk, Chunks, Grid, Input};
 use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, Timed};
 use crate::math::warp::WarpMethod;
 
@@ -439,22 +439,16 @@ impl Grid for Rows {
     fn output_len(&self, rows: usize) -> usize {
         rows * self.width
     }
-    unsafe fn record(
-        &self,
-        bindings: &Bindings<'_>,
-        cmd: vk::CommandBuffer,
-        start: usize,
-        rows: usize,
-    ) -> Result<()> {
-        let rows = rows as u32;
+    unsafe fn record(&self, b: &Bindings, cmd: vk::CommandBuffer, at: Chunk) -> Result<()> {
+        let rows = at.units as u32;
         let groups = [self.groups_x, rows.div_ceil(WORKGROUP[1]), 1];
         let range = DispatchRange {
             count: rows,
-            base: start as u32,
+            base: at.start as u32,
         };
         // SAFETY: forwarded caller contract; the kernel writes only rows `0..rows` of the
         // output (it checks `row < range.count` and `x < width`).
-        unsafe { bindings.record_groups(cmd, groups, range) }
+        unsafe { b.record_groups(cmd, groups, range) }
     }
 }
 

@@ -118,6 +118,14 @@ pub fn assert_clean(test: &str, log: &ValidationLog) {
     );
 }
 
+/// Drops `ctx` (destroying its device) and fails the test if the validation layer reported
+/// anything, destruction included.
+pub fn drop_clean(test: &str, ctx: Context) {
+    let log = ctx.validation_log();
+    drop(ctx);
+    assert_clean(test, &log);
+}
+
 /// Runs `record` into a command buffer the test owns (as a host engine would), followed by a
 /// COMPUTE → HOST barrier when `host_barrier` is set, submits it on the context's queue and waits.
 pub fn host_submit(ctx: &Context, host_barrier: bool, record: impl FnOnce(vk::CommandBuffer)) {
