@@ -10,6 +10,8 @@
 use std::hint::black_box;
 use std::time::Duration;
 
+use asg::gpu::ops::{Convolve, Eval, InnerAsgAsg, InnerAsgSg, Integral, Product};
+use asg::gpu::{Context, Op};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg};
 use asg::math::integral::{integral, IntegralMethod};
@@ -81,69 +83,53 @@ fn cpu_group<T: Real>(g: &mut BenchmarkGroup<'_, criterion::measurement::WallTim
         .collect();
     let o = views(&ndfs);
     g.throughput(Throughput::Elements(CPU_N as u64));
-    g.bench_function(format!("{label}/eval"), |bn| {
-        bn.iter(|| {
-            a.iter()
-                .zip(&dirs)
-                .map(|(g, v)| g.eval(*v))
-                .fold(T::zero(), |s, x| s + x)
-        })
+    let none = vec![(); CPU_N];
+    pairs(g, format!("{label}/eval"), &a, &dirs, |g, v| {
+        Some(g.eval(*v))
     });
     for m in IntegralMethod::ALL {
-        g.bench_function(format!("{label}/integral/{}", m.name()), |bn| {
-            bn.iter(|| {
-                a.iter()
-                    .filter_map(|g| integral(g, m).ok())
-                    .fold(T::zero(), |s, x| s + x)
-            })
-        });
+        let name = format!("{label}/integral/{}", m.name());
+        pairs(g, name, &a, &none, |g, _| integral(g, m).ok());
     }
     for m in ProductMethod::ALL {
-        g.bench_function(format!("{label}/product/{}", m.name()), |bn| {
-            bn.iter(|| {
-                a.iter()
-                    .zip(&b)
-                    .map(|(x, y)| product(x, y, m).lambda())
-                    .fold(T::zero(), |s, x| s + x)
-            })
-        });
-        g.bench_function(format!("{label}/inner-asg-asg/{}", m.name()), |bn| {
-            bn.iter(|| {
-                a.iter()
-                    .zip(&b)
-                    .filter_map(|(x, y)| inner_asg_asg(x, y, m, IntegralMethod::Exact).ok())
-                    .fold(T::zero(), |s, x| s + x)
-            })
+        let name = format!("{label}/product/{}", m.name());
+        pairs(g, name, &a, &b, |x, y| Some(product(x, y, m).lambda()));
+        let name = format!("{label}/inner-asg-asg/{}", m.name());
+        pairs(g, name, &a, &b, |x, y| {
+            inner_asg_asg(x, y, m, IntegralMethod::Exact).ok()
         });
     }
-    g.bench_function(format!("{label}/convolve"), |bn| {
-        bn.iter(|| {
-            a.iter()
-                .zip(&s)
-                .filter_map(|(x, y)| convolve(x, y).ok())
-                .map(|g| g.mu())
-                .fold(T::zero(), |s, x| s + x)
-        })
+    pairs(g, format!("{label}/convolve"), &a, &s, |x, y| {
+        convolve(x, y).ok().map(|g| g.mu())
     });
-    g.bench_function(format!("{label}/inner-asg-sg"), |bn| {
-        bn.iter(|| {
-            a.iter()
-                .zip(&s)
-                .filter_map(|(x, y)| inner_asg_sg(x, y).ok())
-                .fold(T::zero(), |s, x| s + x)
-        })
+    pairs(g, format!("{label}/inner-asg-sg"), &a, &s, |x, y| {
+        inner_asg_sg(x, y).ok()
     });
     for m in WarpMethod::ALL {
-        g.bench_function(format!("{label}/warp/{}", m.name()), |bn| {
-            bn.iter(|| {
-                ndfs.iter()
-                    .zip(&o)
-                    .filter_map(|(n, v)| warp(n, *v, m).ok())
-                    .map(|g| g.lambda())
-                    .fold(T::zero(), |s, x| s + x)
-            })
+        let name = format!("{label}/warp/{}", m.name());
+        pairs(g, name, &ndfs, &o, |n, v| {
+            warp(n, *v, m).ok().map(|g| g.lambda())
         });
     }
+}
+
+/// Benchmarks `f` over every pair `(a[i], b[i])`, summing the values it gives (so nothing is
+/// optimised away).
+fn pairs<A, B, T: Real>(
+    g: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: String,
+    a: &[A],
+    b: &[B],
+    f: impl Fn(&A, &B) -> Option<T>,
+) {
+    g.bench_function(name, |bn| {
+        bn.iter(|| {
+            a.iter()
+                .zip(b)
+                .filter_map(|(x, y)| f(x, y))
+                .fold(T::zero(), |s, x| s + x)
+        })
+    });
 }
 
 fn cpu(c: &mut Criterion) {
@@ -171,34 +157,38 @@ fn gpu(c: &mut Criterion) {
         .collect();
     let mut g = c.benchmark_group("gpu");
     g.throughput(Throughput::Elements(GPU_N as u64));
-    g.bench_function("eval", |bn| {
-        bn.iter(|| black_box(ctx.eval(&a, &dirs).expect("eval")))
-    });
-    for m in IntegralMethod::ALL {
-        g.bench_function(format!("integral/{}", m.name()), |bn| {
-            bn.iter(|| black_box(ctx.integral(&a, m).expect("integral")))
-        });
+    run(&mut g, "eval", &ctx, &Eval, (&a, &dirs));
+    for method in IntegralMethod::ALL {
+        let name = format!("integral/{}", method.name());
+        run(&mut g, &name, &ctx, &Integral { method }, &a);
     }
-    for m in ProductMethod::ALL {
-        g.bench_function(format!("product/{}", m.name()), |bn| {
-            bn.iter(|| black_box(ctx.product(&a, &b, m).expect("product")))
-        });
-        g.bench_function(format!("inner-asg-asg/{}", m.name()), |bn| {
-            bn.iter(|| {
-                black_box(
-                    ctx.inner_asg_asg(&a, &b, m, IntegralMethod::Exact)
-                        .expect("inner"),
-                )
-            })
-        });
+    for method in ProductMethod::ALL {
+        let name = format!("product/{}", method.name());
+        run(&mut g, &name, &ctx, &Product { method }, (&a, &b));
+        let name = format!("inner-asg-asg/{}", method.name());
+        let integral = IntegralMethod::Exact;
+        let op = InnerAsgAsg {
+            product: method,
+            integral,
+        };
+        run(&mut g, &name, &ctx, &op, (&a, &b));
     }
-    g.bench_function("convolve", |bn| {
-        bn.iter(|| black_box(ctx.convolve(&a, &s).expect("convolve")))
-    });
-    g.bench_function("inner-asg-sg", |bn| {
-        bn.iter(|| black_box(ctx.inner_asg_sg(&a, &s).expect("inner")))
-    });
+    run(&mut g, "convolve", &ctx, &Convolve, (&a, &s));
+    run(&mut g, "inner-asg-sg", &ctx, &InnerAsgSg, (&a, &s));
     g.finish();
+}
+
+/// Benchmarks the blocking form of `op` on `input` (pack, upload, dispatch, read back, check).
+fn run<O: Op>(
+    g: &mut BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    ctx: &Context,
+    op: &O,
+    input: O::Input<'_>,
+) {
+    g.bench_function(name, |bn| {
+        bn.iter(|| black_box(ctx.run(op, input).expect(name)))
+    });
 }
 
 fn config() -> Criterion {

@@ -39,6 +39,16 @@ fn staged_context(test: &str) -> Option<Context> {
     context_with(test, options)
 }
 
+/// No validation message from either context, before and after dropping them.
+fn assert_both_clean(test: &str, direct: Context, staged: Context) {
+    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
+    assert_clean(&format!("{test} (direct)"), &log_d);
+    assert_clean(&format!("{test} (staged)"), &log_s);
+    drop((direct, staged));
+    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
+    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+}
+
 /// The direct-mapping context (`Staging::Auto`) and the forced-staging one, or `None` (skip).
 fn contexts(test: &str) -> Option<(Context, Context)> {
     let direct = context_with(test, ContextOptions::default())?;
@@ -163,7 +173,6 @@ fn staged_operators_equal_direct_mapping_bitwise() {
     let Some((direct, staged)) = contexts(test) else {
         return;
     };
-    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
     let a = lobes(N, 1);
     let b = lobes(N, 2);
     let s = sgs(N, 3);
@@ -215,11 +224,7 @@ fn staged_operators_equal_direct_mapping_bitwise() {
     );
     eprintln!("{test}: eval, integral, product, inner, convolve: bitwise equal on {N} elements");
 
-    assert_clean(&format!("{test} (direct)"), &log_d);
-    assert_clean(&format!("{test} (staged)"), &log_s);
-    drop((direct, staged));
-    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
-    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+    assert_both_clean(test, direct, staged);
 }
 
 #[test]
@@ -228,7 +233,6 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
     let Some((direct, staged)) = contexts(test) else {
         return;
     };
-    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
     let a = lobes(N_CHUNKED, 5);
     let v = dirs_near(&a, 6);
     let want = direct.eval(&a, &v).unwrap();
@@ -241,11 +245,7 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
         assert!(nonzero > n / 2, "only {nonzero} of {n} values > 1e-3");
     }
     eprintln!("{test}: bitwise equal on {N_CHUNKED} elements (2 chunks)");
-    assert_clean(&format!("{test} (direct)"), &log_d);
-    assert_clean(&format!("{test} (staged)"), &log_s);
-    drop((direct, staged));
-    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
-    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+    assert_both_clean(test, direct, staged);
 }
 
 #[test]
