@@ -11,11 +11,11 @@ mod common_gpu;
 use asg::gpu::ash::vk;
 use asg::gpu::ops::Eval;
 use asg::gpu::parity::ScalarFn;
-use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice};
+use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice, MemoryUse};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context, eval_bound, host_submit, log_uniform, unit};
+use common_gpu::{assert_clean, context, eval_bound, filled, host_submit, log_uniform, unit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -144,15 +144,11 @@ fn record_eval_into_host_command_buffer() {
     let (lobes, dirs) = random_batch(n, 7);
     let whole = ctx.eval(&lobes, &dirs).expect("blocking eval");
 
-    let mut lobe_buf = Buffer::<GpuAsg>::upload(&ctx, n, "test.lobes").unwrap();
-    let mut dir_buf = Buffer::<GpuDir>::upload(&ctx, n, "test.dirs").unwrap();
+    let packed: Vec<GpuAsg> = lobes.iter().map(GpuAsg::from).collect();
+    let lobe_buf = filled(&ctx, MemoryUse::Upload, &packed, "test.lobes");
+    let packed: Vec<GpuDir> = dirs.iter().map(GpuDir::from).collect();
+    let dir_buf = filled(&ctx, MemoryUse::Upload, &packed, "test.dirs");
     let out_buf = Buffer::<f32>::readback(&ctx, n, "test.values").unwrap();
-    lobe_buf
-        .write(0, &lobes.iter().map(GpuAsg::from).collect::<Vec<_>>())
-        .unwrap();
-    dir_buf
-        .write(0, &dirs.iter().map(GpuDir::from).collect::<Vec<_>>())
-        .unwrap();
     let bindings = ctx
         .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
         .unwrap();

@@ -13,7 +13,7 @@ mod common;
 mod common_gpu;
 
 use asg::gpu::ops::{Convolve, InnerAsgAsg, InnerAsgSg, Integral, Ndf, Product, Warp};
-use asg::gpu::{Buffer, GpuAsg, GpuSg};
+use asg::gpu::{Buffer, GpuAsg, GpuSg, MemoryUse};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg};
 use asg::math::integral::{integral, IntegralMethod, K3};
@@ -21,7 +21,7 @@ use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec, Rotation};
-use common_gpu::{assert_clean, context, host_submit};
+use common_gpu::{assert_clean, context, filled, host_submit};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -826,12 +826,9 @@ fn record_forms_equal_blocking_calls() {
     let pa: Vec<GpuAsg> = a.iter().map(GpuAsg::from).collect();
     let pb: Vec<GpuAsg> = b.iter().map(GpuAsg::from).collect();
     let ps: Vec<GpuSg> = kernels.iter().map(GpuSg::from).collect();
-    let mut ba = Buffer::<GpuAsg>::upload(&ctx, n, "test.a").unwrap();
-    let mut bb = Buffer::<GpuAsg>::upload(&ctx, n, "test.b").unwrap();
-    let mut bs = Buffer::<GpuSg>::upload(&ctx, n, "test.sg").unwrap();
-    ba.write(0, &pa).unwrap();
-    bb.write(0, &pb).unwrap();
-    bs.write(0, &ps).unwrap();
+    let ba = filled(&ctx, MemoryUse::Upload, &pa, "test.a");
+    let bb = filled(&ctx, MemoryUse::Upload, &pb, "test.b");
+    let bs = filled(&ctx, MemoryUse::Upload, &ps, "test.sg");
     let out_lobes = Buffer::<GpuAsg>::readback(&ctx, n, "test.lobes").unwrap();
     let out_conv = Buffer::<GpuAsg>::readback(&ctx, n, "test.conv").unwrap();
     let out_int = Buffer::<f32>::readback(&ctx, n, "test.int").unwrap();
@@ -1286,12 +1283,9 @@ fn warp_and_ndf_record_forms_and_errors() {
             _ => unreachable!(),
         })
         .collect();
-    let mut bl = Buffer::<GpuAsg>::upload(&ctx, n, "test.ndf").unwrap();
-    let mut bv = Buffer::<GpuDir>::upload(&ctx, n, "test.o").unwrap();
-    let mut bn = Buffer::<GpuNdf>::upload(&ctx, n, "test.ndfreq").unwrap();
-    bl.write(0, &pl).unwrap();
-    bv.write(0, &pv).unwrap();
-    bn.write(0, &pn).unwrap();
+    let bl = filled(&ctx, MemoryUse::Upload, &pl, "test.ndf");
+    let bv = filled(&ctx, MemoryUse::Upload, &pv, "test.o");
+    let bn = filled(&ctx, MemoryUse::Upload, &pn, "test.ndfreq");
     let out_w = Buffer::<GpuAsg>::readback(&ctx, n, "test.warp").unwrap();
     let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
     let wm = WarpMethod::Full;

@@ -22,7 +22,7 @@ use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::{Asg, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec};
-use common_gpu::{assert_clean, context_with, host_submit};
+use common_gpu::{assert_clean, context_with, filled, host_submit};
 use rand::Rng;
 
 /// Elements of each operator's batch in the comparison.
@@ -310,15 +310,11 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
     let v = dirs_near(&a, 8);
     let whole = ctx.eval(&a, &v).unwrap();
 
-    let mut lobe_buf = Buffer::<GpuAsg>::storage(&ctx, n, "test.lobes").unwrap();
-    let mut dir_buf = Buffer::<GpuDir>::storage(&ctx, n, "test.dirs").unwrap();
+    let packed: Vec<GpuAsg> = a.iter().map(GpuAsg::from).collect();
+    let lobe_buf = filled(&ctx, MemoryUse::DeviceOnly, &packed, "test.lobes");
+    let packed: Vec<GpuDir> = v.iter().map(GpuDir::from).collect();
+    let dir_buf = filled(&ctx, MemoryUse::DeviceOnly, &packed, "test.dirs");
     let out_buf = Buffer::<f32>::storage(&ctx, n, "test.values").unwrap();
-    lobe_buf
-        .write(0, &a.iter().map(GpuAsg::from).collect::<Vec<_>>())
-        .unwrap();
-    dir_buf
-        .write(0, &v.iter().map(GpuDir::from).collect::<Vec<_>>())
-        .unwrap();
     let bindings = ctx
         .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
         .unwrap();

@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use asg::gpu::ash::vk;
-use asg::gpu::{Context, ContextOptions, ValidationLog};
+use asg::gpu::{Buffer, Context, ContextOptions, MemoryUse, ValidationLog};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Error, Vec3};
 use rand::Rng;
@@ -116,6 +116,23 @@ pub fn assert_clean(test: &str, log: &ValidationLog) {
         messages.len(),
         messages.join("\n")
     );
+}
+
+/// A buffer the test (as a host) fills with `items`: host-visible ([`MemoryUse::Upload`]) or
+/// device-local ([`MemoryUse::DeviceOnly`], written through staging where it is not mappable).
+pub fn filled<'a, P: bytemuck::Pod>(
+    ctx: &'a Context,
+    memory: MemoryUse,
+    items: &[P],
+    name: &str,
+) -> Buffer<'a, P> {
+    let mut buffer = match memory {
+        MemoryUse::DeviceOnly => Buffer::storage(ctx, items.len(), name),
+        _ => Buffer::upload(ctx, items.len(), name),
+    }
+    .unwrap();
+    buffer.write(0, items).unwrap();
+    buffer
 }
 
 /// Drops `ctx` (destroying its device) and fails the test if the validation layer reported
