@@ -11,11 +11,11 @@ mod common_gpu;
 use asg::gpu::ash::vk;
 use asg::gpu::ops::Eval;
 use asg::gpu::parity::ScalarFn;
-use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice, MemoryUse};
+use asg::gpu::{Context, HostDevice, MemoryUse};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context, eval_bound, filled, host_submit, log_uniform, unit};
+use common_gpu::{assert_clean, context, eval_bound, log_uniform, record_eval, unit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -144,29 +144,8 @@ fn record_eval_into_host_command_buffer() {
     let (lobes, dirs) = random_batch(n, 7);
     let whole = ctx.eval(&lobes, &dirs).expect("blocking eval");
 
-    let packed: Vec<GpuAsg> = lobes.iter().map(GpuAsg::from).collect();
-    let lobe_buf = filled(&ctx, MemoryUse::Upload, &packed, "test.lobes");
-    let packed: Vec<GpuDir> = dirs.iter().map(GpuDir::from).collect();
-    let dir_buf = filled(&ctx, MemoryUse::Upload, &packed, "test.dirs");
-    let out_buf = Buffer::<f32>::readback(&ctx, n, "test.values").unwrap();
-    let bindings = ctx
-        .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
-        .unwrap();
-    host_submit(&ctx, true, |cmd| {
-        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
-        unsafe {
-            // Out of range: refused, nothing recorded.
-            assert!(matches!(
-                ctx.record(cmd, &bindings, 900, 101),
-                Err(Error::Batch(_))
-            ));
-            ctx.record(cmd, &bindings, 0, 333).unwrap();
-            ctx.record(cmd, &bindings, 333, (n - 333) as u32).unwrap();
-        }
-    });
-    let recorded = out_buf.read(0, n).unwrap();
+    let recorded = record_eval(&ctx, &lobes, &dirs, MemoryUse::Upload, true);
     assert_eq!(whole, recorded);
-    drop(bindings);
     assert_clean("record_eval_into_host_command_buffer", &log);
 }
 

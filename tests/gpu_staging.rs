@@ -16,13 +16,12 @@
 mod common;
 mod common_gpu;
 
-use asg::gpu::ops::Eval;
-use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, Staging};
+use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, MemoryUse, Staging};
 use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::{Asg, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec};
-use common_gpu::{assert_clean, context_with, filled, host_submit};
+use common_gpu::{assert_clean, context_with, record_eval};
 use rand::Rng;
 
 /// Elements of each operator's batch in the comparison.
@@ -310,25 +309,9 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
     let v = dirs_near(&a, 8);
     let whole = ctx.eval(&a, &v).unwrap();
 
-    let packed: Vec<GpuAsg> = a.iter().map(GpuAsg::from).collect();
-    let lobe_buf = filled(&ctx, MemoryUse::DeviceOnly, &packed, "test.lobes");
-    let packed: Vec<GpuDir> = v.iter().map(GpuDir::from).collect();
-    let dir_buf = filled(&ctx, MemoryUse::DeviceOnly, &packed, "test.dirs");
-    let out_buf = Buffer::<f32>::storage(&ctx, n, "test.values").unwrap();
-    let bindings = ctx
-        .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
-        .unwrap();
-    host_submit(&ctx, false, |cmd| {
-        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
-        unsafe {
-            ctx.record(cmd, &bindings, 0, n as u32).unwrap();
-        }
-    });
-    let recorded = out_buf.read(0, n).unwrap();
+    let recorded = record_eval(&ctx, &a, &v, MemoryUse::DeviceOnly, false);
     assert_same_values("record_eval on staged buffers", &whole, &recorded);
-    drop(bindings);
     assert_clean(test, &log);
-    drop((lobe_buf, dir_buf, out_buf));
     drop(ctx);
     assert_clean(&format!("{test} (after drop)"), &log);
 }

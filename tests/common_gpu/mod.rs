@@ -4,7 +4,8 @@
 #![allow(dead_code)]
 
 use asg::gpu::ash::vk;
-use asg::gpu::{Buffer, Context, ContextOptions, MemoryUse, ValidationLog};
+use asg::gpu::ops::Eval;
+use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, ValidationLog};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Error, Vec3};
 use rand::Rng;
@@ -133,6 +134,45 @@ pub fn filled<'a, P: bytemuck::Pod>(
     .unwrap();
     buffer.write(0, items).unwrap();
     buffer
+}
+
+/// The host-engine path of the eval: the test binds buffers it fills itself (`memory`: host
+/// memory, or device-local written and read through staging), records two ranges (base 0 and
+/// base 333, the second not a multiple of the workgroup size; an out-of-range one is refused
+/// first) into a command buffer it owns, with a COMPUTE → HOST barrier when `host_barrier`,
+/// and reads the values back.
+pub fn record_eval(
+    ctx: &Context,
+    lobes: &[Asg<f32>],
+    dirs: &[Vec3<f32>],
+    memory: MemoryUse,
+    host_barrier: bool,
+) -> Vec<f32> {
+    let n = lobes.len();
+    let packed: Vec<GpuAsg> = lobes.iter().map(GpuAsg::from).collect();
+    let lobe_buf = filled(ctx, memory, &packed, "test.lobes");
+    let packed: Vec<GpuDir> = dirs.iter().map(GpuDir::from).collect();
+    let dir_buf = filled(ctx, memory, &packed, "test.dirs");
+    let out_buf = match memory {
+        MemoryUse::DeviceOnly => Buffer::<f32>::storage(ctx, n, "test.values"),
+        _ => Buffer::<f32>::readback(ctx, n, "test.values"),
+    }
+    .unwrap();
+    let bindings = ctx
+        .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
+        .unwrap();
+    host_submit(ctx, host_barrier, |cmd| {
+        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
+        unsafe {
+            assert!(matches!(
+                ctx.record(cmd, &bindings, n as u32 - 100, 101),
+                Err(Error::Batch(_))
+            ));
+            ctx.record(cmd, &bindings, 0, 333).unwrap();
+            ctx.record(cmd, &bindings, 333, (n - 333) as u32).unwrap();
+        }
+    });
+    out_buf.read(0, n).unwrap()
 }
 
 /// Drops `ctx` (destroying its device) and fails the test if the validation layer reported
