@@ -35,6 +35,7 @@
 use std::marker::PhantomData;
 
 use ash::vk;
+use ash::vk::{AccessFlags as Flags, PipelineStageFlags as Stage};
 use bytemuck::Pod;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
@@ -75,31 +76,22 @@ pub(crate) struct Access {
     access: vk::AccessFlags,
 }
 
+impl Access {
+    const fn new(stage: vk::PipelineStageFlags, access: vk::AccessFlags) -> Self {
+        Self { stage, access }
+    }
+}
+
 /// Kernel reads of storage buffers.
-pub(crate) const SHADER_READ: Access = Access {
-    stage: vk::PipelineStageFlags::COMPUTE_SHADER,
-    access: vk::AccessFlags::SHADER_READ,
-};
+pub(crate) const SHADER_READ: Access = Access::new(Stage::COMPUTE_SHADER, Flags::SHADER_READ);
 /// Kernel writes of storage buffers.
-pub(crate) const SHADER_WRITE: Access = Access {
-    stage: vk::PipelineStageFlags::COMPUTE_SHADER,
-    access: vk::AccessFlags::SHADER_WRITE,
-};
+pub(crate) const SHADER_WRITE: Access = Access::new(Stage::COMPUTE_SHADER, Flags::SHADER_WRITE);
 /// The source side of `vkCmdCopyBuffer`.
-pub(crate) const TRANSFER_READ: Access = Access {
-    stage: vk::PipelineStageFlags::TRANSFER,
-    access: vk::AccessFlags::TRANSFER_READ,
-};
+pub(crate) const TRANSFER_READ: Access = Access::new(Stage::TRANSFER, Flags::TRANSFER_READ);
 /// The destination side of `vkCmdCopyBuffer`.
-pub(crate) const TRANSFER_WRITE: Access = Access {
-    stage: vk::PipelineStageFlags::TRANSFER,
-    access: vk::AccessFlags::TRANSFER_WRITE,
-};
+pub(crate) const TRANSFER_WRITE: Access = Access::new(Stage::TRANSFER, Flags::TRANSFER_WRITE);
 /// Host reads through a mapping (after the fence wait).
-pub(crate) const HOST_READ: Access = Access {
-    stage: vk::PipelineStageFlags::HOST,
-    access: vk::AccessFlags::HOST_READ,
-};
+pub(crate) const HOST_READ: Access = Access::new(Stage::HOST, Flags::HOST_READ);
 /// Any earlier device write of a buffer (kernel or copy): what a stand-alone copy waits for.
 const DEVICE_WRITES: Access = Access {
     stage: vk::PipelineStageFlags::from_raw(
