@@ -8,8 +8,8 @@ use std::sync::Arc;
 use super::buffer::BufferRange;
 use super::device::{Device, HostDevice};
 use super::kernel::{Bindings, Kernel, KernelCache, KernelSpec};
-use super::options::{env_workgroup_size, ContextOptions, INSTALL_HINT};
-use crate::error::{Error, Result};
+use super::options::{env_workgroup_size, ContextOptions};
+use crate::error::Result;
 
 /// The Vulkan backend's context: a [`Device`] (one compute queue, memory) and the kernels. It
 /// dereferences to its [`Device`], so [`Device::info`], [`Device::device`], … are its methods.
@@ -31,7 +31,7 @@ use crate::error::{Error, Result};
 ///   on the fast memory.
 ///
 /// Both paths give bitwise the same results. Running out of memory (the device's, or
-/// [`ContextOptions::memory_budget`]) is [`Error::OutOfMemory`] and leaves the context usable.
+/// [`ContextOptions::memory_budget`]) is [`crate::Error::OutOfMemory`] and leaves the context usable.
 ///
 /// Dropping it destroys its kernels, then the device as [`Device`] says.
 pub struct Context {
@@ -44,7 +44,7 @@ impl Context {
     /// An owned context with default options and the environment applied
     /// (`ASG_VALIDATION`, `ASG_DEVICE`, …, see [`ContextOptions`]).
     ///
-    /// Fails with [`Error::NoDevice`] (saying what to install) when there is no Vulkan loader or
+    /// Fails with [`crate::Error::NoDevice`] (saying what to install) when there is no Vulkan loader or
     /// no device with a compute queue.
     ///
     /// ```no_run
@@ -69,8 +69,9 @@ impl Context {
         // SAFETY: loading the system loader runs its initialisers; it is the documented way to
         // use a dynamically loaded Vulkan and nothing else in the process is touched.
         let entry = unsafe { ash::Entry::load() }.map_err(|e| {
-            Error::NoDevice(format!(
-                "cannot load the Vulkan loader ({e}); {INSTALL_HINT}"
+            crate::Error::NoDevice(format!(
+                "cannot load the Vulkan loader ({e}); {}",
+                super::INSTALL_HINT
             ))
         })?;
         Self::with_entry(entry, options)
@@ -138,7 +139,7 @@ impl Context {
     /// The kernel `spec` specialised with `constants` (constant 0 = workgroup size, which must
     /// be between 1 and the device's `maxComputeWorkGroupSize[0]`), built on first use.
     ///
-    /// Errors: [`Error::InvalidInput`] for a workgroup size outside the device's limits; device
+    /// Errors: [`crate::Error::InvalidInput`] for a workgroup size outside the device's limits; device
     /// errors.
     pub fn kernel(&self, spec: KernelSpec, constants: &[u32]) -> Result<Arc<Kernel>> {
         let wg = constants.first().copied().unwrap_or(0);
@@ -151,7 +152,7 @@ impl Context {
     /// returned [`Bindings`]. Checks offsets against `minStorageBufferOffsetAlignment`, sizes
     /// against `maxStorageBufferRange` and that each range holds whole elements.
     ///
-    /// Errors: [`Error::Batch`] for a wrong number of buffers or a range the device cannot bind.
+    /// Errors: [`crate::Error::Batch`] for a wrong number of buffers or a range the device cannot bind.
     pub fn bind(&self, kernel: Arc<Kernel>, buffers: &[BufferRange]) -> Result<Bindings<'_>> {
         Bindings::new(&self.device, kernel, buffers)
     }
@@ -199,7 +200,7 @@ pub(crate) fn test_context(test: &str) -> Option<Context> {
     };
     match Context::with_options(&options) {
         Ok(c) => Some(c),
-        Err(Error::NoDevice(why))
+        Err(crate::Error::NoDevice(why))
             if std::env::var_os("CI").is_none()
                 && std::env::var("ASG_REQUIRE_GPU").as_deref() != Ok("1") =>
         {

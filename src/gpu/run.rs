@@ -48,7 +48,8 @@ pub(crate) struct Chunks {
 /// One chunk of a run: `units` units of work from unit `start` on.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Chunk {
-    /// The first unit.
+    /// The first unit (read by grids that place chunks themselves, e.g. the shading kernel's).
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
     pub start: usize,
     /// How many units.
     pub units: usize,
