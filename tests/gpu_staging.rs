@@ -16,12 +16,12 @@
 mod common;
 mod common_gpu;
 
-use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, Staging};
+use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, MemoryUse, Staging};
 use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::{Asg, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec};
-use common_gpu::{assert_clean, context_with, host_submit};
+use common_gpu::{assert_clean, context_with, record_eval};
 use rand::Rng;
 
 /// Elements of each operator's batch in the comparison.
@@ -29,16 +29,29 @@ const N: usize = 3001;
 /// Elements of the chunked eval batch: more than one chunk of 2^20, not a multiple of it.
 const N_CHUNKED: usize = (1 << 20) + 4099;
 
+/// A validated context that stages every device-local buffer.
+fn staged_context(test: &str) -> Option<Context> {
+    let options = ContextOptions {
+        staging: Staging::Always,
+        ..Default::default()
+    };
+    context_with(test, options)
+}
+
+/// No validation message from either context, before and after dropping them.
+fn assert_both_clean(test: &str, direct: Context, staged: Context) {
+    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
+    assert_clean(&format!("{test} (direct)"), &log_d);
+    assert_clean(&format!("{test} (staged)"), &log_s);
+    drop((direct, staged));
+    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
+    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+}
+
 /// The direct-mapping context (`Staging::Auto`) and the forced-staging one, or `None` (skip).
 fn contexts(test: &str) -> Option<(Context, Context)> {
     let direct = context_with(test, ContextOptions::default())?;
-    let staged = context_with(
-        test,
-        ContextOptions {
-            staging: Staging::Always,
-            ..Default::default()
-        },
-    )?;
+    let staged = staged_context(test)?;
     assert_eq!(staged.staging(), Staging::Always);
     let probe = |ctx: &Context| {
         Buffer::<u32>::storage(ctx, 1, "probe")
@@ -159,7 +172,6 @@ fn staged_operators_equal_direct_mapping_bitwise() {
     let Some((direct, staged)) = contexts(test) else {
         return;
     };
-    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
     let a = lobes(N, 1);
     let b = lobes(N, 2);
     let s = sgs(N, 3);
@@ -167,13 +179,13 @@ fn staged_operators_equal_direct_mapping_bitwise() {
 
     for ctx in [&direct, &staged] {
         // Not garbage: most eval values near the axes are well above 0.
-        let values = ctx.eval_asg(&a, &v).unwrap();
+        let values = ctx.eval(&a, &v).unwrap();
         assert!(values.iter().filter(|&&x| x > 1e-3).count() > N / 2);
     }
     assert_same_values(
         "eval",
-        &direct.eval_asg(&a, &v).unwrap(),
-        &staged.eval_asg(&a, &v).unwrap(),
+        &direct.eval(&a, &v).unwrap(),
+        &staged.eval(&a, &v).unwrap(),
     );
     // (The closed forms have no finite value for some of these lobes: exact and simple do.)
     for method in [IntegralMethod::Exact, IntegralMethod::Simple] {
@@ -211,11 +223,7 @@ fn staged_operators_equal_direct_mapping_bitwise() {
     );
     eprintln!("{test}: eval, integral, product, inner, convolve: bitwise equal on {N} elements");
 
-    assert_clean(&format!("{test} (direct)"), &log_d);
-    assert_clean(&format!("{test} (staged)"), &log_s);
-    drop((direct, staged));
-    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
-    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+    assert_both_clean(test, direct, staged);
 }
 
 #[test]
@@ -224,11 +232,10 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
     let Some((direct, staged)) = contexts(test) else {
         return;
     };
-    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
     let a = lobes(N_CHUNKED, 5);
     let v = dirs_near(&a, 6);
-    let want = direct.eval_asg(&a, &v).unwrap();
-    let got = staged.eval_asg(&a, &v).unwrap();
+    let want = direct.eval(&a, &v).unwrap();
+    let got = staged.eval(&a, &v).unwrap();
     assert_same_values("chunked eval", &want, &got);
     // Both chunks hold real values (the second chunk starts at 2^20).
     for range in [0..1 << 20, 1 << 20..N_CHUNKED] {
@@ -237,23 +244,13 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
         assert!(nonzero > n / 2, "only {nonzero} of {n} values > 1e-3");
     }
     eprintln!("{test}: bitwise equal on {N_CHUNKED} elements (2 chunks)");
-    assert_clean(&format!("{test} (direct)"), &log_d);
-    assert_clean(&format!("{test} (staged)"), &log_s);
-    drop((direct, staged));
-    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
-    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+    assert_both_clean(test, direct, staged);
 }
 
 #[test]
 fn buffer_write_read_round_trip_through_staging() {
     let test = "buffer_write_read_round_trip_through_staging";
-    let Some(ctx) = context_with(
-        test,
-        ContextOptions {
-            staging: Staging::Always,
-            ..Default::default()
-        },
-    ) else {
+    let Some(ctx) = staged_context(test) else {
         return;
     };
     let log = ctx.validation_log();
@@ -303,44 +300,18 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
     // with one after every earlier kernel or copy write, so the host's own submission between
     // them records just the dispatch.
     let test = "record_eval_on_staged_buffers_needs_no_host_barriers";
-    let Some(ctx) = context_with(
-        test,
-        ContextOptions {
-            staging: Staging::Always,
-            ..Default::default()
-        },
-    ) else {
+    let Some(ctx) = staged_context(test) else {
         return;
     };
     let log = ctx.validation_log();
     let n = 1000usize;
     let a = lobes(n, 7);
     let v = dirs_near(&a, 8);
-    let whole = ctx.eval_asg(&a, &v).unwrap();
+    let whole = ctx.eval(&a, &v).unwrap();
 
-    let mut lobe_buf = Buffer::<GpuAsg>::storage(&ctx, n, "test.lobes").unwrap();
-    let mut dir_buf = Buffer::<GpuDir>::storage(&ctx, n, "test.dirs").unwrap();
-    let out_buf = Buffer::<f32>::storage(&ctx, n, "test.values").unwrap();
-    lobe_buf
-        .write(0, &a.iter().map(GpuAsg::from).collect::<Vec<_>>())
-        .unwrap();
-    dir_buf
-        .write(0, &v.iter().map(GpuDir::from).collect::<Vec<_>>())
-        .unwrap();
-    let bindings = ctx
-        .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
-        .unwrap();
-    host_submit(&ctx, false, |cmd| {
-        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
-        unsafe {
-            ctx.record_eval(cmd, &bindings, 0, n as u32).unwrap();
-        }
-    });
-    let recorded = out_buf.read(0, n).unwrap();
+    let recorded = record_eval(&ctx, &a, &v, MemoryUse::DeviceOnly, false);
     assert_same_values("record_eval on staged buffers", &whole, &recorded);
-    drop(bindings);
     assert_clean(test, &log);
-    drop((lobe_buf, dir_buf, out_buf));
     drop(ctx);
     assert_clean(&format!("{test} (after drop)"), &log);
 }
