@@ -9,29 +9,17 @@
 mod common_gpu;
 
 use asg::gpu::ash::vk;
-use asg::gpu::{Buffer, Context, GpuAsg, GpuDir, HostDevice, ScalarFn};
+use asg::gpu::ops::Eval;
+use asg::gpu::parity::ScalarFn;
+use asg::gpu::{Context, HostDevice, MemoryUse};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context, host_submit};
+use common_gpu::{assert_clean, context, eval_bound, log_uniform, record_eval, unit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const EPS: f64 = f32::EPSILON as f64;
-
-fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
-    loop {
-        let v: Vec3<f64> = Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let l2 = v.length_squared();
-        if l2 > 1e-4 && l2 <= 1.0 {
-            return v * (1.0 / l2.sqrt());
-        }
-    }
-}
 
 fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
     let z = unit(rng);
@@ -41,10 +29,6 @@ fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
     // Both handednesses occur in the wild.
     let y = if rng.random_bool(0.5) { y } else { -y };
     Frame::new(x, y, z).expect("orthonormal by construction")
-}
-
-fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    (rng.random_range(lo.ln()..hi.ln())).exp()
 }
 
 /// Random lobes (bandwidths log-uniform in 1e-3..1e6, log c in -20..20, a few zero and
@@ -79,31 +63,6 @@ fn random_batch(n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
     (lobes, dirs)
 }
 
-/// The f32 error bound for `asg_eval` at `(g, v)`, from the f64 reference.
-///
-/// The f32 kernel computes `l = (v·x, v·y, v·z)` with an absolute error of a few eps (the
-/// inputs themselves are rounded to f32), so the exponent `e = log c − λ lx² − μ ly²` carries an
-/// absolute error of about `eps (|log c| + λ lx² + μ ly² + 2λ|lx| + 2μ|ly|)` (rounding of the
-/// terms plus `∂e/∂lx · δlx`), and GLSL's `exp` adds `(3 + 2|e|)` ulp. The smooth term
-/// `max(lz, 0)` has an absolute error of a few eps. Bound, with a safety factor 8:
-/// `|gpu − ref| ≤ 8 eps (1 + |e| + S) G + 8 eps e^e + 2e-38` (the last for f32 subnormals,
-/// which a device may flush to zero).
-fn bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
-    let l = g.frame().to_local(v);
-    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
-    if g.is_zero() {
-        return 2e-38;
-    }
-    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
-    let s = log_c.abs()
-        + lam * l.x * l.x
-        + mu * l.y * l.y
-        + 2.0 * lam * l.x.abs()
-        + 2.0 * mu * l.y.abs();
-    let value = asg_eval(g, v);
-    8.0 * EPS * (1.0 + e.abs() + s) * value + 8.0 * EPS * e.exp() + 2e-38
-}
-
 #[test]
 fn eval_matches_f64_reference() {
     let Some(ctx) = context("eval_matches_f64_reference") else {
@@ -112,7 +71,7 @@ fn eval_matches_f64_reference() {
     let log = ctx.validation_log();
     let n = 4096;
     let (lobes, dirs) = random_batch(n, 0x5eed_a5a5);
-    let timed = ctx.eval_asg_timed(&lobes, &dirs).expect("gpu eval");
+    let timed = ctx.run_timed(&Eval, (&lobes, &dirs)).expect("gpu eval");
     let gpu = timed.value;
     assert_eq!(gpu.len(), n);
     eprintln!("eval: {n} lobes, device time {:?}", timed.device_time);
@@ -131,7 +90,7 @@ fn eval_matches_f64_reference() {
             nonzero += 1;
         }
         let err = (f64::from(got) - want).abs();
-        let tol = bound(&g64, v64);
+        let tol = eval_bound(&g64, v64);
         let ratio = err / tol;
         if ratio > worst.0 {
             worst = (ratio, i);
@@ -183,36 +142,10 @@ fn record_eval_into_host_command_buffer() {
     // workgroup size) against buffers it binds itself. The result must equal the blocking call.
     let n = 1000usize;
     let (lobes, dirs) = random_batch(n, 7);
-    let whole = ctx.eval_asg(&lobes, &dirs).expect("blocking eval");
+    let whole = ctx.eval(&lobes, &dirs).expect("blocking eval");
 
-    let mut lobe_buf = Buffer::<GpuAsg>::upload(&ctx, n, "test.lobes").unwrap();
-    let mut dir_buf = Buffer::<GpuDir>::upload(&ctx, n, "test.dirs").unwrap();
-    let out_buf = Buffer::<f32>::readback(&ctx, n, "test.values").unwrap();
-    lobe_buf
-        .write(0, &lobes.iter().map(GpuAsg::from).collect::<Vec<_>>())
-        .unwrap();
-    dir_buf
-        .write(0, &dirs.iter().map(GpuDir::from).collect::<Vec<_>>())
-        .unwrap();
-    let bindings = ctx
-        .eval_bindings(lobe_buf.range(), dir_buf.range(), out_buf.range())
-        .unwrap();
-    host_submit(&ctx, true, |cmd| {
-        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
-        unsafe {
-            // Out of range: refused, nothing recorded.
-            assert!(matches!(
-                ctx.record_eval(cmd, &bindings, 900, 101),
-                Err(Error::Batch(_))
-            ));
-            ctx.record_eval(cmd, &bindings, 0, 333).unwrap();
-            ctx.record_eval(cmd, &bindings, 333, (n - 333) as u32)
-                .unwrap();
-        }
-    });
-    let recorded = out_buf.read(0, n).unwrap();
+    let recorded = record_eval(&ctx, &lobes, &dirs, MemoryUse::Upload, true);
     assert_eq!(whole, recorded);
-    drop(bindings);
     assert_clean("record_eval_into_host_command_buffer", &log);
 }
 
@@ -223,11 +156,11 @@ fn eval_rejects_bad_batches() {
     };
     let log = ctx.validation_log();
     let (lobes, dirs) = random_batch(4, 1);
-    match ctx.eval_asg(&[], &[]) {
+    match ctx.eval(&[], &[]) {
         Err(Error::Batch(why)) => assert!(why.contains("empty"), "{why}"),
         other => panic!("empty batch: expected Error::Batch, got {other:?}"),
     }
-    match ctx.eval_asg(&lobes, &dirs[..3]) {
+    match ctx.eval(&lobes, &dirs[..3]) {
         Err(Error::Batch(why)) => assert!(why.contains("4 lobes but 3 directions"), "{why}"),
         other => panic!("mismatched lengths: expected Error::Batch, got {other:?}"),
     }
@@ -307,7 +240,7 @@ fn imported_context_leaves_host_objects_alone() {
     };
     let log = host.validation_log();
     let (lobes, dirs) = random_batch(256, 11);
-    let expected = host.eval_asg(&lobes, &dirs).expect("host eval");
+    let expected = host.eval(&lobes, &dirs).expect("host eval");
     {
         let lent = HostDevice {
             instance: host.instance().clone(),
@@ -320,10 +253,10 @@ fn imported_context_leaves_host_objects_alone() {
         // nothing else submits to the queue meanwhile.
         let guest = unsafe { Context::import(lent) }.expect("import");
         assert!(!guest.is_owned());
-        assert_eq!(guest.eval_asg(&lobes, &dirs).expect("guest eval"), expected);
+        assert_eq!(guest.eval(&lobes, &dirs).expect("guest eval"), expected);
     }
     assert_eq!(
-        host.eval_asg(&lobes, &dirs).expect("host eval after guest"),
+        host.eval(&lobes, &dirs).expect("host eval after guest"),
         expected
     );
     assert_clean("imported_context_leaves_host_objects_alone", &log);

@@ -1,4 +1,4 @@
-//! `Context::eval_directions` / `eval_lobes_directions_timed` (`glsl/eval_dirs.comp`: few lobes
+//! `Context::eval_directions` / `eval_directions_timed` (`glsl/eval_dirs.comp`: few lobes
 //! × many structure-of-arrays directions) against the f64 `asg_eval` and, bitwise, against the
 //! element-wise `eval_asg`; both staging paths; and the selectable workgroup size
 //! (`ContextOptions::workgroup_size`): same values at every size, typed error outside the
@@ -11,29 +11,11 @@ mod common_gpu;
 use asg::gpu::{Context, ContextOptions, Staging};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context, context_with, gpu_required};
+use common_gpu::{
+    assert_clean, context, context_with, eval_bound, gpu_required, log_uniform, unit,
+};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const EPS: f64 = f32::EPSILON as f64;
-
-fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
-    loop {
-        let v: Vec3<f64> = Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let l2 = v.length_squared();
-        if l2 > 1e-4 && l2 <= 1.0 {
-            return v * (1.0 / l2.sqrt());
-        }
-    }
-}
-
-fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
-    (rng.random_range(lo.ln()..hi.ln())).exp()
-}
 
 /// `nl` lobes (bandwidths log-uniform in 1e-3..1e6, log c in -20..20; lobe 0 is the zero lobe
 /// when `nl > 2`) and `n` directions: half uniform, half within a few widths of some lobe's axis.
@@ -75,28 +57,12 @@ fn batch(nl: usize, n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
     (lobes64.iter().map(|g| g.cast::<f32>()).collect(), dirs)
 }
 
-/// The f32 error bound of tests/gpu_eval.rs (`bound` there, derivation in its comment).
-fn bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
-    if g.is_zero() {
-        return 2e-38;
-    }
-    let l = g.frame().to_local(v);
-    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
-    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
-    let s = log_c.abs()
-        + lam * l.x * l.x
-        + mu * l.y * l.y
-        + 2.0 * lam * l.x.abs()
-        + 2.0 * mu * l.y.abs();
-    8.0 * EPS * (1.0 + e.abs() + s) * asg_eval(g, v) + 8.0 * EPS * e.exp() + 2e-38
-}
-
-/// `eval_lobes_directions_timed` checked against f64 and, bitwise, against `eval_asg` with
+/// `eval_directions_timed` checked against f64 and, bitwise, against `eval_asg` with
 /// each lobe repeated (the same f32 inputs reach the same `asg_eval`).
 fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
     let (nl, n) = (lobes.len(), dirs.len());
     let got = ctx
-        .eval_lobes_directions_timed(lobes, dirs)
+        .eval_directions_timed(lobes, dirs)
         .expect("eval_lobes_directions")
         .value;
     assert_eq!(got.len(), nl * n);
@@ -104,7 +70,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
     for (l, g) in lobes.iter().enumerate() {
         let g64 = g.cast::<f64>();
         let repeated = vec![*g; n];
-        let pairwise = ctx.eval_asg(&repeated, dirs).expect("eval_asg");
+        let pairwise = ctx.eval(&repeated, dirs).expect("eval_asg");
         for (i, v) in dirs.iter().enumerate() {
             let value = got[l * n + i];
             assert_eq!(
@@ -116,7 +82,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
             let want = asg_eval(&g64, v.cast::<f64>());
             nonzero += usize::from(want > 1e-30);
             let err = (f64::from(value) - want).abs();
-            let tol = bound(&g64, v.cast::<f64>());
+            let tol = eval_bound(&g64, v.cast::<f64>());
             assert!(
                 err <= tol,
                 "lobe {l} direction {i}: gpu {value:e} vs f64 {want:e} (|err| {err:e} > {tol:e})"
@@ -141,16 +107,16 @@ fn eval_directions_matches_f64_and_elementwise() {
     // The single-lobe form is column 1 of the same call.
     let (one, _) = batch(1, 1, 0xd1_5eed ^ 1);
     let single = ctx
-        .eval_directions(&one[0], &dirs)
+        .eval_directions(&one[..1], &dirs)
         .expect("eval_directions");
     assert_eq!(single, check(&ctx, &one, &dirs));
     // Rejected batches.
     assert!(matches!(
-        ctx.eval_directions(&one[0], &[]),
+        ctx.eval_directions(&one[..1], &[]),
         Err(Error::Batch(_))
     ));
     assert!(matches!(
-        ctx.eval_lobes_directions_timed(&[], &dirs),
+        ctx.eval_directions_timed(&[], &dirs),
         Err(Error::Batch(_))
     ));
     assert_clean("eval_directions_matches_f64_and_elementwise", &log);
@@ -167,10 +133,7 @@ fn eval_directions_staged_equals_mapped() {
     let Some(mapped) = context("eval_directions_staged_equals_mapped") else {
         return;
     };
-    let want = mapped
-        .eval_lobes_directions_timed(&lobes, &dirs)
-        .unwrap()
-        .value;
+    let want = mapped.eval_directions_timed(&lobes, &dirs).unwrap().value;
     assert_clean("eval_directions (mapped)", &mapped.validation_log());
     drop(mapped);
     let staged = context_with(
@@ -183,10 +146,7 @@ fn eval_directions_staged_equals_mapped() {
     .expect("a device was found above");
     let log = staged.validation_log();
     assert_eq!(
-        staged
-            .eval_lobes_directions_timed(&lobes, &dirs)
-            .unwrap()
-            .value,
+        staged.eval_directions_timed(&lobes, &dirs).unwrap().value,
         want
     );
     drop(staged);
@@ -216,11 +176,8 @@ fn workgroup_size_changes_no_value() {
             assert_eq!(ctx.workgroup_size(), w);
         }
         let log = ctx.validation_log();
-        let pairs = ctx.eval_asg(&pair_lobes, &dirs).unwrap();
-        let grid = ctx
-            .eval_lobes_directions_timed(&lobes, &dirs)
-            .unwrap()
-            .value;
+        let pairs = ctx.eval(&pair_lobes, &dirs).unwrap();
+        let grid = ctx.eval_directions_timed(&lobes, &dirs).unwrap().value;
         match &reference {
             None => reference = Some((pairs, grid)),
             Some((p, g)) => {

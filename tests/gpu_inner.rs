@@ -6,7 +6,7 @@
 mod common;
 mod common_gpu;
 
-use asg::gpu::{Buffer, GpuAsg, GpuSg, INNER_SG_KERNEL};
+use asg::gpu::{shaders, Buffer, GpuAsg, GpuSg, KernelSpec};
 use asg::math::inner::inner_asg_sg_laplace;
 use asg::{Asg, Sg};
 use common::{log_uniform, random_frame, rng, unit_vec};
@@ -15,6 +15,17 @@ use rand::Rng;
 
 /// The Laplace method's value of the specialization constant 1 of inner_sg.comp.
 const LAPLACE: u32 = 1;
+
+/// glsl/inner_sg.comp: bindings 0 = ASGs, 1 = SGs, 2 = `f32` values.
+const INNER_SG_KERNEL: KernelSpec = KernelSpec::new(
+    "inner_sg_laplace_test",
+    shaders::INNER_SG,
+    &[
+        std::mem::size_of::<GpuAsg>() as u32,
+        std::mem::size_of::<GpuSg>() as u32,
+        4,
+    ],
+);
 
 #[test]
 fn inner_asg_sg_laplace_matches_rust_twin() {

@@ -12,11 +12,8 @@ use asg::render::shade::Prepared;
 use common_gpu::{assert_clean, context, host_submit};
 
 /// glsl/shade_point.comp: bindings 0 = cases (3 × vec4), 1 = (a, b) per case.
-const SHADE_POINT_KERNEL: KernelSpec = KernelSpec {
-    name: "shade_point",
-    spirv: shaders::SHADE_POINT,
-    strides: &[48, 8],
-};
+const SHADE_POINT_KERNEL: KernelSpec =
+    KernelSpec::new("shade_point", shaders::SHADE_POINT, &[48, 8]);
 
 #[test]
 fn cubature_matches_rust_twin() {

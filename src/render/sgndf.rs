@@ -33,7 +33,7 @@
 //! 384² quadrature), against 5.02e-3 for the model's single ASG: one ASG holds the NDF about as
 //! well as 9 SGs. About 1.8 s for all eight fits on 2 cores.
 
-use super::sgfit::cholesky_solve;
+use super::sgfit::{add_outer_upper, mirror_upper, nnls_descent, Damping, Step};
 use crate::error::{Error, Result};
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
@@ -248,43 +248,48 @@ fn nnls(q: &NdfQuadrature, lobes: &mut [Lobe]) {
         for (gl, l) in g.iter_mut().zip(&unit) {
             *gl = l.eval(*h).map_or(0.0, |v| v.0);
         }
+        add_outer_upper(&mut gram, &g, *w);
         for a in 0..n {
-            if g[a] == 0.0 {
-                continue;
-            }
-            let wa = w * g[a];
-            rhs[a] += wa * d;
-            for b in a..n {
-                gram[a * n + b] += wa * g[b];
+            if g[a] != 0.0 {
+                rhs[a] += w * g[a] * d;
             }
         }
     }
-    for a in 0..n {
-        for b in 0..a {
-            gram[a * n + b] = gram[b * n + a];
-        }
-    }
+    mirror_upper(&mut gram, n);
     let mut c: Vec<f64> = lobes.iter().map(|l| l.c).collect();
-    for _ in 0..2000 {
-        let mut change = 0.0f64;
-        for a in 0..n {
-            let diag = gram[a * n + a];
-            if diag <= 0.0 {
-                continue;
-            }
-            let r = rhs[a] - (0..n).map(|b| gram[a * n + b] * c[b]).sum::<f64>();
-            let new = (c[a] + r / diag).max(0.0);
-            change = change.max((new - c[a]).abs() / (new.abs() + 1e-300));
-            c[a] = new;
-        }
-        if change < 1e-13 {
-            break;
-        }
-    }
+    nnls_descent(&gram, &rhs, &mut c, 2000, 1e-13, 1e-300);
     let cmax = c.iter().copied().fold(0.0f64, f64::max).max(1e-300);
     for (l, ck) in lobes.iter_mut().zip(c) {
         l.c = ck.max(1e-9 * cmax);
     }
+}
+
+/// The lobes moved by the Levenberg–Marquardt step `delta` (`PER` entries per lobe: the axis step
+/// along its frame's `x` and `y`, clamped to 0.2 and kept above the horizon, then `ln ν` and
+/// `ln c` steps clamped to ±2 and ±3).
+fn moved(lobes: &[Lobe], frames: &[Frame<f64>], delta: &[f64]) -> Vec<Lobe> {
+    lobes
+        .iter()
+        .zip(frames)
+        .zip(delta.chunks_exact(PER))
+        .map(|((l, fr), d)| {
+            let (mut dx, mut dy) = (d[0], d[1]);
+            let len = (dx * dx + dy * dy).sqrt();
+            if len > 0.2 {
+                dx *= 0.2 / len;
+                dy *= 0.2 / len;
+            }
+            let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
+            if axis.z <= 1e-3 {
+                axis = l.p;
+            }
+            Lobe {
+                p: axis,
+                nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
+                c: l.c * d[3].clamp(-3.0, 3.0).exp(),
+            }
+        })
+        .collect()
 }
 
 /// Levenberg–Marquardt from `lobes` until a step lowers the objective by less than `tol`
@@ -297,8 +302,11 @@ fn levenberg_marquardt(
 ) -> usize {
     let n = lobes.len();
     let p = n * PER;
-    let mut f = objective(q, lobes);
-    let mut damping = 1e-3;
+    let mut damping = Damping {
+        lambda: 1e-3,
+        f: objective(q, lobes),
+        tries: 12,
+    };
     let mut act: Vec<(usize, [f64; PER])> = Vec::with_capacity(n);
     for it in 0..iterations {
         let frames: Vec<Frame<f64>> = lobes.iter().map(|l| Frame::from_unit_axis(l.p)).collect();
@@ -344,64 +352,12 @@ fn levenberg_marquardt(
                 }
             }
         }
-        for i in 0..p {
-            for j in 0..i {
-                a[i * p + j] = a[j * p + i];
-            }
-        }
-        let dmax = (0..p).map(|i| a[i * p + i]).fold(0.0f64, f64::max);
-        if dmax <= 0.0 {
-            return it;
-        }
-        let mut stepped = false;
-        for _ in 0..12 {
-            let mut m = a.clone();
-            for i in 0..p {
-                m[i * p + i] += damping * a[i * p + i].max(dmax * 1e-9) + dmax * 1e-15;
-            }
-            let mut delta: Vec<f64> = grad.iter().map(|g| -g).collect();
-            if !cholesky_solve(&mut m, &mut delta, p) {
-                damping *= 10.0;
-                continue;
-            }
-            let trial: Vec<Lobe> = lobes
-                .iter()
-                .zip(&frames)
-                .zip(delta.chunks_exact(PER))
-                .map(|((l, fr), d)| {
-                    let (mut dx, mut dy) = (d[0], d[1]);
-                    let len = (dx * dx + dy * dy).sqrt();
-                    if len > 0.2 {
-                        dx *= 0.2 / len;
-                        dy *= 0.2 / len;
-                    }
-                    let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
-                    if axis.z <= 1e-3 {
-                        axis = l.p;
-                    }
-                    Lobe {
-                        p: axis,
-                        nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
-                        c: l.c * d[3].clamp(-3.0, 3.0).exp(),
-                    }
-                })
-                .collect();
-            let ft = objective(q, &trial);
-            if ft < f {
-                let improved = (f - ft) / f;
-                f = ft;
-                lobes.copy_from_slice(&trial);
-                damping = (damping * 0.3).max(1e-12);
-                stepped = improved > tol;
-                break;
-            }
-            damping *= 8.0;
-            if damping > 1e12 {
-                break;
-            }
-        }
-        if !stepped {
-            return it + 1;
+        let trial = |delta: &[f64], lobes: &[Lobe]| moved(lobes, &frames, delta);
+        let step = damping.step(&mut a, &grad, lobes, |t| objective(q, t), trial);
+        match step {
+            Step::Flat => return it,
+            Step::Accepted { improvement } if improvement > tol => {}
+            Step::Accepted { .. } | Step::Rejected => return it + 1,
         }
     }
     iterations
