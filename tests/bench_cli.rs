@@ -57,9 +57,22 @@ impl CsvRow {
     }
 }
 
+/// The provenance every results file records.
+const PROVENANCE: [&str; 4] = ["commit", "device", "command", "date"];
+
+/// The CSV's rows; its `# key: value` provenance lines must name every [`PROVENANCE`] key.
 fn read_csv(path: &Path) -> Result<Vec<CsvRow>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {path:?}"))?;
-    let mut lines = text.lines();
+    let comments: Vec<&str> = text.lines().filter(|l| l.starts_with('#')).collect();
+    for key in PROVENANCE {
+        ensure!(
+            comments.iter().any(|l| l
+                .strip_prefix(&format!("# {key}: "))
+                .is_some_and(|v| !v.is_empty())),
+            "bench.csv records no {key}: {comments:?}"
+        );
+    }
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<String> = lines
         .next()
         .context("empty CSV")?
@@ -112,6 +125,9 @@ fn expected() -> Vec<(&'static str, &'static str, bool)> {
     v
 }
 
+/// The plain-loop peers (backend plain-f32 only) of the table's operators.
+const PEERS: [&str; 3] = ["eval", "integral", "inner asg.sg"];
+
 fn gpu_required() -> bool {
     ["CI", "ASG_REQUIRE_GPU"].iter().any(|name| {
         std::env::var(name).is_ok_and(|v| {
@@ -156,6 +172,34 @@ fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
             );
         }
     }
+    for op in PEERS {
+        ensure!(
+            keys.contains(&(
+                op.to_string(),
+                "plain loop".to_string(),
+                "plain-f32".to_string()
+            )),
+            "no plain-loop peer row for {op}"
+        );
+    }
+    // The bulk eval section: one lobe × many directions and element-wise pairs, each by the
+    // plain loop, the library's CPU path and (with a device) the GPU.
+    let bulk = [
+        |op: &str| op.starts_with("eval 1 lobe × ") && op.ends_with(" dirs"),
+        |op: &str| op.starts_with("eval ") && op.ends_with(" pairs"),
+    ];
+    for is_workload in bulk {
+        let mut backends = vec!["plain-f32", "cpu-f32"];
+        if has_gpu {
+            backends.push("gpu-f32");
+        }
+        for b in backends {
+            ensure!(
+                rows.iter().any(|r| is_workload(&r.op) && r.backend == b),
+                "no bulk eval row on {b}"
+            );
+        }
+    }
     if !has_gpu {
         ensure!(
             rows.iter().all(|r| r.backend != "gpu-f32"),
@@ -186,11 +230,20 @@ fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
             r.method
         );
         ensure!(
-            r.num("host_eps_best")? > 0.0,
+            r.num("wall_eps_best")? > 0.0,
             "{}/{}: no throughput",
             r.op,
             r.method
         );
+        // GPU rows carry both times: device (timestamps) and end to end (wall).
+        if r.backend == "gpu-f32" {
+            ensure!(
+                r.num("device_eps_best")? > 0.0,
+                "{}/{}: no device time",
+                r.op,
+                r.method
+            );
+        }
     }
     // The exact integral is exact, the paper's printed F is not (docs/math.md §2.3).
     let err = |op: &str, m: &str| -> Result<f64> {
@@ -212,6 +265,15 @@ fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
         md.contains("| integral | exact | cpu-f64 |"),
         "bench.md lacks rows"
     );
+    for key in PROVENANCE {
+        ensure!(
+            md.contains(&format!("- {key}: `")),
+            "bench.md records no {key}"
+        );
+    }
+    for part in ["Memory bandwidth probe", "| workload | library method |"] {
+        ensure!(md.contains(part), "bench.md lacks {part:?}");
+    }
     std::fs::remove_dir_all(&out).ok();
     Ok(())
 }

@@ -1,0 +1,96 @@
+//! Every call `asg bench` makes into the Vulkan backend, in one place (so a change of the
+//! `asg::gpu` API is one edit here). Each runs the blocking, timed form of an operator: the
+//! caller times the call itself (end to end) and reads the device time from the result.
+
+use asg::gpu::{Context, GpuAsg, GpuDir, Timed};
+use asg::math::integral::IntegralMethod;
+use asg::math::product::ProductMethod;
+use asg::math::warp::WarpMethod;
+use asg::math::{Asg, Sg, Vec3};
+use asg::render::{features::Features, scene::Scene, sgfit::RgbSg, shade::Prepared};
+
+/// A device result with its timestamps.
+pub type Device<T> = asg::Result<Timed<Vec<T>>>;
+
+/// Opens the default device; `Err` says why there is none.
+pub fn open() -> asg::Result<Context> {
+    Context::new()
+}
+
+/// The device's name and Vulkan version, for the results' provenance.
+pub fn describe(ctx: &Context) -> String {
+    format!(
+        "{} (Vulkan {}, workgroup size {})",
+        ctx.info().name,
+        ctx.info().api_version_string(),
+        ctx.workgroup_size()
+    )
+}
+
+/// Bytes the element-wise eval moves per value on the device: a packed lobe and a packed
+/// direction in, one f32 out.
+pub fn eval_bytes_per_value() -> usize {
+    std::mem::size_of::<GpuAsg>() + std::mem::size_of::<GpuDir>() + 4
+}
+
+/// Element-wise `lobes[i](dirs[i])`.
+pub fn eval(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Device<f32> {
+    ctx.eval_asg_timed(lobes, dirs)
+}
+
+/// Every lobe at every direction (lobe-major).
+pub fn eval_directions(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Device<f32> {
+    ctx.eval_lobes_directions_timed(lobes, dirs)
+}
+
+/// `∫ lobes[i]` by `m`.
+pub fn integral(ctx: &Context, lobes: &[Asg<f32>], m: IntegralMethod) -> Device<f32> {
+    ctx.integral_timed(lobes, m)
+}
+
+/// `a[i]·b[i]` as a lobe, by `m`.
+pub fn product(
+    ctx: &Context,
+    a: &[Asg<f32>],
+    b: &[Asg<f32>],
+    m: ProductMethod,
+) -> Device<Asg<f32>> {
+    ctx.product_timed(a, b, m)
+}
+
+/// `a[i] ⋆ s[i]`.
+pub fn convolve(ctx: &Context, a: &[Asg<f32>], s: &[Sg<f32>]) -> Device<Asg<f32>> {
+    ctx.convolve_timed(a, s)
+}
+
+/// `⟨a[i], s[i]⟩`.
+pub fn inner_asg_sg(ctx: &Context, a: &[Asg<f32>], s: &[Sg<f32>]) -> Device<f32> {
+    ctx.inner_asg_sg_timed(a, s)
+}
+
+/// `⟨a[i], b[i]⟩` by the product `m` and the integral `im`.
+pub fn inner_asg_asg(
+    ctx: &Context,
+    a: &[Asg<f32>],
+    b: &[Asg<f32>],
+    m: ProductMethod,
+    im: IntegralMethod,
+) -> Device<f32> {
+    ctx.inner_asg_asg_timed(a, b, m, im)
+}
+
+/// The warp of the NDF lobe `ndf[i]` for the view `o[i]`, by `m`.
+pub fn warp(ctx: &Context, ndf: &[Asg<f32>], o: &[Vec3<f32>], m: WarpMethod) -> Device<Asg<f32>> {
+    ctx.warp_timed(ndf, o, m)
+}
+
+/// The shading pass of a scene (RGBA per pixel).
+pub fn shade(
+    ctx: &Context,
+    scene: &Scene,
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    features: &Features,
+) -> Device<[f32; 4]> {
+    asg::render::gpu::render_gpu(ctx, scene, prepared, sgs, features)
+}

@@ -1,0 +1,319 @@
+//! The results of `asg bench`: `bench.md` (also on stdout) and `bench.csv`, each headed by the
+//! run's provenance (commit, device, command, date), and the summaries: the peer table (plain
+//! loop against the library), the bulk eval against the memory-bandwidth probe, GPU over CPU.
+
+use std::fmt::Write as _;
+use std::process::Command;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use super::peers::{BulkRow, PLAIN};
+use super::timing::{Bandwidth, Throughput};
+use super::{Backend, Row};
+
+/// Where and how a run was made.
+#[derive(Clone, Debug)]
+pub struct Provenance {
+    /// `git rev-parse HEAD` in the working directory at run time (with a note when the tree
+    /// has uncommitted changes to tracked files), or `unknown`.
+    pub commit: String,
+    /// The Vulkan device (or why there is none).
+    pub device: String,
+    /// The CPU model and the pool's threads.
+    pub cpu: String,
+    /// The command line as run.
+    pub command: String,
+    /// UTC date and time of the start.
+    pub date: String,
+}
+
+fn git(args: &[&str]) -> Option<String> {
+    let o = Command::new("git").args(args).output().ok()?;
+    o.status
+        .success()
+        .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
+}
+
+/// `YYYY-MM-DD HH:MM:SS UTC` of seconds since the Unix epoch (proleptic Gregorian calendar).
+pub fn utc(secs: u64) -> String {
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    // Days to civil date (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+impl Provenance {
+    /// Collects the provenance of this run.
+    pub fn collect(device: String, threads: usize) -> Self {
+        let commit = match git(&["rev-parse", "HEAD"]) {
+            Some(c) => match git(&["status", "--porcelain", "--untracked-files=no"]) {
+                Some(s) if !s.is_empty() => format!("{c} (with uncommitted changes)"),
+                _ => c,
+            },
+            None => "unknown".into(),
+        };
+        let model = std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with("model name"))
+                    .and_then(|l| l.split(':').nth(1))
+                    .map(|m| m.trim().to_string())
+            })
+            .unwrap_or_else(|| "unknown CPU".into());
+        let command = std::env::args()
+            .map(|a| if a.contains(' ') { format!("'{a}'") } else { a })
+            .collect::<Vec<_>>()
+            .join(" ");
+        let secs = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_secs());
+        Self {
+            commit,
+            device,
+            cpu: format!("{model}, {threads} threads"),
+            command,
+            date: utc(secs),
+        }
+    }
+
+    /// `(key, value)` pairs, in the order written.
+    pub fn fields(&self) -> [(&'static str, &str); 5] {
+        [
+            ("commit", &self.commit),
+            ("device", &self.device),
+            ("cpu", &self.cpu),
+            ("command", &self.command),
+            ("date", &self.date),
+        ]
+    }
+}
+
+/// What the time columns include (written under every table).
+pub const TIME_COLUMNS: &str = "\
+Time columns. **wall**: CPU rows (cpu-f64, cpu-f32, plain-f32) = one pass over the batch on the \
+warm thread pool (rayon, every core, started and warmed before the first row) writing into an \
+output allocated before timing; shading cpu-f64 = `render_cpu`, which spawns its own scoped \
+threads per image; GPU rows = the blocking call end to end: packing into the device layout, \
+upload, dispatch, wait, readback and unpacking (the inputs are already split into the call's \
+slices). **device**: GPU rows only, the device timestamps around the dispatches (no host work, \
+no transfers but what the queue overlaps with them). Best of the timed runs after one untimed \
+warm-up; `ns/elem` is 1e9 / the best of device time where there is one, else wall.\n";
+
+fn fmt_err(x: f64) -> String {
+    if x.is_nan() {
+        "—".into()
+    } else {
+        format!("{x:.2e}")
+    }
+}
+
+fn fmt_rate(t: Option<Throughput>) -> String {
+    t.map_or("—".into(), |t| format!("{:.3}", t.best / 1e6))
+}
+
+fn fmt_ratio(x: Option<f64>) -> String {
+    x.map_or("—".into(), |x| format!("{x:.2}"))
+}
+
+/// The provenance as a Markdown list.
+pub fn provenance_md(p: &Provenance) -> String {
+    p.fields()
+        .iter()
+        .map(|(k, v)| format!("- {k}: `{v}`\n"))
+        .collect()
+}
+
+/// The Markdown table of the rows.
+pub fn markdown(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| operator | method | backend | n | fail | median err | max err | Melem/s wall | Melem/s device | ns/elem |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            r.op,
+            r.method,
+            r.backend.name(),
+            r.samples,
+            r.failed,
+            fmt_err(r.median_err),
+            fmt_err(r.max_err),
+            fmt_rate(r.wall),
+            fmt_rate(r.device),
+            r.ns_per_element().map_or("—".into(), |x| format!("{x:.1}")),
+        );
+    }
+    s
+}
+
+/// The CSV: `# key: value` provenance lines, the header, one line per row.
+pub fn csv(p: &Provenance, rows: &[Row]) -> String {
+    let mut s: String = p
+        .fields()
+        .iter()
+        .map(|(k, v)| format!("# {k}: {v}\n"))
+        .collect();
+    s += "op,method,backend,samples,failed,median_err,max_err,batch,wall_eps_best,wall_eps_median,\
+          device_eps_best,device_eps_median,ns_per_elem\n";
+    let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{:e},{:e},{},{},{},{},{},{}",
+            r.op,
+            r.method,
+            r.backend.name(),
+            r.samples,
+            r.failed,
+            r.median_err,
+            r.max_err,
+            r.batch,
+            opt(r.wall.map(|t| t.best)),
+            opt(r.wall.map(|t| t.median)),
+            opt(r.device.map(|t| t.best)),
+            opt(r.device.map(|t| t.median)),
+            opt(r.ns_per_element()),
+        );
+    }
+    s
+}
+
+fn find<'a>(rows: &'a [Row], op: &str, method: &str, b: Backend) -> Option<&'a Row> {
+    rows.iter()
+        .find(|r| r.op == op && r.method == method && r.backend == b)
+}
+
+fn best(t: Option<Throughput>) -> Option<f64> {
+    t.map(|t| t.best)
+}
+
+/// The peer table: for every workload with a plain-loop row, each library method beside it.
+pub fn peers(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| workload | library method | plain loop Melem/s (err) | library CPU f32 | library bulk CPU | GPU device | GPU end to end | CPU / plain | bulk / plain | GPU device / plain | GPU e2e / plain | library err |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for plain in rows.iter().filter(|r| r.backend == Backend::Plain) {
+        let methods = rows
+            .iter()
+            .filter(|r| r.op == plain.op && r.backend == Backend::CpuF32 && r.method != PLAIN);
+        for lib in methods {
+            let p = best(plain.wall);
+            let ratio = |x: Option<f64>| x.zip(p).map(|(x, p)| x / p);
+            let bulk =
+                find(rows, &lib.op, &lib.method, Backend::CpuBulk).and_then(|r| best(r.wall));
+            let gpu = find(rows, &lib.op, &lib.method, Backend::Gpu);
+            let (dev, e2e) = (
+                gpu.and_then(|g| best(g.device)),
+                gpu.and_then(|g| best(g.wall)),
+            );
+            let m = |x: Option<f64>| x.map_or("—".into(), |x| format!("{:.1}", x / 1e6));
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} ({}) | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                plain.op,
+                lib.method,
+                m(p),
+                fmt_err(plain.median_err),
+                m(best(lib.wall)),
+                m(bulk),
+                m(dev),
+                m(e2e),
+                fmt_ratio(ratio(best(lib.wall))),
+                fmt_ratio(ratio(bulk)),
+                fmt_ratio(ratio(dev)),
+                fmt_ratio(ratio(e2e)),
+                fmt_err(lib.median_err),
+            );
+        }
+    }
+    s
+}
+
+/// The bulk eval rows against the bandwidth probe.
+pub fn bandwidth(bw: &Bandwidth, bulk: &[BulkRow]) -> String {
+    let mut s = format!(
+        "Memory bandwidth probe (copy of {} MiB, read + write counted, best run): {:.2} GB/s on \
+         one thread, **{:.2} GB/s on all threads** (the roofline below).\n\n\
+         | workload | method | backend | B/value | M values/s (best) | GB/s | % of the all-thread probe |\n\
+         |---|---|---|---|---|---|---|\n",
+        bw.bytes >> 20,
+        bw.one_thread / 1e9,
+        bw.all_threads / 1e9
+    );
+    for b in bulk {
+        let r = &b.row;
+        let cols: Vec<(&str, Option<Throughput>)> = match r.backend {
+            Backend::Gpu => vec![("gpu device", r.device), ("gpu end to end", r.wall)],
+            other => vec![(other.name(), r.wall)],
+        };
+        for (label, t) in cols {
+            let gbs = t.map(|t| t.best * b.bytes_per_value as f64 / 1e9);
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {} |",
+                r.op,
+                r.method,
+                label,
+                b.bytes_per_value,
+                t.map_or("—".into(), |t| format!("{:.0}", t.best / 1e6)),
+                gbs.map_or("—".into(), |g| format!("{g:.2}")),
+                gbs.map_or("—".into(), |g| format!(
+                    "{:.1}",
+                    100.0 * g * 1e9 / bw.all_threads
+                )),
+            );
+        }
+    }
+    s
+}
+
+/// GPU over CPU-f32 throughput per kernel (shading: over the f64 CPU twin), device and end to
+/// end.
+pub fn gpu_over_cpu(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "| operator | method | GPU device / CPU | GPU end to end / CPU |\n|---|---|---|---|\n",
+    );
+    for g in rows.iter().filter(|r| r.backend == Backend::Gpu) {
+        let cpu = find(rows, &g.op, &g.method, Backend::CpuF32)
+            .or_else(|| find(rows, &g.op, &g.method, Backend::CpuF64))
+            .and_then(|c| best(c.wall));
+        let r = |x: Option<f64>| fmt_ratio(x.zip(cpu).map(|(x, c)| x / c));
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} |",
+            g.op,
+            g.method,
+            r(best(g.device)),
+            r(best(g.wall))
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::utc;
+
+    #[test]
+    fn utc_dates() {
+        assert_eq!(utc(0), "1970-01-01 00:00:00 UTC");
+        assert_eq!(utc(951_782_400), "2000-02-29 00:00:00 UTC");
+        assert_eq!(utc(1_700_000_000), "2023-11-14 22:13:20 UTC");
+    }
+}

@@ -1,0 +1,406 @@
+//! Peers: what a user would write instead of calling the library. Each "plain loop" is the
+//! straightforward scalar f32 code of the paper's formula, inline, on the user's own struct, run
+//! on the same warm pool (rayon, every core, preallocated output) as the library's CPU rows, and
+//! measured by the same [`measure`] (errors against the same reference):
+//!
+//! - eval: `c·max(v·z, 0)·exp(−λ(v·x)² − μ(v·y)²)` (paper Eq. 1);
+//! - integral: `π c / √(λμ)` (the paper's large-bandwidth normalisation);
+//! - inner ASG·SG: the convolution of paper Eq. 12 evaluated at the SG's axis, written out.
+//!
+//! Besides, [`bulk_eval`]: eval at bandwidth-test sizes (one lobe × many directions, and
+//! element-wise pairs), plain loop, library CPU and device side by side, interleaved.
+
+use std::time::{Duration, Instant};
+
+use asg::math::integral::IntegralMethod;
+use asg::math::{Asg, Sg, Vec3};
+
+use super::gpu::{self, Device};
+use super::inputs::{lobe, round, round_v, Class, EvalInputs, Inputs, Rng, SgSample};
+use super::measure::{measure, rel, stats, Operator, Sample};
+use super::operators::{Eval, InnerSg, Integral};
+use super::timing::Throughput;
+use super::{Backend, Harness, Row};
+
+/// The method name of every peer row.
+pub const PLAIN: &str = "plain loop";
+
+/// A lobe as a user stores it: three axes, two bandwidths, the amplitude.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PlainLobe {
+    x: [f32; 3],
+    y: [f32; 3],
+    z: [f32; 3],
+    lambda: f32,
+    mu: f32,
+    c: f32,
+}
+
+/// An SG as a user stores it: axis, bandwidth, amplitude.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PlainSg {
+    p: [f32; 3],
+    nu: f32,
+    c: f32,
+}
+
+fn arr(v: Vec3<f32>) -> [f32; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl PlainLobe {
+    /// The user's copy of a library lobe (made before timing).
+    pub fn of(a: &Asg<f32>) -> Self {
+        let f = a.frame();
+        Self {
+            x: arr(f.x()),
+            y: arr(f.y()),
+            z: arr(f.z()),
+            lambda: a.lambda(),
+            mu: a.mu(),
+            c: a.c(),
+        }
+    }
+}
+
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The plain eval.
+#[inline]
+pub fn plain_eval(l: &PlainLobe, v: [f32; 3]) -> f32 {
+    let (vx, vy, vz) = (dot(v, l.x), dot(v, l.y), dot(v, l.z));
+    l.c * vz.max(0.0) * (-l.lambda * vx * vx - l.mu * vy * vy).exp()
+}
+
+/// The plain integral.
+pub fn plain_integral(l: &PlainLobe) -> f32 {
+    std::f32::consts::PI * l.c / (l.lambda * l.mu).sqrt()
+}
+
+/// The plain ASG·SG inner product.
+pub fn plain_inner_sg(l: &PlainLobe, s: &PlainSg) -> f32 {
+    let (ln, mn) = (l.lambda + s.nu, l.mu + s.nu);
+    let (px, py, pz) = (dot(s.p, l.x), dot(s.p, l.y), dot(s.p, l.z));
+    let (lc, mc) = (l.lambda * s.nu / ln, l.mu * s.nu / mn);
+    l.c * s.c * std::f32::consts::PI / (ln * mn).sqrt()
+        * pz.max(0.0)
+        * (-lc * px * px - mc * py * py).exp()
+}
+
+/// A plain loop `f` measured as the peer of the library operator `of` (same sample, same
+/// error).
+struct Peer<'a, O, P> {
+    of: &'a O,
+    f: fn(&P) -> Option<f32>,
+}
+
+impl<O: Operator<Out32 = f32, Out = f64>, P: Sync> Operator for Peer<'_, O, P> {
+    type In64 = O::In64;
+    type In32 = P;
+    type Out = O::Out;
+    type Out32 = f32;
+    type Soa = ();
+    const OP: &'static str = O::OP;
+    fn method(&self) -> String {
+        PLAIN.into()
+    }
+    fn backends(&self) -> &'static [Backend] {
+        &[Backend::Plain]
+    }
+    fn cpu32(&self, x: &P) -> Option<f32> {
+        (self.f)(x)
+    }
+    fn split(&self, _: &[P]) {}
+    fn error(&self, i: usize, out: &O::Out) -> Option<f64> {
+        self.of.error(i, out)
+    }
+}
+
+/// Measures the plain loop `f` on the user's copies (`conv`) of `inputs`' f32 sample and batch.
+fn peer<O: Operator<Out32 = f32, Out = f64>, P: Sync + Send>(
+    h: &mut Harness,
+    inputs: &Inputs<O::In64, O::In32>,
+    of: &O,
+    conv: impl Fn(&O::In32) -> P + Sync,
+    f: fn(&P) -> Option<f32>,
+) {
+    let err32 = h.pool.map(&inputs.err32, &conv);
+    let thr32 = h.pool.map(&inputs.thr32, &conv);
+    let s = Sample {
+        err64: &inputs.err64,
+        err32: &err32,
+        thr64: &inputs.thr64,
+        thr32: &thr32,
+    };
+    measure(h, &s, &Peer { of, f });
+}
+
+/// The eval peer on the table's sample.
+pub fn eval(h: &mut Harness, inputs: &EvalInputs, of: &Eval<'_>) {
+    peer(
+        h,
+        inputs,
+        of,
+        |(a, v)| (PlainLobe::of(a), arr(*v)),
+        |(l, v)| Some(plain_eval(l, *v)),
+    );
+}
+
+/// The integral peer (its error against the same reference as every integral row).
+pub fn integral(h: &mut Harness, inputs: &Inputs<Asg<f64>, Asg<f32>>, truth: &[f64]) {
+    let of = Integral {
+        name: PLAIN.into(),
+        method: IntegralMethod::Simple,
+        factor: 1.0,
+        truth,
+    };
+    peer(h, inputs, &of, PlainLobe::of, |l| Some(plain_integral(l)));
+}
+
+/// The ASG·SG inner product peer.
+pub fn inner_sg(h: &mut Harness, inputs: &SgSample, of: &InnerSg<'_>) {
+    let conv = |(a, s): &(Asg<f32>, Sg<f32>)| {
+        let sg = PlainSg {
+            p: arr(s.axis()),
+            nu: s.nu(),
+            c: s.c(),
+        };
+        (PlainLobe::of(a), sg)
+    };
+    peer(h, inputs, of, conv, |(l, s)| Some(plain_inner_sg(l, s)));
+}
+
+// ------------------------------------------------------------------------------- bulk eval
+
+/// A pass over a whole bulk batch, returning the device time where there is one.
+type Pass<'a> = Box<dyn FnMut() -> asg::Result<Option<Duration>> + 'a>;
+
+/// One variant of the bulk section.
+struct Variant<'a> {
+    workload: &'a str,
+    method: &'static str,
+    backend: Backend,
+    /// Values per pass.
+    values: usize,
+    /// Bytes each value moves in this backend's layout (inputs read + output written).
+    bytes: usize,
+    /// Errors of the first values.
+    errs: Vec<Option<f64>>,
+    pass: Pass<'a>,
+}
+
+/// A bulk workload's row and the bytes each of its values moves.
+pub struct BulkRow {
+    /// The row (op = the workload).
+    pub row: Row,
+    /// Bytes the backend's layout moves per value (inputs read + output written).
+    pub bytes_per_value: usize,
+}
+
+/// Sample size of the bulk rows' errors (the first values of each pass, against f64).
+const BULK_ERR: usize = 4096;
+
+/// Relative errors of `values` against `truth`, leaving out directions where the lobe is 0
+/// (behind it) or below f64's range.
+fn bulk_errors(truth: &[f64], values: impl Iterator<Item = f32>) -> Vec<Option<f64>> {
+    truth
+        .iter()
+        .zip(values)
+        .filter(|(t, _)| **t > 1e-300)
+        .map(|(t, o)| rel(f64::from(o), *t))
+        .collect()
+}
+
+/// A CPU variant: `f` over `xs` on the pool into its own preallocated output.
+fn cpu_variant<'a, I: Sync>(
+    h: &'a Harness,
+    (workload, method, backend): (&'a str, &'static str, Backend),
+    xs: &'a [I],
+    bytes: usize,
+    truth: &[f64],
+    f: impl Fn(&I) -> f32 + Sync + 'a,
+) -> Variant<'a> {
+    let errs = bulk_errors(truth, xs.iter().map(&f));
+    let mut out = vec![0f32; xs.len()];
+    Variant {
+        workload,
+        method,
+        backend,
+        values: xs.len(),
+        bytes,
+        errs,
+        pass: Box::new(move || {
+            h.pool.map_into(xs, &mut out, &f);
+            Ok(None)
+        }),
+    }
+}
+
+/// A device variant: `call(true)` on the first values for the errors, `call(false)` the pass.
+fn gpu_variant<'a>(
+    workload: &'a str,
+    values: usize,
+    bytes: usize,
+    truth: &[f64],
+    call: impl Fn(bool) -> Device<f32> + 'a,
+) -> Variant<'a> {
+    let errs = match call(true) {
+        Ok(t) => bulk_errors(truth, t.value.into_iter()),
+        Err(_) => vec![None; bulk_errors(truth, truth.iter().map(|_| 0.0)).len()],
+    };
+    Variant {
+        workload,
+        method: "-",
+        backend: Backend::Gpu,
+        values,
+        bytes,
+        errs,
+        pass: Box::new(move || call(false).map(|t| t.device_time)),
+    }
+}
+
+/// Eval at bandwidth-test sizes: one lobe at `n_dirs` directions, and `n_pairs` element-wise
+/// (lobe, direction) pairs (four lobes in turn), each by the plain loop, the library on the CPU
+/// and the device. Every round runs every variant once (after one warm-up round), so machine
+/// noise hits them alike. Errors: the first [`BULK_ERR`] values against the f64 definition
+/// (those where it is not 0).
+pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
+    let mut rng = Rng::new(0x5eed_b01c);
+    let lobes: Vec<(Asg<f64>, Asg<f32>)> = (0..4)
+        .map(|_| round(&lobe(&mut rng, Class::Ordinary)))
+        .collect();
+    let dirs: Vec<(Vec3<f64>, Vec3<f32>)> = (0..n_dirs.max(n_pairs))
+        .map(|_| round_v(rng.unit()))
+        .collect();
+    let d32: Vec<Vec3<f32>> = dirs[..n_dirs].iter().map(|d| d.1).collect();
+    let d_plain: Vec<[f32; 3]> = d32.iter().map(|v| arr(*v)).collect();
+    let (one, one_plain) = (lobes[0].1, PlainLobe::of(&lobes[0].1));
+    let pair_lobes: Vec<Asg<f32>> = (0..n_pairs).map(|i| lobes[i % 4].1).collect();
+    let pair_dirs: Vec<Vec3<f32>> = dirs[..n_pairs].iter().map(|d| d.1).collect();
+    let pair_lib: Vec<(Asg<f32>, Vec3<f32>)> = pair_lobes
+        .iter()
+        .copied()
+        .zip(pair_dirs.iter().copied())
+        .collect();
+    let pair_plain: Vec<(PlainLobe, [f32; 3])> = pair_lib
+        .iter()
+        .map(|(a, v)| (PlainLobe::of(a), arr(*v)))
+        .collect();
+    let truth_dirs: Vec<f64> = dirs
+        .iter()
+        .take(n_dirs.min(BULK_ERR))
+        .map(|d| lobes[0].0.eval(d.0))
+        .collect();
+    let truth_pairs: Vec<f64> = (0..n_pairs.min(BULK_ERR))
+        .map(|i| lobes[i % 4].0.eval(dirs[i].0))
+        .collect();
+    let plain_bytes = std::mem::size_of::<PlainLobe>() + 12 + 4;
+    let lib_bytes = std::mem::size_of::<Asg<f32>>() + std::mem::size_of::<Vec3<f32>>() + 4;
+    let dirs_label = format!("eval 1 lobe × {n_dirs} dirs");
+    let pairs_label = format!("eval {n_pairs} pairs");
+    let (wd, wp) = (dirs_label.as_str(), pairs_label.as_str());
+    let mut variants = vec![
+        cpu_variant(
+            h,
+            (wd, PLAIN, Backend::Plain),
+            &d_plain,
+            16,
+            &truth_dirs,
+            |v| plain_eval(&one_plain, *v),
+        ),
+        cpu_variant(h, (wd, "-", Backend::CpuF32), &d32, 16, &truth_dirs, |v| {
+            one.eval(*v)
+        }),
+        cpu_variant(
+            h,
+            (wp, PLAIN, Backend::Plain),
+            &pair_plain,
+            plain_bytes,
+            &truth_pairs,
+            |(l, v)| plain_eval(l, *v),
+        ),
+        cpu_variant(
+            h,
+            (wp, "-", Backend::CpuF32),
+            &pair_lib,
+            lib_bytes,
+            &truth_pairs,
+            |(a, v)| a.eval(*v),
+        ),
+    ];
+    if let Some(ctx) = h.gpu.as_ref() {
+        let one = std::slice::from_ref(&lobes[0].1);
+        let (kd, kp) = (truth_dirs.len(), truth_pairs.len());
+        let d32 = &d32;
+        variants.push(gpu_variant(wd, n_dirs, 16, &truth_dirs, move |first| {
+            gpu::eval_directions(ctx, one, if first { &d32[..kd] } else { d32 })
+        }));
+        let (l, d) = (&pair_lobes, &pair_dirs);
+        variants.push(gpu_variant(
+            wp,
+            n_pairs,
+            gpu::eval_bytes_per_value(),
+            &truth_pairs,
+            move |first| {
+                let n = if first { kp } else { n_pairs };
+                gpu::eval(ctx, &l[..n], &d[..n])
+            },
+        ));
+    }
+    interleave(h, variants)
+}
+
+/// Runs every variant once per round (round 0 untimed), then makes their rows.
+fn interleave(h: &Harness, mut variants: Vec<Variant<'_>>) -> Vec<BulkRow> {
+    let runs = h.cfg.runs;
+    let mut wall: Vec<Vec<Duration>> = vec![Vec::new(); variants.len()];
+    let mut device: Vec<Vec<Duration>> = vec![Vec::new(); variants.len()];
+    let mut failed = vec![false; variants.len()];
+    for round in 0..=runs {
+        for (k, v) in variants.iter_mut().enumerate() {
+            let t = Instant::now();
+            match (v.pass)() {
+                Ok(d) if round > 0 => {
+                    wall[k].push(t.elapsed());
+                    device[k].extend(d);
+                }
+                Ok(_) => {}
+                Err(e) => {
+                    if !failed[k] {
+                        h.pb.println(format!(
+                            "{} on {}: failed: {e}",
+                            v.workload,
+                            v.backend.name()
+                        ));
+                    }
+                    failed[k] = true;
+                }
+            }
+        }
+    }
+    variants
+        .into_iter()
+        .enumerate()
+        .map(|(k, v)| {
+            let (failed_n, median_err, max_err) = stats(&v.errs);
+            let ok = !failed[k];
+            BulkRow {
+                row: Row {
+                    op: v.workload.to_string(),
+                    method: v.method.to_string(),
+                    backend: v.backend,
+                    samples: v.errs.len(),
+                    failed: failed_n,
+                    median_err,
+                    max_err,
+                    batch: v.values,
+                    wall: Throughput::of(v.values, &wall[k]).filter(|_| ok),
+                    device: Throughput::of(v.values, &device[k]).filter(|_| ok),
+                },
+                bytes_per_value: v.bytes,
+            }
+        })
+        .collect()
+}
