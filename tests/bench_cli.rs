@@ -126,7 +126,7 @@ fn expected() -> Vec<(&'static str, &'static str, bool)> {
 }
 
 /// The plain-loop peers (backend plain-f32 only) of the table's operators.
-const PEERS: [&str; 3] = ["eval", "integral", "inner asg.sg"];
+const PEERS: [&str; 4] = ["eval", "integral", "inner asg.sg", "shading light loop"];
 
 fn gpu_required() -> bool {
     ["CI", "ASG_REQUIRE_GPU"].iter().any(|name| {

@@ -197,6 +197,7 @@ impl Row {
 }
 
 /// The sizes of one run.
+#[derive(Clone, Copy)]
 pub struct Config {
     samples: usize,
     batch: usize,
@@ -289,7 +290,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         rows: Vec::new(),
     };
     operators::run_all(&mut h, args.seed, args.inject_wrong);
-    shading::run(&mut h, args.quick)?;
+    shading::run(&mut h, args.quick, args.seed.wrapping_add(7))?;
     h.pb.set_message("memory bandwidth");
     let copy_bytes = if args.quick { 64 << 20 } else { 256 << 20 };
     let bw = Bandwidth::probe(&h.pool, copy_bytes, h.cfg.runs);
@@ -319,7 +320,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "\n## Peers: the plain loop a user would write, beside the library (same run)\n\n\
          Melem/s = best wall (CPU) or device/end-to-end (GPU) throughput; ratios over the plain \
          loop (> 1: faster than it); err = median error against the same reference. The \
-         `library bulk CPU` column is empty until the library has batch CPU paths.\n\n{}",
+         `library bulk CPU` column is empty until the library has batch CPU paths. The `{}` row's \
+         GPU columns are the whole shading pass (`shading full`: tracing, warp, factors and \
+         the light loop, per pixel, same lights), so its GPU ratios are lower bounds.\n\n{}",
+        shading::LIGHT_LOOP,
         output::peers(&rows)
     );
     md += &format!(

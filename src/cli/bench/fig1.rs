@@ -199,15 +199,15 @@ pub fn run(opts: &Fig1Options<'_>) -> Result<Vec<Fig1Row>> {
     images.push(("fig1-asg".to_string(), img));
 
     if !opts.no_gpu {
-        match asg::gpu::Context::new() {
+        match super::gpu::open() {
             Ok(ctx) => {
                 let features = Features::of_scene(&scene, &asg_prepared, &sgs, WarpMethod::Full);
-                render::gpu::render_gpu(&ctx, &scene, &asg_prepared, &sgs, &features)?;
+                super::gpu::shade(&ctx, &scene, &asg_prepared, &sgs, &features)?;
                 let (mut host, mut dev) = (Vec::new(), Vec::new());
                 let mut last = None;
                 for _ in 0..runs {
                     let t = Instant::now();
-                    let r = render::gpu::render_gpu(&ctx, &scene, &asg_prepared, &sgs, &features)?;
+                    let r = super::gpu::shade(&ctx, &scene, &asg_prepared, &sgs, &features)?;
                     host.push(t.elapsed());
                     if let Some(d) = r.device_time {
                         dev.push(d);
@@ -221,7 +221,7 @@ pub fn run(opts: &Fig1Options<'_>) -> Result<Vec<Fig1Row>> {
                 }
                 let (best, median) = best_and_median(host);
                 rows.push(Fig1Row {
-                    variant: format!("1 ASG ({})", ctx.info().name),
+                    variant: format!("1 ASG ({})", super::gpu::name(&ctx)),
                     lobes: 1,
                     kind: "asg",
                     backend: "gpu-f32",

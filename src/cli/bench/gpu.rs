@@ -17,11 +17,16 @@ pub fn open() -> asg::Result<Context> {
     Context::new()
 }
 
+/// The device's name.
+pub fn name(ctx: &Context) -> String {
+    ctx.info().name.clone()
+}
+
 /// The device's name and Vulkan version, for the results' provenance.
 pub fn describe(ctx: &Context) -> String {
     format!(
         "{} (Vulkan {}, workgroup size {})",
-        ctx.info().name,
+        name(ctx),
         ctx.info().api_version_string(),
         ctx.workgroup_size()
     )

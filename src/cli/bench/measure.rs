@@ -27,6 +27,13 @@ impl Widen for f32 {
     }
 }
 
+impl Widen for [f32; 3] {
+    type Wide = [f64; 3];
+    fn widen(self) -> [f64; 3] {
+        self.map(f64::from)
+    }
+}
+
 impl Widen for Asg<f32> {
     type Wide = Asg<f64>;
     fn widen(self) -> Asg<f64> {
@@ -170,76 +177,95 @@ fn row<O: Operator>(
     }
 }
 
+/// The errors of `outs` (one per sample element) against the reference.
+fn errors<O: Operator>(h: &Harness, op: &O, outs: &[Option<O::Out>]) -> Vec<Option<f64>> {
+    h.pool.indexed(outs.len(), &h.pb, &|i| {
+        outs[i].as_ref().and_then(|o| op.error(i, o))
+    })
+}
+
+/// The row of the CPU code `f` (its results as `O::Out` through `wide`): errors on `err`, wall
+/// time of passes over `thr` into an output allocated before timing.
+fn cpu_row<O: Operator, X: Sync, Y: Send>(
+    h: &Harness,
+    op: &O,
+    backend: Backend,
+    (err, thr): (&[X], &[X]),
+    f: &(impl Fn(&X) -> Option<Y> + Sync),
+    wide: impl Fn(Y) -> O::Out,
+) -> Row {
+    let outs: Vec<Option<O::Out>> = h
+        .pool
+        .map(err, f)
+        .into_iter()
+        .map(|o| o.map(&wide))
+        .collect();
+    let errs = errors(h, op, &outs);
+    let mut out: Vec<Option<Y>> = (0..thr.len()).map(|_| None).collect();
+    let t = time_runs(h.cfg.runs, || h.pool.map_into(thr, &mut out, f));
+    row(
+        op,
+        backend,
+        &errs,
+        thr.len(),
+        Throughput::of(thr.len(), &t),
+        None,
+    )
+}
+
 /// Measures `op` on each of its backends: errors of the sample, throughput of the batch.
 pub fn measure<O: Operator>(h: &mut Harness, s: &Sample<'_, O::In64, O::In32>, op: &O) {
-    let (n, batch, runs) = (s.err32.len(), s.thr32.len(), h.cfg.runs);
     h.pb.set_message(format!("{} {}", O::OP, op.method()));
-    let errors = |outs: Vec<Option<O::Out>>| -> Vec<Option<f64>> {
-        h.pool
-            .indexed(n, &h.pb, &|i| outs[i].as_ref().and_then(|o| op.error(i, o)))
-    };
-    let widened = |v: Vec<Option<O::Out32>>| v.into_iter().map(|o| o.map(Widen::widen)).collect();
     let mut rows = Vec::new();
     for &backend in op.backends() {
-        match backend {
-            Backend::CpuF64 => {
-                let errs = errors(h.pool.map(s.err64, &|x| op.cpu64(x)));
-                let mut out: Vec<Option<O::Out>> = (0..batch).map(|_| None).collect();
-                let t = time_runs(runs, || {
-                    h.pool.map_into(s.thr64, &mut out, &|x| op.cpu64(x))
-                });
-                rows.push(row(
-                    op,
-                    backend,
-                    &errs,
-                    batch,
-                    Throughput::of(batch, &t),
-                    None,
-                ));
-            }
-            Backend::CpuF32 | Backend::Plain => {
-                let errs = errors(widened(h.pool.map(s.err32, &|x| op.cpu32(x))));
-                let mut out: Vec<Option<O::Out32>> = (0..batch).map(|_| None).collect();
-                let t = time_runs(runs, || {
-                    h.pool.map_into(s.thr32, &mut out, &|x| op.cpu32(x))
-                });
-                rows.push(row(
-                    op,
-                    backend,
-                    &errs,
-                    batch,
-                    Throughput::of(batch, &t),
-                    None,
-                ));
-            }
-            Backend::CpuBulk => {
-                let mut outs: Vec<Option<O::Out32>> = (0..n).map(|_| None).collect();
-                if !op.bulk(s.err32, &mut outs) {
-                    continue;
-                }
-                let errs = errors(widened(outs));
-                let mut out: Vec<Option<O::Out32>> = (0..batch).map(|_| None).collect();
-                let t = time_runs(runs, || {
-                    op.bulk(s.thr32, &mut out);
-                });
-                rows.push(row(
-                    op,
-                    backend,
-                    &errs,
-                    batch,
-                    Throughput::of(batch, &t),
-                    None,
-                ));
-            }
-            Backend::Gpu => {
-                if let Some(r) = h.gpu.as_ref().and_then(|ctx| gpu_row(h, ctx, s, op)) {
-                    rows.push(r);
-                }
-            }
-        }
+        let r = match backend {
+            Backend::CpuF64 => Some(cpu_row(
+                h,
+                op,
+                backend,
+                (s.err64, s.thr64),
+                &|x| op.cpu64(x),
+                |y| y,
+            )),
+            Backend::CpuF32 | Backend::Plain => Some(cpu_row(
+                h,
+                op,
+                backend,
+                (s.err32, s.thr32),
+                &|x| op.cpu32(x),
+                Widen::widen,
+            )),
+            Backend::CpuBulk => bulk_row(h, s, op),
+            Backend::Gpu => h.gpu.as_ref().and_then(|ctx| gpu_row(h, ctx, s, op)),
+        };
+        rows.extend(r);
         h.pb.inc(1);
     }
     h.rows.extend(rows);
+}
+
+/// The row of the library's bulk CPU path of `op` (`None` where it has none).
+fn bulk_row<O: Operator>(h: &Harness, s: &Sample<'_, O::In64, O::In32>, op: &O) -> Option<Row> {
+    let fresh = |n: usize| -> Vec<Option<O::Out32>> { (0..n).map(|_| None).collect() };
+    let mut outs = fresh(s.err32.len());
+    if !op.bulk(s.err32, &mut outs) {
+        return None;
+    }
+    let outs: Vec<Option<O::Out>> = outs.into_iter().map(|o| o.map(Widen::widen)).collect();
+    let errs = errors(h, op, &outs);
+    let mut out = fresh(s.thr32.len());
+    let t = time_runs(h.cfg.runs, || {
+        op.bulk(s.thr32, &mut out);
+    });
+    let batch = s.thr32.len();
+    Some(row(
+        op,
+        Backend::CpuBulk,
+        &errs,
+        batch,
+        Throughput::of(batch, &t),
+        None,
+    ))
 }
 
 /// The device row of `op` (`None` where it has no kernel).
@@ -267,9 +293,7 @@ fn gpu_row<O: Operator>(
             })
             .collect(),
     };
-    let errs = h
-        .pool
-        .indexed(n, &h.pb, &|i| outs[i].as_ref().and_then(|o| op.error(i, o)));
+    let errs = errors(h, op, &outs);
     let thr_in = op.split(s.thr32);
     let times = GpuTimes::measure(h.cfg.runs, || {
         op.gpu(ctx, &thr_in, 0..batch)

@@ -7,6 +7,7 @@ use std::process::Command;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use super::peers::{BulkRow, PLAIN};
+use super::shading::LIGHT_LOOP;
 use super::timing::{Bandwidth, Throughput};
 use super::{Backend, Row};
 
@@ -217,7 +218,12 @@ pub fn peers(rows: &[Row]) -> String {
             let ratio = |x: Option<f64>| x.zip(p).map(|(x, p)| x / p);
             let bulk =
                 find(rows, &lib.op, &lib.method, Backend::CpuBulk).and_then(|r| best(r.wall));
-            let gpu = find(rows, &lib.op, &lib.method, Backend::Gpu);
+            // The light loop has no kernel of its own: beside it, the whole shading pass.
+            let gpu = find(rows, &lib.op, &lib.method, Backend::Gpu).or_else(|| {
+                (lib.op == LIGHT_LOOP)
+                    .then(|| find(rows, "shading", "full", Backend::Gpu))
+                    .flatten()
+            });
             let (dev, e2e) = (
                 gpu.and_then(|g| best(g.device)),
                 gpu.and_then(|g| best(g.wall)),

@@ -39,12 +39,16 @@ pub struct PlainLobe {
 /// An SG as a user stores it: axis, bandwidth, amplitude.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PlainSg {
-    p: [f32; 3],
-    nu: f32,
-    c: f32,
+    /// Unit axis.
+    pub p: [f32; 3],
+    /// Bandwidth ν of `c·exp(2ν(v·p − 1))`.
+    pub nu: f32,
+    /// Amplitude.
+    pub c: f32,
 }
 
-fn arr(v: Vec3<f32>) -> [f32; 3] {
+/// A vector as a user stores it.
+pub fn arr(v: Vec3<f32>) -> [f32; 3] {
     [v.x, v.y, v.z]
 }
 
@@ -91,16 +95,16 @@ pub fn plain_inner_sg(l: &PlainLobe, s: &PlainSg) -> f32 {
 
 /// A plain loop `f` measured as the peer of the library operator `of` (same sample, same
 /// error).
-struct Peer<'a, O, P> {
+pub struct Peer<'a, O: Operator, P> {
     of: &'a O,
-    f: fn(&P) -> Option<f32>,
+    f: &'a (dyn Fn(&P) -> Option<O::Out32> + Sync),
 }
 
-impl<O: Operator<Out32 = f32, Out = f64>, P: Sync> Operator for Peer<'_, O, P> {
+impl<O: Operator, P: Sync> Operator for Peer<'_, O, P> {
     type In64 = O::In64;
     type In32 = P;
     type Out = O::Out;
-    type Out32 = f32;
+    type Out32 = O::Out32;
     type Soa = ();
     const OP: &'static str = O::OP;
     fn method(&self) -> String {
@@ -109,7 +113,7 @@ impl<O: Operator<Out32 = f32, Out = f64>, P: Sync> Operator for Peer<'_, O, P> {
     fn backends(&self) -> &'static [Backend] {
         &[Backend::Plain]
     }
-    fn cpu32(&self, x: &P) -> Option<f32> {
+    fn cpu32(&self, x: &P) -> Option<O::Out32> {
         (self.f)(x)
     }
     fn split(&self, _: &[P]) {}
@@ -119,12 +123,12 @@ impl<O: Operator<Out32 = f32, Out = f64>, P: Sync> Operator for Peer<'_, O, P> {
 }
 
 /// Measures the plain loop `f` on the user's copies (`conv`) of `inputs`' f32 sample and batch.
-fn peer<O: Operator<Out32 = f32, Out = f64>, P: Sync + Send>(
+pub fn peer<O: Operator, P: Sync + Send>(
     h: &mut Harness,
     inputs: &Inputs<O::In64, O::In32>,
     of: &O,
     conv: impl Fn(&O::In32) -> P + Sync,
-    f: fn(&P) -> Option<f32>,
+    f: &(dyn Fn(&P) -> Option<O::Out32> + Sync),
 ) {
     let err32 = h.pool.map(&inputs.err32, &conv);
     let thr32 = h.pool.map(&inputs.thr32, &conv);
@@ -144,7 +148,7 @@ pub fn eval(h: &mut Harness, inputs: &EvalInputs, of: &Eval<'_>) {
         inputs,
         of,
         |(a, v)| (PlainLobe::of(a), arr(*v)),
-        |(l, v)| Some(plain_eval(l, *v)),
+        &|(l, v)| Some(plain_eval(l, *v)),
     );
 }
 
@@ -156,7 +160,7 @@ pub fn integral(h: &mut Harness, inputs: &Inputs<Asg<f64>, Asg<f32>>, truth: &[f
         factor: 1.0,
         truth,
     };
-    peer(h, inputs, &of, PlainLobe::of, |l| Some(plain_integral(l)));
+    peer(h, inputs, &of, PlainLobe::of, &|l| Some(plain_integral(l)));
 }
 
 /// The ASG·SG inner product peer.
@@ -169,7 +173,7 @@ pub fn inner_sg(h: &mut Harness, inputs: &SgSample, of: &InnerSg<'_>) {
         };
         (PlainLobe::of(a), sg)
     };
-    peer(h, inputs, of, conv, |(l, s)| Some(plain_inner_sg(l, s)));
+    peer(h, inputs, of, conv, &|(l, s)| Some(plain_inner_sg(l, s)));
 }
 
 // ------------------------------------------------------------------------------- bulk eval

@@ -6,16 +6,137 @@
 //! own error, apart from the light fit). One error sample per row: `median err` is the image's
 //! relative L2 error, `max err` the largest per-pixel error relative to the reference's brightest
 //! pixel. Throughput is pixels per second.
+//!
+//! Beside it, the shading's light loop as a peer workload ([`light_loop`]): per pixel, one warped
+//! lobe against the scene's SG lights, `Σ_k ⟨W, SG_k⟩` per channel, by the library's
+//! `inner_asg_sg` (one call per light and channel, as `shade_asg` does) and by the plain loop a
+//! user would write (the convolution at the light's axis, once per light, times its RGB).
 
 use std::hint::black_box;
 
 use anyhow::Result;
+use asg::math::inner::inner_asg_sg;
 use asg::math::warp::WarpMethod;
+use asg::math::{Asg, Real, Sg};
+use asg::reference;
+use asg::render::sgfit::RgbSg;
 use asg::render::{self, features::Features, image::Image, scene::Scene, shade::Grid};
 
 use super::gpu;
+use super::inputs::{draw, lobe_inputs};
+use super::measure::{measure, Operator};
+use super::peers::{arr, peer, plain_inner_sg, PlainLobe, PlainSg};
 use super::timing::{time_runs, GpuTimes, Throughput};
 use super::{Backend, Harness, Row};
+
+/// The peer table's name of the light-loop workload.
+pub const LIGHT_LOOP: &str = "shading light loop";
+
+/// The light loop: the scene's lights as one SG per channel, in both precisions.
+pub struct LightLoop<'a> {
+    lights64: Vec<[Sg<f64>; 3]>,
+    lights32: Vec<[Sg<f32>; 3]>,
+    /// The reference `Σ_k ⟨W, SG_k⟩` (RGB) per sample pixel.
+    truth: &'a [[f64; 3]],
+}
+
+/// The scene's lights, channel by channel, as SGs in `T`.
+fn channels<T: Real>(sgs: &[RgbSg]) -> Vec<[Sg<T>; 3]> {
+    sgs.iter()
+        .map(|s| [0, 1, 2].map(|k| Sg::new(s.axis, s.nu, s.c[k]).expect("fitted light").cast()))
+        .collect()
+}
+
+/// `Σ_k ⟨w, lights_k⟩` per channel by the library's operator.
+fn light_sum<T: Real>(w: &Asg<T>, lights: &[[Sg<T>; 3]]) -> [T; 3] {
+    let mut out = [T::zero(); 3];
+    for l in lights {
+        for (o, s) in out.iter_mut().zip(l) {
+            *o = *o + inner_asg_sg(w, s).unwrap_or(T::zero());
+        }
+    }
+    out
+}
+
+impl Operator for LightLoop<'_> {
+    type In64 = Asg<f64>;
+    type In32 = Asg<f32>;
+    type Out = [f64; 3];
+    type Out32 = [f32; 3];
+    type Soa = ();
+    const OP: &'static str = LIGHT_LOOP;
+    fn backends(&self) -> &'static [Backend] {
+        &[Backend::CpuF64, Backend::CpuF32, Backend::CpuBulk]
+    }
+    fn cpu64(&self, w: &Asg<f64>) -> Option<[f64; 3]> {
+        Some(light_sum(w, &self.lights64))
+    }
+    fn cpu32(&self, w: &Asg<f32>) -> Option<[f32; 3]> {
+        Some(light_sum(w, &self.lights32))
+    }
+    fn split(&self, _: &[Asg<f32>]) {}
+    /// Relative L2 of the RGB sum.
+    fn error(&self, i: usize, o: &[f64; 3]) -> Option<f64> {
+        let t = &self.truth[i];
+        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let e = norm([0, 1, 2].map(|k| o[k] - t[k])) / norm(*t);
+        e.is_finite().then_some(e)
+    }
+}
+
+/// Measures the light loop on drawn lobes (the table's integral classes: ordinary, sharp and
+/// extreme lobes, random axes) against `sgs`, library and plain loop. The reference is
+/// [`asg::reference::inner_asg_sg`] per light (amplitude 1, scaled per channel) on half the
+/// sample; the batch is an eighth of the table's, each element costing one inner product per
+/// light.
+fn light_loop(h: &mut Harness, sgs: &[RgbSg], seed: u64) {
+    let mut cfg = h.cfg;
+    cfg.samples = cfg.samples.div_ceil(2);
+    cfg.batch = cfg.batch.div_ceil(8);
+    let inputs = draw(&cfg, seed, lobe_inputs);
+    let unit: Vec<Sg<f64>> = sgs
+        .iter()
+        .map(|s| Sg::new(s.axis, s.nu, 1.0).expect("fitted light"))
+        .collect();
+    let truth = h.pool.indexed(inputs.err64.len(), &h.pb, &|i| {
+        let mut t = [0.0; 3];
+        for (s, u) in sgs.iter().zip(&unit) {
+            let v = reference::inner_asg_sg(&inputs.err64[i], u).value;
+            for (t, c) in t.iter_mut().zip(s.c) {
+                *t += c * v;
+            }
+        }
+        t
+    });
+    let op = LightLoop {
+        lights64: channels(sgs),
+        lights32: channels(sgs),
+        truth: &truth,
+    };
+    measure(h, &inputs.sample(), &op);
+    let plain: Vec<(PlainSg, [f32; 3])> = sgs
+        .iter()
+        .map(|s| {
+            let sg = PlainSg {
+                p: arr(s.axis.cast()),
+                nu: s.nu as f32,
+                c: 1.0,
+            };
+            (sg, s.c.map(|c| c as f32))
+        })
+        .collect();
+    let sum = |l: &PlainLobe| {
+        let mut out = [0f32; 3];
+        for (s, rgb) in &plain {
+            let v = plain_inner_sg(l, s);
+            for (o, c) in out.iter_mut().zip(rgb) {
+                *o += c * v;
+            }
+        }
+        Some(out)
+    };
+    peer(h, &inputs, &op, PlainLobe::of, &sum);
+}
 
 /// Image size of the shading rows: (width, height).
 pub fn size(quick: bool) -> (u32, u32) {
@@ -26,8 +147,8 @@ pub fn size(quick: bool) -> (u32, u32) {
     }
 }
 
-/// Measures the shading rows.
-pub fn run(h: &mut Harness, quick: bool) -> Result<()> {
+/// Measures the shading rows, then the light loop under the same lights.
+pub fn run(h: &mut Harness, quick: bool, seed: u64) -> Result<()> {
     h.pb.set_message("shading (fit + reference)");
     let (w, hgt) = size(quick);
     let scene = Scene::default_scene(w, hgt);
@@ -102,5 +223,6 @@ pub fn run(h: &mut Harness, quick: bool) -> Result<()> {
         }
         h.pb.inc(1);
     }
+    light_loop(h, &sgs, seed);
     Ok(())
 }
