@@ -289,18 +289,32 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         pb,
         rows: Vec::new(),
     };
+    // Seconds each stage took (wall), for the record.
+    let mut stages: Vec<(&str, f64)> = Vec::new();
+    let mut stage = |name, t: Instant| stages.push((name, t.elapsed().as_secs_f64()));
+    let t = Instant::now();
     operators::run_all(&mut h, args.seed, args.inject_wrong);
-    shading::run(&mut h, args.quick, args.seed.wrapping_add(7))?;
+    stage("operators and peers", t);
+    let t = Instant::now();
+    let lights = shading::run(&mut h, args.quick)?;
+    stage("shading", t);
+    let t = Instant::now();
+    shading::light_loop(&mut h, &lights, args.seed.wrapping_add(7));
+    stage("shading light loop", t);
     h.pb.set_message("memory bandwidth");
+    let t = Instant::now();
     let copy_bytes = if args.quick { 64 << 20 } else { 256 << 20 };
     let bw = Bandwidth::probe(&h.pool, copy_bytes, h.cfg.runs);
+    stage("bandwidth probe", t);
     h.pb.set_message("bulk eval");
+    let t = Instant::now();
     let (pairs, dirs) = if args.quick {
         (1 << 20, 1 << 22)
     } else {
         (1 << 22, 1 << 24)
     };
     let bulk = peers::bulk_eval(&h, pairs, dirs);
+    stage("bulk eval", t);
     h.pb.finish_and_clear();
 
     let mut rows = h.rows;
@@ -334,6 +348,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "\n## GPU over CPU f32 ({} threads; shading: over the f64 CPU twin)\n\n{}",
         threads,
         output::gpu_over_cpu(&rows)
+    );
+    md += &format!(
+        "\nRun time (wall, s): {}.\n",
+        stages
+            .iter()
+            .map(|(n, s)| format!("{n} {s:.1}"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     print!("\n{md}");
 

@@ -18,7 +18,7 @@ const H: u32 = 800;
 const FLOOR: f64 = 1e-17;
 const FONT: &str = "sans-serif";
 
-const PALETTE: [RGBColor; 10] = [
+const PALETTE: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -29,6 +29,8 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(80, 80, 80),
     RGBColor(188, 189, 34),
     RGBColor(23, 190, 207),
+    RGBColor(0, 0, 128),
+    RGBColor(255, 215, 0),
 ];
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {

@@ -86,12 +86,12 @@ impl Operator for LightLoop<'_> {
 
 /// Measures the light loop on drawn lobes (the table's integral classes: ordinary, sharp and
 /// extreme lobes, random axes) against `sgs`, library and plain loop. The reference is
-/// [`asg::reference::inner_asg_sg`] per light (amplitude 1, scaled per channel) on half the
-/// sample; the batch is an eighth of the table's, each element costing one inner product per
+/// [`asg::reference::inner_asg_sg`] per light (amplitude 1, scaled per channel) on a sixth of
+/// the sample (each pixel costs one quadrature per light); the batch is an eighth of the table's, each element costing one inner product per
 /// light.
-fn light_loop(h: &mut Harness, sgs: &[RgbSg], seed: u64) {
+pub fn light_loop(h: &mut Harness, sgs: &[RgbSg], seed: u64) {
     let mut cfg = h.cfg;
-    cfg.samples = cfg.samples.div_ceil(2);
+    cfg.samples = cfg.samples.div_ceil(6);
     cfg.batch = cfg.batch.div_ceil(8);
     let inputs = draw(&cfg, seed, lobe_inputs);
     let unit: Vec<Sg<f64>> = sgs
@@ -147,8 +147,8 @@ pub fn size(quick: bool) -> (u32, u32) {
     }
 }
 
-/// Measures the shading rows, then the light loop under the same lights.
-pub fn run(h: &mut Harness, quick: bool, seed: u64) -> Result<()> {
+/// Measures the shading rows; returns the scene's SG lights (for [`light_loop`]).
+pub fn run(h: &mut Harness, quick: bool) -> Result<Vec<RgbSg>> {
     h.pb.set_message("shading (fit + reference)");
     let (w, hgt) = size(quick);
     let scene = Scene::default_scene(w, hgt);
@@ -223,6 +223,5 @@ pub fn run(h: &mut Harness, quick: bool, seed: u64) -> Result<()> {
         }
         h.pb.inc(1);
     }
-    light_loop(h, &sgs, seed);
-    Ok(())
+    Ok(sgs.clone())
 }
