@@ -100,12 +100,13 @@ pub trait Operator: Sync {
     }
     /// The f32 CPU code (the library's, or for a peer the plain loop).
     fn cpu32(&self, x: &Self::In32) -> Option<Self::Out32>;
-    /// **The library's bulk CPU path** (`cpu-bulk-f32` rows; src/bulk, merged separately): writes
-    /// `out` and returns `true` where there is one. None yet, so no such rows.
-    fn bulk(&self, _xs: &[Self::In32], _out: &mut [Option<Self::Out32>]) -> bool {
+    /// **The library's bulk CPU path** (`cpu-bulk-f32` rows; src/bulk, merged separately): on the
+    /// inputs as [`Operator::split`] lays them out (split before timing, as for the device),
+    /// writes `out` and returns `true` where there is one. None yet, so no such rows.
+    fn bulk(&self, _xs: &Self::Soa, _out: &mut [Option<Self::Out32>]) -> bool {
         false
     }
-    /// Splits f32 inputs for [`Operator::gpu`].
+    /// Splits f32 inputs for [`Operator::gpu`] and [`Operator::bulk`].
     fn split(&self, xs: &[Self::In32]) -> Self::Soa;
     /// The device call on `range` of the split inputs (`None`: no kernel).
     fn gpu(
@@ -247,15 +248,16 @@ pub fn measure<O: Operator>(h: &mut Harness, s: &Sample<'_, O::In64, O::In32>, o
 /// The row of the library's bulk CPU path of `op` (`None` where it has none).
 fn bulk_row<O: Operator>(h: &Harness, s: &Sample<'_, O::In64, O::In32>, op: &O) -> Option<Row> {
     let fresh = |n: usize| -> Vec<Option<O::Out32>> { (0..n).map(|_| None).collect() };
+    let (err_in, thr_in) = (op.split(s.err32), op.split(s.thr32));
     let mut outs = fresh(s.err32.len());
-    if !op.bulk(s.err32, &mut outs) {
+    if !op.bulk(&err_in, &mut outs) {
         return None;
     }
     let outs: Vec<Option<O::Out>> = outs.into_iter().map(|o| o.map(Widen::widen)).collect();
     let errs = errors(h, op, &outs);
     let mut out = fresh(s.thr32.len());
     let t = time_runs(h.cfg.runs, || {
-        op.bulk(s.thr32, &mut out);
+        op.bulk(&thr_in, &mut out);
     });
     let batch = s.thr32.len();
     Some(row(

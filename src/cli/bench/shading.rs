@@ -63,7 +63,7 @@ impl Operator for LightLoop<'_> {
     type In32 = Asg<f32>;
     type Out = [f64; 3];
     type Out32 = [f32; 3];
-    type Soa = ();
+    type Soa = Vec<Asg<f32>>;
     const OP: &'static str = LIGHT_LOOP;
     fn backends(&self) -> &'static [Backend] {
         &[Backend::CpuF64, Backend::CpuF32, Backend::CpuBulk]
@@ -74,7 +74,9 @@ impl Operator for LightLoop<'_> {
     fn cpu32(&self, w: &Asg<f32>) -> Option<[f32; 3]> {
         Some(light_sum(w, &self.lights32))
     }
-    fn split(&self, _: &[Asg<f32>]) {}
+    fn split(&self, xs: &[Asg<f32>]) -> Vec<Asg<f32>> {
+        xs.to_vec()
+    }
     /// Relative L2 of the RGB sum.
     fn error(&self, i: usize, o: &[f64; 3]) -> Option<f64> {
         let t = &self.truth[i];
