@@ -15,6 +15,7 @@
 
 #![warn(missing_docs)]
 
+pub mod bulk;
 pub mod error;
 pub mod math;
 pub mod reference;

@@ -1,0 +1,199 @@
+//! Bulk ASG evaluation (paper Eq. 1, docs/math.md §1.1, §8.4–8.5): the lane twin of
+//! [`crate::math::lobe::asg_eval`], the same operations in the same order with the vectorised
+//! `exp`.
+
+use super::exp::exp;
+use super::lanes::{gather, load, F};
+use super::{same_len, Bulk, Kernel};
+use crate::error::Result;
+use crate::math::{Asg, Vec3};
+
+/// Directions for [`Bulk::eval`] and [`Bulk::eval_each`]: unit vectors as an array of
+/// [`Vec3`], or as a structure of arrays (three slices of equal length, which load 8 or 16
+/// lanes at a time instead of gathering them).
+#[derive(Clone, Copy, Debug)]
+pub enum Dirs<'a> {
+    /// An array of vectors.
+    Vec3(&'a [Vec3<f32>]),
+    /// A structure of arrays: direction `i` is `(x[i], y[i], z[i])`.
+    Soa {
+        /// The x components.
+        x: &'a [f32],
+        /// The y components.
+        y: &'a [f32],
+        /// The z components.
+        z: &'a [f32],
+    },
+}
+
+impl<'a> From<&'a [Vec3<f32>]> for Dirs<'a> {
+    fn from(d: &'a [Vec3<f32>]) -> Self {
+        Dirs::Vec3(d)
+    }
+}
+
+impl Dirs<'_> {
+    /// Checks the component slices against each other and the directions against `out`.
+    fn check(&self, op: &str, out: usize) -> Result<()> {
+        match *self {
+            Dirs::Vec3(d) => same_len(op, &[("dirs", d.len())], out),
+            Dirs::Soa { x, y, z } => same_len(
+                op,
+                &[
+                    ("dirs.x", x.len()),
+                    ("dirs.y", y.len()),
+                    ("dirs.z", z.len()),
+                ],
+                out,
+            ),
+        }
+    }
+
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, at: usize) -> [F<N>; 3] {
+        match *self {
+            Dirs::Vec3(d) => gather3(d, at, |v| *v),
+            Dirs::Soa { x, y, z } => [load(x, at, 0.0), load(y, at, 0.0), load(z, at, 0.0)],
+        }
+    }
+}
+
+/// The lanes of `N` ASGs: frame axes, bandwidths and `log c`.
+pub(crate) struct LobeLanes<const N: usize> {
+    pub axes: [[F<N>; 3]; 3],
+    pub lambda: F<N>,
+    pub mu: F<N>,
+    pub log_c: F<N>,
+}
+
+impl<const N: usize> LobeLanes<N> {
+    /// The same lobe in every lane.
+    #[inline(always)]
+    pub fn splat(g: &Asg<f32>) -> Self {
+        let f = g.frame();
+        Self {
+            axes: [splat3(f.x()), splat3(f.y()), splat3(f.z())],
+            lambda: F::splat(g.lambda()),
+            mu: F::splat(g.mu()),
+            log_c: F::splat(g.log_c()),
+        }
+    }
+
+    /// `lobes[at ..]` (repeating the last one past the end).
+    #[inline(always)]
+    pub fn gather(lobes: &[Asg<f32>], at: usize) -> Self {
+        Self {
+            axes: [
+                gather3(lobes, at, |g| g.frame().x()),
+                gather3(lobes, at, |g| g.frame().y()),
+                gather3(lobes, at, |g| g.frame().z()),
+            ],
+            lambda: gather(lobes, at, |g| g.lambda()),
+            mu: gather(lobes, at, |g| g.mu()),
+            log_c: gather(lobes, at, |g| g.log_c()),
+        }
+    }
+
+    /// The same lobes with other bandwidths and `log c` (what an operator makes of them).
+    #[inline(always)]
+    pub fn with(self, lambda: F<N>, mu: F<N>, log_c: F<N>) -> Self {
+        Self {
+            lambda,
+            mu,
+            log_c,
+            ..self
+        }
+    }
+}
+
+/// A vector in every lane.
+#[inline(always)]
+pub(crate) fn splat3<const N: usize>(a: Vec3<f32>) -> [F<N>; 3] {
+    [F::splat(a.x), F::splat(a.y), F::splat(a.z)]
+}
+
+/// `f(&src[at + i])` for `N` lanes, as three lanes of components.
+#[inline(always)]
+pub(crate) fn gather3<const N: usize, T>(
+    src: &[T],
+    at: usize,
+    f: impl Fn(&T) -> Vec3<f32>,
+) -> [F<N>; 3] {
+    [
+        gather(src, at, |g| f(g).x),
+        gather(src, at, |g| f(g).y),
+        gather(src, at, |g| f(g).z),
+    ]
+}
+
+/// `v · a` in the order of [`Vec3::dot`].
+#[inline(always)]
+fn dot<const N: usize>(v: &[F<N>; 3], a: &[F<N>; 3]) -> F<N> {
+    v[0] * a[0] + v[1] * a[1] + v[2] * a[2]
+}
+
+/// The lane twin of [`crate::math::lobe::asg_eval`]: `exp(log c − λ (v·x)² − μ (v·y)²) ·
+/// max(v·z, 0)`, exactly 0 where `max(v·z, 0) = 0` (NaN directions included, as there).
+#[inline(always)]
+pub(crate) fn asg_eval<const N: usize, const FMA: bool>(g: &LobeLanes<N>, v: &[F<N>; 3]) -> F<N> {
+    let [x, y, z] = &g.axes;
+    let (lx, ly, lz) = (dot(v, x), dot(v, y), dot(v, z));
+    let smooth = lz.max0();
+    let e = exp::<N, FMA>(g.log_c - g.lambda * lx * lx - g.mu * ly * ly);
+    smooth.gt(0.0).select(e * smooth, 0.0)
+}
+
+/// Where the lobes come from: one for every direction, or one per direction.
+#[derive(Clone, Copy)]
+enum Lobes<'a> {
+    One(&'a Asg<f32>),
+    Each(&'a [Asg<f32>]),
+}
+
+struct Eval<'a> {
+    lobes: Lobes<'a>,
+    dirs: Dirs<'a>,
+}
+
+impl Kernel for Eval<'_> {
+    const CHUNK: usize = 1 << 14;
+    #[inline(always)]
+    fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
+        let g = match self.lobes {
+            Lobes::One(g) => LobeLanes::splat(g),
+            Lobes::Each(l) => LobeLanes::gather(l, at),
+        };
+        asg_eval::<N, FMA>(&g, &self.dirs.lanes(at))
+    }
+}
+
+impl Bulk {
+    /// `out[i] = lobe.eval(dirs[i])` ([`Asg::eval`]) for every direction.
+    ///
+    /// Errors: [`crate::Error::Batch`] when the slices differ in length.
+    pub fn eval(&self, lobe: &Asg<f32>, dirs: Dirs<'_>, out: &mut [f32]) -> Result<()> {
+        dirs.check("bulk eval", out.len())?;
+        self.run(
+            &Eval {
+                lobes: Lobes::One(lobe),
+                dirs,
+            },
+            out,
+        )
+    }
+
+    /// `out[i] = lobes[i].eval(dirs[i])` ([`Asg::eval`]), element-wise.
+    ///
+    /// Errors: [`crate::Error::Batch`] when the slices differ in length.
+    pub fn eval_each(&self, lobes: &[Asg<f32>], dirs: Dirs<'_>, out: &mut [f32]) -> Result<()> {
+        dirs.check("bulk eval_each", out.len())?;
+        same_len("bulk eval_each", &[("lobes", lobes.len())], out.len())?;
+        self.run(
+            &Eval {
+                lobes: Lobes::Each(lobes),
+                dirs,
+            },
+            out,
+        )
+    }
+}

@@ -1,0 +1,130 @@
+//! Vectorised `exp` and `ln` for f32 lanes (Cephes-style range reduction and polynomials,
+//! S. L. Moshier, *Methods and Programs for Mathematical Functions*, 1989), branch-free, with the
+//! special values of the IEEE functions: `exp` underflows through the subnormals to `+0`,
+//! overflows to `+∞`, and passes NaN on; `ln(0) = −∞`, `ln(x < 0) = NaN`, `ln(+∞) = +∞`, and
+//! subnormal inputs are exact. The measured maximum errors (against `f64`, over the whole f32
+//! range) are in `tests/bulk.rs` and the README.
+//!
+//! (The `exp` that `wide` ships is no substitute: it returns 0 for every `|x| ≥ 87.3`, overflow and
+//! NaN included, and has no subnormal results.)
+
+use super::lanes::F;
+use super::{Bulk, Kernel};
+use crate::error::Result;
+
+/// Inputs above this overflow: `ln(f32::MAX) = 88.7228`; the clamp keeps `2^n` representable
+/// as two factors while every lane past `ln(f32::MAX)` still rounds to `+∞`.
+const EXP_HI: f32 = 88.8;
+/// Inputs below this round to `+0` (`exp(−104) < 2^−150`, half the smallest subnormal).
+const EXP_LO: f32 = -104.0;
+/// `1.5 · 2^23`: adding it rounds to an integer and leaves that integer in the low mantissa bits.
+const SHIFTER: f32 = 12_582_912.0;
+/// `ln 2 = LN2_HI + LN2_LO`, the high part with 9 significant bits so that `n · LN2_HI` is exact
+/// for `|n| < 2^15` (Cody–Waite reduction).
+const LN2_HI: f32 = 0.693_359_375;
+#[allow(clippy::excessive_precision)]
+const LN2_LO: f32 = -2.121_944_40e-4;
+
+/// `e^x` lane-wise: `x = n ln 2 + r`, `|r| ≤ ½ ln 2`, `e^r` by the degree-7 Cephes polynomial
+/// (`1 + r + r² P(r)`), and `2^n` applied as two exact power-of-two factors so that the one
+/// rounding into the subnormal range (or to `+∞`) happens in the last multiplication.
+#[allow(clippy::excessive_precision)] // the published constants, digit for digit
+#[inline(always)]
+pub(crate) fn exp<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
+    let x = x.gt(EXP_HI).select(F::splat(EXP_HI), x);
+    let x = x.lt(EXP_LO).select(F::splat(EXP_LO), x);
+    let t = x.mul_add::<FMA>(core::f32::consts::LOG2_E, SHIFTER);
+    let n = t - SHIFTER;
+    let r = n.mul_add::<FMA>(-LN2_HI, x);
+    let r = n.mul_add::<FMA>(-LN2_LO, r);
+    let p = F::splat(1.987_569_15e-4)
+        .mul_add::<FMA>(r, 1.398_199_950_7e-3)
+        .mul_add::<FMA>(r, 8.333_451_907_3e-3)
+        .mul_add::<FMA>(r, 4.166_579_589_4e-2)
+        .mul_add::<FMA>(r, 1.666_666_545_9e-1)
+        .mul_add::<FMA>(r, 5.000_000_120_1e-1);
+    let p = p.mul_add::<FMA>(r * r, r) + 1.0;
+    // n ∈ [−150, 129] as an integer; 2^n = 2^{n1} · 2^{n2} with both factors normal.
+    let ni = t.bits().sub(F::<N>::splat(SHIFTER).bits());
+    let n1 = ni.sar(1);
+    let n2 = ni.sub(n1);
+    let s1 = n1.add(127).shl(23).to_f32();
+    let s2 = n2.add(127).shl(23).to_f32();
+    p * s1 * s2
+}
+
+/// `√½`: the mantissa is reduced to `[√½, √2)`.
+const SQRT_HALF: f32 = core::f32::consts::FRAC_1_SQRT_2;
+
+/// `ln x` lane-wise: `x = m · 2^e`, `m ∈ [√½, √2)`, `ln m` by the Cephes polynomial in `m − 1`,
+/// plus `e ln 2` in the Cody–Waite split. Subnormal inputs are scaled by `2^23` first.
+#[allow(clippy::excessive_precision)] // the published constants, digit for digit
+#[inline(always)]
+pub(crate) fn ln<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
+    let sub = x.lt(f32::MIN_POSITIVE);
+    let xs = sub.select(x * 8_388_608.0, x);
+    let bits = xs.bits();
+    let e = bits.shr(23).i32_to_f32() - sub.select(F::splat(126.0 + 23.0), 126.0);
+    let m = bits.and(0x007f_ffff).or(0x3f00_0000).to_f32(); // in [0.5, 1)
+    let low = m.lt(SQRT_HALF);
+    let e = e - low.select(F::splat(1.0), 0.0);
+    let m = low.select(m + m, m) - 1.0;
+    let z = m * m;
+    let p = F::splat(7.037_683_629_2e-2)
+        .mul_add::<FMA>(m, -1.151_461_031_0e-1)
+        .mul_add::<FMA>(m, 1.167_699_874_0e-1)
+        .mul_add::<FMA>(m, -1.242_014_084_6e-1)
+        .mul_add::<FMA>(m, 1.424_932_278_7e-1)
+        .mul_add::<FMA>(m, -1.666_805_766_5e-1)
+        .mul_add::<FMA>(m, 2.000_071_476_5e-1)
+        .mul_add::<FMA>(m, -2.499_999_399_3e-1)
+        .mul_add::<FMA>(m, 3.333_333_117_4e-1);
+    let y = p * m * z;
+    let y = e.mul_add::<FMA>(LN2_LO, y);
+    let y = z.mul_add::<FMA>(-0.5, y);
+    let r = e.mul_add::<FMA>(LN2_HI, m + y);
+    let r = x.eq(0.0).select(F::splat(f32::NEG_INFINITY), r);
+    let r = x.lt(0.0).select(F::splat(f32::NAN), r);
+    let r = x.eq(f32::INFINITY).select(F::splat(f32::INFINITY), r);
+    x.is_nan().select(x, r)
+}
+
+/// `exp` or `ln` of a slice.
+struct Elementwise<'a> {
+    x: &'a [f32],
+    ln: bool,
+}
+
+impl Kernel for Elementwise<'_> {
+    const CHUNK: usize = 1 << 14;
+    #[inline(always)]
+    fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
+        let x = super::lanes::load(self.x, at, 1.0);
+        if self.ln {
+            ln::<N, FMA>(x)
+        } else {
+            exp::<N, FMA>(x)
+        }
+    }
+}
+
+impl Bulk {
+    /// `out[i] = e^{x[i]}` by the vectorised `exp` of the bulk kernels (max. error measured in
+    /// `tests/bulk.rs`: within 2 ulp of the correctly rounded value over the whole f32 range,
+    /// subnormal results included; `+∞` past `ln(f32::MAX)`, NaN passed on).
+    ///
+    /// Errors: [`crate::Error::Batch`] when `out` and `x` differ in length.
+    pub fn exp(&self, x: &[f32], out: &mut [f32]) -> Result<()> {
+        super::same_len("bulk exp", &[("x", x.len())], out.len())?;
+        self.run(&Elementwise { x, ln: false }, out)
+    }
+
+    /// `out[i] = ln x[i]` by the vectorised `ln` of the bulk kernels (`−∞` at 0, NaN below 0 and
+    /// for NaN, `+∞` at `+∞`).
+    ///
+    /// Errors: [`crate::Error::Batch`] when `out` and `x` differ in length.
+    pub fn ln(&self, x: &[f32], out: &mut [f32]) -> Result<()> {
+        super::same_len("bulk ln", &[("x", x.len())], out.len())?;
+        self.run(&Elementwise { x, ln: true }, out)
+    }
+}

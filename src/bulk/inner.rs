@@ -1,0 +1,74 @@
+//! Bulk ASG·SG inner products (docs/math.md §4–5): the lane twin of
+//! [`crate::math::inner::inner_asg_sg`], i.e. [`crate::math::convolve::convolve`] followed by
+//! [`crate::math::lobe::asg_eval`] at the SG's axis, the same operations in the same order with
+//! the vectorised `exp` and `ln`.
+
+use super::eval::{asg_eval, gather3, LobeLanes};
+use super::exp::ln;
+use super::lanes::{gather, F};
+use super::{same_len, Bulk, Kernel};
+use crate::error::Result;
+use crate::math::inner::inner_asg_sg;
+use crate::math::{Asg, Sg};
+
+/// `b ν / (b + ν)` where `b + ν > 0`, else 0 (the convolved bandwidth of docs/math.md §4),
+/// then `max(·, 0)` as `Asg::from_parts` does.
+#[inline(always)]
+fn harmonic<const N: usize>(b: F<N>, bn: F<N>, nu: F<N>) -> F<N> {
+    bn.gt(0.0).select(b * nu / bn, 0.0).max0()
+}
+
+struct InnerAsgSg<'a> {
+    asgs: &'a [Asg<f32>],
+    sgs: &'a [Sg<f32>],
+    /// `ln π`, by the same `ln` as the scalar path.
+    ln_pi: f32,
+}
+
+impl Kernel for InnerAsgSg<'_> {
+    const CHUNK: usize = 1 << 12;
+    const FALLBACK: bool = true;
+    #[inline(always)]
+    fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
+        let g = LobeLanes::<N>::gather(self.asgs, at);
+        let axis = gather3(self.sgs, at, |s| s.axis());
+        let nu = gather(self.sgs, at, |s| s.nu());
+        let sg_log_c = gather(self.sgs, at, |s| s.log_c());
+        let (l, m) = (g.lambda, g.mu);
+        let (lnu, mnu) = (l + nu, m + nu);
+        let log_scale = F::splat(self.ln_pi) - (ln::<N, FMA>(lnu) + ln::<N, FMA>(mnu)) * 0.5;
+        let log_c = g.log_c + sg_log_c + log_scale;
+        let log_c = log_c.is_nan().select(F::splat(f32::NEG_INFINITY), log_c);
+        let conv = g.with(harmonic(l, lnu, nu), harmonic(m, mnu, nu), log_c);
+        let value = asg_eval::<N, FMA>(&conv, &axis);
+        let ok = log_scale.is_finite().and(value.is_finite());
+        ok.select(value, f32::NAN)
+    }
+    fn scalar(&self, i: usize) -> Result<f32> {
+        inner_asg_sg(&self.asgs[i], &self.sgs[i])
+    }
+}
+
+impl Bulk {
+    /// `out[i] = inner_asg_sg(&asgs[i], &sgs[i])` ([`crate::math::inner::inner_asg_sg`]),
+    /// element-wise.
+    ///
+    /// Errors: the scalar function's [`crate::Error::OutOfDomain`] for the first pair it rejects
+    /// (`out` is then only partly written); [`crate::Error::Batch`] when the slices differ in
+    /// length.
+    pub fn inner_asg_sg(&self, asgs: &[Asg<f32>], sgs: &[Sg<f32>], out: &mut [f32]) -> Result<()> {
+        same_len(
+            "bulk inner_asg_sg",
+            &[("asgs", asgs.len()), ("sgs", sgs.len())],
+            out.len(),
+        )?;
+        self.run(
+            &InnerAsgSg {
+                asgs,
+                sgs,
+                ln_pi: core::f32::consts::PI.ln(),
+            },
+            out,
+        )
+    }
+}

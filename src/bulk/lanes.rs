@@ -1,0 +1,241 @@
+//! `N` f32 lanes as plain arrays, with the handful of element-wise operations the bulk kernels
+//! need. Every operation is a fixed-length loop over `[f32; N]` with no branches and no calls,
+//! which LLVM turns into vector instructions of whatever width the enclosing function is compiled
+//! for: SSE2 in the x86-64 baseline, AVX2 + FMA or AVX-512 inside the `#[target_feature]`
+//! entry points of [`super::dispatch`]. (An intrinsics crate such as `wide` fixes the width when
+//! *it* is compiled, from `-C target-cpu`, so a build without that flag would stay on SSE2.)
+//!
+//! Masks are `[bool; N]`; selects replace branches, so NaN lanes follow IEEE comparisons
+//! (every comparison with NaN is false).
+
+use core::ops::{Add, Div, Mul, Neg, Sub};
+
+/// `N` f32 lanes.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct F<const N: usize>(pub [f32; N]);
+
+/// `N` u32 lanes (the bit patterns of [`F`], for the exponent tricks of `exp` and `ln`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct U<const N: usize>(pub [u32; N]);
+
+/// `N` lane conditions.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct M<const N: usize>(pub [bool; N]);
+
+macro_rules! lanewise {
+    ($n:ident, |$i:ident| $e:expr) => {{
+        let mut r = [Default::default(); $n];
+        for $i in 0..$n {
+            r[$i] = $e;
+        }
+        r
+    }};
+}
+
+macro_rules! binary {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const N: usize> $tr for F<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                F(lanewise!(N, |i| self.0[i] $op o.0[i]))
+            }
+        }
+        impl<const N: usize> $tr<f32> for F<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: f32) -> Self {
+                F(lanewise!(N, |i| self.0[i] $op o))
+            }
+        }
+    };
+}
+binary!(Add, add, +);
+binary!(Sub, sub, -);
+binary!(Mul, mul, *);
+binary!(Div, div, /);
+
+impl<const N: usize> Neg for F<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        F(lanewise!(N, |i| -self.0[i]))
+    }
+}
+
+macro_rules! compare {
+    ($f:ident, $op:tt) => {
+        #[doc = concat!("Lane-wise `self ", stringify!($op), " o` (false on NaN).")]
+        #[inline(always)]
+        pub fn $f(self, o: impl Into<F<N>>) -> M<N> {
+            let o = o.into();
+            M(lanewise!(N, |i| self.0[i] $op o.0[i]))
+        }
+    };
+}
+
+impl<const N: usize> From<f32> for F<N> {
+    #[inline(always)]
+    fn from(x: f32) -> Self {
+        F([x; N])
+    }
+}
+
+impl<const N: usize> F<N> {
+    /// Every lane `x`.
+    #[inline(always)]
+    pub fn splat(x: f32) -> Self {
+        F([x; N])
+    }
+    compare!(lt, <);
+    compare!(gt, >);
+    compare!(ge, >=);
+    compare!(eq, ==);
+
+    /// `self · m + a`, fused (one rounding) when `FMA` (only instantiated where the target has
+    /// FMA instructions; elsewhere `mul_add` would be a libm call), else two roundings.
+    #[inline(always)]
+    pub fn mul_add<const FMA: bool>(self, m: impl Into<F<N>>, a: impl Into<F<N>>) -> Self {
+        let (m, a) = (m.into(), a.into());
+        if FMA {
+            F(lanewise!(N, |i| self.0[i].mul_add(m.0[i], a.0[i])))
+        } else {
+            self * m + a
+        }
+    }
+    /// Lane-wise square root (correctly rounded, as `f32::sqrt`).
+    #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        F(lanewise!(N, |i| self.0[i].sqrt()))
+    }
+    /// Lane-wise `|x|`.
+    #[inline(always)]
+    pub fn abs(self) -> Self {
+        self.bits().and(0x7fff_ffff).to_f32()
+    }
+    /// `f32::max(self, 0)`: NaN and `−0` lanes give `+0`, as the scalar code's `x.max(0)`.
+    #[inline(always)]
+    pub fn max0(self) -> Self {
+        self.gt(0.0).select(self, F::splat(0.0))
+    }
+    /// NaN lanes.
+    #[inline(always)]
+    pub fn is_nan(self) -> M<N> {
+        M(lanewise!(N, |i| self.0[i] != self.0[i]))
+    }
+    /// Finite lanes (not NaN, not ±∞).
+    #[inline(always)]
+    pub fn is_finite(self) -> M<N> {
+        self.abs().lt(f32::INFINITY)
+    }
+    /// The bit patterns.
+    #[inline(always)]
+    pub fn bits(self) -> U<N> {
+        U(lanewise!(N, |i| self.0[i].to_bits()))
+    }
+}
+
+impl<const N: usize> U<N> {
+    /// The f32 values with these bit patterns.
+    #[inline(always)]
+    pub fn to_f32(self) -> F<N> {
+        F(lanewise!(N, |i| f32::from_bits(self.0[i])))
+    }
+    /// Wrapping `self + o` (as `i32` or `u32`: the same bits).
+    #[inline(always)]
+    pub fn add(self, o: u32) -> Self {
+        U(lanewise!(N, |i| self.0[i].wrapping_add(o)))
+    }
+    /// Wrapping `self − o`.
+    #[inline(always)]
+    pub fn sub(self, o: Self) -> Self {
+        U(lanewise!(N, |i| self.0[i].wrapping_sub(o.0[i])))
+    }
+    /// `self & m`.
+    #[inline(always)]
+    pub fn and(self, m: u32) -> Self {
+        U(lanewise!(N, |i| self.0[i] & m))
+    }
+    /// `self | m`.
+    #[inline(always)]
+    pub fn or(self, m: u32) -> Self {
+        U(lanewise!(N, |i| self.0[i] | m))
+    }
+    /// Logical shift left by `s < 32`.
+    #[inline(always)]
+    pub fn shl(self, s: u32) -> Self {
+        U(lanewise!(N, |i| self.0[i] << s))
+    }
+    /// Arithmetic (sign-extending) shift right by `s < 32`, reading the lanes as `i32`.
+    #[inline(always)]
+    pub fn sar(self, s: u32) -> Self {
+        U(lanewise!(N, |i| ((self.0[i] as i32) >> s) as u32))
+    }
+    /// Logical shift right by `s < 32`.
+    #[inline(always)]
+    pub fn shr(self, s: u32) -> Self {
+        U(lanewise!(N, |i| self.0[i] >> s))
+    }
+    /// The lanes as `i32`, converted to f32 (exact for `|x| < 2^24`).
+    #[inline(always)]
+    pub fn i32_to_f32(self) -> F<N> {
+        F(lanewise!(N, |i| self.0[i] as i32 as f32))
+    }
+}
+
+impl<const N: usize> M<N> {
+    /// Lane-wise `if self { a } else { b }`.
+    #[inline(always)]
+    pub fn select<V: Into<F<N>>>(self, a: F<N>, b: V) -> F<N> {
+        let b = b.into();
+        F(lanewise!(N, |i| if self.0[i] { a.0[i] } else { b.0[i] }))
+    }
+    /// Lane-wise `self && o`.
+    #[inline(always)]
+    pub fn and(self, o: Self) -> Self {
+        M(lanewise!(N, |i| self.0[i] & o.0[i]))
+    }
+    /// Lane-wise `!self`.
+    #[inline(always)]
+    pub fn not(self) -> Self {
+        M(lanewise!(N, |i| !self.0[i]))
+    }
+    /// True when any lane is set.
+    #[inline(always)]
+    pub fn any(self) -> bool {
+        let mut r = false;
+        for i in 0..N {
+            r |= self.0[i];
+        }
+        r
+    }
+}
+
+/// Reads `N` consecutive values from `src[at..]`, padding past the end with `pad`.
+#[inline(always)]
+pub(crate) fn load<const N: usize>(src: &[f32], at: usize, pad: f32) -> F<N> {
+    let s = &src[at.min(src.len())..];
+    if s.len() >= N {
+        let mut r = [0.0; N];
+        r.copy_from_slice(&s[..N]);
+        F(r)
+    } else {
+        let mut r = [pad; N];
+        r[..s.len()].copy_from_slice(s);
+        F(r)
+    }
+}
+
+/// Gathers `f(&src[at + i])` for `N` lanes; lanes past the end repeat the last element.
+#[inline(always)]
+pub(crate) fn gather<const N: usize, T>(src: &[T], at: usize, f: impl Fn(&T) -> f32) -> F<N> {
+    let last = src.len() - 1;
+    F(lanewise!(N, |i| f(&src[(at + i).min(last)])))
+}
+
+/// Writes the first `out.len() ≤ N` lanes.
+#[inline(always)]
+pub(crate) fn store<const N: usize>(v: F<N>, out: &mut [f32]) {
+    let n = out.len();
+    out.copy_from_slice(&v.0[..n]);
+}

@@ -1,0 +1,224 @@
+//! Bulk CPU paths: the ASG operators over slices, vectorised (SSE2, AVX2 + FMA or AVX-512, picked
+//! at run time) and spread over all cores with `rayon`. The scalar API of [`crate::math`] stays
+//! the one for single calls; these are for millions of values at once.
+//!
+//! | entry point | what |
+//! |---|---|
+//! | [`Bulk::eval`] | one lobe at many directions ([`Dirs`]: `[Vec3]` or structure of arrays) |
+//! | [`Bulk::eval_each`] | `lobes[i]` at `dirs[i]` |
+//! | [`Bulk::integral`] | [`crate::math::integral::integral`] of every lobe, any [`IntegralMethod`](crate::math::integral::IntegralMethod) |
+//! | [`Bulk::inner_asg_sg`] | [`crate::math::inner::inner_asg_sg`] of `asgs[i]` with `sgs[i]` |
+//! | [`Bulk::exp`], [`Bulk::ln`] | the vectorised `exp` and `ln` the kernels use |
+//!
+//! **Same results as the scalar path**, operation for operation, except that `exp` and `ln` are
+//! the vectorised ones of this module and the polynomials use FMA where the CPU has it; the
+//! differences are bounded in ulps in `tests/bulk.rs`. Where the scalar function returns an error
+//! (or the bulk value is not finite), the element is recomputed by the scalar function, so errors
+//! and special values are exactly the scalar path's: the call returns the error of the first
+//! failing element (lowest index), and `out` is then only partly written.
+//!
+//! Inputs are f32 (the device precision). Slices of any length are fine, empty ones included;
+//! the outputs and inputs must agree in length ([`crate::Error::Batch`] otherwise). The work is
+//! split into chunks of a few thousand elements, so a short slice runs on the calling thread;
+//! a longer one runs on rayon's current pool (`pool.install(|| ...)` picks another).
+
+mod eval;
+mod exp;
+mod inner;
+mod integral;
+mod lanes;
+
+pub use eval::Dirs;
+
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use lanes::{store, F};
+
+/// The instruction set a [`Bulk`] runs its kernels on. The same Rust source is compiled for
+/// each; which one runs is decided at run time, so a build without `-C target-cpu` still uses
+/// AVX2 or AVX-512 where the CPU has them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Isa {
+    /// What every x86-64 (SSE2) or other target has: 8 lanes as two 4-wide registers, no FMA.
+    Baseline,
+    /// AVX2 and FMA (x86-64): 8 lanes in one register, fused multiply-adds.
+    Avx2Fma,
+    /// AVX-512F (x86-64): 16 lanes in one register, fused multiply-adds.
+    Avx512,
+}
+
+impl Isa {
+    /// Every instruction set, slowest first.
+    pub const ALL: [Isa; 3] = [Isa::Baseline, Isa::Avx2Fma, Isa::Avx512];
+
+    /// A short name for tables (`"baseline"`, `"avx2+fma"`, `"avx512"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Baseline => "baseline",
+            Isa::Avx2Fma => "avx2+fma",
+            Isa::Avx512 => "avx512",
+        }
+    }
+
+    /// Whether this CPU can run it (detected once, then cached by `std`).
+    pub fn is_available(self) -> bool {
+        match self {
+            Isa::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2Fma => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// The fastest available one (measured: see the README's "Bulk CPU paths").
+    pub fn best() -> Isa {
+        [Isa::Avx512, Isa::Avx2Fma]
+            .into_iter()
+            .find(|i| i.is_available())
+            .unwrap_or(Isa::Baseline)
+    }
+}
+
+/// Runs the bulk kernels on one instruction set. `Bulk::default()` picks [`Isa::best`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Bulk {
+    isa: Isa,
+}
+
+impl Default for Bulk {
+    fn default() -> Self {
+        Self { isa: Isa::best() }
+    }
+}
+
+impl Bulk {
+    /// The bulk kernels on [`Isa::best`].
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// The bulk kernels on a chosen instruction set (to compare them, or to get the same bits on
+    /// every machine with [`Isa::Baseline`]).
+    ///
+    /// Errors: [`Error::InvalidInput`] when this CPU lacks it.
+    pub fn with_isa(isa: Isa) -> Result<Self> {
+        if isa.is_available() {
+            Ok(Self { isa })
+        } else {
+            Err(Error::invalid(
+                "isa",
+                format!("{} is not supported by this CPU", isa.name()),
+            ))
+        }
+    }
+
+    /// The instruction set the kernels run on.
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// Fills `out` with `k`'s values, in parallel chunks, then replaces every non-finite value by
+    /// the scalar path's result (for kernels with [`Kernel::FALLBACK`]); returns the error of the
+    /// first element whose scalar result is an error.
+    fn run<K: Kernel>(&self, k: &K, out: &mut [f32]) -> Result<()> {
+        let isa = self.isa;
+        let task = |start: usize, chunk: &mut [f32]| -> Option<(usize, Error)> {
+            dispatch(isa, k, start, chunk);
+            if K::FALLBACK {
+                for (j, v) in chunk.iter_mut().enumerate() {
+                    if !v.is_finite() {
+                        match k.scalar(start + j) {
+                            Ok(x) => *v = x,
+                            Err(e) => return Some((start + j, e)),
+                        }
+                    }
+                }
+            }
+            None
+        };
+        let first = if out.len() <= K::CHUNK {
+            task(0, out)
+        } else {
+            out.par_chunks_mut(K::CHUNK)
+                .enumerate()
+                .filter_map(|(c, chunk)| task(c * K::CHUNK, chunk))
+                .min_by_key(|(i, _)| *i)
+        };
+        first.map_or(Ok(()), |(_, e)| Err(e))
+    }
+}
+
+/// One bulk operator: how to compute `N` consecutive outputs as lanes.
+trait Kernel: Sync {
+    /// Elements per parallel task (a few tens of microseconds of work, so that rayon's overhead
+    /// stays small and a short slice stays on the calling thread).
+    const CHUNK: usize;
+    /// Whether non-finite values are recomputed by [`Kernel::scalar`] (operators that return
+    /// errors); the others pass them on as the scalar path does.
+    const FALLBACK: bool = false;
+    /// Outputs `at .. at + N` (lanes past the end of the inputs are computed from padding and
+    /// dropped).
+    fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N>;
+    /// The scalar path's result for element `i`.
+    fn scalar(&self, _i: usize) -> Result<f32> {
+        Ok(f32::NAN)
+    }
+}
+
+/// Runs `k` over `out` (outputs `start ..`) in blocks of `N` lanes.
+#[inline(always)]
+fn drive<K: Kernel, const N: usize, const FMA: bool>(k: &K, start: usize, out: &mut [f32]) {
+    for (b, o) in out.chunks_mut(N).enumerate() {
+        store(k.block::<N, FMA>(start + b * N), o);
+    }
+}
+
+fn dispatch<K: Kernel>(isa: Isa, k: &K, start: usize, out: &mut [f32]) {
+    match isa {
+        Isa::Baseline => drive::<K, 8, false>(k, start, out),
+        // SAFETY: a `Bulk` holds `Avx2Fma` / `Avx512` only after `Isa::is_available` said yes.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2Fma => unsafe { x86::avx2(k, start, out) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { x86::avx512(k, start, out) },
+        #[cfg(not(target_arch = "x86_64"))]
+        _ => drive::<K, 8, false>(k, start, out),
+    }
+}
+
+/// The kernels compiled for AVX2 + FMA and AVX-512: `drive` inlined into a function with those
+/// target features, so LLVM vectorises the lane loops for them.
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use super::{drive, Kernel};
+
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) fn avx2<K: Kernel>(k: &K, start: usize, out: &mut [f32]) {
+        drive::<K, 8, true>(k, start, out)
+    }
+
+    #[target_feature(enable = "avx512f,avx2,fma")]
+    pub(super) fn avx512<K: Kernel>(k: &K, start: usize, out: &mut [f32]) {
+        drive::<K, 16, true>(k, start, out)
+    }
+}
+
+/// Checks that every input has `out`'s length.
+fn same_len(op: &str, inputs: &[(&str, usize)], out: usize) -> Result<()> {
+    match inputs.iter().find(|(_, n)| *n != out) {
+        None => Ok(()),
+        Some((name, n)) => Err(Error::Batch(format!(
+            "{op}: {name} has {n} elements but out has {out}; the slices must have equal lengths"
+        ))),
+    }
+}
