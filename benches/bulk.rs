@@ -79,6 +79,22 @@ fn table(title: &str, n: usize, reps: usize, rows: Vec<Row<'_>>) {
     }
 }
 
+/// A row per instruction set running `f`.
+fn bulk_rows<'a>(
+    rows: &mut Vec<Row<'a>>,
+    isas: &[Bulk],
+    what: &str,
+    f: impl Fn(&Bulk, &mut [f32]) + Sync + Clone + 'a,
+) {
+    for &b in isas {
+        let f = f.clone();
+        rows.push((
+            format!("bulk {what} ({})", b.isa().name()),
+            Box::new(move |o: &mut [f32]| f(&b, o)),
+        ));
+    }
+}
+
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
     let (scale, reps) = if full { (1, 7) } else { (1024, 1) };
@@ -93,17 +109,6 @@ fn main() {
         isas.iter().map(|b| b.isa().name()).collect::<Vec<_>>(),
         Isa::best().name()
     );
-    let bulk_rows =
-        |rows: &mut Vec<Row<'_>>, what: &str, f: &(dyn Fn(&Bulk, &mut [f32]) + Sync)| {
-            for b in &isas {
-                let b = *b;
-                rows.push((
-                    format!("bulk {what} ({})", b.isa().name()),
-                    Box::new(move |o: &mut [f32]| f(&b, o)),
-                ));
-            }
-        };
-
     // One lobe × many directions.
     let n = 4_194_304 / scale;
     let dirs = spiral(n);
@@ -150,10 +155,10 @@ fn main() {
             }),
         ),
     ];
-    bulk_rows(&mut rows, "eval [Vec3]", &|b, o| {
+    bulk_rows(&mut rows, &isas, "eval [Vec3]", |b, o| {
         b.eval(&g, Dirs::Vec3(&dirs), o).unwrap()
     });
-    bulk_rows(&mut rows, "eval SoA", &|b, o| {
+    bulk_rows(&mut rows, &isas, "eval SoA", |b, o| {
         b.eval(
             &g,
             Dirs::Soa {
@@ -197,7 +202,7 @@ fn main() {
             }),
         ),
     ];
-    bulk_rows(&mut rows, "eval_each", &|b, o| {
+    bulk_rows(&mut rows, &isas, "eval_each", |b, o| {
         b.eval_each(&each, Dirs::Vec3(dirs), o).unwrap()
     });
     table("eval element-wise: lobes[i] at dirs[i]", n, reps, rows);
@@ -231,7 +236,9 @@ fn main() {
                 }),
             ));
         }
-        bulk_rows(&mut rows, "integral", &|b, o| b.integral(l, m, o).unwrap());
+        bulk_rows(&mut rows, &isas, "integral", |b, o| {
+            b.integral(l, m, o).unwrap()
+        });
         table(&format!("integral/{}", m.name()), l.len(), reps, rows);
     }
 
@@ -260,7 +267,7 @@ fn main() {
             })
         }),
     )];
-    bulk_rows(&mut rows, "inner_asg_sg", &|b, o| {
+    bulk_rows(&mut rows, &isas, "inner_asg_sg", |b, o| {
         b.inner_asg_sg(asgs, &sgs, o).unwrap()
     });
     table("inner product ASG·SG, element-wise", n, reps, rows);

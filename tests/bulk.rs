@@ -241,7 +241,8 @@ fn max_ulps(got: &[f32], want: &[f32]) -> (u64, usize) {
 }
 
 /// Stated bound of bulk eval against `Asg::eval`: the argument of `exp` is computed by the same
-/// operations, so the difference is the two `exp`s' (≤ 1 + 2 ulp) plus the final product's rounding.
+/// operations, so the difference is the two `exp`s' (≤ 1 ulp each from the correctly rounded
+/// value) and the final product's rounding (measured: 2).
 const EVAL_ULPS: u64 = 3;
 
 #[test]

@@ -15,7 +15,7 @@ use crate::error::Result;
 /// Inputs above this overflow: `ln(f32::MAX) = 88.7228`; the clamp keeps `2^n` representable
 /// as two factors while every lane past `ln(f32::MAX)` still rounds to `+∞`.
 const EXP_HI: f32 = 88.8;
-/// Inputs below this round to `+0` (`exp(−104) < 2^−150`, half the smallest subnormal).
+/// Inputs below this give `+0` (`exp(−104) < 2^−150`, half the smallest subnormal).
 const EXP_LO: f32 = -104.0;
 /// `1.5 · 2^23`: adding it rounds to an integer and leaves that integer in the low mantissa bits.
 const SHIFTER: f32 = 12_582_912.0;
@@ -31,8 +31,12 @@ const LN2_LO: f32 = -2.121_944_40e-4;
 #[allow(clippy::excessive_precision)] // the published constants, digit for digit
 #[inline(always)]
 pub(crate) fn exp<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
+    // Lanes below EXP_LO are +0 by a select, not by underflow: an instruction whose result
+    // underflows costs a microcode assist (~100 cycles on x86) for the whole vector, so only
+    // genuinely subnormal results pay it.
+    let zero = x.lt(EXP_LO);
+    let x = zero.select(F::splat(0.0), x);
     let x = x.gt(EXP_HI).select(F::splat(EXP_HI), x);
-    let x = x.lt(EXP_LO).select(F::splat(EXP_LO), x);
     let t = x.mul_add::<FMA>(core::f32::consts::LOG2_E, SHIFTER);
     let n = t - SHIFTER;
     let r = n.mul_add::<FMA>(-LN2_HI, x);
@@ -50,7 +54,7 @@ pub(crate) fn exp<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
     let n2 = ni.sub(n1);
     let s1 = n1.add(127).shl(23).to_f32();
     let s2 = n2.add(127).shl(23).to_f32();
-    p * s1 * s2
+    zero.select(F::splat(0.0), p * s1 * s2)
 }
 
 /// `√½`: the mantissa is reduced to `[√½, √2)`.
@@ -109,9 +113,10 @@ impl Kernel for Elementwise<'_> {
 }
 
 impl Bulk {
-    /// `out[i] = e^{x[i]}` by the vectorised `exp` of the bulk kernels (max. error measured in
-    /// `tests/bulk.rs`: within 2 ulp of the correctly rounded value over the whole f32 range,
-    /// subnormal results included; `+∞` past `ln(f32::MAX)`, NaN passed on).
+    /// `out[i] = e^{x[i]}` by the vectorised `exp` of the bulk kernels: measured within 1 ulp of
+    /// `f64` `exp` rounded to f32 over the whole f32 range, subnormal results included (max.
+    /// relative error 8.2e-8 = 0.69 ε for normal results; `tests/bulk.rs`); `+∞` past
+    /// `ln(f32::MAX)`, `+0` below `ln(2^−150)`, NaN passed on.
     ///
     /// Errors: [`crate::Error::Batch`] when `out` and `x` differ in length.
     pub fn exp(&self, x: &[f32], out: &mut [f32]) -> Result<()> {
@@ -119,8 +124,9 @@ impl Bulk {
         self.run(&Elementwise { x, ln: false }, out)
     }
 
-    /// `out[i] = ln x[i]` by the vectorised `ln` of the bulk kernels (`−∞` at 0, NaN below 0 and
-    /// for NaN, `+∞` at `+∞`).
+    /// `out[i] = ln x[i]` by the vectorised `ln` of the bulk kernels: measured within 1 ulp of
+    /// `f64` `ln` rounded to f32 over the whole f32 range, subnormal inputs included
+    /// (`tests/bulk.rs`); `−∞` at ±0, NaN below 0 and for NaN, `+∞` at `+∞`.
     ///
     /// Errors: [`crate::Error::Batch`] when `out` and `x` differ in length.
     pub fn ln(&self, x: &[f32], out: &mut [f32]) -> Result<()> {

@@ -16,36 +16,33 @@ const PI: f32 = core::f32::consts::PI;
 /// `x ≥ 0`.
 #[inline(always)]
 fn bessel_i0e<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
+    // Both branches in every lane (straight-line code vectorises; behind an `if any` LLVM left
+    // the far branch scalar inside the quadrature loop), each on a harmless input in the other
+    // branch's lanes (an `exp` that underflows costs a microcode assist for the whole vector).
     let small = x.lt(3.75);
-    let near = if small.any() {
-        let t = x / 3.75;
-        let t2 = t * t;
-        let p = F::splat(0.0045813)
-            .mul_add::<FMA>(t2, 0.0360768)
-            .mul_add::<FMA>(t2, 0.2659732)
-            .mul_add::<FMA>(t2, 1.2067492)
-            .mul_add::<FMA>(t2, 3.0899424)
-            .mul_add::<FMA>(t2, 3.5156229)
-            .mul_add::<FMA>(t2, 1.0);
-        p * exp::<N, FMA>(-x)
-    } else {
-        F::splat(0.0)
-    };
-    let far = if small.not().any() {
-        let t = F::splat(3.75) / x;
-        let p = F::splat(0.00392377)
-            .mul_add::<FMA>(t, -0.01647633)
-            .mul_add::<FMA>(t, 0.02635537)
-            .mul_add::<FMA>(t, -0.02057706)
-            .mul_add::<FMA>(t, 0.00916281)
-            .mul_add::<FMA>(t, -0.00157565)
-            .mul_add::<FMA>(t, 0.00225319)
-            .mul_add::<FMA>(t, 0.01328592)
-            .mul_add::<FMA>(t, 0.39894228);
-        p / x.sqrt()
-    } else {
-        F::splat(0.0)
-    };
+    let xs = small.select(x, 0.0);
+    let t = xs / 3.75;
+    let t2 = t * t;
+    let p = F::splat(0.0045813)
+        .mul_add::<FMA>(t2, 0.0360768)
+        .mul_add::<FMA>(t2, 0.2659732)
+        .mul_add::<FMA>(t2, 1.2067492)
+        .mul_add::<FMA>(t2, 3.0899424)
+        .mul_add::<FMA>(t2, 3.5156229)
+        .mul_add::<FMA>(t2, 1.0);
+    let near = p * exp::<N, FMA>(-xs);
+    let xl = small.select(F::splat(3.75), x);
+    let t = F::splat(3.75) / xl;
+    let p = F::splat(0.00392377)
+        .mul_add::<FMA>(t, -0.01647633)
+        .mul_add::<FMA>(t, 0.02635537)
+        .mul_add::<FMA>(t, -0.02057706)
+        .mul_add::<FMA>(t, 0.00916281)
+        .mul_add::<FMA>(t, -0.00157565)
+        .mul_add::<FMA>(t, 0.00225319)
+        .mul_add::<FMA>(t, 0.01328592)
+        .mul_add::<FMA>(t, 0.39894228);
+    let far = p / xl.sqrt();
     small.select(near, far)
 }
 
@@ -172,13 +169,20 @@ fn unit_integral<const N: usize, const FMA: bool>(
     match method {
         IntegralMethod::Exact => {
             let quad = lambda.ge(mu).select(mu, lambda).lt(HYBRID_MU as f32);
+            // Each branch sees harmless bandwidths in the other branch's lanes (no second
+            // quadrature piece, no underflow).
             let q = if quad.any() {
-                integral_quadrature::<N, FMA>(lambda, mu)
+                let one = F::splat(1.0);
+                integral_quadrature::<N, FMA>(quad.select(lambda, one), quad.select(mu, one))
             } else {
                 F::splat(0.0)
             };
             let c = if quad.not().any() {
-                integral_closed::<N, FMA>(lambda, mu, K3::Curvature, Fk::Exact)
+                let (l, m) = (
+                    quad.select(F::splat(16.0), lambda),
+                    quad.select(F::splat(16.0), mu),
+                );
+                integral_closed::<N, FMA>(l, m, K3::Curvature, Fk::Exact)
             } else {
                 F::splat(0.0)
             };

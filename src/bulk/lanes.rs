@@ -5,7 +5,7 @@
 //! entry points of [`super::dispatch`]. (An intrinsics crate such as `wide` fixes the width when
 //! *it* is compiled, from `-C target-cpu`, so a build without that flag would stay on SSE2.)
 //!
-//! Masks are `[bool; N]`; selects replace branches, so NaN lanes follow IEEE comparisons
+//! Masks are all-ones / all-zeros lanes; selects replace branches, so NaN lanes follow IEEE comparisons
 //! (every comparison with NaN is false).
 
 use core::ops::{Add, Div, Mul, Neg, Sub};
@@ -18,9 +18,16 @@ pub(crate) struct F<const N: usize>(pub [f32; N]);
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct U<const N: usize>(pub [u32; N]);
 
-/// `N` lane conditions.
+/// `N` lane conditions, each all ones (true) or all zeros (false) as in a vector compare (a
+/// `[bool; N]` kept across the kernels' `if mask.any()` branches was rebuilt lane by lane).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct M<const N: usize>(pub [bool; N]);
+pub(crate) struct M<const N: usize>(pub [u32; N]);
+
+/// The mask lane of a condition.
+#[inline(always)]
+fn lane(c: bool) -> u32 {
+    (c as u32).wrapping_neg()
+}
 
 macro_rules! lanewise {
     ($n:ident, |$i:ident| $e:expr) => {{
@@ -69,7 +76,7 @@ macro_rules! compare {
         #[inline(always)]
         pub fn $f(self, o: impl Into<F<N>>) -> M<N> {
             let o = o.into();
-            M(lanewise!(N, |i| self.0[i] $op o.0[i]))
+            M(lanewise!(N, |i| lane(self.0[i] $op o.0[i])))
         }
     };
 }
@@ -121,7 +128,7 @@ impl<const N: usize> F<N> {
     /// NaN lanes.
     #[inline(always)]
     pub fn is_nan(self) -> M<N> {
-        M(lanewise!(N, |i| self.0[i] != self.0[i]))
+        M(lanewise!(N, |i| lane(self.0[i].is_nan())))
     }
     /// Finite lanes (not NaN, not ±∞).
     #[inline(always)]
@@ -188,7 +195,9 @@ impl<const N: usize> M<N> {
     #[inline(always)]
     pub fn select<V: Into<F<N>>>(self, a: F<N>, b: V) -> F<N> {
         let b = b.into();
-        F(lanewise!(N, |i| if self.0[i] { a.0[i] } else { b.0[i] }))
+        F(lanewise!(N, |i| f32::from_bits(
+            (self.0[i] & a.0[i].to_bits()) | (!self.0[i] & b.0[i].to_bits())
+        )))
     }
     /// Lane-wise `self && o`.
     #[inline(always)]
@@ -203,11 +212,11 @@ impl<const N: usize> M<N> {
     /// True when any lane is set.
     #[inline(always)]
     pub fn any(self) -> bool {
-        let mut r = false;
+        let mut r = 0;
         for i in 0..N {
             r |= self.0[i];
         }
-        r
+        r != 0
     }
 }
 
