@@ -21,6 +21,7 @@ const EXP_LO: f32 = -104.0;
 const SHIFTER: f32 = 12_582_912.0;
 /// `ln 2 = LN2_HI + LN2_LO`, the high part with 9 significant bits so that `n · LN2_HI` is exact
 /// for `|n| < 2^15` (Cody–Waite reduction).
+#[allow(clippy::excessive_precision)] // exactly 355/512
 const LN2_HI: f32 = 0.693_359_375;
 #[allow(clippy::excessive_precision)]
 const LN2_LO: f32 = -2.121_944_40e-4;

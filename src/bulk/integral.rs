@@ -14,6 +14,7 @@ const PI: f32 = core::f32::consts::PI;
 
 /// Lane twin of [`crate::math::special::bessel_i0e`] (Abramowitz–Stegun 9.8.1 / 9.8.2), for
 /// `x ≥ 0`.
+#[allow(clippy::excessive_precision)] // the constants of math::special, digit for digit
 #[inline(always)]
 fn bessel_i0e<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
     // Both branches in every lane (straight-line code vectorises; behind an `if any` LLVM left
