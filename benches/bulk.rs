@@ -159,16 +159,7 @@ fn main() {
         b.eval(&g, Dirs::Vec3(&dirs), o).unwrap()
     });
     bulk_rows(&mut rows, &isas, "eval SoA", |b, o| {
-        b.eval(
-            &g,
-            Dirs::Soa {
-                x: &x,
-                y: &y,
-                z: &z,
-            },
-            o,
-        )
-        .unwrap()
+        b.eval(&g, Dirs::soa(&x, &y, &z), o).unwrap()
     });
     table("eval: one lobe × many directions", n, reps, rows);
 

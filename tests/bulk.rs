@@ -63,6 +63,36 @@ fn f32_samples(stride: u32, edges: &[f32]) -> Vec<f32> {
     v
 }
 
+/// Max ulps of `op` on `b` and of libm's `f32` function against the `f64` one rounded to f32
+/// over `x`, and the max relative error where the result is normal.
+fn measure(
+    b: &Bulk,
+    x: &[f32],
+    op: fn(&Bulk, &[f32], &mut [f32]) -> asg::Result<()>,
+    f64_op: fn(f64) -> f64,
+    libm_op: fn(f32) -> f32,
+) -> (u64, u64, f64) {
+    let mut out = vec![0.0; x.len()];
+    op(b, x, &mut out).unwrap();
+    let (mut worst, mut libm, mut rel) = (0u64, 0u64, 0f64);
+    for (&xi, &yi) in x.iter().zip(&out) {
+        let exact = f64_op(xi as f64);
+        let want = exact32(exact);
+        let e = ulps(yi, want);
+        assert!(
+            e < 100,
+            "{}: f({xi:e}) = {yi:e}, want {want:e}",
+            b.isa().name()
+        );
+        worst = worst.max(e);
+        if want.is_normal() {
+            rel = rel.max((yi as f64 / exact - 1.0).abs());
+        }
+        libm = libm.max(ulps(libm_op(xi), want));
+    }
+    (worst, libm, rel)
+}
+
 #[test]
 fn exp_within_its_stated_ulps_over_the_whole_f32_range() {
     // The edges: overflow, the last normal result, the last subnormal, 0 and 1.
@@ -71,23 +101,7 @@ fn exp_within_its_stated_ulps_over_the_whole_f32_range() {
         &[88.722_84, -87.336_54, -103.972_08, -103.278_93, 0.0, 1.0],
     );
     for b in bulks() {
-        let mut out = vec![0.0; x.len()];
-        b.exp(&x, &mut out).unwrap();
-        let (mut worst, mut worst_rel, mut libm) = (0u64, 0f64, 0u64);
-        for (&xi, &yi) in x.iter().zip(&out) {
-            let want = exact32((xi as f64).exp());
-            let e = ulps(yi, want);
-            assert!(
-                e < 100,
-                "{}: exp({xi:e}) = {yi:e}, want {want:e}",
-                b.isa().name()
-            );
-            worst = worst.max(e);
-            if want.is_normal() {
-                worst_rel = worst_rel.max(((yi as f64) / (xi as f64).exp() - 1.0).abs());
-            }
-            libm = libm.max(ulps(xi.exp(), want));
-        }
+        let (worst, libm, worst_rel) = measure(&b, &x, Bulk::exp, f64::exp, f32::exp);
         println!(
             "exp {}: max {worst} ulp, max rel. error (normal results) {worst_rel:.3e} \
              [libm expf: {libm} ulp], {} samples",
@@ -133,20 +147,7 @@ fn ln_within_its_stated_ulps_over_the_whole_f32_range() {
         &[1.0, f32::MIN_POSITIVE, core::f32::consts::FRAC_1_SQRT_2],
     );
     for b in bulks() {
-        let mut out = vec![0.0; x.len()];
-        b.ln(&x, &mut out).unwrap();
-        let (mut worst, mut libm) = (0u64, 0u64);
-        for (&xi, &yi) in x.iter().zip(&out) {
-            let want = exact32((xi as f64).ln());
-            let e = ulps(yi, want);
-            assert!(
-                e < 100,
-                "{}: ln({xi:e}) = {yi:e}, want {want:e}",
-                b.isa().name()
-            );
-            worst = worst.max(e);
-            libm = libm.max(ulps(xi.ln(), want));
-        }
+        let (worst, libm, _) = measure(&b, &x, Bulk::ln, f64::ln, f32::ln);
         println!(
             "ln {}: max {worst} ulp [libm logf: {libm} ulp], {} samples",
             b.isa().name(),
@@ -275,16 +276,7 @@ fn eval_agrees_with_the_scalar_eval_on_stiff_lobes() {
             // Structure of arrays and element-wise: the same operations, so the same bits.
             let [x, y, z] = soa(&d);
             let mut got2 = vec![0.0; d.len()];
-            b.eval(
-                g,
-                Dirs::Soa {
-                    x: &x,
-                    y: &y,
-                    z: &z,
-                },
-                &mut got2,
-            )
-            .unwrap();
+            b.eval(g, Dirs::soa(&x, &y, &z), &mut got2).unwrap();
             assert!(got
                 .iter()
                 .zip(&got2)
@@ -529,16 +521,7 @@ fn every_slice_length_around_the_vector_widths_and_the_chunks() {
             assert!(max_ulps(&out, &want).0 <= EVAL_ULPS, "eval, n = {n}");
             let [x, y, z] = soa(d);
             out.fill(f32::NAN);
-            b.eval(
-                &g,
-                Dirs::Soa {
-                    x: &x,
-                    y: &y,
-                    z: &z,
-                },
-                &mut out,
-            )
-            .unwrap();
+            b.eval(&g, Dirs::soa(&x, &y, &z), &mut out).unwrap();
             assert!(max_ulps(&out, &want).0 <= EVAL_ULPS, "eval soa, n = {n}");
             out.fill(f32::NAN);
             b.eval_each(l, Dirs::Vec3(d), &mut out).unwrap();
@@ -580,24 +563,8 @@ fn mismatched_lengths_are_batch_errors() {
     let mut out9 = vec![0.0; 9];
     let mut out10 = vec![0.0; 10];
     assert!(batch(b.eval(&g, Dirs::Vec3(&d), &mut out9)));
-    assert!(batch(b.eval(
-        &g,
-        Dirs::Soa {
-            x: &x,
-            y: &y[..9],
-            z: &z
-        },
-        &mut out10
-    )));
-    assert!(batch(b.eval(
-        &g,
-        Dirs::Soa {
-            x: &x,
-            y: &y,
-            z: &z[..9]
-        },
-        &mut out10
-    )));
+    assert!(batch(b.eval(&g, Dirs::soa(&x, &y[..9], &z), &mut out10)));
+    assert!(batch(b.eval(&g, Dirs::soa(&x, &y, &z[..9]), &mut out10)));
     assert!(batch(b.eval_each(&lobes[..9], Dirs::Vec3(&d), &mut out10)));
     assert!(batch(b.eval_each(&lobes, Dirs::Vec3(&d), &mut out9)));
     assert!(batch(b.integral(&lobes, IntegralMethod::Exact, &mut out9)));
@@ -607,15 +574,7 @@ fn mismatched_lengths_are_batch_errors() {
     assert!(batch(b.ln(&x[..9], &mut out10)));
     // And the message says which slice.
     let e = b
-        .eval(
-            &g,
-            Dirs::Soa {
-                x: &x,
-                y: &y[..9],
-                z: &z,
-            },
-            &mut out10,
-        )
+        .eval(&g, Dirs::soa(&x, &y[..9], &z), &mut out10)
         .unwrap_err();
     assert!(e.to_string().contains("dirs.y has 9"), "{e}");
     // Empty slices are fine.

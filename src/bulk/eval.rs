@@ -32,7 +32,12 @@ impl<'a> From<&'a [Vec3<f32>]> for Dirs<'a> {
     }
 }
 
-impl Dirs<'_> {
+impl<'a> Dirs<'a> {
+    /// The structure of arrays `(x[i], y[i], z[i])` ([`Dirs::Soa`]).
+    pub fn soa(x: &'a [f32], y: &'a [f32], z: &'a [f32]) -> Self {
+        Dirs::Soa { x, y, z }
+    }
+
     /// Checks the component slices against each other and the directions against `out`.
     fn check(&self, op: &str, out: usize) -> Result<()> {
         match *self {
