@@ -81,7 +81,13 @@ pub fn inner_asg_asg(
     m: ProductMethod,
     im: IntegralMethod,
 ) -> Device<f32> {
-    ctx.run_timed(&ops::InnerAsgAsg { product: m, integral: im }, (a, b))
+    ctx.run_timed(
+        &ops::InnerAsgAsg {
+            product: m,
+            integral: im,
+        },
+        (a, b),
+    )
 }
 
 /// The warp of the NDF lobe `ndf[i]` for the view `o[i]`, by `m`.

@@ -4,6 +4,7 @@
 
 use std::ops::Range;
 
+use asg::bulk::{Bulk, Dirs};
 use asg::gpu::Context;
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg};
@@ -24,6 +25,27 @@ use super::Harness;
 
 type Pairs<A, B> = (Vec<A>, Vec<B>);
 
+/// Runs a bulk CPU call into `out`. The bulk paths stop at the first element they reject (the
+/// closed integral forms reject μ ≪ 1, which the sample holds), so where the call fails every
+/// element is answered by `scalar` instead: the row's errors stay per element; its time then
+/// includes that fallback (the note under the table says so).
+fn bulk_into(
+    out: &mut [Option<f32>],
+    call: impl FnOnce(&mut [f32]) -> asg::Result<()>,
+    scalar: impl Fn(usize) -> Option<f32>,
+) -> bool {
+    let mut values = vec![0.0f32; out.len()];
+    let ok = call(&mut values).is_ok();
+    for (i, (o, v)) in out.iter_mut().zip(values).enumerate() {
+        *o = if ok {
+            v.is_finite().then_some(v)
+        } else {
+            scalar(i)
+        };
+    }
+    true
+}
+
 /// `G(v)` of a lobe at a direction near its axis, relative to the f64 definition.
 pub struct Eval<'a> {
     /// `G₆₄(v)` of each sample element.
@@ -42,6 +64,13 @@ impl Operator for Eval<'_> {
     }
     fn cpu32(&self, (a, v): &Self::In32) -> Option<f32> {
         Some(a.eval(*v))
+    }
+    fn bulk(&self, (l, d): &Self::Soa, out: &mut [Option<f32>]) -> bool {
+        bulk_into(
+            out,
+            |o| Bulk::new().eval_each(l, Dirs::Vec3(d), o),
+            |i| Some(l[i].eval(d[i])),
+        )
     }
     fn split(&self, xs: &[Self::In32]) -> Self::Soa {
         unzip2(xs)
@@ -85,6 +114,18 @@ impl Operator for Integral<'_> {
         integral(a, self.method)
             .ok()
             .map(|x| x * self.factor as f32)
+    }
+    fn bulk(&self, l: &Self::Soa, out: &mut [Option<f32>]) -> bool {
+        let f = self.factor as f32;
+        bulk_into(
+            out,
+            |o| {
+                Bulk::new().integral(l, self.method, o)?;
+                o.iter_mut().for_each(|x| *x *= f);
+                Ok(())
+            },
+            |i| self.cpu32(&l[i]),
+        )
     }
     fn split(&self, xs: &[Asg<f32>]) -> Self::Soa {
         xs.to_vec()
@@ -193,6 +234,13 @@ impl Operator for InnerSg<'_> {
     }
     fn cpu32(&self, (a, s): &Self::In32) -> Option<f32> {
         inner_asg_sg(a, s).ok()
+    }
+    fn bulk(&self, (a, s): &Self::Soa, out: &mut [Option<f32>]) -> bool {
+        bulk_into(
+            out,
+            |o| Bulk::new().inner_asg_sg(a, s, o),
+            |i| inner_asg_sg(&a[i], &s[i]).ok(),
+        )
     }
     fn split(&self, xs: &[Self::In32]) -> Self::Soa {
         unzip2(xs)
