@@ -1,7 +1,9 @@
 //! Compiles every `glsl/*.comp` compute kernel to SPIR-V with shaderc (GLSL 450, Vulkan 1.1,
 //! optimised for performance), resolving `#include "..."` from `glsl/`, and generates
 //! `$OUT_DIR/shaders.rs`, which `src/gpu/shaders.rs` includes: one `pub const NAME: &[u32]` per
-//! kernel (SPIR-V words, so always 4-byte aligned) plus the list `ALL`.
+//! kernel (SPIR-V words, so always 4-byte aligned) plus the list `ALL` of the compute kernels.
+//! Vertex and fragment shaders (`glsl/*.vert`, `glsl/*.frag`, e.g. the engine example's) are
+//! compiled the same way, as `NAME_VERT` / `NAME_FRAG`, and are not in `ALL`.
 //!
 //! Needs no Vulkan device. A GLSL error fails the build with shaderc's message, which names the
 //! file and line (`glsl/eval.comp:12: error: ...`).
@@ -27,7 +29,10 @@ fn main() {
         if path.is_file() {
             // Every file, includes too: editing an include must rebuild the kernels.
             println!("cargo:rerun-if-changed={}", path.display());
-            if path.extension().is_some_and(|e| e == "comp") {
+            if path
+                .extension()
+                .is_some_and(|e| e == "comp" || e == "vert" || e == "frag")
+            {
                 kernels.push(path);
             }
         }
@@ -72,11 +77,17 @@ fn main() {
             .and_then(|s| s.to_str())
             .expect("UTF-8 kernel name");
         let display = format!("glsl/{}", path.file_name().unwrap().to_string_lossy());
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("comp");
+        let kind = match ext {
+            "vert" => shaderc::ShaderKind::Vertex,
+            "frag" => shaderc::ShaderKind::Fragment,
+            _ => shaderc::ShaderKind::Compute,
+        };
         let source = fs::read_to_string(path)
             .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
         match compiler.compile_into_spirv(
             &source,
-            shaderc::ShaderKind::Compute,
+            kind,
             &display,
             "main",
             Some(&options),
@@ -89,10 +100,14 @@ fn main() {
                 }
                 let words = artifact.as_binary();
                 write_spv(
-                    &out_dir.join(format!("{stem}.spv")),
+                    &out_dir.join(format!("{}.spv", konst_file(stem, ext))),
                     artifact.as_binary_u8(),
                 );
-                let konst = const_name(stem);
+                let konst = if kind == shaderc::ShaderKind::Compute {
+                    const_name(stem)
+                } else {
+                    const_name(&format!("{stem}_{ext}"))
+                };
                 writeln!(
                     generated,
                     "/// SPIR-V of `{display}` ({} words).\npub const {konst}: &[u32] = &[",
@@ -104,7 +119,9 @@ fn main() {
                     writeln!(generated, "    {},", line.join(", ")).unwrap();
                 }
                 generated.push_str("];\n\n");
-                writeln!(all, "    (\"{stem}\", {konst}),").unwrap();
+                if kind == shaderc::ShaderKind::Compute {
+                    writeln!(all, "    (\"{stem}\", {konst}),").unwrap();
+                }
             }
             Err(e) => failures.push(format!("{display}: {e}")),
         }
@@ -138,6 +155,15 @@ fn const_name(stem: &str) -> String {
             }
         })
         .collect()
+}
+
+/// The `.spv` file's stem: the kernel's for compute, `stem.ext` for the other stages.
+fn konst_file(stem: &str, ext: &str) -> String {
+    if ext == "comp" {
+        stem.to_string()
+    } else {
+        format!("{stem}.{ext}")
+    }
 }
 
 fn write_spv(path: &Path, bytes: &[u8]) {

@@ -70,7 +70,7 @@ pub struct Summary {
 }
 
 /// The example's messages, shared with the debug callback.
-type Log = Arc<Mutex<Vec<String>>>;
+pub(crate) type Log = Arc<Mutex<Vec<String>>>;
 
 /// Records each validation message (warnings and errors) into the `Log` behind `user`.
 unsafe extern "system" fn record_message(
@@ -96,20 +96,20 @@ unsafe extern "system" fn record_message(
 }
 
 /// A host-owned buffer with its own memory, mapped when host-visible.
-struct HostBuffer {
-    buffer: vk::Buffer,
+pub(crate) struct HostBuffer {
+    pub(crate) buffer: vk::Buffer,
     memory: vk::DeviceMemory,
     size: vk::DeviceSize,
     mapped: Option<*mut u8>,
 }
 
 /// The host's instance-level objects; destroys the messenger and the instance on drop.
-struct HostInstance {
+pub(crate) struct HostInstance {
     entry: ash::Entry,
-    instance: ash::Instance,
+    pub(crate) instance: ash::Instance,
     debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
-    log: Log,
-    validation: bool,
+    pub(crate) log: Log,
+    pub(crate) validation: bool,
 }
 
 impl Drop for HostInstance {
@@ -126,24 +126,24 @@ impl Drop for HostInstance {
 }
 
 /// The chosen physical device.
-struct Picked {
-    physical_device: vk::PhysicalDevice,
-    queue_family_index: u32,
-    name: String,
-    memory_props: vk::PhysicalDeviceMemoryProperties,
-    limits: vk::PhysicalDeviceLimits,
+pub(crate) struct Picked {
+    pub(crate) physical_device: vk::PhysicalDevice,
+    pub(crate) queue_family_index: u32,
+    pub(crate) name: String,
+    pub(crate) memory_props: vk::PhysicalDeviceMemoryProperties,
+    pub(crate) limits: vk::PhysicalDeviceLimits,
 }
 
 /// The engine: every object here is created and destroyed by the host, never by the library.
 /// Fields drop after `Drop::drop`, so `inst` (messenger, instance) goes last.
-struct Host {
-    device: ash::Device,
-    queue: vk::Queue,
-    pool: vk::CommandPool,
-    fence: vk::Fence,
-    buffers: Vec<HostBuffer>,
-    picked: Picked,
-    inst: HostInstance,
+pub(crate) struct Host {
+    pub(crate) device: ash::Device,
+    pub(crate) queue: vk::Queue,
+    pub(crate) pool: vk::CommandPool,
+    pub(crate) fence: vk::Fence,
+    pub(crate) buffers: Vec<HostBuffer>,
+    pub(crate) picked: Picked,
+    pub(crate) inst: HostInstance,
 }
 
 fn env_flag(name: &str) -> bool {
@@ -336,7 +336,7 @@ impl HostInstance {
 
 impl Host {
     /// Instance, device, one compute queue, a command pool and a fence.
-    fn new() -> Result<Self> {
+    pub(crate) fn new() -> Result<Self> {
         let inst = HostInstance::new()?;
         let picked = inst.pick_device()?;
         let priorities = [1.0f32];
@@ -375,7 +375,7 @@ impl Host {
     }
 
     /// The handles the library needs; the host keeps ownership.
-    fn lend(&self) -> HostDevice {
+    pub(crate) fn lend(&self) -> HostDevice {
         HostDevice {
             instance: self.inst.instance.clone(),
             physical_device: self.picked.physical_device,
@@ -388,7 +388,7 @@ impl Host {
     /// A buffer of `size` bytes in memory with `want` (falling back to any memory type the
     /// buffer accepts if `want` is only a preference); mapped when host-visible. Returns its
     /// index in `self.buffers`.
-    fn buffer(
+    pub(crate) fn buffer(
         &mut self,
         size: vk::DeviceSize,
         usage: vk::BufferUsageFlags,
@@ -462,7 +462,7 @@ impl Host {
     }
 
     /// Copies `data` to byte `offset` of host-visible buffer `b`.
-    fn write<T: bytemuck::Pod>(&self, b: usize, offset: u64, data: &[T]) -> Result<()> {
+    pub(crate) fn write<T: bytemuck::Pod>(&self, b: usize, offset: u64, data: &[T]) -> Result<()> {
         let hb = &self.buffers[b];
         let bytes: &[u8] = bytemuck::cast_slice(data);
         ensure!(
@@ -480,7 +480,7 @@ impl Host {
 
     /// Reads `count` `f32` from host-visible buffer `b` (after a `HOST_READ` barrier and a
     /// fence wait).
-    fn read_f32(&self, b: usize, count: usize) -> Result<Vec<f32>> {
+    pub(crate) fn read_f32(&self, b: usize, count: usize) -> Result<Vec<f32>> {
         let hb = &self.buffers[b];
         ensure!(count as u64 * 4 <= hb.size, "read past the buffer");
         let p = hb.mapped.context("buffer is not host-visible")?;
@@ -493,7 +493,7 @@ impl Host {
 
     /// Allocates a one-time command buffer, records it with `record`, submits it on the host's
     /// queue with the host's fence, waits and frees it.
-    fn submit(&self, record: impl FnOnce(vk::CommandBuffer) -> Result<()>) -> Result<()> {
+    pub(crate) fn submit(&self, record: impl FnOnce(vk::CommandBuffer) -> Result<()>) -> Result<()> {
         let d = &self.device;
         // SAFETY: the pool is the host's and used from this thread only.
         let cmd = unsafe {
@@ -532,7 +532,7 @@ impl Host {
     }
 
     /// A global memory barrier from `src` to `dst` (stage, access).
-    fn barrier(
+    pub(crate) fn barrier(
         &self,
         cmd: vk::CommandBuffer,
         src: (vk::PipelineStageFlags, vk::AccessFlags),

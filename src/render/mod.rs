@@ -5,13 +5,16 @@
 //! - [`envmap`]: lat-long EXR environments and the built-in sky; [`sgfit`]: their SG mixtures;
 //! - [`shade`]: per-pixel shading by the ASG method (CPU twin of the GPU kernel) and by ground
 //!   truth; [`features`]: what a scene needs (the kernel's specialisation);
-//! - [`gpu`]: the shading kernel on the Vulkan device; [`image`]: images and their error.
+//! - [`gpu`]: the shading kernel on the Vulkan device; [`gbuffer`]: the same shading as a pass
+//!   over a host engine's G-buffer; [`image`]: images and their error.
 //!
 //! This module's functions render whole images on the CPU: [`render_reference`] (ground truth,
 //! threaded, with progress) and [`render_cpu`] (the ASG method in f64).
 
 pub mod envmap;
 pub mod features;
+#[cfg(feature = "gpu")]
+pub mod gbuffer;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod image;

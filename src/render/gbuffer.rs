@@ -1,0 +1,726 @@
+//! Shading an engine's frame: a host's G-buffer in, radiance out, recorded into the host's own
+//! command buffer (`glsl/gbuffer.comp`). The shading is `shade_asg` of `glsl/shading.glsl`, the
+//! very function the ray-traced kernel ([`super::gpu::render_gpu`]) calls; only where the hit
+//! comes from differs. CPU twin of one texel: [`shade_gbuffer`].
+//!
+//! # What the host owns, what the pass owns
+//!
+//! The host owns the four images ([`GbufferImages`]), their memory and views, the command
+//! buffers, queues and synchronisation. The [`GbufferPass`] owns one compute pipeline (specialised
+//! by [`Features`], like the ray-traced kernel), its layouts, one descriptor set in its own pool,
+//! and three host-visible storage buffers: the material table ([`GpuMaterial`]), the environment's
+//! SG lobes ([`GpuRgbSg`]) and the directional lights ([`GpuLight`]). All of them are created in
+//! [`GbufferPass::new`]; [`GbufferPass::update_materials`] / [`GbufferPass::update_lights`] write
+//! the buffers in place and [`GbufferPass::rebind`] rewrites the descriptor set for new images
+//! (a resized G-buffer). [`GbufferPass::record`] allocates nothing. A new pipeline is built only
+//! when an update needs other specialization constants (another SG or light count, a feature that
+//! was compiled out); [`GbufferPass::pipelines_created`] counts them.
+//!
+//! The pass may be dropped (and updated or rebound) only when no submitted command buffer that
+//! recorded it is still pending (e.g. after the frame's fence wait); it must be dropped before
+//! its [`Context`], which must be dropped before the host destroys its device.
+//!
+//! # The G-buffer (all images `VK_FORMAT_R32G32B32A32_SFLOAT`, usage `STORAGE`, layout `GENERAL`)
+//!
+//! | binding | image | contents |
+//! |---|---|---|
+//! | 0 | `normal_material` | world-space normal (xyz, need not be unit: the pass normalises it), material index as a float (w); `w < 0` (e.g. a clear value of −1) = no surface |
+//! | 1 | `tangent` | world-space tangent (xyz; projected into the normal's plane, any where it vanishes: `tangent_frame`) |
+//! | 2 | `position` | world-space position (xyz); the view direction is `normalize(eye − position)` with the eye given per frame to [`GbufferPass::record`] |
+//! | 3 | `radiance` (written) | RGB radiance, alpha 1 = shaded, 0 = no surface (RGB 0), −1 = material index ≥ the table's length (RGB 0) |
+//!
+//! # Synchronisation the host records around [`GbufferPass::record`]
+//!
+//! The pass reads bindings 0–2 and the buffers with `imageLoad`/loads in the
+//! `COMPUTE_SHADER` stage (`SHADER_READ`) and writes binding 3 with `imageStore` in the
+//! `COMPUTE_SHADER` stage (`SHADER_WRITE`). It records no barrier itself. The host records:
+//!
+//! - **before**: the G-buffer's writes (e.g. its render pass, `COLOR_ATTACHMENT_OUTPUT` /
+//!   `COLOR_ATTACHMENT_WRITE`) made available and visible to `COMPUTE_SHADER` / `SHADER_READ`,
+//!   with the images in `GENERAL` layout (e.g. `finalLayout = GENERAL` and a subpass dependency
+//!   to `VK_SUBPASS_EXTERNAL` with those masks); and the previous accesses of the radiance image
+//!   (e.g. last frame's tonemap read, `FRAGMENT_SHADER`, or a copy, `TRANSFER`) ordered before
+//!   `COMPUTE_SHADER` / `SHADER_WRITE`, the image in `GENERAL` layout (a barrier with
+//!   `oldLayout = newLayout = GENERAL`, or `UNDEFINED → GENERAL` the first time);
+//! - **after**: `COMPUTE_SHADER` / `SHADER_WRITE` of the radiance image to whatever reads it
+//!   (`FRAGMENT_SHADER` / `SHADER_READ` for a tonemap, `TRANSFER_READ` for a copy), and
+//!   `COMPUTE_SHADER` (an execution dependency, the reads being done) before the G-buffer is
+//!   written again (the next frame's render pass: a subpass dependency from `COMPUTE_SHADER`).
+//!
+//! The buffers are written by the host in the updates, before the `vkQueueSubmit` that runs the
+//! frame (host writes before a submission need no barrier).
+//!
+//! # Tiles
+//!
+//! One dispatch of 8 × 8 workgroups covers at most `maxComputeWorkGroupCount[0..2] · 8` pixels
+//! per axis; a larger image is shaded in tiles (one dispatch each, disjoint pixels, so no barrier
+//! between them). [`GbufferPass::set_max_tile`] makes the tiles smaller (to test the tiled path).
+//!
+//! # Calls into the gpu layer
+//!
+//! [`Context::device`], [`Context::info`], `Context::pipeline_cache`, `vk_error`, and
+//! [`Buffer::upload`] / [`Buffer::write`] / [`Buffer::raw`] for the three buffers: all in
+//! [`GbufferPass::new`], [`GbufferPass::update_materials`] / [`GbufferPass::update_lights`]
+//! (through `fill`) and the Vulkan object helpers at the end of this file.
+
+use ash::vk;
+use bytemuck::{Pod, Zeroable};
+
+use crate::error::{Error, Result};
+use crate::gpu::context::vk_error;
+use crate::gpu::{shaders, Buffer, Context};
+use crate::math::warp::WarpMethod;
+use crate::math::Vec3;
+
+use super::features::Features;
+use super::gpu::{
+    check_inputs, pack_lights, pack_materials, pack_sgs, shade_constants, GpuLight, GpuMaterial,
+    GpuRgbSg, WORKGROUP,
+};
+use super::scene::{Camera, Environment, Light, Object, Scene, Sphere};
+use super::sgfit::RgbSg;
+use super::shade::{shade_asg, Prepared};
+use super::trace::{tangent_frame, Hit};
+
+/// The format of every G-buffer image and of the radiance image.
+pub const GBUFFER_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
+
+/// The host's images, as views of `GBUFFER_FORMAT` storage images in `GENERAL` layout, all
+/// `width × height` (module docs: what each holds).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GbufferImages {
+    /// World-space normal (xyz) and material index (w; `< 0` = no surface).
+    pub normal_material: vk::ImageView,
+    /// World-space tangent (xyz).
+    pub tangent: vk::ImageView,
+    /// World-space position (xyz).
+    pub position: vk::ImageView,
+    /// The output: radiance (RGB) and coverage (alpha).
+    pub radiance: vk::ImageView,
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+}
+
+/// The pass's push constants (std430 `GbufferPush` in `glsl/gbuffer.comp`, 48 bytes).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GbufferPush {
+    /// `(eye, 0)`: the camera position of the frame.
+    pub eye: [f32; 4],
+    /// `(x0, y0, width, height)`: the tile in pixels.
+    pub tile: [u32; 4],
+    /// `(material count, 0, 0, 0)`.
+    pub info: [u32; 4],
+}
+
+/// Bindings 0–3 are storage images, 4–6 storage buffers (module docs).
+const IMAGE_BINDINGS: u32 = 4;
+const BUFFER_BINDINGS: u32 = 3;
+
+/// The Rust twin of `shade_gbuffer` in `glsl/gbuffer.comp`: one G-buffer texel (as the pass reads
+/// it, f32) shaded in f64 by [`shade_asg`] for the eye at `eye`, with `prepared[material]`, the
+/// SG lobes and the lights. Returns `(RGB, 1)`, `[0; 4]` for no surface (`w < 0` or NaN) and
+/// `(0, 0, 0, −1)` for a material index beyond `prepared`.
+#[allow(clippy::too_many_arguments)]
+pub fn shade_gbuffer(
+    normal_material: [f32; 4],
+    tangent: [f32; 4],
+    position: [f32; 4],
+    eye: [f32; 3],
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    lights: &[Light],
+    warp: WarpMethod,
+) -> [f64; 4] {
+    let m = normal_material[3];
+    if !(m >= 0.0) {
+        return [0.0; 4];
+    }
+    if f64::from(m) >= prepared.len() as f64 {
+        return [0.0, 0.0, 0.0, -1.0];
+    }
+    let v = |a: [f32; 4]| Vec3::new(f64::from(a[0]), f64::from(a[1]), f64::from(a[2]));
+    let n = v(normal_material).normalize();
+    let point = v(position);
+    let e = Vec3::new(f64::from(eye[0]), f64::from(eye[1]), f64::from(eye[2]));
+    let hit = Hit {
+        t: 0.0,
+        point,
+        frame: tangent_frame(n, v(tangent)),
+        material: m as usize,
+    };
+    let c = shade_asg(
+        &hit,
+        (e - point).normalize(),
+        &prepared[hit.material],
+        sgs,
+        lights,
+        warp,
+    );
+    [c[0], c[1], c[2], 1.0]
+}
+
+/// A scene holding the pass's materials and lights, so that the ray tracer's checks and feature
+/// analysis ([`check_inputs`], [`Features::of_scene`]) apply unchanged; its camera and its one
+/// object are placeholders the pass never uses.
+fn lighting_scene(prepared: &[Prepared], lights: &[Light]) -> Scene {
+    Scene {
+        camera: Camera {
+            eye: [0.0, 0.0, 1.0],
+            target: [0.0; 3],
+            up: [0.0, 1.0, 0.0],
+            fov_deg: 60.0,
+            width: 1,
+            height: 1,
+        },
+        environment: Environment::default(),
+        sg_lobes: 1,
+        lights: lights.to_vec(),
+        materials: prepared.iter().map(|p| p.material.clone()).collect(),
+        objects: vec![Object {
+            sphere: Some(Sphere {
+                center: [0.0; 3],
+                radius: 1.0,
+            }),
+            plane: None,
+            material: 0,
+            tangent_axis: None,
+        }],
+    }
+}
+
+/// The features `prepared`, `sgs` and `lights` need, checked: [`check_inputs`] with `current`
+/// when they fit it (`Ok(None)`: the pipeline stays), else with what they need (`Ok(Some)`: a
+/// pipeline specialised on that is built). Errors are those of [`check_inputs`] for the data.
+fn needed_features(
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    lights: &[Light],
+    current: Option<&Features>,
+    warp: WarpMethod,
+) -> Result<Option<Features>> {
+    let scene = lighting_scene(prepared, lights);
+    if let Some(f) = current {
+        if check_inputs(&scene, prepared, sgs, f).is_ok() {
+            return Ok(None);
+        }
+    }
+    let need = Features::of_scene(&scene, prepared, sgs, warp);
+    check_inputs(&scene, prepared, sgs, &need)?;
+    Ok(Some(need))
+}
+
+/// The G-buffer shading pass (module docs): created once, updated in place, recorded once per
+/// frame into the host's command buffer.
+pub struct GbufferPass<'a> {
+    ctx: &'a Context,
+    features: Features,
+    set_layout: vk::DescriptorSetLayout,
+    pipeline_layout: vk::PipelineLayout,
+    pipeline: vk::Pipeline,
+    pool: vk::DescriptorPool,
+    set: vk::DescriptorSet,
+    materials: Buffer<'a, GpuMaterial>,
+    sg_buf: Buffer<'a, GpuRgbSg>,
+    light_buf: Buffer<'a, GpuLight>,
+    prepared: Vec<Prepared>,
+    sgs: Vec<RgbSg>,
+    lights: Vec<Light>,
+    images: GbufferImages,
+    tile: [u32; 2],
+    pipelines_created: u32,
+}
+
+impl<'a> GbufferPass<'a> {
+    /// The pass for `images` with the material table `prepared` (indexed by the G-buffer's
+    /// material index), the environment's SG lobes `sgs` (e.g. [`super::features::cull`]ed) and
+    /// the directional `lights`, specialised on what they need ([`Features::of_scene`]) with
+    /// the warp `warp`.
+    ///
+    /// Errors: [`check_inputs`]' for the data (materials with off-axis lobes or more than
+    /// [`super::gpu::LOBE_COUNT_MAX`] lobes, too many SG lobes or lights, invalid lobes,
+    /// lights or materials, no material), [`Error::InvalidInput`] for a zero-sized image or a
+    /// null view, and the device's.
+    pub fn new(
+        ctx: &'a Context,
+        images: &GbufferImages,
+        prepared: &[Prepared],
+        sgs: &[RgbSg],
+        lights: &[Light],
+        warp: WarpMethod,
+    ) -> Result<Self> {
+        check_images(images)?;
+        let features = needed_features(prepared, sgs, lights, None, warp)?
+            .expect("no current features: always the needed ones");
+        let scene = lighting_scene(prepared, lights);
+        let materials = filled(ctx, &pack_materials(prepared), "gbuffer materials")?;
+        let sg_buf = filled(ctx, &pack_sgs(sgs), "gbuffer SG lobes")?;
+        let light_buf = filled(ctx, &pack_lights(&scene), "gbuffer lights")?;
+        let (set_layout, pipeline_layout, pool, set) = create_layouts(ctx)?;
+        // From here on `Drop` destroys what exists (null handles are ignored).
+        let mut pass = Self {
+            ctx,
+            features,
+            set_layout,
+            pipeline_layout,
+            pipeline: vk::Pipeline::null(),
+            pool,
+            set,
+            materials,
+            sg_buf,
+            light_buf,
+            prepared: prepared.to_vec(),
+            sgs: sgs.to_vec(),
+            lights: lights.to_vec(),
+            images: *images,
+            tile: [0; 2],
+            pipelines_created: 0,
+        };
+        pass.set_max_tile(u32::MAX);
+        pass.pipeline = create_pipeline(ctx, pipeline_layout, &shade_constants(&features))?;
+        pass.pipelines_created = 1;
+        pass.write_descriptors();
+        Ok(pass)
+    }
+
+    /// The specialization the pipeline was built with.
+    pub fn features(&self) -> &Features {
+        &self.features
+    }
+
+    /// How many pipelines this pass has built (1 after [`GbufferPass::new`]; updates that fit
+    /// the specialisation and [`GbufferPass::rebind`] build none).
+    pub fn pipelines_created(&self) -> u32 {
+        self.pipelines_created
+    }
+
+    /// The images currently bound.
+    pub fn images(&self) -> &GbufferImages {
+        &self.images
+    }
+
+    /// The tile size in pixels `[x, y]` of one dispatch (the device's limit, or less after
+    /// [`GbufferPass::set_max_tile`]).
+    pub fn tile(&self) -> [u32; 2] {
+        self.tile
+    }
+
+    /// Limits the tiles to `max` pixels per axis (rounded down to whole workgroups, at least
+    /// one), besides the device's `maxComputeWorkGroupCount`. Results do not depend on it.
+    pub fn set_max_tile(&mut self, max: u32) {
+        let groups = self.ctx.info().max_compute_work_group_count;
+        self.tile = [0, 1].map(|k| {
+            let by_device = groups[k].saturating_mul(WORKGROUP[k]);
+            let by_caller = (max / WORKGROUP[k]).max(1) * WORKGROUP[k];
+            by_device.min(by_caller)
+        });
+    }
+
+    /// Replaces the material table (the same or another length) in place. When the materials
+    /// need features the pipeline was built without, a pipeline specialised on them replaces
+    /// it (counted by [`GbufferPass::pipelines_created`]). Call only while no submitted frame
+    /// that recorded the pass is pending.
+    ///
+    /// Errors: as [`GbufferPass::new`] for the data (the pass is then unchanged), and the
+    /// device's.
+    pub fn update_materials(&mut self, prepared: &[Prepared]) -> Result<()> {
+        let need = needed_features(
+            prepared,
+            &self.sgs,
+            &self.lights,
+            Some(&self.features),
+            self.features.warp,
+        )?;
+        self.respecialise(need)?;
+        fill(
+            self.ctx,
+            &mut self.materials,
+            &pack_materials(prepared),
+            "gbuffer materials",
+        )?;
+        self.prepared = prepared.to_vec();
+        self.write_descriptors();
+        Ok(())
+    }
+
+    /// Replaces the environment's SG lobes and the directional lights (e.g. an SG light refitted,
+    /// a light moved) in place; a new pipeline only when their counts or features change (as
+    /// [`GbufferPass::update_materials`]). Call only while no submitted frame that recorded the
+    /// pass is pending.
+    ///
+    /// Errors: as [`GbufferPass::new`] for the data (the pass is then unchanged), and the
+    /// device's.
+    pub fn update_lights(&mut self, sgs: &[RgbSg], lights: &[Light]) -> Result<()> {
+        let need = needed_features(
+            &self.prepared,
+            sgs,
+            lights,
+            Some(&self.features),
+            self.features.warp,
+        )?;
+        self.respecialise(need)?;
+        fill(self.ctx, &mut self.sg_buf, &pack_sgs(sgs), "gbuffer SG lobes")?;
+        let scene = lighting_scene(&self.prepared, lights);
+        fill(
+            self.ctx,
+            &mut self.light_buf,
+            &pack_lights(&scene),
+            "gbuffer lights",
+        )?;
+        self.sgs = sgs.to_vec();
+        self.lights = lights.to_vec();
+        self.write_descriptors();
+        Ok(())
+    }
+
+    /// Binds new images (a resized or re-created G-buffer): rewrites the descriptor set in place,
+    /// creating nothing. Call only while no submitted frame that recorded the pass is pending;
+    /// the old images may be destroyed after that.
+    ///
+    /// Errors: [`Error::InvalidInput`] for a zero-sized image or a null view (the old images
+    /// stay bound).
+    pub fn rebind(&mut self, images: &GbufferImages) -> Result<()> {
+        check_images(images)?;
+        self.images = *images;
+        self.write_descriptors();
+        Ok(())
+    }
+
+    /// The CPU twin of what [`GbufferPass::record`] writes for one texel, with the pass's
+    /// current materials, SG lobes, lights and warp ([`shade_gbuffer`]).
+    pub fn shade_cpu(
+        &self,
+        normal_material: [f32; 4],
+        tangent: [f32; 4],
+        position: [f32; 4],
+        eye: [f32; 3],
+    ) -> [f64; 4] {
+        shade_gbuffer(
+            normal_material,
+            tangent,
+            position,
+            eye,
+            &self.prepared,
+            &self.sgs,
+            &self.lights,
+            self.features.warp,
+        )
+    }
+
+    /// Records the shading of the whole bound G-buffer for the camera at `eye` into `cmd`: binds
+    /// the pipeline and the set, then per tile the push constants and one dispatch. Allocates
+    /// nothing; records no barrier (module docs: what the host records before and after).
+    ///
+    /// Errors: [`Error::InvalidInput`] for a non-finite `eye` (nothing is recorded).
+    ///
+    /// # Safety
+    /// `cmd` is a command buffer of the context's device in the recording state, outside a
+    /// render pass, for a queue family with compute; the bound images are valid, in `GENERAL`
+    /// layout and synchronised as the module docs say when it executes; `self` is neither
+    /// dropped, updated nor rebound before that execution has finished.
+    pub unsafe fn record(&self, cmd: vk::CommandBuffer, eye: [f32; 3]) -> Result<()> {
+        if !eye.iter().all(|x| x.is_finite()) {
+            return Err(Error::invalid("eye", format!("{eye:?} is not finite")));
+        }
+        let device = self.ctx.device();
+        let (w, h) = (self.images.width, self.images.height);
+        // SAFETY: per the caller contract; pipeline, layout and set are alive.
+        unsafe {
+            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline);
+            device.cmd_bind_descriptor_sets(
+                cmd,
+                vk::PipelineBindPoint::COMPUTE,
+                self.pipeline_layout,
+                0,
+                &[self.set],
+                &[],
+            );
+        }
+        let mut y0 = 0;
+        while y0 < h {
+            let th = self.tile[1].min(h - y0);
+            let mut x0 = 0;
+            while x0 < w {
+                let tw = self.tile[0].min(w - x0);
+                let push = GbufferPush {
+                    eye: [eye[0], eye[1], eye[2], 0.0],
+                    tile: [x0, y0, tw, th],
+                    info: [self.prepared.len() as u32, 0, 0, 0],
+                };
+                // SAFETY: as above; the push range matches the layout's, the group counts are
+                // within the device's limits by the tile size.
+                unsafe {
+                    device.cmd_push_constants(
+                        cmd,
+                        self.pipeline_layout,
+                        vk::ShaderStageFlags::COMPUTE,
+                        0,
+                        bytemuck::bytes_of(&push),
+                    );
+                    device.cmd_dispatch(
+                        cmd,
+                        tw.div_ceil(WORKGROUP[0]),
+                        th.div_ceil(WORKGROUP[1]),
+                        1,
+                    );
+                }
+                x0 += tw;
+            }
+            y0 += th;
+        }
+        Ok(())
+    }
+
+    /// Builds the pipeline for `need` (when `Some`) and replaces the current one.
+    fn respecialise(&mut self, need: Option<Features>) -> Result<()> {
+        let Some(need) = need else {
+            return Ok(());
+        };
+        let pipeline = create_pipeline(self.ctx, self.pipeline_layout, &shade_constants(&need))?;
+        // SAFETY: per the update contract no pending command buffer uses the old pipeline.
+        unsafe { self.ctx.device().destroy_pipeline(self.pipeline, None) };
+        self.pipeline = pipeline;
+        self.features = need;
+        self.pipelines_created += 1;
+        Ok(())
+    }
+
+    /// Points the descriptor set at the current images and buffers.
+    fn write_descriptors(&self) {
+        let i = &self.images;
+        let images: Vec<[vk::DescriptorImageInfo; 1]> =
+            [i.normal_material, i.tangent, i.position, i.radiance]
+                .iter()
+                .map(|&view| {
+                    [vk::DescriptorImageInfo {
+                        sampler: vk::Sampler::null(),
+                        image_view: view,
+                        image_layout: vk::ImageLayout::GENERAL,
+                    }]
+                })
+                .collect();
+        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = [
+            self.materials.raw(),
+            self.sg_buf.raw(),
+            self.light_buf.raw(),
+        ]
+        .iter()
+        .map(|&buffer| {
+            [vk::DescriptorBufferInfo {
+                buffer,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }]
+        })
+        .collect();
+        let mut writes: Vec<vk::WriteDescriptorSet<'_>> = images
+            .iter()
+            .enumerate()
+            .map(|(b, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(self.set)
+                    .dst_binding(b as u32)
+                    .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
+                    .image_info(info)
+            })
+            .collect();
+        writes.extend(buffers.iter().enumerate().map(|(b, info)| {
+            vk::WriteDescriptorSet::default()
+                .dst_set(self.set)
+                .dst_binding(IMAGE_BINDINGS + b as u32)
+                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                .buffer_info(info)
+        }));
+        // SAFETY: the set is not in use (update contract); views and buffers are valid.
+        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+    }
+}
+
+impl Drop for GbufferPass<'_> {
+    fn drop(&mut self) {
+        let d = self.ctx.device();
+        // SAFETY: created by this pass; no pending command buffer uses them (drop contract);
+        // destroying the pool frees the set. Null handles (a failed `new`) are ignored.
+        unsafe {
+            d.destroy_pipeline(self.pipeline, None);
+            d.destroy_descriptor_pool(self.pool, None);
+            d.destroy_pipeline_layout(self.pipeline_layout, None);
+            d.destroy_descriptor_set_layout(self.set_layout, None);
+        }
+    }
+}
+
+fn check_images(images: &GbufferImages) -> Result<()> {
+    if images.width == 0 || images.height == 0 {
+        return Err(Error::invalid(
+            "G-buffer",
+            format!("{}x{} images", images.width, images.height),
+        ));
+    }
+    let views = [
+        images.normal_material,
+        images.tangent,
+        images.position,
+        images.radiance,
+    ];
+    if views.contains(&vk::ImageView::null()) {
+        return Err(Error::invalid("G-buffer", "a null image view"));
+    }
+    Ok(())
+}
+
+/// A host-visible storage buffer holding `items` (one zeroed placeholder when there are none:
+/// the kernel's loop bound is then 0 and never reads it).
+fn filled<'a, T: Pod>(ctx: &'a Context, items: &[T], name: &str) -> Result<Buffer<'a, T>> {
+    let mut buf = Buffer::upload(ctx, items.len().max(1), name)?;
+    fill(ctx, &mut buf, items, name)?;
+    Ok(buf)
+}
+
+/// Writes `items` into `buf` in place, or into a new, larger buffer when they do not fit.
+fn fill<'a, T: Pod>(
+    ctx: &'a Context,
+    buf: &mut Buffer<'a, T>,
+    items: &[T],
+    name: &str,
+) -> Result<()> {
+    if items.len() > buf.len() {
+        *buf = Buffer::upload(ctx, items.len(), name)?;
+    }
+    if items.is_empty() {
+        buf.write(0, &[T::zeroed()])
+    } else {
+        buf.write(0, items)
+    }
+}
+
+type Layouts = (
+    vk::DescriptorSetLayout,
+    vk::PipelineLayout,
+    vk::DescriptorPool,
+    vk::DescriptorSet,
+);
+
+/// The set layout (bindings 0–3 storage images, 4–6 storage buffers), the pipeline layout (push
+/// constants [`GbufferPush`]) and one set in its own pool.
+fn create_layouts(ctx: &Context) -> Result<Layouts> {
+    let d = ctx.device();
+    let binding = |b: u32, ty| {
+        vk::DescriptorSetLayoutBinding::default()
+            .binding(b)
+            .descriptor_type(ty)
+            .descriptor_count(1)
+            .stage_flags(vk::ShaderStageFlags::COMPUTE)
+    };
+    let bindings: Vec<_> = (0..IMAGE_BINDINGS)
+        .map(|b| binding(b, vk::DescriptorType::STORAGE_IMAGE))
+        .chain(
+            (IMAGE_BINDINGS..IMAGE_BINDINGS + BUFFER_BINDINGS)
+                .map(|b| binding(b, vk::DescriptorType::STORAGE_BUFFER)),
+        )
+        .collect();
+    let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
+    // SAFETY: valid device, create infos referring to locals; each object is destroyed on the
+    // error paths below or by the pass.
+    let set_layout = unsafe { d.create_descriptor_set_layout(&set_info, None) }
+        .map_err(vk_error("vkCreateDescriptorSetLayout"))?;
+    let push = [vk::PushConstantRange::default()
+        .stage_flags(vk::ShaderStageFlags::COMPUTE)
+        .offset(0)
+        .size(core::mem::size_of::<GbufferPush>() as u32)];
+    let set_layouts = [set_layout];
+    let layout_info = vk::PipelineLayoutCreateInfo::default()
+        .set_layouts(&set_layouts)
+        .push_constant_ranges(&push);
+    // SAFETY: as above.
+    let pipeline_layout = match unsafe { d.create_pipeline_layout(&layout_info, None) } {
+        Ok(l) => l,
+        Err(r) => {
+            // SAFETY: unused.
+            unsafe { d.destroy_descriptor_set_layout(set_layout, None) };
+            return Err(vk_error("vkCreatePipelineLayout")(r));
+        }
+    };
+    let sizes = [
+        vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::STORAGE_IMAGE,
+            descriptor_count: IMAGE_BINDINGS,
+        },
+        vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::STORAGE_BUFFER,
+            descriptor_count: BUFFER_BINDINGS,
+        },
+    ];
+    let pool_info = vk::DescriptorPoolCreateInfo::default()
+        .max_sets(1)
+        .pool_sizes(&sizes);
+    let destroy_layouts = || {
+        // SAFETY: unused.
+        unsafe {
+            d.destroy_pipeline_layout(pipeline_layout, None);
+            d.destroy_descriptor_set_layout(set_layout, None);
+        }
+    };
+    // SAFETY: as above.
+    let pool = match unsafe { d.create_descriptor_pool(&pool_info, None) } {
+        Ok(p) => p,
+        Err(r) => {
+            destroy_layouts();
+            return Err(vk_error("vkCreateDescriptorPool")(r));
+        }
+    };
+    let alloc = vk::DescriptorSetAllocateInfo::default()
+        .descriptor_pool(pool)
+        .set_layouts(&set_layouts);
+    // SAFETY: the pool has room for exactly this set.
+    match unsafe { d.allocate_descriptor_sets(&alloc) } {
+        Ok(s) => Ok((set_layout, pipeline_layout, pool, s[0])),
+        Err(r) => {
+            // SAFETY: unused.
+            unsafe { d.destroy_descriptor_pool(pool, None) };
+            destroy_layouts();
+            Err(vk_error("vkAllocateDescriptorSets")(r))
+        }
+    }
+}
+
+/// The compute pipeline of `glsl/gbuffer.comp` with `constants` (ids 0..), through the
+/// context's pipeline cache.
+fn create_pipeline(
+    ctx: &Context,
+    layout: vk::PipelineLayout,
+    constants: &[u32],
+) -> Result<vk::Pipeline> {
+    let d = ctx.device();
+    let module_info = vk::ShaderModuleCreateInfo::default().code(shaders::GBUFFER);
+    // SAFETY: complete SPIR-V compiled by build.rs; destroyed below once the pipeline exists.
+    let module = unsafe { d.create_shader_module(&module_info, None) }
+        .map_err(vk_error("vkCreateShaderModule"))?;
+    let entries: Vec<_> = (0..constants.len() as u32)
+        .map(|id| vk::SpecializationMapEntry {
+            constant_id: id,
+            offset: id * 4,
+            size: 4,
+        })
+        .collect();
+    let specialization = vk::SpecializationInfo::default()
+        .map_entries(&entries)
+        .data(bytemuck::cast_slice(constants));
+    let stage = vk::PipelineShaderStageCreateInfo::default()
+        .stage(vk::ShaderStageFlags::COMPUTE)
+        .module(module)
+        .name(c"main")
+        .specialization_info(&specialization);
+    let info = [vk::ComputePipelineCreateInfo::default()
+        .stage(stage)
+        .layout(layout)];
+    // SAFETY: all referenced objects are alive; the cache belongs to this device.
+    let result = unsafe { d.create_compute_pipelines(ctx.pipeline_cache(), &info, None) };
+    // SAFETY: a module may be destroyed once its pipelines are created (or failed).
+    unsafe { d.destroy_shader_module(module, None) };
+    result
+        .map(|p| p[0])
+        .map_err(|(_, r)| vk_error("vkCreateComputePipelines")(r))
+}
