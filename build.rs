@@ -85,13 +85,7 @@ fn main() {
         };
         let source = fs::read_to_string(path)
             .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
-        match compiler.compile_into_spirv(
-            &source,
-            kind,
-            &display,
-            "main",
-            Some(&options),
-        ) {
+        match compiler.compile_into_spirv(&source, kind, &display, "main", Some(&options)) {
             Ok(artifact) => {
                 if artifact.get_num_warnings() > 0 {
                     for line in artifact.get_warning_messages().lines() {

@@ -493,7 +493,10 @@ impl Host {
 
     /// Allocates a one-time command buffer, records it with `record`, submits it on the host's
     /// queue with the host's fence, waits and frees it.
-    pub(crate) fn submit(&self, record: impl FnOnce(vk::CommandBuffer) -> Result<()>) -> Result<()> {
+    pub(crate) fn submit(
+        &self,
+        record: impl FnOnce(vk::CommandBuffer) -> Result<()>,
+    ) -> Result<()> {
         let d = &self.device;
         // SAFETY: the pool is the host's and used from this thread only.
         let cmd = unsafe {

@@ -361,7 +361,12 @@ impl<'a> GbufferPass<'a> {
             self.features.warp,
         )?;
         self.respecialise(need)?;
-        fill(self.ctx, &mut self.sg_buf, &pack_sgs(sgs), "gbuffer SG lobes")?;
+        fill(
+            self.ctx,
+            &mut self.sg_buf,
+            &pack_sgs(sgs),
+            "gbuffer SG lobes",
+        )?;
         let scene = lighting_scene(&self.prepared, lights);
         fill(
             self.ctx,

@@ -1,0 +1,1653 @@
+//! A headless raster engine that shades its frame with the library (`asg::render::gbuffer`).
+//!
+//! The host (instance, device, queue, pool, fence and the validation messenger: the embedding
+//! example's `Host`, `examples/embed.rs`) owns every image, pipeline and command buffer below;
+//! the library's context is imported from its device. Once, at start: meshes generated in code
+//! (a UV sphere, a torus, a ground plane) in host-visible vertex and index buffers, the G-buffer
+//! render pass and graphics pipeline (`glsl/engine_gbuffer.vert/.frag`), the tonemap render pass
+//! and pipeline (`glsl/engine_fullscreen.vert`, `glsl/engine_tonemap.frag`), a timestamp query
+//! pool, one command buffer, the images, and the library's [`GbufferPass`]. Per frame, one
+//! command buffer, re-recorded (nothing is created):
+//!
+//! 1. the G-buffer render pass: normal + material, tangent and world position into three
+//!    `RGBA32F` attachments with a depth buffer, `finalLayout = GENERAL`, a subpass dependency to
+//!    `COMPUTE_SHADER` / `SHADER_READ` (and `TRANSFER_READ`, for the readback);
+//! 2. a barrier on the radiance image (last frame's tonemap and copy → `COMPUTE_SHADER` /
+//!    `SHADER_WRITE`, `GENERAL`), then the library's [`GbufferPass::record`];
+//! 3. a barrier `COMPUTE_SHADER` / `SHADER_WRITE` → `FRAGMENT_SHADER` / `SHADER_READ` and
+//!    `TRANSFER_READ`, then the tonemap render pass (the radiance as a storage image, an
+//!    `RGBA8` attachment);
+//! 4. copies of the G-buffer, the radiance and the tonemapped image into host-visible buffers,
+//!    and a barrier to `HOST_READ`.
+//!
+//! The camera orbits; between frames 1 and 2 (same camera) the directional light moves, the SG
+//! sun is "refitted" (moved) and the sphere's material is edited, through the pass's
+//! `update_lights` / `update_materials`: the count of pipelines the pass created stays 1.
+//! Optionally the G-buffer is re-created at another size before the last frame (`rebind`).
+//!
+//! After each frame the host reads the G-buffer back and shades it on the CPU
+//! ([`asg::render::gbuffer::shade_gbuffer`], f64, the twin of the GLSL) to compare with the
+//! device's radiance, and checks the tonemap against `asg::render::envmap::tonemap_u8`. The last
+//! frame is written as PNG (the device's tonemap) and EXR (the radiance).
+//!
+//! `cargo run --release --example engine [-- --size 1920x1080 --frames 4 --out DIR]`;
+//! `tests/engine.rs` runs [`run`] with validation and synchronization validation on.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, ensure, Context as _, Result};
+use asg::gpu::ash::vk;
+use asg::gpu::{shaders, Context};
+use asg::math::warp::WarpMethod;
+use asg::render::envmap::tonemap_u8;
+use asg::render::gbuffer::{shade_gbuffer, GbufferImages, GbufferPass, GBUFFER_FORMAT};
+use asg::render::image::Image;
+use asg::render::scene::{Light, Material, Ndf};
+use asg::render::sgfit::RgbSg;
+use asg::render::shade::Prepared;
+use glam::{Mat4, Vec3 as V3};
+
+#[allow(dead_code)] // only the host is used here
+#[path = "embed.rs"]
+mod embed;
+use embed::Host;
+pub use embed::NoDevice;
+
+/// What [`run`] renders.
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Frames rendered (the light and material update happens before frame 2 when there are
+    /// at least 3).
+    pub frames: usize,
+    /// Re-create the G-buffer at this size before the last frame (`GbufferPass::rebind`).
+    pub resize_last: Option<(u32, u32)>,
+    /// Limit the shading pass's tiles to this many pixels per axis (`u32::MAX`: the device's).
+    pub max_tile: u32,
+    /// Tonemap exposure in stops.
+    pub exposure: f32,
+    /// Where the last frame's `engine.png` and `engine.exr` go (`None`: not written).
+    pub out_dir: Option<PathBuf>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            width: 256,
+            height: 192,
+            frames: 4,
+            resize_last: None,
+            max_tile: u32::MAX,
+            exposure: 0.0,
+            out_dir: None,
+        }
+    }
+}
+
+/// The frame the light and the material are updated before (its camera is the previous one's).
+pub const UPDATE_FRAME: usize = 2;
+
+/// What one frame showed.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// Its size.
+    pub size: (u32, u32),
+    /// Covered pixels (G-buffer material index ≥ 0).
+    pub covered: usize,
+    /// Largest relative error of the device's radiance against the CPU shading of the read-back
+    /// G-buffer, over the channels above 1e-3 of the frame's brightest value ("lit").
+    pub parity: f64,
+    /// Largest error over all channels of covered pixels, relative to the brightest value.
+    pub parity_abs: f64,
+    /// Pixels whose coverage (alpha) differs from the CPU's, or whose alpha is −1.
+    pub mask_mismatches: usize,
+    /// The same relative error against the CPU shading with the previous frame's lights and
+    /// materials (only for the frame after an update).
+    pub stale_parity: Option<f64>,
+    /// True when the G-buffer read back equals the previous frame's bit for bit.
+    pub gbuffer_as_before: bool,
+    /// Tonemapped 8-bit values more than 1 away from `tonemap_u8` of the radiance.
+    pub tonemap_mismatches: usize,
+    /// Pipelines the shading pass had created after this frame.
+    pub pipelines_created: u32,
+}
+
+/// What [`run`] did and saw.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    /// The device's name.
+    pub device: String,
+    /// Whether the host's instance had the validation layer on.
+    pub validation: bool,
+    /// Every validation message, destruction included.
+    pub validation_messages: Vec<String>,
+    /// Each frame.
+    pub frames: Vec<Frame>,
+    /// Mean device time of a frame (G-buffer, shading, tonemap; not the readback copies), ms.
+    pub frame_ms: Option<f64>,
+    /// Mean device time of the shading pass alone, ms.
+    pub shade_ms: Option<f64>,
+    /// The last frame's radiance (RGBA, row-major).
+    pub radiance: Vec<[f32; 4]>,
+}
+
+impl Summary {
+    /// The worst parity over the frames.
+    pub fn parity(&self) -> f64 {
+        self.frames.iter().map(|f| f.parity).fold(0.0, f64::max)
+    }
+}
+
+/// The lights and materials of a frame, as the CPU twin takes them.
+#[derive(Clone, Debug)]
+struct Inputs {
+    prepared: Vec<Prepared>,
+    sgs: Vec<RgbSg>,
+    lights: Vec<Light>,
+}
+
+const WARP: WarpMethod = WarpMethod::Full;
+
+fn material(
+    diffuse: [f64; 3],
+    specular: [f64; 3],
+    ndf: Ndf,
+    fresnel: Option<[f64; 3]>,
+) -> Material {
+    Material {
+        diffuse,
+        specular,
+        ndf,
+        fresnel,
+        shadowing: true,
+    }
+}
+
+fn sg(axis: [f64; 3], nu: f64, c: [f64; 3]) -> Result<RgbSg> {
+    Ok(RgbSg::new(asg::Vec3::from_array(axis).normalize(), nu, c)?)
+}
+
+/// The frame's lighting before (`updated = false`) and after the update: a sky, a ground
+/// bounce and a sun as SG lobes, one directional light; ground, sphere and torus materials.
+fn inputs(updated: bool) -> Result<Inputs> {
+    let (sun, light_dir, sphere_spec) = if updated {
+        ([-0.6, 0.5, 0.45], [0.7, 0.5, 0.6], [0.3, 0.9, 0.5])
+    } else {
+        ([0.5, 0.3, 0.8], [-0.4, 0.6, 0.7], [0.95, 0.64, 0.54])
+    };
+    let materials = [
+        material(
+            [0.35, 0.33, 0.3],
+            [0.3, 0.3, 0.3],
+            Ndf::Beckmann { ax: 0.35, ay: 0.35 },
+            None,
+        ),
+        material(
+            [0.05, 0.05, 0.05],
+            sphere_spec,
+            Ndf::Ggx { ax: 0.12, ay: 0.4 },
+            Some([0.9, 0.7, 0.5]),
+        ),
+        material(
+            [0.1, 0.02, 0.02],
+            [1.0, 1.0, 1.0],
+            Ndf::AshikhminShirley {
+                nu: 100.0,
+                nv: 800.0,
+            },
+            Some([0.04, 0.04, 0.04]),
+        ),
+    ];
+    Ok(Inputs {
+        prepared: materials
+            .iter()
+            .map(Prepared::new)
+            .collect::<asg::Result<_>>()?,
+        sgs: vec![
+            sg([0.0, 0.0, 1.0], 1.5, [0.5, 0.7, 1.1])?,
+            sg([0.0, 0.0, -1.0], 1.0, [0.25, 0.2, 0.15])?,
+            sg(sun, 200.0, [60.0, 54.0, 45.0])?,
+        ],
+        lights: vec![Light {
+            direction: light_dir,
+            radiance: [1.5, 1.4, 1.2],
+        }],
+    })
+}
+
+/// The eye of frame `k`: an orbit around the scene, frame [`UPDATE_FRAME`] repeating the one
+/// before it.
+fn eye(k: usize) -> V3 {
+    let step = if k >= UPDATE_FRAME { k - 1 } else { k } as f32;
+    let a = -1.9 + 0.3 * step;
+    V3::new(6.5 * a.cos(), 6.5 * a.sin(), 2.6)
+}
+
+/// The view-projection matrix (Vulkan clip space: y down, depth 0..1) of a camera at `eye`.
+fn view_proj(eye: V3, width: u32, height: u32) -> Mat4 {
+    let view = Mat4::look_at_rh(eye, V3::new(0.8, 0.0, 0.6), V3::Z);
+    let mut proj =
+        Mat4::perspective_rh(40f32.to_radians(), width as f32 / height as f32, 0.1, 100.0);
+    proj.y_axis.y = -proj.y_axis.y;
+    proj * view
+}
+
+// ---------------------------------------------------------------------------------------------
+// Meshes: interleaved (position, normal, tangent), world space.
+
+type Vertex = [f32; 9];
+
+/// One draw: a range of the index buffer and its material.
+#[derive(Clone, Copy, Debug)]
+struct Draw {
+    first_index: u32,
+    index_count: u32,
+    material: u32,
+}
+
+/// A `(nu + 1) × (nv + 1)` grid of vertices from `f(u, v) = (position, normal, tangent)`,
+/// `u, v ∈ [0, 1]`, as triangles.
+fn grid(
+    nu: u32,
+    nv: u32,
+    f: impl Fn(f32, f32) -> (V3, V3, V3),
+    verts: &mut Vec<Vertex>,
+    indices: &mut Vec<u32>,
+) {
+    let base = verts.len() as u32;
+    for j in 0..=nv {
+        for i in 0..=nu {
+            let (p, n, t) = f(i as f32 / nu as f32, j as f32 / nv as f32);
+            verts.push([p.x, p.y, p.z, n.x, n.y, n.z, t.x, t.y, t.z]);
+        }
+    }
+    for j in 0..nv {
+        for i in 0..nu {
+            let a = base + j * (nu + 1) + i;
+            let b = a + nu + 1;
+            indices.extend_from_slice(&[a, b, a + 1, a + 1, b, b + 1]);
+        }
+    }
+}
+
+/// The ground plane (material 0), a UV sphere (1) and a torus (2).
+fn meshes() -> (Vec<Vertex>, Vec<u32>, Vec<Draw>) {
+    use std::f32::consts::{PI, TAU};
+    let (mut verts, mut indices, mut draws) = (Vec::new(), Vec::new(), Vec::new());
+    let mut add = |material, f: &dyn Fn(&mut Vec<Vertex>, &mut Vec<u32>)| {
+        let first_index = indices.len() as u32;
+        f(&mut verts, &mut indices);
+        draws.push(Draw {
+            first_index,
+            index_count: indices.len() as u32 - first_index,
+            material,
+        });
+    };
+    add(0, &|v, i| {
+        grid(
+            1,
+            1,
+            |u, w| (V3::new(16.0 * u - 8.0, 16.0 * w - 8.0, 0.0), V3::Z, V3::X),
+            v,
+            i,
+        )
+    });
+    add(1, &|v, i| {
+        grid(
+            64,
+            32,
+            |u, w| {
+                let (phi, theta) = (TAU * u, PI * w);
+                let n = V3::new(
+                    theta.sin() * phi.cos(),
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                );
+                let t = V3::new(-phi.sin(), phi.cos(), 0.0);
+                (V3::new(0.0, 0.0, 1.0) + n, n, t)
+            },
+            v,
+            i,
+        )
+    });
+    add(2, &|v, i| {
+        grid(
+            64,
+            24,
+            |u, w| {
+                let (a, b) = (TAU * u, TAU * w);
+                let radial = V3::new(a.cos(), a.sin(), 0.0);
+                let n = radial * b.cos() + V3::Z * b.sin();
+                let t = V3::new(-a.sin(), a.cos(), 0.0);
+                (V3::new(2.4, 1.2, 0.35) + radial * 0.8 + n * 0.35, n, t)
+            },
+            v,
+            i,
+        )
+    });
+    (verts, indices, draws)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The engine's Vulkan objects.
+
+/// Every object the engine creates, destroyed in `Drop` (kinds in dependency order).
+struct Objects {
+    device: ash::Device,
+    memory_props: vk::PhysicalDeviceMemoryProperties,
+    framebuffers: Vec<vk::Framebuffer>,
+    pipelines: Vec<vk::Pipeline>,
+    views: Vec<vk::ImageView>,
+    images: Vec<(vk::Image, vk::DeviceMemory)>,
+    buffers: Vec<(vk::Buffer, vk::DeviceMemory)>,
+    pipeline_layouts: Vec<vk::PipelineLayout>,
+    set_layouts: Vec<vk::DescriptorSetLayout>,
+    descriptor_pools: Vec<vk::DescriptorPool>,
+    render_passes: Vec<vk::RenderPass>,
+    query_pools: Vec<vk::QueryPool>,
+}
+
+impl Drop for Objects {
+    fn drop(&mut self) {
+        let d = &self.device;
+        // SAFETY: created on this device by the engine; the callers drop this only after the
+        // fence wait of the last frame that used them (or before any submission).
+        unsafe {
+            for &f in &self.framebuffers {
+                d.destroy_framebuffer(f, None);
+            }
+            for &p in &self.pipelines {
+                d.destroy_pipeline(p, None);
+            }
+            for &v in &self.views {
+                d.destroy_image_view(v, None);
+            }
+            for &(i, m) in &self.images {
+                d.destroy_image(i, None);
+                d.free_memory(m, None);
+            }
+            for &(b, m) in &self.buffers {
+                d.destroy_buffer(b, None);
+                d.free_memory(m, None);
+            }
+            for &l in &self.pipeline_layouts {
+                d.destroy_pipeline_layout(l, None);
+            }
+            for &l in &self.set_layouts {
+                d.destroy_descriptor_set_layout(l, None);
+            }
+            for &p in &self.descriptor_pools {
+                d.destroy_descriptor_pool(p, None);
+            }
+            for &r in &self.render_passes {
+                d.destroy_render_pass(r, None);
+            }
+            for &q in &self.query_pools {
+                d.destroy_query_pool(q, None);
+            }
+        }
+    }
+}
+
+impl Objects {
+    fn new(host: &Host) -> Self {
+        Self {
+            device: host.device.clone(),
+            memory_props: host.picked.memory_props,
+            framebuffers: Vec::new(),
+            pipelines: Vec::new(),
+            views: Vec::new(),
+            images: Vec::new(),
+            buffers: Vec::new(),
+            pipeline_layouts: Vec::new(),
+            set_layouts: Vec::new(),
+            descriptor_pools: Vec::new(),
+            render_passes: Vec::new(),
+            query_pools: Vec::new(),
+        }
+    }
+
+    /// Memory of a type in `bits` with `want`, for `req`.
+    fn memory(
+        &self,
+        req: vk::MemoryRequirements,
+        want: vk::MemoryPropertyFlags,
+    ) -> Result<vk::DeviceMemory> {
+        let mp = &self.memory_props;
+        let index = (0..mp.memory_type_count)
+            .find(|&i| {
+                req.memory_type_bits & (1 << i) != 0
+                    && mp.memory_types[i as usize].property_flags.contains(want)
+            })
+            .with_context(|| format!("no memory type with {want:?}"))?;
+        let info = vk::MemoryAllocateInfo::default()
+            .allocation_size(req.size)
+            .memory_type_index(index);
+        // SAFETY: valid device and allocation info; freed in Drop (its owner is pushed next).
+        Ok(unsafe { self.device.allocate_memory(&info, None) }?)
+    }
+
+    /// A `width × height` 2-D image of `format` in device-local memory, with a view.
+    fn image(
+        &mut self,
+        width: u32,
+        height: u32,
+        format: vk::Format,
+        usage: vk::ImageUsageFlags,
+        aspect: vk::ImageAspectFlags,
+    ) -> Result<(vk::Image, vk::ImageView)> {
+        let d = self.device.clone();
+        let info = vk::ImageCreateInfo::default()
+            .image_type(vk::ImageType::TYPE_2D)
+            .format(format)
+            .extent(vk::Extent3D {
+                width,
+                height,
+                depth: 1,
+            })
+            .mip_levels(1)
+            .array_layers(1)
+            .samples(vk::SampleCountFlags::TYPE_1)
+            .tiling(vk::ImageTiling::OPTIMAL)
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE)
+            .initial_layout(vk::ImageLayout::UNDEFINED);
+        // SAFETY: valid device and create infos; every object is registered for Drop.
+        unsafe {
+            let image = d.create_image(&info, None)?;
+            let memory = match self.memory(
+                d.get_image_memory_requirements(image),
+                vk::MemoryPropertyFlags::DEVICE_LOCAL,
+            ) {
+                Ok(m) => m,
+                Err(e) => {
+                    d.destroy_image(image, None);
+                    return Err(e);
+                }
+            };
+            self.images.push((image, memory));
+            d.bind_image_memory(image, memory, 0)?;
+            let view = d.create_image_view(
+                &vk::ImageViewCreateInfo::default()
+                    .image(image)
+                    .view_type(vk::ImageViewType::TYPE_2D)
+                    .format(format)
+                    .subresource_range(subresource(aspect)),
+                None,
+            )?;
+            self.views.push(view);
+            Ok((image, view))
+        }
+    }
+
+    /// A host-visible, coherent buffer of `size` bytes, mapped.
+    fn buffer(&mut self, size: u64, usage: vk::BufferUsageFlags) -> Result<(vk::Buffer, *mut u8)> {
+        let d = self.device.clone();
+        let info = vk::BufferCreateInfo::default()
+            .size(size)
+            .usage(usage)
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // SAFETY: as for `image`; the mapping lives as long as the memory.
+        unsafe {
+            let buffer = d.create_buffer(&info, None)?;
+            let memory = match self.memory(
+                d.get_buffer_memory_requirements(buffer),
+                vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT,
+            ) {
+                Ok(m) => m,
+                Err(e) => {
+                    d.destroy_buffer(buffer, None);
+                    return Err(e);
+                }
+            };
+            self.buffers.push((buffer, memory));
+            d.bind_buffer_memory(buffer, memory, 0)?;
+            let p = d.map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())?;
+            Ok((buffer, p.cast()))
+        }
+    }
+
+    /// A shader module (destroyed by the caller once its pipeline exists).
+    fn module(&self, spirv: &[u32]) -> Result<vk::ShaderModule> {
+        // SAFETY: complete SPIR-V from build.rs.
+        Ok(unsafe {
+            self.device
+                .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(spirv), None)
+        }?)
+    }
+}
+
+fn subresource(aspect: vk::ImageAspectFlags) -> vk::ImageSubresourceRange {
+    vk::ImageSubresourceRange {
+        aspect_mask: aspect,
+        base_mip_level: 0,
+        level_count: 1,
+        base_array_layer: 0,
+        layer_count: 1,
+    }
+}
+
+/// Copies `data` into a mapped buffer.
+fn put<T: bytemuck::Pod>(dst: *mut u8, data: &[T]) {
+    let bytes: &[u8] = bytemuck::cast_slice(data);
+    // SAFETY: `dst` maps a buffer of at least this size (created for it), coherent, not in use.
+    unsafe { std::ptr::copy_nonoverlapping(bytes.as_ptr(), dst, bytes.len()) };
+}
+
+/// Reads `count` elements from a mapped buffer (after the frame's `HOST_READ` barrier and fence).
+fn get<T: bytemuck::Pod>(src: *const u8, count: usize) -> Vec<T> {
+    let mut out = vec![T::zeroed(); count];
+    let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut out);
+    // SAFETY: the mapping holds `count` elements written by the device and made visible.
+    unsafe { std::ptr::copy_nonoverlapping(src, bytes.as_mut_ptr(), bytes.len()) };
+    out
+}
+
+const LDR_FORMAT: vk::Format = vk::Format::R8G8B8A8_UNORM;
+const DEPTH_FORMAT: vk::Format = vk::Format::D32_SFLOAT;
+const GBUFFER_LAYERS: usize = 3;
+
+/// The size-dependent objects: G-buffer, depth, radiance and tonemap images, framebuffers and
+/// readback buffers (re-created on resize).
+struct Targets {
+    width: u32,
+    height: u32,
+    gbuffer: [(vk::Image, vk::ImageView); GBUFFER_LAYERS],
+    radiance: (vk::Image, vk::ImageView),
+    ldr: vk::Image,
+    gbuffer_fb: vk::Framebuffer,
+    tonemap_fb: vk::Framebuffer,
+    /// Readback: the three G-buffer layers, the radiance (RGBA32F), the tonemap (RGBA8).
+    readback: [(vk::Buffer, *mut u8); 5],
+    /// Owns (and destroys) everything above.
+    _objects: Objects,
+}
+
+impl Targets {
+    fn new(host: &Host, passes: &Passes, width: u32, height: u32) -> Result<Self> {
+        let mut o = Objects::new(host);
+        let color = vk::ImageAspectFlags::COLOR;
+        let g_usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
+            | vk::ImageUsageFlags::STORAGE
+            | vk::ImageUsageFlags::TRANSFER_SRC;
+        let gbuffer = [
+            o.image(width, height, GBUFFER_FORMAT, g_usage, color)?,
+            o.image(width, height, GBUFFER_FORMAT, g_usage, color)?,
+            o.image(width, height, GBUFFER_FORMAT, g_usage, color)?,
+        ];
+        let depth = o.image(
+            width,
+            height,
+            DEPTH_FORMAT,
+            vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
+            vk::ImageAspectFlags::DEPTH,
+        )?;
+        let radiance = o.image(
+            width,
+            height,
+            GBUFFER_FORMAT,
+            vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
+            color,
+        )?;
+        let ldr = o.image(
+            width,
+            height,
+            LDR_FORMAT,
+            vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
+            color,
+        )?;
+        let fb = |o: &mut Objects, rp, views: &[vk::ImageView]| -> Result<vk::Framebuffer> {
+            let info = vk::FramebufferCreateInfo::default()
+                .render_pass(rp)
+                .attachments(views)
+                .width(width)
+                .height(height)
+                .layers(1);
+            // SAFETY: views of this size, compatible with the render pass.
+            let f = unsafe { o.device.create_framebuffer(&info, None) }?;
+            o.framebuffers.push(f);
+            Ok(f)
+        };
+        let gbuffer_fb = fb(
+            &mut o,
+            passes.gbuffer_rp,
+            &[gbuffer[0].1, gbuffer[1].1, gbuffer[2].1, depth.1],
+        )?;
+        let tonemap_fb = fb(&mut o, passes.tonemap_rp, &[ldr.1])?;
+        let px = u64::from(width) * u64::from(height);
+        let dst = vk::BufferUsageFlags::TRANSFER_DST;
+        let readback = [
+            o.buffer(px * 16, dst)?,
+            o.buffer(px * 16, dst)?,
+            o.buffer(px * 16, dst)?,
+            o.buffer(px * 16, dst)?,
+            o.buffer(px * 4, dst)?,
+        ];
+        Ok(Self {
+            width,
+            height,
+            gbuffer,
+            radiance,
+            ldr: ldr.0,
+            gbuffer_fb,
+            tonemap_fb,
+            readback,
+            _objects: o,
+        })
+    }
+
+    fn images(&self) -> GbufferImages {
+        GbufferImages {
+            normal_material: self.gbuffer[0].1,
+            tangent: self.gbuffer[1].1,
+            position: self.gbuffer[2].1,
+            radiance: self.radiance.1,
+            width: self.width,
+            height: self.height,
+        }
+    }
+
+    fn pixels(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+}
+
+/// The size-independent objects: render passes, pipelines, the tonemap's descriptor set, the
+/// meshes and the timestamp queries.
+struct Passes {
+    gbuffer_rp: vk::RenderPass,
+    gbuffer_layout: vk::PipelineLayout,
+    gbuffer_pipeline: vk::Pipeline,
+    tonemap_rp: vk::RenderPass,
+    tonemap_layout: vk::PipelineLayout,
+    tonemap_pipeline: vk::Pipeline,
+    tonemap_set: vk::DescriptorSet,
+    vertices: vk::Buffer,
+    indices: vk::Buffer,
+    draws: Vec<Draw>,
+    queries: vk::QueryPool,
+    objects: Objects,
+}
+
+/// The G-buffer pass's push constants (`Draw` in `glsl/engine_gbuffer.*`).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct DrawPush {
+    view_proj: [f32; 16],
+    material: [f32; 4],
+}
+
+fn attachment(
+    format: vk::Format,
+    load: vk::AttachmentLoadOp,
+    store: vk::AttachmentStoreOp,
+    final_layout: vk::ImageLayout,
+) -> vk::AttachmentDescription {
+    vk::AttachmentDescription::default()
+        .format(format)
+        .samples(vk::SampleCountFlags::TYPE_1)
+        .load_op(load)
+        .store_op(store)
+        .stencil_load_op(vk::AttachmentLoadOp::DONT_CARE)
+        .stencil_store_op(vk::AttachmentStoreOp::DONT_CARE)
+        .initial_layout(vk::ImageLayout::UNDEFINED)
+        .final_layout(final_layout)
+}
+
+/// A dependency between the subpass and `VK_SUBPASS_EXTERNAL` (`into`: external → subpass).
+fn dependency(
+    into: bool,
+    stages: (vk::PipelineStageFlags, vk::PipelineStageFlags),
+    access: (vk::AccessFlags, vk::AccessFlags),
+) -> vk::SubpassDependency {
+    let (src, dst) = if into {
+        (vk::SUBPASS_EXTERNAL, 0)
+    } else {
+        (0, vk::SUBPASS_EXTERNAL)
+    };
+    vk::SubpassDependency {
+        src_subpass: src,
+        dst_subpass: dst,
+        src_stage_mask: stages.0,
+        dst_stage_mask: stages.1,
+        src_access_mask: access.0,
+        dst_access_mask: access.1,
+        dependency_flags: vk::DependencyFlags::empty(),
+    }
+}
+
+impl Passes {
+    fn new(host: &Host) -> Result<Self> {
+        use vk::{AccessFlags as A, PipelineStageFlags as S};
+        let mut o = Objects::new(host);
+        let d = host.device.clone();
+        let color_out = S::COLOR_ATTACHMENT_OUTPUT;
+        let fragment_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
+
+        // G-buffer render pass: 3 colour attachments left in GENERAL for the library, depth.
+        let mut attachments = vec![
+            attachment(
+                GBUFFER_FORMAT,
+                vk::AttachmentLoadOp::CLEAR,
+                vk::AttachmentStoreOp::STORE,
+                vk::ImageLayout::GENERAL
+            );
+            GBUFFER_LAYERS
+        ];
+        attachments.push(attachment(
+            DEPTH_FORMAT,
+            vk::AttachmentLoadOp::CLEAR,
+            vk::AttachmentStoreOp::DONT_CARE,
+            vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        ));
+        let color_refs: Vec<_> = (0..GBUFFER_LAYERS as u32)
+            .map(|a| vk::AttachmentReference {
+                attachment: a,
+                layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+            })
+            .collect();
+        let depth_ref = vk::AttachmentReference {
+            attachment: GBUFFER_LAYERS as u32,
+            layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        };
+        let subpass = [vk::SubpassDescription::default()
+            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
+            .color_attachments(&color_refs)
+            .depth_stencil_attachment(&depth_ref)];
+        let deps = [
+            // Last frame's reads of the G-buffer (the library's pass, the readback copy) and
+            // depth writes before this frame's writes.
+            dependency(
+                true,
+                (
+                    S::COMPUTE_SHADER | S::TRANSFER | fragment_tests,
+                    color_out | fragment_tests,
+                ),
+                (
+                    A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                    A::COLOR_ATTACHMENT_WRITE
+                        | A::DEPTH_STENCIL_ATTACHMENT_READ
+                        | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                ),
+            ),
+            // The library's "before" rule: attachment writes visible to its compute reads (and
+            // to the readback copy).
+            dependency(
+                false,
+                (color_out, S::COMPUTE_SHADER | S::TRANSFER),
+                (A::COLOR_ATTACHMENT_WRITE, A::SHADER_READ | A::TRANSFER_READ),
+            ),
+        ];
+        let info = vk::RenderPassCreateInfo::default()
+            .attachments(&attachments)
+            .subpasses(&subpass)
+            .dependencies(&deps);
+        // SAFETY: valid device and create info; registered for Drop.
+        let gbuffer_rp = unsafe { d.create_render_pass(&info, None) }?;
+        o.render_passes.push(gbuffer_rp);
+
+        // Tonemap render pass: one RGBA8 attachment, left for the readback copy.
+        let ldr = [attachment(
+            LDR_FORMAT,
+            vk::AttachmentLoadOp::DONT_CARE,
+            vk::AttachmentStoreOp::STORE,
+            vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+        )];
+        let ldr_ref = [vk::AttachmentReference {
+            attachment: 0,
+            layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+        }];
+        let subpass = [vk::SubpassDescription::default()
+            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
+            .color_attachments(&ldr_ref)];
+        let deps = [
+            dependency(
+                true,
+                (S::TRANSFER, color_out),
+                (A::empty(), A::COLOR_ATTACHMENT_WRITE),
+            ),
+            dependency(
+                false,
+                (color_out, S::TRANSFER),
+                (A::COLOR_ATTACHMENT_WRITE, A::TRANSFER_READ),
+            ),
+        ];
+        let info = vk::RenderPassCreateInfo::default()
+            .attachments(&ldr)
+            .subpasses(&subpass)
+            .dependencies(&deps);
+        // SAFETY: as above.
+        let tonemap_rp = unsafe { d.create_render_pass(&info, None) }?;
+        o.render_passes.push(tonemap_rp);
+
+        // Layouts.
+        let push = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT)
+            .size(std::mem::size_of::<DrawPush>() as u32)];
+        // SAFETY: as above.
+        let gbuffer_layout = unsafe {
+            d.create_pipeline_layout(
+                &vk::PipelineLayoutCreateInfo::default().push_constant_ranges(&push),
+                None,
+            )
+        }?;
+        o.pipeline_layouts.push(gbuffer_layout);
+        let binding = [vk::DescriptorSetLayoutBinding::default()
+            .binding(0)
+            .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
+            .descriptor_count(1)
+            .stage_flags(vk::ShaderStageFlags::FRAGMENT)];
+        // SAFETY: as above.
+        let set_layout = unsafe {
+            d.create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&binding),
+                None,
+            )
+        }?;
+        o.set_layouts.push(set_layout);
+        let set_layouts = [set_layout];
+        let push = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::FRAGMENT)
+            .size(4)];
+        // SAFETY: as above.
+        let tonemap_layout = unsafe {
+            d.create_pipeline_layout(
+                &vk::PipelineLayoutCreateInfo::default()
+                    .set_layouts(&set_layouts)
+                    .push_constant_ranges(&push),
+                None,
+            )
+        }?;
+        o.pipeline_layouts.push(tonemap_layout);
+        let sizes = [vk::DescriptorPoolSize {
+            ty: vk::DescriptorType::STORAGE_IMAGE,
+            descriptor_count: 1,
+        }];
+        // SAFETY: as above.
+        let pool = unsafe {
+            d.create_descriptor_pool(
+                &vk::DescriptorPoolCreateInfo::default()
+                    .max_sets(1)
+                    .pool_sizes(&sizes),
+                None,
+            )
+        }?;
+        o.descriptor_pools.push(pool);
+        // SAFETY: the pool has room for this one set.
+        let tonemap_set = unsafe {
+            d.allocate_descriptor_sets(
+                &vk::DescriptorSetAllocateInfo::default()
+                    .descriptor_pool(pool)
+                    .set_layouts(&set_layouts),
+            )
+        }?[0];
+
+        let gbuffer_pipeline = graphics_pipeline(
+            &mut o,
+            (shaders::ENGINE_GBUFFER_VERT, shaders::ENGINE_GBUFFER_FRAG),
+            gbuffer_layout,
+            gbuffer_rp,
+            GBUFFER_LAYERS,
+            true,
+        )?;
+        let tonemap_pipeline = graphics_pipeline(
+            &mut o,
+            (
+                shaders::ENGINE_FULLSCREEN_VERT,
+                shaders::ENGINE_TONEMAP_FRAG,
+            ),
+            tonemap_layout,
+            tonemap_rp,
+            1,
+            false,
+        )?;
+
+        let (verts, indices, draws) = meshes();
+        let (vertices, vp) = o.buffer(
+            (verts.len() * std::mem::size_of::<Vertex>()) as u64,
+            vk::BufferUsageFlags::VERTEX_BUFFER,
+        )?;
+        put(vp, &verts);
+        let (index_buf, ip) = o.buffer(
+            (indices.len() * 4) as u64,
+            vk::BufferUsageFlags::INDEX_BUFFER,
+        )?;
+        put(ip, &indices);
+        // SAFETY: valid device and create info; registered for Drop.
+        let queries = unsafe {
+            d.create_query_pool(
+                &vk::QueryPoolCreateInfo::default()
+                    .query_type(vk::QueryType::TIMESTAMP)
+                    .query_count(4),
+                None,
+            )
+        }?;
+        o.query_pools.push(queries);
+        Ok(Self {
+            gbuffer_rp,
+            gbuffer_layout,
+            gbuffer_pipeline,
+            tonemap_rp,
+            tonemap_layout,
+            tonemap_pipeline,
+            tonemap_set,
+            vertices,
+            indices: index_buf,
+            draws,
+            queries,
+            objects: o,
+        })
+    }
+
+    /// Points the tonemap's set at the radiance image of `t` (no frame may be pending).
+    fn bind_targets(&self, t: &Targets) {
+        let info = [vk::DescriptorImageInfo {
+            sampler: vk::Sampler::null(),
+            image_view: t.radiance.1,
+            image_layout: vk::ImageLayout::GENERAL,
+        }];
+        let write = [vk::WriteDescriptorSet::default()
+            .dst_set(self.tonemap_set)
+            .dst_binding(0)
+            .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
+            .image_info(&info)];
+        // SAFETY: the set is not in use; the view is valid.
+        unsafe { self.objects.device.update_descriptor_sets(&write, &[]) };
+    }
+}
+
+/// A graphics pipeline of `(vertex, fragment)` with `colors` opaque attachments; `meshes`: the
+/// interleaved vertex input, back-face culling off, depth test and write on.
+fn graphics_pipeline(
+    o: &mut Objects,
+    stages: (&[u32], &[u32]),
+    layout: vk::PipelineLayout,
+    render_pass: vk::RenderPass,
+    colors: usize,
+    meshes: bool,
+) -> Result<vk::Pipeline> {
+    let vert = o.module(stages.0)?;
+    let frag = match o.module(stages.1) {
+        Ok(m) => m,
+        Err(e) => {
+            // SAFETY: unused module.
+            unsafe { o.device.destroy_shader_module(vert, None) };
+            return Err(e);
+        }
+    };
+    let stage_info = [
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::VERTEX)
+            .module(vert)
+            .name(c"main"),
+        vk::PipelineShaderStageCreateInfo::default()
+            .stage(vk::ShaderStageFlags::FRAGMENT)
+            .module(frag)
+            .name(c"main"),
+    ];
+    let bindings = [vk::VertexInputBindingDescription {
+        binding: 0,
+        stride: std::mem::size_of::<Vertex>() as u32,
+        input_rate: vk::VertexInputRate::VERTEX,
+    }];
+    let attributes: Vec<_> = (0..3)
+        .map(|k| vk::VertexInputAttributeDescription {
+            location: k,
+            binding: 0,
+            format: vk::Format::R32G32B32_SFLOAT,
+            offset: 12 * k,
+        })
+        .collect();
+    let vertex_input = if meshes {
+        vk::PipelineVertexInputStateCreateInfo::default()
+            .vertex_binding_descriptions(&bindings)
+            .vertex_attribute_descriptions(&attributes)
+    } else {
+        vk::PipelineVertexInputStateCreateInfo::default()
+    };
+    let assembly = vk::PipelineInputAssemblyStateCreateInfo::default()
+        .topology(vk::PrimitiveTopology::TRIANGLE_LIST);
+    let viewport = vk::PipelineViewportStateCreateInfo::default()
+        .viewport_count(1)
+        .scissor_count(1);
+    let raster = vk::PipelineRasterizationStateCreateInfo::default()
+        .polygon_mode(vk::PolygonMode::FILL)
+        .cull_mode(vk::CullModeFlags::NONE)
+        .front_face(vk::FrontFace::COUNTER_CLOCKWISE)
+        .line_width(1.0);
+    let multisample = vk::PipelineMultisampleStateCreateInfo::default()
+        .rasterization_samples(vk::SampleCountFlags::TYPE_1);
+    let depth = vk::PipelineDepthStencilStateCreateInfo::default()
+        .depth_test_enable(meshes)
+        .depth_write_enable(meshes)
+        .depth_compare_op(vk::CompareOp::LESS);
+    let blend = vec![
+        vk::PipelineColorBlendAttachmentState::default()
+            .color_write_mask(vk::ColorComponentFlags::RGBA);
+        colors
+    ];
+    let blend_state = vk::PipelineColorBlendStateCreateInfo::default().attachments(&blend);
+    let dynamic = [vk::DynamicState::VIEWPORT, vk::DynamicState::SCISSOR];
+    let dynamic_state = vk::PipelineDynamicStateCreateInfo::default().dynamic_states(&dynamic);
+    let mut info = vk::GraphicsPipelineCreateInfo::default()
+        .stages(&stage_info)
+        .vertex_input_state(&vertex_input)
+        .input_assembly_state(&assembly)
+        .viewport_state(&viewport)
+        .rasterization_state(&raster)
+        .multisample_state(&multisample)
+        .color_blend_state(&blend_state)
+        .dynamic_state(&dynamic_state)
+        .layout(layout)
+        .render_pass(render_pass)
+        .subpass(0);
+    if meshes {
+        info = info.depth_stencil_state(&depth);
+    }
+    // SAFETY: every referenced object is alive; the modules are destroyed right after.
+    let result = unsafe {
+        o.device
+            .create_graphics_pipelines(vk::PipelineCache::null(), &[info], None)
+    };
+    // SAFETY: modules may be destroyed once the pipeline is created (or failed).
+    unsafe {
+        o.device.destroy_shader_module(vert, None);
+        o.device.destroy_shader_module(frag, None);
+    }
+    let pipeline = result.map_err(|(_, r)| anyhow::anyhow!("vkCreateGraphicsPipelines: {r:?}"))?[0];
+    o.pipelines.push(pipeline);
+    Ok(pipeline)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The frame.
+
+/// One barrier on colour images.
+fn image_barrier(
+    d: &ash::Device,
+    cmd: vk::CommandBuffer,
+    images: &[vk::Image],
+    stages: (vk::PipelineStageFlags, vk::PipelineStageFlags),
+    access: (vk::AccessFlags, vk::AccessFlags),
+    layouts: (vk::ImageLayout, vk::ImageLayout),
+) {
+    let b: Vec<_> = images
+        .iter()
+        .map(|&image| {
+            vk::ImageMemoryBarrier::default()
+                .src_access_mask(access.0)
+                .dst_access_mask(access.1)
+                .old_layout(layouts.0)
+                .new_layout(layouts.1)
+                .src_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                .dst_queue_family_index(vk::QUEUE_FAMILY_IGNORED)
+                .image(image)
+                .subresource_range(subresource(vk::ImageAspectFlags::COLOR))
+        })
+        .collect();
+    // SAFETY: `cmd` is recording, outside a render pass.
+    unsafe {
+        d.cmd_pipeline_barrier(
+            cmd,
+            stages.0,
+            stages.1,
+            vk::DependencyFlags::empty(),
+            &[],
+            &[],
+            &b,
+        )
+    };
+}
+
+/// Records frame `eye` into `cmd` (module docs, steps 1–4).
+///
+/// # Safety
+/// `cmd` is recording on the host's device; every object is alive until the frame's fence.
+unsafe fn record_frame(
+    d: &ash::Device,
+    cmd: vk::CommandBuffer,
+    p: &Passes,
+    t: &Targets,
+    pass: &GbufferPass<'_>,
+    eye: V3,
+    exposure: f32,
+) -> Result<()> {
+    use vk::{AccessFlags as A, ImageLayout as L, PipelineStageFlags as S};
+    let (w, h) = (t.width, t.height);
+    let area = vk::Rect2D {
+        offset: vk::Offset2D::default(),
+        extent: vk::Extent2D {
+            width: w,
+            height: h,
+        },
+    };
+    let viewport = vk::Viewport {
+        x: 0.0,
+        y: 0.0,
+        width: w as f32,
+        height: h as f32,
+        min_depth: 0.0,
+        max_depth: 1.0,
+    };
+    let clear = |c: [f32; 4]| vk::ClearValue {
+        color: vk::ClearColorValue { float32: c },
+    };
+    let clears = [
+        clear([0.0, 0.0, 0.0, -1.0]),
+        clear([0.0; 4]),
+        clear([0.0; 4]),
+        vk::ClearValue {
+            depth_stencil: vk::ClearDepthStencilValue {
+                depth: 1.0,
+                stencil: 0,
+            },
+        },
+    ];
+    let vp = view_proj(eye, w, h).to_cols_array();
+    // SAFETY: per the caller contract; all handles are alive and belong to `d`.
+    unsafe {
+        d.cmd_reset_query_pool(cmd, p.queries, 0, 4);
+        d.cmd_write_timestamp(cmd, S::TOP_OF_PIPE, p.queries, 0);
+        // 1. G-buffer.
+        d.cmd_begin_render_pass(
+            cmd,
+            &vk::RenderPassBeginInfo::default()
+                .render_pass(p.gbuffer_rp)
+                .framebuffer(t.gbuffer_fb)
+                .render_area(area)
+                .clear_values(&clears),
+            vk::SubpassContents::INLINE,
+        );
+        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, p.gbuffer_pipeline);
+        d.cmd_set_viewport(cmd, 0, &[viewport]);
+        d.cmd_set_scissor(cmd, 0, &[area]);
+        d.cmd_bind_vertex_buffers(cmd, 0, &[p.vertices], &[0]);
+        d.cmd_bind_index_buffer(cmd, p.indices, 0, vk::IndexType::UINT32);
+        for draw in &p.draws {
+            let push = DrawPush {
+                view_proj: vp,
+                material: [draw.material as f32, 0.0, 0.0, 0.0],
+            };
+            d.cmd_push_constants(
+                cmd,
+                p.gbuffer_layout,
+                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                0,
+                bytemuck::bytes_of(&push),
+            );
+            d.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
+        }
+        d.cmd_end_render_pass(cmd);
+        d.cmd_write_timestamp(cmd, S::BOTTOM_OF_PIPE, p.queries, 1);
+    }
+    // 2. The library's pass: the radiance image's earlier readers (last frame's tonemap and
+    // copy) first; every pixel is written, so its old contents are discarded (UNDEFINED).
+    image_barrier(
+        d,
+        cmd,
+        &[t.radiance.0],
+        (S::FRAGMENT_SHADER | S::TRANSFER, S::COMPUTE_SHADER),
+        (A::empty(), A::SHADER_WRITE),
+        (L::UNDEFINED, L::GENERAL),
+    );
+    let e = eye.to_array();
+    // SAFETY: per the caller contract; the G-buffer is in GENERAL and visible to compute reads
+    // (the render pass's dependency), the radiance image in GENERAL (the barrier above).
+    unsafe {
+        pass.record(cmd, e)?;
+        d.cmd_write_timestamp(cmd, S::BOTTOM_OF_PIPE, p.queries, 2);
+    }
+    // 3. Tonemap, after the library's writes (visible to the tonemap and the copy); the
+    // G-buffer, read by the library, goes to TRANSFER_SRC for its readback copy.
+    image_barrier(
+        d,
+        cmd,
+        &[t.radiance.0],
+        (S::COMPUTE_SHADER, S::FRAGMENT_SHADER | S::TRANSFER),
+        (A::SHADER_WRITE, A::SHADER_READ | A::TRANSFER_READ),
+        (L::GENERAL, L::GENERAL),
+    );
+    image_barrier(
+        d,
+        cmd,
+        &t.gbuffer.map(|g| g.0),
+        (S::COMPUTE_SHADER, S::TRANSFER),
+        (A::empty(), A::TRANSFER_READ),
+        (L::GENERAL, L::TRANSFER_SRC_OPTIMAL),
+    );
+    // SAFETY: as above.
+    unsafe {
+        d.cmd_begin_render_pass(
+            cmd,
+            &vk::RenderPassBeginInfo::default()
+                .render_pass(p.tonemap_rp)
+                .framebuffer(t.tonemap_fb)
+                .render_area(area),
+            vk::SubpassContents::INLINE,
+        );
+        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, p.tonemap_pipeline);
+        d.cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::GRAPHICS,
+            p.tonemap_layout,
+            0,
+            &[p.tonemap_set],
+            &[],
+        );
+        d.cmd_set_viewport(cmd, 0, &[viewport]);
+        d.cmd_set_scissor(cmd, 0, &[area]);
+        d.cmd_push_constants(
+            cmd,
+            p.tonemap_layout,
+            vk::ShaderStageFlags::FRAGMENT,
+            0,
+            &exposure.to_ne_bytes(),
+        );
+        d.cmd_draw(cmd, 3, 1, 0, 0);
+        d.cmd_end_render_pass(cmd);
+        d.cmd_write_timestamp(cmd, S::BOTTOM_OF_PIPE, p.queries, 3);
+    }
+    // 4. Readback: the radiance to TRANSFER_SRC after the tonemap's reads.
+    image_barrier(
+        d,
+        cmd,
+        &[t.radiance.0],
+        (S::FRAGMENT_SHADER, S::TRANSFER),
+        (A::empty(), A::TRANSFER_READ),
+        (L::GENERAL, L::TRANSFER_SRC_OPTIMAL),
+    );
+    // SAFETY: as above.
+    unsafe {
+        let region = [vk::BufferImageCopy {
+            buffer_offset: 0,
+            buffer_row_length: 0,
+            buffer_image_height: 0,
+            image_subresource: vk::ImageSubresourceLayers {
+                aspect_mask: vk::ImageAspectFlags::COLOR,
+                mip_level: 0,
+                base_array_layer: 0,
+                layer_count: 1,
+            },
+            image_offset: vk::Offset3D::default(),
+            image_extent: vk::Extent3D {
+                width: w,
+                height: h,
+                depth: 1,
+            },
+        }];
+        for (k, (image, _)) in t.gbuffer.iter().enumerate() {
+            d.cmd_copy_image_to_buffer(
+                cmd,
+                *image,
+                L::TRANSFER_SRC_OPTIMAL,
+                t.readback[k].0,
+                &region,
+            );
+        }
+        d.cmd_copy_image_to_buffer(
+            cmd,
+            t.radiance.0,
+            L::TRANSFER_SRC_OPTIMAL,
+            t.readback[3].0,
+            &region,
+        );
+        d.cmd_copy_image_to_buffer(
+            cmd,
+            t.ldr,
+            L::TRANSFER_SRC_OPTIMAL,
+            t.readback[4].0,
+            &region,
+        );
+        let b = [vk::MemoryBarrier::default()
+            .src_access_mask(A::TRANSFER_WRITE)
+            .dst_access_mask(A::HOST_READ)];
+        d.cmd_pipeline_barrier(
+            cmd,
+            S::TRANSFER,
+            S::HOST,
+            vk::DependencyFlags::empty(),
+            &b,
+            &[],
+            &[],
+        );
+    }
+    Ok(())
+}
+
+/// A frame's read-back images.
+struct Readback {
+    gbuffer: [Vec<[f32; 4]>; GBUFFER_LAYERS],
+    radiance: Vec<[f32; 4]>,
+    ldr: Vec<[u8; 4]>,
+}
+
+fn read_back(t: &Targets) -> Readback {
+    let n = t.pixels();
+    Readback {
+        gbuffer: [0, 1, 2].map(|k| get(t.readback[k].1, n)),
+        radiance: get(t.readback[3].1, n),
+        ldr: get(t.readback[4].1, n),
+    }
+}
+
+/// The CPU shading of the read-back G-buffer (on all cores).
+fn shade_cpu(r: &Readback, eye: [f32; 3], inputs: &Inputs) -> Vec<[f64; 4]> {
+    let n = r.radiance.len();
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let chunk = n.div_ceil(threads).max(1);
+    let mut out = vec![[0.0; 4]; n];
+    std::thread::scope(|s| {
+        for (c, dst) in out.chunks_mut(chunk).enumerate() {
+            s.spawn(move || {
+                for (j, px) in dst.iter_mut().enumerate() {
+                    let i = c * chunk + j;
+                    *px = shade_gbuffer(
+                        r.gbuffer[0][i],
+                        r.gbuffer[1][i],
+                        r.gbuffer[2][i],
+                        eye,
+                        &inputs.prepared,
+                        &inputs.sgs,
+                        &inputs.lights,
+                        WARP,
+                    );
+                }
+            });
+        }
+    });
+    out
+}
+
+/// `(worst relative error over lit channels, worst error / brightest, mask mismatches)`.
+fn compare(gpu: &[[f32; 4]], cpu: &[[f64; 4]]) -> (f64, f64, usize) {
+    let max = cpu
+        .iter()
+        .filter(|c| c[3] == 1.0)
+        .flat_map(|c| c[..3].iter().copied())
+        .fold(0.0f64, f64::max);
+    let (mut rel, mut abs, mut mask) = (0.0f64, 0.0f64, 0);
+    for (g, c) in gpu.iter().zip(cpu) {
+        if f64::from(g[3]) != c[3] || g[3] < 0.0 {
+            mask += 1;
+            continue;
+        }
+        for k in 0..3 {
+            let err = (f64::from(g[k]) - c[k]).abs();
+            if !err.is_finite() {
+                mask += 1;
+                continue;
+            }
+            abs = abs.max(err / max);
+            if c[k] > 1e-3 * max {
+                rel = rel.max(err / c[k]);
+            }
+        }
+    }
+    (rel, abs, mask)
+}
+
+/// 8-bit values more than 1 away from `tonemap_u8` of the radiance.
+fn tonemap_mismatches(r: &Readback, exposure: f32) -> usize {
+    r.radiance
+        .iter()
+        .zip(&r.ldr)
+        .map(|(lin, ldr)| {
+            (0..3)
+                .filter(|&k| {
+                    (i32::from(tonemap_u8(lin[k], exposure)) - i32::from(ldr[k])).abs() > 1
+                })
+                .count()
+        })
+        .sum()
+}
+
+fn write_outputs(dir: &Path, t: &Targets, r: &Readback) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut img = Image::new(t.width as usize, t.height as usize);
+    for (dst, src) in img.pixels.iter_mut().zip(&r.radiance) {
+        *dst = [src[0], src[1], src[2]];
+    }
+    img.write_exr(&dir.join("engine.exr"))?;
+    let file = std::fs::File::create(dir.join("engine.png"))?;
+    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), t.width, t.height);
+    enc.set_color(png::ColorType::Rgba);
+    enc.set_depth(png::BitDepth::Eight);
+    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    let mut writer = enc.write_header()?;
+    writer.write_image_data(bytemuck::cast_slice(&r.ldr))?;
+    writer.finish()?;
+    Ok(())
+}
+
+/// The whole engine run; see the module docs.
+pub fn run(opts: &Options) -> Result<Summary> {
+    ensure!(opts.frames >= 1, "at least one frame");
+    ensure!(opts.width > 0 && opts.height > 0, "an empty image");
+    let host = Host::new()?;
+    // SAFETY: queries on the host's physical device.
+    let families = unsafe {
+        host.inst
+            .instance
+            .get_physical_device_queue_family_properties(host.picked.physical_device)
+    };
+    let family = families[host.picked.queue_family_index as usize];
+    ensure!(
+        family.queue_flags.contains(vk::QueueFlags::GRAPHICS),
+        "the host's queue family {} has no graphics",
+        host.picked.queue_family_index
+    );
+    let d = host.device.clone();
+    let timestamps = family.timestamp_valid_bits > 0;
+    let period = f64::from(host.picked.limits.timestamp_period);
+
+    let passes = Passes::new(&host)?;
+    let mut targets = Targets::new(&host, &passes, opts.width, opts.height)?;
+    passes.bind_targets(&targets);
+    // SAFETY: the handles are the host's, valid and created together, and outlive `lib`
+    // (dropped below before the host); the host submits only from this thread and the library
+    // makes no blocking call while a frame is in flight.
+    let lib = unsafe { Context::import(host.lend()) }?;
+    let mut inputs = inputs(false)?;
+    let mut pass = GbufferPass::new(
+        &lib,
+        &targets.images(),
+        &inputs.prepared,
+        &inputs.sgs,
+        &inputs.lights,
+        WARP,
+    )?;
+    pass.set_max_tile(opts.max_tile);
+    // One command buffer, re-recorded every frame.
+    // SAFETY: the host's pool, used from this thread only.
+    let cmd = unsafe {
+        d.allocate_command_buffers(
+            &vk::CommandBufferAllocateInfo::default()
+                .command_pool(host.pool)
+                .level(vk::CommandBufferLevel::PRIMARY)
+                .command_buffer_count(1),
+        )
+    }?[0];
+
+    let mut frames = Vec::new();
+    let (mut frame_ns, mut shade_ns) = (0.0f64, 0.0f64);
+    let mut previous: Option<(Readback, Inputs)> = None;
+    let mut last = None;
+    for k in 0..opts.frames {
+        let mut stale = None;
+        if k == UPDATE_FRAME {
+            stale = Some(inputs.clone());
+            inputs = self::inputs(true)?;
+            pass.update_lights(&inputs.sgs, &inputs.lights)?;
+            pass.update_materials(&inputs.prepared)?;
+        }
+        if let (Some((w, h)), true) = (opts.resize_last, k + 1 == opts.frames && k > 0) {
+            // The last frame's fence was waited for: nothing uses the old targets.
+            let fresh = Targets::new(&host, &passes, w, h)?;
+            pass.rebind(&fresh.images())?;
+            passes.bind_targets(&fresh);
+            targets = fresh;
+        }
+        let eye = eye(k);
+        // SAFETY: the previous submission finished (fence waited), so the pool may be reset
+        // and the command buffer re-recorded; submission on the host's queue and fence.
+        unsafe {
+            d.reset_command_pool(host.pool, vk::CommandPoolResetFlags::empty())?;
+            d.begin_command_buffer(
+                cmd,
+                &vk::CommandBufferBeginInfo::default()
+                    .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+            )?;
+            record_frame(&d, cmd, &passes, &targets, &pass, eye, opts.exposure)?;
+            d.end_command_buffer(cmd)?;
+            let cmds = [cmd];
+            d.queue_submit(
+                host.queue,
+                &[vk::SubmitInfo::default().command_buffers(&cmds)],
+                host.fence,
+            )?;
+            d.wait_for_fences(&[host.fence], true, u64::MAX)?;
+            d.reset_fences(&[host.fence])?;
+        }
+        if timestamps {
+            let mut ts = [0u64; 4];
+            // SAFETY: the four queries were written by the finished frame.
+            unsafe {
+                d.get_query_pool_results(
+                    passes.queries,
+                    0,
+                    &mut ts,
+                    vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+                )
+            }?;
+            frame_ns += ts[3].wrapping_sub(ts[0]) as f64 * period;
+            shade_ns += ts[2].wrapping_sub(ts[1]) as f64 * period;
+        }
+        let r = read_back(&targets);
+        let e = eye.to_array();
+        let cpu = shade_cpu(&r, e, &inputs);
+        let (parity, parity_abs, mask_mismatches) = compare(&r.radiance, &cpu);
+        let stale_parity = stale.map(|old| compare(&r.radiance, &shade_cpu(&r, e, &old)).0);
+        let gbuffer_as_before = previous.as_ref().is_some_and(|(p, _)| {
+            p.gbuffer.iter().zip(&r.gbuffer).all(|(a, b)| {
+                bytemuck::cast_slice::<_, u32>(a) == bytemuck::cast_slice::<_, u32>(b)
+            })
+        });
+        frames.push(Frame {
+            size: (targets.width, targets.height),
+            covered: r.gbuffer[0].iter().filter(|p| p[3] >= 0.0).count(),
+            parity,
+            parity_abs,
+            mask_mismatches,
+            stale_parity,
+            gbuffer_as_before,
+            tonemap_mismatches: tonemap_mismatches(&r, opts.exposure),
+            pipelines_created: pass.pipelines_created(),
+        });
+        if k + 1 == opts.frames {
+            if let Some(dir) = &opts.out_dir {
+                write_outputs(dir, &targets, &r)?;
+            }
+            last = Some(r.radiance.clone());
+        }
+        previous = Some((r, inputs.clone()));
+    }
+    let n = opts.frames as f64;
+    let (frame_ms, shade_ms) = if timestamps {
+        (Some(frame_ns / n * 1e-6), Some(shade_ns / n * 1e-6))
+    } else {
+        (None, None)
+    };
+
+    // The library goes first, then the engine's objects, then the host (device, instance).
+    drop(pass);
+    drop(lib);
+    drop(targets);
+    drop(passes);
+    let device = host.picked.name.clone();
+    let validation = host.inst.validation;
+    let log = std::sync::Arc::clone(&host.inst.log);
+    drop(host);
+    let validation_messages = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    Ok(Summary {
+        device,
+        validation,
+        validation_messages,
+        frames,
+        frame_ms,
+        shade_ms,
+        radiance: last.unwrap_or_default(),
+    })
+}
+
+/// `--size WxH`, `--frames N`, `--out DIR`, `--max-tile N`, `--exposure STOPS`.
+fn parse_args() -> Result<Options> {
+    let mut o = Options {
+        out_dir: Some(PathBuf::from("target/engine-example")),
+        ..Options::default()
+    };
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        let mut value = || args.next().with_context(|| format!("{a} needs a value"));
+        match a.as_str() {
+            "--size" => {
+                let v = value()?;
+                let (w, h) = v.split_once('x').with_context(|| format!("--size {v}: want WxH"))?;
+                o.width = w.parse()?;
+                o.height = h.parse()?;
+            }
+            "--frames" => o.frames = value()?.parse()?,
+            "--out" => o.out_dir = Some(PathBuf::from(value()?)),
+            "--max-tile" => o.max_tile = value()?.parse()?,
+            "--exposure" => o.exposure = value()?.parse()?,
+            _ => bail!("unknown argument {a} (known: --size WxH, --frames N, --out DIR, --max-tile N, --exposure STOPS)"),
+        }
+    }
+    Ok(o)
+}
+
+#[allow(dead_code)] // `tests/engine.rs` includes this file and calls `run` instead.
+fn main() -> Result<()> {
+    let opts = parse_args()?;
+    let s = run(&opts)?;
+    println!("device: {}", s.device);
+    for (k, f) in s.frames.iter().enumerate() {
+        println!(
+            "frame {k}: {}x{}, {} covered pixels, parity {:.2e} (lit) / {:.2e} (of max), {} mask \
+             mismatches, {} tonemap mismatches, pipelines {}{}",
+            f.size.0,
+            f.size.1,
+            f.covered,
+            f.parity,
+            f.parity_abs,
+            f.mask_mismatches,
+            f.tonemap_mismatches,
+            f.pipelines_created,
+            f.stale_parity
+                .map(|p| format!(", vs the CPU with the old light and material {p:.2e}"))
+                .unwrap_or_default()
+        );
+    }
+    if let (Some(f), Some(sh)) = (s.frame_ms, s.shade_ms) {
+        let px = f64::from(opts.width) * f64::from(opts.height);
+        println!(
+            "device time: frame {f:.3} ms, shading pass {sh:.3} ms ({:.3e} pixels/s)",
+            px / (sh * 1e-3)
+        );
+    }
+    if let Some(dir) = &opts.out_dir {
+        println!("wrote {0}/engine.png and {0}/engine.exr", dir.display());
+    }
+    println!(
+        "engine: {}x{}, {} frames, device {} ms/frame, parity {:.2e} vs CPU, validation messages {}",
+        opts.width,
+        opts.height,
+        opts.frames,
+        s.frame_ms.map_or("n/a".into(), |m| format!("{m:.3}")),
+        s.parity(),
+        s.validation_messages.len()
+    );
+    Ok(())
+}
