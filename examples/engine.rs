@@ -130,8 +130,16 @@ pub struct Summary {
     pub frame_ms: Option<f64>,
     /// Mean device time of the shading pass alone, ms.
     pub shade_ms: Option<f64>,
-    /// The last frame's radiance (RGBA, row-major).
+    /// The first frame's radiance (RGBA, row-major).
+    pub first_radiance: Vec<[f32; 4]>,
+    /// The last frame's radiance.
     pub radiance: Vec<[f32; 4]>,
+    /// The shading pass's tile size `[x, y]` in pixels.
+    pub tile: [u32; 2],
+    /// The errors of two updates with bad data tried before the real update (17 lights, more
+    /// than the kernel holds; an empty material table), with the pass's pipeline count after
+    /// them.
+    pub rejected: Vec<(asg::Error, u32)>,
 }
 
 impl Summary {
@@ -1475,9 +1483,19 @@ pub fn run(opts: &Options) -> Result<Summary> {
     let (mut frame_ns, mut shade_ns) = (0.0f64, 0.0f64);
     let mut previous: Option<(Readback, Inputs)> = None;
     let mut last = None;
+    let mut first = None;
+    let mut rejected = Vec::new();
     for k in 0..opts.frames {
         let mut stale = None;
         if k == UPDATE_FRAME {
+            let many = vec![inputs.lights[0].clone(); 17];
+            let bad = [
+                pass.update_lights(&inputs.sgs, &many).err(),
+                pass.update_materials(&[]).err(),
+            ];
+            for e in bad {
+                rejected.push((e.context("bad data accepted")?, pass.pipelines_created()));
+            }
             stale = Some(inputs.clone());
             inputs = self::inputs(true)?;
             pass.update_lights(&inputs.sgs, &inputs.lights)?;
@@ -1546,6 +1564,9 @@ pub fn run(opts: &Options) -> Result<Summary> {
             tonemap_mismatches: tonemap_mismatches(&r, opts.exposure),
             pipelines_created: pass.pipelines_created(),
         });
+        if k == 0 {
+            first = Some(r.radiance.clone());
+        }
         if k + 1 == opts.frames {
             if let Some(dir) = &opts.out_dir {
                 write_outputs(dir, &targets, &r)?;
@@ -1561,6 +1582,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
         (None, None)
     };
 
+    let tile = pass.tile();
     // The library goes first, then the engine's objects, then the host (device, instance).
     drop(pass);
     drop(lib);
@@ -1578,7 +1600,10 @@ pub fn run(opts: &Options) -> Result<Summary> {
         frames,
         frame_ms,
         shade_ms,
+        first_radiance: first.unwrap_or_default(),
         radiance: last.unwrap_or_default(),
+        tile,
+        rejected,
     })
 }
 

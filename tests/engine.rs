@@ -1,0 +1,186 @@
+//! The engine example (`examples/engine.rs`) as a test: a host with its own instance and device
+//! rasterises a G-buffer, records the library's shading pass (`render::gbuffer`) and a tonemap
+//! into its own command buffer, frame after frame, with the validation and synchronization
+//! validation layers on (`ASG_VALIDATION=1`).
+//!
+//! Asserts: zero validation messages (destruction included: a leaked object would be reported
+//! when the host destroys its device); every frame's radiance within the parity bound of the f64
+//! CPU shading of the same G-buffer read back; the light and material update between frames 1
+//! and 2 (same camera, same G-buffer) changes the image as the CPU twin with the new inputs
+//! predicts, not as with the old ones, with no new pipeline; a resized G-buffer is rebound
+//! without a new pipeline; small tiles give the same image bit for bit; bad updates are rejected
+//! with typed errors and leave the pass as it was.
+//!
+//! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
+//! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
+#![cfg(all(feature = "loader", feature = "render"))]
+
+use std::sync::OnceLock;
+
+#[allow(dead_code)] // the example's `main` is not called here
+#[path = "../examples/engine.rs"]
+mod engine;
+
+mod common_gpu;
+use common_gpu::gpu_required;
+
+/// Parity bound of the device's radiance against the CPU twin, relative, per channel above 1e-3
+/// of the frame's brightest value. Measured on lavapipe: at most 4.9e-6 over the four frames
+/// (f32 warp, inner products and normalisations against f64 on the same f32 G-buffer; the
+/// sharpest lobe is the sun's SG, ν = 200). The target is 1e-4.
+const PARITY_REL: f64 = 2e-5;
+/// The same over every channel of covered pixels, relative to the brightest value: measured
+/// at most 2.0e-6.
+const PARITY_ABS: f64 = 1e-5;
+/// Below this the comparison would be of the device with itself (f32 against f64 always
+/// differs somewhere).
+const PARITY_FLOOR: f64 = 1e-8;
+
+fn require_validation(s: &engine::Summary) {
+    if std::env::var("ASG_VALIDATION").as_deref() == Ok("1") {
+        assert!(
+            s.validation,
+            "ASG_VALIDATION=1 but the host ran without the layer"
+        );
+    }
+    assert!(
+        s.validation_messages.is_empty(),
+        "{} validation message(s):\n{}",
+        s.validation_messages.len(),
+        s.validation_messages.join("\n")
+    );
+}
+
+/// Runs the engine, or `None` (skip) without a device unless one is required.
+fn run(name: &str, opts: &engine::Options) -> Option<engine::Summary> {
+    match engine::run(opts) {
+        Ok(s) => Some(s),
+        Err(e) if !gpu_required() && e.downcast_ref::<engine::NoDevice>().is_some() => {
+            eprintln!("SKIP {name}: {e} (set CI=true or ASG_REQUIRE_GPU=1 to fail)");
+            None
+        }
+        Err(e) => panic!("{name}: engine failed: {e:#}"),
+    }
+}
+
+/// The default run (4 frames at 256 × 192, the last one resized to 200 × 150), shared by the
+/// tests below.
+fn default_run() -> Option<&'static engine::Summary> {
+    static RUN: OnceLock<Option<engine::Summary>> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let opts = engine::Options {
+            resize_last: Some((200, 150)),
+            out_dir: Some(std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("engine")),
+            ..engine::Options::default()
+        };
+        let s = run("engine default run", &opts)?;
+        for (k, f) in s.frames.iter().enumerate() {
+            eprintln!("engine frame {k}: {f:?}");
+        }
+        Some(s)
+    })
+    .as_ref()
+}
+
+#[test]
+fn engine_frames_match_the_cpu_twin_with_validation_silent() {
+    let Some(s) = default_run() else { return };
+    require_validation(s);
+    assert_eq!(s.frames.len(), 4);
+    for (k, f) in s.frames.iter().enumerate() {
+        let px = (f.size.0 * f.size.1) as usize;
+        assert!(
+            f.covered > px / 4 && f.covered < px * 19 / 20,
+            "frame {k}: {} of {px} pixels covered (want meshes and background)",
+            f.covered
+        );
+        assert_eq!(f.mask_mismatches, 0, "frame {k}");
+        assert!(
+            f.parity <= PARITY_REL && f.parity > PARITY_FLOOR,
+            "frame {k}: parity {:e} outside ({PARITY_FLOOR:e}, {PARITY_REL:e}]",
+            f.parity
+        );
+        assert!(f.parity_abs <= PARITY_ABS, "frame {k}: {:e}", f.parity_abs);
+        assert_eq!(f.tonemap_mismatches, 0, "frame {k}: tonemap vs tonemap_u8");
+        assert_eq!(f.pipelines_created, 1, "frame {k}");
+    }
+    // The camera moves between frames 0 and 1 and between 2 and 3.
+    assert!(!s.frames[1].gbuffer_as_before && !s.frames[3].gbuffer_as_before);
+    assert_ne!(s.first_radiance, s.radiance);
+    for name in ["engine.png", "engine.exr"] {
+        let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join("engine")
+            .join(name);
+        let len = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 1000, "{} missing or empty", path.display());
+    }
+}
+
+#[test]
+fn light_and_material_update_changes_the_image_as_the_cpu_twin_predicts() {
+    let Some(s) = default_run() else { return };
+    require_validation(s);
+    let (before, after) = (&s.frames[engine::UPDATE_FRAME - 1], &s.frames[engine::UPDATE_FRAME]);
+    // Same camera: the G-buffer is the same bit for bit, so only the update changes the image.
+    assert!(after.gbuffer_as_before);
+    assert!(after.parity <= PARITY_REL, "{:e}", after.parity);
+    // Against the CPU twin with the old light and material the new image is far off (measured
+    // 86 relative): the change is the update's, and the CPU predicts it.
+    let stale = after.stale_parity.expect("the update frame compares with the old inputs");
+    assert!(stale > 1e3 * PARITY_REL, "stale parity {stale:e}");
+    assert!(before.stale_parity.is_none());
+    assert_eq!((before.pipelines_created, after.pipelines_created), (1, 1));
+}
+
+#[test]
+fn bad_updates_are_rejected_and_leave_the_pass_unchanged() {
+    let Some(s) = default_run() else { return };
+    assert_eq!(s.rejected.len(), 2);
+    for (e, pipelines) in &s.rejected {
+        assert!(
+            matches!(e, asg::Error::InvalidInput { .. }),
+            "not a typed input error: {e}"
+        );
+        assert_eq!(*pipelines, 1, "{e}");
+    }
+    let text: Vec<String> = s.rejected.iter().map(|(e, _)| e.to_string()).collect();
+    assert!(text[0].contains("light"), "{}", text[0]);
+    assert!(text[1].contains("material"), "{}", text[1]);
+    // The frame after the rejected updates still matches the CPU twin with the good inputs.
+    assert!(s.frames[engine::UPDATE_FRAME].parity <= PARITY_REL);
+}
+
+#[test]
+fn resized_gbuffer_is_rebound_without_a_new_pipeline() {
+    let Some(s) = default_run() else { return };
+    require_validation(s);
+    let last = s.frames.last().unwrap();
+    assert_eq!(last.size, (200, 150));
+    assert_eq!(s.radiance.len(), 200 * 150);
+    assert_eq!(last.pipelines_created, 1);
+    assert!(last.parity <= PARITY_REL && last.mask_mismatches == 0);
+}
+
+#[test]
+fn tiled_dispatch_gives_the_same_image() {
+    let Some(whole) = default_run() else { return };
+    let opts = engine::Options {
+        frames: 1,
+        max_tile: 24,
+        ..engine::Options::default()
+    };
+    let Some(tiled) = run("tiled_dispatch_gives_the_same_image", &opts) else {
+        return;
+    };
+    require_validation(&tiled);
+    // 256 × 192 in 24-pixel tiles: 11 × 8 dispatches, the last column partial.
+    assert_eq!(tiled.tile, [24, 24]);
+    assert!(whole.tile[0] >= 256 && whole.tile[1] >= 192);
+    assert_eq!(tiled.first_radiance.len(), whole.first_radiance.len());
+    let same = tiled
+        .first_radiance
+        .iter()
+        .zip(&whole.first_radiance)
+        .all(|(a, b)| bytemuck::cast_slice::<f32, u32>(a) == bytemuck::cast_slice::<f32, u32>(b));
+    assert!(same, "tiled and whole-image dispatches differ");
+}
