@@ -71,6 +71,9 @@ pub struct Options {
     pub exposure: f32,
     /// Where the last frame's `engine.png` and `engine.exr` go (`None`: not written).
     pub out_dir: Option<PathBuf>,
+    /// Also time the ray-traced kernel (`render_gpu`) on the main job's scene at the same size,
+    /// on the same device, after the frames.
+    pub ray_traced_baseline: bool,
 }
 
 impl Default for Options {
@@ -83,6 +86,7 @@ impl Default for Options {
             max_tile: u32::MAX,
             exposure: 0.0,
             out_dir: None,
+            ray_traced_baseline: false,
         }
     }
 }
@@ -97,14 +101,9 @@ pub struct Frame {
     pub size: (u32, u32),
     /// Covered pixels (G-buffer material index ≥ 0).
     pub covered: usize,
-    /// Largest relative error of the device's radiance against the CPU shading of the read-back
-    /// G-buffer, over the channels above 1e-3 of the frame's brightest value ("lit").
-    pub parity: f64,
-    /// Largest error over all channels of covered pixels, relative to the brightest value.
-    pub parity_abs: f64,
-    /// Pixels whose coverage (alpha) differs from the CPU's, or whose alpha is −1.
-    pub mask_mismatches: usize,
-    /// The same relative error against the CPU shading with the previous frame's lights and
+    /// The device's radiance against the CPU shading of the read-back G-buffer.
+    pub parity: Parity,
+    /// The relative error (non-grazing, lit) against the CPU shading with the previous frame's lights and
     /// materials (only for the frame after an update).
     pub stale_parity: Option<f64>,
     /// True when the G-buffer read back equals the previous frame's bit for bit.
@@ -130,6 +129,9 @@ pub struct Summary {
     pub frame_ms: Option<f64>,
     /// Mean device time of the shading pass alone, ms.
     pub shade_ms: Option<f64>,
+    /// Mean host wall time of a frame from `vkQueueSubmit` to the fence (readback copies
+    /// included), ms.
+    pub frame_wall_ms: f64,
     /// The first frame's radiance (RGBA, row-major).
     pub first_radiance: Vec<[f32; 4]>,
     /// The last frame's radiance.
@@ -140,12 +142,22 @@ pub struct Summary {
     /// than the kernel holds; an empty material table), with the pass's pipeline count after
     /// them.
     pub rejected: Vec<(asg::Error, u32)>,
+    /// Pixels/s of the ray-traced kernel on the main job's scene, when asked for: by its device
+    /// timestamps and by host wall time of the blocking call.
+    pub ray_traced_pixels_per_s: Option<(Option<f64>, f64)>,
 }
 
 impl Summary {
-    /// The worst parity over the frames.
+    /// The worst parity over the frames (lit, non-grazing channels).
     pub fn parity(&self) -> f64 {
-        self.frames.iter().map(|f| f.parity).fold(0.0, f64::max)
+        self.frames.iter().map(|f| f.parity.rel).fold(0.0, f64::max)
+    }
+    /// The worst parity of grazing pixels over the frames.
+    pub fn parity_grazing(&self) -> f64 {
+        self.frames
+            .iter()
+            .map(|f| f.parity.rel_grazing)
+            .fold(0.0, f64::max)
     }
 }
 
@@ -1369,32 +1381,65 @@ fn shade_cpu(r: &Readback, eye: [f32; 3], inputs: &Inputs) -> Vec<[f64; 4]> {
     out
 }
 
-/// `(worst relative error over lit channels, worst error / brightest, mask mismatches)`.
-fn compare(gpu: &[[f32; 4]], cpu: &[[f64; 4]]) -> (f64, f64, usize) {
+/// Pixels whose view direction is within this cosine of the tangent plane (`n·o < GRAZING`) are
+/// "grazing": the shading's `1/(n·o)` factors amplify the f32 rounding of `n` and `o` (about
+/// 1e-7 each) into a relative error of about `1e-7/(n·o)`, so their parity is reported apart.
+pub const GRAZING: f64 = 0.05;
+
+/// The device's radiance against the CPU twin over one frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Parity {
+    /// Worst relative error over the lit channels (above 1e-3 of the brightest value) of
+    /// non-grazing pixels.
+    pub rel: f64,
+    /// The same over the lit channels of grazing pixels (`n·o < GRAZING`).
+    pub rel_grazing: f64,
+    /// Worst error over every channel of covered pixels, relative to the brightest value.
+    pub abs: f64,
+    /// Pixels whose coverage (alpha) differs from the CPU's, whose alpha is −1, or whose error
+    /// is not finite.
+    pub mask_mismatches: usize,
+}
+
+/// Compares the device's radiance with the CPU's for the G-buffer `r` seen from `eye`.
+fn compare(r: &Readback, cpu: &[[f64; 4]], eye: [f32; 3]) -> Parity {
     let max = cpu
         .iter()
         .filter(|c| c[3] == 1.0)
         .flat_map(|c| c[..3].iter().copied())
         .fold(0.0f64, f64::max);
-    let (mut rel, mut abs, mut mask) = (0.0f64, 0.0f64, 0);
-    for (g, c) in gpu.iter().zip(cpu) {
+    let mut p = Parity::default();
+    let v = |a: [f32; 4]| asg::Vec3::new(f64::from(a[0]), f64::from(a[1]), f64::from(a[2]));
+    let eye = asg::Vec3::new(f64::from(eye[0]), f64::from(eye[1]), f64::from(eye[2]));
+    for (i, (g, c)) in r.radiance.iter().zip(cpu).enumerate() {
         if f64::from(g[3]) != c[3] || g[3] < 0.0 {
-            mask += 1;
+            p.mask_mismatches += 1;
             continue;
         }
+        if c[3] != 1.0 {
+            continue;
+        }
+        let n = v(r.gbuffer[0][i]).normalize();
+        let o = (eye - v(r.gbuffer[2][i])).normalize();
+        let grazing = n.dot(o) < GRAZING;
         for k in 0..3 {
             let err = (f64::from(g[k]) - c[k]).abs();
             if !err.is_finite() {
-                mask += 1;
+                p.mask_mismatches += 1;
                 continue;
             }
-            abs = abs.max(err / max);
+            p.abs = p.abs.max(err / max);
             if c[k] > 1e-3 * max {
-                rel = rel.max(err / c[k]);
+                let rel = if grazing {
+                    &mut p.rel_grazing
+                } else {
+                    &mut p.rel
+                };
+                *rel = rel.max(err / c[k]);
             }
         }
     }
-    (rel, abs, mask)
+    p
 }
 
 /// 8-bit values more than 1 away from `tonemap_u8` of the radiance.
@@ -1428,6 +1473,39 @@ fn write_outputs(dir: &Path, t: &Targets, r: &Readback) -> Result<()> {
     writer.write_image_data(bytemuck::cast_slice(&r.ldr))?;
     writer.finish()?;
     Ok(())
+}
+
+/// Pixels/s of the ray-traced kernel (`render_gpu`, what the main job runs) on the main
+/// job's scene at `width × height`, specialised as the main job is: its materials and 24 SG
+/// lobes (a fixed spiral of lobes standing in for the fit of the built-in sky, which costs the
+/// kernel the same), warp full: by its timestamps (`None` without) and by host wall time.
+fn ray_traced(lib: &Context, width: u32, height: u32) -> Result<Option<(Option<f64>, f64)>> {
+    let scene = asg::render::scene::Scene::default_scene(width, height);
+    let prepared = asg::render::prepare(&scene)?;
+    let n = 24;
+    let sgs = (0..n)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let phi = k as f64 * 2.399_963_229_728_653;
+            sg(
+                [r * phi.cos(), r * phi.sin(), z],
+                2.0 + 8.0 * k as f64,
+                [1.0, 0.9, 0.8],
+            )
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let features = asg::render::features::Features::of_scene(&scene, &prepared, &sgs, WARP);
+    // Once to build the pipeline, then timed.
+    asg::render::gpu::render_gpu(lib, &scene, &prepared, &sgs, &features)?;
+    let start = std::time::Instant::now();
+    let r = asg::render::gpu::render_gpu(lib, &scene, &prepared, &sgs, &features)?;
+    let wall = start.elapsed().as_secs_f64();
+    let px = f64::from(width) * f64::from(height);
+    Ok(Some((
+        r.device_time.map(|t| px / t.as_secs_f64()),
+        px / wall,
+    )))
 }
 
 /// The whole engine run; see the module docs.
@@ -1480,7 +1558,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
     }?[0];
 
     let mut frames = Vec::new();
-    let (mut frame_ns, mut shade_ns) = (0.0f64, 0.0f64);
+    let (mut frame_ns, mut shade_ns, mut wall) = (0.0f64, 0.0f64, 0.0f64);
     let mut previous: Option<(Readback, Inputs)> = None;
     let mut last = None;
     let mut first = None;
@@ -1521,12 +1599,14 @@ pub fn run(opts: &Options) -> Result<Summary> {
             record_frame(&d, cmd, &passes, &targets, &pass, eye, opts.exposure)?;
             d.end_command_buffer(cmd)?;
             let cmds = [cmd];
+            let start = std::time::Instant::now();
             d.queue_submit(
                 host.queue,
                 &[vk::SubmitInfo::default().command_buffers(&cmds)],
                 host.fence,
             )?;
             d.wait_for_fences(&[host.fence], true, u64::MAX)?;
+            wall += start.elapsed().as_secs_f64();
             d.reset_fences(&[host.fence])?;
         }
         if timestamps {
@@ -1546,8 +1626,8 @@ pub fn run(opts: &Options) -> Result<Summary> {
         let r = read_back(&targets);
         let e = eye.to_array();
         let cpu = shade_cpu(&r, e, &inputs);
-        let (parity, parity_abs, mask_mismatches) = compare(&r.radiance, &cpu);
-        let stale_parity = stale.map(|old| compare(&r.radiance, &shade_cpu(&r, e, &old)).0);
+        let parity = compare(&r, &cpu, e);
+        let stale_parity = stale.map(|old| compare(&r, &shade_cpu(&r, e, &old), e).rel);
         let gbuffer_as_before = previous.as_ref().is_some_and(|(p, _)| {
             p.gbuffer.iter().zip(&r.gbuffer).all(|(a, b)| {
                 bytemuck::cast_slice::<_, u32>(a) == bytemuck::cast_slice::<_, u32>(b)
@@ -1557,8 +1637,6 @@ pub fn run(opts: &Options) -> Result<Summary> {
             size: (targets.width, targets.height),
             covered: r.gbuffer[0].iter().filter(|p| p[3] >= 0.0).count(),
             parity,
-            parity_abs,
-            mask_mismatches,
             stale_parity,
             gbuffer_as_before,
             tonemap_mismatches: tonemap_mismatches(&r, opts.exposure),
@@ -1583,6 +1661,11 @@ pub fn run(opts: &Options) -> Result<Summary> {
     };
 
     let tile = pass.tile();
+    let ray_traced_pixels_per_s = if opts.ray_traced_baseline {
+        ray_traced(&lib, opts.width, opts.height)?
+    } else {
+        None
+    };
     // The library goes first, then the engine's objects, then the host (device, instance).
     drop(pass);
     drop(lib);
@@ -1600,14 +1683,16 @@ pub fn run(opts: &Options) -> Result<Summary> {
         frames,
         frame_ms,
         shade_ms,
+        frame_wall_ms: wall / n * 1e3,
         first_radiance: first.unwrap_or_default(),
         radiance: last.unwrap_or_default(),
         tile,
         rejected,
+        ray_traced_pixels_per_s,
     })
 }
 
-/// `--size WxH`, `--frames N`, `--out DIR`, `--max-tile N`, `--exposure STOPS`.
+/// `--size WxH`, `--frames N`, `--out DIR`, `--max-tile N`, `--exposure STOPS`, `--ray-traced`.
 fn parse_args() -> Result<Options> {
     let mut o = Options {
         out_dir: Some(PathBuf::from("target/engine-example")),
@@ -1627,7 +1712,8 @@ fn parse_args() -> Result<Options> {
             "--out" => o.out_dir = Some(PathBuf::from(value()?)),
             "--max-tile" => o.max_tile = value()?.parse()?,
             "--exposure" => o.exposure = value()?.parse()?,
-            _ => bail!("unknown argument {a} (known: --size WxH, --frames N, --out DIR, --max-tile N, --exposure STOPS)"),
+            "--ray-traced" => o.ray_traced_baseline = true,
+            _ => bail!("unknown argument {a} (known: --size WxH, --frames N, --out DIR, --max-tile N, --exposure STOPS, --ray-traced)"),
         }
     }
     Ok(o)
@@ -1640,14 +1726,15 @@ fn main() -> Result<()> {
     println!("device: {}", s.device);
     for (k, f) in s.frames.iter().enumerate() {
         println!(
-            "frame {k}: {}x{}, {} covered pixels, parity {:.2e} (lit) / {:.2e} (of max), {} mask \
-             mismatches, {} tonemap mismatches, pipelines {}{}",
+            "frame {k}: {}x{}, {} covered pixels, parity {:.2e} (lit) / {:.2e} (lit, grazing) / \
+             {:.2e} (of max), {} mask mismatches, {} tonemap mismatches, pipelines {}{}",
             f.size.0,
             f.size.1,
             f.covered,
-            f.parity,
-            f.parity_abs,
-            f.mask_mismatches,
+            f.parity.rel,
+            f.parity.rel_grazing,
+            f.parity.abs,
+            f.parity.mask_mismatches,
             f.tonemap_mismatches,
             f.pipelines_created,
             f.stale_parity
@@ -1658,8 +1745,17 @@ fn main() -> Result<()> {
     if let (Some(f), Some(sh)) = (s.frame_ms, s.shade_ms) {
         let px = f64::from(opts.width) * f64::from(opts.height);
         println!(
-            "device time: frame {f:.3} ms, shading pass {sh:.3} ms ({:.3e} pixels/s)",
-            px / (sh * 1e-3)
+            "device time: frame {f:.3} ms, shading pass {sh:.3} ms ({:.3e} pixels/s); host wall \
+             time per frame {:.3} ms (readback included)",
+            px / (sh * 1e-3),
+            s.frame_wall_ms
+        );
+    }
+    if let Some((device, wall)) = s.ray_traced_pixels_per_s {
+        println!(
+            "ray-traced kernel (main job's scene, 24 SG lobes), same device: {} pixels/s by its \
+             timestamps, {wall:.3e} pixels/s by host wall time (upload and readback included)",
+            device.map_or("n/a".into(), |d| format!("{d:.3e}"))
         );
     }
     if let Some(dir) = &opts.out_dir {

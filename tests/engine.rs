@@ -25,12 +25,16 @@ mod common_gpu;
 use common_gpu::gpu_required;
 
 /// Parity bound of the device's radiance against the CPU twin, relative, per channel above 1e-3
-/// of the frame's brightest value. Measured on lavapipe: at most 4.9e-6 over the four frames
-/// (f32 warp, inner products and normalisations against f64 on the same f32 G-buffer; the
-/// sharpest lobe is the sun's SG, ν = 200). The target is 1e-4.
+/// of the frame's brightest value, at 256 × 192. Measured on lavapipe: at most 4.9e-6 over the
+/// four frames (f32 warp, inner products and normalisations against f64 on the same f32
+/// G-buffer; the sharpest lobe is the sun's SG, ν = 200), 2.4e-6 on grazing pixels
+/// (`n·o < engine::GRAZING`). The target is 1e-4. At 1920 × 1080 the non-grazing
+/// pixels stay at 8.3e-6 but the 1.4M covered pixels include silhouette texels with
+/// `n·o ≈ 4e-5`, where the `1/(n·o)` factors turn the f32 rounding of `n` and `o` into 1.7e-3:
+/// the conditioning of the shading there, not a difference between the two codes.
 const PARITY_REL: f64 = 2e-5;
-/// The same over every channel of covered pixels, relative to the brightest value: measured
-/// at most 2.0e-6.
+/// The worst error over every channel of covered pixels, relative to the brightest value:
+/// measured at most 2.0e-6.
 const PARITY_ABS: f64 = 1e-5;
 /// Below this the comparison would be of the device with itself (f32 against f64 always
 /// differs somewhere).
@@ -94,13 +98,19 @@ fn engine_frames_match_the_cpu_twin_with_validation_silent() {
             "frame {k}: {} of {px} pixels covered (want meshes and background)",
             f.covered
         );
-        assert_eq!(f.mask_mismatches, 0, "frame {k}");
+        let p = &f.parity;
+        assert_eq!(p.mask_mismatches, 0, "frame {k}");
         assert!(
-            f.parity <= PARITY_REL && f.parity > PARITY_FLOOR,
+            p.rel <= PARITY_REL && p.rel > PARITY_FLOOR,
             "frame {k}: parity {:e} outside ({PARITY_FLOOR:e}, {PARITY_REL:e}]",
-            f.parity
+            p.rel
         );
-        assert!(f.parity_abs <= PARITY_ABS, "frame {k}: {:e}", f.parity_abs);
+        assert!(
+            p.rel_grazing <= PARITY_REL,
+            "frame {k}: {:e}",
+            p.rel_grazing
+        );
+        assert!(p.abs <= PARITY_ABS, "frame {k}: {:e}", p.abs);
         assert_eq!(f.tonemap_mismatches, 0, "frame {k}: tonemap vs tonemap_u8");
         assert_eq!(f.pipelines_created, 1, "frame {k}");
     }
@@ -120,13 +130,18 @@ fn engine_frames_match_the_cpu_twin_with_validation_silent() {
 fn light_and_material_update_changes_the_image_as_the_cpu_twin_predicts() {
     let Some(s) = default_run() else { return };
     require_validation(s);
-    let (before, after) = (&s.frames[engine::UPDATE_FRAME - 1], &s.frames[engine::UPDATE_FRAME]);
+    let (before, after) = (
+        &s.frames[engine::UPDATE_FRAME - 1],
+        &s.frames[engine::UPDATE_FRAME],
+    );
     // Same camera: the G-buffer is the same bit for bit, so only the update changes the image.
     assert!(after.gbuffer_as_before);
-    assert!(after.parity <= PARITY_REL, "{:e}", after.parity);
+    assert!(after.parity.rel <= PARITY_REL, "{:e}", after.parity.rel);
     // Against the CPU twin with the old light and material the new image is far off (measured
     // 86 relative): the change is the update's, and the CPU predicts it.
-    let stale = after.stale_parity.expect("the update frame compares with the old inputs");
+    let stale = after
+        .stale_parity
+        .expect("the update frame compares with the old inputs");
     assert!(stale > 1e3 * PARITY_REL, "stale parity {stale:e}");
     assert!(before.stale_parity.is_none());
     assert_eq!((before.pipelines_created, after.pipelines_created), (1, 1));
@@ -147,7 +162,7 @@ fn bad_updates_are_rejected_and_leave_the_pass_unchanged() {
     assert!(text[0].contains("light"), "{}", text[0]);
     assert!(text[1].contains("material"), "{}", text[1]);
     // The frame after the rejected updates still matches the CPU twin with the good inputs.
-    assert!(s.frames[engine::UPDATE_FRAME].parity <= PARITY_REL);
+    assert!(s.frames[engine::UPDATE_FRAME].parity.rel <= PARITY_REL);
 }
 
 #[test]
@@ -158,7 +173,7 @@ fn resized_gbuffer_is_rebound_without_a_new_pipeline() {
     assert_eq!(last.size, (200, 150));
     assert_eq!(s.radiance.len(), 200 * 150);
     assert_eq!(last.pipelines_created, 1);
-    assert!(last.parity <= PARITY_REL && last.mask_mismatches == 0);
+    assert!(last.parity.rel <= PARITY_REL && last.parity.mask_mismatches == 0);
 }
 
 #[test]
