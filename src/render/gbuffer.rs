@@ -58,17 +58,21 @@
 //!
 //! # Calls into the gpu layer
 //!
-//! [`Context::device`], [`Context::info`], `Context::pipeline_cache`, `vk_error`, and
-//! [`Buffer::upload`] / [`Buffer::write`] / [`Buffer::raw`] for the three buffers: all in
-//! [`GbufferPass::new`], [`GbufferPass::update_materials`] / [`GbufferPass::update_lights`]
-//! (through `fill`) and the Vulkan object helpers at the end of this file.
+//! [`Context::device`] (the raw `ash::Device` for recording and destroying), [`Context::info`]
+//! (the dispatch limits, in [`GbufferPass::set_max_tile`]); in the submodule `device`, which
+//! builds the Vulkan objects: `Context::pipeline_cache`, `vk_error`, [`Buffer::upload`],
+//! [`Buffer::write`], [`Buffer::len`]; and [`Buffer::raw`] for the descriptors. The pipeline and
+//! its layouts are the pass's own (not a [`crate::gpu::Kernel`]: those bind storage buffers
+//! only, and the G-buffer is storage images).
 
 use ash::vk;
 use bytemuck::{Pod, Zeroable};
 
+mod device;
+use device::{create_layouts, create_pipeline, fill, filled};
+
 use crate::error::{Error, Result};
-use crate::gpu::context::vk_error;
-use crate::gpu::{shaders, Buffer, Context};
+use crate::gpu::{Buffer, Context};
 use crate::math::warp::WarpMethod;
 use crate::math::Vec3;
 
@@ -135,7 +139,7 @@ pub fn shade_gbuffer(
     warp: WarpMethod,
 ) -> [f64; 4] {
     let m = normal_material[3];
-    if !(m >= 0.0) {
+    if m.is_nan() || m < 0.0 {
         return [0.0; 4];
     }
     if f64::from(m) >= prepared.len() as f64 {
@@ -576,156 +580,94 @@ fn check_images(images: &GbufferImages) -> Result<()> {
     Ok(())
 }
 
-/// A host-visible storage buffer holding `items` (one zeroed placeholder when there are none:
-/// the kernel's loop bound is then 0 and never reads it).
-fn filled<'a, T: Pod>(ctx: &'a Context, items: &[T], name: &str) -> Result<Buffer<'a, T>> {
-    let mut buf = Buffer::upload(ctx, items.len().max(1), name)?;
-    fill(ctx, &mut buf, items, name)?;
-    Ok(buf)
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::trace::{intersect, CameraBasis};
 
-/// Writes `items` into `buf` in place, or into a new, larger buffer when they do not fit.
-fn fill<'a, T: Pod>(
-    ctx: &'a Context,
-    buf: &mut Buffer<'a, T>,
-    items: &[T],
-    name: &str,
-) -> Result<()> {
-    if items.len() > buf.len() {
-        *buf = Buffer::upload(ctx, items.len(), name)?;
+    fn f32x4(v: Vec3<f64>, w: f32) -> [f32; 4] {
+        [v.x as f32, v.y as f32, v.z as f32, w]
     }
-    if items.is_empty() {
-        buf.write(0, &[T::zeroed()])
-    } else {
-        buf.write(0, items)
+
+    /// The ray tracer as one producer of a G-buffer: the main job's scene, its hits written as
+    /// f32 texels and shaded by `shade_gbuffer`, gives what the ray tracer's shading
+    /// (`shade_asg` at the hit, as `render_cpu`) gives, up to the texels' rounding.
+    #[test]
+    fn ray_traced_hits_as_texels_shade_as_the_ray_tracer() {
+        let scene = Scene::default_scene(72, 24);
+        let prepared = crate::render::prepare(&scene).unwrap();
+        let sgs = [
+            RgbSg::new(Vec3::new(0.0, 0.0, 1.0), 2.0, [1.0, 1.2, 1.5]).unwrap(),
+            RgbSg::new(Vec3::new(0.6, -0.48, 0.64), 300.0, [50.0, 45.0, 40.0]).unwrap(),
+        ];
+        let cam = CameraBasis::new(&scene.camera);
+        let eye = [cam.eye.x as f32, cam.eye.y as f32, cam.eye.z as f32];
+        let (mut worst, mut hits, mut max) = (0.0f64, 0, 0.0f64);
+        let mut pairs = Vec::new();
+        for y in 0..24 {
+            for x in 0..72 {
+                let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+                let Some(hit) = intersect(&scene, cam.eye, dir) else {
+                    continue;
+                };
+                hits += 1;
+                let want = shade_asg(
+                    &hit,
+                    -dir,
+                    &prepared[hit.material],
+                    &sgs,
+                    &[],
+                    WarpMethod::Full,
+                );
+                let f = &hit.frame;
+                let got = shade_gbuffer(
+                    f32x4(f.z(), hit.material as f32),
+                    f32x4(f.x(), 0.0),
+                    f32x4(hit.point, 1.0),
+                    eye,
+                    &prepared,
+                    &sgs,
+                    &[],
+                    WarpMethod::Full,
+                );
+                assert_eq!(got[3], 1.0);
+                max = want.iter().fold(max, |m, &v| m.max(v));
+                pairs.push((want, got, f.z().dot(-dir)));
+            }
+        }
+        for (want, got, no) in pairs {
+            for k in 0..3 {
+                if no >= 0.05 && want[k] > 1e-3 * max {
+                    worst = worst.max((got[k] - want[k]).abs() / want[k]);
+                }
+            }
+        }
+        eprintln!("{hits} hits, worst relative difference {worst:.3e}");
+        assert!(hits > 200);
+        // Measured 7.7e-7 (lit channels, n·o ≥ 0.05): the f32 rounding of the texels and the
+        // eye, seen through lobes up to n_u = 20000. Non-zero: the texels are rounded.
+        assert!(worst <= 3e-6 && worst > 0.0, "{worst:e}");
     }
-}
 
-type Layouts = (
-    vk::DescriptorSetLayout,
-    vk::PipelineLayout,
-    vk::DescriptorPool,
-    vk::DescriptorSet,
-);
-
-/// The set layout (bindings 0–3 storage images, 4–6 storage buffers), the pipeline layout (push
-/// constants [`GbufferPush`]) and one set in its own pool.
-fn create_layouts(ctx: &Context) -> Result<Layouts> {
-    let d = ctx.device();
-    let binding = |b: u32, ty| {
-        vk::DescriptorSetLayoutBinding::default()
-            .binding(b)
-            .descriptor_type(ty)
-            .descriptor_count(1)
-            .stage_flags(vk::ShaderStageFlags::COMPUTE)
-    };
-    let bindings: Vec<_> = (0..IMAGE_BINDINGS)
-        .map(|b| binding(b, vk::DescriptorType::STORAGE_IMAGE))
-        .chain(
-            (IMAGE_BINDINGS..IMAGE_BINDINGS + BUFFER_BINDINGS)
-                .map(|b| binding(b, vk::DescriptorType::STORAGE_BUFFER)),
-        )
-        .collect();
-    let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
-    // SAFETY: valid device, create infos referring to locals; each object is destroyed on the
-    // error paths below or by the pass.
-    let set_layout = unsafe { d.create_descriptor_set_layout(&set_info, None) }
-        .map_err(vk_error("vkCreateDescriptorSetLayout"))?;
-    let push = [vk::PushConstantRange::default()
-        .stage_flags(vk::ShaderStageFlags::COMPUTE)
-        .offset(0)
-        .size(core::mem::size_of::<GbufferPush>() as u32)];
-    let set_layouts = [set_layout];
-    let layout_info = vk::PipelineLayoutCreateInfo::default()
-        .set_layouts(&set_layouts)
-        .push_constant_ranges(&push);
-    // SAFETY: as above.
-    let pipeline_layout = match unsafe { d.create_pipeline_layout(&layout_info, None) } {
-        Ok(l) => l,
-        Err(r) => {
-            // SAFETY: unused.
-            unsafe { d.destroy_descriptor_set_layout(set_layout, None) };
-            return Err(vk_error("vkCreatePipelineLayout")(r));
-        }
-    };
-    let sizes = [
-        vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::STORAGE_IMAGE,
-            descriptor_count: IMAGE_BINDINGS,
-        },
-        vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::STORAGE_BUFFER,
-            descriptor_count: BUFFER_BINDINGS,
-        },
-    ];
-    let pool_info = vk::DescriptorPoolCreateInfo::default()
-        .max_sets(1)
-        .pool_sizes(&sizes);
-    let destroy_layouts = || {
-        // SAFETY: unused.
-        unsafe {
-            d.destroy_pipeline_layout(pipeline_layout, None);
-            d.destroy_descriptor_set_layout(set_layout, None);
-        }
-    };
-    // SAFETY: as above.
-    let pool = match unsafe { d.create_descriptor_pool(&pool_info, None) } {
-        Ok(p) => p,
-        Err(r) => {
-            destroy_layouts();
-            return Err(vk_error("vkCreateDescriptorPool")(r));
-        }
-    };
-    let alloc = vk::DescriptorSetAllocateInfo::default()
-        .descriptor_pool(pool)
-        .set_layouts(&set_layouts);
-    // SAFETY: the pool has room for exactly this set.
-    match unsafe { d.allocate_descriptor_sets(&alloc) } {
-        Ok(s) => Ok((set_layout, pipeline_layout, pool, s[0])),
-        Err(r) => {
-            // SAFETY: unused.
-            unsafe { d.destroy_descriptor_pool(pool, None) };
-            destroy_layouts();
-            Err(vk_error("vkAllocateDescriptorSets")(r))
-        }
+    #[test]
+    fn texels_without_a_surface_or_material_are_flagged() {
+        let prepared = crate::render::prepare(&Scene::default_scene(1, 1)).unwrap();
+        let n = [0.0, 0.0, 1.0];
+        let shade = |w: f32| {
+            shade_gbuffer(
+                [n[0], n[1], n[2], w],
+                [1.0, 0.0, 0.0, 0.0],
+                [0.0; 4],
+                [0.0, 0.0, 5.0],
+                &prepared,
+                &[],
+                &[],
+                WarpMethod::Full,
+            )
+        };
+        assert_eq!(shade(-1.0), [0.0; 4]);
+        assert_eq!(shade(f32::NAN), [0.0; 4]);
+        assert_eq!(shade(3.0), [0.0, 0.0, 0.0, -1.0]);
+        assert_eq!(shade(2.0)[3], 1.0);
     }
-}
-
-/// The compute pipeline of `glsl/gbuffer.comp` with `constants` (ids 0..), through the
-/// context's pipeline cache.
-fn create_pipeline(
-    ctx: &Context,
-    layout: vk::PipelineLayout,
-    constants: &[u32],
-) -> Result<vk::Pipeline> {
-    let d = ctx.device();
-    let module_info = vk::ShaderModuleCreateInfo::default().code(shaders::GBUFFER);
-    // SAFETY: complete SPIR-V compiled by build.rs; destroyed below once the pipeline exists.
-    let module = unsafe { d.create_shader_module(&module_info, None) }
-        .map_err(vk_error("vkCreateShaderModule"))?;
-    let entries: Vec<_> = (0..constants.len() as u32)
-        .map(|id| vk::SpecializationMapEntry {
-            constant_id: id,
-            offset: id * 4,
-            size: 4,
-        })
-        .collect();
-    let specialization = vk::SpecializationInfo::default()
-        .map_entries(&entries)
-        .data(bytemuck::cast_slice(constants));
-    let stage = vk::PipelineShaderStageCreateInfo::default()
-        .stage(vk::ShaderStageFlags::COMPUTE)
-        .module(module)
-        .name(c"main")
-        .specialization_info(&specialization);
-    let info = [vk::ComputePipelineCreateInfo::default()
-        .stage(stage)
-        .layout(layout)];
-    // SAFETY: all referenced objects are alive; the cache belongs to this device.
-    let result = unsafe { d.create_compute_pipelines(ctx.pipeline_cache(), &info, None) };
-    // SAFETY: a module may be destroyed once its pipelines are created (or failed).
-    unsafe { d.destroy_shader_module(module, None) };
-    result
-        .map(|p| p[0])
-        .map_err(|(_, r)| vk_error("vkCreateComputePipelines")(r))
 }
