@@ -17,8 +17,11 @@
 //! 3. a barrier `COMPUTE_SHADER` / `SHADER_WRITE` → `FRAGMENT_SHADER` / `SHADER_READ` and
 //!    `TRANSFER_READ`, then the tonemap render pass (the radiance as a storage image, an
 //!    `RGBA8` attachment);
-//! 4. copies of the G-buffer, the radiance and the tonemapped image into host-visible buffers,
-//!    and a barrier to `HOST_READ`.
+//! 4. the forward path: the sphere drawn again with a fragment shader that includes the
+//!    library's GLSL (`glsl/engine_forward.frag`: `shading.glsl` and `gbuffer.glsl`, with the
+//!    pass's tables bound and its specialization constants), into its own attachment;
+//! 5. copies of the G-buffer, the radiance, the tonemapped image and the forward path's image
+//!    into host-visible buffers, and a barrier to `HOST_READ`.
 //!
 //! The camera orbits; between frames 1 and 2 (same camera) the directional light moves, the SG
 //! sun is "refitted" (moved) and the sphere's material is edited, through the pass's
@@ -27,7 +30,8 @@
 //!
 //! After each frame the host reads the G-buffer back and shades it on the CPU
 //! ([`asg::render::gbuffer::shade_gbuffer`], f64, the twin of the GLSL) to compare with the
-//! device's radiance, and checks the tonemap against `asg::render::envmap::tonemap_u8`. The last
+//! device's radiance, checks the tonemap against `asg::render::envmap::tonemap_u8` and the forward
+//! path against the compute pass on the pixels both shade. The last
 //! frame is written as PNG (the device's tonemap) and EXR (the radiance).
 //!
 //! `cargo run --release --example engine [-- --size 1920x1080 --frames 4 --out DIR]`;
@@ -110,6 +114,8 @@ pub struct Frame {
     pub gbuffer_as_before: bool,
     /// Tonemapped 8-bit values more than 1 away from `tonemap_u8` of the radiance.
     pub tonemap_mismatches: usize,
+    /// The forward path against the library's pass.
+    pub forward: Forward,
     /// Pipelines the shading pass had created after this frame.
     pub pipelines_created: u32,
 }
@@ -580,8 +586,11 @@ struct Targets {
     ldr: vk::Image,
     gbuffer_fb: vk::Framebuffer,
     tonemap_fb: vk::Framebuffer,
-    /// Readback: the three G-buffer layers, the radiance (RGBA32F), the tonemap (RGBA8).
-    readback: [(vk::Buffer, *mut u8); 5],
+    forward: vk::Image,
+    forward_fb: vk::Framebuffer,
+    /// Readback: the three G-buffer layers, the radiance (RGBA32F), the tonemap (RGBA8), the
+    /// forward path's radiance (RGBA32F).
+    readback: [(vk::Buffer, *mut u8); 6],
     /// Owns (and destroys) everything above.
     _objects: Objects,
 }
@@ -637,6 +646,14 @@ impl Targets {
             &[gbuffer[0].1, gbuffer[1].1, gbuffer[2].1, depth.1],
         )?;
         let tonemap_fb = fb(&mut o, passes.tonemap_rp, &[ldr.1])?;
+        let forward = o.image(
+            width,
+            height,
+            GBUFFER_FORMAT,
+            vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
+            color,
+        )?;
+        let forward_fb = fb(&mut o, passes.forward_rp, &[forward.1, depth.1])?;
         let px = u64::from(width) * u64::from(height);
         let dst = vk::BufferUsageFlags::TRANSFER_DST;
         let readback = [
@@ -645,6 +662,7 @@ impl Targets {
             o.buffer(px * 16, dst)?,
             o.buffer(px * 16, dst)?,
             o.buffer(px * 4, dst)?,
+            o.buffer(px * 16, dst)?,
         ];
         Ok(Self {
             width,
@@ -654,6 +672,8 @@ impl Targets {
             ldr: ldr.0,
             gbuffer_fb,
             tonemap_fb,
+            forward: forward.0,
+            forward_fb,
             readback,
             _objects: o,
         })
@@ -685,6 +705,13 @@ struct Passes {
     tonemap_layout: vk::PipelineLayout,
     tonemap_pipeline: vk::Pipeline,
     tonemap_set: vk::DescriptorSet,
+    /// The forward path: a render pass of one RGBA32F attachment and depth, the library's tables
+    /// bound as storage buffers, and the pipeline (built by `bind_tables`, with the pass's
+    /// specialization constants).
+    forward_rp: vk::RenderPass,
+    forward_layout: vk::PipelineLayout,
+    forward_set: vk::DescriptorSet,
+    forward_pipeline: vk::Pipeline,
     vertices: vk::Buffer,
     indices: vk::Buffer,
     draws: Vec<Draw>,
@@ -699,6 +726,18 @@ struct DrawPush {
     view_proj: [f32; 16],
     material: [f32; 4],
 }
+
+/// The forward pass's push constants (`Draw` in `glsl/engine_forward.frag`).
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct ForwardPush {
+    draw: DrawPush,
+    eye: [f32; 4],
+    info: [u32; 4],
+}
+
+/// The material the forward path shades (the sphere's).
+const FORWARD_MATERIAL: u32 = 1;
 
 fn attachment(
     format: vk::Format,
@@ -882,15 +921,21 @@ impl Passes {
             )
         }?;
         o.pipeline_layouts.push(tonemap_layout);
-        let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::STORAGE_IMAGE,
-            descriptor_count: 1,
-        }];
+        let sizes = [
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::STORAGE_IMAGE,
+                descriptor_count: 1,
+            },
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::STORAGE_BUFFER,
+                descriptor_count: 3,
+            },
+        ];
         // SAFETY: as above.
         let pool = unsafe {
             d.create_descriptor_pool(
                 &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(1)
+                    .max_sets(2)
                     .pool_sizes(&sizes),
                 None,
             )
@@ -905,6 +950,98 @@ impl Passes {
             )
         }?[0];
 
+        // The forward path: the library's three tables in set 0, the longer push block.
+        let tables: Vec<_> = (0..3)
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::FRAGMENT)
+            })
+            .collect();
+        // SAFETY: as above.
+        let forward_set_layout = unsafe {
+            d.create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&tables),
+                None,
+            )
+        }?;
+        o.set_layouts.push(forward_set_layout);
+        let forward_set_layouts = [forward_set_layout];
+        let push = [vk::PushConstantRange::default()
+            .stage_flags(vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT)
+            .size(std::mem::size_of::<ForwardPush>() as u32)];
+        // SAFETY: as above.
+        let forward_layout = unsafe {
+            d.create_pipeline_layout(
+                &vk::PipelineLayoutCreateInfo::default()
+                    .set_layouts(&forward_set_layouts)
+                    .push_constant_ranges(&push),
+                None,
+            )
+        }?;
+        o.pipeline_layouts.push(forward_layout);
+        // SAFETY: the pool has room for this second set.
+        let forward_set = unsafe {
+            d.allocate_descriptor_sets(
+                &vk::DescriptorSetAllocateInfo::default()
+                    .descriptor_pool(pool)
+                    .set_layouts(&forward_set_layouts),
+            )
+        }?[0];
+        let forward_attachments = [
+            attachment(
+                GBUFFER_FORMAT,
+                vk::AttachmentLoadOp::CLEAR,
+                vk::AttachmentStoreOp::STORE,
+                vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
+            ),
+            attachment(
+                DEPTH_FORMAT,
+                vk::AttachmentLoadOp::CLEAR,
+                vk::AttachmentStoreOp::DONT_CARE,
+                vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+            ),
+        ];
+        let forward_ref = [vk::AttachmentReference {
+            attachment: 0,
+            layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+        }];
+        let forward_depth = vk::AttachmentReference {
+            attachment: 1,
+            layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        };
+        let subpass = [vk::SubpassDescription::default()
+            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
+            .color_attachments(&forward_ref)
+            .depth_stencil_attachment(&forward_depth)];
+        let deps = [
+            // The G-buffer pass's depth writes and last frame's copy before this pass's writes.
+            dependency(
+                true,
+                (S::TRANSFER | fragment_tests, color_out | fragment_tests),
+                (
+                    A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                    A::COLOR_ATTACHMENT_WRITE
+                        | A::DEPTH_STENCIL_ATTACHMENT_READ
+                        | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                ),
+            ),
+            dependency(
+                false,
+                (color_out, S::TRANSFER),
+                (A::COLOR_ATTACHMENT_WRITE, A::TRANSFER_READ),
+            ),
+        ];
+        let info = vk::RenderPassCreateInfo::default()
+            .attachments(&forward_attachments)
+            .subpasses(&subpass)
+            .dependencies(&deps);
+        // SAFETY: as above.
+        let forward_rp = unsafe { d.create_render_pass(&info, None) }?;
+        o.render_passes.push(forward_rp);
+
         let gbuffer_pipeline = graphics_pipeline(
             &mut o,
             (shaders::ENGINE_GBUFFER_VERT, shaders::ENGINE_GBUFFER_FRAG),
@@ -912,6 +1049,7 @@ impl Passes {
             gbuffer_rp,
             GBUFFER_LAYERS,
             true,
+            None,
         )?;
         let tonemap_pipeline = graphics_pipeline(
             &mut o,
@@ -923,6 +1061,7 @@ impl Passes {
             tonemap_rp,
             1,
             false,
+            None,
         )?;
 
         let (verts, indices, draws) = meshes();
@@ -954,12 +1093,53 @@ impl Passes {
             tonemap_layout,
             tonemap_pipeline,
             tonemap_set,
+            forward_rp,
+            forward_layout,
+            forward_set,
+            forward_pipeline: vk::Pipeline::null(),
             vertices,
             indices: index_buf,
             draws,
             queries,
             objects: o,
         })
+    }
+
+    /// Points the forward path's set at the library's tables and builds its pipeline with the
+    /// pass's specialization constants the first time (no frame may be pending).
+    fn bind_tables(&mut self, pass: &GbufferPass<'_>) -> Result<()> {
+        let infos = pass.tables().map(|buffer| {
+            [vk::DescriptorBufferInfo {
+                buffer,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }]
+        });
+        let writes: Vec<_> = infos
+            .iter()
+            .enumerate()
+            .map(|(b, info)| {
+                vk::WriteDescriptorSet::default()
+                    .dst_set(self.forward_set)
+                    .dst_binding(b as u32)
+                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .buffer_info(info)
+            })
+            .collect();
+        // SAFETY: the set is not in use; the buffers are the pass's, alive.
+        unsafe { self.objects.device.update_descriptor_sets(&writes, &[]) };
+        if self.forward_pipeline == vk::Pipeline::null() {
+            self.forward_pipeline = graphics_pipeline(
+                &mut self.objects,
+                (shaders::ENGINE_GBUFFER_VERT, shaders::ENGINE_FORWARD_FRAG),
+                self.forward_layout,
+                self.forward_rp,
+                1,
+                true,
+                Some(&pass.specialization()),
+            )?;
+        }
+        Ok(())
     }
 
     /// Points the tonemap's set at the radiance image of `t` (no frame may be pending).
@@ -988,6 +1168,7 @@ fn graphics_pipeline(
     render_pass: vk::RenderPass,
     colors: usize,
     meshes: bool,
+    specialization: Option<&[u32]>,
 ) -> Result<vk::Pipeline> {
     let vert = o.module(stages.0)?;
     let frag = match o.module(stages.1) {
@@ -1008,6 +1189,22 @@ fn graphics_pipeline(
             .module(frag)
             .name(c"main"),
     ];
+    // The fragment stage's constants, by id (as the library's kernels take them).
+    let constants = specialization.unwrap_or(&[]);
+    let entries: Vec<_> = (0..constants.len() as u32)
+        .map(|id| vk::SpecializationMapEntry {
+            constant_id: id,
+            offset: 4 * id,
+            size: 4,
+        })
+        .collect();
+    let spec = vk::SpecializationInfo::default()
+        .map_entries(&entries)
+        .data(bytemuck::cast_slice(constants));
+    let mut stage_info = stage_info;
+    if specialization.is_some() {
+        stage_info[1] = stage_info[1].specialization_info(&spec);
+    }
     let bindings = [vk::VertexInputBindingDescription {
         binding: 0,
         stride: std::mem::size_of::<Vertex>() as u32,
@@ -1122,20 +1319,21 @@ fn image_barrier(
     };
 }
 
-/// Records frame `eye` into `cmd` (module docs, steps 1–4).
+/// Records frame `eye` into `cmd` (module docs, steps 1–5); `materials`: the table's length.
 ///
 /// # Safety
 /// `cmd` is recording on the host's device; every object is alive until the frame's fence.
 unsafe fn record_frame(
-    d: &ash::Device,
     cmd: vk::CommandBuffer,
     p: &Passes,
     t: &Targets,
     pass: &GbufferPass<'_>,
     eye: V3,
     exposure: f32,
+    materials: u32,
 ) -> Result<()> {
     use vk::{AccessFlags as A, ImageLayout as L, PipelineStageFlags as S};
+    let d = &p.objects.device;
     let (w, h) = (t.width, t.height);
     let area = vk::Rect2D {
         offset: vk::Offset2D::default(),
@@ -1269,6 +1467,50 @@ unsafe fn record_frame(
         d.cmd_draw(cmd, 3, 1, 0, 0);
         d.cmd_end_render_pass(cmd);
         d.cmd_write_timestamp(cmd, S::BOTTOM_OF_PIPE, p.queries, 3);
+        // The forward path (not timed): the sphere again, shaded in the host's fragment shader
+        // with the library's GLSL and tables, into its own attachment.
+        let forward_clears = [clear([0.0; 4]), clears[3]];
+        d.cmd_begin_render_pass(
+            cmd,
+            &vk::RenderPassBeginInfo::default()
+                .render_pass(p.forward_rp)
+                .framebuffer(t.forward_fb)
+                .render_area(area)
+                .clear_values(&forward_clears),
+            vk::SubpassContents::INLINE,
+        );
+        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, p.forward_pipeline);
+        d.cmd_bind_descriptor_sets(
+            cmd,
+            vk::PipelineBindPoint::GRAPHICS,
+            p.forward_layout,
+            0,
+            &[p.forward_set],
+            &[],
+        );
+        d.cmd_set_viewport(cmd, 0, &[viewport]);
+        d.cmd_set_scissor(cmd, 0, &[area]);
+        d.cmd_bind_vertex_buffers(cmd, 0, &[p.vertices], &[0]);
+        d.cmd_bind_index_buffer(cmd, p.indices, 0, vk::IndexType::UINT32);
+        for draw in p.draws.iter().filter(|d| d.material == FORWARD_MATERIAL) {
+            let push = ForwardPush {
+                draw: DrawPush {
+                    view_proj: vp,
+                    material: [draw.material as f32, 0.0, 0.0, 0.0],
+                },
+                eye: [e[0], e[1], e[2], 0.0],
+                info: [materials, 0, 0, 0],
+            };
+            d.cmd_push_constants(
+                cmd,
+                p.forward_layout,
+                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                0,
+                bytemuck::bytes_of(&push),
+            );
+            d.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
+        }
+        d.cmd_end_render_pass(cmd);
     }
     // 4. Readback: the radiance to TRANSFER_SRC after the tonemap's reads.
     image_barrier(
@@ -1316,6 +1558,13 @@ unsafe fn record_frame(
         );
         d.cmd_copy_image_to_buffer(
             cmd,
+            t.forward,
+            L::TRANSFER_SRC_OPTIMAL,
+            t.readback[5].0,
+            &region,
+        );
+        d.cmd_copy_image_to_buffer(
+            cmd,
             t.ldr,
             L::TRANSFER_SRC_OPTIMAL,
             t.readback[4].0,
@@ -1342,6 +1591,7 @@ struct Readback {
     gbuffer: [Vec<[f32; 4]>; GBUFFER_LAYERS],
     radiance: Vec<[f32; 4]>,
     ldr: Vec<[u8; 4]>,
+    forward: Vec<[f32; 4]>,
 }
 
 fn read_back(t: &Targets) -> Readback {
@@ -1350,6 +1600,7 @@ fn read_back(t: &Targets) -> Readback {
         gbuffer: [0, 1, 2].map(|k| get(t.readback[k].1, n)),
         radiance: get(t.readback[3].1, n),
         ldr: get(t.readback[4].1, n),
+        forward: get(t.readback[5].1, n),
     }
 }
 
@@ -1442,6 +1693,53 @@ fn compare(r: &Readback, cpu: &[[f64; 4]], eye: [f32; 3]) -> Parity {
     p
 }
 
+/// The forward path against the library's compute pass on the same pixels.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Forward {
+    /// Pixels the forward pass shaded (alpha 1).
+    pub pixels: usize,
+    /// Of those, pixels whose G-buffer texel is not the forward material (rasterised
+    /// differently), or whose radiance is not finite.
+    pub mismatches: usize,
+    /// Worst relative difference over their channels above 1e-3 of the brightest.
+    pub rel: f64,
+    /// Pixels equal bit for bit.
+    pub identical: usize,
+}
+
+fn compare_forward(r: &Readback) -> Forward {
+    let max = r
+        .radiance
+        .iter()
+        .filter(|c| c[3] == 1.0)
+        .flat_map(|c| c[..3].iter().copied())
+        .fold(0.0f32, f32::max);
+    let mut f = Forward::default();
+    for (i, fw) in r.forward.iter().enumerate() {
+        if fw[3] != 1.0 {
+            continue;
+        }
+        f.pixels += 1;
+        let g = r.radiance[i];
+        if r.gbuffer[0][i][3] != FORWARD_MATERIAL as f32 || g[3] != 1.0 {
+            f.mismatches += 1;
+            continue;
+        }
+        if bytemuck::cast::<[f32; 4], [u32; 4]>(*fw) == bytemuck::cast::<[f32; 4], [u32; 4]>(g) {
+            f.identical += 1;
+        }
+        for k in 0..3 {
+            let err = (f64::from(fw[k]) - f64::from(g[k])).abs();
+            if !err.is_finite() {
+                f.mismatches += 1;
+            } else if g[k] > 1e-3 * max {
+                f.rel = f.rel.max(err / f64::from(g[k]));
+            }
+        }
+    }
+    f
+}
+
 /// 8-bit values more than 1 away from `tonemap_u8` of the radiance.
 fn tonemap_mismatches(r: &Readback, exposure: f32) -> usize {
     r.radiance
@@ -1529,7 +1827,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
     let timestamps = family.timestamp_valid_bits > 0;
     let period = f64::from(host.picked.limits.timestamp_period);
 
-    let passes = Passes::new(&host)?;
+    let mut passes = Passes::new(&host)?;
     let mut targets = Targets::new(&host, &passes, opts.width, opts.height)?;
     passes.bind_targets(&targets);
     // SAFETY: the handles are the host's, valid and created together, and outlive `lib`
@@ -1546,6 +1844,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
         WARP,
     )?;
     pass.set_max_tile(opts.max_tile);
+    passes.bind_tables(&pass)?;
     // One command buffer, re-recorded every frame.
     // SAFETY: the host's pool, used from this thread only.
     let cmd = unsafe {
@@ -1578,6 +1877,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
             inputs = self::inputs(true)?;
             pass.update_lights(&inputs.sgs, &inputs.lights)?;
             pass.update_materials(&inputs.prepared)?;
+            passes.bind_tables(&pass)?;
         }
         if let (Some((w, h)), true) = (opts.resize_last, k + 1 == opts.frames && k > 0) {
             // The last frame's fence was waited for: nothing uses the old targets.
@@ -1596,7 +1896,15 @@ pub fn run(opts: &Options) -> Result<Summary> {
                 &vk::CommandBufferBeginInfo::default()
                     .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
             )?;
-            record_frame(&d, cmd, &passes, &targets, &pass, eye, opts.exposure)?;
+            record_frame(
+                cmd,
+                &passes,
+                &targets,
+                &pass,
+                eye,
+                opts.exposure,
+                inputs.prepared.len() as u32,
+            )?;
             d.end_command_buffer(cmd)?;
             let cmds = [cmd];
             let start = std::time::Instant::now();
@@ -1640,6 +1948,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
             stale_parity,
             gbuffer_as_before,
             tonemap_mismatches: tonemap_mismatches(&r, opts.exposure),
+            forward: compare_forward(&r),
             pipelines_created: pass.pipelines_created(),
         });
         if k == 0 {
@@ -1740,6 +2049,11 @@ fn main() -> Result<()> {
             f.stale_parity
                 .map(|p| format!(", vs the CPU with the old light and material {p:.2e}"))
                 .unwrap_or_default()
+        );
+        println!(
+            "  forward path (sphere, host fragment shader with the library's GLSL): {} pixels, \
+             {} identical to the compute pass, worst relative difference {:.2e}, {} mismatches",
+            f.forward.pixels, f.forward.identical, f.forward.rel, f.forward.mismatches
         );
     }
     if let (Some(f), Some(sh)) = (s.frame_ms, s.shade_ms) {

@@ -1,7 +1,8 @@
 #version 450
 // The G-buffer shading pass (src/render/gbuffer.rs): a host engine's G-buffer in, radiance out.
-// One invocation per pixel of a tile; the shading is shade_asg of shading.glsl, the same function
-// the ray-traced kernel (shade.comp) calls, with the hit taken from the G-buffer instead of a ray.
+// One invocation per pixel of a tile; the shading is shade_gbuffer (gbuffer.glsl), i.e. shade_asg
+// of shading.glsl, the same function the ray-traced kernel (shade.comp) calls, with the hit taken
+// from the G-buffer instead of a ray.
 //
 // Bindings (set 0):
 //   0: rgba32f image normal_material  (world-space normal xyz, material index as a float in w;
@@ -52,23 +53,7 @@ ObjectPacked objects[1];
 
 #include "shading.glsl"
 
-// One G-buffer texel shaded for the eye at `eye`: shade_asg at the stored position with the frame
-// tangent_frame(normalize(n), tangent) and o = normalize(eye - position). Returns (RGB, 1), or
-// (0, 0, 0, 0) for no surface (w < 0) and (0, 0, 0, -1) for a material index >= materials.
-// Rust twin: render::gbuffer::shade_gbuffer.
-vec4 shade_gbuffer(vec4 normal_material, vec4 tangent, vec4 position, vec3 eye, uint materials) {
-    float m = normal_material.w;
-    if (!(m >= 0.0)) {
-        return vec4(0.0);
-    }
-    if (m >= float(materials)) {
-        return vec4(0.0, 0.0, 0.0, -1.0);
-    }
-    vec3 n = normalize(normal_material.xyz);
-    vec3 o = normalize(eye - position.xyz);
-    Hit hit = Hit(true, 0.0, position.xyz, tangent_frame(n, tangent.xyz), uint(m));
-    return vec4(shade_asg(hit, o), 1.0);
-}
+#include "gbuffer.glsl"
 
 void main() {
     uvec2 local = gl_GlobalInvocationID.xy;

@@ -9,7 +9,8 @@
 //! and 2 (same camera, same G-buffer) changes the image as the CPU twin with the new inputs
 //! predicts, not as with the old ones, with no new pipeline; a resized G-buffer is rebound
 //! without a new pipeline; small tiles give the same image bit for bit; bad updates are rejected
-//! with typed errors and leave the pass as it was.
+//! with typed errors and leave the pass as it was; a forward fragment shader that includes the
+//! library's GLSL gives the compute pass's values on the same pixels.
 //!
 //! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
@@ -123,6 +124,23 @@ fn engine_frames_match_the_cpu_twin_with_validation_silent() {
             .join(name);
         let len = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         assert!(len > 1000, "{} missing or empty", path.display());
+    }
+}
+
+/// The forward path: a host fragment shader including the library's GLSL (`shading.glsl`,
+/// `gbuffer.glsl`) with the pass's tables and specialization shades the sphere directly; on the
+/// same pixels it equals the library's compute pass (measured: bit for bit on lavapipe, every
+/// frame; the bound allows a driver to compile the two stages' float code differently).
+#[test]
+fn forward_path_matches_the_compute_pass_on_the_same_pixels() {
+    let Some(s) = default_run() else { return };
+    require_validation(s);
+    for (k, f) in s.frames.iter().enumerate() {
+        let fw = &f.forward;
+        assert!(fw.pixels > 1000, "frame {k}: {fw:?}");
+        assert_eq!(fw.mismatches, 0, "frame {k}: {fw:?}");
+        assert!(fw.rel <= 1e-6, "frame {k}: {fw:?}");
+        eprintln!("frame {k}: forward {fw:?}");
     }
 }
 

@@ -300,6 +300,25 @@ impl<'a> GbufferPass<'a> {
         self.pipelines_created
     }
 
+    /// The material, SG-lobe and light tables (std430 storage buffers of [`GpuMaterial`],
+    /// [`GpuRgbSg`], [`GpuLight`], bindings 4–6 of the pass), for a host's own shaders that
+    /// include `glsl/shading.glsl` and `glsl/gbuffer.glsl` (a forward path). Read-only for the
+    /// host; valid until the next update (which may replace a buffer that has to grow) or the
+    /// pass's drop.
+    pub fn tables(&self) -> [vk::Buffer; 3] {
+        [
+            self.materials.raw(),
+            self.sg_buf.raw(),
+            self.light_buf.raw(),
+        ]
+    }
+
+    /// The specialization constants of the pass's pipeline, by constant id ([`shade_constants`]
+    /// of [`GbufferPass::features`]), for a host's shaders that declare the same constants.
+    pub fn specialization(&self) -> Vec<u32> {
+        shade_constants(&self.features)
+    }
+
     /// The images currently bound.
     pub fn images(&self) -> &GbufferImages {
         &self.images
@@ -510,12 +529,9 @@ impl<'a> GbufferPass<'a> {
                     }]
                 })
                 .collect();
-        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = [
-            self.materials.raw(),
-            self.sg_buf.raw(),
-            self.light_buf.raw(),
-        ]
-        .iter()
+        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = self
+            .tables()
+            .iter()
         .map(|&buffer| {
             [vk::DescriptorBufferInfo {
                 buffer,
