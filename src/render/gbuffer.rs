@@ -41,7 +41,8 @@
 //!   to `VK_SUBPASS_EXTERNAL` with those masks); and the previous accesses of the radiance image
 //!   (e.g. last frame's tonemap read, `FRAGMENT_SHADER`, or a copy, `TRANSFER`) ordered before
 //!   `COMPUTE_SHADER` / `SHADER_WRITE`, the image in `GENERAL` layout (a barrier with
-//!   `oldLayout = newLayout = GENERAL`, or `UNDEFINED → GENERAL` the first time);
+//!   `oldLayout = newLayout = GENERAL`, or `UNDEFINED → GENERAL`: the pass writes every pixel, so
+//!   the old contents may be discarded, as `examples/engine.rs` does every frame);
 //! - **after**: `COMPUTE_SHADER` / `SHADER_WRITE` of the radiance image to whatever reads it
 //!   (`FRAGMENT_SHADER` / `SHADER_READ` for a tonemap, `TRANSFER_READ` for a copy), and
 //!   `COMPUTE_SHADER` (an execution dependency, the reads being done) before the G-buffer is
@@ -49,6 +50,14 @@
 //!
 //! The buffers are written by the host in the updates, before the `vkQueueSubmit` that runs the
 //! frame (host writes before a submission need no barrier).
+//!
+//! # The host's own shaders (forward path)
+//!
+//! `glsl/gbuffer.glsl` holds `shade_gbuffer`, the texel shading this pass runs; a host fragment
+//! or compute shader may include `asg.glsl`, `shading_layout.glsl`, `shading.glsl` and
+//! `gbuffer.glsl` (declaring the constants and buffers first, as `glsl/engine_forward.frag`
+//! does), bind [`GbufferPass::tables`] and specialise with [`GbufferPass::specialization`]: it
+//! then computes what this pass computes (bit for bit in the engine example on lavapipe).
 //!
 //! # Tiles
 //!
