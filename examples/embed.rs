@@ -96,8 +96,8 @@ unsafe extern "system" fn record_message(
 }
 
 /// A host-owned buffer with its own memory, mapped when host-visible.
-pub(crate) struct HostBuffer {
-    pub(crate) buffer: vk::Buffer,
+struct HostBuffer {
+    buffer: vk::Buffer,
     memory: vk::DeviceMemory,
     size: vk::DeviceSize,
     mapped: Option<*mut u8>,
@@ -141,7 +141,7 @@ pub(crate) struct Host {
     pub(crate) queue: vk::Queue,
     pub(crate) pool: vk::CommandPool,
     pub(crate) fence: vk::Fence,
-    pub(crate) buffers: Vec<HostBuffer>,
+    buffers: Vec<HostBuffer>,
     pub(crate) picked: Picked,
     pub(crate) inst: HostInstance,
 }
@@ -388,7 +388,7 @@ impl Host {
     /// A buffer of `size` bytes in memory with `want` (falling back to any memory type the
     /// buffer accepts if `want` is only a preference); mapped when host-visible. Returns its
     /// index in `self.buffers`.
-    pub(crate) fn buffer(
+    fn buffer(
         &mut self,
         size: vk::DeviceSize,
         usage: vk::BufferUsageFlags,
@@ -462,7 +462,7 @@ impl Host {
     }
 
     /// Copies `data` to byte `offset` of host-visible buffer `b`.
-    pub(crate) fn write<T: bytemuck::Pod>(&self, b: usize, offset: u64, data: &[T]) -> Result<()> {
+    fn write<T: bytemuck::Pod>(&self, b: usize, offset: u64, data: &[T]) -> Result<()> {
         let hb = &self.buffers[b];
         let bytes: &[u8] = bytemuck::cast_slice(data);
         ensure!(
@@ -480,7 +480,7 @@ impl Host {
 
     /// Reads `count` `f32` from host-visible buffer `b` (after a `HOST_READ` barrier and a
     /// fence wait).
-    pub(crate) fn read_f32(&self, b: usize, count: usize) -> Result<Vec<f32>> {
+    fn read_f32(&self, b: usize, count: usize) -> Result<Vec<f32>> {
         let hb = &self.buffers[b];
         ensure!(count as u64 * 4 <= hb.size, "read past the buffer");
         let p = hb.mapped.context("buffer is not host-visible")?;
@@ -493,10 +493,7 @@ impl Host {
 
     /// Allocates a one-time command buffer, records it with `record`, submits it on the host's
     /// queue with the host's fence, waits and frees it.
-    pub(crate) fn submit(
-        &self,
-        record: impl FnOnce(vk::CommandBuffer) -> Result<()>,
-    ) -> Result<()> {
+    fn submit(&self, record: impl FnOnce(vk::CommandBuffer) -> Result<()>) -> Result<()> {
         let d = &self.device;
         // SAFETY: the pool is the host's and used from this thread only.
         let cmd = unsafe {
@@ -535,7 +532,7 @@ impl Host {
     }
 
     /// A global memory barrier from `src` to `dst` (stage, access).
-    pub(crate) fn barrier(
+    fn barrier(
         &self,
         cmd: vk::CommandBuffer,
         src: (vk::PipelineStageFlags, vk::AccessFlags),
