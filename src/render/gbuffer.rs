@@ -541,14 +541,14 @@ impl<'a> GbufferPass<'a> {
         let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = self
             .tables()
             .iter()
-        .map(|&buffer| {
-            [vk::DescriptorBufferInfo {
-                buffer,
-                offset: 0,
-                range: vk::WHOLE_SIZE,
-            }]
-        })
-        .collect();
+            .map(|&buffer| {
+                [vk::DescriptorBufferInfo {
+                    buffer,
+                    offset: 0,
+                    range: vk::WHOLE_SIZE,
+                }]
+            })
+            .collect();
         let mut writes: Vec<vk::WriteDescriptorSet<'_>> = images
             .iter()
             .enumerate()
