@@ -1982,9 +1982,9 @@ pub fn run(opts: &Options) -> Result<Summary> {
     drop(passes);
     let device = host.picked.name.clone();
     let validation = host.inst.validation;
-    let log = std::sync::Arc::clone(&host.inst.log);
+    let log = host.inst.log.clone();
     drop(host);
-    let validation_messages = log.lock().unwrap_or_else(|p| p.into_inner()).clone();
+    let validation_messages = log.messages();
     Ok(Summary {
         device,
         validation,

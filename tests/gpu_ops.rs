@@ -12,7 +12,8 @@
 mod common;
 mod common_gpu;
 
-use asg::gpu::{Buffer, GpuAsg, GpuSg};
+use asg::gpu::ops::{Convolve, InnerAsgAsg, InnerAsgSg, Integral, Ndf, Product, Warp};
+use asg::gpu::{Buffer, GpuAsg, GpuSg, MemoryUse};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg};
 use asg::math::integral::{integral, IntegralMethod, K3};
@@ -20,7 +21,7 @@ use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec, Rotation};
-use common_gpu::{assert_clean, context, host_submit};
+use common_gpu::{assert_clean, context, filled, host_submit};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -335,6 +336,49 @@ impl Worst {
     }
 }
 
+/// Device lobes against f64 ones: bandwidths within `bandwidth_eps` eps relative, `log c`
+/// within a bound given per element, frames within 1e-6.
+struct LobeWorst {
+    bandwidths: Worst,
+    log_c: Worst,
+    frame: Worst,
+    bandwidth_eps: f64,
+}
+
+impl LobeWorst {
+    fn new(what: &str, bandwidth_eps: f64, log_c_bound: &str) -> Self {
+        Self {
+            bandwidths: Worst::new(format!("{what} bandwidths (bound {bandwidth_eps} eps rel)")),
+            log_c: Worst::new(format!("{what} log c (bound {log_c_bound})")),
+            frame: Worst::new(format!("{what} frame (bound 1e-6)")),
+            bandwidth_eps,
+        }
+    }
+    /// Element `i`: the device's lobe `q` against the f64 twin's `p`, `|Δ log c| ≤ log_c_tol`.
+    fn add(&mut self, i: usize, q: &Asg<f64>, p: &Asg<f64>, log_c_tol: f64) {
+        for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
+            let tol = self.bandwidth_eps * EPS * y + 1e-44;
+            self.bandwidths
+                .add(i, (x - y).abs(), tol, || format!("{x} vs {y}"));
+        }
+        self.log_c
+            .add(i, (q.log_c() - p.log_c()).abs(), log_c_tol, || {
+                format!("{} vs {}", q.log_c(), p.log_c())
+            });
+        let (fq, fp) = (q.frame(), p.frame());
+        let d = [(fq.x(), fp.x()), (fq.y(), fp.y()), (fq.z(), fp.z())]
+            .iter()
+            .map(|(u, v)| (*u - *v).length())
+            .fold(0.0, f64::max);
+        self.frame.add(i, d, 1e-6, || format!("{fq:?} vs {fp:?}"));
+    }
+    fn finish(self) {
+        self.bandwidths.finish();
+        self.log_c.finish();
+        self.frame.finish();
+    }
+}
+
 fn timed_note(what: &str, n: usize, device: Option<std::time::Duration>, cpu: std::time::Duration) {
     eprintln!(
         "{what}: {n} elements, device {:?}, CPU f64 reference {:?}",
@@ -363,7 +407,9 @@ fn integral_matches_f64_twin() {
         let lobes: Vec<Asg<f32>> = (0..n)
             .map(|_| lobe(r, lo, LN_1E30, true).cast::<f32>())
             .collect();
-        let t = ctx.integral_timed(&lobes, method).expect("gpu integral");
+        let t = ctx
+            .run_timed(&Integral { method }, &lobes)
+            .expect("gpu integral");
         let start = std::time::Instant::now();
         let want: Vec<f64> = lobes
             .iter()
@@ -444,7 +490,9 @@ fn product_matches_f64_twin() {
     for (k, method) in ProductMethod::ALL.into_iter().enumerate() {
         let n = 100_000;
         let (a, b, anti) = product_pairs(n, 200 + k as u64, LN_1E30);
-        let t = ctx.product_timed(&a, &b, method).expect("gpu product");
+        let t = ctx
+            .run_timed(&Product { method }, (&a, &b))
+            .expect("gpu product");
         let start = std::time::Instant::now();
         let want: Vec<Asg<f64>> = a
             .iter()
@@ -543,7 +591,9 @@ fn convolve_matches_f64_twin() {
         .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
         .collect();
     let kernels = sgs(r, n, -LN_1E30, LN_1E30);
-    let t = ctx.convolve_timed(&asgs, &kernels).expect("gpu convolve");
+    let t = ctx
+        .run_timed(&Convolve, (&asgs, &kernels))
+        .expect("gpu convolve");
     let start = std::time::Instant::now();
     let want: Vec<Asg<f64>> = asgs
         .iter()
@@ -551,19 +601,12 @@ fn convolve_matches_f64_twin() {
         .map(|(g, s)| convolve(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
         .collect();
     timed_note("convolve", n, t.device_time, start.elapsed());
-    let mut wb = Worst::new("convolve bandwidths (bound 8 eps rel)");
-    let mut wc = Worst::new("convolve log c (bound 8 eps x sum of |terms|)");
-    let mut wf = Worst::new("convolve frame (bound 1e-6)");
+    let mut worst = LobeWorst::new("convolve", 8.0, "8 eps x sum of |terms|");
     for i in 0..n {
         let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
         if p.is_zero() {
             assert!(q.is_zero(), "element {i}: {q:?} for the zero lobe");
             continue;
-        }
-        for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
-            wb.add(i, (x - y).abs(), 8.0 * EPS * y + 1e-44, || {
-                format!("{x} vs {y}")
-            });
         }
         // log c' = log c + log c_H + ln pi - (ln(l+nu) + ln(m+nu))/2: rounding of each term.
         let (g, k) = (asgs[i].cast::<f64>(), kernels[i].cast::<f64>());
@@ -572,19 +615,9 @@ fn convolve_matches_f64_twin() {
             + (g.lambda() + k.nu()).ln().abs()
             + (g.mu() + k.nu()).ln().abs()
             + 2.0;
-        wc.add(i, (q.log_c() - p.log_c()).abs(), 8.0 * EPS * terms, || {
-            format!("{} vs {}", q.log_c(), p.log_c())
-        });
-        let (fq, fp) = (q.frame(), p.frame());
-        let d = [(fq.x(), fp.x()), (fq.y(), fp.y()), (fq.z(), fp.z())]
-            .iter()
-            .map(|(u, v)| (*u - *v).length())
-            .fold(0.0, f64::max);
-        wf.add(i, d, 1e-6, || format!("{fq:?} vs {fp:?}"));
+        worst.add(i, &q, p, 8.0 * EPS * terms);
     }
-    wb.finish();
-    wc.finish();
-    wf.finish();
+    worst.finish();
     assert_clean("convolve_matches_f64_twin", &log);
 }
 
@@ -616,7 +649,7 @@ fn inner_asg_sg_matches_f64_twin() {
         *k = Sg::with_log_amplitude(p.cast::<f32>().normalize(), k.nu(), k.log_c()).unwrap();
     }
     let t = ctx
-        .inner_asg_sg_timed(&asgs, &kernels)
+        .run_timed(&InnerAsgSg, (&asgs, &kernels))
         .expect("gpu inner asg.sg");
     let start = std::time::Instant::now();
     let want: Vec<f64> = asgs
@@ -686,7 +719,13 @@ fn inner_asg_asg_matches_f64_twin() {
         // element; the CPU twin must err there too; the element is dropped and the batch rerun.
         let mut dropped = 0;
         let t = loop {
-            match ctx.inner_asg_asg_timed(&a, &b, pm, im) {
+            match ctx.run_timed(
+                &InnerAsgAsg {
+                    product: pm,
+                    integral: im,
+                },
+                (&a, &b),
+            ) {
                 Ok(t) => break t,
                 Err(Error::OutOfDomain { why, .. }) if im != IntegralMethod::Exact => {
                     let i: usize = why
@@ -787,12 +826,9 @@ fn record_forms_equal_blocking_calls() {
     let pa: Vec<GpuAsg> = a.iter().map(GpuAsg::from).collect();
     let pb: Vec<GpuAsg> = b.iter().map(GpuAsg::from).collect();
     let ps: Vec<GpuSg> = kernels.iter().map(GpuSg::from).collect();
-    let mut ba = Buffer::<GpuAsg>::upload(&ctx, n, "test.a").unwrap();
-    let mut bb = Buffer::<GpuAsg>::upload(&ctx, n, "test.b").unwrap();
-    let mut bs = Buffer::<GpuSg>::upload(&ctx, n, "test.sg").unwrap();
-    ba.write(0, &pa).unwrap();
-    bb.write(0, &pb).unwrap();
-    bs.write(0, &ps).unwrap();
+    let ba = filled(&ctx, MemoryUse::Upload, &pa, "test.a");
+    let bb = filled(&ctx, MemoryUse::Upload, &pb, "test.b");
+    let bs = filled(&ctx, MemoryUse::Upload, &ps, "test.sg");
     let out_lobes = Buffer::<GpuAsg>::readback(&ctx, n, "test.lobes").unwrap();
     let out_conv = Buffer::<GpuAsg>::readback(&ctx, n, "test.conv").unwrap();
     let out_int = Buffer::<f32>::readback(&ctx, n, "test.int").unwrap();
@@ -800,36 +836,41 @@ fn record_forms_equal_blocking_calls() {
     let out_iasg = Buffer::<f32>::readback(&ctx, n, "test.iasg").unwrap();
     let (pm, im) = (ProductMethod::Laplace, IntegralMethod::Exact);
     let bp = ctx
-        .product_bindings(pm, ba.range(), bb.range(), out_lobes.range())
+        .bindings(
+            &Product { method: pm },
+            &[ba.range(), bb.range(), out_lobes.range()],
+        )
         .unwrap();
     let bc = ctx
-        .convolve_bindings(ba.range(), bs.range(), out_conv.range())
+        .bindings(&Convolve, &[ba.range(), bs.range(), out_conv.range()])
         .unwrap();
     let bi = ctx
-        .integral_bindings(im, ba.range(), out_int.range())
+        .bindings(&Integral { method: im }, &[ba.range(), out_int.range()])
         .unwrap();
     let bis = ctx
-        .inner_asg_sg_bindings(ba.range(), bs.range(), out_isg.range())
+        .bindings(&InnerAsgSg, &[ba.range(), bs.range(), out_isg.range()])
         .unwrap();
     let bia = ctx
-        .inner_asg_asg_bindings(pm, im, ba.range(), bb.range(), out_iasg.range())
+        .bindings(
+            &InnerAsgAsg {
+                product: pm,
+                integral: im,
+            },
+            &[ba.range(), bb.range(), out_iasg.range()],
+        )
         .unwrap();
     host_submit(&ctx, true, |cmd| unsafe {
         // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
         assert!(matches!(
-            ctx.record_product(cmd, &bi, 0, 10),
-            Err(Error::Batch(_))
-        ));
-        assert!(matches!(
-            ctx.record_integral(cmd, &bi, 900, 101),
+            ctx.record(cmd, &bi, 900, 101),
             Err(Error::Batch(_))
         ));
         for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
-            ctx.record_product(cmd, &bp, base, count).unwrap();
-            ctx.record_convolve(cmd, &bc, base, count).unwrap();
-            ctx.record_integral(cmd, &bi, base, count).unwrap();
-            ctx.record_inner_asg_sg(cmd, &bis, base, count).unwrap();
-            ctx.record_inner_asg_asg(cmd, &bia, base, count).unwrap();
+            ctx.record(cmd, &bp, base, count).unwrap();
+            ctx.record(cmd, &bc, base, count).unwrap();
+            ctx.record(cmd, &bi, base, count).unwrap();
+            ctx.record(cmd, &bis, base, count).unwrap();
+            ctx.record(cmd, &bia, base, count).unwrap();
         }
     });
     let lobes: Vec<Asg<f32>> = out_lobes
@@ -1054,7 +1095,9 @@ fn warp_matches_f64_twin() {
     let n = 200_000;
     let (ndfs, views) = warp_inputs(n, 800);
     for method in WarpMethod::ALL {
-        let t = ctx.warp_timed(&ndfs, &views, method).expect("gpu warp");
+        let t = ctx
+            .run_timed(&Warp { method }, (&ndfs, &views))
+            .expect("gpu warp");
         let start = std::time::Instant::now();
         let want: Vec<Asg<f64>> = ndfs
             .iter()
@@ -1169,7 +1212,9 @@ fn ndf_matches_f64_twin() {
         .collect();
     for models in [as_models, beckmann_models] {
         let name = models[0].name();
-        let t = ctx.ndf_timed(&frames, &models).expect("gpu ndf");
+        let t = ctx
+            .run_timed(&Ndf::of_batch(&models), (&frames, &models))
+            .expect("gpu ndf");
         let start = std::time::Instant::now();
         let want: Vec<(Asg<f64>, f64)> = frames
             .iter()
@@ -1195,32 +1240,12 @@ fn ndf_matches_f64_twin() {
             })
             .collect();
         timed_note(&format!("ndf/{name}"), n, t.device_time, start.elapsed());
-        let mut wb = Worst::new(format!("ndf/{name} bandwidths (bound 4 eps rel)"));
-        let mut wc = Worst::new(format!("ndf/{name} log c (bound 16 eps (sum |terms| + 1))"));
-        let mut wf = Worst::new(format!("ndf/{name} frame (bound 1e-6)"));
+        let what = format!("ndf/{name}");
+        let mut worst = LobeWorst::new(&what, 4.0, "16 eps (sum |terms| + 1)");
         for (i, (g, (p, terms))) in t.value.iter().zip(&want).enumerate() {
-            let q = g.cast::<f64>();
-            for (x, y) in [(q.lambda(), p.lambda()), (q.mu(), p.mu())] {
-                wb.add(i, (x - y).abs(), 4.0 * EPS * y + 1e-44, || {
-                    format!("{x} vs {y}")
-                });
-            }
-            wc.add(
-                i,
-                (q.log_c() - p.log_c()).abs(),
-                16.0 * EPS * (terms + 1.0),
-                || format!("{} vs {}", q.log_c(), p.log_c()),
-            );
-            let (fq, fp) = (q.frame(), p.frame());
-            let d = [(fq.x(), fp.x()), (fq.y(), fp.y()), (fq.z(), fp.z())]
-                .iter()
-                .map(|(u, v)| (*u - *v).length())
-                .fold(0.0, f64::max);
-            wf.add(i, d, 1e-6, || format!("{fq:?} vs {fp:?}"));
+            worst.add(i, &g.cast::<f64>(), p, 16.0 * EPS * (terms + 1.0));
         }
-        wb.finish();
-        wc.finish();
-        wf.finish();
+        worst.finish();
     }
     assert_clean("ndf_matches_f64_twin", &log);
 }
@@ -1230,7 +1255,8 @@ fn ndf_matches_f64_twin() {
 /// element, a Beckmann bandwidth beyond f32 [`Error::OutOfDomain`].
 #[test]
 fn warp_and_ndf_record_forms_and_errors() {
-    use asg::gpu::{GpuDir, GpuNdf, NdfKind};
+    use asg::gpu::ops::NdfKind;
+    use asg::gpu::{GpuDir, GpuNdf};
     use asg::math::ndf::NdfModel;
     use asg::math::warp::WarpMethod;
     let Some(ctx) = context("warp_and_ndf_record_forms_and_errors") else {
@@ -1257,34 +1283,31 @@ fn warp_and_ndf_record_forms_and_errors() {
             _ => unreachable!(),
         })
         .collect();
-    let mut bl = Buffer::<GpuAsg>::upload(&ctx, n, "test.ndf").unwrap();
-    let mut bv = Buffer::<GpuDir>::upload(&ctx, n, "test.o").unwrap();
-    let mut bn = Buffer::<GpuNdf>::upload(&ctx, n, "test.ndfreq").unwrap();
-    bl.write(0, &pl).unwrap();
-    bv.write(0, &pv).unwrap();
-    bn.write(0, &pn).unwrap();
+    let bl = filled(&ctx, MemoryUse::Upload, &pl, "test.ndf");
+    let bv = filled(&ctx, MemoryUse::Upload, &pv, "test.o");
+    let bn = filled(&ctx, MemoryUse::Upload, &pn, "test.ndfreq");
     let out_w = Buffer::<GpuAsg>::readback(&ctx, n, "test.warp").unwrap();
     let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
     let wm = WarpMethod::Full;
     let bw = ctx
-        .warp_bindings(wm, bl.range(), bv.range(), out_w.range())
+        .bindings(
+            &Warp { method: wm },
+            &[bl.range(), bv.range(), out_w.range()],
+        )
         .unwrap();
     let bd = ctx
-        .ndf_bindings(NdfKind::Beckmann, bn.range(), out_n.range())
+        .bindings(
+            &Ndf {
+                kind: NdfKind::Beckmann,
+            },
+            &[bn.range(), out_n.range()],
+        )
         .unwrap();
     host_submit(&ctx, true, |cmd| unsafe {
         // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
-        assert!(matches!(
-            ctx.record_warp(cmd, &bd, 0, 10),
-            Err(Error::Batch(_))
-        ));
-        assert!(matches!(
-            ctx.record_ndf(cmd, &bw, 0, 10),
-            Err(Error::Batch(_))
-        ));
         for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
-            ctx.record_warp(cmd, &bw, base, count).unwrap();
-            ctx.record_ndf(cmd, &bd, base, count).unwrap();
+            ctx.record(cmd, &bw, base, count).unwrap();
+            ctx.record(cmd, &bd, base, count).unwrap();
         }
     });
     let read = |b: &Buffer<GpuAsg>| -> Vec<Asg<f32>> {

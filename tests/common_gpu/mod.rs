@@ -1,10 +1,62 @@
 //! Shared setup of the GPU integration tests: a validated context on lavapipe (or `ASG_DEVICE`),
-//! the skip/require rule, and the zero-validation-messages assertion (as in tests/gpu_eval.rs).
+//! the skip/require rule, the zero-validation-messages assertion, random unit vectors and
+//! log-uniform numbers, and the f32 error bound of `asg_eval` on the device.
 #![allow(dead_code)]
 
 use asg::gpu::ash::vk;
-use asg::gpu::{Context, ContextOptions, ValidationLog};
-use asg::Error;
+use asg::gpu::ops::Eval;
+use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, ValidationLog};
+use asg::math::lobe::asg_eval;
+use asg::{Asg, Error, Vec3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+const EPS: f64 = f32::EPSILON as f64;
+
+/// A uniformly random unit vector (rejection sampling in the cube).
+pub fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
+    loop {
+        let v: Vec3<f64> = Vec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        let l2 = v.length_squared();
+        if l2 > 1e-4 && l2 <= 1.0 {
+            return v * (1.0 / l2.sqrt());
+        }
+    }
+}
+
+/// A log-uniform number in `lo..hi`.
+pub fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
+    (rng.random_range(lo.ln()..hi.ln())).exp()
+}
+
+/// The f32 error bound for `asg_eval` at `(g, v)`, from the f64 reference.
+///
+/// The f32 kernel computes `l = (v·x, v·y, v·z)` with an absolute error of a few eps (the
+/// inputs themselves are rounded to f32), so the exponent `e = log c − λ lx² − μ ly²` carries an
+/// absolute error of about `eps (|log c| + λ lx² + μ ly² + 2λ|lx| + 2μ|ly|)` (rounding of the
+/// terms plus `∂e/∂lx · δlx`), and GLSL's `exp` adds `(3 + 2|e|)` ulp. The smooth term
+/// `max(lz, 0)` has an absolute error of a few eps. Bound, with a safety factor 8:
+/// `|gpu − ref| ≤ 8 eps (1 + |e| + S) G + 8 eps e^e + 2e-38` (the last for f32 subnormals,
+/// which a device may flush to zero).
+pub fn eval_bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
+    let l = g.frame().to_local(v);
+    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
+    if g.is_zero() {
+        return 2e-38;
+    }
+    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
+    let s = log_c.abs()
+        + lam * l.x * l.x
+        + mu * l.y * l.y
+        + 2.0 * lam * l.x.abs()
+        + 2.0 * mu * l.y.abs();
+    let value = asg_eval(g, v);
+    8.0 * EPS * (1.0 + e.abs() + s) * value + 8.0 * EPS * e.exp() + 2e-38
+}
 
 /// True when a missing device must fail the test (`CI` or `ASG_REQUIRE_GPU` set and not "0").
 pub fn gpu_required() -> bool {
@@ -65,6 +117,70 @@ pub fn assert_clean(test: &str, log: &ValidationLog) {
         messages.len(),
         messages.join("\n")
     );
+}
+
+/// A buffer the test (as a host) fills with `items`: host-visible ([`MemoryUse::Upload`]) or
+/// device-local ([`MemoryUse::DeviceOnly`], written through staging where it is not mappable).
+pub fn filled<'a, P: bytemuck::Pod>(
+    ctx: &'a Context,
+    memory: MemoryUse,
+    items: &[P],
+    name: &str,
+) -> Buffer<'a, P> {
+    let mut buffer = match memory {
+        MemoryUse::DeviceOnly => Buffer::storage(ctx, items.len(), name),
+        _ => Buffer::upload(ctx, items.len(), name),
+    }
+    .unwrap();
+    buffer.write(0, items).unwrap();
+    buffer
+}
+
+/// The host-engine path of the eval: the test binds buffers it fills itself (`memory`: host
+/// memory, or device-local written and read through staging), records two ranges (base 0 and
+/// base 333, the second not a multiple of the workgroup size; an out-of-range one is refused
+/// first) into a command buffer it owns, with a COMPUTE → HOST barrier when `host_barrier`,
+/// and reads the values back.
+pub fn record_eval(
+    ctx: &Context,
+    lobes: &[Asg<f32>],
+    dirs: &[Vec3<f32>],
+    memory: MemoryUse,
+    host_barrier: bool,
+) -> Vec<f32> {
+    let n = lobes.len();
+    let packed: Vec<GpuAsg> = lobes.iter().map(GpuAsg::from).collect();
+    let lobe_buf = filled(ctx, memory, &packed, "test.lobes");
+    let packed: Vec<GpuDir> = dirs.iter().map(GpuDir::from).collect();
+    let dir_buf = filled(ctx, memory, &packed, "test.dirs");
+    let out_buf = match memory {
+        MemoryUse::DeviceOnly => Buffer::<f32>::storage(ctx, n, "test.values"),
+        _ => Buffer::<f32>::readback(ctx, n, "test.values"),
+    }
+    .unwrap();
+    let bindings = ctx
+        .bindings(&Eval, &[lobe_buf.range(), dir_buf.range(), out_buf.range()])
+        .unwrap();
+    host_submit(ctx, host_barrier, |cmd| {
+        // SAFETY: `cmd` is recording on the context's device; the bindings outlive the wait.
+        unsafe {
+            assert!(matches!(
+                ctx.record(cmd, &bindings, n as u32 - 100, 101),
+                Err(Error::Batch(_))
+            ));
+            ctx.record(cmd, &bindings, 0, 333).unwrap();
+            ctx.record(cmd, &bindings, 333, (n - 333) as u32).unwrap();
+        }
+    });
+    out_buf.read(0, n).unwrap()
+}
+
+/// Drops `ctx` (destroying its device) and fails the test if the validation layer reported
+/// anything, destruction included.
+pub fn drop_clean(test: &str, ctx: Context) {
+    let log = ctx.validation_log();
+    drop(ctx);
+    assert_clean(test, &log);
 }
 
 /// Runs `record` into a command buffer the test owns (as a host engine would), followed by a

@@ -6,8 +6,7 @@ use ash::vk;
 use bytemuck::Pod;
 
 use super::{GbufferPush, BUFFER_BINDINGS, IMAGE_BINDINGS};
-use crate::error::Result;
-use crate::gpu::context::vk_error;
+use crate::error::{vk_error, Result};
 use crate::gpu::{shaders, Buffer, Context};
 
 /// A host-visible storage buffer holding `items` (one zeroed placeholder when there are none:
