@@ -76,6 +76,7 @@ fn default_run() -> Option<&'static engine::Summary> {
         let opts = engine::Options {
             resize_last: Some((200, 150)),
             out_dir: Some(std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("engine")),
+            ray_traced_baseline: true,
             ..engine::Options::default()
         };
         let s = run("engine default run", &opts)?;
@@ -216,4 +217,33 @@ fn tiled_dispatch_gives_the_same_image() {
         .zip(&whole.first_radiance)
         .all(|(a, b)| bytemuck::cast_slice::<f32, u32>(a) == bytemuck::cast_slice::<f32, u32>(b));
     assert!(same, "tiled and whole-image dispatches differ");
+}
+
+/// The library's timestamps of a render after the host's frames (the ray-traced baseline on the
+/// host's device) lie within its wall time, and on lavapipe, where the dispatches run on the
+/// host's cores and dominate the call, are most of it: the start timestamp used to be written
+/// after the dispatches (lavapipe writes a timestamp at its next flush), which gave 10³–10⁴
+/// times the pixels/s of the wall time.
+#[test]
+fn ray_traced_device_time_is_within_its_wall_time() {
+    let Some(s) = default_run() else { return };
+    let (device, wall) = s
+        .ray_traced_pixels_per_s
+        .expect("the default run times the ray-traced kernel");
+    let Some(device) = device else {
+        eprintln!("ray_traced_device_time_is_within_its_wall_time: no timestamps");
+        return;
+    };
+    eprintln!("ray-traced: {device:.3e} pixels/s by timestamps, {wall:.3e} by wall time");
+    assert!(
+        device >= wall,
+        "device time above the wall time: {device:.3e} pixels/s by timestamps, {wall:.3e} by wall"
+    );
+    if s.device.contains("llvmpipe") {
+        assert!(
+            device < 4.0 * wall,
+            "device time under a quarter of the wall time on lavapipe: {device:.3e} pixels/s by \
+             timestamps, {wall:.3e} by wall"
+        );
+    }
 }

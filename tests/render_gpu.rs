@@ -473,6 +473,47 @@ fn specialised_kernel_timing() {
     assert_clean(test, &ctx.validation_log());
 }
 
+/// The device time of a render lies within its wall time, and on a CPU device (lavapipe, where
+/// the dispatches run on the host's cores and dominate a 24-lobe render) it is most of it: a
+/// start timestamp written after the dispatches (lavapipe writes timestamps at its next flush)
+/// gave device times 10³–10⁴ times shorter than the wall time.
+#[test]
+fn render_device_time_is_within_its_wall_time() {
+    let test = "render_device_time_is_within_its_wall_time";
+    let Some(ctx) = context(test) else { return };
+    let scene = plain_scene(160, 96);
+    let prepared = prepare(&scene).unwrap();
+    let sgs = spiral_sgs(24);
+    let features = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    // The first call builds the pipeline.
+    render_gpu(&ctx, &scene, &prepared, &sgs, &features).unwrap();
+    for _ in 0..3 {
+        let r = render_gpu(&ctx, &scene, &prepared, &sgs, &features).unwrap();
+        let Some(device) = r.device_time else {
+            eprintln!("{test}: the device has no timestamps");
+            return;
+        };
+        let ratio = device.as_secs_f64() / r.wall_time.as_secs_f64();
+        eprintln!(
+            "{test}: device {:?}, wall {:?}, ratio {ratio:.3}",
+            device, r.wall_time
+        );
+        assert!(
+            device <= r.wall_time,
+            "device time {device:?} above the wall time {:?}",
+            r.wall_time
+        );
+        if ctx.info().is_cpu() {
+            assert!(
+                ratio > 0.25,
+                "device time {device:?} is only {ratio:.2e} of the wall time {:?} on a CPU device",
+                r.wall_time
+            );
+        }
+    }
+    assert_clean(test, &ctx.validation_log());
+}
+
 #[test]
 fn bad_inputs_are_typed_errors() {
     let scene = mixed_scene(8, 8);
