@@ -104,7 +104,6 @@ impl Kernel {
             device,
             set_layout: None,
             pipeline_layout: None,
-            module: None,
         };
         // SAFETY: valid device and create info referring to locals.
         let set_layout = unsafe { device.create_descriptor_set_layout(&set_info, None) }
@@ -124,36 +123,7 @@ impl Kernel {
             .map_err(vk_error("vkCreatePipelineLayout"))?;
         guard.pipeline_layout = Some(pipeline_layout);
 
-        let module_info = vk::ShaderModuleCreateInfo::default().code(spec.spirv);
-        // SAFETY: `spirv` is a complete SPIR-V module compiled by build.rs.
-        let module = unsafe { device.create_shader_module(&module_info, None) }
-            .map_err(vk_error("vkCreateShaderModule"))?;
-        guard.module = Some(module);
-
-        let entries: Vec<_> = (0..constants.len() as u32)
-            .map(|id| vk::SpecializationMapEntry {
-                constant_id: id,
-                offset: id * 4,
-                size: 4,
-            })
-            .collect();
-        let data: &[u8] = bytemuck::cast_slice(&constants);
-        let specialization = vk::SpecializationInfo::default()
-            .map_entries(&entries)
-            .data(data);
-        let stage = vk::PipelineShaderStageCreateInfo::default()
-            .stage(vk::ShaderStageFlags::COMPUTE)
-            .module(module)
-            .name(c"main")
-            .specialization_info(&specialization);
-        let info = [vk::ComputePipelineCreateInfo::default()
-            .stage(stage)
-            .layout(pipeline_layout)];
-        // SAFETY: all referenced objects are alive; the cache belongs to this device.
-        let pipeline =
-            unsafe { device.create_compute_pipelines(dev.pipeline_cache(), &info, None) }
-                .map_err(|(_, r)| Error::from_vk("vkCreateComputePipelines", r))?[0];
-        // The module is no longer needed once the pipeline exists.
+        let pipeline = compute_pipeline(dev, spec.spirv, pipeline_layout, &constants)?;
         guard.set_layout = None;
         guard.pipeline_layout = None;
         drop(guard);
@@ -167,22 +137,17 @@ impl Kernel {
     }
 }
 
-/// Destroys the partial objects of a failed (or, for the module, finished) kernel build.
+/// Destroys the layouts of a failed kernel build.
 struct Guard<'d> {
     device: &'d ash::Device,
     set_layout: Option<vk::DescriptorSetLayout>,
     pipeline_layout: Option<vk::PipelineLayout>,
-    module: Option<vk::ShaderModule>,
 }
 
 impl Drop for Guard<'_> {
     fn drop(&mut self) {
-        // SAFETY: each object was created in `Kernel::build` and is used by nothing alive (a
-        // shader module may be destroyed once its pipeline exists).
+        // SAFETY: each object was created in `Kernel::build` and is used by nothing alive.
         unsafe {
-            if let Some(m) = self.module.take() {
-                self.device.destroy_shader_module(m, None);
-            }
             if let Some(l) = self.pipeline_layout.take() {
                 self.device.destroy_pipeline_layout(l, None);
             }
@@ -191,6 +156,48 @@ impl Drop for Guard<'_> {
             }
         }
     }
+}
+
+/// The compute pipeline of `spirv` (entry point `main`) with the specialization `constants`
+/// (ids 0..) and `layout`, through the device's `VkPipelineCache`; the shader module is
+/// destroyed again. For [`Kernel`]s and for passes with their own layouts
+/// ([`crate::render::gbuffer`]: storage images).
+pub(crate) fn compute_pipeline(
+    dev: &Device,
+    spirv: &[u32],
+    layout: vk::PipelineLayout,
+    constants: &[u32],
+) -> Result<vk::Pipeline> {
+    let device = dev.device();
+    let module_info = vk::ShaderModuleCreateInfo::default().code(spirv);
+    // SAFETY: `spirv` is a complete SPIR-V module compiled by build.rs; destroyed below.
+    let module = unsafe { device.create_shader_module(&module_info, None) }
+        .map_err(vk_error("vkCreateShaderModule"))?;
+    let entries: Vec<_> = (0..constants.len() as u32)
+        .map(|id| vk::SpecializationMapEntry {
+            constant_id: id,
+            offset: id * 4,
+            size: 4,
+        })
+        .collect();
+    let specialization = vk::SpecializationInfo::default()
+        .map_entries(&entries)
+        .data(bytemuck::cast_slice(constants));
+    let stage = vk::PipelineShaderStageCreateInfo::default()
+        .stage(vk::ShaderStageFlags::COMPUTE)
+        .module(module)
+        .name(c"main")
+        .specialization_info(&specialization);
+    let info = [vk::ComputePipelineCreateInfo::default()
+        .stage(stage)
+        .layout(layout)];
+    // SAFETY: all referenced objects are alive; the cache belongs to this device.
+    let result = unsafe { device.create_compute_pipelines(dev.pipeline_cache(), &info, None) };
+    // SAFETY: a module may be destroyed once its pipelines are created (or failed).
+    unsafe { device.destroy_shader_module(module, None) };
+    result
+        .map(|p| p[0])
+        .map_err(|(_, r)| Error::from_vk("vkCreateComputePipelines", r))
 }
 
 /// The built kernels of one context, by kernel name and specialization constants.

@@ -53,6 +53,8 @@ pub use ash;
 pub use buffer::{Buffer, BufferRange, MemoryUse};
 pub use context::Context;
 pub use device::{Device, HostDevice};
+#[cfg(feature = "render")]
+pub(crate) use kernel::compute_pipeline;
 pub use kernel::{Bindings, Kernel, KernelSpec};
 pub use layout::{DispatchRange, GpuAsg, GpuDir, GpuNdf, GpuSg, Source};
 pub use op::{Op, OpBindings};

@@ -7,7 +7,7 @@ use bytemuck::Pod;
 
 use super::{GbufferPush, BUFFER_BINDINGS, IMAGE_BINDINGS};
 use crate::error::{vk_error, Result};
-use crate::gpu::{shaders, Buffer, Context};
+use crate::gpu::{compute_pipeline, shaders, Buffer, Context};
 
 /// A host-visible storage buffer holding `items` (one zeroed placeholder when there are none:
 /// the kernel's loop bound is then 0 and never reads it).
@@ -135,34 +135,5 @@ pub(super) fn create_pipeline(
     layout: vk::PipelineLayout,
     constants: &[u32],
 ) -> Result<vk::Pipeline> {
-    let d = ctx.device();
-    let module_info = vk::ShaderModuleCreateInfo::default().code(shaders::GBUFFER);
-    // SAFETY: complete SPIR-V compiled by build.rs; destroyed below once the pipeline exists.
-    let module = unsafe { d.create_shader_module(&module_info, None) }
-        .map_err(vk_error("vkCreateShaderModule"))?;
-    let entries: Vec<_> = (0..constants.len() as u32)
-        .map(|id| vk::SpecializationMapEntry {
-            constant_id: id,
-            offset: id * 4,
-            size: 4,
-        })
-        .collect();
-    let specialization = vk::SpecializationInfo::default()
-        .map_entries(&entries)
-        .data(bytemuck::cast_slice(constants));
-    let stage = vk::PipelineShaderStageCreateInfo::default()
-        .stage(vk::ShaderStageFlags::COMPUTE)
-        .module(module)
-        .name(c"main")
-        .specialization_info(&specialization);
-    let info = [vk::ComputePipelineCreateInfo::default()
-        .stage(stage)
-        .layout(layout)];
-    // SAFETY: all referenced objects are alive; the cache belongs to this device.
-    let result = unsafe { d.create_compute_pipelines(ctx.pipeline_cache(), &info, None) };
-    // SAFETY: a module may be destroyed once its pipelines are created (or failed).
-    unsafe { d.destroy_shader_module(module, None) };
-    result
-        .map(|p| p[0])
-        .map_err(|(_, r)| vk_error("vkCreateComputePipelines")(r))
+    compute_pipeline(ctx, shaders::GBUFFER, layout, constants)
 }
