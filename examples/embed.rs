@@ -76,12 +76,12 @@ struct HostBuffer {
 }
 
 /// The host's instance-level objects; destroys the messenger and the instance on drop.
-struct HostInstance {
+pub(crate) struct HostInstance {
     entry: ash::Entry,
-    instance: ash::Instance,
+    pub(crate) instance: ash::Instance,
     debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
-    log: ValidationLog,
-    validation: bool,
+    pub(crate) log: ValidationLog,
+    pub(crate) validation: bool,
 }
 
 impl Drop for HostInstance {
@@ -98,24 +98,24 @@ impl Drop for HostInstance {
 }
 
 /// The chosen physical device.
-struct Picked {
-    physical_device: vk::PhysicalDevice,
-    queue_family_index: u32,
-    name: String,
-    memory_props: vk::PhysicalDeviceMemoryProperties,
-    limits: vk::PhysicalDeviceLimits,
+pub(crate) struct Picked {
+    pub(crate) physical_device: vk::PhysicalDevice,
+    pub(crate) queue_family_index: u32,
+    pub(crate) name: String,
+    pub(crate) memory_props: vk::PhysicalDeviceMemoryProperties,
+    pub(crate) limits: vk::PhysicalDeviceLimits,
 }
 
 /// The engine: every object here is created and destroyed by the host, never by the library.
 /// Fields drop after `Drop::drop`, so `inst` (messenger, instance) goes last.
-struct Host {
-    device: ash::Device,
-    queue: vk::Queue,
-    pool: vk::CommandPool,
-    fence: vk::Fence,
+pub(crate) struct Host {
+    pub(crate) device: ash::Device,
+    pub(crate) queue: vk::Queue,
+    pub(crate) pool: vk::CommandPool,
+    pub(crate) fence: vk::Fence,
     buffers: Vec<HostBuffer>,
-    picked: Picked,
-    inst: HostInstance,
+    pub(crate) picked: Picked,
+    pub(crate) inst: HostInstance,
 }
 
 fn env_flag(name: &str) -> bool {
@@ -273,7 +273,7 @@ impl HostInstance {
 
 impl Host {
     /// Instance, device, one compute queue, a command pool and a fence.
-    fn new() -> Result<Self> {
+    pub(crate) fn new() -> Result<Self> {
         let inst = HostInstance::new()?;
         let picked = inst.pick_device()?;
         let priorities = [1.0f32];
@@ -312,7 +312,7 @@ impl Host {
     }
 
     /// The handles the library needs; the host keeps ownership.
-    fn lend(&self) -> HostDevice {
+    pub(crate) fn lend(&self) -> HostDevice {
         HostDevice {
             instance: self.inst.instance.clone(),
             physical_device: self.picked.physical_device,

@@ -7,7 +7,8 @@
 //!   truth; [`features`]: what a scene needs (the kernel's specialisation);
 //! - [`point`]: one point under SG lights, light by light, by `reference`, `paper`, `tok24`,
 //!   `paper-peak` and the default [`cubature`]; [`grid`]: their accuracy grid;
-//! - [`gpu`]: the shading kernel on the Vulkan device; [`image`]: images and their error.
+//! - [`gpu`]: the shading kernel on the Vulkan device; [`gbuffer`]: the same shading as a pass
+//!   over a host engine's G-buffer; [`image`]: images and their error.
 //!
 //! This module's functions render whole images on the CPU: [`render_reference`] (ground truth,
 //! threaded, with progress) and [`render_cpu`] (the ASG method in f64).
@@ -15,6 +16,8 @@
 pub mod cubature;
 pub mod envmap;
 pub mod features;
+#[cfg(feature = "gpu")]
+pub mod gbuffer;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod grid;
