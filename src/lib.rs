@@ -25,5 +25,8 @@ pub mod gpu;
 #[cfg(feature = "render")]
 pub mod render;
 
+#[cfg(feature = "eval")]
+pub mod eval;
+
 pub use error::{Error, Result};
 pub use math::{Asg, Frame, Real, Sg, Vec3};

@@ -1400,10 +1400,21 @@ fn help_lists_every_op_and_method() -> Result<()> {
         "ggx",
         "\"asgs\"",
         "zero lobe",
-        "no kernel for ndf and warp",
+        // The GPU has kernels for ndf (one-lobe models) and warp; only GGX's ndf has none.
+        "except ndf with the ggx model",
     ] {
         ensure!(help.contains(word), "help lacks {word}");
     }
+    ensure!(
+        !help.contains("no kernel for ndf and warp"),
+        "stale: the GPU has ndf and warp kernels"
+    );
+    // The hybrid integral switches where the code does.
+    let switch = format!(
+        "quadrature for min(lambda, mu) < {}",
+        asg::math::integral::HYBRID_MU
+    );
+    ensure!(help.contains(&switch), "help lacks {switch}");
     Ok(())
 }
 

@@ -1,0 +1,278 @@
+//! Dispatch: a validated [`Request`] → its [`Answer`], on the CPU ([`compute`], one request at a
+//! time, in the request's precision) or on the GPU ([`gpu_batch`]: the requests of one
+//! [`BatchKey`] in one bulk call of [`crate::gpu::Context`], f32).
+
+use crate::error::Error;
+use crate::math::integral::{integral, IntegralMethod};
+use crate::math::ndf::NdfModel;
+use crate::math::product::{product, ProductMethod};
+use crate::math::warp::{warp, WarpMethod};
+use crate::math::{convolve::convolve, inner, Real};
+
+use super::answer::{Answer, Lobe};
+use super::request::{Inner, Ndf, Request};
+
+/// Answers one request with the library's math in precision `T` (the CPU backend).
+pub fn compute<T: Real>(r: &Request<T>) -> Result<Answer, String> {
+    let fail = |e: Error| format!("op \"{}\": {e}", r.op());
+    Ok(match r {
+        Request::Eval { asg, v } => Answer::value(asg.eval(*v)),
+        Request::Integral { asg, method } => Answer::value(integral(asg, *method).map_err(fail)?),
+        Request::Product { a, b, method } => Answer::asg(&product(a, b, *method)),
+        Request::Convolve { asg, sg } => Answer::asg(&convolve(asg, sg).map_err(fail)?),
+        Request::Inner(Inner::Sg { asg, sg }) => {
+            Answer::value(inner::inner_asg_sg(asg, sg).map_err(fail)?)
+        }
+        Request::Inner(Inner::Asg {
+            a,
+            b,
+            product,
+            integral,
+        }) => Answer::value(inner::inner_asg_asg(a, b, *product, *integral).map_err(fail)?),
+        Request::Ndf(Ndf { model, frame }) => {
+            let lobes = model.lobes(frame).map_err(fail)?;
+            match (model, lobes.as_slice()) {
+                // A sum of lobes is a list, even where it has one lobe.
+                (NdfModel::Ggx { .. }, _) => Answer::Asgs(lobes.iter().map(Lobe::from).collect()),
+                (_, [g]) => Answer::asg(g),
+                (_, gs) => {
+                    return Err(format!(
+                        "internal error: model \"{}\" gave {} lobes, not 1",
+                        model.name(),
+                        gs.len()
+                    ))
+                }
+            }
+        }
+        Request::Warp { ndf, o, method } => Answer::asg(&warp(ndf, *o, *method).map_err(fail)?),
+    })
+}
+
+/// What one GPU batch holds: requests of one op with the same methods (each method is a
+/// different kernel or specialisation), or of an op the GPU has no kernel for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BatchKey {
+    /// `eval`.
+    Eval,
+    /// `integral` with this method.
+    Integral(IntegralMethod),
+    /// `product` with this method.
+    Product(ProductMethod),
+    /// `convolve`.
+    Convolve,
+    /// `inner` of an ASG and an SG.
+    InnerSg,
+    /// `inner` of two ASGs with these product and integral methods.
+    InnerAsg(ProductMethod, IntegralMethod),
+    /// `ndf` of this one-lobe model (one pipeline per model).
+    Ndf(&'static str),
+    /// `warp` with this method.
+    Warp(WarpMethod),
+    /// An op (by name) without a GPU kernel: answered with an error that says so, no device
+    /// needed. (The GGX `ndf`: its fit is 1-4 lobes per element.)
+    NoKernel(&'static str),
+}
+
+impl BatchKey {
+    /// The GPU batch request `r` belongs to.
+    pub fn of<T: crate::math::Real>(r: &Request<T>) -> Self {
+        match r {
+            Request::Eval { .. } => BatchKey::Eval,
+            Request::Integral { method, .. } => BatchKey::Integral(*method),
+            Request::Product { method, .. } => BatchKey::Product(*method),
+            Request::Convolve { .. } => BatchKey::Convolve,
+            Request::Inner(Inner::Sg { .. }) => BatchKey::InnerSg,
+            Request::Inner(Inner::Asg {
+                product, integral, ..
+            }) => BatchKey::InnerAsg(*product, *integral),
+            Request::Ndf(Ndf {
+                model: NdfModel::Ggx { .. },
+                ..
+            }) => BatchKey::NoKernel(r.op()),
+            Request::Ndf(Ndf { model, .. }) => BatchKey::Ndf(model.name()),
+            Request::Warp { method, .. } => BatchKey::Warp(*method),
+        }
+    }
+
+    /// Whether [`gpu_batch`] has a kernel for this batch (else no Vulkan context is needed).
+    pub fn has_gpu_kernel(self) -> bool {
+        !matches!(self, BatchKey::NoKernel(_))
+    }
+}
+
+/// The error of every request of an op without a GPU kernel.
+pub fn no_gpu_kernel(op: &str) -> String {
+    format!(
+        "the GPU backend has no GPU kernel for op {op} yet; use --backend cpu for \"op\":\"{op}\""
+    )
+}
+
+/// Answers a batch of requests with the same [`BatchKey`] on the GPU, one result per request, in
+/// order, with one bulk call of [`crate::gpu::Context`] (which chunks where the device needs it).
+///
+/// A blocking call fails the whole batch with [`Error::OutOfDomain`] when some element has no
+/// finite value (where the CPU twin errs too); the batch is then split in halves and retried
+/// ([`bisect`]), so only the requests without a finite answer get that error.
+#[cfg(feature = "gpu")]
+pub fn gpu_batch(
+    ctx: &crate::gpu::Context,
+    key: BatchKey,
+    jobs: &[&Request<f32>],
+) -> Vec<Result<Answer, String>> {
+    use crate::math::{Asg, Frame, Sg, Vec3};
+    let value = |v: f32| Answer::value(v);
+    let lobe = |g: Asg<f32>| Answer::asg(&g);
+    // Each arm picks the batch's inputs once, then answers sub-ranges of them.
+    match key {
+        BatchKey::Eval => batch(
+            jobs,
+            key,
+            value,
+            |r| match r {
+                Request::Eval { asg, v } => Some((*asg, *v)),
+                _ => None,
+            },
+            |a: &[Asg<f32>], v: &[Vec3<f32>]| ctx.eval_asg(a, v),
+        ),
+        BatchKey::Integral(m) => batch(
+            jobs,
+            key,
+            value,
+            |r| match r {
+                Request::Integral { asg, .. } => Some((*asg, ())),
+                _ => None,
+            },
+            |a: &[Asg<f32>], _: &[()]| ctx.integral(a, m),
+        ),
+        BatchKey::Product(m) => batch(
+            jobs,
+            key,
+            lobe,
+            |r| match r {
+                Request::Product { a, b, .. } => Some((*a, *b)),
+                _ => None,
+            },
+            |a: &[Asg<f32>], b: &[Asg<f32>]| ctx.product(a, b, m),
+        ),
+        BatchKey::Convolve => batch(
+            jobs,
+            key,
+            lobe,
+            |r| match r {
+                Request::Convolve { asg, sg } => Some((*asg, *sg)),
+                _ => None,
+            },
+            |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.convolve(a, s),
+        ),
+        BatchKey::InnerSg => batch(
+            jobs,
+            key,
+            value,
+            |r| match r {
+                Request::Inner(Inner::Sg { asg, sg }) => Some((*asg, *sg)),
+                _ => None,
+            },
+            |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.inner_asg_sg(a, s),
+        ),
+        BatchKey::InnerAsg(p, i) => batch(
+            jobs,
+            key,
+            value,
+            |r| match r {
+                Request::Inner(Inner::Asg { a, b, .. }) => Some((*a, *b)),
+                _ => None,
+            },
+            |a: &[Asg<f32>], b: &[Asg<f32>]| ctx.inner_asg_asg(a, b, p, i),
+        ),
+        BatchKey::Ndf(_) => batch(
+            jobs,
+            key,
+            lobe,
+            |r| match r {
+                Request::Ndf(Ndf { model, frame }) => Some((*frame, *model)),
+                _ => None,
+            },
+            |f: &[Frame<f32>], m: &[NdfModel<f32>]| ctx.ndf(f, m),
+        ),
+        BatchKey::Warp(m) => batch(
+            jobs,
+            key,
+            lobe,
+            |r| match r {
+                Request::Warp { ndf, o, .. } => Some((*ndf, *o)),
+                _ => None,
+            },
+            |n: &[Asg<f32>], o: &[Vec3<f32>]| ctx.warp(n, o, m),
+        ),
+        BatchKey::NoKernel(op) => jobs.iter().map(|_| Err(no_gpu_kernel(op))).collect(),
+    }
+}
+
+/// One batch: the inputs `pick` takes from each request (all of them, or the batch is
+/// malformed), answered by [`bisect`] over `call`.
+#[cfg(feature = "gpu")]
+fn batch<A: Copy, B: Copy, R>(
+    jobs: &[&Request<f32>],
+    key: BatchKey,
+    answer: impl Fn(R) -> Answer + Copy,
+    pick: impl Fn(&Request<f32>) -> Option<(A, B)>,
+    call: impl Fn(&[A], &[B]) -> crate::Result<Vec<R>>,
+) -> Vec<Result<Answer, String>> {
+    let op = jobs.first().map_or("?", |r| r.op());
+    let Some((a, b)): Option<(Vec<A>, Vec<B>)> = jobs.iter().map(|r| pick(r)).collect() else {
+        let why = format!("internal error: a GPU batch of {key:?} holds another op");
+        return jobs.iter().map(|_| Err(why.clone())).collect();
+    };
+    bisect(op, jobs.len(), answer, &|r| call(&a[r.clone()], &b[r]))
+}
+
+/// Answers elements `0..n` with `call` on the whole range; where it fails with
+/// [`Error::OutOfDomain`] (some element without a finite value), answers each half on its own,
+/// down to single requests, so the error lands only on the requests it is about (a batch with `k`
+/// such requests costs about `2 k log2 n` extra calls). Other errors fail the range they hit.
+#[cfg(feature = "gpu")]
+fn bisect<R>(
+    op: &str,
+    n: usize,
+    answer: impl Fn(R) -> Answer + Copy,
+    call: &dyn Fn(std::ops::Range<usize>) -> crate::Result<Vec<R>>,
+) -> Vec<Result<Answer, String>> {
+    fn go<R>(
+        op: &str,
+        range: std::ops::Range<usize>,
+        answer: impl Fn(R) -> Answer + Copy,
+        call: &dyn Fn(std::ops::Range<usize>) -> crate::Result<Vec<R>>,
+        out: &mut Vec<Result<Answer, String>>,
+    ) {
+        let len = range.len();
+        match call(range.clone()) {
+            Ok(values) if values.len() == len => {
+                out.extend(values.into_iter().map(|v| Ok(answer(v))))
+            }
+            Ok(values) => out.extend(range.map(|_| {
+                Err(format!(
+                    "op \"{op}\": the GPU batch returned {} answers for {len} requests",
+                    values.len()
+                ))
+            })),
+            Err(Error::OutOfDomain { .. }) if len > 1 => {
+                let mid = range.start + len / 2;
+                go(op, range.start..mid, answer, call, out);
+                go(op, mid..range.end, answer, call, out);
+            }
+            Err(e @ Error::OutOfDomain { .. }) => {
+                out.push(Err(format!("op \"{op}\" on the GPU: {e}")))
+            }
+            Err(e) => out.extend(range.map(|_| {
+                Err(format!(
+                    "op \"{op}\": the GPU batch of {len} request(s) failed: {e}"
+                ))
+            })),
+        }
+    }
+    let mut out = Vec::with_capacity(n);
+    if n > 0 {
+        go(op, 0..n, answer, call, &mut out);
+    }
+    out
+}

@@ -1,0 +1,722 @@
+//! Request parsing: one line of text → a validated [`Request`] in the working precision `T`.
+//!
+//! Two stages. The line is parsed as JSON ([`serde_json::Value`]; a syntax error is explained with
+//! the text around it); its `"id"` is kept for the answer and its `"op"` picks the [`Request`]
+//! variant. The rest is deserialized into that variant by serde through
+//! [`serde_path_to_error`]: the field types below validate as they deserialize (a number that
+//! fits `T`, a bandwidth `>= 0`, a unit vector, a whole ASG or SG), so every error carries the
+//! path of the field it is about (`field "asg.lambda": -1 is negative ...`). Unknown fields are
+//! errors at every level (`deny_unknown_fields`): a typo never falls back to a default silently.
+
+use serde::de::{Deserializer, Error as _};
+use serde::Deserialize;
+use serde_json::{Map, Value};
+
+use crate::error::Error;
+use crate::math::frame::unit;
+use crate::math::integral::IntegralMethod;
+use crate::math::ndf::NdfModel;
+use crate::math::product::ProductMethod;
+use crate::math::warp::WarpMethod;
+use crate::math::{Asg, Frame, Real, Sg, Vec3};
+
+use super::ops::{known_ops, shape_of_op, ASG_SHAPE, SG_SHAPE};
+
+/// A validated request of one op. Serde derives its parsing: the variant is named by `"op"`,
+/// its fields are the request's other fields (validated by their `deserialize_with` types).
+///
+/// Adding an op: a variant here (and a line in [`super::OPS`] for `--help`), then the arm the
+/// compiler asks for in [`super::dispatch::compute`], [`Request::op`] and
+/// [`super::dispatch::BatchKey::of`] (`NoKernel` until the GPU has one).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(
+    rename_all = "lowercase",
+    deny_unknown_fields,
+    bound(deserialize = "T: Real")
+)]
+pub enum Request<T> {
+    /// `G(v)`.
+    Eval {
+        /// The lobe.
+        #[serde(deserialize_with = "asg")]
+        asg: Asg<T>,
+        /// The unit direction.
+        #[serde(deserialize_with = "unit_vec")]
+        v: Vec3<T>,
+    },
+    /// `∫ G`.
+    Integral {
+        /// The lobe.
+        #[serde(deserialize_with = "asg")]
+        asg: Asg<T>,
+        /// How.
+        #[serde(
+            default = "IntegralMethod::default_method",
+            deserialize_with = "method"
+        )]
+        method: IntegralMethod,
+    },
+    /// `a · b` as one ASG.
+    Product {
+        /// First factor.
+        #[serde(deserialize_with = "asg")]
+        a: Asg<T>,
+        /// Second factor.
+        #[serde(deserialize_with = "asg")]
+        b: Asg<T>,
+        /// How.
+        #[serde(default = "ProductMethod::default_method", deserialize_with = "method")]
+        method: ProductMethod,
+    },
+    /// ASG ⋆ SG as one ASG.
+    Convolve {
+        /// The lobe.
+        #[serde(deserialize_with = "asg")]
+        asg: Asg<T>,
+        /// The kernel.
+        #[serde(deserialize_with = "sg")]
+        sg: Sg<T>,
+    },
+    /// `∫ asg · sg` or `∫ a · b`.
+    Inner(Inner<T>),
+    /// The lobes of a microfacet NDF.
+    Ndf(Ndf<T>),
+    /// An NDF lobe warped to incident-light space.
+    Warp {
+        /// The NDF lobe in half-vector space.
+        #[serde(deserialize_with = "asg")]
+        ndf: Asg<T>,
+        /// The unit view direction.
+        #[serde(deserialize_with = "unit_vec")]
+        o: Vec3<T>,
+        /// How.
+        #[serde(default = "WarpMethod::default_method", deserialize_with = "method")]
+        method: WarpMethod,
+    },
+}
+
+impl<T> Request<T> {
+    /// The `"op"` name.
+    pub fn op(&self) -> &'static str {
+        match self {
+            Request::Eval { .. } => "eval",
+            Request::Integral { .. } => "integral",
+            Request::Product { .. } => "product",
+            Request::Convolve { .. } => "convolve",
+            Request::Inner(_) => "inner",
+            Request::Ndf(_) => "ndf",
+            Request::Warp { .. } => "warp",
+        }
+    }
+}
+
+/// The two `inner` products.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(try_from = "InnerFields<T>", bound(deserialize = "T: Real"))]
+pub enum Inner<T> {
+    /// `∫ asg · sg`.
+    Sg {
+        /// The ASG.
+        asg: Asg<T>,
+        /// The SG.
+        sg: Sg<T>,
+    },
+    /// `∫ a · b`: the integral of the product lobe.
+    Asg {
+        /// First ASG.
+        a: Asg<T>,
+        /// Second ASG.
+        b: Asg<T>,
+        /// The product method.
+        product: ProductMethod,
+        /// The integral method.
+        integral: IntegralMethod,
+    },
+}
+
+/// Every field either form of `inner` takes; [`Inner`]'s `TryFrom` picks the form.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, bound(deserialize = "T: Real"))]
+struct InnerFields<T> {
+    #[serde(default, deserialize_with = "some_asg")]
+    asg: Option<Asg<T>>,
+    #[serde(default, deserialize_with = "some_sg")]
+    sg: Option<Sg<T>>,
+    #[serde(default, deserialize_with = "some_asg")]
+    a: Option<Asg<T>>,
+    #[serde(default, deserialize_with = "some_asg")]
+    b: Option<Asg<T>>,
+    #[serde(default, deserialize_with = "some_method")]
+    method: Option<ProductMethod>,
+    #[serde(default, deserialize_with = "some_method")]
+    integral_method: Option<IntegralMethod>,
+}
+
+impl<T> TryFrom<InnerFields<T>> for Inner<T> {
+    type Error = String;
+    fn try_from(f: InnerFields<T>) -> Result<Self, String> {
+        let with_sg = f.asg.is_some() || f.sg.is_some();
+        let with_asg = f.a.is_some() || f.b.is_some();
+        let need = |k: &str, form: &str| format!("missing field \"{k}\" (op \"inner\" of {form})");
+        match (with_sg, with_asg) {
+            (true, true) => Err(
+                "op \"inner\" takes either \"asg\" and \"sg\" (ASG·SG) or \"a\" \
+                                 and \"b\" (ASG·ASG), not both"
+                    .into(),
+            ),
+            (false, false) => Err("missing fields: op \"inner\" needs \"asg\" and \"sg\" \
+                                   (ASG·SG) or \"a\" and \"b\" (ASG·ASG)"
+                .into()),
+            (true, false) => {
+                if f.method.is_some() || f.integral_method.is_some() {
+                    return Err("op \"inner\" of an ASG and an SG takes no \"method\" or \
+                                \"integral_method\" (it has one formula)"
+                        .into());
+                }
+                let form = "an ASG and an SG";
+                Ok(Inner::Sg {
+                    asg: f.asg.ok_or_else(|| need("asg", form))?,
+                    sg: f.sg.ok_or_else(|| need("sg", form))?,
+                })
+            }
+            (false, true) => Ok(Inner::Asg {
+                a: f.a.ok_or_else(|| need("a", "two ASGs"))?,
+                b: f.b.ok_or_else(|| need("b", "two ASGs"))?,
+                product: f.method.unwrap_or_else(ProductMethod::default_method),
+                integral: f
+                    .integral_method
+                    .unwrap_or_else(IntegralMethod::default_method),
+            }),
+        }
+    }
+}
+
+/// An `ndf` request: the model with validated parameters and the tangent frame `[t, b, n]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(try_from = "NdfFields<T>", bound(deserialize = "T: Real"))]
+pub struct Ndf<T> {
+    /// The model and its parameters.
+    pub model: NdfModel<T>,
+    /// The tangent frame `[t, b, n]`.
+    pub frame: Frame<T>,
+}
+
+/// The NDF models, by their `"model"` names.
+#[derive(Clone, Copy, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum ModelName {
+    AshikhminShirley,
+    Beckmann,
+    Ggx,
+}
+
+/// Every field some model of `ndf` takes; [`Ndf`]'s `TryFrom` checks they fit the model.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, bound(deserialize = "T: Real"))]
+struct NdfFields<T> {
+    model: ModelName,
+    #[serde(default, deserialize_with = "some_number")]
+    nu: Option<T>,
+    #[serde(default, deserialize_with = "some_number")]
+    nv: Option<T>,
+    #[serde(default, deserialize_with = "some_number")]
+    ax: Option<T>,
+    #[serde(default, deserialize_with = "some_number")]
+    ay: Option<T>,
+    #[serde(deserialize_with = "unit_vec")]
+    t: Vec3<T>,
+    #[serde(deserialize_with = "unit_vec")]
+    b: Vec3<T>,
+    #[serde(deserialize_with = "unit_vec")]
+    n: Vec3<T>,
+}
+
+impl<T: Real> TryFrom<NdfFields<T>> for Ndf<T> {
+    type Error = String;
+    fn try_from(f: NdfFields<T>) -> Result<Self, String> {
+        let (name, keys, others) = match f.model {
+            ModelName::AshikhminShirley => ("ashikhmin-shirley", ["nu", "nv"], ["ax", "ay"]),
+            ModelName::Beckmann => ("beckmann", ["ax", "ay"], ["nu", "nv"]),
+            ModelName::Ggx => ("ggx", ["ax", "ay"], ["nu", "nv"]),
+        };
+        let param = |k: &str| match k {
+            "nu" => f.nu,
+            "nv" => f.nv,
+            "ax" => f.ax,
+            _ => f.ay,
+        };
+        if let Some(k) = others.iter().find(|k| param(k).is_some()) {
+            return Err(format!(
+                "unknown field \"{k}\" (op \"ndf\" with model \"{name}\" takes: model, {}, {}, \
+                 t, b, n)",
+                keys[0], keys[1]
+            ));
+        }
+        let get = |k: &str| {
+            param(k).ok_or_else(|| format!("missing field \"{k}\" (model \"{name}\" needs it)"))
+        };
+        let (p, q) = (get(keys[0])?, get(keys[1])?);
+        let model = match f.model {
+            ModelName::AshikhminShirley => NdfModel::AshikhminShirley { nu: p, nv: q },
+            ModelName::Beckmann => NdfModel::Beckmann { ax: p, ay: q },
+            ModelName::Ggx => {
+                if let Some((k, a)) = [("ax", p), ("ay", q)]
+                    .into_iter()
+                    .find(|(_, a)| *a > T::one())
+                {
+                    return Err(format!(
+                        "field \"{k}\": {a} > 1 (GGX's ASG lobes need a roughness <= 1: GGX is \
+                         then flatter than uniform and no lobe sum fits it)"
+                    ));
+                }
+                NdfModel::Ggx { ax: p, ay: q }
+            }
+        };
+        model.validate().map_err(|e| match e {
+            Error::InvalidInput { what, why } => format!("field \"{what}\": {why}"),
+            other => other.to_string(),
+        })?;
+        let frame = Frame::new(f.t, f.b, f.n)
+            .map_err(|e| format!("fields \"t\", \"b\", \"n\" (the tangent frame): {}", why(e)))?;
+        Ok(Ndf { model, frame })
+    }
+}
+
+/// One non-blank input line, parsed.
+#[derive(Clone, Debug)]
+pub struct Parsed<T> {
+    /// The request's `"id"`, echoed in the answer (if the line got far enough to have one).
+    pub id: Option<Value>,
+    /// The validated request, or what is wrong with the line.
+    pub request: Result<Request<T>, String>,
+}
+
+/// Parses and validates one line; `None` for a blank line (skipped, no answer).
+pub fn parse_line<T: Real>(bytes: &[u8]) -> Option<Parsed<T>> {
+    if super::is_blank(bytes) {
+        return None;
+    }
+    let text = match std::str::from_utf8(bytes) {
+        Ok(text) => text,
+        Err(e) => return Some(Parsed::error(format!("not valid UTF-8 ({e})"))),
+    };
+    let mut obj = match serde_json::from_str::<Value>(text) {
+        Ok(Value::Object(obj)) => obj,
+        Ok(other) => {
+            return Some(Parsed::error(format!(
+                "a request must be a JSON object {{\"op\":..}}, got {}",
+                kind(&other)
+            )))
+        }
+        Err(e) => return Some(Parsed::error(json_error(text, &e))),
+    };
+    let id = obj.remove("id");
+    Some(Parsed {
+        id,
+        request: request(obj),
+    })
+}
+
+impl<T> Parsed<T> {
+    /// A line without a request (and without an id).
+    pub fn error(why: String) -> Self {
+        Parsed {
+            id: None,
+            request: Err(why),
+        }
+    }
+}
+
+/// The request of a JSON object (its `"id"` already taken out).
+fn request<T: Real>(mut obj: Map<String, Value>) -> Result<Request<T>, String> {
+    let op = match obj.remove("op") {
+        Some(Value::String(op)) => op,
+        Some(other) => {
+            return Err(format!(
+                "field \"op\": expected a string (one of: {}), got {}",
+                known_ops(),
+                kind(&other)
+            ))
+        }
+        None => return Err(format!("missing field \"op\" (one of: {})", known_ops())),
+    };
+    // `{op: rest}` is serde's external tagging: the variant named `op`, with the other fields.
+    let tagged = Value::Object(Map::from_iter([(op, Value::Object(obj))]));
+    serde_path_to_error::deserialize(tagged).map_err(|e| explain(&e))
+}
+
+/// A deserialization error as `field "PATH": what`, the path without its first segment (the op);
+/// serde's backquotes become the double quotes of the rest of the messages, and a missing field
+/// is named by its full path.
+fn explain(e: &serde_path_to_error::Error<serde_json::Error>) -> String {
+    use serde_path_to_error::Segment;
+    let mut path = String::new();
+    for seg in e.path().iter().skip(1) {
+        match seg {
+            Segment::Seq { index } => path.push_str(&format!("[{index}]")),
+            Segment::Map { key } | Segment::Enum { variant: key } => {
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+            }
+            Segment::Unknown => path.push_str(".?"),
+        }
+    }
+    let msg = e.inner().to_string().replace('`', "\"");
+    if let Some((key, rest)) = msg
+        .strip_prefix("missing field \"")
+        .and_then(|m| m.split_once('"'))
+    {
+        let op = e.path().iter().next().map(ToString::to_string);
+        let hint = match (path.as_str(), rest) {
+            (_, "") if path.is_empty() => op
+                .and_then(|op| shape_of_op(&op))
+                .map(|s| format!(" (a request of this op is {s})")),
+            ("asg" | "a" | "b" | "ndf", _) if rest.is_empty() || rest.starts_with(" (or") => {
+                Some(format!("{rest} (an ASG is {ASG_SHAPE})"))
+            }
+            ("sg", _) => Some(format!("{rest} (an SG is {SG_SHAPE})")),
+            _ => None,
+        };
+        return format!(
+            "missing field \"{}\"{}",
+            join(&path, key),
+            hint.unwrap_or_else(|| rest.to_string())
+        );
+    }
+    if let Some(name) = msg
+        .strip_prefix("unknown variant \"")
+        .and_then(|m| m.split_once('"'))
+        .map(|(name, _)| name)
+        .filter(|_| e.path().iter().count() == 0)
+    {
+        return format!(
+            "field \"op\": unknown op \"{name}\" (known: {})",
+            known_ops()
+        );
+    }
+    match (path.is_empty(), msg.starts_with('(')) {
+        (true, _) => msg,
+        (false, true) => format!("field \"{path}\" {msg}"),
+        (false, false) => format!("field \"{path}\": {msg}"),
+    }
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+/// The reason of a library validation error, without its `invalid <what>:` prefix (the field
+/// path says what).
+fn why(e: Error) -> String {
+    match e {
+        Error::InvalidInput { why, .. } => why,
+        other => other.to_string(),
+    }
+}
+
+/// A JSON number as `f64` (serde_json's `Number` names the expected type "a JSON number").
+fn json_number<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    serde_json::Number::deserialize(d)?
+        .as_f64()
+        .ok_or_else(|| D::Error::custom("not representable as f64"))
+}
+
+/// `x` rounded to `T`; what overflows there is an error.
+fn to_t<T: Real>(x: f64) -> Result<T, String> {
+    let t = T::of(x);
+    if t.is_finite() {
+        Ok(t)
+    } else {
+        Err(format!("{x} overflows {}", type_name::<T>()))
+    }
+}
+
+/// A JSON number rounded to `T`.
+fn number<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<T, D::Error> {
+    to_t(json_number(d)?).map_err(D::Error::custom)
+}
+
+fn some_number<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Option<T>, D::Error> {
+    number(d).map(Some)
+}
+
+/// A bandwidth: a number `>= 0` (checked before rounding, so `-1e-50` is no `-0` in f32).
+fn bandwidth<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<T, D::Error> {
+    let x = json_number(d)?;
+    if x < 0.0 {
+        return Err(D::Error::custom(format!(
+            "{x} is negative (a bandwidth must be finite and >= 0)"
+        )));
+    }
+    to_t(x).map_err(D::Error::custom)
+}
+
+/// `[x, y, z]` of unit length (within the frame tolerance; normalised).
+fn unit_vec<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Vec3<T>, D::Error> {
+    let xyz = <[serde_json::Number; 3]>::deserialize(d)?;
+    let c = |i: usize| {
+        let x = xyz[i]
+            .as_f64()
+            .ok_or_else(|| D::Error::custom("not representable as f64"))?;
+        to_t::<T>(x).map_err(D::Error::custom)
+    };
+    let (x, y, z) = (c(0)?, c(1)?, c(2)?);
+    unit("vector", Vec3::new(x, y, z)).map_err(|e| D::Error::custom(why(e)))
+}
+
+fn amplitude<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    let c = json_number(d)?;
+    if c < 0.0 {
+        return Err(D::Error::custom(format!(
+            "{c} is negative (an amplitude must be finite and >= 0)"
+        )));
+    }
+    Ok(Some(c))
+}
+
+/// `log_c`: a number, or `null` for `−∞` (the zero lobe).
+fn nullable_log<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
+    #[derive(Deserialize)]
+    struct Log(#[serde(deserialize_with = "json_number")] f64);
+    Ok(Some(
+        Option::<Log>::deserialize(d)?.map_or(f64::NEG_INFINITY, |l| l.0),
+    ))
+}
+
+/// A lobe's `ln c` in `T` (`−∞` for c = 0) from its fields `"c"` and `"log_c"` (either or both,
+/// which must then agree): kept in the log domain, so that a tiny or huge `c` survives f32.
+fn log_amplitude<T: Real>(c: Option<f64>, log_c: Option<f64>) -> Result<T, String> {
+    let l = match (c, log_c) {
+        (None, None) => return Err("missing field \"c\" (or \"log_c\")".into()),
+        (Some(c), None) => c.ln(),
+        (None, Some(l)) => l,
+        (Some(c), Some(l)) => {
+            let e = l.exp();
+            if (c - e).abs() > 1e-12 * c.max(e) {
+                return Err(format!(
+                    "fields \"c\" = {c} and \"log_c\" = {l} disagree (e^log_c = {e}); give \
+                         one of them"
+                ));
+            }
+            l
+        }
+    };
+    let t = T::of(l);
+    if l == f64::NEG_INFINITY || t.is_finite() {
+        Ok(t)
+    } else {
+        Err(format!("\"log_c\" = {l} overflows {}", type_name::<T>()))
+    }
+}
+
+/// An ASG's fields as a request gives them.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, bound(deserialize = "T: Real"))]
+struct AsgFields<T> {
+    #[serde(deserialize_with = "unit_vec")]
+    x: Vec3<T>,
+    #[serde(deserialize_with = "unit_vec")]
+    y: Vec3<T>,
+    #[serde(deserialize_with = "unit_vec")]
+    z: Vec3<T>,
+    #[serde(deserialize_with = "bandwidth")]
+    lambda: T,
+    #[serde(deserialize_with = "bandwidth")]
+    mu: T,
+    #[serde(default, deserialize_with = "amplitude")]
+    c: Option<f64>,
+    #[serde(default, deserialize_with = "nullable_log")]
+    log_c: Option<f64>,
+}
+
+/// An ASG `{"x":..,"y":..,"z":..,"lambda":L,"mu":M,"c":C}`, validated.
+fn asg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Asg<T>, D::Error> {
+    let f = AsgFields::<T>::deserialize(d)?;
+    let frame = Frame::new(f.x, f.y, f.z)
+        .map_err(|e| D::Error::custom(format!("(its x, y, z): {}", why(e))))?;
+    let log_c = log_amplitude(f.c, f.log_c).map_err(D::Error::custom)?;
+    Asg::with_log_amplitude(frame, f.lambda, f.mu, log_c).map_err(|e| D::Error::custom(why(e)))
+}
+
+fn some_asg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Option<Asg<T>>, D::Error> {
+    asg(d).map(Some)
+}
+
+/// An SG's fields as a request gives them.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, bound(deserialize = "T: Real"))]
+struct SgFields<T> {
+    #[serde(deserialize_with = "unit_vec")]
+    p: Vec3<T>,
+    #[serde(deserialize_with = "bandwidth")]
+    nu: T,
+    #[serde(default, deserialize_with = "amplitude")]
+    c: Option<f64>,
+    #[serde(default, deserialize_with = "nullable_log")]
+    log_c: Option<f64>,
+}
+
+/// An SG `{"p":[..],"nu":N,"c":C}`, validated.
+fn sg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Sg<T>, D::Error> {
+    let f = SgFields::<T>::deserialize(d)?;
+    let log_c = log_amplitude(f.c, f.log_c).map_err(D::Error::custom)?;
+    Sg::with_log_amplitude(f.p, f.nu, log_c).map_err(|e| D::Error::custom(why(e)))
+}
+
+fn some_sg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Option<Sg<T>>, D::Error> {
+    sg(d).map(Some)
+}
+
+/// A method enum of the library, named in requests by [`Method::name`].
+pub trait Method: Copy + 'static {
+    /// What it is a method of (`"integral"`), for messages.
+    const OF: &'static str;
+    /// Every method.
+    fn all() -> &'static [Self];
+    /// Its name in requests.
+    fn name(self) -> &'static str;
+    /// The default: the most accurate method.
+    fn default_method() -> Self;
+}
+
+impl Method for IntegralMethod {
+    const OF: &'static str = "integral";
+    fn all() -> &'static [Self] {
+        &IntegralMethod::ALL
+    }
+    fn name(self) -> &'static str {
+        IntegralMethod::name(self)
+    }
+    fn default_method() -> Self {
+        IntegralMethod::Exact
+    }
+}
+
+impl Method for ProductMethod {
+    const OF: &'static str = "product";
+    fn all() -> &'static [Self] {
+        &ProductMethod::ALL
+    }
+    fn name(self) -> &'static str {
+        ProductMethod::name(self)
+    }
+    fn default_method() -> Self {
+        ProductMethod::Laplace
+    }
+}
+
+impl Method for WarpMethod {
+    const OF: &'static str = "warp";
+    fn all() -> &'static [Self] {
+        &WarpMethod::ALL
+    }
+    fn name(self) -> &'static str {
+        WarpMethod::name(self)
+    }
+    fn default_method() -> Self {
+        WarpMethod::Full
+    }
+}
+
+/// A method field: a string naming one of [`Method::all`].
+fn method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<M, D::Error> {
+    let known = || {
+        M::all()
+            .iter()
+            .map(|m| m.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let v = Value::deserialize(d)?;
+    let s = v.as_str().ok_or_else(|| {
+        D::Error::custom(format!(
+            "expected a string naming the {} method (one of: {}), got {}",
+            M::OF,
+            known(),
+            kind(&v)
+        ))
+    })?;
+    M::all()
+        .iter()
+        .copied()
+        .find(|m| m.name() == s)
+        .ok_or_else(|| {
+            D::Error::custom(format!(
+                "unknown {} method \"{s}\" (known: {})",
+                M::OF,
+                known()
+            ))
+        })
+}
+
+fn some_method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<Option<M>, D::Error> {
+    method(d).map(Some)
+}
+
+/// `"f32"` or `"f64"`.
+pub(super) fn type_name<T: Real>() -> &'static str {
+    if T::EPSILON_F64 > 1e-10 {
+        "f32"
+    } else {
+        "f64"
+    }
+}
+
+fn kind(v: &Value) -> &'static str {
+    match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    }
+}
+
+/// The largest char boundary of `text` at or before byte `i`.
+fn floor_boundary(text: &str, i: usize) -> usize {
+    (0..=i.min(text.len()))
+        .rev()
+        .find(|&j| text.is_char_boundary(j))
+        .unwrap_or(0)
+}
+
+/// Explains a JSON syntax error with the text around it and a hint for the usual causes (every
+/// slice on a char boundary: the text may hold any UTF-8).
+fn json_error(text: &str, e: &serde_json::Error) -> String {
+    // serde_json counts columns from 1; the error is at (or just after) that byte.
+    let at = floor_boundary(text, e.column().saturating_sub(1));
+    let lo = floor_boundary(text, at.saturating_sub(24));
+    let hi = floor_boundary(text, at + 12);
+    let near = &text[lo..hi];
+    let rest = text[at..].trim_start_matches([' ', ':', ',', '[']);
+    let starts = |w: &str| {
+        rest.get(..w.len())
+            .is_some_and(|s| s.eq_ignore_ascii_case(w))
+    };
+    let hint = if ["nan", "-nan", "inf", "-inf", "infinity", "-infinity"]
+        .iter()
+        .any(|w| starts(w))
+    {
+        " (JSON has no NaN or Infinity: every number must be finite)"
+    } else if e.to_string().contains("number out of range") {
+        " (a number beyond the f64 range: every number must be finite)"
+    } else {
+        ""
+    };
+    // For a bad number, the field it is the value of: the last `"key":` before the error.
+    let before = &text[..at];
+    let key = before
+        .rfind("\":")
+        .filter(|_| !hint.is_empty())
+        .and_then(|q| before[..q].rfind('"').map(|o| &before[o + 1..q]))
+        .map(|k| format!(" in field \"{k}\""))
+        .unwrap_or_default();
+    format!("not valid JSON{key}: {e}, near `{near}`{hint}")
+}
