@@ -42,8 +42,10 @@ enum Command {
         /// Output file (.exr); a .png preview is written beside it.
         #[arg(default_value = "sky.exr")]
         path: std::path::PathBuf,
-        /// Height in texels (width = 2 × height).
-        #[arg(long, default_value_t = 256)]
+        /// Height in texels (width = 2 × height), 1..=8192.
+        #[arg(long, default_value_t = 256,
+              value_parser = clap::builder::RangedU64ValueParser::<usize>::new()
+                  .range(1..=u64::from(asg::render::scene::MAX_IMAGE_SIDE)))]
         height: usize,
     },
 }

@@ -11,10 +11,24 @@ use asg::math::warp::WarpMethod;
 use asg::render;
 use asg::render::features::{cull, Features};
 use asg::render::image::Image;
-use asg::render::scene::Scene;
+use asg::render::scene::{Scene, MAX_IMAGE_SIDE, MAX_SG_LOBES};
 use asg::render::sgfit::{fit_sgs_with_progress, FitOptions, RgbSg};
 use asg::render::shade::Grid;
 use indicatif::{ProgressBar, ProgressStyle};
+
+/// The most Gauss–Legendre panels per axis of the reference quadrature: 128 panels are
+/// (8·128)² ≈ 10⁶ nodes per pixel, hours for the default image; more is a typo, not a request.
+pub const MAX_REFERENCE_PANELS: usize = 128;
+
+/// A clap parser for a count in `1..=max` (0 is meaningless; the limit is named in the error).
+fn count(max: usize) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..=max as u64)
+}
+
+/// A clap parser for an image side in pixels.
+fn side() -> clap::builder::RangedU64ValueParser<u32> {
+    clap::builder::RangedU64ValueParser::new().range(1..=u64::from(MAX_IMAGE_SIDE))
+}
 
 /// Options of `asg render`.
 #[derive(clap::Args, Debug, Clone)]
@@ -22,23 +36,23 @@ pub struct RenderArgs {
     /// Scene file (JSON, see `asg::render::scene`); default: the built-in three-sphere scene.
     #[arg(long)]
     pub scene: Option<PathBuf>,
-    /// Output folder for the images.
+    /// Output folder for the images (created; it must be writable).
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
-    /// Image width (the built-in scene only; a scene file sets its own).
-    #[arg(long, default_value_t = 288)]
+    /// Image width, 1..=8192 (the built-in scene only; a scene file sets its own).
+    #[arg(long, default_value_t = 288, value_parser = side())]
     pub width: u32,
-    /// Image height (the built-in scene only).
-    #[arg(long, default_value_t = 96)]
+    /// Image height, 1..=8192 (the built-in scene only).
+    #[arg(long, default_value_t = 96, value_parser = side())]
     pub height: u32,
-    /// Gauss–Legendre panels per axis of the reference quadrature (8 nodes each).
-    #[arg(long, default_value_t = 16)]
+    /// Gauss–Legendre panels per axis of the reference quadrature (8 nodes each), 1..=128.
+    #[arg(long, default_value_t = 16, value_parser = count(MAX_REFERENCE_PANELS))]
     pub reference_panels: usize,
     /// Skip the Vulkan device (CPU variants only).
     #[arg(long)]
     pub no_gpu: bool,
-    /// Override the scene's SG lobe count.
-    #[arg(long)]
+    /// Override the scene's SG lobe count, 1..=64.
+    #[arg(long, value_parser = count(MAX_SG_LOBES))]
     pub sg_lobes: Option<usize>,
 }
 
@@ -92,8 +106,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         scene.sg_lobes = n;
     }
     scene.validate()?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    if !(1..=MAX_REFERENCE_PANELS).contains(&args.reference_panels) {
+        anyhow::bail!(
+            "--reference-panels {} not in 1..={MAX_REFERENCE_PANELS}",
+            args.reference_panels
+        );
+    }
+    writable_folder(&args.out)?;
     let out = &args.out;
     println!(
         "asg render: {} ({}x{}, {} objects), images into {}/",
@@ -238,6 +257,16 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         if args.scene.is_none() { ", environment" } else { "" }
     );
     Ok(())
+}
+
+/// Creates `dir` and checks that a file can be written in it, before any long work is done.
+fn writable_folder(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    let probe = dir.join(".asg-write-test");
+    std::fs::write(&probe, b"")
+        .and_then(|()| std::fs::remove_file(&probe))
+        .with_context(|| format!("cannot write into the output folder {}", dir.display()))
 }
 
 fn gpu_context() -> Option<asg::gpu::Context> {

@@ -209,6 +209,8 @@ fn default_sg_lobes() -> usize {
 pub const MAX_SG_LOBES: usize = 64;
 /// The most directional lights.
 pub const MAX_LIGHTS: usize = 16;
+/// The largest image side in pixels (a larger image is refused, not allocated).
+pub const MAX_IMAGE_SIDE: u32 = 8192;
 
 fn unit(what: &'static str, v: [f64; 3]) -> Result<Vec3<f64>> {
     let v = Vec3::from_array(v);
@@ -279,10 +281,14 @@ impl Scene {
                 format!("{} not in (0, 180)", c.fov_deg),
             ));
         }
-        if c.width == 0 || c.height == 0 || c.width > 8192 || c.height > 8192 {
+        let side = 1..=MAX_IMAGE_SIDE;
+        if !(side.contains(&c.width) && side.contains(&c.height)) {
             return Err(Error::invalid(
                 "camera",
-                format!("image size {}x{} not in 1..=8192", c.width, c.height),
+                format!(
+                    "image size {}x{}: each side must be in 1..={MAX_IMAGE_SIDE}",
+                    c.width, c.height
+                ),
             ));
         }
         if self.sg_lobes == 0 || self.sg_lobes > MAX_SG_LOBES {
