@@ -472,15 +472,29 @@ fn an_answered_asg_is_a_valid_request_lobe() -> Result<()> {
     Ok(())
 }
 
+/// Each of the clean `reqs` with its answers in f32 and in f64 (both must exit 0 with one answer
+/// per request; the f32 answers must have the right keys).
+fn in_both_precisions(reqs: &[Value]) -> Result<Vec<(&Value, Value, Value)>> {
+    let input = lines(reqs);
+    let (f64s, c64) = run(&["eval", "--precision", "f64"], &input)?;
+    let (f32s, c32) = run(&["eval", "--precision", "f32"], &input)?;
+    ensure!(c64 == 0 && c32 == 0, "{f64s:?}\n{f32s:?}");
+    ensure!(f32s.len() == reqs.len() && f64s.len() == reqs.len());
+    for (req, a32) in reqs.iter().zip(&f32s) {
+        expect_keys(req, a32)?;
+    }
+    Ok(reqs
+        .iter()
+        .zip(f32s)
+        .zip(f64s)
+        .map(|((r, a), b)| (r, a, b))
+        .collect())
+}
+
 #[test]
 fn f32_precision_answers_close_to_f64() -> Result<()> {
     let reqs = every_request();
-    let input = lines(&reqs);
-    let (f64s, c64) = run(&["eval", "--precision", "f64"], &input)?;
-    let (f32s, c32) = run(&["eval", "--precision", "f32"], &input)?;
-    ensure!(c64 == 0 && c32 == 0 && f32s.len() == reqs.len());
-    for ((req, a32), a64) in reqs.iter().zip(&f32s).zip(&f64s) {
-        expect_keys(req, a32)?;
+    for (req, a32, a64) in in_both_precisions(&reqs)? {
         if let (Some(x), Some(y)) = (a32["value"].as_f64(), a64["value"].as_f64()) {
             ensure!(close(x, y, 1e-3), "{req}: f32 {x} vs f64 {y}");
         }
@@ -819,14 +833,8 @@ fn answer_lobes(a: &Value) -> Result<Vec<&Value>> {
 #[test]
 fn ndf_and_warp_in_f32_answer_close_to_f64() -> Result<()> {
     let reqs = shading_requests();
-    let input = lines(&reqs);
-    let (f64s, c64) = run(&["eval", "--precision", "f64"], &input)?;
-    let (f32s, c32) = run(&["eval", "--precision", "f32"], &input)?;
-    ensure!(c64 == 0 && c32 == 0, "{f64s:?}\n{f32s:?}");
-    ensure!(f32s.len() == reqs.len() && f64s.len() == reqs.len());
-    for ((req, a32), a64) in reqs.iter().zip(&f32s).zip(&f64s) {
-        expect_keys(req, a32)?;
-        let (l32, l64) = (answer_lobes(a32)?, answer_lobes(a64)?);
+    for (_, a32, a64) in in_both_precisions(&reqs)? {
+        let (l32, l64) = (answer_lobes(&a32)?, answer_lobes(&a64)?);
         ensure!(l32.len() == l64.len(), "{a32} vs {a64}");
         for (g32, g64) in l32.iter().zip(&l64) {
             for k in ["lambda", "mu"] {
@@ -896,29 +904,28 @@ fn gpu_backend_answers_ggx_ndf_with_a_no_kernel_error() -> Result<()> {
 /// validation messages.
 #[test]
 fn gpu_backend_with_a_device_answers_the_rest_around_ggx() -> Result<()> {
-    if !gpu_available("gpu_backend_with_a_device_answers_the_rest_around_ggx")? {
-        return Ok(());
-    }
-    let mut reqs = Vec::new();
-    for (s, o) in shading_requests().into_iter().zip(every_request()) {
-        reqs.push(s);
-        reqs.push(o);
-    }
-    let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &lines(&reqs), &[])?;
-    ensure!(answers.len() == reqs.len() && code == 1, "{answers:?}");
-    for (req, a) in reqs.iter().zip(&answers) {
-        ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
-        if req["model"] == "ggx" {
-            ensure!(
-                error(a)?.contains("no GPU kernel for op ndf"),
-                "{req} -> {a}"
-            );
-        } else {
-            expect_keys(req, a)?;
+    with_gpu(|| {
+        let mut reqs = Vec::new();
+        for (s, o) in shading_requests().into_iter().zip(every_request()) {
+            reqs.push(s);
+            reqs.push(o);
         }
-    }
-    ensure_no_validation_messages(&stderr)?;
-    Ok(())
+        let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &lines(&reqs), &[])?;
+        ensure!(answers.len() == reqs.len() && code == 1, "{answers:?}");
+        for (req, a) in reqs.iter().zip(&answers) {
+            ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
+            if req["model"] == "ggx" {
+                ensure!(
+                    error(a)?.contains("no GPU kernel for op ndf"),
+                    "{req} -> {a}"
+                );
+            } else {
+                expect_keys(req, a)?;
+            }
+        }
+        ensure_no_validation_messages(&stderr)?;
+        Ok(())
+    })
 }
 
 /// `--backend gpu` answers `ndf` (Ashikhmin-Shirley, Beckmann) and `warp` (both methods; normal,
@@ -927,88 +934,87 @@ fn gpu_backend_with_a_device_answers_the_rest_around_ggx() -> Result<()> {
 /// zero lobes and errors on the same lines.
 #[test]
 fn gpu_ndf_and_warp_match_cpu_f32() -> Result<()> {
-    if !gpu_available("gpu_ndf_and_warp_match_cpu_f32")? {
-        return Ok(());
-    }
-    let f = tilted_frame();
-    let r = [rotate(f[0], f[2], 0.7), rotate(f[1], f[2], 0.7), f[2]];
-    let (t, b, n) = frame_json(&f);
-    let mut reqs: Vec<Value> = shading_requests()
-        .into_iter()
-        .filter(|q| q["model"] != "ggx")
-        .collect();
-    for (nu, nv) in [(0.0, 0.0), (1e-3, 5.0), (1e4, 1e6)] {
-        reqs.push(
-            json!({"op": "ndf", "model": "ashikhmin-shirley", "nu": nu, "nv": nv,
+    with_gpu(|| {
+        let f = tilted_frame();
+        let r = [rotate(f[0], f[2], 0.7), rotate(f[1], f[2], 0.7), f[2]];
+        let (t, b, n) = frame_json(&f);
+        let mut reqs: Vec<Value> = shading_requests()
+            .into_iter()
+            .filter(|q| q["model"] != "ggx")
+            .collect();
+        for (nu, nv) in [(0.0, 0.0), (1e-3, 5.0), (1e4, 1e6)] {
+            reqs.push(
+                json!({"op": "ndf", "model": "ashikhmin-shirley", "nu": nu, "nv": nv,
                          "t": t, "b": b, "n": n}),
-        );
-    }
-    for (ax, ay) in [(1e-3, 1.0), (0.5, 0.5)] {
-        reqs.push(json!({"op": "ndf", "model": "beckmann", "ax": ax, "ay": ay,
+            );
+        }
+        for (ax, ay) in [(1e-3, 1.0), (0.5, 0.5)] {
+            reqs.push(json!({"op": "ndf", "model": "beckmann", "ax": ax, "ay": ay,
                          "t": t, "b": b, "n": n}));
-    }
-    for (k, theta) in [0.0, 0.3, 0.9, 1.3, 1.55, 1.5706, 1.6, 3.0]
-        .into_iter()
-        .enumerate()
-    {
-        for m in WarpMethod::ALL {
-            let (l, mu) = [(50.0, 5.0), (1e4, 10.0), (3.0, 3.0), (1e-2, 1e3)][k % 4];
-            reqs.push(json!({"op": "warp", "method": m.name(),
+        }
+        for (k, theta) in [0.0, 0.3, 0.9, 1.3, 1.55, 1.5706, 1.6, 3.0]
+            .into_iter()
+            .enumerate()
+        {
+            for m in WarpMethod::ALL {
+                let (l, mu) = [(50.0, 5.0), (1e4, 10.0), (3.0, 3.0), (1e-2, 1e3)][k % 4];
+                reqs.push(json!({"op": "warp", "method": m.name(),
                              "ndf": ndf_lobe(&r, l, mu, 0.5), "o": view(&f, theta).to_array()}));
-        }
-    }
-    reqs.push(json!({"op": "warp", "ndf": ndf_lobe(&r, 5.0, 5.0, 0.5), "o": [0.0, 0.0, 2.0]}));
-    for (i, q) in reqs.iter_mut().enumerate() {
-        q["id"] = json!(i);
-    }
-    let input = lines(&reqs);
-    let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
-    let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
-    ensure!(gpu.len() == reqs.len() && cpu.len() == reqs.len());
-    ensure!(
-        gpu_code == 1 && cpu_code == 1,
-        "the bad view makes both exit 1"
-    );
-    let mut worst = 0.0f64;
-    for ((req, g), c) in reqs.iter().zip(&gpu).zip(&cpu) {
-        ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
-        if c.get("error").is_some() {
-            ensure!(g.get("error").is_some(), "{req}: cpu {c} but gpu {g}");
-            continue;
-        }
-        expect_keys(req, g)?;
-        let (gl, cl) = (answer_lobes(g)?, answer_lobes(c)?);
-        ensure!(gl.len() == 1 && cl.len() == 1, "{g} vs {c}");
-        let (x, y) = (gl[0], cl[0]);
-        // Relative to the larger bandwidth (Weyl: a rounding of the warped form moves both
-        // eigenvalues by up to its norm, so the smaller has no relative accuracy of its own).
-        let top = num(y, "lambda")?.abs().max(num(y, "mu")?.abs());
-        for k in ["lambda", "mu"] {
-            let (u, v) = (num(x, k)?, num(y, k)?);
-            let tol = 1e-5 * top + 1e-6;
-            ensure!((u - v).abs() <= tol, "{k}: gpu {g} vs cpu {c}");
-            worst = worst.max((u - v).abs() / tol);
-        }
-        match (x["log_c"].as_f64(), y["log_c"].as_f64()) {
-            (Some(u), Some(v)) => {
-                ensure!((u - v).abs() <= 1e-5, "log_c: gpu {g} vs cpu {c}");
-                for k in ["x", "y", "z"] {
-                    ensure!(
-                        near_vec(vec_of(&x[k])?, vec_of(&y[k])?, 1e-5),
-                        "{k}: gpu {g} vs cpu {c}"
-                    );
-                }
             }
-            (None, None) => ensure!(x["c"] == json!(0.0), "{g}"),
-            _ => return Err(anyhow!("zero lobe on one backend only: gpu {g} vs cpu {c}")),
         }
-    }
-    eprintln!(
-        "gpu ndf/warp vs cpu f32: {} lines, worst bandwidth |err|/bound {worst:.3}",
-        reqs.len()
-    );
-    ensure_no_validation_messages(&stderr)?;
-    Ok(())
+        reqs.push(json!({"op": "warp", "ndf": ndf_lobe(&r, 5.0, 5.0, 0.5), "o": [0.0, 0.0, 2.0]}));
+        for (i, q) in reqs.iter_mut().enumerate() {
+            q["id"] = json!(i);
+        }
+        let input = lines(&reqs);
+        let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+        let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
+        ensure!(gpu.len() == reqs.len() && cpu.len() == reqs.len());
+        ensure!(
+            gpu_code == 1 && cpu_code == 1,
+            "the bad view makes both exit 1"
+        );
+        let mut worst = 0.0f64;
+        for ((req, g), c) in reqs.iter().zip(&gpu).zip(&cpu) {
+            ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
+            if c.get("error").is_some() {
+                ensure!(g.get("error").is_some(), "{req}: cpu {c} but gpu {g}");
+                continue;
+            }
+            expect_keys(req, g)?;
+            let (gl, cl) = (answer_lobes(g)?, answer_lobes(c)?);
+            ensure!(gl.len() == 1 && cl.len() == 1, "{g} vs {c}");
+            let (x, y) = (gl[0], cl[0]);
+            // Relative to the larger bandwidth (Weyl: a rounding of the warped form moves both
+            // eigenvalues by up to its norm, so the smaller has no relative accuracy of its own).
+            let top = num(y, "lambda")?.abs().max(num(y, "mu")?.abs());
+            for k in ["lambda", "mu"] {
+                let (u, v) = (num(x, k)?, num(y, k)?);
+                let tol = 1e-5 * top + 1e-6;
+                ensure!((u - v).abs() <= tol, "{k}: gpu {g} vs cpu {c}");
+                worst = worst.max((u - v).abs() / tol);
+            }
+            match (x["log_c"].as_f64(), y["log_c"].as_f64()) {
+                (Some(u), Some(v)) => {
+                    ensure!((u - v).abs() <= 1e-5, "log_c: gpu {g} vs cpu {c}");
+                    for k in ["x", "y", "z"] {
+                        ensure!(
+                            near_vec(vec_of(&x[k])?, vec_of(&y[k])?, 1e-5),
+                            "{k}: gpu {g} vs cpu {c}"
+                        );
+                    }
+                }
+                (None, None) => ensure!(x["c"] == json!(0.0), "{g}"),
+                _ => return Err(anyhow!("zero lobe on one backend only: gpu {g} vs cpu {c}")),
+            }
+        }
+        eprintln!(
+            "gpu ndf/warp vs cpu f32: {} lines, worst bandwidth |err|/bound {worst:.3}",
+            reqs.len()
+        );
+        ensure_no_validation_messages(&stderr)?;
+        Ok(())
+    })
 }
 
 /// True when `CI` or `ASG_REQUIRE_GPU` is set: then a missing Vulkan device fails the GPU tests.
@@ -1022,9 +1028,20 @@ fn gpu_required() -> bool {
     set("CI") || set("ASG_REQUIRE_GPU")
 }
 
-/// Whether `asg eval --backend gpu` finds a Vulkan device. Without one, prints `SKIP` and returns
-/// false, unless [`gpu_required`]: then it fails.
-fn gpu_available(test: &str) -> Result<bool> {
+/// Runs the GPU test `body` if [`gpu_available`], else skips it.
+fn with_gpu(body: impl FnOnce() -> Result<()>) -> Result<()> {
+    if gpu_available()? {
+        body()
+    } else {
+        Ok(())
+    }
+}
+
+/// Whether `asg eval --backend gpu` finds a Vulkan device. Without one, prints `SKIP` (with the
+/// test's name: the test thread's) and returns false, unless [`gpu_required`]: then it fails.
+fn gpu_available() -> Result<bool> {
+    let thread = std::thread::current();
+    let test = thread.name().unwrap_or("a GPU test");
     let probe = lines(&[json!({"op": "eval", "asg": lobe_a(), "v": [0.0, 0.0, 1.0]})]);
     let (answers, _) = run(&["eval", "--backend", "gpu"], &probe)?;
     let why = answers
@@ -1060,33 +1077,32 @@ fn ensure_no_validation_messages(stderr: &str) -> Result<()> {
 
 #[test]
 fn gpu_backend_answers_every_line_in_order_not_a_crash() -> Result<()> {
-    if !gpu_available("gpu_backend_answers_every_line_in_order_not_a_crash")? {
-        return Ok(());
-    }
-    let reqs = every_request();
-    let mut input = lines(&reqs);
-    input.push_str("{oops\n");
-    let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
-    ensure!(answers.len() == reqs.len() + 1, "{answers:?}");
-    for (req, a) in reqs.iter().zip(&answers) {
-        ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
-        match (req["op"].as_str(), a["error"].as_str()) {
-            (Some("eval"), _) => expect_keys(req, a)?,
-            // An op whose kernel is not wired yet says so; a wired one answers in full.
-            (_, Some(why)) => ensure!(why.contains("GPU backend"), "{req} -> {a}"),
-            (_, None) => expect_keys(req, a)?,
+    with_gpu(|| {
+        let reqs = every_request();
+        let mut input = lines(&reqs);
+        input.push_str("{oops\n");
+        let (answers, code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+        ensure!(answers.len() == reqs.len() + 1, "{answers:?}");
+        for (req, a) in reqs.iter().zip(&answers) {
+            ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
+            match (req["op"].as_str(), a["error"].as_str()) {
+                (Some("eval"), _) => expect_keys(req, a)?,
+                // An op whose kernel is not wired yet says so; a wired one answers in full.
+                (_, Some(why)) => ensure!(why.contains("GPU backend"), "{req} -> {a}"),
+                (_, None) => expect_keys(req, a)?,
+            }
         }
-    }
-    ensure!(error(&answers[reqs.len()])?.contains("not valid JSON"));
-    ensure!(
-        code == 1,
-        "a bad line must make the exit code 1, got {code}"
-    );
-    ensure_no_validation_messages(&stderr)?;
-    // GPU is f32 only: asking for f64 is a usage error (exit 2), not a silent downgrade.
-    let (answers, code) = run(&["eval", "--backend", "gpu", "--precision", "f64"], "")?;
-    ensure!(answers.is_empty() && code == 2, "{code}");
-    Ok(())
+        ensure!(error(&answers[reqs.len()])?.contains("not valid JSON"));
+        ensure!(
+            code == 1,
+            "a bad line must make the exit code 1, got {code}"
+        );
+        ensure_no_validation_messages(&stderr)?;
+        // GPU is f32 only: asking for f64 is a usage error (exit 2), not a silent downgrade.
+        let (answers, code) = run(&["eval", "--backend", "gpu", "--precision", "f64"], "")?;
+        ensure!(answers.is_empty() && code == 2, "{code}");
+        Ok(())
+    })
 }
 
 /// Deterministic eval requests: bandwidths 0.1..1000 (log-spaced), amplitudes 0.1..10, frames of
@@ -1133,65 +1149,64 @@ fn eval_requests(n: usize) -> Vec<Value> {
 /// device's `exp`, which GLSL allows `3 + 2|e|` ulp (at most 43 ulp = 5e-6 for |e| <= 20).
 #[test]
 fn gpu_eval_matches_cpu_f32_in_order_with_ids() -> Result<()> {
-    if !gpu_available("gpu_eval_matches_cpu_f32_in_order_with_ids")? {
-        return Ok(());
-    }
-    let mut reqs = Vec::new();
-    let evals = eval_requests(600);
-    let others = every_request();
-    for (i, e) in evals.into_iter().enumerate() {
-        reqs.push(e);
-        // Interleave the other ops (each with and without a method) between the evals.
-        if i % 20 == 3 {
-            reqs.push(others[(i / 20) % others.len()].clone());
+    with_gpu(|| {
+        let mut reqs = Vec::new();
+        let evals = eval_requests(600);
+        let others = every_request();
+        for (i, e) in evals.into_iter().enumerate() {
+            reqs.push(e);
+            // Interleave the other ops (each with and without a method) between the evals.
+            if i % 20 == 3 {
+                reqs.push(others[(i / 20) % others.len()].clone());
+            }
         }
-    }
-    for (i, r) in reqs.iter_mut().enumerate() {
-        r["id"] = match i % 3 {
-            0 => json!(i),
-            1 => json!(format!("req-{i}")),
-            _ => json!({"n": i}),
-        };
-    }
-    let mut input = lines(&reqs);
-    input.push_str("not json\n");
-    let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
-    let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
-    ensure!(gpu.len() == reqs.len() + 1 && cpu.len() == reqs.len() + 1);
-    ensure!(
-        gpu_code == 1 && cpu_code == 1,
-        "the bad last line makes both exit 1"
-    );
-    ensure!(error(&gpu[reqs.len()])?.contains("not valid JSON"));
-    let (mut worst, mut evals, mut nonzero) = (0.0f64, 0, 0);
-    for ((req, g), c) in reqs.iter().zip(&gpu).zip(&cpu) {
-        ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
-        ensure!(c["id"] == req["id"], "cpu: order or id lost: {req} -> {c}");
-        if req["op"] != "eval" {
-            continue;
+        for (i, r) in reqs.iter_mut().enumerate() {
+            r["id"] = match i % 3 {
+                0 => json!(i),
+                1 => json!(format!("req-{i}")),
+                _ => json!({"n": i}),
+            };
         }
-        let (got, want) = (value(g)?, value(c)?);
-        let err = (got - want).abs();
-        let tol = 1e-5 * want.abs() + 1e-30;
+        let mut input = lines(&reqs);
+        input.push_str("not json\n");
+        let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+        let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
+        ensure!(gpu.len() == reqs.len() + 1 && cpu.len() == reqs.len() + 1);
         ensure!(
-            err <= tol,
-            "{req}: gpu {got:e} vs cpu f32 {want:e}, |err| {err:e} > {tol:e}"
+            gpu_code == 1 && cpu_code == 1,
+            "the bad last line makes both exit 1"
         );
-        worst = worst.max(err / tol);
-        evals += 1;
-        if want > 1e-6 {
-            nonzero += 1;
+        ensure!(error(&gpu[reqs.len()])?.contains("not valid JSON"));
+        let (mut worst, mut evals, mut nonzero) = (0.0f64, 0, 0);
+        for ((req, g), c) in reqs.iter().zip(&gpu).zip(&cpu) {
+            ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
+            ensure!(c["id"] == req["id"], "cpu: order or id lost: {req} -> {c}");
+            if req["op"] != "eval" {
+                continue;
+            }
+            let (got, want) = (value(g)?, value(c)?);
+            let err = (got - want).abs();
+            let tol = 1e-5 * want.abs() + 1e-30;
+            ensure!(
+                err <= tol,
+                "{req}: gpu {got:e} vs cpu f32 {want:e}, |err| {err:e} > {tol:e}"
+            );
+            worst = worst.max(err / tol);
+            evals += 1;
+            if want > 1e-6 {
+                nonzero += 1;
+            }
         }
-    }
-    eprintln!(
-        "gpu eval vs cpu f32: {evals} values, {nonzero} > 1e-6, worst |err|/bound {worst:.3}"
-    );
-    ensure!(
-        nonzero > evals * 3 / 4,
-        "test values too sparse: {nonzero} of {evals}"
-    );
-    ensure_no_validation_messages(&stderr)?;
-    Ok(())
+        eprintln!(
+            "gpu eval vs cpu f32: {evals} values, {nonzero} > 1e-6, worst |err|/bound {worst:.3}"
+        );
+        ensure!(
+            nonzero > evals * 3 / 4,
+            "test values too sparse: {nonzero} of {evals}"
+        );
+        ensure_no_validation_messages(&stderr)?;
+        Ok(())
+    })
 }
 
 /// Every other op and method through `--backend gpu` against `--backend cpu --precision f32`,
@@ -1204,58 +1219,57 @@ fn gpu_eval_matches_cpu_f32_in_order_with_ids() -> Result<()> {
 /// more through the product's Newton iterations and the integral's quadrature), well below 1e-4.
 #[test]
 fn gpu_ops_match_cpu_f32_and_out_of_domain_lines_stay_local() -> Result<()> {
-    if !gpu_available("gpu_ops_match_cpu_f32_and_out_of_domain_lines_stay_local")? {
-        return Ok(());
-    }
-    let flat = asg_json([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], 8.0, 0.0, 1.0);
-    let mut reqs = every_request();
-    let n = reqs.len();
-    reqs.insert(
-        3,
-        json!({"op": "integral", "method": "closed", "asg": flat.clone()}),
-    );
-    reqs.push(json!({"op": "integral", "method": "closed", "asg": flat}));
-    reqs.extend(every_request());
-    for (i, r) in reqs.iter_mut().enumerate() {
-        r["id"] = json!(i);
-    }
-    let bad = [3usize, n + 1];
-    let input = lines(&reqs);
-    let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
-    let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
-    ensure!(gpu.len() == reqs.len() && cpu.len() == reqs.len());
-    ensure!(gpu_code == 1 && cpu_code == 1);
-    let near = |a: &Value, b: &Value, rel: f64, abs: f64| -> Result<()> {
-        let (x, y) = (a.as_f64().context("number")?, b.as_f64().context("number")?);
-        ensure!((x - y).abs() <= rel * y.abs() + abs, "gpu {x} vs cpu {y}");
-        Ok(())
-    };
-    for (i, ((req, g), c)) in reqs.iter().zip(&gpu).zip(&cpu).enumerate() {
-        ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
-        if bad.contains(&i) {
-            ensure!(error(g)?.contains("no finite"), "{req} -> {g}");
-            ensure!(c.get("error").is_some(), "cpu answered {req} -> {c}");
-            continue;
+    with_gpu(|| {
+        let flat = asg_json([0.0, 0.0, 1.0], [1.0, 0.0, 0.0], 8.0, 0.0, 1.0);
+        let mut reqs = every_request();
+        let n = reqs.len();
+        reqs.insert(
+            3,
+            json!({"op": "integral", "method": "closed", "asg": flat.clone()}),
+        );
+        reqs.push(json!({"op": "integral", "method": "closed", "asg": flat}));
+        reqs.extend(every_request());
+        for (i, r) in reqs.iter_mut().enumerate() {
+            r["id"] = json!(i);
         }
-        expect_keys(req, g)?;
-        if let Some(y) = c.get("value") {
-            near(&g["value"], y, 1e-4, 1e-30).with_context(|| format!("{req}"))?;
-        } else {
-            let (ga, ca) = (&g["asg"], &c["asg"]);
-            for k in ["lambda", "mu"] {
-                near(&ga[k], &ca[k], 1e-4, 1e-6).with_context(|| format!("{k} of {req}"))?;
+        let bad = [3usize, n + 1];
+        let input = lines(&reqs);
+        let (gpu, gpu_code, stderr) = run_env(&["eval", "--backend", "gpu"], &input, &[])?;
+        let (cpu, cpu_code) = run(&["eval", "--backend", "cpu", "--precision", "f32"], &input)?;
+        ensure!(gpu.len() == reqs.len() && cpu.len() == reqs.len());
+        ensure!(gpu_code == 1 && cpu_code == 1);
+        let near = |a: &Value, b: &Value, rel: f64, abs: f64| -> Result<()> {
+            let (x, y) = (a.as_f64().context("number")?, b.as_f64().context("number")?);
+            ensure!((x - y).abs() <= rel * y.abs() + abs, "gpu {x} vs cpu {y}");
+            Ok(())
+        };
+        for (i, ((req, g), c)) in reqs.iter().zip(&gpu).zip(&cpu).enumerate() {
+            ensure!(g["id"] == req["id"], "order or id lost: {req} -> {g}");
+            if bad.contains(&i) {
+                ensure!(error(g)?.contains("no finite"), "{req} -> {g}");
+                ensure!(c.get("error").is_some(), "cpu answered {req} -> {c}");
+                continue;
             }
-            near(&ga["log_c"], &ca["log_c"], 0.0, 1e-4).with_context(|| format!("{req}"))?;
-            for k in ["x", "y", "z"] {
-                for j in 0..3 {
-                    near(&ga[k][j], &ca[k][j], 0.0, 1e-4)
-                        .with_context(|| format!("{k}[{j}] of {req}"))?;
+            expect_keys(req, g)?;
+            if let Some(y) = c.get("value") {
+                near(&g["value"], y, 1e-4, 1e-30).with_context(|| format!("{req}"))?;
+            } else {
+                let (ga, ca) = (&g["asg"], &c["asg"]);
+                for k in ["lambda", "mu"] {
+                    near(&ga[k], &ca[k], 1e-4, 1e-6).with_context(|| format!("{k} of {req}"))?;
+                }
+                near(&ga["log_c"], &ca["log_c"], 0.0, 1e-4).with_context(|| format!("{req}"))?;
+                for k in ["x", "y", "z"] {
+                    for j in 0..3 {
+                        near(&ga[k][j], &ca[k][j], 0.0, 1e-4)
+                            .with_context(|| format!("{k}[{j}] of {req}"))?;
+                    }
                 }
             }
         }
-    }
-    ensure_no_validation_messages(&stderr)?;
-    Ok(())
+        ensure_no_validation_messages(&stderr)?;
+        Ok(())
+    })
 }
 
 /// Without a Vulkan device (forced here: a device name that matches nothing, and a loader that

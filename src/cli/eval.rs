@@ -132,30 +132,21 @@ pub fn help_text() -> String {
         "\nNDF models (\"model\" of ndf): {}",
         NdfModel::<f64>::NAMES.join(", ")
     );
-    let _ = writeln!(
-        s,
-        "\nIntegral methods (\"method\" of integral, \"integral_method\" of inner a,b; default {}):",
-        IntegralMethod::default_method().name()
+    methods(
+        &mut s,
+        "Integral methods (\"method\" of integral, \"integral_method\" of inner a,b",
+        integral_method_about,
     );
-    for m in IntegralMethod::ALL {
-        let _ = writeln!(s, "  {:<10}{}", m.name(), integral_method_about(m));
-    }
-    let _ = writeln!(
-        s,
-        "\nProduct methods (\"method\" of product and of inner a,b; default {}):",
-        ProductMethod::default_method().name()
+    methods(
+        &mut s,
+        "Product methods (\"method\" of product and of inner a,b",
+        |m: ProductMethod| product_method_about(m).to_string(),
     );
-    for m in ProductMethod::ALL {
-        let _ = writeln!(s, "  {:<10}{}", m.name(), product_method_about(m));
-    }
-    let _ = writeln!(
-        s,
-        "\nWarp methods (\"method\" of warp; default {}):",
-        WarpMethod::default_method().name()
+    methods(
+        &mut s,
+        "Warp methods (\"method\" of warp",
+        |m: WarpMethod| warp_method_about(m).to_string(),
     );
-    for m in WarpMethod::ALL {
-        let _ = writeln!(s, "  {:<10}{}", m.name(), warp_method_about(m));
-    }
     let _ = write!(
         s,
         "\nAnswers: {{\"value\":F}}, {{\"asg\":ASG}} or {{\"asgs\":[ASG,..]}}; an answered ASG also carries \"log_c\" (ln c, \
@@ -170,6 +161,15 @@ pub fn help_text() -> String {
          Example: asg eval < examples/requests.jsonl"
     );
     s
+}
+
+/// Appends the help's list of the methods of one kind: `title` (an open parenthesis that this
+/// closes with the default), then one line per method.
+fn methods<M: Method>(s: &mut String, title: &str, about: impl Fn(M) -> String) {
+    let _ = writeln!(s, "\n{title}; default {}):", M::default_method().name());
+    for &m in M::all() {
+        let _ = writeln!(s, "  {:<10}{}", m.name(), about(m));
+    }
 }
 
 /// Runs `asg eval`: requests from `input`, answers to `output`. Returns whether every line was

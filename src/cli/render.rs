@@ -199,6 +199,18 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     ];
 
     let gpu = if args.no_gpu { None } else { gpu_context() };
+    // One row per ASG render: saved, and compared with both ground truths.
+    let mut row = |img: &Image, file: String, variant: String, time, device_time| -> Result<()> {
+        save(img, out, &file)?;
+        rows.push(Row {
+            variant,
+            rel_l2: Some(img.rel_l2(reference)?),
+            rel_l2_sg: Some(img.rel_l2(reference_sg)?),
+            time,
+            device_time,
+        });
+        Ok(())
+    };
     for warp in WarpMethod::ALL {
         let name = warp.name();
         if let Some(ctx) = &gpu {
@@ -209,26 +221,20 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             let r = render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
             let time = t.elapsed();
             let img = rgba_to_image(&r.value, scene.camera.width, scene.camera.height);
-            save(&img, out, &format!("asg-gpu-{name}"))?;
-            rows.push(Row {
-                variant: format!("ASG, warp {name}, GPU f32"),
-                rel_l2: Some(img.rel_l2(reference)?),
-                rel_l2_sg: Some(img.rel_l2(reference_sg)?),
+            let variant = format!("ASG, warp {name}, GPU f32");
+            row(
+                &img,
+                format!("asg-gpu-{name}"),
+                variant,
                 time,
-                device_time: r.device_time,
-            });
+                r.device_time,
+            )?;
         }
         let t = Instant::now();
         let img = render::render_cpu(&scene, &prepared, &sgs, warp);
         let time = t.elapsed();
-        save(&img, out, &format!("asg-cpu-{name}"))?;
-        rows.push(Row {
-            variant: format!("ASG, warp {name}, CPU f64"),
-            rel_l2: Some(img.rel_l2(reference)?),
-            rel_l2_sg: Some(img.rel_l2(reference_sg)?),
-            time,
-            device_time: None,
-        });
+        let variant = format!("ASG, warp {name}, CPU f64");
+        row(&img, format!("asg-cpu-{name}"), variant, time, None)?;
     }
     if gpu.is_none() && !args.no_gpu {
         println!("(no Vulkan device: GPU rows skipped; install mesa-vulkan-drivers libvulkan1)");

@@ -157,7 +157,14 @@ impl<T> TryFrom<InnerFields<T>> for Inner<T> {
     fn try_from(f: InnerFields<T>) -> Result<Self, String> {
         let with_sg = f.asg.is_some() || f.sg.is_some();
         let with_asg = f.a.is_some() || f.b.is_some();
-        let need = |k: &str, form: &str| format!("missing field \"{k}\" (op \"inner\" of {form})");
+        let need = |k: &str, form: &str| {
+            let (what, shape) = if k == "sg" {
+                ("SG", SG_SHAPE)
+            } else {
+                ("ASG", ASG_SHAPE)
+            };
+            format!("missing field \"{k}\" (op \"inner\" of {form}; an {what} is {shape})")
+        };
         match (with_sg, with_asg) {
             (true, true) => Err(
                 "op \"inner\" takes either \"asg\" and \"sg\" (ASG·SG) or \"a\" \
@@ -385,6 +392,13 @@ fn explain(e: &serde_path_to_error::Error<serde_json::Error>) -> String {
             hint.unwrap_or_else(|| rest.to_string())
         );
     }
+    if let Some((_, rest)) = msg
+        .strip_prefix("unknown field \"")
+        .and_then(|m| m.split_once('"'))
+        .filter(|(key, _)| path == *key || path.ends_with(&format!(".{key}")))
+    {
+        return format!("unknown field \"{path}\"{rest}");
+    }
     if let Some(name) = msg
         .strip_prefix("unknown variant \"")
         .and_then(|m| m.split_once('"'))
@@ -517,7 +531,11 @@ fn log_amplitude<T: Real>(c: Option<f64>, log_c: Option<f64>) -> Result<T, Strin
 
 /// An ASG's fields as a request gives them.
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields, bound(deserialize = "T: Real"))]
+#[serde(
+    deny_unknown_fields,
+    bound(deserialize = "T: Real"),
+    expecting = r#"an ASG {"x":[..],"y":[..],"z":[..],"lambda":L,"mu":M,"c":C}"#
+)]
 struct AsgFields<T> {
     #[serde(deserialize_with = "unit_vec")]
     x: Vec3<T>,
@@ -550,7 +568,11 @@ fn some_asg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Option<Asg<T>>, 
 
 /// An SG's fields as a request gives them.
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields, bound(deserialize = "T: Real"))]
+#[serde(
+    deny_unknown_fields,
+    bound(deserialize = "T: Real"),
+    expecting = r#"an SG {"p":[..],"nu":N,"c":C}"#
+)]
 struct SgFields<T> {
     #[serde(deserialize_with = "unit_vec")]
     p: Vec3<T>,
@@ -585,44 +607,27 @@ pub trait Method: Copy + 'static {
     fn default_method() -> Self;
 }
 
-impl Method for IntegralMethod {
-    const OF: &'static str = "integral";
-    fn all() -> &'static [Self] {
-        &IntegralMethod::ALL
-    }
-    fn name(self) -> &'static str {
-        IntegralMethod::name(self)
-    }
-    fn default_method() -> Self {
-        IntegralMethod::Exact
-    }
+/// Implements [`Method`] for a library method enum with `ALL` and `name`.
+macro_rules! method {
+    ($t:ty, $of:literal, $default:expr) => {
+        impl Method for $t {
+            const OF: &'static str = $of;
+            fn all() -> &'static [Self] {
+                &<$t>::ALL
+            }
+            fn name(self) -> &'static str {
+                <$t>::name(self)
+            }
+            fn default_method() -> Self {
+                $default
+            }
+        }
+    };
 }
 
-impl Method for ProductMethod {
-    const OF: &'static str = "product";
-    fn all() -> &'static [Self] {
-        &ProductMethod::ALL
-    }
-    fn name(self) -> &'static str {
-        ProductMethod::name(self)
-    }
-    fn default_method() -> Self {
-        ProductMethod::Laplace
-    }
-}
-
-impl Method for WarpMethod {
-    const OF: &'static str = "warp";
-    fn all() -> &'static [Self] {
-        &WarpMethod::ALL
-    }
-    fn name(self) -> &'static str {
-        WarpMethod::name(self)
-    }
-    fn default_method() -> Self {
-        WarpMethod::Full
-    }
-}
+method!(IntegralMethod, "integral", IntegralMethod::Exact);
+method!(ProductMethod, "product", ProductMethod::Laplace);
+method!(WarpMethod, "warp", WarpMethod::Full);
 
 /// A method field: a string naming one of [`Method::all`].
 fn method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<M, D::Error> {
