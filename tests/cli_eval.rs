@@ -282,6 +282,11 @@ fn bad_lines_are_answered_with_errors_that_name_the_field_and_the_stream_goes_on
     // (line, words the error must contain)
     let bad: Vec<(String, Vec<&str>)> = vec![
         ("{not json".into(), vec!["line 1", "not valid JSON"]),
+        // Non-ASCII text at a syntax error (this once panicked and lost the rest of the stream).
+        (
+            r#"{"op":"eval","v":[éé]}"#.into(),
+            vec!["not valid JSON", "éé"],
+        ),
         (nan_line, vec!["lambda", "NaN"]),
         (huge_line, vec!["lambda", "finite"]),
         (

@@ -10,7 +10,7 @@ use crate::math::warp::{warp, WarpMethod};
 use crate::math::{convolve::convolve, inner, Real};
 
 use super::answer::{Answer, Lobe};
-use super::request::{Inner, Ndf, Request};
+use super::request::{Ndf, Request};
 
 /// Answers one request with the library's math in precision `T` (the CPU backend).
 pub fn compute<T: Real>(r: &Request<T>) -> Result<Answer, String> {
@@ -20,15 +20,13 @@ pub fn compute<T: Real>(r: &Request<T>) -> Result<Answer, String> {
         Request::Integral { asg, method } => Answer::value(integral(asg, *method).map_err(fail)?),
         Request::Product { a, b, method } => Answer::asg(&product(a, b, *method)),
         Request::Convolve { asg, sg } => Answer::asg(&convolve(asg, sg).map_err(fail)?),
-        Request::Inner(Inner::Sg { asg, sg }) => {
-            Answer::value(inner::inner_asg_sg(asg, sg).map_err(fail)?)
-        }
-        Request::Inner(Inner::Asg {
+        Request::InnerSg { asg, sg } => Answer::value(inner::inner_asg_sg(asg, sg).map_err(fail)?),
+        Request::InnerAsg {
             a,
             b,
-            product,
-            integral,
-        }) => Answer::value(inner::inner_asg_asg(a, b, *product, *integral).map_err(fail)?),
+            method,
+            integral_method,
+        } => Answer::value(inner::inner_asg_asg(a, b, *method, *integral_method).map_err(fail)?),
         Request::Ndf(Ndf { model, frame }) => {
             let lobes = model.lobes(frame).map_err(fail)?;
             match (model, lobes.as_slice()) {
@@ -81,10 +79,12 @@ impl BatchKey {
             Request::Integral { method, .. } => BatchKey::Integral(*method),
             Request::Product { method, .. } => BatchKey::Product(*method),
             Request::Convolve { .. } => BatchKey::Convolve,
-            Request::Inner(Inner::Sg { .. }) => BatchKey::InnerSg,
-            Request::Inner(Inner::Asg {
-                product, integral, ..
-            }) => BatchKey::InnerAsg(*product, *integral),
+            Request::InnerSg { .. } => BatchKey::InnerSg,
+            Request::InnerAsg {
+                method,
+                integral_method,
+                ..
+            } => BatchKey::InnerAsg(*method, *integral_method),
             Request::Ndf(Ndf {
                 model: NdfModel::Ggx { .. },
                 ..
@@ -169,7 +169,7 @@ pub fn gpu_batch(
             key,
             value,
             |r| match r {
-                Request::Inner(Inner::Sg { asg, sg }) => Some((*asg, *sg)),
+                Request::InnerSg { asg, sg } => Some((*asg, *sg)),
                 _ => None,
             },
             |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.inner_asg_sg(a, s),
@@ -179,7 +179,7 @@ pub fn gpu_batch(
             key,
             value,
             |r| match r {
-                Request::Inner(Inner::Asg { a, b, .. }) => Some((*a, *b)),
+                Request::InnerAsg { a, b, .. } => Some((*a, *b)),
                 _ => None,
             },
             |a: &[Asg<f32>], b: &[Asg<f32>]| ctx.inner_asg_asg(a, b, p, i),

@@ -77,8 +77,35 @@ pub enum Request<T> {
         #[serde(deserialize_with = "sg")]
         sg: Sg<T>,
     },
-    /// `∫ asg · sg` or `∫ a · b`.
-    Inner(Inner<T>),
+    /// `∫ asg · sg` (`"op":"inner"` with `asg` and `sg`).
+    #[serde(rename = "inner·sg")]
+    InnerSg {
+        /// The ASG.
+        #[serde(deserialize_with = "asg")]
+        asg: Asg<T>,
+        /// The SG.
+        #[serde(deserialize_with = "sg")]
+        sg: Sg<T>,
+    },
+    /// `∫ a · b`, the integral of the product lobe (`"op":"inner"` with `a` and `b`).
+    #[serde(rename = "inner·asg")]
+    InnerAsg {
+        /// First ASG.
+        #[serde(deserialize_with = "asg")]
+        a: Asg<T>,
+        /// Second ASG.
+        #[serde(deserialize_with = "asg")]
+        b: Asg<T>,
+        /// The product method.
+        #[serde(default = "ProductMethod::default_method", deserialize_with = "method")]
+        method: ProductMethod,
+        /// The integral method.
+        #[serde(
+            default = "IntegralMethod::default_method",
+            deserialize_with = "method"
+        )]
+        integral_method: IntegralMethod,
+    },
     /// The lobes of a microfacet NDF.
     Ndf(Ndf<T>),
     /// An NDF lobe warped to incident-light space.
@@ -103,97 +130,9 @@ impl<T> Request<T> {
             Request::Integral { .. } => "integral",
             Request::Product { .. } => "product",
             Request::Convolve { .. } => "convolve",
-            Request::Inner(_) => "inner",
+            Request::InnerSg { .. } | Request::InnerAsg { .. } => "inner",
             Request::Ndf(_) => "ndf",
             Request::Warp { .. } => "warp",
-        }
-    }
-}
-
-/// The two `inner` products.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(try_from = "InnerFields<T>", bound(deserialize = "T: Real"))]
-pub enum Inner<T> {
-    /// `∫ asg · sg`.
-    Sg {
-        /// The ASG.
-        asg: Asg<T>,
-        /// The SG.
-        sg: Sg<T>,
-    },
-    /// `∫ a · b`: the integral of the product lobe.
-    Asg {
-        /// First ASG.
-        a: Asg<T>,
-        /// Second ASG.
-        b: Asg<T>,
-        /// The product method.
-        product: ProductMethod,
-        /// The integral method.
-        integral: IntegralMethod,
-    },
-}
-
-/// Every field either form of `inner` takes; [`Inner`]'s `TryFrom` picks the form.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields, bound(deserialize = "T: Real"))]
-struct InnerFields<T> {
-    #[serde(default, deserialize_with = "some_asg")]
-    asg: Option<Asg<T>>,
-    #[serde(default, deserialize_with = "some_sg")]
-    sg: Option<Sg<T>>,
-    #[serde(default, deserialize_with = "some_asg")]
-    a: Option<Asg<T>>,
-    #[serde(default, deserialize_with = "some_asg")]
-    b: Option<Asg<T>>,
-    #[serde(default, deserialize_with = "some_method")]
-    method: Option<ProductMethod>,
-    #[serde(default, deserialize_with = "some_method")]
-    integral_method: Option<IntegralMethod>,
-}
-
-impl<T> TryFrom<InnerFields<T>> for Inner<T> {
-    type Error = String;
-    fn try_from(f: InnerFields<T>) -> Result<Self, String> {
-        let with_sg = f.asg.is_some() || f.sg.is_some();
-        let with_asg = f.a.is_some() || f.b.is_some();
-        let need = |k: &str, form: &str| {
-            let (what, shape) = if k == "sg" {
-                ("SG", SG_SHAPE)
-            } else {
-                ("ASG", ASG_SHAPE)
-            };
-            format!("missing field \"{k}\" (op \"inner\" of {form}; an {what} is {shape})")
-        };
-        match (with_sg, with_asg) {
-            (true, true) => Err(
-                "op \"inner\" takes either \"asg\" and \"sg\" (ASG·SG) or \"a\" \
-                                 and \"b\" (ASG·ASG), not both"
-                    .into(),
-            ),
-            (false, false) => Err("missing fields: op \"inner\" needs \"asg\" and \"sg\" \
-                                   (ASG·SG) or \"a\" and \"b\" (ASG·ASG)"
-                .into()),
-            (true, false) => {
-                if f.method.is_some() || f.integral_method.is_some() {
-                    return Err("op \"inner\" of an ASG and an SG takes no \"method\" or \
-                                \"integral_method\" (it has one formula)"
-                        .into());
-                }
-                let form = "an ASG and an SG";
-                Ok(Inner::Sg {
-                    asg: f.asg.ok_or_else(|| need("asg", form))?,
-                    sg: f.sg.ok_or_else(|| need("sg", form))?,
-                })
-            }
-            (false, true) => Ok(Inner::Asg {
-                a: f.a.ok_or_else(|| need("a", "two ASGs"))?,
-                b: f.b.ok_or_else(|| need("b", "two ASGs"))?,
-                product: f.method.unwrap_or_else(ProductMethod::default_method),
-                integral: f
-                    .integral_method
-                    .unwrap_or_else(IntegralMethod::default_method),
-            }),
         }
     }
 }
@@ -347,6 +286,30 @@ fn request<T: Real>(mut obj: Map<String, Value>) -> Result<Request<T>, String> {
         }
         None => return Err(format!("missing field \"op\" (one of: {})", known_ops())),
     };
+    // `inner` has two forms, told apart by their fields (serde's variants `inner·sg`, `inner·asg`).
+    let op = if op == "inner" {
+        let has = |keys: [&str; 2]| keys.iter().any(|k| obj.contains_key(*k));
+        match (has(["asg", "sg"]), has(["a", "b"])) {
+            (true, true) => {
+                return Err(
+                    "op \"inner\" takes either \"asg\" and \"sg\" (ASG·SG) or \"a\" and \
+                            \"b\" (ASG·ASG), not both"
+                        .into(),
+                )
+            }
+            (false, false) => {
+                return Err(
+                    "missing fields: op \"inner\" needs \"asg\" and \"sg\" (ASG·SG) or \
+                            \"a\" and \"b\" (ASG·ASG)"
+                        .into(),
+                )
+            }
+            (true, false) => "inner·sg".to_string(),
+            (false, true) => "inner·asg".to_string(),
+        }
+    } else {
+        op
+    };
     // `{op: rest}` is serde's external tagging: the variant named `op`, with the other fields.
     let tagged = Value::Object(Map::from_iter([(op, Value::Object(obj))]));
     serde_path_to_error::deserialize(tagged).map_err(|e| explain(&e))
@@ -378,7 +341,7 @@ fn explain(e: &serde_path_to_error::Error<serde_json::Error>) -> String {
         let op = e.path().iter().next().map(ToString::to_string);
         let hint = match (path.as_str(), rest) {
             (_, "") if path.is_empty() => op
-                .and_then(|op| shape_of_op(&op))
+                .and_then(|op| shape_of_op(op.split('·').next().unwrap_or(&op)))
                 .map(|s| format!(" (a request of this op is {s})")),
             ("asg" | "a" | "b" | "ndf", _) if rest.is_empty() || rest.starts_with(" (or") => {
                 Some(format!("{rest} (an ASG is {ASG_SHAPE})"))
@@ -562,10 +525,6 @@ fn asg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Asg<T>, D::Error> {
     Asg::with_log_amplitude(frame, f.lambda, f.mu, log_c).map_err(|e| D::Error::custom(why(e)))
 }
 
-fn some_asg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Option<Asg<T>>, D::Error> {
-    asg(d).map(Some)
-}
-
 /// An SG's fields as a request gives them.
 #[derive(Deserialize)]
 #[serde(
@@ -589,10 +548,6 @@ fn sg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Sg<T>, D::Error> {
     let f = SgFields::<T>::deserialize(d)?;
     let log_c = log_amplitude(f.c, f.log_c).map_err(D::Error::custom)?;
     Sg::with_log_amplitude(f.p, f.nu, log_c).map_err(|e| D::Error::custom(why(e)))
-}
-
-fn some_sg<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Option<Sg<T>>, D::Error> {
-    sg(d).map(Some)
 }
 
 /// A method enum of the library, named in requests by [`Method::name`].
@@ -658,10 +613,6 @@ fn method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<M, D::Error> {
                 known()
             ))
         })
-}
-
-fn some_method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<Option<M>, D::Error> {
-    method(d).map(Some)
 }
 
 /// `"f32"` or `"f64"`.
