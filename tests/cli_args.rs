@@ -69,6 +69,21 @@ fn render_huge_values_are_refused_with_the_limit() -> Result<()> {
         &["render", "--scene", &scene, "--out", &out, "--no-gpu"],
         &["1000000x1000000", "1..=8192"],
     )?;
+    // A light so bright that a finite scene would shade to infinity (found by the scene fuzzer).
+    let bright = dir.join("bright.json");
+    std::fs::write(
+        &bright,
+        r#"{"camera": {"eye": [0, -5, 0], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 30,
+            "width": 8, "height": 8},
+          "lights": [{"direction": [0, 0, 1], "radiance": [1e308, 1e308, 1e308]}],
+          "materials": [{"specular": [1, 1, 1], "ndf": {"model": "beckmann", "ax": 0.1, "ay": 0.3}}],
+          "objects": [{"sphere": {"center": [0, 0, 0], "radius": 1}, "material": 0}]}"#,
+    )?;
+    let bright = bright.to_string_lossy().into_owned();
+    refused(
+        &["render", "--scene", &bright, "--out", &out, "--no-gpu"],
+        &["light.radiance", "1e6"],
+    )?;
     std::fs::remove_dir_all(&dir)?;
     Ok(())
 }

@@ -211,6 +211,24 @@ pub const MAX_SG_LOBES: usize = 64;
 pub const MAX_LIGHTS: usize = 16;
 /// The largest image side in pixels (a larger image is refused, not allocated).
 pub const MAX_IMAGE_SIDE: u32 = 8192;
+/// The largest light radiance and specular scale, and the largest coordinate: beyond these a
+/// finite scene could shade to infinity (radiance times the sharpest NDF's peak overflows).
+pub const MAX_MAGNITUDE: f64 = 1e6;
+/// The largest Ashikhmin–Shirley exponent and `1/α` of Beckmann or GGX (sharper lobes are
+/// narrower than any pixel can resolve, and their peaks approach overflow).
+pub const MAX_SHARPNESS: f64 = 1e6;
+
+/// Checks that every value is finite and at most [`MAX_MAGNITUDE`] in size.
+fn bounded(what: &'static str, v: &[f64]) -> Result<()> {
+    finite(what, v)?;
+    match v.iter().find(|x| x.abs() > MAX_MAGNITUDE) {
+        Some(x) => Err(Error::invalid(
+            what,
+            format!("{x} is beyond the supported magnitude {MAX_MAGNITUDE:e}"),
+        )),
+        None => Ok(()),
+    }
+}
 
 fn unit(what: &'static str, v: [f64; 3]) -> Result<Vec3<f64>> {
     let v = Vec3::from_array(v);
@@ -263,7 +281,7 @@ impl Scene {
     /// parameters in range.
     pub fn validate(&self) -> Result<()> {
         let c = &self.camera;
-        finite("camera", &[c.eye, c.target, c.up].concat())?;
+        bounded("camera", &[c.eye, c.target, c.up].concat())?;
         let view = unit(
             "camera view direction (target - eye)",
             sub(c.target, c.eye).to_array(),
@@ -310,7 +328,7 @@ impl Scene {
         }
         for l in &self.lights {
             unit("light.direction", l.direction)?;
-            finite("light.radiance", &l.radiance)?;
+            bounded("light.radiance", &l.radiance)?;
             if l.radiance.iter().any(|&x| x < 0.0) {
                 return Err(Error::invalid("light.radiance", "negative"));
             }
@@ -337,7 +355,8 @@ impl Scene {
             }
             match (&o.sphere, &o.plane) {
                 (Some(Sphere { center, radius }), None) => {
-                    finite("sphere.center", center)?;
+                    bounded("sphere.center", center)?;
+                    bounded("sphere.radius", &[*radius])?;
                     if !(radius.is_finite() && *radius > 0.0) {
                         return Err(Error::invalid(
                             "sphere.radius",
@@ -356,7 +375,7 @@ impl Scene {
                         tangent,
                     }),
                 ) => {
-                    finite("plane.point", point)?;
+                    bounded("plane.point", point)?;
                     let n = unit("plane.normal", *normal)?;
                     if let Some(t) = tangent {
                         let t = unit("plane.tangent", *t)?;
@@ -421,8 +440,8 @@ impl Scene {
 impl Material {
     /// Checks the material's parameters.
     pub fn validate(&self) -> Result<()> {
-        finite("material.diffuse", &self.diffuse)?;
-        finite("material.specular", &self.specular)?;
+        bounded("material.diffuse", &self.diffuse)?;
+        bounded("material.specular", &self.specular)?;
         if self.diffuse.iter().chain(&self.specular).any(|&x| x < 0.0) {
             return Err(Error::invalid("material", "negative diffuse or specular"));
         }
@@ -434,21 +453,31 @@ impl Material {
                 ));
             }
         }
-        let positive = |what, x: f64| {
-            if x.is_finite() && x > 0.0 {
+        // In (0, max]: an exponent up to the sharpness limit, a roughness from its inverse.
+        let within = |what, x: f64, max: f64| {
+            if x.is_finite() && x > 0.0 && x <= max {
                 Ok(())
             } else {
-                Err(Error::invalid(what, format!("{x} must be finite and > 0")))
+                Err(Error::invalid(
+                    what,
+                    format!("{x} must be finite, > 0 and <= {max:e}"),
+                ))
             }
         };
         match self.ndf {
             Ndf::AshikhminShirley { nu, nv } => {
-                positive("ndf.nu", nu)?;
-                positive("ndf.nv", nv)
+                within("ndf.nu", nu, MAX_SHARPNESS)?;
+                within("ndf.nv", nv, MAX_SHARPNESS)
             }
             Ndf::Beckmann { ax, ay } | Ndf::Ggx { ax, ay } => {
-                positive("ndf.ax", ax)?;
-                positive("ndf.ay", ay)
+                let (lo, hi) = (1.0 / MAX_SHARPNESS, MAX_MAGNITUDE);
+                for (what, a) in [("ndf.ax", ax), ("ndf.ay", ay)] {
+                    within(what, a, hi)?;
+                    if a < lo {
+                        return Err(Error::invalid(what, format!("{a} is below {lo:e}")));
+                    }
+                }
+                Ok(())
             }
         }
     }
