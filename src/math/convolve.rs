@@ -21,9 +21,11 @@ pub fn convolve<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<Asg<T>> {
             why: format!("lambda={l}, mu={m}, nu={nu}: (lambda+nu)(mu+nu) = 0 has no finite scale"),
         });
     }
+    // b ν / (b + ν) as min · (max / sum): the ratio is in [1/2, 1], so no product overflows
+    // (b ν does for b, ν near the type's maximum, which the fuzzer found).
     let harmonic = |b: T, bn: T| {
         if bn > T::zero() {
-            b * nu / bn
+            b.min(nu) * (b.max(nu) / bn)
         } else {
             T::zero()
         }
