@@ -118,6 +118,13 @@ pub fn warp<T: Real>(ndf: &Asg<T>, o: Vec3<T>, method: WarpMethod) -> Result<Asg
     };
     let big_c = (m * a * a + l * b * b) / four;
     let (e1, e2, psi) = sym2_eigen(big_a, big_b, big_c);
+    // Bandwidths near the type's maximum, or a grazing view, can warp past it: no finite lobe.
+    if !(e1.is_finite() && e2.is_finite()) {
+        return Err(crate::error::Error::OutOfDomain {
+            method: "warp",
+            why: format!("lambda={l}, mu={m} at o.z={oz}: the warped bandwidths overflow"),
+        });
+    }
     let (s, co) = psi.sin_cos();
     let xi = xp * co + yp * s;
     let yi = zi.cross(xi);
