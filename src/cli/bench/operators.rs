@@ -17,10 +17,12 @@ use asg::reference::{self, Hint, Tolerance};
 use super::gpu::{self, Device};
 use super::inputs::{
     convolve_inputs, draw, eval_inputs, inner_sg_inputs, lobe_inputs, pair_inputs, warp_inputs,
-    Inputs,
+    EvalInputs, Inputs, SgSample,
 };
 use super::measure::{measure, rel, unzip2, Operator};
-use super::peers;
+use super::peers::{
+    self, arr, plain_eval, plain_inner_sg, plain_integral, PlainLobe, PlainSg, PLAIN,
+};
 use super::Harness;
 
 type Pairs<A, B> = (Vec<A>, Vec<B>);
@@ -357,7 +359,7 @@ pub fn run_all(h: &mut Harness, seed: u64, inject: Option<f64>) {
     let truth: Vec<f64> = inputs.err64.iter().map(|(a, v)| a.eval(*v)).collect();
     let op = Eval { truth: &truth };
     measure(h, &inputs.sample(), &op);
-    peers::eval(h, &inputs, &op);
+    eval_peer(h, &inputs, &op);
 
     let inputs = draw(&h.cfg, seed.wrapping_add(1), lobe_inputs);
     let truth = h.pool.indexed(inputs.err64.len(), &pb, &|i| {
@@ -380,7 +382,7 @@ pub fn run_all(h: &mut Harness, seed: u64, inject: Option<f64>) {
         };
         measure(h, &inputs.sample(), &op);
     }
-    peers::integral(h, &inputs, &truth);
+    integral_peer(h, &inputs, &truth);
 
     let mut inputs = draw(&h.cfg, seed.wrapping_add(2), pair_inputs);
     // Half the sample: the L2 reference is the slowest of all (~50 ms an element).
@@ -418,7 +420,7 @@ pub fn run_all(h: &mut Harness, seed: u64, inject: Option<f64>) {
     });
     let op = InnerSg { truth: &truth };
     measure(h, &inputs.sample(), &op);
-    peers::inner_sg(h, &inputs, &op);
+    inner_sg_peer(h, &inputs, &op);
 
     let inputs = draw(&h.cfg, seed.wrapping_add(5), pair_inputs);
     let truth = h.pool.indexed(inputs.err64.len(), &pb, &|i| {
@@ -519,4 +521,42 @@ fn product_error(a: &Asg<f64>, b: &Asg<f64>, t: &ProductTruth, approx: &Asg<f64>
     .value;
     let e = (err_sq / t.true_sq).sqrt();
     e.is_finite().then_some(e)
+}
+
+// ------------------------------------------------------------------------------- plain-loop peers
+// (here, not in peers.rs, so that peers.rs knows no operator of this file)
+
+/// The eval peer on the table's sample.
+fn eval_peer(h: &mut Harness, inputs: &EvalInputs, of: &Eval<'_>) {
+    peers::peer(
+        h,
+        inputs,
+        of,
+        |(a, v)| (PlainLobe::of(a), arr(*v)),
+        &|(l, v)| Some(plain_eval(l, *v)),
+    );
+}
+
+/// The integral peer (its error against the same reference as every integral row).
+fn integral_peer(h: &mut Harness, inputs: &Inputs<Asg<f64>, Asg<f32>>, truth: &[f64]) {
+    let of = Integral {
+        name: PLAIN.into(),
+        method: IntegralMethod::Simple,
+        factor: 1.0,
+        truth,
+    };
+    peers::peer(h, inputs, &of, PlainLobe::of, &|l| Some(plain_integral(l)));
+}
+
+/// The ASG·SG inner product peer.
+fn inner_sg_peer(h: &mut Harness, inputs: &SgSample, of: &InnerSg<'_>) {
+    let conv = |(a, s): &(Asg<f32>, Sg<f32>)| {
+        let sg = PlainSg {
+            p: arr(s.axis()),
+            nu: s.nu(),
+            c: s.c(),
+        };
+        (PlainLobe::of(a), sg)
+    };
+    peers::peer(h, inputs, of, conv, &|(l, s)| Some(plain_inner_sg(l, s)));
 }

@@ -12,13 +12,11 @@
 
 use std::time::{Duration, Instant};
 
-use asg::math::integral::IntegralMethod;
-use asg::math::{Asg, Sg, Vec3};
+use asg::math::{Asg, Vec3};
 
 use super::gpu::{self, Device};
-use super::inputs::{lobe, round, round_v, Class, EvalInputs, Inputs, Rng, SgSample};
+use super::inputs::{lobe, round, round_v, Class, Inputs, Rng};
 use super::measure::{measure, rel, stats, Operator, Sample};
-use super::operators::{Eval, InnerSg, Integral};
 use super::timing::Throughput;
 use super::{Backend, Harness, Row};
 
@@ -139,41 +137,6 @@ pub fn peer<O: Operator, P: Sync + Send>(
         thr32: &thr32,
     };
     measure(h, &s, &Peer { of, f });
-}
-
-/// The eval peer on the table's sample.
-pub fn eval(h: &mut Harness, inputs: &EvalInputs, of: &Eval<'_>) {
-    peer(
-        h,
-        inputs,
-        of,
-        |(a, v)| (PlainLobe::of(a), arr(*v)),
-        &|(l, v)| Some(plain_eval(l, *v)),
-    );
-}
-
-/// The integral peer (its error against the same reference as every integral row).
-pub fn integral(h: &mut Harness, inputs: &Inputs<Asg<f64>, Asg<f32>>, truth: &[f64]) {
-    let of = Integral {
-        name: PLAIN.into(),
-        method: IntegralMethod::Simple,
-        factor: 1.0,
-        truth,
-    };
-    peer(h, inputs, &of, PlainLobe::of, &|l| Some(plain_integral(l)));
-}
-
-/// The ASG·SG inner product peer.
-pub fn inner_sg(h: &mut Harness, inputs: &SgSample, of: &InnerSg<'_>) {
-    let conv = |(a, s): &(Asg<f32>, Sg<f32>)| {
-        let sg = PlainSg {
-            p: arr(s.axis()),
-            nu: s.nu(),
-            c: s.c(),
-        };
-        (PlainLobe::of(a), sg)
-    };
-    peer(h, inputs, of, conv, &|(l, s)| Some(plain_inner_sg(l, s)));
 }
 
 // ------------------------------------------------------------------------------- bulk eval
