@@ -5,7 +5,7 @@ mod common;
 
 use asg::math::integral::{integral, sg_integral, IntegralMethod};
 use asg::math::lobe::{asg_to_sg, sg_to_asg};
-use asg::math::{Asg, Sg, Vec3};
+use asg::math::{Asg, Frame, Sg, Vec3};
 use asg::reference;
 use common::{random_frame, rng, unit_vec, Rotation};
 
@@ -145,4 +145,22 @@ fn bad_lobes_are_rejected_with_what_and_why() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("orthogonal"), "{e}");
+}
+
+/// Bandwidths above `MAX_BANDWIDTH` are typed errors (the fuzzer's λ = f64::MAX gave the paper
+/// product an infinite bandwidth); the ceiling itself is accepted, in both precisions.
+#[test]
+fn bandwidth_ceiling_is_a_typed_error() {
+    use asg::math::lobe::MAX_BANDWIDTH;
+    let f = Frame::<f64>::from_axis(Vec3::new(0.0, 0.0, 1.0)).unwrap();
+    assert!(Asg::new(f, MAX_BANDWIDTH, MAX_BANDWIDTH, 1.0).is_ok());
+    for big in [MAX_BANDWIDTH * 1.0001, 1e134, f64::MAX] {
+        let e = Asg::new(f, big, 1.0, 1.0).unwrap_err().to_string();
+        assert!(e.contains("lambda") && e.contains("1e12"), "{e}");
+        assert!(Asg::new(f, 1.0, big, 1.0).is_err());
+        assert!(Sg::new(Vec3::new(0.0, 0.0, 1.0), big, 1.0).is_err());
+    }
+    let f32f = Frame::<f32>::from_axis(Vec3::new(0.0, 0.0, 1.0)).unwrap();
+    assert!(Asg::new(f32f, 1e12f32, 1.0, 1.0).is_ok());
+    assert!(Asg::new(f32f, 2e12f32, 1.0, 1.0).is_err());
 }

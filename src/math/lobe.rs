@@ -79,11 +79,19 @@ pub struct Sg<T> {
     log_c: T,
 }
 
+/// The largest bandwidth a lobe may have, in `f32` and `f64` alike: `1e12`, a lobe 1e-6 rad
+/// wide, far sharper than any BRDF or light needs. The ceiling keeps every sum, square and
+/// product of two bandwidths that the operators form (the product's quadratic form and its
+/// eigen-solve, the warp's Jacobian factors, the integral's `λμ`) finite in `f32`
+/// (`(1e12)² = 1e24 < 3.4e38`); without it, bandwidths near the type's maximum (which the fuzzer
+/// found) overflowed to an infinite product lobe.
+pub const MAX_BANDWIDTH: f64 = 1e12;
+
 fn bandwidth<T: Real>(what: &'static str, b: T) -> Result<T> {
-    if !b.is_finite() || b < T::zero() {
+    if !b.is_finite() || b < T::zero() || b > T::of(MAX_BANDWIDTH) {
         return Err(Error::invalid(
             what,
-            format!("{b} (a bandwidth must be finite and >= 0)"),
+            format!("{b} (a bandwidth must be finite, >= 0 and <= {MAX_BANDWIDTH:e})"),
         ));
     }
     Ok(b)
@@ -111,7 +119,7 @@ fn check_log_c<T: Real>(log_c: T) -> Result<T> {
 }
 
 impl<T: Real> Asg<T> {
-    /// An ASG with amplitude `c`, validated: finite bandwidths `λ, μ ≥ 0` and `c ≥ 0`.
+    /// An ASG with amplitude `c`, validated: bandwidths `0 ≤ λ, μ ≤` [`MAX_BANDWIDTH`] and `c ≥ 0`.
     pub fn new(frame: Frame<T>, lambda: T, mu: T, c: T) -> Result<Self> {
         Self::with_log_amplitude(frame, lambda, mu, log_amplitude(c)?)
     }
@@ -229,7 +237,7 @@ pub fn asg_eval<T: Real>(g: &Asg<T>, v: Vec3<T>) -> T {
 }
 
 impl<T: Real> Sg<T> {
-    /// An SG `c · exp(2ν (v·p − 1))`, validated: unit axis, finite `ν ≥ 0`, `c ≥ 0`.
+    /// An SG `c · exp(2ν (v·p − 1))`, validated: unit axis, `0 ≤ ν ≤` [`MAX_BANDWIDTH`], `c ≥ 0`.
     pub fn new(axis: Vec3<T>, nu: T, c: T) -> Result<Self> {
         Self::with_log_amplitude(axis, nu, log_amplitude(c)?)
     }
