@@ -310,11 +310,37 @@ Hit intersect(vec3 origin, vec3 dir) {
                material);
 }
 
-// Outgoing radiance towards o (unit, towards the eye) by the ASG method (docs/math.md §6.3):
-// specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k> (Ashikhmin-Shirley: its own
-// (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse (k_d/pi) sum_k <SG_k, cos>,
-// directional lights with the true BRDF. A feature whose specialization constant is off is
-// compiled out. Rust twin: render::shade::shade_asg (warp method: WARP_CROSS).
+// The renderer's shading methods (the values of METHOD). A kernel that chooses declares the
+// specialization constant METHOD and defines SHADE_HAS_METHOD before including this file
+// (shade.comp: constant 12); any other kernel gets the default, cubature.
+const uint METHOD_PAPER = 0u;
+const uint METHOD_CUBATURE = 1u;
+#ifndef SHADE_HAS_METHOD
+const uint METHOD = METHOD_CUBATURE;
+#endif
+
+// The point and light the cubature integrates (Rust: render::point::Point plus the light).
+struct CubaturePoint {
+    uint model;
+    vec2 params;
+    bool shadowing;
+    vec3 o;
+    vec3 p;
+    float nu;
+};
+
+// Outgoing radiance towards o (unit, towards the eye) by the method METHOD (docs/math.md §6.3).
+// METHOD_PAPER: specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k>
+// (Ashikhmin-Shirley: its own (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse
+// (k_d/pi) sum_k <SG_k, cos>. METHOD_CUBATURE: per SG lobe k, c_k k_s (F0 a + (1 - F0) b) with
+// (a, b) = cubature_specular, diffuse c_k (k_d/pi) diffuse_sg_fitted. Both: directional lights
+// with the true BRDF. A feature whose specialization constant is off is compiled out. Rust twin:
+// render::method::shade_method (paper: render::shade::shade_asg, warp method WARP_CROSS;
+// cubature: render::method::shade_cubature_at). The kernel including this file declares
+// METHOD (and the other constants).
+vec2 cubature_specular(CubaturePoint c);
+float diffuse_sg_fitted(float cos_pn, float nu);
+
 vec3 shade_asg(Hit hit, vec3 o) {
     mat3 f = hit.frame;
     vec3 n = f[2];
@@ -329,7 +355,26 @@ vec3 shade_asg(Hit hit, vec3 o) {
     bool fresnel = FRESNEL && (m.info.y & MATERIAL_FRESNEL) != 0u;
     bool shadowing = SHADOWING && !is_as && (m.info.y & MATERIAL_SHADOWING) != 0u;
     uint lobes = min(m.info.z, uint(LOBE_COUNT_MAX));
-    for (uint j = 0u; j < LOBE_COUNT; ++j) {
+    if (METHOD == METHOD_CUBATURE) {
+        vec3 lo = to_local(f, o);
+        uint cm = is_as ? NDF_ASHIKHMIN_SHIRLEY : model;
+        bool diffuse = DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)));
+        vec3 spec = vec3(0.0);
+        vec3 diff = vec3(0.0);
+        for (uint k = 0u; k < SG_COUNT; ++k) {
+            RgbSg s = rgb_sg_unpack(sgs[k]);
+            vec3 pl = to_local(f, s.p);
+            vec2 ab = cubature_specular(CubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));
+            vec3 c = exp(max(s.log_c, vec3(ASG_EXP_FLOOR)));
+            spec += c * (fresnel ? m.fresnel.rgb * ab.x + (1.0 - m.fresnel.rgb) * ab.y
+                                 : vec3(ab.x));
+            if (diffuse) {
+                diff += c * diffuse_sg_fitted(pl.z, s.nu);
+            }
+        }
+        out_rgb += m.specular.rgb * spec + m.diffuse.rgb / SHADE_PI * diff;
+    }
+    for (uint j = 0u; j < (METHOD == METHOD_CUBATURE ? 0u : LOBE_COUNT); ++j) {
         if (j >= lobes) {
             break;
         }
@@ -364,7 +409,7 @@ vec3 shade_asg(Hit hit, vec3 o) {
         }
         out_rgb += m.specular.rgb * fr * frozen * acc;
     }
-    if (DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
+    if (METHOD == METHOD_PAPER && DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
         Sg cosine = Sg(n, COSINE_SG_NU, log(COSINE_SG_C));
         vec3 acc = vec3(0.0);
         for (uint k = 0u; k < SG_COUNT; ++k) {
@@ -398,15 +443,6 @@ vec3 shade_asg(Hit hit, vec3 o) {
 // The per-light half-vector cubature (src/render/cubature.rs), in the local frame [t, b, n] =
 // identity: o and the light axis p local, the SG exp(2 nu (v.p - 1)) of unit amplitude.
 
-// The point and light the cubature integrates (Rust: render::point::Point plus the light).
-struct CubaturePoint {
-    uint model;
-    vec2 params;
-    bool shadowing;
-    vec3 o;
-    vec3 p;
-    float nu;
-};
 
 // The integrand J = L(i) f_s(i, o) (n.i) 4 (o.h) / (1 + x^2 + y^2)^(3/2) at the half-vector slope
 // (x, y), and o.h. Rust twin: render::cubature::eval (with point::specular_integrand).
@@ -582,6 +618,23 @@ vec2 cubature_specular(CubaturePoint c) {
         }
     }
     return sum;
+}
+
+// Hill's fitted SG irradiance: the integral of exp(2 nu (v.p - 1)) max(n.v, 0) over the sphere,
+// cos_pn = p.n (sharpness lambda = 2 nu). Rust twin: render::method::diffuse_sg_fitted.
+float diffuse_sg_fitted(float cos_pn, float nu) {
+    float lambda = 2.0 * nu;
+    float eml = exp(-lambda);
+    float em2l = eml * eml;
+    float rl = 1.0 / lambda;
+    float scale = 1.0 + 2.0 * em2l - rl;
+    float bias = (eml - em2l) * rl - em2l;
+    float x = sqrt(max(1.0 - scale, 0.0));
+    float x0 = 0.36 * cos_pn;
+    float x1 = x / (4.0 * 0.36);
+    float y = abs(x0) <= x1 ? (x0 + x1) * (x0 + x1) / x : clamp(cos_pn, 0.0, 1.0);
+    float integral = 2.0 * SHADE_PI * one_minus_exp_over(2.0 * lambda) * 2.0;
+    return max((scale * y + bias) * integral, 0.0);
 }
 
 #endif

@@ -1,7 +1,9 @@
 //! `asg render` and the main job: render a scene (the built-in default or a scene file) by the
-//! ASG method on the Vulkan device and on the CPU, with the full warp and without its cross term,
-//! against a ground-truth render; write EXR and PNG images and print a table of relative L2
-//! error and run time.
+//! shading methods (`cubature`, the default, and `paper` with the full warp and without its cross
+//! term) on the Vulkan device and on the CPU, against two ground-truth renders; write EXR (alpha =
+//! hit mask) and PNG images, a false-colour error image per variant and a contact sheet
+//! (reference | method | error), and print a table of relative L2 error (whole image, object
+//! pixels, per object) and run time.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -10,7 +12,8 @@ use anyhow::{Context as _, Result};
 use asg::math::warp::WarpMethod;
 use asg::render;
 use asg::render::features::{cull, Features};
-use asg::render::image::Image;
+use asg::render::image::{error_image, write_sheet, Image};
+use asg::render::method::ShadeMethod;
 use asg::render::scene::Scene;
 use asg::render::sgfit::{fit_sgs_with_progress, FitOptions, RgbSg};
 use asg::render::shade::Grid;
@@ -40,6 +43,9 @@ pub struct RenderArgs {
     /// Override the scene's SG lobe count.
     #[arg(long)]
     pub sg_lobes: Option<usize>,
+    /// Shading method to render (default: both, `cubature` first).
+    #[arg(long, value_parser = ["cubature", "paper"])]
+    pub method: Option<String>,
 }
 
 impl Default for RenderArgs {
@@ -52,6 +58,7 @@ impl Default for RenderArgs {
             reference_panels: 16,
             no_gpu: false,
             sg_lobes: None,
+            method: None,
         }
     }
 }
@@ -61,8 +68,69 @@ struct Row {
     variant: String,
     rel_l2: Option<f64>,
     rel_l2_sg: Option<f64>,
+    /// Against the SG-light reference on object pixels: all of them, then per object.
+    objects_sg: Option<(f64, Vec<Option<f64>>)>,
     time: Duration,
     device_time: Option<Duration>,
+}
+
+/// The pixel sets of the errors: the hit mask and each object's pixels.
+struct Pixels {
+    objects: Vec<Option<usize>>,
+    count: usize,
+}
+
+impl Pixels {
+    fn mask(&self) -> Vec<bool> {
+        self.objects.iter().map(Option::is_some).collect()
+    }
+
+    fn alpha(&self) -> Vec<f32> {
+        self.objects
+            .iter()
+            .map(|o| o.map_or(0.0, |_| 1.0))
+            .collect()
+    }
+
+    /// Relative L2 on object pixels, then per object (`None` for an object with no pixels).
+    fn errors(&self, img: &Image, reference: &Image) -> Option<(f64, Vec<Option<f64>>)> {
+        let all = img
+            .rel_l2_where(reference, |k| self.objects[k].is_some())
+            .ok()?;
+        let per = (0..self.count)
+            .map(|j| {
+                img.rel_l2_where(reference, |k| self.objects[k] == Some(j))
+                    .ok()
+            })
+            .collect();
+        Some((all, per))
+    }
+}
+
+/// Full scale of the false-colour error images (relative error per pixel).
+const ERROR_SCALE: f64 = 0.1;
+
+/// Writes a variant's images: EXR with the hit mask as alpha, PNG, the false-colour error against
+/// `reference_sg` and the contact sheet (reference | method | error).
+fn save_variant(
+    img: &Image,
+    reference_sg: &Image,
+    px: &Pixels,
+    out: &Path,
+    name: &str,
+) -> Result<()> {
+    img.write_exr_alpha(&out.join(format!("{name}.exr")), &px.alpha())?;
+    img.write_png(&out.join(format!("{name}.png")), 0.0)?;
+    let err = error_image(img, reference_sg, &px.mask(), ERROR_SCALE)?;
+    let (w, h) = (img.width, img.height);
+    write_sheet(&out.join(format!("{name}-error.png")), w, h, &[&err])?;
+    write_sheet(
+        &out.join(format!("{name}-sheet.png")),
+        w,
+        h,
+        &[&reference_sg.preview(0.0), &img.preview(0.0), &err],
+    )?;
+    Ok(())
 }
 
 fn bar(len: u64, what: &str) -> ProgressBar {
@@ -76,8 +144,8 @@ fn bar(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
-fn save(img: &Image, out: &Path, name: &str) -> Result<()> {
-    img.write_exr(&out.join(format!("{name}.exr")))?;
+fn save(img: &Image, px: &Pixels, out: &Path, name: &str) -> Result<()> {
+    img.write_exr_alpha(&out.join(format!("{name}.exr")), &px.alpha())?;
     img.write_png(&out.join(format!("{name}.png")), 0.0)?;
     Ok(())
 }
@@ -137,6 +205,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         fit.energy_ratio[2]
     );
 
+    let px = Pixels {
+        objects: render::object_map(&scene),
+        count: scene.objects.len(),
+    };
     let grid = Grid {
         panels: args.reference_panels,
         nodes: 8,
@@ -157,7 +229,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             pb.set_position(done as u64)
         });
         pb.finish_and_clear();
-        save(&img, out, name)?;
+        save(&img, &px, out, name)?;
         truth.push((img, t.elapsed()));
     }
     let (reference, reference_sg) = (&truth[0].0, &truth[1].0);
@@ -167,6 +239,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             variant: format!("reference, true map ({}² nodes/pixel)", 8 * grid.panels),
             rel_l2: None,
             rel_l2_sg: reference.rel_l2(reference_sg).ok(),
+            objects_sg: px.errors(reference, reference_sg),
             time: truth[0].1,
             device_time: None,
         },
@@ -174,42 +247,68 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             variant: "reference, SG light".into(),
             rel_l2: reference_sg.rel_l2(reference).ok(),
             rel_l2_sg: None,
+            objects_sg: None,
             time: truth[1].1,
             device_time: None,
         },
     ];
 
     let gpu = if args.no_gpu { None } else { gpu_context() };
-    for warp in WarpMethod::ALL {
-        let name = warp.name();
-        if let Some(ctx) = &gpu {
-            let features = Features::of_scene(&scene, &prepared, &sgs, warp);
-            // Warm-up: the first call builds the specialised pipeline.
-            render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
+    let methods: Vec<ShadeMethod> = match &args.method {
+        Some(name) => ShadeMethod::from_name(name).into_iter().collect(),
+        None => ShadeMethod::ALL.to_vec(),
+    };
+    let mut names = Vec::new();
+    for method in methods {
+        // `cubature` does not warp: one variant; `paper` with both warps.
+        let warps: &[WarpMethod] = match method {
+            ShadeMethod::Cubature => &[WarpMethod::Full],
+            ShadeMethod::Paper => &WarpMethod::ALL,
+        };
+        for &warp in warps {
+            let (label, file) = match method {
+                ShadeMethod::Cubature => ("cubature".to_string(), "cubature".to_string()),
+                ShadeMethod::Paper => (
+                    format!("paper, warp {}", warp.name()),
+                    format!("paper-{}", warp.name()),
+                ),
+            };
+            if let Some(ctx) = &gpu {
+                let features =
+                    Features::of_scene(&scene, &prepared, &sgs, warp).with_method(method);
+                // Warm-up: the first call builds the specialised pipeline.
+                render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
+                let t = Instant::now();
+                let r = render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
+                let time = t.elapsed();
+                let img = rgba_to_image(&r.value, scene.camera.width, scene.camera.height);
+                let name = format!("asg-gpu-{file}");
+                save_variant(&img, reference_sg, &px, out, &name)?;
+                names.push(name);
+                rows.push(Row {
+                    variant: format!("{label}, GPU f32"),
+                    rel_l2: Some(img.rel_l2(reference)?),
+                    rel_l2_sg: Some(img.rel_l2(reference_sg)?),
+                    objects_sg: px.errors(&img, reference_sg),
+                    time,
+                    device_time: r.device_time,
+                });
+            }
             let t = Instant::now();
-            let r = render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
+            let img = render::render_cpu_method(&scene, &prepared, &sgs, warp, method);
             let time = t.elapsed();
-            let img = rgba_to_image(&r.value, scene.camera.width, scene.camera.height);
-            save(&img, out, &format!("asg-gpu-{name}"))?;
+            let name = format!("asg-cpu-{file}");
+            save_variant(&img, reference_sg, &px, out, &name)?;
+            names.push(name);
             rows.push(Row {
-                variant: format!("ASG, warp {name}, GPU f32"),
+                variant: format!("{label}, CPU f64"),
                 rel_l2: Some(img.rel_l2(reference)?),
                 rel_l2_sg: Some(img.rel_l2(reference_sg)?),
+                objects_sg: px.errors(&img, reference_sg),
                 time,
-                device_time: r.device_time,
+                device_time: None,
             });
         }
-        let t = Instant::now();
-        let img = render::render_cpu(&scene, &prepared, &sgs, warp);
-        let time = t.elapsed();
-        save(&img, out, &format!("asg-cpu-{name}"))?;
-        rows.push(Row {
-            variant: format!("ASG, warp {name}, CPU f64"),
-            rel_l2: Some(img.rel_l2(reference)?),
-            rel_l2_sg: Some(img.rel_l2(reference_sg)?),
-            time,
-            device_time: None,
-        });
     }
     if gpu.is_none() && !args.no_gpu {
         println!("(no Vulkan device: GPU rows skipped; install mesa-vulkan-drivers libvulkan1)");
@@ -217,24 +316,38 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     drop(gpu);
 
     let pct = |x: Option<f64>| x.map_or("—".to_string(), |x| format!("{:.2} %", 100.0 * x));
+    let objects: Vec<String> = (0..px.count).map(|j| format!("object {j}")).collect();
     println!(
-        "\n| variant | rel. L2 vs reference (true map) | rel. L2 vs reference (SG light) | time (host) | time (device) |"
+        "\n| variant | rel. L2 vs reference (true map) | rel. L2 vs reference (SG light) | object pixels vs SG light | {} (vs SG light) | time (host) | time (device) |",
+        objects.join(" | ")
     );
-    println!("|---|---|---|---|---|");
+    println!("|---|---|---|---|{}---|---|", "---|".repeat(px.count));
     for r in &rows {
+        let (all, per) = match &r.objects_sg {
+            Some((all, per)) => (Some(*all), per.clone()),
+            None => (None, vec![None; px.count]),
+        };
         println!(
-            "| {} | {} | {} | {:.1} ms | {} |",
+            "| {} | {} | {} | {} | {} | {:.1} ms | {} |",
             r.variant,
             pct(r.rel_l2),
             pct(r.rel_l2_sg),
+            pct(all),
+            per.iter().map(|&e| pct(e)).collect::<Vec<_>>().join(" | "),
             r.time.as_secs_f64() * 1e3,
             r.device_time
                 .map_or("—".into(), |d| format!("{:.2} ms", d.as_secs_f64() * 1e3))
         );
     }
     println!(
-        "\nimages in {}/: reference, reference-sg-light, asg-{{gpu,cpu}}-{{full,no-cross}} (.exr and .png){}",
+        "\nimages in {}/: reference, reference-sg-light, {} (.exr with the hit mask as alpha, .png; \
+         -error.png: per-pixel relative error against the SG-light reference, black 0 → blue → green \
+         → yellow → red {:.0} %, magenta to {:.0} %, white beyond, background grey; -sheet.png: \
+         reference | method | error){}",
         out.display(),
+        names.join(", "),
+        100.0 * ERROR_SCALE,
+        200.0 * ERROR_SCALE,
         if args.scene.is_none() { ", environment" } else { "" }
     );
     Ok(())

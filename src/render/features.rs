@@ -10,6 +10,7 @@
 use crate::math::special::one_minus_exp_over;
 use crate::math::warp::WarpMethod;
 
+use super::method::ShadeMethod;
 use super::scene::Scene;
 use super::sgfit::RgbSg;
 use super::shade::Prepared;
@@ -25,8 +26,10 @@ pub const CULL_FRACTION: f64 = 1e-6;
 pub struct Features {
     /// Some material is anisotropic (the warp's cross term and frame projections).
     pub anisotropic: bool,
-    /// The full warp (supplemental Eq. 9–11) or the one without Eq. 10.
+    /// The full warp (supplemental Eq. 9–11) or the one without Eq. 10 (`paper` only).
     pub warp: WarpMethod,
+    /// The shading method (`paper` where a caller does not choose: [`Features::with_method`]).
+    pub method: ShadeMethod,
     /// Some material has Schlick Fresnel.
     pub fresnel: bool,
     /// Some microfacet material has Smith shadowing.
@@ -52,6 +55,7 @@ impl Features {
         Self {
             anisotropic: true,
             warp,
+            method: ShadeMethod::Paper,
             fresnel: true,
             shadowing: true,
             diffuse: true,
@@ -73,6 +77,7 @@ impl Features {
         Self {
             anisotropic: ms().any(|m| !m.ndf.is_isotropic()),
             warp,
+            method: ShadeMethod::Paper,
             fresnel: ms().any(|m| m.fresnel.is_some()),
             shadowing: ms().any(|m| m.shadowing && !is_as(m)),
             diffuse: ms().any(|m| m.diffuse.iter().any(|&d| d > 0.0)),
@@ -82,6 +87,11 @@ impl Features {
             light_count: scene.lights.len() as u32,
             lobe_count: prepared.iter().map(|p| p.lobes.len()).max().unwrap_or(0) as u32,
         }
+    }
+
+    /// The same features with the shading method `method`.
+    pub fn with_method(self, method: ShadeMethod) -> Self {
+        Self { method, ..self }
     }
 }
 

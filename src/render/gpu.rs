@@ -35,6 +35,7 @@ use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, 
 use crate::math::warp::WarpMethod;
 
 use super::features::Features;
+use super::method::ShadeMethod;
 use super::scene::{Ndf, Scene, MAX_LIGHTS, MAX_SG_LOBES};
 use super::sgfit::RgbSg;
 use super::shade::Prepared;
@@ -154,7 +155,7 @@ pub const SHADE_KERNEL: KernelSpec = KernelSpec {
 
 /// The kernel's specialization constants for `features`, by constant id: workgroup x, y,
 /// ANISOTROPIC, WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT,
-/// LIGHT_COUNT, LOBE_COUNT (booleans as 0/1).
+/// LIGHT_COUNT, LOBE_COUNT, METHOD (booleans as 0/1; METHOD 0 = `paper`, 1 = `cubature`).
 pub fn shade_constants(features: &Features) -> Vec<u32> {
     let b = u32::from;
     vec![
@@ -170,6 +171,10 @@ pub fn shade_constants(features: &Features) -> Vec<u32> {
         features.sg_count,
         features.light_count,
         features.lobe_count,
+        match features.method {
+            ShadeMethod::Paper => 0,
+            ShadeMethod::Cubature => 1,
+        },
     ]
 }
 

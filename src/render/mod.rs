@@ -4,7 +4,8 @@
 //! - [`scene`]: the scene format; [`trace`]: camera rays and intersection;
 //! - [`envmap`]: lat-long EXR environments and the built-in sky; [`sgfit`]: their SG mixtures;
 //! - [`shade`]: per-pixel shading by the ASG method (CPU twin of the GPU kernel) and by ground
-//!   truth; [`features`]: what a scene needs (the kernel's specialisation);
+//!   truth; [`method`]: the renderer's methods (`paper`, the default `cubature`);
+//!   [`features`]: what a scene needs (the kernel's specialisation);
 //! - [`point`]: one point under SG lights, light by light, by `reference`, `paper`, `tok24`,
 //!   `paper-peak` and the default [`cubature`]; [`grid`]: their accuracy grid;
 //! - [`gpu`]: the shading kernel on the Vulkan device; [`image`]: images and their error.
@@ -19,6 +20,7 @@ pub mod features;
 pub mod gpu;
 pub mod grid;
 pub mod image;
+pub mod method;
 pub mod point;
 pub mod scene;
 pub mod sgfit;
@@ -34,9 +36,10 @@ use crate::math::Vec3;
 
 use envmap::EnvMap;
 use image::Image;
+use method::ShadeMethod;
 use scene::{Environment, Scene};
 use sgfit::RgbSg;
-use shade::{shade_asg, shade_reference, Grid, Prepared, Rgb};
+use shade::{shade_reference, Grid, Prepared, Rgb};
 use trace::{intersect, CameraBasis};
 
 /// Height in texels of the built-in sky when a scene asks for it.
@@ -308,15 +311,27 @@ pub fn render_reference(
     })
 }
 
-/// The ASG method on the CPU in f64 ([`shade_asg`], the GPU kernel's twin); misses show the SG
-/// mixture (what the method sees of the environment).
+/// The paper's method on the CPU in f64 ([`shade::shade_asg`]): [`render_cpu_method`] with `paper`.
 pub fn render_cpu(scene: &Scene, prepared: &[Prepared], sgs: &[RgbSg], warp: WarpMethod) -> Image {
+    render_cpu_method(scene, prepared, sgs, warp, ShadeMethod::Paper)
+}
+
+/// The renderer on the CPU in f64 by `method` ([`method::shade_method`], the GPU kernel's twin);
+/// misses show the SG mixture (what the method sees of the environment).
+pub fn render_cpu_method(
+    scene: &Scene,
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    warp: WarpMethod,
+    method: ShadeMethod,
+) -> Image {
     let cam = CameraBasis::new(&scene.camera);
     let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
     per_pixel(w, h, &|_, _| {}, &|x, y| {
         let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
         match intersect(scene, cam.eye, dir) {
-            Some(hit) => shade_asg(
+            Some(hit) => method::shade_method(
+                method,
                 &hit,
                 -dir,
                 &prepared[hit.material],
@@ -327,6 +342,32 @@ pub fn render_cpu(scene: &Scene, prepared: &[Prepared], sgs: &[RgbSg], warp: War
             None => background(sgs, dir),
         }
     })
+}
+
+/// Which object each pixel's camera ray hits first (row-major; `None` on the background): the
+/// hit mask (alpha of the EXRs) and the pixel sets of the per-object errors.
+pub fn object_map(scene: &Scene) -> Vec<Option<usize>> {
+    let cam = CameraBasis::new(&scene.camera);
+    let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
+    let single: Vec<Scene> = scene
+        .objects
+        .iter()
+        .map(|o| Scene {
+            objects: vec![o.clone()],
+            ..scene.clone()
+        })
+        .collect();
+    (0..w * h)
+        .map(|k| {
+            let dir = cam.ray((k % w) as f64 + 0.5, (k / w) as f64 + 0.5);
+            single
+                .iter()
+                .enumerate()
+                .filter_map(|(j, s)| intersect(s, cam.eye, dir).map(|hit| (j, hit.t)))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(j, _)| j)
+        })
+        .collect()
 }
 
 /// The SG mixture's radiance in direction `dir`.

@@ -1,0 +1,134 @@
+//! The renderer's shading methods ([`ShadeMethod`]): `paper` (Xu et al. 2013's pipeline,
+//! [`super::shade::shade_asg_at`]) and `cubature` (the default: the half-vector cubature of
+//! [`super::cubature`] per SG light lobe, docs/math.md §6.3), on the CPU in f64 — the twins of
+//! `glsl/shading.glsl` `shade_asg` specialised on its `METHOD` constant.
+//!
+//! Per SG lobe `k` (contract convention `c_k exp(2ν(v·p − 1))`), `cubature` adds
+//! `c_k · k_s · (F0·a + (1 − F0)·b)` with `(a, b)` from [`super::cubature::specular`] (Schlick's
+//! Fresnel split, [`super::point::LightTerms`]) and the diffuse `c_k · k_d/π ·`
+//! [`diffuse_sg_fitted`]; directional lights take the true BRDF ([`add_lights`]).
+
+use std::f64::consts::PI;
+
+use crate::math::special::one_minus_exp_over;
+use crate::math::warp::WarpMethod;
+use crate::math::{Frame, Vec3};
+
+use super::cubature::{self, Rule};
+use super::point::Point;
+use super::scene::Light;
+use super::sgfit::RgbSg;
+use super::shade::{add_lights, shade_asg_at, Prepared, Rgb};
+use super::trace::Hit;
+
+/// How the renderer shades a hit (specialization constant 12 of `glsl/shade.comp`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ShadeMethod {
+    /// Xu et al. 2013: warped ASG lobes, ASG·SG inner products, factors frozen at the lobe
+    /// centre, diffuse by the cosine SG ([`shade_asg_at`]).
+    Paper,
+    /// Half-vector cubature of the true BRDF·cosine per SG lobe, diffuse by
+    /// [`diffuse_sg_fitted`] (module docs).
+    #[default]
+    Cubature,
+}
+
+impl ShadeMethod {
+    /// Every method, the default first.
+    pub const ALL: [ShadeMethod; 2] = [ShadeMethod::Cubature, ShadeMethod::Paper];
+
+    /// The method's name (`asg render --method`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadeMethod::Paper => "paper",
+            ShadeMethod::Cubature => "cubature",
+        }
+    }
+
+    /// The method with the given name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
+/// `∫ exp(2ν(v·p − 1)) (n·v)⁺ dv` for a unit SG with `p·n = cos_pn`, by Hill's fitted
+/// approximation of the SG irradiance (S. Hill, in M. Pettineo, "SG Series Part 3: Diffuse
+/// Lighting From an SG Light Source", 2016; sharpness `λ = 2ν`): with `e = e^{−λ}`,
+/// `scale = 1 + 2e² − 1/λ`, `bias = (e − e²)/λ − e²`, `x = √(1 − scale)`, `x0 = 0.36 cos`,
+/// `x1 = x/(4·0.36)`, `y = (x0 + x1)²/x` where `|x0| ≤ x1`, else `max(cos, 0)`; the value is
+/// `(scale·y + bias) · 2π(1 − e^{−2λ})/λ`, clamped at 0. Its error against quadrature is
+/// measured in `tests/render.rs` (`diffuse_fit_against_quadrature`). GLSL twin:
+/// `diffuse_sg_fitted`.
+pub fn diffuse_sg_fitted(cos_pn: f64, nu: f64) -> f64 {
+    let lambda = 2.0 * nu;
+    let (c0, c1) = (0.36, 1.0 / (4.0 * 0.36));
+    let eml = (-lambda).exp();
+    let em2l = eml * eml;
+    let rl = 1.0 / lambda;
+    let scale = 1.0 + 2.0 * em2l - rl;
+    let bias = (eml - em2l) * rl - em2l;
+    let x = (1.0 - scale).max(0.0).sqrt();
+    let (x0, x1) = (c0 * cos_pn, c1 * x);
+    let y = if x0.abs() <= x1 {
+        (x0 + x1) * (x0 + x1) / x
+    } else {
+        cos_pn.clamp(0.0, 1.0)
+    };
+    let integral = 4.0 * PI * one_minus_exp_over(2.0 * lambda);
+    ((scale * y + bias) * integral).max(0.0)
+}
+
+/// The radiance leaving a hit towards `o` (unit, towards the eye) by `method`: the renderer's
+/// CPU twin of `glsl/shading.glsl` `shade_asg` (`warp` is the paper's warp; `cubature` does not
+/// use it).
+pub fn shade_method(
+    method: ShadeMethod,
+    hit: &Hit,
+    o: Vec3<f64>,
+    mat: &Prepared,
+    sgs: &[RgbSg],
+    lights: &[Light],
+    warp: WarpMethod,
+) -> Rgb {
+    match method {
+        ShadeMethod::Paper => shade_asg_at(&hit.frame, o, mat, sgs, lights, warp),
+        ShadeMethod::Cubature => shade_cubature_at(&hit.frame, o, mat, sgs, lights),
+    }
+}
+
+/// The `cubature` method (module docs) at a shading frame `[t, b, n]`.
+pub fn shade_cubature_at(
+    f: &Frame<f64>,
+    o: Vec3<f64>,
+    mat: &Prepared,
+    sgs: &[RgbSg],
+    lights: &[Light],
+) -> Rgb {
+    let mut out = [0.0; 3];
+    let local_o = f.to_local(o);
+    if local_o.z <= 0.0 {
+        return out;
+    }
+    let m = &mat.material;
+    let pt = Point { mat, o: local_o };
+    let rule = Rule::default();
+    let with_diffuse = m.diffuse.iter().any(|&d| d > 0.0);
+    for sg in sgs {
+        let p = f.to_local(sg.axis);
+        let (a, b) = cubature::specular(&pt, p, sg.nu, &rule);
+        let diffuse = if with_diffuse {
+            diffuse_sg_fitted(p.z, sg.nu)
+        } else {
+            0.0
+        };
+        for k in 0..3 {
+            let spec = match m.fresnel {
+                Some(f0) => f0[k] * a + (1.0 - f0[k]) * b,
+                None => a,
+            };
+            out[k] += sg.c[k] * (m.specular[k] * spec + m.diffuse[k] / PI * diffuse);
+        }
+    }
+    add_lights(&mut out, f, o, mat, lights);
+    out
+}
