@@ -620,10 +620,24 @@ vec2 cubature_specular(CubaturePoint c) {
     return sum;
 }
 
-// Hill's fitted SG irradiance: the integral of exp(2 nu (v.p - 1)) max(n.v, 0) over the sphere,
-// cos_pn = p.n (sharpness lambda = 2 nu). Rust twin: render::method::diffuse_sg_fitted.
+// The integral of exp(2 nu (v.p - 1)) max(n.v, 0) over the sphere, cos_pn = p.n (sharpness
+// lambda = 2 nu): an order-4 series below lambda = 1.5, Hill's fitted SG irradiance above.
+// Rust twin: render::method::diffuse_sg_fitted.
 float diffuse_sg_fitted(float cos_pn, float nu) {
     float lambda = 2.0 * nu;
+    if (lambda < 1.5) {
+        // The order-4 series for wide lobes (Rust: DIFFUSE_SERIES_BELOW).
+        float c = clamp(cos_pn, -1.0, 1.0);
+        float c2 = c * c;
+        float s2 = 1.0 - c2;
+        float m0 = SHADE_PI;
+        float m1 = 2.0 * SHADE_PI / 3.0 * c;
+        float m2 = SHADE_PI / 4.0 * (1.0 + c2);
+        float m3 = 2.0 * SHADE_PI / 5.0 * c;
+        float m4 = SHADE_PI * (s2 * s2 / 8.0 + s2 * c2 / 2.0 + c2 * c2 / 3.0);
+        float sum = m0 + lambda * (m1 + lambda / 2.0 * (m2 + lambda / 3.0 * (m3 + lambda / 4.0 * m4)));
+        return max(exp(-lambda) * sum, 0.0);
+    }
     float eml = exp(-lambda);
     float em2l = eml * eml;
     float rl = 1.0 / lambda;

@@ -6,6 +6,7 @@ use asg::math::warp::WarpMethod;
 use asg::math::Vec3;
 use asg::render::envmap::EnvMap;
 use asg::render::features::cull;
+use asg::render::method::ShadeMethod;
 use asg::render::scene::Scene;
 use asg::render::sgfit::{fit_sgs, FitOptions};
 use asg::render::shade::Grid;
@@ -159,6 +160,36 @@ fn default_sky_sun_is_resolved_and_method_error_is_bounded() {
         "{e_full} {e_nc}"
     );
     assert!(e_map < BOUND_MAP, "{e_map}");
+
+    // The default method, cubature, on object pixels (whole and per object), against the same
+    // SG-light truth: far below the paper's error on every object.
+    let cub = render::render_cpu_method(
+        &scene,
+        &prepared,
+        &sgs,
+        WarpMethod::Full,
+        ShadeMethod::Cubature,
+    );
+    assert!(cub.is_valid());
+    let objects = render::object_map(&scene);
+    let on = |img: &Image, j: Option<usize>| {
+        img.rel_l2_where(&truth_sg, |k| match j {
+            Some(j) => objects[k] == Some(j),
+            None => objects[k].is_some(),
+        })
+        .unwrap()
+    };
+    let (c_all, p_all) = (on(&cub, None), on(&full, None));
+    println!("object pixels vs SG-light truth: cubature {c_all:.4}, paper {p_all:.4}");
+    assert!((0.0005..BOUND_CUBATURE).contains(&c_all), "{c_all}");
+    for j in 0..scene.objects.len() {
+        let (c, p) = (on(&cub, Some(j)), on(&full, Some(j)));
+        println!("object {j}: cubature {c:.4}, paper {p:.4}");
+        assert!(
+            c < BOUND_CUBATURE_OBJECT && p > 4.0 * c,
+            "object {j}: {c} {p}"
+        );
+    }
 }
 
 /// Measured on the 144×48 default scene (printed by the test: 0.131 and 0.154) + ~20 %. At
@@ -166,3 +197,64 @@ fn default_sky_sun_is_resolved_and_method_error_is_bounded() {
 /// depend on resolution, so the bounds are for this one.
 const BOUND_FULL: f64 = 0.16;
 const BOUND_MAP: f64 = 0.19;
+/// Cubature on the 144×48 default scene, object pixels, against the SG-light truth: measured
+/// (printed by the test) 0.0011 on all object pixels and on each sphere (paper: 0.131; per
+/// sphere 0.151, 0.0052, 0.289), bounds +35 %; from below 0.0005 (the truth's own quadrature
+/// moves it by 3.5e-4 between 96² and 192² nodes).
+const BOUND_CUBATURE: f64 = 0.0015;
+const BOUND_CUBATURE_OBJECT: f64 = 0.0015;
+
+/// The renderer's diffuse per SG lobe, Hill's fit (`render::method::diffuse_sg_fitted`), against
+/// adaptive sphere quadrature of `exp(2ν(v·p − 1)) (n·v)⁺`, and beside it the paper's route (the
+/// SG against the cosine SG `(1.0665, 1.17)`): error as a fraction of the lobe's head-on value
+/// (`p = n`), over ν from 0.05 to 1000 and angles 0–180°.
+#[test]
+fn diffuse_fit_against_quadrature() {
+    use asg::math::brdf::COSINE_SG;
+    use asg::math::inner::inner_sg_sg;
+    use asg::math::{Frame, Sg};
+    use asg::reference::sphere::{integrate, Hint, Tolerance};
+    let n = Vec3::new(0.0, 0.0, 1.0f64);
+    let tol = Tolerance {
+        rel: 1e-9,
+        abs: 0.0,
+    };
+    let truth = |p: Vec3<f64>, nu: f64| {
+        let sg = Sg::new(p, nu, 1.0).unwrap();
+        let mut hints = Hint::of_sg(&sg);
+        hints.push(Hint::Kink { normal: n });
+        integrate(
+            |v| v.z.max(0.0) * sg.eval(v),
+            &Frame::from_unit_axis(p),
+            &hints,
+            tol,
+        )
+        .value
+    };
+    let cosine = Sg::new(n, COSINE_SG.0, COSINE_SG.1).unwrap();
+    let (mut worst_fit, mut worst_cos) = (0.0f64, 0.0f64);
+    for nu in [
+        0.05, 0.1, 0.3, 0.5, 0.7, 0.75, 0.8, 1.0, 1.5, 3.0, 10.0, 100.0, 1000.0,
+    ] {
+        let head_on = truth(n, nu);
+        let (mut row_fit, mut row_cos) = (0.0f64, 0.0f64);
+        for deg in (0..=180).step_by(10) {
+            let g = (deg as f64).to_radians();
+            let p = Vec3::new(g.sin(), 0.0, g.cos());
+            let t = truth(p, nu);
+            let fit = render::method::diffuse_sg_fitted(g.cos(), nu);
+            let cos = inner_sg_sg(&Sg::new(p, nu, 1.0).unwrap(), &cosine).unwrap();
+            assert!(fit.is_finite() && fit >= 0.0, "{nu} {deg}: {fit}");
+            row_fit = row_fit.max((fit - t).abs() / head_on);
+            row_cos = row_cos.max((cos - t).abs() / head_on);
+        }
+        println!("nu {nu:>7}: fit {row_fit:.4}, cosine SG {row_cos:.4} (of head-on)");
+        worst_fit = worst_fit.max(row_fit);
+        worst_cos = worst_cos.max(row_cos);
+    }
+    println!("worst: fit {worst_fit:.4}, cosine SG {worst_cos:.4}");
+    // Measured: the fit 0.0233 of head-on at its worst (ν = 0.75, just above the series'
+    // range; ≤ 0.0014 for ν ≤ 0.5 and ≤ 0.016 for ν ≥ 1), the cosine SG 0.169 (ν = 1000).
+    assert!((0.018..0.028).contains(&worst_fit), "{worst_fit}");
+    assert!(worst_cos > 5.0 * worst_fit, "{worst_cos} {worst_fit}");
+}

@@ -13,6 +13,7 @@ use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
+use asg::render::method::{shade_method, ShadeMethod};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
 use asg::render::shade::{shade_asg, Prepared};
@@ -215,6 +216,17 @@ fn render_cpu_twin(
     sgs: &[RgbSg],
     warp: WarpMethod,
 ) -> Vec<(bool, [f64; 3])> {
+    render_cpu_twin_method(scene, prepared, sgs, warp, ShadeMethod::Paper)
+}
+
+/// [`render_cpu_twin`] by `method` (`render::method::shade_method`).
+fn render_cpu_twin_method(
+    scene: &Scene,
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    warp: WarpMethod,
+    method: ShadeMethod,
+) -> Vec<(bool, [f64; 3])> {
     let cam = CameraBasis::new(&scene.camera);
     let (w, h) = (scene.camera.width, scene.camera.height);
     let mut out = Vec::with_capacity((w * h) as usize);
@@ -224,7 +236,20 @@ fn render_cpu_twin(
             out.push(match intersect(scene, cam.eye, d) {
                 Some(hit) => (
                     true,
-                    shade_asg(&hit, -d, &prepared[hit.material], sgs, &scene.lights, warp),
+                    match method {
+                        ShadeMethod::Paper => {
+                            shade_asg(&hit, -d, &prepared[hit.material], sgs, &scene.lights, warp)
+                        }
+                        _ => shade_method(
+                            method,
+                            &hit,
+                            -d,
+                            &prepared[hit.material],
+                            sgs,
+                            &scene.lights,
+                            warp,
+                        ),
+                    },
                 ),
                 None => (false, background(sgs, d)),
             });
@@ -251,6 +276,17 @@ const PARITY_ABS: f64 = 1e-4;
 /// pixel (misses: the SG mixture). Returns (worst relative error over values above 1e-3 of the
 /// max, worst error / image max).
 fn compare(name: &str, gpu: &[[f32; 4]], cpu: &[(bool, [f64; 3])]) -> (f64, f64) {
+    compare_within(name, gpu, cpu, PARITY_REL, PARITY_ABS)
+}
+
+/// [`compare`] with the bound `|gpu − cpu| ≤ rel · |cpu| + abs · max(cpu image)`.
+fn compare_within(
+    name: &str,
+    gpu: &[[f32; 4]],
+    cpu: &[(bool, [f64; 3])],
+    rel: f64,
+    abs: f64,
+) -> (f64, f64) {
     assert_eq!(gpu.len(), cpu.len(), "{name}: pixel count");
     let max = cpu
         .iter()
@@ -271,7 +307,7 @@ fn compare(name: &str, gpu: &[[f32; 4]], cpu: &[(bool, [f64; 3])]) -> (f64, f64)
             assert!(gv.is_finite(), "{name}: pixel {i} channel {k} is {gv}");
             let err = (gv - cv).abs();
             assert!(
-                err <= PARITY_REL * cv.abs() + PARITY_ABS * max,
+                err <= rel * cv.abs() + abs * max,
                 "{name}: pixel {i} channel {k} (hit {hit}): GPU {gv} vs CPU {cv} \
                  (error {err:.3e}, {:.3e} relative, {:.3e} of the max {max:.4})",
                 err / cv.abs(),
@@ -307,6 +343,75 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
     );
     let gpu = render_gpu(ctx, scene, &prepared, sgs, &general).unwrap();
     compare(&format!("{name} (general kernel)"), &gpu.value, &cpu);
+}
+
+/// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method`),
+/// per channel of every pixel: `|gpu − cpu| ≤ CUBATURE_REL · |cpu| + CUBATURE_ABS · max`.
+/// Measured on lavapipe (printed by the test): worst error / image max 9.4e-5 (mixed scene; the
+/// default scene 2.2e-5), worst relative 5.6e-3 on a pixel at 1e-3 of the max, which the
+/// absolute part covers; the bounds keep ~60 % margin. Beside
+/// the f32 rounding of the paper kernel's bound, the cubature's guide takes finite differences
+/// of `−ln J` (steps of a quarter lobe width, in f32) and picks its rule (10 or 20 rays) by a
+/// threshold, so f32 and f64 may place the rule differently; the rule's error is small either
+/// way. A wrong formula (a lost Fresnel split, a swapped frame) is off by percents.
+const CUBATURE_REL: f64 = 1e-3;
+const CUBATURE_ABS: f64 = 1.5e-4;
+
+#[test]
+fn gpu_matches_cpu_twin_cubature() {
+    let test = "gpu_matches_cpu_twin_cubature";
+    let Some(ctx) = context(test) else { return };
+    let mut worst = (0.0f64, 0.0f64);
+    for (name, scene) in [
+        ("default scene", Scene::default_scene(48, 32)),
+        ("mixed scene", mixed_scene(48, 32)),
+    ] {
+        let prepared = prepare(&scene).unwrap();
+        let sgs = test_sgs();
+        let cpu = render_cpu_twin_method(
+            &scene,
+            &prepared,
+            &sgs,
+            WarpMethod::Full,
+            ShadeMethod::Cubature,
+        );
+        let paper = render_cpu_twin(&scene, &prepared, &sgs, WarpMethod::Full);
+        let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full)
+            .with_method(ShadeMethod::Cubature);
+        let general = Features::general(
+            WarpMethod::Full,
+            special.sg_count,
+            special.light_count,
+            special.lobe_count,
+        )
+        .with_method(ShadeMethod::Cubature);
+        for (kind, f) in [("specialised", special), ("general", general)] {
+            let gpu = render_gpu(&ctx, &scene, &prepared, &sgs, &f).unwrap();
+            let e = compare_within(
+                &format!("cubature, {name}, {kind} kernel"),
+                &gpu.value,
+                &cpu,
+                CUBATURE_REL,
+                CUBATURE_ABS,
+            );
+            worst = (worst.0.max(e.0), worst.1.max(e.1));
+        }
+        // The method is not paper's: the two twins differ far beyond the parity bound.
+        let max = cpu.iter().flat_map(|p| p.1).fold(0.0f64, f64::max);
+        let apart = cpu
+            .iter()
+            .zip(&paper)
+            .flat_map(|(a, b)| (0..3).map(move |k| (a.1[k] - b.1[k]).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(apart > 20.0 * CUBATURE_ABS * max, "{name}: {apart} {max}");
+    }
+    eprintln!(
+        "cubature parity: worst relative {:.3e}, worst / max {:.3e}",
+        worst.0, worst.1
+    );
+    // From below: the bounds are not far above what f32 gives.
+    assert!(worst.1 > CUBATURE_ABS / 10.0, "{worst:?}");
+    assert_clean(test, &ctx.validation_log());
 }
 
 #[test]

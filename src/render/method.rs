@@ -51,16 +51,43 @@ impl ShadeMethod {
     }
 }
 
-/// `∫ exp(2ν(v·p − 1)) (n·v)⁺ dv` for a unit SG with `p·n = cos_pn`, by Hill's fitted
+/// Below this sharpness `λ = 2ν` [`diffuse_sg_fitted`] takes its series (Hill's fit fails there:
+/// its `scale` turns negative below `λ ≈ 0.65`).
+pub const DIFFUSE_SERIES_BELOW: f64 = 1.5;
+
+/// `∫ exp(2ν(v·p − 1)) (n·v)⁺ dv` for a unit SG with `p·n = cos_pn`. For wide lobes
+/// (`λ = 2ν <` [`DIFFUSE_SERIES_BELOW`]) the Taylor series of `e^{λ p·v}` to order 4 with its
+/// moments against the clamped cosine in closed form (`π`, `2π/3 c`, `π/4 (1 + c²)`, `2π/5 c`,
+/// `π (s⁴/8 + s²c²/2 + c⁴/3)`, `c = cos_pn`, `s² = 1 − c²`); otherwise Hill's fitted
 /// approximation of the SG irradiance (S. Hill, in M. Pettineo, "SG Series Part 3: Diffuse
 /// Lighting From an SG Light Source", 2016; sharpness `λ = 2ν`): with `e = e^{−λ}`,
 /// `scale = 1 + 2e² − 1/λ`, `bias = (e − e²)/λ − e²`, `x = √(1 − scale)`, `x0 = 0.36 cos`,
 /// `x1 = x/(4·0.36)`, `y = (x0 + x1)²/x` where `|x0| ≤ x1`, else `max(cos, 0)`; the value is
-/// `(scale·y + bias) · 2π(1 − e^{−2λ})/λ`, clamped at 0. Its error against quadrature is
-/// measured in `tests/render.rs` (`diffuse_fit_against_quadrature`). GLSL twin:
+/// `(scale·y + bias) · 2π(1 − e^{−2λ})/λ`, clamped at 0. Against adaptive quadrature
+/// (`tests/render.rs` `diffuse_fit_against_quadrature`, ν 0.05–1000, angles 0–180°): within
+/// 2.3 % of the lobe's head-on value (0.14 % for ν ≤ 0.5, 1.6 % for ν ≥ 1), where the paper's
+/// cosine-SG route is 17 % off. About as cheap as that route. GLSL twin:
 /// `diffuse_sg_fitted`.
 pub fn diffuse_sg_fitted(cos_pn: f64, nu: f64) -> f64 {
     let lambda = 2.0 * nu;
+    if lambda < DIFFUSE_SERIES_BELOW {
+        // e^{−λ} Σ_k λ^k/k! ∫ (p·v)^k (n·v)⁺ dv, the moments for k = 0..4 in closed form.
+        let c = cos_pn.clamp(-1.0, 1.0);
+        let (c2, s2) = (c * c, 1.0 - c * c);
+        let m = [
+            PI,
+            2.0 * PI / 3.0 * c,
+            PI / 4.0 * (1.0 + c2),
+            2.0 * PI / 5.0 * c,
+            PI * (s2 * s2 / 8.0 + s2 * c2 / 2.0 + c2 * c2 / 3.0),
+        ];
+        let (mut sum, mut term) = (0.0, 1.0);
+        for (k, mk) in m.iter().enumerate() {
+            sum += term * mk;
+            term *= lambda / (k + 1) as f64;
+        }
+        return ((-lambda).exp() * sum).max(0.0);
+    }
     let (c0, c1) = (0.36, 1.0 / (4.0 * 0.36));
     let eml = (-lambda).exp();
     let em2l = eml * eml;
