@@ -14,7 +14,9 @@
 //   0, 1: workgroup size x, y;  2 ANISOTROPIC;  3 WARP_CROSS (full warp, else no Eq. 10);
 //   4 FRESNEL;  5 SHADOWING;  6 DIFFUSE;  7 HAS_AS;  8 HAS_MICROFACET;
 //   9 SG_COUNT;  10 LIGHT_COUNT;  11 LOBE_COUNT (loop bounds);
-//   12 METHOD (0 paper, 1 cubature: src/render/method.rs ShadeMethod).
+//   12 METHOD (0 paper, 1 cubature: src/render/method.rs ShadeMethod);
+//   13 PIXEL_CULL (cubature: skip a lobe whose bound is at most this fraction of the running
+//      total; 0 = off).
 // A feature that is off is folded away when the pipeline is specialised.
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
@@ -30,6 +32,7 @@ layout(constant_id = 9) const uint SG_COUNT = 1u;
 layout(constant_id = 10) const uint LIGHT_COUNT = 0u;
 layout(constant_id = 11) const uint LOBE_COUNT = 1u;
 layout(constant_id = 12) const uint METHOD = 0u;
+layout(constant_id = 13) const float PIXEL_CULL = 0.0;
 #define SHADE_HAS_METHOD
 
 #include "asg.glsl"

@@ -317,7 +317,35 @@ const uint METHOD_PAPER = 0u;
 const uint METHOD_CUBATURE = 1u;
 #ifndef SHADE_HAS_METHOD
 const uint METHOD = METHOD_CUBATURE;
+const float PIXEL_CULL = 0.0;
 #endif
+
+// max_h D(h) of the model. Rust twin: render::method::ndf_max.
+float ndf_max(uint model, vec2 params) {
+    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+        return sqrt((params.x + 1.0) * (params.y + 1.0)) / (2.0 * SHADE_PI);
+    }
+    float a = max(params.x, params.y);
+    float base = 1.0 / (SHADE_PI * params.x * params.y);
+    if (model == NDF_GGX) {
+        float m = max(a, 1.0);
+        return base * m * m * m * m;
+    }
+    float a2 = a * a;
+    return base * max(4.0 * a2 * a2 * exp(-(2.0 * a2 - 1.0) / a2), 1.0);
+}
+
+// A bound of one SG lobe's contribution summed over the channels (o_z = n.o > 0, p_z local).
+// Rust twin: render::method::lobe_bound.
+float lobe_bound(uint model, vec2 params, vec3 ks, vec3 kd, float o_z, float p_z, float nu,
+                 vec3 c) {
+    float d = ndf_max(model, params);
+    float big_m = model == NDF_ASHIKHMIN_SHIRLEY ? d / (2.0 * o_z) : d / (4.0 * o_z);
+    float cos_delta = p_z >= 0.0 ? 1.0 : sqrt(max(1.0 - p_z * p_z, 0.0));
+    float u = min(4.0 * SHADE_PI * one_minus_exp_over(4.0 * nu),
+                  2.0 * SHADE_PI * exp(max(2.0 * nu * (cos_delta - 1.0), ASG_EXP_FLOOR)));
+    return dot(c, u * (ks * big_m + kd / SHADE_PI));
+}
 
 // The point and light the cubature integrates (Rust: render::point::Point plus the light).
 struct CubaturePoint {
@@ -359,20 +387,24 @@ vec3 shade_asg(Hit hit, vec3 o) {
         vec3 lo = to_local(f, o);
         uint cm = is_as ? NDF_ASHIKHMIN_SHIRLEY : model;
         bool diffuse = DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)));
-        vec3 spec = vec3(0.0);
-        vec3 diff = vec3(0.0);
+        vec3 kd = diffuse ? m.diffuse.rgb : vec3(0.0);
+        float total = 0.0;
         for (uint k = 0u; k < SG_COUNT; ++k) {
             RgbSg s = rgb_sg_unpack(sgs[k]);
             vec3 pl = to_local(f, s.p);
-            vec2 ab = cubature_specular(CubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));
             vec3 c = exp(max(s.log_c, vec3(ASG_EXP_FLOOR)));
-            spec += c * (fresnel ? m.fresnel.rgb * ab.x + (1.0 - m.fresnel.rgb) * ab.y
-                                 : vec3(ab.x));
-            if (diffuse) {
-                diff += c * diffuse_sg_fitted(pl.z, s.nu);
+            if (PIXEL_CULL > 0.0 && lobe_bound(cm, m.params.xy, m.specular.rgb, kd, lo.z, pl.z,
+                                               s.nu, c) <= PIXEL_CULL * total) {
+                continue;
             }
+            vec2 ab = cubature_specular(CubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));
+            vec3 spec = fresnel ? m.fresnel.rgb * ab.x + (1.0 - m.fresnel.rgb) * ab.y
+                                : vec3(ab.x);
+            float dv = diffuse ? diffuse_sg_fitted(pl.z, s.nu) : 0.0;
+            vec3 v = c * (m.specular.rgb * spec + kd / SHADE_PI * dv);
+            out_rgb += v;
+            total += v.x + v.y + v.z;
         }
-        out_rgb += m.specular.rgb * spec + m.diffuse.rgb / SHADE_PI * diff;
     }
     for (uint j = 0u; j < (METHOD == METHOD_CUBATURE ? 0u : LOBE_COUNT); ++j) {
         if (j >= lobes) {

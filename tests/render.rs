@@ -258,3 +258,56 @@ fn diffuse_fit_against_quadrature() {
     assert!((0.018..0.028).contains(&worst_fit), "{worst_fit}");
     assert!(worst_cos > 5.0 * worst_fit, "{worst_cos} {worst_fit}");
 }
+
+/// Per-pixel culling (`render::method::shade_cubature_culled`) keeps its guarantee: each pixel
+/// (summed over channels) within `s · fraction` of the unculled render, `s` the lobe count, at a
+/// fraction of 1e-3 and at an aggressive 0.05, and at 0.05 it does skip lobes (the images differ).
+#[test]
+fn pixel_culling_keeps_its_bound() {
+    let scene = Scene::default_scene(72, 24);
+    let env = render::environment(&scene).unwrap();
+    let prepared = render::prepare(&scene).unwrap();
+    let fit = fit_sgs(&env, scene.sg_lobes, &FitOptions::default()).unwrap();
+    let sgs = asg::render::method::order_for_culling(&cull(&fit.lobes));
+    let full = render::render_cpu_method(
+        &scene,
+        &prepared,
+        &sgs,
+        WarpMethod::Full,
+        ShadeMethod::Cubature,
+    );
+    let objects = render::object_map(&scene);
+    for fraction in [1e-3, 0.05] {
+        let culled = render::render_cpu_culled(
+            &scene,
+            &prepared,
+            &sgs,
+            WarpMethod::Full,
+            ShadeMethod::Cubature,
+            fraction,
+        );
+        let (mut worst, mut changed) = (0.0f64, 0usize);
+        for (k, (a, b)) in culled.pixels.iter().zip(&full.pixels).enumerate() {
+            if objects[k].is_none() {
+                continue;
+            }
+            let sa: f64 = a.iter().map(|&v| v as f64).sum();
+            let sb: f64 = b.iter().map(|&v| v as f64).sum();
+            // Culling only drops non-negative terms.
+            assert!(sa <= sb * (1.0 + 1e-6), "pixel {k}: {sa} > {sb}");
+            let rel = (sb - sa) / sb;
+            assert!(rel <= sgs.len() as f64 * fraction, "pixel {k}: {rel}");
+            worst = worst.max(rel);
+            changed += usize::from(rel > 0.0);
+        }
+        let e = culled
+            .rel_l2_where(&full, |k| objects[k].is_some())
+            .unwrap();
+        println!(
+            "fraction {fraction}: {changed} object pixels changed, worst {worst:.2e}, rel L2 {e:.2e}"
+        );
+        // At 1e-3 the bound (the NDF's peak value over the lobe's upper-hemisphere mass) culls
+        // nothing on this scene's sharp Ashikhmin–Shirley lobes; at 0.05 it must.
+        assert!(fraction < 0.01 || changed > 0, "fraction {fraction}: nothing culled");
+    }
+}

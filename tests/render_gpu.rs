@@ -13,7 +13,7 @@ use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
-use asg::render::method::{shade_method, ShadeMethod};
+use asg::render::method::{shade_method, shade_method_culled, ShadeMethod};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
 use asg::render::shade::{shade_asg, Prepared};
@@ -345,6 +345,40 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
     compare(&format!("{name} (general kernel)"), &gpu.value, &cpu);
 }
 
+/// The culled `cubature` twin, pixel by pixel (`render::method::shade_method_culled`).
+fn cpu_culled(
+    scene: &Scene,
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    fraction: f64,
+) -> Vec<(bool, [f64; 3])> {
+    let cam = CameraBasis::new(&scene.camera);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let mut out = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            let d = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+            out.push(match intersect(scene, cam.eye, d) {
+                Some(hit) => (
+                    true,
+                    shade_method_culled(
+                        ShadeMethod::Cubature,
+                        &hit,
+                        -d,
+                        &prepared[hit.material],
+                        sgs,
+                        &scene.lights,
+                        WarpMethod::Full,
+                        fraction,
+                    ),
+                ),
+                None => (false, background(sgs, d)),
+            });
+        }
+    }
+    out
+}
+
 /// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method`),
 /// per channel of every pixel: `|gpu − cpu| ≤ CUBATURE_REL · |cpu| + CUBATURE_ABS · max`.
 /// Measured on lavapipe (printed by the test): worst error / image max 9.4e-5 (mixed scene; the
@@ -396,6 +430,23 @@ fn gpu_matches_cpu_twin_cubature() {
             );
             worst = (worst.0.max(e.0), worst.1.max(e.1));
         }
+        // Culled kernel against the culled twin: a lobe near the threshold may be skipped in f32
+        // and kept in f64 (or the other way), which moves a pixel by at most the fraction of its
+        // channel sum (≤ 3 · fraction · max).
+        let fraction = 1e-3;
+        let culled_cpu = cpu_culled(&scene, &prepared, &sgs, fraction);
+        let f = Features {
+            pixel_cull_ppm: 1000,
+            ..special
+        };
+        let gpu = render_gpu(&ctx, &scene, &prepared, &sgs, &f).unwrap();
+        compare_within(
+            &format!("cubature culled {fraction}, {name}"),
+            &gpu.value,
+            &culled_cpu,
+            CUBATURE_REL,
+            CUBATURE_ABS + 3.0 * fraction,
+        );
         // The method is not paper's: the two twins differ far beyond the parity bound.
         let max = cpu.iter().flat_map(|p| p.1).fold(0.0f64, f64::max);
         let apart = cpu

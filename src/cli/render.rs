@@ -13,7 +13,7 @@ use asg::math::warp::WarpMethod;
 use asg::render;
 use asg::render::features::{cull, Features};
 use asg::render::image::{error_image, write_sheet, Image};
-use asg::render::method::ShadeMethod;
+use asg::render::method::{order_for_culling, ShadeMethod};
 use asg::render::scene::Scene;
 use asg::render::sgfit::{fit_sgs_with_progress, FitOptions, RgbSg};
 use asg::render::shade::Grid;
@@ -46,6 +46,10 @@ pub struct RenderArgs {
     /// Shading method to render (default: both, `cubature` first).
     #[arg(long, value_parser = ["cubature", "paper"])]
     pub method: Option<String>,
+    /// Per-pixel culling fraction of the extra `cubature, culled` rows: a lobe whose bound is at
+    /// most this fraction of the pixel's running total is skipped (0: no such rows).
+    #[arg(long, default_value_t = 1e-3)]
+    pub pixel_cull: f64,
 }
 
 impl Default for RenderArgs {
@@ -59,6 +63,7 @@ impl Default for RenderArgs {
             no_gpu: false,
             sg_lobes: None,
             method: None,
+            pixel_cull: 1e-3,
         }
     }
 }
@@ -191,7 +196,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         pb.set_position(p.step as u64);
     })?;
     pb.finish_and_clear();
-    let sgs: Vec<RgbSg> = cull(&fit.lobes);
+    // Brightest first: the order in which per-pixel culling works best.
+    let sgs: Vec<RgbSg> = order_for_culling(&cull(&fit.lobes));
     println!(
         "environment: {}x{} texels, {} SG lobes (after culling {}) fitted in {:.2?}: rel L2 {:.3e}, energy ratio {:.4}/{:.4}/{:.4}",
         env.width(),
@@ -258,24 +264,56 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         Some(name) => ShadeMethod::from_name(name).into_iter().collect(),
         None => ShadeMethod::ALL.to_vec(),
     };
+    if !(args.pixel_cull.is_finite() && (0.0..1.0).contains(&args.pixel_cull)) {
+        anyhow::bail!(
+            "--pixel-cull {}: needs a fraction in [0, 1)",
+            args.pixel_cull
+        );
+    }
+    let cull_ppm = (args.pixel_cull * 1e6).round() as u32;
     let mut names = Vec::new();
+    // (method, warp, culling in millionths, label, file name).
+    let mut variants = Vec::new();
     for method in methods {
-        // `cubature` does not warp: one variant; `paper` with both warps.
-        let warps: &[WarpMethod] = match method {
-            ShadeMethod::Cubature => &[WarpMethod::Full],
-            ShadeMethod::Paper => &WarpMethod::ALL,
-        };
-        for &warp in warps {
-            let (label, file) = match method {
-                ShadeMethod::Cubature => ("cubature".to_string(), "cubature".to_string()),
-                ShadeMethod::Paper => (
-                    format!("paper, warp {}", warp.name()),
-                    format!("paper-{}", warp.name()),
-                ),
-            };
+        match method {
+            ShadeMethod::Cubature => {
+                variants.push((
+                    method,
+                    WarpMethod::Full,
+                    0,
+                    "cubature".to_string(),
+                    "cubature".to_string(),
+                ));
+                if cull_ppm > 0 {
+                    variants.push((
+                        method,
+                        WarpMethod::Full,
+                        cull_ppm,
+                        format!("cubature, culled {:e}", args.pixel_cull),
+                        "cubature-culled".to_string(),
+                    ));
+                }
+            }
+            ShadeMethod::Paper => {
+                for warp in WarpMethod::ALL {
+                    variants.push((
+                        method,
+                        warp,
+                        0,
+                        format!("paper, warp {}", warp.name()),
+                        format!("paper-{}", warp.name()),
+                    ));
+                }
+            }
+        }
+    }
+    for (method, warp, ppm, label, file) in variants {
+        {
             if let Some(ctx) = &gpu {
-                let features =
-                    Features::of_scene(&scene, &prepared, &sgs, warp).with_method(method);
+                let features = Features {
+                    pixel_cull_ppm: ppm,
+                    ..Features::of_scene(&scene, &prepared, &sgs, warp).with_method(method)
+                };
                 // Warm-up: the first call builds the specialised pipeline.
                 render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
                 let t = Instant::now();
@@ -295,7 +333,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 });
             }
             let t = Instant::now();
-            let img = render::render_cpu_method(&scene, &prepared, &sgs, warp, method);
+            let fraction = f64::from(ppm) * 1e-6;
+            let img = render::render_cpu_culled(&scene, &prepared, &sgs, warp, method, fraction);
             let time = t.elapsed();
             let name = format!("asg-cpu-{file}");
             save_variant(&img, reference_sg, &px, out, &name)?;

@@ -30,6 +30,10 @@ pub struct Features {
     pub warp: WarpMethod,
     /// The shading method (`paper` where a caller does not choose: [`Features::with_method`]).
     pub method: ShadeMethod,
+    /// Per-pixel culling of SG lobes (`cubature` only), in millionths: a lobe whose bound is at
+    /// most this fraction of the pixel's running total is skipped (0 = off;
+    /// [`super::method::shade_cubature_culled`]).
+    pub pixel_cull_ppm: u32,
     /// Some material has Schlick Fresnel.
     pub fresnel: bool,
     /// Some microfacet material has Smith shadowing.
@@ -56,6 +60,7 @@ impl Features {
             anisotropic: true,
             warp,
             method: ShadeMethod::Paper,
+            pixel_cull_ppm: 0,
             fresnel: true,
             shadowing: true,
             diffuse: true,
@@ -78,6 +83,7 @@ impl Features {
             anisotropic: ms().any(|m| !m.ndf.is_isotropic()),
             warp,
             method: ShadeMethod::Paper,
+            pixel_cull_ppm: 0,
             fresnel: ms().any(|m| m.fresnel.is_some()),
             shadowing: ms().any(|m| m.shadowing && !is_as(m)),
             diffuse: ms().any(|m| m.diffuse.iter().any(|&d| d > 0.0)),
@@ -92,6 +98,11 @@ impl Features {
     /// The same features with the shading method `method`.
     pub fn with_method(self, method: ShadeMethod) -> Self {
         Self { method, ..self }
+    }
+
+    /// The per-pixel culling fraction (`pixel_cull_ppm` / 1e6).
+    pub fn pixel_cull(&self) -> f64 {
+        f64::from(self.pixel_cull_ppm) * 1e-6
     }
 }
 

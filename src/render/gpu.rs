@@ -155,7 +155,8 @@ pub const SHADE_KERNEL: KernelSpec = KernelSpec {
 
 /// The kernel's specialization constants for `features`, by constant id: workgroup x, y,
 /// ANISOTROPIC, WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT,
-/// LIGHT_COUNT, LOBE_COUNT, METHOD (booleans as 0/1; METHOD 0 = `paper`, 1 = `cubature`).
+/// LIGHT_COUNT, LOBE_COUNT, METHOD (booleans as 0/1; METHOD 0 = `paper`, 1 = `cubature`),
+/// PIXEL_CULL (the f32 bits of the fraction).
 pub fn shade_constants(features: &Features) -> Vec<u32> {
     let b = u32::from;
     vec![
@@ -175,6 +176,7 @@ pub fn shade_constants(features: &Features) -> Vec<u32> {
             ShadeMethod::Paper => 0,
             ShadeMethod::Cubature => 1,
         },
+        (features.pixel_cull() as f32).to_bits(),
     ]
 }
 

@@ -10,6 +10,7 @@
 
 use std::f64::consts::PI;
 
+use crate::math::ndf::NdfModel;
 use crate::math::special::one_minus_exp_over;
 use crate::math::warp::WarpMethod;
 use crate::math::{Frame, Vec3};
@@ -117,9 +118,25 @@ pub fn shade_method(
     lights: &[Light],
     warp: WarpMethod,
 ) -> Rgb {
+    shade_method_culled(method, hit, o, mat, sgs, lights, warp, 0.0)
+}
+
+/// [`shade_method`] with per-pixel culling of SG lobes at `fraction` (`cubature` only; `paper`
+/// ignores it): [`shade_cubature_culled`].
+#[allow(clippy::too_many_arguments)]
+pub fn shade_method_culled(
+    method: ShadeMethod,
+    hit: &Hit,
+    o: Vec3<f64>,
+    mat: &Prepared,
+    sgs: &[RgbSg],
+    lights: &[Light],
+    warp: WarpMethod,
+    fraction: f64,
+) -> Rgb {
     match method {
         ShadeMethod::Paper => shade_asg_at(&hit.frame, o, mat, sgs, lights, warp),
-        ShadeMethod::Cubature => shade_cubature_at(&hit.frame, o, mat, sgs, lights),
+        ShadeMethod::Cubature => shade_cubature_culled(&hit.frame, o, mat, sgs, lights, fraction),
     }
 }
 
@@ -131,6 +148,62 @@ pub fn shade_cubature_at(
     sgs: &[RgbSg],
     lights: &[Light],
 ) -> Rgb {
+    shade_cubature_culled(f, o, mat, sgs, lights, 0.0)
+}
+
+/// An upper bound of the NDF, `max_h D(h)`: GGX `max(1, α_max)⁴/(π α_x α_y)`, Beckmann
+/// `max(1, 4a⁴ e^{−(2a² − 1)/a²})/(π α_x α_y)` (`a = α_max`; the maximum leaves `h = n` above
+/// `a = 1/√2`), Ashikhmin–Shirley `√((n_u + 1)(n_v + 1))/(2π)`. GLSL twin: `ndf_max`.
+pub fn ndf_max(model: &NdfModel<f64>) -> f64 {
+    match *model {
+        NdfModel::Ggx { ax, ay } => ax.max(ay).max(1.0).powi(4) / (PI * ax * ay),
+        NdfModel::Beckmann { ax, ay } => {
+            let a2 = ax.max(ay).powi(2);
+            (4.0 * a2 * a2 * (-(2.0 * a2 - 1.0) / a2).exp()).max(1.0) / (PI * ax * ay)
+        }
+        NdfModel::AshikhminShirley { nu, nv } => ((nu + 1.0) * (nv + 1.0)).sqrt() / (2.0 * PI),
+    }
+}
+
+/// An upper bound of one SG lobe's contribution to a point, summed over the channels:
+/// `Σ_k c_k · U · (k_s,k · M + k_d,k/π)` with `U` a bound of the lobe's integral over the upper
+/// hemisphere, `min(4π(1 − e^{−4ν})/(4ν), 2π e^{2ν(cos δ − 1)})` (`δ = max(0, γ − π/2)` the least
+/// angle from `p` to the hemisphere, `cos γ = p_z`), and `M ≥ f_s(i, o)(n·i)` for every `i`:
+/// `D_max/(4 n·o)` for Beckmann and GGX (`G ≤ 1`), `D_max/(2 n·o)` for Ashikhmin–Shirley
+/// (`n·i ≤ 2(o·h)(n·h)`), Fresnel ≤ 1. `o_z = n·o > 0`, `p_z` local. GLSL twin: `lobe_bound`.
+pub fn lobe_bound(mat: &Prepared, o_z: f64, p_z: f64, sg: &RgbSg) -> f64 {
+    let m = &mat.material;
+    let d = ndf_max(&mat.model);
+    let big_m = match mat.model {
+        NdfModel::AshikhminShirley { .. } => d / (2.0 * o_z),
+        _ => d / (4.0 * o_z),
+    };
+    let cos_delta = if p_z >= 0.0 {
+        1.0
+    } else {
+        (1.0 - p_z * p_z).max(0.0).sqrt()
+    };
+    let u = (4.0 * PI * one_minus_exp_over(4.0 * sg.nu))
+        .min(2.0 * PI * (2.0 * sg.nu * (cos_delta - 1.0)).exp());
+    (0..3)
+        .map(|k| sg.c[k] * u * (m.specular[k] * big_m + m.diffuse[k] / PI))
+        .sum()
+}
+
+/// [`shade_cubature_at`] with per-pixel culling: in the given lobe order, a lobe whose
+/// [`lobe_bound`] is at most `fraction` of the contribution (summed over channels) of the lobes
+/// taken so far is skipped. Each skipped lobe adds at most `fraction` of the pixel's total to
+/// the error, so `s` skipped lobes at most `s·fraction`; order the lobes brightest first
+/// ([`order_for_culling`]) so the running total grows early. `fraction = 0` culls nothing.
+/// GLSL twin: `shade_asg` with `PIXEL_CULL` (specialization constant 13).
+pub fn shade_cubature_culled(
+    f: &Frame<f64>,
+    o: Vec3<f64>,
+    mat: &Prepared,
+    sgs: &[RgbSg],
+    lights: &[Light],
+    fraction: f64,
+) -> Rgb {
     let mut out = [0.0; 3];
     let local_o = f.to_local(o);
     if local_o.z <= 0.0 {
@@ -140,8 +213,12 @@ pub fn shade_cubature_at(
     let pt = Point { mat, o: local_o };
     let rule = Rule::default();
     let with_diffuse = m.diffuse.iter().any(|&d| d > 0.0);
+    let mut total = 0.0;
     for sg in sgs {
         let p = f.to_local(sg.axis);
+        if fraction > 0.0 && lobe_bound(mat, local_o.z, p.z, sg) <= fraction * total {
+            continue;
+        }
         let (a, b) = cubature::specular(&pt, p, sg.nu, &rule);
         let diffuse = if with_diffuse {
             diffuse_sg_fitted(p.z, sg.nu)
@@ -153,9 +230,20 @@ pub fn shade_cubature_at(
                 Some(f0) => f0[k] * a + (1.0 - f0[k]) * b,
                 None => a,
             };
-            out[k] += sg.c[k] * (m.specular[k] * spec + m.diffuse[k] / PI * diffuse);
+            let v = sg.c[k] * (m.specular[k] * spec + m.diffuse[k] / PI * diffuse);
+            out[k] += v;
+            total += v;
         }
     }
     add_lights(&mut out, f, o, mat, lights);
     out
+}
+
+/// The lobes brightest first (by their integral summed over the channels), the order in which
+/// per-pixel culling ([`shade_cubature_culled`]) works best.
+pub fn order_for_culling(sgs: &[RgbSg]) -> Vec<RgbSg> {
+    let energy = |s: &RgbSg| s.c.iter().sum::<f64>() * one_minus_exp_over(4.0 * s.nu);
+    let mut v = sgs.to_vec();
+    v.sort_by(|a, b| energy(b).total_cmp(&energy(a)));
+    v
 }

@@ -325,12 +325,25 @@ pub fn render_cpu_method(
     warp: WarpMethod,
     method: ShadeMethod,
 ) -> Image {
+    render_cpu_culled(scene, prepared, sgs, warp, method, 0.0)
+}
+
+/// [`render_cpu_method`] with per-pixel culling of SG lobes at `fraction`
+/// ([`method::shade_cubature_culled`]; `cubature` only).
+pub fn render_cpu_culled(
+    scene: &Scene,
+    prepared: &[Prepared],
+    sgs: &[RgbSg],
+    warp: WarpMethod,
+    method: ShadeMethod,
+    fraction: f64,
+) -> Image {
     let cam = CameraBasis::new(&scene.camera);
     let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
     per_pixel(w, h, &|_, _| {}, &|x, y| {
         let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
         match intersect(scene, cam.eye, dir) {
-            Some(hit) => method::shade_method(
+            Some(hit) => method::shade_method_culled(
                 method,
                 &hit,
                 -dir,
@@ -338,6 +351,7 @@ pub fn render_cpu_method(
                 sgs,
                 &scene.lights,
                 warp,
+                fraction,
             ),
             None => background(sgs, dir),
         }
