@@ -335,16 +335,30 @@ float ndf_max(uint model, vec2 params) {
     return base * max(4.0 * a2 * a2 * exp(-(2.0 * a2 - 1.0) / a2), 1.0);
 }
 
-// A bound of one SG lobe's contribution summed over the channels (o_z = n.o > 0, p_z local).
+// A bound of one SG lobe's contribution summed over the channels (o_z = n.o > 0, p_z local):
+// sum_k c_k (k_s min(M U, S A) + k_d/pi U). For Ashikhmin-Shirley the albedo bound A = 1/(n.o):
+// with n.h >= (n.i + n.o)/2 the factor (n.i)/max(n.i, n.o) <= (n.h)/(n.o) per unit of D dh.
 // Rust twin: render::method::lobe_bound.
-float lobe_bound(uint model, vec2 params, vec3 ks, vec3 kd, float o_z, float p_z, float nu,
-                 vec3 c) {
+float lobe_bound(uint model, vec2 params, bool shadowing, vec3 ks, vec3 kd, float o_z,
+                 float p_z, float nu, vec3 c) {
     float d = ndf_max(model, params);
-    float big_m = model == NDF_ASHIKHMIN_SHIRLEY ? d / (2.0 * o_z) : d / (4.0 * o_z);
+    float big_m;
+    float albedo;
+    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+        big_m = d / (2.0 * o_z);
+        albedo = 1.0 / o_z;
+    } else {
+        big_m = d / (4.0 * o_z);
+        float a = max(params.x, params.y);
+        vec3 o = vec3(sqrt(max(1.0 - o_z * o_z, 0.0)), 0.0, o_z);
+        float g1 = max(smith_g1(model, vec2(a), mat3(1.0), o), 1e-6);
+        albedo = shadowing ? 1.05 : 1.05 / g1;
+    }
     float cos_delta = p_z >= 0.0 ? 1.0 : sqrt(max(1.0 - p_z * p_z, 0.0));
-    float u = min(4.0 * SHADE_PI * one_minus_exp_over(4.0 * nu),
-                  2.0 * SHADE_PI * exp(max(2.0 * nu * (cos_delta - 1.0), ASG_EXP_FLOOR)));
-    return dot(c, u * (ks * big_m + kd / SHADE_PI));
+    float peak = exp(max(2.0 * nu * (cos_delta - 1.0), ASG_EXP_FLOOR));
+    float u = min(4.0 * SHADE_PI * one_minus_exp_over(4.0 * nu), 2.0 * SHADE_PI * peak);
+    float spec = min(big_m * u, peak * albedo);
+    return dot(c, ks * spec + kd / SHADE_PI * u);
 }
 
 // The point and light the cubature integrates (Rust: render::point::Point plus the light).
@@ -393,8 +407,8 @@ vec3 shade_asg(Hit hit, vec3 o) {
             RgbSg s = rgb_sg_unpack(sgs[k]);
             vec3 pl = to_local(f, s.p);
             vec3 c = exp(max(s.log_c, vec3(ASG_EXP_FLOOR)));
-            if (PIXEL_CULL > 0.0 && lobe_bound(cm, m.params.xy, m.specular.rgb, kd, lo.z, pl.z,
-                                               s.nu, c) <= PIXEL_CULL * total) {
+            if (PIXEL_CULL > 0.0 && lobe_bound(cm, m.params.xy, shadowing, m.specular.rgb, kd,
+                                               lo.z, pl.z, s.nu, c) <= PIXEL_CULL * total) {
                 continue;
             }
             vec2 ab = cubature_specular(CubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));

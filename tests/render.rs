@@ -308,6 +308,9 @@ fn pixel_culling_keeps_its_bound() {
         );
         // At 1e-3 the bound (the NDF's peak value over the lobe's upper-hemisphere mass) culls
         // nothing on this scene's sharp Ashikhmin–Shirley lobes; at 0.05 it must.
-        assert!(fraction < 0.01 || changed > 0, "fraction {fraction}: nothing culled");
+        assert!(
+            fraction < 0.01 || changed > 0,
+            "fraction {fraction}: nothing culled"
+        );
     }
 }

@@ -10,6 +10,7 @@
 
 use std::f64::consts::PI;
 
+use crate::math::brdf::smith_g1;
 use crate::math::ndf::NdfModel;
 use crate::math::special::one_minus_exp_over;
 use crate::math::warp::WarpMethod;
@@ -166,28 +167,58 @@ pub fn ndf_max(model: &NdfModel<f64>) -> f64 {
 }
 
 /// An upper bound of one SG lobe's contribution to a point, summed over the channels:
-/// `Σ_k c_k · U · (k_s,k · M + k_d,k/π)` with `U` a bound of the lobe's integral over the upper
-/// hemisphere, `min(4π(1 − e^{−4ν})/(4ν), 2π e^{2ν(cos δ − 1)})` (`δ = max(0, γ − π/2)` the least
-/// angle from `p` to the hemisphere, `cos γ = p_z`), and `M ≥ f_s(i, o)(n·i)` for every `i`:
-/// `D_max/(4 n·o)` for Beckmann and GGX (`G ≤ 1`), `D_max/(2 n·o)` for Ashikhmin–Shirley
-/// (`n·i ≤ 2(o·h)(n·h)`), Fresnel ≤ 1. `o_z = n·o > 0`, `p_z` local. GLSL twin: `lobe_bound`.
+/// `Σ_k c_k (k_s,k · min(M·U, S·A) + k_d,k/π · U)`, with
+/// - `U` a bound of the lobe's integral over the upper hemisphere,
+///   `min(4π(1 − e^{−4ν})/(4ν), 2π S)`, and `S = e^{2ν(cos δ − 1)}` the lobe's largest value
+///   there (`δ = max(0, γ − π/2)` the least angle from `p` to the hemisphere, `cos γ = p_z`);
+/// - `M ≥ f_s(i, o)(n·i)` for every `i`: `D_max/(4 n·o)` for Beckmann and GGX (`G ≤ 1`),
+///   `D_max/(2 n·o)` for Ashikhmin–Shirley (`n·i ≤ 2(o·h)(n·h)`);
+/// - `A ≥ ∫ f_s(i, o)(n·i) di`, the directional albedo without Fresnel: 1 for Beckmann and GGX
+///   with Smith shadowing (`G ≤ G1(o)` and `∫ D (o·h)⁺ dh = (n·o)/G1(o)`), `1/G1(o)` without,
+///   `1/(n·o)` for Ashikhmin–Shirley (`n·h ≥ (n·i + n·o)/2` gives
+///   `(n·i)/max(n·i, n·o) ≤ (n·h)/(n·o)`, and `∫ D (n·h) dh = 1`); the microfacet ones times
+///   1.05 for Walter's rational `Λ` of Beckmann;
+///
+/// Fresnel ≤ 1. `o_z = n·o > 0`, `p_z` local. GLSL twin: `lobe_bound`.
 pub fn lobe_bound(mat: &Prepared, o_z: f64, p_z: f64, sg: &RgbSg) -> f64 {
     let m = &mat.material;
     let d = ndf_max(&mat.model);
-    let big_m = match mat.model {
-        NdfModel::AshikhminShirley { .. } => d / (2.0 * o_z),
-        _ => d / (4.0 * o_z),
+    let (big_m, albedo) = match mat.model {
+        NdfModel::AshikhminShirley { .. } => (d / (2.0 * o_z), 1.0 / o_z),
+        model => {
+            let o = Vec3::new((1.0 - o_z * o_z).max(0.0).sqrt(), 0.0, o_z);
+            let g1 = smith_g1_bound(&model, o);
+            (d / (4.0 * o_z), if m.shadowing { 1.05 } else { 1.05 / g1 })
+        }
     };
     let cos_delta = if p_z >= 0.0 {
         1.0
     } else {
         (1.0 - p_z * p_z).max(0.0).sqrt()
     };
-    let u = (4.0 * PI * one_minus_exp_over(4.0 * sg.nu))
-        .min(2.0 * PI * (2.0 * sg.nu * (cos_delta - 1.0)).exp());
+    let peak = (2.0 * sg.nu * (cos_delta - 1.0)).exp();
+    let u = (4.0 * PI * one_minus_exp_over(4.0 * sg.nu)).min(2.0 * PI * peak);
+    let spec = (big_m * u).min(peak * albedo);
     (0..3)
-        .map(|k| sg.c[k] * u * (m.specular[k] * big_m + m.diffuse[k] / PI))
+        .map(|k| sg.c[k] * (m.specular[k] * spec + m.diffuse[k] / PI * u))
         .sum()
+}
+
+/// The smallest Smith `G1(o)` over the azimuth of `o` (`o = (sin θ, 0, cos θ)`): `G1` falls as
+/// the roughness along `o` grows, so `o` taken along the rougher axis.
+fn smith_g1_bound(model: &NdfModel<f64>, o: Vec3<f64>) -> f64 {
+    let rough = match *model {
+        NdfModel::Ggx { ax, ay } => NdfModel::Ggx {
+            ax: ax.max(ay),
+            ay: ax.max(ay),
+        },
+        NdfModel::Beckmann { ax, ay } => NdfModel::Beckmann {
+            ax: ax.max(ay),
+            ay: ax.max(ay),
+        },
+        m => m,
+    };
+    smith_g1(&rough, &super::shade::local_frame(), o).max(1e-6)
 }
 
 /// [`shade_cubature_at`] with per-pixel culling: in the given lobe order, a lobe whose
