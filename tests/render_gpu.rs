@@ -13,7 +13,7 @@ use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
-use asg::render::method::{shade_method, shade_method_culled, ShadeMethod};
+use asg::render::method::{shade_method_culled, ShadeMethod};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
 use asg::render::shade::{shade_asg, Prepared};
@@ -216,16 +216,18 @@ fn render_cpu_twin(
     sgs: &[RgbSg],
     warp: WarpMethod,
 ) -> Vec<(bool, [f64; 3])> {
-    render_cpu_twin_method(scene, prepared, sgs, warp, ShadeMethod::Paper)
+    render_cpu_twin_method(scene, prepared, sgs, warp, ShadeMethod::Paper, 0.0)
 }
 
-/// [`render_cpu_twin`] by `method` (`render::method::shade_method`).
+/// [`render_cpu_twin`] by `method` with per-pixel culling at `fraction`
+/// (`render::method::shade_method_culled`; `paper` runs `shade::shade_asg` itself).
 fn render_cpu_twin_method(
     scene: &Scene,
     prepared: &[Prepared],
     sgs: &[RgbSg],
     warp: WarpMethod,
     method: ShadeMethod,
+    fraction: f64,
 ) -> Vec<(bool, [f64; 3])> {
     let cam = CameraBasis::new(&scene.camera);
     let (w, h) = (scene.camera.width, scene.camera.height);
@@ -240,7 +242,7 @@ fn render_cpu_twin_method(
                         ShadeMethod::Paper => {
                             shade_asg(&hit, -d, &prepared[hit.material], sgs, &scene.lights, warp)
                         }
-                        _ => shade_method(
+                        _ => shade_method_culled(
                             method,
                             &hit,
                             -d,
@@ -248,6 +250,7 @@ fn render_cpu_twin_method(
                             sgs,
                             &scene.lights,
                             warp,
+                            fraction,
                         ),
                     },
                 ),
@@ -345,40 +348,6 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
     compare(&format!("{name} (general kernel)"), &gpu.value, &cpu);
 }
 
-/// The culled `cubature` twin, pixel by pixel (`render::method::shade_method_culled`).
-fn cpu_culled(
-    scene: &Scene,
-    prepared: &[Prepared],
-    sgs: &[RgbSg],
-    fraction: f64,
-) -> Vec<(bool, [f64; 3])> {
-    let cam = CameraBasis::new(&scene.camera);
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let mut out = Vec::with_capacity((w * h) as usize);
-    for y in 0..h {
-        for x in 0..w {
-            let d = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
-            out.push(match intersect(scene, cam.eye, d) {
-                Some(hit) => (
-                    true,
-                    shade_method_culled(
-                        ShadeMethod::Cubature,
-                        &hit,
-                        -d,
-                        &prepared[hit.material],
-                        sgs,
-                        &scene.lights,
-                        WarpMethod::Full,
-                        fraction,
-                    ),
-                ),
-                None => (false, background(sgs, d)),
-            });
-        }
-    }
-    out
-}
-
 /// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method`),
 /// per channel of every pixel: `|gpu − cpu| ≤ CUBATURE_REL · |cpu| + CUBATURE_ABS · max`.
 /// Measured on lavapipe (printed by the test): worst error / image max 9.4e-5 (mixed scene; the
@@ -408,6 +377,7 @@ fn gpu_matches_cpu_twin_cubature() {
             &sgs,
             WarpMethod::Full,
             ShadeMethod::Cubature,
+            0.0,
         );
         let paper = render_cpu_twin(&scene, &prepared, &sgs, WarpMethod::Full);
         let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full)
@@ -434,7 +404,14 @@ fn gpu_matches_cpu_twin_cubature() {
         // and kept in f64 (or the other way), which moves a pixel by at most the fraction of its
         // channel sum (≤ 3 · fraction · max).
         let fraction = 1e-3;
-        let culled_cpu = cpu_culled(&scene, &prepared, &sgs, fraction);
+        let culled_cpu = render_cpu_twin_method(
+            &scene,
+            &prepared,
+            &sgs,
+            WarpMethod::Full,
+            ShadeMethod::Cubature,
+            fraction,
+        );
         let f = Features {
             pixel_cull_ppm: 1000,
             ..special
