@@ -1,6 +1,7 @@
 //! The shading kernel on the Vulkan device: `glsl/shade.comp`, one invocation per pixel, the
-//! f32 twin of [`super::shade::shade_asg`] (ray cast with `intersect`, shading with `shade_asg`,
-//! both in `glsl/shading.glsl`).
+//! f32 twin of [`super::method::shade_method_culled`] (`paper`: [`super::shade::shade_asg`];
+//! ray cast with `intersect`, shading with `shade_asg`, both in `glsl/shading.glsl`; the method
+//! and the culling fraction are [`Features::method`] and [`Features::pixel_cull_ppm`]).
 //!
 //! [`render_gpu`] packs the scene into the buffers below, builds the kernel specialised on the
 //! [`Features`] (lazily; the [`Context`] caches it by its constants), dispatches an 8×8-workgroup
