@@ -310,11 +310,79 @@ Hit intersect(vec3 origin, vec3 dir) {
                material);
 }
 
-// Outgoing radiance towards o (unit, towards the eye) by the ASG method (docs/math.md §6.3):
-// specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k> (Ashikhmin-Shirley: its own
-// (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse (k_d/pi) sum_k <SG_k, cos>,
-// directional lights with the true BRDF. A feature whose specialization constant is off is
-// compiled out. Rust twin: render::shade::shade_asg (warp method: WARP_CROSS).
+// The renderer's shading methods (the values of METHOD). A kernel that chooses declares the
+// specialization constant METHOD and defines SHADE_HAS_METHOD before including this file
+// (shade.comp: constant 12); any other kernel gets the default, cubature.
+const uint METHOD_PAPER = 0u;
+const uint METHOD_CUBATURE = 1u;
+#ifndef SHADE_HAS_METHOD
+const uint METHOD = METHOD_CUBATURE;
+const float PIXEL_CULL = 0.0;
+#endif
+
+// max_h D(h) of the model. Rust twin: render::method::ndf_max.
+float ndf_max(uint model, vec2 params) {
+    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+        return sqrt((params.x + 1.0) * (params.y + 1.0)) / (2.0 * SHADE_PI);
+    }
+    float a = max(params.x, params.y);
+    float base = 1.0 / (SHADE_PI * params.x * params.y);
+    if (model == NDF_GGX) {
+        float m = max(a, 1.0);
+        return base * m * m * m * m;
+    }
+    float a2 = a * a;
+    return base * max(4.0 * a2 * a2 * exp(-(2.0 * a2 - 1.0) / a2), 1.0);
+}
+
+// A bound of one SG lobe's contribution summed over the channels (o_z = n.o > 0, p_z local):
+// sum_k c_k (k_s min(M U, S A) + k_d/pi U). For Ashikhmin-Shirley the albedo bound A = 1/(n.o):
+// with n.h >= (n.i + n.o)/2 the factor (n.i)/max(n.i, n.o) <= (n.h)/(n.o) per unit of D dh.
+// Rust twin: render::method::lobe_bound.
+float lobe_bound(uint model, vec2 params, bool shadowing, vec3 ks, vec3 kd, float o_z,
+                 float p_z, float nu, vec3 c) {
+    float d = ndf_max(model, params);
+    float big_m;
+    float albedo;
+    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+        big_m = d / (2.0 * o_z);
+        albedo = 1.0 / o_z;
+    } else {
+        big_m = d / (4.0 * o_z);
+        float a = max(params.x, params.y);
+        vec3 o = vec3(sqrt(max(1.0 - o_z * o_z, 0.0)), 0.0, o_z);
+        float g1 = max(smith_g1(model, vec2(a), mat3(1.0), o), 1e-6);
+        albedo = shadowing ? 1.05 : 1.05 / g1;
+    }
+    float cos_delta = p_z >= 0.0 ? 1.0 : sqrt(max(1.0 - p_z * p_z, 0.0));
+    float peak = exp(max(2.0 * nu * (cos_delta - 1.0), ASG_EXP_FLOOR));
+    float u = min(4.0 * SHADE_PI * one_minus_exp_over(4.0 * nu), 2.0 * SHADE_PI * peak);
+    float spec = min(big_m * u, peak * albedo);
+    return dot(c, ks * spec + kd / SHADE_PI * u);
+}
+
+// The point and light the cubature integrates (Rust: render::point::Point plus the light).
+struct CubaturePoint {
+    uint model;
+    vec2 params;
+    bool shadowing;
+    vec3 o;
+    vec3 p;
+    float nu;
+};
+
+// Outgoing radiance towards o (unit, towards the eye) by the method METHOD (docs/math.md §6.3).
+// METHOD_PAPER: specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k>
+// (Ashikhmin-Shirley: its own (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse
+// (k_d/pi) sum_k <SG_k, cos>. METHOD_CUBATURE: per SG lobe k, c_k k_s (F0 a + (1 - F0) b) with
+// (a, b) = cubature_specular, diffuse c_k (k_d/pi) diffuse_sg_fitted. Both: directional lights
+// with the true BRDF. A feature whose specialization constant is off is compiled out. Rust twin:
+// render::method::shade_method (paper: render::shade::shade_asg, warp method WARP_CROSS;
+// cubature: render::method::shade_cubature_at). The kernel including this file declares
+// METHOD (and the other constants).
+vec2 cubature_specular(CubaturePoint c);
+float diffuse_sg_fitted(float cos_pn, float nu);
+
 vec3 shade_asg(Hit hit, vec3 o) {
     mat3 f = hit.frame;
     vec3 n = f[2];
@@ -329,7 +397,30 @@ vec3 shade_asg(Hit hit, vec3 o) {
     bool fresnel = FRESNEL && (m.info.y & MATERIAL_FRESNEL) != 0u;
     bool shadowing = SHADOWING && !is_as && (m.info.y & MATERIAL_SHADOWING) != 0u;
     uint lobes = min(m.info.z, uint(LOBE_COUNT_MAX));
-    for (uint j = 0u; j < LOBE_COUNT; ++j) {
+    if (METHOD == METHOD_CUBATURE) {
+        vec3 lo = to_local(f, o);
+        uint cm = is_as ? NDF_ASHIKHMIN_SHIRLEY : model;
+        bool diffuse = DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)));
+        vec3 kd = diffuse ? m.diffuse.rgb : vec3(0.0);
+        float total = 0.0;
+        for (uint k = 0u; k < SG_COUNT; ++k) {
+            RgbSg s = rgb_sg_unpack(sgs[k]);
+            vec3 pl = to_local(f, s.p);
+            vec3 c = exp(max(s.log_c, vec3(ASG_EXP_FLOOR)));
+            if (PIXEL_CULL > 0.0 && lobe_bound(cm, m.params.xy, shadowing, m.specular.rgb, kd,
+                                               lo.z, pl.z, s.nu, c) <= PIXEL_CULL * total) {
+                continue;
+            }
+            vec2 ab = cubature_specular(CubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));
+            vec3 spec = fresnel ? m.fresnel.rgb * ab.x + (1.0 - m.fresnel.rgb) * ab.y
+                                : vec3(ab.x);
+            float dv = diffuse ? diffuse_sg_fitted(pl.z, s.nu) : 0.0;
+            vec3 v = c * (m.specular.rgb * spec + kd / SHADE_PI * dv);
+            out_rgb += v;
+            total += v.x + v.y + v.z;
+        }
+    }
+    for (uint j = 0u; j < (METHOD == METHOD_CUBATURE ? 0u : LOBE_COUNT); ++j) {
         if (j >= lobes) {
             break;
         }
@@ -364,7 +455,7 @@ vec3 shade_asg(Hit hit, vec3 o) {
         }
         out_rgb += m.specular.rgb * fr * frozen * acc;
     }
-    if (DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
+    if (METHOD == METHOD_PAPER && DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
         Sg cosine = Sg(n, COSINE_SG_NU, log(COSINE_SG_C));
         vec3 acc = vec3(0.0);
         for (uint k = 0u; k < SG_COUNT; ++k) {
@@ -398,15 +489,6 @@ vec3 shade_asg(Hit hit, vec3 o) {
 // The per-light half-vector cubature (src/render/cubature.rs), in the local frame [t, b, n] =
 // identity: o and the light axis p local, the SG exp(2 nu (v.p - 1)) of unit amplitude.
 
-// The point and light the cubature integrates (Rust: render::point::Point plus the light).
-struct CubaturePoint {
-    uint model;
-    vec2 params;
-    bool shadowing;
-    vec3 o;
-    vec3 p;
-    float nu;
-};
 
 // The integrand J = L(i) f_s(i, o) (n.i) 4 (o.h) / (1 + x^2 + y^2)^(3/2) at the half-vector slope
 // (x, y), and o.h. Rust twin: render::cubature::eval (with point::specular_integrand).
@@ -582,6 +664,37 @@ vec2 cubature_specular(CubaturePoint c) {
         }
     }
     return sum;
+}
+
+// The integral of exp(2 nu (v.p - 1)) max(n.v, 0) over the sphere, cos_pn = p.n (sharpness
+// lambda = 2 nu): an order-4 series below lambda = 1.5, Hill's fitted SG irradiance above.
+// Rust twin: render::method::diffuse_sg_fitted.
+float diffuse_sg_fitted(float cos_pn, float nu) {
+    float lambda = 2.0 * nu;
+    if (lambda < 1.5) {
+        // The order-4 series for wide lobes (Rust: DIFFUSE_SERIES_BELOW).
+        float c = clamp(cos_pn, -1.0, 1.0);
+        float c2 = c * c;
+        float s2 = 1.0 - c2;
+        float m0 = SHADE_PI;
+        float m1 = 2.0 * SHADE_PI / 3.0 * c;
+        float m2 = SHADE_PI / 4.0 * (1.0 + c2);
+        float m3 = 2.0 * SHADE_PI / 5.0 * c;
+        float m4 = SHADE_PI * (s2 * s2 / 8.0 + s2 * c2 / 2.0 + c2 * c2 / 3.0);
+        float sum = m0 + lambda * (m1 + lambda / 2.0 * (m2 + lambda / 3.0 * (m3 + lambda / 4.0 * m4)));
+        return max(exp(-lambda) * sum, 0.0);
+    }
+    float eml = exp(-lambda);
+    float em2l = eml * eml;
+    float rl = 1.0 / lambda;
+    float scale = 1.0 + 2.0 * em2l - rl;
+    float bias = (eml - em2l) * rl - em2l;
+    float x = sqrt(max(1.0 - scale, 0.0));
+    float x0 = 0.36 * cos_pn;
+    float x1 = x / (4.0 * 0.36);
+    float y = abs(x0) <= x1 ? (x0 + x1) * (x0 + x1) / x : clamp(cos_pn, 0.0, 1.0);
+    float integral = 2.0 * SHADE_PI * one_minus_exp_over(2.0 * lambda) * 2.0;
+    return max((scale * y + bias) * integral, 0.0);
 }
 
 #endif

@@ -1,6 +1,7 @@
 //! The shading kernel on the Vulkan device: `glsl/shade.comp`, one invocation per pixel, the
-//! f32 twin of [`super::shade::shade_asg`] (ray cast with `intersect`, shading with `shade_asg`,
-//! both in `glsl/shading.glsl`).
+//! f32 twin of [`super::method::shade_method_culled`] (`paper`: [`super::shade::shade_asg`];
+//! ray cast with `intersect`, shading with `shade_asg`, both in `glsl/shading.glsl`; the method
+//! and the culling fraction are [`Features::method`] and [`Features::pixel_cull_ppm`]).
 //!
 //! [`render_gpu`] packs the scene into the buffers below, builds the kernel specialised on the
 //! [`Features`] (lazily; the [`Context`] caches it by its constants), dispatches an 8×8-workgroup
@@ -35,6 +36,7 @@ use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, 
 use crate::math::warp::WarpMethod;
 
 use super::features::Features;
+use super::method::ShadeMethod;
 use super::scene::{Ndf, Scene, MAX_LIGHTS, MAX_SG_LOBES};
 use super::sgfit::RgbSg;
 use super::shade::Prepared;
@@ -154,7 +156,8 @@ pub const SHADE_KERNEL: KernelSpec = KernelSpec {
 
 /// The kernel's specialization constants for `features`, by constant id: workgroup x, y,
 /// ANISOTROPIC, WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT,
-/// LIGHT_COUNT, LOBE_COUNT (booleans as 0/1).
+/// LIGHT_COUNT, LOBE_COUNT, METHOD (booleans as 0/1; METHOD 0 = `paper`, 1 = `cubature`),
+/// PIXEL_CULL (the f32 bits of the fraction).
 pub fn shade_constants(features: &Features) -> Vec<u32> {
     let b = u32::from;
     vec![
@@ -170,6 +173,11 @@ pub fn shade_constants(features: &Features) -> Vec<u32> {
         features.sg_count,
         features.light_count,
         features.lobe_count,
+        match features.method {
+            ShadeMethod::Paper => 0,
+            ShadeMethod::Cubature => 1,
+        },
+        (features.pixel_cull() as f32).to_bits(),
     ]
 }
 
