@@ -16,7 +16,7 @@
 //!
 //! Cost: at most `9·newton + N_r·N_φ` evaluations of the true BRDF and the light per light.
 
-use super::point::{schlick_weight, specular_integrand, Point};
+use super::integrand::{schlick_weight, specular_integrand, Point};
 use crate::math::ndf::NdfModel;
 use crate::math::Vec3;
 

@@ -17,7 +17,7 @@ use crate::math::warp::WarpMethod;
 use crate::math::{Frame, Vec3};
 
 use super::cubature::{self, Rule};
-use super::point::Point;
+use super::integrand::Point;
 use super::scene::Light;
 use super::sgfit::RgbSg;
 use super::shade::{add_lights, shade_asg_at, Prepared, Rgb};

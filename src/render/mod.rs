@@ -23,6 +23,7 @@ pub mod gbuffer;
 pub mod gpu;
 pub mod grid;
 pub mod image;
+pub mod integrand;
 pub mod method;
 pub mod point;
 pub mod scene;

@@ -16,7 +16,7 @@
 use std::f64::consts::PI;
 
 use crate::error::{Error, Result};
-use crate::math::brdf::{smith_g1, specular_brdf};
+use crate::math::brdf::smith_g1;
 use crate::math::inner::laplace_sg_peak;
 use crate::math::ndf::NdfModel;
 use crate::math::warp::{warp, WarpMethod};
@@ -24,6 +24,8 @@ use crate::math::{Frame, Sg, Vec3};
 use crate::reference::sphere::{find_peak, integrate, width_of_bandwidth, Hint, Tolerance};
 
 use super::cubature;
+pub use super::integrand::Point;
+use super::integrand::{identity, schlick_weight, specular_integrand};
 use super::scene::Light;
 use super::sgfit::RgbSg;
 use super::shade::{add_lights, shade_asg_at, Prepared, Rgb};
@@ -85,21 +87,6 @@ pub struct LightTerms {
     pub b: f64,
     /// `∫ L (n·i)⁺ di`.
     pub diffuse: f64,
-}
-
-/// A point to shade: its frame `[t, b, n]`, the view `o` (unit, away from the surface) and the
-/// prepared material, with `o` and every light taken to local coordinates.
-#[derive(Clone, Copy, Debug)]
-pub struct Point<'a> {
-    /// The material.
-    pub mat: &'a Prepared,
-    /// `o` in local coordinates `(o·t, o·b, o·n)`.
-    pub o: Vec3<f64>,
-}
-
-/// The identity frame of local coordinates.
-fn identity() -> Frame<f64> {
-    super::shade::local_frame()
 }
 
 /// The radiance leaving towards `o` (module docs) under the SG lights `sgs` (contract convention
@@ -206,27 +193,6 @@ pub fn light_terms(
             "paper has no per-light split (shade_point runs it whole)",
         )),
     }
-}
-
-/// The specular integrand `L(i) f_s(i, o) (n·i)` at `i` (local), and `o·h`.
-pub(crate) fn specular_integrand(
-    pt: &Point<'_>,
-    p: Vec3<f64>,
-    nu: f64,
-    i: Vec3<f64>,
-) -> (f64, f64) {
-    let m = &pt.mat.material;
-    let (fs, oh) = specular_brdf(&pt.mat.model, &identity(), i, pt.o, m.shadowing);
-    if fs == 0.0 {
-        return (0.0, oh);
-    }
-    // exp(2ν(i·p − 1)) = exp(−ν|i − p|²) (docs/math.md §8.5).
-    (fs * i.z * (-nu * (i - p).length_squared()).exp(), oh)
-}
-
-/// `(1 − o·h)⁵`, the Fresnel weight of `1 − F0`.
-pub(crate) fn schlick_weight(oh: f64) -> f64 {
-    (1.0 - oh.clamp(0.0, 1.0)).powi(5)
 }
 
 /// Ground truth: [`LightTerms`] by [`integrate`] over the sphere, steered by hints at the light,
