@@ -22,10 +22,9 @@ use crate::math::{Asg, Frame, Sg, Vec3};
 use super::scene::{Light, Material, Ndf};
 use super::sgfit::RgbSg;
 use super::trace::Hit;
-use super::{irradiance, TruthLight};
+use super::truth::{irradiance, TruthLight};
 
-/// RGB radiance.
-pub type Rgb = [f64; 3];
+pub use super::envmap::Rgb;
 
 /// A material ready for shading: its NDF model and the ASG lobes that stand for its NDF, in the
 /// local shading frame `[t, b, n] = identity` (bandwidths and log amplitudes).
@@ -327,32 +326,7 @@ impl Default for Grid {
     }
 }
 
-/// `n`-point Gauss–Legendre nodes and weights on [−1, 1], by Newton's method on the Legendre
-/// polynomial (accurate to rounding for the small `n` used here).
-pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
-    (0..n)
-        .map(|k| {
-            let mut x = (std::f64::consts::PI * (k as f64 + 0.75) / (n as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (mut p0, mut p1) = (1.0, x);
-                for j in 2..=n {
-                    let p2 = ((2 * j - 1) as f64 * x * p1 - (j - 1) as f64 * p0) / j as f64;
-                    p0 = p1;
-                    p1 = p2;
-                }
-                let pn = if n == 0 { 1.0 } else { p1 };
-                dp = n as f64 * (x * pn - p0) / (x * x - 1.0);
-                let dx = pn / dp;
-                x -= dx;
-                if dx.abs() < 1e-15 {
-                    break;
-                }
-            }
-            (x, 2.0 / ((1.0 - x * x) * dp * dp))
-        })
-        .collect()
-}
+pub use crate::reference::quad::gauss_legendre;
 
 /// Composite Gauss–Legendre nodes on `[a, b]`: `panels` panels of `nodes` points.
 fn composite(a: f64, b: f64, grid: Grid) -> Vec<(f64, f64)> {

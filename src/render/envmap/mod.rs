@@ -39,6 +39,9 @@ pub use sky::{
     DEFAULT_SKY_SUN_LIMB, DEFAULT_SKY_SUN_RADIUS_DEG,
 };
 
+/// Linear RGB radiance (or any RGB quantity of the shading: irradiance, a BRDF's colour).
+pub type Rgb = [f64; 3];
+
 const WHAT: &str = "environment map";
 
 /// The largest image (in texels) [`EnvMap::read_exr`] accepts: 16384 × 8192. Larger headers are
