@@ -366,6 +366,33 @@ pub fn graded_periodic_within(c: f64, w: f64, reach: f64, out: &mut Vec<f64>) {
     }
 }
 
+/// `n`-point Gauss–Legendre nodes and weights on [−1, 1], by Newton's method on the Legendre
+/// polynomial (accurate to rounding for the small `n` used here).
+pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
+    (0..n)
+        .map(|k| {
+            let mut x = (std::f64::consts::PI * (k as f64 + 0.75) / (n as f64 + 0.5)).cos();
+            let mut dp = 1.0;
+            for _ in 0..100 {
+                let (mut p0, mut p1) = (1.0, x);
+                for j in 2..=n {
+                    let p2 = ((2 * j - 1) as f64 * x * p1 - (j - 1) as f64 * p0) / j as f64;
+                    p0 = p1;
+                    p1 = p2;
+                }
+                let pn = if n == 0 { 1.0 } else { p1 };
+                dp = n as f64 * (x * pn - p0) / (x * x - 1.0);
+                let dx = pn / dp;
+                x -= dx;
+                if dx.abs() < 1e-15 {
+                    break;
+                }
+            }
+            (x, 2.0 / ((1.0 - x * x) * dp * dp))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -475,31 +502,4 @@ mod tests {
         let e = integrate(|_| f64::NAN, 0.0, 1.0, &[], &Options::default());
         assert!(e.value.is_nan());
     }
-}
-
-/// `n`-point Gauss–Legendre nodes and weights on [−1, 1], by Newton's method on the Legendre
-/// polynomial (accurate to rounding for the small `n` used here).
-pub fn gauss_legendre(n: usize) -> Vec<(f64, f64)> {
-    (0..n)
-        .map(|k| {
-            let mut x = (std::f64::consts::PI * (k as f64 + 0.75) / (n as f64 + 0.5)).cos();
-            let mut dp = 1.0;
-            for _ in 0..100 {
-                let (mut p0, mut p1) = (1.0, x);
-                for j in 2..=n {
-                    let p2 = ((2 * j - 1) as f64 * x * p1 - (j - 1) as f64 * p0) / j as f64;
-                    p0 = p1;
-                    p1 = p2;
-                }
-                let pn = if n == 0 { 1.0 } else { p1 };
-                dp = n as f64 * (x * pn - p0) / (x * x - 1.0);
-                let dx = pn / dp;
-                x -= dx;
-                if dx.abs() < 1e-15 {
-                    break;
-                }
-            }
-            (x, 2.0 / ((1.0 - x * x) * dp * dp))
-        })
-        .collect()
 }
