@@ -1496,3 +1496,192 @@ fn answers_stream_before_stdin_closes() -> Result<()> {
     reader.join().map_err(|_| anyhow!("reader panicked"))?;
     Ok(())
 }
+
+/// The scene format's JSON of a material's NDF.
+fn ndf_json(ndf: &asg::render::scene::Ndf) -> Value {
+    use asg::render::scene::Ndf;
+    match *ndf {
+        Ndf::AshikhminShirley { nu, nv } => {
+            json!({"model": "ashikhmin-shirley", "nu": nu, "nv": nv})
+        }
+        Ndf::Beckmann { ax, ay } => json!({"model": "beckmann", "ax": ax, "ay": ay}),
+        Ndf::Ggx { ax, ay } => json!({"model": "ggx", "ax": ax, "ay": ay}),
+    }
+}
+
+/// A `shade` request on the tilted frame: GGX (anisotropic, Smith, Fresnel, some diffuse), two
+/// RGB SG lobes and one directional light.
+fn shade_request(method: &str) -> Value {
+    let [t, b, n] = tilted_frame();
+    let o = rotate(n, t, 0.9);
+    let p = rotate(n, t, -0.7);
+    json!({"op": "shade", "method": method,
+           "material": {"diffuse": [0.2, 0.1, 0.05], "specular": [1.0, 0.9, 0.8],
+                        "ndf": {"model": "ggx", "ax": 0.2, "ay": 0.5},
+                        "fresnel": [0.04, 0.05, 0.06], "shadowing": true},
+           "t": t.to_array(), "b": b.to_array(), "n": n.to_array(), "o": o.to_array(),
+           "sgs": [{"p": p.to_array(), "nu": 40.0, "c": [1.0, 2.0, 3.0]},
+                   {"p": n.to_array(), "nu": 0.5, "c": [0.3, 0.2, 0.1]}],
+           "lights": [{"direction": rotate(n, b, 0.4).to_array(), "radiance": [2.0, 1.0, 0.5]}]})
+}
+
+fn rgb(answer: &Value) -> Result<[f64; 3]> {
+    let v = answer["value"]
+        .as_array()
+        .context(format!("no \"value\" in {answer}"))?;
+    ensure!(v.len() == 3, "{answer}");
+    let c = |i: usize| v[i].as_f64().context(format!("{answer}"));
+    Ok([c(0)?, c(1)?, c(2)?])
+}
+
+#[test]
+fn shade_answers_equal_shade_point() -> Result<()> {
+    use asg::render::point::{shade_point, PointMethod};
+    use asg::render::scene::{Light, Material, Ndf};
+    use asg::render::sgfit::RgbSg;
+    use asg::render::shade::Prepared;
+    let reqs: Vec<Value> = PointMethod::ALL
+        .iter()
+        .map(|m| shade_request(m.name()))
+        .collect();
+    let (answers, code) = eval(&lines(&reqs))?;
+    ensure!(code == 0, "exit {code}: {answers:?}");
+    ensure!(answers.len() == reqs.len());
+    let mat = Prepared::new(&Material {
+        diffuse: [0.2, 0.1, 0.05],
+        specular: [1.0, 0.9, 0.8],
+        ndf: Ndf::Ggx { ax: 0.2, ay: 0.5 },
+        fresnel: Some([0.04, 0.05, 0.06]),
+        shadowing: true,
+    })?;
+    for (m, (req, answer)) in PointMethod::ALL.iter().zip(reqs.iter().zip(&answers)) {
+        let v = |k: &str| vec_of(&req[k]);
+        let frame = Frame::new(v("t")?, v("b")?, v("n")?)?;
+        let sgs = req["sgs"]
+            .as_array()
+            .context("sgs")?
+            .iter()
+            .map(|s| {
+                let c = &s["c"];
+                let c = [0, 1, 2].map(|k| c[k].as_f64().unwrap_or(f64::NAN));
+                Ok(RgbSg::new(vec_of(&s["p"])?, num(s, "nu")?, c)?)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let l = &req["lights"][0];
+        let lights = [Light {
+            direction: vec_of(&l["direction"])?.normalize().to_array(),
+            radiance: [2.0, 1.0, 0.5],
+        }];
+        let want = shade_point(*m, &frame, v("o")?, &mat, &sgs, &lights)?;
+        let got = rgb(answer)?;
+        for k in 0..3 {
+            ensure!(want[k] > 0.0, "{m:?}: {want:?}");
+            ensure!(
+                close(got[k], want[k], 1e-12),
+                "{m:?} channel {k}: eval {} vs shade_point {}",
+                got[k],
+                want[k]
+            );
+        }
+    }
+    // Without "method" the default (cubature) answers.
+    let mut plain = shade_request("cubature");
+    plain.as_object_mut().context("object")?.remove("method");
+    let (default, _) = eval(&lines(&[plain, shade_request("cubature")]))?;
+    ensure!(default[0] == default[1], "{default:?}");
+    Ok(())
+}
+
+#[test]
+fn bad_shade_lines_get_typed_errors() -> Result<()> {
+    let mut non_unit = shade_request("cubature");
+    non_unit["n"] = json!([0.0, 0.0, 1.5]);
+    let mut skew = shade_request("cubature");
+    skew["t"] = skew["n"].clone();
+    let mut unknown = shade_request("cubature");
+    unknown["method"] = json!("magic");
+    let mut rough = shade_request("cubature");
+    rough["material"]["ndf"]["ax"] = json!(-0.1);
+    let mut no_ndf = shade_request("cubature");
+    no_ndf["material"]
+        .as_object_mut()
+        .context("object")?
+        .remove("ndf");
+    let mut fresnel = shade_request("cubature");
+    fresnel["material"]["fresnel"] = json!([1.5, 0.0, 0.0]);
+    let mut sg_nu = shade_request("cubature");
+    sg_nu["sgs"][1]["nu"] = json!(-2.0);
+    let mut sg_c = shade_request("cubature");
+    sg_c["sgs"][0]["c"] = json!([1.0, -1.0, 0.0]);
+    let mut light = shade_request("cubature");
+    light["lights"][0]["radiance"] = json!([1.0, -1.0, 0.0]);
+    let mut tok = shade_request("tok24");
+    tok["material"]["ndf"] = json!({"model": "beckmann", "ax": 0.2, "ay": 0.2});
+    let cases: Vec<(Value, Vec<&str>)> = vec![
+        (non_unit, vec!["\"n\"", "length"]),
+        (skew, vec!["\"t\"", "\"b\"", "\"n\"", "orthogonal"]),
+        (unknown, vec!["method", "magic", "cubature", "reference"]),
+        (rough, vec!["material", "ax", "-0.1"]),
+        (no_ndf, vec!["missing", "ndf"]),
+        (fresnel, vec!["material", "fresnel", "1.5"]),
+        (sg_nu, vec!["sgs[1].nu", "-2"]),
+        (sg_c, vec!["sgs[0]", "-1"]),
+        (light, vec!["lights[0].radiance", "-1"]),
+        (tok, vec!["shade", "tok24"]),
+    ];
+    let reqs: Vec<Value> = cases.iter().map(|(r, _)| r.clone()).collect();
+    let (answers, code) = eval(&lines(&reqs))?;
+    ensure!(code != 0, "bad lines exit {code}");
+    ensure!(answers.len() == cases.len(), "{answers:?}");
+    for ((req, words), answer) in cases.iter().zip(&answers) {
+        let e = error(answer).with_context(|| format!("{req} -> {answer}"))?;
+        for w in words {
+            ensure!(e.contains(w), "error {e:?} lacks {w:?} (request {req})");
+        }
+    }
+    // The GPU backend says it has no shade kernel (no device needed for that).
+    let (gpu, _) = run(
+        &["eval", "--backend", "gpu"],
+        &lines(&[shade_request("cubature")]),
+    )?;
+    let e = error(&gpu[0])?;
+    ensure!(
+        e.contains("no GPU kernel") && e.contains("--backend cpu"),
+        "{e}"
+    );
+    Ok(())
+}
+
+#[test]
+fn shade_reference_and_cubature_agree_within_the_grid_bounds() -> Result<()> {
+    use asg::render::grid;
+    // One case of the grid's sample (tests/shade_point.rs, every 23rd): the cubature's measured
+    // max relative error there is 8.8e-3 (bound 1.2e-2).
+    let cases = grid::cases();
+    let case = cases
+        .iter()
+        .step_by(23)
+        .find(|c| c.model == 0 && c.theta_o == 70.0 && c.offset == 1)
+        .context("no GGX case at 70 degrees")?;
+    let (o, p) = case.geometry();
+    let req = |m: &str| {
+        json!({"op": "shade", "method": m,
+               "material": {"specular": [1.0, 1.0, 1.0], "ndf": ndf_json(&case.ndf()),
+                            "fresnel": [0.04, 0.04, 0.04], "shadowing": true},
+               "t": [1.0, 0.0, 0.0], "b": [0.0, 1.0, 0.0], "n": [0.0, 0.0, 1.0],
+               "o": o.to_array(),
+               "sgs": [{"p": p.to_array(), "nu": case.sharpness / 2.0, "c": [1.0, 1.0, 1.0]}]})
+    };
+    let (answers, code) = eval(&lines(&[req("reference"), req("cubature")]))?;
+    ensure!(code == 0, "{answers:?}");
+    let (truth, ours) = (rgb(&answers[0])?, rgb(&answers[1])?);
+    let e = (ours[0] - truth[0]).abs() / truth[0];
+    ensure!(truth[0] > 0.0, "{truth:?}");
+    ensure!(
+        e < 1.2e-2,
+        "cubature {ours:?} vs reference {truth:?}: {e:.2e} ({case:?})"
+    );
+    // Two different computations: never identical.
+    ensure!(e > 1e-9, "cubature equals the reference exactly: {ours:?}");
+    Ok(())
+}

@@ -64,6 +64,8 @@ pub enum Answer {
     Asg(Lobe),
     /// `{"asgs":[ASG,..]}`: a sum of lobes (the GGX NDF).
     Asgs(Vec<Lobe>),
+    /// `{"value":[r,g,b]}`: a radiance (`shade`).
+    Rgb([f64; 3]),
 }
 
 impl Answer {
@@ -74,6 +76,10 @@ impl Answer {
     /// `{"asg":ASG}` of a lobe in `T`.
     pub fn asg<T: Real>(g: &Asg<T>) -> Self {
         Answer::Asg(g.into())
+    }
+    /// `{"value":[r,g,b]}`.
+    pub fn rgb(c: [f64; 3]) -> Self {
+        Answer::Rgb(c)
     }
 }
 
@@ -159,6 +165,8 @@ enum Body {
     Value(Num),
     Asg(LobeOut),
     Asgs(Vec<LobeOut>),
+    #[serde(rename = "value")]
+    Rgb([Num; 3]),
     Error(String),
 }
 
@@ -180,6 +188,11 @@ fn body(a: &Answer, p: Precision) -> Result<Body, String> {
                 .map(|g| LobeOut::of(g, p))
                 .collect::<Result<_, _>>()?,
         ),
+        Answer::Rgb(c) => Body::Rgb([
+            finite(c[0], "value", p)?,
+            finite(c[1], "value", p)?,
+            finite(c[2], "value", p)?,
+        ]),
     })
 }
 

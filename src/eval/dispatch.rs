@@ -43,6 +43,8 @@ pub fn compute<T: Real>(r: &Request<T>) -> Result<Answer, String> {
             }
         }
         Request::Warp { ndf, o, method } => Answer::asg(&warp(ndf, *o, *method).map_err(fail)?),
+        #[cfg(feature = "render")]
+        Request::Shade(s) => Answer::rgb(s.compute().map_err(fail)?),
     })
 }
 
@@ -91,6 +93,9 @@ impl BatchKey {
             }) => BatchKey::NoKernel(r.op()),
             Request::Ndf(Ndf { model, .. }) => BatchKey::Ndf(model.name()),
             Request::Warp { method, .. } => BatchKey::Warp(*method),
+            // The per-point shading has GPU twins (glsl/shade_point.comp) but no batched kernel.
+            #[cfg(feature = "render")]
+            Request::Shade(_) => BatchKey::NoKernel(r.op()),
         }
     }
 

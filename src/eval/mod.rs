@@ -36,6 +36,8 @@ pub mod answer;
 pub mod dispatch;
 mod ops;
 pub mod request;
+#[cfg(feature = "render")]
+pub mod shade;
 
 use std::io::{self, BufRead, BufReader, Read, Write};
 use std::panic::{catch_unwind, AssertUnwindSafe};

@@ -82,6 +82,15 @@ pub const OPS: &[OpInfo] = &[
                 suppl. Eq. 9-11,\nref. 6.2): axis 2(o.z)z - o, amplitude unchanged, no Jacobian \
                 applied; a back-facing lobe\n(o.z <= 0) gives the zero lobe (c = 0, log_c null)",
     },
+    OpInfo {
+        name: "shade",
+        request: r#"{"op":"shade","material":MAT,"t":[..],"b":[..],"n":[..],"o":[..],"sgs":[{"p":[..],"nu":N,"c":[r,g,b]},..][,"lights":[{"direction":[..],"radiance":[r,g,b]},..]][,"method":M]}"#,
+        answer: r#"{"value":[r,g,b]}"#,
+        about: "the radiance leaving a surface point towards o: the integral of L(i) f(i,o) (n.i)+ \
+                plus diffuse,\nMAT the scene format's material object, the SGs c*exp(2 nu (v.p - 1)); \
+                methods cubature (default),\npaper-peak, tok24, paper, reference (f64 quadrature); \
+                CPU backend only (no batched GPU kernel yet)",
+    },
 ];
 
 /// The op names, comma-separated, each once.

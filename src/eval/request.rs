@@ -120,6 +120,10 @@ pub enum Request<T> {
         #[serde(default = "WarpMethod::default_method", deserialize_with = "method")]
         method: WarpMethod,
     },
+    /// The radiance leaving a surface point (f64 whatever the working precision: the shading
+    /// path is f64).
+    #[cfg(feature = "render")]
+    Shade(Box<super::shade::Shade>),
 }
 
 impl<T> Request<T> {
@@ -133,6 +137,8 @@ impl<T> Request<T> {
             Request::InnerSg { .. } | Request::InnerAsg { .. } => "inner",
             Request::Ndf(_) => "ndf",
             Request::Warp { .. } => "warp",
+            #[cfg(feature = "render")]
+            Request::Shade(_) => "shade",
         }
     }
 }
@@ -390,7 +396,7 @@ fn join(path: &str, key: &str) -> String {
 
 /// The reason of a library validation error, without its `invalid <what>:` prefix (the field
 /// path says what).
-fn why(e: Error) -> String {
+pub(super) fn why(e: Error) -> String {
     match e {
         Error::InvalidInput { why, .. } => why,
         other => other.to_string(),
@@ -435,7 +441,7 @@ fn bandwidth<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<T, D::Error> {
 }
 
 /// `[x, y, z]` of unit length (within the frame tolerance; normalised).
-fn unit_vec<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Vec3<T>, D::Error> {
+pub(super) fn unit_vec<'de, D: Deserializer<'de>, T: Real>(d: D) -> Result<Vec3<T>, D::Error> {
     let xyz = <[serde_json::Number; 3]>::deserialize(d)?;
     let c = |i: usize| {
         let x = xyz[i]
@@ -585,7 +591,7 @@ method!(ProductMethod, "product", ProductMethod::Laplace);
 method!(WarpMethod, "warp", WarpMethod::Full);
 
 /// A method field: a string naming one of [`Method::all`].
-fn method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<M, D::Error> {
+pub(super) fn method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<M, D::Error> {
     let known = || {
         M::all()
             .iter()
