@@ -304,7 +304,11 @@ mod tests {
     /// Every op of the help table is an op the parser knows.
     #[test]
     fn every_listed_op_parses_as_an_op() {
-        for op in OPS {
+        // `shade` is listed always but parsed only with the `render` feature (its material).
+        for op in OPS
+            .iter()
+            .filter(|o| cfg!(feature = "render") || o.name != "shade")
+        {
             let line = format!(r#"{{"op":"{}"}}"#, op.name);
             let parsed = parse_line::<f64>(line.as_bytes()).expect("not blank");
             let why = parsed.request.expect_err("no fields");
