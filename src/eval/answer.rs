@@ -20,7 +20,7 @@ pub enum Precision {
 impl Precision {
     /// The precision `T` computes in.
     pub fn of<T: Real>() -> Self {
-        if super::request::type_name::<T>() == "f32" {
+        if super::fields::type_name::<T>() == "f32" {
             Precision::F32
         } else {
             Precision::F64

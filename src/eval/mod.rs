@@ -34,6 +34,7 @@
 
 pub mod answer;
 pub mod dispatch;
+mod fields;
 mod ops;
 pub mod request;
 #[cfg(feature = "render")]
@@ -45,8 +46,9 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use crate::math::Real;
 
 pub use answer::{Answer, Lobe, Precision};
+pub use fields::Method;
 pub use ops::{known_ops, OpInfo, ASG_SHAPE, OPS, SG_SHAPE};
-pub use request::{parse_line, Method, Parsed, Request};
+pub use request::{parse_line, Parsed, Request};
 
 /// Which backend answers, in which precision.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,10 +93,7 @@ impl Evaluator {
     }
 }
 
-/// Whether a line is blank (skipped, no answer): only whitespace, or nothing.
-pub fn is_blank(bytes: &[u8]) -> bool {
-    std::str::from_utf8(bytes).is_ok_and(|t| t.trim().is_empty())
-}
+pub use request::is_blank;
 
 /// Reads the next line into `buf` without its line ending; `false` at the end of input.
 fn next_line(reader: &mut impl BufRead, buf: &mut Vec<u8>) -> io::Result<bool> {

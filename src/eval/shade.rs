@@ -11,7 +11,7 @@ use crate::render::scene::{Light, Material};
 use crate::render::sgfit::RgbSg;
 use crate::render::shade::{Prepared, Rgb};
 
-use super::request::{method, unit_vec, why, Method};
+use super::fields::{method, unit_vec, why, Method};
 
 impl Method for PointMethod {
     const OF: &'static str = "shade";
