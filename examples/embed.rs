@@ -26,6 +26,10 @@ use asg::gpu::{Context, GpuAsg, GpuDir, HostDevice, ValidationLog, ValidationSet
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Frame, Vec3};
 
+#[path = "common/eval_bound.rs"]
+mod eval_bound;
+use eval_bound::eval_bound;
+
 /// Number of lobes the example evaluates.
 pub const LOBES: usize = 4096;
 
@@ -272,6 +276,17 @@ impl HostInstance {
 }
 
 impl Host {
+    /// Destroys the host's own objects, device and instance, and returns the device's name,
+    /// whether the validation layer was on, and every validation message (those of the
+    /// destruction included).
+    pub(crate) fn close(self) -> (String, bool, Vec<String>) {
+        let device = self.picked.name.clone();
+        let validation = self.inst.validation;
+        let log = self.inst.log.clone();
+        drop(self);
+        (device, validation, log.messages())
+    }
+
     /// Instance, device, one compute queue, a command pool and a fence.
     pub(crate) fn new() -> Result<Self> {
         let inst = HostInstance::new()?;
@@ -428,19 +443,48 @@ impl Host {
         Ok(out)
     }
 
-    /// Allocates a one-time command buffer, records it with `record`, submits it on the host's
-    /// queue with the host's fence, waits and frees it.
-    fn submit(&self, record: impl FnOnce(vk::CommandBuffer) -> Result<()>) -> Result<()> {
-        let d = &self.device;
+    /// One primary command buffer from the host's pool (freed with the pool).
+    pub(crate) fn command_buffer(&self) -> Result<vk::CommandBuffer> {
         // SAFETY: the pool is the host's and used from this thread only.
-        let cmd = unsafe {
-            d.allocate_command_buffers(
+        Ok(unsafe {
+            self.device.allocate_command_buffers(
                 &vk::CommandBufferAllocateInfo::default()
                     .command_pool(self.pool)
                     .level(vk::CommandBufferLevel::PRIMARY)
                     .command_buffer_count(1),
             )
-        }?[0];
+        }?[0])
+    }
+
+    /// Submits the recorded `cmd` on the host's queue with the host's (unsignalled) fence,
+    /// waits for it and resets the fence; returns the seconds from the submission to the end
+    /// of the wait.
+    ///
+    /// # Safety
+    /// `cmd` is a recorded command buffer of the host's device, every object it uses alive.
+    pub(crate) unsafe fn submit_and_wait(&self, cmd: vk::CommandBuffer) -> Result<f64> {
+        let d = &self.device;
+        let cmds = [cmd];
+        let start = std::time::Instant::now();
+        // SAFETY: per the caller contract; the fence is the host's, unsignalled.
+        unsafe {
+            d.queue_submit(
+                self.queue,
+                &[vk::SubmitInfo::default().command_buffers(&cmds)],
+                self.fence,
+            )?;
+            d.wait_for_fences(&[self.fence], true, u64::MAX)?;
+            let seconds = start.elapsed().as_secs_f64();
+            d.reset_fences(&[self.fence])?;
+            Ok(seconds)
+        }
+    }
+
+    /// Allocates a one-time command buffer, records it with `record`, submits it on the host's
+    /// queue with the host's fence, waits and frees it.
+    fn submit(&self, record: impl FnOnce(vk::CommandBuffer) -> Result<()>) -> Result<()> {
+        let d = &self.device;
+        let cmd = self.command_buffer()?;
         let result = (|| {
             // SAFETY: `cmd` is fresh; recording, then submission on the host's queue with the
             // host's (unsignalled) fence, then a wait and a reset of the fence.
@@ -452,14 +496,7 @@ impl Host {
                 )?;
                 record(cmd)?;
                 d.end_command_buffer(cmd)?;
-                let cmds = [cmd];
-                d.queue_submit(
-                    self.queue,
-                    &[vk::SubmitInfo::default().command_buffers(&cmds)],
-                    self.fence,
-                )?;
-                d.wait_for_fences(&[self.fence], true, u64::MAX)?;
-                d.reset_fences(&[self.fence])?;
+                self.submit_and_wait(cmd)?;
             }
             Ok(())
         })();
@@ -591,25 +628,6 @@ fn batch(n: usize) -> Result<Batch> {
     Ok((lobes, dirs))
 }
 
-/// The f32 error bound of `asg_eval` (as in `tests/gpu_eval.rs`): with `e` the exponent and `S`
-/// the sum of its terms' magnitudes and their sensitivities to the rounded local coordinates,
-/// `8 eps (1 + |e| + S) G + 8 eps e^e + 2e-38`.
-fn bound(g: &Asg<f64>, v: Vec3<f64>, value: f64) -> f64 {
-    if g.is_zero() {
-        return 2e-38;
-    }
-    let eps = f64::from(f32::EPSILON);
-    let l = g.frame().to_local(v);
-    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
-    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
-    let s = log_c.abs()
-        + lam * l.x * l.x
-        + mu * l.y * l.y
-        + 2.0 * lam * l.x.abs()
-        + 2.0 * mu * l.y.abs();
-    8.0 * eps * (1.0 + e.abs() + s) * value + 8.0 * eps * e.exp() + 2e-38
-}
-
 /// Byte offset `x` rounded up to a multiple of `align`.
 fn align_up(x: u64, align: u64) -> u64 {
     x.div_ceil(align.max(1)) * align.max(1)
@@ -738,7 +756,7 @@ pub fn run() -> Result<Summary> {
     for ((g, v), &got) in lobes.iter().zip(&dirs).zip(&gpu) {
         let (g64, v64) = (g.cast::<f64>(), v.cast::<f64>());
         let want = asg_eval(&g64, v64);
-        let tol = bound(&g64, v64, want);
+        let tol = eval_bound(&g64, v64, want);
         let err = (f64::from(got) - want).abs();
         if got != 0.0 {
             nonzero += 1;
@@ -769,12 +787,7 @@ pub fn run() -> Result<Summary> {
     })?;
     let host_usable_after_drop = host.read_f32(readback, n)?.iter().all(|&x| x == 1.0);
 
-    let device = host.picked.name.clone();
-    let validation = host.inst.validation;
-    let log = host.inst.log.clone();
-    // The host destroys its own objects (messages from their destruction are recorded too).
-    drop(host);
-    let validation_messages = log.messages();
+    let (device, validation, validation_messages) = host.close();
     Ok(Summary {
         device,
         validation,

@@ -544,6 +544,111 @@ impl Objects {
                 .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(spirv), None)
         }?)
     }
+
+    /// A render pass of one subpass writing `colors` colour attachments (the first ones of
+    /// `attachments`) and, with `depth`, the depth attachment after them, with the external
+    /// dependencies `deps`.
+    fn render_pass(
+        &mut self,
+        attachments: &[vk::AttachmentDescription],
+        colors: u32,
+        depth: bool,
+        deps: &[vk::SubpassDependency],
+    ) -> Result<vk::RenderPass> {
+        let color_refs: Vec<_> = (0..colors)
+            .map(|a| vk::AttachmentReference {
+                attachment: a,
+                layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
+            })
+            .collect();
+        let depth_ref = vk::AttachmentReference {
+            attachment: colors,
+            layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        };
+        let mut subpass = vk::SubpassDescription::default()
+            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
+            .color_attachments(&color_refs);
+        if depth {
+            subpass = subpass.depth_stencil_attachment(&depth_ref);
+        }
+        let subpasses = [subpass];
+        let info = vk::RenderPassCreateInfo::default()
+            .attachments(attachments)
+            .subpasses(&subpasses)
+            .dependencies(deps);
+        // SAFETY: valid device and create info; registered for Drop.
+        let render_pass = unsafe { self.device.create_render_pass(&info, None) }?;
+        self.render_passes.push(render_pass);
+        Ok(render_pass)
+    }
+
+    /// A descriptor set layout of `count` bindings `0..count` of `ty`, read by the fragment
+    /// stage.
+    fn set_layout(
+        &mut self,
+        ty: vk::DescriptorType,
+        count: u32,
+    ) -> Result<vk::DescriptorSetLayout> {
+        let bindings: Vec<_> = (0..count)
+            .map(|b| {
+                vk::DescriptorSetLayoutBinding::default()
+                    .binding(b)
+                    .descriptor_type(ty)
+                    .descriptor_count(1)
+                    .stage_flags(vk::ShaderStageFlags::FRAGMENT)
+            })
+            .collect();
+        // SAFETY: valid device and create info; registered for Drop.
+        let layout = unsafe {
+            self.device.create_descriptor_set_layout(
+                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings),
+                None,
+            )
+        }?;
+        self.set_layouts.push(layout);
+        Ok(layout)
+    }
+
+    /// A pipeline layout of `sets` with one push-constant block of `push_size` bytes for
+    /// `push_stages`.
+    fn pipeline_layout(
+        &mut self,
+        sets: &[vk::DescriptorSetLayout],
+        push_stages: vk::ShaderStageFlags,
+        push_size: usize,
+    ) -> Result<vk::PipelineLayout> {
+        let push = [vk::PushConstantRange::default()
+            .stage_flags(push_stages)
+            .size(push_size as u32)];
+        // SAFETY: valid device and create info; registered for Drop.
+        let layout = unsafe {
+            self.device.create_pipeline_layout(
+                &vk::PipelineLayoutCreateInfo::default()
+                    .set_layouts(sets)
+                    .push_constant_ranges(&push),
+                None,
+            )
+        }?;
+        self.pipeline_layouts.push(layout);
+        Ok(layout)
+    }
+
+    /// One set of `layout` from `pool` (which must have room for it; freed with the pool).
+    fn allocate_set(
+        &self,
+        pool: vk::DescriptorPool,
+        layout: vk::DescriptorSetLayout,
+    ) -> Result<vk::DescriptorSet> {
+        let layouts = [layout];
+        // SAFETY: valid device, pool and layout.
+        Ok(unsafe {
+            self.device.allocate_descriptor_sets(
+                &vk::DescriptorSetAllocateInfo::default()
+                    .descriptor_pool(pool)
+                    .set_layouts(&layouts),
+            )
+        }?[0])
+    }
 }
 
 fn subresource(aspect: vk::ImageAspectFlags) -> vk::ImageSubresourceRange {
@@ -780,11 +885,35 @@ fn dependency(
 
 impl Passes {
     fn new(host: &Host) -> Result<Self> {
-        use vk::{AccessFlags as A, PipelineStageFlags as S};
+        use vk::{AccessFlags as A, PipelineStageFlags as S, ShaderStageFlags as Stage};
         let mut o = Objects::new(host);
-        let d = host.device.clone();
         let color_out = S::COLOR_ATTACHMENT_OUTPUT;
         let fragment_tests = S::EARLY_FRAGMENT_TESTS | S::LATE_FRAGMENT_TESTS;
+        let depth_attachment = attachment(
+            DEPTH_FORMAT,
+            vk::AttachmentLoadOp::CLEAR,
+            vk::AttachmentStoreOp::DONT_CARE,
+            vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
+        );
+        // This frame's colour and depth writes after the depth writes of `before`.
+        let writes_after = |before: S| {
+            dependency(
+                true,
+                (before | fragment_tests, color_out | fragment_tests),
+                (
+                    A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                    A::COLOR_ATTACHMENT_WRITE
+                        | A::DEPTH_STENCIL_ATTACHMENT_READ
+                        | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
+                ),
+            )
+        };
+        // The colour writes visible to the readback copy.
+        let copied_after = dependency(
+            false,
+            (color_out, S::TRANSFER),
+            (A::COLOR_ATTACHMENT_WRITE, A::TRANSFER_READ),
+        );
 
         // G-buffer render pass: 3 colour attachments left in GENERAL for the library, depth.
         let mut attachments = vec![
@@ -796,57 +925,24 @@ impl Passes {
             );
             GBUFFER_LAYERS
         ];
-        attachments.push(attachment(
-            DEPTH_FORMAT,
-            vk::AttachmentLoadOp::CLEAR,
-            vk::AttachmentStoreOp::DONT_CARE,
-            vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-        ));
-        let color_refs: Vec<_> = (0..GBUFFER_LAYERS as u32)
-            .map(|a| vk::AttachmentReference {
-                attachment: a,
-                layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-            })
-            .collect();
-        let depth_ref = vk::AttachmentReference {
-            attachment: GBUFFER_LAYERS as u32,
-            layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-        };
-        let subpass = [vk::SubpassDescription::default()
-            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
-            .color_attachments(&color_refs)
-            .depth_stencil_attachment(&depth_ref)];
-        let deps = [
-            // Last frame's reads of the G-buffer (the library's pass, the readback copy) and
-            // depth writes before this frame's writes.
-            dependency(
-                true,
-                (
-                    S::COMPUTE_SHADER | S::TRANSFER | fragment_tests,
-                    color_out | fragment_tests,
+        attachments.push(depth_attachment);
+        let gbuffer_rp = o.render_pass(
+            &attachments,
+            GBUFFER_LAYERS as u32,
+            true,
+            &[
+                // Last frame's reads of the G-buffer (the library's pass, the readback copy)
+                // and depth writes before this frame's writes.
+                writes_after(S::COMPUTE_SHADER | S::TRANSFER),
+                // The library's "before" rule: attachment writes visible to its compute reads
+                // (and to the readback copy).
+                dependency(
+                    false,
+                    (color_out, S::COMPUTE_SHADER | S::TRANSFER),
+                    (A::COLOR_ATTACHMENT_WRITE, A::SHADER_READ | A::TRANSFER_READ),
                 ),
-                (
-                    A::DEPTH_STENCIL_ATTACHMENT_WRITE,
-                    A::COLOR_ATTACHMENT_WRITE
-                        | A::DEPTH_STENCIL_ATTACHMENT_READ
-                        | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
-                ),
-            ),
-            // The library's "before" rule: attachment writes visible to its compute reads (and
-            // to the readback copy).
-            dependency(
-                false,
-                (color_out, S::COMPUTE_SHADER | S::TRANSFER),
-                (A::COLOR_ATTACHMENT_WRITE, A::SHADER_READ | A::TRANSFER_READ),
-            ),
-        ];
-        let info = vk::RenderPassCreateInfo::default()
-            .attachments(&attachments)
-            .subpasses(&subpass)
-            .dependencies(&deps);
-        // SAFETY: valid device and create info; registered for Drop.
-        let gbuffer_rp = unsafe { d.create_render_pass(&info, None) }?;
-        o.render_passes.push(gbuffer_rp);
+            ],
+        )?;
 
         // Tonemap render pass: one RGBA8 attachment, left for the readback copy.
         let ldr = [attachment(
@@ -855,72 +951,28 @@ impl Passes {
             vk::AttachmentStoreOp::STORE,
             vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
         )];
-        let ldr_ref = [vk::AttachmentReference {
-            attachment: 0,
-            layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-        }];
-        let subpass = [vk::SubpassDescription::default()
-            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
-            .color_attachments(&ldr_ref)];
-        let deps = [
-            dependency(
-                true,
-                (S::TRANSFER, color_out),
-                (A::empty(), A::COLOR_ATTACHMENT_WRITE),
-            ),
-            dependency(
-                false,
-                (color_out, S::TRANSFER),
-                (A::COLOR_ATTACHMENT_WRITE, A::TRANSFER_READ),
-            ),
-        ];
-        let info = vk::RenderPassCreateInfo::default()
-            .attachments(&ldr)
-            .subpasses(&subpass)
-            .dependencies(&deps);
-        // SAFETY: as above.
-        let tonemap_rp = unsafe { d.create_render_pass(&info, None) }?;
-        o.render_passes.push(tonemap_rp);
+        let tonemap_rp = o.render_pass(
+            &ldr,
+            1,
+            false,
+            &[
+                dependency(
+                    true,
+                    (S::TRANSFER, color_out),
+                    (A::empty(), A::COLOR_ATTACHMENT_WRITE),
+                ),
+                copied_after,
+            ],
+        )?;
 
         // Layouts.
-        let push = [vk::PushConstantRange::default()
-            .stage_flags(vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT)
-            .size(std::mem::size_of::<DrawPush>() as u32)];
-        // SAFETY: as above.
-        let gbuffer_layout = unsafe {
-            d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default().push_constant_ranges(&push),
-                None,
-            )
-        }?;
-        o.pipeline_layouts.push(gbuffer_layout);
-        let binding = [vk::DescriptorSetLayoutBinding::default()
-            .binding(0)
-            .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
-            .descriptor_count(1)
-            .stage_flags(vk::ShaderStageFlags::FRAGMENT)];
-        // SAFETY: as above.
-        let set_layout = unsafe {
-            d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&binding),
-                None,
-            )
-        }?;
-        o.set_layouts.push(set_layout);
-        let set_layouts = [set_layout];
-        let push = [vk::PushConstantRange::default()
-            .stage_flags(vk::ShaderStageFlags::FRAGMENT)
-            .size(4)];
-        // SAFETY: as above.
-        let tonemap_layout = unsafe {
-            d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&set_layouts)
-                    .push_constant_ranges(&push),
-                None,
-            )
-        }?;
-        o.pipeline_layouts.push(tonemap_layout);
+        let gbuffer_layout = o.pipeline_layout(
+            &[],
+            Stage::VERTEX | Stage::FRAGMENT,
+            std::mem::size_of::<DrawPush>(),
+        )?;
+        let set_layout = o.set_layout(vk::DescriptorType::STORAGE_IMAGE, 1)?;
+        let tonemap_layout = o.pipeline_layout(&[set_layout], Stage::FRAGMENT, 4)?;
         let sizes = [
             vk::DescriptorPoolSize {
                 ty: vk::DescriptorType::STORAGE_IMAGE,
@@ -931,9 +983,9 @@ impl Passes {
                 descriptor_count: 3,
             },
         ];
-        // SAFETY: as above.
+        // SAFETY: valid device and create info; registered for Drop.
         let pool = unsafe {
-            d.create_descriptor_pool(
+            o.device.create_descriptor_pool(
                 &vk::DescriptorPoolCreateInfo::default()
                     .max_sets(2)
                     .pool_sizes(&sizes),
@@ -941,55 +993,17 @@ impl Passes {
             )
         }?;
         o.descriptor_pools.push(pool);
-        // SAFETY: the pool has room for this one set.
-        let tonemap_set = unsafe {
-            d.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(pool)
-                    .set_layouts(&set_layouts),
-            )
-        }?[0];
+        // The pool has room for this set and the forward path's.
+        let tonemap_set = o.allocate_set(pool, set_layout)?;
 
         // The forward path: the library's three tables in set 0, the longer push block.
-        let tables: Vec<_> = (0..3)
-            .map(|b| {
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(b)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::FRAGMENT)
-            })
-            .collect();
-        // SAFETY: as above.
-        let forward_set_layout = unsafe {
-            d.create_descriptor_set_layout(
-                &vk::DescriptorSetLayoutCreateInfo::default().bindings(&tables),
-                None,
-            )
-        }?;
-        o.set_layouts.push(forward_set_layout);
-        let forward_set_layouts = [forward_set_layout];
-        let push = [vk::PushConstantRange::default()
-            .stage_flags(vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT)
-            .size(std::mem::size_of::<ForwardPush>() as u32)];
-        // SAFETY: as above.
-        let forward_layout = unsafe {
-            d.create_pipeline_layout(
-                &vk::PipelineLayoutCreateInfo::default()
-                    .set_layouts(&forward_set_layouts)
-                    .push_constant_ranges(&push),
-                None,
-            )
-        }?;
-        o.pipeline_layouts.push(forward_layout);
-        // SAFETY: the pool has room for this second set.
-        let forward_set = unsafe {
-            d.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(pool)
-                    .set_layouts(&forward_set_layouts),
-            )
-        }?[0];
+        let forward_set_layout = o.set_layout(vk::DescriptorType::STORAGE_BUFFER, 3)?;
+        let forward_layout = o.pipeline_layout(
+            &[forward_set_layout],
+            Stage::VERTEX | Stage::FRAGMENT,
+            std::mem::size_of::<ForwardPush>(),
+        )?;
+        let forward_set = o.allocate_set(pool, forward_set_layout)?;
         let forward_attachments = [
             attachment(
                 GBUFFER_FORMAT,
@@ -997,50 +1011,19 @@ impl Passes {
                 vk::AttachmentStoreOp::STORE,
                 vk::ImageLayout::TRANSFER_SRC_OPTIMAL,
             ),
-            attachment(
-                DEPTH_FORMAT,
-                vk::AttachmentLoadOp::CLEAR,
-                vk::AttachmentStoreOp::DONT_CARE,
-                vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-            ),
+            depth_attachment,
         ];
-        let forward_ref = [vk::AttachmentReference {
-            attachment: 0,
-            layout: vk::ImageLayout::COLOR_ATTACHMENT_OPTIMAL,
-        }];
-        let forward_depth = vk::AttachmentReference {
-            attachment: 1,
-            layout: vk::ImageLayout::DEPTH_STENCIL_ATTACHMENT_OPTIMAL,
-        };
-        let subpass = [vk::SubpassDescription::default()
-            .pipeline_bind_point(vk::PipelineBindPoint::GRAPHICS)
-            .color_attachments(&forward_ref)
-            .depth_stencil_attachment(&forward_depth)];
-        let deps = [
-            // The G-buffer pass's depth writes and last frame's copy before this pass's writes.
-            dependency(
-                true,
-                (S::TRANSFER | fragment_tests, color_out | fragment_tests),
-                (
-                    A::DEPTH_STENCIL_ATTACHMENT_WRITE,
-                    A::COLOR_ATTACHMENT_WRITE
-                        | A::DEPTH_STENCIL_ATTACHMENT_READ
-                        | A::DEPTH_STENCIL_ATTACHMENT_WRITE,
-                ),
-            ),
-            dependency(
-                false,
-                (color_out, S::TRANSFER),
-                (A::COLOR_ATTACHMENT_WRITE, A::TRANSFER_READ),
-            ),
-        ];
-        let info = vk::RenderPassCreateInfo::default()
-            .attachments(&forward_attachments)
-            .subpasses(&subpass)
-            .dependencies(&deps);
-        // SAFETY: as above.
-        let forward_rp = unsafe { d.create_render_pass(&info, None) }?;
-        o.render_passes.push(forward_rp);
+        let forward_rp = o.render_pass(
+            &forward_attachments,
+            1,
+            true,
+            &[
+                // The G-buffer pass's depth writes and last frame's copy before this pass's
+                // writes.
+                writes_after(S::TRANSFER),
+                copied_after,
+            ],
+        )?;
 
         let gbuffer_pipeline = graphics_pipeline(
             &mut o,
@@ -1077,7 +1060,7 @@ impl Passes {
         put(ip, &indices);
         // SAFETY: valid device and create info; registered for Drop.
         let queries = unsafe {
-            d.create_query_pool(
+            o.device.create_query_pool(
                 &vk::QueryPoolCreateInfo::default()
                     .query_type(vk::QueryType::TIMESTAMP)
                     .query_count(4),
@@ -1365,39 +1348,81 @@ unsafe fn record_frame(
         },
     ];
     let vp = view_proj(eye, w, h).to_cols_array();
+    // Begins `render_pass` on `framebuffer` (cleared to `clear_values`) with `pipeline`, the
+    // set on `layout` where it has one, the frame's viewport and scissor, and for `meshes` the
+    // scene's vertex and index buffers.
+    let begin = |(render_pass, framebuffer): (vk::RenderPass, vk::Framebuffer),
+                 clear_values: &[vk::ClearValue],
+                 pipeline: vk::Pipeline,
+                 set: Option<(vk::PipelineLayout, vk::DescriptorSet)>,
+                 meshes: bool| {
+        // SAFETY: per the caller contract (`cmd` recording outside a render pass, every
+        // handle alive and of `d`).
+        unsafe {
+            d.cmd_begin_render_pass(
+                cmd,
+                &vk::RenderPassBeginInfo::default()
+                    .render_pass(render_pass)
+                    .framebuffer(framebuffer)
+                    .render_area(area)
+                    .clear_values(clear_values),
+                vk::SubpassContents::INLINE,
+            );
+            d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, pipeline);
+            if let Some((layout, set)) = set {
+                d.cmd_bind_descriptor_sets(
+                    cmd,
+                    vk::PipelineBindPoint::GRAPHICS,
+                    layout,
+                    0,
+                    &[set],
+                    &[],
+                );
+            }
+            d.cmd_set_viewport(cmd, 0, &[viewport]);
+            d.cmd_set_scissor(cmd, 0, &[area]);
+            if meshes {
+                d.cmd_bind_vertex_buffers(cmd, 0, &[p.vertices], &[0]);
+                d.cmd_bind_index_buffer(cmd, p.indices, 0, vk::IndexType::UINT32);
+            }
+        }
+    };
+    // Draws `draw` with the push block `push` (for both stages of `layout`'s pipeline).
+    let draw_mesh = |layout: vk::PipelineLayout, draw: &Draw, push: &[u8]| {
+        // SAFETY: per the caller contract, inside a render pass begun by `begin` with meshes.
+        unsafe {
+            d.cmd_push_constants(
+                cmd,
+                layout,
+                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+                0,
+                push,
+            );
+            d.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
+        }
+    };
+    let draw_push = |draw: &Draw| DrawPush {
+        view_proj: vp,
+        material: [draw.material as f32, 0.0, 0.0, 0.0],
+    };
     // SAFETY: per the caller contract; all handles are alive and belong to `d`.
     unsafe {
         d.cmd_reset_query_pool(cmd, p.queries, 0, 4);
         d.cmd_write_timestamp(cmd, S::TOP_OF_PIPE, p.queries, 0);
-        // 1. G-buffer.
-        d.cmd_begin_render_pass(
-            cmd,
-            &vk::RenderPassBeginInfo::default()
-                .render_pass(p.gbuffer_rp)
-                .framebuffer(t.gbuffer_fb)
-                .render_area(area)
-                .clear_values(&clears),
-            vk::SubpassContents::INLINE,
-        );
-        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, p.gbuffer_pipeline);
-        d.cmd_set_viewport(cmd, 0, &[viewport]);
-        d.cmd_set_scissor(cmd, 0, &[area]);
-        d.cmd_bind_vertex_buffers(cmd, 0, &[p.vertices], &[0]);
-        d.cmd_bind_index_buffer(cmd, p.indices, 0, vk::IndexType::UINT32);
-        for draw in &p.draws {
-            let push = DrawPush {
-                view_proj: vp,
-                material: [draw.material as f32, 0.0, 0.0, 0.0],
-            };
-            d.cmd_push_constants(
-                cmd,
-                p.gbuffer_layout,
-                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
-                0,
-                bytemuck::bytes_of(&push),
-            );
-            d.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
-        }
+    }
+    // 1. G-buffer.
+    begin(
+        (p.gbuffer_rp, t.gbuffer_fb),
+        &clears,
+        p.gbuffer_pipeline,
+        None,
+        true,
+    );
+    for draw in &p.draws {
+        draw_mesh(p.gbuffer_layout, draw, bytemuck::bytes_of(&draw_push(draw)));
+    }
+    // SAFETY: as above.
+    unsafe {
         d.cmd_end_render_pass(cmd);
         d.cmd_write_timestamp(cmd, S::BOTTOM_OF_PIPE, p.queries, 1);
     }
@@ -1436,27 +1461,15 @@ unsafe fn record_frame(
         (A::empty(), A::TRANSFER_READ),
         (L::GENERAL, L::TRANSFER_SRC_OPTIMAL),
     );
+    begin(
+        (p.tonemap_rp, t.tonemap_fb),
+        &[],
+        p.tonemap_pipeline,
+        Some((p.tonemap_layout, p.tonemap_set)),
+        false,
+    );
     // SAFETY: as above.
     unsafe {
-        d.cmd_begin_render_pass(
-            cmd,
-            &vk::RenderPassBeginInfo::default()
-                .render_pass(p.tonemap_rp)
-                .framebuffer(t.tonemap_fb)
-                .render_area(area),
-            vk::SubpassContents::INLINE,
-        );
-        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, p.tonemap_pipeline);
-        d.cmd_bind_descriptor_sets(
-            cmd,
-            vk::PipelineBindPoint::GRAPHICS,
-            p.tonemap_layout,
-            0,
-            &[p.tonemap_set],
-            &[],
-        );
-        d.cmd_set_viewport(cmd, 0, &[viewport]);
-        d.cmd_set_scissor(cmd, 0, &[area]);
         d.cmd_push_constants(
             cmd,
             p.tonemap_layout,
@@ -1467,51 +1480,26 @@ unsafe fn record_frame(
         d.cmd_draw(cmd, 3, 1, 0, 0);
         d.cmd_end_render_pass(cmd);
         d.cmd_write_timestamp(cmd, S::BOTTOM_OF_PIPE, p.queries, 3);
-        // The forward path (not timed): the sphere again, shaded in the host's fragment shader
-        // with the library's GLSL and tables, into its own attachment.
-        let forward_clears = [clear([0.0; 4]), clears[3]];
-        d.cmd_begin_render_pass(
-            cmd,
-            &vk::RenderPassBeginInfo::default()
-                .render_pass(p.forward_rp)
-                .framebuffer(t.forward_fb)
-                .render_area(area)
-                .clear_values(&forward_clears),
-            vk::SubpassContents::INLINE,
-        );
-        d.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::GRAPHICS, p.forward_pipeline);
-        d.cmd_bind_descriptor_sets(
-            cmd,
-            vk::PipelineBindPoint::GRAPHICS,
-            p.forward_layout,
-            0,
-            &[p.forward_set],
-            &[],
-        );
-        d.cmd_set_viewport(cmd, 0, &[viewport]);
-        d.cmd_set_scissor(cmd, 0, &[area]);
-        d.cmd_bind_vertex_buffers(cmd, 0, &[p.vertices], &[0]);
-        d.cmd_bind_index_buffer(cmd, p.indices, 0, vk::IndexType::UINT32);
-        for draw in p.draws.iter().filter(|d| d.material == FORWARD_MATERIAL) {
-            let push = ForwardPush {
-                draw: DrawPush {
-                    view_proj: vp,
-                    material: [draw.material as f32, 0.0, 0.0, 0.0],
-                },
-                eye: [e[0], e[1], e[2], 0.0],
-                info: [materials, 0, 0, 0],
-            };
-            d.cmd_push_constants(
-                cmd,
-                p.forward_layout,
-                vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
-                0,
-                bytemuck::bytes_of(&push),
-            );
-            d.cmd_draw_indexed(cmd, draw.index_count, 1, draw.first_index, 0, 0);
-        }
-        d.cmd_end_render_pass(cmd);
     }
+    // The forward path (not timed): the sphere again, shaded in the host's fragment shader
+    // with the library's GLSL and tables, into its own attachment.
+    begin(
+        (p.forward_rp, t.forward_fb),
+        &[clear([0.0; 4]), clears[3]],
+        p.forward_pipeline,
+        Some((p.forward_layout, p.forward_set)),
+        true,
+    );
+    for draw in p.draws.iter().filter(|d| d.material == FORWARD_MATERIAL) {
+        let push = ForwardPush {
+            draw: draw_push(draw),
+            eye: [e[0], e[1], e[2], 0.0],
+            info: [materials, 0, 0, 0],
+        };
+        draw_mesh(p.forward_layout, draw, bytemuck::bytes_of(&push));
+    }
+    // SAFETY: as above.
+    unsafe { d.cmd_end_render_pass(cmd) };
     // 4. Readback: the radiance to TRANSFER_SRC after the tonemap's reads.
     image_barrier(
         d,
@@ -1846,15 +1834,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
     pass.set_max_tile(opts.max_tile);
     passes.bind_tables(&pass)?;
     // One command buffer, re-recorded every frame.
-    // SAFETY: the host's pool, used from this thread only.
-    let cmd = unsafe {
-        d.allocate_command_buffers(
-            &vk::CommandBufferAllocateInfo::default()
-                .command_pool(host.pool)
-                .level(vk::CommandBufferLevel::PRIMARY)
-                .command_buffer_count(1),
-        )
-    }?[0];
+    let cmd = host.command_buffer()?;
 
     let mut frames = Vec::new();
     let (mut frame_ns, mut shade_ns, mut wall) = (0.0f64, 0.0f64, 0.0f64);
@@ -1906,16 +1886,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
                 inputs.prepared.len() as u32,
             )?;
             d.end_command_buffer(cmd)?;
-            let cmds = [cmd];
-            let start = std::time::Instant::now();
-            d.queue_submit(
-                host.queue,
-                &[vk::SubmitInfo::default().command_buffers(&cmds)],
-                host.fence,
-            )?;
-            d.wait_for_fences(&[host.fence], true, u64::MAX)?;
-            wall += start.elapsed().as_secs_f64();
-            d.reset_fences(&[host.fence])?;
+            wall += host.submit_and_wait(cmd)?;
         }
         if timestamps {
             let mut ts = [0u64; 4];
@@ -1980,11 +1951,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
     drop(lib);
     drop(targets);
     drop(passes);
-    let device = host.picked.name.clone();
-    let validation = host.inst.validation;
-    let log = host.inst.log.clone();
-    drop(host);
-    let validation_messages = log.messages();
+    let (device, validation, validation_messages) = host.close();
     Ok(Summary {
         device,
         validation,

@@ -17,7 +17,7 @@
 mod embed;
 
 mod common_gpu;
-use common_gpu::gpu_required;
+use common_gpu::{gpu_required, require_host_validation};
 
 #[test]
 fn host_engine_embeds_the_library() {
@@ -33,19 +33,7 @@ fn host_engine_embeds_the_library() {
         "embed: device {}, {} lobes, {} non-zero, worst |err|/bound {:.3}, validation {}",
         s.device, s.lobes, s.nonzero, s.worst_ratio, s.validation
     );
-    if std::env::var("ASG_VALIDATION").as_deref() == Ok("1") {
-        // Guards the zero-message assertion below against a host that ran without the layer.
-        assert!(
-            s.validation,
-            "ASG_VALIDATION=1 but the host ran without the layer"
-        );
-    }
-    assert!(
-        s.validation_messages.is_empty(),
-        "{} validation message(s):\n{}",
-        s.validation_messages.len(),
-        s.validation_messages.join("\n")
-    );
+    require_host_validation(s.validation, &s.validation_messages);
     assert_eq!(
         s.out_of_bound, 0,
         "{} of {} values outside the f32 bound (worst |err|/bound {})",

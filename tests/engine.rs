@@ -23,7 +23,7 @@ use std::sync::OnceLock;
 mod engine;
 
 mod common_gpu;
-use common_gpu::gpu_required;
+use common_gpu::{gpu_required, require_host_validation};
 
 /// Parity bound of the device's radiance against the CPU twin, relative, per channel above 1e-3
 /// of the frame's brightest value, at 256 × 192. Measured on lavapipe: at most 4.9e-6 over the
@@ -42,18 +42,7 @@ const PARITY_ABS: f64 = 1e-5;
 const PARITY_FLOOR: f64 = 1e-8;
 
 fn require_validation(s: &engine::Summary) {
-    if std::env::var("ASG_VALIDATION").as_deref() == Ok("1") {
-        assert!(
-            s.validation,
-            "ASG_VALIDATION=1 but the host ran without the layer"
-        );
-    }
-    assert!(
-        s.validation_messages.is_empty(),
-        "{} validation message(s):\n{}",
-        s.validation_messages.len(),
-        s.validation_messages.join("\n")
-    );
+    require_host_validation(s.validation, &s.validation_messages);
 }
 
 /// Runs the engine, or `None` (skip) without a device unless one is required.

@@ -20,7 +20,7 @@ use asg::math::integral::{integral, IntegralMethod, K3};
 use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
-use common::{log_uniform, random_frame, rng, unit_vec, Rotation};
+use common::{log_uniform, near_peak, random_frame, rng, unit_vec, Rotation};
 use common_gpu::{assert_clean, context, filled, host_submit};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -268,20 +268,8 @@ impl Skips {
 /// max over six directions within two widths of the f64 lobe's peak of
 /// `|q(v) − p(v)| / c_p`, evaluated in the log domain (amplitudes leave f32's range).
 fn lobe_deviation(p: &Asg<f64>, q: &Asg<f64>) -> f64 {
-    let f = p.frame();
     let mut worst = 0.0f64;
-    for (sx, sy) in [
-        (0.0, 0.0),
-        (1.0, 0.0),
-        (0.0, 1.0),
-        (-1.0, 0.5),
-        (2.0, -2.0),
-        (0.7, 1.4),
-    ] {
-        let v = (f.z()
-            + f.x() * (sx / (2.0 * p.lambda() + 1.0).sqrt())
-            + f.y() * (sy / (2.0 * p.mu() + 1.0).sqrt()))
-        .normalize();
+    for v in near_peak(p) {
         let pv = (p.log_eval(v) - p.log_c()).exp();
         let qv = (q.log_eval(v) - p.log_c()).exp();
         worst = worst.max((qv - pv).abs());

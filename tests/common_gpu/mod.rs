@@ -11,7 +11,10 @@ use asg::{Asg, Error, Vec3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-const EPS: f64 = f32::EPSILON as f64;
+// tests/embed.rs and tests/engine.rs also load it through the example they drive.
+#[allow(clippy::duplicate_mod)]
+#[path = "../../examples/common/eval_bound.rs"]
+mod bound;
 
 /// A uniformly random unit vector (rejection sampling in the cube).
 pub fn unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
@@ -33,29 +36,10 @@ pub fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
     (rng.random_range(lo.ln()..hi.ln())).exp()
 }
 
-/// The f32 error bound for `asg_eval` at `(g, v)`, from the f64 reference.
-///
-/// The f32 kernel computes `l = (v·x, v·y, v·z)` with an absolute error of a few eps (the
-/// inputs themselves are rounded to f32), so the exponent `e = log c − λ lx² − μ ly²` carries an
-/// absolute error of about `eps (|log c| + λ lx² + μ ly² + 2λ|lx| + 2μ|ly|)` (rounding of the
-/// terms plus `∂e/∂lx · δlx`), and GLSL's `exp` adds `(3 + 2|e|)` ulp. The smooth term
-/// `max(lz, 0)` has an absolute error of a few eps. Bound, with a safety factor 8:
-/// `|gpu − ref| ≤ 8 eps (1 + |e| + S) G + 8 eps e^e + 2e-38` (the last for f32 subnormals,
-/// which a device may flush to zero).
+/// The f32 error bound for `asg_eval` at `(g, v)`, from the f64 reference (the formula and its
+/// derivation: `examples/common/eval_bound.rs`, shared with the embedding example).
 pub fn eval_bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
-    let l = g.frame().to_local(v);
-    let (lam, mu, log_c) = (g.lambda(), g.mu(), g.log_c());
-    if g.is_zero() {
-        return 2e-38;
-    }
-    let e = log_c - lam * l.x * l.x - mu * l.y * l.y;
-    let s = log_c.abs()
-        + lam * l.x * l.x
-        + mu * l.y * l.y
-        + 2.0 * lam * l.x.abs()
-        + 2.0 * mu * l.y.abs();
-    let value = asg_eval(g, v);
-    8.0 * EPS * (1.0 + e.abs() + s) * value + 8.0 * EPS * e.exp() + 2e-38
+    bound::eval_bound(g, v, asg_eval(g, v))
 }
 
 /// True when a missing device must fail the test (`CI` or `ASG_REQUIRE_GPU` set and not "0").
@@ -114,6 +98,25 @@ pub fn assert_clean(test: &str, log: &ValidationLog) {
     assert!(
         messages.is_empty(),
         "{test}: {} validation message(s):\n{}",
+        messages.len(),
+        messages.join("\n")
+    );
+}
+
+/// Fails the test if a host that embeds the library (the examples) reported validation
+/// messages, or ran without the layer while `ASG_VALIDATION=1` asks for it (which would make the
+/// zero-message check vacuous).
+pub fn require_host_validation(validation: bool, messages: &[String]) {
+    if std::env::var("ASG_VALIDATION").as_deref() == Ok("1") {
+        // Guards the zero-message assertion below against a host that ran without the layer.
+        assert!(
+            validation,
+            "ASG_VALIDATION=1 but the host ran without the layer"
+        );
+    }
+    assert!(
+        messages.is_empty(),
+        "{} validation message(s):\n{}",
         messages.len(),
         messages.join("\n")
     );
