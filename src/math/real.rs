@@ -141,26 +141,23 @@ impl<T: Real> Mul<T> for Vec3<T> {
     }
 }
 
-impl From<glam::Vec3> for Vec3<f32> {
-    fn from(v: glam::Vec3) -> Self {
-        Self::new(v.x, v.y, v.z)
-    }
+/// Conversions both ways between `Vec3<$t>` and glam's vector of the same precision.
+macro_rules! glam_conversions {
+    ($t:ty, $glam:ty) => {
+        impl From<$glam> for Vec3<$t> {
+            fn from(v: $glam) -> Self {
+                Self::new(v.x, v.y, v.z)
+            }
+        }
+        impl From<Vec3<$t>> for $glam {
+            fn from(v: Vec3<$t>) -> Self {
+                <$glam>::new(v.x, v.y, v.z)
+            }
+        }
+    };
 }
-impl From<Vec3<f32>> for glam::Vec3 {
-    fn from(v: Vec3<f32>) -> Self {
-        glam::Vec3::new(v.x, v.y, v.z)
-    }
-}
-impl From<glam::DVec3> for Vec3<f64> {
-    fn from(v: glam::DVec3) -> Self {
-        Self::new(v.x, v.y, v.z)
-    }
-}
-impl From<Vec3<f64>> for glam::DVec3 {
-    fn from(v: Vec3<f64>) -> Self {
-        glam::DVec3::new(v.x, v.y, v.z)
-    }
-}
+glam_conversions!(f32, glam::Vec3);
+glam_conversions!(f64, glam::DVec3);
 impl<T: Real> From<[T; 3]> for Vec3<T> {
     fn from(a: [T; 3]) -> Self {
         Self::from_array(a)
