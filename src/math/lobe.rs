@@ -79,14 +79,20 @@ pub struct Sg<T> {
     log_c: T,
 }
 
-fn bandwidth<T: Real>(what: &'static str, b: T) -> Result<T> {
-    if !b.is_finite() || b < T::zero() {
+/// `x` where it is finite and `≥ 0`; else the typed error naming `what`, `x` and `kind`
+/// (e.g. "a bandwidth").
+pub(crate) fn finite_non_negative<T: Real>(what: &'static str, x: T, kind: &str) -> Result<T> {
+    if !x.is_finite() || x < T::zero() {
         return Err(Error::invalid(
             what,
-            format!("{b} (a bandwidth must be finite and >= 0)"),
+            format!("{x} ({kind} must be finite and >= 0)"),
         ));
     }
-    Ok(b)
+    Ok(x)
+}
+
+fn bandwidth<T: Real>(what: &'static str, b: T) -> Result<T> {
+    finite_non_negative(what, b, "a bandwidth")
 }
 
 /// Validates an amplitude `c ≥ 0` and returns `log c` (`−∞` for zero).

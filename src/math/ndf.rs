@@ -40,7 +40,7 @@
 //! ```
 
 use super::frame::Frame;
-use super::lobe::Asg;
+use super::lobe::{finite_non_negative, Asg};
 use super::real::{Real, Vec3};
 use crate::error::{Error, Result};
 
@@ -149,13 +149,7 @@ impl<T: Real> NdfModel<T> {
 }
 
 fn exponent<T: Real>(what: &'static str, n: T) -> Result<T> {
-    if !n.is_finite() || n < T::zero() {
-        return Err(Error::invalid(
-            what,
-            format!("{n} (an Ashikhmin-Shirley exponent must be finite and >= 0)"),
-        ));
-    }
-    Ok(n)
+    finite_non_negative(what, n, "an Ashikhmin-Shirley exponent")
 }
 
 fn roughness<T: Real>(what: &'static str, a: T) -> Result<T> {
