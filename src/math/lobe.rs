@@ -87,11 +87,24 @@ pub struct Sg<T> {
 /// found) overflowed to an infinite product lobe.
 pub const MAX_BANDWIDTH: f64 = 1e12;
 
-fn bandwidth<T: Real>(what: &'static str, b: T) -> Result<T> {
-    if !b.is_finite() || b < T::zero() || b > T::of(MAX_BANDWIDTH) {
+/// `x` where it is finite and `≥ 0`; else the typed error naming `what`, `x` and `kind`
+/// (e.g. "a bandwidth").
+pub(crate) fn finite_non_negative<T: Real>(what: &'static str, x: T, kind: &str) -> Result<T> {
+    if !x.is_finite() || x < T::zero() {
         return Err(Error::invalid(
             what,
-            format!("{b} (a bandwidth must be finite, >= 0 and <= {MAX_BANDWIDTH:e})"),
+            format!("{x} ({kind} must be finite and >= 0)"),
+        ));
+    }
+    Ok(x)
+}
+
+fn bandwidth<T: Real>(what: &'static str, b: T) -> Result<T> {
+    let b = finite_non_negative(what, b, "a bandwidth")?;
+    if b > T::of(MAX_BANDWIDTH) {
+        return Err(Error::invalid(
+            what,
+            format!("{b} (a bandwidth must be <= {MAX_BANDWIDTH:e}, math::lobe::MAX_BANDWIDTH)"),
         ));
     }
     Ok(b)
