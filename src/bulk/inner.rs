@@ -11,11 +11,14 @@ use crate::error::Result;
 use crate::math::inner::inner_asg_sg;
 use crate::math::{Asg, Sg};
 
-/// `b ν / (b + ν)` where `b + ν > 0`, else 0 (the convolved bandwidth of docs/math.md §4),
-/// then `max(·, 0)` as `Asg::from_parts` does.
+/// `b ν / (b + ν)` where `b + ν > 0`, else 0 (the convolved bandwidth of docs/math.md §4), as
+/// the scalar `convolve` writes it, `min(b, ν) · (max(b, ν) / (b + ν))` (no overflow near the
+/// type's maximum), then `max(·, 0)` as `Asg::from_parts` does. `b, ν ≥ 0` are never NaN here.
 #[inline(always)]
 fn harmonic<const N: usize>(b: F<N>, bn: F<N>, nu: F<N>) -> F<N> {
-    bn.gt(0.0).select(b * nu / bn, 0.0).max0()
+    let lt = b.lt(nu);
+    let (lo, hi) = (lt.select(b, nu), lt.select(nu, b));
+    bn.gt(0.0).select(lo * (hi / bn), 0.0).max0()
 }
 
 struct InnerAsgSg<'a> {
