@@ -16,6 +16,11 @@ layout(constant_id = 8) const bool HAS_MICROFACET = true;
 layout(constant_id = 9) const uint SG_COUNT = 1u;
 layout(constant_id = 10) const uint LIGHT_COUNT = 0u;
 layout(constant_id = 11) const uint LOBE_COUNT = 1u;
+// 12, 13: the shading method and its per-pixel culling (src/render/gpu.rs shade_constants, as for
+// the ray-traced kernel).
+layout(constant_id = 12) const uint METHOD = 0u;
+layout(constant_id = 13) const float PIXEL_CULL = 0.0;
+#define SHADE_HAS_METHOD
 
 #include "asg.glsl"
 #include "shading_layout.glsl"

@@ -147,20 +147,24 @@ fn bad_lobes_are_rejected_with_what_and_why() {
     assert!(e.contains("orthogonal"), "{e}");
 }
 
-/// Bandwidths above `MAX_BANDWIDTH` are typed errors (the fuzzer's λ = f64::MAX gave the paper
-/// product an infinite bandwidth); the ceiling itself is accepted, in both precisions.
+/// Bandwidths above `max_bandwidth` (√MAX / 4) are typed errors (the fuzzer's λ = f64::MAX gave
+/// the paper product an infinite bandwidth); the ceiling itself is accepted, in both precisions.
 #[test]
 fn bandwidth_ceiling_is_a_typed_error() {
-    use asg::math::lobe::MAX_BANDWIDTH;
+    use asg::math::lobe::max_bandwidth;
+    let max64 = max_bandwidth::<f64>();
+    assert!(max64 > 3.3e153 && max64 < 3.4e153, "{max64}");
     let f = Frame::<f64>::from_axis(Vec3::new(0.0, 0.0, 1.0)).unwrap();
-    assert!(Asg::new(f, MAX_BANDWIDTH, MAX_BANDWIDTH, 1.0).is_ok());
-    for big in [MAX_BANDWIDTH * 1.0001, 1e134, f64::MAX] {
+    assert!(Asg::new(f, max64, max64, 1.0).is_ok());
+    for big in [max64 * 1.0001, 1e200, f64::MAX] {
         let e = Asg::new(f, big, 1.0, 1.0).unwrap_err().to_string();
-        assert!(e.contains("lambda") && e.contains("1e12"), "{e}");
+        assert!(e.contains("lambda") && e.contains("max_bandwidth"), "{e}");
         assert!(Asg::new(f, 1.0, big, 1.0).is_err());
         assert!(Sg::new(Vec3::new(0.0, 0.0, 1.0), big, 1.0).is_err());
     }
+    let max32 = max_bandwidth::<f32>();
+    assert!(max32 > 4.5e18 && max32 < 4.7e18, "{max32}");
     let f32f = Frame::<f32>::from_axis(Vec3::new(0.0, 0.0, 1.0)).unwrap();
-    assert!(Asg::new(f32f, 1e12f32, 1.0, 1.0).is_ok());
-    assert!(Asg::new(f32f, 2e12f32, 1.0, 1.0).is_err());
+    assert!(Asg::new(f32f, max32, 1.0, 1.0).is_ok());
+    assert!(Asg::new(f32f, max32 * 1.01, 1.0, 1.0).is_err());
 }

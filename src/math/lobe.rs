@@ -79,13 +79,16 @@ pub struct Sg<T> {
     log_c: T,
 }
 
-/// The largest bandwidth a lobe may have, in `f32` and `f64` alike: `1e12`, a lobe 1e-6 rad
-/// wide, far sharper than any BRDF or light needs. The ceiling keeps every sum, square and
-/// product of two bandwidths that the operators form (the product's quadratic form and its
-/// eigen-solve, the warp's Jacobian factors, the integral's `λμ`) finite in `f32`
-/// (`(1e12)² = 1e24 < 3.4e38`); without it, bandwidths near the type's maximum (which the fuzzer
-/// found) overflowed to an infinite product lobe.
-pub const MAX_BANDWIDTH: f64 = 1e12;
+/// The largest bandwidth a constructor accepts in precision `T`: `√MAX / 4` (4.6e18 in `f32`,
+/// 3.4e153 in `f64`), so that the squares and sums of bandwidths that the operators form (the
+/// product's quadratic form and its Jacobi eigen-solve square matrix entries) stay finite.
+/// Without it, a bandwidth near the type's maximum (which the math fuzzer found: λ = `f64::MAX`)
+/// gave the paper product an infinite bandwidth. Operators may hand out lobes beyond it (a
+/// product adds bandwidths, the warp scales them by up to 1e8 at grazing views); those stay
+/// finite, since the ceiling leaves that much headroom.
+pub fn max_bandwidth<T: Real>() -> T {
+    T::max_value().sqrt() * T::of(0.25)
+}
 
 /// `x` where it is finite and `≥ 0`; else the typed error naming `what`, `x` and `kind`
 /// (e.g. "a bandwidth").
@@ -101,10 +104,14 @@ pub(crate) fn finite_non_negative<T: Real>(what: &'static str, x: T, kind: &str)
 
 fn bandwidth<T: Real>(what: &'static str, b: T) -> Result<T> {
     let b = finite_non_negative(what, b, "a bandwidth")?;
-    if b > T::of(MAX_BANDWIDTH) {
+    let max = max_bandwidth::<T>();
+    if b > max {
         return Err(Error::invalid(
             what,
-            format!("{b} (a bandwidth must be <= {MAX_BANDWIDTH:e}, math::lobe::MAX_BANDWIDTH)"),
+            format!(
+                "{b} (a bandwidth must be <= {:e} in this precision, math::lobe::max_bandwidth)",
+                max.to_f64().unwrap_or(f64::MAX)
+            ),
         ));
     }
     Ok(b)
@@ -132,7 +139,7 @@ fn check_log_c<T: Real>(log_c: T) -> Result<T> {
 }
 
 impl<T: Real> Asg<T> {
-    /// An ASG with amplitude `c`, validated: bandwidths `0 ≤ λ, μ ≤` [`MAX_BANDWIDTH`] and `c ≥ 0`.
+    /// An ASG with amplitude `c`, validated: bandwidths `0 ≤ λ, μ ≤` [`max_bandwidth`] and `c ≥ 0`.
     pub fn new(frame: Frame<T>, lambda: T, mu: T, c: T) -> Result<Self> {
         Self::with_log_amplitude(frame, lambda, mu, log_amplitude(c)?)
     }
@@ -250,7 +257,7 @@ pub fn asg_eval<T: Real>(g: &Asg<T>, v: Vec3<T>) -> T {
 }
 
 impl<T: Real> Sg<T> {
-    /// An SG `c · exp(2ν (v·p − 1))`, validated: unit axis, `0 ≤ ν ≤` [`MAX_BANDWIDTH`], `c ≥ 0`.
+    /// An SG `c · exp(2ν (v·p − 1))`, validated: unit axis, `0 ≤ ν ≤` [`max_bandwidth`], `c ≥ 0`.
     pub fn new(axis: Vec3<T>, nu: T, c: T) -> Result<Self> {
         Self::with_log_amplitude(axis, nu, log_amplitude(c)?)
     }
