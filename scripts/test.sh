@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The test command: system setup, the device in the log, then every target's tests on the
-# Vulkan device (lavapipe where there is no GPU) with validation on. A missing device fails
+# The test command: system setup, the device in the log, then every target's tests and the doc
+# tests on the Vulkan device (lavapipe where there is no GPU) with validation on. A missing device fails
 # (ASG_REQUIRE_GPU=1) instead of skipping.
 #
 # Not --release: the test profile is opt-level 2 (dependencies too, Cargo.toml), so one
@@ -25,6 +25,11 @@ trap 'rm -f "$log"' EXIT
 set +e
 cargo test --all-targets "$@" 2>&1 | tee "$log"
 status=${PIPESTATUS[0]}
+# --all-targets leaves out the doc tests (the examples in the API docs): run them too.
+echo "test: + cargo test --doc $*"
+cargo test --doc "$@" 2>&1 | tee -a "$log"
+doc_status=${PIPESTATUS[0]}
+[ "$status" -ne 0 ] || status=$doc_status
 set -e
 # One closing line for the whole suite (cargo prints one "test result" per test binary, and the
 # last binary, an example's unit tests, has none): the sums over every binary.
