@@ -1,0 +1,145 @@
+#!/usr/bin/env bash
+# The shading methods under real environment maps (issue: shading accuracy, item 4).
+#
+# Usage: scripts/real-maps.sh [OUT_DIR] [MAP ...]      (from the repo root; default OUT_DIR
+#        benches/results/real-maps, default maps: the eight below)
+# Env:   ASG (default target/release/asg), SIZE (default 144x48), LOBES (default 24; a list such as
+#        "8 24 64" sweeps the SG lobe count), RENDER_ARGS (extra `asg render` arguments, e.g. --no-gpu)
+#
+# Maps: the CC0 lat-long HDRIs of the npm package @pmndrs/assets (512 x 256). Three are vendored in
+# tests/data/hdri (see its LICENSE.md); the others are fetched once with `npm pack` and decoded from
+# their base64 data URL into OUT_DIR/maps. The scene: the main job's camera, three unit spheres
+#   0 Ashikhmin-Shirley (88.9, 900), Fresnel (0.95, 0.64, 0.54), no shadowing
+#   1 GGX (alpha 0.1, 0.4), tangent axis tilted, Smith shadowing on
+#   2 Beckmann (alpha 0.3, 0.05), diffuse 0.2, F0 0.04, Smith shadowing on
+# For every map and lobe count it runs `asg render` and collects, per variant, the error against the
+# reference under the fitted SG light on object pixels (the method's own error), per object, and
+# against the reference under the true map (the method plus the SG fit), into OUT_DIR/real-maps.md
+# with the commit, device line and command.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+out=${1:-benches/results/real-maps}
+shift || true
+maps=("$@")
+[ ${#maps[@]} -gt 0 ] || maps=(park venice apartment night studio dawn sunset forest)
+asg=${ASG:-target/release/asg}
+size=${SIZE:-144x48}
+lobes=${LOBES:-24}
+w=${size%x*}
+h=${size#*x}
+mkdir -p "$out/maps"
+[ -x "$asg" ] || cargo build --release --bin asg
+
+fetch() { # name -> path of the decoded EXR
+    local name=$1
+    if [ -f "tests/data/hdri/$name.exr" ]; then
+        echo "tests/data/hdri/$name.exr"
+        return
+    fi
+    if [ ! -f "$out/maps/$name.exr" ]; then
+        if [ ! -d "$out/maps/package" ]; then
+            (cd "$out/maps" && npm pack @pmndrs/assets@1.7.0 >/dev/null && tar xzf pmndrs-assets-1.7.0.tgz)
+        fi
+        python3 - "$out/maps/package/hdri/$name.exr.js" "$out/maps/$name.exr" <<'EOF'
+import base64, re, sys
+text = open(sys.argv[1]).read()
+m = re.search(r"data:[^;]*;base64,([A-Za-z0-9+/=]+)", text)
+if not m:
+    sys.exit(f"{sys.argv[1]}: no base64 data URL")
+open(sys.argv[2], "wb").write(base64.b64decode(m.group(1)))
+EOF
+    fi
+    echo "$out/maps/$name.exr"
+}
+
+scene() { # exr lobes -> scene JSON on stdout
+    cat <<EOF
+{
+  "camera": {"eye": [0, -7.5, 1.2], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 18.92,
+             "width": $w, "height": $h},
+  "environment": {"exr": "$(realpath "$1")"},
+  "sg_lobes": $2,
+  "materials": [
+    {"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1],
+     "ndf": {"model": "ashikhmin-shirley", "nu": 88.9, "nv": 900},
+     "fresnel": [0.95, 0.64, 0.54], "shadowing": false},
+    {"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "ndf": {"model": "ggx", "ax": 0.1, "ay": 0.4},
+     "fresnel": [0.95, 0.64, 0.54], "shadowing": true},
+    {"diffuse": [0.2, 0.2, 0.2], "specular": [1, 1, 1], "ndf": {"model": "beckmann", "ax": 0.3, "ay": 0.05},
+     "fresnel": [0.04, 0.04, 0.04], "shadowing": true}
+  ],
+  "objects": [
+    {"sphere": {"center": [-2.2, 0, 0], "radius": 1}, "material": 0, "tangent_axis": [0, 0, 1]},
+    {"sphere": {"center": [0, 0, 0], "radius": 1}, "material": 1, "tangent_axis": [0.5, 0, 1]},
+    {"sphere": {"center": [2.2, 0, 0], "radius": 1}, "material": 2, "tangent_axis": [0, 0, 1]}
+  ]
+}
+EOF
+}
+
+for m in "${maps[@]}"; do
+    exr=$(fetch "$m")
+    for n in $lobes; do
+        dir="$out/$m-$n"
+        mkdir -p "$dir"
+        scene "$exr" "$n" >"$dir/scene.json"
+        echo "real-maps: $m, $n SG lobes ($size) ..." >&2
+        # shellcheck disable=SC2086
+        "$asg" render --scene "$dir/scene.json" --out "$dir" ${RENDER_ARGS:-} >"$dir/render.log" 2>&1
+    done
+done
+
+python3 - "$out" "$asg" "$size" "$lobes" "${RENDER_ARGS:-}" "${maps[@]}" <<'EOF'
+import datetime, os, re, statistics, subprocess, sys
+out, asg, size, lobes, extra, *maps = sys.argv[1:]
+commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                       capture_output=True, text=True).stdout.strip()
+rows, fits, device = [], {}, ""
+for m in maps:
+    for n in lobes.split():
+        log = open(os.path.join(out, f"{m}-{n}", "render.log")).read()
+        d = re.search(r"^device: (.*)$", log, re.M)
+        device = d.group(1) if d else device
+        f = re.search(r"fitted in ([0-9.]+)s: rel L2 ([0-9.e+-]+)", log)
+        fits[(m, n)] = (float(f.group(2)), float(f.group(1))) if f else (float("nan"), float("nan"))
+        for line in log.splitlines():
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            if len(cells) < 9 or cells[0].startswith(("variant", "---")):
+                continue
+            pct = lambda c: float(c.rstrip(" %")) if c.endswith("%") else None
+            rows.append(dict(map=m, lobes=n, variant=cells[0], true_map=pct(cells[1]),
+                             sg_img=pct(cells[2]), obj=pct(cells[3]),
+                             per_obj=[pct(c) for c in cells[4:7]], host=cells[7], device=cells[8]))
+o = open(os.path.join(out, "real-maps.md"), "w")
+p = lambda *a: print(*a, file=o)
+p("# scripts/real-maps.sh\n")
+p(f"- commit: `{commit}`" + (" (with uncommitted changes)" if dirty else ""))
+p(f"- device: `{device or 'none (CPU only)'}`")
+p(f"- command: `scripts/real-maps.sh {out} {' '.join(maps)}` with SIZE={size} LOBES=\"{lobes}\""
+  + (f" RENDER_ARGS=\"{extra}\"" if extra else "") + f", asg = `{asg}`")
+p(f"- date: `{datetime.datetime.utcnow():%Y-%m-%d %H:%M:%S} UTC`\n")
+p("Relative L2 error on object pixels against the reference under the fitted SG light (the method's")
+p("own error) per sphere (0 Ashikhmin–Shirley, 1 GGX, 2 Beckmann), and of the whole image against")
+p("the reference under the true map (method + SG fit). `time` is the render's host time.\n")
+p("| map | SG lobes | SG fit rel L2 (fit time) | variant | objects vs SG light | AS | GGX | Beckmann | image vs true map | time |")
+p("|---|---|---|---|---|---|---|---|---|---|")
+for r in rows:
+    if r["variant"].startswith("reference"):
+        continue
+    fit, t = fits[(r["map"], r["lobes"])]
+    po = " | ".join(f"{x:.2f} %" for x in r["per_obj"])
+    p(f"| {r['map']} | {r['lobes']} | {fit:.3f} ({t:.1f} s) | {r['variant']} | {r['obj']:.2f} % | {po} "
+      f"| {r['true_map']:.2f} % | {r['host']} |")
+p("\nOver maps × materials (per-object errors against the SG-light reference):\n")
+p("| variant | SG lobes | median | worst |")
+p("|---|---|---|---|")
+for v in dict.fromkeys(r["variant"] for r in rows if not r["variant"].startswith("reference")):
+    for n in lobes.split():
+        xs = [x for r in rows if r["variant"] == v and r["lobes"] == n for x in r["per_obj"] if x is not None]
+        if xs:
+            p(f"| {v} | {n} | {statistics.median(xs):.2f} % | {max(xs):.2f} % |")
+o.close()
+print(open(os.path.join(out, "real-maps.md")).read())
+EOF
