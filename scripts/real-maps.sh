@@ -2,9 +2,12 @@
 # The shading methods under real environment maps (issue: shading accuracy, item 4).
 #
 # Usage: scripts/real-maps.sh [OUT_DIR] [MAP ...]      (from the repo root; default OUT_DIR
-#        benches/results/real-maps, default maps: the eight below)
+#        benches/results, default maps: the eight below). Writes OUT_DIR/real-maps.md; the renders
+#        (EXR, PNG, error images, contact sheets, logs) and fetched maps go to WORK_DIR.
 # Env:   ASG (default target/release/asg), SIZE (default 144x48), LOBES (default 24; a list such as
-#        "8 24 64" sweeps the SG lobe count), RENDER_ARGS (extra `asg render` arguments, e.g. --no-gpu)
+#        "8 24 64" sweeps the SG lobe count), RENDER_ARGS (extra `asg render` arguments, e.g. --no-gpu),
+#        WORK_DIR (default target/real-maps), NAME (default real-maps: the results file's name),
+#        REUSE=1 (keep the renders already in WORK_DIR and only rebuild the table)
 #
 # Maps: the CC0 lat-long HDRIs of the npm package @pmndrs/assets (512 x 256). Three are vendored in
 # tests/data/hdri (see its LICENSE.md); the others are fetched once with `npm pack` and decoded from
@@ -19,16 +22,18 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-out=${1:-benches/results/real-maps}
+out=${1:-benches/results}
 shift || true
 maps=("$@")
 [ ${#maps[@]} -gt 0 ] || maps=(park venice apartment night studio dawn sunset forest)
 asg=${ASG:-target/release/asg}
 size=${SIZE:-144x48}
 lobes=${LOBES:-24}
+work=${WORK_DIR:-target/real-maps}
+name=${NAME:-real-maps}
 w=${size%x*}
 h=${size#*x}
-mkdir -p "$out/maps"
+mkdir -p "$out" "$work/maps"
 [ -x "$asg" ] || cargo build --release --bin asg
 
 fetch() { # name -> path of the decoded EXR
@@ -37,11 +42,11 @@ fetch() { # name -> path of the decoded EXR
         echo "tests/data/hdri/$name.exr"
         return
     fi
-    if [ ! -f "$out/maps/$name.exr" ]; then
-        if [ ! -d "$out/maps/package" ]; then
-            (cd "$out/maps" && npm pack @pmndrs/assets@1.7.0 >/dev/null && tar xzf pmndrs-assets-1.7.0.tgz)
+    if [ ! -f "$work/maps/$name.exr" ]; then
+        if [ ! -d "$work/maps/package" ]; then
+            (cd "$work/maps" && npm pack @pmndrs/assets@1.7.0 >/dev/null && tar xzf pmndrs-assets-1.7.0.tgz)
         fi
-        python3 - "$out/maps/package/hdri/$name.exr.js" "$out/maps/$name.exr" <<'EOF'
+        python3 - "$work/maps/package/hdri/$name.exr.js" "$work/maps/$name.exr" <<'EOF'
 import base64, re, sys
 text = open(sys.argv[1]).read()
 m = re.search(r"data:[^;]*;base64,([A-Za-z0-9+/=]+)", text)
@@ -50,7 +55,7 @@ if not m:
 open(sys.argv[2], "wb").write(base64.b64decode(m.group(1)))
 EOF
     fi
-    echo "$out/maps/$name.exr"
+    echo "$work/maps/$name.exr"
 }
 
 scene() { # exr lobes -> scene JSON on stdout
@@ -81,29 +86,33 @@ EOF
 for m in "${maps[@]}"; do
     exr=$(fetch "$m")
     for n in $lobes; do
-        dir="$out/$m-$n"
+        dir="$work/$m-$n"
         mkdir -p "$dir"
-        scene "$exr" "$n" >"$dir/scene.json"
+        if [ "${REUSE:-0}" = 1 ] && [ -s "$dir/render.log" ]; then
+            continue
+        fi
         echo "real-maps: $m, $n SG lobes ($size) ..." >&2
+        scene "$exr" "$n" >"$dir/scene.json"
         # shellcheck disable=SC2086
         "$asg" render --scene "$dir/scene.json" --out "$dir" ${RENDER_ARGS:-} >"$dir/render.log" 2>&1
     done
 done
 
-python3 - "$out" "$asg" "$size" "$lobes" "${RENDER_ARGS:-}" "${maps[@]}" <<'EOF'
+python3 - "$out" "$work" "$name" "$asg" "$size" "$lobes" "${RENDER_ARGS:-}" "${maps[@]}" <<'EOF'
 import datetime, os, re, statistics, subprocess, sys
-out, asg, size, lobes, extra, *maps = sys.argv[1:]
+out, work, name, asg, size, lobes, extra, *maps = sys.argv[1:]
 commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
 dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
                        capture_output=True, text=True).stdout.strip()
 rows, fits, device = [], {}, ""
 for m in maps:
     for n in lobes.split():
-        log = open(os.path.join(out, f"{m}-{n}", "render.log")).read()
+        log = open(os.path.join(work, f"{m}-{n}", "render.log")).read()
         d = re.search(r"^device: (.*)$", log, re.M)
         device = d.group(1) if d else device
-        f = re.search(r"fitted in ([0-9.]+)s: rel L2 ([0-9.e+-]+)", log)
-        fits[(m, n)] = (float(f.group(2)), float(f.group(1))) if f else (float("nan"), float("nan"))
+        f = re.search(r"fitted in ([0-9.]+)(m?s): rel L2 ([0-9.e+-]+)", log)
+        secs = float(f.group(1)) / (1000.0 if f.group(2) == "ms" else 1.0)
+        fits[(m, n)] = (float(f.group(3)), secs)
         for line in log.splitlines():
             cells = [c.strip() for c in line.strip().strip("|").split("|")]
             if len(cells) < 9 or cells[0].startswith(("variant", "---")):
@@ -112,17 +121,18 @@ for m in maps:
             rows.append(dict(map=m, lobes=n, variant=cells[0], true_map=pct(cells[1]),
                              sg_img=pct(cells[2]), obj=pct(cells[3]),
                              per_obj=[pct(c) for c in cells[4:7]], host=cells[7], device=cells[8]))
-o = open(os.path.join(out, "real-maps.md"), "w")
+o = open(os.path.join(out, f"{name}.md"), "w")
 p = lambda *a: print(*a, file=o)
 p("# scripts/real-maps.sh\n")
 p(f"- commit: `{commit}`" + (" (with uncommitted changes)" if dirty else ""))
 p(f"- device: `{device or 'none (CPU only)'}`")
-p(f"- command: `scripts/real-maps.sh {out} {' '.join(maps)}` with SIZE={size} LOBES=\"{lobes}\""
-  + (f" RENDER_ARGS=\"{extra}\"" if extra else "") + f", asg = `{asg}`")
+p(f"- command: `SIZE={size} LOBES=\"{lobes}\" NAME={name} scripts/real-maps.sh {out} {' '.join(maps)}`"
+  + (f" with RENDER_ARGS=\"{extra}\"" if extra else "") + f", asg = `{asg}`; renders in `{work}`")
 p(f"- date: `{datetime.datetime.utcnow():%Y-%m-%d %H:%M:%S} UTC`\n")
 p("Relative L2 error on object pixels against the reference under the fitted SG light (the method's")
 p("own error) per sphere (0 Ashikhmin–Shirley, 1 GGX, 2 Beckmann), and of the whole image against")
-p("the reference under the true map (method + SG fit). `time` is the render's host time.\n")
+p("the reference under the true map (method + SG fit). `time`: device time for GPU rows, host time\n"
+  "for CPU rows (the references' host times are in the last table).\n")
 p("| map | SG lobes | SG fit rel L2 (fit time) | variant | objects vs SG light | AS | GGX | Beckmann | image vs true map | time |")
 p("|---|---|---|---|---|---|---|---|---|---|")
 for r in rows:
@@ -131,7 +141,7 @@ for r in rows:
     fit, t = fits[(r["map"], r["lobes"])]
     po = " | ".join(f"{x:.2f} %" for x in r["per_obj"])
     p(f"| {r['map']} | {r['lobes']} | {fit:.3f} ({t:.1f} s) | {r['variant']} | {r['obj']:.2f} % | {po} "
-      f"| {r['true_map']:.2f} % | {r['host']} |")
+      f"| {r['true_map']:.2f} % | {r['device'] if r['device'] not in ('—', '-') else r['host']} |")
 p("\nOver maps × materials (per-object errors against the SG-light reference):\n")
 p("| variant | SG lobes | median | worst |")
 p("|---|---|---|---|")
@@ -140,6 +150,13 @@ for v in dict.fromkeys(r["variant"] for r in rows if not r["variant"].startswith
         xs = [x for r in rows if r["variant"] == v and r["lobes"] == n for x in r["per_obj"] if x is not None]
         if xs:
             p(f"| {v} | {n} | {statistics.median(xs):.2f} % | {max(xs):.2f} % |")
+p("\nReference renders (f64 quadrature, every pixel), host time:\n")
+p("| map | SG lobes | variant | time | object pixels: true map vs SG light |")
+p("|---|---|---|---|---|")
+for r in rows:
+    if r["variant"].startswith("reference"):
+        obj = f"{r['obj']:.2f} %" if r["obj"] is not None else "—"
+        p(f"| {r['map']} | {r['lobes']} | {r['variant']} | {r['host']} | {obj} |")
 o.close()
-print(open(os.path.join(out, "real-maps.md")).read())
+print(open(os.path.join(out, f"{name}.md")).read())
 EOF
