@@ -1,0 +1,96 @@
+//! The shading methods under real environment maps (the three CC0 maps vendored in
+//! `tests/data/hdri`, see its LICENSE.md): the scene of `scripts/real-maps.sh` (Ashikhmin–Shirley,
+//! GGX and Beckmann spheres, Smith shadowing on the microfacet ones) at 72 × 24, each sphere's
+//! method error against the f64 reference under the same fitted SG light (the method's own error,
+//! apart from the fit). `scripts/real-maps.sh` runs the same at 144 × 48 on eight maps.
+
+use asg::math::warp::WarpMethod;
+use asg::render::features::cull;
+use asg::render::method::ShadeMethod;
+use asg::render::scene::Scene;
+use asg::render::sgfit::{fit_sgs, FitOptions};
+use asg::render::shade::Grid;
+use asg::render::{self, image::Image};
+
+/// The script's scene at 72 × 24 under `tests/data/hdri/<map>.exr`.
+fn scene(map: &str) -> Scene {
+    let exr = format!("{}/tests/data/hdri/{map}.exr", env!("CARGO_MANIFEST_DIR"));
+    let fresnel = "[0.95, 0.64, 0.54]";
+    Scene::from_json(&format!(
+        r#"{{
+  "camera": {{"eye": [0, -7.5, 1.2], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 18.92,
+             "width": 72, "height": 24}},
+  "environment": {{"exr": "{exr}"}},
+  "sg_lobes": 24,
+  "materials": [
+    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {fresnel}, "shadowing": false,
+      "ndf": {{"model": "ashikhmin-shirley", "nu": 88.9, "nv": 900}}}},
+    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {fresnel}, "shadowing": true,
+      "ndf": {{"model": "ggx", "ax": 0.1, "ay": 0.4}}}},
+    {{"diffuse": [0.2, 0.2, 0.2], "specular": [1, 1, 1], "fresnel": [0.04, 0.04, 0.04],
+      "shadowing": true, "ndf": {{"model": "beckmann", "ax": 0.3, "ay": 0.05}}}}
+  ],
+  "objects": [
+    {{"sphere": {{"center": [-2.2, 0, 0], "radius": 1}}, "material": 0, "tangent_axis": [0, 0, 1]}},
+    {{"sphere": {{"center": [0, 0, 0], "radius": 1}}, "material": 1, "tangent_axis": [0.5, 0, 1]}},
+    {{"sphere": {{"center": [2.2, 0, 0], "radius": 1}}, "material": 2, "tangent_axis": [0, 0, 1]}}
+  ]
+}}"#
+    ))
+    .unwrap()
+}
+
+/// Per sphere: (cubature, paper) relative L2 against the reference under the fitted SG light.
+fn method_errors(map: &str) -> Vec<(f64, f64)> {
+    let scene = scene(map);
+    let env = render::environment(&scene).unwrap();
+    let prepared = render::prepare(&scene).unwrap();
+    let sgs = cull(
+        &fit_sgs(&env, scene.sg_lobes, &FitOptions::default())
+            .unwrap()
+            .lobes,
+    );
+    let light = render::TruthLight::of_sgs(&sgs).unwrap();
+    let grid = Grid {
+        panels: 16,
+        nodes: 8,
+    };
+    let truth = render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
+    let by = |method| render::render_cpu_method(&scene, &prepared, &sgs, WarpMethod::Full, method);
+    let (cub, paper) = (by(ShadeMethod::Cubature), by(ShadeMethod::Paper));
+    assert!(
+        cub.is_valid() && paper.is_valid(),
+        "{map}: non-finite pixels"
+    );
+    let objects = render::object_map(&scene);
+    let on = |img: &Image, j| img.rel_l2_where(&truth, |k| objects[k] == Some(j)).unwrap();
+    (0..scene.objects.len())
+        .map(|j| (on(&cub, j), on(&paper, j)))
+        .collect()
+}
+
+#[test]
+fn cubature_holds_under_real_maps() {
+    let mut worst: f64 = 0.0;
+    for map in ["apartment", "studio", "night"] {
+        for (j, (c, p)) in method_errors(map).into_iter().enumerate() {
+            println!("{map}, sphere {j}: cubature {c:.4}, paper {p:.4}");
+            assert!(c < BOUND_CUBATURE, "{map}, sphere {j}: cubature {c}");
+            assert!(
+                p > PAPER_OVER_CUBATURE * c,
+                "{map}, sphere {j}: {c} vs paper {p}"
+            );
+            worst = worst.max(c);
+        }
+    }
+    assert!(worst > WORST_FROM_BELOW, "worst cubature error {worst}");
+}
+
+/// Measured at 72 × 24 (printed by the test): cubature per sphere 0.0008–0.0058 (worst: the
+/// Beckmann sphere under `night`), paper 0.088–0.50. Bound: the worst + 35 %; from below: half the
+/// worst, so a change that moves the worst case either way is seen (the reference's own quadrature
+/// moves errors by about 3.5e-4, see tests/render.rs). Paper is at least 20× cubature on every
+/// sphere (measured ≥ 35×).
+const BOUND_CUBATURE: f64 = 0.008;
+const WORST_FROM_BELOW: f64 = 0.003;
+const PAPER_OVER_CUBATURE: f64 = 20.0;
