@@ -8,7 +8,7 @@ use asg::math::warp::WarpMethod;
 use asg::render::features::cull;
 use asg::render::method::ShadeMethod;
 use asg::render::scene::Scene;
-use asg::render::sgfit::{fit_sgs, FitOptions};
+use asg::render::sgfit::{fit_sgs, fit_sgs_nnls, rel_l2_error, FitOptions};
 use asg::render::shade::Grid;
 use asg::render::{self, image::Image};
 
@@ -94,3 +94,62 @@ fn cubature_holds_under_real_maps() {
 const BOUND_CUBATURE: f64 = 0.008;
 const WORST_FROM_BELOW: f64 = 0.003;
 const PAPER_OVER_CUBATURE: f64 = 20.0;
+
+/// The adaptive environment fit (`fit_sgs`) against the plain baseline, NNLS amplitudes on a fixed
+/// Fibonacci basis (`fit_sgs_nnls`, its sharpness scale chosen per map and count from 0.5, 1, 2, 4, 8, 16 in
+/// its favour), on the vendored maps at 8, 24 and 64 lobes: rel L2 against the map and fit time.
+/// `cargo test --release --test real_maps -- --ignored --nocapture fit_against_nnls`
+#[test]
+#[ignore = "a table for the README (about a minute in release); `sg_fit_beats_nnls` is the check"]
+fn fit_against_nnls() {
+    println!(
+        "| map | lobes | adaptive fit rel L2 (time) | NNLS fixed basis rel L2 (best scale, time) |"
+    );
+    println!("|---|---|---|---|");
+    for map in ["apartment", "studio", "night"] {
+        let env = render::environment(&scene(map)).unwrap();
+        for n in [8, 24, 64] {
+            let ((a, ta), (b, s, tb)) = (adaptive(&env, n), nnls_best(&env, n));
+            println!("| {map} | {n} | {a:.3} ({ta:.2} s) | {b:.3} (×{s}, {tb:.2} s) |");
+        }
+    }
+}
+
+/// At 24 lobes the adaptive fit is closer to every vendored map than the best NNLS baseline.
+#[test]
+fn sg_fit_beats_nnls() {
+    for map in ["apartment", "studio", "night"] {
+        let env = render::environment(&scene(map)).unwrap();
+        let ((a, _), (b, s, _)) = (adaptive(&env, 24), nnls_best(&env, 24));
+        println!("{map}: adaptive {a:.4}, NNLS {b:.4} (scale {s})");
+        assert!(a < FIT_OVER_NNLS * b, "{map}: adaptive {a} vs NNLS {b}");
+        assert!(FIT_RANGE.contains(&a), "{map}: adaptive {a}");
+        assert!(b < 1.0, "{map}: NNLS {b} no better than nothing");
+    }
+}
+
+/// (rel L2, seconds) of `fit_sgs`.
+fn adaptive(env: &asg::render::envmap::EnvMap, n: usize) -> (f64, f64) {
+    let t = std::time::Instant::now();
+    let fit = fit_sgs(env, n, &FitOptions::default()).unwrap();
+    (fit.rel_l2, t.elapsed().as_secs_f64())
+}
+
+/// (rel L2, scale, seconds of that scale's fit) of the best `fit_sgs_nnls` over six scales.
+fn nnls_best(env: &asg::render::envmap::EnvMap, n: usize) -> (f64, f64, f64) {
+    [0.5, 1.0, 2.0, 4.0, 8.0, 16.0]
+        .into_iter()
+        .map(|s| {
+            let t = std::time::Instant::now();
+            let lobes = fit_sgs_nnls(env, n, s).unwrap();
+            (rel_l2_error(env, &lobes), s, t.elapsed().as_secs_f64())
+        })
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .unwrap()
+}
+
+/// Measured at 24 lobes (printed): adaptive 0.269 / 0.344 / 0.338 (apartment / studio / night),
+/// the best NNLS 0.663 / 0.994 / 0.758, ratios 0.41 / 0.35 / 0.45. Bounds: ratio < 0.6; the
+/// adaptive error within 0.25..0.40 (below by ~25 %, above by ~15 %), so a changed fit is seen.
+const FIT_OVER_NNLS: f64 = 0.6;
+const FIT_RANGE: std::ops::Range<f64> = 0.25..0.40;

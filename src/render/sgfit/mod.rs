@@ -46,6 +46,7 @@ mod greedy;
 mod hot_spots;
 mod levenberg_marquardt;
 mod linalg;
+mod nnls;
 mod samples;
 
 use crate::error::{Error, Result};
@@ -58,6 +59,7 @@ use hot_spots::{find_hot_spots, fit_hot_spot, split_hot_spot};
 use levenberg_marquardt::{lm, Lm};
 pub(crate) use levenberg_marquardt::{Damping, Step};
 pub(crate) use linalg::{add_outer_upper, mirror_upper, nnls_descent};
+pub use nnls::{fibonacci_directions, fit_sgs_nnls, fixed_sharpness};
 use samples::build_samples;
 
 /// An RGB spherical Gaussian `c_k · exp(2ν (v·p − 1))` per channel `k`, the three channels
