@@ -387,7 +387,9 @@ fn ops<T: Real>(
         }
     };
     let value = a.eval(v);
-    finite(value, "eval")?;
+    if !value.is_finite() && !overflows(a, v) {
+        finite(value, "eval")?;
+    }
     if value < T::zero() {
         return Err(format!("eval = {value} < 0 for {a:?}"));
     }
@@ -438,6 +440,17 @@ fn ops<T: Real>(
         }
     }
     Ok(())
+}
+
+/// True when `a.eval(v)` = `+∞` is the correctly rounded answer: `ln G(v)`, in f64 from the same
+/// lobe, is beyond `ln T::MAX` (an amplitude that only the log form holds, e.g. `log c` = 202 in
+/// f32), with a margin for the f32 rounding of the exponent's terms.
+fn overflows<T: Real>(a: &Asg<T>, v: Vec3<T>) -> bool {
+    let (g, v) = (a.cast::<f64>(), v.cast::<f64>());
+    let l = g.frame().to_local(v);
+    let (x2, y2) = (g.lambda() * l.x * l.x, g.mu() * l.y * l.y);
+    let slack = 1e-5 * (g.log_c().abs() + x2 + y2) + 1e-3;
+    a.eval(v.cast()) == T::infinity() && g.log_eval(v) > T::max_value().f64().ln() - slack
 }
 
 /// A lobe an operator handed out: finite unit axes, finite bandwidths `>= 0`, `log c` finite or

@@ -233,7 +233,10 @@ impl<T: Real> Asg<T> {
 
     /// `G(v)` for a unit direction `v` (paper Eq. 1) in the stable form of docs/math.md §8.4–8.5:
     /// one `exp` of `log c − λ (v·x)² − μ (v·y)²` (which underflows safely to 0 for huge
-    /// bandwidths), times the smooth term `max(v·z, 0)`; never `sin²θ = 1 − (v·z)²`.
+    /// bandwidths), times the smooth term `max(v·z, 0)`; never `sin²θ = 1 − (v·z)²`. Where
+    /// `G(v)` itself is beyond the precision's range (in `f32`, `ln G(v) > 88.7`: an amplitude
+    /// that only the log form holds) the value is `+∞`, the correctly rounded answer; use
+    /// [`Asg::log_eval`] there.
     pub fn eval(&self, v: Vec3<T>) -> T {
         asg_eval(self, v)
     }
