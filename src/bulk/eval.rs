@@ -2,7 +2,7 @@
 //! [`crate::math::lobe::asg_eval`], the same operations in the same order with the vectorised
 //! `exp`.
 
-use super::exp::exp;
+use super::exp::{exp, ln};
 use super::lanes::{gather, load, F};
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
@@ -144,8 +144,15 @@ pub(crate) fn asg_eval<const N: usize, const FMA: bool>(g: &LobeLanes<N>, v: &[F
     let [x, y, z] = &g.axes;
     let (lx, ly, lz) = (dot(v, x), dot(v, y), dot(v, z));
     let smooth = lz.max0();
-    let e = exp::<N, FMA>(g.log_c - g.lambda * lx * lx - g.mu * ly * ly);
-    smooth.gt(0.0).select(e * smooth, 0.0)
+    let arg = g.log_c - g.lambda * lx * lx - g.mu * ly * ly;
+    let value = smooth.gt(0.0).select(exp::<N, FMA>(arg) * smooth, 0.0);
+    // The scalar twin's fallback where exp(arg) alone overflowed: exp(arg + ln smooth).
+    let inf = value.is_finite().not().and(value.is_nan().not());
+    if inf.any() {
+        inf.select(exp::<N, FMA>(arg + ln::<N, FMA>(smooth)), value)
+    } else {
+        value
+    }
 }
 
 /// Where the lobes come from: one for every direction, or one per direction.

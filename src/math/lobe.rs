@@ -256,7 +256,15 @@ pub fn asg_eval<T: Real>(g: &Asg<T>, v: Vec3<T>) -> T {
     if smooth == T::zero() {
         return T::zero();
     }
-    (g.log_c - g.lambda * l.x * l.x - g.mu * l.y * l.y).exp() * smooth
+    let e = g.log_c - g.lambda * l.x * l.x - g.mu * l.y * l.y;
+    let value = e.exp() * smooth;
+    if value.is_infinite() {
+        // exp(e) alone overflowed (log c at the edge of the range, e.g. 88.72 in f32): the value
+        // may still be finite, so the smooth term goes into the exponent (docs/math.md §8.4).
+        (e + smooth.ln()).exp()
+    } else {
+        value
+    }
 }
 
 impl<T: Real> Sg<T> {
