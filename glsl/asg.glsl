@@ -1,4 +1,7 @@
-// Device twins of the Rust math (src/math/*), function by function, same names.
+// Device twins of the Rust math (src/math/*), function by function: GLSL asg_<name> is the Rust
+// <name> its comment names (asg_eval, already prefixed, is math::lobe::asg_eval), types Asg<Name>
+// the Rust <Name> (AsgSg: math::lobe::Sg), constants ASG_<NAME> (the rule: asg_library.glsl).
+// Pure functions, no buffers or declarations needed: a host may include this file alone.
 // f32 numerics follow docs/math.md section 8; every function names the equation it implements.
 #ifndef ASG_GLSL
 #define ASG_GLSL
@@ -15,7 +18,7 @@ struct Asg {
 };
 
 // An SG c * exp(2 nu (v.p - 1)) in the supplemental's convention (src/math/lobe.rs `Sg`).
-struct Sg {
+struct AsgSg {
     vec3 p;
     float nu;
     float log_c;
@@ -43,7 +46,7 @@ float asg_eval(Asg g, vec3 v) {
 // c * exp(2 nu (v.p - 1)) of an SG (supplemental section 1) in the stable form
 // exp(log c - nu |v - p|^2) (docs/math.md §8.5: 2 (1 - v.p) = |v - p|^2, exact to f32 rounding even
 // at nu = 1e6). Rust twin: math::lobe::sg_eval.
-float sg_eval(Sg g, vec3 v) {
+float asg_sg_eval(AsgSg g, vec3 v) {
     vec3 d = v - g.p;
     float e = g.log_c - g.nu * dot(d, d);
     return exp(max(e, ASG_EXP_FLOOR));
@@ -54,7 +57,7 @@ float sg_eval(Sg g, vec3 v) {
 // sum_n (-k)^n / (n+1)! to n = 8 (truncation < 5e-10), above it the direct form, whose
 // cancellation costs at most ~1.5 eps there. Rust twin: math::special::one_minus_exp_over (which
 // uses expm1 above 1e-3; both are the same function to f32 rounding).
-float one_minus_exp_over(float k) {
+float asg_one_minus_exp_over(float k) {
     if (k < 0.5) {
         return 1.0 - k * (1.0 / 2.0
                  - k * (1.0 / 6.0
@@ -71,7 +74,7 @@ float one_minus_exp_over(float k) {
 // Exponentially scaled modified Bessel function i0e(x) = e^-x I0(x), by the Abramowitz-Stegun
 // 9.8.1 / 9.8.2 polynomials (max. relative error 4.7e-7, docs/math.md §2.3).
 // Rust twin: math::special::bessel_i0e.
-float bessel_i0e(float x) {
+float asg_bessel_i0e(float x) {
     x = abs(x);
     if (x < 3.75) {
         float t = x / 3.75;
@@ -116,12 +119,12 @@ bool asg_is_zero(Asg g) {
 
 // copysign(1, x) by the sign bit, as Rust's f32::copysign (sign(x) is 0 at x = 0, and -0.0 >= 0
 // is true, so neither matches Rust for signed zeros).
-float copysign_one(float x) {
+float asg_copysign_one(float x) {
     return uintBitsToFloat((floatBitsToUint(x) & 0x80000000u) | 0x3f800000u);
 }
 
 // sqrt(x^2 + y^2) without overflow or underflow of the squares (Rust f32::hypot).
-float hypot(float x, float y) {
+float asg_hypot(float x, float y) {
     float ax = abs(x);
     float ay = abs(y);
     float m = max(ax, ay);
@@ -137,7 +140,7 @@ float hypot(float x, float y) {
 // relative), so no log() of a number near 1 is taken: Vulkan allows log an absolute 2^-21 error
 // on [0.5, 2], i.e. no relative accuracy at all for ln(1 + 1e-6). Above, log(1 + x) (relative
 // error a few ulp there).
-float log1p(float x) {
+float asg_log1p(float x) {
     if (abs(x) < 0.25) {
         float t = x / (2.0 + x);
         float t2 = t * t;
@@ -149,8 +152,8 @@ float log1p(float x) {
 
 // The right-handed frame around the unit axis z with the branch-free tangents of Duff et al. 2017.
 // Rust twin: math::frame::Frame::from_unit_axis. Returns the frame as the columns x, y, z.
-mat3 frame_from_unit_axis(vec3 z) {
-    float sgn = copysign_one(z.z);
+mat3 asg_frame_from_unit_axis(vec3 z) {
+    float sgn = asg_copysign_one(z.z);
     float a = -1.0 / (sgn + z.z);
     float b = z.x * z.y * a;
     vec3 x = vec3(1.0 + sgn * z.x * z.x * a, sgn * b, -sgn * z.x);
@@ -161,7 +164,7 @@ mat3 frame_from_unit_axis(vec3 z) {
 // The zero lobe around the unit axis z (Rust twin: math::lobe::Asg::zero with
 // Frame::from_unit_axis).
 Asg asg_zero(vec3 z) {
-    mat3 f = frame_from_unit_axis(z);
+    mat3 f = asg_frame_from_unit_axis(z);
     return Asg(f[0], f[1], f[2], 0.0, 0.0, asg_neg_inf());
 }
 

@@ -10,7 +10,7 @@
 layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
 
 layout(std430, set = 0, binding = 0) readonly buffer Lobes { AsgPacked lobes[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Kernels { SgPacked sgs[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Kernels { AsgSgPacked sgs[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Out { AsgPacked lobes_out[]; };
 
 ASG_PUSH_RANGE
@@ -21,5 +21,5 @@ void main() {
         return;
     }
     uint i = range.base + k;
-    lobes_out[i] = asg_pack(convolve(asg_unpack(lobes[i]), sg_unpack(sgs[i])));
+    lobes_out[i] = asg_pack(asg_convolve(asg_unpack(lobes[i]), asg_sg_unpack(sgs[i])));
 }

@@ -1,5 +1,6 @@
 // Device twins of src/math/convolve.rs and src/math/inner.rs (docs/math.md §4, 5). Included by
-// asg.glsl after integral.glsl and product.glsl.
+// asg.glsl after integral.glsl and product.glsl. Names: GLSL asg_<name> = Rust <name>
+// (asg_library.glsl).
 #ifndef ASG_INNER_GLSL
 #define ASG_INNER_GLSL
 
@@ -8,7 +9,7 @@
 // kept in log c: log pi - (ln(l+nu) + ln(m+nu))/2. Where the Rust twin returns Error::OutOfDomain
 // ((l+nu)(m+nu) = 0: no finite scale) the result's log c is NaN, which the host turns into that
 // error. Rust twin: convolve.
-Asg convolve(Asg g, Sg h) {
+Asg asg_convolve(Asg g, AsgSg h) {
     float ln = g.lambda + h.nu;
     float mn = g.mu + h.nu;
     if (!(ln > 0.0 && mn > 0.0)) {
@@ -22,8 +23,8 @@ Asg convolve(Asg g, Sg h) {
 
 // <G, H> ~= (G * H)(p), the convolution evaluated at the SG's axis (docs/math.md §5). NaN where the
 // Rust twin errs (no finite scale, or a value beyond f32). Rust twin: inner_asg_sg.
-float inner_asg_sg(Asg g, Sg h) {
-    Asg c = convolve(g, h);
+float asg_inner_asg_sg(Asg g, AsgSg h) {
+    Asg c = asg_convolve(g, h);
     // A NaN log c (no finite scale) fails both comparisons; -inf (the zero lobe) passes the first.
     if (!(c.log_c < 0.0) && !(c.log_c >= 0.0)) {
         return asg_nan();
@@ -34,15 +35,15 @@ float inner_asg_sg(Asg g, Sg h) {
 
 // <G1, G2> ~= integral of the product lobe (docs/math.md §5). NaN where the Rust twin errs.
 // Rust twin: inner_asg_asg.
-float inner_asg_asg(Asg a, Asg b, uint product_method, uint integral_method) {
-    return integral(product(a, b, product_method), integral_method);
+float asg_inner_asg_asg(Asg a, Asg b, uint product_method, uint integral_method) {
+    return asg_integral(asg_product(a, b, product_method), integral_method);
 }
 
 // Phi(v) = l v.x^2 + m v.y^2 - ln v.z + nu |p - v|^2 in the ASG's local coordinates (+inf outside
 // its hemisphere), its tangent gradient and its tangent Hessian in the basis t1, t2 at v
 // (docs/math.md §5). Returns (phi, g1, g2) in the vec3 and (h11, h12, h22) through `hess`.
 // Rust twin: laplace_sg_terms.
-vec3 laplace_sg_terms(float l, float m, float nu, vec3 p, vec3 v, vec3 t1, vec3 t2, out vec3 hess) {
+vec3 asg_laplace_sg_terms(float l, float m, float nu, vec3 p, vec3 v, vec3 t1, vec3 t2, out vec3 hess) {
     float vmv = l * v.x * v.x + m * v.y * v.y;
     float phi = v.z > 0.0 ? vmv - log(v.z) + nu * dot(p - v, p - v) : 1.0 / 0.0;
     float vz = max(v.z, 1e-30);
@@ -59,7 +60,7 @@ vec3 laplace_sg_terms(float l, float m, float nu, vec3 p, vec3 v, vec3 t1, vec3 
 // Integral over v.z > 0 of v.z exp(-l v.x^2 - m v.y^2 - nu |p - v|^2) (unit amplitudes, ASG-local
 // p): 16-point Gauss-Legendre in theta in [0, pi/2] times 32 azimuths, dv = sin(theta) dtheta dphi.
 // Rust twin: hemisphere_rule.
-float hemisphere_rule(float l, float m, float nu, vec3 p) {
+float asg_hemisphere_rule(float l, float m, float nu, vec3 p) {
     const float X[8] = float[8](0.09501250983763744, 0.2816035507792589, 0.4580167776572274,
         0.6178762444026438, 0.755404408355003, 0.8656312023878317, 0.9445750230732326,
         0.9894009349916499);
@@ -89,19 +90,19 @@ float hemisphere_rule(float l, float m, float nu, vec3 p) {
 // §5): safeguarded Newton on Phi from the better of the ASG axis and the SG axis, then one ASG at
 // the peak with bandwidths (eig(H) - 1)/2 and log c' = log c_G + log c_H - Phi. NaN where the Rust
 // twin errs. Rust twin: inner_asg_sg_laplace.
-float inner_asg_sg_laplace(Asg g, Sg h) {
+float asg_inner_asg_sg_laplace(Asg g, AsgSg h) {
     if (asg_is_zero(g)) {
         return 0.0;
     }
     vec3 p = vec3(dot(h.p, g.x), dot(h.p, g.y), dot(h.p, g.z));
     vec3 v = vec3(0.0, 0.0, 1.0);
-    mat3 f = frame_from_unit_axis(v);
+    mat3 f = asg_frame_from_unit_axis(v);
     vec3 hess;
-    vec3 cur = laplace_sg_terms(g.lambda, g.mu, h.nu, p, v, f[0], f[1], hess);
+    vec3 cur = asg_laplace_sg_terms(g.lambda, g.mu, h.nu, p, v, f[0], f[1], hess);
     if (p.z > 0.0) {
-        mat3 fp = frame_from_unit_axis(p);
+        mat3 fp = asg_frame_from_unit_axis(p);
         vec3 hp;
-        vec3 at_p = laplace_sg_terms(g.lambda, g.mu, h.nu, p, p, fp[0], fp[1], hp);
+        vec3 at_p = asg_laplace_sg_terms(g.lambda, g.mu, h.nu, p, p, fp[0], fp[1], hp);
         if (at_p.x < cur.x) {
             v = p;
             cur = at_p;
@@ -109,7 +110,7 @@ float inner_asg_sg_laplace(Asg g, Sg h) {
         }
     }
     for (int it = 0; it < 40; ++it) {
-        f = frame_from_unit_axis(v);
+        f = asg_frame_from_unit_axis(v);
         float det = hess.x * hess.z - hess.y * hess.y;
         vec2 s;
         if (hess.x > 0.0 && det > 0.0) {
@@ -131,9 +132,9 @@ float inner_asg_sg_laplace(Asg g, Sg h) {
         bool moved = false;
         for (int k = 0; k < 30; ++k) {
             vec3 c = normalize(v + f[0] * s.x + f[1] * s.y);
-            mat3 fc = frame_from_unit_axis(c);
+            mat3 fc = asg_frame_from_unit_axis(c);
             vec3 hc;
-            vec3 next = laplace_sg_terms(g.lambda, g.mu, h.nu, p, c, fc[0], fc[1], hc);
+            vec3 next = asg_laplace_sg_terms(g.lambda, g.mu, h.nu, p, c, fc[0], fc[1], hc);
             if (next.x <= cur.x) {
                 v = c;
                 cur = next;
@@ -150,15 +151,15 @@ float inner_asg_sg_laplace(Asg g, Sg h) {
     if (!(cur.x <= 3.4e38)) {
         return 0.0;
     }
-    vec4 e = sym2_eigen(hess.x, hess.y, hess.z);
+    vec4 e = asg_sym2_eigen(hess.x, hess.y, hess.z);
     float bl = max((e.x - 1.0) * 0.5, 0.0);
     float bm = max((e.y - 1.0) * 0.5, 0.0);
     float value;
     if (max(bl, bm) < 64.0) {
         // Wide products: the fixed hemisphere rule (Rust: LAPLACE_WIDE).
-        value = hemisphere_rule(g.lambda, g.mu, h.nu, p) * exp(max(g.log_c + h.log_c, ASG_EXP_FLOOR));
+        value = asg_hemisphere_rule(g.lambda, g.mu, h.nu, p) * exp(max(g.log_c + h.log_c, ASG_EXP_FLOOR));
     } else {
-        value = integral_exact(bl, bm) * exp(max(g.log_c + h.log_c - cur.x, ASG_EXP_FLOOR));
+        value = asg_integral_exact(bl, bm) * exp(max(g.log_c + h.log_c - cur.x, ASG_EXP_FLOOR));
     }
     return value <= 3.4e38 ? value : asg_nan();
 }

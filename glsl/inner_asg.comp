@@ -26,6 +26,6 @@ void main() {
         return;
     }
     uint i = range.base + k;
-    values[i] = inner_asg_asg(asg_unpack(lobes_a[i]), asg_unpack(lobes_b[i]), PRODUCT_METHOD,
+    values[i] = asg_inner_asg_asg(asg_unpack(lobes_a[i]), asg_unpack(lobes_b[i]), PRODUCT_METHOD,
                               INTEGRAL_METHOD);
 }

@@ -12,7 +12,7 @@ layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
 layout(constant_id = 1) const uint INNER_SG_METHOD = 0;
 
 layout(std430, set = 0, binding = 0) readonly buffer Lobes { AsgPacked lobes[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Kernels { SgPacked sgs[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Kernels { AsgSgPacked sgs[]; };
 layout(std430, set = 0, binding = 2) writeonly buffer Values { float values[]; };
 
 ASG_PUSH_RANGE
@@ -24,6 +24,6 @@ void main() {
     }
     uint i = range.base + k;
     Asg g = asg_unpack(lobes[i]);
-    Sg h = sg_unpack(sgs[i]);
-    values[i] = INNER_SG_METHOD == 1u ? inner_asg_sg_laplace(g, h) : inner_asg_sg(g, h);
+    AsgSg h = asg_sg_unpack(sgs[i]);
+    values[i] = INNER_SG_METHOD == 1u ? asg_inner_asg_sg_laplace(g, h) : asg_inner_asg_sg(g, h);
 }

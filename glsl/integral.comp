@@ -23,5 +23,5 @@ void main() {
         return;
     }
     uint i = range.base + k;
-    values[i] = integral(asg_unpack(lobes[i]), METHOD);
+    values[i] = asg_integral(asg_unpack(lobes[i]), METHOD);
 }

@@ -1,5 +1,6 @@
 // Buffer layouts shared by the kernels: the std430 twins of the `#[repr(C)]` structs in
-// src/gpu/layout.rs. Data layout only; the math is in asg.glsl.
+// src/gpu/layout.rs (AsgPacked = GpuAsg, AsgSgPacked = GpuSg). Data layout only; the math is in
+// asg.glsl. For the bulk kernels (glsl/*.comp), not part of the host library (asg_library.glsl).
 #ifndef ASG_LAYOUT_GLSL
 #define ASG_LAYOUT_GLSL
 
@@ -23,13 +24,13 @@ AsgPacked asg_pack(Asg g) {
 
 // One SG in a storage buffer (32 bytes): src/gpu/layout.rs `GpuSg`.
 //   p_nu = (p, nu), log_c.x = log c (yzw unused).
-struct SgPacked {
+struct AsgSgPacked {
     vec4 p_nu;
     vec4 log_c;
 };
 
-Sg sg_unpack(SgPacked p) {
-    return Sg(p.p_nu.xyz, p.p_nu.w, p.log_c.x);
+AsgSg asg_sg_unpack(AsgSgPacked p) {
+    return AsgSg(p.p_nu.xyz, p.p_nu.w, p.log_c.x);
 }
 
 // Directions are vec4 (xyz = unit direction, w unused): src/gpu/layout.rs `GpuDir`.

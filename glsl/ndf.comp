@@ -11,13 +11,13 @@
 #include "layout.glsl"
 
 // Rust twin: gpu::ops::NdfKind (ndf_constant).
-const uint NDF_ASHIKHMIN_SHIRLEY = 0u;
-const uint NDF_BECKMANN = 1u;
+const uint ASG_NDF_ASHIKHMIN_SHIRLEY = 0u;
+const uint ASG_NDF_BECKMANN = 1u;
 
 const float NDF_PI = 3.14159265358979;
 
 layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
-layout(constant_id = 1) const uint MODEL = NDF_ASHIKHMIN_SHIRLEY;
+layout(constant_id = 1) const uint MODEL = ASG_NDF_ASHIKHMIN_SHIRLEY;
 
 // One NDF request (src/gpu/layout.rs GpuNdf): t_p = (t, p), b_q = (b, q), n = (n, unused);
 // (p, q) = (n_u, n_v) for Ashikhmin-Shirley, (alpha_x, alpha_y) for Beckmann.
@@ -35,7 +35,7 @@ ASG_PUSH_RANGE
 // G(h; [t, b, n], [n_u/2, n_v/2], sqrt((n_u+1)(n_v+1))/(2 pi)). Rust twin:
 // math::ndf::ashikhmin_shirley.
 Asg ashikhmin_shirley(vec3 t, vec3 b, vec3 n, float nu, float nv) {
-    float log_c = 0.5 * (log1p(nu) + log1p(nv)) - log(2.0 * NDF_PI);
+    float log_c = 0.5 * (asg_log1p(nu) + asg_log1p(nv)) - log(2.0 * NDF_PI);
     return Asg(t, b, n, nu * 0.5, nv * 0.5, log_c);
 }
 
@@ -53,7 +53,7 @@ void main() {
     }
     uint i = range.base + k;
     NdfPacked p = ndfs[i];
-    Asg g = MODEL == NDF_BECKMANN ? beckmann(p.t_p.xyz, p.b_q.xyz, p.n.xyz, p.t_p.w, p.b_q.w)
+    Asg g = MODEL == ASG_NDF_BECKMANN ? beckmann(p.t_p.xyz, p.b_q.xyz, p.n.xyz, p.t_p.w, p.b_q.w)
                                   : ashikhmin_shirley(p.t_p.xyz, p.b_q.xyz, p.n.xyz, p.t_p.w, p.b_q.w);
     // Not finite in f32 (1/alpha^2 beyond f32 for alpha below about 1e-19): flag it. Written as
     // comparisons (a compiler may assume no infinities for isinf).

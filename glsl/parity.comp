@@ -24,9 +24,9 @@ void main() {
     float x = inputs[i];
     float y;
     if (FUNCTION == 0u) {
-        y = one_minus_exp_over(x);
+        y = asg_one_minus_exp_over(x);
     } else {
-        y = bessel_i0e(x);
+        y = asg_bessel_i0e(x);
     }
     outputs[i] = y;
 }

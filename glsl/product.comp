@@ -23,5 +23,5 @@ void main() {
         return;
     }
     uint i = range.base + k;
-    lobes_out[i] = asg_pack(product(asg_unpack(lobes_a[i]), asg_unpack(lobes_b[i]), METHOD));
+    lobes_out[i] = asg_pack(asg_product(asg_unpack(lobes_a[i]), asg_unpack(lobes_b[i]), METHOD));
 }

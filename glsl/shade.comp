@@ -1,51 +1,32 @@
 #version 450
-// The shading application on the device: one invocation per pixel on a 2-D grid, a camera ray
-// against the scene's spheres and planes (intersect), shading by the ASG method (shade_asg,
-// docs/math.md §6.3), RGBA32F out (alpha 1 = hit; a miss gets the SG mixture's radiance and
-// alpha 0). Host side and the #[repr(C)] twins of the buffers: src/render/gpu.rs.
+// The shading application on the device (the main job): one invocation per pixel on a 2-D grid,
+// a camera ray against the scene's spheres and planes (asg_intersect, trace.glsl), and the hit
+// shaded as a G-buffer texel by asg_shade_gbuffer (gbuffer.glsl): the very entry the G-buffer
+// pass (gbuffer.comp) runs on a host's G-buffer, so the main job and the engine path share the
+// shading code. RGBA32F out (alpha 1 = hit; a miss gets the SG mixture's radiance and alpha 0).
+// Host side and the #[repr(C)] twins of the buffers: src/render/gpu.rs.
 //
 // Bindings (set 0, std430 storage buffers):
-//   0: ShadeHeader header (camera basis, image size, object count)
-//   1: ObjectPacked objects[]   2: MaterialPacked materials[]   3: RgbSgPacked sgs[]
-//   4: LightPacked lights[]     5: vec4 pixels[] (the rows [range.base, range.base + range.count)
-//                                  of the image, row-major from row range.base)
+//   0: AsgShadeHeader asg_header (camera basis, image size, object count)
+//   1: AsgObjectPacked asg_objects[]   (trace.glsl)
+//   2: AsgMaterialPacked asg_materials[]   3: AsgRgbSgPacked asg_sgs[]
+//   4: AsgLightPacked asg_lights[]   (asg_library.glsl)
+//   5: vec4 pixels[] (the rows [range.base, range.base + range.count) of the image, row-major
+//      from row range.base)
 // Push constants: Range { count, base } = the rows of this dispatch.
 // Specialization constants (src/render/gpu.rs shade_constants, from render::features::Features):
-//   0, 1: workgroup size x, y;  2 ANISOTROPIC;  3 WARP_CROSS (full warp, else no Eq. 10);
-//   4 FRESNEL;  5 SHADOWING;  6 DIFFUSE;  7 HAS_AS;  8 HAS_MICROFACET;
-//   9 SG_COUNT;  10 LIGHT_COUNT;  11 LOBE_COUNT (loop bounds);
-//   12 METHOD (0 paper, 1 cubature: src/render/method.rs ShadeMethod);
-//   13 PIXEL_CULL (cubature: skip a lobe whose bound is at most this fraction of the running
-//      total; 0 = off).
-// A feature that is off is folded away when the pipeline is specialised.
+//   0, 1: workgroup size x, y; 2 to 13: ASG_SHADING_CONSTANTS (shading_layout.glsl).
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
 
-layout(constant_id = 2) const bool ANISOTROPIC = true;
-layout(constant_id = 3) const bool WARP_CROSS = true;
-layout(constant_id = 4) const bool FRESNEL = true;
-layout(constant_id = 5) const bool SHADOWING = true;
-layout(constant_id = 6) const bool DIFFUSE = true;
-layout(constant_id = 7) const bool HAS_AS = true;
-layout(constant_id = 8) const bool HAS_MICROFACET = true;
-layout(constant_id = 9) const uint SG_COUNT = 1u;
-layout(constant_id = 10) const uint LIGHT_COUNT = 0u;
-layout(constant_id = 11) const uint LOBE_COUNT = 1u;
-layout(constant_id = 12) const uint METHOD = 0u;
-layout(constant_id = 13) const float PIXEL_CULL = 0.0;
-#define SHADE_HAS_METHOD
+#define ASG_TABLES_SET 0
+#define ASG_TABLES_BINDING 2
+#include "asg_library.glsl"
 
-#include "asg.glsl"
+#define ASG_TRACE_SET 0
+#define ASG_TRACE_BINDING 0
+#include "trace.glsl"
 
-// The structs first: the buffers below are declared with them, and shading.glsl's functions read
-// the buffers.
-#include "shading_layout.glsl"
-
-layout(std430, set = 0, binding = 0) readonly buffer Header { ShadeHeader header; };
-layout(std430, set = 0, binding = 1) readonly buffer Objects { ObjectPacked objects[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Materials { MaterialPacked materials[]; };
-layout(std430, set = 0, binding = 3) readonly buffer Sgs { RgbSgPacked sgs[]; };
-layout(std430, set = 0, binding = 4) readonly buffer Lights { LightPacked lights[]; };
 layout(std430, set = 0, binding = 5) writeonly buffer Pixels { vec4 pixels[]; };
 
 layout(push_constant) uniform Range {
@@ -53,18 +34,21 @@ layout(push_constant) uniform Range {
     uint base;
 } range;
 
-#include "shading.glsl"
-
 void main() {
     uint x = gl_GlobalInvocationID.x;
     uint row = gl_GlobalInvocationID.y;
-    uint width = header.size.x;
+    uint width = asg_header.size.x;
     if (x >= width || row >= range.count) {
         return;
     }
     uint y = range.base + row;
-    vec3 dir = camera_ray(header, float(x) + 0.5, float(y) + 0.5);
-    Hit hit = intersect(header.eye.xyz, dir);
-    vec4 value = hit.found ? vec4(shade_asg(hit, -dir), 1.0) : vec4(background(dir), 0.0);
+    vec3 eye = asg_header.eye.xyz;
+    vec3 dir = asg_camera_ray(asg_header, float(x) + 0.5, float(y) + 0.5);
+    AsgHit hit = asg_intersect(eye, dir);
+    // The hit as the G-buffer texel a raster engine would store (the pass's binding 0-2).
+    vec4 value = hit.found
+        ? asg_shade_gbuffer(vec4(hit.frame[2], float(hit.material)), vec4(hit.frame[0], 0.0),
+                            vec4(hit.point, 1.0), eye, uint(asg_materials.length()))
+        : vec4(asg_background(dir), 0.0);
     pixels[row * width + x] = value;
 }

@@ -1,33 +1,33 @@
 #version 450
-// Parity kernel of the per-light shading cubature (shading.glsl `cubature_specular`) against its
+// Parity kernel of the per-light shading cubature (shading.glsl `asg_cubature_specular`) against its
 // Rust twin render::cubature::specular (tests/gpu_shade_point.rs): out[i] = (a, b) of case i.
 // Bindings (set 0, std430): 0: CubatureCase cases[] (48 B)   1: vec2 values[] (8 B).
 // Specialization constant 0: workgroup size x. Push constants: Range (see layout.glsl).
 //
-// shading.glsl's scene functions read the shading kernel's buffers and constants: plain globals
-// stand in for them here (this kernel never calls those functions).
+// shading.glsl's shading functions read the tables and constants of asg_library.glsl: plain
+// globals stand in for them here (this kernel never calls those functions).
 
 layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
 
-const bool ANISOTROPIC = true;
-const bool WARP_CROSS = true;
-const bool FRESNEL = true;
-const bool SHADOWING = true;
-const bool DIFFUSE = true;
-const bool HAS_AS = true;
-const bool HAS_MICROFACET = true;
-const uint SG_COUNT = 1u;
-const uint LIGHT_COUNT = 0u;
-const uint LOBE_COUNT = 1u;
+const bool ASG_ANISOTROPIC = true;
+const bool ASG_WARP_CROSS = true;
+const bool ASG_FRESNEL = true;
+const bool ASG_SHADOWING = true;
+const bool ASG_DIFFUSE = true;
+const bool ASG_HAS_AS = true;
+const bool ASG_HAS_MICROFACET = true;
+const uint ASG_SG_COUNT = 1u;
+const uint ASG_LIGHT_COUNT = 0u;
+const uint ASG_LOBE_COUNT = 1u;
 
-#include "asg.glsl"
 #include "shading_layout.glsl"
 
-ShadeHeader header;
-ObjectPacked objects[1];
-MaterialPacked materials[1];
-RgbSgPacked sgs[1];
-LightPacked lights[1];
+const uint ASG_METHOD = ASG_METHOD_CUBATURE;
+const float ASG_PIXEL_CULL = 0.0;
+
+AsgMaterialPacked asg_materials[1];
+AsgRgbSgPacked asg_sgs[1];
+AsgLightPacked asg_lights[1];
 
 // (model, ax or nu, ay or nv, shadowing), (o, nu), (p, unused).
 struct CubatureCase {
@@ -53,7 +53,7 @@ void main() {
     }
     uint i = range.base + k;
     CubatureCase cs = cases[i];
-    CubaturePoint c = CubaturePoint(uint(cs.material.x), cs.material.yz, cs.material.w > 0.5,
+    AsgCubaturePoint c = AsgCubaturePoint(uint(cs.material.x), cs.material.yz, cs.material.w > 0.5,
         cs.o_nu.xyz, cs.p.xyz, cs.o_nu.w);
-    values[i] = cubature_specular(c);
+    values[i] = asg_cubature_specular(c);
 }

@@ -1,18 +1,18 @@
-// Device twins of the shading application, function by function, same names as in Rust:
+// Device twins of the shading application, function by function: GLSL asg_<name> is the Rust
+// <name> of (names: see asg_library.glsl)
 //   src/math/warp.rs    warp, warp_jacobian (+ warp_isotropic): in warp.glsl, included here
 //   src/math/brdf.rs    fresnel_schlick, smith_g1, specular_brdf
 //   src/math/ndf.rs     ashikhmin_shirley_ndf, beckmann_ndf, ggx_ndf (the true D, for lights)
 //   src/math/inner.rs   inner_sg_sg, inner_sg_sg_terms (+ inner_asg_rgb_sg / inner_sg_rgb_sg:
 //                       three channels at once)
-//   src/render/trace.rs camera_ray, intersect, tangent_frame
+//   src/render/trace.rs tangent_frame (camera_ray, intersect: trace.glsl)
 //   src/render/shade.rs shade_asg; src/render/mod.rs background
-// f32 numerics follow docs/math.md section 8. Included by shade.comp.
+// f32 numerics follow docs/math.md section 8. Included by gbuffer.glsl (asg_library.glsl, the
+// entry point) and by the cubature's parity kernel (shade_point.comp).
 //
-// background, intersect and shade_asg read the kernel's buffers and specialization constants, which the
-// including kernel declares before the include (see shade.comp): the constants ANISOTROPIC,
-// WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT, LIGHT_COUNT,
-// LOBE_COUNT, and the buffers `header`, `objects[]`, `materials[]`, `sgs[]`, `lights[]` of the
-// structs of shading_layout.glsl (std430 twins of the #[repr(C)] structs in src/render/gpu.rs).
+// asg_background and asg_shade_asg read the tables asg_materials[], asg_sgs[], asg_lights[] (the
+// structs of shading_layout.glsl) and the specialization constants of ASG_SHADING_CONSTANTS,
+// which the includer declares first: asg_library.glsl does both.
 #ifndef ASG_SHADING_GLSL
 #define ASG_SHADING_GLSL
 
@@ -24,18 +24,18 @@
 // ---------------------------------------------------------------------------------------------
 // Pure functions.
 
-const float SHADE_PI = 3.14159265358979;
+const float ASG_SHADE_PI = 3.14159265358979;
 
 // Schlick: F = F0 + (1 - F0)(1 - cos)^5 with cos clamped to [0, 1]. Rust twin:
 // math::brdf::fresnel_schlick.
-float fresnel_schlick(float f0, float cos_theta) {
+float asg_fresnel_schlick(float f0, float cos_theta) {
     float t = 1.0 - clamp(cos_theta, 0.0, 1.0);
     float t2 = t * t;
     return f0 + (1.0 - f0) * (t2 * t2 * t);
 }
 
 // v in the local coordinates (v.t, v.b, v.n) of the frame (columns t, b, n).
-vec3 to_local(mat3 frame, vec3 v) {
+vec3 asg_to_local(mat3 frame, vec3 v) {
     return vec3(dot(v, frame[0]), dot(v, frame[1]), dot(v, frame[2]));
 }
 
@@ -44,12 +44,12 @@ vec3 to_local(mat3 frame, vec3 v) {
 // same value without 1/a^2 overflowing at grazing v); Beckmann Walter et al. 2007's rational
 // Lambda = (1 - 1.259a + 0.396a^2)/(3.535a + 2.181a^2) for a < 1.6, else 0; Ashikhmin-Shirley 1.
 // 0 for v.n <= 0. Rust twin: math::brdf::smith_g1.
-float smith_g1(uint model, vec2 alpha, mat3 frame, vec3 v) {
-    vec3 l = to_local(frame, v);
+float asg_smith_g1(uint model, vec2 alpha, mat3 frame, vec3 v) {
+    vec3 l = asg_to_local(frame, v);
     if (l.z <= 0.0) {
         return 0.0;
     }
-    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+    if (model == ASG_NDF_ASHIKHMIN_SHIRLEY) {
         return 1.0;
     }
     float px = alpha.x * l.x;
@@ -59,7 +59,7 @@ float smith_g1(uint model, vec2 alpha, mat3 frame, vec3 v) {
         return 1.0;
     }
     float a = l.z / proj;
-    if (model == NDF_GGX) {
+    if (model == ASG_NDF_GGX) {
         return 2.0 * a / (a + sqrt(a * a + 1.0));
     }
     float lambda = a < 1.6 ? (1.0 - 1.259 * a + 0.396 * a * a) / (3.535 * a + 2.181 * a * a) : 0.0;
@@ -67,8 +67,8 @@ float smith_g1(uint model, vec2 alpha, mat3 frame, vec3 v) {
 }
 
 // h in local coordinates, normalised; z <= 0 (below the surface or zero h) flags "D = 0".
-vec3 local_upper(vec3 h, mat3 frame) {
-    vec3 l = to_local(frame, h);
+vec3 asg_local_upper(vec3 h, mat3 frame) {
+    vec3 l = asg_to_local(frame, h);
     float len2 = dot(l, l);
     if (!(len2 > 0.0)) {
         return vec3(0.0);
@@ -80,12 +80,12 @@ vec3 local_upper(vec3 h, mat3 frame) {
 // sqrt((nu+1)(nv+1))/(2 pi) (h.n)^((nu (h.t)^2 + nv (h.b)^2)/(1 - (h.n)^2)), in the stable form
 // exp(log c + k ln z), k = (nu x^2 + nv y^2)/s, s = x^2 + y^2 (never 1 - z^2),
 // ln z = log1p(-s)/2 for s <= 1/2. Rust twin: math::ndf::ashikhmin_shirley_ndf.
-float ashikhmin_shirley_ndf(vec3 h, mat3 frame, float nu, float nv) {
-    vec3 l = local_upper(h, frame);
+float asg_ashikhmin_shirley_ndf(vec3 h, mat3 frame, float nu, float nv) {
+    vec3 l = asg_local_upper(h, frame);
     if (l.z <= 0.0) {
         return 0.0;
     }
-    float log_c = 0.5 * (log1p(nu) + log1p(nv)) - log(2.0 * SHADE_PI);
+    float log_c = 0.5 * (asg_log1p(nu) + asg_log1p(nv)) - log(2.0 * ASG_SHADE_PI);
     float x2 = l.x * l.x;
     float y2 = l.y * l.y;
     float s = x2 + y2;
@@ -93,41 +93,45 @@ float ashikhmin_shirley_ndf(vec3 h, mat3 frame, float nu, float nv) {
         return exp(log_c);
     }
     float k = nu * (x2 / s) + nv * (y2 / s);
-    float ln_z = s <= 0.5 ? 0.5 * log1p(-s) : log(l.z);
+    float ln_z = s <= 0.5 ? 0.5 * asg_log1p(-s) : log(l.z);
     return exp(max(log_c + k * ln_z, ASG_EXP_FLOOR));
+}
+
+// (h.t / ax, h.b / ay, h.n) of h normalised in the frame: the roughness-scaled slopes both
+// microfacet NDFs are built from; z <= 0 (below the surface or zero h) flags "D = 0". Rust: the
+// first lines of math::ndf::beckmann_ndf and ggx_ndf (local_upper, then l.x / ax, l.y / ay).
+vec3 asg_microfacet_slopes(vec3 h, mat3 frame, float ax, float ay) {
+    vec3 l = asg_local_upper(h, frame);
+    return vec3(l.x / ax, l.y / ay, l.z);
 }
 
 // The true anisotropic Beckmann NDF exp(-((h.t/ax)^2 + (h.b/ay)^2)/(h.n)^2)/(pi ax ay (h.n)^4),
 // as one exp of the summed logarithms. Rust twin: math::ndf::beckmann_ndf.
-float beckmann_ndf(vec3 h, mat3 frame, float ax, float ay) {
-    vec3 l = local_upper(h, frame);
-    if (l.z <= 0.0) {
+float asg_beckmann_ndf(vec3 h, mat3 frame, float ax, float ay) {
+    vec3 s = asg_microfacet_slopes(h, frame, ax, ay);
+    if (s.z <= 0.0) {
         return 0.0;
     }
-    float tx = l.x / ax;
-    float ty = l.y / ay;
-    float e = -(tx * tx + ty * ty) / (l.z * l.z);
-    float log_c = -(log(SHADE_PI) + log(ax) + log(ay));
-    return exp(max(log_c + e - 4.0 * log(l.z), ASG_EXP_FLOOR));
+    float e = -dot(s.xy, s.xy) / (s.z * s.z);
+    float log_c = -(log(ASG_SHADE_PI) + log(ax) + log(ay));
+    return exp(max(log_c + e - 4.0 * log(s.z), ASG_EXP_FLOOR));
 }
 
 // The true anisotropic GGX NDF 1/(pi ax ay ((h.t/ax)^2 + (h.b/ay)^2 + (h.n)^2)^2), as c / q / q.
 // Rust twin: math::ndf::ggx_ndf.
-float ggx_ndf(vec3 h, mat3 frame, float ax, float ay) {
-    vec3 l = local_upper(h, frame);
-    if (l.z <= 0.0) {
+float asg_ggx_ndf(vec3 h, mat3 frame, float ax, float ay) {
+    vec3 s = asg_microfacet_slopes(h, frame, ax, ay);
+    if (s.z <= 0.0) {
         return 0.0;
     }
-    float tx = l.x / ax;
-    float ty = l.y / ay;
-    float q = tx * tx + ty * ty + l.z * l.z;
-    return 1.0 / (SHADE_PI * ax * ay) / q / q;
+    float q = dot(s, s);
+    return 1.0 / (ASG_SHADE_PI * ax * ay) / q / q;
 }
 
 // The specular BRDF without Fresnel, h = normalize(i + o): Beckmann/GGX D G/(4 (n.i)(n.o)) with
 // G = G1(i) G1(o) when shadowing (else 1), Ashikhmin-Shirley D/(4 (h.i) max(n.i, n.o)). Returns
 // (value, o.h); (0, 0) below either horizon. Rust twin: math::brdf::specular_brdf.
-vec2 specular_brdf(uint model, vec2 params, mat3 frame, vec3 i, vec3 o, bool shadowing) {
+vec2 asg_specular_brdf(uint model, vec2 params, mat3 frame, vec3 i, vec3 o, bool shadowing) {
     vec3 n = frame[2];
     float ni = dot(n, i);
     float no = dot(n, o);
@@ -136,26 +140,26 @@ vec2 specular_brdf(uint model, vec2 params, mat3 frame, vec3 i, vec3 o, bool sha
     }
     vec3 h = normalize(i + o);
     float oh = dot(o, h);
-    if (model == NDF_ASHIKHMIN_SHIRLEY) {
-        float d = ashikhmin_shirley_ndf(h, frame, params.x, params.y);
+    if (model == ASG_NDF_ASHIKHMIN_SHIRLEY) {
+        float d = asg_ashikhmin_shirley_ndf(h, frame, params.x, params.y);
         return vec2(d / (4.0 * oh * max(ni, no)), oh);
     }
-    float d = model == NDF_GGX ? ggx_ndf(h, frame, params.x, params.y)
-                               : beckmann_ndf(h, frame, params.x, params.y);
-    float g = shadowing ? smith_g1(model, params, frame, i) * smith_g1(model, params, frame, o)
+    float d = model == ASG_NDF_GGX ? asg_ggx_ndf(h, frame, params.x, params.y)
+                               : asg_beckmann_ndf(h, frame, params.x, params.y);
+    float g = shadowing ? asg_smith_g1(model, params, frame, i) * asg_smith_g1(model, params, frame, o)
                         : 1.0;
     return vec2(d * g / (4.0 * ni * no), oh);
 }
 
 // Three SGs sharing axis p and bandwidth nu (an RGB lobe), log amplitudes per channel.
-struct RgbSg {
+struct AsgRgbSg {
     vec3 p;
     float nu;
     vec3 log_c;
 };
 
-RgbSg rgb_sg_unpack(RgbSgPacked s) {
-    return RgbSg(s.p_nu.xyz, s.p_nu.w, s.log_c.xyz);
+AsgRgbSg asg_rgb_sg_unpack(AsgRgbSgPacked s) {
+    return AsgRgbSg(s.p_nu.xyz, s.p_nu.w, s.log_c.xyz);
 }
 
 // <G, H_k> for the three channels k of an RGB SG: inner_asg_sg (inner.glsl: the convolution of
@@ -163,7 +167,7 @@ RgbSg rgb_sg_unpack(RgbSgPacked s) {
 // (log scale, convolved bandwidths, projections of p) computed once. Where inner_asg_sg is NaN
 // (the Rust twin errs and shade_asg takes 0) the value is 0. Rust twin: math::inner::inner_asg_sg
 // per channel.
-vec3 inner_asg_rgb_sg(Asg g, RgbSg h) {
+vec3 asg_inner_asg_rgb_sg(Asg g, AsgRgbSg h) {
     float ln = g.lambda + h.nu;
     float mn = g.mu + h.nu;
     float pz = dot(h.p, g.z);
@@ -185,7 +189,7 @@ vec3 inner_asg_rgb_sg(Asg g, RgbSg h) {
 // s_k = 2 nu_k and r = |s1 p1 + s2 p2|, returns (4 pi (1 - e^(-2r))/(2r), r - s1 - s2), the
 // exponent in the stable form -2 s1 s2 (1 - p1.p2)/(r + s1 + s2), 1 - p1.p2 = |p1 - p2|^2/2.
 // Rust twin: math::inner::inner_sg_sg_terms.
-vec2 inner_sg_sg_terms(vec3 pa, float nua, vec3 pb, float nub) {
+vec2 asg_inner_sg_sg_terms(vec3 pa, float nua, vec3 pb, float nub) {
     float s1 = 2.0 * nua;
     float s2 = 2.0 * nub;
     vec3 dp = pa - pb;
@@ -193,48 +197,40 @@ vec2 inner_sg_sg_terms(vec3 pa, float nua, vec3 pb, float nub) {
     float r = length(pa * s1 + pb * s2);
     float den = r + s1 + s2;
     float exponent = den > 0.0 ? -2.0 * s1 * s2 * one_minus_dot / den : 0.0;
-    return vec2(4.0 * SHADE_PI * one_minus_exp_over(2.0 * r), exponent);
+    return vec2(4.0 * ASG_SHADE_PI * asg_one_minus_exp_over(2.0 * r), exponent);
 }
 
 // The exact SG inner product 2 pi c1 c2 e^(r - s1 - s2) (1 - e^(-2r))/r.
 // Rust twin: math::inner::inner_sg_sg.
-float inner_sg_sg(Sg a, Sg b) {
-    vec2 t = inner_sg_sg_terms(a.p, a.nu, b.p, b.nu);
+float asg_inner_sg_sg(AsgSg a, AsgSg b) {
+    vec2 t = asg_inner_sg_sg_terms(a.p, a.nu, b.p, b.nu);
     return t.x * exp(max(a.log_c + b.log_c + t.y, ASG_EXP_FLOOR));
 }
 
 // inner_sg_sg of the three channels of an RGB SG with one SG b (the terms computed once).
 // Rust twin: inner_sg_sg per channel.
-vec3 inner_sg_rgb_sg(RgbSg a, Sg b) {
-    vec2 t = inner_sg_sg_terms(a.p, a.nu, b.p, b.nu);
+vec3 asg_inner_sg_rgb_sg(AsgRgbSg a, AsgSg b) {
+    vec2 t = asg_inner_sg_sg_terms(a.p, a.nu, b.p, b.nu);
     return t.x * exp(max((a.log_c + b.log_c) + t.y, vec3(ASG_EXP_FLOOR)));
 }
 
 // The clamped cosine as an SG (nu, c) = (1.0665, 1.17). Rust twin: math::brdf::COSINE_SG.
-const float COSINE_SG_NU = 1.0665;
-const float COSINE_SG_C = 1.17;
-
-// The unit direction through the image point (x, y) in pixels ((0, 0) = top left).
-// Rust twin: render::trace::CameraBasis::ray.
-vec3 camera_ray(ShadeHeader cam, float x, float y) {
-    float sx = 2.0 * x / float(cam.size.x) - 1.0;
-    float sy = 1.0 - 2.0 * y / float(cam.size.y);
-    return normalize(cam.forward.xyz + cam.right.xyz * sx + cam.up.xyz * sy);
-}
+const float ASG_COSINE_SG_NU = 1.0665;
+const float ASG_COSINE_SG_C = 1.17;
 
 // The frame [t, b, n] (columns) with t the projection of `tangent` into the plane of n, any
 // tangent (frame_from_unit_axis) where it vanishes. Rust twin: render::trace::tangent_frame.
-mat3 tangent_frame(vec3 n, vec3 tangent) {
+mat3 asg_tangent_frame(vec3 n, vec3 tangent) {
     vec3 t = tangent - n * dot(tangent, n);
     if (length(t) < 1e-9) {
-        return frame_from_unit_axis(n);
+        return asg_frame_from_unit_axis(n);
     }
     t = normalize(t);
     return mat3(t, cross(n, t), n);
 }
 
 // What a ray hit (render::trace::Hit); found = false for a miss.
-struct Hit {
+struct AsgHit {
     bool found;
     float t;
     vec3 point;
@@ -244,90 +240,24 @@ struct Hit {
 
 // The SG mixture's radiance in direction dir: sum_k c_k exp(-nu |dir - p|^2).
 // Rust twin: render::background.
-vec3 background(vec3 dir) {
+vec3 asg_background(vec3 dir) {
     vec3 out_rgb = vec3(0.0);
-    for (uint k = 0u; k < SG_COUNT; ++k) {
-        RgbSg s = rgb_sg_unpack(sgs[k]);
+    for (uint k = 0u; k < ASG_SG_COUNT; ++k) {
+        AsgRgbSg s = asg_rgb_sg_unpack(asg_sgs[k]);
         vec3 d = dir - s.p;
         out_rgb += exp(max(s.log_c - s.nu * dot(d, d), vec3(ASG_EXP_FLOOR)));
     }
     return out_rgb;
 }
 
-// The nearest hit of origin + t dir (t > 1e-9, dir unit) among the header's objects. Spheres use
-// the stable discriminant r^2 - |oc - (oc.dir) dir|^2 (Hearn-Baker; the same number as the Rust
-// twin's b^2 - (|oc|^2 - r^2) without its cancellation) and the normal normalize(oc + t dir).
-// Rust twin: render::trace::intersect.
-Hit intersect(vec3 origin, vec3 dir) {
-    bool found = false;
-    float best_t = 0.0;
-    vec3 best_n = vec3(0.0, 0.0, 1.0);
-    vec3 best_tangent = vec3(0.0);
-    uint material = 0u;
-    uint count = header.size.z;
-    for (uint k = 0u; k < count; ++k) {
-        ObjectPacked ob = objects[k];
-        float t;
-        vec3 n;
-        vec3 tangent;
-        if (ob.info.x == OBJECT_SPHERE) {
-            vec3 oc = origin - ob.a.xyz;
-            float r = ob.a.w;
-            float b = dot(oc, dir);
-            vec3 perp = oc - dir * b;
-            float disc = r * r - dot(perp, perp);
-            if (disc < 0.0) {
-                continue;
-            }
-            float sq = sqrt(disc);
-            t = -b - sq > 1e-9 ? -b - sq : -b + sq;
-            if (t <= 1e-9) {
-                continue;
-            }
-            n = normalize(oc + dir * t);
-            tangent = cross(ob.b.xyz, n);
-        } else {
-            n = ob.b.xyz;
-            float denom = dot(dir, n);
-            if (abs(denom) < 1e-12) {
-                continue;
-            }
-            t = dot(ob.a.xyz - origin, n) / denom;
-            if (t <= 1e-9) {
-                continue;
-            }
-            tangent = ob.c.xyz;
-        }
-        if (!found || t < best_t) {
-            found = true;
-            best_t = t;
-            best_n = n;
-            best_tangent = tangent;
-            material = ob.info.y;
-        }
-    }
-    return Hit(found, best_t, origin + dir * best_t, tangent_frame(best_n, best_tangent),
-               material);
-}
-
-// The renderer's shading methods (the values of METHOD). A kernel that chooses declares the
-// specialization constant METHOD and defines SHADE_HAS_METHOD before including this file
-// (shade.comp: constant 12); any other kernel gets the default, cubature.
-const uint METHOD_PAPER = 0u;
-const uint METHOD_CUBATURE = 1u;
-#ifndef SHADE_HAS_METHOD
-const uint METHOD = METHOD_CUBATURE;
-const float PIXEL_CULL = 0.0;
-#endif
-
 // max_h D(h) of the model. Rust twin: render::method::ndf_max.
-float ndf_max(uint model, vec2 params) {
-    if (model == NDF_ASHIKHMIN_SHIRLEY) {
-        return sqrt((params.x + 1.0) * (params.y + 1.0)) / (2.0 * SHADE_PI);
+float asg_ndf_max(uint model, vec2 params) {
+    if (model == ASG_NDF_ASHIKHMIN_SHIRLEY) {
+        return sqrt((params.x + 1.0) * (params.y + 1.0)) / (2.0 * ASG_SHADE_PI);
     }
     float a = max(params.x, params.y);
-    float base = 1.0 / (SHADE_PI * params.x * params.y);
-    if (model == NDF_GGX) {
+    float base = 1.0 / (ASG_SHADE_PI * params.x * params.y);
+    if (model == ASG_NDF_GGX) {
         float m = max(a, 1.0);
         return base * m * m * m * m;
     }
@@ -339,30 +269,30 @@ float ndf_max(uint model, vec2 params) {
 // sum_k c_k (k_s min(M U, S A) + k_d/pi U). For Ashikhmin-Shirley the albedo bound A = 1/(n.o):
 // with n.h >= (n.i + n.o)/2 the factor (n.i)/max(n.i, n.o) <= (n.h)/(n.o) per unit of D dh.
 // Rust twin: render::method::lobe_bound.
-float lobe_bound(uint model, vec2 params, bool shadowing, vec3 ks, vec3 kd, float o_z,
+float asg_lobe_bound(uint model, vec2 params, bool shadowing, vec3 ks, vec3 kd, float o_z,
                  float p_z, float nu, vec3 c) {
-    float d = ndf_max(model, params);
+    float d = asg_ndf_max(model, params);
     float big_m;
     float albedo;
-    if (model == NDF_ASHIKHMIN_SHIRLEY) {
+    if (model == ASG_NDF_ASHIKHMIN_SHIRLEY) {
         big_m = d / (2.0 * o_z);
         albedo = 1.0 / o_z;
     } else {
         big_m = d / (4.0 * o_z);
         float a = max(params.x, params.y);
         vec3 o = vec3(sqrt(max(1.0 - o_z * o_z, 0.0)), 0.0, o_z);
-        float g1 = max(smith_g1(model, vec2(a), mat3(1.0), o), 1e-6);
+        float g1 = max(asg_smith_g1(model, vec2(a), mat3(1.0), o), 1e-6);
         albedo = shadowing ? 1.05 : 1.05 / g1;
     }
     float cos_delta = p_z >= 0.0 ? 1.0 : sqrt(max(1.0 - p_z * p_z, 0.0));
     float peak = exp(max(2.0 * nu * (cos_delta - 1.0), ASG_EXP_FLOOR));
-    float u = min(4.0 * SHADE_PI * one_minus_exp_over(4.0 * nu), 2.0 * SHADE_PI * peak);
+    float u = min(4.0 * ASG_SHADE_PI * asg_one_minus_exp_over(4.0 * nu), 2.0 * ASG_SHADE_PI * peak);
     float spec = min(big_m * u, peak * albedo);
-    return dot(c, ks * spec + kd / SHADE_PI * u);
+    return dot(c, ks * spec + kd / ASG_SHADE_PI * u);
 }
 
 // The point and light the cubature integrates (Rust: render::point::Point plus the light).
-struct CubaturePoint {
+struct AsgCubaturePoint {
     uint model;
     vec2 params;
     bool shadowing;
@@ -371,19 +301,18 @@ struct CubaturePoint {
     float nu;
 };
 
-// Outgoing radiance towards o (unit, towards the eye) by the method METHOD (docs/math.md §6.3).
-// METHOD_PAPER: specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k>
+// Outgoing radiance towards o (unit, towards the eye) by the method ASG_METHOD (docs/math.md §6.3).
+// ASG_METHOD_PAPER: specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k>
 // (Ashikhmin-Shirley: its own (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse
-// (k_d/pi) sum_k <SG_k, cos>. METHOD_CUBATURE: per SG lobe k, c_k k_s (F0 a + (1 - F0) b) with
+// (k_d/pi) sum_k <SG_k, cos>. ASG_METHOD_CUBATURE: per SG lobe k, c_k k_s (F0 a + (1 - F0) b) with
 // (a, b) = cubature_specular, diffuse c_k (k_d/pi) diffuse_sg_fitted. Both: directional lights
 // with the true BRDF. A feature whose specialization constant is off is compiled out. Rust twin:
-// render::method::shade_method (paper: render::shade::shade_asg, warp method WARP_CROSS;
-// cubature: render::method::shade_cubature_at). The kernel including this file declares
-// METHOD (and the other constants).
-vec2 cubature_specular(CubaturePoint c);
-float diffuse_sg_fitted(float cos_pn, float nu);
+// render::method::shade_method (paper: render::shade::shade_asg, warp method ASG_WARP_CROSS;
+// cubature: render::method::shade_cubature_at).
+vec2 asg_cubature_specular(AsgCubaturePoint c);
+float asg_diffuse_sg_fitted(float cos_pn, float nu);
 
-vec3 shade_asg(Hit hit, vec3 o) {
+vec3 asg_shade_asg(AsgHit hit, vec3 o) {
     mat3 f = hit.frame;
     vec3 n = f[2];
     float no = dot(n, o);
@@ -391,43 +320,43 @@ vec3 shade_asg(Hit hit, vec3 o) {
     if (no <= 0.0) {
         return out_rgb;
     }
-    MaterialPacked m = materials[hit.material];
+    AsgMaterialPacked m = asg_materials[hit.material];
     uint model = m.info.x;
-    bool is_as = HAS_AS && (!HAS_MICROFACET || model == NDF_ASHIKHMIN_SHIRLEY);
-    bool fresnel = FRESNEL && (m.info.y & MATERIAL_FRESNEL) != 0u;
-    bool shadowing = SHADOWING && !is_as && (m.info.y & MATERIAL_SHADOWING) != 0u;
-    uint lobes = min(m.info.z, uint(LOBE_COUNT_MAX));
-    if (METHOD == METHOD_CUBATURE) {
-        vec3 lo = to_local(f, o);
-        uint cm = is_as ? NDF_ASHIKHMIN_SHIRLEY : model;
-        bool diffuse = DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)));
+    bool is_as = ASG_HAS_AS && (!ASG_HAS_MICROFACET || model == ASG_NDF_ASHIKHMIN_SHIRLEY);
+    bool fresnel = ASG_FRESNEL && (m.info.y & ASG_MATERIAL_FRESNEL) != 0u;
+    bool shadowing = ASG_SHADOWING && !is_as && (m.info.y & ASG_MATERIAL_SHADOWING) != 0u;
+    uint lobes = min(m.info.z, uint(ASG_LOBE_COUNT_MAX));
+    if (ASG_METHOD == ASG_METHOD_CUBATURE) {
+        vec3 lo = asg_to_local(f, o);
+        uint cm = is_as ? ASG_NDF_ASHIKHMIN_SHIRLEY : model;
+        bool diffuse = ASG_DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)));
         vec3 kd = diffuse ? m.diffuse.rgb : vec3(0.0);
         float total = 0.0;
-        for (uint k = 0u; k < SG_COUNT; ++k) {
-            RgbSg s = rgb_sg_unpack(sgs[k]);
-            vec3 pl = to_local(f, s.p);
+        for (uint k = 0u; k < ASG_SG_COUNT; ++k) {
+            AsgRgbSg s = asg_rgb_sg_unpack(asg_sgs[k]);
+            vec3 pl = asg_to_local(f, s.p);
             vec3 c = exp(max(s.log_c, vec3(ASG_EXP_FLOOR)));
-            if (PIXEL_CULL > 0.0 && lobe_bound(cm, m.params.xy, shadowing, m.specular.rgb, kd,
-                                               lo.z, pl.z, s.nu, c) <= PIXEL_CULL * total) {
+            if (ASG_PIXEL_CULL > 0.0 && asg_lobe_bound(cm, m.params.xy, shadowing, m.specular.rgb, kd,
+                                               lo.z, pl.z, s.nu, c) <= ASG_PIXEL_CULL * total) {
                 continue;
             }
-            vec2 ab = cubature_specular(CubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));
+            vec2 ab = asg_cubature_specular(AsgCubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));
             vec3 spec = fresnel ? m.fresnel.rgb * ab.x + (1.0 - m.fresnel.rgb) * ab.y
                                 : vec3(ab.x);
-            float dv = diffuse ? diffuse_sg_fitted(pl.z, s.nu) : 0.0;
-            vec3 v = c * (m.specular.rgb * spec + kd / SHADE_PI * dv);
+            float dv = diffuse ? asg_diffuse_sg_fitted(pl.z, s.nu) : 0.0;
+            vec3 v = c * (m.specular.rgb * spec + kd / ASG_SHADE_PI * dv);
             out_rgb += v;
             total += v.x + v.y + v.z;
         }
     }
-    for (uint j = 0u; j < (METHOD == METHOD_CUBATURE ? 0u : LOBE_COUNT); ++j) {
+    for (uint j = 0u; j < (ASG_METHOD == ASG_METHOD_CUBATURE ? 0u : ASG_LOBE_COUNT); ++j) {
         if (j >= lobes) {
             break;
         }
         vec4 p = m.lobes[j];
         Asg lobe = Asg(f[0], f[1], n, p.x, p.y, p.z);
-        Asg w = ANISOTROPIC ? warp(lobe, o, WARP_CROSS ? WARP_FULL : WARP_NO_CROSS)
-                            : warp_isotropic(lobe, o);
+        Asg w = ASG_ANISOTROPIC ? asg_warp(lobe, o, ASG_WARP_CROSS ? ASG_WARP_FULL : ASG_WARP_NO_CROSS)
+                            : asg_warp_isotropic(lobe, o);
         if (asg_is_zero(w)) {
             continue;
         }
@@ -440,47 +369,47 @@ vec3 shade_asg(Hit hit, vec3 o) {
         if (is_as) {
             frozen = ni / (4.0 * oh * max(ni, no));
         } else {
-            float g = shadowing ? smith_g1(model, m.params.xy, f, w.z) * smith_g1(model, m.params.xy, f, o)
+            float g = shadowing ? asg_smith_g1(model, m.params.xy, f, w.z) * asg_smith_g1(model, m.params.xy, f, o)
                                 : 1.0;
             frozen = g / (4.0 * no);
         }
         vec3 fr = vec3(1.0);
         if (fresnel) {
-            fr = vec3(fresnel_schlick(m.fresnel.x, oh), fresnel_schlick(m.fresnel.y, oh),
-                      fresnel_schlick(m.fresnel.z, oh));
+            fr = vec3(asg_fresnel_schlick(m.fresnel.x, oh), asg_fresnel_schlick(m.fresnel.y, oh),
+                      asg_fresnel_schlick(m.fresnel.z, oh));
         }
         vec3 acc = vec3(0.0);
-        for (uint k = 0u; k < SG_COUNT; ++k) {
-            acc += inner_asg_rgb_sg(w, rgb_sg_unpack(sgs[k]));
+        for (uint k = 0u; k < ASG_SG_COUNT; ++k) {
+            acc += asg_inner_asg_rgb_sg(w, asg_rgb_sg_unpack(asg_sgs[k]));
         }
         out_rgb += m.specular.rgb * fr * frozen * acc;
     }
-    if (METHOD == METHOD_PAPER && DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
-        Sg cosine = Sg(n, COSINE_SG_NU, log(COSINE_SG_C));
+    if (ASG_METHOD == ASG_METHOD_PAPER && ASG_DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
+        AsgSg cosine = AsgSg(n, ASG_COSINE_SG_NU, log(ASG_COSINE_SG_C));
         vec3 acc = vec3(0.0);
-        for (uint k = 0u; k < SG_COUNT; ++k) {
-            acc += inner_sg_rgb_sg(rgb_sg_unpack(sgs[k]), cosine);
+        for (uint k = 0u; k < ASG_SG_COUNT; ++k) {
+            acc += asg_inner_sg_rgb_sg(asg_rgb_sg_unpack(asg_sgs[k]), cosine);
         }
-        out_rgb += m.diffuse.rgb / SHADE_PI * acc;
+        out_rgb += m.diffuse.rgb / ASG_SHADE_PI * acc;
     }
-    for (uint k = 0u; k < LIGHT_COUNT; ++k) {
-        vec3 l = lights[k].direction.xyz;
+    for (uint k = 0u; k < ASG_LIGHT_COUNT; ++k) {
+        vec3 l = asg_lights[k].direction.xyz;
         float nl = dot(n, l);
         if (nl <= 0.0) {
             continue;
         }
-        vec2 s = specular_brdf(is_as ? NDF_ASHIKHMIN_SHIRLEY : model, m.params.xy, f, l, o,
+        vec2 s = asg_specular_brdf(is_as ? ASG_NDF_ASHIKHMIN_SHIRLEY : model, m.params.xy, f, l, o,
                                shadowing);
         vec3 fr = vec3(1.0);
         if (fresnel) {
-            fr = vec3(fresnel_schlick(m.fresnel.x, s.y), fresnel_schlick(m.fresnel.y, s.y),
-                      fresnel_schlick(m.fresnel.z, s.y));
+            fr = vec3(asg_fresnel_schlick(m.fresnel.x, s.y), asg_fresnel_schlick(m.fresnel.y, s.y),
+                      asg_fresnel_schlick(m.fresnel.z, s.y));
         }
         vec3 brdf = m.specular.rgb * fr * s.x;
-        if (DIFFUSE) {
-            brdf += m.diffuse.rgb / SHADE_PI;
+        if (ASG_DIFFUSE) {
+            brdf += m.diffuse.rgb / ASG_SHADE_PI;
         }
-        out_rgb += brdf * nl * lights[k].radiance.rgb;
+        out_rgb += brdf * nl * asg_lights[k].radiance.rgb;
     }
     return out_rgb;
 }
@@ -492,7 +421,7 @@ vec3 shade_asg(Hit hit, vec3 o) {
 
 // The integrand J = L(i) f_s(i, o) (n.i) 4 (o.h) / (1 + x^2 + y^2)^(3/2) at the half-vector slope
 // (x, y), and o.h. Rust twin: render::cubature::eval (with point::specular_integrand).
-vec2 cubature_eval(CubaturePoint c, float x, float y) {
+vec2 asg_cubature_eval(AsgCubaturePoint c, float x, float y) {
     float q = 1.0 + x * x + y * y;
     vec3 h = vec3(x, y, 1.0) / sqrt(q);
     float oh = dot(c.o, h);
@@ -503,7 +432,7 @@ vec2 cubature_eval(CubaturePoint c, float x, float y) {
     if (i.z <= 0.0) {
         return vec2(0.0, oh);
     }
-    vec2 f = specular_brdf(c.model, c.params, mat3(1.0), i, c.o, c.shadowing);
+    vec2 f = asg_specular_brdf(c.model, c.params, mat3(1.0), i, c.o, c.shadowing);
     if (f.x == 0.0) {
         return vec2(0.0, oh);
     }
@@ -513,13 +442,13 @@ vec2 cubature_eval(CubaturePoint c, float x, float y) {
 }
 
 // -ln of the guide: J without Ashikhmin-Shirley's min(1, n.i/n.o). Rust twin: cubature::guide.
-float cubature_guide(CubaturePoint c, float x, float y) {
-    vec2 e = cubature_eval(c, x, y);
+float asg_cubature_guide(AsgCubaturePoint c, float x, float y) {
+    vec2 e = asg_cubature_eval(c, x, y);
     if (!(e.x > 0.0)) {
         return 1.0 / 0.0;
     }
     float g = -log(e.x);
-    if (c.model == NDF_ASHIKHMIN_SHIRLEY) {
+    if (c.model == ASG_NDF_ASHIKHMIN_SHIRLEY) {
         float ni = max(2.0 * e.y / sqrt(1.0 + x * x + y * y) - c.o.z, 1e-30);
         if (ni < c.o.z) {
             g -= log(c.o.z / ni);
@@ -529,23 +458,23 @@ float cubature_guide(CubaturePoint c, float x, float y) {
 }
 
 // Radial Gauss-Legendre nodes (positive half) and weights for 6 and 8 points.
-const float CUB_GL6_X[3] = float[3](0.2386191860831969, 0.6612093864662645, 0.9324695142031521);
-const float CUB_GL6_W[3] = float[3](0.4679139345726910, 0.3607615730481386, 0.1713244923791704);
-const float CUB_GL8_X[4] = float[4](0.1834346424956498, 0.5255324099163290, 0.7966664774136267,
+const float ASG_CUB_GL6_X[3] = float[3](0.2386191860831969, 0.6612093864662645, 0.9324695142031521);
+const float ASG_CUB_GL6_W[3] = float[3](0.4679139345726910, 0.3607615730481386, 0.1713244923791704);
+const float ASG_CUB_GL8_X[4] = float[4](0.1834346424956498, 0.5255324099163290, 0.7966664774136267,
     0.9602898564975363);
-const float CUB_GL8_W[4] = float[4](0.3626837833783620, 0.3137066458778873, 0.2223810344533745,
+const float ASG_CUB_GL8_W[4] = float[4](0.3626837833783620, 0.3137066458778873, 0.2223810344533745,
     0.1012285362903763);
 
 // (a, b) of point::LightTerms by the cubature (default rule: 6 radial nodes x 10 rays, 4 Newton
 // steps; 8 x 20 where the horizon passes within 4 whitened widths of the peak).
 // Rust twin: render::cubature::specular with Rule::default().
-vec2 cubature_specular(CubaturePoint c) {
-    float fx = cubature_guide(c, 0.0, 0.0);
+vec2 asg_cubature_specular(AsgCubaturePoint c) {
+    float fx = asg_cubature_guide(c, 0.0, 0.0);
     float x = 0.0;
     float y = 0.0;
     vec3 hl = c.o + c.p;
     if (hl.z > 1e-6) {
-        float v = cubature_guide(c, hl.x / hl.z, hl.y / hl.z);
+        float v = asg_cubature_guide(c, hl.x / hl.z, hl.y / hl.z);
         if (v < fx) {
             fx = v;
             x = hl.x / hl.z;
@@ -555,7 +484,7 @@ vec2 cubature_specular(CubaturePoint c) {
     if (!(fx <= 3.4e38)) {
         return vec2(0.0);
     }
-    float alpha = c.model == NDF_ASHIKHMIN_SHIRLEY
+    float alpha = c.model == ASG_NDF_ASHIKHMIN_SHIRLEY
         ? sqrt(2.0 / (max(c.params.x, c.params.y) + 2.0)) : min(c.params.x, c.params.y);
     float width = max(min(0.5 * alpha, 0.5 / sqrt(2.0 * c.nu) * max(c.o.z, 0.05)), 1e-6);
     vec3 hess = vec3(1.0 / (width * width), 0.0, 1.0 / (width * width));
@@ -565,14 +494,14 @@ vec2 cubature_specular(CubaturePoint c) {
     for (int step = 0; step <= NEWTON; ++step) {
         float room = r0 - length(vec2(x, y) - oc);
         float d = max(min(0.25 * width, 0.3 * room), 1e-9);
-        float px = cubature_guide(c, x + d, y);
-        float mx = cubature_guide(c, x - d, y);
-        float py = cubature_guide(c, x, y + d);
-        float my = cubature_guide(c, x, y - d);
-        float pp = cubature_guide(c, x + d, y + d);
-        float pm = cubature_guide(c, x + d, y - d);
-        float mp = cubature_guide(c, x - d, y + d);
-        float mm = cubature_guide(c, x - d, y - d);
+        float px = asg_cubature_guide(c, x + d, y);
+        float mx = asg_cubature_guide(c, x - d, y);
+        float py = asg_cubature_guide(c, x, y + d);
+        float my = asg_cubature_guide(c, x, y - d);
+        float pp = asg_cubature_guide(c, x + d, y + d);
+        float pm = asg_cubature_guide(c, x + d, y - d);
+        float mp = asg_cubature_guide(c, x - d, y + d);
+        float mm = asg_cubature_guide(c, x - d, y - d);
         vec2 g = vec2(px - mx, py - my) / (2.0 * d);
         vec3 h = vec3((px - 2.0 * fx + mx) / (d * d), (pp - pm - mp + mm) / (4.0 * d * d),
             (py - 2.0 * fx + my) / (d * d));
@@ -598,7 +527,7 @@ vec2 cubature_specular(CubaturePoint c) {
         }
         bool moved = false;
         for (int k = 0; k < 8; ++k) {
-            float v = cubature_guide(c, x + s.x, y + s.y);
+            float v = asg_cubature_guide(c, x + s.x, y + s.y);
             if (v < fx) {
                 x += s.x;
                 y += s.y;
@@ -613,7 +542,7 @@ vec2 cubature_specular(CubaturePoint c) {
         }
     }
     // The polar Student-t(2) rule around (x, y) in Hessian-whitened coordinates.
-    vec4 e = sym2_eigen(hess.x, hess.y, hess.z);
+    vec4 e = asg_sym2_eigen(hess.x, hess.y, hess.z);
     float floor_e = 1e-6 * max(abs(e.x), 1e-12);
     float e1 = max(abs(e.x), floor_e);
     float e2 = max(abs(e.y), floor_e);
@@ -647,14 +576,14 @@ vec2 cubature_specular(CubaturePoint c) {
         }
         for (int j = 0; j < 2 * half_nodes; ++j) {
             int m = j < half_nodes ? j : j - half_nodes;
-            float xg = bulk ? CUB_GL8_X[m] : CUB_GL6_X[m];
-            float wg = bulk ? CUB_GL8_W[m] : CUB_GL6_W[m];
+            float xg = bulk ? ASG_CUB_GL8_X[m] : ASG_CUB_GL6_X[m];
+            float wg = bulk ? ASG_CUB_GL8_W[m] : ASG_CUB_GL6_W[m];
             xg = j < half_nodes ? -xg : xg;
             float u = 0.5 * umax * (xg + 1.0);
             float w = 0.5 * umax * wg;
             float r = sqrt(4.0 * u / (1.0 - u));
             float gu = (1.0 - u) * (1.0 - u);
-            vec2 ev = cubature_eval(c, x + r * dir.x, y + r * dir.y);
+            vec2 ev = asg_cubature_eval(c, x + r * dir.x, y + r * dir.y);
             if (ev.x == 0.0) {
                 continue;
             }
@@ -669,18 +598,18 @@ vec2 cubature_specular(CubaturePoint c) {
 // The integral of exp(2 nu (v.p - 1)) max(n.v, 0) over the sphere, cos_pn = p.n (sharpness
 // lambda = 2 nu): an order-4 series below lambda = 1.5, Hill's fitted SG irradiance above.
 // Rust twin: render::method::diffuse_sg_fitted.
-float diffuse_sg_fitted(float cos_pn, float nu) {
+float asg_diffuse_sg_fitted(float cos_pn, float nu) {
     float lambda = 2.0 * nu;
     if (lambda < 1.5) {
         // The order-4 series for wide lobes (Rust: DIFFUSE_SERIES_BELOW).
         float c = clamp(cos_pn, -1.0, 1.0);
         float c2 = c * c;
         float s2 = 1.0 - c2;
-        float m0 = SHADE_PI;
-        float m1 = 2.0 * SHADE_PI / 3.0 * c;
-        float m2 = SHADE_PI / 4.0 * (1.0 + c2);
-        float m3 = 2.0 * SHADE_PI / 5.0 * c;
-        float m4 = SHADE_PI * (s2 * s2 / 8.0 + s2 * c2 / 2.0 + c2 * c2 / 3.0);
+        float m0 = ASG_SHADE_PI;
+        float m1 = 2.0 * ASG_SHADE_PI / 3.0 * c;
+        float m2 = ASG_SHADE_PI / 4.0 * (1.0 + c2);
+        float m3 = 2.0 * ASG_SHADE_PI / 5.0 * c;
+        float m4 = ASG_SHADE_PI * (s2 * s2 / 8.0 + s2 * c2 / 2.0 + c2 * c2 / 3.0);
         float sum = m0 + lambda * (m1 + lambda / 2.0 * (m2 + lambda / 3.0 * (m3 + lambda / 4.0 * m4)));
         return max(exp(-lambda) * sum, 0.0);
     }
@@ -693,7 +622,7 @@ float diffuse_sg_fitted(float cos_pn, float nu) {
     float x0 = 0.36 * cos_pn;
     float x1 = x / (4.0 * 0.36);
     float y = abs(x0) <= x1 ? (x0 + x1) * (x0 + x1) / x : clamp(cos_pn, 0.0, 1.0);
-    float integral = 2.0 * SHADE_PI * one_minus_exp_over(2.0 * lambda) * 2.0;
+    float integral = 2.0 * ASG_SHADE_PI * asg_one_minus_exp_over(2.0 * lambda) * 2.0;
     return max((scale * y + bias) * integral, 0.0);
 }
 

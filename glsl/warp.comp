@@ -12,7 +12,7 @@
 #include "warp.glsl"
 
 layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
-layout(constant_id = 1) const uint METHOD = WARP_FULL;
+layout(constant_id = 1) const uint METHOD = ASG_WARP_FULL;
 
 layout(std430, set = 0, binding = 0) readonly buffer Lobes { AsgPacked lobes[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Views { vec4 views[]; };
@@ -26,5 +26,5 @@ void main() {
         return;
     }
     uint i = range.base + k;
-    lobes_out[i] = asg_pack(warp(asg_unpack(lobes[i]), views[i].xyz, METHOD));
+    lobes_out[i] = asg_pack(asg_warp(asg_unpack(lobes[i]), views[i].xyz, METHOD));
 }

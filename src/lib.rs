@@ -8,7 +8,9 @@
 //! - [`reference`](mod@reference): brute-force ground truth in `f64` (adaptive quadrature on the sphere), sharing no
 //!   formula with the closed forms, against which every approximation is tested;
 //! - `gpu` (feature `gpu`): bulk evaluation through raw Vulkan (`ash`), owned or embedded in a host
-//!   engine's device.
+//!   engine's device;
+//! - [`glsl`]: the same operators and the shading as GLSL includes for a host's own shaders
+//!   (`asg_…` names, one entry point).
 //!
 //! The formulas, their provenance and their measured accuracy are in the repository's
 //! `docs/math.md`; section numbers in the docs (§n.m) refer to it.
@@ -17,6 +19,7 @@
 
 pub mod bulk;
 pub mod error;
+pub mod glsl;
 pub mod math;
 pub mod reference;
 
