@@ -78,6 +78,12 @@ pub struct Options {
     /// Also time the ray-traced kernel (`render_gpu`) on the main job's scene at the same size,
     /// on the same device, after the frames.
     pub ray_traced_baseline: bool,
+    /// The forward path's fragment shader (SPIR-V), `None`: `glsl/engine_forward.frag` as
+    /// build.rs compiled it. Another must have its interface: the inputs of
+    /// `glsl/engine_gbuffer.vert`, the push block `Draw` (`ForwardPush`), the library's tables at
+    /// bindings 0-2 of set 0, one `vec4` output whose alpha is 1 where it shades
+    /// (`tests/glsl_library.rs` compiles one at test time).
+    pub forward_frag: Option<Vec<u32>>,
 }
 
 impl Default for Options {
@@ -91,6 +97,7 @@ impl Default for Options {
             exposure: 0.0,
             out_dir: None,
             ray_traced_baseline: false,
+            forward_frag: None,
         }
     }
 }
@@ -1090,31 +1097,13 @@ impl Passes {
 
     /// Points the forward path's set at the library's tables and builds its pipeline with the
     /// pass's specialization constants the first time (no frame may be pending).
-    fn bind_tables(&mut self, pass: &GbufferPass<'_>) -> Result<()> {
-        let infos = pass.tables().map(|buffer| {
-            [vk::DescriptorBufferInfo {
-                buffer,
-                offset: 0,
-                range: vk::WHOLE_SIZE,
-            }]
-        });
-        let writes: Vec<_> = infos
-            .iter()
-            .enumerate()
-            .map(|(b, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(self.forward_set)
-                    .dst_binding(b as u32)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .buffer_info(info)
-            })
-            .collect();
-        // SAFETY: the set is not in use; the buffers are the pass's, alive.
-        unsafe { self.objects.device.update_descriptor_sets(&writes, &[]) };
+    fn bind_tables(&mut self, pass: &GbufferPass<'_>, forward_frag: &[u32]) -> Result<()> {
+        // SAFETY: the set is not in use; its bindings 0-2 are storage buffers.
+        unsafe { pass.write_tables(self.forward_set, 0) };
         if self.forward_pipeline == vk::Pipeline::null() {
             self.forward_pipeline = graphics_pipeline(
                 &mut self.objects,
-                (shaders::ENGINE_GBUFFER_VERT, shaders::ENGINE_FORWARD_FRAG),
+                (shaders::ENGINE_GBUFFER_VERT, forward_frag),
                 self.forward_layout,
                 self.forward_rp,
                 1,
@@ -1832,7 +1821,11 @@ pub fn run(opts: &Options) -> Result<Summary> {
         WARP,
     )?;
     pass.set_max_tile(opts.max_tile);
-    passes.bind_tables(&pass)?;
+    let forward_frag = opts
+        .forward_frag
+        .as_deref()
+        .unwrap_or(shaders::ENGINE_FORWARD_FRAG);
+    passes.bind_tables(&pass, forward_frag)?;
     // One command buffer, re-recorded every frame.
     let cmd = host.command_buffer()?;
 
@@ -1857,7 +1850,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
             inputs = self::inputs(true)?;
             pass.update_lights(&inputs.sgs, &inputs.lights)?;
             pass.update_materials(&inputs.prepared)?;
-            passes.bind_tables(&pass)?;
+            passes.bind_tables(&pass, forward_frag)?;
         }
         if let (Some((w, h)), true) = (opts.resize_last, k + 1 == opts.frames && k > 0) {
             // The last frame's fence was waited for: nothing uses the old targets.

@@ -8,6 +8,27 @@
 // The most NDF lobes per material (GGX fits have 1 to 4): src/render/gpu.rs LOBE_COUNT_MAX.
 #define ASG_LOBE_COUNT_MAX 4
 
+// Camera basis (src/render/trace.rs CameraBasis; xyz used) and (width, height, objects, 0).
+struct AsgShadeHeader {
+    vec4 eye;
+    vec4 forward;
+    vec4 right;
+    vec4 up;
+    uvec4 size;
+};
+
+const uint ASG_OBJECT_SPHERE = 0u;
+const uint ASG_OBJECT_PLANE = 1u;
+
+// info = (kind, material, 0, 0); sphere: a = (center, radius), b = (tangent axis, 0);
+// plane: a = (point, 0), b = (unit normal, 0), c = (tangent or 0, 0).
+struct AsgObjectPacked {
+    uvec4 info;
+    vec4 a;
+    vec4 b;
+    vec4 c;
+};
+
 const uint ASG_NDF_ASHIKHMIN_SHIRLEY = 0u;
 const uint ASG_NDF_BECKMANN = 1u;
 const uint ASG_NDF_GGX = 2u;

@@ -9,8 +9,8 @@
 //
 // The includer defines ASG_TRACE_SET and ASG_TRACE_BINDING first: the scene is then the two
 // std430 storage buffers at bindings ASG_TRACE_BINDING (AsgShadeHeader asg_header) and
-// ASG_TRACE_BINDING + 1 (AsgObjectPacked asg_objects[]) of that set (src/render/gpu.rs
-// GpuShadeHeader, GpuObject).
+// ASG_TRACE_BINDING + 1 (AsgObjectPacked asg_objects[]) of that set (the structs of
+// shading_layout.glsl; src/render/gpu.rs GpuShadeHeader, GpuObject).
 #ifndef ASG_TRACE_GLSL
 #define ASG_TRACE_GLSL
 
@@ -19,27 +19,6 @@
 #endif
 
 #include "shading.glsl"
-
-// Camera basis (src/render/trace.rs CameraBasis; xyz used) and (width, height, objects, 0).
-struct AsgShadeHeader {
-    vec4 eye;
-    vec4 forward;
-    vec4 right;
-    vec4 up;
-    uvec4 size;
-};
-
-const uint ASG_OBJECT_SPHERE = 0u;
-const uint ASG_OBJECT_PLANE = 1u;
-
-// info = (kind, material, 0, 0); sphere: a = (center, radius), b = (tangent axis, 0);
-// plane: a = (point, 0), b = (unit normal, 0), c = (tangent or 0, 0).
-struct AsgObjectPacked {
-    uvec4 info;
-    vec4 a;
-    vec4 b;
-    vec4 c;
-};
 
 layout(std430, set = ASG_TRACE_SET, binding = ASG_TRACE_BINDING) readonly buffer AsgHeader {
     AsgShadeHeader asg_header;

@@ -17,23 +17,20 @@ const uint ASG_WARP_FULL = 0u;
 const uint ASG_WARP_NO_CROSS = 1u;
 
 // What asg_warp and asg_warp_isotropic share (docs/math.md §6.2): the warped lobe's axis
-// z_i = normalize(2 (o.z_h) z_h - o), its first tangent x' = normalize(z_h x o) projected into
-// z_i's plane (x_h at normal view, |z_h x o| < ASG_NORMAL_VIEW_EPSILON) and
-// d = max(o.z_h, ASG_GRAZING_EPSILON). False (zi set, xp and d not) for a back-facing
-// (o.z_h <= 0) or zero lobe, whose warp is the zero lobe around z_i. Rust: the first lines of
-// math::warp::warp.
-bool asg_warp_axes(Asg ndf, vec3 o, out vec3 zi, out vec3 xp, out float d) {
+// zi = normalize(2 (o.z_h) z_h - o) and (x', d): its first tangent x' = normalize(z_h x o)
+// projected into z_i's plane (x_h at normal view, |z_h x o| < ASG_NORMAL_VIEW_EPSILON) and
+// d = max(o.z_h, ASG_GRAZING_EPSILON) > 0; (0, 0, 0, 0) for a back-facing (o.z_h <= 0) or zero
+// lobe, whose warp is the zero lobe around z_i. Rust: the first lines of math::warp::warp.
+vec4 asg_warp_axes(Asg ndf, vec3 o, out vec3 zi) {
     vec3 zh = ndf.z;
     float oz = dot(o, zh);
     zi = normalize(zh * (2.0 * oz) - o);
     if (oz <= 0.0 || asg_is_zero(ndf)) {
-        return false;
+        return vec4(0.0);
     }
     vec3 c = cross(zh, o);
-    xp = length(c) < ASG_NORMAL_VIEW_EPSILON ? ndf.x : c;
-    xp = normalize(xp - zi * dot(xp, zi));
-    d = max(oz, ASG_GRAZING_EPSILON);
-    return true;
+    vec3 xp = length(c) < ASG_NORMAL_VIEW_EPSILON ? ndf.x : c;
+    return vec4(normalize(xp - zi * dot(xp, zi)), max(oz, ASG_GRAZING_EPSILON));
 }
 
 // The NDF lobe warped from half-vector space to incident-light space for the unit view o: paper
@@ -45,11 +42,12 @@ bool asg_warp_axes(Asg ndf, vec3 o, out vec3 zi, out vec3 xp, out float d) {
 // lobe: the zero lobe. Rust twin: math::warp::warp.
 Asg asg_warp(Asg ndf, vec3 o, uint method) {
     vec3 zi;
-    vec3 xp;
-    float d;
-    if (!asg_warp_axes(ndf, o, zi, xp, d)) {
+    vec4 xp_d = asg_warp_axes(ndf, o, zi);
+    if (xp_d.w == 0.0) {
         return asg_zero(zi);
     }
+    vec3 xp = xp_d.xyz;
+    float d = xp_d.w;
     vec3 xh = ndf.x;
     vec3 yh = cross(ndf.z, xh);
     vec3 yp = cross(zi, xp);
@@ -74,13 +72,12 @@ Asg asg_warp(Asg ndf, vec3 o, uint method) {
 // axis-swapped form of the same function). Rust twin: math::warp::warp with lambda = mu.
 Asg asg_warp_isotropic(Asg ndf, vec3 o) {
     vec3 zi;
-    vec3 xp;
-    float d;
-    if (!asg_warp_axes(ndf, o, zi, xp, d)) {
+    vec4 xp_d = asg_warp_axes(ndf, o, zi);
+    if (xp_d.w == 0.0) {
         return asg_zero(zi);
     }
-    float l = ndf.lambda;
-    return asg_from_parts(xp, cross(zi, xp), zi, l / (4.0 * d * d), l / 4.0, ndf.log_c);
+    return asg_from_parts(xp_d.xyz, cross(zi, xp_d.xyz), zi, ndf.lambda / (4.0 * xp_d.w * xp_d.w),
+                          ndf.lambda / 4.0, ndf.log_c);
 }
 
 // dh/di = 1/(4 (o.h)) frozen at h = z_h: 1/(4 max(o.z_h, GRAZING_EPSILON)), 0 for o.z_h <= 0

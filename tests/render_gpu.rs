@@ -12,7 +12,9 @@ mod common_gpu;
 use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
-use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
+use asg::render::gpu::{
+    check_inputs, render_gpu, render_gpu_rows, shade_constants, LOBE_COUNT_MAX,
+};
 use asg::render::method::{shade_method_culled, ShadeMethod};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
@@ -645,6 +647,26 @@ fn render_device_time_is_within_its_wall_time() {
         }
     }
     assert_clean(test, &ctx.validation_log());
+}
+
+/// Rows rendered in chunks of 3 (5 submissions for 13 rows, the last one partial) give the image
+/// of one dispatch, bit for bit, with hits and misses in it.
+#[test]
+fn row_chunks_equal_one_dispatch() {
+    let Some(ctx) = context("row_chunks_equal_one_dispatch") else {
+        return;
+    };
+    let scene = Scene::default_scene(20, 13);
+    let prepared = prepare(&scene).unwrap();
+    let sgs = test_sgs();
+    let features = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let whole = render_gpu_rows(&ctx, &scene, &prepared, &sgs, &features, u32::MAX).unwrap();
+    let chunked = render_gpu_rows(&ctx, &scene, &prepared, &sgs, &features, 3).unwrap();
+    assert_eq!(whole.value.len(), 20 * 13);
+    assert_eq!(whole.value, chunked.value);
+    assert!(whole.value.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
+    assert!(whole.value.iter().any(|p| p[3] == 0.0));
+    assert_clean("row_chunks_equal_one_dispatch", &ctx.validation_log());
 }
 
 #[test]

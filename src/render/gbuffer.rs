@@ -358,23 +358,7 @@ impl<'a> GbufferPass<'a> {
     /// Errors: as [`GbufferPass::new`] for the data (the pass is then unchanged), and the
     /// device's.
     pub fn update_materials(&mut self, prepared: &[Prepared]) -> Result<()> {
-        let need = needed_features(
-            prepared,
-            &self.sgs,
-            &self.lights,
-            Some(&self.features),
-            self.features.warp,
-        )?;
-        self.respecialise(need)?;
-        fill(
-            self.ctx,
-            &mut self.materials,
-            &pack_materials(prepared),
-            "gbuffer materials",
-        )?;
-        self.prepared = prepared.to_vec();
-        self.write_descriptors();
-        Ok(())
+        self.update(Some(prepared), None)
     }
 
     /// Replaces the environment's SG lobes and the directional lights (e.g. an SG light refitted,
@@ -385,29 +369,48 @@ impl<'a> GbufferPass<'a> {
     /// Errors: as [`GbufferPass::new`] for the data (the pass is then unchanged), and the
     /// device's.
     pub fn update_lights(&mut self, sgs: &[RgbSg], lights: &[Light]) -> Result<()> {
+        self.update(None, Some((sgs, lights)))
+    }
+
+    /// The updates: new materials and/or new SG lobes and lights (`None`: the current ones),
+    /// checked together, a pipeline for them when they need other features, then the changed
+    /// tables written in place. Nothing changes on an error of the data.
+    fn update(
+        &mut self,
+        prepared: Option<&[Prepared]>,
+        light: Option<(&[RgbSg], &[Light])>,
+    ) -> Result<()> {
+        let (sgs, lights) = light.unwrap_or((&self.sgs, &self.lights));
         let need = needed_features(
-            &self.prepared,
+            prepared.unwrap_or(&self.prepared),
             sgs,
             lights,
             Some(&self.features),
             self.features.warp,
         )?;
+        let (sgs, lights) = (sgs.to_vec(), lights.to_vec());
         self.respecialise(need)?;
-        fill(
-            self.ctx,
-            &mut self.sg_buf,
-            &pack_sgs(sgs),
-            "gbuffer SG lobes",
-        )?;
-        let scene = lighting_scene(&self.prepared, lights);
-        fill(
-            self.ctx,
-            &mut self.light_buf,
-            &pack_lights(&scene),
-            "gbuffer lights",
-        )?;
-        self.sgs = sgs.to_vec();
-        self.lights = lights.to_vec();
+        if let Some(prepared) = prepared {
+            let packed = pack_materials(prepared);
+            fill(self.ctx, &mut self.materials, &packed, "gbuffer materials")?;
+            self.prepared = prepared.to_vec();
+        }
+        if light.is_some() {
+            let scene = lighting_scene(&self.prepared, &lights);
+            fill(
+                self.ctx,
+                &mut self.sg_buf,
+                &pack_sgs(&sgs),
+                "gbuffer SG lobes",
+            )?;
+            fill(
+                self.ctx,
+                &mut self.light_buf,
+                &pack_lights(&scene),
+                "gbuffer lights",
+            )?;
+            (self.sgs, self.lights) = (sgs, lights);
+        }
         self.write_descriptors();
         Ok(())
     }
@@ -524,52 +527,72 @@ impl<'a> GbufferPass<'a> {
         Ok(())
     }
 
+    /// Points bindings `first_binding`, `first_binding + 1` and `first_binding + 2` (storage
+    /// buffers) of the descriptor set `set` at [`GbufferPass::tables`]: what a host shader that
+    /// includes `asg_library.glsl` with `ASG_TABLES_BINDING first_binding` reads ([`crate::glsl`]).
+    /// Call it again after an update (which may replace a buffer that had to grow).
+    ///
+    /// # Safety
+    /// `set` is a descriptor set of the context's device whose layout has those three bindings
+    /// as `STORAGE_BUFFER`, and no pending command buffer uses it.
+    pub unsafe fn write_tables(&self, set: vk::DescriptorSet, first_binding: u32) {
+        let infos = self.tables().map(|buffer| {
+            [vk::DescriptorBufferInfo {
+                buffer,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }]
+        });
+        let writes = descriptor_writes(set, first_binding, &infos, |w, info| {
+            w.descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                .buffer_info(info)
+        });
+        // SAFETY: per the caller contract; the buffers are the pass's, alive.
+        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+    }
+
     /// Points the descriptor set at the current images and buffers.
     fn write_descriptors(&self) {
         let i = &self.images;
-        let images: Vec<[vk::DescriptorImageInfo; 1]> =
-            [i.normal_material, i.tangent, i.position, i.radiance]
-                .iter()
-                .map(|&view| {
-                    [vk::DescriptorImageInfo {
-                        sampler: vk::Sampler::null(),
-                        image_view: view,
-                        image_layout: vk::ImageLayout::GENERAL,
-                    }]
-                })
-                .collect();
-        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = self
-            .tables()
-            .iter()
-            .map(|&buffer| {
-                [vk::DescriptorBufferInfo {
-                    buffer,
-                    offset: 0,
-                    range: vk::WHOLE_SIZE,
-                }]
-            })
-            .collect();
-        let mut writes: Vec<vk::WriteDescriptorSet<'_>> = images
-            .iter()
-            .enumerate()
-            .map(|(b, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(self.set)
-                    .dst_binding(b as u32)
-                    .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
-                    .image_info(info)
-            })
-            .collect();
-        writes.extend(buffers.iter().enumerate().map(|(b, info)| {
-            vk::WriteDescriptorSet::default()
-                .dst_set(self.set)
-                .dst_binding(IMAGE_BINDINGS + b as u32)
-                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                .buffer_info(info)
-        }));
-        // SAFETY: the set is not in use (update contract); views and buffers are valid.
-        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+        let images = [i.normal_material, i.tangent, i.position, i.radiance].map(|view| {
+            [vk::DescriptorImageInfo {
+                sampler: vk::Sampler::null(),
+                image_view: view,
+                image_layout: vk::ImageLayout::GENERAL,
+            }]
+        });
+        let writes = descriptor_writes(self.set, 0, &images, |w, info| {
+            w.descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
+                .image_info(info)
+        });
+        // SAFETY: the set is not in use (update contract); the views are valid, the set's
+        // bindings from IMAGE_BINDINGS on are the tables' storage buffers.
+        unsafe {
+            self.ctx.device().update_descriptor_sets(&writes, &[]);
+            self.write_tables(self.set, IMAGE_BINDINGS);
+        }
     }
+}
+
+/// One write of `set` per element of `infos`, at bindings `first`, `first + 1`, ..., each
+/// completed (descriptor type and info) by `describe`.
+fn descriptor_writes<'a, I>(
+    set: vk::DescriptorSet,
+    first: u32,
+    infos: &'a [[I; 1]],
+    describe: impl Fn(vk::WriteDescriptorSet<'a>, &'a [I; 1]) -> vk::WriteDescriptorSet<'a>,
+) -> Vec<vk::WriteDescriptorSet<'a>> {
+    (first..)
+        .zip(infos)
+        .map(|(b, info)| {
+            describe(
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(b),
+                info,
+            )
+        })
+        .collect()
 }
 
 impl Drop for GbufferPass<'_> {

@@ -484,11 +484,12 @@ pub fn render_gpu(
     sgs: &[RgbSg],
     features: &Features,
 ) -> Result<Timed<Vec<[f32; 4]>>> {
-    render_rows(ctx, scene, prepared, sgs, features, u32::MAX)
+    render_gpu_rows(ctx, scene, prepared, sgs, features, u32::MAX)
 }
 
-/// [`render_gpu`] with at most `max_rows` rows per chunk (besides the device's limits).
-fn render_rows(
+/// [`render_gpu`] with at most `max_rows` rows per chunk (besides the device's limits): the
+/// chunked path on a small image (results do not depend on it; `tests/render_gpu.rs`).
+pub fn render_gpu_rows(
     ctx: &Context,
     scene: &Scene,
     prepared: &[Prepared],
@@ -559,39 +560,4 @@ fn render_rows(
         },
     )?;
     Ok(Timed::since(start, out, device_time))
-}
-
-#[cfg(all(test, feature = "loader"))]
-mod tests {
-    use super::*;
-    use crate::math::Vec3;
-
-    #[test]
-    fn row_chunks_equal_one_dispatch() {
-        let Some(ctx) = crate::gpu::test_context("row_chunks_equal_one_dispatch") else {
-            return;
-        };
-        let scene = Scene::default_scene(20, 13);
-        let prepared = super::super::prepare(&scene).unwrap();
-        let sgs = [
-            RgbSg {
-                axis: Vec3::new(0.0, 0.0, 1.0),
-                nu: 2.0,
-                c: [1.0, 2.0, 3.0],
-            },
-            RgbSg {
-                axis: Vec3::new(0.6, 0.0, 0.8),
-                nu: 50.0,
-                c: [10.0, 0.0, 5.0],
-            },
-        ];
-        let features = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
-        let whole = render_rows(&ctx, &scene, &prepared, &sgs, &features, u32::MAX).unwrap();
-        let chunked = render_rows(&ctx, &scene, &prepared, &sgs, &features, 3).unwrap();
-        assert_eq!(whole.value.len(), 20 * 13);
-        assert_eq!(whole.value, chunked.value);
-        assert!(whole.value.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
-        assert!(whole.value.iter().any(|p| p[3] == 0.0));
-        crate::gpu::assert_validation_clean(&ctx);
-    }
 }
