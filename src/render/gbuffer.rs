@@ -1,7 +1,8 @@
 //! Shading an engine's frame: a host's G-buffer in, radiance out, recorded into the host's own
-//! command buffer (`glsl/gbuffer.comp`). The shading is `shade_asg` of `glsl/shading.glsl`, the
-//! very function the ray-traced kernel ([`super::gpu::render_gpu`]) calls; only where the hit
-//! comes from differs. CPU twin of one texel: [`shade_gbuffer`].
+//! command buffer (`glsl/gbuffer.comp`). The shading is `asg_shade_gbuffer` of
+//! `glsl/gbuffer.glsl`, the very entry the ray-traced kernel ([`super::gpu::render_gpu`]) calls on
+//! each traced hit (it is one producer of G-buffer texels) and a host's own shaders call; only
+//! where the texel comes from differs. CPU twin of one texel: [`shade_gbuffer`].
 //!
 //! # What the host owns, what the pass owns
 //!
@@ -53,11 +54,12 @@
 //!
 //! # The host's own shaders (forward path)
 //!
-//! `glsl/gbuffer.glsl` holds `shade_gbuffer`, the texel shading this pass runs; a host fragment
-//! or compute shader may include `asg.glsl`, `shading_layout.glsl`, `shading.glsl` and
-//! `gbuffer.glsl` (declaring the constants and buffers first, as `glsl/engine_forward.frag`
-//! does), bind [`GbufferPass::tables`] and specialise with [`GbufferPass::specialization`]: it
-//! then computes what this pass computes (bit for bit in the engine example on lavapipe).
+//! `glsl/gbuffer.glsl` holds `asg_shade_gbuffer`, the texel shading this pass runs; a host
+//! fragment or compute shader includes the library's entry point `asg_library.glsl` (after
+//! defining where the tables go, as `glsl/engine_forward.frag` does; [`crate::glsl`]: the files,
+//! the names, the defines), binds the tables with [`GbufferPass::write_tables`] and specialises
+//! with [`GbufferPass::specialization`]: it then computes what this pass computes (bit for bit in
+//! the engine example on lavapipe, `tests/glsl_library.rs`).
 //!
 //! # Tiles
 //!
@@ -132,8 +134,8 @@ pub struct GbufferPush {
 const IMAGE_BINDINGS: u32 = 4;
 const BUFFER_BINDINGS: u32 = 3;
 
-/// The Rust twin of `shade_gbuffer` in `glsl/gbuffer.comp`: one G-buffer texel (as the pass reads
-/// it, f32) shaded in f64 by [`shade_asg`] for the eye at `eye`, with `prepared[material]`, the
+/// The Rust twin of `asg_shade_gbuffer` in `glsl/gbuffer.glsl`: one G-buffer texel (as the pass
+/// reads it, f32) shaded in f64 by [`shade_asg`] for the eye at `eye`, with `prepared[material]`, the
 /// SG lobes and the lights. Returns `(RGB, 1)`, `[0; 4]` for no surface (`w < 0` or NaN) and
 /// `(0, 0, 0, −1)` for a material index beyond `prepared`.
 #[allow(clippy::too_many_arguments)]
@@ -311,9 +313,9 @@ impl<'a> GbufferPass<'a> {
 
     /// The material, SG-lobe and light tables (std430 storage buffers of [`GpuMaterial`],
     /// [`GpuRgbSg`], [`GpuLight`], bindings 4–6 of the pass), for a host's own shaders that
-    /// include `glsl/shading.glsl` and `glsl/gbuffer.glsl` (a forward path). Read-only for the
-    /// host; valid until the next update (which may replace a buffer that has to grow) or the
-    /// pass's drop.
+    /// include `glsl/asg_library.glsl` (a forward path; [`GbufferPass::write_tables`]).
+    /// Read-only for the host; valid until the next update (which may replace a buffer that has
+    /// to grow) or the pass's drop.
     pub fn tables(&self) -> [vk::Buffer; 3] {
         [
             self.materials.raw(),

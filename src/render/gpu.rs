@@ -1,6 +1,8 @@
 //! The shading kernel on the Vulkan device: `glsl/shade.comp`, one invocation per pixel, the
 //! f32 twin of [`super::method::shade_method_culled`] (`paper`: [`super::shade::shade_asg`];
-//! ray cast with `intersect`, shading with `shade_asg`, both in `glsl/shading.glsl`; the method
+//! ray cast with `asg_intersect` (`glsl/trace.glsl`), the hit shaded as a G-buffer texel by
+//! `asg_shade_gbuffer` (`glsl/gbuffer.glsl`, the entry of [`super::gbuffer::GbufferPass`] too),
+//! i.e. `asg_shade_asg` of `glsl/shading.glsl`; the method
 //! and the culling fraction are [`Features::method`] and [`Features::pixel_cull_ppm`]).
 //!
 //! [`render_gpu`] packs the scene into the buffers below, builds the kernel specialised on the
