@@ -202,13 +202,11 @@ void main() {
 
     let bare = "#version 450\n#include \"asg_library.glsl\"\nvoid main() {}\n";
     let e = compile(bare, shaderc::ShaderKind::Fragment)
-        .err()
-        .expect("the entry point without its defines compiled");
+        .expect_err("the entry point without its defines compiled");
     assert!(e.to_string().contains("define ASG_TABLES_SET"), "{e}");
 
     let missing = "#version 450\n#include \"no_such.glsl\"\nvoid main() {}\n";
-    let e = compile(missing, shaderc::ShaderKind::Fragment)
-        .err()
-        .expect("a missing include compiled");
+    let e =
+        compile(missing, shaderc::ShaderKind::Fragment).expect_err("a missing include compiled");
     assert!(e.to_string().contains("no no_such.glsl"), "{e}");
 }
