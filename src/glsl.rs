@@ -15,8 +15,9 @@
 //!
 //! That declares the shading's specialization constants (ids 2 to 13, `ASG_SHADING_CONSTANTS`
 //! in `shading_layout.glsl`) and the std430 tables `asg_materials[]`, `asg_sgs[]`,
-//! `asg_lights[]`. The host binds [`crate::render::gbuffer::GbufferPass::tables`] there and
-//! specialises its pipeline with [`crate::render::gbuffer::GbufferPass::specialization`]; then
+//! `asg_lights[]`. The host binds the pass's tables there
+//! (`render::gbuffer::GbufferPass::write_tables`, feature `render`) and specialises its pipeline
+//! with `GbufferPass::specialization`; then
 //! `vec4 asg_shade_gbuffer(vec4 normal_material, vec4 tangent, vec4 position, vec3 eye, uint
 //! material_count)` shades a surface point exactly as the library's G-buffer pass does
 //! (`examples/engine.rs`'s forward path: bit for bit on lavapipe). A shader that needs only the

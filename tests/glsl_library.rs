@@ -149,10 +149,11 @@ fn run(name: &str, frames: usize, forward_frag: Vec<u32>) -> Option<engine::Summ
 /// The host's shader, compiled here, against the library's compute pass on the pixels both
 /// shade, over three frames (the light and material update before frame 2 included: the
 /// host's pipeline is built once, the tables rebound). Measured on lavapipe: equal bit for bit
-/// on every pixel (5083, 5109, 5109 pixels; relative difference 0); the bound 1e-6 allows a driver to compile the
-/// fragment stage's float code differently. From below: the same shader with the eye nudged by
-/// 0.05 (about 1 % of its distance) differs by far more than the bound (measured 6.8e-2, 1 of 5083 pixels identical), so the
-/// comparison sees a shader that does not compute what the pass computes.
+/// on every pixel (5083, 5109, 5109 pixels; relative difference 0); the bound 1e-6 allows a
+/// driver to compile the fragment stage's float code differently. From below: the same shader
+/// with the eye nudged by 0.05 (about 1 % of its distance) differs by far more than the bound
+/// (measured 6.8e-2, 1 of 5083 pixels identical), so the comparison sees a shader that does not
+/// compute what the pass computes.
 #[test]
 fn host_shader_compiled_at_test_time_matches_the_compute_pass() {
     let Some(s) = run("host shader", 3, host_shader([0.0; 3])) else {

@@ -1,7 +1,7 @@
 //! The shading kernel (`glsl/shade.comp`, `asg::render::gpu::render_gpu`) against its CPU twin
-//! (`trace::intersect` + `shade::shade_asg` in f64), and its specialisations against the
-//! general kernel, on lavapipe (or `ASG_DEVICE`) with the validation layer on and every
-//! validation message an error.
+//! (`render::render_cpu`: `trace::intersect` + `shade::shade_asg` in f64), and its
+//! specialisations against the general kernel, on lavapipe (or `ASG_DEVICE`) with the validation
+//! layer on and every validation message an error.
 //!
 //! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
@@ -15,12 +15,12 @@ use asg::render::features::Features;
 use asg::render::gpu::{
     check_inputs, render_gpu, render_gpu_rows, shade_constants, LOBE_COUNT_MAX,
 };
-use asg::render::method::{shade_method_culled, ShadeMethod};
+use asg::render::image::Image;
+use asg::render::method::ShadeMethod;
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::{shade_asg, Prepared};
-use asg::render::trace::{intersect, CameraBasis};
-use asg::render::{background, prepare};
+use asg::render::shade::Prepared;
+use asg::render::{object_map, prepare, render_cpu, render_cpu_culled};
 use asg::{Error, Vec3};
 
 use common_gpu::{assert_clean, context};
@@ -211,56 +211,40 @@ fn plain_scene(width: u32, height: u32) -> Scene {
     }
 }
 
-/// The CPU twin, pixel by pixel: (hit, radiance); a miss has the SG mixture's radiance.
+/// The CPU twin, pixel by pixel: (hit, radiance), by the library's own f64 renderer
+/// (`render::render_cpu`, `shade::shade_asg` at each hit; its f32 rounding of the image is
+/// 6e-8 relative, far below the parity bounds) and hit mask (`render::object_map`); a miss has the
+/// SG mixture's radiance.
 fn render_cpu_twin(
     scene: &Scene,
     prepared: &[Prepared],
     sgs: &[RgbSg],
     warp: WarpMethod,
 ) -> Vec<(bool, [f64; 3])> {
-    render_cpu_twin_method(scene, prepared, sgs, warp, ShadeMethod::Paper, 0.0)
+    with_hits(scene, &render_cpu(scene, prepared, sgs, warp))
 }
 
-/// [`render_cpu_twin`] by `method` with per-pixel culling at `fraction`
-/// (`render::method::shade_method_culled`; `paper` runs `shade::shade_asg` itself).
-fn render_cpu_twin_method(
+/// [`render_cpu_twin`] by the `cubature` method (full warp) with per-pixel culling at `fraction`
+/// (`render::render_cpu_culled`, `render::method::shade_method_culled` at each hit).
+fn render_cpu_twin_cubature(
     scene: &Scene,
     prepared: &[Prepared],
     sgs: &[RgbSg],
-    warp: WarpMethod,
-    method: ShadeMethod,
     fraction: f64,
 ) -> Vec<(bool, [f64; 3])> {
-    let cam = CameraBasis::new(&scene.camera);
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let mut out = Vec::with_capacity((w * h) as usize);
-    for y in 0..h {
-        for x in 0..w {
-            let d = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
-            out.push(match intersect(scene, cam.eye, d) {
-                Some(hit) => (
-                    true,
-                    match method {
-                        ShadeMethod::Paper => {
-                            shade_asg(&hit, -d, &prepared[hit.material], sgs, &scene.lights, warp)
-                        }
-                        _ => shade_method_culled(
-                            method,
-                            &hit,
-                            -d,
-                            &prepared[hit.material],
-                            sgs,
-                            &scene.lights,
-                            warp,
-                            fraction,
-                        ),
-                    },
-                ),
-                None => (false, background(sgs, d)),
-            });
-        }
-    }
-    out
+    let (warp, method) = (WarpMethod::Full, ShadeMethod::Cubature);
+    with_hits(
+        scene,
+        &render_cpu_culled(scene, prepared, sgs, warp, method, fraction),
+    )
+}
+
+fn with_hits(scene: &Scene, image: &Image) -> Vec<(bool, [f64; 3])> {
+    object_map(scene)
+        .iter()
+        .zip(&image.pixels)
+        .map(|(object, p)| (object.is_some(), p.map(f64::from)))
+        .collect()
 }
 
 /// Parity bound of the GPU image against the f64 twin, per channel of every hit pixel:
@@ -373,14 +357,7 @@ fn gpu_matches_cpu_twin_cubature() {
     ] {
         let prepared = prepare(&scene).unwrap();
         let sgs = test_sgs();
-        let cpu = render_cpu_twin_method(
-            &scene,
-            &prepared,
-            &sgs,
-            WarpMethod::Full,
-            ShadeMethod::Cubature,
-            0.0,
-        );
+        let cpu = render_cpu_twin_cubature(&scene, &prepared, &sgs, 0.0);
         let paper = render_cpu_twin(&scene, &prepared, &sgs, WarpMethod::Full);
         let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full)
             .with_method(ShadeMethod::Cubature);
@@ -406,14 +383,7 @@ fn gpu_matches_cpu_twin_cubature() {
         // and kept in f64 (or the other way), which moves a pixel by at most the fraction of its
         // channel sum (≤ 3 · fraction · max).
         let fraction = 1e-3;
-        let culled_cpu = render_cpu_twin_method(
-            &scene,
-            &prepared,
-            &sgs,
-            WarpMethod::Full,
-            ShadeMethod::Cubature,
-            fraction,
-        );
+        let culled_cpu = render_cpu_twin_cubature(&scene, &prepared, &sgs, fraction);
         let f = Features {
             pixel_cull_ppm: 1000,
             ..special
