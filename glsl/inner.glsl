@@ -43,7 +43,8 @@ float asg_inner_asg_asg(Asg a, Asg b, uint product_method, uint integral_method)
 // its hemisphere), its tangent gradient and its tangent Hessian in the basis t1, t2 at v
 // (docs/math.md §5). Returns (phi, g1, g2) in the vec3 and (h11, h12, h22) through `hess`.
 // Rust twin: laplace_sg_terms.
-vec3 asg_laplace_sg_terms(float l, float m, float nu, vec3 p, vec3 v, vec3 t1, vec3 t2, out vec3 hess) {
+vec3 asg_laplace_sg_terms(float l, float m, float nu, vec3 p, vec3 v, vec3 t1, vec3 t2,
+                          out vec3 hess) {
     float vmv = l * v.x * v.x + m * v.y * v.y;
     float phi = v.z > 0.0 ? vmv - log(v.z) + nu * dot(p - v, p - v) : 1.0 / 0.0;
     float vz = max(v.z, 1e-30);
@@ -157,7 +158,8 @@ float asg_inner_asg_sg_laplace(Asg g, AsgSg h) {
     float value;
     if (max(bl, bm) < 64.0) {
         // Wide products: the fixed hemisphere rule (Rust: LAPLACE_WIDE).
-        value = asg_hemisphere_rule(g.lambda, g.mu, h.nu, p) * exp(max(g.log_c + h.log_c, ASG_EXP_FLOOR));
+        value = asg_hemisphere_rule(g.lambda, g.mu, h.nu, p)
+              * exp(max(g.log_c + h.log_c, ASG_EXP_FLOOR));
     } else {
         value = asg_integral_exact(bl, bm) * exp(max(g.log_c + h.log_c - cur.x, ASG_EXP_FLOOR));
     }

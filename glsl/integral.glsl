@@ -74,7 +74,8 @@ float asg_integral_closed(float lambda, float mu, bool curvature, uint which) {
     float a = l - m;
     float k3 = curvature ? l / m : a / m;
     return 3.14159265358979 / sqrt(l * m)
-        - exp(-m) / (2.0 * l) * (asg_integral_f(which, a) + (a / m) * asg_integral_f(which, a + k3));
+        - exp(-m) / (2.0 * l)
+              * (asg_integral_f(which, a) + (a / m) * asg_integral_f(which, a + k3));
 }
 
 // 8-point Gauss-Legendre on [s0, s1] of 2 s e^{-m s^2} i0e(beta s^2) (the t = s^2 substitution).
@@ -103,7 +104,8 @@ float asg_integral_quadrature_piece(float m, float beta, float t0, float t1) {
     float s0 = sqrt(t0);
     float s1 = sqrt(t1);
     float sm = 0.5 * (s0 + s1);
-    return asg_integral_quadrature_gauss(m, beta, s0, sm) + asg_integral_quadrature_gauss(m, beta, sm, s1);
+    return asg_integral_quadrature_gauss(m, beta, s0, sm)
+         + asg_integral_quadrature_gauss(m, beta, sm, s1);
 }
 
 // The fallback quadrature of docs/math.md §2.5: I = pi int_0^1 e^{-mu t} i0e(beta t) dt,

@@ -151,8 +151,9 @@ AsgTangentEigen asg_tangent_eigen(Asg a, Asg b, AsgTangentForm f, vec3 z) {
     mat3 t = asg_frame_from_unit_axis(z);
     vec3 t1 = t[0];
     vec3 t2 = t[1];
-    vec4 first = asg_sym2_eigen(asg_tangent_form(a, b, f, t1, t1), asg_tangent_form(a, b, f, t1, t2),
-                            asg_tangent_form(a, b, f, t2, t2));
+    vec4 first = asg_sym2_eigen(asg_tangent_form(a, b, f, t1, t1),
+                                asg_tangent_form(a, b, f, t1, t2),
+                                asg_tangent_form(a, b, f, t2, t2));
     vec3 u = t1 * first.z + t2 * first.w;
     vec3 w = cross(z, u);
     vec4 second = asg_sym2_eigen(asg_tangent_form(a, b, f, u, u), asg_tangent_form(a, b, f, u, w),
@@ -267,7 +268,8 @@ Asg asg_product_paper(Asg a, Asg b) {
     }
     for (int k = 0; k < 3; k++) {
         float zmz = asg_product_form(a, b, z, z);
-        AsgTangentEigen h = asg_tangent_eigen(a, b, AsgTangentForm(2.0, 2.0 * zmz, false, 1.0, 1.0), z);
+        AsgTangentForm form = AsgTangentForm(2.0, 2.0 * zmz, false, 1.0, 1.0);
+        AsgTangentEigen h = asg_tangent_eigen(a, b, form, z);
         float g1 = 2.0 * asg_product_form(a, b, h.x, z);
         float g2 = 2.0 * asg_product_form(a, b, h.y, z);
         if (!asg_descend(a, b, false, z, h, g1, g2)) {

@@ -1,6 +1,6 @@
 #version 450
-// Parity kernel of the per-light shading cubature (shading.glsl `asg_cubature_specular`) against its
-// Rust twin render::cubature::specular (tests/gpu_shade_point.rs): out[i] = (a, b) of case i.
+// Parity kernel of the per-light shading cubature (shading.glsl `asg_cubature_specular`) against
+// its Rust twin render::cubature::specular (tests/gpu_shade_point.rs): out[i] = (a, b) of case i.
 // Bindings (set 0, std430): 0: CubatureCase cases[] (48 B)   1: vec2 values[] (8 B).
 // Specialization constant 0: workgroup size x. Push constants: Range (see layout.glsl).
 //

@@ -146,8 +146,9 @@ vec2 asg_specular_brdf(uint model, vec2 params, mat3 frame, vec3 i, vec3 o, bool
     }
     float d = model == ASG_NDF_GGX ? asg_ggx_ndf(h, frame, params.x, params.y)
                                : asg_beckmann_ndf(h, frame, params.x, params.y);
-    float g = shadowing ? asg_smith_g1(model, params, frame, i) * asg_smith_g1(model, params, frame, o)
-                        : 1.0;
+    float g = shadowing
+        ? asg_smith_g1(model, params, frame, i) * asg_smith_g1(model, params, frame, o)
+        : 1.0;
     return vec2(d * g / (4.0 * ni * no), oh);
 }
 
@@ -301,7 +302,8 @@ struct AsgCubaturePoint {
     float nu;
 };
 
-// Outgoing radiance towards o (unit, towards the eye) by the method ASG_METHOD (docs/math.md §6.3).
+// Outgoing radiance towards o (unit, towards the eye) by the method ASG_METHOD (docs/math.md
+// §6.3).
 // ASG_METHOD_PAPER: specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k>
 // (Ashikhmin-Shirley: its own (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse
 // (k_d/pi) sum_k <SG_k, cos>. ASG_METHOD_CUBATURE: per SG lobe k, c_k k_s (F0 a + (1 - F0) b) with
@@ -336,11 +338,13 @@ vec3 asg_shade_asg(AsgHit hit, vec3 o) {
             AsgRgbSg s = asg_rgb_sg_unpack(asg_sgs[k]);
             vec3 pl = asg_to_local(f, s.p);
             vec3 c = exp(max(s.log_c, vec3(ASG_EXP_FLOOR)));
-            if (ASG_PIXEL_CULL > 0.0 && asg_lobe_bound(cm, m.params.xy, shadowing, m.specular.rgb, kd,
-                                               lo.z, pl.z, s.nu, c) <= ASG_PIXEL_CULL * total) {
+            if (ASG_PIXEL_CULL > 0.0
+                && asg_lobe_bound(cm, m.params.xy, shadowing, m.specular.rgb, kd, lo.z, pl.z, s.nu,
+                                  c) <= ASG_PIXEL_CULL * total) {
                 continue;
             }
-            vec2 ab = asg_cubature_specular(AsgCubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu));
+            AsgCubaturePoint point = AsgCubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu);
+            vec2 ab = asg_cubature_specular(point);
             vec3 spec = fresnel ? m.fresnel.rgb * ab.x + (1.0 - m.fresnel.rgb) * ab.y
                                 : vec3(ab.x);
             float dv = diffuse ? asg_diffuse_sg_fitted(pl.z, s.nu) : 0.0;
@@ -355,8 +359,9 @@ vec3 asg_shade_asg(AsgHit hit, vec3 o) {
         }
         vec4 p = m.lobes[j];
         Asg lobe = Asg(f[0], f[1], n, p.x, p.y, p.z);
-        Asg w = ASG_ANISOTROPIC ? asg_warp(lobe, o, ASG_WARP_CROSS ? ASG_WARP_FULL : ASG_WARP_NO_CROSS)
-                            : asg_warp_isotropic(lobe, o);
+        Asg w = ASG_ANISOTROPIC
+            ? asg_warp(lobe, o, ASG_WARP_CROSS ? ASG_WARP_FULL : ASG_WARP_NO_CROSS)
+            : asg_warp_isotropic(lobe, o);
         if (asg_is_zero(w)) {
             continue;
         }
@@ -369,7 +374,8 @@ vec3 asg_shade_asg(AsgHit hit, vec3 o) {
         if (is_as) {
             frozen = ni / (4.0 * oh * max(ni, no));
         } else {
-            float g = shadowing ? asg_smith_g1(model, m.params.xy, f, w.z) * asg_smith_g1(model, m.params.xy, f, o)
+            float g = shadowing ? asg_smith_g1(model, m.params.xy, f, w.z)
+                                      * asg_smith_g1(model, m.params.xy, f, o)
                                 : 1.0;
             frozen = g / (4.0 * no);
         }
@@ -384,7 +390,8 @@ vec3 asg_shade_asg(AsgHit hit, vec3 o) {
         }
         out_rgb += m.specular.rgb * fr * frozen * acc;
     }
-    if (ASG_METHOD == ASG_METHOD_PAPER && ASG_DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
+    if (ASG_METHOD == ASG_METHOD_PAPER && ASG_DIFFUSE
+        && any(greaterThan(m.diffuse.rgb, vec3(0.0)))) {
         AsgSg cosine = AsgSg(n, ASG_COSINE_SG_NU, log(ASG_COSINE_SG_C));
         vec3 acc = vec3(0.0);
         for (uint k = 0u; k < ASG_SG_COUNT; ++k) {
