@@ -46,6 +46,7 @@ use asg::math::warp::WarpMethod;
 use asg::render::envmap::tonemap_u8;
 use asg::render::gbuffer::{shade_gbuffer, GbufferImages, GbufferPass, GBUFFER_FORMAT};
 use asg::render::image::Image;
+use asg::render::method::ShadeMethod;
 use asg::render::scene::{Light, Material, Ndf};
 use asg::render::sgfit::RgbSg;
 use asg::render::shade::Prepared;
@@ -84,6 +85,9 @@ pub struct Options {
     /// bindings 0-2 of set 0, one `vec4` output whose alpha is 1 where it shades
     /// (`tests/glsl_library.rs` compiles one at test time).
     pub forward_frag: Option<Vec<u32>>,
+    /// The shading method of the pass (and of the forward path, which takes its
+    /// specialization); `cubature` builds a second pipeline after `GbufferPass::new`.
+    pub method: ShadeMethod,
 }
 
 impl Default for Options {
@@ -98,6 +102,7 @@ impl Default for Options {
             out_dir: None,
             ray_traced_baseline: false,
             forward_frag: None,
+            method: ShadeMethod::Paper,
         }
     }
 }
@@ -1582,7 +1587,7 @@ fn read_back(t: &Targets) -> Readback {
 }
 
 /// The CPU shading of the read-back G-buffer (on all cores).
-fn shade_cpu(r: &Readback, eye: [f32; 3], inputs: &Inputs) -> Vec<[f64; 4]> {
+fn shade_cpu(r: &Readback, eye: [f32; 3], inputs: &Inputs, method: ShadeMethod) -> Vec<[f64; 4]> {
     let n = r.radiance.len();
     let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
     let chunk = n.div_ceil(threads).max(1);
@@ -1601,6 +1606,7 @@ fn shade_cpu(r: &Readback, eye: [f32; 3], inputs: &Inputs) -> Vec<[f64; 4]> {
                         &inputs.sgs,
                         &inputs.lights,
                         WARP,
+                        method,
                     );
                 }
             });
@@ -1821,6 +1827,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
         WARP,
     )?;
     pass.set_max_tile(opts.max_tile);
+    pass.set_method(opts.method)?;
     let forward_frag = opts
         .forward_frag
         .as_deref()
@@ -1897,9 +1904,10 @@ pub fn run(opts: &Options) -> Result<Summary> {
         }
         let r = read_back(&targets);
         let e = eye.to_array();
-        let cpu = shade_cpu(&r, e, &inputs);
+        let cpu = shade_cpu(&r, e, &inputs, opts.method);
         let parity = compare(&r, &cpu, e);
-        let stale_parity = stale.map(|old| compare(&r, &shade_cpu(&r, e, &old), e).rel);
+        let stale_parity =
+            stale.map(|old| compare(&r, &shade_cpu(&r, e, &old, opts.method), e).rel);
         let gbuffer_as_before = previous.as_ref().is_some_and(|(p, _)| {
             p.gbuffer.iter().zip(&r.gbuffer).all(|(a, b)| {
                 bytemuck::cast_slice::<_, u32>(a) == bytemuck::cast_slice::<_, u32>(b)

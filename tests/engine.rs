@@ -10,7 +10,8 @@
 //! predicts, not as with the old ones, with no new pipeline; a resized G-buffer is rebound
 //! without a new pipeline; small tiles give the same image bit for bit; bad updates are rejected
 //! with typed errors and leave the pass as it was; a forward fragment shader that includes the
-//! library's GLSL gives the compute pass's values on the same pixels.
+//! library's GLSL gives the compute pass's values on the same pixels; the pass shading by the
+//! cubature method stays within its (measured, wide: see PARITY_CUBATURE) bound of the CPU twin.
 //!
 //! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
@@ -40,6 +41,13 @@ const PARITY_ABS: f64 = 1e-5;
 /// Below this the comparison would be of the device with itself (f32 against f64 always
 /// differs somewhere).
 const PARITY_FLOOR: f64 = 1e-8;
+/// Parity bound of the cubature method on the G-buffer path (same measure as PARITY_REL):
+/// measured 8.5e-2 on lavapipe at 256 × 192 (9.7e-2 on grazing pixels, 4.7e-3 of the brightest
+/// value absolute), far above the paper method's 4.9e-6 and above the ray-traced kernel's
+/// cubature on its mixed scene (5.6e-3, tests/render_gpu.rs): the f32 cubature
+/// (`asg_cubature_specular`, finite-difference Newton steps) on this frame's sharp lobes is not
+/// yet explained. A regression beyond it fails.
+const PARITY_CUBATURE: f64 = 0.1;
 
 fn require_validation(s: &engine::Summary) {
     require_host_validation(s.validation, &s.validation_messages);
@@ -235,4 +243,50 @@ fn ray_traced_device_time_is_within_its_wall_time() {
              timestamps, {wall:.3e} by wall"
         );
     }
+}
+
+/// The G-buffer pass shading by the `cubature` method (specialization constant 12
+/// `ASG_METHOD`; the pass's second pipeline, built by `set_method`) against its CPU twin
+/// (`shade_gbuffer` by `render::method::shade_method_culled`, f64) on the same read-back
+/// G-buffer, and the forward path (specialised alike) against it. Bound: PARITY_CUBATURE.
+#[test]
+fn cubature_gbuffer_matches_the_cpu_twin() {
+    let opts = engine::Options {
+        frames: 1,
+        method: asg::render::method::ShadeMethod::Cubature,
+        ..engine::Options::default()
+    };
+    let Some(s) = run("cubature_gbuffer_matches_the_cpu_twin", &opts) else {
+        return;
+    };
+    require_validation(&s);
+    let f = &s.frames[0];
+    eprintln!("cubature frame: {f:?}");
+    assert_eq!(f.pipelines_created, 2);
+    assert_eq!(f.parity.mask_mismatches, 0);
+    assert!(
+        f.parity.rel <= PARITY_CUBATURE && f.parity.rel > PARITY_FLOOR,
+        "cubature parity {:e} outside ({PARITY_FLOOR:e}, {PARITY_CUBATURE:e}]",
+        f.parity.rel
+    );
+    assert!(
+        f.parity.rel_grazing <= PARITY_CUBATURE,
+        "{:e}",
+        f.parity.rel_grazing
+    );
+    assert_eq!(f.forward.mismatches, 0, "{:?}", f.forward);
+    assert!(f.forward.rel <= 1e-6, "{:?}", f.forward);
+    // The default run shades by `paper`: the two methods differ on this frame (the same camera
+    // and inputs as the default run's first frame), so the parity above is of the cubature.
+    let Some(paper) = default_run() else { return };
+    let differ = paper
+        .first_radiance
+        .iter()
+        .zip(&s.first_radiance)
+        .filter(|(a, b)| a != b)
+        .count();
+    assert!(
+        differ > s.first_radiance.len() / 10,
+        "{differ} pixels differ"
+    );
 }

@@ -92,9 +92,10 @@ use super::gpu::{
     check_inputs, pack_lights, pack_materials, pack_sgs, shade_constants, GpuLight, GpuMaterial,
     GpuRgbSg, WORKGROUP,
 };
+use super::method::{shade_method_culled, ShadeMethod};
 use super::scene::{Camera, Environment, Light, Object, Scene, Sphere};
 use super::sgfit::RgbSg;
-use super::shade::{shade_asg, Prepared};
+use super::shade::Prepared;
 use super::trace::{tangent_frame, Hit};
 
 /// The format of every G-buffer image and of the radiance image.
@@ -135,8 +136,9 @@ const IMAGE_BINDINGS: u32 = 4;
 const BUFFER_BINDINGS: u32 = 3;
 
 /// The Rust twin of `asg_shade_gbuffer` in `glsl/gbuffer.glsl`: one G-buffer texel (as the pass
-/// reads it, f32) shaded in f64 by [`shade_asg`] for the eye at `eye`, with `prepared[material]`, the
-/// SG lobes and the lights. Returns `(RGB, 1)`, `[0; 4]` for no surface (`w < 0` or NaN) and
+/// reads it, f32) shaded in f64 by `method` ([`shade_method_culled`], no culling; `paper` is
+/// [`super::shade::shade_asg`]) for the eye at `eye`, with `prepared[material]`, the SG lobes and
+/// the lights. Returns `(RGB, 1)`, `[0; 4]` for no surface (`w < 0` or NaN) and
 /// `(0, 0, 0, −1)` for a material index beyond `prepared`.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_gbuffer(
@@ -148,6 +150,7 @@ pub fn shade_gbuffer(
     sgs: &[RgbSg],
     lights: &[Light],
     warp: WarpMethod,
+    method: ShadeMethod,
 ) -> [f64; 4] {
     let m = normal_material[3];
     if m.is_nan() || m < 0.0 {
@@ -166,13 +169,16 @@ pub fn shade_gbuffer(
         frame: tangent_frame(n, v(tangent)),
         material: m as usize,
     };
-    let c = shade_asg(
+    let o = (e - point).normalize();
+    let c = shade_method_culled(
+        method,
         &hit,
-        (e - point).normalize(),
+        o,
         &prepared[hit.material],
         sgs,
         lights,
         warp,
+        0.0,
     );
     [c[0], c[1], c[2], 1.0]
 }
@@ -341,6 +347,19 @@ impl<'a> GbufferPass<'a> {
         self.tile
     }
 
+    /// Shades by `method` from the next [`GbufferPass::record`] on (`paper` after
+    /// [`GbufferPass::new`]): a pipeline specialised on it when it is another (counted by
+    /// [`GbufferPass::pipelines_created`]); updates keep it. Call only while no submitted frame
+    /// that recorded the pass is pending.
+    ///
+    /// Errors: the device's (the pass is then unchanged).
+    pub fn set_method(&mut self, method: ShadeMethod) -> Result<()> {
+        if method == self.features.method {
+            return Ok(());
+        }
+        self.respecialise(Some(self.features.with_method(method)))
+    }
+
     /// Limits the tiles to `max` pixels per axis (rounded down to whole workgroups, at least
     /// one), besides the device's `maxComputeWorkGroupCount`. Results do not depend on it.
     pub fn set_max_tile(&mut self, max: u32) {
@@ -389,7 +408,8 @@ impl<'a> GbufferPass<'a> {
             lights,
             Some(&self.features),
             self.features.warp,
-        )?;
+        )?
+        .map(|need| need.with_method(self.features.method));
         let (sgs, lights) = (sgs.to_vec(), lights.to_vec());
         self.respecialise(need)?;
         if let Some(prepared) = prepared {
@@ -448,6 +468,7 @@ impl<'a> GbufferPass<'a> {
             &self.sgs,
             &self.lights,
             self.features.warp,
+            self.features.method,
         )
     }
 
@@ -633,6 +654,7 @@ fn check_images(images: &GbufferImages) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::shade::shade_asg;
     use crate::render::trace::{intersect, CameraBasis};
 
     fn f32x4(v: Vec3<f64>, w: f32) -> [f32; 4] {
@@ -679,6 +701,7 @@ mod tests {
                     &sgs,
                     &[],
                     WarpMethod::Full,
+                    ShadeMethod::Paper,
                 );
                 assert_eq!(got[3], 1.0);
                 max = want.iter().fold(max, |m, &v| m.max(v));
@@ -713,6 +736,7 @@ mod tests {
                 &[],
                 &[],
                 WarpMethod::Full,
+                ShadeMethod::Paper,
             )
         };
         assert_eq!(shade(-1.0), [0.0; 4]);
