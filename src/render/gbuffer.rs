@@ -69,7 +69,7 @@
 //!
 //! # Calls into the gpu layer
 //!
-//! [`Context::device`] (the raw `ash::Device` for recording and destroying), [`Context::info`]
+//! `Context::device` (the raw `ash::Device` for recording and destroying), `Context::info`
 //! (the dispatch limits, in [`GbufferPass::set_max_tile`]); in the submodule `device`, which
 //! builds the Vulkan objects: `Context::pipeline_cache`, `vk_error`, [`Buffer::upload`],
 //! [`Buffer::write`], [`Buffer::len`]; and [`Buffer::raw`] for the descriptors. The pipeline and
