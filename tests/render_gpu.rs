@@ -211,6 +211,14 @@ fn plain_scene(width: u32, height: u32) -> Scene {
     }
 }
 
+/// The scene's prepared materials and the features they and `sgs` need (full warp): what the
+/// kernel is specialised on.
+fn prepared_features(scene: &Scene, sgs: &[RgbSg]) -> (Vec<Prepared>, Features) {
+    let prepared = prepare(scene).unwrap();
+    let features = Features::of_scene(scene, &prepared, sgs, WarpMethod::Full);
+    (prepared, features)
+}
+
 /// The CPU twin, pixel by pixel: (hit, radiance), by the library's own f64 renderer
 /// (`render::render_cpu`, `shade::shade_asg` at each hit; its f32 rounding of the image is
 /// 6e-8 relative, far below the parity bounds) and hit mask (`render::object_map`); a miss has the
@@ -432,8 +440,7 @@ fn gpu_matches_cpu_twin_mixed_scene() {
     let Some(ctx) = context(test) else { return };
     let scene = mixed_scene(48, 32);
     scene.validate().unwrap();
-    let prepared = prepare(&scene).unwrap();
-    let f = Features::of_scene(&scene, &prepared, &test_sgs(), WarpMethod::Full);
+    let (_, f) = prepared_features(&scene, &test_sgs());
     assert!(f.anisotropic && f.fresnel && f.shadowing && f.diffuse);
     assert!(f.ashikhmin_shirley && f.microfacet && f.light_count == 2 && f.lobe_count == 3);
     for warp in WarpMethod::ALL {
@@ -541,9 +548,8 @@ fn specialised_kernel_timing() {
         (1920, 1080)
     };
     let scene = plain_scene(w, h);
-    let prepared = prepare(&scene).unwrap();
     let sgs = spiral_sgs(24);
-    let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let (prepared, special) = prepared_features(&scene, &sgs);
     let general = Features::general(
         WarpMethod::Full,
         special.sg_count,
@@ -587,9 +593,8 @@ fn render_device_time_is_within_its_wall_time() {
     let test = "render_device_time_is_within_its_wall_time";
     let Some(ctx) = context(test) else { return };
     let scene = plain_scene(160, 96);
-    let prepared = prepare(&scene).unwrap();
     let sgs = spiral_sgs(24);
-    let features = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let (prepared, features) = prepared_features(&scene, &sgs);
     // The first call builds the pipeline.
     render_gpu(&ctx, &scene, &prepared, &sgs, &features).unwrap();
     for _ in 0..3 {
@@ -627,9 +632,8 @@ fn row_chunks_equal_one_dispatch() {
         return;
     };
     let scene = Scene::default_scene(20, 13);
-    let prepared = prepare(&scene).unwrap();
     let sgs = test_sgs();
-    let features = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let (prepared, features) = prepared_features(&scene, &sgs);
     let whole = render_gpu_rows(&ctx, &scene, &prepared, &sgs, &features, u32::MAX).unwrap();
     let chunked = render_gpu_rows(&ctx, &scene, &prepared, &sgs, &features, 3).unwrap();
     assert_eq!(whole.value.len(), 20 * 13);
@@ -642,9 +646,8 @@ fn row_chunks_equal_one_dispatch() {
 #[test]
 fn bad_inputs_are_typed_errors() {
     let scene = mixed_scene(8, 8);
-    let prepared = prepare(&scene).unwrap();
     let sgs = test_sgs();
-    let ok = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let (prepared, ok) = prepared_features(&scene, &sgs);
     check_inputs(&scene, &prepared, &sgs, &ok).unwrap();
     let bad =
         |f: Features, sgs: &[RgbSg], what: &str| match check_inputs(&scene, &prepared, sgs, &f) {
