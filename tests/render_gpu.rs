@@ -1,7 +1,7 @@
 //! The shading kernel (`glsl/shade.comp`, `asg::render::gpu::render_gpu`) against its CPU twin
-//! (`trace::intersect` + `shade::shade_asg` in f64), and its specialisations against the
-//! general kernel, on lavapipe (or `ASG_DEVICE`) with the validation layer on and every
-//! validation message an error.
+//! (`render::render_cpu`: `trace::intersect` + `shade::shade_asg` in f64), and its
+//! specialisations against the general kernel, on lavapipe (or `ASG_DEVICE`) with the validation
+//! layer on and every validation message an error.
 //!
 //! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
@@ -12,13 +12,15 @@ mod common_gpu;
 use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
-use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
-use asg::render::method::{shade_method_culled, ShadeMethod};
+use asg::render::gpu::{
+    check_inputs, render_gpu, render_gpu_rows, shade_constants, LOBE_COUNT_MAX,
+};
+use asg::render::image::Image;
+use asg::render::method::ShadeMethod;
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::{shade_asg, Prepared};
-use asg::render::trace::{intersect, CameraBasis};
-use asg::render::{background, prepare};
+use asg::render::shade::Prepared;
+use asg::render::{object_map, prepare, render_cpu, render_cpu_culled};
 use asg::{Error, Vec3};
 
 use common_gpu::{assert_clean, context};
@@ -209,56 +211,48 @@ fn plain_scene(width: u32, height: u32) -> Scene {
     }
 }
 
-/// The CPU twin, pixel by pixel: (hit, radiance); a miss has the SG mixture's radiance.
+/// The scene's prepared materials and the features they and `sgs` need (full warp): what the
+/// kernel is specialised on.
+fn prepared_features(scene: &Scene, sgs: &[RgbSg]) -> (Vec<Prepared>, Features) {
+    let prepared = prepare(scene).unwrap();
+    let features = Features::of_scene(scene, &prepared, sgs, WarpMethod::Full);
+    (prepared, features)
+}
+
+/// The CPU twin, pixel by pixel: (hit, radiance), by the library's own f64 renderer
+/// (`render::render_cpu`, `shade::shade_asg` at each hit; its f32 rounding of the image is
+/// 6e-8 relative, far below the parity bounds) and hit mask (`render::object_map`); a miss has the
+/// SG mixture's radiance.
 fn render_cpu_twin(
     scene: &Scene,
     prepared: &[Prepared],
     sgs: &[RgbSg],
     warp: WarpMethod,
 ) -> Vec<(bool, [f64; 3])> {
-    render_cpu_twin_method(scene, prepared, sgs, warp, ShadeMethod::Paper, 0.0)
+    with_hits(scene, &render_cpu(scene, prepared, sgs, warp))
 }
 
-/// [`render_cpu_twin`] by `method` with per-pixel culling at `fraction`
-/// (`render::method::shade_method_culled`; `paper` runs `shade::shade_asg` itself).
-fn render_cpu_twin_method(
+/// [`render_cpu_twin`] by the `cubature` method (full warp) with per-pixel culling at `fraction`
+/// (`render::render_cpu_culled`, `render::method::shade_method_culled` at each hit).
+fn render_cpu_twin_cubature(
     scene: &Scene,
     prepared: &[Prepared],
     sgs: &[RgbSg],
-    warp: WarpMethod,
-    method: ShadeMethod,
     fraction: f64,
 ) -> Vec<(bool, [f64; 3])> {
-    let cam = CameraBasis::new(&scene.camera);
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let mut out = Vec::with_capacity((w * h) as usize);
-    for y in 0..h {
-        for x in 0..w {
-            let d = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
-            out.push(match intersect(scene, cam.eye, d) {
-                Some(hit) => (
-                    true,
-                    match method {
-                        ShadeMethod::Paper => {
-                            shade_asg(&hit, -d, &prepared[hit.material], sgs, &scene.lights, warp)
-                        }
-                        _ => shade_method_culled(
-                            method,
-                            &hit,
-                            -d,
-                            &prepared[hit.material],
-                            sgs,
-                            &scene.lights,
-                            warp,
-                            fraction,
-                        ),
-                    },
-                ),
-                None => (false, background(sgs, d)),
-            });
-        }
-    }
-    out
+    let (warp, method) = (WarpMethod::Full, ShadeMethod::Cubature);
+    with_hits(
+        scene,
+        &render_cpu_culled(scene, prepared, sgs, warp, method, fraction),
+    )
+}
+
+fn with_hits(scene: &Scene, image: &Image) -> Vec<(bool, [f64; 3])> {
+    object_map(scene)
+        .iter()
+        .zip(&image.pixels)
+        .map(|(object, p)| (object.is_some(), p.map(f64::from)))
+        .collect()
 }
 
 /// Parity bound of the GPU image against the f64 twin, per channel of every hit pixel:
@@ -371,14 +365,7 @@ fn gpu_matches_cpu_twin_cubature() {
     ] {
         let prepared = prepare(&scene).unwrap();
         let sgs = test_sgs();
-        let cpu = render_cpu_twin_method(
-            &scene,
-            &prepared,
-            &sgs,
-            WarpMethod::Full,
-            ShadeMethod::Cubature,
-            0.0,
-        );
+        let cpu = render_cpu_twin_cubature(&scene, &prepared, &sgs, 0.0);
         let paper = render_cpu_twin(&scene, &prepared, &sgs, WarpMethod::Full);
         let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full)
             .with_method(ShadeMethod::Cubature);
@@ -404,14 +391,7 @@ fn gpu_matches_cpu_twin_cubature() {
         // and kept in f64 (or the other way), which moves a pixel by at most the fraction of its
         // channel sum (≤ 3 · fraction · max).
         let fraction = 1e-3;
-        let culled_cpu = render_cpu_twin_method(
-            &scene,
-            &prepared,
-            &sgs,
-            WarpMethod::Full,
-            ShadeMethod::Cubature,
-            fraction,
-        );
+        let culled_cpu = render_cpu_twin_cubature(&scene, &prepared, &sgs, fraction);
         let f = Features {
             pixel_cull_ppm: 1000,
             ..special
@@ -460,8 +440,7 @@ fn gpu_matches_cpu_twin_mixed_scene() {
     let Some(ctx) = context(test) else { return };
     let scene = mixed_scene(48, 32);
     scene.validate().unwrap();
-    let prepared = prepare(&scene).unwrap();
-    let f = Features::of_scene(&scene, &prepared, &test_sgs(), WarpMethod::Full);
+    let (_, f) = prepared_features(&scene, &test_sgs());
     assert!(f.anisotropic && f.fresnel && f.shadowing && f.diffuse);
     assert!(f.ashikhmin_shirley && f.microfacet && f.light_count == 2 && f.lobe_count == 3);
     for warp in WarpMethod::ALL {
@@ -569,9 +548,8 @@ fn specialised_kernel_timing() {
         (1920, 1080)
     };
     let scene = plain_scene(w, h);
-    let prepared = prepare(&scene).unwrap();
     let sgs = spiral_sgs(24);
-    let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let (prepared, special) = prepared_features(&scene, &sgs);
     let general = Features::general(
         WarpMethod::Full,
         special.sg_count,
@@ -615,9 +593,8 @@ fn render_device_time_is_within_its_wall_time() {
     let test = "render_device_time_is_within_its_wall_time";
     let Some(ctx) = context(test) else { return };
     let scene = plain_scene(160, 96);
-    let prepared = prepare(&scene).unwrap();
     let sgs = spiral_sgs(24);
-    let features = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let (prepared, features) = prepared_features(&scene, &sgs);
     // The first call builds the pipeline.
     render_gpu(&ctx, &scene, &prepared, &sgs, &features).unwrap();
     for _ in 0..3 {
@@ -647,12 +624,30 @@ fn render_device_time_is_within_its_wall_time() {
     assert_clean(test, &ctx.validation_log());
 }
 
+/// Rows rendered in chunks of 3 (5 submissions for 13 rows, the last one partial) give the image
+/// of one dispatch, bit for bit, with hits and misses in it.
+#[test]
+fn row_chunks_equal_one_dispatch() {
+    let Some(ctx) = context("row_chunks_equal_one_dispatch") else {
+        return;
+    };
+    let scene = Scene::default_scene(20, 13);
+    let sgs = test_sgs();
+    let (prepared, features) = prepared_features(&scene, &sgs);
+    let whole = render_gpu_rows(&ctx, &scene, &prepared, &sgs, &features, u32::MAX).unwrap();
+    let chunked = render_gpu_rows(&ctx, &scene, &prepared, &sgs, &features, 3).unwrap();
+    assert_eq!(whole.value.len(), 20 * 13);
+    assert_eq!(whole.value, chunked.value);
+    assert!(whole.value.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
+    assert!(whole.value.iter().any(|p| p[3] == 0.0));
+    assert_clean("row_chunks_equal_one_dispatch", &ctx.validation_log());
+}
+
 #[test]
 fn bad_inputs_are_typed_errors() {
     let scene = mixed_scene(8, 8);
-    let prepared = prepare(&scene).unwrap();
     let sgs = test_sgs();
-    let ok = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
+    let (prepared, ok) = prepared_features(&scene, &sgs);
     check_inputs(&scene, &prepared, &sgs, &ok).unwrap();
     let bad =
         |f: Features, sgs: &[RgbSg], what: &str| match check_inputs(&scene, &prepared, sgs, &f) {

@@ -1,7 +1,8 @@
 //! Shading an engine's frame: a host's G-buffer in, radiance out, recorded into the host's own
-//! command buffer (`glsl/gbuffer.comp`). The shading is `shade_asg` of `glsl/shading.glsl`, the
-//! very function the ray-traced kernel ([`super::gpu::render_gpu`]) calls; only where the hit
-//! comes from differs. CPU twin of one texel: [`shade_gbuffer`].
+//! command buffer (`glsl/gbuffer.comp`). The shading is `asg_shade_gbuffer` of
+//! `glsl/gbuffer.glsl`, the very entry the ray-traced kernel ([`super::gpu::render_gpu`]) calls on
+//! each traced hit (it is one producer of G-buffer texels) and a host's own shaders call; only
+//! where the texel comes from differs. CPU twin of one texel: [`shade_gbuffer`].
 //!
 //! # What the host owns, what the pass owns
 //!
@@ -53,11 +54,12 @@
 //!
 //! # The host's own shaders (forward path)
 //!
-//! `glsl/gbuffer.glsl` holds `shade_gbuffer`, the texel shading this pass runs; a host fragment
-//! or compute shader may include `asg.glsl`, `shading_layout.glsl`, `shading.glsl` and
-//! `gbuffer.glsl` (declaring the constants and buffers first, as `glsl/engine_forward.frag`
-//! does), bind [`GbufferPass::tables`] and specialise with [`GbufferPass::specialization`]: it
-//! then computes what this pass computes (bit for bit in the engine example on lavapipe).
+//! `glsl/gbuffer.glsl` holds `asg_shade_gbuffer`, the texel shading this pass runs; a host
+//! fragment or compute shader includes the library's entry point `asg_library.glsl` (after
+//! defining where the tables go, as `glsl/engine_forward.frag` does; [`crate::glsl`]: the files,
+//! the names, the defines), binds the tables with [`GbufferPass::write_tables`] and specialises
+//! with [`GbufferPass::specialization`]: it then computes what this pass computes (bit for bit in
+//! the engine example on lavapipe, `tests/glsl_library.rs`).
 //!
 //! # Tiles
 //!
@@ -67,7 +69,7 @@
 //!
 //! # Calls into the gpu layer
 //!
-//! [`Context::device`] (the raw `ash::Device` for recording and destroying), [`Context::info`]
+//! `Context::device` (the raw `ash::Device` for recording and destroying), `Context::info`
 //! (the dispatch limits, in [`GbufferPass::set_max_tile`]); in the submodule `device`, which
 //! builds the Vulkan objects: `Context::pipeline_cache`, `vk_error`, [`Buffer::upload`],
 //! [`Buffer::write`], [`Buffer::len`]; and [`Buffer::raw`] for the descriptors. The pipeline and
@@ -90,9 +92,10 @@ use super::gpu::{
     check_inputs, pack_lights, pack_materials, pack_sgs, shade_constants, GpuLight, GpuMaterial,
     GpuRgbSg, WORKGROUP,
 };
+use super::method::{shade_method_culled, ShadeMethod};
 use super::scene::{Camera, Environment, Light, Object, Scene, Sphere};
 use super::sgfit::RgbSg;
-use super::shade::{shade_asg, Prepared};
+use super::shade::Prepared;
 use super::trace::{tangent_frame, Hit};
 
 /// The format of every G-buffer image and of the radiance image.
@@ -132,9 +135,10 @@ pub struct GbufferPush {
 const IMAGE_BINDINGS: u32 = 4;
 const BUFFER_BINDINGS: u32 = 3;
 
-/// The Rust twin of `shade_gbuffer` in `glsl/gbuffer.comp`: one G-buffer texel (as the pass reads
-/// it, f32) shaded in f64 by [`shade_asg`] for the eye at `eye`, with `prepared[material]`, the
-/// SG lobes and the lights. Returns `(RGB, 1)`, `[0; 4]` for no surface (`w < 0` or NaN) and
+/// The Rust twin of `asg_shade_gbuffer` in `glsl/gbuffer.glsl`: one G-buffer texel (as the pass
+/// reads it, f32) shaded in f64 by `method` ([`shade_method_culled`], no culling; `paper` is
+/// [`super::shade::shade_asg`]) for the eye at `eye`, with `prepared[material]`, the SG lobes and
+/// the lights. Returns `(RGB, 1)`, `[0; 4]` for no surface (`w < 0` or NaN) and
 /// `(0, 0, 0, −1)` for a material index beyond `prepared`.
 #[allow(clippy::too_many_arguments)]
 pub fn shade_gbuffer(
@@ -146,6 +150,7 @@ pub fn shade_gbuffer(
     sgs: &[RgbSg],
     lights: &[Light],
     warp: WarpMethod,
+    method: ShadeMethod,
 ) -> [f64; 4] {
     let m = normal_material[3];
     if m.is_nan() || m < 0.0 {
@@ -164,13 +169,16 @@ pub fn shade_gbuffer(
         frame: tangent_frame(n, v(tangent)),
         material: m as usize,
     };
-    let c = shade_asg(
+    let o = (e - point).normalize();
+    let c = shade_method_culled(
+        method,
         &hit,
-        (e - point).normalize(),
+        o,
         &prepared[hit.material],
         sgs,
         lights,
         warp,
+        0.0,
     );
     [c[0], c[1], c[2], 1.0]
 }
@@ -311,9 +319,9 @@ impl<'a> GbufferPass<'a> {
 
     /// The material, SG-lobe and light tables (std430 storage buffers of [`GpuMaterial`],
     /// [`GpuRgbSg`], [`GpuLight`], bindings 4–6 of the pass), for a host's own shaders that
-    /// include `glsl/shading.glsl` and `glsl/gbuffer.glsl` (a forward path). Read-only for the
-    /// host; valid until the next update (which may replace a buffer that has to grow) or the
-    /// pass's drop.
+    /// include `glsl/asg_library.glsl` (a forward path; [`GbufferPass::write_tables`]).
+    /// Read-only for the host; valid until the next update (which may replace a buffer that has
+    /// to grow) or the pass's drop.
     pub fn tables(&self) -> [vk::Buffer; 3] {
         [
             self.materials.raw(),
@@ -339,6 +347,19 @@ impl<'a> GbufferPass<'a> {
         self.tile
     }
 
+    /// Shades by `method` from the next [`GbufferPass::record`] on (`paper` after
+    /// [`GbufferPass::new`]): a pipeline specialised on it when it is another (counted by
+    /// [`GbufferPass::pipelines_created`]); updates keep it. Call only while no submitted frame
+    /// that recorded the pass is pending.
+    ///
+    /// Errors: the device's (the pass is then unchanged).
+    pub fn set_method(&mut self, method: ShadeMethod) -> Result<()> {
+        if method == self.features.method {
+            return Ok(());
+        }
+        self.respecialise(Some(self.features.with_method(method)))
+    }
+
     /// Limits the tiles to `max` pixels per axis (rounded down to whole workgroups, at least
     /// one), besides the device's `maxComputeWorkGroupCount`. Results do not depend on it.
     pub fn set_max_tile(&mut self, max: u32) {
@@ -358,23 +379,7 @@ impl<'a> GbufferPass<'a> {
     /// Errors: as [`GbufferPass::new`] for the data (the pass is then unchanged), and the
     /// device's.
     pub fn update_materials(&mut self, prepared: &[Prepared]) -> Result<()> {
-        let need = needed_features(
-            prepared,
-            &self.sgs,
-            &self.lights,
-            Some(&self.features),
-            self.features.warp,
-        )?;
-        self.respecialise(need)?;
-        fill(
-            self.ctx,
-            &mut self.materials,
-            &pack_materials(prepared),
-            "gbuffer materials",
-        )?;
-        self.prepared = prepared.to_vec();
-        self.write_descriptors();
-        Ok(())
+        self.update(Some(prepared), None)
     }
 
     /// Replaces the environment's SG lobes and the directional lights (e.g. an SG light refitted,
@@ -385,29 +390,49 @@ impl<'a> GbufferPass<'a> {
     /// Errors: as [`GbufferPass::new`] for the data (the pass is then unchanged), and the
     /// device's.
     pub fn update_lights(&mut self, sgs: &[RgbSg], lights: &[Light]) -> Result<()> {
+        self.update(None, Some((sgs, lights)))
+    }
+
+    /// The updates: new materials and/or new SG lobes and lights (`None`: the current ones),
+    /// checked together, a pipeline for them when they need other features, then the changed
+    /// tables written in place. Nothing changes on an error of the data.
+    fn update(
+        &mut self,
+        prepared: Option<&[Prepared]>,
+        light: Option<(&[RgbSg], &[Light])>,
+    ) -> Result<()> {
+        let (sgs, lights) = light.unwrap_or((&self.sgs, &self.lights));
         let need = needed_features(
-            &self.prepared,
+            prepared.unwrap_or(&self.prepared),
             sgs,
             lights,
             Some(&self.features),
             self.features.warp,
-        )?;
+        )?
+        .map(|need| need.with_method(self.features.method));
+        let (sgs, lights) = (sgs.to_vec(), lights.to_vec());
         self.respecialise(need)?;
-        fill(
-            self.ctx,
-            &mut self.sg_buf,
-            &pack_sgs(sgs),
-            "gbuffer SG lobes",
-        )?;
-        let scene = lighting_scene(&self.prepared, lights);
-        fill(
-            self.ctx,
-            &mut self.light_buf,
-            &pack_lights(&scene),
-            "gbuffer lights",
-        )?;
-        self.sgs = sgs.to_vec();
-        self.lights = lights.to_vec();
+        if let Some(prepared) = prepared {
+            let packed = pack_materials(prepared);
+            fill(self.ctx, &mut self.materials, &packed, "gbuffer materials")?;
+            self.prepared = prepared.to_vec();
+        }
+        if light.is_some() {
+            let scene = lighting_scene(&self.prepared, &lights);
+            fill(
+                self.ctx,
+                &mut self.sg_buf,
+                &pack_sgs(&sgs),
+                "gbuffer SG lobes",
+            )?;
+            fill(
+                self.ctx,
+                &mut self.light_buf,
+                &pack_lights(&scene),
+                "gbuffer lights",
+            )?;
+            (self.sgs, self.lights) = (sgs, lights);
+        }
         self.write_descriptors();
         Ok(())
     }
@@ -443,6 +468,7 @@ impl<'a> GbufferPass<'a> {
             &self.sgs,
             &self.lights,
             self.features.warp,
+            self.features.method,
         )
     }
 
@@ -524,52 +550,72 @@ impl<'a> GbufferPass<'a> {
         Ok(())
     }
 
+    /// Points bindings `first_binding`, `first_binding + 1` and `first_binding + 2` (storage
+    /// buffers) of the descriptor set `set` at [`GbufferPass::tables`]: what a host shader that
+    /// includes `asg_library.glsl` with `ASG_TABLES_BINDING first_binding` reads ([`crate::glsl`]).
+    /// Call it again after an update (which may replace a buffer that had to grow).
+    ///
+    /// # Safety
+    /// `set` is a descriptor set of the context's device whose layout has those three bindings
+    /// as `STORAGE_BUFFER`, and no pending command buffer uses it.
+    pub unsafe fn write_tables(&self, set: vk::DescriptorSet, first_binding: u32) {
+        let infos = self.tables().map(|buffer| {
+            [vk::DescriptorBufferInfo {
+                buffer,
+                offset: 0,
+                range: vk::WHOLE_SIZE,
+            }]
+        });
+        let writes = descriptor_writes(set, first_binding, &infos, |w, info| {
+            w.descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                .buffer_info(info)
+        });
+        // SAFETY: per the caller contract; the buffers are the pass's, alive.
+        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+    }
+
     /// Points the descriptor set at the current images and buffers.
     fn write_descriptors(&self) {
         let i = &self.images;
-        let images: Vec<[vk::DescriptorImageInfo; 1]> =
-            [i.normal_material, i.tangent, i.position, i.radiance]
-                .iter()
-                .map(|&view| {
-                    [vk::DescriptorImageInfo {
-                        sampler: vk::Sampler::null(),
-                        image_view: view,
-                        image_layout: vk::ImageLayout::GENERAL,
-                    }]
-                })
-                .collect();
-        let buffers: Vec<[vk::DescriptorBufferInfo; 1]> = self
-            .tables()
-            .iter()
-            .map(|&buffer| {
-                [vk::DescriptorBufferInfo {
-                    buffer,
-                    offset: 0,
-                    range: vk::WHOLE_SIZE,
-                }]
-            })
-            .collect();
-        let mut writes: Vec<vk::WriteDescriptorSet<'_>> = images
-            .iter()
-            .enumerate()
-            .map(|(b, info)| {
-                vk::WriteDescriptorSet::default()
-                    .dst_set(self.set)
-                    .dst_binding(b as u32)
-                    .descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
-                    .image_info(info)
-            })
-            .collect();
-        writes.extend(buffers.iter().enumerate().map(|(b, info)| {
-            vk::WriteDescriptorSet::default()
-                .dst_set(self.set)
-                .dst_binding(IMAGE_BINDINGS + b as u32)
-                .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                .buffer_info(info)
-        }));
-        // SAFETY: the set is not in use (update contract); views and buffers are valid.
-        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+        let images = [i.normal_material, i.tangent, i.position, i.radiance].map(|view| {
+            [vk::DescriptorImageInfo {
+                sampler: vk::Sampler::null(),
+                image_view: view,
+                image_layout: vk::ImageLayout::GENERAL,
+            }]
+        });
+        let writes = descriptor_writes(self.set, 0, &images, |w, info| {
+            w.descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
+                .image_info(info)
+        });
+        // SAFETY: the set is not in use (update contract); the views are valid, the set's
+        // bindings from IMAGE_BINDINGS on are the tables' storage buffers.
+        unsafe {
+            self.ctx.device().update_descriptor_sets(&writes, &[]);
+            self.write_tables(self.set, IMAGE_BINDINGS);
+        }
     }
+}
+
+/// One write of `set` per element of `infos`, at bindings `first`, `first + 1`, ..., each
+/// completed (descriptor type and info) by `describe`.
+fn descriptor_writes<'a, I>(
+    set: vk::DescriptorSet,
+    first: u32,
+    infos: &'a [[I; 1]],
+    describe: impl Fn(vk::WriteDescriptorSet<'a>, &'a [I; 1]) -> vk::WriteDescriptorSet<'a>,
+) -> Vec<vk::WriteDescriptorSet<'a>> {
+    (first..)
+        .zip(infos)
+        .map(|(b, info)| {
+            describe(
+                vk::WriteDescriptorSet::default()
+                    .dst_set(set)
+                    .dst_binding(b),
+                info,
+            )
+        })
+        .collect()
 }
 
 impl Drop for GbufferPass<'_> {
@@ -608,6 +654,7 @@ fn check_images(images: &GbufferImages) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::render::shade::shade_asg;
     use crate::render::trace::{intersect, CameraBasis};
 
     fn f32x4(v: Vec3<f64>, w: f32) -> [f32; 4] {
@@ -654,6 +701,7 @@ mod tests {
                     &sgs,
                     &[],
                     WarpMethod::Full,
+                    ShadeMethod::Paper,
                 );
                 assert_eq!(got[3], 1.0);
                 max = want.iter().fold(max, |m, &v| m.max(v));
@@ -688,6 +736,7 @@ mod tests {
                 &[],
                 &[],
                 WarpMethod::Full,
+                ShadeMethod::Paper,
             )
         };
         assert_eq!(shade(-1.0), [0.0; 4]);
