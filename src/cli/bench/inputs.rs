@@ -13,7 +13,7 @@ use asg::reference;
 use rand::{Rng as _, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::Config;
+use super::harness::Config;
 
 /// The sample's generator with the draws the inputs are made of.
 pub struct Rng(ChaCha8Rng);

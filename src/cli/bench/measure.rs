@@ -8,9 +8,9 @@ use asg::gpu::Context;
 use asg::math::Asg;
 
 use super::gpu::Device;
+use super::harness::{Backend, Harness, Row};
 use super::inputs::Inputs;
 use super::timing::{time_runs, GpuTimes, Throughput};
-use super::{Backend, Harness, Row};
 
 /// An f32 result as the f64 value the error is measured on.
 pub trait Widen: Send {

@@ -15,6 +15,7 @@ use asg::math::{Asg, Frame, Sg, Vec3};
 use asg::reference::{self, Hint, Tolerance};
 
 use super::gpu::{self, Device};
+use super::harness::Harness;
 use super::inputs::{
     convolve_inputs, draw, eval_inputs, inner_sg_inputs, lobe_inputs, pair_inputs, warp_inputs,
     EvalInputs, Inputs, SgSample,
@@ -23,7 +24,6 @@ use super::measure::{measure, rel, unzip2, Operator};
 use super::peers::{
     self, arr, plain_eval, plain_inner_sg, plain_integral, PlainLobe, PlainSg, PLAIN,
 };
-use super::Harness;
 
 type Pairs<A, B> = (Vec<A>, Vec<B>);
 

@@ -6,10 +6,10 @@ use std::fmt::Write as _;
 use std::process::Command;
 use std::time::{SystemTime, UNIX_EPOCH};
 
+use super::harness::{Backend, Row};
 use super::peers::{BulkRow, PLAIN};
 use super::shading::LIGHT_LOOP;
 use super::timing::{Bandwidth, Throughput};
-use super::{Backend, Row};
 
 /// Where and how a run was made.
 #[derive(Clone, Debug)]

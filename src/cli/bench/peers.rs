@@ -15,10 +15,10 @@ use std::time::{Duration, Instant};
 use asg::math::{Asg, Vec3};
 
 use super::gpu::{self, Device};
+use super::harness::{Backend, Harness, Row};
 use super::inputs::{lobe, round, round_v, Class, Inputs, Rng};
 use super::measure::{measure, rel, stats, Operator, Sample};
 use super::timing::Throughput;
-use super::{Backend, Harness, Row};
 
 /// The method name of every peer row.
 pub const PLAIN: &str = "plain loop";

@@ -9,8 +9,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::register_font;
 
+use super::harness::{Backend, Row};
 use super::output::Provenance;
-use super::{Backend, Row};
 
 const W: u32 = 1200;
 const H: u32 = 800;
@@ -89,7 +89,7 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
     let mut pts: Vec<(&Row, Mark, f64, f64)> = Vec::new();
     for r in rows.iter().filter(|r| r.median_err.is_finite()) {
         let e = r.median_err.max(FLOOR);
-        let ns = |t: Option<super::Throughput>| {
+        let ns = |t: Option<super::timing::Throughput>| {
             t.map(|t| 1e9 / t.best)
                 .filter(|x| x.is_finite() && *x > 0.0)
         };

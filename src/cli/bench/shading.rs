@@ -23,11 +23,11 @@ use asg::render::sgfit::RgbSg;
 use asg::render::{self, features::Features, image::Image, scene::Scene, shade::Grid};
 
 use super::gpu;
+use super::harness::{Backend, Harness, Row};
 use super::inputs::{draw, lobe_inputs};
 use super::measure::{measure, Operator};
 use super::peers::{arr, peer, plain_inner_sg, PlainLobe, PlainSg};
 use super::timing::{time_runs, GpuTimes, Throughput};
-use super::{Backend, Harness, Row};
 
 /// The peer table's name of the light-loop workload.
 pub const LIGHT_LOOP: &str = "shading light loop";

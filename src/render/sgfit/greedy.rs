@@ -5,8 +5,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::linalg::{add_outer_upper, mirror_upper, nnls_descent};
+use super::lobes::{lum, RgbSg, CUTOFF};
 use super::samples::Samples;
-use super::{lum, RgbSg, CUTOFF};
 use crate::math::Vec3;
 
 const FIXED_DIRS: [[f64; 3]; 14] = [

@@ -5,8 +5,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::levenberg_marquardt::lm;
+use super::lobes::{lum, FitOptions, Grid, RgbSg, NU_MAX, NU_MIN};
 use super::samples::Samples;
-use super::{lum, FitOptions, Grid, RgbSg, NU_MAX, NU_MIN};
 use crate::math::Vec3;
 
 pub(super) struct HotSpot {

@@ -6,8 +6,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::linalg::{cholesky_solve, mirror_upper};
+use super::lobes::{eval_lobes, RgbSg, CUTOFF, NU_MAX, NU_MIN};
 use super::samples::Samples;
-use super::{eval_lobes, RgbSg, CUTOFF, NU_MAX, NU_MIN};
 use crate::math::Frame;
 
 const PER: usize = 6;

@@ -4,7 +4,7 @@
 // Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
 #![allow(clippy::needless_range_loop)]
 
-use super::{eval_lobes, FitOptions, Grid, RgbSg};
+use super::lobes::{eval_lobes, FitOptions, Grid, RgbSg};
 use crate::math::Vec3;
 
 #[derive(Default)]

@@ -1,0 +1,174 @@
+//! The fit's shared vocabulary: the RGB lobe, the options, the lobe sum and the texel grid.
+//! A leaf: the fitting stages (the sibling modules) and `mod.rs` import it, it imports none of them.
+
+// Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
+#![allow(clippy::needless_range_loop)]
+
+use crate::error::{Error, Result};
+use crate::math::integral::sg_integral;
+use crate::math::{Sg, Vec3};
+
+/// An RGB spherical Gaussian `c_k · exp(2ν (v·p − 1))` per channel `k`, the three channels
+/// sharing the axis `p` and the bandwidth ν (the supplemental's convention; sharpness `2ν`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RgbSg {
+    /// Unit axis `p`.
+    pub axis: Vec3<f64>,
+    /// Bandwidth ν (the usual sharpness is `2ν`).
+    pub nu: f64,
+    /// Per-channel amplitudes `c ≥ 0` (R, G, B).
+    pub c: [f64; 3],
+}
+
+impl RgbSg {
+    /// A validated lobe: unit axis (within the frame tolerance, then normalised), finite `ν ≥ 0`,
+    /// finite amplitudes `≥ 0`.
+    pub fn new(axis: Vec3<f64>, nu: f64, c: [f64; 3]) -> Result<Self> {
+        let s = Sg::new(axis, nu, 0.0)?;
+        for (k, &ck) in c.iter().enumerate() {
+            if !ck.is_finite() || ck < 0.0 {
+                return Err(Error::invalid(
+                    "amplitude",
+                    format!("channel {k} is {ck} (an amplitude must be finite and >= 0)"),
+                ));
+            }
+        }
+        Ok(Self {
+            axis: s.axis(),
+            nu,
+            c,
+        })
+    }
+
+    /// The lobe of channel `k` (0, 1, 2 = R, G, B) as an [`Sg`]; errors if the public fields
+    /// were set to invalid values or `k > 2`.
+    pub fn channel(&self, k: usize) -> Result<Sg<f64>> {
+        let c = *self.c.get(k).ok_or_else(|| {
+            Error::invalid("channel", format!("{k} (an RGB lobe has channels 0, 1, 2)"))
+        })?;
+        Sg::new(self.axis, self.nu, c)
+    }
+
+    /// `[c_R, c_G, c_B] · exp(−ν |v − p|²)` (= `exp(2ν (v·p − 1))` for unit `v`, in the stable
+    /// form of docs/math.md §8.5).
+    pub fn eval(&self, v: Vec3<f64>) -> [f64; 3] {
+        let g = (-self.nu * (v - self.axis).length_squared()).exp();
+        [self.c[0] * g, self.c[1] * g, self.c[2] * g]
+    }
+
+    /// `∫ G dω` per channel, in closed form ([`sg_integral`]).
+    pub fn integral(&self) -> [f64; 3] {
+        let mut out = [0.0; 3];
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = match self.channel(k) {
+                Ok(sg) => sg_integral(&sg),
+                Err(_) => f64::NAN,
+            };
+        }
+        out
+    }
+}
+
+/// Options of [`fit_sgs`]. `FitOptions::default()` is what the numbers in the tests and docs
+/// were measured with.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitOptions {
+    /// Height (in blocks) of the root grid of background fitting samples (default 32: 64 × 32
+    /// blocks, ≈ 5.6° each, before adaptive refinement).
+    pub fit_height: usize,
+    /// A block is split while its radiance variance `Σ Ω |L − L̄|²` exceeds this fraction of the
+    /// background's `∫ |L|² dω` (default `1e-5`).
+    pub refine_tolerance: f64,
+    /// Joint Levenberg–Marquardt iterations after each greedy addition (default 2).
+    pub greedy_iterations: usize,
+    /// Joint Levenberg–Marquardt iterations at the end (default 40).
+    pub iterations: usize,
+    /// At most this many lobes are given to hot spots (default 4; 0 turns the stage off).
+    pub max_hot_spots: usize,
+    /// A texel is hot when its luminance (channel mean) exceeds this multiple of the map's mean
+    /// luminance (default 100).
+    pub hot_spot_factor: f64,
+    /// A connected hot region larger than this (steradians) is not a hot spot (default 0.01 sr,
+    /// a disc of radius ≈ 3.2°).
+    pub hot_spot_max_solid_angle: f64,
+    /// A hot region carrying less than this fraction of the map's energy (luminance) is not a
+    /// hot spot (default 0.01), so specks do not take lobes.
+    pub hot_spot_min_energy: f64,
+    /// Tie each hot-spot lobe's amplitudes to the hot spot's energy and fit only its axis and ν
+    /// (default true). Without it the amplitudes are free least-squares parameters, which on a
+    /// map where the sun is smaller than a texel can miss the sun's energy by a large factor
+    /// (measured: +80 % at 256 × 128 for the 1° default sun), since only texel centres are seen.
+    pub preserve_hot_spot_energy: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            fit_height: 32,
+            refine_tolerance: 1e-5,
+            greedy_iterations: 2,
+            iterations: 40,
+            max_hot_spots: 4,
+            hot_spot_factor: 100.0,
+            hot_spot_max_solid_angle: 0.01,
+            hot_spot_min_energy: 0.01,
+            preserve_hot_spot_energy: true,
+        }
+    }
+}
+
+/// `Σ lobes` in direction `v` (unit), each lobe cut off where `exp(−t)` is below [`CUTOFF`].
+pub(super) fn eval_lobes(lobes: &[RgbSg], v: Vec3<f64>) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for l in lobes {
+        let t = l.nu * (v - l.axis).length_squared();
+        if t < CUTOFF {
+            let g = (-t).exp();
+            for ch in 0..3 {
+                out[ch] += l.c[ch] * g;
+            }
+        }
+    }
+    out
+}
+
+/// `exp(−t)` is treated as 0 beyond this (`e^{−50} ≈ 2e-22`, far below any radiance ratio a map
+/// in `f32` can hold).
+pub(super) const CUTOFF: f64 = 50.0;
+pub(super) const NU_MIN: f64 = 1e-2;
+pub(super) const NU_MAX: f64 = 1e7;
+
+/// The full-resolution texel grid of the map: per-row solid angles and texel directions.
+pub(super) struct Grid<'a> {
+    pub(super) w: usize,
+    pub(super) h: usize,
+    pub(super) omega: &'a [f64],
+    pub(super) dirs: &'a [Vec3<f64>],
+}
+
+impl Grid<'_> {
+    pub(super) fn om(&self, k: usize) -> f64 {
+        self.omega[k / self.w]
+    }
+    /// Texels within Chebyshev distance `r` of `k` (wrapping in x, clamped in y).
+    pub(super) fn neighbours(&self, k: usize, r: usize, mut f: impl FnMut(usize)) {
+        let (i, j) = ((k % self.w) as i64, (k / self.w) as i64);
+        let r = r as i64;
+        for dj in -r..=r {
+            let jj = j + dj;
+            if jj < 0 || jj >= self.h as i64 {
+                continue;
+            }
+            let span = (2 * r + 1).min(self.w as i64);
+            for s in 0..span {
+                let ii = (i - r + s).rem_euclid(self.w as i64);
+                f(jj as usize * self.w + ii as usize);
+            }
+        }
+    }
+}
+
+/// Luminance as the channel mean.
+pub(super) fn lum(t: &[f64; 3]) -> f64 {
+    (t[0] + t[1] + t[2]) / 3.0
+}
