@@ -212,24 +212,15 @@ const BOUND_CUBATURE_OBJECT: f64 = 0.0015;
 fn diffuse_fit_against_quadrature() {
     use asg::math::brdf::COSINE_SG;
     use asg::math::inner::inner_sg_sg;
-    use asg::math::{Frame, Sg};
-    use asg::reference::sphere::{integrate, Hint, Tolerance};
+    use asg::math::Sg;
+    use asg::reference::sphere::Tolerance;
     let n = Vec3::new(0.0, 0.0, 1.0f64);
     let tol = Tolerance {
         rel: 1e-9,
         abs: 0.0,
     };
     let truth = |p: Vec3<f64>, nu: f64| {
-        let sg = Sg::new(p, nu, 1.0).unwrap();
-        let mut hints = Hint::of_sg(&sg);
-        hints.push(Hint::Kink { normal: n });
-        integrate(
-            |v| v.z.max(0.0) * sg.eval(v),
-            &Frame::from_unit_axis(p),
-            &hints,
-            tol,
-        )
-        .value
+        asg::reference::sg_clamped_cosine(&Sg::new(p, nu, 1.0).unwrap(), n, tol).value
     };
     let cosine = Sg::new(n, COSINE_SG.0, COSINE_SG.1).unwrap();
     let (mut worst_fit, mut worst_cos) = (0.0f64, 0.0f64);

@@ -239,9 +239,14 @@ fn render_cpu_twin_method(
                 Some(hit) => (
                     true,
                     match method {
-                        ShadeMethod::Paper => {
-                            shade_asg(&hit, -d, &prepared[hit.material], sgs, &scene.lights, warp)
-                        }
+                        ShadeMethod::Paper => shade_asg(
+                            &hit.frame,
+                            -d,
+                            &prepared[hit.material],
+                            sgs,
+                            &scene.lights,
+                            warp,
+                        ),
                         _ => shade_method_culled(
                             method,
                             &hit,
@@ -348,7 +353,7 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
     compare(&format!("{name} (general kernel)"), &gpu.value, &cpu);
 }
 
-/// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method`),
+/// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method_culled`),
 /// per channel of every pixel: `|gpu − cpu| ≤ CUBATURE_REL · |cpu| + CUBATURE_ABS · max`.
 /// Measured on lavapipe (printed by the test): worst error / image max 9.4e-5 (mixed scene; the
 /// default scene 2.2e-5), worst relative 5.6e-3 on a pixel at 1e-3 of the max, which the

@@ -105,8 +105,10 @@ fn max_pixel_difference(scene: &Scene, a: &[Prepared], b: &[Prepared], sgs: &[Rg
             let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
             if let Some(hit) = intersect(scene, cam.eye, dir) {
                 for warp in WarpMethod::ALL {
-                    let pa = shade_asg(&hit, -dir, &a[hit.material], sgs, &scene.lights, warp);
-                    let pb = shade_asg(&hit, -dir, &b[hit.material], sgs, &scene.lights, warp);
+                    let pa =
+                        shade_asg(&hit.frame, -dir, &a[hit.material], sgs, &scene.lights, warp);
+                    let pb =
+                        shade_asg(&hit.frame, -dir, &b[hit.material], sgs, &scene.lights, warp);
                     pairs.push((pa, pb));
                 }
             }

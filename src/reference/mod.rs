@@ -259,6 +259,19 @@ pub fn inner_sg_sg(a: &Sg<f64>, b: &Sg<f64>) -> Estimate {
     integrate_product(&[Lobe::S(a), Lobe::S(b)], Tolerance::default())
 }
 
+/// `∫ H(v) max(v·n, 0) dω` of an SG against the clamped cosine about the unit normal `n` (the
+/// diffuse term an SG light gives), by sphere quadrature steered at the lobe and the horizon.
+pub fn sg_clamped_cosine(s: &Sg<f64>, n: Vec3<f64>, tol: Tolerance) -> Estimate {
+    let mut hints = Hint::of_sg(s);
+    hints.push(Hint::Kink { normal: n });
+    sphere::integrate(
+        |v| v.dot(n).max(0.0) * s.eval(v),
+        &Frame::from_unit_axis(s.axis()),
+        &hints,
+        tol,
+    )
+}
+
 /// The convolution of an ASG with an SG kernel at the direction `v` (docs/math.md §4):
 /// `∫ G(u) · c_s exp(2ν(u·v − 1)) du`, the kernel centred at `v` (the SG's own axis is ignored).
 /// `v` is normalised first; a zero or non-finite `v` gives a NaN estimate.

@@ -313,14 +313,22 @@ impl Plan {
                     let s = if ca > 0.0 { (h.width / ca).min(PI) } else { PI };
                     graded_periodic_within(h.beta, s, REACH * s, out);
                 }
-                Kind::Band => {
+                Kind::Band | Kind::Kink => {
                     if rc.is_nan() || rc <= 1e-300 {
                         continue;
                     }
+                    // Where the circle crosses the band's or kink's great circle.
                     let q = -off / rc;
-                    if q.abs() <= 1.0 {
-                        // Crossings; the band's width in β grows as 1/sin(crossing angle).
-                        let d = q.acos();
+                    let crossing = (q.abs() <= 1.0).then(|| q.acos());
+                    if h.kind == Kind::Kink {
+                        if let Some(d) = crossing {
+                            out.push(wrap_angle(h.beta + d));
+                            out.push(wrap_angle(h.beta - d));
+                        }
+                        continue;
+                    }
+                    if let Some(d) = crossing {
+                        // The band's width in β grows as 1/sin(crossing angle).
                         let sin = (1.0 - q * q).sqrt();
                         let s = (h.width / (rc * sin)).min(PI);
                         graded_periodic_within(h.beta + d, s, REACH * s, out);
@@ -333,17 +341,6 @@ impl Plan {
                         // There it spans ~√(width/rc) in β.
                         let s = (h.width / rc).min(PI);
                         graded_periodic_within(be, s, REACH * s.sqrt(), out);
-                    }
-                }
-                Kind::Kink => {
-                    if rc.is_nan() || rc <= 1e-300 {
-                        continue;
-                    }
-                    let q = -off / rc;
-                    if q.abs() <= 1.0 {
-                        let d = q.acos();
-                        out.push(wrap_angle(h.beta + d));
-                        out.push(wrap_angle(h.beta - d));
                     }
                 }
             }

@@ -165,7 +165,7 @@ pub fn shade_gbuffer(
         material: m as usize,
     };
     let c = shade_asg(
-        &hit,
+        &hit.frame,
         (e - point).normalize(),
         &prepared[hit.material],
         sgs,
@@ -637,7 +637,7 @@ mod tests {
                 };
                 hits += 1;
                 let want = shade_asg(
-                    &hit,
+                    &hit.frame,
                     -dir,
                     &prepared[hit.material],
                     &sgs,

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use super::envmap::{tonemap_u8, write_exr_rgb, write_png_rgb};
+use super::envmap::{tonemap_u8, write_exr_rgb, write_png_rgb, write_png_u8};
 use crate::error::{Error, Result};
 
 /// A linear-RGB image, row-major, row 0 at the top.
@@ -226,19 +226,5 @@ pub fn write_sheet(path: &Path, width: usize, height: usize, panels: &[&[[u8; 3]
             }
         }
     }
-    let shown = path.display().to_string();
-    let fail = |e: String| Error::invalid("image", format!("cannot write {shown}: {e}"));
-    let (w32, h32) = (
-        u32::try_from(total).map_err(|e| fail(e.to_string()))?,
-        u32::try_from(height).map_err(|e| fail(e.to_string()))?,
-    );
-    let file = std::fs::File::create(path).map_err(|e| fail(e.to_string()))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w32, h32);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let mut writer = enc.write_header().map_err(|e| fail(e.to_string()))?;
-    writer
-        .write_image_data(&bytes)
-        .map_err(|e| fail(e.to_string()))?;
-    writer.finish().map_err(|e| fail(e.to_string()))
+    write_png_u8(path, total, height, &bytes, false)
 }

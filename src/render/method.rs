@@ -1,5 +1,5 @@
 //! The renderer's shading methods ([`ShadeMethod`]): `paper` (Xu et al. 2013's pipeline,
-//! [`super::shade::shade_asg_at`]) and `cubature` (the default: the half-vector cubature of
+//! [`super::shade::shade_asg`]) and `cubature` (the default: the half-vector cubature of
 //! [`super::cubature`] per SG light lobe, docs/math.md §6.3), on the CPU in f64 — the twins of
 //! `glsl/shading.glsl` `shade_asg` specialised on its `METHOD` constant.
 //!
@@ -20,14 +20,14 @@ use super::cubature::{self, Rule};
 use super::integrand::Point;
 use super::scene::Light;
 use super::sgfit::RgbSg;
-use super::shade::{add_lights, shade_asg_at, Prepared, Rgb};
+use super::shade::{add_lights, shade_asg, Prepared, Rgb};
 use super::trace::Hit;
 
 /// How the renderer shades a hit (specialization constant 12 of `glsl/shade.comp`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub enum ShadeMethod {
     /// Xu et al. 2013: warped ASG lobes, ASG·SG inner products, factors frozen at the lobe
-    /// centre, diffuse by the cosine SG ([`shade_asg_at`]).
+    /// centre, diffuse by the cosine SG ([`shade_asg`]).
     Paper,
     /// Half-vector cubature of the true BRDF·cosine per SG lobe, diffuse by
     /// [`diffuse_sg_fitted`] (module docs).
@@ -107,23 +107,10 @@ pub fn diffuse_sg_fitted(cos_pn: f64, nu: f64) -> f64 {
     ((scale * y + bias) * integral).max(0.0)
 }
 
-/// The radiance leaving a hit towards `o` (unit, towards the eye) by `method`: the renderer's
-/// CPU twin of `glsl/shading.glsl` `shade_asg` (`warp` is the paper's warp; `cubature` does not
-/// use it).
-pub fn shade_method(
-    method: ShadeMethod,
-    hit: &Hit,
-    o: Vec3<f64>,
-    mat: &Prepared,
-    sgs: &[RgbSg],
-    lights: &[Light],
-    warp: WarpMethod,
-) -> Rgb {
-    shade_method_culled(method, hit, o, mat, sgs, lights, warp, 0.0)
-}
-
-/// [`shade_method`] with per-pixel culling of SG lobes at `fraction` (`cubature` only; `paper`
-/// ignores it): [`shade_cubature_culled`].
+/// The radiance leaving a hit towards `o` (unit, towards the eye) by `method`, with per-pixel
+/// culling of SG lobes at `fraction` (`cubature` only, [`shade_cubature_culled`]; `paper`
+/// ignores it; 0 culls nothing): the renderer's CPU twin of `glsl/shading.glsl` `shade_asg`
+/// (`warp` is the paper's warp; `cubature` does not use it).
 #[allow(clippy::too_many_arguments)]
 pub fn shade_method_culled(
     method: ShadeMethod,
@@ -136,7 +123,7 @@ pub fn shade_method_culled(
     fraction: f64,
 ) -> Rgb {
     match method {
-        ShadeMethod::Paper => shade_asg_at(&hit.frame, o, mat, sgs, lights, warp),
+        ShadeMethod::Paper => shade_asg(&hit.frame, o, mat, sgs, lights, warp),
         ShadeMethod::Cubature => shade_cubature_culled(&hit.frame, o, mat, sgs, lights, fraction),
     }
 }

@@ -142,7 +142,7 @@ pub fn render_cpu(scene: &Scene, prepared: &[Prepared], sgs: &[RgbSg], warp: War
     render_cpu_method(scene, prepared, sgs, warp, ShadeMethod::Paper)
 }
 
-/// The renderer on the CPU in f64 by `method` ([`method::shade_method`], the GPU kernel's twin);
+/// The renderer on the CPU in f64 by `method` ([`method::shade_method_culled`], the GPU kernel's twin);
 /// misses show the SG mixture (what the method sees of the environment).
 pub fn render_cpu_method(
     scene: &Scene,

@@ -5,7 +5,7 @@
 //!
 //! - `reference`: ground truth — the true BRDF times the true SG light, integrated over the
 //!   sphere by the adaptive quadrature of [`crate::reference::sphere`] (hints only steer it);
-//! - `paper`: the paper's pipeline, [`super::shade::shade_asg_at`] itself (the renderer's code);
+//! - `paper`: the paper's pipeline, [`super::shade::shade_asg`] itself (the renderer's code);
 //! - `tok24`: Tokuyoshi et al. 2024 for GGX (docs/math.md §6.3b), determinant corrected;
 //! - `cubature` (the default): half-vector cubature of the true BRDF ([`super::cubature`]).
 //!
@@ -21,6 +21,7 @@ use crate::math::inner::laplace_sg_peak;
 use crate::math::ndf::NdfModel;
 use crate::math::warp::{warp, WarpMethod};
 use crate::math::{Frame, Sg, Vec3};
+use crate::reference;
 use crate::reference::sphere::{find_peak, integrate, width_of_bandwidth, Hint, Tolerance};
 
 use super::cubature;
@@ -28,7 +29,7 @@ pub use super::integrand::Point;
 use super::integrand::{identity, schlick_weight, specular_integrand};
 use super::scene::Light;
 use super::sgfit::RgbSg;
-use super::shade::{add_lights, shade_asg_at, Prepared, Rgb};
+use super::shade::{add_lights, shade_asg, Prepared, Rgb};
 
 /// How [`shade_point`] integrates the SG lights.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -36,7 +37,7 @@ pub enum PointMethod {
     /// Ground truth by adaptive sphere quadrature (f64, CPU only).
     Reference,
     /// The paper's pipeline (warped ASG lobes, ASG·SG inner products, factors frozen at the lobe
-    /// centre): the renderer's [`shade_asg_at`] with the full warp.
+    /// centre): the renderer's [`shade_asg`] with the full warp.
     Paper,
     /// Tokuyoshi et al. 2024 (docs/math.md §6.3b) with the corrected `det S`: GGX with Smith
     /// shadowing only (other models and GGX without shadowing are refused with
@@ -111,7 +112,7 @@ pub fn shade_point(
     }
     let o = o.normalize();
     if method == PointMethod::Paper {
-        return Ok(shade_asg_at(frame, o, mat, sgs, lights, WarpMethod::Full));
+        return Ok(shade_asg(frame, o, mat, sgs, lights, WarpMethod::Full));
     }
     let mut out = [0.0; 3];
     let local_o = frame.to_local(o);
@@ -152,46 +153,23 @@ pub fn light_terms(
     let with_b = pt.mat.material.fresnel.is_some();
     match method {
         PointMethod::Reference => Ok(reference_terms(pt, p, nu, with_b, with_diffuse)),
-        PointMethod::Cubature => {
-            let (a, b) = cubature::specular(pt, p, nu, &cubature::Rule::default());
-            Ok(LightTerms {
-                a,
-                b,
-                diffuse: if with_diffuse {
-                    diffuse_integral(p.z, nu)
-                } else {
-                    0.0
-                },
-            })
-        }
-        PointMethod::PaperPeak => {
-            let (a, b) = paper_peak(pt, p, nu)?;
-            Ok(LightTerms {
-                a,
-                b,
-                diffuse: if with_diffuse {
-                    diffuse_integral(p.z, nu)
-                } else {
-                    0.0
-                },
-            })
-        }
-        PointMethod::Tok24 => {
-            let (a, b) = tok24(pt, p, nu)?;
-            Ok(LightTerms {
-                a,
-                b,
-                diffuse: if with_diffuse {
-                    diffuse_integral(p.z, nu)
-                } else {
-                    0.0
-                },
-            })
-        }
         PointMethod::Paper => Err(Error::invalid(
             "method",
             "paper has no per-light split (shade_point runs it whole)",
         )),
+        PointMethod::Cubature | PointMethod::PaperPeak | PointMethod::Tok24 => {
+            let (a, b) = match method {
+                PointMethod::Cubature => cubature::specular(pt, p, nu, &cubature::Rule::default()),
+                PointMethod::PaperPeak => paper_peak(pt, p, nu)?,
+                _ => tok24(pt, p, nu)?,
+            };
+            let diffuse = if with_diffuse {
+                diffuse_integral(p.z, nu)
+            } else {
+                0.0
+            };
+            Ok(LightTerms { a, b, diffuse })
+        }
     }
 }
 
@@ -255,15 +233,7 @@ fn reference_terms(
         0.0
     };
     let diffuse = if with_diffuse {
-        let mut dh = Hint::of_sg(&sg);
-        dh.push(Hint::Kink { normal: n });
-        integrate(
-            |i| i.z.max(0.0) * sg.eval(i),
-            &Frame::from_unit_axis(p),
-            &dh,
-            tol,
-        )
-        .value
+        reference::sg_clamped_cosine(&sg, n, tol).value
     } else {
         0.0
     };

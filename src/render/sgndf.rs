@@ -39,7 +39,7 @@ use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
 
 use super::scene::{Ndf, Scene};
-use super::shade::{gauss_legendre, local_frame, model_lobes, Grid};
+use super::shade::{local_frame, model_lobes, slope_quadrature, Grid};
 
 /// The lobe counts of the paper's Fig. 1: 1, 3, …, 15 SGs.
 pub const FIG1_COUNTS: [usize; 8] = [1, 3, 5, 7, 9, 11, 13, 15];
@@ -72,23 +72,6 @@ pub struct NdfQuadrature {
     pub truth_norm2: f64,
 }
 
-/// `panels` panels of `nodes` Gauss–Legendre points on `[a, b]`.
-fn composite(a: f64, b: f64, grid: Grid) -> Vec<(f64, f64)> {
-    let gl = gauss_legendre(grid.nodes);
-    let h = (b - a) / grid.panels as f64;
-    let mut out = Vec::with_capacity(grid.panels * grid.nodes);
-    for p in 0..grid.panels {
-        let mid = a + (p as f64 + 0.5) * h;
-        for &(x, w) in &gl {
-            out.push((mid + 0.5 * h * x, 0.5 * h * w));
-        }
-    }
-    out
-}
-
-/// `tan θ` that the quadrature reaches along each tangent (88.6°), as the ground truth's.
-const REACH: f64 = 40.0;
-
 /// The model's own first lobe `(λ along t, μ along b)`.
 fn model_bandwidths(model: &NdfModel<f64>) -> Result<(f64, f64)> {
     let lobes = model_lobes(model)?;
@@ -110,31 +93,23 @@ impl NdfQuadrature {
             ));
         }
         let (l, m) = model_bandwidths(model)?;
-        let (sa, sb) = (1.0 / (l + 0.5).sqrt(), 1.0 / (m + 0.5).sqrt());
-        let (smax, rmax) = ((REACH / sa).asinh(), (REACH / sb).asinh());
-        let (ns, nr) = (composite(-smax, smax, grid), composite(-rmax, rmax, grid));
         let id = local_frame();
+        let n = (grid.panels * grid.nodes).pow(2);
         let mut q = Self {
-            dirs: Vec::with_capacity(ns.len() * nr.len()),
-            weights: Vec::with_capacity(ns.len() * nr.len()),
-            truth: Vec::with_capacity(ns.len() * nr.len()),
+            dirs: Vec::with_capacity(n),
+            weights: Vec::with_capacity(n),
+            truth: Vec::with_capacity(n),
             truth_norm2: 0.0,
         };
-        for &(s, ws) in &ns {
-            let a = sa * s.sinh();
-            let da = sa * s.cosh() * ws;
-            for &(r, wr) in &nr {
-                let b = sb * r.sinh();
-                let db = sb * r.cosh() * wr;
-                let qq = 1.0 + a * a + b * b;
-                let h = Vec3::new(a, b, 1.0) * (1.0 / qq.sqrt());
-                let w = da * db / (qq * qq.sqrt());
-                let d = model.eval(&id, h)?;
-                q.dirs.push(h);
-                q.weights.push(w);
-                q.truth.push(d);
-                q.truth_norm2 += w * d * d;
-            }
+        slope_quadrature(l, m, grid, |node| {
+            q.dirs
+                .push(Vec3::new(node.a, node.b, 1.0) * (1.0 / node.sqrt_q));
+            q.weights.push(node.w);
+        });
+        for (&h, &w) in q.dirs.iter().zip(&q.weights) {
+            let d = model.eval(&id, h)?;
+            q.truth.push(d);
+            q.truth_norm2 += w * d * d;
         }
         if !(q.truth_norm2 > 0.0 && q.truth_norm2.is_finite()) {
             return Err(Error::invalid(

@@ -7,7 +7,7 @@
 //! - [`shade_reference`]: ground truth in f64 — the true BRDF integrated against the true
 //!   (unfitted) environment map by composite Gauss–Legendre quadrature in half-vector space.
 //!
-//! [`shade_asg_at`] is the same pipeline at a bare shading frame: the per-point shading op
+//! [`shade_asg`] takes a bare shading frame: the per-point shading op
 //! ([`super::point`], method `paper`) runs it, so the renderer and the op share one implementation;
 //! the point op's other methods (`cubature`, the default, `paper-peak`, `tok24`, `reference`) use
 //! [`add_lights`] and [`Prepared`] from here.
@@ -201,28 +201,17 @@ fn channel(sg: &RgbSg, k: usize) -> Option<Sg<f64>> {
     sg.channel(k).ok()
 }
 
-/// Outgoing radiance towards `o` (unit, from the hit towards the eye) by the ASG method
-/// (module docs). `warp_method` selects the full warp or the one without the cross term.
+/// Outgoing radiance towards `o` (unit, from the surface towards the eye) at the shading frame
+/// `f = [t, b, n]` (a hit's [`Hit::frame`]) by the ASG method (module docs): the one
+/// implementation of the paper's pipeline, run by the renderer and by the per-point shading op
+/// ([`super::point::PointMethod::Paper`]). `warp_method` selects the full warp or the one
+/// without the cross term.
 ///
 /// Each lobe's factors are frozen at its own centre: `h = z_h` (its axis: `n` for on-axis lobes,
 /// anywhere on the hemisphere for [`Prepared::with_lobes`] ones) and `i = z_i` (the warped axis):
 /// `F(o·z_h)`, `G(z_i, o)` (Smith, in the shading frame), Ashikhmin–Shirley's
 /// `4 (o·z_h) max(n·z_i, n·o)`, and no contribution unless `n·z_i > 0` and `o·z_h > 0`.
 pub fn shade_asg(
-    hit: &Hit,
-    o: Vec3<f64>,
-    mat: &Prepared,
-    sgs: &[RgbSg],
-    lights: &[Light],
-    warp_method: WarpMethod,
-) -> Rgb {
-    shade_asg_at(&hit.frame, o, mat, sgs, lights, warp_method)
-}
-
-/// [`shade_asg`] at a shading frame `[t, b, n]` instead of a hit: the one implementation of the
-/// paper's pipeline, run by the renderer and by the per-point shading op
-/// ([`super::point::PointMethod::Paper`]).
-pub fn shade_asg_at(
     f: &Frame<f64>,
     o: Vec3<f64>,
     mat: &Prepared,
@@ -342,6 +331,48 @@ fn composite(a: f64, b: f64, grid: Grid) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// A node of the half-vector quadrature: the slopes `(a, b)` of `h = (n + a t + b b) / √q`,
+/// `√q` (`q = 1 + a² + b²`) and the weight `da db / q^{3/2}` (the measure `dω_h`).
+pub(crate) struct SlopeNode {
+    /// Slope along the tangent `t`.
+    pub a: f64,
+    /// Slope along the bitangent `b`.
+    pub b: f64,
+    /// `√(1 + a² + b²)`.
+    pub sqrt_q: f64,
+    /// `da db / q^{3/2}`.
+    pub w: f64,
+}
+
+/// `tan θ` the half-vector quadrature reaches along each tangent (88.6°).
+pub(crate) const SLOPE_REACH: f64 = 40.0;
+
+/// Calls `f` on every node of the half-vector quadrature for an NDF lobe of bandwidths
+/// `(λ, μ)`: `a = σ_t sinh(s)`, `b = σ_b sinh(r)` with `σ_t = 1/√(λ + ½)`, `σ_b = 1/√(μ + ½)`
+/// (nodes crowd where the NDF is and still reach [`SLOPE_REACH`] for heavy tails), composite
+/// Gauss–Legendre on `grid` in `s` and `r`; `s` is the outer loop.
+pub(crate) fn slope_quadrature(l: f64, mu: f64, grid: Grid, mut f: impl FnMut(SlopeNode)) {
+    let (sa, sb) = (1.0 / (l + 0.5).sqrt(), 1.0 / (mu + 0.5).sqrt());
+    let (smax, rmax) = ((SLOPE_REACH / sa).asinh(), (SLOPE_REACH / sb).asinh());
+    let (ns, nr) = (composite(-smax, smax, grid), composite(-rmax, rmax, grid));
+    for &(s, ws) in &ns {
+        let a = sa * s.sinh();
+        let da = sa * s.cosh() * ws;
+        for &(r, wr) in &nr {
+            let b = sb * r.sinh();
+            let db = sb * r.cosh() * wr;
+            let q = 1.0 + a * a + b * b;
+            let sqrt_q = q.sqrt();
+            f(SlopeNode {
+                a,
+                b,
+                sqrt_q,
+                w: da * db / (q * sqrt_q),
+            });
+        }
+    }
+}
+
 /// Ground-truth outgoing radiance (module docs) under `light`: the specular part against its
 /// smooth part
 /// `∫ L(i) f_s(i, o) (n·i) di` over the half vector `h = normalize(n + a t + b b)`,
@@ -369,40 +400,29 @@ pub fn shade_reference(
     let m = &mat.material;
     // Lobe widths from the first NDF lobe: e^{−λ a²} falls to e^{−1} at a = 1/√λ.
     let (l, mu) = mat.quadrature_bandwidths();
-    let (sa, sb) = (1.0 / (l + 0.5).sqrt(), 1.0 / (mu + 0.5).sqrt());
-    let reach = 40.0;
-    let (smax, rmax) = ((reach / sa).asinh(), (reach / sb).asinh());
-    let (ns, nr) = (composite(-smax, smax, grid), composite(-rmax, rmax, grid));
     let mut spec = [0.0; 3];
-    for &(s, ws) in &ns {
-        let a = sa * s.sinh();
-        let da = sa * s.cosh() * ws;
-        for &(r, wr) in &nr {
-            let bb = sb * r.sinh();
-            let db = sb * r.cosh() * wr;
-            let q = 1.0 + a * a + bb * bb;
-            let h = (n + t * a + b * bb) * (1.0 / q.sqrt());
-            let oh = o.dot(h);
-            if oh <= 0.0 {
-                continue;
-            }
-            let i = h * (2.0 * oh) - o;
-            let ni = n.dot(i);
-            if ni <= 0.0 {
-                continue;
-            }
-            let (fs, _) = specular_brdf(&mat.model, f, i, o, m.shadowing);
-            if fs == 0.0 {
-                continue;
-            }
-            let weight = fs * ni * 4.0 * oh * da * db / (q * q.sqrt());
-            let fr = mat.fresnel(oh);
-            let li = env(i);
-            for k in 0..3 {
-                spec[k] += weight * fr[k] * li[k];
-            }
+    slope_quadrature(l, mu, grid, |node| {
+        let h = (n + t * node.a + b * node.b) * (1.0 / node.sqrt_q);
+        let oh = o.dot(h);
+        if oh <= 0.0 {
+            return;
         }
-    }
+        let i = h * (2.0 * oh) - o;
+        let ni = n.dot(i);
+        if ni <= 0.0 {
+            return;
+        }
+        let (fs, _) = specular_brdf(&mat.model, f, i, o, m.shadowing);
+        if fs == 0.0 {
+            return;
+        }
+        let weight = fs * ni * 4.0 * oh * node.w;
+        let fr = mat.fresnel(oh);
+        let li = env(i);
+        for k in 0..3 {
+            spec[k] += weight * fr[k] * li[k];
+        }
+    });
     // The hot part: `Σ_nodes f_s(i, o) F (n·i) · L_hot dω` over the hot texels' own nodes.
     for &(i, l) in hot {
         let (fs, oh) = specular_brdf(&mat.model, f, i, o, m.shadowing);

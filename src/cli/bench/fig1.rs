@@ -180,22 +180,40 @@ pub fn run(opts: &Fig1Options<'_>) -> Result<Vec<Fig1Row>> {
             .map(|&(_, l2, fps)| (l2, fps))
     };
 
+    // A row: the variant (`kind`, lobe count, backend, its NDF error) and its image's errors
+    // against the reference, with the render's times (best, median, device).
+    let row = |variant: String,
+               (kind, lobes, backend): (&'static str, usize, &'static str),
+               ndf_rel_l2: f64,
+               img: &Image,
+               (best, median, device): (Duration, Duration, Option<Duration>)|
+     -> Result<Fig1Row> {
+        Ok(Fig1Row {
+            variant,
+            lobes,
+            kind,
+            backend,
+            ndf_rel_l2,
+            image_rel_l2: img.rel_l2(&reference)?,
+            sphere_rel_l2: masked_rel_l2(img, &reference, &mask),
+            best,
+            median,
+            device,
+            paper: paper(if kind == "asg" { 0 } else { lobes }),
+        })
+    };
+
     let mut rows = Vec::new();
     let mut images = Vec::new();
     let (img, best, median) = time_cpu(&asg_prepared);
-    rows.push(Fig1Row {
-        variant: "1 ASG".into(),
-        lobes: 1,
-        kind: "asg",
-        backend: "cpu-f64",
-        ndf_rel_l2: fine.rel_l2(&own),
-        image_rel_l2: img.rel_l2(&reference)?,
-        sphere_rel_l2: masked_rel_l2(&img, &reference, &mask),
-        best,
-        median,
-        device: None,
-        paper: paper(0),
-    });
+    let asg_ndf_rel_l2 = fine.rel_l2(&own);
+    rows.push(row(
+        "1 ASG".into(),
+        ("asg", 1, "cpu-f64"),
+        asg_ndf_rel_l2,
+        &img,
+        (best, median, None),
+    )?);
     images.push(("fig1-asg".to_string(), img));
 
     if !opts.no_gpu {
@@ -220,19 +238,13 @@ pub fn run(opts: &Fig1Options<'_>) -> Result<Vec<Fig1Row>> {
                     *d = [s[0], s[1], s[2]];
                 }
                 let (best, median) = best_and_median(host);
-                rows.push(Fig1Row {
-                    variant: format!("1 ASG ({})", super::gpu::name(&ctx)),
-                    lobes: 1,
-                    kind: "asg",
-                    backend: "gpu-f32",
-                    ndf_rel_l2: fine.rel_l2(&own),
-                    image_rel_l2: img.rel_l2(&reference)?,
-                    sphere_rel_l2: masked_rel_l2(&img, &reference, &mask),
-                    best,
-                    median,
-                    device: dev.into_iter().min(),
-                    paper: paper(0),
-                });
+                rows.push(row(
+                    format!("1 ASG ({})", super::gpu::name(&ctx)),
+                    ("asg", 1, "gpu-f32"),
+                    asg_ndf_rel_l2,
+                    &img,
+                    (best, median, dev.into_iter().min()),
+                )?);
             }
             Err(e) => println!("device: none ({e}): GPU row omitted"),
         }
@@ -249,19 +261,13 @@ pub fn run(opts: &Fig1Options<'_>) -> Result<Vec<Fig1Row>> {
             "  {n:>2} SGs: NDF fit rel L2 {:.3e} in {:.2?} ({} refinement steps, max nu {numax:.0})",
             f.rel_l2, fit_time, f.iterations
         );
-        rows.push(Fig1Row {
-            variant: format!("{n} SG{}", if n == 1 { "" } else { "s" }),
-            lobes: n,
-            kind: "sg",
-            backend: "cpu-f64",
-            ndf_rel_l2: f.rel_l2,
-            image_rel_l2: img.rel_l2(&reference)?,
-            sphere_rel_l2: masked_rel_l2(&img, &reference, &mask),
-            best,
-            median,
-            device: None,
-            paper: paper(n),
-        });
+        rows.push(row(
+            format!("{n} SG{}", if n == 1 { "" } else { "s" }),
+            ("sg", n, "cpu-f64"),
+            f.rel_l2,
+            &img,
+            (best, median, None),
+        )?);
         images.push((format!("fig1-sg{n:02}"), img));
     }
 

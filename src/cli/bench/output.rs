@@ -144,22 +144,29 @@ pub fn markdown(rows: &[Row]) -> String {
          |---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
-        let _ = writeln!(
-            s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            r.op,
-            r.method,
-            r.backend.name(),
-            r.samples,
-            r.failed,
+        let mut cells = key_cells(r);
+        cells.extend([
             fmt_err(r.median_err),
             fmt_err(r.max_err),
             fmt_rate(r.wall),
             fmt_rate(r.device),
             r.ns_per_element().map_or("—".into(), |x| format!("{x:.1}")),
-        );
+        ]);
+        let _ = writeln!(s, "| {} |", cells.join(" | "));
     }
     s
+}
+
+/// The cells both the table and the CSV start a row with: what was measured, on how many
+/// inputs, how many failed.
+fn key_cells(r: &Row) -> Vec<String> {
+    vec![
+        r.op.clone(),
+        r.method.clone(),
+        r.backend.name().into(),
+        r.samples.to_string(),
+        r.failed.to_string(),
+    ]
 }
 
 /// The CSV: `# key: value` provenance lines, the header, one line per row.
@@ -173,23 +180,18 @@ pub fn csv(p: &Provenance, rows: &[Row]) -> String {
           device_eps_best,device_eps_median,ns_per_elem\n";
     let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
     for r in rows {
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{:e},{:e},{},{},{},{},{},{}",
-            r.op,
-            r.method,
-            r.backend.name(),
-            r.samples,
-            r.failed,
-            r.median_err,
-            r.max_err,
-            r.batch,
+        let mut cells = key_cells(r);
+        cells.extend([
+            format!("{:e}", r.median_err),
+            format!("{:e}", r.max_err),
+            r.batch.to_string(),
             opt(r.wall.map(|t| t.best)),
             opt(r.wall.map(|t| t.median)),
             opt(r.device.map(|t| t.best)),
             opt(r.device.map(|t| t.median)),
             opt(r.ns_per_element()),
-        );
+        ]);
+        let _ = writeln!(s, "{}", cells.join(","));
     }
     s
 }

@@ -18,19 +18,10 @@ const H: u32 = 800;
 const FLOOR: f64 = 1e-17;
 const FONT: &str = "sans-serif";
 
-const PALETTE: [RGBColor; 12] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(80, 80, 80),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-    RGBColor(0, 0, 128),
-    RGBColor(255, 215, 0),
+/// Operator colours as `0xRRGGBB`: matplotlib's tab10 (its grey darker), then navy and gold.
+const PALETTE: [u32; 12] = [
+    0x1f77b4, 0xff7f0e, 0x2ca02c, 0xd62728, 0x9467bd, 0x8c564b, 0xe377c2, 0x505050, 0xbcbd22,
+    0x17becf, 0x000080, 0xffd700,
 ];
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
@@ -145,7 +136,10 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
             ops.push(&r.op);
         }
     }
-    let color = |op: &str| PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()];
+    let color = |op: &str| {
+        let c = PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()];
+        RGBColor((c >> 16) as u8, (c >> 8) as u8, c as u8)
+    };
     let pixel: Vec<(i32, i32)> = pts
         .iter()
         .map(|p| chart.backend_coord(&(p.2, p.3)))

@@ -544,6 +544,20 @@ pub fn write_png_rgb(
     let path = path.as_ref();
     let shown = path.display().to_string();
     check_image(&shown, width, height, rgb.len())?;
+    let bytes: Vec<u8> = rgb.iter().map(|&v| tonemap_u8(v, exposure)).collect();
+    write_png_u8(path, width, height, &bytes, true)
+}
+
+/// Writes 8-bit RGB `bytes` (`width × height` pixels, row-major) as a PNG, tagged as sRGB when
+/// `srgb`. Errors: a size PNG cannot hold, an unwritable file.
+pub(crate) fn write_png_u8(
+    path: &Path,
+    width: usize,
+    height: usize,
+    bytes: &[u8],
+    srgb: bool,
+) -> Result<()> {
+    let shown = path.display().to_string();
     let (w32, h32) = match (u32::try_from(width), u32::try_from(height)) {
         (Ok(w), Ok(h)) => (w, h),
         _ => {
@@ -553,16 +567,17 @@ pub fn write_png_rgb(
             ))
         }
     };
-    let bytes: Vec<u8> = rgb.iter().map(|&v| tonemap_u8(v, exposure)).collect();
     let fail = |e: String| Error::invalid("image", format!("cannot write {shown}: {e}"));
     let file = std::fs::File::create(path).map_err(|e| fail(e.to_string()))?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w32, h32);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    if srgb {
+        enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    }
     let mut writer = enc.write_header().map_err(|e| fail(e.to_string()))?;
     writer
-        .write_image_data(&bytes)
+        .write_image_data(bytes)
         .map_err(|e| fail(e.to_string()))?;
     writer.finish().map_err(|e| fail(e.to_string()))
 }
