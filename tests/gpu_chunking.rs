@@ -11,7 +11,7 @@
 use asg::gpu::GpuAsg;
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Frame, Vec3};
-use common_gpu::context;
+use common_gpu::{context, test_name};
 
 mod common_gpu;
 
@@ -67,10 +67,8 @@ fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
 
 #[test]
 fn a_batch_larger_than_one_binding_equals_the_same_work_in_pieces() {
-    let test = "a_batch_larger_than_one_binding_equals_the_same_work_in_pieces";
-    let Some(ctx) = context(test) else {
-        return;
-    };
+    let test = test_name();
+    let Some(ctx) = context() else { return };
     let log = ctx.validation_log();
     let lobe_bytes = (N * std::mem::size_of::<GpuAsg>()) as u64;
     let range = u64::from(ctx.info().max_storage_buffer_range);

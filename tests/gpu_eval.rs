@@ -15,7 +15,7 @@ use asg::gpu::{Context, HostDevice, MemoryUse};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
-use common_gpu::{assert_clean, context, eval_bound, log_uniform, record_eval, unit};
+use common_gpu::{assert_clean, context, eval_bound, log_uniform, record_eval, unit, with_context};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -65,9 +65,7 @@ fn random_batch(n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
 
 #[test]
 fn eval_matches_f64_reference() {
-    let Some(ctx) = context("eval_matches_f64_reference") else {
-        return;
-    };
+    let Some(ctx) = context() else { return };
     let log = ctx.validation_log();
     let n = 4096;
     let (lobes, dirs) = random_batch(n, 0x5eed_a5a5);
@@ -125,83 +123,74 @@ fn eval_matches_f64_reference() {
         nonzero > n / 4,
         "test batch too sparse: {nonzero} non-zero values"
     );
-    assert_clean("eval_matches_f64_reference", &log);
+    assert_clean(&log);
     drop(ctx);
     // Messages from device and instance destruction count too.
-    assert_clean("eval_matches_f64_reference (after drop)", &log);
+    assert_clean(&log);
 }
 
 #[test]
 fn record_eval_into_host_command_buffer() {
-    let Some(ctx) = context("record_eval_into_host_command_buffer") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    // The host-engine path: the test owns the command pool, command buffer, fence and
-    // barriers, and records two ranges (base 0 and base 333, the second not a multiple of the
-    // workgroup size) against buffers it binds itself. The result must equal the blocking call.
-    let n = 1000usize;
-    let (lobes, dirs) = random_batch(n, 7);
-    let whole = ctx.eval(&lobes, &dirs).expect("blocking eval");
+    with_context(|ctx| {
+        // The host-engine path: the test owns the command pool, command buffer, fence and
+        // barriers, and records two ranges (base 0 and base 333, the second not a multiple of the
+        // workgroup size) against buffers it binds itself. The result must equal the blocking call.
+        let n = 1000usize;
+        let (lobes, dirs) = random_batch(n, 7);
+        let whole = ctx.eval(&lobes, &dirs).expect("blocking eval");
 
-    let recorded = record_eval(&ctx, &lobes, &dirs, MemoryUse::Upload, true);
-    assert_eq!(whole, recorded);
-    assert_clean("record_eval_into_host_command_buffer", &log);
+        let recorded = record_eval(&ctx, &lobes, &dirs, MemoryUse::Upload, true);
+        assert_eq!(whole, recorded);
+    });
 }
 
 #[test]
 fn eval_rejects_bad_batches() {
-    let Some(ctx) = context("eval_rejects_bad_batches") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let (lobes, dirs) = random_batch(4, 1);
-    match ctx.eval(&[], &[]) {
-        Err(Error::Batch(why)) => assert!(why.contains("empty"), "{why}"),
-        other => panic!("empty batch: expected Error::Batch, got {other:?}"),
-    }
-    match ctx.eval(&lobes, &dirs[..3]) {
-        Err(Error::Batch(why)) => assert!(why.contains("4 lobes but 3 directions"), "{why}"),
-        other => panic!("mismatched lengths: expected Error::Batch, got {other:?}"),
-    }
-    match ctx.eval_scalar(ScalarFn::BesselI0e, &[]) {
-        Err(Error::Batch(_)) => {}
-        other => panic!("empty scalar batch: expected Error::Batch, got {other:?}"),
-    }
-    assert_clean("eval_rejects_bad_batches", &log);
+    with_context(|ctx| {
+        let (lobes, dirs) = random_batch(4, 1);
+        match ctx.eval(&[], &[]) {
+            Err(Error::Batch(why)) => assert!(why.contains("empty"), "{why}"),
+            other => panic!("empty batch: expected Error::Batch, got {other:?}"),
+        }
+        match ctx.eval(&lobes, &dirs[..3]) {
+            Err(Error::Batch(why)) => assert!(why.contains("4 lobes but 3 directions"), "{why}"),
+            other => panic!("mismatched lengths: expected Error::Batch, got {other:?}"),
+        }
+        match ctx.eval_scalar(ScalarFn::BesselI0e, &[]) {
+            Err(Error::Batch(_)) => {}
+            other => panic!("empty scalar batch: expected Error::Batch, got {other:?}"),
+        }
+    });
 }
 
 #[test]
 fn special_functions_match_rust_twins() {
-    let Some(ctx) = context("special_functions_match_rust_twins") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    // 0, then log-spaced 1e-9 .. 1e4 (both branches of each function and their joins).
-    let mut xs = vec![0.0f32, 1e-3, 0.5, 3.75];
-    xs.extend((0..=520).map(|i| 10f64.powf(-9.0 + 13.0 * f64::from(i) / 520.0) as f32));
-    for (f, name, rel) in [
-        (ScalarFn::OneMinusExpOver, "one_minus_exp_over", 8.0 * EPS),
-        (ScalarFn::BesselI0e, "bessel_i0e", 8.0 * EPS),
-    ] {
-        let gpu = ctx.eval_scalar(f, &xs).expect("gpu scalar");
-        let mut worst = 0.0f64;
-        for (&x, &got) in xs.iter().zip(&gpu) {
-            let x64 = f64::from(x);
-            let want = match f {
-                ScalarFn::OneMinusExpOver => one_minus_exp_over(x64),
-                ScalarFn::BesselI0e => bessel_i0e(x64),
-            };
-            let err = (f64::from(got) - want).abs() / want;
-            worst = worst.max(err);
-            assert!(
-                err <= rel,
-                "{name}({x:e}): gpu {got:e} vs f64 twin {want:e}, relative error {err:e} > {rel:e}"
-            );
+    with_context(|ctx| {
+        // 0, then log-spaced 1e-9 .. 1e4 (both branches of each function and their joins).
+        let mut xs = vec![0.0f32, 1e-3, 0.5, 3.75];
+        xs.extend((0..=520).map(|i| 10f64.powf(-9.0 + 13.0 * f64::from(i) / 520.0) as f32));
+        for (f, name, rel) in [
+            (ScalarFn::OneMinusExpOver, "one_minus_exp_over", 8.0 * EPS),
+            (ScalarFn::BesselI0e, "bessel_i0e", 8.0 * EPS),
+        ] {
+            let gpu = ctx.eval_scalar(f, &xs).expect("gpu scalar");
+            let mut worst = 0.0f64;
+            for (&x, &got) in xs.iter().zip(&gpu) {
+                let x64 = f64::from(x);
+                let want = match f {
+                    ScalarFn::OneMinusExpOver => one_minus_exp_over(x64),
+                    ScalarFn::BesselI0e => bessel_i0e(x64),
+                };
+                let err = (f64::from(got) - want).abs() / want;
+                worst = worst.max(err);
+                assert!(
+                    err <= rel,
+                    "{name}({x:e}): gpu {got:e} vs f64 twin {want:e}, relative error {err:e} > {rel:e}"
+                );
+            }
+            eprintln!("{name}: worst relative error vs f64 twin {worst:.2e} (bound {rel:.2e})");
         }
-        eprintln!("{name}: worst relative error vs f64 twin {worst:.2e} (bound {rel:.2e})");
-    }
-    assert_clean("special_functions_match_rust_twins", &log);
+    });
 }
 
 #[test]
@@ -209,9 +198,7 @@ fn validation_layer_is_active() {
     // Guards the zero-message assertions above against a silently missing layer: an invalid
     // (but harmless) call must be reported. Buffer usage 0 violates
     // VUID-VkBufferCreateInfo-usage-requiredbitmask; drivers ignore the usage of an unbound buffer.
-    let Some(ctx) = context("validation_layer_is_active") else {
-        return;
-    };
+    let Some(ctx) = context() else { return };
     let log = ctx.validation_log();
     let info = vk::BufferCreateInfo::default()
         .size(16)
@@ -228,36 +215,33 @@ fn validation_layer_is_active() {
         messages.iter().any(|m| m.contains("usage")),
         "expected a validation error for usage 0, got {messages:?}"
     );
-    assert_clean("validation_layer_is_active", &log);
+    assert_clean(&log);
 }
 
 #[test]
 fn imported_context_leaves_host_objects_alone() {
     // The embedding case: a "host" (here an owned context) lends its device; the imported
     // context evaluates, is dropped, and the host's device must still work.
-    let Some(host) = context("imported_context_leaves_host_objects_alone") else {
-        return;
-    };
-    let log = host.validation_log();
-    let (lobes, dirs) = random_batch(256, 11);
-    let expected = host.eval(&lobes, &dirs).expect("host eval");
-    {
-        let lent = HostDevice {
-            instance: host.instance().clone(),
-            physical_device: host.physical_device(),
-            device: host.device().clone(),
-            queue_family_index: host.queue_family_index(),
-            queue: host.queue(),
-        };
-        // SAFETY: the handles belong together and outlive `guest` (dropped in this block);
-        // nothing else submits to the queue meanwhile.
-        let guest = unsafe { Context::import(lent) }.expect("import");
-        assert!(!guest.is_owned());
-        assert_eq!(guest.eval(&lobes, &dirs).expect("guest eval"), expected);
-    }
-    assert_eq!(
-        host.eval(&lobes, &dirs).expect("host eval after guest"),
-        expected
-    );
-    assert_clean("imported_context_leaves_host_objects_alone", &log);
+    with_context(|host| {
+        let (lobes, dirs) = random_batch(256, 11);
+        let expected = host.eval(&lobes, &dirs).expect("host eval");
+        {
+            let lent = HostDevice {
+                instance: host.instance().clone(),
+                physical_device: host.physical_device(),
+                device: host.device().clone(),
+                queue_family_index: host.queue_family_index(),
+                queue: host.queue(),
+            };
+            // SAFETY: the handles belong together and outlive `guest` (dropped in this block);
+            // nothing else submits to the queue meanwhile.
+            let guest = unsafe { Context::import(lent) }.expect("import");
+            assert!(!guest.is_owned());
+            assert_eq!(guest.eval(&lobes, &dirs).expect("guest eval"), expected);
+        }
+        assert_eq!(
+            host.eval(&lobes, &dirs).expect("host eval after guest"),
+            expected
+        );
+    });
 }

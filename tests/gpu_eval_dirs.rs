@@ -98,9 +98,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
 
 #[test]
 fn eval_directions_matches_f64_and_elementwise() {
-    let Some(ctx) = context("eval_directions_matches_f64_and_elementwise") else {
-        return;
-    };
+    let Some(ctx) = context() else { return };
     let log = ctx.validation_log();
     let (lobes, dirs) = batch(5, 3001, 0xd1_5eed);
     check(&ctx, &lobes, &dirs);
@@ -119,30 +117,22 @@ fn eval_directions_matches_f64_and_elementwise() {
         ctx.eval_directions_timed(&[], &dirs),
         Err(Error::Batch(_))
     ));
-    assert_clean("eval_directions_matches_f64_and_elementwise", &log);
+    assert_clean(&log);
     drop(ctx);
-    assert_clean(
-        "eval_directions_matches_f64_and_elementwise (after drop)",
-        &log,
-    );
+    assert_clean(&log);
 }
 
 #[test]
 fn eval_directions_staged_equals_mapped() {
     let (lobes, dirs) = batch(3, 2000, 77);
-    let Some(mapped) = context("eval_directions_staged_equals_mapped") else {
-        return;
-    };
+    let Some(mapped) = context() else { return };
     let want = mapped.eval_directions_timed(&lobes, &dirs).unwrap().value;
-    assert_clean("eval_directions (mapped)", &mapped.validation_log());
+    assert_clean(&mapped.validation_log());
     drop(mapped);
-    let staged = context_with(
-        "eval_directions_staged_equals_mapped",
-        ContextOptions {
-            staging: Staging::Always,
-            ..Default::default()
-        },
-    )
+    let staged = context_with(ContextOptions {
+        staging: Staging::Always,
+        ..Default::default()
+    })
     .expect("a device was found above");
     let log = staged.validation_log();
     assert_eq!(
@@ -150,7 +140,7 @@ fn eval_directions_staged_equals_mapped() {
         want
     );
     drop(staged);
-    assert_clean("eval_directions (staged)", &log);
+    assert_clean(&log);
 }
 
 #[test]
@@ -159,13 +149,10 @@ fn workgroup_size_changes_no_value() {
     let pair_lobes: Vec<Asg<f32>> = (0..dirs.len()).map(|i| lobes[i % 2]).collect();
     let mut reference: Option<(Vec<f32>, Vec<f32>)> = None;
     for wg in [None, Some(1), Some(96), Some(1024)] {
-        let Some(ctx) = context_with(
-            "workgroup_size_changes_no_value",
-            ContextOptions {
-                workgroup_size: wg,
-                ..Default::default()
-            },
-        ) else {
+        let Some(ctx) = context_with(ContextOptions {
+            workgroup_size: wg,
+            ..Default::default()
+        }) else {
             return;
         };
         let max = ctx.info().max_compute_work_group_invocations;
@@ -186,7 +173,7 @@ fn workgroup_size_changes_no_value() {
             }
         }
         drop(ctx);
-        assert_clean("workgroup_size_changes_no_value", &log);
+        assert_clean(&log);
     }
 }
 

@@ -50,12 +50,12 @@ fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
 }
 
 /// A validated context with a memory budget of [`BUDGET`].
-fn budget_context(test: &str) -> Option<Context> {
+fn budget_context() -> Option<Context> {
     let options = ContextOptions {
         memory_budget: Some(BUDGET),
         ..Default::default()
     };
-    context_with(test, options)
+    context_with(options)
 }
 
 fn out_of_memory<T: std::fmt::Debug>(what: &str, r: Result<T, Error>, needle: &str) {
@@ -70,13 +70,8 @@ fn out_of_memory<T: std::fmt::Debug>(what: &str, r: Result<T, Error>, needle: &s
 
 #[test]
 fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable() {
-    let test = "a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable";
-    let Some(ctx) = budget_context(test) else {
-        return;
-    };
-    let Some(free) = context(test) else {
-        return;
-    };
+    let Some(ctx) = budget_context() else { return };
+    let Some(free) = context() else { return };
     assert_eq!(ctx.memory_budget(), Some(BUDGET));
     let (lobes, dirs) = batch(100_000);
     out_of_memory("eval over budget", ctx.eval(&lobes, &dirs), "memory budget");
@@ -104,15 +99,12 @@ fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable(
     assert_eq!(got, free.eval(&lobes[..small], &dirs[..small]).unwrap());
     assert!(got.iter().any(|&v| v > 0.1));
     assert_eq!(ctx.memory_in_use(), 0);
-    drop_clean(test, ctx);
+    drop_clean(ctx);
 }
 
 #[test]
 fn an_image_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable() {
-    let test = "an_image_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable";
-    let Some(ctx) = budget_context(test) else {
-        return;
-    };
+    let Some(ctx) = budget_context() else { return };
     let sgs = [RgbSg {
         axis: Vec3::new(0.0, 0.0, 1.0),
         nu: 2.0,
@@ -130,15 +122,12 @@ fn an_image_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable
     let image = render(20, 13).unwrap().value;
     assert_eq!(image.len(), 20 * 13);
     assert!(image.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
-    drop_clean(test, ctx);
+    drop_clean(ctx);
 }
 
 #[test]
 fn a_buffer_larger_than_the_device_heap_is_a_typed_error() {
-    let test = "a_buffer_larger_than_the_device_heap_is_a_typed_error";
-    let Some(ctx) = context(test) else {
-        return;
-    };
+    let Some(ctx) = context() else { return };
     let heap = ctx.info().memory_heaps.iter().copied().max().unwrap();
     out_of_memory(
         "buffer beyond the heap",
@@ -148,7 +137,7 @@ fn a_buffer_larger_than_the_device_heap_is_a_typed_error() {
     assert_eq!(ctx.memory_in_use(), 0);
     let (lobes, dirs) = batch(100);
     assert_eq!(ctx.eval(&lobes, &dirs).unwrap().len(), 100);
-    drop_clean(test, ctx);
+    drop_clean(ctx);
 }
 
 #[test]

@@ -21,7 +21,7 @@ use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
 use common::{log_uniform, near_peak, random_frame, rng, unit_vec, Rotation};
-use common_gpu::{assert_clean, context, filled, host_submit};
+use common_gpu::{filled, host_submit, with_context};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -381,56 +381,53 @@ fn timed_note(what: &str, n: usize, device: Option<std::time::Duration>, cpu: st
 /// (f32 subnormals) are held to an absolute 1e-40 instead.
 #[test]
 fn integral_matches_f64_twin() {
-    let Some(ctx) = context("integral_matches_f64_twin") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    for (k, method) in IntegralMethod::ALL.into_iter().enumerate() {
-        let (n, lo) = match method {
-            IntegralMethod::Exact => (300_000, 1e-3),
-            IntegralMethod::Simple => (60_000, 1e-3),
-            _ => (60_000, 1.0),
-        };
-        let r = &mut rng(100 + k as u64);
-        let lobes: Vec<Asg<f32>> = (0..n)
-            .map(|_| lobe(r, lo, LN_1E30, true).cast::<f32>())
-            .collect();
-        let t = ctx
-            .run_timed(&Integral { method }, &lobes)
-            .expect("gpu integral");
-        let start = std::time::Instant::now();
-        let want: Vec<f64> = lobes
-            .iter()
-            .map(|g| integral(&g.cast::<f64>(), method).expect("f64 integral"))
-            .collect();
-        timed_note(
-            &format!("integral/{}", method.name()),
-            n,
-            t.device_time,
-            start.elapsed(),
-        );
-        // Relative 2e-5 where the value is a normal f32 with room to spare (the device's `exp` of
-        // log c up to ±69 alone is allowed 3 + 2|x| ulp ≈ 8e-6, Vulkan spec); below 1e-35
-        // (amplitudes to 1e-30 times small integrals reach f32's subnormals) an absolute 1e-40.
-        let mut w = Worst::new(format!("integral/{} (bound 2e-5 rel)", method.name()));
-        let mut tiny = Worst::new(format!(
-            "integral/{} below 1e-35 (bound 1e-40 abs)",
-            method.name()
-        ));
-        for (i, (&got, &want)) in t.value.iter().zip(&want).enumerate() {
-            assert!(got.is_finite());
-            let err = (f64::from(got) - want).abs();
-            let detail = || format!("gpu {got:e} f64 {want:e} {:?}", lobes[i]);
-            if want > 1e-35 {
-                w.add(i, err / want, 2e-5, detail);
-            } else {
-                tiny.add(i, err, 1e-40, detail);
+    with_context(|ctx| {
+        for (k, method) in IntegralMethod::ALL.into_iter().enumerate() {
+            let (n, lo) = match method {
+                IntegralMethod::Exact => (300_000, 1e-3),
+                IntegralMethod::Simple => (60_000, 1e-3),
+                _ => (60_000, 1.0),
+            };
+            let r = &mut rng(100 + k as u64);
+            let lobes: Vec<Asg<f32>> = (0..n)
+                .map(|_| lobe(r, lo, LN_1E30, true).cast::<f32>())
+                .collect();
+            let t = ctx
+                .run_timed(&Integral { method }, &lobes)
+                .expect("gpu integral");
+            let start = std::time::Instant::now();
+            let want: Vec<f64> = lobes
+                .iter()
+                .map(|g| integral(&g.cast::<f64>(), method).expect("f64 integral"))
+                .collect();
+            timed_note(
+                &format!("integral/{}", method.name()),
+                n,
+                t.device_time,
+                start.elapsed(),
+            );
+            // Relative 2e-5 where the value is a normal f32 with room to spare (the device's `exp` of
+            // log c up to ±69 alone is allowed 3 + 2|x| ulp ≈ 8e-6, Vulkan spec); below 1e-35
+            // (amplitudes to 1e-30 times small integrals reach f32's subnormals) an absolute 1e-40.
+            let mut w = Worst::new(format!("integral/{} (bound 2e-5 rel)", method.name()));
+            let mut tiny = Worst::new(format!(
+                "integral/{} below 1e-35 (bound 1e-40 abs)",
+                method.name()
+            ));
+            for (i, (&got, &want)) in t.value.iter().zip(&want).enumerate() {
+                assert!(got.is_finite());
+                let err = (f64::from(got) - want).abs();
+                let detail = || format!("gpu {got:e} f64 {want:e} {:?}", lobes[i]);
+                if want > 1e-35 {
+                    w.add(i, err / want, 2e-5, detail);
+                } else {
+                    tiny.add(i, err, 1e-40, detail);
+                }
             }
+            w.finish();
+            tiny.finish();
         }
-        w.finish();
-        tiny.finish();
-    }
-    assert_clean("integral_matches_f64_twin", &log);
+    });
 }
 
 /// The GPU lobe with λ' × 1.01: a deliberately wrong answer, which the bound must reject on most
@@ -471,82 +468,79 @@ impl Power {
 /// twice that). A λ' 1 % off fails this bound on most pairs (checked).
 #[test]
 fn product_matches_f64_twin() {
-    let Some(ctx) = context("product_matches_f64_twin") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    for (k, method) in ProductMethod::ALL.into_iter().enumerate() {
-        let n = 100_000;
-        let (a, b, anti) = product_pairs(n, 200 + k as u64, LN_1E30);
-        let t = ctx
-            .run_timed(&Product { method }, (&a, &b))
-            .expect("gpu product");
-        let start = std::time::Instant::now();
-        let want: Vec<Asg<f64>> = a
-            .iter()
-            .zip(&b)
-            .map(|(x, y)| product(&x.cast::<f64>(), &y.cast::<f64>(), method))
-            .collect();
-        timed_note(
-            &format!("product/{}", method.name()),
-            n,
-            t.device_time,
-            start.elapsed(),
-        );
-        let mut w = Worst::new(format!(
-            "product/{} (bound 2e-3 + 2 d32 of peak)",
-            method.name()
-        ));
-        let (mut skips, mut power) = (Skips::default(), Power::default());
-        let mut zeros = 0;
-        for i in 0..n {
-            let q = t.value[i].cast::<f64>();
-            if anti[i] {
-                assert!(
-                    q.is_zero(),
-                    "{method:?} element {i}: antipodal product {q:?}"
-                );
-                continue;
-            }
-            let (a64, b64) = (a[i].cast::<f64>(), b[i].cast::<f64>());
-            if a64.is_zero() || b64.is_zero() {
-                assert!(
-                    q.is_zero(),
-                    "{method:?} element {i}: zero factor, product {q:?}"
-                );
-                continue;
-            }
-            if want[i].is_zero() {
-                let skip = zero_skip(&a64, &b64, method, &q)
-                    .unwrap_or_else(|e| panic!("{method:?} element {i}: {e}"));
+    with_context(|ctx| {
+        for (k, method) in ProductMethod::ALL.into_iter().enumerate() {
+            let n = 100_000;
+            let (a, b, anti) = product_pairs(n, 200 + k as u64, LN_1E30);
+            let t = ctx
+                .run_timed(&Product { method }, (&a, &b))
+                .expect("gpu product");
+            let start = std::time::Instant::now();
+            let want: Vec<Asg<f64>> = a
+                .iter()
+                .zip(&b)
+                .map(|(x, y)| product(&x.cast::<f64>(), &y.cast::<f64>(), method))
+                .collect();
+            timed_note(
+                &format!("product/{}", method.name()),
+                n,
+                t.device_time,
+                start.elapsed(),
+            );
+            let mut w = Worst::new(format!(
+                "product/{} (bound 2e-3 + 2 d32 of peak)",
+                method.name()
+            ));
+            let (mut skips, mut power) = (Skips::default(), Power::default());
+            let mut zeros = 0;
+            for i in 0..n {
+                let q = t.value[i].cast::<f64>();
+                if anti[i] {
+                    assert!(
+                        q.is_zero(),
+                        "{method:?} element {i}: antipodal product {q:?}"
+                    );
+                    continue;
+                }
+                let (a64, b64) = (a[i].cast::<f64>(), b[i].cast::<f64>());
+                if a64.is_zero() || b64.is_zero() {
+                    assert!(
+                        q.is_zero(),
+                        "{method:?} element {i}: zero factor, product {q:?}"
+                    );
+                    continue;
+                }
+                if want[i].is_zero() {
+                    let skip = zero_skip(&a64, &b64, method, &q)
+                        .unwrap_or_else(|e| panic!("{method:?} element {i}: {e}"));
+                    skips.add(skip);
+                    zeros += usize::from(skip.is_none());
+                    continue;
+                }
+                let cpu32 = product(&a[i], &b[i], method).cast::<f64>();
+                let skip = product_skip(&a64, &b64, &want[i], method, &q, &cpu32);
                 skips.add(skip);
-                zeros += usize::from(skip.is_none());
-                continue;
+                if skip.is_some() {
+                    continue;
+                }
+                let d = lobe_deviation(&want[i], &q);
+                let d32 = lobe_deviation(&want[i], &cpu32);
+                let tol = 2e-3 + 2.0 * d32;
+                power.add(lobe_deviation(&want[i], &perturbed(&q)), tol);
+                w.add(i, d, tol, || {
+                    format!(
+                        "cpu f32 dev {d32:e}\n a {:?}\n b {:?}\n f64 {:?}\n gpu {:?}\n c32 {:?}",
+                        a[i], b[i], want[i], q, cpu32
+                    )
+                });
             }
-            let cpu32 = product(&a[i], &b[i], method).cast::<f64>();
-            let skip = product_skip(&a64, &b64, &want[i], method, &q, &cpu32);
-            skips.add(skip);
-            if skip.is_some() {
-                continue;
-            }
-            let d = lobe_deviation(&want[i], &q);
-            let d32 = lobe_deviation(&want[i], &cpu32);
-            let tol = 2e-3 + 2.0 * d32;
-            power.add(lobe_deviation(&want[i], &perturbed(&q)), tol);
-            w.add(i, d, tol, || {
-                format!(
-                    "cpu f32 dev {d32:e}\n a {:?}\n b {:?}\n f64 {:?}\n gpu {:?}\n c32 {:?}",
-                    a[i], b[i], want[i], q, cpu32
-                )
-            });
+            let what = format!("product/{}", method.name());
+            eprintln!("{what}: {zeros} disjoint pairs zero on the device as in f64");
+            skips.finish(&what);
+            power.finish(&what);
+            w.finish();
         }
-        let what = format!("product/{}", method.name());
-        eprintln!("{what}: {zeros} disjoint pairs zero on the device as in f64");
-        skips.finish(&what);
-        power.finish(&what);
-        w.finish();
-    }
-    assert_clean("product_matches_f64_twin", &log);
+    });
 }
 
 /// Random SG kernels: ν log-uniform 1e-3..1e6, log c in `lo..hi`.
@@ -569,44 +563,41 @@ fn sgs(r: &mut ChaCha8Rng, n: usize, lo: f64, hi: f64) -> Vec<Sg<f32>> {
 /// re-orthonormalised on unpacking).
 #[test]
 fn convolve_matches_f64_twin() {
-    let Some(ctx) = context("convolve_matches_f64_twin") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let n = 200_000;
-    let r = &mut rng(300);
-    let asgs: Vec<Asg<f32>> = (0..n)
-        .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
-        .collect();
-    let kernels = sgs(r, n, -LN_1E30, LN_1E30);
-    let t = ctx
-        .run_timed(&Convolve, (&asgs, &kernels))
-        .expect("gpu convolve");
-    let start = std::time::Instant::now();
-    let want: Vec<Asg<f64>> = asgs
-        .iter()
-        .zip(&kernels)
-        .map(|(g, s)| convolve(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
-        .collect();
-    timed_note("convolve", n, t.device_time, start.elapsed());
-    let mut worst = LobeWorst::new("convolve", 8.0, "8 eps x sum of |terms|");
-    for i in 0..n {
-        let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
-        if p.is_zero() {
-            assert!(q.is_zero(), "element {i}: {q:?} for the zero lobe");
-            continue;
+    with_context(|ctx| {
+        let n = 200_000;
+        let r = &mut rng(300);
+        let asgs: Vec<Asg<f32>> = (0..n)
+            .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
+            .collect();
+        let kernels = sgs(r, n, -LN_1E30, LN_1E30);
+        let t = ctx
+            .run_timed(&Convolve, (&asgs, &kernels))
+            .expect("gpu convolve");
+        let start = std::time::Instant::now();
+        let want: Vec<Asg<f64>> = asgs
+            .iter()
+            .zip(&kernels)
+            .map(|(g, s)| convolve(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
+            .collect();
+        timed_note("convolve", n, t.device_time, start.elapsed());
+        let mut worst = LobeWorst::new("convolve", 8.0, "8 eps x sum of |terms|");
+        for i in 0..n {
+            let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
+            if p.is_zero() {
+                assert!(q.is_zero(), "element {i}: {q:?} for the zero lobe");
+                continue;
+            }
+            // log c' = log c + log c_H + ln pi - (ln(l+nu) + ln(m+nu))/2: rounding of each term.
+            let (g, k) = (asgs[i].cast::<f64>(), kernels[i].cast::<f64>());
+            let terms = g.log_c().abs()
+                + k.log_c().abs()
+                + (g.lambda() + k.nu()).ln().abs()
+                + (g.mu() + k.nu()).ln().abs()
+                + 2.0;
+            worst.add(i, &q, p, 8.0 * EPS * terms);
         }
-        // log c' = log c + log c_H + ln pi - (ln(l+nu) + ln(m+nu))/2: rounding of each term.
-        let (g, k) = (asgs[i].cast::<f64>(), kernels[i].cast::<f64>());
-        let terms = g.log_c().abs()
-            + k.log_c().abs()
-            + (g.lambda() + k.nu()).ln().abs()
-            + (g.mu() + k.nu()).ln().abs()
-            + 2.0;
-        worst.add(i, &q, p, 8.0 * EPS * terms);
-    }
-    worst.finish();
-    assert_clean("convolve_matches_f64_twin", &log);
+        worst.finish();
+    });
 }
 
 /// ASG·SG inner products, 200k stiff pairs (ASG log c ±69, SG log c in -69..5, so every value
@@ -615,67 +606,64 @@ fn convolve_matches_f64_twin() {
 /// `S = |log c'| + λ' lx² + μ' ly² + 2λ'|lx| + 2μ'|ly|`.
 #[test]
 fn inner_asg_sg_matches_f64_twin() {
-    let Some(ctx) = context("inner_asg_sg_matches_f64_twin") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let n = 200_000;
-    let r = &mut rng(400);
-    let asgs: Vec<Asg<f32>> = (0..n)
-        .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
-        .collect();
-    // Half the SG axes near the ASG axis, where the values are not all 0.
-    let mut kernels = sgs(r, n, -LN_1E30, 5.0);
-    for (i, k) in kernels.iter_mut().enumerate().filter(|(i, _)| i % 2 == 0) {
-        let g = asgs[i].cast::<f64>();
-        let f = g.frame();
-        let (sa, sb): (f64, f64) = (r.random_range(-2.0..2.0), r.random_range(-2.0..2.0));
-        let p = (f.z()
-            + f.x() * (sa / (g.lambda() + 1.0).sqrt())
-            + f.y() * (sb / (g.mu() + 1.0).sqrt()))
-        .normalize();
-        *k = Sg::with_log_amplitude(p.cast::<f32>().normalize(), k.nu(), k.log_c()).unwrap();
-    }
-    let t = ctx
-        .run_timed(&InnerAsgSg, (&asgs, &kernels))
-        .expect("gpu inner asg.sg");
-    let start = std::time::Instant::now();
-    let want: Vec<f64> = asgs
-        .iter()
-        .zip(&kernels)
-        .map(|(g, s)| inner_asg_sg(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
-        .collect();
-    timed_note("inner_asg_sg", n, t.device_time, start.elapsed());
-    let mut w = Worst::new("inner_asg_sg (bound: eval bound x16 at p)");
-    let mut nonzero = 0;
-    for i in 0..n {
-        let (g, s) = (asgs[i].cast::<f64>(), kernels[i].cast::<f64>());
-        let c = convolve(&g, &s).unwrap();
-        let v = s.axis();
-        let tol = if c.is_zero() {
-            2e-38
-        } else {
-            let l = c.frame().to_local(v);
-            let e = c.log_c() - c.lambda() * l.x * l.x - c.mu() * l.y * l.y;
-            let sum = c.log_c().abs()
-                + c.lambda() * l.x * l.x
-                + c.mu() * l.y * l.y
-                + 2.0 * c.lambda() * l.x.abs()
-                + 2.0 * c.mu() * l.y.abs();
-            16.0 * EPS * (1.0 + e.abs() + sum) * asg_eval(&c, v) + 16.0 * EPS * e.exp() + 2e-38
-        };
-        if want[i] > 1e-30 {
-            nonzero += 1;
+    with_context(|ctx| {
+        let n = 200_000;
+        let r = &mut rng(400);
+        let asgs: Vec<Asg<f32>> = (0..n)
+            .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
+            .collect();
+        // Half the SG axes near the ASG axis, where the values are not all 0.
+        let mut kernels = sgs(r, n, -LN_1E30, 5.0);
+        for (i, k) in kernels.iter_mut().enumerate().filter(|(i, _)| i % 2 == 0) {
+            let g = asgs[i].cast::<f64>();
+            let f = g.frame();
+            let (sa, sb): (f64, f64) = (r.random_range(-2.0..2.0), r.random_range(-2.0..2.0));
+            let p = (f.z()
+                + f.x() * (sa / (g.lambda() + 1.0).sqrt())
+                + f.y() * (sb / (g.mu() + 1.0).sqrt()))
+            .normalize();
+            *k = Sg::with_log_amplitude(p.cast::<f32>().normalize(), k.nu(), k.log_c()).unwrap();
         }
-        let got = t.value[i];
-        w.add(i, (f64::from(got) - want[i]).abs(), tol, || {
-            format!("gpu {got:e} f64 {:e}", want[i])
-        });
-    }
-    eprintln!("inner_asg_sg: {nonzero}/{n} reference values > 1e-30");
-    assert!(nonzero > n / 5, "batch too sparse: {nonzero}");
-    w.finish();
-    assert_clean("inner_asg_sg_matches_f64_twin", &log);
+        let t = ctx
+            .run_timed(&InnerAsgSg, (&asgs, &kernels))
+            .expect("gpu inner asg.sg");
+        let start = std::time::Instant::now();
+        let want: Vec<f64> = asgs
+            .iter()
+            .zip(&kernels)
+            .map(|(g, s)| inner_asg_sg(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
+            .collect();
+        timed_note("inner_asg_sg", n, t.device_time, start.elapsed());
+        let mut w = Worst::new("inner_asg_sg (bound: eval bound x16 at p)");
+        let mut nonzero = 0;
+        for i in 0..n {
+            let (g, s) = (asgs[i].cast::<f64>(), kernels[i].cast::<f64>());
+            let c = convolve(&g, &s).unwrap();
+            let v = s.axis();
+            let tol = if c.is_zero() {
+                2e-38
+            } else {
+                let l = c.frame().to_local(v);
+                let e = c.log_c() - c.lambda() * l.x * l.x - c.mu() * l.y * l.y;
+                let sum = c.log_c().abs()
+                    + c.lambda() * l.x * l.x
+                    + c.mu() * l.y * l.y
+                    + 2.0 * c.lambda() * l.x.abs()
+                    + 2.0 * c.mu() * l.y.abs();
+                16.0 * EPS * (1.0 + e.abs() + sum) * asg_eval(&c, v) + 16.0 * EPS * e.exp() + 2e-38
+            };
+            if want[i] > 1e-30 {
+                nonzero += 1;
+            }
+            let got = t.value[i];
+            w.add(i, (f64::from(got) - want[i]).abs(), tol, || {
+                format!("gpu {got:e} f64 {:e}", want[i])
+            });
+        }
+        eprintln!("inner_asg_sg: {nonzero}/{n} reference values > 1e-30");
+        assert!(nonzero > n / 5, "batch too sparse: {nonzero}");
+        w.finish();
+    });
 }
 
 /// Relative bound of the ASG·ASG inner product test (beyond twice the f32 CPU twin's error).
@@ -690,291 +678,282 @@ const INNER_REL: f64 = 2e-3;
 /// integral 0.5 % off (λ' × 1.01) fails it on most pairs (checked).
 #[test]
 fn inner_asg_asg_matches_f64_twin() {
-    let Some(ctx) = context("inner_asg_asg_matches_f64_twin") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let mut runs = vec![
-        (ProductMethod::Laplace, IntegralMethod::Exact, 60_000),
-        (ProductMethod::Paper, IntegralMethod::Exact, 30_000),
-    ];
-    for m in IntegralMethod::ALL.into_iter().skip(1) {
-        runs.push((ProductMethod::Laplace, m, 5_000));
-    }
-    for (k, (pm, im, n)) in runs.into_iter().enumerate() {
-        let (mut a, mut b, _) = product_pairs(n, 500 + k as u64, 40.0);
-        // Closed forms at a product with μ' ≈ 0 have no finite value: the device says which
-        // element; the CPU twin must err there too; the element is dropped and the batch rerun.
-        let mut dropped = 0;
-        let t = loop {
-            match ctx.run_timed(
-                &InnerAsgAsg {
-                    product: pm,
-                    integral: im,
-                },
-                (&a, &b),
-            ) {
-                Ok(t) => break t,
-                Err(Error::OutOfDomain { why, .. }) if im != IntegralMethod::Exact => {
-                    let i: usize = why
-                        .strip_prefix("element ")
-                        .and_then(|s| s.split(':').next())
-                        .and_then(|s| s.parse().ok())
-                        .expect("element index in the message");
-                    let cpu = inner_asg_asg(&a[i].cast::<f64>(), &b[i].cast::<f64>(), pm, im);
-                    let cpu32 = inner_asg_asg(&a[i], &b[i], pm, im);
-                    assert!(
-                        cpu.is_err() || cpu32.is_err(),
-                        "{pm:?}/{im:?}: device out of domain ({why}) but CPU f64 {cpu:?}, f32 \
-                         {cpu32:?}"
-                    );
-                    a.remove(i);
-                    b.remove(i);
-                    dropped += 1;
-                    assert!(dropped <= n / 100, "{pm:?}/{im:?}: too many out of domain");
+    with_context(|ctx| {
+        let mut runs = vec![
+            (ProductMethod::Laplace, IntegralMethod::Exact, 60_000),
+            (ProductMethod::Paper, IntegralMethod::Exact, 30_000),
+        ];
+        for m in IntegralMethod::ALL.into_iter().skip(1) {
+            runs.push((ProductMethod::Laplace, m, 5_000));
+        }
+        for (k, (pm, im, n)) in runs.into_iter().enumerate() {
+            let (mut a, mut b, _) = product_pairs(n, 500 + k as u64, 40.0);
+            // Closed forms at a product with μ' ≈ 0 have no finite value: the device says which
+            // element; the CPU twin must err there too; the element is dropped and the batch rerun.
+            let mut dropped = 0;
+            let t = loop {
+                match ctx.run_timed(
+                    &InnerAsgAsg {
+                        product: pm,
+                        integral: im,
+                    },
+                    (&a, &b),
+                ) {
+                    Ok(t) => break t,
+                    Err(Error::OutOfDomain { why, .. }) if im != IntegralMethod::Exact => {
+                        let i: usize = why
+                            .strip_prefix("element ")
+                            .and_then(|s| s.split(':').next())
+                            .and_then(|s| s.parse().ok())
+                            .expect("element index in the message");
+                        let cpu = inner_asg_asg(&a[i].cast::<f64>(), &b[i].cast::<f64>(), pm, im);
+                        let cpu32 = inner_asg_asg(&a[i], &b[i], pm, im);
+                        assert!(
+                            cpu.is_err() || cpu32.is_err(),
+                            "{pm:?}/{im:?}: device out of domain ({why}) but CPU f64 {cpu:?}, f32 \
+                             {cpu32:?}"
+                        );
+                        a.remove(i);
+                        b.remove(i);
+                        dropped += 1;
+                        assert!(dropped <= n / 100, "{pm:?}/{im:?}: too many out of domain");
+                    }
+                    Err(e) => panic!("gpu inner asg.asg {pm:?} {im:?}: {e}"),
                 }
-                Err(e) => panic!("gpu inner asg.asg {pm:?} {im:?}: {e}"),
-            }
-        };
-        let n = a.len();
-        if dropped > 0 {
-            eprintln!(
-                "inner_asg_asg/{}/{}: {dropped} pairs out of domain on device and CPU (dropped)",
-                pm.name(),
-                im.name()
-            );
-        }
-        // The device's product lobes, for the bimodal rule (the kernel runs the same product).
-        let lobes = ctx.product(&a, &b, pm).expect("gpu product");
-        let start = std::time::Instant::now();
-        let what = format!("inner_asg_asg/{}/{}", pm.name(), im.name());
-        let mut w = Worst::new(format!("{what} (bound {INNER_REL:e} rel + 2 d32)"));
-        let (mut skips, mut power) = (Skips::default(), Power::default());
-        for i in 0..n {
-            let (a64, b64) = (a[i].cast::<f64>(), b[i].cast::<f64>());
-            let p = product(&a64, &b64, pm);
-            let want = inner_asg_asg(&a64, &b64, pm, im);
-            let got = f64::from(t.value[i]);
-            let q = lobes[i].cast::<f64>();
-            if a64.is_zero() || b64.is_zero() {
-                assert_eq!((want.ok(), got), (Some(0.0), 0.0), "{what} element {i}");
-                continue;
-            }
-            if p.is_zero() {
-                assert_eq!(want.ok(), Some(0.0), "{what} element {i}");
-                let skip = zero_skip(&a64, &b64, pm, &q)
-                    .unwrap_or_else(|e| panic!("{what} element {i}: {e}"));
-                assert!(
-                    skip.is_some() || got == 0.0,
-                    "{what} element {i}: {got:e} for 0"
+            };
+            let n = a.len();
+            if dropped > 0 {
+                eprintln!(
+                    "inner_asg_asg/{}/{}: {dropped} pairs out of domain on device and CPU (dropped)",
+                    pm.name(),
+                    im.name()
                 );
+            }
+            // The device's product lobes, for the bimodal rule (the kernel runs the same product).
+            let lobes = ctx.product(&a, &b, pm).expect("gpu product");
+            let start = std::time::Instant::now();
+            let what = format!("inner_asg_asg/{}/{}", pm.name(), im.name());
+            let mut w = Worst::new(format!("{what} (bound {INNER_REL:e} rel + 2 d32)"));
+            let (mut skips, mut power) = (Skips::default(), Power::default());
+            for i in 0..n {
+                let (a64, b64) = (a[i].cast::<f64>(), b[i].cast::<f64>());
+                let p = product(&a64, &b64, pm);
+                let want = inner_asg_asg(&a64, &b64, pm, im);
+                let got = f64::from(t.value[i]);
+                let q = lobes[i].cast::<f64>();
+                if a64.is_zero() || b64.is_zero() {
+                    assert_eq!((want.ok(), got), (Some(0.0), 0.0), "{what} element {i}");
+                    continue;
+                }
+                if p.is_zero() {
+                    assert_eq!(want.ok(), Some(0.0), "{what} element {i}");
+                    let skip = zero_skip(&a64, &b64, pm, &q)
+                        .unwrap_or_else(|e| panic!("{what} element {i}: {e}"));
+                    assert!(
+                        skip.is_some() || got == 0.0,
+                        "{what} element {i}: {got:e} for 0"
+                    );
+                    skips.add(skip);
+                    continue;
+                }
+                let want = want.expect("f64 inner product of a non-zero product");
+                let cpu32 = product(&a[i], &b[i], pm).cast::<f64>();
+                let skip = product_skip(&a64, &b64, &p, pm, &q, &cpu32)
+                    .or((want < 1e-30).then_some(Skip::Tiny));
                 skips.add(skip);
-                continue;
+                if skip.is_some() {
+                    continue;
+                }
+                let d32 = inner_asg_asg(&a[i], &b[i], pm, im)
+                    .map_or(f64::INFINITY, |x| (f64::from(x) - want).abs());
+                let tol = INNER_REL * want + 2.0 * d32;
+                // λ' × 1.01 scales the integral by about 1/√1.01.
+                power.add((got / 1.01f64.sqrt() - want).abs(), tol);
+                w.add(i, (got - want).abs(), tol, || {
+                    format!(
+                        "gpu {got:e} f64 {want:e} d32 {d32:e}\n a {:?}\n b {:?}",
+                        a[i], b[i]
+                    )
+                });
             }
-            let want = want.expect("f64 inner product of a non-zero product");
-            let cpu32 = product(&a[i], &b[i], pm).cast::<f64>();
-            let skip = product_skip(&a64, &b64, &p, pm, &q, &cpu32)
-                .or((want < 1e-30).then_some(Skip::Tiny));
-            skips.add(skip);
-            if skip.is_some() {
-                continue;
-            }
-            let d32 = inner_asg_asg(&a[i], &b[i], pm, im)
-                .map_or(f64::INFINITY, |x| (f64::from(x) - want).abs());
-            let tol = INNER_REL * want + 2.0 * d32;
-            // λ' × 1.01 scales the integral by about 1/√1.01.
-            power.add((got / 1.01f64.sqrt() - want).abs(), tol);
-            w.add(i, (got - want).abs(), tol, || {
-                format!(
-                    "gpu {got:e} f64 {want:e} d32 {d32:e}\n a {:?}\n b {:?}",
-                    a[i], b[i]
-                )
-            });
+            timed_note(&what, n, t.device_time, start.elapsed());
+            skips.finish(&what);
+            power.finish(&what);
+            w.finish();
         }
-        timed_note(&what, n, t.device_time, start.elapsed());
-        skips.finish(&what);
-        power.finish(&what);
-        w.finish();
-    }
-    assert_clean("inner_asg_asg_matches_f64_twin", &log);
+    });
 }
 
 /// The `record_*` forms, into a host command buffer in two ranges (base 0 and 333), equal the
 /// blocking calls bit for bit; bindings of another kernel are refused.
 #[test]
 fn record_forms_equal_blocking_calls() {
-    let Some(ctx) = context("record_forms_equal_blocking_calls") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let n = 1000usize;
-    let (a, b, _) = product_pairs(n, 600, 10.0);
-    let r = &mut rng(601);
-    let kernels = sgs(r, n, -10.0, 10.0);
-    let pa: Vec<GpuAsg> = a.iter().map(GpuAsg::from).collect();
-    let pb: Vec<GpuAsg> = b.iter().map(GpuAsg::from).collect();
-    let ps: Vec<GpuSg> = kernels.iter().map(GpuSg::from).collect();
-    let ba = filled(&ctx, MemoryUse::Upload, &pa, "test.a");
-    let bb = filled(&ctx, MemoryUse::Upload, &pb, "test.b");
-    let bs = filled(&ctx, MemoryUse::Upload, &ps, "test.sg");
-    let out_lobes = Buffer::<GpuAsg>::readback(&ctx, n, "test.lobes").unwrap();
-    let out_conv = Buffer::<GpuAsg>::readback(&ctx, n, "test.conv").unwrap();
-    let out_int = Buffer::<f32>::readback(&ctx, n, "test.int").unwrap();
-    let out_isg = Buffer::<f32>::readback(&ctx, n, "test.isg").unwrap();
-    let out_iasg = Buffer::<f32>::readback(&ctx, n, "test.iasg").unwrap();
-    let (pm, im) = (ProductMethod::Laplace, IntegralMethod::Exact);
-    let bp = ctx
-        .bindings(
-            &Product { method: pm },
-            &[ba.range(), bb.range(), out_lobes.range()],
-        )
-        .unwrap();
-    let bc = ctx
-        .bindings(&Convolve, &[ba.range(), bs.range(), out_conv.range()])
-        .unwrap();
-    let bi = ctx
-        .bindings(&Integral { method: im }, &[ba.range(), out_int.range()])
-        .unwrap();
-    let bis = ctx
-        .bindings(&InnerAsgSg, &[ba.range(), bs.range(), out_isg.range()])
-        .unwrap();
-    let bia = ctx
-        .bindings(
-            &InnerAsgAsg {
-                product: pm,
-                integral: im,
-            },
-            &[ba.range(), bb.range(), out_iasg.range()],
-        )
-        .unwrap();
-    host_submit(&ctx, true, |cmd| unsafe {
-        // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
-        assert!(matches!(
-            ctx.record(cmd, &bi, 900, 101),
-            Err(Error::Batch(_))
-        ));
-        for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
-            ctx.record(cmd, &bp, base, count).unwrap();
-            ctx.record(cmd, &bc, base, count).unwrap();
-            ctx.record(cmd, &bi, base, count).unwrap();
-            ctx.record(cmd, &bis, base, count).unwrap();
-            ctx.record(cmd, &bia, base, count).unwrap();
-        }
+    with_context(|ctx| {
+        let n = 1000usize;
+        let (a, b, _) = product_pairs(n, 600, 10.0);
+        let r = &mut rng(601);
+        let kernels = sgs(r, n, -10.0, 10.0);
+        let pa: Vec<GpuAsg> = a.iter().map(GpuAsg::from).collect();
+        let pb: Vec<GpuAsg> = b.iter().map(GpuAsg::from).collect();
+        let ps: Vec<GpuSg> = kernels.iter().map(GpuSg::from).collect();
+        let ba = filled(&ctx, MemoryUse::Upload, &pa, "test.a");
+        let bb = filled(&ctx, MemoryUse::Upload, &pb, "test.b");
+        let bs = filled(&ctx, MemoryUse::Upload, &ps, "test.sg");
+        let out_lobes = Buffer::<GpuAsg>::readback(&ctx, n, "test.lobes").unwrap();
+        let out_conv = Buffer::<GpuAsg>::readback(&ctx, n, "test.conv").unwrap();
+        let out_int = Buffer::<f32>::readback(&ctx, n, "test.int").unwrap();
+        let out_isg = Buffer::<f32>::readback(&ctx, n, "test.isg").unwrap();
+        let out_iasg = Buffer::<f32>::readback(&ctx, n, "test.iasg").unwrap();
+        let (pm, im) = (ProductMethod::Laplace, IntegralMethod::Exact);
+        let bp = ctx
+            .bindings(
+                &Product { method: pm },
+                &[ba.range(), bb.range(), out_lobes.range()],
+            )
+            .unwrap();
+        let bc = ctx
+            .bindings(&Convolve, &[ba.range(), bs.range(), out_conv.range()])
+            .unwrap();
+        let bi = ctx
+            .bindings(&Integral { method: im }, &[ba.range(), out_int.range()])
+            .unwrap();
+        let bis = ctx
+            .bindings(&InnerAsgSg, &[ba.range(), bs.range(), out_isg.range()])
+            .unwrap();
+        let bia = ctx
+            .bindings(
+                &InnerAsgAsg {
+                    product: pm,
+                    integral: im,
+                },
+                &[ba.range(), bb.range(), out_iasg.range()],
+            )
+            .unwrap();
+        host_submit(&ctx, true, |cmd| unsafe {
+            // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
+            assert!(matches!(
+                ctx.record(cmd, &bi, 900, 101),
+                Err(Error::Batch(_))
+            ));
+            for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
+                ctx.record(cmd, &bp, base, count).unwrap();
+                ctx.record(cmd, &bc, base, count).unwrap();
+                ctx.record(cmd, &bi, base, count).unwrap();
+                ctx.record(cmd, &bis, base, count).unwrap();
+                ctx.record(cmd, &bia, base, count).unwrap();
+            }
+        });
+        let lobes: Vec<Asg<f32>> = out_lobes
+            .read(0, n)
+            .unwrap()
+            .iter()
+            .map(|p| p.to_asg().unwrap())
+            .collect();
+        assert_eq!(lobes, ctx.product(&a, &b, pm).unwrap());
+        let conv: Vec<Asg<f32>> = out_conv
+            .read(0, n)
+            .unwrap()
+            .iter()
+            .map(|p| p.to_asg().unwrap())
+            .collect();
+        assert_eq!(conv, ctx.convolve(&a, &kernels).unwrap());
+        assert_eq!(out_int.read(0, n).unwrap(), ctx.integral(&a, im).unwrap());
+        assert_eq!(
+            out_isg.read(0, n).unwrap(),
+            ctx.inner_asg_sg(&a, &kernels).unwrap()
+        );
+        assert_eq!(
+            out_iasg.read(0, n).unwrap(),
+            ctx.inner_asg_asg(&a, &b, pm, im).unwrap()
+        );
+        drop((bp, bc, bi, bis, bia));
     });
-    let lobes: Vec<Asg<f32>> = out_lobes
-        .read(0, n)
-        .unwrap()
-        .iter()
-        .map(|p| p.to_asg().unwrap())
-        .collect();
-    assert_eq!(lobes, ctx.product(&a, &b, pm).unwrap());
-    let conv: Vec<Asg<f32>> = out_conv
-        .read(0, n)
-        .unwrap()
-        .iter()
-        .map(|p| p.to_asg().unwrap())
-        .collect();
-    assert_eq!(conv, ctx.convolve(&a, &kernels).unwrap());
-    assert_eq!(out_int.read(0, n).unwrap(), ctx.integral(&a, im).unwrap());
-    assert_eq!(
-        out_isg.read(0, n).unwrap(),
-        ctx.inner_asg_sg(&a, &kernels).unwrap()
-    );
-    assert_eq!(
-        out_iasg.read(0, n).unwrap(),
-        ctx.inner_asg_asg(&a, &b, pm, im).unwrap()
-    );
-    drop((bp, bc, bi, bis, bia));
-    assert_clean("record_forms_equal_blocking_calls", &log);
 }
 
 /// Empty and mismatched batches are [`Error::Batch`]; inputs without a finite value are the
 /// CPU twin's [`Error::OutOfDomain`], never a NaN.
 #[test]
 fn ops_reject_bad_batches_and_out_of_domain_inputs() {
-    let Some(ctx) = context("ops_reject_bad_batches_and_out_of_domain_inputs") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let (a, b, _) = product_pairs(4, 700, 1.0);
-    let r = &mut rng(701);
-    let s = sgs(r, 4, -1.0, 1.0);
-    let batch = |res: asg::Result<()>, what: &str, needle: &str| match res {
-        Err(Error::Batch(why)) => assert!(why.contains(needle), "{what}: {why}"),
-        other => panic!("{what}: expected Error::Batch, got {other:?}"),
-    };
-    let pm = ProductMethod::Laplace;
-    let im = IntegralMethod::Exact;
-    batch(ctx.integral(&[], im).map(drop), "integral empty", "empty");
-    batch(
-        ctx.product(&[], &[], pm).map(drop),
-        "product empty",
-        "empty",
-    );
-    batch(
-        ctx.product(&a, &b[..3], pm).map(drop),
-        "product mismatch",
-        "4 lobes a but 3 lobes b",
-    );
-    batch(
-        ctx.convolve(&a[..2], &s).map(drop),
-        "convolve mismatch",
-        "2 ASGs but 4 SGs",
-    );
-    batch(
-        ctx.inner_asg_sg(&[], &[]).map(drop),
-        "inner sg empty",
-        "empty",
-    );
-    batch(
-        ctx.inner_asg_asg(&a, &b[..1], pm, im).map(drop),
-        "inner asg mismatch",
-        "4 lobes a but 1 lobes b",
-    );
-    // mu = 0: the closed forms and simple have no finite value (CPU: OutOfDomain), exact has.
-    let flat = Asg::new(
-        Frame::from_unit_axis(Vec3::new(0.0, 0.0, 1.0)),
-        5.0f32,
-        0.0,
-        1.0,
-    )
-    .unwrap();
-    let lobes = [a[0], flat, a[1]];
-    for m in IntegralMethod::ALL {
-        let cpu = integral(&flat, m);
-        match ctx.integral(&lobes, m) {
-            Ok(v) => {
-                assert!(cpu.is_ok(), "{m:?}: gpu {v:?} but cpu {cpu:?}");
-                assert!(v.iter().all(|x| x.is_finite()));
+    with_context(|ctx| {
+        let (a, b, _) = product_pairs(4, 700, 1.0);
+        let r = &mut rng(701);
+        let s = sgs(r, 4, -1.0, 1.0);
+        let batch = |res: asg::Result<()>, what: &str, needle: &str| match res {
+            Err(Error::Batch(why)) => assert!(why.contains(needle), "{what}: {why}"),
+            other => panic!("{what}: expected Error::Batch, got {other:?}"),
+        };
+        let pm = ProductMethod::Laplace;
+        let im = IntegralMethod::Exact;
+        batch(ctx.integral(&[], im).map(drop), "integral empty", "empty");
+        batch(
+            ctx.product(&[], &[], pm).map(drop),
+            "product empty",
+            "empty",
+        );
+        batch(
+            ctx.product(&a, &b[..3], pm).map(drop),
+            "product mismatch",
+            "4 lobes a but 3 lobes b",
+        );
+        batch(
+            ctx.convolve(&a[..2], &s).map(drop),
+            "convolve mismatch",
+            "2 ASGs but 4 SGs",
+        );
+        batch(
+            ctx.inner_asg_sg(&[], &[]).map(drop),
+            "inner sg empty",
+            "empty",
+        );
+        batch(
+            ctx.inner_asg_asg(&a, &b[..1], pm, im).map(drop),
+            "inner asg mismatch",
+            "4 lobes a but 1 lobes b",
+        );
+        // mu = 0: the closed forms and simple have no finite value (CPU: OutOfDomain), exact has.
+        let flat = Asg::new(
+            Frame::from_unit_axis(Vec3::new(0.0, 0.0, 1.0)),
+            5.0f32,
+            0.0,
+            1.0,
+        )
+        .unwrap();
+        let lobes = [a[0], flat, a[1]];
+        for m in IntegralMethod::ALL {
+            let cpu = integral(&flat, m);
+            match ctx.integral(&lobes, m) {
+                Ok(v) => {
+                    assert!(cpu.is_ok(), "{m:?}: gpu {v:?} but cpu {cpu:?}");
+                    assert!(v.iter().all(|x| x.is_finite()));
+                }
+                Err(Error::OutOfDomain { why, .. }) => {
+                    assert!(cpu.is_err(), "{m:?}: gpu error {why} but cpu {cpu:?}");
+                    assert!(why.starts_with("element 1:"), "{why}");
+                }
+                Err(e) => panic!("{m:?}: {e}"),
             }
-            Err(Error::OutOfDomain { why, .. }) => {
-                assert!(cpu.is_err(), "{m:?}: gpu error {why} but cpu {cpu:?}");
-                assert!(why.starts_with("element 1:"), "{why}");
-            }
-            Err(e) => panic!("{m:?}: {e}"),
         }
-    }
-    // λ = μ = ν = 0: no finite convolution scale.
-    let z = Vec3::new(0.0f32, 0.0, 1.0);
-    let bare = Asg::new(Frame::from_unit_axis(z), 0.0f32, 0.0, 1.0).unwrap();
-    let flat_sg = Sg::new(z, 0.0f32, 1.0).unwrap();
-    assert!(convolve(&bare, &flat_sg).is_err());
-    assert!(matches!(
-        ctx.convolve(&[a[0], bare], &[s[0], flat_sg]),
-        Err(Error::OutOfDomain { .. })
-    ));
-    assert!(matches!(
-        ctx.inner_asg_sg(&[bare], &[flat_sg]),
-        Err(Error::OutOfDomain { .. })
-    ));
-    // Zero lobes: products are zero, integrals 0.
-    let zero = Asg::zero(Frame::from_unit_axis(z));
-    for m in ProductMethod::ALL {
-        assert!(ctx.product(&[zero], &[a[0]], m).unwrap()[0].is_zero());
-    }
-    assert_eq!(ctx.integral(&[zero], im).unwrap(), vec![0.0]);
-    let _ = K3::Printed;
-    assert_clean("ops_reject_bad_batches_and_out_of_domain_inputs", &log);
+        // λ = μ = ν = 0: no finite convolution scale.
+        let z = Vec3::new(0.0f32, 0.0, 1.0);
+        let bare = Asg::new(Frame::from_unit_axis(z), 0.0f32, 0.0, 1.0).unwrap();
+        let flat_sg = Sg::new(z, 0.0f32, 1.0).unwrap();
+        assert!(convolve(&bare, &flat_sg).is_err());
+        assert!(matches!(
+            ctx.convolve(&[a[0], bare], &[s[0], flat_sg]),
+            Err(Error::OutOfDomain { .. })
+        ));
+        assert!(matches!(
+            ctx.inner_asg_sg(&[bare], &[flat_sg]),
+            Err(Error::OutOfDomain { .. })
+        ));
+        // Zero lobes: products are zero, integrals 0.
+        let zero = Asg::zero(Frame::from_unit_axis(z));
+        for m in ProductMethod::ALL {
+            assert!(ctx.product(&[zero], &[a[0]], m).unwrap()[0].is_zero());
+        }
+        assert_eq!(ctx.integral(&[zero], im).unwrap(), vec![0.0]);
+        let _ = K3::Printed;
+    });
 }
 
 // ---------------------------------------------------------------- warp and ndf
@@ -1076,92 +1055,89 @@ fn warp_inputs(n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
 #[test]
 fn warp_matches_f64_twin() {
     use asg::math::warp::{warp, WarpMethod, GRAZING_EPSILON};
-    let Some(ctx) = context("warp_matches_f64_twin") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let n = 200_000;
-    let (ndfs, views) = warp_inputs(n, 800);
-    for method in WarpMethod::ALL {
-        let t = ctx
-            .run_timed(&Warp { method }, (&ndfs, &views))
-            .expect("gpu warp");
-        let start = std::time::Instant::now();
-        let want: Vec<Asg<f64>> = ndfs
-            .iter()
-            .zip(&views)
-            .map(|(g, o)| warp(&g.cast::<f64>(), o.cast::<f64>(), method).unwrap())
-            .collect();
-        timed_note(
-            &format!("warp/{}", method.name()),
-            n,
-            t.device_time,
-            start.elapsed(),
-        );
-        let mut wq = Worst::new(format!(
-            "warp/{} quadratic form (bound 16 eps (l+m)/(4d^2) (1+1/d) [+ no-cross term])",
-            method.name()
-        ));
-        let mut wz = Worst::new(format!("warp/{} axis z_i (bound 16 eps)", method.name()));
-        let (mut sided, mut zeros, mut normal) = (0usize, 0usize, 0usize);
-        for i in 0..n {
-            let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
-            let g = ndfs[i].cast::<f64>();
-            let o = views[i].cast::<f64>().normalize();
-            let oz = o.dot(g.frame().z());
-            assert!(
-                q.lambda().is_finite() && q.mu().is_finite() && !q.log_c().is_nan(),
-                "element {i}: {q:?}"
+    with_context(|ctx| {
+        let n = 200_000;
+        let (ndfs, views) = warp_inputs(n, 800);
+        for method in WarpMethod::ALL {
+            let t = ctx
+                .run_timed(&Warp { method }, (&ndfs, &views))
+                .expect("gpu warp");
+            let start = std::time::Instant::now();
+            let want: Vec<Asg<f64>> = ndfs
+                .iter()
+                .zip(&views)
+                .map(|(g, o)| warp(&g.cast::<f64>(), o.cast::<f64>(), method).unwrap())
+                .collect();
+            timed_note(
+                &format!("warp/{}", method.name()),
+                n,
+                t.device_time,
+                start.elapsed(),
             );
-            if oz.abs() <= 4.0 * EPS && q.is_zero() != p.is_zero() {
-                sided += 1;
-                continue;
-            }
-            assert_eq!(
-                q.is_zero(),
-                p.is_zero(),
-                "element {i}: device {q:?} vs f64 {p:?} (o.z_h = {oz:e})"
-            );
-            wz.add(
-                i,
-                (q.frame().z() - p.frame().z()).length(),
-                16.0 * EPS,
-                || format!("{:?} vs {:?}", q.frame().z(), p.frame().z()),
-            );
-            if p.is_zero() {
-                zeros += 1;
-                continue;
-            }
-            assert_eq!(q.log_c(), p.log_c(), "element {i}: log c");
-            let d = oz.max(GRAZING_EPSILON);
-            let mut scale = (g.lambda() + g.mu()) / (4.0 * d * d) * (1.0 + 1.0 / d);
-            if method == WarpMethod::NoCross {
-                // Dropping B is not rotation invariant: the result depends on x' =
-                // normalize(z_h × o), whose f32 direction is off by ~eps/|z_h × o|.
-                let s = g.frame().z().cross(o).length();
-                if s > 0.0 && s < NO_CROSS_NORMAL {
-                    normal += 1;
+            let mut wq = Worst::new(format!(
+                "warp/{} quadratic form (bound 16 eps (l+m)/(4d^2) (1+1/d) [+ no-cross term])",
+                method.name()
+            ));
+            let mut wz = Worst::new(format!("warp/{} axis z_i (bound 16 eps)", method.name()));
+            let (mut sided, mut zeros, mut normal) = (0usize, 0usize, 0usize);
+            for i in 0..n {
+                let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
+                let g = ndfs[i].cast::<f64>();
+                let o = views[i].cast::<f64>().normalize();
+                let oz = o.dot(g.frame().z());
+                assert!(
+                    q.lambda().is_finite() && q.mu().is_finite() && !q.log_c().is_nan(),
+                    "element {i}: {q:?}"
+                );
+                if oz.abs() <= 4.0 * EPS && q.is_zero() != p.is_zero() {
+                    sided += 1;
                     continue;
                 }
-                scale += (g.lambda() - g.mu()).abs() / (4.0 * d) / s;
+                assert_eq!(
+                    q.is_zero(),
+                    p.is_zero(),
+                    "element {i}: device {q:?} vs f64 {p:?} (o.z_h = {oz:e})"
+                );
+                wz.add(
+                    i,
+                    (q.frame().z() - p.frame().z()).length(),
+                    16.0 * EPS,
+                    || format!("{:?} vs {:?}", q.frame().z(), p.frame().z()),
+                );
+                if p.is_zero() {
+                    zeros += 1;
+                    continue;
+                }
+                assert_eq!(q.log_c(), p.log_c(), "element {i}: log c");
+                let d = oz.max(GRAZING_EPSILON);
+                let mut scale = (g.lambda() + g.mu()) / (4.0 * d * d) * (1.0 + 1.0 / d);
+                if method == WarpMethod::NoCross {
+                    // Dropping B is not rotation invariant: the result depends on x' =
+                    // normalize(z_h × o), whose f32 direction is off by ~eps/|z_h × o|.
+                    let s = g.frame().z().cross(o).length();
+                    if s > 0.0 && s < NO_CROSS_NORMAL {
+                        normal += 1;
+                        continue;
+                    }
+                    scale += (g.lambda() - g.mu()).abs() / (4.0 * d) / s;
+                }
+                let err = form_distance(&quadratic_form(&q), &quadratic_form(p));
+                wq.add(i, err, 16.0 * EPS * scale, || {
+                    format!("device {q:?}\n f64 {p:?}\n ndf {g:?}, o {o:?}, o.z_h {oz:e}")
+                });
             }
-            let err = form_distance(&quadratic_form(&q), &quadratic_form(p));
-            wq.add(i, err, 16.0 * EPS * scale, || {
-                format!("device {q:?}\n f64 {p:?}\n ndf {g:?}, o {o:?}, o.z_h {oz:e}")
-            });
+            eprintln!(
+                "warp/{}: {zeros} zero lobes matched, {sided} views within 4 eps of the horizon on \
+                 different sides, {normal} near-normal views not compared (no-cross, |z_h x o| < {})",
+                method.name(),
+                NO_CROSS_NORMAL
+            );
+            assert!(normal * 10 < n, "{normal} near-normal views skipped");
+            assert!(sided * 1000 < n, "{sided} side disagreements");
+            wq.finish();
+            wz.finish();
         }
-        eprintln!(
-            "warp/{}: {zeros} zero lobes matched, {sided} views within 4 eps of the horizon on \
-             different sides, {normal} near-normal views not compared (no-cross, |z_h x o| < {})",
-            method.name(),
-            NO_CROSS_NORMAL
-        );
-        assert!(normal * 10 < n, "{normal} near-normal views skipped");
-        assert!(sided * 1000 < n, "{sided} side disagreements");
-        wq.finish();
-        wz.finish();
-    }
-    assert_clean("warp_matches_f64_twin", &log);
+    });
 }
 
 /// NDF lobes, Ashikhmin–Shirley (`n_u, n_v` log-uniform in 1e-3..1e6, every 20th 0) and
@@ -1172,70 +1148,67 @@ fn warp_matches_f64_twin() {
 #[test]
 fn ndf_matches_f64_twin() {
     use asg::math::ndf::NdfModel;
-    let Some(ctx) = context("ndf_matches_f64_twin") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let n = 100_000;
-    let r = &mut rng(900);
-    let frames: Vec<Frame<f32>> = (0..n).map(|_| frame(r).cast::<f32>()).collect();
-    let exponent = |r: &mut ChaCha8Rng, i: usize| {
-        if i % 20 == 0 {
-            0.0
-        } else {
-            log_uniform(r, 1e-3, 1e6) as f32
-        }
-    };
-    let as_models: Vec<NdfModel<f32>> = (0..n)
-        .map(|i| NdfModel::AshikhminShirley {
-            nu: exponent(r, i),
-            nv: exponent(r, i + 7),
-        })
-        .collect();
-    let beckmann_models: Vec<NdfModel<f32>> = (0..n)
-        .map(|_| NdfModel::Beckmann {
-            ax: log_uniform(r, 1e-3, 2.0) as f32,
-            ay: log_uniform(r, 1e-3, 2.0) as f32,
-        })
-        .collect();
-    for models in [as_models, beckmann_models] {
-        let name = models[0].name();
-        let t = ctx
-            .run_timed(&Ndf::of_batch(&models), (&frames, &models))
-            .expect("gpu ndf");
-        let start = std::time::Instant::now();
-        let want: Vec<(Asg<f64>, f64)> = frames
-            .iter()
-            .zip(&models)
-            .map(|(f, m)| {
-                let f = f.cast::<f64>();
-                match *m {
-                    NdfModel::AshikhminShirley { nu, nv } => {
-                        let (nu, nv) = (f64::from(nu), f64::from(nv));
-                        let terms = nu.ln_1p() + nv.ln_1p() + (2.0 * std::f64::consts::PI).ln();
-                        (
-                            asg::math::ndf::ashikhmin_shirley(&f, nu, nv).unwrap(),
-                            terms,
-                        )
-                    }
-                    NdfModel::Beckmann { ax, ay } => {
-                        let (ax, ay) = (f64::from(ax), f64::from(ay));
-                        let terms = std::f64::consts::PI.ln() + ax.ln().abs() + ay.ln().abs();
-                        (asg::math::ndf::beckmann(&f, ax, ay).unwrap(), terms)
-                    }
-                    NdfModel::Ggx { .. } => unreachable!(),
-                }
+    with_context(|ctx| {
+        let n = 100_000;
+        let r = &mut rng(900);
+        let frames: Vec<Frame<f32>> = (0..n).map(|_| frame(r).cast::<f32>()).collect();
+        let exponent = |r: &mut ChaCha8Rng, i: usize| {
+            if i % 20 == 0 {
+                0.0
+            } else {
+                log_uniform(r, 1e-3, 1e6) as f32
+            }
+        };
+        let as_models: Vec<NdfModel<f32>> = (0..n)
+            .map(|i| NdfModel::AshikhminShirley {
+                nu: exponent(r, i),
+                nv: exponent(r, i + 7),
             })
             .collect();
-        timed_note(&format!("ndf/{name}"), n, t.device_time, start.elapsed());
-        let what = format!("ndf/{name}");
-        let mut worst = LobeWorst::new(&what, 4.0, "16 eps (sum |terms| + 1)");
-        for (i, (g, (p, terms))) in t.value.iter().zip(&want).enumerate() {
-            worst.add(i, &g.cast::<f64>(), p, 16.0 * EPS * (terms + 1.0));
+        let beckmann_models: Vec<NdfModel<f32>> = (0..n)
+            .map(|_| NdfModel::Beckmann {
+                ax: log_uniform(r, 1e-3, 2.0) as f32,
+                ay: log_uniform(r, 1e-3, 2.0) as f32,
+            })
+            .collect();
+        for models in [as_models, beckmann_models] {
+            let name = models[0].name();
+            let t = ctx
+                .run_timed(&Ndf::of_batch(&models), (&frames, &models))
+                .expect("gpu ndf");
+            let start = std::time::Instant::now();
+            let want: Vec<(Asg<f64>, f64)> = frames
+                .iter()
+                .zip(&models)
+                .map(|(f, m)| {
+                    let f = f.cast::<f64>();
+                    match *m {
+                        NdfModel::AshikhminShirley { nu, nv } => {
+                            let (nu, nv) = (f64::from(nu), f64::from(nv));
+                            let terms = nu.ln_1p() + nv.ln_1p() + (2.0 * std::f64::consts::PI).ln();
+                            (
+                                asg::math::ndf::ashikhmin_shirley(&f, nu, nv).unwrap(),
+                                terms,
+                            )
+                        }
+                        NdfModel::Beckmann { ax, ay } => {
+                            let (ax, ay) = (f64::from(ax), f64::from(ay));
+                            let terms = std::f64::consts::PI.ln() + ax.ln().abs() + ay.ln().abs();
+                            (asg::math::ndf::beckmann(&f, ax, ay).unwrap(), terms)
+                        }
+                        NdfModel::Ggx { .. } => unreachable!(),
+                    }
+                })
+                .collect();
+            timed_note(&format!("ndf/{name}"), n, t.device_time, start.elapsed());
+            let what = format!("ndf/{name}");
+            let mut worst = LobeWorst::new(&what, 4.0, "16 eps (sum |terms| + 1)");
+            for (i, (g, (p, terms))) in t.value.iter().zip(&want).enumerate() {
+                worst.add(i, &g.cast::<f64>(), p, 16.0 * EPS * (terms + 1.0));
+            }
+            worst.finish();
         }
-        worst.finish();
-    }
-    assert_clean("ndf_matches_f64_twin", &log);
+    });
 }
 
 /// Warp and ndf: the `record_*` forms equal the blocking calls bit for bit; bad batches are
@@ -1247,113 +1220,110 @@ fn warp_and_ndf_record_forms_and_errors() {
     use asg::gpu::{GpuDir, GpuNdf};
     use asg::math::ndf::NdfModel;
     use asg::math::warp::WarpMethod;
-    let Some(ctx) = context("warp_and_ndf_record_forms_and_errors") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let n = 1000usize;
-    let (ndfs, views) = warp_inputs(n, 1000);
-    let r = &mut rng(1001);
-    let frames: Vec<Frame<f32>> = (0..n).map(|_| frame(r).cast::<f32>()).collect();
-    let models: Vec<NdfModel<f32>> = (0..n)
-        .map(|_| NdfModel::Beckmann {
-            ax: log_uniform(r, 1e-2, 1.0) as f32,
-            ay: log_uniform(r, 1e-2, 1.0) as f32,
-        })
-        .collect();
-    let pl: Vec<GpuAsg> = ndfs.iter().map(GpuAsg::from).collect();
-    let pv: Vec<GpuDir> = views.iter().map(|v| GpuDir::from(&v.normalize())).collect();
-    let pn: Vec<GpuNdf> = frames
-        .iter()
-        .zip(&models)
-        .map(|(f, m)| match *m {
-            NdfModel::Beckmann { ax, ay } => GpuNdf::new(f, ax, ay),
-            _ => unreachable!(),
-        })
-        .collect();
-    let bl = filled(&ctx, MemoryUse::Upload, &pl, "test.ndf");
-    let bv = filled(&ctx, MemoryUse::Upload, &pv, "test.o");
-    let bn = filled(&ctx, MemoryUse::Upload, &pn, "test.ndfreq");
-    let out_w = Buffer::<GpuAsg>::readback(&ctx, n, "test.warp").unwrap();
-    let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
-    let wm = WarpMethod::Full;
-    let bw = ctx
-        .bindings(
-            &Warp { method: wm },
-            &[bl.range(), bv.range(), out_w.range()],
-        )
-        .unwrap();
-    let bd = ctx
-        .bindings(
-            &Ndf {
-                kind: NdfKind::Beckmann,
-            },
-            &[bn.range(), out_n.range()],
-        )
-        .unwrap();
-    host_submit(&ctx, true, |cmd| unsafe {
-        // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
-        for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
-            ctx.record(cmd, &bw, base, count).unwrap();
-            ctx.record(cmd, &bd, base, count).unwrap();
+    with_context(|ctx| {
+        let n = 1000usize;
+        let (ndfs, views) = warp_inputs(n, 1000);
+        let r = &mut rng(1001);
+        let frames: Vec<Frame<f32>> = (0..n).map(|_| frame(r).cast::<f32>()).collect();
+        let models: Vec<NdfModel<f32>> = (0..n)
+            .map(|_| NdfModel::Beckmann {
+                ax: log_uniform(r, 1e-2, 1.0) as f32,
+                ay: log_uniform(r, 1e-2, 1.0) as f32,
+            })
+            .collect();
+        let pl: Vec<GpuAsg> = ndfs.iter().map(GpuAsg::from).collect();
+        let pv: Vec<GpuDir> = views.iter().map(|v| GpuDir::from(&v.normalize())).collect();
+        let pn: Vec<GpuNdf> = frames
+            .iter()
+            .zip(&models)
+            .map(|(f, m)| match *m {
+                NdfModel::Beckmann { ax, ay } => GpuNdf::new(f, ax, ay),
+                _ => unreachable!(),
+            })
+            .collect();
+        let bl = filled(&ctx, MemoryUse::Upload, &pl, "test.ndf");
+        let bv = filled(&ctx, MemoryUse::Upload, &pv, "test.o");
+        let bn = filled(&ctx, MemoryUse::Upload, &pn, "test.ndfreq");
+        let out_w = Buffer::<GpuAsg>::readback(&ctx, n, "test.warp").unwrap();
+        let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
+        let wm = WarpMethod::Full;
+        let bw = ctx
+            .bindings(
+                &Warp { method: wm },
+                &[bl.range(), bv.range(), out_w.range()],
+            )
+            .unwrap();
+        let bd = ctx
+            .bindings(
+                &Ndf {
+                    kind: NdfKind::Beckmann,
+                },
+                &[bn.range(), out_n.range()],
+            )
+            .unwrap();
+        host_submit(&ctx, true, |cmd| unsafe {
+            // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
+            for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
+                ctx.record(cmd, &bw, base, count).unwrap();
+                ctx.record(cmd, &bd, base, count).unwrap();
+            }
+        });
+        let read = |b: &Buffer<GpuAsg>| -> Vec<Asg<f32>> {
+            b.read(0, n)
+                .unwrap()
+                .iter()
+                .map(|p| p.to_asg().unwrap())
+                .collect()
+        };
+        assert_eq!(read(&out_w), ctx.warp(&ndfs, &views, wm).unwrap());
+        assert_eq!(read(&out_n), ctx.ndf(&frames, &models).unwrap());
+        drop((bw, bd));
+
+        let batch = |res: asg::Result<Vec<Asg<f32>>>, what: &str, needle: &str| match res {
+            Err(Error::Batch(why)) => assert!(why.contains(needle), "{what}: {why}"),
+            other => panic!("{what}: expected Error::Batch, got {other:?}"),
+        };
+        let invalid = |res: asg::Result<Vec<Asg<f32>>>, what: &str, needle: &str| match res {
+            Err(e @ Error::InvalidInput { .. }) => {
+                assert!(e.to_string().contains(needle), "{what}: {e}")
+            }
+            other => panic!("{what}: expected Error::InvalidInput, got {other:?}"),
+        };
+        batch(ctx.warp(&[], &[], wm), "warp empty", "empty");
+        batch(
+            ctx.warp(&ndfs[..3], &views[..2], wm),
+            "warp mismatch",
+            "3 NDF lobes but 2 views",
+        );
+        let mut bad_views = views[..4].to_vec();
+        bad_views[2] = Vec3::new(0.0, 0.0, 2.0);
+        invalid(
+            ctx.warp(&ndfs[..4], &bad_views, wm),
+            "warp non-unit",
+            "element 2",
+        );
+        bad_views[2] = Vec3::new(f32::NAN, 0.0, 1.0);
+        invalid(
+            ctx.warp(&ndfs[..4], &bad_views, wm),
+            "warp NaN view",
+            "element 2",
+        );
+        batch(ctx.ndf(&[], &[]), "ndf empty", "empty");
+        let mut mixed = models[..3].to_vec();
+        mixed[1] = NdfModel::AshikhminShirley { nu: 1.0, nv: 2.0 };
+        batch(
+            ctx.ndf(&frames[..3], &mixed),
+            "ndf mixed",
+            "one model per batch",
+        );
+        mixed[1] = NdfModel::Ggx { ax: 0.1, ay: 0.2 };
+        batch(ctx.ndf(&frames[..3], &mixed), "ndf ggx", "no GPU kernel");
+        mixed[1] = NdfModel::Beckmann { ax: -0.1, ay: 0.2 };
+        invalid(ctx.ndf(&frames[..3], &mixed), "ndf negative", "element 1");
+        mixed[1] = NdfModel::Beckmann { ax: 1e-25, ay: 0.2 };
+        match ctx.ndf(&frames[..3], &mixed) {
+            Err(Error::OutOfDomain { why, .. }) => assert!(why.contains("element 1"), "{why}"),
+            other => panic!("ndf tiny alpha: expected Error::OutOfDomain, got {other:?}"),
         }
     });
-    let read = |b: &Buffer<GpuAsg>| -> Vec<Asg<f32>> {
-        b.read(0, n)
-            .unwrap()
-            .iter()
-            .map(|p| p.to_asg().unwrap())
-            .collect()
-    };
-    assert_eq!(read(&out_w), ctx.warp(&ndfs, &views, wm).unwrap());
-    assert_eq!(read(&out_n), ctx.ndf(&frames, &models).unwrap());
-    drop((bw, bd));
-
-    let batch = |res: asg::Result<Vec<Asg<f32>>>, what: &str, needle: &str| match res {
-        Err(Error::Batch(why)) => assert!(why.contains(needle), "{what}: {why}"),
-        other => panic!("{what}: expected Error::Batch, got {other:?}"),
-    };
-    let invalid = |res: asg::Result<Vec<Asg<f32>>>, what: &str, needle: &str| match res {
-        Err(e @ Error::InvalidInput { .. }) => {
-            assert!(e.to_string().contains(needle), "{what}: {e}")
-        }
-        other => panic!("{what}: expected Error::InvalidInput, got {other:?}"),
-    };
-    batch(ctx.warp(&[], &[], wm), "warp empty", "empty");
-    batch(
-        ctx.warp(&ndfs[..3], &views[..2], wm),
-        "warp mismatch",
-        "3 NDF lobes but 2 views",
-    );
-    let mut bad_views = views[..4].to_vec();
-    bad_views[2] = Vec3::new(0.0, 0.0, 2.0);
-    invalid(
-        ctx.warp(&ndfs[..4], &bad_views, wm),
-        "warp non-unit",
-        "element 2",
-    );
-    bad_views[2] = Vec3::new(f32::NAN, 0.0, 1.0);
-    invalid(
-        ctx.warp(&ndfs[..4], &bad_views, wm),
-        "warp NaN view",
-        "element 2",
-    );
-    batch(ctx.ndf(&[], &[]), "ndf empty", "empty");
-    let mut mixed = models[..3].to_vec();
-    mixed[1] = NdfModel::AshikhminShirley { nu: 1.0, nv: 2.0 };
-    batch(
-        ctx.ndf(&frames[..3], &mixed),
-        "ndf mixed",
-        "one model per batch",
-    );
-    mixed[1] = NdfModel::Ggx { ax: 0.1, ay: 0.2 };
-    batch(ctx.ndf(&frames[..3], &mixed), "ndf ggx", "no GPU kernel");
-    mixed[1] = NdfModel::Beckmann { ax: -0.1, ay: 0.2 };
-    invalid(ctx.ndf(&frames[..3], &mixed), "ndf negative", "element 1");
-    mixed[1] = NdfModel::Beckmann { ax: 1e-25, ay: 0.2 };
-    match ctx.ndf(&frames[..3], &mixed) {
-        Err(Error::OutOfDomain { why, .. }) => assert!(why.contains("element 1"), "{why}"),
-        other => panic!("ndf tiny alpha: expected Error::OutOfDomain, got {other:?}"),
-    }
-    assert_clean("warp_and_ndf_record_forms_and_errors", &log);
 }

@@ -21,7 +21,7 @@ use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::{Asg, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec};
-use common_gpu::{assert_clean, context_with, record_eval};
+use common_gpu::{assert_clean, assert_clean_as, context_with, record_eval, test_name};
 use rand::Rng;
 
 /// Elements of each operator's batch in the comparison.
@@ -30,28 +30,30 @@ const N: usize = 3001;
 const N_CHUNKED: usize = (1 << 20) + 4099;
 
 /// A validated context that stages every device-local buffer.
-fn staged_context(test: &str) -> Option<Context> {
+fn staged_context() -> Option<Context> {
     let options = ContextOptions {
         staging: Staging::Always,
         ..Default::default()
     };
-    context_with(test, options)
+    context_with(options)
 }
 
 /// No validation message from either context, before and after dropping them.
-fn assert_both_clean(test: &str, direct: Context, staged: Context) {
+fn assert_both_clean(direct: Context, staged: Context) {
+    let test = test_name();
     let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
-    assert_clean(&format!("{test} (direct)"), &log_d);
-    assert_clean(&format!("{test} (staged)"), &log_s);
+    assert_clean_as(&format!("{test} (direct)"), &log_d);
+    assert_clean_as(&format!("{test} (staged)"), &log_s);
     drop((direct, staged));
-    assert_clean(&format!("{test} (direct, after drop)"), &log_d);
-    assert_clean(&format!("{test} (staged, after drop)"), &log_s);
+    assert_clean_as(&format!("{test} (direct, after drop)"), &log_d);
+    assert_clean_as(&format!("{test} (staged, after drop)"), &log_s);
 }
 
 /// The direct-mapping context (`Staging::Auto`) and the forced-staging one, or `None` (skip).
-fn contexts(test: &str) -> Option<(Context, Context)> {
-    let direct = context_with(test, ContextOptions::default())?;
-    let staged = staged_context(test)?;
+fn contexts() -> Option<(Context, Context)> {
+    let test = test_name();
+    let direct = context_with(ContextOptions::default())?;
+    let staged = staged_context()?;
     assert_eq!(staged.staging(), Staging::Always);
     let probe = |ctx: &Context| {
         Buffer::<u32>::storage(ctx, 1, "probe")
@@ -168,8 +170,8 @@ fn assert_same_lobes(what: &str, direct: &[Asg<f32>], staged: &[Asg<f32>]) {
 
 #[test]
 fn staged_operators_equal_direct_mapping_bitwise() {
-    let test = "staged_operators_equal_direct_mapping_bitwise";
-    let Some((direct, staged)) = contexts(test) else {
+    let test = test_name();
+    let Some((direct, staged)) = contexts() else {
         return;
     };
     let a = lobes(N, 1);
@@ -223,13 +225,13 @@ fn staged_operators_equal_direct_mapping_bitwise() {
     );
     eprintln!("{test}: eval, integral, product, inner, convolve: bitwise equal on {N} elements");
 
-    assert_both_clean(test, direct, staged);
+    assert_both_clean(direct, staged);
 }
 
 #[test]
 fn staged_chunked_eval_equals_direct_mapping_bitwise() {
-    let test = "staged_chunked_eval_equals_direct_mapping_bitwise";
-    let Some((direct, staged)) = contexts(test) else {
+    let test = test_name();
+    let Some((direct, staged)) = contexts() else {
         return;
     };
     let a = lobes(N_CHUNKED, 5);
@@ -244,15 +246,13 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
         assert!(nonzero > n / 2, "only {nonzero} of {n} values > 1e-3");
     }
     eprintln!("{test}: bitwise equal on {N_CHUNKED} elements (2 chunks)");
-    assert_both_clean(test, direct, staged);
+    assert_both_clean(direct, staged);
 }
 
 #[test]
 fn buffer_write_read_round_trip_through_staging() {
-    let test = "buffer_write_read_round_trip_through_staging";
-    let Some(ctx) = staged_context(test) else {
-        return;
-    };
+    let test = test_name();
+    let Some(ctx) = staged_context() else { return };
     let log = ctx.validation_log();
     // Host buffers are never staged (they are what staging goes through).
     assert!(!Buffer::<u32>::upload(&ctx, 4, "up").unwrap().is_staged());
@@ -288,21 +288,19 @@ fn buffer_write_read_round_trip_through_staging() {
         assert!(buf.read(n - 1, 2).is_err());
     }
     eprintln!("{test}: round trips at 1, 3, 4099, 5000011 elements");
-    assert_clean(test, &log);
+    assert_clean(&log);
     drop(ctx);
-    assert_clean(&format!("{test} (after drop)"), &log);
+    assert_clean_as(&format!("{test} (after drop)"), &log);
 }
 
 #[test]
 fn record_eval_on_staged_buffers_needs_no_host_barriers() {
+    let test = test_name();
     // The host-engine path on device-local buffers written and read through staging: the staged
     // write ends with a barrier to every later kernel or copy access, and the staged read starts
     // with one after every earlier kernel or copy write, so the host's own submission between
     // them records just the dispatch.
-    let test = "record_eval_on_staged_buffers_needs_no_host_barriers";
-    let Some(ctx) = staged_context(test) else {
-        return;
-    };
+    let Some(ctx) = staged_context() else { return };
     let log = ctx.validation_log();
     let n = 1000usize;
     let a = lobes(n, 7);
@@ -311,7 +309,7 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
 
     let recorded = record_eval(&ctx, &a, &v, MemoryUse::DeviceOnly, false);
     assert_same_values("record_eval on staged buffers", &whole, &recorded);
-    assert_clean(test, &log);
+    assert_clean(&log);
     drop(ctx);
-    assert_clean(&format!("{test} (after drop)"), &log);
+    assert_clean_as(&format!("{test} (after drop)"), &log);
 }

@@ -21,7 +21,7 @@ use asg::render::trace::{intersect, CameraBasis};
 use asg::render::{background, prepare};
 use asg::{Error, Vec3};
 
-use common_gpu::{assert_clean, context};
+use common_gpu::{assert_clean, context, test_name, with_context};
 
 fn dir(x: f64, y: f64, z: f64) -> Vec3<f64> {
     Vec3::new(x, y, z).normalize()
@@ -367,8 +367,7 @@ const CUBATURE_ABS: f64 = 1.5e-4;
 
 #[test]
 fn gpu_matches_cpu_twin_cubature() {
-    let test = "gpu_matches_cpu_twin_cubature";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let mut worst = (0.0f64, 0.0f64);
     for (name, scene) in [
         ("default scene", Scene::default_scene(48, 32)),
@@ -444,25 +443,23 @@ fn gpu_matches_cpu_twin_cubature() {
     );
     // From below: the bounds are not far above what f32 gives.
     assert!(worst.1 > CUBATURE_ABS / 10.0, "{worst:?}");
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 #[test]
 fn gpu_matches_cpu_twin_default_scene() {
-    let test = "gpu_matches_cpu_twin_default_scene";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let scene = Scene::default_scene(48, 32);
     for warp in WarpMethod::ALL {
         let name = format!("default scene, warp {}", warp.name());
         gpu_vs_cpu(&ctx, &name, &scene, &test_sgs(), warp);
     }
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 #[test]
 fn gpu_matches_cpu_twin_mixed_scene() {
-    let test = "gpu_matches_cpu_twin_mixed_scene";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let scene = mixed_scene(48, 32);
     scene.validate().unwrap();
     let prepared = prepare(&scene).unwrap();
@@ -481,7 +478,7 @@ fn gpu_matches_cpu_twin_mixed_scene() {
         &[],
         WarpMethod::Full,
     );
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 /// Bound of the specialised kernel against the general one, per channel:
@@ -546,8 +543,7 @@ fn specialised_vs_general(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg
 
 #[test]
 fn specialised_kernel_equals_general_kernel() {
-    let test = "specialised_kernel_equals_general_kernel";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let sgs = test_sgs();
     // Isotropic, no Fresnel, lights, shadowing or diffuse; both model families.
     specialised_vs_general(&ctx, "plain scene", &plain_scene(48, 32), &sgs);
@@ -558,7 +554,7 @@ fn specialised_kernel_equals_general_kernel() {
         m.diffuse = [0.0; 3];
     }
     specialised_vs_general(&ctx, "Ashikhmin-Shirley only", &scene, &sgs);
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 /// Prints (does not assert) the device time of the general and the specialised kernel on the
@@ -566,8 +562,8 @@ fn specialised_kernel_equals_general_kernel() {
 /// lobes; 160×96 pixels on a CPU device, 1920×1080 on a GPU.
 #[test]
 fn specialised_kernel_timing() {
-    let test = "specialised_kernel_timing";
-    let Some(ctx) = context(test) else { return };
+    let test = test_name();
+    let Some(ctx) = context() else { return };
     let (w, h) = if ctx.info().is_cpu() {
         (160, 96)
     } else {
@@ -608,7 +604,7 @@ fn specialised_kernel_timing() {
         ),
         _ => eprintln!("{test}: the device has no timestamps"),
     }
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 /// The device time of a render lies within its wall time, and on a CPU device (lavapipe, where
@@ -617,8 +613,8 @@ fn specialised_kernel_timing() {
 /// gave device times 10³–10⁴ times shorter than the wall time.
 #[test]
 fn render_device_time_is_within_its_wall_time() {
-    let test = "render_device_time_is_within_its_wall_time";
-    let Some(ctx) = context(test) else { return };
+    let test = test_name();
+    let Some(ctx) = context() else { return };
     let scene = plain_scene(160, 96);
     let prepared = prepare(&scene).unwrap();
     let sgs = spiral_sgs(24);
@@ -649,7 +645,7 @@ fn render_device_time_is_within_its_wall_time() {
             );
         }
     }
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 #[test]
@@ -730,43 +726,40 @@ fn bad_inputs_are_typed_errors() {
 /// must be clearly worse than the full warp.
 #[test]
 fn gpu_renders_match_the_reference_within_stated_bounds() {
-    let Some(ctx) = context("gpu_renders_match_the_reference_within_stated_bounds") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let scene = Scene::default_scene(96, 32);
-    let prepared = prepare(&scene).unwrap();
-    let sgs = test_sgs();
-    let light = asg::render::TruthLight::of_sgs(&sgs).unwrap();
-    let grid = asg::render::shade::Grid {
-        panels: 16,
-        nodes: 8,
-    };
-    let truth = asg::render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
-    let mut errs = Vec::new();
-    for (warp, bound) in [
-        (WarpMethod::Full, GPU_VS_TRUTH_FULL),
-        (WarpMethod::NoCross, GPU_VS_TRUTH_NOCROSS),
-    ] {
-        let features = Features::of_scene(&scene, &prepared, &sgs, warp);
-        let px = render_gpu(&ctx, &scene, &prepared, &sgs, &features)
-            .unwrap()
-            .value;
-        let mut img = asg::render::image::Image::new(96, 32);
-        for (d, s) in img.pixels.iter_mut().zip(&px) {
-            *d = [s[0], s[1], s[2]];
+    with_context(|ctx| {
+        let scene = Scene::default_scene(96, 32);
+        let prepared = prepare(&scene).unwrap();
+        let sgs = test_sgs();
+        let light = asg::render::TruthLight::of_sgs(&sgs).unwrap();
+        let grid = asg::render::shade::Grid {
+            panels: 16,
+            nodes: 8,
+        };
+        let truth = asg::render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
+        let mut errs = Vec::new();
+        for (warp, bound) in [
+            (WarpMethod::Full, GPU_VS_TRUTH_FULL),
+            (WarpMethod::NoCross, GPU_VS_TRUTH_NOCROSS),
+        ] {
+            let features = Features::of_scene(&scene, &prepared, &sgs, warp);
+            let px = render_gpu(&ctx, &scene, &prepared, &sgs, &features)
+                .unwrap()
+                .value;
+            let mut img = asg::render::image::Image::new(96, 32);
+            for (d, s) in img.pixels.iter_mut().zip(&px) {
+                *d = [s[0], s[1], s[2]];
+            }
+            assert!(img.is_valid());
+            let e = img.rel_l2(&truth).unwrap();
+            println!(
+                "GPU render, warp {}: rel L2 vs reference {e:.4} (bound {bound})",
+                warp.name()
+            );
+            assert!(e <= bound, "{warp:?}: {e}");
+            errs.push(e);
         }
-        assert!(img.is_valid());
-        let e = img.rel_l2(&truth).unwrap();
-        println!(
-            "GPU render, warp {}: rel L2 vs reference {e:.4} (bound {bound})",
-            warp.name()
-        );
-        assert!(e <= bound, "{warp:?}: {e}");
-        errs.push(e);
-    }
-    assert!(errs[1] > 2.0 * errs[0], "{errs:?}");
-    assert_clean("gpu_renders_match_the_reference_within_stated_bounds", &log);
+        assert!(errs[1] > 2.0 * errs[0], "{errs:?}");
+    });
 }
 
 const GPU_VS_TRUTH_FULL: f64 = 0.08;

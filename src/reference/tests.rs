@@ -7,6 +7,11 @@ use rand_chacha::ChaCha8Rng;
 
 use super::*;
 
+// The integration tests' sampling (one definition for both).
+#[path = "../../tests/common/sample.rs"]
+mod sample;
+use sample::unit_vec;
+
 // ---------------------------------------------------------------------------------------------
 // Independent helpers (nothing from crate::math::special).
 
@@ -61,22 +66,8 @@ fn unit(x: f64, y: f64, z: f64) -> Vec3<f64> {
     Vec3::new(x, y, z).normalize()
 }
 
-fn random_unit(rng: &mut ChaCha8Rng) -> Vec3<f64> {
-    loop {
-        let v = Vec3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        );
-        let n = v.length();
-        if n > 0.1 && n <= 1.0 {
-            return v * (1.0 / n);
-        }
-    }
-}
-
 fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
-    let f = Frame::from_unit_axis(random_unit(rng));
+    let f = Frame::from_unit_axis(unit_vec(rng));
     let t: f64 = rng.random_range(0.0..2.0 * PI);
     let x = f.x() * t.cos() + f.y() * t.sin();
     Frame::new(x, f.z().cross(x), f.z()).unwrap()
@@ -132,7 +123,7 @@ fn sg_integral() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let mut worst: f64 = 0.0;
     for &nu in &[1e-3f64, 0.1, 1.0, 10.0, 1e3, 1e4, 1e6] {
-        let p = random_unit(&mut rng);
+        let p = unit_vec(&mut rng);
         let s = Sg::new(p, nu, 1.0).unwrap();
         let exact = PI * -(-4.0 * nu).exp_m1() / nu;
         for frame in [Frame::from_unit_axis(p), random_frame(&mut rng)] {
@@ -295,7 +286,7 @@ fn coaxial_asg_sg_and_convolution_match_1d() {
         let e = inner_asg_sg(&a, &s);
         assert!(rel(e.value, exact) < 1e-10, "({n1},{n2}): {e:?} vs {exact}");
         // The convolution at v = z is the same integral (kernel centred at v, SG axis ignored).
-        let other = Sg::new(random_unit(&mut rng), n2, 2.0).unwrap();
+        let other = Sg::new(unit_vec(&mut rng), n2, 2.0).unwrap();
         let c = convolve_at(&a, &other, f.z());
         assert!(rel(c.value, exact) < 1e-10, "({n1},{n2}): {c:?} vs {exact}");
     }

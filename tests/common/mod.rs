@@ -5,24 +5,14 @@ use asg::math::{Asg, Frame, Real, Sg, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+// The library's own unit tests (src/reference/tests.rs) load it too.
+#[allow(clippy::duplicate_mod)]
+mod sample;
+pub use sample::unit_vec;
+
 /// A deterministic RNG for a test (fixed seed per test name).
 pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
-}
-
-/// A uniformly random unit vector.
-pub fn unit_vec(r: &mut impl Rng) -> Vec3<f64> {
-    loop {
-        let v = Vec3::new(
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-        );
-        let l = v.length();
-        if l > 0.1 && l <= 1.0 {
-            return v * (1.0 / l);
-        }
-    }
 }
 
 /// A 3×3 rotation (row-major) from a unit quaternion.

@@ -53,14 +53,33 @@ pub fn gpu_required() -> bool {
     set("CI") || set("ASG_REQUIRE_GPU")
 }
 
-/// A validated context on lavapipe (unless `ASG_DEVICE` says otherwise), or `None` (skip).
-pub fn context(test: &str) -> Option<Context> {
-    context_with(test, ContextOptions::default())
+/// The running test's name: the test harness runs each test on a thread named after it.
+pub fn test_name() -> String {
+    std::thread::current()
+        .name()
+        .unwrap_or("unnamed test")
+        .to_string()
+}
+
+/// A validated context on lavapipe (unless `ASG_DEVICE` says otherwise), or `None` (skip); the
+/// messages name the running test.
+pub fn context() -> Option<Context> {
+    context_with(ContextOptions::default())
+}
+
+/// Runs `body` on a validated [`context`] (nothing when it is skipped), then fails the test if
+/// the validation layer reported anything.
+pub fn with_context(body: impl FnOnce(&Context)) {
+    let Some(ctx) = context() else { return };
+    let log = ctx.validation_log();
+    body(&ctx);
+    assert_clean(&log);
 }
 
 /// As [`context`], with `options` for the rest (e.g. `staging`); validation is always on, and
 /// the device is lavapipe / `ASG_DEVICE` unless `options.device` names one.
-pub fn context_with(test: &str, options: ContextOptions) -> Option<Context> {
+pub fn context_with(options: ContextOptions) -> Option<Context> {
+    let test = test_name();
     let options = ContextOptions {
         validation: true,
         device: options
@@ -92,12 +111,17 @@ pub fn context_with(test: &str, options: ContextOptions) -> Option<Context> {
     }
 }
 
-/// Fails the test if the validation layer reported anything.
-pub fn assert_clean(test: &str, log: &ValidationLog) {
+/// Fails the running test if the validation layer reported anything.
+pub fn assert_clean(log: &ValidationLog) {
+    assert_clean_as(&test_name(), log);
+}
+
+/// [`assert_clean`] with the failure message naming `what`.
+pub fn assert_clean_as(what: &str, log: &ValidationLog) {
     let messages = log.messages();
     assert!(
         messages.is_empty(),
-        "{test}: {} validation message(s):\n{}",
+        "{what}: {} validation message(s):\n{}",
         messages.len(),
         messages.join("\n")
     );
@@ -180,10 +204,10 @@ pub fn record_eval(
 
 /// Drops `ctx` (destroying its device) and fails the test if the validation layer reported
 /// anything, destruction included.
-pub fn drop_clean(test: &str, ctx: Context) {
+pub fn drop_clean(ctx: Context) {
     let log = ctx.validation_log();
     drop(ctx);
-    assert_clean(test, &log);
+    assert_clean(&log);
 }
 
 /// Runs `record` into a command buffer the test owns (as a host engine would), followed by a
