@@ -376,21 +376,21 @@ struct Objects {
     query_pools: Vec<vk::QueryPool>,
 }
 
+/// Calls `f` on each of `objects` (here: one of the device's `destroy_*` functions).
+fn each<T: Copy>(objects: &[T], f: impl FnMut(T)) {
+    objects.iter().copied().for_each(f);
+}
+
 impl Drop for Objects {
     fn drop(&mut self) {
         let d = &self.device;
         // SAFETY: created on this device by the engine; the callers drop this only after the
         // fence wait of the last frame that used them (or before any submission).
         unsafe {
-            for &f in &self.framebuffers {
-                d.destroy_framebuffer(f, None);
-            }
-            for &p in &self.pipelines {
-                d.destroy_pipeline(p, None);
-            }
-            for &v in &self.views {
-                d.destroy_image_view(v, None);
-            }
+            // One line per kind of object, users before what they use.
+            each(&self.framebuffers, |f| d.destroy_framebuffer(f, None));
+            each(&self.pipelines, |p| d.destroy_pipeline(p, None));
+            each(&self.views, |v| d.destroy_image_view(v, None));
             for &(i, m) in &self.images {
                 d.destroy_image(i, None);
                 d.free_memory(m, None);
@@ -399,21 +399,17 @@ impl Drop for Objects {
                 d.destroy_buffer(b, None);
                 d.free_memory(m, None);
             }
-            for &l in &self.pipeline_layouts {
-                d.destroy_pipeline_layout(l, None);
-            }
-            for &l in &self.set_layouts {
-                d.destroy_descriptor_set_layout(l, None);
-            }
-            for &p in &self.descriptor_pools {
-                d.destroy_descriptor_pool(p, None);
-            }
-            for &r in &self.render_passes {
-                d.destroy_render_pass(r, None);
-            }
-            for &q in &self.query_pools {
-                d.destroy_query_pool(q, None);
-            }
+            each(&self.pipeline_layouts, |l| {
+                d.destroy_pipeline_layout(l, None)
+            });
+            each(&self.set_layouts, |l| {
+                d.destroy_descriptor_set_layout(l, None)
+            });
+            each(&self.descriptor_pools, |p| {
+                d.destroy_descriptor_pool(p, None)
+            });
+            each(&self.render_passes, |r| d.destroy_render_pass(r, None));
+            each(&self.query_pools, |q| d.destroy_query_pool(q, None));
         }
     }
 }
@@ -484,16 +480,12 @@ impl Objects {
         // SAFETY: valid device and create infos; every object is registered for Drop.
         unsafe {
             let image = d.create_image(&info, None)?;
-            let memory = match self.memory(
-                d.get_image_memory_requirements(image),
-                vk::MemoryPropertyFlags::DEVICE_LOCAL,
-            ) {
-                Ok(m) => m,
-                Err(e) => {
-                    d.destroy_image(image, None);
-                    return Err(e);
-                }
-            };
+            let memory = self
+                .memory(
+                    d.get_image_memory_requirements(image),
+                    vk::MemoryPropertyFlags::DEVICE_LOCAL,
+                )
+                .inspect_err(|_| d.destroy_image(image, None))?;
             self.images.push((image, memory));
             d.bind_image_memory(image, memory, 0)?;
             let view = d.create_image_view(
@@ -519,16 +511,12 @@ impl Objects {
         // SAFETY: as for `image`; the mapping lives as long as the memory.
         unsafe {
             let buffer = d.create_buffer(&info, None)?;
-            let memory = match self.memory(
-                d.get_buffer_memory_requirements(buffer),
-                vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT,
-            ) {
-                Ok(m) => m,
-                Err(e) => {
-                    d.destroy_buffer(buffer, None);
-                    return Err(e);
-                }
-            };
+            let memory = self
+                .memory(
+                    d.get_buffer_memory_requirements(buffer),
+                    vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT,
+                )
+                .inspect_err(|_| d.destroy_buffer(buffer, None))?;
             self.buffers.push((buffer, memory));
             d.bind_buffer_memory(buffer, memory, 0)?;
             let p = d.map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())?;

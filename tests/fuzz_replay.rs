@@ -53,24 +53,25 @@ fn replay(target: &str, body: fn(&[u8]) -> Result<(), String>) -> Result<()> {
     Ok(())
 }
 
+/// Every target's corpus through its body: `eval_stream` holds the stream invariants; `scene`
+/// and `envmap` load or are rejected, accepted scenes render finite and accepted maps are
+/// valid; `math` gives finite answers or typed errors and symmetric products. All four run;
+/// every failing target is reported.
 #[test]
-fn eval_stream_corpus_holds_the_stream_invariants() -> Result<()> {
-    replay("eval_stream", harness::eval_stream)
-}
-
-#[test]
-fn scene_corpus_loads_or_is_rejected_and_accepted_scenes_render_finite() -> Result<()> {
-    replay("scene", harness::scene)
-}
-
-#[test]
-fn envmap_corpus_loads_or_is_rejected_and_accepted_maps_are_valid() -> Result<()> {
-    replay("envmap", harness::envmap)
-}
-
-#[test]
-fn math_corpus_gives_finite_answers_or_typed_errors_and_symmetric_products() -> Result<()> {
-    replay("math", harness::math)
+fn every_corpus_replays_through_its_target() -> Result<()> {
+    type Body = fn(&[u8]) -> Result<(), String>;
+    let targets: [(&str, Body); 4] = [
+        ("eval_stream", harness::eval_stream),
+        ("scene", harness::scene),
+        ("envmap", harness::envmap),
+        ("math", harness::math),
+    ];
+    let failed: Vec<String> = targets
+        .iter()
+        .filter_map(|&(target, body)| replay(target, body).err().map(|e| format!("{e:#}")))
+        .collect();
+    ensure!(failed.is_empty(), "{}", failed.join("\n"));
+    Ok(())
 }
 
 /// The invariants are not vacuous: a lost, reordered or malformed answer is caught.

@@ -11,7 +11,7 @@
 use asg::gpu::GpuAsg;
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Frame, Vec3};
-use common_gpu::{context, test_name};
+use common_gpu::{assert_bitwise_equal, context, test_name};
 
 mod common_gpu;
 
@@ -97,17 +97,7 @@ fn a_batch_larger_than_one_binding_equals_the_same_work_in_pieces() {
         );
     }
     assert_eq!(pieces.len(), N);
-    let mismatches: Vec<usize> = (0..N)
-        .filter(|&i| whole[i].to_bits() != pieces[i].to_bits())
-        .collect();
-    assert!(
-        mismatches.is_empty(),
-        "{} of {N} values differ between the whole batch and the pieces; first at {}: {:e} vs {:e}",
-        mismatches.len(),
-        mismatches[0],
-        whole[mismatches[0]],
-        pieces[mismatches[0]]
-    );
+    assert_bitwise_equal("the whole batch vs the pieces", &whole, &pieces);
 
     // Not garbage: a sample against the f64 CPU evaluation of the same f32 lobes (relative
     // 1e-4: the exponents here are at most ~10 in size, so f32 errors are ~1e-6), and most

@@ -139,7 +139,7 @@ fn record_eval_into_host_command_buffer() {
         let (lobes, dirs) = random_batch(n, 7);
         let whole = ctx.eval(&lobes, &dirs).expect("blocking eval");
 
-        let recorded = record_eval(&ctx, &lobes, &dirs, MemoryUse::Upload, true);
+        let recorded = record_eval(ctx, &lobes, &dirs, MemoryUse::Upload, true);
         assert_eq!(whole, recorded);
     });
 }

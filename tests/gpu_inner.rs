@@ -68,7 +68,7 @@ fn inner_asg_sg_laplace_matches_rust_twin() {
         let bindings = ctx
             .bind(kernel, &[ba.range(), bs.range(), out.range()])
             .unwrap();
-        host_submit(&ctx, true, |cmd| unsafe {
+        host_submit(ctx, true, |cmd| unsafe {
             // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
             bindings.record(cmd, 0, n as u32).unwrap();
         });

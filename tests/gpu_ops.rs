@@ -796,9 +796,9 @@ fn record_forms_equal_blocking_calls() {
         let pa: Vec<GpuAsg> = a.iter().map(GpuAsg::from).collect();
         let pb: Vec<GpuAsg> = b.iter().map(GpuAsg::from).collect();
         let ps: Vec<GpuSg> = kernels.iter().map(GpuSg::from).collect();
-        let ba = filled(&ctx, MemoryUse::Upload, &pa, "test.a");
-        let bb = filled(&ctx, MemoryUse::Upload, &pb, "test.b");
-        let bs = filled(&ctx, MemoryUse::Upload, &ps, "test.sg");
+        let ba = filled(ctx, MemoryUse::Upload, &pa, "test.a");
+        let bb = filled(ctx, MemoryUse::Upload, &pb, "test.b");
+        let bs = filled(ctx, MemoryUse::Upload, &ps, "test.sg");
         let out_lobes = Buffer::<GpuAsg>::readback(&ctx, n, "test.lobes").unwrap();
         let out_conv = Buffer::<GpuAsg>::readback(&ctx, n, "test.conv").unwrap();
         let out_int = Buffer::<f32>::readback(&ctx, n, "test.int").unwrap();
@@ -829,7 +829,7 @@ fn record_forms_equal_blocking_calls() {
                 &[ba.range(), bb.range(), out_iasg.range()],
             )
             .unwrap();
-        host_submit(&ctx, true, |cmd| unsafe {
+        host_submit(ctx, true, |cmd| unsafe {
             // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
             assert!(matches!(
                 ctx.record(cmd, &bi, 900, 101),
@@ -1241,9 +1241,9 @@ fn warp_and_ndf_record_forms_and_errors() {
                 _ => unreachable!(),
             })
             .collect();
-        let bl = filled(&ctx, MemoryUse::Upload, &pl, "test.ndf");
-        let bv = filled(&ctx, MemoryUse::Upload, &pv, "test.o");
-        let bn = filled(&ctx, MemoryUse::Upload, &pn, "test.ndfreq");
+        let bl = filled(ctx, MemoryUse::Upload, &pl, "test.ndf");
+        let bv = filled(ctx, MemoryUse::Upload, &pv, "test.o");
+        let bn = filled(ctx, MemoryUse::Upload, &pn, "test.ndfreq");
         let out_w = Buffer::<GpuAsg>::readback(&ctx, n, "test.warp").unwrap();
         let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
         let wm = WarpMethod::Full;
@@ -1261,7 +1261,7 @@ fn warp_and_ndf_record_forms_and_errors() {
                 &[bn.range(), out_n.range()],
             )
             .unwrap();
-        host_submit(&ctx, true, |cmd| unsafe {
+        host_submit(ctx, true, |cmd| unsafe {
             // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
             for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {
                 ctx.record(cmd, &bw, base, count).unwrap();

@@ -41,7 +41,7 @@ fn cubature_matches_rust_twin() {
         let output = Buffer::<[f32; 2]>::readback(&ctx, n, "test.values").unwrap();
         input.write(0, &packed).unwrap();
         let bindings = ctx.bind(kernel, &[input.range(), output.range()]).unwrap();
-        host_submit(&ctx, true, |cmd| unsafe {
+        host_submit(ctx, true, |cmd| unsafe {
             // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
             bindings.record(cmd, 0, n as u32).unwrap();
         });

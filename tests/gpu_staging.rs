@@ -21,7 +21,9 @@ use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::{Asg, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec};
-use common_gpu::{assert_clean, assert_clean_as, context_with, record_eval, test_name};
+use common_gpu::{
+    assert_bitwise_equal, assert_clean, assert_clean_as, context_with, record_eval, test_name,
+};
 use rand::Rng;
 
 /// Elements of each operator's batch in the comparison.
@@ -36,6 +38,16 @@ fn staged_context() -> Option<Context> {
         ..Default::default()
     };
     context_with(options)
+}
+
+/// Runs `body` on the direct-mapping and the forced-staging context ([`contexts`]; nothing when
+/// skipped), then fails the test on any validation message from either.
+fn with_contexts(body: impl FnOnce(&Context, &Context)) {
+    let Some((direct, staged)) = contexts() else {
+        return;
+    };
+    body(&direct, &staged);
+    assert_both_clean(direct, staged);
 }
 
 /// No validation message from either context, before and after dropping them.
@@ -136,19 +148,7 @@ fn dirs_near(lobes: &[Asg<f32>], seed: u64) -> Vec<Vec3<f32>> {
 }
 
 fn assert_same_values(what: &str, direct: &[f32], staged: &[f32]) {
-    assert_eq!(direct.len(), staged.len(), "{what}: lengths");
-    let bad: Vec<usize> = (0..direct.len())
-        .filter(|&i| direct[i].to_bits() != staged[i].to_bits())
-        .collect();
-    assert!(
-        bad.is_empty(),
-        "{what}: {} of {} values differ; first at {}: {:e} (direct) vs {:e} (staged)",
-        bad.len(),
-        direct.len(),
-        bad[0],
-        direct[bad[0]],
-        staged[bad[0]]
-    );
+    assert_bitwise_equal(&format!("{what} (direct vs staged)"), direct, staged);
 }
 
 fn assert_same_lobes(what: &str, direct: &[Asg<f32>], staged: &[Asg<f32>]) {
@@ -170,83 +170,82 @@ fn assert_same_lobes(what: &str, direct: &[Asg<f32>], staged: &[Asg<f32>]) {
 
 #[test]
 fn staged_operators_equal_direct_mapping_bitwise() {
-    let test = test_name();
-    let Some((direct, staged)) = contexts() else {
-        return;
-    };
-    let a = lobes(N, 1);
-    let b = lobes(N, 2);
-    let s = sgs(N, 3);
-    let v = dirs_near(&a, 4);
+    with_contexts(|direct, staged| {
+        let a = lobes(N, 1);
+        let b = lobes(N, 2);
+        let s = sgs(N, 3);
+        let v = dirs_near(&a, 4);
 
-    for ctx in [&direct, &staged] {
-        // Not garbage: most eval values near the axes are well above 0.
-        let values = ctx.eval(&a, &v).unwrap();
-        assert!(values.iter().filter(|&&x| x > 1e-3).count() > N / 2);
-    }
-    assert_same_values(
-        "eval",
-        &direct.eval(&a, &v).unwrap(),
-        &staged.eval(&a, &v).unwrap(),
-    );
-    // (The closed forms have no finite value for some of these lobes: exact and simple do.)
-    for method in [IntegralMethod::Exact, IntegralMethod::Simple] {
+        for ctx in [&direct, &staged] {
+            // Not garbage: most eval values near the axes are well above 0.
+            let values = ctx.eval(&a, &v).unwrap();
+            assert!(values.iter().filter(|&&x| x > 1e-3).count() > N / 2);
+        }
         assert_same_values(
-            &format!("integral {}", method.name()),
-            &direct.integral(&a, method).unwrap(),
-            &staged.integral(&a, method).unwrap(),
+            "eval",
+            &direct.eval(&a, &v).unwrap(),
+            &staged.eval(&a, &v).unwrap(),
         );
-    }
-    for method in [ProductMethod::Laplace, ProductMethod::Paper] {
+        // (The closed forms have no finite value for some of these lobes: exact and simple do.)
+        for method in [IntegralMethod::Exact, IntegralMethod::Simple] {
+            assert_same_values(
+                &format!("integral {}", method.name()),
+                &direct.integral(&a, method).unwrap(),
+                &staged.integral(&a, method).unwrap(),
+            );
+        }
+        for method in [ProductMethod::Laplace, ProductMethod::Paper] {
+            assert_same_lobes(
+                &format!("product {method:?}"),
+                &direct.product(&a, &b, method).unwrap(),
+                &staged.product(&a, &b, method).unwrap(),
+            );
+            assert_same_values(
+                &format!("inner asg-asg {method:?}"),
+                &direct
+                    .inner_asg_asg(&a, &b, method, IntegralMethod::Exact)
+                    .unwrap(),
+                &staged
+                    .inner_asg_asg(&a, &b, method, IntegralMethod::Exact)
+                    .unwrap(),
+            );
+        }
         assert_same_lobes(
-            &format!("product {method:?}"),
-            &direct.product(&a, &b, method).unwrap(),
-            &staged.product(&a, &b, method).unwrap(),
+            "convolve",
+            &direct.convolve(&a, &s).unwrap(),
+            &staged.convolve(&a, &s).unwrap(),
         );
         assert_same_values(
-            &format!("inner asg-asg {method:?}"),
-            &direct
-                .inner_asg_asg(&a, &b, method, IntegralMethod::Exact)
-                .unwrap(),
-            &staged
-                .inner_asg_asg(&a, &b, method, IntegralMethod::Exact)
-                .unwrap(),
+            "inner asg-sg",
+            &direct.inner_asg_sg(&a, &s).unwrap(),
+            &staged.inner_asg_sg(&a, &s).unwrap(),
         );
-    }
-    assert_same_lobes(
-        "convolve",
-        &direct.convolve(&a, &s).unwrap(),
-        &staged.convolve(&a, &s).unwrap(),
-    );
-    assert_same_values(
-        "inner asg-sg",
-        &direct.inner_asg_sg(&a, &s).unwrap(),
-        &staged.inner_asg_sg(&a, &s).unwrap(),
-    );
-    eprintln!("{test}: eval, integral, product, inner, convolve: bitwise equal on {N} elements");
-
-    assert_both_clean(direct, staged);
+        eprintln!(
+            "{}: eval, integral, product, inner, convolve: bitwise equal on {N} elements",
+            test_name()
+        );
+    });
 }
 
 #[test]
 fn staged_chunked_eval_equals_direct_mapping_bitwise() {
-    let test = test_name();
-    let Some((direct, staged)) = contexts() else {
-        return;
-    };
-    let a = lobes(N_CHUNKED, 5);
-    let v = dirs_near(&a, 6);
-    let want = direct.eval(&a, &v).unwrap();
-    let got = staged.eval(&a, &v).unwrap();
-    assert_same_values("chunked eval", &want, &got);
-    // Both chunks hold real values (the second chunk starts at 2^20).
-    for range in [0..1 << 20, 1 << 20..N_CHUNKED] {
-        let n = range.len();
-        let nonzero = got[range].iter().filter(|&&x| x > 1e-3).count();
-        assert!(nonzero > n / 2, "only {nonzero} of {n} values > 1e-3");
-    }
-    eprintln!("{test}: bitwise equal on {N_CHUNKED} elements (2 chunks)");
-    assert_both_clean(direct, staged);
+    with_contexts(|direct, staged| {
+        let a = lobes(N_CHUNKED, 5);
+        let v = dirs_near(&a, 6);
+        let want = direct.eval(&a, &v).unwrap();
+        let got = staged.eval(&a, &v).unwrap();
+        assert_same_values("chunked eval", &want, &got);
+        // Both chunks hold real values (the second chunk starts at 2^20).
+        for range in [0..1 << 20, 1 << 20..N_CHUNKED] {
+            let n = range.len();
+            let nonzero = got[range].iter().filter(|&&x| x > 1e-3).count();
+            assert!(nonzero > n / 2, "only {nonzero} of {n} values > 1e-3");
+        }
+        eprintln!(
+            "{}: bitwise equal on {N_CHUNKED} elements (2 chunks)",
+            test_name()
+        );
+    });
 }
 
 #[test]

@@ -7,7 +7,7 @@ mod common;
 use asg::math::integral::{f_exact, f_paper, f_refit, integral, unit_integral, IntegralMethod, K3};
 use asg::math::Asg;
 use asg::reference::{self, quad};
-use common::{random_frame, rng};
+use common::{pairs, random_frame, rng};
 
 /// docs/math.md §2.5's bandwidth grid.
 const GRID: [f64; 16] = [
@@ -56,31 +56,29 @@ fn exact_is_within_1e_4_everywhere_against_sphere_quadrature() {
     // Random frames, the full grid λ, μ ∈ [1e-3, 1e6] (any order), c = 1.7: the 2-D reference.
     let r = &mut rng(1);
     let mut worst = 0.0f64;
-    for &l in &GRID {
-        for &m in &GRID {
-            let g = Asg::new(random_frame(r), l, m, 1.7).unwrap();
-            let truth = reference::integral(&g);
+    for (l, m) in pairs(&GRID) {
+        let g = Asg::new(random_frame(r), l, m, 1.7).unwrap();
+        let truth = reference::integral(&g);
+        assert!(
+            truth.rel_error() < 1e-8,
+            "reference not converged at ({l},{m}): {truth:?}"
+        );
+        for (e, prec) in [
+            (
+                integral(&g, IntegralMethod::Exact).unwrap() / truth.value - 1.0,
+                "f64",
+            ),
+            (
+                integral(&g.cast::<f32>(), IntegralMethod::Exact).unwrap() as f64 / truth.value
+                    - 1.0,
+                "f32",
+            ),
+        ] {
             assert!(
-                truth.rel_error() < 1e-8,
-                "reference not converged at ({l},{m}): {truth:?}"
+                e.abs() <= 1e-4,
+                "{prec} exact at ({l},{m}): rel err {e:.3e}"
             );
-            for (e, prec) in [
-                (
-                    integral(&g, IntegralMethod::Exact).unwrap() / truth.value - 1.0,
-                    "f64",
-                ),
-                (
-                    integral(&g.cast::<f32>(), IntegralMethod::Exact).unwrap() as f64 / truth.value
-                        - 1.0,
-                    "f32",
-                ),
-            ] {
-                assert!(
-                    e.abs() <= 1e-4,
-                    "{prec} exact at ({l},{m}): rel err {e:.3e}"
-                );
-                worst = worst.max(e.abs());
-            }
+            worst = worst.max(e.abs());
         }
     }
     println!("exact: worst |rel err| over the 16x16 grid, f64 and f32: {worst:.2e}");

@@ -43,13 +43,7 @@ fn setup(seed: u64, max_angle: f64) -> Setup {
     let angle = rand::Rng::random_range(r, 0.0..max_angle);
     let fb = tilted_frame(r, &fa, angle);
     let fb = Rotation::about(fb.z(), rand::Rng::random_range(r, 0.0..6.3)).frame(&fb);
-    let b = Asg::new(
-        fb,
-        log_uniform(r, 1e-3, 1e6),
-        log_uniform(r, 1e-3, 1e6),
-        2.5,
-    )
-    .unwrap();
+    let b = random_asg(r, fb, 2.5);
     let sg = Sg::new(unit_vec(r), log_uniform(r, 1e-2, 1e5), 0.7).unwrap();
     let mut dirs = vec![a.frame().z(), b.frame().z()];
     dirs.extend((0..16).map(|_| unit_vec(r)));

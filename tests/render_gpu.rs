@@ -1,5 +1,5 @@
 //! The shading kernel (`glsl/shade.comp`, `asg::render::gpu::render_gpu`) against its CPU twin
-//! (`trace::intersect` + `shade::shade_asg` in f64), and its specialisations against the
+//! (`render::render_cpu`: `trace::intersect` + `shade::shade_asg` in f64), and its specialisations against the
 //! general kernel, on lavapipe (or `ASG_DEVICE`) with the validation layer on and every
 //! validation message an error.
 //!
@@ -13,12 +13,11 @@ use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::gpu::{check_inputs, render_gpu, shade_constants, LOBE_COUNT_MAX};
-use asg::render::method::{shade_method_culled, ShadeMethod};
+use asg::render::image::Image;
+use asg::render::method::ShadeMethod;
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::{shade_asg, Prepared};
-use asg::render::trace::{intersect, CameraBasis};
-use asg::render::{background, prepare};
+use asg::render::{object_map, prepare, render_cpu, render_cpu_culled};
 use asg::{Error, Vec3};
 
 use common_gpu::{assert_clean, context, test_name, with_context};
@@ -209,61 +208,14 @@ fn plain_scene(width: u32, height: u32) -> Scene {
     }
 }
 
-/// The CPU twin, pixel by pixel: (hit, radiance); a miss has the SG mixture's radiance.
-fn render_cpu_twin(
-    scene: &Scene,
-    prepared: &[Prepared],
-    sgs: &[RgbSg],
-    warp: WarpMethod,
-) -> Vec<(bool, [f64; 3])> {
-    render_cpu_twin_method(scene, prepared, sgs, warp, ShadeMethod::Paper, 0.0)
-}
-
-/// [`render_cpu_twin`] by `method` with per-pixel culling at `fraction`
-/// (`render::method::shade_method_culled`; `paper` runs `shade::shade_asg` itself).
-fn render_cpu_twin_method(
-    scene: &Scene,
-    prepared: &[Prepared],
-    sgs: &[RgbSg],
-    warp: WarpMethod,
-    method: ShadeMethod,
-    fraction: f64,
-) -> Vec<(bool, [f64; 3])> {
-    let cam = CameraBasis::new(&scene.camera);
-    let (w, h) = (scene.camera.width, scene.camera.height);
-    let mut out = Vec::with_capacity((w * h) as usize);
-    for y in 0..h {
-        for x in 0..w {
-            let d = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
-            out.push(match intersect(scene, cam.eye, d) {
-                Some(hit) => (
-                    true,
-                    match method {
-                        ShadeMethod::Paper => shade_asg(
-                            &hit.frame,
-                            -d,
-                            &prepared[hit.material],
-                            sgs,
-                            &scene.lights,
-                            warp,
-                        ),
-                        _ => shade_method_culled(
-                            method,
-                            &hit,
-                            -d,
-                            &prepared[hit.material],
-                            sgs,
-                            &scene.lights,
-                            warp,
-                            fraction,
-                        ),
-                    },
-                ),
-                None => (false, background(sgs, d)),
-            });
-        }
-    }
-    out
+/// The CPU twin's image (`render::render_cpu` / `render_cpu_culled`, f64 shading, the GPU
+/// kernel's twin), pixel by pixel: (hit, radiance); a miss has the SG mixture's radiance.
+fn twin(scene: &Scene, image: &Image) -> Vec<(bool, [f64; 3])> {
+    object_map(scene)
+        .iter()
+        .zip(&image.pixels)
+        .map(|(hit, p)| (hit.is_some(), p.map(f64::from)))
+        .collect()
 }
 
 /// Parity bound of the GPU image against the f64 twin, per channel of every hit pixel:
@@ -340,7 +292,7 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
     let prepared = prepare(scene).unwrap();
     let features = Features::of_scene(scene, &prepared, sgs, warp);
     let gpu = render_gpu(ctx, scene, &prepared, sgs, &features).unwrap();
-    let cpu = render_cpu_twin(scene, &prepared, sgs, warp);
+    let cpu = twin(scene, &render_cpu(scene, &prepared, sgs, warp));
     compare(name, &gpu.value, &cpu);
     // The general kernel renders the same scene to the same bound.
     let general = Features::general(
@@ -375,15 +327,19 @@ fn gpu_matches_cpu_twin_cubature() {
     ] {
         let prepared = prepare(&scene).unwrap();
         let sgs = test_sgs();
-        let cpu = render_cpu_twin_method(
+        // The twin by the method, with per-pixel culling at `fraction`.
+        let cubature = |fraction| {
+            let (warp, method) = (WarpMethod::Full, ShadeMethod::Cubature);
+            twin(
+                &scene,
+                &render_cpu_culled(&scene, &prepared, &sgs, warp, method, fraction),
+            )
+        };
+        let cpu = cubature(0.0);
+        let paper = twin(
             &scene,
-            &prepared,
-            &sgs,
-            WarpMethod::Full,
-            ShadeMethod::Cubature,
-            0.0,
+            &render_cpu(&scene, &prepared, &sgs, WarpMethod::Full),
         );
-        let paper = render_cpu_twin(&scene, &prepared, &sgs, WarpMethod::Full);
         let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full)
             .with_method(ShadeMethod::Cubature);
         let general = Features::general(
@@ -408,14 +364,7 @@ fn gpu_matches_cpu_twin_cubature() {
         // and kept in f64 (or the other way), which moves a pixel by at most the fraction of its
         // channel sum (≤ 3 · fraction · max).
         let fraction = 1e-3;
-        let culled_cpu = render_cpu_twin_method(
-            &scene,
-            &prepared,
-            &sgs,
-            WarpMethod::Full,
-            ShadeMethod::Cubature,
-            fraction,
-        );
+        let culled_cpu = cubature(fraction);
         let f = Features {
             pixel_cull_ppm: 1000,
             ..special
@@ -742,7 +691,7 @@ fn gpu_renders_match_the_reference_within_stated_bounds() {
             (WarpMethod::NoCross, GPU_VS_TRUTH_NOCROSS),
         ] {
             let features = Features::of_scene(&scene, &prepared, &sgs, warp);
-            let px = render_gpu(&ctx, &scene, &prepared, &sgs, &features)
+            let px = render_gpu(ctx, &scene, &prepared, &sgs, &features)
                 .unwrap()
                 .value;
             let mut img = asg::render::image::Image::new(96, 32);

@@ -10,7 +10,9 @@ use asg::math::inner::{inner_asg_asg, inner_asg_sg, inner_sg_sg};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::{Asg, Frame, Real, Sg, Vec3};
-use common::{log_uniform, near_peak, random_asg, random_frame, rng, tilted_frame, unit_vec};
+use common::{
+    log_uniform, near_peak, pairs, random_asg, random_frame, rng, tilted_frame, unit_vec,
+};
 use rand::Rng;
 
 const BANDWIDTHS: [f64; 12] = [
@@ -87,30 +89,28 @@ fn check_finite<T: Real>(a: &Asg<f64>, b: &Asg<f64>, sg: &Sg<f64>, dirs: &[Vec3<
 fn no_nan_or_inf_on_the_stiff_grid() {
     let r = &mut rng(7);
     let mut cases = 0;
-    for &l in &BANDWIDTHS {
-        for &m in &BANDWIDTHS {
-            for &c in &AMPLITUDES {
-                let fa = random_frame(r);
-                let a = Asg::new(fa, l, m, c).unwrap();
-                // Partner lobes: coaxial, near, 90°, 135°, 180° (antipodal) away.
-                for angle in [
-                    0.0,
-                    1e-3,
-                    0.3,
-                    90f64.to_radians(),
-                    135f64.to_radians(),
-                    std::f64::consts::PI,
-                ] {
-                    let fb = tilted_frame(r, &fa, angle);
-                    let bl = BANDWIDTHS[r.random_range(0..BANDWIDTHS.len())];
-                    let bm = BANDWIDTHS[r.random_range(0..BANDWIDTHS.len())];
-                    let b = Asg::new(fb, bl, bm, AMPLITUDES[r.random_range(0..5)]).unwrap();
-                    let sg = Sg::new(unit_vec(r), log_uniform(r, 1e-3, 1e6), c).unwrap();
-                    let dirs = [fa.z(), -fa.z(), fb.z(), unit_vec(r), fa.x()];
-                    check_finite::<f32>(&a, &b, &sg, &dirs);
-                    check_finite::<f64>(&a, &b, &sg, &dirs);
-                    cases += 1;
-                }
+    for (l, m) in pairs(&BANDWIDTHS) {
+        for &c in &AMPLITUDES {
+            let fa = random_frame(r);
+            let a = Asg::new(fa, l, m, c).unwrap();
+            // Partner lobes: coaxial, near, 90°, 135°, 180° (antipodal) away.
+            for angle in [
+                0.0,
+                1e-3,
+                0.3,
+                90f64.to_radians(),
+                135f64.to_radians(),
+                std::f64::consts::PI,
+            ] {
+                let fb = tilted_frame(r, &fa, angle);
+                let bl = BANDWIDTHS[r.random_range(0..BANDWIDTHS.len())];
+                let bm = BANDWIDTHS[r.random_range(0..BANDWIDTHS.len())];
+                let b = Asg::new(fb, bl, bm, AMPLITUDES[r.random_range(0..5)]).unwrap();
+                let sg = Sg::new(unit_vec(r), log_uniform(r, 1e-3, 1e6), c).unwrap();
+                let dirs = [fa.z(), -fa.z(), fb.z(), unit_vec(r), fa.x()];
+                check_finite::<f32>(&a, &b, &sg, &dirs);
+                check_finite::<f64>(&a, &b, &sg, &dirs);
+                cases += 1;
             }
         }
     }
@@ -122,15 +122,9 @@ fn antipodal_and_disjoint_lobes_give_the_zero_lobe() {
     let r = &mut rng(11);
     for _ in 0..200 {
         let f = random_frame(r);
-        let a = Asg::new(f, log_uniform(r, 1e-3, 1e6), log_uniform(r, 1e-3, 1e6), 1.0).unwrap();
+        let a = random_asg(r, f, 1.0);
         let flipped = Frame::new(f.x(), -f.y(), -f.z()).unwrap();
-        let b = Asg::new(
-            flipped,
-            log_uniform(r, 1e-3, 1e6),
-            log_uniform(r, 1e-3, 1e6),
-            1.0,
-        )
-        .unwrap();
+        let b = random_asg(r, flipped, 1.0);
         for m in ProductMethod::ALL {
             let p = product(&a, &b, m);
             assert!(p.is_zero(), "{m:?}: antipodal product not zero: {p:?}");

@@ -127,108 +127,89 @@ pub fn gpu_batch(
     use crate::math::{Asg, Frame, Sg, Vec3};
     let value = |v: f32| Answer::value(v);
     let lobe = |g: Asg<f32>| Answer::asg(&g);
+    // The inputs a request of the batch carries (every job has the batch's op).
+    macro_rules! pick {
+        ($request:pat => $inputs:expr) => {
+            |r: &Request<f32>| match r {
+                $request => Some($inputs),
+                _ => None,
+            }
+        };
+    }
+    let b = Batch { jobs, key };
     // Each arm picks the batch's inputs once, then answers sub-ranges of them.
     match key {
-        BatchKey::Eval => batch(
-            jobs,
-            key,
+        BatchKey::Eval => b.run(
             value,
-            |r| match r {
-                Request::Eval { asg, v } => Some((*asg, *v)),
-                _ => None,
-            },
+            pick!(Request::Eval { asg, v } => (*asg, *v)),
             |a: &[Asg<f32>], v: &[Vec3<f32>]| ctx.eval(a, v),
         ),
-        BatchKey::Integral(m) => batch(
-            jobs,
-            key,
+        BatchKey::Integral(m) => b.run(
             value,
-            |r| match r {
-                Request::Integral { asg, .. } => Some((*asg, ())),
-                _ => None,
-            },
+            pick!(Request::Integral { asg, .. } => (*asg, ())),
             |a: &[Asg<f32>], _: &[()]| ctx.integral(a, m),
         ),
-        BatchKey::Product(m) => batch(
-            jobs,
-            key,
+        BatchKey::Product(m) => b.run(
             lobe,
-            |r| match r {
-                Request::Product { a, b, .. } => Some((*a, *b)),
-                _ => None,
-            },
+            pick!(Request::Product { a, b, .. } => (*a, *b)),
             |a: &[Asg<f32>], b: &[Asg<f32>]| ctx.product(a, b, m),
         ),
-        BatchKey::Convolve => batch(
-            jobs,
-            key,
+        BatchKey::Convolve => b.run(
             lobe,
-            |r| match r {
-                Request::Convolve { asg, sg } => Some((*asg, *sg)),
-                _ => None,
-            },
+            pick!(Request::Convolve { asg, sg } => (*asg, *sg)),
             |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.convolve(a, s),
         ),
-        BatchKey::InnerSg => batch(
-            jobs,
-            key,
+        BatchKey::InnerSg => b.run(
             value,
-            |r| match r {
-                Request::InnerSg { asg, sg } => Some((*asg, *sg)),
-                _ => None,
-            },
+            pick!(Request::InnerSg { asg, sg } => (*asg, *sg)),
             |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.inner_asg_sg(a, s),
         ),
-        BatchKey::InnerAsg(p, i) => batch(
-            jobs,
-            key,
+        BatchKey::InnerAsg(p, i) => b.run(
             value,
-            |r| match r {
-                Request::InnerAsg { a, b, .. } => Some((*a, *b)),
-                _ => None,
-            },
+            pick!(Request::InnerAsg { a, b, .. } => (*a, *b)),
             |a: &[Asg<f32>], b: &[Asg<f32>]| ctx.inner_asg_asg(a, b, p, i),
         ),
-        BatchKey::Ndf(_) => batch(
-            jobs,
-            key,
+        BatchKey::Ndf(_) => b.run(
             lobe,
-            |r| match r {
-                Request::Ndf(Ndf { model, frame }) => Some((*frame, *model)),
-                _ => None,
-            },
+            pick!(Request::Ndf(Ndf { model, frame }) => (*frame, *model)),
             |f: &[Frame<f32>], m: &[NdfModel<f32>]| ctx.ndf(f, m),
         ),
-        BatchKey::Warp(m) => batch(
-            jobs,
-            key,
+        BatchKey::Warp(m) => b.run(
             lobe,
-            |r| match r {
-                Request::Warp { ndf, o, .. } => Some((*ndf, *o)),
-                _ => None,
-            },
+            pick!(Request::Warp { ndf, o, .. } => (*ndf, *o)),
             |n: &[Asg<f32>], o: &[Vec3<f32>]| ctx.warp(n, o, m),
         ),
         BatchKey::NoKernel(op) => jobs.iter().map(|_| Err(no_gpu_kernel(op))).collect(),
     }
 }
 
-/// One batch: the inputs `pick` takes from each request (all of them, or the batch is
-/// malformed), answered by [`bisect`] over `call`.
+/// One GPU batch: requests of one [`BatchKey`].
 #[cfg(feature = "gpu")]
-fn batch<A: Copy, B: Copy, R>(
-    jobs: &[&Request<f32>],
+struct Batch<'a, 'r> {
+    /// The requests, in order.
+    jobs: &'a [&'r Request<f32>],
+    /// Their op and methods.
     key: BatchKey,
-    answer: impl Fn(R) -> Answer + Copy,
-    pick: impl Fn(&Request<f32>) -> Option<(A, B)>,
-    call: impl Fn(&[A], &[B]) -> crate::Result<Vec<R>>,
-) -> Vec<Result<Answer, String>> {
-    let op = jobs.first().map_or("?", |r| r.op());
-    let Some((a, b)): Option<(Vec<A>, Vec<B>)> = jobs.iter().map(|r| pick(r)).collect() else {
-        let why = format!("internal error: a GPU batch of {key:?} holds another op");
-        return jobs.iter().map(|_| Err(why.clone())).collect();
-    };
-    bisect(op, jobs.len(), answer, &|r| call(&a[r.clone()], &b[r]))
+}
+
+#[cfg(feature = "gpu")]
+impl Batch<'_, '_> {
+    /// Answers the batch: the inputs `pick` takes from each request (all of them, or the batch
+    /// is malformed), answered by [`bisect`] over `call`, each result through `answer`.
+    fn run<A: Copy, B: Copy, R>(
+        &self,
+        answer: impl Fn(R) -> Answer + Copy,
+        pick: impl Fn(&Request<f32>) -> Option<(A, B)>,
+        call: impl Fn(&[A], &[B]) -> crate::Result<Vec<R>>,
+    ) -> Vec<Result<Answer, String>> {
+        let (jobs, key) = (self.jobs, self.key);
+        let op = jobs.first().map_or("?", |r| r.op());
+        let Some((a, b)): Option<(Vec<A>, Vec<B>)> = jobs.iter().map(|r| pick(r)).collect() else {
+            let why = format!("internal error: a GPU batch of {key:?} holds another op");
+            return jobs.iter().map(|_| Err(why.clone())).collect();
+        };
+        bisect(op, jobs.len(), answer, &|r| call(&a[r.clone()], &b[r]))
+    }
 }
 
 /// Answers elements `0..n` with `call` on the whole range; where it fails with

@@ -405,20 +405,26 @@ mod tests {
         }
     }
 
-    #[test]
-    fn polynomials_are_exact_on_one_panel() {
-        // K15 integrates degree ≤ 22 exactly; a degree-13 polynomial needs no split.
+    /// `∫_0^1 f` with `breaks` at the tight tolerance, and how many times `f` was called.
+    fn counted(f: impl Fn(f64) -> f64, breaks: &[f64]) -> (Estimate, usize) {
         let mut n = 0;
         let e = integrate(
             |x| {
                 n += 1;
-                x.powi(13) + 3.0 * x.powi(6)
+                f(x)
             },
             0.0,
             1.0,
-            &[],
+            breaks,
             &tight(),
         );
+        (e, n)
+    }
+
+    #[test]
+    fn polynomials_are_exact_on_one_panel() {
+        // K15 integrates degree ≤ 22 exactly; a degree-13 polynomial needs no split.
+        let (e, n) = counted(|x| x.powi(13) + 3.0 * x.powi(6), &[]);
         assert!((e.value - (1.0 / 14.0 + 3.0 / 7.0)).abs() < 1e-15, "{e:?}");
         assert_eq!(n, 15);
     }
@@ -434,17 +440,7 @@ mod tests {
 
     #[test]
     fn kink_at_a_breakpoint_costs_one_panel_per_side() {
-        let mut n = 0;
-        let e = integrate(
-            |x| {
-                n += 1;
-                (x - 0.3).abs()
-            },
-            0.0,
-            1.0,
-            &[0.3, 5.0, -1.0, 0.3],
-            &tight(),
-        );
+        let (e, n) = counted(|x| (x - 0.3).abs(), &[0.3, 5.0, -1.0, 0.3]);
         assert!((e.value - (0.045 + 0.245)).abs() < 1e-15, "{e:?}");
         assert_eq!(n, 30);
     }

@@ -62,6 +62,20 @@ fn rel(a: f64, b: f64) -> f64 {
     (a / b - 1.0).abs()
 }
 
+/// The relative error of `∫ f` by [`sphere::integrate`] in `frame` with `hints` (default
+/// tolerance) against `exact`.
+fn integral_error(
+    f: impl Fn(Vec3<f64>) -> f64,
+    frame: &Frame<f64>,
+    hints: &[Hint],
+    exact: f64,
+) -> f64 {
+    rel(
+        sphere::integrate(f, frame, hints, Tolerance::default()).value,
+        exact,
+    )
+}
+
 fn unit(x: f64, y: f64, z: f64) -> Vec3<f64> {
     Vec3::new(x, y, z).normalize()
 }
@@ -127,14 +141,8 @@ fn sg_integral() {
         let s = Sg::new(p, nu, 1.0).unwrap();
         let exact = PI * -(-4.0 * nu).exp_m1() / nu;
         for frame in [Frame::from_unit_axis(p), random_frame(&mut rng)] {
-            let e = sphere::integrate(
-                |v| s.eval(v),
-                &frame,
-                &Hint::of_sg(&s),
-                Tolerance::default(),
-            );
-            let r = rel(e.value, exact);
-            assert!(r < 1e-11, "nu={nu}: {e:?} vs {exact} ({r:.1e})");
+            let r = integral_error(|v| s.eval(v), &frame, &Hint::of_sg(&s), exact);
+            assert!(r < 1e-11, "nu={nu}: rel err {r:.1e}");
             worst = worst.max(r);
         }
     }
@@ -242,14 +250,8 @@ fn rotation_invariance_of_belt_and_tiny_lobe() {
         for _ in 0..3 {
             let g = asg(random_frame(&mut rng), l, m, 1.0);
             let frame = random_frame(&mut rng);
-            let e = sphere::integrate(
-                |v| g.eval(v),
-                &frame,
-                &Hint::of_asg(&g),
-                Tolerance::default(),
-            );
-            let r = rel(e.value, exact);
-            assert!(r < 1e-11, "({l},{m}): {e:?} vs {exact} ({r:.1e})");
+            let r = integral_error(|v| g.eval(v), &frame, &Hint::of_asg(&g), exact);
+            assert!(r < 1e-11, "({l},{m}): rel err {r:.1e}");
             worst = worst.max(r);
         }
     }
@@ -378,11 +380,8 @@ fn sharp_lobe_at_the_coordinate_pole() {
         for p in [p, -p] {
             let s = Sg::new(p, nu, 1.0).unwrap();
             let exact = PI * -(-4.0 * nu).exp_m1() / nu;
-            let e = sphere::integrate(|v| s.eval(v), &f, &Hint::of_sg(&s), Tolerance::default());
-            assert!(
-                rel(e.value, exact) < 1e-11,
-                "nu={nu} off={off}: {e:?} vs {exact}"
-            );
+            let r = integral_error(|v| s.eval(v), &f, &Hint::of_sg(&s), exact);
+            assert!(r < 1e-11, "nu={nu} off={off}: rel err {r:.1e}");
         }
     }
 }

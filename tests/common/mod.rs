@@ -102,6 +102,13 @@ pub fn random_asg(r: &mut impl Rng, frame: Frame<f64>, c: f64) -> Asg<f64> {
     .unwrap()
 }
 
+/// Every pair `(l, m)` of `values` (the bandwidth grids), `l` the outer loop.
+pub fn pairs(values: &[f64]) -> impl Iterator<Item = (f64, f64)> + '_ {
+    values
+        .iter()
+        .flat_map(move |&l| values.iter().map(move |&m| (l, m)))
+}
+
 /// The standard frame `[e_x, e_y, e_z]`.
 pub fn identity_frame<T: Real>() -> Frame<T> {
     let (o, z) = (T::one(), T::zero());

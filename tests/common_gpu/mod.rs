@@ -127,6 +127,24 @@ pub fn assert_clean_as(what: &str, log: &ValidationLog) {
     );
 }
 
+/// Fails the test unless `a` and `b` are equal bit for bit (`what` names the comparison, e.g.
+/// "eval (direct vs staged)").
+pub fn assert_bitwise_equal(what: &str, a: &[f32], b: &[f32]) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    let bad: Vec<usize> = (0..a.len())
+        .filter(|&i| a[i].to_bits() != b[i].to_bits())
+        .collect();
+    assert!(
+        bad.is_empty(),
+        "{what}: {} of {} values differ; first at {}: {:e} vs {:e}",
+        bad.len(),
+        a.len(),
+        bad[0],
+        a[bad[0]],
+        b[bad[0]]
+    );
+}
+
 /// Fails the test if a host that embeds the library (the examples) reported validation
 /// messages, or ran without the layer while `ASG_VALIDATION=1` asks for it (which would make the
 /// zero-message check vacuous).
