@@ -11,7 +11,7 @@
 use asg::gpu::GpuAsg;
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Frame, Vec3};
-use common_gpu::context;
+use common_gpu::{assert_bitwise_equal, context, test_name};
 
 mod common_gpu;
 
@@ -67,10 +67,8 @@ fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
 
 #[test]
 fn a_batch_larger_than_one_binding_equals_the_same_work_in_pieces() {
-    let test = "a_batch_larger_than_one_binding_equals_the_same_work_in_pieces";
-    let Some(ctx) = context(test) else {
-        return;
-    };
+    let test = test_name();
+    let Some(ctx) = context() else { return };
     let log = ctx.validation_log();
     let lobe_bytes = (N * std::mem::size_of::<GpuAsg>()) as u64;
     let range = u64::from(ctx.info().max_storage_buffer_range);
@@ -99,17 +97,7 @@ fn a_batch_larger_than_one_binding_equals_the_same_work_in_pieces() {
         );
     }
     assert_eq!(pieces.len(), N);
-    let mismatches: Vec<usize> = (0..N)
-        .filter(|&i| whole[i].to_bits() != pieces[i].to_bits())
-        .collect();
-    assert!(
-        mismatches.is_empty(),
-        "{} of {N} values differ between the whole batch and the pieces; first at {}: {:e} vs {:e}",
-        mismatches.len(),
-        mismatches[0],
-        whole[mismatches[0]],
-        pieces[mismatches[0]]
-    );
+    assert_bitwise_equal("the whole batch vs the pieces", &whole, &pieces);
 
     // Not garbage: a sample against the f64 CPU evaluation of the same f32 lobes (relative
     // 1e-4: the exponents here are at most ~10 in size, so f32 errors are ~1e-6), and most

@@ -23,7 +23,7 @@ use asg::render::shade::Prepared;
 use asg::render::{object_map, prepare, render_cpu, render_cpu_culled};
 use asg::{Error, Vec3};
 
-use common_gpu::{assert_clean, context};
+use common_gpu::{assert_clean, context, test_name, with_context};
 
 fn dir(x: f64, y: f64, z: f64) -> Vec3<f64> {
     Vec3::new(x, y, z).normalize()
@@ -219,39 +219,13 @@ fn prepared_features(scene: &Scene, sgs: &[RgbSg]) -> (Vec<Prepared>, Features) 
     (prepared, features)
 }
 
-/// The CPU twin, pixel by pixel: (hit, radiance), by the library's own f64 renderer
-/// (`render::render_cpu`, `shade::shade_asg` at each hit; its f32 rounding of the image is
-/// 6e-8 relative, far below the parity bounds) and hit mask (`render::object_map`); a miss has the
-/// SG mixture's radiance.
-fn render_cpu_twin(
-    scene: &Scene,
-    prepared: &[Prepared],
-    sgs: &[RgbSg],
-    warp: WarpMethod,
-) -> Vec<(bool, [f64; 3])> {
-    with_hits(scene, &render_cpu(scene, prepared, sgs, warp))
-}
-
-/// [`render_cpu_twin`] by the `cubature` method (full warp) with per-pixel culling at `fraction`
-/// (`render::render_cpu_culled`, `render::method::shade_method_culled` at each hit).
-fn render_cpu_twin_cubature(
-    scene: &Scene,
-    prepared: &[Prepared],
-    sgs: &[RgbSg],
-    fraction: f64,
-) -> Vec<(bool, [f64; 3])> {
-    let (warp, method) = (WarpMethod::Full, ShadeMethod::Cubature);
-    with_hits(
-        scene,
-        &render_cpu_culled(scene, prepared, sgs, warp, method, fraction),
-    )
-}
-
-fn with_hits(scene: &Scene, image: &Image) -> Vec<(bool, [f64; 3])> {
+/// The CPU twin's image (`render::render_cpu` / `render_cpu_culled`, f64 shading, the GPU
+/// kernel's twin), pixel by pixel: (hit, radiance); a miss has the SG mixture's radiance.
+fn twin(scene: &Scene, image: &Image) -> Vec<(bool, [f64; 3])> {
     object_map(scene)
         .iter()
         .zip(&image.pixels)
-        .map(|(object, p)| (object.is_some(), p.map(f64::from)))
+        .map(|(hit, p)| (hit.is_some(), p.map(f64::from)))
         .collect()
 }
 
@@ -329,7 +303,7 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
     let prepared = prepare(scene).unwrap();
     let features = Features::of_scene(scene, &prepared, sgs, warp);
     let gpu = render_gpu(ctx, scene, &prepared, sgs, &features).unwrap();
-    let cpu = render_cpu_twin(scene, &prepared, sgs, warp);
+    let cpu = twin(scene, &render_cpu(scene, &prepared, sgs, warp));
     compare(name, &gpu.value, &cpu);
     // The general kernel renders the same scene to the same bound.
     let general = Features::general(
@@ -342,7 +316,7 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
     compare(&format!("{name} (general kernel)"), &gpu.value, &cpu);
 }
 
-/// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method`),
+/// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method_culled`),
 /// per channel of every pixel: `|gpu − cpu| ≤ CUBATURE_REL · |cpu| + CUBATURE_ABS · max`.
 /// Measured on lavapipe (printed by the test): worst error / image max 9.4e-5 (mixed scene; the
 /// default scene 2.2e-5), worst relative 5.6e-3 on a pixel at 1e-3 of the max, which the
@@ -356,8 +330,7 @@ const CUBATURE_ABS: f64 = 1.5e-4;
 
 #[test]
 fn gpu_matches_cpu_twin_cubature() {
-    let test = "gpu_matches_cpu_twin_cubature";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let mut worst = (0.0f64, 0.0f64);
     for (name, scene) in [
         ("default scene", Scene::default_scene(48, 32)),
@@ -365,8 +338,19 @@ fn gpu_matches_cpu_twin_cubature() {
     ] {
         let prepared = prepare(&scene).unwrap();
         let sgs = test_sgs();
-        let cpu = render_cpu_twin_cubature(&scene, &prepared, &sgs, 0.0);
-        let paper = render_cpu_twin(&scene, &prepared, &sgs, WarpMethod::Full);
+        // The twin by the method, with per-pixel culling at `fraction`.
+        let cubature = |fraction| {
+            let (warp, method) = (WarpMethod::Full, ShadeMethod::Cubature);
+            twin(
+                &scene,
+                &render_cpu_culled(&scene, &prepared, &sgs, warp, method, fraction),
+            )
+        };
+        let cpu = cubature(0.0);
+        let paper = twin(
+            &scene,
+            &render_cpu(&scene, &prepared, &sgs, WarpMethod::Full),
+        );
         let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full)
             .with_method(ShadeMethod::Cubature);
         let general = Features::general(
@@ -391,7 +375,7 @@ fn gpu_matches_cpu_twin_cubature() {
         // and kept in f64 (or the other way), which moves a pixel by at most the fraction of its
         // channel sum (≤ 3 · fraction · max).
         let fraction = 1e-3;
-        let culled_cpu = render_cpu_twin_cubature(&scene, &prepared, &sgs, fraction);
+        let culled_cpu = cubature(fraction);
         let f = Features {
             pixel_cull_ppm: 1000,
             ..special
@@ -419,25 +403,23 @@ fn gpu_matches_cpu_twin_cubature() {
     );
     // From below: the bounds are not far above what f32 gives.
     assert!(worst.1 > CUBATURE_ABS / 10.0, "{worst:?}");
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 #[test]
 fn gpu_matches_cpu_twin_default_scene() {
-    let test = "gpu_matches_cpu_twin_default_scene";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let scene = Scene::default_scene(48, 32);
     for warp in WarpMethod::ALL {
         let name = format!("default scene, warp {}", warp.name());
         gpu_vs_cpu(&ctx, &name, &scene, &test_sgs(), warp);
     }
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 #[test]
 fn gpu_matches_cpu_twin_mixed_scene() {
-    let test = "gpu_matches_cpu_twin_mixed_scene";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let scene = mixed_scene(48, 32);
     scene.validate().unwrap();
     let (_, f) = prepared_features(&scene, &test_sgs());
@@ -455,7 +437,7 @@ fn gpu_matches_cpu_twin_mixed_scene() {
         &[],
         WarpMethod::Full,
     );
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 /// Bound of the specialised kernel against the general one, per channel:
@@ -520,8 +502,7 @@ fn specialised_vs_general(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg
 
 #[test]
 fn specialised_kernel_equals_general_kernel() {
-    let test = "specialised_kernel_equals_general_kernel";
-    let Some(ctx) = context(test) else { return };
+    let Some(ctx) = context() else { return };
     let sgs = test_sgs();
     // Isotropic, no Fresnel, lights, shadowing or diffuse; both model families.
     specialised_vs_general(&ctx, "plain scene", &plain_scene(48, 32), &sgs);
@@ -532,7 +513,7 @@ fn specialised_kernel_equals_general_kernel() {
         m.diffuse = [0.0; 3];
     }
     specialised_vs_general(&ctx, "Ashikhmin-Shirley only", &scene, &sgs);
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 /// Prints (does not assert) the device time of the general and the specialised kernel on the
@@ -540,8 +521,8 @@ fn specialised_kernel_equals_general_kernel() {
 /// lobes; 160×96 pixels on a CPU device, 1920×1080 on a GPU.
 #[test]
 fn specialised_kernel_timing() {
-    let test = "specialised_kernel_timing";
-    let Some(ctx) = context(test) else { return };
+    let test = test_name();
+    let Some(ctx) = context() else { return };
     let (w, h) = if ctx.info().is_cpu() {
         (160, 96)
     } else {
@@ -581,7 +562,7 @@ fn specialised_kernel_timing() {
         ),
         _ => eprintln!("{test}: the device has no timestamps"),
     }
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 /// The device time of a render lies within its wall time, and on a CPU device (lavapipe, where
@@ -590,8 +571,8 @@ fn specialised_kernel_timing() {
 /// gave device times 10³–10⁴ times shorter than the wall time.
 #[test]
 fn render_device_time_is_within_its_wall_time() {
-    let test = "render_device_time_is_within_its_wall_time";
-    let Some(ctx) = context(test) else { return };
+    let test = test_name();
+    let Some(ctx) = context() else { return };
     let scene = plain_scene(160, 96);
     let sgs = spiral_sgs(24);
     let (prepared, features) = prepared_features(&scene, &sgs);
@@ -621,14 +602,14 @@ fn render_device_time_is_within_its_wall_time() {
             );
         }
     }
-    assert_clean(test, &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 /// Rows rendered in chunks of 3 (5 submissions for 13 rows, the last one partial) give the image
 /// of one dispatch, bit for bit, with hits and misses in it.
 #[test]
 fn row_chunks_equal_one_dispatch() {
-    let Some(ctx) = context("row_chunks_equal_one_dispatch") else {
+    let Some(ctx) = context() else {
         return;
     };
     let scene = Scene::default_scene(20, 13);
@@ -640,7 +621,7 @@ fn row_chunks_equal_one_dispatch() {
     assert_eq!(whole.value, chunked.value);
     assert!(whole.value.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
     assert!(whole.value.iter().any(|p| p[3] == 0.0));
-    assert_clean("row_chunks_equal_one_dispatch", &ctx.validation_log());
+    assert_clean(&ctx.validation_log());
 }
 
 #[test]
@@ -720,43 +701,40 @@ fn bad_inputs_are_typed_errors() {
 /// must be clearly worse than the full warp.
 #[test]
 fn gpu_renders_match_the_reference_within_stated_bounds() {
-    let Some(ctx) = context("gpu_renders_match_the_reference_within_stated_bounds") else {
-        return;
-    };
-    let log = ctx.validation_log();
-    let scene = Scene::default_scene(96, 32);
-    let prepared = prepare(&scene).unwrap();
-    let sgs = test_sgs();
-    let light = asg::render::TruthLight::of_sgs(&sgs).unwrap();
-    let grid = asg::render::shade::Grid {
-        panels: 16,
-        nodes: 8,
-    };
-    let truth = asg::render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
-    let mut errs = Vec::new();
-    for (warp, bound) in [
-        (WarpMethod::Full, GPU_VS_TRUTH_FULL),
-        (WarpMethod::NoCross, GPU_VS_TRUTH_NOCROSS),
-    ] {
-        let features = Features::of_scene(&scene, &prepared, &sgs, warp);
-        let px = render_gpu(&ctx, &scene, &prepared, &sgs, &features)
-            .unwrap()
-            .value;
-        let mut img = asg::render::image::Image::new(96, 32);
-        for (d, s) in img.pixels.iter_mut().zip(&px) {
-            *d = [s[0], s[1], s[2]];
+    with_context(|ctx| {
+        let scene = Scene::default_scene(96, 32);
+        let prepared = prepare(&scene).unwrap();
+        let sgs = test_sgs();
+        let light = asg::render::TruthLight::of_sgs(&sgs).unwrap();
+        let grid = asg::render::shade::Grid {
+            panels: 16,
+            nodes: 8,
+        };
+        let truth = asg::render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
+        let mut errs = Vec::new();
+        for (warp, bound) in [
+            (WarpMethod::Full, GPU_VS_TRUTH_FULL),
+            (WarpMethod::NoCross, GPU_VS_TRUTH_NOCROSS),
+        ] {
+            let features = Features::of_scene(&scene, &prepared, &sgs, warp);
+            let px = render_gpu(ctx, &scene, &prepared, &sgs, &features)
+                .unwrap()
+                .value;
+            let mut img = asg::render::image::Image::new(96, 32);
+            for (d, s) in img.pixels.iter_mut().zip(&px) {
+                *d = [s[0], s[1], s[2]];
+            }
+            assert!(img.is_valid());
+            let e = img.rel_l2(&truth).unwrap();
+            println!(
+                "GPU render, warp {}: rel L2 vs reference {e:.4} (bound {bound})",
+                warp.name()
+            );
+            assert!(e <= bound, "{warp:?}: {e}");
+            errs.push(e);
         }
-        assert!(img.is_valid());
-        let e = img.rel_l2(&truth).unwrap();
-        println!(
-            "GPU render, warp {}: rel L2 vs reference {e:.4} (bound {bound})",
-            warp.name()
-        );
-        assert!(e <= bound, "{warp:?}: {e}");
-        errs.push(e);
-    }
-    assert!(errs[1] > 2.0 * errs[0], "{errs:?}");
-    assert_clean("gpu_renders_match_the_reference_within_stated_bounds", &log);
+        assert!(errs[1] > 2.0 * errs[0], "{errs:?}");
+    });
 }
 
 const GPU_VS_TRUTH_FULL: f64 = 0.08;

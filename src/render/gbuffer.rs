@@ -684,7 +684,7 @@ mod tests {
                 };
                 hits += 1;
                 let want = shade_asg(
-                    &hit,
+                    &hit.frame,
                     -dir,
                     &prepared[hit.material],
                     &sgs,

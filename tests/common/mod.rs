@@ -5,24 +5,14 @@ use asg::math::{Asg, Frame, Real, Sg, Vec3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+// The library's own unit tests (src/reference/tests.rs) load it too.
+#[allow(clippy::duplicate_mod)]
+mod sample;
+pub use sample::unit_vec;
+
 /// A deterministic RNG for a test (fixed seed per test name).
 pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
-}
-
-/// A uniformly random unit vector.
-pub fn unit_vec(r: &mut impl Rng) -> Vec3<f64> {
-    loop {
-        let v = Vec3::new(
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-            r.random_range(-1.0..1.0),
-        );
-        let l = v.length();
-        if l > 0.1 && l <= 1.0 {
-            return v * (1.0 / l);
-        }
-    }
 }
 
 /// A 3×3 rotation (row-major) from a unit quaternion.
@@ -110,6 +100,13 @@ pub fn random_asg(r: &mut impl Rng, frame: Frame<f64>, c: f64) -> Asg<f64> {
         c,
     )
     .unwrap()
+}
+
+/// Every pair `(l, m)` of `values` (the bandwidth grids), `l` the outer loop.
+pub fn pairs(values: &[f64]) -> impl Iterator<Item = (f64, f64)> + '_ {
+    values
+        .iter()
+        .flat_map(move |&l| values.iter().map(move |&m| (l, m)))
 }
 
 /// The standard frame `[e_x, e_y, e_z]`.

@@ -9,8 +9,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::register_font;
 
+use super::harness::{Backend, Row};
 use super::output::Provenance;
-use super::{Backend, Row};
 
 const W: u32 = 1200;
 const H: u32 = 800;
@@ -18,19 +18,10 @@ const H: u32 = 800;
 const FLOOR: f64 = 1e-17;
 const FONT: &str = "sans-serif";
 
-const PALETTE: [RGBColor; 12] = [
-    RGBColor(31, 119, 180),
-    RGBColor(255, 127, 14),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-    RGBColor(227, 119, 194),
-    RGBColor(80, 80, 80),
-    RGBColor(188, 189, 34),
-    RGBColor(23, 190, 207),
-    RGBColor(0, 0, 128),
-    RGBColor(255, 215, 0),
+/// Operator colours as `0xRRGGBB`: matplotlib's tab10 (its grey darker), then navy and gold.
+const PALETTE: [u32; 12] = [
+    0x1f77b4, 0xff7f0e, 0x2ca02c, 0xd62728, 0x9467bd, 0x8c564b, 0xe377c2, 0x505050, 0xbcbd22,
+    0x17becf, 0x000080, 0xffd700,
 ];
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
@@ -89,7 +80,7 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
     let mut pts: Vec<(&Row, Mark, f64, f64)> = Vec::new();
     for r in rows.iter().filter(|r| r.median_err.is_finite()) {
         let e = r.median_err.max(FLOOR);
-        let ns = |t: Option<super::Throughput>| {
+        let ns = |t: Option<super::timing::Throughput>| {
             t.map(|t| 1e9 / t.best)
                 .filter(|x| x.is_finite() && *x > 0.0)
         };
@@ -145,7 +136,10 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
             ops.push(&r.op);
         }
     }
-    let color = |op: &str| PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()];
+    let color = |op: &str| {
+        let c = PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()];
+        RGBColor((c >> 16) as u8, (c >> 8) as u8, c as u8)
+    };
     let pixel: Vec<(i32, i32)> = pts
         .iter()
         .map(|p| chart.backend_coord(&(p.2, p.3)))
