@@ -50,8 +50,12 @@
 //! `--fig1` runs the paper's Fig. 1 experiment instead ([`fig1`]: 1 ASG against 1, 3, …, 15 SGs,
 //! image error and render time; `fig1.md`, `fig1.csv`).
 //!
-//! A hidden `--inject-wrong F` adds an `integral` method `injected` = exact × F, to check that
-//! the harness measures against the reference (its median error must be |F − 1|).
+//! `--shading-grid` runs the shading accuracy grid instead ([`shading_grid`]: every per-point
+//! method against the reference on single SG lights; `shading-grid.{md,csv,png}`).
+//!
+//! A hidden `--inject-wrong F` adds an `integral` method `injected` = exact × F (with
+//! `--shading-grid`: scales `cubature` by F), to check that the harness measures against the
+//! reference (its median error must be |F − 1|).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -72,6 +76,7 @@ mod output;
 mod peers;
 mod plot;
 mod shading;
+mod shading_grid;
 mod timing;
 
 use timing::{Bandwidth, Pool, Throughput};
@@ -113,6 +118,15 @@ pub struct BenchArgs {
     /// Image side in pixels of --fig1.
     #[arg(long, default_value_t = 96)]
     pub fig1_size: u32,
+    /// Run the shading accuracy grid instead (single SG lights; every per-point method against
+    /// the reference, and its CPU time per point; [`shading_grid`]): writes shading-grid.md,
+    /// shading-grid.csv, shading-grid-cases.csv and shading-grid.png. The full grid takes
+    /// minutes on 2 cores; --quick runs every 23rd case.
+    #[arg(long)]
+    pub shading_grid: bool,
+    /// Every N-th case of --shading-grid (default 23 with --quick, else 1).
+    #[arg(long)]
+    pub grid_step: Option<usize>,
 }
 
 impl Default for BenchArgs {
@@ -128,6 +142,8 @@ impl Default for BenchArgs {
             inject_wrong: None,
             fig1: false,
             fig1_size: 96,
+            shading_grid: false,
+            grid_step: None,
         }
     }
 }
@@ -223,6 +239,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             out: &args.out,
         })?;
         return Ok(());
+    }
+    if args.shading_grid {
+        return shading_grid::run(&shading_grid::GridOptions {
+            step: args.grid_step.unwrap_or(if args.quick { 23 } else { 1 }),
+            runs: args.runs.unwrap_or(if args.quick { 3 } else { 7 }),
+            out: &args.out,
+            inject: args.inject_wrong,
+        });
     }
     let started = Instant::now();
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get());

@@ -250,10 +250,11 @@ pub fn errors_where(
     out
 }
 
-/// The summary table: per method, overall and split by model, θo, s, F0 and diffuse; median /
-/// p90 / max of `|error|` in percent and the median signed error.
-pub fn table(records: &[Record], methods: &[PointMethod]) -> String {
-    type Split = (String, Box<dyn Fn(&Case, usize) -> bool>);
+/// A named selection of `(case, variant)` pairs: one row of the summary tables.
+pub type Split = (String, Box<dyn Fn(&Case, usize) -> bool + Sync>);
+
+/// The rows of the summary tables: overall, then split by model, θo, s, and `(F0, k_d)`.
+pub fn splits() -> Vec<Split> {
     let mut splits: Vec<Split> = vec![("all".into(), Box::new(|_, _| true))];
     for (m, name) in MODELS.iter().enumerate() {
         splits.push((name.to_string(), Box::new(move |c, _| c.model == m)));
@@ -267,12 +268,18 @@ pub fn table(records: &[Record], methods: &[PointMethod]) -> String {
     for (k, (f0, kd)) in VARIANTS.into_iter().enumerate() {
         splits.push((format!("F0 {f0} kd {kd}"), Box::new(move |_, v| v == k)));
     }
+    splits
+}
+
+/// The summary table: per method, every row of [`splits`]; median / p90 / max of `|error|` in
+/// percent and the median signed error.
+pub fn table(records: &[Record], methods: &[PointMethod]) -> String {
     let mut out = format!("{:<22}", "split");
     for m in methods {
         out += &format!(" | {:^30}", m.name());
     }
     out += "\n";
-    for (name, keep) in &splits {
+    for (name, keep) in &splits() {
         out += &format!("{name:<22}");
         for &m in methods {
             let s = Stats::of(&errors_where(records, m, keep));

@@ -137,6 +137,14 @@ pub fn provenance_md(p: &Provenance) -> String {
         .collect()
 }
 
+/// The provenance as the CSV's `# key: value` lines.
+pub fn provenance_csv(p: &Provenance) -> String {
+    p.fields()
+        .iter()
+        .map(|(k, v)| format!("# {k}: {v}\n"))
+        .collect()
+}
+
 /// The Markdown table of the rows.
 pub fn markdown(rows: &[Row]) -> String {
     let mut s = String::from(
@@ -164,11 +172,7 @@ pub fn markdown(rows: &[Row]) -> String {
 
 /// The CSV: `# key: value` provenance lines, the header, one line per row.
 pub fn csv(p: &Provenance, rows: &[Row]) -> String {
-    let mut s: String = p
-        .fields()
-        .iter()
-        .map(|(k, v)| format!("# {k}: {v}\n"))
-        .collect();
+    let mut s = provenance_csv(p);
     s += "op,method,backend,samples,failed,median_err,max_err,batch,wall_eps_best,wall_eps_median,\
           device_eps_best,device_eps_median,ns_per_elem\n";
     let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));

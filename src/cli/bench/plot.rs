@@ -81,8 +81,31 @@ fn draw_mark(
     r.map_err(err)
 }
 
+/// The texts of a plot: title and axis descriptions.
+pub struct Labels<'a> {
+    /// The title.
+    pub title: &'a str,
+    /// The x axis.
+    pub x: &'a str,
+    /// The y axis.
+    pub y: &'a str,
+}
+
+/// The labels of `bench.png`.
+const BENCH: Labels<'static> = Labels {
+    title: "asg bench: median error against time per element",
+    x: "ns per element (best run)",
+    y: "median error against the f64 reference",
+};
+
 /// Writes the log-log plot of median error against time per element.
 pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
+    plot_labelled(rows, prov, path, &BENCH)
+}
+
+/// [`plot`] with other texts: each row's `median_err` against its time per element, colour =
+/// `op`, mark = backend, labelled with `method`.
+pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labels) -> Result<()> {
     register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| anyhow!("plot: the bundled DejaVu Sans does not load"))?;
     // (row, mark, ns per element, error)
@@ -119,10 +142,7 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
     let (main, caption) = root.split_vertically(H - 64);
     let (left, legend) = main.split_horizontally(W - 250);
     let mut chart = ChartBuilder::on(&left)
-        .caption(
-            "asg bench: median error against time per element",
-            (FONT, 24),
-        )
+        .caption(labels.title, (FONT, 24))
         .margin(12)
         .x_label_area_size(48)
         .y_label_area_size(72)
@@ -130,8 +150,8 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("ns per element (best run)")
-        .y_desc("median error against the f64 reference")
+        .x_desc(labels.x)
+        .y_desc(labels.y)
         .x_label_formatter(&|v| format!("{v:.0e}"))
         .y_label_formatter(&|v| format!("{v:.0e}"))
         .label_style((FONT, 15))

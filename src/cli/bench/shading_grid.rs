@@ -1,0 +1,369 @@
+//! `asg bench --shading-grid`: the shading accuracy grid of single SG lights
+//! ([`asg::render::grid`]: GGX, Beckmann and Ashikhmin–Shirley, θo 0–85°, SG sharpness
+//! `s ∈ {10 … 1e4}`, F0 1 and 0.04, diffuse on and off), every [`PointMethod`] against
+//! `reference` (the f64 sphere quadrature), and each method's CPU time per shaded point.
+//!
+//! - **error**: `|value/reference − 1|` of the outgoing radiance per case and variant; median,
+//!   p90 and max (and the median signed error) overall and split by model, θo, s and
+//!   `(F0, k_d)` ([`grid::splits`]);
+//! - **time**: one shaded point = [`shade_point`] of one point under one SG light (material F0
+//!   0.04, `k_d` 0.2, RGB), the point's setup included (`paper`: warping its lobes; the others
+//!   have none beyond the light). The grid's points, cycled to a batch of at least
+//!   [`MIN_BATCH`], in one pass on the bench's warm rayon pool, every thread; `ns/point` = the
+//!   best pass's wall time over the batch (throughput of the whole pool, not one thread's
+//!   latency), after one untimed pass. `tok24` is timed on the GGX points only (it refuses the
+//!   others). The materials are prepared before timing.
+//! - **GPU**: not measured. The per-point GLSL twin of `cubature` (`glsl/shade_point.comp`) is
+//!   a parity kernel with no timed host call in `asg::gpu`, and `paper`'s GPU path is the whole
+//!   image pass (`asg bench`'s `shading` rows), so no per-point device time would be honest.
+//!
+//! Outputs in `--out`: `shading-grid.md` (also on stdout), `shading-grid.csv` (the summary, one
+//! row per split and method), `shading-grid-cases.csv` (every case, the reference and each
+//! method's value) and `shading-grid.png` (median and p90 error against ns per point); each
+//! headed by the provenance (commit, device, CPU, command, date).
+//!
+//! The hidden `--inject-wrong F` scales `cubature`'s values by `F` before the statistics (the
+//! harness check of `tests/bench_cli.rs`: its median error must become `|F − 1|`).
+
+use std::fmt::Write as _;
+use std::hint::black_box;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context as _, Result};
+use asg::render::grid::{self, Case, Record, Stats};
+use asg::render::point::{shade_point, PointMethod};
+use asg::render::sgfit::RgbSg;
+use asg::render::shade::{local_frame, Prepared};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::output::{provenance_csv, provenance_md, Provenance};
+use super::plot::{plot_labelled, Labels};
+use super::timing::{time_runs, Pool, Throughput};
+use super::{Backend, Row};
+
+/// The methods measured against `reference`, the default first.
+pub const METHODS: [PointMethod; 4] = [
+    PointMethod::Cubature,
+    PointMethod::PaperPeak,
+    PointMethod::Tok24,
+    PointMethod::Paper,
+];
+
+/// Points per timed pass at least (the grid cycled).
+pub const MIN_BATCH: usize = 1 << 14;
+
+/// The options of one run.
+pub struct GridOptions<'a> {
+    /// Every `step`-th case of the grid (1: all of it).
+    pub step: usize,
+    /// Timed passes per method, after one untimed pass.
+    pub runs: usize,
+    /// Output folder.
+    pub out: &'a Path,
+    /// The harness check: `cubature`'s values scaled by this factor.
+    pub inject: Option<f64>,
+}
+
+/// One method's time per shaded point.
+struct Timing {
+    method: PointMethod,
+    points: usize,
+    rate: Option<Throughput>,
+}
+
+impl Timing {
+    fn ns(&self) -> Option<f64> {
+        self.rate
+            .map(|t| 1e9 / t.best)
+            .filter(|x| x.is_finite() && *x > 0.0)
+    }
+}
+
+/// Runs the grid, writes the outputs, prints the Markdown.
+pub fn run(opts: &GridOptions<'_>) -> Result<()> {
+    let started = Instant::now();
+    std::fs::create_dir_all(opts.out)
+        .with_context(|| format!("cannot create the output folder {}", opts.out.display()))?;
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let pool = Pool::new(threads)?;
+    let step = opts.step.max(1);
+    let cases: Vec<Case> = grid::cases().into_iter().step_by(step).collect();
+    let device = "none: CPU only (no timed per-point GPU kernel)".to_string();
+    let prov = Provenance::collect(device, pool.threads());
+    println!(
+        "asg bench --shading-grid: {} of {} cases (every {step}th) × 4 variants, {} methods \
+         against reference, {} threads; results into {}/",
+        cases.len(),
+        grid::cases().len(),
+        METHODS.len(),
+        pool.threads(),
+        opts.out.display()
+    );
+    let perturb = opts.inject.map(|f| (PointMethod::Cubature, f));
+    let pb = ProgressBar::new(cases.len() as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{msg:<24} [{bar:40}] {percent:>3}% ({elapsed})")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    pb.set_message("grid against reference");
+    let t = Instant::now();
+    let records = pool
+        .indexed(cases.len(), &pb, &|i| {
+            grid::run_case(&cases[i], &METHODS, perturb)
+        })
+        .into_iter()
+        .collect::<asg::Result<Vec<Record>>>()
+        .context("a grid case failed")?;
+    let grid_secs = t.elapsed().as_secs_f64();
+    pb.set_message("timing");
+    let timings = time_methods(&pool, &cases, opts.runs.max(1))?;
+    pb.finish_and_clear();
+
+    let md = markdown(&prov, &records, &timings, opts, grid_secs);
+    print!("\n{md}");
+    let write = |name: &str, text: &str| -> Result<()> {
+        let path = opts.out.join(name);
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+    };
+    write("shading-grid.md", &md)?;
+    write("shading-grid.csv", &summary_csv(&prov, &records, &timings))?;
+    write(
+        "shading-grid-cases.csv",
+        &(provenance_csv(&prov) + &grid::csv(&records)),
+    )?;
+    let png = opts.out.join("shading-grid.png");
+    plot_labelled(
+        &plot_rows(&records, &timings, opts.inject),
+        &prov,
+        &png,
+        &Labels {
+            title: "asg bench --shading-grid: error against CPU time per shaded point",
+            x: "ns per shaded point (one SG light, warm pool, best pass)",
+            y: "|error| against the f64 reference (median, p90)",
+        },
+    )
+    .with_context(|| format!("writing {}", png.display()))?;
+    println!(
+        "wrote shading-grid.md, shading-grid.csv, shading-grid-cases.csv and shading-grid.png \
+         in {} in {:.1} s",
+        opts.out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// One point to shade: its material (F0 0.04, `k_d` 0.2), view and light.
+struct PointInput {
+    mat: Prepared,
+    o: asg::math::Vec3<f64>,
+    light: [RgbSg; 1],
+}
+
+/// Each method's time per shaded point ([`Timing`]; module docs).
+fn time_methods(pool: &Pool, cases: &[Case], runs: usize) -> Result<Vec<Timing>> {
+    let points: Vec<(usize, PointInput)> = cases
+        .iter()
+        .map(|c| {
+            let (o, p) = c.geometry();
+            Ok((
+                c.model,
+                PointInput {
+                    mat: Prepared::new(&c.material(0.04, grid::DIFFUSE))?,
+                    o,
+                    light: [RgbSg::new(p, 0.5 * c.sharpness, [1.0; 3])?],
+                },
+            ))
+        })
+        .collect::<asg::Result<_>>()?;
+    let frame = local_frame();
+    let mut out = Vec::new();
+    for m in METHODS {
+        let own: Vec<&PointInput> = points
+            .iter()
+            .filter(|(model, _)| m != PointMethod::Tok24 || *model == 0)
+            .map(|(_, p)| p)
+            .collect();
+        if own.is_empty() {
+            out.push(Timing {
+                method: m,
+                points: 0,
+                rate: None,
+            });
+            continue;
+        }
+        let n = own.len() * MIN_BATCH.div_ceil(own.len());
+        let batch: Vec<&PointInput> = own.iter().cycle().take(n).copied().collect();
+        let mut values = vec![0.0f64; n];
+        let times = time_runs(runs, || {
+            pool.map_into(&batch, &mut values, &|p: &&PointInput| {
+                shade_point(m, &frame, p.o, &p.mat, &p.light, &[]).map_or(f64::NAN, |v| v[0])
+            });
+            black_box(&mut values);
+        });
+        out.push(Timing {
+            method: m,
+            points: own.len(),
+            rate: Throughput::of(n, &times),
+        });
+    }
+    Ok(out)
+}
+
+/// `median / p90 / max (bias)` in percent, or `refused`.
+fn cell(s: &Stats) -> String {
+    if s.count == 0 {
+        "refused".into()
+    } else {
+        format!(
+            "{} / {} / {} ({:+.2})",
+            pct(s.median),
+            pct(s.p90),
+            pct(s.max),
+            100.0 * s.bias
+        )
+    }
+}
+
+/// A percentage with three significant digits at most (two decimals below 10).
+fn pct(x: f64) -> String {
+    let p = 100.0 * x;
+    if p < 10.0 {
+        format!("{p:.2}")
+    } else {
+        format!("{p:.0}")
+    }
+}
+
+/// The method's name, marked when the harness check scales it.
+fn label(m: PointMethod, inject: Option<f64>) -> String {
+    match inject {
+        Some(f) if m == PointMethod::Cubature => format!("{} × {f} (injected)", m.name()),
+        _ => m.name().to_string(),
+    }
+}
+
+/// `shading-grid.md`: provenance, the error table, the time table, what the numbers mean.
+fn markdown(
+    prov: &Provenance,
+    records: &[Record],
+    timings: &[Timing],
+    opts: &GridOptions<'_>,
+    grid_secs: f64,
+) -> String {
+    let mut s = format!(
+        "# asg bench --shading-grid\n\n{}\n{} cases of the grid (every {}th of {}) × 4 variants \
+         (F0 1 / 0.04, k_d 0 / 0.2); `|value/reference − 1|` in percent, median / p90 / max \
+         (median signed error), against the f64 sphere quadrature (`reference`).\n",
+        provenance_md(prov),
+        records.len(),
+        opts.step.max(1),
+        grid::cases().len()
+    );
+    if let Some(f) = opts.inject {
+        let _ = writeln!(
+            s,
+            "\n**Harness check: `cubature`'s values are scaled by {f} (--inject-wrong).**"
+        );
+    }
+    s += "\n| split |";
+    for m in METHODS {
+        let _ = write!(s, " `{}` |", label(m, opts.inject));
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(METHODS.len());
+    s += "\n";
+    for (name, keep) in &grid::splits() {
+        let _ = write!(s, "| {name} |");
+        for m in METHODS {
+            let _ = write!(s, " {} |", cell(&stats(records, m, keep)));
+        }
+        s += "\n";
+    }
+    s += "\n## CPU time per shaded point\n\n\
+          | method | points timed | ns/point (best) | ns/point (median) | all: median / p90 / max % |\n\
+          |---|---|---|---|---|\n";
+    for t in timings {
+        let ns = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.0}"));
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} | {} | {} |",
+            label(t.method, opts.inject),
+            t.points,
+            ns(t.ns()),
+            ns(t.rate.map(|r| 1e9 / r.median)),
+            cell(&stats(records, t.method, &|_, _| true))
+        );
+    }
+    let _ = write!(
+        s,
+        "\nTime: one point under one SG light (F0 0.04, k_d 0.2, RGB) by `shade_point`, setup of \
+         the point included (`paper`: its warp); the grid's points cycled to a batch of at least \
+         {MIN_BATCH}, one pass on the warm rayon pool ({}), best of {} timed passes after an \
+         untimed one: throughput of the whole pool, not one thread's latency. `tok24`: GGX points \
+         only. GPU: not measured (no timed per-point kernel; `glsl/shade_point.comp` is a parity \
+         kernel).\n\nRun time (wall, s): grid against reference {grid_secs:.1}.\n",
+        prov.cpu,
+        opts.runs.max(1)
+    );
+    s
+}
+
+/// The statistics of `method` over a split.
+fn stats(records: &[Record], method: PointMethod, keep: &dyn Fn(&Case, usize) -> bool) -> Stats {
+    Stats::of(&grid::errors_where(records, method, keep))
+}
+
+/// `shading-grid.csv`: provenance lines, then one row per split and method.
+fn summary_csv(prov: &Provenance, records: &[Record], timings: &[Timing]) -> String {
+    let mut s = provenance_csv(prov);
+    s += "split,method,count,median,p90,max,bias,ns_per_point\n";
+    for (name, keep) in &grid::splits() {
+        for m in METHODS {
+            let st = stats(records, m, keep);
+            let ns = timings
+                .iter()
+                .find(|t| t.method == m)
+                .and_then(Timing::ns)
+                .map_or(String::new(), |x| format!("{x:e}"));
+            let _ = writeln!(
+                s,
+                "{name},{},{},{:e},{:e},{:e},{:e},{ns}",
+                m.name(),
+                st.count,
+                st.median,
+                st.p90,
+                st.max,
+                st.bias
+            );
+        }
+    }
+    s
+}
+
+/// The plot's points: per method, its overall median and p90 error at its time per point.
+fn plot_rows(records: &[Record], timings: &[Timing], inject: Option<f64>) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for t in timings {
+        let st = stats(records, t.method, &|_, _| true);
+        if st.count == 0 {
+            continue;
+        }
+        for (op, err) in [("median |error|", st.median), ("p90 |error|", st.p90)] {
+            rows.push(Row {
+                op: op.into(),
+                method: label(t.method, inject),
+                backend: Backend::CpuF64,
+                samples: st.count,
+                failed: 0,
+                median_err: err,
+                max_err: st.max,
+                batch: t.points,
+                wall: t.rate,
+                device: None,
+            });
+        }
+    }
+    rows
+}
