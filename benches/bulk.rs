@@ -13,7 +13,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use asg::bulk::{Bulk, Dirs, Isa};
-use asg::math::inner::inner_asg_sg;
+use asg::math::inner::inner_asg_sg_paper;
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::{Asg, Frame, Sg, Vec3};
 
@@ -249,11 +249,11 @@ fn main() {
         .collect();
     let asgs = &each[..n];
     let mut rows: Vec<Row<'_>> = vec![(
-        "plain loop (scalar library inner_asg_sg)".into(),
+        "plain loop (scalar library inner_asg_sg_paper)".into(),
         Box::new(|o: &mut [f32]| {
             threaded(threads, o, |at, o| {
                 for ((g, s), o) in asgs[at..].iter().zip(&sgs[at..]).zip(o) {
-                    *o = inner_asg_sg(g, s).unwrap_or(f32::NAN);
+                    *o = inner_asg_sg_paper(g, s).unwrap_or(f32::NAN);
                 }
             })
         }),

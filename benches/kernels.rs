@@ -13,7 +13,7 @@ use std::time::Duration;
 use asg::gpu::ops::{Convolve, Eval, InnerAsgAsg, InnerAsgSg, Integral, Product};
 use asg::gpu::{Context, Op};
 use asg::math::convolve::convolve;
-use asg::math::inner::{inner_asg_asg, inner_asg_sg};
+use asg::math::inner::{inner_asg_asg, inner_asg_sg_paper};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::ndf::ashikhmin_shirley;
 use asg::math::product::{product, ProductMethod};
@@ -103,7 +103,7 @@ fn cpu_group<T: Real>(g: &mut BenchmarkGroup<'_, criterion::measurement::WallTim
         convolve(x, y).ok().map(|g| g.mu())
     });
     pairs(g, format!("{label}/inner-asg-sg"), &a, &s, |x, y| {
-        inner_asg_sg(x, y).ok()
+        inner_asg_sg_paper(x, y).ok()
     });
     for m in WarpMethod::ALL {
         let name = format!("{label}/warp/{}", m.name());
@@ -174,7 +174,10 @@ fn gpu(c: &mut Criterion) {
         run(&mut g, &name, &ctx, &op, (&a, &b));
     }
     run(&mut g, "convolve", &ctx, &Convolve, (&a, &s));
-    run(&mut g, "inner-asg-sg", &ctx, &InnerAsgSg, (&a, &s));
+    let paper = InnerAsgSg {
+        method: asg::math::inner::InnerSgMethod::Paper,
+    };
+    run(&mut g, "inner-asg-sg", &ctx, &paper, (&a, &s));
     g.finish();
 }
 

@@ -9,7 +9,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use asg::math::convolve::convolve;
-use asg::math::inner::inner_asg_sg;
+use asg::math::inner::inner_asg_sg_paper;
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::{Asg, Frame, Real, Sg, Vec3};
@@ -76,7 +76,7 @@ fn run<T: Real>(label: &str, n: usize, reps: usize) {
     });
     time(&format!("{label} inner asg.sg"), n, reps, || {
         a.iter()
-            .filter_map(|g| inner_asg_sg(g, &sg).ok())
+            .filter_map(|g| inner_asg_sg_paper(g, &sg).ok())
             .fold(T::zero(), |s, x| s + x)
     });
 }

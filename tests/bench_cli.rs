@@ -313,3 +313,97 @@ fn injected_wrong_method_shows_its_error() -> Result<()> {
     std::fs::remove_dir_all(&out).ok();
     Ok(())
 }
+
+/// `shading-grid.csv`: its provenance lines, then `(split, method) → (median, p90, max, bias)`.
+fn read_grid_csv(path: &Path) -> Result<Vec<(String, String, [f64; 4])>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path:?}"))?;
+    for key in PROVENANCE {
+        ensure!(
+            text.lines().any(|l| l
+                .strip_prefix(&format!("# {key}: "))
+                .is_some_and(|v| !v.is_empty())),
+            "shading-grid.csv records no {key}"
+        );
+    }
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    ensure!(
+        lines.next() == Some("split,method,count,median,p90,max,bias,ns_per_point"),
+        "shading-grid.csv header"
+    );
+    lines
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            ensure!(c.len() == 8, "row {l:?}");
+            let num = |k: usize| c[k].parse::<f64>().with_context(|| format!("{l:?}"));
+            Ok((
+                c[0].to_string(),
+                c[1].to_string(),
+                [num(3)?, num(4)?, num(5)?, num(6)?],
+            ))
+        })
+        .collect()
+}
+
+/// `asg bench --shading-grid --quick` writes its table, CSVs and plot, and its numbers come
+/// from the reference: the default method scaled by 1.1 (`--inject-wrong`) measures a median
+/// error of 10 % (+10 % signed), every other method's numbers stay as they were.
+#[test]
+fn shading_grid_measures_against_the_reference() -> Result<()> {
+    let out = scratch("grid")?;
+    let stdout = bench(&["--shading-grid", "--quick", "--runs", "1"], &out)?;
+    ensure!(stdout.contains("| split |"), "no table:\n{stdout}");
+    let md = std::fs::read_to_string(out.join("shading-grid.md"))?;
+    for key in PROVENANCE {
+        ensure!(
+            md.contains(&format!("- {key}: `")),
+            "shading-grid.md records no {key}"
+        );
+    }
+    let png = std::fs::read(out.join("shading-grid.png"))?;
+    ensure!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "not a PNG");
+    let cases = std::fs::read_to_string(out.join("shading-grid-cases.csv"))?;
+    ensure!(
+        cases.lines().filter(|l| !l.starts_with('#')).count() == 1 + 4 * 63,
+        "shading-grid-cases.csv: header and 4 variants of 63 cases"
+    );
+    let plain = read_grid_csv(&out.join("shading-grid.csv"))?;
+    let get = |rows: &[(String, String, [f64; 4])], split: &str, m: &str| {
+        rows.iter()
+            .find(|r| r.0 == split && r.1 == m)
+            .map(|r| r.2)
+            .with_context(|| format!("no row {split}/{m}"))
+    };
+    for m in ["cubature", "paper-peak", "tok24", "paper"] {
+        for split in ["all", "ggx", "theta_o 85", "s 1e1"] {
+            get(&plain, split, m)?;
+        }
+    }
+    let cubature = get(&plain, "all", "cubature")?;
+    ensure!(cubature[0] < 5e-3, "cubature's median {cubature:?}");
+
+    let out2 = scratch("grid-inject")?;
+    let args = [
+        "--shading-grid",
+        "--quick",
+        "--runs",
+        "1",
+        "--inject-wrong",
+        "1.1",
+    ];
+    bench(&args, &out2)?;
+    let injected = read_grid_csv(&out2.join("shading-grid.csv"))?;
+    let wrong = get(&injected, "all", "cubature")?;
+    ensure!(
+        (wrong[0] - 0.1).abs() < 5e-3 && (wrong[3] - 0.1).abs() < 5e-3,
+        "cubature × 1.1 measured {wrong:?}"
+    );
+    for m in ["paper-peak", "tok24", "paper"] {
+        ensure!(
+            get(&injected, "all", m)? == get(&plain, "all", m)?,
+            "{m} changed with the injection"
+        );
+    }
+    std::fs::remove_dir_all(&out).ok();
+    std::fs::remove_dir_all(&out2).ok();
+    Ok(())
+}

@@ -10,7 +10,7 @@
 mod common;
 
 use asg::bulk::{Bulk, Dirs, Isa};
-use asg::math::inner::inner_asg_sg;
+use asg::math::inner::inner_asg_sg_paper as inner_asg_sg; // the bulk path's scalar twin
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::{Asg, Sg, Vec3};
 use asg::Error;

@@ -15,7 +15,7 @@ mod common_gpu;
 use asg::gpu::ops::{Convolve, InnerAsgAsg, InnerAsgSg, Integral, Ndf, Product, Warp};
 use asg::gpu::{Buffer, GpuAsg, GpuSg, MemoryUse};
 use asg::math::convolve::convolve;
-use asg::math::inner::{inner_asg_asg, inner_asg_sg};
+use asg::math::inner::{inner_asg_asg, inner_asg_sg_paper, InnerSgMethod};
 use asg::math::integral::{integral, IntegralMethod, K3};
 use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
@@ -609,6 +609,12 @@ fn convolve_matches_f64_twin() {
     assert_clean("convolve_matches_f64_twin", &log);
 }
 
+/// The convolution route on the device (the twin of `inner_asg_sg_paper`); the Laplace default's
+/// parity is `tests/gpu_inner.rs`.
+const PAPER_INNER_SG: InnerAsgSg = InnerAsgSg {
+    method: InnerSgMethod::Paper,
+};
+
 /// ASG·SG inner products, 200k stiff pairs (ASG log c ±69, SG log c in -69..5, so every value
 /// fits f32). Bound, as tests/gpu_eval.rs's for `asg_eval` of the convolved lobe `g'` at `p`, with
 /// factor 16: `16 eps (1 + |e| + S) value + 16 eps e^e + 2e-38`, `e` the exponent,
@@ -637,13 +643,13 @@ fn inner_asg_sg_matches_f64_twin() {
         *k = Sg::with_log_amplitude(p.cast::<f32>().normalize(), k.nu(), k.log_c()).unwrap();
     }
     let t = ctx
-        .run_timed(&InnerAsgSg, (&asgs, &kernels))
+        .run_timed(&PAPER_INNER_SG, (&asgs, &kernels))
         .expect("gpu inner asg.sg");
     let start = std::time::Instant::now();
     let want: Vec<f64> = asgs
         .iter()
         .zip(&kernels)
-        .map(|(g, s)| inner_asg_sg(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
+        .map(|(g, s)| inner_asg_sg_paper(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
         .collect();
     timed_note("inner_asg_sg", n, t.device_time, start.elapsed());
     let mut w = Worst::new("inner_asg_sg (bound: eval bound x16 at p)");
@@ -836,7 +842,10 @@ fn record_forms_equal_blocking_calls() {
         .bindings(&Integral { method: im }, &[ba.range(), out_int.range()])
         .unwrap();
     let bis = ctx
-        .bindings(&InnerAsgSg, &[ba.range(), bs.range(), out_isg.range()])
+        .bindings(
+            &InnerAsgSg::default(),
+            &[ba.range(), bs.range(), out_isg.range()],
+        )
         .unwrap();
     let bia = ctx
         .bindings(
@@ -964,7 +973,7 @@ fn ops_reject_bad_batches_and_out_of_domain_inputs() {
         Err(Error::OutOfDomain { .. })
     ));
     assert!(matches!(
-        ctx.inner_asg_sg(&[bare], &[flat_sg]),
+        ctx.run(&PAPER_INNER_SG, (&[bare], &[flat_sg])),
         Err(Error::OutOfDomain { .. })
     ));
     // Zero lobes: products are zero, integrals 0.

@@ -5,7 +5,7 @@
 mod common;
 
 use asg::math::convolve::convolve;
-use asg::math::inner::{inner_asg_asg, inner_asg_sg};
+use asg::math::inner::{inner_asg_asg, inner_asg_sg_paper};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::{Asg, Sg, Vec3};
@@ -142,8 +142,8 @@ fn operators_are_rotation_invariant() {
             prop_assert!(close(c.eval(v), rc.eval(rv), 1e-8) || c.eval(v) < 1e-250);
         }
         let (i, ri) = (
-            inner_asg_sg(&s.a, &s.sg).unwrap(),
-            inner_asg_sg(&ra, &rsg).unwrap(),
+            inner_asg_sg_paper(&s.a, &s.sg).unwrap(),
+            inner_asg_sg_paper(&ra, &rsg).unwrap(),
         );
         prop_assert!(close(i, ri, 1e-8) || i < 1e-250, "inner asg.sg {i} vs {ri}");
         Ok(())

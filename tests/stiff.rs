@@ -6,7 +6,7 @@
 mod common;
 
 use asg::math::convolve::convolve;
-use asg::math::inner::{inner_asg_asg, inner_asg_sg, inner_sg_sg};
+use asg::math::inner::{inner_asg_asg, inner_asg_sg_paper, inner_sg_sg};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::{Asg, Frame, Real, Sg, Vec3};
@@ -79,7 +79,11 @@ fn check_finite<T: Real>(a: &Asg<f64>, b: &Asg<f64>, sg: &Sg<f64>, dirs: &[Vec3<
     let c = convolve(&a, &sg).expect("convolve");
     assert!(all_finite(&c), "convolve {a:?} {sg:?} = {c:?}");
     let s2 = Sg::with_log_amplitude(b.frame().z(), b.lambda(), b.log_c()).unwrap();
-    overflow_ok("asg.sg", inner_asg_sg(&a, &sg), a.log_c() + sg.log_c());
+    overflow_ok(
+        "asg.sg",
+        inner_asg_sg_paper(&a, &sg),
+        a.log_c() + sg.log_c(),
+    );
     overflow_ok("sg.sg", inner_sg_sg(&sg, &s2), sg.log_c() + s2.log_c());
 }
 

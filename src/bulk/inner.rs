@@ -1,5 +1,6 @@
-//! Bulk ASG·SG inner products (docs/math.md §4–5): the lane twin of
-//! [`crate::math::inner::inner_asg_sg`], i.e. [`crate::math::convolve::convolve`] followed by
+//! Bulk ASG·SG inner products (docs/math.md §4–5) by the paper's convolution route: the lane
+//! twin of [`crate::math::inner::inner_asg_sg_paper`] (not of the Laplace default
+//! [`crate::math::inner::inner_asg_sg`], which has no lane path yet), i.e. [`crate::math::convolve::convolve`] followed by
 //! [`crate::math::lobe::asg_eval`] at the SG's axis, the same operations in the same order with
 //! the vectorised `exp` and `ln`.
 
@@ -8,7 +9,7 @@ use super::exp::ln;
 use super::lanes::{gather, F};
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
-use crate::math::inner::inner_asg_sg;
+use crate::math::inner::inner_asg_sg_paper;
 use crate::math::{Asg, Sg};
 
 /// `b ν / (b + ν)` where `b + ν > 0`, else 0 (the convolved bandwidth of docs/math.md §4), as
@@ -48,13 +49,13 @@ impl Kernel for InnerAsgSg<'_> {
         ok.select(value, f32::NAN)
     }
     fn scalar(&self, i: usize) -> Result<f32> {
-        inner_asg_sg(&self.asgs[i], &self.sgs[i])
+        inner_asg_sg_paper(&self.asgs[i], &self.sgs[i])
     }
 }
 
 impl Bulk {
-    /// `out[i] = inner_asg_sg(&asgs[i], &sgs[i])` ([`crate::math::inner::inner_asg_sg`]),
-    /// element-wise.
+    /// `out[i] = inner_asg_sg_paper(&asgs[i], &sgs[i])`
+    /// ([`crate::math::inner::inner_asg_sg_paper`], the convolution route), element-wise.
     ///
     /// Errors: the scalar function's [`crate::Error::OutOfDomain`] for the first pair it rejects
     /// (`out` is then only partly written); [`crate::Error::Batch`] when the slices differ in

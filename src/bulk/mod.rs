@@ -7,7 +7,7 @@
 //! | [`Bulk::eval`] | one lobe at many directions ([`Dirs`]: `[Vec3]` or structure of arrays) |
 //! | [`Bulk::eval_each`] | `lobes[i]` at `dirs[i]` |
 //! | [`Bulk::integral`] | [`crate::math::integral::integral`] of every lobe, any [`IntegralMethod`](crate::math::integral::IntegralMethod) |
-//! | [`Bulk::inner_asg_sg`] | [`crate::math::inner::inner_asg_sg`] of `asgs[i]` with `sgs[i]` |
+//! | [`Bulk::inner_asg_sg`] | [`crate::math::inner::inner_asg_sg_paper`] (the convolution route) of `asgs[i]` with `sgs[i]` |
 //! | [`Bulk::exp`], [`Bulk::ln`] | the vectorised `exp` and `ln` the kernels use |
 //!
 //! **Same results as the scalar path**, operation for operation, except that `exp` and `ln` are

@@ -3,6 +3,7 @@
 //! [`BatchKey`] in one bulk call of [`crate::gpu::Context`], f32).
 
 use crate::error::Error;
+use crate::math::inner::InnerSgMethod;
 use crate::math::integral::{integral, IntegralMethod};
 use crate::math::ndf::NdfModel;
 use crate::math::product::{product, ProductMethod};
@@ -20,7 +21,9 @@ pub fn compute<T: Real>(r: &Request<T>) -> Result<Answer, String> {
         Request::Integral { asg, method } => Answer::value(integral(asg, *method).map_err(fail)?),
         Request::Product { a, b, method } => Answer::asg(&product(a, b, *method)),
         Request::Convolve { asg, sg } => Answer::asg(&convolve(asg, sg).map_err(fail)?),
-        Request::InnerSg { asg, sg } => Answer::value(inner::inner_asg_sg(asg, sg).map_err(fail)?),
+        Request::InnerSg { asg, sg, method } => {
+            Answer::value(inner::inner_asg_sg_with(asg, sg, *method).map_err(fail)?)
+        }
         Request::InnerAsg {
             a,
             b,
@@ -60,8 +63,8 @@ pub enum BatchKey {
     Product(ProductMethod),
     /// `convolve`.
     Convolve,
-    /// `inner` of an ASG and an SG.
-    InnerSg,
+    /// `inner` of an ASG and an SG with this method.
+    InnerSg(InnerSgMethod),
     /// `inner` of two ASGs with these product and integral methods.
     InnerAsg(ProductMethod, IntegralMethod),
     /// `ndf` of this one-lobe model (one pipeline per model).
@@ -81,7 +84,7 @@ impl BatchKey {
             Request::Integral { method, .. } => BatchKey::Integral(*method),
             Request::Product { method, .. } => BatchKey::Product(*method),
             Request::Convolve { .. } => BatchKey::Convolve,
-            Request::InnerSg { .. } => BatchKey::InnerSg,
+            Request::InnerSg { method, .. } => BatchKey::InnerSg(*method),
             Request::InnerAsg {
                 method,
                 integral_method,
@@ -124,6 +127,7 @@ pub fn gpu_batch(
     key: BatchKey,
     jobs: &[&Request<f32>],
 ) -> Vec<Result<Answer, String>> {
+    use crate::gpu::ops::InnerAsgSg;
     use crate::math::{Asg, Frame, Sg, Vec3};
     let value = |v: f32| Answer::value(v);
     let lobe = |g: Asg<f32>| Answer::asg(&g);
@@ -169,15 +173,15 @@ pub fn gpu_batch(
             },
             |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.convolve(a, s),
         ),
-        BatchKey::InnerSg => batch(
+        BatchKey::InnerSg(method) => batch(
             jobs,
             key,
             value,
             |r| match r {
-                Request::InnerSg { asg, sg } => Some((*asg, *sg)),
+                Request::InnerSg { asg, sg, .. } => Some((*asg, *sg)),
                 _ => None,
             },
-            |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.inner_asg_sg(a, s),
+            |a: &[Asg<f32>], s: &[Sg<f32>]| ctx.run(&InnerAsgSg { method }, (a, s)),
         ),
         BatchKey::InnerAsg(p, i) => batch(
             jobs,

@@ -8,6 +8,7 @@ use serde_json::Value;
 
 use crate::error::Error;
 use crate::math::frame::unit;
+use crate::math::inner::InnerSgMethod;
 use crate::math::integral::IntegralMethod;
 use crate::math::product::ProductMethod;
 use crate::math::warp::WarpMethod;
@@ -208,6 +209,7 @@ macro_rules! method {
 method!(IntegralMethod, "integral", IntegralMethod::Exact);
 method!(ProductMethod, "product", ProductMethod::Laplace);
 method!(WarpMethod, "warp", WarpMethod::Full);
+method!(InnerSgMethod, "inner (ASG·SG)", InnerSgMethod::Laplace);
 
 /// A method field: a string naming one of [`Method::all`].
 pub(super) fn method<'de, D: Deserializer<'de>, M: Method>(d: D) -> Result<M, D::Error> {

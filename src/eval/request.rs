@@ -12,6 +12,7 @@ use serde::Deserialize;
 use serde_json::{Map, Value};
 
 use crate::error::Error;
+use crate::math::inner::InnerSgMethod;
 use crate::math::integral::IntegralMethod;
 use crate::math::ndf::NdfModel;
 use crate::math::product::ProductMethod;
@@ -85,6 +86,9 @@ pub enum Request<T> {
         /// The SG.
         #[serde(deserialize_with = "sg")]
         sg: Sg<T>,
+        /// The method (`laplace`, the default, or `paper`: the convolution route).
+        #[serde(default = "InnerSgMethod::default_method", deserialize_with = "method")]
+        method: InnerSgMethod,
     },
     /// `∫ a · b`, the integral of the product lobe (`"op":"inner"` with `a` and `b`).
     #[serde(rename = "inner·asg")]

@@ -7,7 +7,7 @@
 //! | [`Integral`] | [`Context::integral`] | `glsl/integral.comp` | `∫ lobes[i]` | [`crate::math::integral::integral`] |
 //! | [`Product`] | [`Context::product`] | `glsl/product.comp` | `a[i] · b[i]` as one ASG | [`crate::math::product::product`] |
 //! | [`Convolve`] | [`Context::convolve`] | `glsl/convolve.comp` | `asgs[i] ⋆ sgs[i]` | [`crate::math::convolve::convolve`] |
-//! | [`InnerAsgSg`] | [`Context::inner_asg_sg`] | `glsl/inner_sg.comp` | `⟨asgs[i], sgs[i]⟩` | [`crate::math::inner::inner_asg_sg`] |
+//! | [`InnerAsgSg`] | [`Context::inner_asg_sg`] | `glsl/inner_sg.comp` | `⟨asgs[i], sgs[i]⟩` | [`crate::math::inner::inner_asg_sg_with`] |
 //! | [`InnerAsgAsg`] | [`Context::inner_asg_asg`] | `glsl/inner_asg.comp` | `⟨a[i], b[i]⟩` | [`crate::math::inner::inner_asg_asg`] |
 //! | [`Warp`] | [`Context::warp`] | `glsl/warp.comp` | `ndfs[i]` warped for the view `views[i]` | [`crate::math::warp::warp`] |
 //! | [`Ndf`] | [`Context::ndf`] | `glsl/ndf.comp` | the one lobe of `models[i]` around `frames[i]` | [`crate::math::ndf::ashikhmin_shirley`], [`crate::math::ndf::beckmann`] |
@@ -37,6 +37,7 @@ use super::op::{
 use super::shaders;
 use crate::error::{Error, Result};
 use crate::math::frame::unit;
+use crate::math::inner::InnerSgMethod;
 use crate::math::integral::{IntegralMethod, K3};
 use crate::math::ndf::NdfModel;
 use crate::math::product::ProductMethod;
@@ -147,16 +148,31 @@ impl Op for Convolve {
     }
 }
 
-/// `values[i] = ⟨asgs[i], sgs[i]⟩`: bindings 0 = [`GpuAsg`], 1 = [`GpuSg`], 2 = `f32` values
-/// (`glsl/inner_sg.comp`). Input `(asgs, sgs)`.
+/// `values[i] = ⟨asgs[i], sgs[i]⟩` by `method`: bindings 0 = [`GpuAsg`], 1 = [`GpuSg`], 2 =
+/// `f32` values (`glsl/inner_sg.comp`); constant 1 = the method (default
+/// [`InnerSgMethod::Laplace`], as [`crate::math::inner::inner_asg_sg`]). Input `(asgs, sgs)`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct InnerAsgSg;
+pub struct InnerAsgSg {
+    /// The method.
+    pub method: InnerSgMethod,
+}
+
+/// The value of `glsl/inner_sg.comp`'s method constant.
+pub(crate) fn inner_sg_constant(method: InnerSgMethod) -> u32 {
+    match method {
+        InnerSgMethod::Paper => 0,
+        InnerSgMethod::Laplace => 1,
+    }
+}
 
 impl Op for InnerAsgSg {
     type Input<'a> = (&'a [Asg<f32>], &'a [Sg<f32>]);
     type Output = f32;
     type Raw = f32;
     const KERNEL: KernelSpec = KernelSpec::new("inner_asg_sg", shaders::INNER_SG, &[ASG, SG, F32]);
+    fn constants(&self) -> Vec<u32> {
+        vec![inner_sg_constant(self.method)]
+    }
     fn sources<'a>(&self, (asgs, sgs): Self::Input<'a>) -> Sources<'a> {
         two::<_, GpuAsg, _, GpuSg>(Self::KERNEL.name, ["ASGs", "SGs"], asgs, sgs)
     }
@@ -403,9 +419,9 @@ impl Context {
     pub fn convolve(&self, asgs: &[Asg<f32>], sgs: &[Sg<f32>]) -> Result<Vec<Asg<f32>>> {
         self.run(&Convolve, (asgs, sgs))
     }
-    /// `⟨asgs[i], sgs[i]⟩`: [`InnerAsgSg`].
+    /// `⟨asgs[i], sgs[i]⟩` by the default method ([`InnerSgMethod::Laplace`]): [`InnerAsgSg`].
     pub fn inner_asg_sg(&self, asgs: &[Asg<f32>], sgs: &[Sg<f32>]) -> Result<Vec<f32>> {
-        self.run(&InnerAsgSg, (asgs, sgs))
+        self.run(&InnerAsgSg::default(), (asgs, sgs))
     }
     /// `⟨a[i], b[i]⟩` by the product and integral methods: [`InnerAsgAsg`].
     pub fn inner_asg_asg(

@@ -1,7 +1,7 @@
 //! Inner products `∫ f(v) g(v) dv` of ASGs and SGs (docs/math.md §5).
 //!
 //! ```
-//! use asg::math::inner::{inner_asg_sg, inner_sg_sg};
+//! use asg::math::inner::{inner_asg_sg, inner_asg_sg_paper, inner_sg_sg};
 //! use asg::{reference, Asg, Frame, Sg, Vec3};
 //!
 //! let z = Vec3::new(0.0, 0.0, 1.0);
@@ -12,16 +12,19 @@
 //! let truth = reference::inner_sg_sg(&a, &b).value;
 //! assert!((inner_sg_sg(&a, &b)? / truth - 1.0).abs() < 1e-8);
 //!
-//! // ASG·SG: the convolution evaluated at the SG's axis; close near the lobe for sharp lights…
+//! // ASG·SG by the default, the Laplace route: close near the lobe and behind it…
 //! let g = Asg::new(Frame::from_axis(z)?, 10.0, 1.0, 1.0)?;
 //! let near = Sg::new(z, 100.0, 1.0)?;
-//! let truth = reference::inner_asg_sg(&g, &near).value;
-//! assert!((inner_asg_sg(&g, &near)? / truth - 1.0).abs() < 6e-3); // measured 4.5e-3
-//! // …and exactly 0 behind it, where the truth is not (docs/math.md §5).
+//! let near_truth = reference::inner_asg_sg(&g, &near).value;
+//! assert!((inner_asg_sg(&g, &near)? / near_truth - 1.0).abs() < 1e-3);
 //! let s = 95f64.to_radians();
 //! let behind = Sg::new(Vec3::new(s.sin(), 0.0, s.cos()), 1.0, 1.0)?;
-//! assert_eq!(inner_asg_sg(&g, &behind)?, 0.0);
-//! assert!((0.10..0.11).contains(&reference::inner_asg_sg(&g, &behind).value)); // 0.107
+//! let behind_truth = reference::inner_asg_sg(&g, &behind).value;
+//! assert!((0.10..0.11).contains(&behind_truth)); // 0.107
+//! assert!((inner_asg_sg(&g, &behind)? / behind_truth - 1.0).abs() < 1e-2);
+//! // …the paper's convolution route close near the lobe for sharp lights, 0 behind it.
+//! assert!((inner_asg_sg_paper(&g, &near)? / near_truth - 1.0).abs() < 6e-3); // 4.5e-3
+//! assert_eq!(inner_asg_sg_paper(&g, &behind)?, 0.0);
 //! # Ok::<(), asg::Error>(())
 //! ```
 
@@ -33,11 +36,20 @@ use super::product::{product, ProductMethod};
 use super::real::{Real, Vec3};
 use crate::error::{Error, Result};
 
-/// `⟨G, H⟩ ≈ (G ⋆ H)(p)`: the convolution of docs/math.md §4 evaluated at the SG's axis
-/// (docs/math.md §5). Within 1–2 % near the ASG axis for ν ≥ 10; exactly 0 for `p·z ≤ 0` where the
-/// true value is small but not 0 (documented limitation of the operator).
-/// GLSL twin: `asg_inner_sg`.
+/// `⟨G, H⟩` of an ASG and an SG by the default method, [`InnerSgMethod::Laplace`]
+/// ([`inner_asg_sg_laplace`]): accurate for wide and off-axis SGs and behind the ASG's
+/// hemisphere (`tests/inner.rs`). GLSL twin: `inner_asg_sg_laplace` (the default of
+/// `glsl/inner_sg.comp`).
 pub fn inner_asg_sg<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
+    inner_asg_sg_with(asg, sg, InnerSgMethod::default())
+}
+
+/// `⟨G, H⟩ ≈ (G ⋆ H)(p)`, the paper's route ([`InnerSgMethod::Paper`]): the convolution of
+/// docs/math.md §4 evaluated at the SG's axis (docs/math.md §5). Within 1–2 % near the ASG axis
+/// for ν ≥ 10; far too small for wide SGs off the axis, and exactly 0 for `p·z ≤ 0` where the
+/// true value is small but not 0. The shading's `paper` pipeline uses it.
+/// GLSL twin: `asg_inner_sg`.
+pub fn inner_asg_sg_paper<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
     finite("inner/asg-sg", convolve(asg, sg)?.eval(sg.axis()))
 }
 
@@ -104,8 +116,8 @@ pub enum InnerSgMethod {
     /// hemisphere. The default.
     #[default]
     Laplace,
-    /// The convolution route of the public implementations ([`inner_asg_sg`]): 0 once the SG axis
-    /// is behind the ASG's hemisphere.
+    /// The convolution route of the public implementations ([`inner_asg_sg_paper`]): 0 once the
+    /// SG axis is behind the ASG's hemisphere.
     Paper,
 }
 
@@ -129,7 +141,7 @@ impl InnerSgMethod {
 pub fn inner_asg_sg_with<T: Real>(asg: &Asg<T>, sg: &Sg<T>, method: InnerSgMethod) -> Result<T> {
     match method {
         InnerSgMethod::Laplace => inner_asg_sg_laplace(asg, sg),
-        InnerSgMethod::Paper => inner_asg_sg(asg, sg),
+        InnerSgMethod::Paper => inner_asg_sg_paper(asg, sg),
     }
 }
 

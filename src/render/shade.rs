@@ -14,7 +14,7 @@
 
 use crate::error::Result;
 use crate::math::brdf::{fresnel_schlick, smith_g1, specular_brdf, COSINE_SG};
-use crate::math::inner::{inner_asg_sg, inner_sg_sg};
+use crate::math::inner::{inner_asg_sg_paper, inner_sg_sg};
 use crate::math::ndf::NdfModel;
 use crate::math::warp::{warp, WarpMethod};
 use crate::math::{Asg, Frame, Sg, Vec3};
@@ -267,7 +267,7 @@ pub fn shade_asg_at(
         for sg in sgs {
             for k in 0..3 {
                 if let Some(s) = channel(sg, k) {
-                    let v = inner_asg_sg(&w, &s).unwrap_or(0.0);
+                    let v = inner_asg_sg_paper(&w, &s).unwrap_or(0.0);
                     out[k] += m.specular[k] * fr[k] * frozen * v;
                 }
             }

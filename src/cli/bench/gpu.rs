@@ -3,6 +3,7 @@
 //! caller times the call itself (end to end) and reads the device time from the result.
 
 use asg::gpu::{ops, Context, GpuAsg, GpuDir, Timed};
+use asg::math::inner::InnerSgMethod;
 use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::math::warp::WarpMethod;
@@ -68,9 +69,12 @@ pub fn convolve(ctx: &Context, a: &[Asg<f32>], s: &[Sg<f32>]) -> Device<Asg<f32>
     ctx.run_timed(&ops::Convolve, (a, s))
 }
 
-/// `⟨a[i], s[i]⟩`.
+/// `⟨a[i], s[i]⟩` by the paper's convolution route (the CPU and bulk rows' method).
 pub fn inner_asg_sg(ctx: &Context, a: &[Asg<f32>], s: &[Sg<f32>]) -> Device<f32> {
-    ctx.run_timed(&ops::InnerAsgSg, (a, s))
+    let op = ops::InnerAsgSg {
+        method: InnerSgMethod::Paper,
+    };
+    ctx.run_timed(&op, (a, s))
 }
 
 /// `⟨a[i], b[i]⟩` by the product `m` and the integral `im`.

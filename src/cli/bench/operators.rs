@@ -7,7 +7,7 @@ use std::ops::Range;
 use asg::bulk::{Bulk, Dirs};
 use asg::gpu::Context;
 use asg::math::convolve::convolve;
-use asg::math::inner::{inner_asg_asg, inner_asg_sg};
+use asg::math::inner::{inner_asg_asg, inner_asg_sg_paper};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::warp::{warp, WarpMethod};
@@ -232,16 +232,16 @@ impl Operator for InnerSg<'_> {
     type Soa = Pairs<Asg<f32>, Sg<f32>>;
     const OP: &'static str = "inner asg.sg";
     fn cpu64(&self, (a, s): &Self::In64) -> Option<f64> {
-        inner_asg_sg(a, s).ok()
+        inner_asg_sg_paper(a, s).ok()
     }
     fn cpu32(&self, (a, s): &Self::In32) -> Option<f32> {
-        inner_asg_sg(a, s).ok()
+        inner_asg_sg_paper(a, s).ok()
     }
     fn bulk(&self, (a, s): &Self::Soa, out: &mut [Option<f32>]) -> bool {
         bulk_into(
             out,
             |o| Bulk::new().inner_asg_sg(a, s, o),
-            |i| inner_asg_sg(&a[i], &s[i]).ok(),
+            |i| inner_asg_sg_paper(&a[i], &s[i]).ok(),
         )
     }
     fn split(&self, xs: &[Self::In32]) -> Self::Soa {

@@ -9,13 +9,13 @@
 //!
 //! Beside it, the shading's light loop as a peer workload ([`light_loop`]): per pixel, one warped
 //! lobe against the scene's SG lights, `Σ_k ⟨W, SG_k⟩` per channel, by the library's
-//! `inner_asg_sg` (one call per light and channel, as `shade_asg` does) and by the plain loop a
+//! `inner_asg_sg_paper` (one call per light and channel, as `shade_asg` does) and by the plain loop a
 //! user would write (the convolution at the light's axis, once per light, times its RGB).
 
 use std::hint::black_box;
 
 use anyhow::Result;
-use asg::math::inner::inner_asg_sg;
+use asg::math::inner::inner_asg_sg_paper;
 use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Real, Sg};
 use asg::reference;
@@ -52,7 +52,7 @@ fn light_sum<T: Real>(w: &Asg<T>, lights: &[[Sg<T>; 3]]) -> [T; 3] {
     let mut out = [T::zero(); 3];
     for l in lights {
         for (o, s) in out.iter_mut().zip(l) {
-            *o = *o + inner_asg_sg(w, s).unwrap_or(T::zero());
+            *o = *o + inner_asg_sg_paper(w, s).unwrap_or(T::zero());
         }
     }
     out
