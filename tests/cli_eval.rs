@@ -5,10 +5,11 @@ use std::io::Write;
 use std::process::{Command, Stdio};
 
 use anyhow::{anyhow, ensure, Context, Result};
+use asg::math::inner::{inner_asg_sg, inner_asg_sg_paper, InnerSgMethod};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::product::{product, ProductMethod};
 use asg::math::warp::WarpMethod;
-use asg::math::{Asg, Frame, Vec3};
+use asg::math::{Asg, Frame, Sg, Vec3};
 use serde_json::{json, Value};
 
 /// Runs `asg <args>` with `input` on stdin; returns stdout's lines parsed as JSON and the exit code.
@@ -120,6 +121,9 @@ fn every_request() -> Vec<Value> {
         r.push(json!({"op": "product", "method": m.name(), "a": lobe_a(), "b": lobe_b()}));
         r.push(json!({"op": "inner", "method": m.name(), "a": lobe_a(), "b": lobe_b()}));
     }
+    for m in InnerSgMethod::ALL {
+        r.push(json!({"op": "inner", "method": m.name(), "asg": lobe_a(), "sg": sg()}));
+    }
     for (i, req) in r.iter_mut().enumerate() {
         req["id"] = json!(i);
     }
@@ -189,9 +193,17 @@ fn values_match_the_library() -> Result<()> {
         json!({"op": "integral", "method": "closed", "asg": lobe_a()}),
         json!({"op": "integral", "asg": lobe_b()}),
         json!({"op": "product", "method": "paper", "a": lobe_a(), "b": lobe_b()}),
+        json!({"op": "inner", "asg": lobe_a(), "sg": sg()}),
+        json!({"op": "inner", "method": "paper", "asg": lobe_a(), "sg": sg()}),
     ];
     let (answers, code) = eval(&lines(&reqs))?;
-    ensure!(code == 0 && answers.len() == 4, "{answers:?}");
+    ensure!(code == 0 && answers.len() == 6, "{answers:?}");
+    // inner ASG·SG: the Laplace route by default, the convolution route as "paper".
+    let s = Sg::new(Vec3::new(0.0, 0.6, 0.8), 30.0, 2.0)?; // sg()
+    let (laplace, paper) = (inner_asg_sg(&a, &s)?, inner_asg_sg_paper(&a, &s)?);
+    ensure!(close(value(&answers[4])?, laplace, 1e-12), "{}", answers[4]);
+    ensure!(close(value(&answers[5])?, paper, 1e-12), "{}", answers[5]);
+    ensure!(!close(laplace, paper, 1e-9), "the methods agree: {laplace}");
     ensure!(
         close(value(&answers[0])?, a.eval(v), 1e-12),
         "{}",

@@ -1,38 +1,26 @@
-//! The GLSL twin `inner_asg_sg_laplace` (glsl/inner.glsl, selected by specialization constant 1
-//! of glsl/inner_sg.comp) against its Rust twin in f32 and f64, on lavapipe (or `ASG_DEVICE`).
-//! The kernel is built here from the public kernel API; the host call with a method argument is
-//! the lead's to add (src/gpu/ops.rs).
+//! The default ASG·SG inner product on the device (`Context::inner_asg_sg`, the op
+//! `InnerAsgSg` with its default method: the GLSL twin `inner_asg_sg_laplace` of glsl/inner.glsl,
+//! specialization constant 1 of glsl/inner_sg.comp) against its Rust twin, the default
+//! `inner_asg_sg`, in f32 and f64, on lavapipe (or `ASG_DEVICE`). The convolution route's parity
+//! (`InnerSgMethod::Paper`) is `tests/gpu_ops.rs`.
 
 mod common;
 mod common_gpu;
 
-use asg::gpu::{shaders, Buffer, GpuAsg, GpuSg, KernelSpec};
-use asg::math::inner::inner_asg_sg_laplace;
-use asg::{Asg, Sg};
+use asg::gpu::ops::InnerAsgSg;
+use asg::math::inner::{inner_asg_sg, InnerSgMethod};
+use asg::{reference, Asg, Frame, Sg, Vec3};
 use common::{log_uniform, random_frame, rng, unit_vec};
-use common_gpu::{assert_clean, context, host_submit};
+use common_gpu::{assert_clean, context};
 use rand::Rng;
 
-/// The Laplace method's value of the specialization constant 1 of inner_sg.comp.
-const LAPLACE: u32 = 1;
-
-/// glsl/inner_sg.comp: bindings 0 = ASGs, 1 = SGs, 2 = `f32` values.
-const INNER_SG_KERNEL: KernelSpec = KernelSpec::new(
-    "inner_sg_laplace_test",
-    shaders::INNER_SG,
-    &[
-        std::mem::size_of::<GpuAsg>() as u32,
-        std::mem::size_of::<GpuSg>() as u32,
-        4,
-    ],
-);
-
 #[test]
-fn inner_asg_sg_laplace_matches_rust_twin() {
-    let Some(ctx) = context("inner_asg_sg_laplace_matches_rust_twin") else {
+fn inner_asg_sg_default_matches_rust_twin() {
+    let Some(ctx) = context("inner_asg_sg_default_matches_rust_twin") else {
         return;
     };
     let log = ctx.validation_log();
+    assert_eq!(InnerAsgSg::default().method, InnerSgMethod::Laplace);
     let r = &mut rng(810);
     let n = 4000;
     let mut asgs = Vec::with_capacity(n);
@@ -58,28 +46,11 @@ fn inner_asg_sg_laplace_matches_rust_twin() {
         asgs.push(g.cast::<f32>());
         sgs.push(s.cast::<f32>());
     }
-    let kernel = ctx
-        .kernel(INNER_SG_KERNEL, &[ctx.workgroup_size(), LAPLACE])
-        .unwrap();
-    let mut ba = Buffer::<GpuAsg>::upload(&ctx, n, "test.asg").unwrap();
-    let mut bs = Buffer::<GpuSg>::upload(&ctx, n, "test.sg").unwrap();
-    let out = Buffer::<f32>::readback(&ctx, n, "test.values").unwrap();
-    ba.write(0, &asgs.iter().map(GpuAsg::from).collect::<Vec<_>>())
-        .unwrap();
-    bs.write(0, &sgs.iter().map(GpuSg::from).collect::<Vec<_>>())
-        .unwrap();
-    let bindings = ctx
-        .bind(kernel, &[ba.range(), bs.range(), out.range()])
-        .unwrap();
-    host_submit(&ctx, true, |cmd| unsafe {
-        // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
-        bindings.record(cmd, 0, n as u32).unwrap();
-    });
-    let got = out.read(0, n).unwrap();
+    let got = ctx.inner_asg_sg(&asgs, &sgs).unwrap();
     let (mut worst, mut worst32, mut counted) = (0.0f64, 0.0f64, 0);
     for i in 0..n {
-        let want = inner_asg_sg_laplace(&asgs[i].cast::<f64>(), &sgs[i].cast::<f64>()).unwrap();
-        let cpu32 = inner_asg_sg_laplace(&asgs[i], &sgs[i]).unwrap();
+        let want = inner_asg_sg(&asgs[i].cast::<f64>(), &sgs[i].cast::<f64>()).unwrap();
+        let cpu32 = inner_asg_sg(&asgs[i], &sgs[i]).unwrap();
         let g = f64::from(got[i]);
         assert!(g.is_finite(), "{i}: gpu {g}");
         if want < 1e-25 {
@@ -97,9 +68,40 @@ fn inner_asg_sg_laplace_matches_rust_twin() {
     );
     assert!(counted > n / 4, "too few non-zero values: {counted}");
     assert!(worst < BOUND && worst > 1e-4, "gpu vs f64 worst {worst}");
-    assert_clean("inner_asg_sg_laplace_matches_rust_twin", &log);
+    // The explicit method selects the same pipeline.
+    let explicit = ctx
+        .run(
+            &InnerAsgSg {
+                method: InnerSgMethod::Laplace,
+            },
+            (&asgs[..64], &sgs[..64]),
+        )
+        .unwrap();
+    assert_eq!(explicit, got[..64]);
+    assert_clean("inner_asg_sg_default_matches_rust_twin", &log);
 }
 
 /// Relative bound of the device against the f64 twin: measured 2.7e-3 on lavapipe (the f32 CPU
 /// twin 1.7e-3), with a margin.
 const BOUND: f64 = 5e-3;
+
+/// Where the convolution route has no finite value (λ = μ = ν = 0) the default answers the
+/// truth, `∫ max(v·z, 0) dv = π`, on the device as on the CPU.
+#[test]
+fn inner_asg_sg_default_answers_the_flat_pair() {
+    let Some(ctx) = context("inner_asg_sg_default_answers_the_flat_pair") else {
+        return;
+    };
+    let log = ctx.validation_log();
+    let z = Vec3::new(0.0f32, 0.0, 1.0);
+    let bare = Asg::new(Frame::from_unit_axis(z), 0.0f32, 0.0, 1.0).unwrap();
+    let flat = Sg::new(z, 0.0f32, 1.0).unwrap();
+    let truth = reference::inner_asg_sg(&bare.cast::<f64>(), &flat.cast::<f64>()).value;
+    let cpu = inner_asg_sg(&bare.cast::<f64>(), &flat.cast::<f64>()).unwrap();
+    let gpu = f64::from(ctx.inner_asg_sg(&[bare], &[flat]).unwrap()[0]);
+    eprintln!("flat pair: truth {truth} cpu {cpu} gpu {gpu}");
+    assert!((truth / std::f64::consts::PI - 1.0).abs() < 1e-6, "{truth}");
+    assert!((cpu / truth - 1.0).abs() < 1e-6, "cpu {cpu}");
+    assert!((gpu / truth - 1.0).abs() < 1e-5, "gpu {gpu}");
+    assert_clean("inner_asg_sg_default_answers_the_flat_pair", &log);
+}

@@ -3,7 +3,9 @@
 
 mod common;
 
-use asg::math::inner::{inner_asg_asg, inner_asg_sg, inner_sg_sg};
+use asg::math::inner::{
+    inner_asg_asg, inner_asg_sg, inner_asg_sg_paper, inner_asg_sg_with, inner_sg_sg, InnerSgMethod,
+};
 use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::math::{Asg, Sg, Vec3};
@@ -34,6 +36,7 @@ fn sg_sg_is_exact_including_antipodal_and_sharp() {
     println!("sg.sg worst rel err {worst:.1e}");
 }
 
+/// The paper's convolution route (`inner_asg_sg_paper`, docs/math.md §5, C7).
 #[test]
 fn asg_sg_is_within_2_percent_near_the_axis_for_sharp_lights() {
     // docs/math.md §5 (C7): within 1–2 % near the axis for ν ≥ 10; exactly 0 for p·z ≤ 0.
@@ -57,7 +60,7 @@ fn asg_sg_is_within_2_percent_near_the_axis_for_sharp_lights() {
         .normalize();
         let sg = Sg::new(p, nu, 3.0).unwrap();
         let truth = reference::inner_asg_sg(&g, &sg).value;
-        let e = inner_asg_sg(&g, &sg).unwrap() / truth - 1.0;
+        let e = inner_asg_sg_paper(&g, &sg).unwrap() / truth - 1.0;
         worst = worst.max(e.abs());
         assert!(e.abs() < 2e-2, "{g:?} {sg:?}: {e:+.3e}");
     }
@@ -66,7 +69,7 @@ fn asg_sg_is_within_2_percent_near_the_axis_for_sharp_lights() {
     let g = Asg::new(common::identity_frame(), 10.0, 1.0, 1.0).unwrap();
     let t = 95f64.to_radians();
     let sg = Sg::new(Vec3::new(t.sin(), 0.0, t.cos()), 1.0, 1.0).unwrap();
-    assert_eq!(inner_asg_sg(&g, &sg).unwrap(), 0.0);
+    assert_eq!(inner_asg_sg_paper(&g, &sg).unwrap(), 0.0);
     let truth = reference::inner_asg_sg(&g, &sg).value;
     let on_axis =
         reference::inner_asg_sg(&g, &Sg::new(Vec3::new(0.0, 0.0, 1.0), 1.0, 1.0).unwrap()).value;
@@ -110,14 +113,14 @@ fn asg_asg_tracks_the_product_integral() {
 
 use rand::Rng;
 
-/// The Laplace ASG·SG route against quadrature over contract ν from 0.1 to 1e4 and SG axes from
-/// 0° to 180° off the ASG axis (tilted in the λ plane, the μ plane and between): the table this
-/// prints is the README's; the bound is the measured worst with a margin, checked from below too.
+/// The default ASG·SG inner product (`inner_asg_sg`, the Laplace route) against quadrature over
+/// contract ν from 0.1 to 1e4 and SG axes from 0° to 180° off the ASG axis (tilted in the λ plane,
+/// the μ plane and between), beside the convolution route (`paper`): the table this prints is the
+/// README's; the bound is the measured worst with a margin, checked from below too.
 /// Values below 1e-6 of the on-axis value count absolutely (relative error of a vanishing tail is
 /// noise for shading).
 #[test]
 fn asg_sg_laplace_holds_for_wide_and_off_axis_sgs() {
-    use asg::math::inner::{inner_asg_sg_with, InnerSgMethod};
     let asgs = [(44.45, 450.0), (10.0, 1.0), (1000.0, 100.0), (2.0, 0.5)];
     let nus = [0.1, 0.5, 2.0, 10.0, 100.0, 1e4];
     let angles = [
@@ -138,11 +141,11 @@ fn asg_sg_laplace_holds_for_wide_and_off_axis_sgs() {
                     let on = Sg::new(Vec3::new(0.0, 0.0, 1.0), nu, 1.0).unwrap();
                     let truth = reference::inner_asg_sg(&g, &sg).value;
                     let scale = reference::inner_asg_sg(&g, &on).value;
-                    for (k, mth) in [InnerSgMethod::Laplace, InnerSgMethod::Paper]
-                        .into_iter()
-                        .enumerate()
-                    {
-                        let got = inner_asg_sg_with(&g, &sg, mth).unwrap();
+                    let default = inner_asg_sg(&g, &sg).unwrap();
+                    let laplace = inner_asg_sg_with(&g, &sg, InnerSgMethod::Laplace).unwrap();
+                    assert_eq!(default, laplace, "the default is the Laplace route");
+                    let paper = inner_asg_sg_with(&g, &sg, InnerSgMethod::Paper).unwrap();
+                    for (k, got) in [default, paper].into_iter().enumerate() {
                         let e = (got - truth).abs() / truth.max(1e-6 * scale);
                         e_max[k] = e_max[k].max(e);
                     }
@@ -178,16 +181,16 @@ fn asg_sg_laplace_holds_for_wide_and_off_axis_sgs() {
 }
 
 /// The night case: ASG (44, 450), SG contract ν 0.5 at 91°, 100°, 120° from the ASG
-/// axis, where quadrature gives 0.0081, 0.0070, 0.0050 and the convolution route 0.
+/// axis, where quadrature gives 0.0081, 0.0070, 0.0050 and the convolution route 0; the default
+/// holds.
 #[test]
 fn asg_sg_laplace_is_not_zero_behind_the_lobe() {
-    use asg::math::inner::{inner_asg_sg_with, InnerSgMethod};
     let g = Asg::new(common::identity_frame(), 44.0, 450.0, 1.0).unwrap();
     for (deg, quad) in [(91.0f64, 0.0081), (100.0, 0.0070), (120.0, 0.0050)] {
         let t = deg.to_radians();
         let sg = Sg::new(Vec3::new(t.sin(), 0.0, t.cos()), 0.5, 1.0).unwrap();
         let truth = reference::inner_asg_sg(&g, &sg).value;
-        let got = inner_asg_sg_with(&g, &sg, InnerSgMethod::Laplace).unwrap();
+        let got = inner_asg_sg(&g, &sg).unwrap();
         let paper = inner_asg_sg_with(&g, &sg, InnerSgMethod::Paper).unwrap();
         println!("{deg} deg: truth {truth:.5} laplace {got:.5} paper {paper:.5}");
         assert!((truth - quad).abs() < 6e-5, "{truth}");

@@ -8,6 +8,7 @@ use std::io::{Read, Write};
 use anyhow::Context as _;
 use asg::eval::{Evaluator, Method, Mode, OPS};
 use asg::math::frame::FRAME_TOLERANCE;
+use asg::math::inner::InnerSgMethod;
 use asg::math::integral::{IntegralMethod, HYBRID_MU, K3};
 use asg::math::ndf::NdfModel;
 use asg::math::product::ProductMethod;
@@ -98,6 +99,19 @@ pub fn product_method_about(m: ProductMethod) -> &'static str {
     }
 }
 
+/// One line on an ASG·SG inner-product method, for `--help`.
+pub fn inner_sg_method_about(m: InnerSgMethod) -> &'static str {
+    match m {
+        InnerSgMethod::Laplace => {
+            "the true product fitted by one ASG at its peak, integrated exactly (ref. 5); holds for\n\
+             \x20           wide SGs, off-axis and behind the ASG's hemisphere"
+        }
+        InnerSgMethod::Paper => {
+            "the convolution at the SG's axis (ref. 5, the paper's code); 0 behind the hemisphere"
+        }
+    }
+}
+
 /// One line on a warp method, for `--help`.
 pub fn warp_method_about(m: WarpMethod) -> &'static str {
     match m {
@@ -141,6 +155,11 @@ pub fn help_text() -> String {
         &mut s,
         "Product methods (\"method\" of product and of inner a,b",
         |m: ProductMethod| product_method_about(m).to_string(),
+    );
+    methods(
+        &mut s,
+        "ASG.SG inner product methods (\"method\" of inner asg,sg",
+        |m: InnerSgMethod| inner_sg_method_about(m).to_string(),
     );
     methods(
         &mut s,

@@ -48,7 +48,7 @@ pub const OPS: &[OpInfo] = &[
     },
     OpInfo {
         name: "inner",
-        request: r#"{"op":"inner","asg":ASG,"sg":SG}"#,
+        request: r#"{"op":"inner","asg":ASG,"sg":SG[,"method":M]}"#,
         answer: r#"{"value":F}"#,
         about: "the integral of asg(v)*sg(v) over the sphere",
     },
