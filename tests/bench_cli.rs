@@ -327,13 +327,16 @@ fn read_grid_csv(path: &Path) -> Result<Vec<(String, String, [f64; 4])>> {
     }
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     ensure!(
-        lines.next() == Some("split,method,count,median,p90,max,bias,ns_per_point"),
+        lines.next()
+            == Some(
+                "split,method,count,median,p90,max,bias,ns_per_point_specular,ns_per_point_diffuse"
+            ),
         "shading-grid.csv header"
     );
     lines
         .map(|l| {
             let c: Vec<&str> = l.split(',').collect();
-            ensure!(c.len() == 8, "row {l:?}");
+            ensure!(c.len() == 9, "row {l:?}");
             let num = |k: usize| c[k].parse::<f64>().with_context(|| format!("{l:?}"));
             Ok((
                 c[0].to_string(),

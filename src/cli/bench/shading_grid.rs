@@ -7,7 +7,8 @@
 //!   p90 and max (and the median signed error) overall and split by model, θo, s and
 //!   `(F0, k_d)` ([`grid::splits`]);
 //! - **time**: one shaded point = [`shade_point`] of one point under one SG light (material F0
-//!   0.04, `k_d` 0.2, RGB), the point's setup included (`paper`: warping its lobes; the others
+//!   0.04, RGB; specular only, `k_d` 0, and with diffuse, `k_d` 0.2: the plot's), the point's
+//!   setup included (`paper`: warping its lobes; the others
 //!   have none beyond the light). The grid's points, cycled to a batch of at least
 //!   [`MIN_BATCH`], in one pass on the bench's warm rayon pool, every thread; `ns/point` = the
 //!   best pass's wall time over the batch (throughput of the whole pool, not one thread's
@@ -65,19 +66,18 @@ pub struct GridOptions<'a> {
     pub inject: Option<f64>,
 }
 
-/// One method's time per shaded point.
+/// One method's time per shaded point, specular only (`k_d` 0) and with diffuse (`k_d` 0.2).
 struct Timing {
     method: PointMethod,
     points: usize,
-    rate: Option<Throughput>,
+    specular: Option<Throughput>,
+    full: Option<Throughput>,
 }
 
-impl Timing {
-    fn ns(&self) -> Option<f64> {
-        self.rate
-            .map(|t| 1e9 / t.best)
-            .filter(|x| x.is_finite() && *x > 0.0)
-    }
+/// Nanoseconds per point of the best pass.
+fn ns(rate: Option<Throughput>) -> Option<f64> {
+    rate.map(|t| 1e9 / t.best)
+        .filter(|x| x.is_finite() && *x > 0.0)
 }
 
 /// Runs the grid, writes the outputs, prints the Markdown.
@@ -140,7 +140,7 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
         &png,
         &Labels {
             title: "asg bench --shading-grid: error against CPU time per shaded point",
-            x: "ns per shaded point (one SG light, warm pool, best pass)",
+            x: "ns per shaded point (one SG light, F0 0.04, k_d 0.2; warm pool, best pass)",
             y: "|error| against the f64 reference (median, p90)",
         },
     )
@@ -154,61 +154,75 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
     Ok(())
 }
 
-/// One point to shade: its material (F0 0.04, `k_d` 0.2), view and light.
+/// One point to shade: its material (F0 0.04), view and light.
 struct PointInput {
     mat: Prepared,
     o: asg::math::Vec3<f64>,
     light: [RgbSg; 1],
 }
 
-/// Each method's time per shaded point ([`Timing`]; module docs).
-fn time_methods(pool: &Pool, cases: &[Case], runs: usize) -> Result<Vec<Timing>> {
-    let points: Vec<(usize, PointInput)> = cases
+/// The grid's points with F0 0.04 and diffuse albedo `kd`, each with its model index.
+fn points(cases: &[Case], kd: f64) -> asg::Result<Vec<(usize, PointInput)>> {
+    cases
         .iter()
         .map(|c| {
             let (o, p) = c.geometry();
             Ok((
                 c.model,
                 PointInput {
-                    mat: Prepared::new(&c.material(0.04, grid::DIFFUSE))?,
+                    mat: Prepared::new(&c.material(0.04, kd))?,
                     o,
                     light: [RgbSg::new(p, 0.5 * c.sharpness, [1.0; 3])?],
                 },
             ))
         })
-        .collect::<asg::Result<_>>()?;
+        .collect()
+}
+
+/// The throughput of `m` on `points` (module docs); `None` where it takes none of them.
+fn time_one(
+    pool: &Pool,
+    m: PointMethod,
+    points: &[(usize, PointInput)],
+    runs: usize,
+) -> (usize, Option<Throughput>) {
     let frame = local_frame();
-    let mut out = Vec::new();
-    for m in METHODS {
-        let own: Vec<&PointInput> = points
-            .iter()
-            .filter(|(model, _)| m != PointMethod::Tok24 || *model == 0)
-            .map(|(_, p)| p)
-            .collect();
-        if own.is_empty() {
-            out.push(Timing {
-                method: m,
-                points: 0,
-                rate: None,
-            });
-            continue;
-        }
-        let n = own.len() * MIN_BATCH.div_ceil(own.len());
-        let batch: Vec<&PointInput> = own.iter().cycle().take(n).copied().collect();
-        let mut values = vec![0.0f64; n];
-        let times = time_runs(runs, || {
-            pool.map_into(&batch, &mut values, &|p: &&PointInput| {
-                shade_point(m, &frame, p.o, &p.mat, &p.light, &[]).map_or(f64::NAN, |v| v[0])
-            });
-            black_box(&mut values);
-        });
-        out.push(Timing {
-            method: m,
-            points: own.len(),
-            rate: Throughput::of(n, &times),
-        });
+    let own: Vec<&PointInput> = points
+        .iter()
+        .filter(|(model, _)| m != PointMethod::Tok24 || *model == 0)
+        .map(|(_, p)| p)
+        .collect();
+    if own.is_empty() {
+        return (0, None);
     }
-    Ok(out)
+    let n = own.len() * MIN_BATCH.div_ceil(own.len());
+    let batch: Vec<&PointInput> = own.iter().cycle().take(n).copied().collect();
+    let mut values = vec![0.0f64; n];
+    let times = time_runs(runs, || {
+        pool.map_into(&batch, &mut values, &|p: &&PointInput| {
+            shade_point(m, &frame, p.o, &p.mat, &p.light, &[]).map_or(f64::NAN, |v| v[0])
+        });
+        black_box(&mut values);
+    });
+    (own.len(), Throughput::of(n, &times))
+}
+
+/// Each method's time per shaded point ([`Timing`]; module docs).
+fn time_methods(pool: &Pool, cases: &[Case], runs: usize) -> Result<Vec<Timing>> {
+    let (specular, full) = (points(cases, 0.0)?, points(cases, grid::DIFFUSE)?);
+    Ok(METHODS
+        .into_iter()
+        .map(|m| {
+            let (count, spec) = time_one(pool, m, &specular, runs);
+            let (_, with_diffuse) = time_one(pool, m, &full, runs);
+            Timing {
+                method: m,
+                points: count,
+                specular: spec,
+                full: with_diffuse,
+            }
+        })
+        .collect())
 }
 
 /// `median / p90 / max (bias)` in percent, or `refused`.
@@ -282,24 +296,25 @@ fn markdown(
         s += "\n";
     }
     s += "\n## CPU time per shaded point\n\n\
-          | method | points timed | ns/point (best) | ns/point (median) | all: median / p90 / max % |\n\
+          | method | points timed | ns/point, specular (k_d 0) | ns/point, with diffuse (k_d 0.2) | all: median / p90 / max % |\n\
           |---|---|---|---|---|\n";
     for t in timings {
-        let ns = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.0}"));
+        let show = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.0}"));
         let _ = writeln!(
             s,
             "| `{}` | {} | {} | {} | {} |",
             label(t.method, opts.inject),
             t.points,
-            ns(t.ns()),
-            ns(t.rate.map(|r| 1e9 / r.median)),
+            show(ns(t.specular)),
+            show(ns(t.full)),
             cell(&stats(records, t.method, &|_, _| true))
         );
     }
     let _ = write!(
         s,
-        "\nTime: one point under one SG light (F0 0.04, k_d 0.2, RGB) by `shade_point`, setup of \
-         the point included (`paper`: its warp); the grid's points cycled to a batch of at least \
+        "\nTime: one point under one SG light (F0 0.04, RGB) by `shade_point`, setup of the \
+         point included (`paper`: its warp; the others' diffuse term is a 1-D integral per \
+         light); the grid's points cycled to a batch of at least \
          {MIN_BATCH}, one pass on the warm rayon pool ({}), best of {} timed passes after an \
          untimed one: throughput of the whole pool, not one thread's latency. `tok24`: GGX points \
          only. GPU: not measured (no timed per-point kernel; `glsl/shade_point.comp` is a parity \
@@ -318,18 +333,21 @@ fn stats(records: &[Record], method: PointMethod, keep: &dyn Fn(&Case, usize) ->
 /// `shading-grid.csv`: provenance lines, then one row per split and method.
 fn summary_csv(prov: &Provenance, records: &[Record], timings: &[Timing]) -> String {
     let mut s = provenance_csv(prov);
-    s += "split,method,count,median,p90,max,bias,ns_per_point\n";
+    s += "split,method,count,median,p90,max,bias,ns_per_point_specular,ns_per_point_diffuse\n";
     for (name, keep) in &grid::splits() {
         for m in METHODS {
             let st = stats(records, m, keep);
-            let ns = timings
-                .iter()
-                .find(|t| t.method == m)
-                .and_then(Timing::ns)
-                .map_or(String::new(), |x| format!("{x:e}"));
+            let time = |f: fn(&Timing) -> Option<Throughput>| {
+                timings
+                    .iter()
+                    .find(|t| t.method == m)
+                    .and_then(|t| ns(f(t)))
+                    .map_or(String::new(), |x| format!("{x:e}"))
+            };
+            let (spec, full) = (time(|t| t.specular), time(|t| t.full));
             let _ = writeln!(
                 s,
-                "{name},{},{},{:e},{:e},{:e},{:e},{ns}",
+                "{name},{},{},{:e},{:e},{:e},{:e},{spec},{full}",
                 m.name(),
                 st.count,
                 st.median,
@@ -360,7 +378,7 @@ fn plot_rows(records: &[Record], timings: &[Timing], inject: Option<f64>) -> Vec
                 median_err: err,
                 max_err: st.max,
                 batch: t.points,
-                wall: t.rate,
+                wall: t.full,
                 device: None,
             });
         }
