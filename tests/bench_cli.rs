@@ -60,8 +60,8 @@ impl CsvRow {
 /// The provenance every results file records.
 const PROVENANCE: [&str; 4] = ["commit", "device", "command", "date"];
 
-/// The CSV's rows; its `# key: value` provenance lines must name every [`PROVENANCE`] key.
-fn read_csv(path: &Path) -> Result<Vec<CsvRow>> {
+/// A results CSV's text; its `# key: value` provenance lines must name every [`PROVENANCE`] key.
+fn read_with_provenance(path: &Path) -> Result<String> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {path:?}"))?;
     let comments: Vec<&str> = text.lines().filter(|l| l.starts_with('#')).collect();
     for key in PROVENANCE {
@@ -69,9 +69,15 @@ fn read_csv(path: &Path) -> Result<Vec<CsvRow>> {
             comments.iter().any(|l| l
                 .strip_prefix(&format!("# {key}: "))
                 .is_some_and(|v| !v.is_empty())),
-            "bench.csv records no {key}: {comments:?}"
+            "{path:?} records no {key}: {comments:?}"
         );
     }
+    Ok(text)
+}
+
+/// The CSV's rows, after [`read_with_provenance`].
+fn read_csv(path: &Path) -> Result<Vec<CsvRow>> {
+    let text = read_with_provenance(path)?;
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<String> = lines
         .next()
@@ -316,15 +322,7 @@ fn injected_wrong_method_shows_its_error() -> Result<()> {
 
 /// `shading-grid.csv`: its provenance lines, then `(split, method) → (median, p90, max, bias)`.
 fn read_grid_csv(path: &Path) -> Result<Vec<(String, String, [f64; 4])>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {path:?}"))?;
-    for key in PROVENANCE {
-        ensure!(
-            text.lines().any(|l| l
-                .strip_prefix(&format!("# {key}: "))
-                .is_some_and(|v| !v.is_empty())),
-            "shading-grid.csv records no {key}"
-        );
-    }
+    let text = read_with_provenance(path)?;
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     ensure!(
         lines.next()

@@ -9,8 +9,8 @@
 //!
 //! Beside it, the shading's light loop as a peer workload ([`light_loop`]): per pixel, one warped
 //! lobe against the scene's SG lights, `Σ_k ⟨W, SG_k⟩` per channel, by the library's
-//! `inner_asg_sg_paper` (one call per light and channel, as `shade_asg` does) and by the plain loop a
-//! user would write (the convolution at the light's axis, once per light, times its RGB).
+//! `inner_asg_sg_paper` (one call per light and channel, as `shade_asg` does) and by the plain
+//! loop a user would write (the convolution at the light's axis, once per light, times its RGB).
 
 use std::hint::black_box;
 
