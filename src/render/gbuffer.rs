@@ -77,10 +77,12 @@
 //! only, and the G-buffer is storage images).
 
 use ash::vk;
-use bytemuck::{Pod, Zeroable};
 
 mod device;
+mod layout;
 use device::{create_layouts, create_pipeline, fill, filled};
+pub use layout::GbufferPush;
+use layout::IMAGE_BINDINGS;
 
 use crate::error::{Error, Result};
 use crate::gpu::{Buffer, Context};
@@ -119,21 +121,6 @@ pub struct GbufferImages {
     pub height: u32,
 }
 
-/// The pass's push constants (std430 `GbufferPush` in `glsl/gbuffer.comp`, 48 bytes).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct GbufferPush {
-    /// `(eye, 0)`: the camera position of the frame.
-    pub eye: [f32; 4],
-    /// `(x0, y0, width, height)`: the tile in pixels.
-    pub tile: [u32; 4],
-    /// `(material count, 0, 0, 0)`.
-    pub info: [u32; 4],
-}
-
-/// Bindings 0–3 are storage images, 4–6 storage buffers (module docs).
-const IMAGE_BINDINGS: u32 = 4;
-const BUFFER_BINDINGS: u32 = 3;
 
 /// The Rust twin of `asg_shade_gbuffer` in `glsl/gbuffer.glsl`: one G-buffer texel (as the pass
 /// reads it, f32) shaded in f64 by `method` ([`shade_method_culled`], no culling; `paper` is

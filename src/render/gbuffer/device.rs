@@ -5,7 +5,7 @@
 use ash::vk;
 use bytemuck::Pod;
 
-use super::{GbufferPush, BUFFER_BINDINGS, IMAGE_BINDINGS};
+use super::layout::{GbufferPush, BUFFER_BINDINGS, IMAGE_BINDINGS};
 use crate::error::{vk_error, Result};
 use crate::gpu::{compute_pipeline, shaders, Buffer, Context};
 
