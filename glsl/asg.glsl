@@ -40,7 +40,13 @@ float asg_eval(Asg g, vec3 v) {
         return 0.0;
     }
     float e = g.log_c - g.lambda * lx * lx - g.mu * ly * ly;
-    return exp(max(e, ASG_EXP_FLOOR)) * smooth_term;
+    float value = exp(max(e, ASG_EXP_FLOOR)) * smooth_term;
+    if (isinf(value)) {
+        // exp(e) alone overflowed (log c at the edge of the range): the smooth term goes into
+        // the exponent, as in the Rust twin (docs/math.md §8.4).
+        value = exp(e + log(smooth_term));
+    }
+    return value;
 }
 
 // c * exp(2 nu (v.p - 1)) of an SG (supplemental section 1) in the stable form

@@ -245,3 +245,46 @@ fn imported_context_leaves_host_objects_alone() {
         );
     });
 }
+
+/// At the edge of the f32 range (`log c` just above `ln f32::MAX` = 88.7228), `exp(e)` alone
+/// overflows while `G(v)` is finite: the kernel falls back to `exp(e + ln max(v·z, 0))` as its
+/// Rust twin does (found by the `math` fuzz target); beyond the range both give `+∞`.
+#[test]
+fn eval_holds_at_the_edge_of_the_f32_range() {
+    with_context(|ctx| {
+        let frame = Frame::new(
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(0.0, 0.0, 1.0),
+        )
+        .unwrap();
+        let (mut lobes, mut dirs) = (Vec::new(), Vec::new());
+        for log_c in [88.72284f32, 88.9, 90.0] {
+            for z in [0.99f32, 0.5, 1.0] {
+                lobes.push(Asg::with_log_amplitude(frame, 0.0, 0.0, log_c).unwrap());
+                dirs.push(Vec3::new((1.0 - z * z).sqrt(), 0.0, z));
+            }
+        }
+        let gpu = ctx.eval(&lobes, &dirs).expect("eval");
+        let mut finite = 0;
+        for ((g, v), got) in lobes.iter().zip(&dirs).zip(&gpu) {
+            let want = g.eval(*v);
+            let ln = g.cast::<f64>().log_eval(v.cast());
+            assert_eq!(
+                want.is_finite(),
+                ln < f64::from(f32::MAX).ln(),
+                "CPU {want} at ln {ln}"
+            );
+            if want.is_finite() {
+                finite += 1;
+                assert!((got / want - 1.0).abs() < 1e-4, "GPU {got} vs CPU {want}");
+            } else {
+                assert_eq!(*got, f32::INFINITY, "GPU {got} where ln G = {ln}");
+            }
+        }
+        assert!(
+            finite >= 2,
+            "{finite} finite values: the edge is not probed"
+        );
+    });
+}
