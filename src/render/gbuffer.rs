@@ -121,7 +121,6 @@ pub struct GbufferImages {
     pub height: u32,
 }
 
-
 /// The Rust twin of `asg_shade_gbuffer` in `glsl/gbuffer.glsl`: one G-buffer texel (as the pass
 /// reads it, f32) shaded in f64 by `method` ([`shade_method_culled`], no culling; `paper` is
 /// [`super::shade::shade_asg`]) for the eye at `eye`, with `prepared[material]`, the SG lobes and
@@ -222,6 +221,33 @@ fn needed_features(
 
 /// The G-buffer shading pass (module docs): created once, updated in place, recorded once per
 /// frame into the host's command buffer.
+///
+/// A host's frame (its G-buffer images, command buffer and barriers are its own;
+/// `examples/engine.rs` is the whole program):
+///
+/// ```no_run
+/// use asg::math::warp::WarpMethod;
+/// use asg::render::gbuffer::{GbufferImages, GbufferPass};
+/// use asg::render::{features::cull, prepare, scene::Scene, sgfit};
+/// # fn frame(ctx: &asg::gpu::Context, images: GbufferImages, cmd: asg::gpu::ash::vk::CommandBuffer)
+/// #     -> asg::Result<()> {
+/// // Once: materials, the environment's SG light, the pass (pipelines, tables, descriptors).
+/// let scene = Scene::default_scene(1, 1);
+/// let prepared = prepare(&scene)?;
+/// let env = asg::render::environment(&scene)?;
+/// let sgs = cull(&sgfit::fit_sgs(&env, 24, &sgfit::FitOptions::default())?.lobes);
+/// let mut pass = GbufferPass::new(ctx, &images, &prepared, &sgs, &[], WarpMethod::Full)?;
+///
+/// // Every frame, between the host's G-buffer pass and its tonemap (with the barriers the
+/// // module docs list): one recording, no allocation.
+/// // SAFETY: `cmd` is recording on `ctx`'s device; the images are in GENERAL layout.
+/// unsafe { pass.record(cmd, [0.0, -7.5, 1.2])? };
+///
+/// // When the light changes (after the frame's fence): the tables are rewritten in place.
+/// pass.update_lights(&sgs[..8], &[])?;
+/// # Ok(())
+/// # }
+/// ```
 pub struct GbufferPass<'a> {
     ctx: &'a Context,
     features: Features,
