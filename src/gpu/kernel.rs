@@ -110,17 +110,8 @@ impl Kernel {
             .map_err(vk_error("vkCreateDescriptorSetLayout"))?;
         guard.set_layout = Some(set_layout);
 
-        let push = [vk::PushConstantRange::default()
-            .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            .offset(0)
-            .size(core::mem::size_of::<DispatchRange>() as u32)];
-        let set_layouts = [set_layout];
-        let layout_info = vk::PipelineLayoutCreateInfo::default()
-            .set_layouts(&set_layouts)
-            .push_constant_ranges(&push);
-        // SAFETY: as above.
-        let pipeline_layout = unsafe { device.create_pipeline_layout(&layout_info, None) }
-            .map_err(vk_error("vkCreatePipelineLayout"))?;
+        let pipeline_layout =
+            pipeline_layout(device, set_layout, core::mem::size_of::<DispatchRange>())?;
         guard.pipeline_layout = Some(pipeline_layout);
 
         let pipeline = compute_pipeline(dev, spec.spirv, pipeline_layout, &constants)?;
@@ -156,6 +147,26 @@ impl Drop for Guard<'_> {
             }
         }
     }
+}
+
+/// A compute pipeline layout of one descriptor set layout and `push_bytes` of push constants
+/// (the layout of every kernel here and of the G-buffer pass).
+pub(crate) fn pipeline_layout(
+    device: &ash::Device,
+    set_layout: vk::DescriptorSetLayout,
+    push_bytes: usize,
+) -> Result<vk::PipelineLayout> {
+    let push = [vk::PushConstantRange::default()
+        .stage_flags(vk::ShaderStageFlags::COMPUTE)
+        .offset(0)
+        .size(push_bytes as u32)];
+    let set_layouts = [set_layout];
+    let info = vk::PipelineLayoutCreateInfo::default()
+        .set_layouts(&set_layouts)
+        .push_constant_ranges(&push);
+    // SAFETY: valid device, a live set layout, the create info refers to locals.
+    unsafe { device.create_pipeline_layout(&info, None) }
+        .map_err(vk_error("vkCreatePipelineLayout"))
 }
 
 /// The compute pipeline of `spirv` (entry point `main`) with the specialization `constants`

@@ -54,7 +54,7 @@ pub use buffer::{Buffer, BufferRange, MemoryUse};
 pub use context::Context;
 pub use device::{Device, HostDevice};
 #[cfg(feature = "render")]
-pub(crate) use kernel::compute_pipeline;
+pub(crate) use kernel::{compute_pipeline, pipeline_layout};
 pub use kernel::{Bindings, Kernel, KernelSpec};
 pub use layout::{DispatchRange, GpuAsg, GpuDir, GpuNdf, GpuSg, Source};
 pub use op::{Op, OpBindings};

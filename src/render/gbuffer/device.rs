@@ -7,7 +7,7 @@ use bytemuck::Pod;
 
 use super::layout::{GbufferPush, BUFFER_BINDINGS, IMAGE_BINDINGS};
 use crate::error::{vk_error, Result};
-use crate::gpu::{compute_pipeline, shaders, Buffer, Context};
+use crate::gpu::{compute_pipeline, pipeline_layout, shaders, Buffer, Context};
 
 /// A host-visible storage buffer holding `items` (one zeroed placeholder when there are none:
 /// the kernel's loop bound is then 0 and never reads it).
@@ -68,21 +68,12 @@ pub(super) fn create_layouts(ctx: &Context) -> Result<Layouts> {
     // error paths below or by the pass.
     let set_layout = unsafe { d.create_descriptor_set_layout(&set_info, None) }
         .map_err(vk_error("vkCreateDescriptorSetLayout"))?;
-    let push = [vk::PushConstantRange::default()
-        .stage_flags(vk::ShaderStageFlags::COMPUTE)
-        .offset(0)
-        .size(core::mem::size_of::<GbufferPush>() as u32)];
-    let set_layouts = [set_layout];
-    let layout_info = vk::PipelineLayoutCreateInfo::default()
-        .set_layouts(&set_layouts)
-        .push_constant_ranges(&push);
-    // SAFETY: as above.
-    let pipeline_layout = match unsafe { d.create_pipeline_layout(&layout_info, None) } {
+    let pipeline_layout = match pipeline_layout(d, set_layout, size_of::<GbufferPush>()) {
         Ok(l) => l,
-        Err(r) => {
+        Err(e) => {
             // SAFETY: unused.
             unsafe { d.destroy_descriptor_set_layout(set_layout, None) };
-            return Err(vk_error("vkCreatePipelineLayout")(r));
+            return Err(e);
         }
     };
     let sizes = [
@@ -113,6 +104,7 @@ pub(super) fn create_layouts(ctx: &Context) -> Result<Layouts> {
             return Err(vk_error("vkCreateDescriptorPool")(r));
         }
     };
+    let set_layouts = [set_layout];
     let alloc = vk::DescriptorSetAllocateInfo::default()
         .descriptor_pool(pool)
         .set_layouts(&set_layouts);
