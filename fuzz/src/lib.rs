@@ -409,7 +409,14 @@ fn ops<T: Real>(
             inner::inner_asg_asg(b, a, m, IntegralMethod::Exact),
         ) {
             finite(x, "inner a,b")?;
-            let rel = T::of((T::EPSILON_F64 * 1e10).min(1e-2));
+            // The conditioning of a lobe of bandwidth b under the rounding of its directions:
+            // exp(−b y²) moves by 2√b·y·δ, i.e. by about 2√b·eps relative across the lobe's width
+            // (docs/math.md §8.4); with the frames' and the product's own rounding, 16√b·eps.
+            let b_max = [a.lambda(), a.mu(), b.lambda(), b.mu()]
+                .into_iter()
+                .fold(0.0f64, |m, x| m.max(x.f64()));
+            let conditioning = 16.0 * b_max.sqrt() * T::EPSILON_F64;
+            let rel = T::of((T::EPSILON_F64 * 1e10).min(1e-2).max(conditioning));
             let tol = rel * x.abs().max(y.abs()) + T::min_positive_value();
             if (x - y).abs() > tol {
                 return Err(format!(
