@@ -83,6 +83,12 @@ fn scene_files_are_validated_with_clear_errors() {
             "material",
         ),
         (good.replace("\"ax\": 0.1", "\"ax\": -0.1"), "ax"),
+        // GGX's ASG fit holds for a roughness <= 1 (found by the scene fuzz target).
+        (
+            good.replace("beckmann", "ggx")
+                .replace("\"ax\": 0.1", "\"ax\": 1.2"),
+            "ndf.ax",
+        ),
         (good.replace("\"fov_deg\": 30", "\"fov_deg\": 0"), "fov"),
         (
             good.replace("\"up\": [0, 0, 1]", "\"up\": [0, 1, 0]"),

@@ -470,7 +470,13 @@ impl Material {
                 within("ndf.nv", nv, MAX_SHARPNESS)
             }
             Ndf::Beckmann { ax, ay } | Ndf::Ggx { ax, ay } => {
-                let (lo, hi) = (1.0 / MAX_SHARPNESS, MAX_MAGNITUDE);
+                // GGX's ASG fit holds for α <= 1 only (math::ndf::ggx; found by the scene fuzzer:
+                // α = 1.2 validated, then failed to prepare).
+                let hi = match self.ndf {
+                    Ndf::Ggx { .. } => 1.0,
+                    _ => MAX_MAGNITUDE,
+                };
+                let lo = 1.0 / MAX_SHARPNESS;
                 for (what, a) in [("ndf.ax", ax), ("ndf.ay", ay)] {
                     within(what, a, hi)?;
                     if a < lo {
