@@ -212,7 +212,8 @@ float asg_product_decrease(Asg a, Asg b, bool laplace, vec3 z, vec3 d) {
 
 // One safeguarded Newton step of a minimisation on the sphere from z: Newton along the
 // eigen-directions of the tangent Hessian h with positive curvature, a downhill step of 0.25
-// along any other, the whole clamped to length 0.5, then halved (LINE_SEARCH_HALVINGS = 12)
+// along any other (+0.25 where the gradient is 0 there: a saddle), the whole clamped to length
+// 0.5, then halved (LINE_SEARCH_HALVINGS = 12)
 // until product_decrease is negative. g1 = grad(h.x), g2 = grad(h.y). The objective is v^T M v
 // (laplace = false, the paper polish) or Phi (true). Updates z and returns true on a decrease;
 // false (Rust: None) when none is found: z is the minimum to rounding. Rust twin: descend
@@ -223,8 +224,10 @@ bool asg_descend(Asg a, Asg b, bool laplace, inout vec3 z, AsgTangentEigen h, fl
     if (h.e2 > tiny && 0.5 * (g1 * g1 / h.e1 + g2 * g2 / h.e2) <= 16.0 * 1.1920929e-7 * 1.1920929e-7) {
         return false;
     }
-    float s1 = h.e1 > tiny ? -g1 / h.e1 : (g1 != 0.0 ? -0.25 * asg_copysign_one(g1) : 0.0);
-    float s2 = h.e2 > tiny ? -g2 / h.e2 : (g2 != 0.0 ? -0.25 * asg_copysign_one(g2) : 0.0);
+    // Zero gradient without positive curvature (a saddle, e.g. between the two peaks of a
+    // bimodal product): step +0.25 along it; the line search keeps it only if it decreases.
+    float s1 = h.e1 > tiny ? -g1 / h.e1 : (g1 != 0.0 ? -0.25 * asg_copysign_one(g1) : 0.25);
+    float s2 = h.e2 > tiny ? -g2 / h.e2 : (g2 != 0.0 ? -0.25 * asg_copysign_one(g2) : 0.25);
     float len = asg_hypot(s1, s2);
     float f = len > 0.5 ? 0.5 / len : 1.0;
     if (!(len > 0.0)) {

@@ -5,8 +5,11 @@
 
 mod common;
 
+use asg::math::inner::inner_asg_asg;
+use asg::math::integral::IntegralMethod;
 use asg::math::product::{product, ProductMethod};
 use asg::reference;
+use asg::{Asg, Frame, Vec3};
 use common::{asg, identity_frame, tilted};
 
 struct Row {
@@ -112,6 +115,99 @@ fn fig5_pairs_match_ground_truth() {
         assert!(
             l.0 < p.0,
             "Laplace should beat the freeze on the median: {l:?} vs {p:?}"
+        );
+    }
+}
+
+/// Two isotropic lobes (bandwidth 9.75) whose axes are 132° apart: their product is bimodal (two
+/// peaks either side of the axes' midpoint, which is a saddle), and a Laplace start on the
+/// bisector lands exactly on it. Found by the `math` fuzz target (`fuzz/corpus/math/
+/// laplace-bimodal-saddle`): in f32, `b·a` stopped on the saddle (μ' = 0) and integrated to 4.2×
+/// `a·b`. Now both orders leave the saddle for a peak, in f64 and f32, and agree; against
+/// quadrature each is one peak's share (about half of the true 9.4e-7).
+#[test]
+fn laplace_leaves_the_saddle_of_a_bimodal_product() {
+    let frame = |x: [f64; 3], y: [f64; 3], z: [f64; 3]| {
+        Frame::new(
+            Vec3::from_array(x),
+            Vec3::from_array(y),
+            Vec3::from_array(z),
+        )
+        .unwrap()
+    };
+    let a = Asg::with_log_amplitude(
+        frame(
+            [-0.973134148399488, 0.18535888540942627, -0.1365723720910587],
+            [
+                0.1341603082128474,
+                -0.025554344421494745,
+                -0.9906300960406067,
+            ],
+            [
+                -0.1871121078899952,
+                -0.9823385664224747,
+                -6.211817525634307e-167,
+            ],
+        ),
+        9.75,
+        9.75,
+        2.277267285009756,
+    )
+    .unwrap();
+    let b = Asg::with_log_amplitude(
+        frame(
+            [
+                -0.6798102788550693,
+                -0.05174966849934976,
+                0.7315599473544191,
+            ],
+            [0.4522440175719958, -0.8148549800282712, 0.36261096245627533],
+            [0.5773502691896257; 3],
+        ),
+        9.75,
+        9.75,
+        2.277267285009756,
+    )
+    .unwrap();
+    // The fuzz target's f32 lobes: the frames cast axis by axis.
+    let cast = |g: &Asg<f64>| {
+        let f = g.frame();
+        let f32_frame = Frame::new(f.x().cast(), f.y().cast(), f.z().cast()).unwrap();
+        Asg::with_log_amplitude(f32_frame, 9.75f32, 9.75, g.log_c() as f32).unwrap()
+    };
+    let (a32, b32) = (cast(&a), cast(&b));
+    let lap = |x: &Asg<f64>, y: &Asg<f64>| {
+        inner_asg_asg(x, y, ProductMethod::Laplace, IntegralMethod::Exact).unwrap()
+    };
+    let lap32 = |x: &Asg<f32>, y: &Asg<f32>| {
+        f64::from(inner_asg_asg(x, y, ProductMethod::Laplace, IntegralMethod::Exact).unwrap())
+    };
+    let (ab, ba, ab32, ba32) = (
+        lap(&a, &b),
+        lap(&b, &a),
+        lap32(&a32, &b32),
+        lap32(&b32, &a32),
+    );
+    let truth = reference::inner_asg_asg(&a, &b).value;
+    println!("a·b {ab:e}, b·a {ba:e}, f32 {ab32:e} {ba32:e}, quadrature {truth:e}");
+    for (what, x) in [("f64 b·a", ba), ("f32 a·b", ab32), ("f32 b·a", ba32)] {
+        assert!(
+            (x / ab - 1.0).abs() < 1e-4,
+            "{what} = {x:e} vs f64 a·b = {ab:e}"
+        );
+    }
+    // One peak of two: measured 0.532 of the quadrature value.
+    assert!(
+        (0.45..0.6).contains(&(ab / truth)),
+        "{ab:e} vs quadrature {truth:e}"
+    );
+    for p in [
+        product(&a32, &b32, ProductMethod::Laplace),
+        product(&b32, &a32, ProductMethod::Laplace),
+    ] {
+        assert!(
+            p.mu() > 1.0 && p.lambda() > 1.0,
+            "stopped on the saddle: {p:?}"
         );
     }
 }

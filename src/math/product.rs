@@ -236,7 +236,8 @@ fn product_decrease<T: Real>(a: &Asg<T>, b: &Asg<T>, laplace: bool, z: Vec3<T>, 
 
 /// One safeguarded Newton step of a minimisation on the sphere from `z`: Newton along the
 /// eigen-directions of the tangent Hessian `h` with positive curvature, a downhill step of 0.25
-/// along any other, the whole clamped to length 0.5, then halved until the objective decreases:
+/// along any other (`+0.25` where the gradient is 0 there: a saddle), the whole clamped to length
+/// 0.5, then halved until the objective decreases:
 /// `decrease(z, d)` is `φ(z + d) − φ(z)` computed as a difference ([`product_decrease`]), `+∞`
 /// outside the domain. `None` when converged (the predicted decrease ½ gᵀH⁻¹g is below 16ε²)
 /// or when no decrease is found: `z` is the minimum to rounding.
@@ -263,7 +264,10 @@ fn descend<T: Real>(
         } else if g != T::zero() {
             -T::of(0.25).copysign(g)
         } else {
-            T::zero()
+            // Zero gradient without positive curvature: a saddle (e.g. between the two peaks of
+            // a bimodal product, where a start on the bisector lands exactly; found by the math
+            // fuzz target). Step along it; the line search keeps the step only if Φ decreases.
+            T::of(0.25)
         }
     };
     let (s1, s2) = (along(h.e1, g1), along(h.e2, g2));
