@@ -120,7 +120,7 @@ pub fn no_gpu_kernel(op: &str) -> String {
 ///
 /// A blocking call fails the whole batch with [`Error::OutOfDomain`] when some element has no
 /// finite value (where the CPU twin errs too); the batch is then split in halves and retried
-/// ([`bisect`]), so only the requests without a finite answer get that error.
+/// (`bisect`), so only the requests without a finite answer get that error.
 #[cfg(feature = "gpu")]
 pub fn gpu_batch(
     ctx: &crate::gpu::Context,

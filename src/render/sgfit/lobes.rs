@@ -69,8 +69,8 @@ impl RgbSg {
     }
 }
 
-/// Options of [`fit_sgs`]. `FitOptions::default()` is what the numbers in the tests and docs
-/// were measured with.
+/// Options of [`fit_sgs`](super::fit_sgs). `FitOptions::default()` is what the numbers in the
+/// tests and docs were measured with.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitOptions {
     /// Height (in blocks) of the root grid of background fitting samples (default 32: 64 × 32
