@@ -387,7 +387,7 @@ fn ops<T: Real>(
         }
     };
     let value = a.eval(v);
-    if !value.is_finite() && !overflows(a, v) {
+    if !(value == T::infinity() && overflows(a, v)) {
         finite(value, "eval")?;
     }
     if value < T::zero() {
@@ -449,7 +449,7 @@ fn ops<T: Real>(
     Ok(())
 }
 
-/// True when `a.eval(v)` = `+∞` is the correctly rounded answer: `ln G(v)`, in f64 from the same
+/// True when `+∞` is the correctly rounded value of `a.eval(v)`: `ln G(v)`, in f64 from the same
 /// lobe, is beyond `ln T::MAX` (an amplitude that only the log form holds, e.g. `log c` = 202 in
 /// f32), with a margin for the f32 rounding of the exponent's terms.
 fn overflows<T: Real>(a: &Asg<T>, v: Vec3<T>) -> bool {
@@ -457,7 +457,7 @@ fn overflows<T: Real>(a: &Asg<T>, v: Vec3<T>) -> bool {
     let l = g.frame().to_local(v);
     let (x2, y2) = (g.lambda() * l.x * l.x, g.mu() * l.y * l.y);
     let slack = 1e-5 * (g.log_c().abs() + x2 + y2) + 1e-3;
-    a.eval(v.cast()) == T::infinity() && g.log_eval(v) > T::max_value().f64().ln() - slack
+    g.log_eval(v) > T::max_value().f64().ln() - slack
 }
 
 /// A lobe an operator handed out: finite unit axes, finite bandwidths `>= 0`, `log c` finite or

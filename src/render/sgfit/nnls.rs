@@ -5,7 +5,7 @@
 //! axes and sharpness too) is compared with: `tests/real_maps.rs` prints both on real maps.
 
 use crate::error::{Error, Result};
-use crate::math::Vec3;
+use crate::math::{Sg, Vec3};
 use crate::render::envmap::EnvMap;
 
 use super::linalg::{add_outer_upper, mirror_upper, nnls_descent};
@@ -59,6 +59,10 @@ pub fn fit_sgs_nnls(env: &EnvMap, n: usize, scale: f64) -> Result<Vec<RgbSg>> {
     }
     let axes = fibonacci_directions(n);
     let nu = fixed_sharpness(n, scale);
+    let basis = axes
+        .iter()
+        .map(|&p| Sg::new(p, nu, 1.0))
+        .collect::<Result<Vec<_>>>()?;
     let mut gram = vec![0.0; n * n];
     let mut rhs = vec![[0.0; 3]; n];
     let mut g = vec![0.0; n];
@@ -67,10 +71,8 @@ pub fn fit_sgs_nnls(env: &EnvMap, n: usize, scale: f64) -> Result<Vec<RgbSg>> {
         for i in 0..env.width() {
             let d = env.texel_dir(i, j);
             let t = env.texel(i, j);
-            for (ga, p) in g.iter_mut().zip(&axes) {
-                // exp(-ν |d − p|²) = exp(2ν(d·p − 1)), the stable form (docs/math.md §8.5).
-                let e = -nu * (d - *p).length_squared();
-                *ga = if e > -700.0 { e.exp() } else { 0.0 };
+            for (ga, sg) in g.iter_mut().zip(&basis) {
+                *ga = sg.eval(d);
             }
             add_outer_upper(&mut gram, &g, om);
             for (r, &ga) in rhs.iter_mut().zip(&g) {
