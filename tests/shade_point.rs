@@ -267,6 +267,10 @@ fn rule_sweep() {
         .map(|c| grid::terms(c, PointMethod::Reference).unwrap())
         .collect();
     for (radial, rays, newton) in [
+        (1, 4, 0),
+        (2, 4, 0),
+        (2, 6, 1),
+        (3, 6, 1),
         (4, 6, 3),
         (5, 8, 3),
         (6, 8, 3),
