@@ -95,6 +95,12 @@ fn z_frame() -> Frame<f64> {
     Frame::from_unit_axis(Vec3::new(0.0, 0.0, 1.0))
 }
 
+/// The worst of a sweep's relative errors (each case asserts its own bound), printed as `what`'s.
+fn worst_of(what: &str, errors: impl Iterator<Item = f64>) {
+    let worst = errors.fold(0.0, f64::max);
+    eprintln!("{what}: worst rel err {worst:.1e}");
+}
+
 // ---------------------------------------------------------------------------------------------
 
 #[test]
@@ -110,25 +116,42 @@ fn independent_bessel_helpers() {
     }
 }
 
+/// `∫G` against closed forms (docs/math.md §2.1), on the sphere and by the 1-D reduction (in both
+/// orders of `(λ, μ)`): isotropic lobes `λ = μ = ν`, `∫ c S e^{−ν(1−(v·z)²)} = c π (1 − e^{−ν}) / ν`
+/// (random frames), and `μ = 0`, `∫G = c π [i0e(λ/2) + i1e(λ/2)]`.
 #[test]
-fn isotropic_asg_integral() {
-    // ∫ c S e^{−ν(1−(v·z)²)} = c π (1 − e^{−ν}) / ν.
+fn closed_form_integrals() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let mut worst: f64 = 0.0;
-    for &nu in &[
+    // (case, lobe, exact integral, tolerance of the 1-D reduction)
+    let mut cases = Vec::new();
+    for nu in [
         1e-3f64, 1e-2, 0.1, 1.0, 3.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6,
     ] {
         let exact = 2.5 * PI * -(-nu).exp_m1() / nu;
         let g = asg(random_frame(&mut rng), nu, nu, 2.5);
-        let e = integral(&g);
-        let r = rel(e.value, exact);
-        assert!(r < 1e-11, "nu={nu}: {e:?} vs {exact} ({r:.1e})");
-        assert!(e.error <= 1e-10 * exact, "nu={nu}: {e:?}");
-        let e1 = integral_1d(nu, nu);
-        assert!(rel(2.5 * e1.value, exact) < 1e-13, "1-D nu={nu}: {e1:?}");
-        worst = worst.max(r);
+        cases.push((format!("isotropic nu={nu}"), g, exact, 1e-13));
     }
-    eprintln!("isotropic ASG integral: worst rel err {worst:.1e}");
+    for l in [1e-3, 0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e6] {
+        let x = 0.5 * l;
+        let exact = PI * (bessel_ie(0, x) + bessel_ie(1, x));
+        let g = asg(Frame::from_unit_axis(unit(1.0, 2.0, 3.0)), l, 0.0, 1.0);
+        cases.push((format!("mu = 0 lambda={l}"), g, exact, 1e-12));
+    }
+    worst_of(
+        "closed-form ASG integrals",
+        cases.iter().map(|(what, g, exact, tol_1d)| {
+            let e = integral(g);
+            let r = rel(e.value, *exact);
+            assert!(r < 1e-11, "{what}: {e:?} vs {exact} ({r:.1e})");
+            assert!(e.error <= 1e-10 * exact, "{what}: {e:?}");
+            for (l, m) in [(g.lambda(), g.mu()), (g.mu(), g.lambda())] {
+                let e1 = integral_1d(l, m);
+                let r1 = rel(g.c() * e1.value, *exact);
+                assert!(r1 < *tol_1d, "1-D {what}: {e1:?}");
+            }
+            r
+        }),
+    );
 }
 
 #[test]
@@ -196,25 +219,6 @@ fn sg_sg_inner_product() {
     }
     assert!(n > 50);
     eprintln!("SG·SG inner product: {n} cases, worst rel err {worst:.1e}");
-}
-
-#[test]
-fn bessel_form_at_mu_zero() {
-    // μ = 0: ∫G = c π [i0e(λ/2) + i1e(λ/2)].
-    let mut worst: f64 = 0.0;
-    for &l in &[1e-3, 0.1, 1.0, 10.0, 100.0, 1e3, 1e4, 1e6] {
-        let x = 0.5 * l;
-        let exact = PI * (bessel_ie(0, x) + bessel_ie(1, x));
-        let g = asg(Frame::from_unit_axis(unit(1.0, 2.0, 3.0)), l, 0.0, 1.0);
-        let e = integral(&g);
-        let e1 = integral_1d(l, 0.0);
-        let r = rel(e.value, exact);
-        assert!(r < 1e-11, "lambda={l}: {e:?} vs {exact} ({r:.1e})");
-        assert!(rel(e1.value, exact) < 1e-12, "1-D lambda={l}: {e1:?}");
-        assert!(rel(integral_1d(0.0, l).value, exact) < 1e-12);
-        worst = worst.max(r);
-    }
-    eprintln!("mu = 0 Bessel form: worst rel err {worst:.1e}");
 }
 
 #[test]
