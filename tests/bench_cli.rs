@@ -37,6 +37,18 @@ fn bench(args: &[&str], out: &Path) -> Result<String> {
     Ok(stdout)
 }
 
+/// Runs `asg bench <args>` once (`--runs 1`) with a method deliberately off by 10 %
+/// (`--inject-wrong 1.1`: the integral's `injected` = exact × 1.1, or the shading grid's default
+/// method × 1.1), into the fresh folder `name`; returns that folder.
+fn bench_injected(name: &str, args: &[&str]) -> Result<PathBuf> {
+    let out = scratch(name)?;
+    bench(
+        &[args, &["--runs", "1", "--inject-wrong", "1.1"]].concat(),
+        &out,
+    )?;
+    Ok(out)
+}
+
 /// One parsed CSV row: the key and the numeric columns by name.
 struct CsvRow {
     op: String,
@@ -288,19 +300,7 @@ fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
 /// median error of 0.1 on every backend, while the exact method's stays small.
 #[test]
 fn injected_wrong_method_shows_its_error() -> Result<()> {
-    let out = scratch("inject")?;
-    let args = [
-        "--no-gpu",
-        "--samples",
-        "10",
-        "--batch",
-        "64",
-        "--runs",
-        "1",
-        "--inject-wrong",
-        "1.1",
-    ];
-    bench(&args, &out)?;
+    let out = bench_injected("inject", &["--no-gpu", "--samples", "10", "--batch", "64"])?;
     let rows = read_csv(&out.join("bench.csv"))?;
     for backend in ["cpu-f64", "cpu-f32"] {
         let row = |m: &str| {
@@ -382,16 +382,7 @@ fn shading_grid_measures_against_the_reference() -> Result<()> {
     let cubature = get(&plain, "all", "cubature")?;
     ensure!(cubature[0] < 5e-3, "cubature's median {cubature:?}");
 
-    let out2 = scratch("grid-inject")?;
-    let args = [
-        "--shading-grid",
-        "--quick",
-        "--runs",
-        "1",
-        "--inject-wrong",
-        "1.1",
-    ];
-    bench(&args, &out2)?;
+    let out2 = bench_injected("grid-inject", &["--shading-grid", "--quick"])?;
     let injected = read_grid_csv(&out2.join("shading-grid.csv"))?;
     let wrong = get(&injected, "all", "cubature")?;
     ensure!(
