@@ -2,6 +2,8 @@
 //! the failure modes the issue found in renders: the night map's wide light off or behind the
 //! warped lobe, and Beckmann's bright rim at grazing view.
 
+use std::fmt::Display;
+
 use asg::math::Vec3;
 use asg::render::grid::{self, Record, Stats};
 use asg::render::point::{diffuse_integral, light_terms, shade_point, Point, PointMethod};
@@ -156,6 +158,34 @@ fn point_error(mat: &Material, o: Vec3<f64>, p: Vec3<f64>, nu: f64, method: Poin
     got / truth - 1.0
 }
 
+/// The default method's and the paper's errors over a set of points, each printed: the default's
+/// worst, the paper's best and worst (absolute values).
+struct PointErrors {
+    cubature: f64,
+    paper_best: f64,
+    paper_worst: f64,
+}
+
+impl PointErrors {
+    fn new() -> Self {
+        Self {
+            cubature: 0.0,
+            paper_best: f64::INFINITY,
+            paper_worst: 0.0,
+        }
+    }
+
+    /// Both methods' errors at one point ([`point_error`]), printed under `label`.
+    fn add(&mut self, mat: &Material, o: Vec3<f64>, p: Vec3<f64>, nu: f64, label: impl Display) {
+        let e = point_error(mat, o, p, nu, PointMethod::Cubature);
+        let ep = point_error(mat, o, p, nu, PointMethod::Paper);
+        println!("{label}: cubature {e:+.2e}, paper {ep:+.3}");
+        self.cubature = self.cubature.max(e.abs());
+        self.paper_best = self.paper_best.min(ep.abs());
+        self.paper_worst = self.paper_worst.max(ep.abs());
+    }
+}
+
 /// The night map's failure: Ashikhmin–Shirley (88.9, 900) (the ASG (44, 450)) under a wide light
 /// (contract ν 0.5) 60–120° off the warped lobe's axis. `paper` is far too dark and black once
 /// the light is behind the lobe; the default holds.
@@ -174,20 +204,17 @@ fn night_wide_light_off_and_behind_the_lobe() {
     let t = 30f64.to_radians();
     let o = Vec3::new(t.sin(), 0.0, t.cos());
     let mirror = Vec3::new(-o.x, 0.0, o.z);
-    let (mut ours, mut paper) = (0.0f64, f64::INFINITY);
+    let mut errs = PointErrors::new();
     for deg in [60.0f64, 80.0, 91.0, 100.0, 120.0] {
         // The mirror direction turned by `deg` within the plane of incidence, over the normal
         // (120°: on the horizon).
         let d = deg.to_radians();
         let up = Vec3::new(t.cos(), 0.0, t.sin());
         let p = (mirror * d.cos() + up * d.sin()).normalize();
-        let e = point_error(&mat, o, p, 0.5, PointMethod::Cubature);
-        let ep = point_error(&mat, o, p, 0.5, PointMethod::Paper);
-        println!("{deg} deg: cubature {e:+.2e}, paper {ep:+.3}");
-        ours = ours.max(e.abs());
-        paper = paper.min(ep.abs());
+        errs.add(&mat, o, p, 0.5, format_args!("{deg} deg"));
     }
     // Measured: cubature within 3.3e-4, paper 41–100 % too dark.
+    let (ours, paper) = (errs.cubature, errs.paper_best);
     assert!(ours < 5e-4 && ours > 1e-4, "cubature worst {ours}");
     assert!(paper > 0.35, "paper's best {paper}");
 }
@@ -203,7 +230,7 @@ fn grazing_rim_beckmann() {
         fresnel: Some([0.04; 3]),
         shadowing: true,
     };
-    let (mut ours, mut paper) = (0.0f64, 0.0f64);
+    let mut errs = PointErrors::new();
     for deg in [80.0f64, 85.0, 88.0] {
         for tau in [0.0f64, 90.0] {
             let (t, a) = (deg.to_radians(), tau.to_radians());
@@ -211,18 +238,14 @@ fn grazing_rim_beckmann() {
             let mirror = Vec3::new(-o.x, -o.y, o.z);
             for p in [mirror, Vec3::new(0.0, 0.0, 1.0)] {
                 for nu in [5.0, 50.0] {
-                    let e = point_error(&mat, o, p, nu, PointMethod::Cubature);
-                    let ep = point_error(&mat, o, p, nu, PointMethod::Paper);
-                    println!(
-                        "{deg} deg tau {tau} p {p:?} nu {nu}: cubature {e:+.2e}, paper {ep:+.3}"
-                    );
-                    ours = ours.max(e.abs());
-                    paper = paper.max(ep.abs());
+                    let label = format!("{deg} deg tau {tau} p {p:?} nu {nu}");
+                    errs.add(&mat, o, p, nu, label);
                 }
             }
         }
     }
     // Measured: cubature within 1.7e-4, paper up to 60 %.
+    let (ours, paper) = (errs.cubature, errs.paper_worst);
     assert!(ours < 3e-4 && ours > 5e-5, "cubature worst {ours}");
     assert!(paper > 0.5, "paper worst {paper}");
 }
