@@ -13,7 +13,7 @@ mod common;
 mod common_gpu;
 
 use asg::gpu::ops::{Convolve, InnerAsgAsg, InnerAsgSg, Integral, Ndf, Product, Warp};
-use asg::gpu::{Buffer, GpuAsg, GpuSg, MemoryUse};
+use asg::gpu::{Buffer, Context, GpuAsg, GpuSg, MemoryUse, Op, Timed};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg_paper, InnerSgMethod};
 use asg::math::integral::{integral, IntegralMethod, K3};
@@ -49,6 +49,22 @@ fn lobe(r: &mut ChaCha8Rng, lo: f64, log_c: f64, zeros: bool) -> Asg<f64> {
         r.random_range(-log_c..log_c)
     };
     Asg::with_log_amplitude(frame(r), l, m, c).unwrap()
+}
+
+/// Every lobe a recorded kernel wrote into `b` (each checked as a lobe).
+fn read_lobes(b: &Buffer<GpuAsg>) -> Vec<Asg<f32>> {
+    b.read(0, b.len())
+        .unwrap()
+        .iter()
+        .map(|p| p.to_asg().unwrap())
+        .collect()
+}
+
+/// `n` stiff f32 lobes ([`lobe`] with bandwidths from `lo`, log c in ±69, zero lobes included).
+fn stiff_lobes(r: &mut ChaCha8Rng, n: usize, lo: f64) -> Vec<Asg<f32>> {
+    (0..n)
+        .map(|_| lobe(r, lo, LN_1E30, true).cast::<f32>())
+        .collect()
 }
 
 /// A partner lobe of `a`: its axis rotated away from `a`'s by `angle`.
@@ -374,6 +390,45 @@ fn timed_note(what: &str, n: usize, device: Option<std::time::Duration>, cpu: st
     );
 }
 
+/// Runs `op` on `input` on the device, then collects its f64 twin `want` (an iterator over the
+/// elements) on the CPU; notes both times (information only: no test times anything).
+fn run_with_twin<O: Op, T>(
+    ctx: &Context,
+    what: &str,
+    op: &O,
+    input: O::Input<'_>,
+    want: impl Iterator<Item = T>,
+) -> (Timed<Vec<O::Output>>, Vec<T>) {
+    let t = ctx
+        .run_timed(op, input)
+        .unwrap_or_else(|e| panic!("gpu {what}: {e}"));
+    let start = std::time::Instant::now();
+    let want: Vec<T> = want.collect();
+    timed_note(what, want.len(), t.device_time, start.elapsed());
+    (t, want)
+}
+
+/// [`run_with_twin`] of a two-input operator on the pairs `(a[i], b[i])`, the twin `twin(a[i], b[i])`.
+fn run_pairs<O, A, B, T>(
+    ctx: &Context,
+    what: &str,
+    op: &O,
+    a: &[A],
+    b: &[B],
+    twin: impl Fn(&A, &B) -> T,
+) -> (Timed<Vec<O::Output>>, Vec<T>)
+where
+    O: for<'x> Op<Input<'x> = (&'x [A], &'x [B])>,
+{
+    run_with_twin(
+        ctx,
+        what,
+        op,
+        (a, b),
+        a.iter().zip(b).map(|(x, y)| twin(x, y)),
+    )
+}
+
 /// Integral, every method. Bound: `|gpu − cpu64| ≤ 2e-5 · cpu64` (relative to the f64 twin of the
 /// same method on the same f32 lobe). The closed forms (closed, closed-k3, paper, refit) are only
 /// valid for μ ≳ 1 (docs/math.md §2.5) and cancel in f32 below, so they are swept with bandwidths
@@ -389,22 +444,15 @@ fn integral_matches_f64_twin() {
                 _ => (60_000, 1.0),
             };
             let r = &mut rng(100 + k as u64);
-            let lobes: Vec<Asg<f32>> = (0..n)
-                .map(|_| lobe(r, lo, LN_1E30, true).cast::<f32>())
-                .collect();
-            let t = ctx
-                .run_timed(&Integral { method }, &lobes)
-                .expect("gpu integral");
-            let start = std::time::Instant::now();
-            let want: Vec<f64> = lobes
-                .iter()
-                .map(|g| integral(&g.cast::<f64>(), method).expect("f64 integral"))
-                .collect();
-            timed_note(
+            let lobes = stiff_lobes(r, n, lo);
+            let (t, want) = run_with_twin(
+                ctx,
                 &format!("integral/{}", method.name()),
-                n,
-                t.device_time,
-                start.elapsed(),
+                &Integral { method },
+                &lobes,
+                lobes
+                    .iter()
+                    .map(|g| integral(&g.cast::<f64>(), method).expect("f64 integral")),
             );
             // Relative 2e-5 where the value is a normal f32 with room to spare (the device's `exp` of
             // log c up to ±69 alone is allowed 3 + 2|x| ulp ≈ 8e-6, Vulkan spec); below 1e-35
@@ -472,25 +520,11 @@ fn product_matches_f64_twin() {
         for (k, method) in ProductMethod::ALL.into_iter().enumerate() {
             let n = 100_000;
             let (a, b, anti) = product_pairs(n, 200 + k as u64, LN_1E30);
-            let t = ctx
-                .run_timed(&Product { method }, (&a, &b))
-                .expect("gpu product");
-            let start = std::time::Instant::now();
-            let want: Vec<Asg<f64>> = a
-                .iter()
-                .zip(&b)
-                .map(|(x, y)| product(&x.cast::<f64>(), &y.cast::<f64>(), method))
-                .collect();
-            timed_note(
-                &format!("product/{}", method.name()),
-                n,
-                t.device_time,
-                start.elapsed(),
-            );
-            let mut w = Worst::new(format!(
-                "product/{} (bound 2e-3 + 2 d32 of peak)",
-                method.name()
-            ));
+            let what = format!("product/{}", method.name());
+            let (t, want) = run_pairs(ctx, &what, &Product { method }, &a, &b, |x, y| {
+                product(&x.cast::<f64>(), &y.cast::<f64>(), method)
+            });
+            let mut w = Worst::new(format!("{what} (bound 2e-3 + 2 d32 of peak)"));
             let (mut skips, mut power) = (Skips::default(), Power::default());
             let mut zeros = 0;
             for i in 0..n {
@@ -566,20 +600,11 @@ fn convolve_matches_f64_twin() {
     with_context(|ctx| {
         let n = 200_000;
         let r = &mut rng(300);
-        let asgs: Vec<Asg<f32>> = (0..n)
-            .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
-            .collect();
+        let asgs = stiff_lobes(r, n, 1e-3);
         let kernels = sgs(r, n, -LN_1E30, LN_1E30);
-        let t = ctx
-            .run_timed(&Convolve, (&asgs, &kernels))
-            .expect("gpu convolve");
-        let start = std::time::Instant::now();
-        let want: Vec<Asg<f64>> = asgs
-            .iter()
-            .zip(&kernels)
-            .map(|(g, s)| convolve(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
-            .collect();
-        timed_note("convolve", n, t.device_time, start.elapsed());
+        let (t, want) = run_pairs(ctx, "convolve", &Convolve, &asgs, &kernels, |g, s| {
+            convolve(&g.cast::<f64>(), &s.cast::<f64>()).unwrap()
+        });
         let mut worst = LobeWorst::new("convolve", 8.0, "8 eps x sum of |terms|");
         for i in 0..n {
             let (q, p) = (t.value[i].cast::<f64>(), &want[i]);
@@ -615,9 +640,7 @@ fn inner_asg_sg_matches_f64_twin() {
     with_context(|ctx| {
         let n = 200_000;
         let r = &mut rng(400);
-        let asgs: Vec<Asg<f32>> = (0..n)
-            .map(|_| lobe(r, 1e-3, LN_1E30, true).cast::<f32>())
-            .collect();
+        let asgs = stiff_lobes(r, n, 1e-3);
         // Half the SG axes near the ASG axis, where the values are not all 0.
         let mut kernels = sgs(r, n, -LN_1E30, 5.0);
         for (i, k) in kernels.iter_mut().enumerate().filter(|(i, _)| i % 2 == 0) {
@@ -630,16 +653,14 @@ fn inner_asg_sg_matches_f64_twin() {
             .normalize();
             *k = Sg::with_log_amplitude(p.cast::<f32>().normalize(), k.nu(), k.log_c()).unwrap();
         }
-        let t = ctx
-            .run_timed(&PAPER_INNER_SG, (&asgs, &kernels))
-            .expect("gpu inner asg.sg");
-        let start = std::time::Instant::now();
-        let want: Vec<f64> = asgs
-            .iter()
-            .zip(&kernels)
-            .map(|(g, s)| inner_asg_sg_paper(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
-            .collect();
-        timed_note("inner_asg_sg", n, t.device_time, start.elapsed());
+        let (t, want) = run_pairs(
+            ctx,
+            "inner_asg_sg",
+            &PAPER_INNER_SG,
+            &asgs,
+            &kernels,
+            |g, s| inner_asg_sg_paper(&g.cast::<f64>(), &s.cast::<f64>()).unwrap(),
+        );
         let mut w = Worst::new("inner_asg_sg (bound: eval bound x16 at p)");
         let mut nonzero = 0;
         for i in 0..n {
@@ -852,20 +873,8 @@ fn record_forms_equal_blocking_calls() {
                 ctx.record(cmd, &bia, base, count).unwrap();
             }
         });
-        let lobes: Vec<Asg<f32>> = out_lobes
-            .read(0, n)
-            .unwrap()
-            .iter()
-            .map(|p| p.to_asg().unwrap())
-            .collect();
-        assert_eq!(lobes, ctx.product(&a, &b, pm).unwrap());
-        let conv: Vec<Asg<f32>> = out_conv
-            .read(0, n)
-            .unwrap()
-            .iter()
-            .map(|p| p.to_asg().unwrap())
-            .collect();
-        assert_eq!(conv, ctx.convolve(&a, &kernels).unwrap());
+        assert_eq!(read_lobes(&out_lobes), ctx.product(&a, &b, pm).unwrap());
+        assert_eq!(read_lobes(&out_conv), ctx.convolve(&a, &kernels).unwrap());
         assert_eq!(out_int.read(0, n).unwrap(), ctx.integral(&a, im).unwrap());
         assert_eq!(
             out_isg.read(0, n).unwrap(),
@@ -1068,21 +1077,10 @@ fn warp_matches_f64_twin() {
         let n = 200_000;
         let (ndfs, views) = warp_inputs(n, 800);
         for method in WarpMethod::ALL {
-            let t = ctx
-                .run_timed(&Warp { method }, (&ndfs, &views))
-                .expect("gpu warp");
-            let start = std::time::Instant::now();
-            let want: Vec<Asg<f64>> = ndfs
-                .iter()
-                .zip(&views)
-                .map(|(g, o)| warp(&g.cast::<f64>(), o.cast::<f64>(), method).unwrap())
-                .collect();
-            timed_note(
-                &format!("warp/{}", method.name()),
-                n,
-                t.device_time,
-                start.elapsed(),
-            );
+            let what = format!("warp/{}", method.name());
+            let (t, want) = run_pairs(ctx, &what, &Warp { method }, &ndfs, &views, |g, o| {
+                warp(&g.cast::<f64>(), o.cast::<f64>(), method).unwrap()
+            });
             let mut wq = Worst::new(format!(
                 "warp/{} quadratic form (bound 16 eps (l+m)/(4d^2) (1+1/d) [+ no-cross term])",
                 method.name()
@@ -1182,35 +1180,27 @@ fn ndf_matches_f64_twin() {
             .collect();
         for models in [as_models, beckmann_models] {
             let name = models[0].name();
-            let t = ctx
-                .run_timed(&Ndf::of_batch(&models), (&frames, &models))
-                .expect("gpu ndf");
-            let start = std::time::Instant::now();
-            let want: Vec<(Asg<f64>, f64)> = frames
-                .iter()
-                .zip(&models)
-                .map(|(f, m)| {
-                    let f = f.cast::<f64>();
-                    match *m {
-                        NdfModel::AshikhminShirley { nu, nv } => {
-                            let (nu, nv) = (f64::from(nu), f64::from(nv));
-                            let terms = nu.ln_1p() + nv.ln_1p() + (2.0 * std::f64::consts::PI).ln();
-                            (
-                                asg::math::ndf::ashikhmin_shirley(&f, nu, nv).unwrap(),
-                                terms,
-                            )
-                        }
-                        NdfModel::Beckmann { ax, ay } => {
-                            let (ax, ay) = (f64::from(ax), f64::from(ay));
-                            let terms = std::f64::consts::PI.ln() + ax.ln().abs() + ay.ln().abs();
-                            (asg::math::ndf::beckmann(&f, ax, ay).unwrap(), terms)
-                        }
-                        NdfModel::Ggx { .. } => unreachable!(),
-                    }
-                })
-                .collect();
-            timed_note(&format!("ndf/{name}"), n, t.device_time, start.elapsed());
             let what = format!("ndf/{name}");
+            let op = Ndf::of_batch(&models);
+            let (t, want) = run_pairs(ctx, &what, &op, &frames, &models, |f, m| {
+                let f = f.cast::<f64>();
+                match *m {
+                    NdfModel::AshikhminShirley { nu, nv } => {
+                        let (nu, nv) = (f64::from(nu), f64::from(nv));
+                        let terms = nu.ln_1p() + nv.ln_1p() + (2.0 * std::f64::consts::PI).ln();
+                        (
+                            asg::math::ndf::ashikhmin_shirley(&f, nu, nv).unwrap(),
+                            terms,
+                        )
+                    }
+                    NdfModel::Beckmann { ax, ay } => {
+                        let (ax, ay) = (f64::from(ax), f64::from(ay));
+                        let terms = std::f64::consts::PI.ln() + ax.ln().abs() + ay.ln().abs();
+                        (asg::math::ndf::beckmann(&f, ax, ay).unwrap(), terms)
+                    }
+                    NdfModel::Ggx { .. } => unreachable!(),
+                }
+            });
             let mut worst = LobeWorst::new(&what, 4.0, "16 eps (sum |terms| + 1)");
             for (i, (g, (p, terms))) in t.value.iter().zip(&want).enumerate() {
                 worst.add(i, &g.cast::<f64>(), p, 16.0 * EPS * (terms + 1.0));
@@ -1277,15 +1267,8 @@ fn warp_and_ndf_record_forms_and_errors() {
                 ctx.record(cmd, &bd, base, count).unwrap();
             }
         });
-        let read = |b: &Buffer<GpuAsg>| -> Vec<Asg<f32>> {
-            b.read(0, n)
-                .unwrap()
-                .iter()
-                .map(|p| p.to_asg().unwrap())
-                .collect()
-        };
-        assert_eq!(read(&out_w), ctx.warp(&ndfs, &views, wm).unwrap());
-        assert_eq!(read(&out_n), ctx.ndf(&frames, &models).unwrap());
+        assert_eq!(read_lobes(&out_w), ctx.warp(&ndfs, &views, wm).unwrap());
+        assert_eq!(read_lobes(&out_n), ctx.ndf(&frames, &models).unwrap());
         drop((bw, bd));
 
         let batch = |res: asg::Result<Vec<Asg<f32>>>, what: &str, needle: &str| match res {
