@@ -68,6 +68,25 @@ impl Error {
         }
     }
 
+    /// `Ok` where two counts that must agree do, else [`Error::InvalidInput`] for `what` saying
+    /// "`got` `items` for `want` `of`" (e.g. `3 alpha values for 4 pixels`).
+    pub(crate) fn check_count(
+        what: &'static str,
+        got: usize,
+        items: &str,
+        want: usize,
+        of: &str,
+    ) -> Result<()> {
+        if got == want {
+            Ok(())
+        } else {
+            Err(Error::invalid(
+                what,
+                format!("{got} {items} for {want} {of}"),
+            ))
+        }
+    }
+
     /// The error of a failed Vulkan call `call`: out-of-memory results become
     /// [`Error::OutOfMemory`], `VK_ERROR_DEVICE_LOST` [`Error::DeviceLost`], with what to do;
     /// anything else [`Error::Vulkan`].
@@ -97,4 +116,20 @@ impl Error {
 #[cfg(feature = "gpu")]
 pub(crate) fn vk_error(call: &'static str) -> impl Fn(ash::vk::Result) -> Error {
     move |r| Error::from_vk(call, r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Error;
+
+    #[test]
+    fn check_count_names_both_counts() {
+        assert!(Error::check_count("image", 4, "alpha values", 4, "pixels").is_ok());
+        let e = Error::check_count("image", 3, "alpha values", 4, "pixels").unwrap_err();
+        assert!(
+            matches!(e, Error::InvalidInput { what: "image", .. }),
+            "{e:?}"
+        );
+        assert_eq!(e.to_string(), "invalid image: 3 alpha values for 4 pixels");
+    }
 }

@@ -203,16 +203,13 @@ pub fn check_inputs(
     features: &Features,
 ) -> Result<()> {
     scene.validate()?;
-    if prepared.len() != scene.materials.len() {
-        return Err(Error::invalid(
-            "prepared materials",
-            format!(
-                "{} for a scene of {} materials",
-                prepared.len(),
-                scene.materials.len()
-            ),
-        ));
-    }
+    Error::check_count(
+        "prepared materials",
+        prepared.len(),
+        "materials",
+        scene.materials.len(),
+        "scene materials",
+    )?;
     for (k, p) in prepared.iter().enumerate() {
         if p.has_off_axis_lobes() {
             return Err(Error::invalid(

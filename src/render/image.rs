@@ -101,16 +101,13 @@ impl Image {
         use exr::prelude::{
             Encoding, Layer, LayerAttributes, SpecificChannels, Vec2, WritableImage,
         };
-        if alpha.len() != self.pixels.len() {
-            return Err(Error::invalid(
-                "image",
-                format!(
-                    "{} alpha values for {} pixels",
-                    alpha.len(),
-                    self.pixels.len()
-                ),
-            ));
-        }
+        Error::check_count(
+            "image",
+            alpha.len(),
+            "alpha values",
+            self.pixels.len(),
+            "pixels",
+        )?;
         let w = self.width;
         let channels = SpecificChannels::rgba(|Vec2(x, y): Vec2<usize>| {
             let p = self.pixels[y * w + x];
@@ -174,16 +171,8 @@ pub fn error_image(
     full_scale: f64,
 ) -> Result<Vec<[u8; 3]>> {
     let n = reference.pixels.len();
-    if image.pixels.len() != n || mask.len() != n {
-        return Err(Error::invalid(
-            "image",
-            format!(
-                "error image of {} pixels against {n} (mask {})",
-                image.pixels.len(),
-                mask.len()
-            ),
-        ));
-    }
+    Error::check_count("image", image.pixels.len(), "pixels", n, "reference pixels")?;
+    Error::check_count("image", mask.len(), "mask values", n, "reference pixels")?;
     let mean = reference
         .pixels
         .iter()
