@@ -315,56 +315,35 @@ fn grid(
 fn meshes() -> (Vec<Vertex>, Vec<u32>, Vec<Draw>) {
     use std::f32::consts::{PI, TAU};
     let (mut verts, mut indices, mut draws) = (Vec::new(), Vec::new(), Vec::new());
-    let mut add = |material, f: &dyn Fn(&mut Vec<Vertex>, &mut Vec<u32>)| {
+    // One draw of `material` per mesh, each a `grid` of `nu × nv` quads.
+    let mut add = |material, nu, nv, f: &dyn Fn(f32, f32) -> (V3, V3, V3)| {
         let first_index = indices.len() as u32;
-        f(&mut verts, &mut indices);
+        grid(nu, nv, f, &mut verts, &mut indices);
         draws.push(Draw {
             first_index,
             index_count: indices.len() as u32 - first_index,
             material,
         });
     };
-    add(0, &|v, i| {
-        grid(
-            1,
-            1,
-            |u, w| (V3::new(16.0 * u - 8.0, 16.0 * w - 8.0, 0.0), V3::Z, V3::X),
-            v,
-            i,
-        )
+    add(0, 1, 1, &|u, w| {
+        (V3::new(16.0 * u - 8.0, 16.0 * w - 8.0, 0.0), V3::Z, V3::X)
     });
-    add(1, &|v, i| {
-        grid(
-            64,
-            32,
-            |u, w| {
-                let (phi, theta) = (TAU * u, PI * w);
-                let n = V3::new(
-                    theta.sin() * phi.cos(),
-                    theta.sin() * phi.sin(),
-                    theta.cos(),
-                );
-                let t = V3::new(-phi.sin(), phi.cos(), 0.0);
-                (V3::new(0.0, 0.0, 1.0) + n, n, t)
-            },
-            v,
-            i,
-        )
+    add(1, 64, 32, &|u, w| {
+        let (phi, theta) = (TAU * u, PI * w);
+        let n = V3::new(
+            theta.sin() * phi.cos(),
+            theta.sin() * phi.sin(),
+            theta.cos(),
+        );
+        let t = V3::new(-phi.sin(), phi.cos(), 0.0);
+        (V3::new(0.0, 0.0, 1.0) + n, n, t)
     });
-    add(2, &|v, i| {
-        grid(
-            64,
-            24,
-            |u, w| {
-                let (a, b) = (TAU * u, TAU * w);
-                let radial = V3::new(a.cos(), a.sin(), 0.0);
-                let n = radial * b.cos() + V3::Z * b.sin();
-                let t = V3::new(-a.sin(), a.cos(), 0.0);
-                (V3::new(2.4, 1.2, 0.35) + radial * 0.8 + n * 0.35, n, t)
-            },
-            v,
-            i,
-        )
+    add(2, 64, 24, &|u, w| {
+        let (a, b) = (TAU * u, TAU * w);
+        let radial = V3::new(a.cos(), a.sin(), 0.0);
+        let n = radial * b.cos() + V3::Z * b.sin();
+        let t = V3::new(-a.sin(), a.cos(), 0.0);
+        (V3::new(2.4, 1.2, 0.35) + radial * 0.8 + n * 0.35, n, t)
     });
     (verts, indices, draws)
 }
@@ -379,13 +358,57 @@ struct Objects {
     framebuffers: Vec<vk::Framebuffer>,
     pipelines: Vec<vk::Pipeline>,
     views: Vec<vk::ImageView>,
-    images: Vec<(vk::Image, vk::DeviceMemory)>,
-    buffers: Vec<(vk::Buffer, vk::DeviceMemory)>,
+    backed: Vec<(Backed, vk::DeviceMemory)>,
     pipeline_layouts: Vec<vk::PipelineLayout>,
     set_layouts: Vec<vk::DescriptorSetLayout>,
     descriptor_pools: Vec<vk::DescriptorPool>,
     render_passes: Vec<vk::RenderPass>,
     query_pools: Vec<vk::QueryPool>,
+}
+
+/// An object the engine backs with memory of its own: an image or a buffer.
+#[derive(Clone, Copy)]
+enum Backed {
+    Image(vk::Image),
+    Buffer(vk::Buffer),
+}
+
+impl Backed {
+    /// # Safety
+    /// The object is alive on `d`.
+    unsafe fn requirements(self, d: &ash::Device) -> vk::MemoryRequirements {
+        // SAFETY: the caller's contract.
+        unsafe {
+            match self {
+                Self::Image(i) => d.get_image_memory_requirements(i),
+                Self::Buffer(b) => d.get_buffer_memory_requirements(b),
+            }
+        }
+    }
+
+    /// # Safety
+    /// The object is alive on `d` and has no memory yet; `memory` fits its requirements.
+    unsafe fn bind(self, d: &ash::Device, memory: vk::DeviceMemory) -> ash::prelude::VkResult<()> {
+        // SAFETY: the caller's contract.
+        unsafe {
+            match self {
+                Self::Image(i) => d.bind_image_memory(i, memory, 0),
+                Self::Buffer(b) => d.bind_buffer_memory(b, memory, 0),
+            }
+        }
+    }
+
+    /// # Safety
+    /// The object is alive on `d` and no longer used.
+    unsafe fn destroy(self, d: &ash::Device) {
+        // SAFETY: the caller's contract.
+        unsafe {
+            match self {
+                Self::Image(i) => d.destroy_image(i, None),
+                Self::Buffer(b) => d.destroy_buffer(b, None),
+            }
+        }
+    }
 }
 
 /// Calls `f` on each of `objects` (here: one of the device's `destroy_*` functions).
@@ -403,12 +426,8 @@ impl Drop for Objects {
             each(&self.framebuffers, |f| d.destroy_framebuffer(f, None));
             each(&self.pipelines, |p| d.destroy_pipeline(p, None));
             each(&self.views, |v| d.destroy_image_view(v, None));
-            for &(i, m) in &self.images {
-                d.destroy_image(i, None);
-                d.free_memory(m, None);
-            }
-            for &(b, m) in &self.buffers {
-                d.destroy_buffer(b, None);
+            for &(o, m) in &self.backed {
+                o.destroy(d);
                 d.free_memory(m, None);
             }
             each(&self.pipeline_layouts, |l| {
@@ -434,8 +453,7 @@ impl Objects {
             framebuffers: Vec::new(),
             pipelines: Vec::new(),
             views: Vec::new(),
-            images: Vec::new(),
-            buffers: Vec::new(),
+            backed: Vec::new(),
             pipeline_layouts: Vec::new(),
             set_layouts: Vec::new(),
             descriptor_pools: Vec::new(),
@@ -464,15 +482,43 @@ impl Objects {
         Ok(unsafe { self.device.allocate_memory(&info, None) }?)
     }
 
-    /// A `width × height` 2-D image of `format` in device-local memory, with a view.
+    /// Memory with `want` for the new `object`, bound to it; both are registered for Drop (the
+    /// object is destroyed here if no memory is found).
+    ///
+    /// # Safety
+    /// `object` was just created on this device and has no owner yet.
+    unsafe fn back(
+        &mut self,
+        object: Backed,
+        want: vk::MemoryPropertyFlags,
+    ) -> Result<vk::DeviceMemory> {
+        let d = self.device.clone();
+        // SAFETY: `object` is alive and unowned (the caller's contract); once it is registered
+        // with its memory, Drop destroys both.
+        unsafe {
+            let memory = self
+                .memory(object.requirements(&d), want)
+                .inspect_err(|_| object.destroy(&d))?;
+            self.backed.push((object, memory));
+            object.bind(&d, memory)?;
+            Ok(memory)
+        }
+    }
+
+    /// A `width × height` 2-D image of `format` in device-local memory, with a view (of the
+    /// depth aspect for [`DEPTH_FORMAT`], else of colour).
     fn image(
         &mut self,
         width: u32,
         height: u32,
         format: vk::Format,
         usage: vk::ImageUsageFlags,
-        aspect: vk::ImageAspectFlags,
     ) -> Result<(vk::Image, vk::ImageView)> {
+        let aspect = if format == DEPTH_FORMAT {
+            vk::ImageAspectFlags::DEPTH
+        } else {
+            vk::ImageAspectFlags::COLOR
+        };
         let d = self.device.clone();
         let info = vk::ImageCreateInfo::default()
             .image_type(vk::ImageType::TYPE_2D)
@@ -492,14 +538,7 @@ impl Objects {
         // SAFETY: valid device and create infos; every object is registered for Drop.
         unsafe {
             let image = d.create_image(&info, None)?;
-            let memory = self
-                .memory(
-                    d.get_image_memory_requirements(image),
-                    vk::MemoryPropertyFlags::DEVICE_LOCAL,
-                )
-                .inspect_err(|_| d.destroy_image(image, None))?;
-            self.images.push((image, memory));
-            d.bind_image_memory(image, memory, 0)?;
+            self.back(Backed::Image(image), vk::MemoryPropertyFlags::DEVICE_LOCAL)?;
             let view = d.create_image_view(
                 &vk::ImageViewCreateInfo::default()
                     .image(image)
@@ -523,14 +562,9 @@ impl Objects {
         // SAFETY: as for `image`; the mapping lives as long as the memory.
         unsafe {
             let buffer = d.create_buffer(&info, None)?;
-            let memory = self
-                .memory(
-                    d.get_buffer_memory_requirements(buffer),
-                    vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT,
-                )
-                .inspect_err(|_| d.destroy_buffer(buffer, None))?;
-            self.buffers.push((buffer, memory));
-            d.bind_buffer_memory(buffer, memory, 0)?;
+            let host =
+                vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT;
+            let memory = self.back(Backed::Buffer(buffer), host)?;
             let p = d.map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty())?;
             Ok((buffer, p.cast()))
         }
@@ -703,36 +737,19 @@ struct Targets {
 impl Targets {
     fn new(host: &Host, passes: &Passes, width: u32, height: u32) -> Result<Self> {
         let mut o = Objects::new(host);
-        let color = vk::ImageAspectFlags::COLOR;
-        let g_usage = vk::ImageUsageFlags::COLOR_ATTACHMENT
-            | vk::ImageUsageFlags::STORAGE
-            | vk::ImageUsageFlags::TRANSFER_SRC;
+        let src = vk::ImageUsageFlags::TRANSFER_SRC;
+        let storage = vk::ImageUsageFlags::STORAGE | src;
+        let attachment = vk::ImageUsageFlags::COLOR_ATTACHMENT | src;
+        let g_usage = attachment | storage;
         let gbuffer = [
-            o.image(width, height, GBUFFER_FORMAT, g_usage, color)?,
-            o.image(width, height, GBUFFER_FORMAT, g_usage, color)?,
-            o.image(width, height, GBUFFER_FORMAT, g_usage, color)?,
+            o.image(width, height, GBUFFER_FORMAT, g_usage)?,
+            o.image(width, height, GBUFFER_FORMAT, g_usage)?,
+            o.image(width, height, GBUFFER_FORMAT, g_usage)?,
         ];
-        let depth = o.image(
-            width,
-            height,
-            DEPTH_FORMAT,
-            vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT,
-            vk::ImageAspectFlags::DEPTH,
-        )?;
-        let radiance = o.image(
-            width,
-            height,
-            GBUFFER_FORMAT,
-            vk::ImageUsageFlags::STORAGE | vk::ImageUsageFlags::TRANSFER_SRC,
-            color,
-        )?;
-        let ldr = o.image(
-            width,
-            height,
-            LDR_FORMAT,
-            vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
-            color,
-        )?;
+        let depth_usage = vk::ImageUsageFlags::DEPTH_STENCIL_ATTACHMENT;
+        let depth = o.image(width, height, DEPTH_FORMAT, depth_usage)?;
+        let radiance = o.image(width, height, GBUFFER_FORMAT, storage)?;
+        let ldr = o.image(width, height, LDR_FORMAT, attachment)?;
         let fb = |o: &mut Objects, rp, views: &[vk::ImageView]| -> Result<vk::Framebuffer> {
             let info = vk::FramebufferCreateInfo::default()
                 .render_pass(rp)
@@ -751,13 +768,7 @@ impl Targets {
             &[gbuffer[0].1, gbuffer[1].1, gbuffer[2].1, depth.1],
         )?;
         let tonemap_fb = fb(&mut o, passes.tonemap_rp, &[ldr.1])?;
-        let forward = o.image(
-            width,
-            height,
-            GBUFFER_FORMAT,
-            vk::ImageUsageFlags::COLOR_ATTACHMENT | vk::ImageUsageFlags::TRANSFER_SRC,
-            color,
-        )?;
+        let forward = o.image(width, height, GBUFFER_FORMAT, attachment)?;
         let forward_fb = fb(&mut o, passes.forward_rp, &[forward.1, depth.1])?;
         let px = u64::from(width) * u64::from(height);
         let dst = vk::BufferUsageFlags::TRANSFER_DST;
