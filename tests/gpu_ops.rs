@@ -21,7 +21,7 @@ use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
 use common::{log_uniform, near_peak, random_frame, rng, unit_vec, Rotation};
-use common_gpu::{filled, host_submit, with_context};
+use common_gpu::{bound, filled, host_submit, with_context};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -832,33 +832,30 @@ fn record_forms_equal_blocking_calls() {
         let out_isg = Buffer::<f32>::readback(&ctx, n, "test.isg").unwrap();
         let out_iasg = Buffer::<f32>::readback(&ctx, n, "test.iasg").unwrap();
         let (pm, im) = (ProductMethod::Laplace, IntegralMethod::Exact);
-        let bp = ctx
-            .bindings(
-                &Product { method: pm },
-                &[ba.range(), bb.range(), out_lobes.range()],
-            )
-            .unwrap();
-        let bc = ctx
-            .bindings(&Convolve, &[ba.range(), bs.range(), out_conv.range()])
-            .unwrap();
-        let bi = ctx
-            .bindings(&Integral { method: im }, &[ba.range(), out_int.range()])
-            .unwrap();
-        let bis = ctx
-            .bindings(
-                &InnerAsgSg::default(),
-                &[ba.range(), bs.range(), out_isg.range()],
-            )
-            .unwrap();
-        let bia = ctx
-            .bindings(
-                &InnerAsgAsg {
-                    product: pm,
-                    integral: im,
-                },
-                &[ba.range(), bb.range(), out_iasg.range()],
-            )
-            .unwrap();
+        let bp = bound(
+            ctx,
+            &Product { method: pm },
+            &[ba.range(), bb.range(), out_lobes.range()],
+        );
+        let bc = bound(ctx, &Convolve, &[ba.range(), bs.range(), out_conv.range()]);
+        let bi = bound(
+            ctx,
+            &Integral { method: im },
+            &[ba.range(), out_int.range()],
+        );
+        let bis = bound(
+            ctx,
+            &InnerAsgSg::default(),
+            &[ba.range(), bs.range(), out_isg.range()],
+        );
+        let bia = bound(
+            ctx,
+            &InnerAsgAsg {
+                product: pm,
+                integral: im,
+            },
+            &[ba.range(), bb.range(), out_iasg.range()],
+        );
         host_submit(ctx, true, |cmd| unsafe {
             // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
             assert!(matches!(
@@ -1246,20 +1243,18 @@ fn warp_and_ndf_record_forms_and_errors() {
         let out_w = Buffer::<GpuAsg>::readback(&ctx, n, "test.warp").unwrap();
         let out_n = Buffer::<GpuAsg>::readback(&ctx, n, "test.ndfout").unwrap();
         let wm = WarpMethod::Full;
-        let bw = ctx
-            .bindings(
-                &Warp { method: wm },
-                &[bl.range(), bv.range(), out_w.range()],
-            )
-            .unwrap();
-        let bd = ctx
-            .bindings(
-                &Ndf {
-                    kind: NdfKind::Beckmann,
-                },
-                &[bn.range(), out_n.range()],
-            )
-            .unwrap();
+        let bw = bound(
+            ctx,
+            &Warp { method: wm },
+            &[bl.range(), bv.range(), out_w.range()],
+        );
+        let bd = bound(
+            ctx,
+            &Ndf {
+                kind: NdfKind::Beckmann,
+            },
+            &[bn.range(), out_n.range()],
+        );
         host_submit(ctx, true, |cmd| unsafe {
             // SAFETY: recording; buffers and bindings outlive the wait in host_submit.
             for (base, count) in [(0u32, 333u32), (333, n as u32 - 333)] {

@@ -19,48 +19,35 @@ struct Row {
     laplace: (f64, Option<f64>),
 }
 
+/// One row of [`ROWS`], written as a line of the table.
+const fn row(
+    pair: (f64, f64, f64, f64),
+    paper: (f64, Option<f64>),
+    laplace: (f64, Option<f64>),
+) -> Row {
+    Row {
+        pair,
+        paper,
+        laplace,
+    }
+}
+
 /// Measured here (the test prints it; the numpy study of docs/math.md §3.3 measured the same setup
 /// and got medians within a factor 2), bounds = measured + 20 %. A worst-case bound of `None`
 /// marks rows where one of the 12 orientations has a product no single ASG of that method
 /// represents (the paper's axis falls outside a factor's hemisphere and the freeze gives the zero
 /// lobe; for Laplace, two crossing belts): asserting "≤ 1" there could not fail, so only the
 /// median is asserted.
+#[rustfmt::skip]
 const ROWS: [Row; 7] = [
-    Row {
-        pair: (3.0, 3.0, 3.0, 3.0),
-        paper: (8.5e-2, Some(0.20)),
-        laplace: (1.35e-2, Some(6.0e-2)),
-    },
-    Row {
-        pair: (10.0, 1.0, 50.0, 1.0),
-        paper: (0.12, None),
-        laplace: (1.5e-2, Some(0.80)),
-    },
-    Row {
-        pair: (1000.0, 1.0, 100.0, 1.0),
-        paper: (3.8e-2, None),
-        laplace: (6.2e-4, None),
-    },
-    Row {
-        pair: (1000.0, 1.0, 1.0, 1.0),
-        paper: (0.144, Some(0.33)),
-        laplace: (4.2e-2, Some(0.125)),
-    },
-    Row {
-        pair: (100.0, 1.0, 5.0, 1.0),
-        paper: (0.119, None),
-        laplace: (2.6e-2, Some(0.35)),
-    },
-    Row {
-        pair: (100.0, 10.0, 100.0, 10.0),
-        paper: (2.0e-2, None),
-        laplace: (5.7e-4, Some(0.83)),
-    },
-    Row {
-        pair: (1000.0, 100.0, 1000.0, 100.0),
-        paper: (4.1e-3, None),
-        laplace: (9.2e-6, Some(0.84)),
-    },
+    //   (λ1, μ1, λ2, μ2)               paper (median, worst)  laplace (median, worst)
+    row((3.0, 3.0, 3.0, 3.0),           (8.5e-2, Some(0.20)),  (1.35e-2, Some(6.0e-2))),
+    row((10.0, 1.0, 50.0, 1.0),         (0.12, None),          (1.5e-2, Some(0.80))),
+    row((1000.0, 1.0, 100.0, 1.0),      (3.8e-2, None),        (6.2e-4, None)),
+    row((1000.0, 1.0, 1.0, 1.0),        (0.144, Some(0.33)),   (4.2e-2, Some(0.125))),
+    row((100.0, 1.0, 5.0, 1.0),         (0.119, None),         (2.6e-2, Some(0.35))),
+    row((100.0, 10.0, 100.0, 10.0),     (2.0e-2, None),        (5.7e-4, Some(0.83))),
+    row((1000.0, 100.0, 1000.0, 100.0), (4.1e-3, None),        (9.2e-6, Some(0.84))),
 ];
 
 fn median(mut v: Vec<f64>) -> f64 {

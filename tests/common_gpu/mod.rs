@@ -5,7 +5,10 @@
 
 use asg::gpu::ash::vk;
 use asg::gpu::ops::Eval;
-use asg::gpu::{Buffer, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, ValidationLog};
+use asg::gpu::{
+    Buffer, BufferRange, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, Op, OpBindings,
+    ValidationLog,
+};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Error, Vec3};
 use rand::Rng;
@@ -162,6 +165,11 @@ pub fn require_host_validation(validation: bool, messages: &[String]) {
         messages.len(),
         messages.join("\n")
     );
+}
+
+/// `op` bound to `buffers` (in the op's binding order), which the tests expect to succeed.
+pub fn bound<'a, O: Op>(ctx: &'a Context, op: &O, buffers: &[BufferRange]) -> OpBindings<'a, O> {
+    ctx.bindings(op, buffers).unwrap()
 }
 
 /// A buffer the test (as a host) fills with `items`: host-visible ([`MemoryUse::Upload`]) or
