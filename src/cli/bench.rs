@@ -166,6 +166,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             runs: args.runs.unwrap_or(if args.quick { 3 } else { 7 }),
             out: &args.out,
             inject: args.inject_wrong,
+            gpu_batch: (!args.no_gpu).then_some(if args.quick { 1 << 11 } else { 1 << 14 }),
         });
     }
     let started = Instant::now();

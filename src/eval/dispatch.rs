@@ -71,6 +71,10 @@ pub enum BatchKey {
     Ndf(&'static str),
     /// `warp` with this method.
     Warp(WarpMethod),
+    /// `shade` with this method (`cubature` and `paper` have a kernel,
+    /// [`crate::render::point_gpu::ShadePoints`]; the others are refused, naming them).
+    #[cfg(feature = "render")]
+    Shade(crate::render::point::PointMethod),
     /// An op (by name) without a GPU kernel: answered with an error that says so, no device
     /// needed. (The GGX `ndf`: its fit is 1-4 lobes per element.)
     NoKernel(&'static str),
@@ -96,15 +100,29 @@ impl BatchKey {
             }) => BatchKey::NoKernel(r.op()),
             Request::Ndf(Ndf { model, .. }) => BatchKey::Ndf(model.name()),
             Request::Warp { method, .. } => BatchKey::Warp(*method),
-            // The per-point shading has GPU twins (glsl/shade_point.comp) but no batched kernel.
             #[cfg(feature = "render")]
-            Request::Shade(_) => BatchKey::NoKernel(r.op()),
+            Request::Shade(s) => BatchKey::Shade(s.method),
         }
     }
 
     /// Whether [`gpu_batch`] has a kernel for this batch (else no Vulkan context is needed).
+    #[cfg(feature = "gpu")]
     pub fn has_gpu_kernel(self) -> bool {
-        !matches!(self, BatchKey::NoKernel(_))
+        self.refusal().is_none()
+    }
+
+    /// The error every request of a batch without a GPU kernel gets (an op, or a method of
+    /// `shade`, the GPU does not have), `None` where [`gpu_batch`] answers it.
+    #[cfg(feature = "gpu")]
+    pub fn refusal(self) -> Option<String> {
+        match self {
+            BatchKey::NoKernel(op) => Some(no_gpu_kernel(op)),
+            #[cfg(feature = "render")]
+            BatchKey::Shade(m) => crate::render::point_gpu::ShadePoints::of(m)
+                .err()
+                .map(|e| format!("op \"shade\": {e}; use --backend cpu for it")),
+            _ => None,
+        }
     }
 }
 
@@ -183,8 +201,63 @@ pub fn gpu_batch(
             pick!(Request::Warp { ndf, o, .. } => (*ndf, *o)),
             |n: &[Asg<f32>], o: &[Vec3<f32>]| ctx.warp(n, o, m),
         ),
-        BatchKey::NoKernel(op) => jobs.iter().map(|_| Err(no_gpu_kernel(op))).collect(),
+        #[cfg(feature = "render")]
+        BatchKey::Shade(m) => match crate::render::point_gpu::ShadePoints::of(m) {
+            Ok(op) => shade_batch(ctx, op, jobs),
+            Err(_) => refused(key, jobs),
+        },
+        BatchKey::NoKernel(_) => refused(key, jobs),
     }
+}
+
+/// Every request of a batch without a kernel, answered with [`BatchKey::refusal`].
+#[cfg(feature = "gpu")]
+fn refused(key: BatchKey, jobs: &[&Request<f32>]) -> Vec<Result<Answer, String>> {
+    let why = key
+        .refusal()
+        .unwrap_or_else(|| format!("internal error: {key:?} has a GPU kernel"));
+    jobs.iter().map(|_| Err(why.clone())).collect()
+}
+
+/// A batch of `shade` requests on [`crate::render::point_gpu::ShadePoints`]: each request is
+/// checked first as the CPU checks it ([`crate::render::point_gpu::ShadePoints::check`], the
+/// CPU's error text), the valid ones shaded in one bulk call ([`bisect`] on a point without a
+/// finite value).
+#[cfg(all(feature = "gpu", feature = "render"))]
+fn shade_batch(
+    ctx: &crate::gpu::Context,
+    op: crate::render::point_gpu::ShadePoints,
+    jobs: &[&Request<f32>],
+) -> Vec<Result<Answer, String>> {
+    let fail = |e: Error| format!("op \"shade\": {e}");
+    let checked: Vec<Result<_, String>> = jobs
+        .iter()
+        .map(|r| match r {
+            Request::Shade(s) => {
+                let q = s.query();
+                op.check(&q).map(|()| q).map_err(fail)
+            }
+            _ => Err(format!(
+                "internal error: a GPU batch of shade holds op {}",
+                r.op()
+            )),
+        })
+        .collect();
+    let valid: Vec<_> = checked
+        .iter()
+        .filter_map(|c| c.as_ref().ok().copied())
+        .collect();
+    let rgb = |c: [f32; 3]| Answer::rgb(c.map(f64::from));
+    let mut shaded = bisect("shade", valid.len(), rgb, &|r| ctx.run(&op, &valid[r])).into_iter();
+    checked
+        .into_iter()
+        .map(|c| match c {
+            Ok(_) => shaded.next().unwrap_or_else(|| {
+                Err("internal error: the GPU batch returned no answer for this request".into())
+            }),
+            Err(e) => Err(e),
+        })
+        .collect()
 }
 
 /// One GPU batch: requests of one [`BatchKey`].

@@ -173,7 +173,7 @@ mod gpu {
 
     use super::*;
     use crate::gpu::Context;
-    use dispatch::{gpu_batch, no_gpu_kernel, BatchKey};
+    use dispatch::{gpu_batch, BatchKey};
 
     /// Reads every line, validates in f32, makes the Vulkan context (once, and only if some line
     /// is a valid request of an op with a kernel), runs one [`gpu_batch`] per [`BatchKey`] (in
@@ -214,8 +214,8 @@ mod gpu {
                 .iter()
                 .filter_map(|&i| lines[i].1.request.as_ref().ok())
                 .collect();
-            let results = if !key.has_gpu_kernel() {
-                jobs.iter().map(|r| Err(no_gpu_kernel(r.op()))).collect()
+            let results = if let Some(why) = key.refusal() {
+                vec![Err(why); jobs.len()]
             } else {
                 match ctx.get_or_insert_with(context) {
                     Ok(ctx) => guarded(|| Ok(gpu_batch(ctx, key, &jobs)))

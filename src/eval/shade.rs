@@ -55,6 +55,19 @@ impl Shade {
             &self.lights,
         )
     }
+
+    /// The point as the GPU operator takes it
+    /// ([`crate::render::point_gpu::ShadePoints`]).
+    #[cfg(feature = "gpu")]
+    pub fn query(&self) -> crate::render::point_gpu::ShadeQuery<'_> {
+        crate::render::point_gpu::ShadeQuery {
+            frame: self.frame,
+            o: self.o,
+            material: &self.material,
+            sgs: &self.sgs,
+            lights: &self.lights,
+        }
+    }
 }
 
 #[derive(Deserialize)]

@@ -416,17 +416,16 @@ pub fn pack_sgs(sgs: &[RgbSg]) -> Vec<GpuRgbSg> {
 
 /// The scene's directional lights, directions normalised.
 pub fn pack_lights(scene: &Scene) -> Vec<GpuLight> {
-    scene
-        .lights
-        .iter()
-        .map(|l| {
-            let d = crate::math::Vec3::from_array(l.direction).normalize();
-            GpuLight {
-                direction: v4(d.to_array(), 0.0),
-                radiance: v4(l.radiance, 0.0),
-            }
-        })
-        .collect()
+    scene.lights.iter().map(pack_light).collect()
+}
+
+/// One directional light, its direction normalised.
+pub fn pack_light(l: &super::scene::Light) -> GpuLight {
+    let d = crate::math::Vec3::from_array(l.direction).normalize();
+    GpuLight {
+        direction: v4(d.to_array(), 0.0),
+        radiance: v4(l.radiance, 0.0),
+    }
 }
 
 /// `items` as a bound-whole input (one zeroed placeholder element when there are none).

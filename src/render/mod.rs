@@ -26,6 +26,8 @@ pub mod image;
 pub mod integrand;
 pub mod method;
 pub mod point;
+#[cfg(feature = "gpu")]
+pub mod point_gpu;
 pub mod scene;
 pub mod sgfit;
 pub mod sgndf;

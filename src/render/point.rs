@@ -143,12 +143,7 @@ pub fn light_terms(
     p: Vec3<f64>,
     nu: f64,
 ) -> Result<LightTerms> {
-    if !(nu.is_finite() && nu > 0.0 && p.is_finite()) || (p.length() - 1.0).abs() > 1e-6 {
-        return Err(Error::invalid(
-            "SG light",
-            format!("axis {p:?}, nu {nu} (a unit axis and a finite nu > 0)"),
-        ));
-    }
+    check_sg_light(p, nu)?;
     let with_diffuse = pt.mat.material.diffuse.iter().any(|&d| d > 0.0);
     let with_b = pt.mat.material.fresnel.is_some();
     match method {
@@ -171,6 +166,18 @@ pub fn light_terms(
             Ok(LightTerms { a, b, diffuse })
         }
     }
+}
+
+/// The light [`light_terms`] accepts: a unit axis `p` (within 1e-6) and a finite `ν > 0`
+/// ([`Error::InvalidInput`] naming the "SG light" otherwise). The GPU twin checks the same.
+pub fn check_sg_light(p: Vec3<f64>, nu: f64) -> Result<()> {
+    if !(nu.is_finite() && nu > 0.0 && p.is_finite()) || (p.length() - 1.0).abs() > 1e-6 {
+        return Err(Error::invalid(
+            "SG light",
+            format!("axis {p:?}, nu {nu} (a unit axis and a finite nu > 0)"),
+        ));
+    }
+    Ok(())
 }
 
 /// Ground truth: [`LightTerms`] by [`integrate`] over the sphere, steered by hints at the light,

@@ -109,3 +109,12 @@ pub fn shade(
 ) -> Device<[f32; 4]> {
     asg::render::gpu::render_gpu(ctx, scene, prepared, sgs, features)
 }
+
+/// Points shaded one by one (`asg eval`'s `shade` on the GPU), RGB per point.
+pub fn shade_points(
+    ctx: &Context,
+    method: asg::render::method::ShadeMethod,
+    points: &[asg::render::point_gpu::ShadeQuery<'_>],
+) -> Device<[f32; 3]> {
+    ctx.run_timed(&asg::render::point_gpu::ShadePoints { method }, points)
+}

@@ -14,14 +14,19 @@
 //!   best pass's wall time over the batch (throughput of the whole pool, not one thread's
 //!   latency), after one untimed pass. `tok24` is timed on the GGX points only (it refuses the
 //!   others). The materials are prepared before timing.
-//! - **GPU**: not measured. The per-point GLSL twin of `cubature` (`glsl/shade_point.comp`) is
-//!   a parity kernel with no timed host call in `asg::gpu`, and `paper`'s GPU path is the whole
-//!   image pass (`asg bench`'s `shading` rows), so no per-point device time would be honest.
+//! - **GPU** (unless `--no-gpu`; without a device the run says why and goes on): the render
+//!   path's methods, `cubature` and `paper`, on `ShadePoints` (`asg eval`'s `shade` on the GPU,
+//!   f32): their error against `reference` on every case and variant, and their time per shaded
+//!   point on the same points (cycled to the batch: 2048 with `--quick`, else [`MIN_BATCH`]), one
+//!   blocking call per pass, best of the timed passes after an untimed one: **device** time (the
+//!   GPU timestamps around the dispatches) and **end to end** (the call: checking, packing,
+//!   upload, dispatch, readback), each over the batch.
 //!
 //! Outputs in `--out`: `shading-grid.md` (also on stdout), `shading-grid.csv` (the summary, one
-//! row per split and method), `shading-grid-cases.csv` (every case, the reference and each
-//! method's value) and `shading-grid.png` (median and p90 error against ns per point); each
-//! headed by the provenance (commit, device, CPU, command, date).
+//! row per split and method), `shading-grid-gpu.csv` (the GPU methods' times and errors),
+//! `shading-grid-cases.csv` (every case, the reference and each method's value) and
+//! `shading-grid.png` (median and p90 error against ns per point, GPU methods at their device
+//! time); each headed by the provenance (commit, device, CPU, command, date).
 //!
 //! The hidden `--inject-wrong F` scales `cubature`'s values by `F` before the statistics (the
 //! harness check of `tests/bench_cli.rs`: its median error must become `|F − 1|`).
@@ -32,12 +37,16 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result};
+use asg::gpu::Context;
 use asg::render::grid::{self, Case, Record, Stats};
+use asg::render::method::ShadeMethod;
 use asg::render::point::{shade_point, PointMethod};
+use asg::render::point_gpu::ShadeQuery;
 use asg::render::sgfit::RgbSg;
 use asg::render::shade::{local_frame, Prepared};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::gpu;
 use super::harness::{Backend, Row};
 use super::output::{provenance_csv, provenance_md, Provenance};
 use super::plot::{plot_labelled, Labels};
@@ -64,6 +73,8 @@ pub struct GridOptions<'a> {
     pub out: &'a Path,
     /// The harness check: `cubature`'s values scaled by this factor.
     pub inject: Option<f64>,
+    /// Points per timed GPU call (`None`: no GPU, `--no-gpu`).
+    pub gpu_batch: Option<usize>,
 }
 
 /// One method's time per shaded point, specular only (`k_d` 0) and with diffuse (`k_d` 0.2).
@@ -89,7 +100,12 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
     let pool = Pool::new(threads)?;
     let step = opts.step.max(1);
     let cases: Vec<Case> = grid::cases().into_iter().step_by(step).collect();
-    let device = "none: CPU only (no timed per-point GPU kernel)".to_string();
+    let ctx = opts.gpu_batch.map(|_| gpu::open());
+    let device = match &ctx {
+        None => "none: CPU only (--no-gpu)".to_string(),
+        Some(Ok(c)) => gpu::describe(c),
+        Some(Err(e)) => format!("none: {e}"),
+    };
     let prov = Provenance::collect(device, pool.threads());
     println!(
         "asg bench --shading-grid: {} of {} cases (every {step}th) × 4 variants, {} methods \
@@ -119,9 +135,16 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
     let grid_secs = t.elapsed().as_secs_f64();
     pb.set_message("timing");
     let timings = time_methods(&pool, &cases, opts.runs.max(1))?;
+    let gpu_timings = match (&ctx, opts.gpu_batch) {
+        (Some(Ok(ctx)), Some(batch)) => {
+            pb.set_message("GPU");
+            gpu_methods(ctx, &cases, &records, batch, opts.runs.max(1))?
+        }
+        _ => Vec::new(),
+    };
     pb.finish_and_clear();
 
-    let md = markdown(&prov, &records, &timings, opts, grid_secs);
+    let md = markdown(&prov, &records, &timings, &gpu_timings, opts, grid_secs);
     print!("\n{md}");
     let write = |name: &str, text: &str| -> Result<()> {
         let path = opts.out.join(name);
@@ -129,13 +152,14 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
     };
     write("shading-grid.md", &md)?;
     write("shading-grid.csv", &summary_csv(&prov, &records, &timings))?;
+    write("shading-grid-gpu.csv", &gpu_csv(&prov, &gpu_timings))?;
     write(
         "shading-grid-cases.csv",
         &(provenance_csv(&prov) + &grid::csv(&records)),
     )?;
     let png = opts.out.join("shading-grid.png");
     plot_labelled(
-        &plot_rows(&records, &timings, opts.inject),
+        &plot_rows(&records, &timings, &gpu_timings, opts.inject),
         &prov,
         &png,
         &Labels {
@@ -146,8 +170,8 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
     )
     .with_context(|| format!("writing {}", png.display()))?;
     println!(
-        "wrote shading-grid.md, shading-grid.csv, shading-grid-cases.csv and shading-grid.png \
-         in {} in {:.1} s",
+        "wrote shading-grid.md, shading-grid.csv, shading-grid-gpu.csv, shading-grid-cases.csv \
+         and shading-grid.png in {} in {:.1} s",
         opts.out.display(),
         started.elapsed().as_secs_f64()
     );
@@ -263,6 +287,7 @@ fn markdown(
     prov: &Provenance,
     records: &[Record],
     timings: &[Timing],
+    gpu_timings: &[GpuTiming],
     opts: &GridOptions<'_>,
     grid_secs: f64,
 ) -> String {
@@ -285,13 +310,19 @@ fn markdown(
     for m in METHODS {
         let _ = write!(s, " `{}` |", label(m, opts.inject));
     }
+    for g in gpu_timings {
+        let _ = write!(s, " `{}` GPU |", g.method.name());
+    }
     s += "\n|---|";
-    s += &"---|".repeat(METHODS.len());
+    s += &"---|".repeat(METHODS.len() + gpu_timings.len());
     s += "\n";
     for (name, keep) in &grid::splits() {
         let _ = write!(s, "| {name} |");
         for m in METHODS {
             let _ = write!(s, " {} |", cell(&stats(records, m, keep)));
+        }
+        for g in gpu_timings {
+            let _ = write!(s, " {} |", cell(&g.stats(keep)));
         }
         s += "\n";
     }
@@ -317,10 +348,14 @@ fn markdown(
          light); the grid's points cycled to a batch of at least \
          {MIN_BATCH}, one pass on the warm rayon pool ({}), best of {} timed passes after an \
          untimed one: throughput of the whole pool, not one thread's latency. `tok24`: GGX points \
-         only. GPU: not measured (no timed per-point kernel; `glsl/shade_point.comp` is a parity \
-         kernel).\n\nRun time (wall, s): grid against reference {grid_secs:.1}.\n",
+         only.\n",
         prov.cpu,
         opts.runs.max(1)
+    );
+    s += &gpu_markdown(timings, gpu_timings, opts);
+    let _ = write!(
+        s,
+        "\nRun time (wall, s): grid against reference {grid_secs:.1}.\n"
     );
     s
 }
@@ -361,7 +396,12 @@ fn summary_csv(prov: &Provenance, records: &[Record], timings: &[Timing]) -> Str
 }
 
 /// The plot's points: per method, its overall median and p90 error at its time per point.
-fn plot_rows(records: &[Record], timings: &[Timing], inject: Option<f64>) -> Vec<Row> {
+fn plot_rows(
+    records: &[Record],
+    timings: &[Timing],
+    gpu_timings: &[GpuTiming],
+    inject: Option<f64>,
+) -> Vec<Row> {
     let mut rows = Vec::new();
     for t in timings {
         let st = stats(records, t.method, &|_, _| true);
@@ -383,5 +423,233 @@ fn plot_rows(records: &[Record], timings: &[Timing], inject: Option<f64>) -> Vec
             });
         }
     }
+    for g in gpu_timings {
+        let st = g.stats(&|_, _| true);
+        for (op, err) in [("median |error|", st.median), ("p90 |error|", st.p90)] {
+            rows.push(Row {
+                op: op.into(),
+                method: format!("{} (GPU)", g.method.name()),
+                backend: Backend::Gpu,
+                samples: st.count,
+                failed: 0,
+                median_err: err,
+                max_err: st.max,
+                batch: g.batch,
+                wall: g.full.wall,
+                device: g.full.device,
+            });
+        }
+    }
     rows
+}
+
+/// The GPU's methods (the render path's), with their `shade_point` twins.
+pub const GPU_METHODS: [(ShadeMethod, PointMethod); 2] = [
+    (ShadeMethod::Cubature, PointMethod::Cubature),
+    (ShadeMethod::Paper, PointMethod::Paper),
+];
+
+/// Device and end-to-end throughput of one GPU method on one set of points.
+#[derive(Clone, Copy, Default)]
+struct GpuRate {
+    wall: Option<Throughput>,
+    device: Option<Throughput>,
+}
+
+/// One GPU method: its time per shaded point (specular only and with diffuse, as [`Timing`])
+/// and its signed errors against `reference` per case and variant.
+struct GpuTiming {
+    method: ShadeMethod,
+    batch: usize,
+    specular: GpuRate,
+    full: GpuRate,
+    errors: Vec<(Case, [f64; 4])>,
+}
+
+impl GpuTiming {
+    /// The statistics of the errors over a split.
+    fn stats(&self, keep: &dyn Fn(&Case, usize) -> bool) -> Stats {
+        let e: Vec<f64> = self
+            .errors
+            .iter()
+            .flat_map(|(c, e)| (0..4).filter(|&k| keep(c, k)).map(|k| e[k]))
+            .collect();
+        Stats::of(&e)
+    }
+}
+
+/// The point of `p` as the GPU operator takes it (the local frame, one SG light).
+fn query<'a>(p: &'a PointInput) -> ShadeQuery<'a> {
+    ShadeQuery {
+        frame: local_frame(),
+        o: p.o,
+        material: &p.mat,
+        sgs: &p.light,
+        lights: &[],
+    }
+}
+
+/// The GPU methods on the grid (module docs): errors on every case and variant, times on the
+/// timed points cycled to `batch`.
+fn gpu_methods(
+    ctx: &Context,
+    cases: &[Case],
+    records: &[Record],
+    batch: usize,
+    runs: usize,
+) -> Result<Vec<GpuTiming>> {
+    let mut every = Vec::new();
+    for r in records {
+        let (o, p) = r.case.geometry();
+        for (f0, kd) in grid::VARIANTS {
+            every.push(PointInput {
+                mat: Prepared::new(&r.case.material(f0, kd))?,
+                o,
+                light: [RgbSg::new(p, 0.5 * r.case.sharpness, [1.0; 3])?],
+            });
+        }
+    }
+    let (specular, full) = (points(cases, 0.0)?, points(cases, grid::DIFFUSE)?);
+    let time = |m: ShadeMethod, pts: &[(usize, PointInput)]| -> Result<GpuRate> {
+        let n = batch.max(1);
+        let queries: Vec<ShadeQuery<'_>> =
+            pts.iter().map(|(_, p)| query(p)).cycle().take(n).collect();
+        let (mut walls, mut devices) = (Vec::new(), Vec::new());
+        for pass in 0..=runs {
+            let t = gpu::shade_points(ctx, m, &queries)
+                .with_context(|| format!("GPU shading by {}", m.name()))?;
+            black_box(&t.value);
+            if pass > 0 {
+                walls.push(t.wall_time);
+                devices.extend(t.device_time);
+            }
+        }
+        Ok(GpuRate {
+            wall: Throughput::of(n, &walls),
+            device: (devices.len() == walls.len())
+                .then(|| Throughput::of(n, &devices))
+                .flatten(),
+        })
+    };
+    GPU_METHODS
+        .into_iter()
+        .map(|(m, _)| {
+            let queries: Vec<ShadeQuery<'_>> = every.iter().map(query).collect();
+            let values = gpu::shade_points(ctx, m, &queries)
+                .with_context(|| format!("GPU shading of the grid by {}", m.name()))?
+                .value;
+            let errors = records
+                .iter()
+                .zip(values.chunks_exact(4))
+                .map(|(r, v)| {
+                    let e = std::array::from_fn(|k| f64::from(v[k][0]) / r.reference[k] - 1.0);
+                    (r.case, e)
+                })
+                .collect();
+            Ok(GpuTiming {
+                method: m,
+                batch,
+                specular: time(m, &specular)?,
+                full: time(m, &full)?,
+                errors,
+            })
+        })
+        .collect()
+}
+
+/// The GPU section of `shading-grid.md`: times per point and the cost ratio of the methods.
+fn gpu_markdown(timings: &[Timing], gpu_timings: &[GpuTiming], opts: &GridOptions<'_>) -> String {
+    let mut s = String::from("\n## GPU time per shaded point\n\n");
+    if gpu_timings.is_empty() {
+        s += "Not measured (no device, or `--no-gpu`: see the provenance's device).\n";
+        return s;
+    }
+    s += "| method | points per call | device ns/point, specular | end to end | device ns/point, \
+          with diffuse | end to end | all (GPU, f32): median / p90 / max % |\n\
+          |---|---|---|---|---|---|---|\n";
+    let show = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.0}"));
+    for g in gpu_timings {
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} | {} | {} | {} | {} |",
+            g.method.name(),
+            g.batch,
+            show(ns(g.specular.device)),
+            show(ns(g.specular.wall)),
+            show(ns(g.full.device)),
+            show(ns(g.full.wall)),
+            cell(&g.stats(&|_, _| true))
+        );
+    }
+    let gpu_ns = |m: ShadeMethod, f: fn(&GpuTiming) -> GpuRate| {
+        gpu_timings
+            .iter()
+            .find(|g| g.method == m)
+            .and_then(|g| ns(f(g).device))
+    };
+    let cpu_ns = |m: PointMethod, f: fn(&Timing) -> Option<Throughput>| {
+        timings
+            .iter()
+            .find(|t| t.method == m)
+            .and_then(|t| ns(f(t)))
+    };
+    let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
+        (Some(a), Some(b)) => format!("{:.0}×", a / b),
+        _ => "—".into(),
+    };
+    let _ = write!(
+        s,
+        "\nCost of `cubature` over `paper` per light: GPU (device time) {} specular only, {} \
+         with diffuse; CPU {} and {}. The GPU runs `asg eval`'s `shade` operator \
+         (`ShadePoints`, the render path's `asg_shade_asg`, f32): the points above cycled to \
+         {} per blocking call, best of {} timed calls after an untimed one; device = the GPU \
+         timestamps around the dispatches, end to end = the whole call (check, pack, upload, \
+         dispatch, read back). Errors: every case and variant, against the same reference.\n",
+        ratio(
+            gpu_ns(ShadeMethod::Cubature, |g| g.specular),
+            gpu_ns(ShadeMethod::Paper, |g| g.specular)
+        ),
+        ratio(
+            gpu_ns(ShadeMethod::Cubature, |g| g.full),
+            gpu_ns(ShadeMethod::Paper, |g| g.full)
+        ),
+        ratio(
+            cpu_ns(PointMethod::Cubature, |t| t.specular),
+            cpu_ns(PointMethod::Paper, |t| t.specular)
+        ),
+        ratio(
+            cpu_ns(PointMethod::Cubature, |t| t.full),
+            cpu_ns(PointMethod::Paper, |t| t.full)
+        ),
+        gpu_timings[0].batch,
+        opts.runs.max(1)
+    );
+    s
+}
+
+/// `shading-grid-gpu.csv`: provenance lines, then one row per GPU method (ns per point, the
+/// errors over every case and variant).
+fn gpu_csv(prov: &Provenance, gpu_timings: &[GpuTiming]) -> String {
+    let mut s = provenance_csv(prov);
+    s += "method,points_per_call,device_ns_specular,wall_ns_specular,device_ns_diffuse,\
+          wall_ns_diffuse,median,p90,max,bias\n";
+    let num = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
+    for g in gpu_timings {
+        let st = g.stats(&|_, _| true);
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{:e},{:e},{:e},{:e}",
+            g.method.name(),
+            g.batch,
+            num(ns(g.specular.device)),
+            num(ns(g.specular.wall)),
+            num(ns(g.full.device)),
+            num(ns(g.full.wall)),
+            st.median,
+            st.p90,
+            st.max,
+            st.bias
+        );
+    }
+    s
 }
