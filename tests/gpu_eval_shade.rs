@@ -169,21 +169,15 @@ fn gpu_backend_shade_matches_the_cpu_backend() {
     let (cpu, _) = eval(&["--backend", "cpu"], &lines(&reqs));
     let (wrong, _) = eval(&["--backend", "cpu"], &lines(&requests(1.05)));
     assert_eq!((gpu.len(), cpu.len()), (reqs.len(), reqs.len()));
-    // (worst error, worst error against the wrong input) per (method, diffuse).
-    let mut worst = [[(0.0f64, f64::INFINITY); 2]; 2];
+    // The worst error per (method, diffuse).
+    let mut worst = [[0.0f64; 2]; 2];
     for (i, r) in reqs.iter().enumerate() {
-        let (g, c, w) = (rgb(&gpu[i]), rgb(&cpu[i]), rgb(&wrong[i]));
         let m = usize::from(r["method"] == "paper");
         let d = usize::from(r["material"]["diffuse"][0].as_f64() != Some(0.0));
-        let e = rel(g, c);
-        let slot = &mut worst[m][d];
-        slot.0 = slot.0.max(e);
-        if c.iter().any(|&v| v > 0.0) {
-            slot.1 = slot.1.min(rel(g, w).max(rel(c, w)).max(e));
-        }
+        worst[m][d] = worst[m][d].max(rel(rgb(&gpu[i]), rgb(&cpu[i])));
     }
     eprintln!(
-        "gpu vs cpu (worst, least vs wrong input): cubature {:?}, paper {:?}",
+        "gpu vs cpu, worst [specular only, with diffuse]: cubature {:?}, paper {:?}",
         worst[0], worst[1]
     );
     for (m, bounds) in [[CUBATURE_SPECULAR, CUBATURE_DIFFUSE], [PAPER, PAPER]]
@@ -191,7 +185,7 @@ fn gpu_backend_shade_matches_the_cpu_backend() {
         .enumerate()
     {
         for (d, &bound) in bounds.iter().enumerate() {
-            let (e, _) = worst[m][d];
+            let e = worst[m][d];
             assert!(e < bound, "method {m} diffuse {d}: {e} >= {bound}");
             assert!(
                 e > bound / 100.0,
@@ -201,12 +195,11 @@ fn gpu_backend_shade_matches_the_cpu_backend() {
     }
     // The bounds can fail: the GPU against the CPU on SGs 5 % sharper is off by more, on most
     // requests (the median of the lit ones).
-    let (gw, _) = eval(&["--backend", "gpu"], &lines(&reqs));
     let mut off: Vec<f64> = reqs
         .iter()
         .enumerate()
         .filter(|(i, r)| r["method"] == "cubature" && rgb(&cpu[*i]).iter().any(|&v| v > 0.0))
-        .map(|(i, _)| rel(rgb(&gw[i]), rgb(&wrong[i])))
+        .map(|(i, _)| rel(rgb(&gpu[i]), rgb(&wrong[i])))
         .collect();
     off.sort_by(f64::total_cmp);
     let median = off[off.len() / 2];

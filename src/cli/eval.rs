@@ -175,8 +175,8 @@ pub fn help_text() -> String {
          JSON f64; with --precision f32, f32 results are written in their shortest f32 form.\n\
          \"ref. N\" is section N of docs/math.md.\n\n\
          --backend gpu batches the requests of each op and method into bulk dispatches (f32); \
-         it has kernels for\nevery op except ndf with the ggx model, whose lines are answered \
-         with an error (use --backend cpu).\n\n\
+         it has kernels for\nevery op except ndf with the ggx model and shade's methods other \
+         than cubature and paper,\nwhose lines are answered with an error (use --backend cpu).\n\n\
          Example: asg eval < examples/requests.jsonl"
     );
     s

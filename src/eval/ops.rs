@@ -89,7 +89,7 @@ pub const OPS: &[OpInfo] = &[
         about: "the radiance leaving a surface point towards o: the integral of L(i) f(i,o) (n.i)+ \
                 plus diffuse,\nMAT the scene format's material object, the SGs c*exp(2 nu (v.p - 1)); \
                 methods cubature (default),\npaper-peak, tok24, paper, reference (f64 quadrature); \
-                CPU backend only (no batched GPU kernel yet)",
+                --backend gpu: cubature and paper (the render path's)",
     },
 ];
 

@@ -20,6 +20,10 @@
 //! [`Op::Input`], then the output; layouts [`GpuAsg`] (48 bytes), [`GpuSg`] (32), [`GpuDir`]
 //! (16), [`GpuNdf`] (48) or `f32`.
 //!
+//! The shading application's per-point operator (`asg eval`'s `shade` on the GPU) is an [`Op`]
+//! on the same path too, `render::point_gpu::ShadePoints` (feature `render`): it lives with the
+//! shading, whose materials and lights it packs, as this layer does not depend on `render`.
+//!
 //! **Non-finite results.** Where the CPU twin returns [`Error::OutOfDomain`] (an integral method
 //! with no finite value, e.g. the closed forms at μ = 0; a value beyond f32; a convolution without
 //! a finite scale) the kernel writes NaN, and the blocking forms return that
@@ -323,7 +327,7 @@ fn model_kind(i: usize, model: &NdfModel<f32>) -> Result<NdfKind> {
 }
 
 /// An input error of element `i`, naming it.
-fn at_element(i: usize, e: Error) -> Error {
+pub(crate) fn at_element(i: usize, e: Error) -> Error {
     match e {
         Error::InvalidInput { what, why } => Error::InvalidInput {
             what,

@@ -29,6 +29,7 @@ use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
 use crate::gpu::op::{check_elementwise, Op, Sources};
+use crate::gpu::ops::at_element;
 use crate::gpu::{shaders, KernelSpec};
 use crate::math::{Frame, Vec3};
 
@@ -197,7 +198,7 @@ impl Op for ShadePoints {
     fn sources<'a>(&self, points: Self::Input<'a>) -> Sources<'a> {
         let mut terms = Vec::with_capacity(points.iter().map(terms_of).sum());
         for (i, q) in points.iter().enumerate() {
-            self.check(q).map_err(|e| at_point(i, e))?;
+            self.check(q).map_err(|e| at_element(i, e))?;
             pack_terms(q, &mut terms);
         }
         check_elementwise(Self::KERNEL.name, &["terms"], &[terms.len()])?;
@@ -231,16 +232,5 @@ impl Op for ShadePoints {
             out.push(rgb);
         }
         Ok(out)
-    }
-}
-
-/// An input error of point `i`, naming it.
-fn at_point(i: usize, e: Error) -> Error {
-    match e {
-        Error::InvalidInput { what, why } => Error::InvalidInput {
-            what,
-            why: format!("point {i}: {why}"),
-        },
-        other => other,
     }
 }

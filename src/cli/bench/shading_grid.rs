@@ -467,6 +467,17 @@ struct GpuTiming {
 }
 
 impl GpuTiming {
+    /// ns per point: device and end to end, specular only, then with diffuse, by `show`.
+    fn times(&self, show: impl Fn(Option<f64>) -> String) -> [String; 4] {
+        [
+            self.specular.device,
+            self.specular.wall,
+            self.full.device,
+            self.full.wall,
+        ]
+        .map(|t| show(ns(t)))
+    }
+
     /// The statistics of the errors over a split.
     fn stats(&self, keep: &dyn Fn(&Case, usize) -> bool) -> Stats {
         let e: Vec<f64> = self
@@ -567,17 +578,14 @@ fn gpu_markdown(timings: &[Timing], gpu_timings: &[GpuTiming], opts: &GridOption
     s += "| method | points per call | device ns/point, specular | end to end | device ns/point, \
           with diffuse | end to end | all (GPU, f32): median / p90 / max % |\n\
           |---|---|---|---|---|---|---|\n";
-    let show = |x: Option<f64>| x.map_or("—".into(), |x| format!("{x:.0}"));
     for g in gpu_timings {
+        let times = g.times(|x| x.map_or("—".into(), |x| format!("{x:.0}")));
         let _ = writeln!(
             s,
-            "| `{}` | {} | {} | {} | {} | {} | {} |",
+            "| `{}` | {} | {} | {} |",
             g.method.name(),
             g.batch,
-            show(ns(g.specular.device)),
-            show(ns(g.specular.wall)),
-            show(ns(g.full.device)),
-            show(ns(g.full.wall)),
+            times.join(" | "),
             cell(&g.stats(&|_, _| true))
         );
     }
@@ -633,18 +641,15 @@ fn gpu_csv(prov: &Provenance, gpu_timings: &[GpuTiming]) -> String {
     let mut s = provenance_csv(prov);
     s += "method,points_per_call,device_ns_specular,wall_ns_specular,device_ns_diffuse,\
           wall_ns_diffuse,median,p90,max,bias\n";
-    let num = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
     for g in gpu_timings {
         let st = g.stats(&|_, _| true);
+        let times = g.times(|x| x.map_or(String::new(), |x| format!("{x:e}")));
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{:e},{:e},{:e},{:e}",
+            "{},{},{},{:e},{:e},{:e},{:e}",
             g.method.name(),
             g.batch,
-            num(ns(g.specular.device)),
-            num(ns(g.specular.wall)),
-            num(ns(g.full.device)),
-            num(ns(g.full.wall)),
+            times.join(","),
             st.median,
             st.p90,
             st.max,
