@@ -1651,14 +1651,15 @@ fn bad_shade_lines_get_typed_errors() -> Result<()> {
             ensure!(e.contains(w), "error {e:?} lacks {w:?} (request {req})");
         }
     }
-    // The GPU backend says it has no shade kernel (no device needed for that).
+    // The GPU backend says `reference` is CPU only (no device needed for that; its `cubature`
+    // and `paper`: tests/gpu_eval_shade.rs).
     let (gpu, _) = run(
         &["eval", "--backend", "gpu"],
-        &lines(&[shade_request("cubature")]),
+        &lines(&[shade_request("reference")]),
     )?;
     let e = error(&gpu[0])?;
     ensure!(
-        e.contains("no GPU kernel") && e.contains("--backend cpu"),
+        e.contains("reference is CPU only") && e.contains("--backend cpu"),
         "{e}"
     );
     Ok(())
