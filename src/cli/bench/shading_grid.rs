@@ -589,46 +589,41 @@ fn gpu_markdown(timings: &[Timing], gpu_timings: &[GpuTiming], opts: &GridOption
             cell(&g.stats(&|_, _| true))
         );
     }
-    let gpu_ns = |m: ShadeMethod, f: fn(&GpuTiming) -> GpuRate| {
-        gpu_timings
-            .iter()
-            .find(|g| g.method == m)
-            .and_then(|g| ns(f(g).device))
-    };
-    let cpu_ns = |m: PointMethod, f: fn(&Timing) -> Option<Throughput>| {
-        timings
-            .iter()
-            .find(|t| t.method == m)
-            .and_then(|t| ns(f(t)))
-    };
+    // cubature's ns per point over paper's, specular only and with diffuse.
     let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(a), Some(b)) => format!("{:.0}×", a / b),
         _ => "—".into(),
     };
+    let gpu_ns = |m: ShadeMethod, diffuse: bool| {
+        let g = gpu_timings.iter().find(|g| g.method == m)?;
+        ns(if diffuse { g.full } else { g.specular }.device)
+    };
+    let cpu_ns = |m: PointMethod, diffuse: bool| {
+        let t = timings.iter().find(|t| t.method == m)?;
+        ns(if diffuse { t.full } else { t.specular })
+    };
+    let [gs, gd, cs, cd] =
+        [(true, false), (true, true), (false, false), (false, true)].map(|(gpu, diffuse)| {
+            if gpu {
+                ratio(
+                    gpu_ns(ShadeMethod::Cubature, diffuse),
+                    gpu_ns(ShadeMethod::Paper, diffuse),
+                )
+            } else {
+                ratio(
+                    cpu_ns(PointMethod::Cubature, diffuse),
+                    cpu_ns(PointMethod::Paper, diffuse),
+                )
+            }
+        });
     let _ = write!(
         s,
-        "\nCost of `cubature` over `paper` per light: GPU (device time) {} specular only, {} \
-         with diffuse; CPU {} and {}. The GPU runs `asg eval`'s `shade` operator \
+        "\nCost of `cubature` over `paper` per light: GPU (device time) {gs} specular only, {gd} \
+         with diffuse; CPU {cs} and {cd}. The GPU runs `asg eval`'s `shade` operator \
          (`ShadePoints`, the render path's `asg_shade_asg`, f32): the points above cycled to \
          {} per blocking call, best of {} timed calls after an untimed one; device = the GPU \
          timestamps around the dispatches, end to end = the whole call (check, pack, upload, \
          dispatch, read back). Errors: every case and variant, against the same reference.\n",
-        ratio(
-            gpu_ns(ShadeMethod::Cubature, |g| g.specular),
-            gpu_ns(ShadeMethod::Paper, |g| g.specular)
-        ),
-        ratio(
-            gpu_ns(ShadeMethod::Cubature, |g| g.full),
-            gpu_ns(ShadeMethod::Paper, |g| g.full)
-        ),
-        ratio(
-            cpu_ns(PointMethod::Cubature, |t| t.specular),
-            cpu_ns(PointMethod::Paper, |t| t.specular)
-        ),
-        ratio(
-            cpu_ns(PointMethod::Cubature, |t| t.full),
-            cpu_ns(PointMethod::Paper, |t| t.full)
-        ),
         gpu_timings[0].batch,
         opts.runs.max(1)
     );
