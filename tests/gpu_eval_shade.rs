@@ -217,12 +217,21 @@ fn gpu_backend_refuses_what_the_gpu_has_not_and_checks_as_the_cpu() {
         r["sgs"][1]["nu"] = json!(nu);
         r
     };
+    // The same bad light seen from below the surface: black on the CPU (nothing integrated).
+    let mut below = with("cubature", 0.0);
+    below["o"] = json!(base["n"]
+        .as_array()
+        .expect("n")
+        .iter()
+        .map(|x| -x.as_f64().expect("number"))
+        .collect::<Vec<_>>());
     let reqs = [
         with("reference", 12.0),
         with("tok24", 12.0),
         with("paper-peak", 12.0),
         with("cubature", 0.0),
         with("cubature", 12.0),
+        below,
     ];
     let (gpu, stderr) = eval(&["--backend", "gpu"], &lines(&reqs));
     assert_no_validation_messages(&stderr);
@@ -239,6 +248,7 @@ fn gpu_backend_refuses_what_the_gpu_has_not_and_checks_as_the_cpu() {
     assert_eq!(err(&gpu[3]), err(&cpu[3]));
     assert!(err(&gpu[3]).contains("nu 0"), "{}", gpu[3]);
     assert!(rel(rgb(&gpu[4]), rgb(&cpu[4])) < CUBATURE_SPECULAR);
+    assert_eq!((rgb(&gpu[5]), rgb(&cpu[5])), ([0.0; 3], [0.0; 3]));
 }
 
 /// A plane scene seen from `elevation` degrees above it, for the render path.

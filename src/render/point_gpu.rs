@@ -115,7 +115,8 @@ impl ShadePoints {
 
     /// Checks one point as the CPU twin does: `o` finite and non-zero, the material's lobes
     /// on-axis and at most [`LOBE_COUNT_MAX`] (what the packed material holds), and for
-    /// `cubature` every SG light as [`check_sg_light`] (unit axis, finite `ν > 0`).
+    /// `cubature` with `o` above the surface every SG light as [`check_sg_light`] (unit axis,
+    /// finite `ν > 0`).
     pub fn check(&self, q: &ShadeQuery<'_>) -> Result<()> {
         if !q.o.is_finite() || q.o.length_squared() == 0.0 {
             return Err(Error::invalid(
@@ -137,7 +138,8 @@ impl ShadePoints {
                 ),
             ));
         }
-        if self.method == ShadeMethod::Cubature {
+        // As shade_point: the lights are checked where they are integrated, above the horizon.
+        if self.method == ShadeMethod::Cubature && q.frame.to_local(q.o.normalize()).z > 0.0 {
             for sg in q.sgs {
                 check_sg_light(q.frame.to_local(sg.axis), sg.nu)?;
             }
