@@ -1,7 +1,8 @@
 //! `asg eval` op `shade` on the GPU (`asg::render::point_gpu::ShadePoints`,
 //! `glsl/shade_points.comp`) against `--backend cpu` on a sample of requests, and the operator
 //! against the render path's own pixels (`render_gpu`, the same `asg_shade_asg`) for the same
-//! points, on lavapipe (or `ASG_DEVICE`) with the validation layer on and silent.
+//! points, on lavapipe (or `ASG_DEVICE`) with the validation layer on and silent (checked on
+//! the tests' own validated contexts: the binary installs no logger for its messages).
 //!
 //! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
@@ -12,6 +13,8 @@ mod common_gpu;
 use std::io::Write;
 use std::process::{Command, Stdio};
 
+use asg::eval::dispatch::{gpu_batch, BatchKey};
+use asg::eval::{parse_line, Answer, Request};
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::gpu::{render_gpu, LOBE_COUNT_MAX};
@@ -163,6 +166,7 @@ const CUBATURE_DIFFUSE: f64 = 4e-3;
 fn gpu_backend_shade_matches_the_cpu_backend() {
     let Some(ctx) = context() else { return };
     drop(ctx);
+
     let reqs = requests(1.0);
     let (gpu, stderr) = eval(&["--backend", "gpu"], &lines(&reqs));
     assert_no_validation_messages(&stderr);
@@ -204,6 +208,32 @@ fn gpu_backend_shade_matches_the_cpu_backend() {
     off.sort_by(f64::total_cmp);
     let median = off[off.len() / 2];
     assert!(median > CUBATURE_DIFFUSE, "wrong input only {median} off");
+    // The binary's stderr shows no validation messages (it installs no logger): the same
+    // batches once more through the backend's dispatch on a validated context, answering as
+    // the binary did.
+    with_context(|ctx| {
+        let parsed: Vec<Request<f32>> = reqs
+            .iter()
+            .map(|r| {
+                let p = parse_line::<f32>(r.to_string().as_bytes()).expect("not blank");
+                p.request.expect("valid")
+            })
+            .collect();
+        for method in ["cubature", "paper"] {
+            let idx: Vec<usize> = (0..reqs.len())
+                .filter(|&i| reqs[i]["method"] == method)
+                .collect();
+            let jobs: Vec<&Request<f32>> = idx.iter().map(|&i| &parsed[i]).collect();
+            let answers = gpu_batch(ctx, BatchKey::of(jobs[0]), &jobs);
+            for (&i, a) in idx.iter().zip(answers) {
+                let Ok(Answer::Rgb(v)) = a else {
+                    panic!("{a:?}")
+                };
+                let f32s = |x: [f64; 3]| x.map(|c| c as f32);
+                assert_eq!(f32s(v), f32s(rgb(&gpu[i])), "request {i}");
+            }
+        }
+    });
 }
 
 #[test]
