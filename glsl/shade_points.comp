@@ -38,9 +38,7 @@ AsgLightPacked asg_lights[1];
 // of the term, its material, SG light and directional light (src/render/point_gpu.rs
 // GpuShadeTerm).
 struct AsgShadeTerm {
-    vec4 t;
-    vec4 b;
-    vec4 n;
+    vec4 frame[3];  // t, b, n (xyz)
     vec4 o;
     uvec4 counts;
     AsgMaterialPacked material;
@@ -70,6 +68,6 @@ void main() {
     asg_lights[0] = term.light;
     ASG_SG_COUNT = min(term.counts.x, 1u);
     ASG_LIGHT_COUNT = min(term.counts.y, 1u);
-    AsgHit hit = AsgHit(true, 0.0, vec3(0.0), mat3(term.t.xyz, term.b.xyz, term.n.xyz), 0u);
+    AsgHit hit = AsgHit(true, 0.0, vec3(0.0), mat3(term.frame[0].xyz, term.frame[1].xyz, term.frame[2].xyz), 0u);
     values[i] = vec4(asg_shade_asg(hit, term.o.xyz), 0.0);
 }

@@ -96,7 +96,33 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
 }
 
+/// The library's diagnostics (the `log` crate) on stderr, warnings and errors: Vulkan validation
+/// messages (target `asg::vulkan`) as `vulkan: MESSAGE` lines, which the GPU tests of the CLI
+/// look for; anything else as `asg: LEVEL: MESSAGE`.
+struct StderrLog;
+
+impl log::Log for StderrLog {
+    fn enabled(&self, meta: &log::Metadata<'_>) -> bool {
+        meta.level() <= log::Level::Warn
+    }
+    fn log(&self, record: &log::Record<'_>) {
+        if !self.enabled(record.metadata()) {
+            return;
+        }
+        if record.target() == "asg::vulkan" {
+            eprintln!("vulkan: {}", record.args());
+        } else {
+            eprintln!("asg: {}: {}", record.level(), record.args());
+        }
+    }
+    fn flush(&self) {}
+}
+
 fn main() -> ExitCode {
+    // Only fails if a logger is already set, which nothing here does.
+    if log::set_logger(&StderrLog).is_ok() {
+        log::set_max_level(log::LevelFilter::Warn);
+    }
     match run(Cli::parse()) {
         Ok(code) => code,
         Err(e) => {

@@ -12,6 +12,9 @@ use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Frame, Sg, Vec3};
 use serde_json::{json, Value};
 
+#[path = "common/stderr.rs"]
+mod stderr;
+
 /// Runs `asg <args>` with `input` on stdin; returns stdout's lines parsed as JSON and the exit code.
 fn run(args: &[&str], input: &str) -> Result<(Vec<Value>, i32)> {
     let (lines, code, _) = run_env(args, input, &[])?;
@@ -1079,10 +1082,7 @@ fn gpu_available() -> Result<bool> {
 
 /// Validation messages the GPU backend printed (`ASG_VALIDATION=1`): none allowed.
 fn ensure_no_validation_messages(stderr: &str) -> Result<()> {
-    let messages: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("vulkan: "))
-        .collect();
+    let messages = stderr::validation_messages(stderr);
     ensure!(
         messages.is_empty(),
         "{} validation message(s):\n{}",

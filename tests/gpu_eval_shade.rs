@@ -9,6 +9,8 @@
 #![cfg(feature = "cli")]
 
 mod common_gpu;
+#[path = "common/stderr.rs"]
+mod stderr;
 
 use std::io::Write;
 use std::process::{Command, Stdio};
@@ -54,10 +56,7 @@ fn eval(args: &[&str], input: &str) -> (Vec<Value>, String) {
 
 /// Validation messages (`vulkan: ` lines on stderr): none allowed.
 fn assert_no_validation_messages(stderr: &str) {
-    let messages: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.starts_with("vulkan: "))
-        .collect();
+    let messages = stderr::validation_messages(stderr);
     assert!(
         messages.is_empty(),
         "validation messages:\n{}",

@@ -47,12 +47,8 @@ use super::shade::Prepared;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuShadeTerm {
-    /// Tangent `t` (xyz).
-    pub t: [f32; 4],
-    /// Bitangent `b` (xyz).
-    pub b: [f32; 4],
-    /// Normal `n` (xyz).
-    pub n: [f32; 4],
+    /// The shading frame `[t, b, n]` (xyz each): tangent, bitangent, normal.
+    pub frame: [[f32; 4]; 3],
     /// Unit view direction `o` (xyz).
     pub o: [f32; 4],
     /// `(SG lights, directional lights, 0, 0)` of this term, each 0 or 1.
@@ -170,9 +166,7 @@ fn pack_terms(q: &ShadeQuery<'_>, out: &mut Vec<GpuShadeTerm>) {
         let sg = q.sgs.get(j);
         let light = q.lights.get(j);
         out.push(GpuShadeTerm {
-            t: v4(f.x()),
-            b: v4(f.y()),
-            n: v4(f.z()),
+            frame: [v4(f.x()), v4(f.y()), v4(f.z())],
             o: v4(o),
             counts: [u32::from(sg.is_some()), u32::from(light.is_some()), 0, 0],
             material,
