@@ -592,16 +592,23 @@ fn sgs(r: &mut ChaCha8Rng, n: usize, lo: f64, hi: f64) -> Vec<Sg<f32>> {
         .collect()
 }
 
+/// 200k stiff ASGs (log c ±69, bandwidths from 1e-3) and SGs (log c from −69 to `sg_log_c_max`),
+/// drawn from `seed`; the generator is returned for further draws.
+fn stiff_asg_sg_pairs(seed: u64, sg_log_c_max: f64) -> (ChaCha8Rng, Vec<Asg<f32>>, Vec<Sg<f32>>) {
+    let (n, mut r) = (200_000, rng(seed));
+    let asgs = stiff_lobes(&mut r, n, 1e-3);
+    let kernels = sgs(&mut r, n, -LN_1E30, sg_log_c_max);
+    (r, asgs, kernels)
+}
+
 /// Convolution, 200k stiff pairs (log c ±69 on both). Bounds, against the f64 twin: bandwidths
 /// relative 8 eps; log c absolute 8 eps (|log c| + |log c_H| + |ln(λ+ν)| + |ln(μ+ν)| + 2); frame axes within 1e-6 (the device lobe is
 /// re-orthonormalised on unpacking).
 #[test]
 fn convolve_matches_f64_twin() {
     with_context(|ctx| {
-        let n = 200_000;
-        let r = &mut rng(300);
-        let asgs = stiff_lobes(r, n, 1e-3);
-        let kernels = sgs(r, n, -LN_1E30, LN_1E30);
+        let (_, asgs, kernels) = stiff_asg_sg_pairs(300, LN_1E30);
+        let n = asgs.len();
         let (t, want) = run_pairs(ctx, "convolve", &Convolve, &asgs, &kernels, |g, s| {
             convolve(&g.cast::<f64>(), &s.cast::<f64>()).unwrap()
         });
@@ -638,11 +645,9 @@ const PAPER_INNER_SG: InnerAsgSg = InnerAsgSg {
 #[test]
 fn inner_asg_sg_matches_f64_twin() {
     with_context(|ctx| {
-        let n = 200_000;
-        let r = &mut rng(400);
-        let asgs = stiff_lobes(r, n, 1e-3);
+        let (mut r, asgs, mut kernels) = stiff_asg_sg_pairs(400, 5.0);
+        let (n, r) = (asgs.len(), &mut r);
         // Half the SG axes near the ASG axis, where the values are not all 0.
-        let mut kernels = sgs(r, n, -LN_1E30, 5.0);
         for (i, k) in kernels.iter_mut().enumerate().filter(|(i, _)| i % 2 == 0) {
             let g = asgs[i].cast::<f64>();
             let f = g.frame();
