@@ -29,24 +29,28 @@ struct AsgSg {
 // unspecified, the clamp gives the same 0 the Rust twin gets.
 const float ASG_EXP_FLOOR = -128.0;
 
+// 2^126 and log2(e) for asg_eval's exponent.
+const float ASG_TWO_126 = 8.507059e37;
+const float ASG_LOG2_E = 1.44269504;
+
 // G(v) of an ASG: paper Eq. 1 / docs/math.md §1.1, in the stable form of docs/math.md §8.4-8.5:
 // one exp of log c - lambda (v.x)^2 - mu (v.y)^2 (underflows safely to 0 for huge bandwidths), times
-// the smooth term max(v.z, 0); never sin^2 = 1 - (v.z)^2. Rust twin: math::lobe::asg_eval.
+// the smooth term max(v.z, 0); never sin^2 = 1 - (v.z)^2. Rust twin: math::lobe::asg_eval, which
+// computes exp(e) * smooth and, where exp(e) alone overflows (log c at the edge of the range),
+// exp(e + ln smooth) (docs/math.md §8.4). Here the same function without a branch or a second
+// exp (lavapipe runs both sides of every branch, so the fallback cost a log and an exp per value):
+// exp(e) = 2^y with y = e log2(e); where 2^y would overflow (y > 126), 2^126 moves from the exp
+// into the smooth term (an exact power-of-two scaling), so the value is finite exactly where
+// y + log2(smooth) < 128, for every normal smooth term. Elsewhere the result is the
+// exp2(y) * smooth that GLSL's exp computes.
 float asg_eval(Asg g, vec3 v) {
     float lx = dot(v, g.x);
     float ly = dot(v, g.y);
     float smooth_term = max(dot(v, g.z), 0.0);
-    if (smooth_term == 0.0) {
-        return 0.0;
-    }
-    float e = g.log_c - g.lambda * lx * lx - g.mu * ly * ly;
-    float value = exp(max(e, ASG_EXP_FLOOR)) * smooth_term;
-    if (isinf(value)) {
-        // exp(e) alone overflowed (log c at the edge of the range): the smooth term goes into
-        // the exponent, as in the Rust twin (docs/math.md §8.4).
-        value = exp(e + log(smooth_term));
-    }
-    return value;
+    float y = max(g.log_c - g.lambda * lx * lx - g.mu * ly * ly, ASG_EXP_FLOOR) * ASG_LOG2_E;
+    bool high = y > 126.0;
+    float value = exp2(high ? y - 126.0 : y) * (high ? smooth_term * ASG_TWO_126 : smooth_term);
+    return smooth_term == 0.0 ? 0.0 : value;
 }
 
 // c * exp(2 nu (v.p - 1)) of an SG (supplemental section 1) in the stable form

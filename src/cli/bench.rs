@@ -128,6 +128,9 @@ pub struct BenchArgs {
     /// Every N-th case of --shading-grid (default 23 with --quick, else 1).
     #[arg(long)]
     pub grid_step: Option<usize>,
+    /// Only the bandwidth probe and the bulk-size rows (to measure a kernel change quickly).
+    #[arg(long)]
+    pub bulk_only: bool,
 }
 
 impl Default for BenchArgs {
@@ -145,6 +148,7 @@ impl Default for BenchArgs {
             fig1_size: 96,
             shading_grid: false,
             grid_step: None,
+            bulk_only: false,
         }
     }
 }
@@ -236,15 +240,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     // Seconds each stage took (wall), for the record.
     let mut stages: Vec<(&str, f64)> = Vec::new();
     let mut stage = |name, t: Instant| stages.push((name, t.elapsed().as_secs_f64()));
-    let t = Instant::now();
-    operators::run_all(&mut h, args.seed, args.inject_wrong);
-    stage("operators and peers", t);
-    let t = Instant::now();
-    let lights = shading::run(&mut h, args.quick)?;
-    stage("shading", t);
-    let t = Instant::now();
-    shading::light_loop(&mut h, &lights, args.seed.wrapping_add(7));
-    stage("shading light loop", t);
+    if !args.bulk_only {
+        let t = Instant::now();
+        operators::run_all(&mut h, args.seed, args.inject_wrong);
+        stage("operators and peers", t);
+        let t = Instant::now();
+        let lights = shading::run(&mut h, args.quick)?;
+        stage("shading", t);
+        let t = Instant::now();
+        shading::light_loop(&mut h, &lights, args.seed.wrapping_add(7));
+        stage("shading light loop", t);
+    }
     h.pb.set_message("memory bandwidth");
     let t = Instant::now();
     let copy_bytes = if args.quick { 64 << 20 } else { 256 << 20 };

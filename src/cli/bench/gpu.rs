@@ -33,6 +33,12 @@ pub fn describe(ctx: &Context) -> String {
     )
 }
 
+/// Bytes of a lobe in the device layout.
+pub const LOBE_BYTES: usize = std::mem::size_of::<GpuAsg>();
+
+/// Bytes of an SG in the device layout.
+pub const SG_BYTES: usize = std::mem::size_of::<asg::gpu::GpuSg>();
+
 /// Bytes the element-wise eval moves per value on the device: a packed lobe and a packed
 /// direction in, one f32 out.
 pub fn eval_bytes_per_value() -> usize {

@@ -7,16 +7,23 @@
 //! - integral: `π c / √(λμ)` (the paper's large-bandwidth normalisation);
 //! - inner ASG·SG: the convolution of paper Eq. 12 evaluated at the SG's axis, written out.
 //!
-//! Besides, [`bulk_eval`]: eval at bandwidth-test sizes (one lobe × many directions, and
-//! element-wise pairs), plain loop, library CPU and device side by side, interleaved.
+//! Besides, [`bulk_eval`]: the workloads at the sizes a user would call `asg::bulk` or the device
+//! for (one lobe × millions of directions, a million element-wise pairs, a million integrals and
+//! ASG·SG inner products): plain loop, library scalar CPU, library bulk CPU and device side by
+//! side, interleaved, each writing a plain `f32` output (the table's element-wise rows run on
+//! its small batches and write `Option<f32>`).
 
 use std::time::{Duration, Instant};
 
-use asg::math::{Asg, Vec3};
+use asg::bulk::{Bulk, Dirs};
+use asg::math::inner::inner_asg_sg_paper;
+use asg::math::integral::{integral, IntegralMethod};
+use asg::math::{Asg, Sg, Vec3};
+use asg::reference;
 
 use super::gpu::{self, Device};
 use super::harness::{Backend, Harness, Row};
-use super::inputs::{lobe, round, round_v, Class, Inputs, Rng};
+use super::inputs::{class_of, inner_sg_inputs, lobe, round, round_v, Class, Inputs, Rng};
 use super::measure::{measure, rel, stats, Operator, Sample};
 use super::timing::Throughput;
 
@@ -43,6 +50,17 @@ pub struct PlainSg {
     pub nu: f32,
     /// Amplitude.
     pub c: f32,
+}
+
+impl PlainSg {
+    /// The user's copy of a library SG (made before timing).
+    pub fn of(s: &Sg<f32>) -> Self {
+        Self {
+            p: arr(s.axis()),
+            nu: s.nu(),
+            c: s.c(),
+        }
+    }
 }
 
 /// A vector as a user stores it.
@@ -205,9 +223,35 @@ fn cpu_variant<'a, I: Sync>(
     }
 }
 
+/// A library bulk CPU variant: `f` fills the whole output (on the pool, which `asg::bulk`'s rayon
+/// calls run on); a failed call fails the row.
+fn bulk_variant<'a>(
+    h: &'a Harness,
+    (workload, method): (&'a str, &'static str),
+    values: usize,
+    bytes: usize,
+    truth: &[f64],
+    f: impl Fn(&mut [f32]) -> asg::Result<()> + Sync + 'a,
+) -> Variant<'a> {
+    let mut out = vec![0f32; values];
+    let errs = match h.pool.install(|| f(&mut out)) {
+        Ok(()) => bulk_errors(truth, out.iter().copied()),
+        Err(_) => vec![None; bulk_errors(truth, truth.iter().map(|_| 0.0)).len()],
+    };
+    Variant {
+        workload,
+        method,
+        backend: Backend::CpuBulk,
+        values,
+        bytes,
+        errs,
+        pass: Box::new(move || h.pool.install(|| f(&mut out)).map(|()| None)),
+    }
+}
+
 /// A device variant: `call(true)` on the first values for the errors, `call(false)` the pass.
 fn gpu_variant<'a>(
-    workload: &'a str,
+    (workload, method): (&'a str, &'static str),
     values: usize,
     bytes: usize,
     truth: &[f64],
@@ -219,7 +263,7 @@ fn gpu_variant<'a>(
     };
     Variant {
         workload,
-        method: "-",
+        method,
         backend: Backend::Gpu,
         values,
         bytes,
@@ -228,11 +272,22 @@ fn gpu_variant<'a>(
     }
 }
 
-/// Eval at bandwidth-test sizes: one lobe at `n_dirs` directions, and `n_pairs` element-wise
-/// (lobe, direction) pairs (four lobes in turn), each by the plain loop, the library on the CPU
-/// and the device. Every round runs every variant once (after one warm-up round), so machine
-/// noise hits them alike. Errors: the first [`BULK_ERR`] values against the f64 definition
-/// (those where it is not 0).
+/// Sample size of the bulk integral and inner-product rows' errors (their reference is a
+/// quadrature per element).
+const BULK_REF: usize = 256;
+
+/// The integral methods of the bulk rows: the exact one and the paper's (the plain loop's
+/// formula).
+const BULK_INTEGRALS: [IntegralMethod; 2] = [IntegralMethod::Exact, IntegralMethod::Simple];
+
+/// The workloads at bulk sizes: eval of one lobe at `n_dirs` directions and of `n_pairs`
+/// element-wise (lobe, direction) pairs (four lobes in turn), `n_pairs` integrals (exact and
+/// simple) and `n_pairs` ASG·SG inner products (convolution route), each by the plain loop, the
+/// library's scalar CPU code, `asg::bulk` (eval at directions also from structure-of-arrays
+/// directions, method `SoA`) and the device. Every round runs every variant once (after one
+/// warm-up round), so machine noise hits them alike. Errors: the first [`BULK_ERR`] eval values
+/// against the f64 definition (those where it is not 0), the first [`BULK_REF`] integrals and
+/// inner products against `asg::reference`.
 pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
     let mut rng = Rng::new(0x5eed_b01c);
     let lobes: Vec<(Asg<f64>, Asg<f32>)> = (0..4)
@@ -243,6 +298,11 @@ pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
         .collect();
     let d32: Vec<Vec3<f32>> = dirs[..n_dirs].iter().map(|d| d.1).collect();
     let d_plain: Vec<[f32; 3]> = d32.iter().map(|v| arr(*v)).collect();
+    let soa: [Vec<f32>; 3] = [
+        d32.iter().map(|v| v.x).collect(),
+        d32.iter().map(|v| v.y).collect(),
+        d32.iter().map(|v| v.z).collect(),
+    ];
     let (one, one_plain) = (lobes[0].1, PlainLobe::of(&lobes[0].1));
     let pair_lobes: Vec<Asg<f32>> = (0..n_pairs).map(|i| lobes[i % 4].1).collect();
     let pair_dirs: Vec<Vec3<f32>> = dirs[..n_pairs].iter().map(|d| d.1).collect();
@@ -268,6 +328,33 @@ pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
     let dirs_label = format!("eval 1 lobe × {n_dirs} dirs");
     let pairs_label = format!("eval {n_pairs} pairs");
     let (wd, wp) = (dirs_label.as_str(), pairs_label.as_str());
+    // Integrals and inner products of a million elements, the table's mix of ordinary and sharp
+    // inputs.
+    let mut rng = Rng::new(0x5eed_b01d);
+    let ints: Vec<(Asg<f64>, Asg<f32>)> = (0..n_pairs)
+        .map(|i| round(&lobe(&mut rng, class_of(i, true))))
+        .collect();
+    let int32: Vec<Asg<f32>> = ints.iter().map(|l| l.1).collect();
+    let int_plain: Vec<PlainLobe> = int32.iter().map(PlainLobe::of).collect();
+    let truth_ints: Vec<f64> = h.pool.map(&ints[..n_pairs.min(BULK_REF)], &|(a, _)| {
+        reference::integral_1d(a.lambda(), a.mu()).value * a.c()
+    });
+    let sgs: Vec<_> = (0..n_pairs)
+        .map(|i| inner_sg_inputs(&mut rng, class_of(i, true)))
+        .collect();
+    let (sg_a, sg_s): (Vec<Asg<f32>>, Vec<Sg<f32>>) = sgs.iter().map(|x| x.1).unzip();
+    let sg_lib: Vec<(Asg<f32>, Sg<f32>)> = sgs.iter().map(|x| x.1).collect();
+    let sg_plain: Vec<(PlainLobe, PlainSg)> = sg_lib
+        .iter()
+        .map(|(a, s)| (PlainLobe::of(a), PlainSg::of(s)))
+        .collect();
+    let truth_sgs: Vec<f64> = h.pool.map(&sgs[..n_pairs.min(BULK_REF)], &|((a, s), _)| {
+        reference::inner_asg_sg(a, s).value
+    });
+    let int_label = format!("integral {n_pairs} lobes");
+    let sg_label = format!("inner asg.sg {n_pairs} pairs");
+    let (wi, ws) = (int_label.as_str(), sg_label.as_str());
+    let bulk = Bulk::new();
     let mut variants = vec![
         cpu_variant(
             h,
@@ -279,6 +366,12 @@ pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
         ),
         cpu_variant(h, (wd, "-", Backend::CpuF32), &d32, 16, &truth_dirs, |v| {
             one.eval(*v)
+        }),
+        bulk_variant(h, (wd, "-"), n_dirs, 16, &truth_dirs, |o| {
+            bulk.eval(&one, Dirs::Vec3(&d32), o)
+        }),
+        bulk_variant(h, (wd, "SoA"), n_dirs, 16, &truth_dirs, |o| {
+            bulk.eval(&one, Dirs::soa(&soa[0], &soa[1], &soa[2]), o)
         }),
         cpu_variant(
             h,
@@ -296,23 +389,105 @@ pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
             &truth_pairs,
             |(a, v)| a.eval(*v),
         ),
+        bulk_variant(h, (wp, "-"), n_pairs, lib_bytes, &truth_pairs, |o| {
+            bulk.eval_each(&pair_lobes, Dirs::Vec3(&pair_dirs), o)
+        }),
     ];
+    let lobe_bytes = std::mem::size_of::<Asg<f32>>() + 4;
+    let plain_lobe_bytes = std::mem::size_of::<PlainLobe>() + 4;
+    variants.push(cpu_variant(
+        h,
+        (wi, PLAIN, Backend::Plain),
+        &int_plain,
+        plain_lobe_bytes,
+        &truth_ints,
+        plain_integral,
+    ));
+    for m in BULK_INTEGRALS {
+        variants.push(cpu_variant(
+            h,
+            (wi, m.name(), Backend::CpuF32),
+            &int32,
+            lobe_bytes,
+            &truth_ints,
+            move |a| integral(a, m).unwrap_or(f32::NAN),
+        ));
+        let l = &int32;
+        variants.push(bulk_variant(
+            h,
+            (wi, m.name()),
+            n_pairs,
+            lobe_bytes,
+            &truth_ints,
+            move |o| bulk.integral(l, m, o),
+        ));
+    }
+    let sg_bytes = std::mem::size_of::<Asg<f32>>() + std::mem::size_of::<Sg<f32>>() + 4;
+    let plain_sg_bytes = std::mem::size_of::<(PlainLobe, PlainSg)>() + 4;
+    variants.extend([
+        cpu_variant(
+            h,
+            (ws, PLAIN, Backend::Plain),
+            &sg_plain,
+            plain_sg_bytes,
+            &truth_sgs,
+            |(l, s)| plain_inner_sg(l, s),
+        ),
+        cpu_variant(
+            h,
+            (ws, "-", Backend::CpuF32),
+            &sg_lib,
+            sg_bytes,
+            &truth_sgs,
+            |(a, s)| inner_asg_sg_paper(a, s).unwrap_or(f32::NAN),
+        ),
+        bulk_variant(h, (ws, "-"), n_pairs, sg_bytes, &truth_sgs, |o| {
+            bulk.inner_asg_sg(&sg_a, &sg_s, o)
+        }),
+    ]);
     if let Some(ctx) = h.gpu.as_ref() {
         let one = std::slice::from_ref(&lobes[0].1);
         let (kd, kp) = (truth_dirs.len(), truth_pairs.len());
         let d32 = &d32;
-        variants.push(gpu_variant(wd, n_dirs, 16, &truth_dirs, move |first| {
-            gpu::eval_directions(ctx, one, if first { &d32[..kd] } else { d32 })
-        }));
+        variants.push(gpu_variant(
+            (wd, "-"),
+            n_dirs,
+            16,
+            &truth_dirs,
+            move |first| gpu::eval_directions(ctx, one, if first { &d32[..kd] } else { d32 }),
+        ));
         let (l, d) = (&pair_lobes, &pair_dirs);
         variants.push(gpu_variant(
-            wp,
+            (wp, "-"),
             n_pairs,
             gpu::eval_bytes_per_value(),
             &truth_pairs,
             move |first| {
                 let n = if first { kp } else { n_pairs };
                 gpu::eval(ctx, &l[..n], &d[..n])
+            },
+        ));
+        let first = |f: bool, k: usize| if f { k } else { n_pairs };
+        let (ki, ks) = (truth_ints.len(), truth_sgs.len());
+        for m in BULK_INTEGRALS {
+            let l = &int32;
+            variants.push(gpu_variant(
+                (wi, m.name()),
+                n_pairs,
+                gpu::LOBE_BYTES + 4,
+                &truth_ints,
+                move |f| gpu::integral(ctx, &l[..first(f, ki)], m),
+            ));
+        }
+        let (a, s) = (&sg_a, &sg_s);
+        variants.push(gpu_variant(
+            (ws, "-"),
+            n_pairs,
+            gpu::LOBE_BYTES + gpu::SG_BYTES + 4,
+            &truth_sgs,
+            move |f| {
+                let n = first(f, ks);
+                gpu::inner_asg_sg(ctx, &a[..n], &s[..n])
             },
         ));
     }
