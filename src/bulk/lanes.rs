@@ -238,6 +238,10 @@ pub(crate) fn load<const N: usize>(src: &[f32], at: usize, pad: f32) -> F<N> {
 /// Gathers `f(&src[at + i])` for `N` lanes; lanes past the end repeat the last element.
 #[inline(always)]
 pub(crate) fn gather<const N: usize, T>(src: &[T], at: usize, f: impl Fn(&T) -> f32) -> F<N> {
+    if let Some(s) = src.get(at..at + N) {
+        // A whole block: no clamp per lane (and no bounds check).
+        return F(lanewise!(N, |i| f(&s[i])));
+    }
     let last = src.len() - 1;
     F(lanewise!(N, |i| f(&src[(at + i).min(last)])))
 }

@@ -175,11 +175,17 @@ trait Kernel: Sync {
     }
 }
 
-/// Runs `k` over `out` (outputs `start ..`) in blocks of `N` lanes.
+/// Runs `k` over `out` (outputs `start ..`) in blocks of `N` lanes: whole blocks stored with a
+/// fixed length (a store of a variable length is a `memcpy` call per block), then the rest.
 #[inline(always)]
 fn drive<K: Kernel, const N: usize, const FMA: bool>(k: &K, start: usize, out: &mut [f32]) {
-    for (b, o) in out.chunks_mut(N).enumerate() {
-        store(k.block::<N, FMA>(start + b * N), o);
+    let whole = out.len() / N * N;
+    let (head, rest) = out.split_at_mut(whole);
+    for (b, o) in head.chunks_exact_mut(N).enumerate() {
+        o.copy_from_slice(&k.block::<N, FMA>(start + b * N).0);
+    }
+    if !rest.is_empty() {
+        store(k.block::<N, FMA>(start + whole), rest);
     }
 }
 

@@ -284,7 +284,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "\n## Peers: the plain loop a user would write, beside the library (same run)\n\n\
          Melem/s = best wall (CPU) or device/end-to-end (GPU) throughput; ratios over the plain \
          loop (> 1: faster than it); err = median error against the same reference. The \
-         `library bulk CPU` column is `asg::bulk` on the same batch (— where it has no path). The \
+         `library bulk CPU` column is `asg::bulk` on the same batch (— where it has no path); the \
+         rows named with a size are the bulk section, where a user would call it. The \
          ASG·SG rows are the convolution route on every backend. The `{}` row's \
          GPU columns are the whole shading pass (`shading full`: tracing, warp, factors and \
          the light loop, per pixel, same lights), so its GPU ratios are lower bounds.\n\n{}",
