@@ -128,6 +128,9 @@ pub struct BenchArgs {
     /// Every N-th case of --shading-grid (default 23 with --quick, else 1).
     #[arg(long)]
     pub grid_step: Option<usize>,
+    /// Only the bandwidth probe and the bulk-size rows (to measure a kernel change quickly).
+    #[arg(long)]
+    pub bulk_only: bool,
 }
 
 impl Default for BenchArgs {
@@ -145,6 +148,7 @@ impl Default for BenchArgs {
             fig1_size: 96,
             shading_grid: false,
             grid_step: None,
+            bulk_only: false,
         }
     }
 }
@@ -237,15 +241,17 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     // Seconds each stage took (wall), for the record.
     let mut stages: Vec<(&str, f64)> = Vec::new();
     let mut stage = |name, t: Instant| stages.push((name, t.elapsed().as_secs_f64()));
-    let t = Instant::now();
-    operators::run_all(&mut h, args.seed, args.inject_wrong);
-    stage("operators and peers", t);
-    let t = Instant::now();
-    let lights = shading::run(&mut h, args.quick)?;
-    stage("shading", t);
-    let t = Instant::now();
-    shading::light_loop(&mut h, &lights, args.seed.wrapping_add(7));
-    stage("shading light loop", t);
+    if !args.bulk_only {
+        let t = Instant::now();
+        operators::run_all(&mut h, args.seed, args.inject_wrong);
+        stage("operators and peers", t);
+        let t = Instant::now();
+        let lights = shading::run(&mut h, args.quick)?;
+        stage("shading", t);
+        let t = Instant::now();
+        shading::light_loop(&mut h, &lights, args.seed.wrapping_add(7));
+        stage("shading light loop", t);
+    }
     h.pb.set_message("memory bandwidth");
     let t = Instant::now();
     let copy_bytes = if args.quick { 64 << 20 } else { 256 << 20 };
@@ -279,7 +285,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "\n## Peers: the plain loop a user would write, beside the library (same run)\n\n\
          Melem/s = best wall (CPU) or device/end-to-end (GPU) throughput; ratios over the plain \
          loop (> 1: faster than it); err = median error against the same reference. The \
-         `library bulk CPU` column is `asg::bulk` on the same batch (— where it has no path). The \
+         `library bulk CPU` column is `asg::bulk` on the same batch (— where it has no path); the \
+         rows named with a size are the bulk section, where a user would call it. The \
          ASG·SG rows are the convolution route on every backend. The `{}` row's \
          GPU columns are the whole shading pass (`shading full`: tracing, warp, factors and \
          the light loop, per pixel, same lights), so its GPU ratios are lower bounds.\n\n{}",
