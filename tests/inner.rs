@@ -10,29 +10,30 @@ use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::math::{Asg, Sg, Vec3};
 use asg::reference;
-use common::{log_uniform, random_frame, rng, tilted, unit_vec};
+use common::{log_uniform, random_frame, rng, tilted, unit_vec, worst_of};
 
 #[test]
 fn sg_sg_is_exact_including_antipodal_and_sharp() {
     let r = &mut rng(21);
-    let mut worst = 0.0f64;
-    for _ in 0..40 {
+    let worst = worst_of(r, 40, |r| {
         let p1 = unit_vec(r);
         let (n1, n2) = (log_uniform(r, 1e-3, 1e4), log_uniform(r, 1e-3, 1e4));
         // Partner axes: random, near, antipodal.
-        for p2 in [unit_vec(r), (p1 + unit_vec(r) * 0.01).normalize(), -p1] {
+        let partners = [unit_vec(r), (p1 + unit_vec(r) * 0.01).normalize(), -p1];
+        let errors = partners.map(|p2| {
             let (a, b) = (Sg::new(p1, n1, 1.5).unwrap(), Sg::new(p2, n2, 0.5).unwrap());
             let truth = reference::inner_sg_sg(&a, &b);
             let got = inner_sg_sg(&a, &b).unwrap();
             if truth.value < 1e-280 {
                 assert!(got < 1e-270, "{got} vs {truth:?}");
-                continue;
+                return 0.0;
             }
             let e = (got / truth.value - 1.0).abs();
-            worst = worst.max(e);
             assert!(e < 1e-8, "({n1}, {n2}): {got} vs {truth:?}");
-        }
-    }
+            e
+        });
+        Some(errors.into_iter().fold(0.0, f64::max))
+    });
     println!("sg.sg worst rel err {worst:.1e}");
 }
 

@@ -7,7 +7,7 @@ use asg::math::integral::{integral, sg_integral, IntegralMethod};
 use asg::math::lobe::{asg_to_sg, sg_to_asg};
 use asg::math::{Asg, Frame, Sg, Vec3};
 use asg::reference;
-use common::{random_frame, rng, unit_vec, Rotation};
+use common::{random_frame, rng, unit_vec, worst_of, Rotation};
 
 #[test]
 fn sg_vs_equal_bandwidth_asg_matches_the_supplemental_cases() {
@@ -92,8 +92,7 @@ fn evaluation_is_stable_for_huge_bandwidths_and_amplitudes() {
     // docs/math.md §8.4/8.5: no overflow from e^{+λ}; the SG at ν = 1e6 keeps f32 accuracy
     // (the naive exp(2ν(v·p − 1)) is 10 % off there, C18).
     let r = &mut rng(12);
-    let mut worst = 0.0f64;
-    for _ in 0..2000 {
+    let worst = worst_of(r, 2000, |r| {
         let p = unit_vec(r);
         let sg = Sg::new(p, 1e6, 1.0).unwrap();
         let t = unit_vec(r);
@@ -101,10 +100,8 @@ fn evaluation_is_stable_for_huge_bandwidths_and_amplitudes() {
             .normalize();
         let exact = sg.eval(v);
         let f32v = sg.cast::<f32>().eval(v.cast::<f32>()) as f64;
-        if exact > 1e-30 {
-            worst = worst.max((f32v / exact - 1.0).abs());
-        }
-    }
+        (exact > 1e-30).then(|| (f32v / exact - 1.0).abs())
+    });
     println!("f32 SG at nu=1e6: worst rel err {worst:.2e}");
     // f32 rounding of v itself (6e-8 per component) moves ν|v − p|² by up to ~2·ν·|v−p|·6e-8.
     assert!(worst < 1e-3, "{worst}");

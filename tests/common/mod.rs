@@ -15,6 +15,16 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
+/// The largest error `draw` gives over `draws` draws from `r`; a draw that returns `None` does
+/// not count (e.g. a value too small to have a relative error).
+pub fn worst_of(
+    r: &mut ChaCha8Rng,
+    draws: usize,
+    mut draw: impl FnMut(&mut ChaCha8Rng) -> Option<f64>,
+) -> f64 {
+    (0..draws).filter_map(|_| draw(r)).fold(0.0, f64::max)
+}
+
 /// A 3×3 rotation (row-major) from a unit quaternion.
 #[derive(Clone, Copy, Debug)]
 pub struct Rotation(pub [[f64; 3]; 3]);
