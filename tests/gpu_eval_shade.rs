@@ -2,7 +2,8 @@
 //! `glsl/shade_points.comp`) against `--backend cpu` on a sample of requests, and the operator
 //! against the render path's own pixels (`render_gpu`, the same `asg_shade_asg`) for the same
 //! points, on lavapipe (or `ASG_DEVICE`) with the validation layer on and silent (checked on
-//! the tests' own validated contexts: the binary installs no logger for its messages).
+//! the binary's stderr, where src/main.rs's logger prints them as `vulkan: ` lines, and on the
+//! tests' own validated contexts).
 //!
 //! Without a Vulkan device the tests print `SKIP: ...` and pass, unless `CI` is set or
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
@@ -207,9 +208,8 @@ fn gpu_backend_shade_matches_the_cpu_backend() {
     off.sort_by(f64::total_cmp);
     let median = off[off.len() / 2];
     assert!(median > CUBATURE_DIFFUSE, "wrong input only {median} off");
-    // The binary's stderr shows no validation messages (it installs no logger): the same
-    // batches once more through the backend's dispatch on a validated context, answering as
-    // the binary did.
+    // Besides the binary's stderr: the same batches once more through the backend's dispatch
+    // on the test's own validated context, answering as the binary did.
     with_context(|ctx| {
         let parsed: Vec<Request<f32>> = reqs
             .iter()
