@@ -104,12 +104,7 @@ pub fn shade_point(
     sgs: &[RgbSg],
     lights: &[Light],
 ) -> Result<Rgb> {
-    if !o.is_finite() || o.length_squared() == 0.0 {
-        return Err(Error::invalid(
-            "view o",
-            format!("{o:?} (finite, non-zero)"),
-        ));
-    }
+    check_view(o)?;
     let o = o.normalize();
     if method == PointMethod::Paper {
         return Ok(shade_asg(frame, o, mat, sgs, lights, WarpMethod::Full));
@@ -166,6 +161,18 @@ pub fn light_terms(
             Ok(LightTerms { a, b, diffuse })
         }
     }
+}
+
+/// The view [`shade_point`] accepts: finite and non-zero ([`Error::InvalidInput`] naming the
+/// "view o" otherwise). The GPU twin checks the same.
+pub fn check_view(o: Vec3<f64>) -> Result<()> {
+    if !o.is_finite() || o.length_squared() == 0.0 {
+        return Err(Error::invalid(
+            "view o",
+            format!("{o:?} (finite, non-zero)"),
+        ));
+    }
+    Ok(())
 }
 
 /// The light [`light_terms`] accepts: a unit axis `p` (within 1e-6) and a finite `ν > 0`

@@ -37,7 +37,7 @@ use super::gpu::{
     pack_light, pack_materials, pack_sgs, GpuLight, GpuMaterial, GpuRgbSg, LOBE_COUNT_MAX,
 };
 use super::method::ShadeMethod;
-use super::point::{check_sg_light, PointMethod};
+use super::point::{check_sg_light, check_view, PointMethod};
 use super::scene::Light;
 use super::sgfit::RgbSg;
 use super::shade::Prepared;
@@ -114,12 +114,7 @@ impl ShadePoints {
     /// `cubature` with `o` above the surface every SG light as [`check_sg_light`] (unit axis,
     /// finite `ν > 0`).
     pub fn check(&self, q: &ShadeQuery<'_>) -> Result<()> {
-        if !q.o.is_finite() || q.o.length_squared() == 0.0 {
-            return Err(Error::invalid(
-                "view o",
-                format!("{:?} (finite, non-zero)", q.o),
-            ));
-        }
+        check_view(q.o)?;
         if q.material.frames.is_some() || q.material.lobes.len() > LOBE_COUNT_MAX {
             return Err(Error::invalid(
                 "material",

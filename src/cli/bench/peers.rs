@@ -236,7 +236,7 @@ fn bulk_variant<'a>(
     let mut out = vec![0f32; values];
     let errs = match h.pool.install(|| f(&mut out)) {
         Ok(()) => bulk_errors(truth, out.iter().copied()),
-        Err(_) => vec![None; bulk_errors(truth, truth.iter().map(|_| 0.0)).len()],
+        Err(_) => bulk_errors(truth, std::iter::repeat(f32::NAN)),
     };
     Variant {
         workload,
@@ -259,7 +259,7 @@ fn gpu_variant<'a>(
 ) -> Variant<'a> {
     let errs = match call(true) {
         Ok(t) => bulk_errors(truth, t.value.into_iter()),
-        Err(_) => vec![None; bulk_errors(truth, truth.iter().map(|_| 0.0)).len()],
+        Err(_) => bulk_errors(truth, std::iter::repeat(f32::NAN)),
     };
     Variant {
         workload,

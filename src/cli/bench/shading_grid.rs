@@ -50,7 +50,7 @@ use super::gpu;
 use super::harness::{Backend, Row};
 use super::output::{provenance_csv, provenance_md, Provenance};
 use super::plot::{plot_labelled, Labels};
-use super::timing::{time_runs, Pool, Throughput};
+use super::timing::{time_runs, GpuTimes, Pool, Throughput};
 
 /// The methods measured against `reference`, the default first.
 pub const METHODS: [PointMethod; 4] = [
@@ -525,20 +525,12 @@ fn gpu_methods(
         let n = batch.max(1);
         let queries: Vec<ShadeQuery<'_>> =
             pts.iter().map(|(_, p)| query(p)).cycle().take(n).collect();
-        let (mut walls, mut devices) = (Vec::new(), Vec::new());
-        for pass in 0..=runs {
-            let t = gpu::shade_points(ctx, m, &queries)
-                .with_context(|| format!("GPU shading by {}", m.name()))?;
-            black_box(&t.value);
-            if pass > 0 {
-                walls.push(t.wall_time);
-                devices.extend(t.device_time);
-            }
-        }
+        let t = GpuTimes::measure(runs, || gpu::shade_points(ctx, m, &queries))
+            .with_context(|| format!("GPU shading by {}", m.name()))?;
         Ok(GpuRate {
-            wall: Throughput::of(n, &walls),
-            device: (devices.len() == walls.len())
-                .then(|| Throughput::of(n, &devices))
+            wall: Throughput::of(n, &t.wall),
+            device: (t.device.len() == t.wall.len())
+                .then(|| Throughput::of(n, &t.device))
                 .flatten(),
         })
     };
