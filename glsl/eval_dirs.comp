@@ -1,46 +1,52 @@
 #version 450
-// Bulk ASG evaluation, few lobes x many directions, four directions per invocation:
-// values[l * count + k] (a vec4: directions 4k..4k+3) = asg_eval(lobes[l], v) for each of the four
-// v = (xs[k][j], ys[k][j], zs[k][j]), k in [range.base, range.base + range.count), l in [0, L),
-// L = lobes.length(). Directions are structure-of-arrays (12 bytes each instead of the 16-byte
-// vec4 of eval.comp), read and written as vec4s (on lavapipe every divergent load is a per-lane
-// gather, so four values per load cut the memory operations per value by 4); the lobes are the
-// same for every invocation and stay in cache. The host pads the last vec4 (with (0,0,0), whose
-// value is 0, discarded). Host side: src/gpu/eval_dirs.rs.
+// Bulk ASG evaluation, few lobes x many directions, sixteen directions per invocation, one
+// dispatch per lobe: values[l * 4Q + t] (a vec4: directions 4t..4t+3) = asg_eval(lobes[l], v) for
+// each of the four v = (xs[t][j], ys[t][j], zs[t][j]), t = k + i Q for i in 0..4 and invocation
+// k in [0, Q), Q = range.count, l = range.base. Directions are structure-of-arrays (12 bytes
+// each), read as rgba32f texels of four directions through uniform texel buffers. On lavapipe
+// (Mesa 22.3 llvmpipe) a storage-buffer load at a per-invocation address is a loop over the SIMD
+// lanes with a bounds check per component; a texel fetch is one gather, so texel fetches gave
+// 1.4x the values per second of vec4 storage loads, and sixteen directions per invocation 1.5x
+// four (less per-invocation work of the driver's). The lobe index is a push constant, so the
+// lobe is one scalar load instead of a per-lane loop (a loop over the lobes inside the kernel
+// cost ~25 % of the time). The host pads each chunk to 16 directions with (0,0,0), whose value
+// is 0, discarded. Host side: src/gpu/eval_dirs.rs.
 //
-// Bindings (set 0, all std430 storage buffers):
-//   0: AsgPacked lobes[L] (48 B each)   1: vec4 xs[]   2: vec4 ys[]   3: vec4 zs[]
-//   4: vec4 values[] (lobe-major: L rows of range.count vec4s)
+// Bindings (set 0):
+//   0: std430 storage AsgPacked lobes[L] (48 B each)
+//   1, 2, 3: uniform texel buffers (rgba32f) xs, ys, zs: 4Q texels of four directions
+//   4: std430 storage vec4 values[] (lobe-major: L rows of 4Q vec4s)
 // Specialization constant 0: workgroup size x.
-// Push constants: Range { uint count; uint base; } (8 bytes).
+// Push constants: Range { uint count; uint base; } (8 bytes): count = Q, base = the lobe l.
 
 #include "layout.glsl"
 
 layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
 
 layout(std430, set = 0, binding = 0) readonly buffer Lobes { AsgPacked lobes[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Xs { vec4 xs[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Ys { vec4 ys[]; };
-layout(std430, set = 0, binding = 3) readonly buffer Zs { vec4 zs[]; };
+layout(set = 0, binding = 1) uniform samplerBuffer xs;
+layout(set = 0, binding = 2) uniform samplerBuffer ys;
+layout(set = 0, binding = 3) uniform samplerBuffer zs;
 layout(std430, set = 0, binding = 4) writeonly buffer Values { vec4 values[]; };
 
 ASG_PUSH_RANGE
 
 void main() {
     uint k = gl_GlobalInvocationID.x;
-    if (k >= range.count) {
+    uint q = range.count;
+    if (k >= q) {
         return;
     }
-    uint i = range.base + k;
-    vec4 x = xs[i];
-    vec4 y = ys[i];
-    vec4 z = zs[i];
-    uint n = uint(lobes.length());
-    for (uint l = 0u; l < n; ++l) {
-        Asg g = asg_unpack(lobes[l]);
-        values[l * range.count + i] = vec4(asg_eval(g, vec3(x.x, y.x, z.x)),
-                                           asg_eval(g, vec3(x.y, y.y, z.y)),
-                                           asg_eval(g, vec3(x.z, y.z, z.z)),
-                                           asg_eval(g, vec3(x.w, y.w, z.w)));
+    Asg g = asg_unpack(lobes[range.base]);
+    uint row = range.base * 4u * q;
+    for (uint i = 0u; i < 4u; ++i) {
+        uint t = k + i * q;
+        vec4 x = texelFetch(xs, int(t));
+        vec4 y = texelFetch(ys, int(t));
+        vec4 z = texelFetch(zs, int(t));
+        values[row + t] = vec4(asg_eval(g, vec3(x.x, y.x, z.x)),
+                               asg_eval(g, vec3(x.y, y.y, z.y)),
+                               asg_eval(g, vec3(x.z, y.z, z.z)),
+                               asg_eval(g, vec3(x.w, y.w, z.w)));
     }
 }

@@ -136,14 +136,18 @@ pub(crate) fn memory_barrier(dev: &Device, cmd: vk::CommandBuffer, src: Access, 
     }
 }
 
-/// A byte range of a `VkBuffer`, as bound to one storage-buffer slot of a kernel.
+/// A byte range of a `VkBuffer`, as bound to one storage-buffer (or uniform texel buffer) slot
+/// of a kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct BufferRange {
-    /// The buffer (created with `STORAGE_BUFFER` usage).
+    /// The buffer (created with `STORAGE_BUFFER` usage, and `UNIFORM_TEXEL_BUFFER` for a texel
+    /// slot).
     pub buffer: vk::Buffer,
-    /// Start, in bytes (a multiple of `minStorageBufferOffsetAlignment`).
+    /// Start, in bytes (a multiple of `minStorageBufferOffsetAlignment`, of
+    /// `minTexelBufferOffsetAlignment` for a texel slot).
     pub offset: vk::DeviceSize,
-    /// Length, in bytes (at most `maxStorageBufferRange`).
+    /// Length, in bytes (at most `maxStorageBufferRange`; whole texels, at most
+    /// `maxTexelBufferElements` of them, for a texel slot).
     pub size: vk::DeviceSize,
 }
 
@@ -242,13 +246,15 @@ impl<'a, T: Pod> Buffer<'a, T> {
     }
 
     /// A storage buffer in device-local memory ([`MemoryUse::DeviceOnly`]), what the blocking
-    /// calls' kernels read and write. [`Buffer::write`] / [`Buffer::read`] map it directly or
+    /// calls' kernels read and write (also usable as a uniform texel buffer, for kernels that
+    /// read a binding through `texelFetch`: [`super::KernelSpec::texels`]). [`Buffer::write`] / [`Buffer::read`] map it directly or
     /// stage, as the module docs say ([`Buffer::is_staged`] tells which).
     pub fn storage<D: AsRef<Device> + ?Sized>(ctx: &'a D, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
             len,
             vk::BufferUsageFlags::STORAGE_BUFFER
+                | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER
                 | vk::BufferUsageFlags::TRANSFER_SRC
                 | vk::BufferUsageFlags::TRANSFER_DST,
             MemoryUse::DeviceOnly,

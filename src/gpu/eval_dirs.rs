@@ -4,15 +4,18 @@
 //!
 //! Fewer bytes and memory operations per element than the element-wise eval: the lobes are bound
 //! once and stay in cache, the directions travel as three `f32` arrays (structure of arrays, 12
-//! bytes per direction instead of a 16-byte `vec4`), read and written four at a time as `vec4`s
-//! (on lavapipe that alone gave 2.2–2.7× the values per second of one direction per
-//! invocation), so one lobe against `n` directions moves 16 bytes per value (12 in, 4 out)
-//! instead of 68. Exactly the same f32 inputs reach `asg_eval`, so the values are bitwise those
-//! of [`Context::eval`] with each lobe repeated.
+//! bytes per direction instead of a 16-byte `vec4`), read four at a time as `rgba32f` texels
+//! of uniform texel buffers ([`KernelSpec::texels`]: on lavapipe a texel fetch is one gather, a
+//! storage-buffer load at a per-invocation address a loop over the SIMD lanes) and written as
+//! `vec4`s, sixteen directions per invocation, one dispatch per lobe with the lobe's index in
+//! the push constants (a uniform load). One lobe against `n` directions moves 16 bytes per
+//! value (12 in, 4 out) instead of 68. Exactly the same f32 inputs reach `asg_eval`, so the
+//! values are bitwise those of [`Context::eval`] with each lobe repeated.
 //!
 //! It runs on the same chunked dispatch as the operators ([`super::run`]) but is not an
 //! [`super::Op`]: it is not element-wise (one input is bound whole, the output is lobes ×
-//! directions, one invocation covers four directions), so it has no `bindings`/`record` form.
+//! directions, one invocation covers sixteen directions), so it has no `bindings`/`record`
+//! form.
 
 use std::time::Instant;
 
@@ -28,16 +31,21 @@ use crate::error::{Error, Result};
 use crate::math::{Asg, Vec3};
 
 /// `glsl/eval_dirs.comp`: bindings 0 = [`GpuAsg`] lobes (all of them), 1/2/3 = x, y, z of the
-/// directions as `vec4`s of four directions, 4 = values (`vec4`s, lobe-major). Dispatched with
-/// [`Bindings::record_groups`]: one invocation per four directions.
-pub const EVAL_DIRS_KERNEL: KernelSpec = KernelSpec {
-    name: "eval_dirs",
-    spirv: shaders::EVAL_DIRS,
-    strides: &[core::mem::size_of::<GpuAsg>() as u32, 16, 16, 16, 16],
-};
+/// directions as texels of four directions (uniform texel buffers), 4 = values (`vec4`s,
+/// lobe-major). Dispatched with [`Bindings::record_groups`], once per lobe: one invocation per
+/// sixteen directions.
+pub const EVAL_DIRS_KERNEL: KernelSpec = KernelSpec::new(
+    "eval_dirs",
+    shaders::EVAL_DIRS,
+    &[core::mem::size_of::<GpuAsg>() as u32, 16, 16, 16, 16],
+)
+.with_texels(&[1, 2, 3]);
 
-/// One coordinate of the directions as an `f32` array, padded to whole `vec4`s with 0 (the
-/// direction (0, 0, 0), whose value is 0 and discarded).
+/// Directions per invocation of the kernel (four texels of four).
+const PER_INVOCATION: usize = 16;
+
+/// One coordinate of the directions as an `f32` array, padded to a whole number of
+/// [`PER_INVOCATION`] with 0 (the direction (0, 0, 0), whose value is 0 and discarded).
 struct Axis<'s> {
     dirs: &'s [Vec3<f32>],
     axis: usize,
@@ -60,11 +68,12 @@ impl Source for Axis<'_> {
             };
             out.extend_from_slice(&c.to_ne_bytes());
         }
-        out.resize(16 * (end - start).div_ceil(4), 0);
+        out.resize(4 * (end - start).next_multiple_of(PER_INVOCATION), 0);
     }
 }
 
-/// Directions in chunks of a multiple of 4, `lobes` values each, one invocation per `vec4`.
+/// Directions in chunks of a multiple of [`PER_INVOCATION`], `lobes` values each, one
+/// invocation per [`PER_INVOCATION`] directions, one dispatch per lobe.
 struct Directions {
     lobes: usize,
     workgroup: usize,
@@ -72,18 +81,21 @@ struct Directions {
 
 impl Grid for Directions {
     fn output_len(&self, units: usize) -> usize {
-        4 * units.div_ceil(4) * self.lobes
+        units.next_multiple_of(PER_INVOCATION) * self.lobes
     }
     unsafe fn record(&self, b: &Bindings, cmd: vk::CommandBuffer, at: Chunk) -> Result<()> {
-        let count4 = at.units.div_ceil(4);
-        let groups = count4.div_ceil(self.workgroup) as u32;
-        let range = DispatchRange {
-            count: count4 as u32,
-            base: 0,
-        };
-        // SAFETY: forwarded caller contract; the kernel writes vec4s [0, count4 * lobes) of
-        // the chunk-sized output.
-        unsafe { b.record_groups(cmd, [groups, 1, 1], range) }
+        let invocations = at.units.div_ceil(PER_INVOCATION);
+        let groups = invocations.div_ceil(self.workgroup) as u32;
+        for l in 0..self.lobes {
+            let range = DispatchRange {
+                count: invocations as u32,
+                base: l as u32,
+            };
+            // SAFETY: forwarded caller contract; lobe l's dispatch writes the vec4s
+            // [4 l invocations, 4 (l + 1) invocations) of the chunk-sized output.
+            unsafe { b.record_groups(cmd, [groups, 1, 1], range) }?;
+        }
+        Ok(())
     }
 }
 
@@ -138,15 +150,19 @@ impl Context {
         let wg = self.workgroup_size() as usize;
         let max_groups = self.info().max_compute_work_group_count[0] as usize;
         let kernel = self.kernel(EVAL_DIRS_KERNEL, &[self.workgroup_size()])?;
-        // Directions per chunk: a multiple of 4 (one vec4 per invocation), every binding within
-        // maxStorageBufferRange, the groups within maxComputeWorkGroupCount[0].
+        // Directions per chunk: a multiple of PER_INVOCATION, the output within
+        // maxStorageBufferRange, the texels within maxTexelBufferElements, the groups within
+        // maxComputeWorkGroupCount[0].
+        let per = PER_INVOCATION;
+        let limit = (range / 4 / nl)
+            .min(4 * self.info().max_texel_buffer_elements as usize)
+            .min(max_groups.saturating_mul(wg).saturating_mul(per));
         let chunk = n
             .min(max_chunk)
-            .min(range / 4 / nl)
-            .min(max_groups.saturating_mul(wg).saturating_mul(4))
-            .next_multiple_of(4)
-            .min((range / 4 / nl) & !3)
-            .max(4);
+            .min(limit)
+            .next_multiple_of(per)
+            .min(limit / per * per)
+            .max(per);
         let grid = Directions {
             lobes: nl,
             workgroup: wg,
@@ -171,7 +187,10 @@ impl Context {
             chunks,
             &grid,
             &mut |first, count, out| {
-                for (l, row) in out.chunks_exact(4 * count.div_ceil(4)).enumerate() {
+                for (l, row) in out
+                    .chunks_exact(count.next_multiple_of(PER_INVOCATION))
+                    .enumerate()
+                {
                     values[l * n + first..l * n + first + count].copy_from_slice(&row[..count]);
                 }
                 Ok(())
@@ -188,7 +207,7 @@ mod tests {
     use crate::math::Frame;
 
     /// The element-wise eval ([`Context::run`]'s chunking) and eval over directions give the
-    /// same values in one chunk and in many (97 elements; 97 rounds up to 100 directions: 10
+    /// same values in one chunk and in many (97 elements; 97 rounds up to 112 directions: 9
     /// chunks, the last one padded).
     #[test]
     fn chunked_evals_equal_one_chunk() {

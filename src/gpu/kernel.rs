@@ -1,5 +1,6 @@
 //! Compute kernels: a pipeline built from embedded SPIR-V with specialization constants
-//! (constant 0 is always the workgroup size), a descriptor set layout of N storage buffers, and
+//! (constant 0 is always the workgroup size), a descriptor set layout of N storage buffers (some
+//! of which a kernel may read as uniform texel buffers instead: [`KernelSpec::texels`]), and
 //! the [`DispatchRange`] push constants. Kernels are created lazily on first use, through the
 //! device's `VkPipelineCache`, kept in a [`KernelCache`] and live as long as the context that
 //! owns the cache; [`Bindings`] bind buffers to one and record its dispatches.
@@ -23,16 +24,43 @@ pub struct KernelSpec {
     pub spirv: &'static [u32],
     /// Byte stride of the element in each storage-buffer binding `0..N`, in binding order.
     pub strides: &'static [u32],
+    /// The bindings (indices into `strides`, stride 16) the kernel reads as uniform texel
+    /// buffers of [`TEXEL_FORMAT`] texels (`samplerBuffer` + `texelFetch`, one `vec4` per
+    /// texel) instead of storage buffers; the others are storage buffers. On lavapipe a
+    /// storage-buffer load at a per-invocation address is a loop over the SIMD lanes, a texel
+    /// fetch is not (`glsl/eval_dirs.comp`).
+    pub texels: &'static [u32],
 }
+
+/// The format of every texel-buffer binding ([`KernelSpec::texels`]): four `f32` per texel.
+pub const TEXEL_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
+
+/// Bytes per texel of [`TEXEL_FORMAT`].
+const TEXEL_BYTES: u64 = 16;
 
 impl KernelSpec {
     /// The kernel `name` (its name in errors and in the kernel cache) of `spirv`, with the
-    /// element strides of its bindings in binding order.
+    /// element strides of its bindings in binding order, all of them storage buffers.
     pub const fn new(name: &'static str, spirv: &'static [u32], strides: &'static [u32]) -> Self {
         Self {
             name,
             spirv,
             strides,
+            texels: &[],
+        }
+    }
+
+    /// The same kernel with the bindings `texels` read as uniform texel buffers.
+    pub const fn with_texels(self, texels: &'static [u32]) -> Self {
+        Self { texels, ..self }
+    }
+
+    /// The descriptor type of binding `b`.
+    fn descriptor_type(&self, b: u32) -> vk::DescriptorType {
+        if self.texels.contains(&b) {
+            vk::DescriptorType::UNIFORM_TEXEL_BUFFER
+        } else {
+            vk::DescriptorType::STORAGE_BUFFER
         }
     }
 }
@@ -72,7 +100,7 @@ impl Kernel {
     pub fn pipeline(&self) -> vk::Pipeline {
         self.pipeline
     }
-    /// The pipeline layout: set 0 = the storage buffers, push constants = [`DispatchRange`].
+    /// The pipeline layout: set 0 = the buffers, push constants = [`DispatchRange`].
     pub fn pipeline_layout(&self) -> vk::PipelineLayout {
         self.pipeline_layout
     }
@@ -93,7 +121,7 @@ impl Kernel {
             .map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(b)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_type(spec.descriptor_type(b))
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
@@ -250,20 +278,40 @@ impl KernelCache {
     }
 }
 
-/// A kernel with its storage buffers bound (a descriptor set in its own small pool). It must
-/// stay alive until every command buffer that recorded it has finished executing.
+/// A kernel with its buffers bound (a descriptor set in its own small pool, and a buffer view
+/// per texel binding). It must stay alive until every command buffer that recorded it has
+/// finished executing.
 pub struct Bindings<'a> {
     dev: &'a Device,
     kernel: Arc<Kernel>,
     pool: vk::DescriptorPool,
     set: vk::DescriptorSet,
+    /// Alive as long as the set that refers to them (dropped after the pool).
+    _views: Views<'a>,
     capacity: u64,
+}
+
+/// The buffer views of one [`Bindings`], destroyed with it (or when its construction fails).
+struct Views<'a> {
+    device: &'a ash::Device,
+    list: Vec<vk::BufferView>,
+}
+
+impl Drop for Views<'_> {
+    fn drop(&mut self) {
+        for v in self.list.drain(..) {
+            // SAFETY: created on this device in `Bindings::new`; the owner guarantees no
+            // pending command buffer uses it.
+            unsafe { self.device.destroy_buffer_view(v, None) };
+        }
+    }
 }
 
 impl<'a> Bindings<'a> {
     /// Binds `buffers` (one per binding of `kernel`, in order) into a descriptor set owned by
     /// the returned value. Checks offsets against `minStorageBufferOffsetAlignment`, sizes
-    /// against `maxStorageBufferRange` and that each range holds whole elements.
+    /// against `maxStorageBufferRange` (texel bindings: `minTexelBufferOffsetAlignment`, whole
+    /// texels, at most `maxTexelBufferElements`) and that each range holds whole elements.
     pub(crate) fn new(
         dev: &'a Device,
         kernel: Arc<Kernel>,
@@ -278,31 +326,94 @@ impl<'a> Bindings<'a> {
                 buffers.len()
             )));
         }
+        if let Some(t) = kernel
+            .spec
+            .texels
+            .iter()
+            .find(|&&t| t as usize >= strides.len())
+        {
+            return Err(Error::Batch(format!(
+                "kernel {}: texel binding {t} of {} bindings",
+                kernel.spec.name,
+                strides.len()
+            )));
+        }
         let info = dev.info();
         let mut capacity = u64::MAX;
+        let texel = TEXEL_BYTES;
         for (i, (b, &stride)) in buffers.iter().zip(strides).enumerate() {
-            let align = info.min_storage_buffer_offset_alignment.max(1);
-            if b.offset % align != 0 {
+            let name = kernel.spec.name;
+            let is_texel = kernel.spec.texels.contains(&(i as u32));
+            let (align, align_name) = if is_texel {
+                (
+                    info.min_texel_buffer_offset_alignment,
+                    "minTexelBufferOffsetAlignment",
+                )
+            } else {
+                (
+                    info.min_storage_buffer_offset_alignment,
+                    "minStorageBufferOffsetAlignment",
+                )
+            };
+            if b.offset % align.max(1) != 0 {
                 return Err(Error::Batch(format!(
-                    "kernel {} binding {i}: offset {} is not a multiple of \
-                     minStorageBufferOffsetAlignment = {align}",
-                    kernel.spec.name, b.offset
+                    "kernel {name} binding {i}: offset {} is not a multiple of {align_name} = \
+                     {align}",
+                    b.offset
                 )));
             }
-            if b.size == 0 || b.size > u64::from(info.max_storage_buffer_range) {
+            if is_texel {
+                let max = u64::from(info.max_texel_buffer_elements);
+                if b.size == 0 || b.size % texel != 0 || b.size / texel > max {
+                    return Err(Error::Batch(format!(
+                        "kernel {name} binding {i}: size {} is not 1..=maxTexelBufferElements = \
+                         {max} texels of {texel} bytes",
+                        b.size
+                    )));
+                }
+            } else if b.size == 0 || b.size > u64::from(info.max_storage_buffer_range) {
                 return Err(Error::Batch(format!(
-                    "kernel {} binding {i}: size {} outside 1..=maxStorageBufferRange = {}",
-                    kernel.spec.name, b.size, info.max_storage_buffer_range
+                    "kernel {name} binding {i}: size {} outside 1..=maxStorageBufferRange = {}",
+                    b.size, info.max_storage_buffer_range
                 )));
             }
             capacity = capacity.min(b.size / u64::from(stride));
         }
 
         let device = dev.device();
-        let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::STORAGE_BUFFER,
-            descriptor_count: strides.len() as u32,
-        }];
+        let spec = kernel.spec;
+        let mut views = Views {
+            device,
+            list: Vec::new(),
+        };
+        // One view per texel binding, in binding order.
+        for &t in spec.texels {
+            let b = &buffers[t as usize];
+            let info = vk::BufferViewCreateInfo::default()
+                .buffer(b.buffer)
+                .format(TEXEL_FORMAT)
+                .offset(b.offset)
+                .range(b.size);
+            // SAFETY: valid device and buffer (checked range above); destroyed by `Views`.
+            let view = unsafe { device.create_buffer_view(&info, None) }
+                .map_err(vk_error("vkCreateBufferView"))?;
+            views.list.push(view);
+        }
+        let n_texels = spec.texels.len() as u32;
+        let sizes = [
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::STORAGE_BUFFER,
+                descriptor_count: strides.len() as u32 - n_texels,
+            },
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                descriptor_count: n_texels,
+            },
+        ];
+        let sizes: Vec<_> = sizes
+            .into_iter()
+            .filter(|s| s.descriptor_count > 0)
+            .collect();
         let pool_info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(1)
             .pool_sizes(&sizes);
@@ -332,15 +443,20 @@ impl<'a> Bindings<'a> {
                 }]
             })
             .collect();
+        let texel_views: Vec<[vk::BufferView; 1]> = views.list.iter().map(|&v| [v]).collect();
         let writes: Vec<_> = infos
             .iter()
             .enumerate()
             .map(|(i, info)| {
-                vk::WriteDescriptorSet::default()
+                let b = i as u32;
+                let write = vk::WriteDescriptorSet::default()
                     .dst_set(set)
-                    .dst_binding(i as u32)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .buffer_info(info)
+                    .dst_binding(b)
+                    .descriptor_type(spec.descriptor_type(b));
+                match spec.texels.iter().position(|&t| t == b) {
+                    Some(k) => write.texel_buffer_view(&texel_views[k]),
+                    None => write.buffer_info(info),
+                }
             })
             .collect();
         // SAFETY: the set is not in use; the buffers are valid (caller's responsibility for
@@ -351,6 +467,7 @@ impl<'a> Bindings<'a> {
             kernel,
             pool,
             set,
+            _views: views,
             capacity,
         })
     }
@@ -480,7 +597,7 @@ impl<'a> Bindings<'a> {
 impl Drop for Bindings<'_> {
     fn drop(&mut self) {
         // SAFETY: created in `Bindings::new`; destroying the pool frees the set. The caller
-        // guarantees no pending command buffer uses it.
+        // guarantees no pending command buffer uses it. The views go with `self.views`.
         unsafe { self.dev.device().destroy_descriptor_pool(self.pool, None) };
     }
 }

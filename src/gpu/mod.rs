@@ -55,7 +55,7 @@ pub use context::Context;
 pub use device::{Device, HostDevice};
 #[cfg(feature = "render")]
 pub(crate) use kernel::{compute_pipeline, pipeline_layout};
-pub use kernel::{Bindings, Kernel, KernelSpec};
+pub use kernel::{Bindings, Kernel, KernelSpec, TEXEL_FORMAT};
 pub use layout::{DispatchRange, GpuAsg, GpuDir, GpuNdf, GpuSg, Source};
 pub use op::{Op, OpBindings};
 pub use options::{ContextOptions, Staging, DEFAULT_WORKGROUP_SIZE, INSTALL_HINT};

@@ -20,6 +20,10 @@ pub struct DeviceInfo {
     pub max_storage_buffer_range: u32,
     /// Required alignment of storage-buffer descriptor offsets, in bytes.
     pub min_storage_buffer_offset_alignment: u64,
+    /// Most texels one texel-buffer view may cover (lavapipe: 2^27; at least 65536).
+    pub max_texel_buffer_elements: u32,
+    /// Required alignment of texel-buffer view offsets, in bytes.
+    pub min_texel_buffer_offset_alignment: u64,
     /// Largest workgroup count per dispatch, per dimension.
     pub max_compute_work_group_count: [u32; 3],
     /// Largest workgroup size (invocations).
@@ -191,6 +195,8 @@ pub(crate) fn device_info(
         api_version: props.api_version,
         max_storage_buffer_range: limits.max_storage_buffer_range,
         min_storage_buffer_offset_alignment: limits.min_storage_buffer_offset_alignment,
+        max_texel_buffer_elements: limits.max_texel_buffer_elements,
+        min_texel_buffer_offset_alignment: limits.min_texel_buffer_offset_alignment,
         max_compute_work_group_count: limits.max_compute_work_group_count,
         max_compute_work_group_invocations: limits.max_compute_work_group_invocations,
         max_compute_work_group_size: limits.max_compute_work_group_size,

@@ -154,6 +154,7 @@ pub const SHADE_KERNEL: KernelSpec = KernelSpec {
         size_of::<GpuLight>(),
         size_of::<[f32; 4]>(),
     ],
+    texels: &[],
 };
 
 /// The kernel's specialization constants for `features`, by constant id: workgroup x, y,
