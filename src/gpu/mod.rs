@@ -8,13 +8,14 @@
 //! | memory, kernels, timing | `buffer.rs`, `layout.rs`, `kernel.rs`, `timing.rs` | [`Buffer`], [`BufferRange`], the std430 twins ([`GpuAsg`], …) and [`Source`], [`Kernel`] and [`Bindings`], [`Timed`] |
 //! | context | `context.rs` | [`Context`]: a [`Device`] plus its kernels |
 //! | dispatch | `run.rs` | the one chunked dispatch every blocking call runs on |
-//! | operators | `op.rs`, `ops.rs`, `eval_dirs.rs`, `parity.rs` | [`Op`] and its generic forms; the operators; eval over directions; the parity test hook |
+//! | operators | `op.rs`, `ops.rs`, `eval_dirs.rs`, `light_loop.rs`, `parity.rs` | [`Op`] and its generic forms; the operators; eval over directions; the shading's light loop; the parity test hook |
 //!
 //! `impl Context` blocks, one per concern, in the file that owns it: `context.rs` (creation,
 //! [`Context::kernel`], [`Context::bind`]), `op.rs` (the generic forms [`Context::run`],
 //! [`Context::run_timed`], [`Context::bindings`], [`Context::record`]), `ops.rs` (one blocking
 //! shorthand per operator: [`Context::eval`], [`Context::integral`], …), `eval_dirs.rs`
-//! ([`Context::eval_directions`] and its timed form), `parity.rs` ([`Context::eval_scalar`]).
+//! ([`Context::eval_directions`] and its timed form), `light_loop.rs`
+//! ([`Context::inner_asg_rgb_sgs`] and its timed form), `parity.rs` ([`Context::eval_scalar`]).
 //! Everything about the device itself is `impl Device` in `device.rs`; a context dereferences
 //! to its device.
 //!
@@ -39,6 +40,7 @@ mod device;
 mod eval_dirs;
 mod kernel;
 pub mod layout;
+mod light_loop;
 pub mod op;
 pub mod ops;
 mod options;

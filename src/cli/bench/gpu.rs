@@ -105,6 +105,11 @@ pub fn warp(ctx: &Context, ndf: &[Asg<f32>], o: &[Vec3<f32>], m: WarpMethod) -> 
     ctx.run_timed(&ops::Warp { method: m }, (ndf, o))
 }
 
+/// The shading's light loop: `Σ_k ⟨lobes[i], lights[k][c]⟩` per channel.
+pub fn light_loop(ctx: &Context, lobes: &[Asg<f32>], lights: &[[Sg<f32>; 3]]) -> Device<[f32; 3]> {
+    ctx.inner_asg_rgb_sgs_timed(lobes, lights)
+}
+
 /// The shading pass of a scene (RGBA per pixel).
 pub fn shade(
     ctx: &Context,

@@ -13,8 +13,10 @@
 //! loop a user would write (the convolution at the light's axis, once per light, times its RGB).
 
 use std::hint::black_box;
+use std::ops::Range;
 
 use anyhow::Result;
+use asg::gpu::Context;
 use asg::math::inner::inner_asg_sg_paper;
 use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Real, Sg};
@@ -66,7 +68,12 @@ impl Operator for LightLoop<'_> {
     type Soa = Vec<Asg<f32>>;
     const OP: &'static str = LIGHT_LOOP;
     fn backends(&self) -> &'static [Backend] {
-        &[Backend::CpuF64, Backend::CpuF32, Backend::CpuBulk]
+        &[
+            Backend::CpuF64,
+            Backend::CpuF32,
+            Backend::CpuBulk,
+            Backend::Gpu,
+        ]
     }
     fn cpu64(&self, w: &Asg<f64>) -> Option<[f64; 3]> {
         Some(light_sum(w, &self.lights64))
@@ -76,6 +83,14 @@ impl Operator for LightLoop<'_> {
     }
     fn split(&self, xs: &[Asg<f32>]) -> Vec<Asg<f32>> {
         xs.to_vec()
+    }
+    fn gpu(
+        &self,
+        ctx: &Context,
+        xs: &Vec<Asg<f32>>,
+        range: Range<usize>,
+    ) -> Option<gpu::Device<[f32; 3]>> {
+        Some(gpu::light_loop(ctx, &xs[range], &self.lights32))
     }
     /// Relative L2 of the RGB sum.
     fn error(&self, i: usize, o: &[f64; 3]) -> Option<f64> {

@@ -1,0 +1,54 @@
+#version 450
+// The light loop of the ASG shading, element-wise over lobes against lights bound whole:
+// rgb[i].xyz = asg_inner_asg_rgb_sgs(lobes[i]) = sum over the lights k, in order, of
+// <lobes[i], light k's SG of channel c> per channel c (docs/math.md §5, §6.3), NaN in a channel
+// where the Rust twin errs (an inner product without a finite value, or a sum that overflows
+// f32). Lobes and lights are read as rgba32f texels of uniform texel buffers (on lavapipe a
+// storage-buffer load at a per-invocation address, and the loop index over the lights is one, is
+// a loop over the SIMD lanes; a texel fetch is one gather). Host side: src/gpu/light_loop.rs.
+//
+// Bindings (set 0):
+//   0: uniform texel buffer (rgba32f) lobes: 3 texels per lobe (AsgPacked: x_lambda, y_mu,
+//      z_log_c), elements [0, range.count)
+//   1: uniform texel buffer (rgba32f) lights: 6 texels per light, its SGs of channels R, G, B
+//      (AsgSgPacked: p_nu, log_c each); the light count is the view's size / 6
+//   2: std430 storage vec4 rgb[] (w = 0)
+// Specialization constant 0: workgroup size x.
+// Push constants: Range { uint count; uint base; } (8 bytes), base unused (0).
+
+#include "layout.glsl"
+
+layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
+
+layout(set = 0, binding = 0) uniform samplerBuffer lobes;
+layout(set = 0, binding = 1) uniform samplerBuffer lights;
+layout(std430, set = 0, binding = 2) writeonly buffer Rgb { vec4 rgb[]; };
+
+ASG_PUSH_RANGE
+
+// Sum_k <g, H_{k,c}> per channel c over the bound lights, in light order, by asg_inner_asg_sg
+// (the paper's route); NaN in a channel where a term has no finite value or the sum overflows.
+// Rust twin: math::inner::inner_asg_rgb_sgs.
+vec3 asg_inner_asg_rgb_sgs(Asg g) {
+    int n = textureSize(lights) / 6;
+    vec3 sum = vec3(0.0);
+    for (int k = 0; k < n; ++k) {
+        for (int c = 0; c < 3; ++c) {
+            int t = 6 * k + 2 * c;
+            AsgSg h = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t), texelFetch(lights, t + 1)));
+            sum[c] += asg_inner_asg_sg(g, h);
+        }
+    }
+    return mix(sum, vec3(asg_nan()), isinf(sum));
+}
+
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    if (i >= range.count) {
+        return;
+    }
+    int t = 3 * int(i);
+    AsgPacked p = AsgPacked(texelFetch(lobes, t), texelFetch(lobes, t + 1),
+                            texelFetch(lobes, t + 2));
+    rgb[i] = vec4(asg_inner_asg_rgb_sgs(asg_unpack(p)), 0.0);
+}

@@ -1,0 +1,151 @@
+//! The light loop of the ASG shading on the device: `Σ_k ⟨G_i, H_{k,c}⟩` per colour channel `c`
+//! for many lobes `G_i` against a few lights bound whole (`glsl/light_loop.comp`, the device
+//! twin of [`crate::math::inner::inner_asg_sg_paper`] summed per channel in light order, as the
+//! CPU shading's light loop does). Lobes and lights travel as `rgba32f` texels of uniform texel
+//! buffers ([`KernelSpec::texels`]): on lavapipe the lights' loop index is a per-invocation
+//! address to its storage-buffer loads (a loop over the SIMD lanes), not to a texel fetch.
+//!
+//! Like [`Context::eval_directions`] it runs on the chunked dispatch ([`super::run`]) but is not
+//! an [`super::Op`]: one input is bound whole.
+
+use std::time::Instant;
+
+use ash::vk;
+
+use super::context::Context;
+use super::kernel::{Bindings, KernelSpec};
+use super::layout::{packed, DispatchRange, GpuAsg, GpuSg};
+use super::op::check_elementwise;
+use super::run::{run_chunked, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
+use super::shaders;
+use super::timing::Timed;
+use crate::error::{Error, Result};
+use crate::math::{Asg, Sg};
+
+/// `glsl/light_loop.comp`: bindings 0 = [`GpuAsg`] lobes (texels), 1 = [`GpuSg`] lights, three
+/// per light (texels, bound whole), 2 = `[f32; 4]` RGB0 per lobe.
+pub const LIGHT_LOOP_KERNEL: KernelSpec = KernelSpec::new(
+    "light_loop",
+    shaders::LIGHT_LOOP,
+    &[
+        core::mem::size_of::<GpuAsg>() as u32,
+        core::mem::size_of::<GpuSg>() as u32,
+        16,
+    ],
+)
+.with_texels(&[0, 1]);
+
+/// One invocation per lobe, dispatched with [`Bindings::record_groups`] (the lights' binding
+/// holds fewer elements than a chunk, so not [`Bindings::record`]'s capacity check).
+struct PerLobe {
+    workgroup: usize,
+}
+
+impl Grid for PerLobe {
+    fn output_len(&self, units: usize) -> usize {
+        units
+    }
+    unsafe fn record(&self, b: &Bindings, cmd: vk::CommandBuffer, at: Chunk) -> Result<()> {
+        let groups = at.units.div_ceil(self.workgroup) as u32;
+        let range = DispatchRange {
+            count: at.units as u32,
+            base: 0,
+        };
+        // SAFETY: forwarded caller contract; the kernel writes elements [0, units) of the
+        // chunk-sized output.
+        unsafe { b.record_groups(cmd, [groups, 1, 1], range) }
+    }
+}
+
+impl Context {
+    /// `Σ_k ⟨lobes[i], lights[k][c]⟩` per channel `c` (RGB) for every lobe, on the device, in
+    /// f32, by the paper's route ([`crate::math::inner::inner_asg_sg_paper`] per light and
+    /// channel, summed in light order): the shading's light loop. A light is one SG per channel.
+    ///
+    /// Errors: [`Error::Batch`] for no lobes or no lights, or more lights than one texel-buffer
+    /// binding holds; [`Error::OutOfDomain`] naming the first lobe where a channel has no
+    /// finite value (as the CPU twin errs); device errors.
+    pub fn inner_asg_rgb_sgs(
+        &self,
+        lobes: &[Asg<f32>],
+        lights: &[[Sg<f32>; 3]],
+    ) -> Result<Vec<[f32; 3]>> {
+        self.inner_asg_rgb_sgs_timed(lobes, lights).map(|t| t.value)
+    }
+
+    /// As [`Context::inner_asg_rgb_sgs`], with the device time of the dispatches and the wall
+    /// time of the whole call.
+    pub fn inner_asg_rgb_sgs_timed(
+        &self,
+        lobes: &[Asg<f32>],
+        lights: &[[Sg<f32>; 3]],
+    ) -> Result<Timed<Vec<[f32; 3]>>> {
+        self.inner_asg_rgb_sgs_chunked(lobes, lights, MAX_CHUNK_ELEMENTS)
+    }
+
+    fn inner_asg_rgb_sgs_chunked(
+        &self,
+        lobes: &[Asg<f32>],
+        lights: &[[Sg<f32>; 3]],
+        max_chunk: usize,
+    ) -> Result<Timed<Vec<[f32; 3]>>> {
+        let start = Instant::now();
+        let name = LIGHT_LOOP_KERNEL.name;
+        let n = check_elementwise(name, &["lobes"], &[lobes.len()])?;
+        let texels = self.info().max_texel_buffer_elements as usize;
+        if lights.is_empty() || lights.len() > texels / 6 {
+            return Err(Error::Batch(format!(
+                "{name}: {} lights outside 1..={} (6 texels each, maxTexelBufferElements = \
+                 {texels})",
+                lights.len(),
+                texels / 6
+            )));
+        }
+        let wg = self.workgroup_size() as usize;
+        let max_groups = self.info().max_compute_work_group_count[0] as usize;
+        let kernel = self.kernel(LIGHT_LOOP_KERNEL, &[self.workgroup_size()])?;
+        let range = self.info().max_storage_buffer_range as usize;
+        let chunk = n
+            .min(max_chunk)
+            .min(texels / 3)
+            .min(range / 16)
+            .min(max_groups.saturating_mul(wg))
+            .max(1);
+        let flat: Vec<Sg<f32>> = lights.iter().flatten().copied().collect();
+        let lobe_source = packed::<_, GpuAsg>(lobes);
+        let light_source = packed::<_, GpuSg>(&flat);
+        let inputs = [Input::Chunked(&lobe_source), Input::Whole(&light_source)];
+        let mut values = Vec::with_capacity(n);
+        let mut bad = None;
+        let device_time = run_chunked::<[f32; 4]>(
+            self,
+            kernel,
+            &inputs,
+            Chunks {
+                units: n,
+                size: chunk,
+            },
+            &PerLobe { workgroup: wg },
+            &mut |first, count, out| {
+                for (k, v) in out[..count].iter().enumerate() {
+                    if bad.is_none() && !v[..3].iter().all(|x| x.is_finite()) {
+                        bad = Some((first + k, *v));
+                    }
+                    values.push([v[0], v[1], v[2]]);
+                }
+                Ok(())
+            },
+        )?;
+        if let Some((i, v)) = bad {
+            return Err(Error::OutOfDomain {
+                method: "inner/asg-rgb-sgs",
+                why: format!(
+                    "lobe {i}: the device found no finite value ({:?}); the CPU twin errs there \
+                     too",
+                    &v[..3]
+                ),
+            });
+        }
+        Ok(Timed::since(start, values, device_time))
+    }
+}
