@@ -13,12 +13,17 @@
 //   1: uniform texel buffer (rgba32f) lights: 6 texels per light, its SGs of channels R, G, B
 //      (AsgSgPacked: p_nu, log_c each); the light count is the view's size / 6
 //   2: std430 storage vec4 rgb[] (w = 0)
-// Specialization constant 0: workgroup size x.
+// Specialization constants: 0 = workgroup size x; 1 = SHARED_AXES, 1 where every light's three
+// SGs share axis and bandwidth (fitted lights, which differ per channel only in amplitude): the
+// kernel then takes channel 0's axis and bandwidth for all three, so the compiler computes the
+// convolution's bandwidths and scale (two logs, two divisions) once per light instead of once per
+// channel: the same operations on the same values, so the same bits.
 // Push constants: Range { uint count; uint base; } (8 bytes), base unused (0).
 
 #include "layout.glsl"
 
 layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
+layout(constant_id = 1) const uint SHARED_AXES = 0u;
 
 layout(set = 0, binding = 0) uniform samplerBuffer lobes;
 layout(set = 0, binding = 1) uniform samplerBuffer lights;
@@ -33,13 +38,18 @@ vec3 asg_inner_asg_rgb_sgs(Asg g) {
     int n = textureSize(lights) / 6;
     vec3 sum = vec3(0.0);
     for (int k = 0; k < n; ++k) {
-        for (int c = 0; c < 3; ++c) {
-            int t = 6 * k + 2 * c;
-            AsgSg h = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t), texelFetch(lights, t + 1)));
-            sum[c] += asg_inner_asg_sg(g, h);
+        int t = 6 * k;
+        AsgSg r = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t), texelFetch(lights, t + 1)));
+        AsgSg gr = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t + 2), texelFetch(lights, t + 3)));
+        AsgSg b = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t + 4), texelFetch(lights, t + 5)));
+        if (SHARED_AXES != 0u) {
+            gr = AsgSg(r.p, r.nu, gr.log_c);
+            b = AsgSg(r.p, r.nu, b.log_c);
         }
+        sum += vec3(asg_inner_asg_sg(g, r), asg_inner_asg_sg(g, gr), asg_inner_asg_sg(g, b));
     }
-    return mix(sum, vec3(asg_nan()), isinf(sum));
+    // Overflow to +-inf is the Rust twin's error (a comparison, not isinf(): see asg_is_zero).
+    return mix(sum, vec3(asg_nan()), greaterThan(abs(sum), vec3(3.4028235e38)));
 }
 
 void main() {

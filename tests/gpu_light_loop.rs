@@ -142,7 +142,10 @@ fn light_loop_equals_elementwise_sum_and_f64_twin() {
     let Some(ctx) = context() else { return };
     let log = ctx.validation_log();
     let (lobes, lights) = batch(3001, 8, 0x11_9e7);
+    // The last light has an axis per channel: the general form.
     check(&ctx, &lobes, &lights);
+    // Fitted lights only (one axis and bandwidth per light): the kernel's shared-axes form.
+    check(&ctx, &lobes, &lights[..7]);
     // One light.
     check(&ctx, &lobes[..100], &lights[..1]);
     assert_clean(&log);

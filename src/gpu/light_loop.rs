@@ -23,7 +23,8 @@ use crate::error::{Error, Result};
 use crate::math::{Asg, Sg};
 
 /// `glsl/light_loop.comp`: bindings 0 = [`GpuAsg`] lobes (texels), 1 = [`GpuSg`] lights, three
-/// per light (texels, bound whole), 2 = `[f32; 4]` RGB0 per lobe.
+/// per light (texels, bound whole), 2 = `[f32; 4]` RGB0 per lobe; constant 1 = 1 where every
+/// light's SGs share axis and bandwidth.
 pub const LIGHT_LOOP_KERNEL: KernelSpec = KernelSpec::new(
     "light_loop",
     shaders::LIGHT_LOOP,
@@ -103,7 +104,17 @@ impl Context {
         }
         let wg = self.workgroup_size() as usize;
         let max_groups = self.info().max_compute_work_group_count[0] as usize;
-        let kernel = self.kernel(LIGHT_LOOP_KERNEL, &[self.workgroup_size()])?;
+        // Fitted lights share axis and bandwidth over the channels: the kernel's SHARED_AXES
+        // form, the same values with the convolution's shared part computed once per light.
+        let shared = lights.iter().all(|[r, g, b]| {
+            [g, b]
+                .iter()
+                .all(|s| s.axis() == r.axis() && s.nu() == r.nu())
+        });
+        let kernel = self.kernel(
+            LIGHT_LOOP_KERNEL,
+            &[self.workgroup_size(), u32::from(shared)],
+        )?;
         let range = self.info().max_storage_buffer_range as usize;
         let chunk = n
             .min(max_chunk)
