@@ -10,11 +10,9 @@ mod common_gpu;
 
 use asg::gpu::ops::InnerAsgSg;
 use asg::gpu::Context;
-use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_sg_paper, InnerSgMethod};
-use asg::math::lobe::asg_eval;
 use asg::{Asg, Error, Frame, Sg, Vec3};
-use common_gpu::{assert_clean, context, log_uniform, unit};
+use common_gpu::{assert_clean, context, inner_sg_bound, log_uniform, unit};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -64,24 +62,6 @@ fn batch(n: usize, nl: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<[Sg<f32>; 3]>) {
     (lobes, lights)
 }
 
-/// tests/gpu_ops.rs's bound of one device inner product against the f64 twin: `asg_eval`'s of
-/// the convolved lobe `g'` at `p`, factor 16.
-fn term_bound(g: &Asg<f64>, s: &Sg<f64>) -> f64 {
-    let c = convolve(g, s).unwrap();
-    if c.is_zero() {
-        return 2e-38;
-    }
-    let v: Vec3<f64> = s.axis();
-    let l = c.frame().to_local(v);
-    let e = c.log_c() - c.lambda() * l.x * l.x - c.mu() * l.y * l.y;
-    let sum = c.log_c().abs()
-        + c.lambda() * l.x * l.x
-        + c.mu() * l.y * l.y
-        + 2.0 * c.lambda() * l.x.abs()
-        + 2.0 * c.mu() * l.y.abs();
-    16.0 * EPS * (1.0 + e.abs() + sum) * asg_eval(&c, v) + 16.0 * EPS * e.exp() + 2e-38
-}
-
 fn check(ctx: &Context, lobes: &[Asg<f32>], lights: &[[Sg<f32>; 3]]) {
     let (n, nl) = (lobes.len(), lights.len());
     let got = ctx
@@ -116,7 +96,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], lights: &[[Sg<f32>; 3]]) {
                 let v = inner_asg_sg_paper(&g64, &s).unwrap();
                 want += v;
                 mag += v.abs();
-                tol += term_bound(&g64, &s);
+                tol += inner_sg_bound(&g64, &s);
             }
             // f32 summation: at most nl roundings of a partial sum <= the sum of magnitudes.
             tol += nl as f64 * EPS * mag;

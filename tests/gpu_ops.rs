@@ -17,11 +17,10 @@ use asg::gpu::{Buffer, Context, GpuAsg, GpuSg, MemoryUse, Op, Timed};
 use asg::math::convolve::convolve;
 use asg::math::inner::{inner_asg_asg, inner_asg_sg_paper, InnerSgMethod};
 use asg::math::integral::{integral, IntegralMethod, K3};
-use asg::math::lobe::asg_eval;
 use asg::math::product::{product, product_form, sym3_eigen, ProductMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
 use common::{log_uniform, near_peak, random_frame, rng, unit_vec, Rotation};
-use common_gpu::{bound, filled, host_submit, with_context};
+use common_gpu::{bound, filled, host_submit, inner_sg_bound, with_context};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -639,9 +638,7 @@ const PAPER_INNER_SG: InnerAsgSg = InnerAsgSg {
 };
 
 /// ASG·SG inner products, 200k stiff pairs (ASG log c ±69, SG log c in -69..5, so every value
-/// fits f32). Bound, as tests/gpu_eval.rs's for `asg_eval` of the convolved lobe `g'` at `p`, with
-/// factor 16: `16 eps (1 + |e| + S) value + 16 eps e^e + 2e-38`, `e` the exponent,
-/// `S = |log c'| + λ' lx² + μ' ly² + 2λ'|lx| + 2μ'|ly|`.
+/// fits f32). Bound: [`inner_sg_bound`].
 #[test]
 fn inner_asg_sg_matches_f64_twin() {
     with_context(|ctx| {
@@ -670,20 +667,7 @@ fn inner_asg_sg_matches_f64_twin() {
         let mut nonzero = 0;
         for i in 0..n {
             let (g, s) = (asgs[i].cast::<f64>(), kernels[i].cast::<f64>());
-            let c = convolve(&g, &s).unwrap();
-            let v = s.axis();
-            let tol = if c.is_zero() {
-                2e-38
-            } else {
-                let l = c.frame().to_local(v);
-                let e = c.log_c() - c.lambda() * l.x * l.x - c.mu() * l.y * l.y;
-                let sum = c.log_c().abs()
-                    + c.lambda() * l.x * l.x
-                    + c.mu() * l.y * l.y
-                    + 2.0 * c.lambda() * l.x.abs()
-                    + 2.0 * c.mu() * l.y.abs();
-                16.0 * EPS * (1.0 + e.abs() + sum) * asg_eval(&c, v) + 16.0 * EPS * e.exp() + 2e-38
-            };
+            let tol = inner_sg_bound(&g, &s);
             if want[i] > 1e-30 {
                 nonzero += 1;
             }

@@ -1,6 +1,7 @@
 //! Shared setup of the GPU integration tests: a validated context on lavapipe (or `ASG_DEVICE`),
 //! the skip/require rule, the zero-validation-messages assertion, random unit vectors and
-//! log-uniform numbers, and the f32 error bound of `asg_eval` on the device.
+//! log-uniform numbers, and the f32 error bounds of `asg_eval` and of the ASG·SG inner product on
+//! the device.
 #![allow(dead_code)]
 
 use asg::gpu::ash::vk;
@@ -9,8 +10,9 @@ use asg::gpu::{
     Buffer, BufferRange, Context, ContextOptions, GpuAsg, GpuDir, MemoryUse, Op, OpBindings,
     ValidationLog,
 };
+use asg::math::convolve::convolve;
 use asg::math::lobe::asg_eval;
-use asg::{Asg, Error, Vec3};
+use asg::{Asg, Error, Sg, Vec3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -43,6 +45,28 @@ pub fn log_uniform(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
 /// derivation: `examples/common/eval_bound.rs`, shared with the embedding example).
 pub fn eval_bound(g: &Asg<f64>, v: Vec3<f64>) -> f64 {
     bound::eval_bound(g, v, asg_eval(g, v))
+}
+
+/// The f32 error bound of the device's ASG·SG inner product by the paper's route
+/// (`asg_inner_asg_sg`) against the f64 twin: as tests/gpu_eval.rs's for `asg_eval` of the
+/// convolved lobe `g'` at `p`, with factor 16: `16 eps (1 + |e| + S) value + 16 eps e^e + 2e-38`,
+/// `e` the exponent, `S = |log c'| + λ' lx² + μ' ly² + 2λ'|lx| + 2μ'|ly|`; 2e-38 for the zero
+/// lobe.
+pub fn inner_sg_bound(g: &Asg<f64>, s: &Sg<f64>) -> f64 {
+    const EPS: f64 = f32::EPSILON as f64;
+    let c = convolve(g, s).expect("a finite convolution");
+    if c.is_zero() {
+        return 2e-38;
+    }
+    let v = s.axis();
+    let l = c.frame().to_local(v);
+    let e = c.log_c() - c.lambda() * l.x * l.x - c.mu() * l.y * l.y;
+    let sum = c.log_c().abs()
+        + c.lambda() * l.x * l.x
+        + c.mu() * l.y * l.y
+        + 2.0 * c.lambda() * l.x.abs()
+        + 2.0 * c.mu() * l.y.abs();
+    16.0 * EPS * (1.0 + e.abs() + sum) * asg_eval(&c, v) + 16.0 * EPS * e.exp() + 2e-38
 }
 
 /// True when a missing device must fail the test (`CI` or `ASG_REQUIRE_GPU` set and not "0").
