@@ -5,12 +5,13 @@
 // k in [0, Q), Q = range.count, l = range.base. Directions are structure-of-arrays (12 bytes
 // each), read as rgba32f texels of four directions through uniform texel buffers. On lavapipe
 // (Mesa 22.3 llvmpipe) a storage-buffer load at a per-invocation address is a loop over the SIMD
-// lanes with a bounds check per component; a texel fetch is one gather, so texel fetches gave
-// 1.4x the values per second of vec4 storage loads, and sixteen directions per invocation 1.5x
-// four (less per-invocation work of the driver's). The lobe index is a push constant, so the
-// lobe is one scalar load instead of a per-lane loop (a loop over the lobes inside the kernel
-// cost ~25 % of the time). The host pads each chunk to 16 directions with (0,0,0), whose value
-// is 0, discarded. Host side: src/gpu/eval_dirs.rs.
+// lanes with a bounds check per component; a texel fetch is not: texel fetches gave 1.3-1.4x the
+// values per second of vec4 storage loads, and sixteen directions per invocation 1.5x four (8:
+// 1.3x, 32 and 64: slower again). The lobe index is a push constant, so the lobe is one uniform
+// load instead of a per-lane loop (a loop over the lobes inside the kernel cost ~22 %). Storage
+// images for the output, buffer device addresses (GL_EXT_buffer_reference) for the loads and
+// workgroup sizes 32-1024 were slower or the same. The host pads each chunk to 16 directions
+// with (0,0,0), whose value is 0, discarded. Host side: src/gpu/eval_dirs.rs.
 //
 // Bindings (set 0):
 //   0: std430 storage AsgPacked lobes[L] (48 B each)
