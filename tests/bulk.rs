@@ -14,7 +14,7 @@ use asg::math::inner::inner_asg_sg_paper as inner_asg_sg; // the bulk path's sca
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::{Asg, Sg, Vec3};
 use asg::Error;
-use common::{log_uniform, random_frame, rng, unit_vec};
+use common::{log_uniform, random_frame, rng, ulps, unit_vec};
 use rand::Rng;
 
 /// One `Bulk` per instruction set this CPU runs.
@@ -24,26 +24,6 @@ fn bulks() -> Vec<Bulk> {
         .filter(|i| i.is_available())
         .map(|i| Bulk::with_isa(i).unwrap())
         .collect()
-}
-
-/// Position of `x` on the line of f32 values (`±0` both at 0), for ulp distances.
-fn ordinal(x: f32) -> i64 {
-    let b = x.to_bits();
-    let m = (b & 0x7fff_ffff) as i64;
-    if b >> 31 == 1 {
-        -m
-    } else {
-        m
-    }
-}
-
-/// Distance in ulps between `a` and `b` (0 for two NaNs, `u64::MAX` for one NaN).
-fn ulps(a: f32, b: f32) -> u64 {
-    match (a.is_nan(), b.is_nan()) {
-        (true, true) => 0,
-        (false, false) => ordinal(a).abs_diff(ordinal(b)),
-        _ => u64::MAX,
-    }
 }
 
 /// `f64` reference rounded to f32.

@@ -22,6 +22,28 @@ fn harmonic<const N: usize>(b: F<N>, bn: F<N>, nu: F<N>) -> F<N> {
     bn.gt(0.0).select(lo * (hi / bn), 0.0).max0()
 }
 
+/// The lane twin of [`crate::math::convolve::convolve`] (docs/math.md §4): the convolved lobes
+/// (same frames, harmonic bandwidths, `log c_G + log c_H + log_scale`, a NaN sum as `−∞` as
+/// `Asg::from_parts` makes it) and `log_scale = ln π − ½ (ln(λ+ν) + ln(μ+ν))`, which is not
+/// finite exactly where the scalar `convolve` returns its error. `ln_pi` is `ln π` by the
+/// scalar path's `ln`.
+#[inline(always)]
+pub(super) fn convolve<const N: usize, const FMA: bool>(
+    g: &LobeLanes<N>,
+    nu: F<N>,
+    sg_log_c: F<N>,
+    ln_pi: f32,
+) -> (LobeLanes<N>, F<N>) {
+    let (l, m) = (g.lambda, g.mu);
+    let (lnu, mnu) = (l + nu, m + nu);
+    let log_scale = F::splat(ln_pi) - (ln::<N, FMA>(lnu) + ln::<N, FMA>(mnu)) * 0.5;
+    let log_c = g.log_c + sg_log_c + log_scale;
+    let log_c = log_c.is_nan().select(F::splat(f32::NEG_INFINITY), log_c);
+    // `{ ..*g }`: a copy of the lanes (all `Copy`), so a caller can convolve `g` with many SGs.
+    let conv = LobeLanes { ..*g }.with(harmonic(l, lnu, nu), harmonic(m, mnu, nu), log_c);
+    (conv, log_scale)
+}
+
 struct InnerAsgSg<'a> {
     asgs: &'a [Asg<f32>],
     sgs: &'a [Sg<f32>],
@@ -38,12 +60,7 @@ impl Kernel for InnerAsgSg<'_> {
         let axis = gather3(self.sgs, at, |s| s.axis());
         let nu = gather(self.sgs, at, |s| s.nu());
         let sg_log_c = gather(self.sgs, at, |s| s.log_c());
-        let (l, m) = (g.lambda, g.mu);
-        let (lnu, mnu) = (l + nu, m + nu);
-        let log_scale = F::splat(self.ln_pi) - (ln::<N, FMA>(lnu) + ln::<N, FMA>(mnu)) * 0.5;
-        let log_c = g.log_c + sg_log_c + log_scale;
-        let log_c = log_c.is_nan().select(F::splat(f32::NEG_INFINITY), log_c);
-        let conv = g.with(harmonic(l, lnu, nu), harmonic(m, mnu, nu), log_c);
+        let (conv, log_scale) = convolve::<N, FMA>(&g, nu, sg_log_c, self.ln_pi);
         let value = asg_eval::<N, FMA>(&conv, &axis);
         let ok = log_scale.is_finite().and(value.is_finite());
         ok.select(value, f32::NAN)

@@ -8,6 +8,7 @@
 //! | [`Bulk::eval_each`] | `lobes[i]` at `dirs[i]` |
 //! | [`Bulk::integral`] | [`crate::math::integral::integral`] of every lobe, any [`IntegralMethod`](crate::math::integral::IntegralMethod) |
 //! | [`Bulk::inner_asg_sg`] | [`crate::math::inner::inner_asg_sg_paper`] (the convolution route) of `asgs[i]` with `sgs[i]` |
+//! | [`Bulk::inner_asg_rgb_sgs`] | [`crate::math::inner::inner_asg_rgb_sgs`]: `asgs[i]` against every RGB SG light (the shading's light loop) |
 //! | [`Bulk::exp`], [`Bulk::ln`] | the vectorised `exp` and `ln` the kernels use |
 //!
 //! **Same results as the scalar path**, operation for operation, except that `exp` and `ln` are
@@ -27,13 +28,15 @@ mod exp;
 mod inner;
 mod integral;
 mod lanes;
+mod out;
+mod shade;
 
 pub use eval::Dirs;
 
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use lanes::{store, F};
+use out::Out;
 
 /// The instruction set a [`Bulk`] runs its kernels on. The same Rust source is compiled for
 /// each; which one runs is decided at run time, so a build without `-C target-cpu` still uses
@@ -130,9 +133,9 @@ impl Bulk {
     /// Fills `out` with `k`'s values, in parallel chunks, then replaces every non-finite value by
     /// the scalar path's result (for kernels with [`Kernel::FALLBACK`]); returns the error of the
     /// first element whose scalar result is an error.
-    fn run<K: Kernel>(&self, k: &K, out: &mut [f32]) -> Result<()> {
+    fn run<O: Out, K: Kernel<O>>(&self, k: &K, out: &mut [O]) -> Result<()> {
         let isa = self.isa;
-        let task = |start: usize, chunk: &mut [f32]| -> Option<(usize, Error)> {
+        let task = |start: usize, chunk: &mut [O]| -> Option<(usize, Error)> {
             dispatch(isa, k, start, chunk);
             if K::FALLBACK {
                 for (j, v) in chunk.iter_mut().enumerate() {
@@ -146,59 +149,69 @@ impl Bulk {
             }
             None
         };
-        let first = if out.len() <= K::CHUNK {
+        let size = k.chunk();
+        let first = if out.len() <= size {
             task(0, out)
         } else {
-            out.par_chunks_mut(K::CHUNK)
+            out.par_chunks_mut(size)
                 .enumerate()
-                .filter_map(|(c, chunk)| task(c * K::CHUNK, chunk))
+                .filter_map(|(c, chunk)| task(c * size, chunk))
                 .min_by_key(|(i, _)| *i)
         };
         first.map_or(Ok(()), |(_, e)| Err(e))
     }
 }
 
-/// One bulk operator: how to compute `N` consecutive outputs as lanes.
-trait Kernel: Sync {
+/// One bulk operator: how to compute `N` consecutive outputs (of type `O`) as lanes.
+trait Kernel<O: Out = f32>: Sync {
     /// Elements per parallel task (a few tens of microseconds of work, so that rayon's overhead
     /// stays small and a short slice stays on the calling thread).
     const CHUNK: usize;
     /// Whether non-finite values are recomputed by [`Kernel::scalar`] (operators that return
     /// errors); the others pass them on as the scalar path does.
     const FALLBACK: bool = false;
+    /// Elements per parallel task for this call ([`Kernel::CHUNK`] unless the work per element
+    /// depends on the call's inputs).
+    fn chunk(&self) -> usize {
+        Self::CHUNK
+    }
     /// Outputs `at .. at + N` (lanes past the end of the inputs are computed from padding and
     /// dropped).
-    fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N>;
+    fn block<const N: usize, const FMA: bool>(&self, at: usize) -> O::Lanes<N>;
     /// The scalar path's result for element `i`.
-    fn scalar(&self, _i: usize) -> Result<f32> {
-        Ok(f32::NAN)
+    fn scalar(&self, _i: usize) -> Result<O> {
+        Ok(O::NAN)
     }
 }
 
 /// Runs `k` over `out` (outputs `start ..`) in blocks of `N` lanes: whole blocks stored with a
-/// fixed length (a store of a variable length is a `memcpy` call per block), then the rest.
+/// fixed length ([`Out::put`]), then the rest.
 #[inline(always)]
-fn drive<K: Kernel, const N: usize, const FMA: bool>(k: &K, start: usize, out: &mut [f32]) {
+fn drive<O: Out, K: Kernel<O>, const N: usize, const FMA: bool>(
+    k: &K,
+    start: usize,
+    out: &mut [O],
+) {
     let whole = out.len() / N * N;
     let (head, rest) = out.split_at_mut(whole);
     for (b, o) in head.chunks_exact_mut(N).enumerate() {
-        o.copy_from_slice(&k.block::<N, FMA>(start + b * N).0);
+        O::put(&k.block::<N, FMA>(start + b * N), o);
     }
     if !rest.is_empty() {
-        store(k.block::<N, FMA>(start + whole), rest);
+        O::put(&k.block::<N, FMA>(start + whole), rest);
     }
 }
 
-fn dispatch<K: Kernel>(isa: Isa, k: &K, start: usize, out: &mut [f32]) {
+fn dispatch<O: Out, K: Kernel<O>>(isa: Isa, k: &K, start: usize, out: &mut [O]) {
     match isa {
-        Isa::Baseline => drive::<K, 8, false>(k, start, out),
+        Isa::Baseline => drive::<O, K, 8, false>(k, start, out),
         // SAFETY: a `Bulk` holds `Avx2Fma` / `Avx512` only after `Isa::is_available` said yes.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2Fma => unsafe { x86::avx2(k, start, out) },
         #[cfg(target_arch = "x86_64")]
         Isa::Avx512 => unsafe { x86::avx512(k, start, out) },
         #[cfg(not(target_arch = "x86_64"))]
-        _ => drive::<K, 8, false>(k, start, out),
+        _ => drive::<O, K, 8, false>(k, start, out),
     }
 }
 
@@ -206,16 +219,16 @@ fn dispatch<K: Kernel>(isa: Isa, k: &K, start: usize, out: &mut [f32]) {
 /// target features, so LLVM vectorises the lane loops for them.
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{drive, Kernel};
+    use super::{drive, Kernel, Out};
 
     #[target_feature(enable = "avx2,fma")]
-    pub(super) fn avx2<K: Kernel>(k: &K, start: usize, out: &mut [f32]) {
-        drive::<K, 8, true>(k, start, out)
+    pub(super) fn avx2<O: Out, K: Kernel<O>>(k: &K, start: usize, out: &mut [O]) {
+        drive::<O, K, 8, true>(k, start, out)
     }
 
     #[target_feature(enable = "avx512f,avx2,fma")]
-    pub(super) fn avx512<K: Kernel>(k: &K, start: usize, out: &mut [f32]) {
-        drive::<K, 16, true>(k, start, out)
+    pub(super) fn avx512<O: Out, K: Kernel<O>>(k: &K, start: usize, out: &mut [O]) {
+        drive::<O, K, 16, true>(k, start, out)
     }
 }
 

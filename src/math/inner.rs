@@ -53,6 +53,28 @@ pub fn inner_asg_sg_paper<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
     finite("inner/asg-sg", convolve(asg, sg)?.eval(sg.axis()))
 }
 
+/// `Σ_k ⟨G, H_k⟩` per colour channel by the paper's route: the light loop of the ASG shading
+/// (docs/math.md §5, §6.3), `out_c = Σ_k (G ⋆ H_{k,c})(p_{k,c})` with [`inner_asg_sg_paper`] for
+/// every light `k` and channel `c`, summed in light order. A light is one SG per channel
+/// `[H_R, H_G, H_B]` (a fitted environment light shares its axis and bandwidth over the channels
+/// and differs only in amplitude; that is not required). No lights give `[0, 0, 0]`.
+/// [`crate::bulk::Bulk::inner_asg_rgb_sgs`] is its bulk twin.
+///
+/// Errors: the first error of [`inner_asg_sg_paper`] (in light order, then channel), or
+/// [`Error::OutOfDomain`] when a channel's sum overflows the precision.
+pub fn inner_asg_rgb_sgs<T: Real>(asg: &Asg<T>, lights: &[[Sg<T>; 3]]) -> Result<[T; 3]> {
+    let mut out = [T::zero(); 3];
+    for light in lights {
+        for (o, sg) in out.iter_mut().zip(light) {
+            *o = *o + inner_asg_sg_paper(asg, sg)?;
+        }
+    }
+    for o in out {
+        finite("inner/asg-rgb-sgs", o)?;
+    }
+    Ok(out)
+}
+
 /// Passes a finite value on; a value that overflowed the type becomes [`Error::OutOfDomain`].
 fn finite<T: Real>(method: &'static str, x: T) -> Result<T> {
     if x.is_finite() {

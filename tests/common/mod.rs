@@ -170,3 +170,23 @@ pub fn near_peak(g: &Asg<f64>) -> [Vec3<f64>; 6] {
 pub fn log_uniform(r: &mut impl Rng, lo: f64, hi: f64) -> f64 {
     (r.random_range(lo.ln()..=hi.ln())).exp()
 }
+
+/// Position of `x` on the line of f32 values (`±0` both at 0), for ulp distances.
+fn ordinal(x: f32) -> i64 {
+    let b = x.to_bits();
+    let m = (b & 0x7fff_ffff) as i64;
+    if b >> 31 == 1 {
+        -m
+    } else {
+        m
+    }
+}
+
+/// Distance in ulps between `a` and `b` (0 for two NaNs, `u64::MAX` for one NaN).
+pub fn ulps(a: f32, b: f32) -> u64 {
+    match (a.is_nan(), b.is_nan()) {
+        (true, true) => 0,
+        (false, false) => ordinal(a).abs_diff(ordinal(b)),
+        _ => u64::MAX,
+    }
+}

@@ -9,13 +9,16 @@
 //!
 //! Beside it, the shading's light loop as a peer workload ([`light_loop`]): per pixel, one warped
 //! lobe against the scene's SG lights, `Σ_k ⟨W, SG_k⟩` per channel, by the library's
-//! `inner_asg_sg_paper` (one call per light and channel, as `shade_asg` does) and by the plain
-//! loop a user would write (the convolution at the light's axis, once per light, times its RGB).
+//! `inner_asg_rgb_sgs` (`inner_asg_sg_paper` per light and channel, as `shade_asg` does), its
+//! bulk twin `Bulk::inner_asg_rgb_sgs` (lanes over the lobes, one convolution per light) and by
+//! the plain loop a user would write (the convolution at the light's axis, once per light, times
+//! its RGB).
 
 use std::hint::black_box;
 
 use anyhow::Result;
-use asg::math::inner::inner_asg_sg_paper;
+use asg::bulk::Bulk;
+use asg::math::inner::inner_asg_rgb_sgs;
 use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Real, Sg};
 use asg::reference;
@@ -47,17 +50,6 @@ fn channels<T: Real>(sgs: &[RgbSg]) -> Vec<[Sg<T>; 3]> {
         .collect()
 }
 
-/// `Σ_k ⟨w, lights_k⟩` per channel by the library's operator.
-fn light_sum<T: Real>(w: &Asg<T>, lights: &[[Sg<T>; 3]]) -> [T; 3] {
-    let mut out = [T::zero(); 3];
-    for l in lights {
-        for (o, s) in out.iter_mut().zip(l) {
-            *o = *o + inner_asg_sg_paper(w, s).unwrap_or(T::zero());
-        }
-    }
-    out
-}
-
 impl Operator for LightLoop<'_> {
     type In64 = Asg<f64>;
     type In32 = Asg<f32>;
@@ -69,10 +61,19 @@ impl Operator for LightLoop<'_> {
         &[Backend::CpuF64, Backend::CpuF32, Backend::CpuBulk]
     }
     fn cpu64(&self, w: &Asg<f64>) -> Option<[f64; 3]> {
-        Some(light_sum(w, &self.lights64))
+        inner_asg_rgb_sgs(w, &self.lights64).ok()
     }
     fn cpu32(&self, w: &Asg<f32>) -> Option<[f32; 3]> {
-        Some(light_sum(w, &self.lights32))
+        inner_asg_rgb_sgs(w, &self.lights32).ok()
+    }
+    fn bulk(&self, xs: &Vec<Asg<f32>>, out: &mut [Option<[f32; 3]>]) -> bool {
+        let mut values = vec![[0.0; 3]; xs.len()];
+        match Bulk::new().inner_asg_rgb_sgs(xs, &self.lights32, &mut values) {
+            Ok(()) => out.iter_mut().zip(values).for_each(|(o, v)| *o = Some(v)),
+            // A lobe the scalar path rejects fails the call: every lobe answered by it instead.
+            Err(_) => out.iter_mut().zip(xs).for_each(|(o, x)| *o = self.cpu32(x)),
+        }
+        true
     }
     fn split(&self, xs: &[Asg<f32>]) -> Vec<Asg<f32>> {
         xs.to_vec()
