@@ -143,9 +143,12 @@ fn exponent_size(g: &Asg<f32>, lights: &[[Sg<f32>; 3]]) -> f64 {
 }
 
 /// Stated bound of the bulk light loop against its scalar twin, in ulps per unit of
-/// [`exponent_size`] (the element-wise inner product's bound, `tests/bulk.rs`, plus the shared
-/// convolution's rounding of `log c_G + log c_max` and the sum's roundings).
-const SHADE_ULPS_PER_EXPONENT: f64 = 2.0;
+/// [`exponent_size`]: the `ln`s differ from libm's by an ulp (as for the element-wise inner
+/// product, `tests/bulk.rs`), plus the shared convolution's rounding of `log c_G + log c_max`
+/// instead of `log c_G + log c` (measured: 1.53 on the stiff inputs, 1.79 over the lengths and
+/// light counts; 0.52 where a light's channels have equal amplitudes, i.e. the scalar path's
+/// operations).
+const SHADE_ULPS_PER_EXPONENT: f64 = 2.2;
 
 /// The worst of `got` against the scalar sums, in ulps per unit of [`exponent_size`], over
 /// every element and channel; panics on an element the scalar path rejects.
@@ -205,7 +208,7 @@ fn light_loop_agrees_with_the_scalar_sums_on_stiff_inputs() {
             "light loop {}: max {e:.3} ulp per unit of exponent ({raw} ulp)",
             b.isa().name()
         );
-        assert!(e <= SHADE_ULPS_PER_EXPONENT && e > 0.1, "{e}");
+        assert!(e <= SHADE_ULPS_PER_EXPONENT && e > 1.2, "{e}");
     }
 }
 
@@ -285,7 +288,7 @@ fn lobes_facing_away_from_every_light_give_exactly_zero_and_sharp_ones_agree() {
             "sharp lobes {}: max {e:.3} ulp per unit of exponent",
             b.isa().name()
         );
-        assert!(e <= SHADE_ULPS_PER_EXPONENT, "{e}");
+        assert!(e <= SHADE_ULPS_PER_EXPONENT && e > 0.5, "{e}");
         assert!(got.iter().all(|o| o[0] > 0.0));
     }
     for g in &away {
@@ -386,7 +389,7 @@ fn light_loop_is_close_to_ground_truth_near_the_lobes() {
     }
     println!("light loop against ground truth: max relative error {worst_rel:.3e}");
     assert!(
-        worst_rel <= TRUTH_REL * 1.2 && worst_rel >= TRUTH_REL * 0.8,
+        (TRUTH_REL * 0.8..=TRUTH_REL * 1.2).contains(&worst_rel),
         "{worst_rel}"
     );
 }
