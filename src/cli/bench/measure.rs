@@ -102,7 +102,8 @@ pub trait Operator: Sync {
     fn cpu32(&self, x: &Self::In32) -> Option<Self::Out32>;
     /// **The library's bulk CPU path** (`cpu-bulk-f32` rows; src/bulk, merged separately): on the
     /// inputs as [`Operator::split`] lays them out (split before timing, as for the device),
-    /// writes `out` and returns `true` where there is one (eval, integral, inner ASG·SG).
+    /// writes `out` and returns `true` where there is one (eval, integral, inner ASG·SG, the
+    /// shading light loop).
     fn bulk(&self, _xs: &Self::Soa, _out: &mut [Option<Self::Out32>]) -> bool {
         false
     }
