@@ -199,6 +199,12 @@ fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
             )),
             "no plain-loop peer row for {op}"
         );
+        // Every peer workload has a library bulk CPU path.
+        ensure!(
+            rows.iter()
+                .any(|r| r.op == op && r.backend == "cpu-bulk-f32"),
+            "no library bulk CPU row for {op}"
+        );
     }
     // The bulk eval section: one lobe × many directions and element-wise pairs, each by the
     // plain loop, the library's CPU path and (with a device) the GPU.
