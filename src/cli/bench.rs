@@ -288,8 +288,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
          `library bulk CPU` column is `asg::bulk` on the same batch (— where it has no path); the \
          rows named with a size are the bulk section, where a user would call it. The \
          ASG·SG rows are the convolution route on every backend. The `{}` row's \
-         GPU columns are the whole shading pass (`shading full`: tracing, warp, factors and \
-         the light loop, per pixel, same lights), so its GPU ratios are lower bounds.\n\n{}",
+         GPU columns are its own kernel (`Context::inner_asg_rgb_sgs`), its bulk CPU column \
+         `Bulk::inner_asg_rgb_sgs`.\n\n{}",
         shading::LIGHT_LOOP,
         output::peers(&rows)
     );

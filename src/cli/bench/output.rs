@@ -8,7 +8,6 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use super::harness::{Backend, Row};
 use super::peers::{BulkRow, PLAIN};
-use super::shading::LIGHT_LOOP;
 use super::timing::{Bandwidth, Throughput};
 
 /// Where and how a run was made.
@@ -224,12 +223,7 @@ pub fn peers(rows: &[Row]) -> String {
             let ratio = |x: Option<f64>| x.zip(p).map(|(x, p)| x / p);
             let bulk =
                 find(rows, &lib.op, &lib.method, Backend::CpuBulk).and_then(|r| best(r.wall));
-            // The light loop has no kernel of its own: beside it, the whole shading pass.
-            let gpu = find(rows, &lib.op, &lib.method, Backend::Gpu).or_else(|| {
-                (lib.op == LIGHT_LOOP)
-                    .then(|| find(rows, "shading", "full", Backend::Gpu))
-                    .flatten()
-            });
+            let gpu = find(rows, &lib.op, &lib.method, Backend::Gpu);
             let (dev, e2e) = (
                 gpu.and_then(|g| best(g.device)),
                 gpu.and_then(|g| best(g.wall)),
