@@ -509,8 +509,12 @@ fn every_slice_length_around_the_vector_widths_and_the_chunks() {
     let g = Asg::new(random_frame(&mut r).cast(), 3.0, 40.0, 2.0).unwrap();
     let dirs = dirs_near(&mut r, &g, 40_000);
     let sgs = stiff_sgs(&mut r, &lobes);
+    // 0, 1, N − 1, N + 1 and 3N + 5 for both widths (8, 16), around the chunks (1024 and 16384
+    // elements) and past them: every whole-block path (the deinterleave of `[Vec3]`, the
+    // transpose of `[Asg]`) and the padded last block.
     let lengths = [
-        0, 1, 2, 7, 8, 9, 15, 16, 17, 31, 33, 1023, 1024, 1025, 4097, 16_385, 40_000,
+        0, 1, 2, 7, 8, 9, 15, 16, 17, 29, 31, 33, 53, 1023, 1024, 1025, 4097, 16_383, 16_385,
+        40_000,
     ];
     for b in bulks() {
         for &n in &lengths {

@@ -3,7 +3,9 @@
 //! `exp`.
 
 use super::exp::{exp, ln};
-use super::lanes::{gather, load, F};
+use core::mem::MaybeUninit;
+
+use super::lanes::{block, deinterleave3, flat, lanes_of, load, transpose, F};
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
 use crate::math::{Asg, Vec3};
@@ -53,13 +55,33 @@ impl<'a> Dirs<'a> {
             ),
         }
     }
+}
 
+/// A source of direction lanes (one type per layout, so that each kernel is compiled for one
+/// layout: a `match` on [`Dirs`] inside the block loop merged the two layouts' lanes into scalars
+/// rebuilt through the stack).
+trait DirLanes: Sync {
+    /// Directions `at .. at + N` (repeating or padding past the end).
+    fn lanes<const N: usize>(&self, at: usize) -> [F<N>; 3];
+}
+
+/// [`Dirs::Vec3`].
+struct Aos<'a>(&'a [Vec3<f32>]);
+
+impl DirLanes for Aos<'_> {
     #[inline(always)]
     fn lanes<const N: usize>(&self, at: usize) -> [F<N>; 3] {
-        match *self {
-            Dirs::Vec3(d) => gather3(d, at, |v| *v),
-            Dirs::Soa { x, y, z } => [load(x, at, 0.0), load(y, at, 0.0), load(z, at, 0.0)],
-        }
+        deinterleave3(flat::<_, N>(block(self.0, at, &mut MaybeUninit::uninit())))
+    }
+}
+
+/// [`Dirs::Soa`].
+struct Soa<'a>([&'a [f32]; 3]);
+
+impl DirLanes for Soa<'_> {
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, at: usize) -> [F<N>; 3] {
+        self.0.map(|c| load(c, at, 0.0))
     }
 }
 
@@ -87,15 +109,14 @@ impl<const N: usize> LobeLanes<N> {
     /// `lobes[at ..]` (repeating the last one past the end).
     #[inline(always)]
     pub fn gather(lobes: &[Asg<f32>], at: usize) -> Self {
+        let mut pad = MaybeUninit::uninit();
+        let [xx, xy, xz, yx, yy, yz, zx, zy, zz, lambda, mu, log_c] =
+            transpose::<N, 12>(flat(block::<N, _>(lobes, at, &mut pad)));
         Self {
-            axes: [
-                gather3(lobes, at, |g| g.frame().x()),
-                gather3(lobes, at, |g| g.frame().y()),
-                gather3(lobes, at, |g| g.frame().z()),
-            ],
-            lambda: gather(lobes, at, |g| g.lambda()),
-            mu: gather(lobes, at, |g| g.mu()),
-            log_c: gather(lobes, at, |g| g.log_c()),
+            axes: [[xx, xy, xz], [yx, yy, yz], [zx, zy, zz]],
+            lambda,
+            mu,
+            log_c,
         }
     }
 
@@ -117,17 +138,24 @@ pub(crate) fn splat3<const N: usize>(a: Vec3<f32>) -> [F<N>; 3] {
     [F::splat(a.x), F::splat(a.y), F::splat(a.z)]
 }
 
-/// `f(&src[at + i])` for `N` lanes, as three lanes of components.
+/// `f(&src[at + i])` for `N` lanes, as three lanes of components (lanes past the end repeat
+/// the last element).
 #[inline(always)]
-pub(crate) fn gather3<const N: usize, T>(
+pub(crate) fn gather3<const N: usize, T: Copy>(
     src: &[T],
     at: usize,
     f: impl Fn(&T) -> Vec3<f32>,
 ) -> [F<N>; 3] {
+    lanes3(block(src, at, &mut MaybeUninit::uninit()), f)
+}
+
+/// `f(&b[i])` for `N` lanes, as three lanes of components.
+#[inline(always)]
+fn lanes3<const N: usize, T>(b: &[T; N], f: impl Fn(&T) -> Vec3<f32>) -> [F<N>; 3] {
     [
-        gather(src, at, |g| f(g).x),
-        gather(src, at, |g| f(g).y),
-        gather(src, at, |g| f(g).z),
+        lanes_of(b, |g| f(g).x),
+        lanes_of(b, |g| f(g).y),
+        lanes_of(b, |g| f(g).z),
     ]
 }
 
@@ -147,7 +175,7 @@ pub(crate) fn asg_eval<const N: usize, const FMA: bool>(g: &LobeLanes<N>, v: &[F
     let arg = g.log_c - g.lambda * lx * lx - g.mu * ly * ly;
     let value = smooth.gt(0.0).select(exp::<N, FMA>(arg) * smooth, 0.0);
     // The scalar twin's fallback where exp(arg) alone overflowed: exp(arg + ln smooth).
-    let inf = value.is_finite().not().and(value.is_nan().not());
+    let inf = value.abs().eq(f32::INFINITY);
     if inf.any() {
         inf.select(exp::<N, FMA>(arg + ln::<N, FMA>(smooth)), value)
     } else {
@@ -155,43 +183,72 @@ pub(crate) fn asg_eval<const N: usize, const FMA: bool>(g: &LobeLanes<N>, v: &[F
     }
 }
 
-/// Where the lobes come from: one for every direction, or one per direction.
-#[derive(Clone, Copy)]
-enum Lobes<'a> {
-    One(&'a Asg<f32>),
-    Each(&'a [Asg<f32>]),
+/// A source of lobe lanes (one type per source, as [`DirLanes`]).
+trait LobeSource: Sync {
+    /// Lobes `at .. at + N`.
+    fn lanes<const N: usize>(&self, at: usize) -> LobeLanes<N>;
 }
 
-struct Eval<'a> {
-    lobes: Lobes<'a>,
-    dirs: Dirs<'a>,
+/// One lobe for every direction.
+struct One<'a>(&'a Asg<f32>);
+
+impl LobeSource for One<'_> {
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, _at: usize) -> LobeLanes<N> {
+        LobeLanes::splat(self.0)
+    }
 }
 
-impl Kernel for Eval<'_> {
+/// One lobe per direction.
+struct Each<'a>(&'a [Asg<f32>]);
+
+impl LobeSource for Each<'_> {
+    #[inline(always)]
+    fn lanes<const N: usize>(&self, at: usize) -> LobeLanes<N> {
+        LobeLanes::gather(self.0, at)
+    }
+}
+
+struct Eval<L, D> {
+    lobes: L,
+    dirs: D,
+}
+
+impl<L: LobeSource, D: DirLanes> Kernel for Eval<L, D> {
     const CHUNK: usize = 1 << 14;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        let g = match self.lobes {
-            Lobes::One(g) => LobeLanes::splat(g),
-            Lobes::Each(l) => LobeLanes::gather(l, at),
-        };
-        asg_eval::<N, FMA>(&g, &self.dirs.lanes(at))
+        asg_eval::<N, FMA>(&self.lobes.lanes(at), &self.dirs.lanes(at))
     }
 }
 
 impl Bulk {
+    /// [`Eval`] of `lobes` at `dirs`, compiled for `dirs`' layout.
+    fn eval_from<L: LobeSource>(&self, lobes: L, dirs: Dirs<'_>, out: &mut [f32]) -> Result<()> {
+        match dirs {
+            Dirs::Vec3(d) => self.run(
+                &Eval {
+                    lobes,
+                    dirs: Aos(d),
+                },
+                out,
+            ),
+            Dirs::Soa { x, y, z } => self.run(
+                &Eval {
+                    lobes,
+                    dirs: Soa([x, y, z]),
+                },
+                out,
+            ),
+        }
+    }
+
     /// `out[i] = lobe.eval(dirs[i])` ([`Asg::eval`]) for every direction.
     ///
     /// Errors: [`crate::Error::Batch`] when the slices differ in length.
     pub fn eval(&self, lobe: &Asg<f32>, dirs: Dirs<'_>, out: &mut [f32]) -> Result<()> {
         dirs.check("bulk eval", out.len())?;
-        self.run(
-            &Eval {
-                lobes: Lobes::One(lobe),
-                dirs,
-            },
-            out,
-        )
+        self.eval_from(One(lobe), dirs, out)
     }
 
     /// `out[i] = lobes[i].eval(dirs[i])` ([`Asg::eval`]), element-wise.
@@ -200,12 +257,6 @@ impl Bulk {
     pub fn eval_each(&self, lobes: &[Asg<f32>], dirs: Dirs<'_>, out: &mut [f32]) -> Result<()> {
         dirs.check("bulk eval_each", out.len())?;
         same_len("bulk eval_each", &[("lobes", lobes.len())], out.len())?;
-        self.run(
-            &Eval {
-                lobes: Lobes::Each(lobes),
-                dirs,
-            },
-            out,
-        )
+        self.eval_from(Each(lobes), dirs, out)
     }
 }

@@ -3,8 +3,9 @@
 //! and FMA in the polynomials where the CPU has it. Branches become selects; a branch is computed
 //! only when some lane of the block takes it.
 
+use super::eval::LobeLanes;
 use super::exp::exp;
-use super::lanes::{gather, F};
+use super::lanes::F;
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
 use crate::math::integral::{integral, IntegralMethod, F_PAPER, F_REFIT, HYBRID_MU, K3};
@@ -200,27 +201,51 @@ fn unit_integral<const N: usize, const FMA: bool>(
     }
 }
 
-struct Integral<'a> {
+/// The methods by the index of their kernel, [`Integral`]`<M>`.
+const METHODS: [IntegralMethod; 6] = [
+    IntegralMethod::Exact,
+    IntegralMethod::Closed(K3::Printed),
+    IntegralMethod::Closed(K3::Curvature),
+    IntegralMethod::Paper,
+    IntegralMethod::Refit,
+    IntegralMethod::Simple,
+];
+
+/// The integrals of `lobes` by `METHODS[M]`: one kernel per method, so that each is
+/// compiled with its method a constant (a `match` on it inside the block loop merged the methods'
+/// lanes through the stack).
+struct Integral<'a, const M: usize> {
     lobes: &'a [Asg<f32>],
-    method: IntegralMethod,
 }
 
-impl Kernel for Integral<'_> {
-    const CHUNK: usize = 1 << 10;
+impl<const M: usize> Integral<'_, M> {
+    const METHOD: IntegralMethod = METHODS[M];
+}
+
+impl<const M: usize> Kernel for Integral<'_, M> {
+    // `Simple` is a few instructions per lobe: chunks as large as the eval's.
+    const CHUNK: usize = if matches!(Self::METHOD, IntegralMethod::Simple) {
+        1 << 14
+    } else {
+        1 << 10
+    };
     const FALLBACK: bool = true;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        let lambda = gather(self.lobes, at, |g| g.lambda());
-        let mu = gather(self.lobes, at, |g| g.mu());
-        let log_c = gather(self.lobes, at, |g| g.log_c());
-        let unit = unit_integral::<N, FMA>(lambda, mu, self.method);
+        // The lobes' last 4 f32 (z.z, λ, μ, log c) are what the transpose keeps.
+        let g = LobeLanes::<N>::gather(self.lobes, at);
+        let (lambda, mu, log_c) = (g.lambda, g.mu, g.log_c);
+        let unit = unit_integral::<N, FMA>(lambda, mu, Self::METHOD);
         let value = unit * exp::<N, FMA>(log_c);
-        let ok = unit.is_finite().and(unit.ge(0.0)).and(value.is_finite());
+        // Where `unit` is +∞, `value` is +∞ or NaN: `unit ≥ 0` and a finite `value` say `unit` is
+        // finite too. (Testing `unit.is_finite()` as well let LLVM fuse the tests into one
+        // `is_fpclass`, which AVX-512F without DQ computes lane by lane in scalar code.)
+        let ok = unit.ge(0.0).and(value.is_finite());
         let value = ok.select(value, f32::NAN);
         log_c.eq(f32::NEG_INFINITY).select(F::splat(0.0), value)
     }
     fn scalar(&self, i: usize) -> Result<f32> {
-        integral(&self.lobes[i], self.method)
+        integral(&self.lobes[i], Self::METHOD)
     }
 }
 
@@ -238,6 +263,13 @@ impl Bulk {
         out: &mut [f32],
     ) -> Result<()> {
         same_len("bulk integral", &[("lobes", lobes.len())], out.len())?;
-        self.run(&Integral { lobes, method }, out)
+        match method {
+            IntegralMethod::Exact => self.run(&Integral::<0> { lobes }, out),
+            IntegralMethod::Closed(K3::Printed) => self.run(&Integral::<1> { lobes }, out),
+            IntegralMethod::Closed(K3::Curvature) => self.run(&Integral::<2> { lobes }, out),
+            IntegralMethod::Paper => self.run(&Integral::<3> { lobes }, out),
+            IntegralMethod::Refit => self.run(&Integral::<4> { lobes }, out),
+            IntegralMethod::Simple => self.run(&Integral::<5> { lobes }, out),
+        }
     }
 }

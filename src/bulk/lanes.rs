@@ -8,6 +8,7 @@
 //! Masks are all-ones / all-zeros lanes; selects replace branches, so NaN lanes follow IEEE comparisons
 //! (every comparison with NaN is false).
 
+use core::mem::MaybeUninit;
 use core::ops::{Add, Div, Mul, Neg, Sub};
 
 /// `N` f32 lanes.
@@ -235,15 +236,130 @@ pub(crate) fn load<const N: usize>(src: &[f32], at: usize, pad: f32) -> F<N> {
     }
 }
 
+/// `src[at .. at + N]`, or where fewer are left, `pad` filled with them and then the last one
+/// repeated (`src` not empty). One path for the lanes that follow (a kernel that computed its lanes on two paths,
+/// whole block and tail, had them merged lane by lane through the stack).
+#[inline(always)]
+pub(crate) fn block<'a, const N: usize, T: Copy>(
+    src: &'a [T],
+    at: usize,
+    pad: &'a mut MaybeUninit<[T; N]>,
+) -> &'a [T; N] {
+    match src.get(at..at + N) {
+        Some(s) => s.try_into().expect("a slice of N"),
+        None => {
+            let last = src.len() - 1;
+            pad.write(core::array::from_fn(|i| src[(at + i).min(last)]))
+        }
+    }
+}
+
 /// Gathers `f(&src[at + i])` for `N` lanes; lanes past the end repeat the last element.
 #[inline(always)]
-pub(crate) fn gather<const N: usize, T>(src: &[T], at: usize, f: impl Fn(&T) -> f32) -> F<N> {
-    if let Some(s) = src.get(at..at + N) {
-        // A whole block: no clamp per lane (and no bounds check).
-        return F(lanewise!(N, |i| f(&s[i])));
+pub(crate) fn gather<const N: usize, T: Copy>(src: &[T], at: usize, f: impl Fn(&T) -> f32) -> F<N> {
+    lanes_of(block(src, at, &mut MaybeUninit::uninit()), f)
+}
+
+/// `f(&b[i])` for `N` lanes.
+#[inline(always)]
+pub(crate) fn lanes_of<const N: usize, T>(b: &[T; N], f: impl Fn(&T) -> f32) -> F<N> {
+    F(lanewise!(N, |i| f(&b[i])))
+}
+
+/// Types whose values are `K` f32 and nothing else, in the order of [`flat`]'s reads.
+///
+/// # Safety
+/// The type must be `repr(C)` (or `repr(transparent)`) over exactly `K` f32 fields (nested
+/// `repr(C)` structs of f32 included) with no padding, so that `size_of` is `4 K` and its
+/// alignment is f32's.
+pub(crate) unsafe trait Flat: Copy {
+    /// The number of f32 in one value.
+    const K: usize;
+}
+
+// SAFETY: `Vec3<f32>` is `repr(C)` over `x, y, z: f32`.
+unsafe impl Flat for crate::math::Vec3<f32> {
+    const K: usize = 3;
+}
+
+// SAFETY: `Asg<f32>` is `repr(C)` over a `repr(C)` `Frame<f32>` (three `repr(C)` `Vec3<f32>`)
+// and `lambda, mu, log_c: f32`.
+unsafe impl Flat for crate::math::Asg<f32> {
+    const K: usize = 12;
+}
+
+/// The f32 of `b` in memory order (`T::K · N` of them).
+#[inline(always)]
+pub(crate) fn flat<T: Flat, const N: usize>(b: &[T; N]) -> &[f32] {
+    const { assert!(size_of::<T>() == 4 * T::K && align_of::<T>() == 4) };
+    // SAFETY: `T: Flat` is `T::K` f32 with no padding (size and alignment asserted above), so
+    // `b` is `T::K · N` initialised f32 at the same address, borrowed for the same lifetime.
+    unsafe { core::slice::from_raw_parts(b.as_ptr().cast::<f32>(), T::K * N) }
+}
+
+/// `s = [x0, y0, z0, x1, …]` (`3N` values) as lanes of x, y and z: three contiguous loads, then
+/// lanes picked at constant indices, which LLVM turns into shuffles (AVX-512: `vpermt2ps`; AVX2:
+/// `vblendps` + `vpermps`) instead of one load per lane.
+#[inline(always)]
+pub(crate) fn deinterleave3<const N: usize>(s: &[f32]) -> [F<N>; 3] {
+    let v: [F<N>; 3] = [load(s, 0, 0.0), load(s, N, 0.0), load(s, 2 * N, 0.0)];
+    let pick = |k: usize| v[k / N].0[k % N];
+    core::array::from_fn(|c| F(core::array::from_fn(|i| pick(3 * i + c))))
+}
+
+/// `s = N` records of `W` f32 (`W` and `N` multiples of 4) as `W` lanes of their fields: each
+/// 4-lane group of a register is one 16-byte load (`vinsertf128` / `vinsertf32x4`), then a
+/// 4 × 4 transpose within each group by two-source shuffles (`vunpcklps`, `vunpckhps`,
+/// `vmovlhps`, `vmovhlps` or their 256/512-bit forms), instead of one load per lane.
+#[inline(always)]
+pub(crate) fn transpose<const N: usize, const W: usize>(s: &[f32]) -> [F<N>; W] {
+    const { assert!(N % 4 == 0 && W % 4 == 0) };
+    let s = &s[..W * N];
+    // Lane 4k + t of z(q, j): field 4q + t of record j + 4k.
+    let z = |q: usize, j: usize| -> F<N> {
+        F(core::array::from_fn(|l| {
+            s[W * (j + 4 * (l / 4)) + 4 * q + l % 4]
+        }))
+    };
+    // Within each group of 4 lanes: [a0 b0 a1 b1], [a2 b2 a3 b3], [a0 a1 b0 b1], [a2 a3 b2 b3].
+    let lo = |a: F<N>, b: F<N>| {
+        F(lanewise!(N, |l| if l % 2 == 0 {
+            a.0[l - l % 4 + l % 4 / 2]
+        } else {
+            b.0[l - l % 4 + l % 4 / 2]
+        }))
+    };
+    let hi = |a: F<N>, b: F<N>| {
+        F(lanewise!(N, |l| if l % 2 == 0 {
+            a.0[l - l % 4 + 2 + l % 4 / 2]
+        } else {
+            b.0[l - l % 4 + 2 + l % 4 / 2]
+        }))
+    };
+    let lo64 = |a: F<N>, b: F<N>| {
+        F(lanewise!(N, |l| if l % 4 < 2 {
+            a.0[l]
+        } else {
+            b.0[l - 2]
+        }))
+    };
+    let hi64 = |a: F<N>, b: F<N>| {
+        F(lanewise!(N, |l| if l % 4 < 2 {
+            a.0[l + 2]
+        } else {
+            b.0[l]
+        }))
+    };
+    let mut out = [F::splat(0.0); W];
+    for q in 0..W / 4 {
+        let [a, b, c, d] = [z(q, 0), z(q, 1), z(q, 2), z(q, 3)];
+        let (t0, t1, t2, t3) = (lo(a, b), lo(c, d), hi(a, b), hi(c, d));
+        out[4 * q] = lo64(t0, t1);
+        out[4 * q + 1] = hi64(t0, t1);
+        out[4 * q + 2] = lo64(t2, t3);
+        out[4 * q + 3] = hi64(t2, t3);
     }
-    let last = src.len() - 1;
-    F(lanewise!(N, |i| f(&src[(at + i).min(last)])))
+    out
 }
 
 /// Writes the first `out.len() ≤ N` lanes.

@@ -134,7 +134,8 @@ impl Bulk {
         let isa = self.isa;
         let task = |start: usize, chunk: &mut [f32]| -> Option<(usize, Error)> {
             dispatch(isa, k, start, chunk);
-            if K::FALLBACK {
+            // The whole chunk checked first without an early exit (which vectorises).
+            if K::FALLBACK && !chunk.iter().fold(true, |ok, v| ok & v.is_finite()) {
                 for (j, v) in chunk.iter_mut().enumerate() {
                     if !v.is_finite() {
                         match k.scalar(start + j) {

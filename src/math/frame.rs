@@ -32,6 +32,7 @@ pub const FRAME_TOLERANCE: f64 = 1e-4;
 /// # Ok::<(), asg::Error>(())
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)] // the axes x, y, z in this order (read as such by `asg::bulk`)
 pub struct Frame<T> {
     x: Vec3<T>,
     y: Vec3<T>,

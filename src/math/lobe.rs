@@ -39,6 +39,7 @@ use crate::error::{Error, Result};
 /// # Ok::<(), asg::Error>(())
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)] // frame, λ, μ, log c in this order (read as such by `asg::bulk`)
 pub struct Asg<T> {
     frame: Frame<T>,
     lambda: T,

@@ -41,7 +41,9 @@ impl Real for f64 {
 }
 
 /// A 3-vector over a [`Real`] scalar. Converts to and from `glam::Vec3` / `glam::DVec3` and arrays.
+/// `repr(C)`: a slice of them is the components `x, y, z, x, …` (what `asg::bulk` reads as such).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
 pub struct Vec3<T> {
     /// First component.
     pub x: T,
