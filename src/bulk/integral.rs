@@ -201,17 +201,7 @@ fn unit_integral<const N: usize, const FMA: bool>(
     }
 }
 
-/// The methods by the index of their kernel, [`Integral`]`<M>`.
-const METHODS: [IntegralMethod; 6] = [
-    IntegralMethod::Exact,
-    IntegralMethod::Closed(K3::Printed),
-    IntegralMethod::Closed(K3::Curvature),
-    IntegralMethod::Paper,
-    IntegralMethod::Refit,
-    IntegralMethod::Simple,
-];
-
-/// The integrals of `lobes` by `METHODS[M]`: one kernel per method, so that each is
+/// The integrals of `lobes` by `IntegralMethod::ALL[M]`: one kernel per method, so that each is
 /// compiled with its method a constant (a `match` on it inside the block loop merged the methods'
 /// lanes through the stack).
 struct Integral<'a, const M: usize> {
@@ -219,7 +209,7 @@ struct Integral<'a, const M: usize> {
 }
 
 impl<const M: usize> Integral<'_, M> {
-    const METHOD: IntegralMethod = METHODS[M];
+    const METHOD: IntegralMethod = IntegralMethod::ALL[M];
 }
 
 impl<const M: usize> Kernel for Integral<'_, M> {
@@ -263,13 +253,16 @@ impl Bulk {
         out: &mut [f32],
     ) -> Result<()> {
         same_len("bulk integral", &[("lobes", lobes.len())], out.len())?;
-        match method {
-            IntegralMethod::Exact => self.run(&Integral::<0> { lobes }, out),
-            IntegralMethod::Closed(K3::Printed) => self.run(&Integral::<1> { lobes }, out),
-            IntegralMethod::Closed(K3::Curvature) => self.run(&Integral::<2> { lobes }, out),
-            IntegralMethod::Paper => self.run(&Integral::<3> { lobes }, out),
-            IntegralMethod::Refit => self.run(&Integral::<4> { lobes }, out),
-            IntegralMethod::Simple => self.run(&Integral::<5> { lobes }, out),
+        // `ALL` lists every method (`tests/bulk.rs` runs each of them through here).
+        let m = IntegralMethod::ALL.iter().position(|x| *x == method);
+        match m.expect("IntegralMethod::ALL lists every method") {
+            0 => self.run(&Integral::<0> { lobes }, out),
+            1 => self.run(&Integral::<1> { lobes }, out),
+            2 => self.run(&Integral::<2> { lobes }, out),
+            3 => self.run(&Integral::<3> { lobes }, out),
+            4 => self.run(&Integral::<4> { lobes }, out),
+            5 => self.run(&Integral::<5> { lobes }, out),
+            _ => unreachable!("IntegralMethod::ALL has 6 methods"),
         }
     }
 }
