@@ -3,9 +3,11 @@
 //! and FMA in the polynomials where the CPU has it. Branches become selects; a branch is computed
 //! only when some lane of the block takes it.
 
+use core::mem::MaybeUninit;
+
 use super::eval::LobeLanes;
 use super::exp::exp;
-use super::lanes::F;
+use super::lanes::{block, lanes_of, F};
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
 use crate::math::integral::{integral, IntegralMethod, F_PAPER, F_REFIT, HYBRID_MU, K3};
@@ -222,9 +224,18 @@ impl<const M: usize> Kernel for Integral<'_, M> {
     const FALLBACK: bool = true;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        // The lobes' last 4 f32 (z.z, λ, μ, log c) are what the transpose keeps.
-        let g = LobeLanes::<N>::gather(self.lobes, at);
-        let (lambda, mu, log_c) = (g.lambda, g.mu, g.log_c);
+        // Measured (one thread, 16,384 lobes, `simple`): on 8 lanes (SSE2, AVX2) the transpose
+        // of whole lobes is 2× faster than a load per lane; on 16 (AVX-512) the loads per lane
+        // (`vgatherdps`) are 2–3× faster than the transpose.
+        let (lambda, mu, log_c) = if N == 16 {
+            let mut pad = MaybeUninit::uninit();
+            let b = block::<N, _>(self.lobes, at, &mut pad);
+            let lane = |f: fn(&Asg<f32>) -> f32| lanes_of(b, f);
+            (lane(Asg::lambda), lane(Asg::mu), lane(Asg::log_c))
+        } else {
+            let g = LobeLanes::<N>::gather(self.lobes, at);
+            (g.lambda, g.mu, g.log_c)
+        };
         let unit = unit_integral::<N, FMA>(lambda, mu, Self::METHOD);
         let value = unit * exp::<N, FMA>(log_c);
         // Where `unit` is +∞, `value` is +∞ or NaN: `unit ≥ 0` and a finite `value` say `unit` is
