@@ -10,7 +10,7 @@ mod common_gpu;
 
 use asg::gpu::ops::InnerAsgSg;
 use asg::gpu::Context;
-use asg::math::inner::{inner_asg_sg_paper, InnerSgMethod};
+use asg::math::inner::{inner_asg_rgb_sgs, inner_asg_sg_paper, InnerSgMethod};
 use asg::{Asg, Error, Frame, Sg, Vec3};
 use common_gpu::{assert_clean, context, inner_sg_bound, log_uniform, unit};
 use rand::{Rng, SeedableRng};
@@ -80,8 +80,11 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], lights: &[[Sg<f32>; 3]]) {
         })
         .collect();
     let (mut nonzero, mut worst) = (0, 0.0f64);
+    let lights64: Vec<[Sg<f64>; 3]> = lights.iter().map(|l| l.map(|s| s.cast())).collect();
     for (i, g) in lobes.iter().enumerate() {
         let g64 = g.cast::<f64>();
+        // The GLSL function's Rust twin, in f64.
+        let twin = inner_asg_rgb_sgs(&g64, &lights64).expect("f64 twin");
         for c in 0..3 {
             let summed = terms.iter().fold(0.0f32, |acc, t| acc + t[c][i]);
             assert_eq!(
@@ -90,13 +93,12 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], lights: &[[Sg<f32>; 3]]) {
                 "lobe {i} channel {c}: light loop {:e} vs element-wise sum {summed:e}",
                 got[i][c]
             );
-            let (mut want, mut tol, mut mag) = (0.0, 0.0, 0.0);
-            for light in lights {
-                let s = light[c].cast::<f64>();
-                let v = inner_asg_sg_paper(&g64, &s).unwrap();
-                want += v;
-                mag += v.abs();
-                tol += inner_sg_bound(&g64, &s);
+            let want = twin[c];
+            let (mut tol, mut mag) = (0.0, 0.0);
+            for light in &lights64 {
+                let s = &light[c];
+                mag += inner_asg_sg_paper(&g64, s).unwrap().abs();
+                tol += inner_sg_bound(&g64, s);
             }
             // f32 summation: at most nl roundings of a partial sum <= the sum of magnitudes.
             tol += nl as f64 * EPS * mag;
@@ -118,7 +120,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], lights: &[[Sg<f32>; 3]]) {
 }
 
 #[test]
-fn light_loop_equals_elementwise_sum_and_f64_twin() {
+fn light_loop_equals_elementwise_sum_and_its_f64_twin() {
     let Some(ctx) = context() else { return };
     let log = ctx.validation_log();
     let (lobes, lights) = batch(3001, 8, 0x11_9e7);
