@@ -641,8 +641,13 @@ pub fn run() -> Result<Summary> {
     let packed_lobes: Vec<GpuAsg> = lobes.iter().map(GpuAsg::from).collect();
     let packed_dirs: Vec<GpuDir> = dirs.iter().map(GpuDir::from).collect();
 
-    // One host-visible input buffer: lobes at 0, directions at the next aligned offset.
-    let align = host.picked.limits.min_storage_buffer_offset_alignment;
+    // One host-visible input buffer: lobes at 0, directions at the next aligned offset. The
+    // eval kernel reads both as uniform texel buffers (`ops::Eval`): the buffer needs that
+    // usage too, and the offset both alignments.
+    let limits = &host.picked.limits;
+    let align = limits
+        .min_storage_buffer_offset_alignment
+        .max(limits.min_texel_buffer_offset_alignment);
     let lobe_bytes = (n * std::mem::size_of::<GpuAsg>()) as u64;
     let dir_bytes = (n * std::mem::size_of::<GpuDir>()) as u64;
     let value_bytes = (n * 4) as u64;
@@ -650,7 +655,7 @@ pub fn run() -> Result<Summary> {
     let host_mem = vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT;
     let input = host.buffer(
         dir_offset + dir_bytes,
-        vk::BufferUsageFlags::STORAGE_BUFFER,
+        vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER,
         host_mem,
         true,
     )?;

@@ -247,8 +247,9 @@ impl<'a, T: Pod> Buffer<'a, T> {
 
     /// A storage buffer in device-local memory ([`MemoryUse::DeviceOnly`]), what the blocking
     /// calls' kernels read and write (also usable as a uniform texel buffer, for kernels that
-    /// read a binding through `texelFetch`: [`super::KernelSpec::texels`]). [`Buffer::write`] / [`Buffer::read`] map it directly or
-    /// stage, as the module docs say ([`Buffer::is_staged`] tells which).
+    /// read a binding through `texelFetch`: [`super::KernelSpec::texels`]).
+    /// [`Buffer::write`] / [`Buffer::read`] map it directly or stage, as the module docs say
+    /// ([`Buffer::is_staged`] tells which).
     pub fn storage<D: AsRef<Device> + ?Sized>(ctx: &'a D, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
@@ -263,12 +264,15 @@ impl<'a, T: Pod> Buffer<'a, T> {
     }
 
     /// A storage buffer in host-visible memory ([`MemoryUse::Upload`]), for kernel inputs written
-    /// by the host; also the source of upload copies.
+    /// by the host (also usable as a uniform texel buffer: [`super::KernelSpec::texels`]); also
+    /// the source of upload copies.
     pub fn upload<D: AsRef<Device> + ?Sized>(ctx: &'a D, len: usize, name: &str) -> Result<Self> {
         Self::new(
             ctx,
             len,
-            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC,
+            vk::BufferUsageFlags::STORAGE_BUFFER
+                | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER
+                | vk::BufferUsageFlags::TRANSFER_SRC,
             MemoryUse::Upload,
             name,
         )

@@ -30,6 +30,10 @@ pub struct KernelSpec {
     /// storage-buffer load at a per-invocation address is a loop over the SIMD lanes, a texel
     /// fetch is not (`glsl/eval_dirs.comp`).
     pub texels: &'static [u32],
+    /// Elements each invocation of [`Bindings::record`]'s dispatches covers (1 unless the
+    /// kernel says otherwise): a dispatch of `count` elements has `⌈count / per_invocation⌉`
+    /// invocations, invocation `k` taking elements `k + j ⌈count / per_invocation⌉`.
+    pub per_invocation: u32,
 }
 
 /// The format of every texel-buffer binding ([`KernelSpec::texels`]): four `f32` per texel.
@@ -47,12 +51,22 @@ impl KernelSpec {
             spirv,
             strides,
             texels: &[],
+            per_invocation: 1,
         }
     }
 
     /// The same kernel with the bindings `texels` read as uniform texel buffers.
     pub const fn with_texels(self, texels: &'static [u32]) -> Self {
         Self { texels, ..self }
+    }
+
+    /// The same kernel with `n` elements per invocation of [`Bindings::record`]'s dispatches
+    /// ([`KernelSpec::per_invocation`]).
+    pub const fn with_per_invocation(self, n: u32) -> Self {
+        Self {
+            per_invocation: n,
+            ..self
+        }
     }
 
     /// The descriptor type of binding `b`.
@@ -537,8 +551,9 @@ impl<'a> Bindings<'a> {
         }
         let device = self.dev.device();
         let wg = u64::from(self.kernel.workgroup_size());
+        let per = u64::from(self.kernel.spec.per_invocation.max(1));
         let max_groups = u64::from(self.dev.info().max_compute_work_group_count[0]);
-        let per_dispatch = (max_groups * wg).min(u64::from(u32::MAX)) as u32;
+        let per_dispatch = (max_groups * wg * per).min(u64::from(u32::MAX)) as u32;
         // SAFETY: per the caller contract.
         unsafe { self.bind_pipeline_and_set(cmd) };
         let mut done = 0u32;
@@ -548,7 +563,7 @@ impl<'a> Bindings<'a> {
                 count: n,
                 base: base + done,
             };
-            let groups = u64::from(n).div_ceil(wg) as u32;
+            let groups = u64::from(n).div_ceil(per).div_ceil(wg) as u32;
             // SAFETY: as above.
             unsafe {
                 self.push_range(cmd, range);

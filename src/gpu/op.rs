@@ -119,7 +119,8 @@ impl Context {
             .chain([core::mem::size_of::<O::Raw>()])
             .max()
             .unwrap_or(1);
-        let chunks = Elementwise::chunks(self, n, widest, max_chunk);
+        let texels = !O::KERNEL.texels.is_empty();
+        let chunks = Elementwise::chunks(self, n, widest, texels, max_chunk);
         let inputs: Vec<_> = sources.iter().map(|s| Input::Chunked(&**s)).collect();
         let kernel = self.kernel(O::KERNEL, &self.op_constants(op))?;
         let mut raw = Vec::with_capacity(n);
@@ -144,7 +145,15 @@ impl Context {
     /// `maxStorageBufferRange`). The kernel is built with [`Context::workgroup_size`] on first
     /// use.
     ///
-    /// Errors: [`Error::Batch`] for a wrong number of ranges or a range the device cannot bind.
+    /// Bindings the kernel reads as uniform texel buffers ([`KernelSpec::texels`]; e.g. the
+    /// lobes and directions of [`super::ops::Eval`]) are bound through a buffer view of
+    /// [`super::TEXEL_FORMAT`]: their buffers need `UNIFORM_TEXEL_BUFFER | STORAGE_BUFFER`
+    /// usage (every [`super::Buffer`] constructor gives both), their offsets must be multiples
+    /// of `minTexelBufferOffsetAlignment`, their sizes whole 16-byte texels, at most
+    /// `maxTexelBufferElements` of them.
+    ///
+    /// Errors: [`Error::Batch`] for a wrong number of ranges or a range the device cannot bind
+    /// (a misaligned offset or a size out of range, naming the kernel and the binding).
     pub fn bindings<O: Op>(&self, op: &O, buffers: &[BufferRange]) -> Result<OpBindings<'_, O>> {
         let kernel = self.kernel(O::KERNEL, &self.op_constants(op))?;
         Ok(OpBindings {

@@ -54,8 +54,20 @@ const F32: u32 = core::mem::size_of::<f32>() as u32;
 const DIR: u32 = core::mem::size_of::<GpuDir>() as u32;
 const NDF: u32 = core::mem::size_of::<GpuNdf>() as u32;
 
+/// Elements per invocation of `glsl/eval.comp` (its `EVAL_PER_INVOCATION`).
+const EVAL_PER_INVOCATION: u32 = 4;
+
 /// `values[i] = asg_eval(lobes[i], dirs[i])`: bindings 0 = [`GpuAsg`] lobes, 1 = [`GpuDir`]
 /// directions, 2 = `f32` values. Input `(lobes, dirs)`.
+///
+/// The kernel reads the lobes and directions as uniform texel buffers of
+/// [`super::TEXEL_FORMAT`] ([`KernelSpec::texels`]: three texels per lobe, one per direction;
+/// on lavapipe a texel fetch is not the per-lane loop a storage-buffer load is), four elements
+/// per invocation. So buffers a host binds itself ([`Context::bindings`]) for bindings 0 and 1
+/// need `UNIFORM_TEXEL_BUFFER | STORAGE_BUFFER` usage (as every [`super::Buffer`] constructor
+/// gives) and offsets that are multiples of `minTexelBufferOffsetAlignment` as well as
+/// `minStorageBufferOffsetAlignment`; a misaligned offset or a size of more than
+/// `maxTexelBufferElements` texels is [`Error::Batch`] naming the binding.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Eval;
 
@@ -63,7 +75,9 @@ impl Op for Eval {
     type Input<'a> = (&'a [Asg<f32>], &'a [Vec3<f32>]);
     type Output = f32;
     type Raw = f32;
-    const KERNEL: KernelSpec = KernelSpec::new("eval", shaders::EVAL, &[ASG, DIR, F32]);
+    const KERNEL: KernelSpec = KernelSpec::new("eval", shaders::EVAL, &[ASG, DIR, F32])
+        .with_texels(&[0, 1])
+        .with_per_invocation(EVAL_PER_INVOCATION);
     fn sources<'a>(&self, (lobes, dirs): Self::Input<'a>) -> Sources<'a> {
         two::<_, GpuAsg, _, GpuDir>(Self::KERNEL.name, ["lobes", "directions"], lobes, dirs)
     }

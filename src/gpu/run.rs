@@ -73,9 +73,21 @@ pub(crate) struct Elementwise;
 
 impl Elementwise {
     /// `n` elements in chunks of at most `max_chunk` that keep every binding (the widest
-    /// element `widest` bytes) within `maxStorageBufferRange`.
-    pub(crate) fn chunks(dev: &Device, n: usize, widest: usize, max_chunk: usize) -> Chunks {
-        let range = dev.info().max_storage_buffer_range as usize;
+    /// element `widest` bytes) within `maxStorageBufferRange`, and where the kernel has texel
+    /// bindings (`texels`) within `maxTexelBufferElements` texels of 16 bytes too.
+    pub(crate) fn chunks(
+        dev: &Device,
+        n: usize,
+        widest: usize,
+        texels: bool,
+        max_chunk: usize,
+    ) -> Chunks {
+        let info = dev.info();
+        let texel_range = (info.max_texel_buffer_elements as usize).saturating_mul(16);
+        let range = match texels {
+            true => (info.max_storage_buffer_range as usize).min(texel_range),
+            false => info.max_storage_buffer_range as usize,
+        };
         let size = n.min(max_chunk).min(range / widest.max(1)).max(1);
         Chunks { units: n, size }
     }

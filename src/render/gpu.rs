@@ -143,10 +143,10 @@ const fn size_of<T>() -> u32 {
 }
 
 /// `glsl/shade.comp`: bindings as in the module docs.
-pub const SHADE_KERNEL: KernelSpec = KernelSpec {
-    name: "shade",
-    spirv: shaders::SHADE,
-    strides: &[
+pub const SHADE_KERNEL: KernelSpec = KernelSpec::new(
+    "shade",
+    shaders::SHADE,
+    &[
         size_of::<GpuShadeHeader>(),
         size_of::<GpuObject>(),
         size_of::<GpuMaterial>(),
@@ -154,8 +154,7 @@ pub const SHADE_KERNEL: KernelSpec = KernelSpec {
         size_of::<GpuLight>(),
         size_of::<[f32; 4]>(),
     ],
-    texels: &[],
-};
+);
 
 /// The kernel's specialization constants for `features`, by constant id: workgroup x, y,
 /// ANISOTROPIC, WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT,
