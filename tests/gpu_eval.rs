@@ -11,7 +11,7 @@ mod common_gpu;
 use asg::gpu::ash::vk;
 use asg::gpu::ops::Eval;
 use asg::gpu::parity::ScalarFn;
-use asg::gpu::{Context, HostDevice, MemoryUse};
+use asg::gpu::{Buffer, BufferRange, Context, GpuAsg, GpuDir, HostDevice, MemoryUse};
 use asg::math::lobe::asg_eval;
 use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
@@ -190,6 +190,56 @@ fn special_functions_match_rust_twins() {
             }
             eprintln!("{name}: worst relative error vs f64 twin {worst:.2e} (bound {rel:.2e})");
         }
+    });
+}
+
+#[test]
+fn eval_bindings_refuse_ranges_a_texel_buffer_cannot_bind() {
+    // The eval kernel reads lobes and directions as uniform texel buffers: a host's range must
+    // start at a multiple of minTexelBufferOffsetAlignment and hold whole 16-byte texels, else
+    // a typed error naming the kernel and the binding (before any Vulkan object is made).
+    with_context(|ctx| {
+        let n = 64;
+        let lobes = Buffer::<GpuAsg>::upload(ctx, n + 1, "test.lobes").unwrap();
+        let dirs = Buffer::<GpuDir>::upload(ctx, n + 1, "test.dirs").unwrap();
+        let values = Buffer::<f32>::readback(ctx, n, "test.values").unwrap();
+        let lobe_bytes = (n * std::mem::size_of::<GpuAsg>()) as u64;
+        let dir_bytes = (n * std::mem::size_of::<GpuDir>()) as u64;
+        let range = |buffer, offset, size| BufferRange {
+            buffer,
+            offset,
+            size,
+        };
+        let refused = |ranges: [BufferRange; 3], want: &[&str]| match ctx.bindings(&Eval, &ranges) {
+            Err(Error::Batch(why)) => {
+                for w in want {
+                    assert!(why.contains(w), "expected {w:?} in: {why}");
+                }
+            }
+            Err(other) => panic!("expected Error::Batch, got {other:?}"),
+            Ok(_) => panic!("bound {ranges:?}"),
+        };
+        let whole = [
+            range(lobes.raw(), 0, lobe_bytes),
+            range(dirs.raw(), 0, dir_bytes),
+            values.range(),
+        ];
+        assert!(ctx.bindings(&Eval, &whole).is_ok());
+        let align = ctx.info().min_texel_buffer_offset_alignment;
+        if align > 1 {
+            let mut r = whole;
+            r[0].offset = align / 2;
+            refused(r, &["eval binding 0", "minTexelBufferOffsetAlignment"]);
+            let mut r = whole;
+            r[1].offset = align / 2;
+            refused(r, &["eval binding 1", "minTexelBufferOffsetAlignment"]);
+        }
+        let mut r = whole;
+        r[0].size = lobe_bytes - 4;
+        refused(r, &["eval binding 0", "texels of 16 bytes"]);
+        let mut r = whole;
+        r[1].size = dir_bytes + 8;
+        refused(r, &["eval binding 1", "texels of 16 bytes"]);
     });
 }
 

@@ -533,9 +533,10 @@ impl<'a> Bindings<'a> {
     }
 
     /// Records the kernel over elements `[base, base + count)` into `cmd`: binds the pipeline
-    /// and the set, then one dispatch per at most `maxComputeWorkGroupCount[0]` workgroups, each
-    /// with its own [`DispatchRange`] push constants. The dispatches write disjoint elements, so no
-    /// barrier is recorded between them, nor before or after (the caller's job).
+    /// and the set, then one dispatch per at most `maxComputeWorkGroupCount[0]` workgroups (of
+    /// [`KernelSpec::per_invocation`] elements per invocation), each with its own
+    /// [`DispatchRange`] push constants. The dispatches write disjoint elements, so no barrier is
+    /// recorded between them, nor before or after (the caller's job).
     ///
     /// # Safety
     /// `cmd` must be a primary or secondary command buffer of this context's device in the

@@ -18,7 +18,9 @@
 //! Methods and models are specialization constants (constant 1, and 2 for [`InnerAsgAsg`]), so
 //! each is its own pipeline. Bindings: the inputs in the order of the operator's fields in
 //! [`Op::Input`], then the output; layouts [`GpuAsg`] (48 bytes), [`GpuSg`] (32), [`GpuDir`]
-//! (16), [`GpuNdf`] (48) or `f32`.
+//! (16), [`GpuNdf`] (48) or `f32`. [`Eval`] reads its inputs as uniform texel buffers: a
+//! host's buffers for them need `UNIFORM_TEXEL_BUFFER` usage and texel-aligned offsets (see
+//! [`Eval`], [`Context::bindings`]).
 //!
 //! The shading application's per-point operator (`asg eval`'s `shade` on the GPU) is an [`Op`]
 //! on the same path too, `render::point_gpu::ShadePoints` (feature `render`): it lives with the
