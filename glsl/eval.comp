@@ -6,7 +6,10 @@
 // 48-byte lobe, one per 16-byte direction: the same bytes as the storage layouts, so the same
 // f32 values reach asg_eval). On lavapipe (Mesa llvmpipe) a storage-buffer load at a
 // per-invocation address is a loop over the SIMD lanes with a bounds check per component, a
-// texel fetch is not (glsl/eval_dirs.comp). Host side: src/gpu/ops.rs `Eval`.
+// texel fetch is not (glsl/eval_dirs.comp). On lavapipe (2 threads, `asg bench --quick
+// --bulk-only`, eval 1048576 pairs, device time) the storage-buffer kernel with one element per
+// invocation gave 36-111 M/s; texels with 2 elements per invocation 88-102 M/s, 4: 111-219,
+// 8: 100-197 (alternating runs: 8 about 5 % above 4 in most). Host side: src/gpu/ops.rs `Eval`.
 //
 // Bindings (set 0):
 //   0: uniform texel buffer (rgba32f) lobes: AsgPacked i = texels 3i, 3i+1, 3i+2
@@ -18,7 +21,7 @@
 #include "layout.glsl"
 
 // Elements per invocation: src/gpu/ops.rs `EVAL_PER_INVOCATION`.
-#define EVAL_PER_INVOCATION 4u
+#define EVAL_PER_INVOCATION 8u
 
 layout(local_size_x_id = 0, local_size_y = 1, local_size_z = 1) in;
 

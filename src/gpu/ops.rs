@@ -57,14 +57,14 @@ const DIR: u32 = core::mem::size_of::<GpuDir>() as u32;
 const NDF: u32 = core::mem::size_of::<GpuNdf>() as u32;
 
 /// Elements per invocation of `glsl/eval.comp` (its `EVAL_PER_INVOCATION`).
-const EVAL_PER_INVOCATION: u32 = 4;
+const EVAL_PER_INVOCATION: u32 = 8;
 
 /// `values[i] = asg_eval(lobes[i], dirs[i])`: bindings 0 = [`GpuAsg`] lobes, 1 = [`GpuDir`]
 /// directions, 2 = `f32` values. Input `(lobes, dirs)`.
 ///
 /// The kernel reads the lobes and directions as uniform texel buffers of
 /// [`super::TEXEL_FORMAT`] ([`KernelSpec::texels`]: three texels per lobe, one per direction;
-/// on lavapipe a texel fetch is not the per-lane loop a storage-buffer load is), four elements
+/// on lavapipe a texel fetch is not the per-lane loop a storage-buffer load is), eight elements
 /// per invocation. So buffers a host binds itself ([`Context::bindings`]) for bindings 0 and 1
 /// need `UNIFORM_TEXEL_BUFFER | STORAGE_BUFFER` usage (as every [`super::Buffer`] constructor
 /// gives) and offsets that are multiples of `minTexelBufferOffsetAlignment` as well as
