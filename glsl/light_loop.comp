@@ -10,14 +10,16 @@
 // Bindings (set 0):
 //   0: uniform texel buffer (rgba32f) lobes: 3 texels per lobe (AsgPacked: x_lambda, y_mu,
 //      z_log_c), elements [0, range.count)
-//   1: uniform texel buffer (rgba32f) lights: 6 texels per light, its SGs of channels R, G, B
-//      (AsgSgPacked: p_nu, log_c each); the light count is the view's size / 6
+//   1: uniform texel buffer (rgba32f) lights: 4 texels per light (GpuLight: red p_nu, the three
+//      channels' log c, green p_nu, blue p_nu); the light count is the view's size / 4
 //   2: std430 storage vec4 rgb[] (w = 0)
 // Specialization constants: 0 = workgroup size x; 1 = SHARED_AXES, 1 where every light's three
 // SGs share axis and bandwidth (fitted lights, which differ per channel only in amplitude): the
-// kernel then takes channel 0's axis and bandwidth for all three, so the compiler computes the
-// convolution's bandwidths and scale (two logs, two divisions) once per light instead of once per
-// channel: the same operations on the same values, so the same bits.
+// kernel then reads two texels per light instead of four and takes red's axis and bandwidth for
+// all three, so the compiler also computes the convolution's bandwidths and scale (two logs, two
+// divisions) once per light instead of once per channel: the same operations on the same values,
+// so the same bits. (Six texels per light, two per channel's SG, ran at 0.94-1.16x the plain CPU
+// loop in device time; texel gathers are most of this kernel's cost on lavapipe.)
 // Push constants: Range { uint count; uint base; } (8 bytes), base unused (0).
 
 #include "layout.glsl"
@@ -35,17 +37,21 @@ ASG_PUSH_RANGE
 // (the paper's route); NaN in a channel where a term has no finite value or the sum overflows.
 // Rust twin: math::inner::inner_asg_rgb_sgs.
 vec3 asg_inner_asg_rgb_sgs(Asg g) {
-    int n = textureSize(lights) / 6;
+    int n = textureSize(lights) / 4;
     vec3 sum = vec3(0.0);
     for (int k = 0; k < n; ++k) {
-        int t = 6 * k;
-        AsgSg r = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t), texelFetch(lights, t + 1)));
-        AsgSg gr = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t + 2), texelFetch(lights, t + 3)));
-        AsgSg b = asg_sg_unpack(AsgSgPacked(texelFetch(lights, t + 4), texelFetch(lights, t + 5)));
-        if (SHARED_AXES != 0u) {
-            gr = AsgSg(r.p, r.nu, gr.log_c);
-            b = AsgSg(r.p, r.nu, b.log_c);
+        int t = 4 * k;
+        vec4 p_nu = texelFetch(lights, t);
+        vec4 log_c = texelFetch(lights, t + 1);
+        vec4 p_nu_g = p_nu;
+        vec4 p_nu_b = p_nu;
+        if (SHARED_AXES == 0u) {
+            p_nu_g = texelFetch(lights, t + 2);
+            p_nu_b = texelFetch(lights, t + 3);
         }
+        AsgSg r = AsgSg(p_nu.xyz, p_nu.w, log_c.x);
+        AsgSg gr = AsgSg(p_nu_g.xyz, p_nu_g.w, log_c.y);
+        AsgSg b = AsgSg(p_nu_b.xyz, p_nu_b.w, log_c.z);
         sum += vec3(asg_inner_asg_sg(g, r), asg_inner_asg_sg(g, gr), asg_inner_asg_sg(g, b));
     }
     // Overflow to +-inf is the Rust twin's error (a comparison, not isinf(): see asg_is_zero).

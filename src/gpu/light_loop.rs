@@ -14,7 +14,7 @@ use ash::vk;
 
 use super::context::Context;
 use super::kernel::{Bindings, KernelSpec};
-use super::layout::{packed, DispatchRange, GpuAsg, GpuSg};
+use super::layout::{packed, DispatchRange, GpuAsg};
 use super::op::check_elementwise;
 use super::run::{run_chunked, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
 use super::shaders;
@@ -22,19 +22,54 @@ use super::timing::Timed;
 use crate::error::{Error, Result};
 use crate::math::{Asg, Sg};
 
-/// `glsl/light_loop.comp`: bindings 0 = [`GpuAsg`] lobes (texels), 1 = [`GpuSg`] lights, three
-/// per light (texels, bound whole), 2 = `[f32; 4]` RGB0 per lobe; constant 1 = 1 where every
+/// `glsl/light_loop.comp`: bindings 0 = [`GpuAsg`] lobes (texels), 1 = [`GpuLight`] lights
+/// (texels, bound whole), 2 = `[f32; 4]` RGB0 per lobe; constant 1 = 1 where every
 /// light's SGs share axis and bandwidth.
 pub const LIGHT_LOOP_KERNEL: KernelSpec = KernelSpec::new(
     "light_loop",
     shaders::LIGHT_LOOP,
     &[
         core::mem::size_of::<GpuAsg>() as u32,
-        core::mem::size_of::<GpuSg>() as u32,
+        core::mem::size_of::<GpuLight>() as u32,
         16,
     ],
 )
 .with_texels(&[0, 1]);
+
+/// One light as the kernel reads it (4 rgba32f texels, 64 bytes): the red SG's axis and
+/// bandwidth, the three channels' `log c`, then the green and blue SGs' axes and bandwidths. A
+/// light whose channels share axis and bandwidth (a fitted light) is read from its first two
+/// texels only.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuLight {
+    /// Red: axis `p` and bandwidth `ν`.
+    pub p_nu_r: [f32; 4],
+    /// `[log c_r, log c_g, log c_b, 0]`.
+    pub log_c: [f32; 4],
+    /// Green: axis and bandwidth.
+    pub p_nu_g: [f32; 4],
+    /// Blue: axis and bandwidth.
+    pub p_nu_b: [f32; 4],
+}
+
+impl From<&[Sg<f32>; 3]> for GpuLight {
+    fn from([r, g, b]: &[Sg<f32>; 3]) -> Self {
+        let p_nu = |s: &Sg<f32>| {
+            let p = s.axis();
+            [p.x, p.y, p.z, s.nu()]
+        };
+        Self {
+            p_nu_r: p_nu(r),
+            log_c: [r.log_c(), g.log_c(), b.log_c(), 0.0],
+            p_nu_g: p_nu(g),
+            p_nu_b: p_nu(b),
+        }
+    }
+}
+
+/// Texels per light.
+const LIGHT_TEXELS: usize = core::mem::size_of::<GpuLight>() / 16;
 
 /// One invocation per lobe, dispatched with [`Bindings::record_groups`] (the lights' binding
 /// holds fewer elements than a chunk, so not [`Bindings::record`]'s capacity check).
@@ -94,12 +129,12 @@ impl Context {
         let name = LIGHT_LOOP_KERNEL.name;
         let n = check_elementwise(name, &["lobes"], &[lobes.len()])?;
         let texels = self.info().max_texel_buffer_elements as usize;
-        if lights.is_empty() || lights.len() > texels / 6 {
+        if lights.is_empty() || lights.len() > texels / LIGHT_TEXELS {
             return Err(Error::Batch(format!(
-                "{name}: {} lights outside 1..={} (6 texels each, maxTexelBufferElements = \
-                 {texels})",
+                "{name}: {} lights outside 1..={} ({LIGHT_TEXELS} texels each, \
+                 maxTexelBufferElements = {texels})",
                 lights.len(),
-                texels / 6
+                texels / LIGHT_TEXELS
             )));
         }
         let wg = self.workgroup_size() as usize;
@@ -122,9 +157,8 @@ impl Context {
             .min(range / 16)
             .min(max_groups.saturating_mul(wg))
             .max(1);
-        let flat: Vec<Sg<f32>> = lights.iter().flatten().copied().collect();
         let lobe_source = packed::<_, GpuAsg>(lobes);
-        let light_source = packed::<_, GpuSg>(&flat);
+        let light_source = packed::<_, GpuLight>(lights);
         let inputs = [Input::Chunked(&lobe_source), Input::Whole(&light_source)];
         let mut values = Vec::with_capacity(n);
         let mut bad = None;

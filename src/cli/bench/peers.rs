@@ -16,7 +16,7 @@
 use std::time::{Duration, Instant};
 
 use asg::bulk::{Bulk, Dirs};
-use asg::math::inner::inner_asg_sg_paper;
+use asg::math::inner::{inner_asg_rgb_sgs, inner_asg_sg_paper};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::{Asg, Sg, Vec3};
 use asg::reference;
@@ -282,13 +282,15 @@ const BULK_INTEGRALS: [IntegralMethod; 2] = [IntegralMethod::Exact, IntegralMeth
 
 /// The workloads at bulk sizes: eval of one lobe at `n_dirs` directions and of `n_pairs`
 /// element-wise (lobe, direction) pairs (four lobes in turn), `n_pairs` integrals (exact and
-/// simple) and `n_pairs` ASG·SG inner products (convolution route), each by the plain loop, the
+/// simple), `n_pairs` ASG·SG inner products (convolution route) and the shading's light loop
+/// ([`LightBatch`]: `n_pairs / 16` lobes × 24 lights), each by the plain loop, the
 /// library's scalar CPU code, `asg::bulk` (eval at directions also from structure-of-arrays
 /// directions, method `SoA`) and the device. Every round runs every variant once (after one
 /// warm-up round), so machine noise hits them alike. Errors: the first [`BULK_ERR`] eval values
 /// against the f64 definition (those where it is not 0), the first [`BULK_REF`] integrals and
 /// inner products against `asg::reference`.
 pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
+    let light = LightBatch::new(h, n_pairs / 16, 24);
     let mut rng = Rng::new(0x5eed_b01c);
     let lobes: Vec<(Asg<f64>, Asg<f32>)> = (0..4)
         .map(|_| round(&lobe(&mut rng, Class::Ordinary)))
@@ -491,7 +493,164 @@ pub fn bulk_eval(h: &Harness, n_pairs: usize, n_dirs: usize) -> Vec<BulkRow> {
             },
         ));
     }
+    variants.extend(light.variants(h));
     interleave(h, variants)
+}
+
+/// Sample size of the bulk light loop's errors (a quadrature per lobe and light).
+const LIGHT_REF: usize = 32;
+
+/// The shading's light loop at a bulk size: lobes (the integral classes) against lights of the
+/// fitted kind (one axis and bandwidth per light, RGB amplitudes), with the reference sums of
+/// the first [`LIGHT_REF`] lobes.
+struct LightBatch {
+    lobes: Vec<Asg<f32>>,
+    plain_lobes: Vec<PlainLobe>,
+    lights: Vec<[Sg<f32>; 3]>,
+    plain_lights: Vec<(PlainSg, [f32; 3])>,
+    truth: Vec<[f64; 3]>,
+    workload: String,
+}
+
+impl LightBatch {
+    /// `n` lobes against `k` lights.
+    fn new(h: &Harness, n: usize, k: usize) -> Self {
+        let mut rng = Rng::new(0x5eed_116b);
+        let lights64: Vec<[Sg<f64>; 3]> = (0..k)
+            .map(|_| {
+                let (axis, nu) = (rng.unit(), rng.log_range(1.0, 1e3));
+                [0, 1, 2].map(|_| Sg::new(axis, nu, rng.range(0.1, 1.0)).expect("light"))
+            })
+            .collect();
+        let lights: Vec<[Sg<f32>; 3]> = lights64.iter().map(|l| l.map(|s| s.cast())).collect();
+        let (l64, lobes): (Vec<Asg<f64>>, Vec<Asg<f32>>) = (0..n)
+            .map(|i| round(&lobe(&mut rng, class_of(i, true))))
+            .unzip();
+        let truth = h.pool.map(&l64[..n.min(LIGHT_REF)], &|g| {
+            let mut t = [0.0; 3];
+            for l in &lights64 {
+                for (t, s) in t.iter_mut().zip(l) {
+                    *t += reference::inner_asg_sg(g, s).value;
+                }
+            }
+            t
+        });
+        let plain_lights = lights
+            .iter()
+            .map(|l| {
+                let sg = PlainSg {
+                    p: arr(l[0].axis()),
+                    nu: l[0].nu(),
+                    c: 1.0,
+                };
+                (sg, l.map(|s| s.c()))
+            })
+            .collect();
+        Self {
+            plain_lobes: lobes.iter().map(PlainLobe::of).collect(),
+            lobes,
+            lights,
+            plain_lights,
+            truth,
+            workload: format!("shading light loop {n} lobes × {k} lights"),
+        }
+    }
+
+    /// Relative L2 errors of the first RGB sums.
+    fn errs(&self, values: &[[f32; 3]]) -> Vec<Option<f64>> {
+        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        self.truth
+            .iter()
+            .zip(values)
+            .map(|(t, v)| {
+                let e = norm([0, 1, 2].map(|c| f64::from(v[c]) - t[c])) / norm(*t);
+                e.is_finite().then_some(e)
+            })
+            .collect()
+    }
+
+    /// The plain loop a user would write: the convolution at each light's axis once, times its
+    /// RGB.
+    fn plain(&self, l: &PlainLobe) -> [f32; 3] {
+        let mut out = [0f32; 3];
+        for (s, rgb) in &self.plain_lights {
+            let v = plain_inner_sg(l, s);
+            for (o, c) in out.iter_mut().zip(rgb) {
+                *o += c * v;
+            }
+        }
+        out
+    }
+
+    /// Plain loop, library scalar, `asg::bulk` and (with a device) the device's light loop.
+    fn variants<'a>(&'a self, h: &'a Harness) -> Vec<Variant<'a>> {
+        let (n, w) = (self.lobes.len(), self.workload.as_str());
+        let bytes = std::mem::size_of::<Asg<f32>>() + 12;
+        let k = self.truth.len();
+        let variant = |method, backend, errs, pass| Variant {
+            workload: w,
+            method,
+            backend,
+            values: n,
+            bytes,
+            errs,
+            pass,
+        };
+        let scalar = |g: &Asg<f32>| inner_asg_rgb_sgs(g, &self.lights).unwrap_or([f32::NAN; 3]);
+        let (o_plain, o_scalar, o_bulk) =
+            (vec![[0f32; 3]; n], vec![[0f32; 3]; n], vec![[0f32; 3]; n]);
+        let bulk = Bulk::new();
+        let mut first = vec![[0f32; 3]; k];
+        let bulk_errs = match bulk.inner_asg_rgb_sgs(&self.lobes[..k], &self.lights, &mut first) {
+            Ok(()) => self.errs(&first),
+            Err(_) => vec![None; k],
+        };
+        let plain_first: Vec<[f32; 3]> = self.plain_lobes[..k]
+            .iter()
+            .map(|l| self.plain(l))
+            .collect();
+        let scalar_first: Vec<[f32; 3]> = self.lobes[..k].iter().map(scalar).collect();
+        let mut v = vec![
+            variant(PLAIN, Backend::Plain, self.errs(&plain_first), {
+                let mut o = o_plain;
+                Box::new(move || {
+                    h.pool
+                        .map_into(&self.plain_lobes, &mut o, &|l| self.plain(l));
+                    Ok(None)
+                }) as Pass<'a>
+            }),
+            variant("-", Backend::CpuF32, self.errs(&scalar_first), {
+                let mut o = o_scalar;
+                Box::new(move || {
+                    h.pool.map_into(&self.lobes, &mut o, &scalar);
+                    Ok(None)
+                })
+            }),
+            variant("-", Backend::CpuBulk, bulk_errs, {
+                let mut o = o_bulk;
+                Box::new(move || {
+                    h.pool
+                        .install(|| bulk.inner_asg_rgb_sgs(&self.lobes, &self.lights, &mut o))
+                        .map(|()| None)
+                })
+            }),
+        ];
+        if let Some(ctx) = h.gpu.as_ref() {
+            let errs = match gpu::light_loop(ctx, &self.lobes[..k], &self.lights) {
+                Ok(t) => self.errs(&t.value),
+                Err(_) => vec![None; k],
+            };
+            v.push(variant(
+                "-",
+                Backend::Gpu,
+                errs,
+                Box::new(move || {
+                    gpu::light_loop(ctx, &self.lobes, &self.lights).map(|t| t.device_time)
+                }),
+            ));
+        }
+        v
+    }
 }
 
 /// Runs every variant once per round (round 0 untimed), then makes their rows.
