@@ -127,6 +127,32 @@ impl Bulk {
     /// Errors: the scalar function's [`crate::Error::OutOfDomain`] for the first lobe it rejects
     /// (`out` is then only partly written); [`crate::Error::Batch`] when `asgs` and `out` differ
     /// in length.
+    ///
+    /// ```
+    /// use asg::bulk::Bulk;
+    /// use asg::math::inner::inner_asg_rgb_sgs;
+    /// use asg::{Asg, Frame, Sg, Vec3};
+    ///
+    /// // A frame's warped BRDF lobes (here 1000 of them) against two fitted lights.
+    /// let lobes: Vec<Asg<f32>> = (0..1000)
+    ///     .map(|i| {
+    ///         let t = i as f32 * 1e-3;
+    ///         let z = Vec3::new(t.sin(), 0.0, t.cos());
+    ///         Asg::new(Frame::from_unit_axis(z), 30.0, 8.0, 1.0).unwrap()
+    ///     })
+    ///     .collect();
+    /// let light = |axis: Vec3<f32>, rgb: [f32; 3]| rgb.map(|c| Sg::new(axis, 40.0, c).unwrap());
+    /// let lights = [
+    ///     light(Vec3::new(0.0, 0.0, 1.0), [1.0, 0.9, 0.8]),
+    ///     light(Vec3::new(0.6, 0.0, 0.8), [0.2, 0.3, 0.5]),
+    /// ];
+    /// let mut rgb = vec![[0.0f32; 3]; lobes.len()];
+    /// Bulk::new().inner_asg_rgb_sgs(&lobes, &lights, &mut rgb)?;
+    /// // The scalar twin, within a few ulps.
+    /// let one = inner_asg_rgb_sgs(&lobes[500], &lights)?;
+    /// assert!((0..3).all(|c| (rgb[500][c] - one[c]).abs() <= 1e-5 * one[c]));
+    /// # Ok::<(), asg::Error>(())
+    /// ```
     pub fn inner_asg_rgb_sgs(
         &self,
         asgs: &[Asg<f32>],

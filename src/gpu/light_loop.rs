@@ -1,7 +1,7 @@
 //! The light loop of the ASG shading on the device: `Σ_k ⟨G_i, H_{k,c}⟩` per colour channel `c`
 //! for many lobes `G_i` against a few lights bound whole (`glsl/light_loop.comp`, the device
-//! twin of [`crate::math::inner::inner_asg_sg_paper`] summed per channel in light order, as the
-//! CPU shading's light loop does). Lobes and lights travel as `rgba32f` texels of uniform texel
+//! twin of [`crate::math::inner::inner_asg_rgb_sgs`]: [`crate::math::inner::inner_asg_sg_paper`]
+//! summed per channel in light order, as the CPU shading's light loop does). Lobes and lights travel as `rgba32f` texels of uniform texel
 //! buffers ([`KernelSpec::texels`]): on lavapipe the lights' loop index is a per-invocation
 //! address to its storage-buffer loads (a loop over the SIMD lanes), not to a texel fetch.
 //!
@@ -101,6 +101,22 @@ impl Context {
     /// Errors: [`Error::Batch`] for no lobes or no lights, or more lights than one texel-buffer
     /// binding holds; [`Error::OutOfDomain`] naming the first lobe where a channel has no
     /// finite value (as the CPU twin errs); device errors.
+    ///
+    /// The GLSL function's Rust twin is [`crate::math::inner::inner_asg_rgb_sgs`];
+    /// [`crate::bulk::Bulk::inner_asg_rgb_sgs`] is the same loop on the CPU's vector units.
+    ///
+    /// ```no_run
+    /// use asg::gpu::Context;
+    /// use asg::{Asg, Frame, Sg, Vec3};
+    ///
+    /// let ctx = Context::new()?;
+    /// let z = Vec3::new(0.0, 0.0, 1.0);
+    /// let lobes = vec![Asg::new(Frame::from_unit_axis(z), 30.0, 8.0, 1.0)?; 4096];
+    /// let sky = [1.0, 0.9, 0.8].map(|c| Sg::new(z, 40.0, c).unwrap());
+    /// let rgb: Vec<[f32; 3]> = ctx.inner_asg_rgb_sgs(&lobes, &[sky])?;
+    /// assert_eq!(rgb.len(), 4096);
+    /// # Ok::<(), asg::Error>(())
+    /// ```
     pub fn inner_asg_rgb_sgs(
         &self,
         lobes: &[Asg<f32>],

@@ -62,6 +62,22 @@ pub fn inner_asg_sg_paper<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
 ///
 /// Errors: the first error of [`inner_asg_sg_paper`] (in light order, then channel), or
 /// [`Error::OutOfDomain`] when a channel's sum overflows the precision.
+///
+/// ```
+/// use asg::math::inner::inner_asg_rgb_sgs;
+/// use asg::{Asg, Frame, Sg, Vec3};
+///
+/// let z = Vec3::new(0.0, 0.0, 1.0);
+/// let lobe: Asg<f64> = Asg::new(Frame::from_unit_axis(z), 20.0, 5.0, 1.0)?;
+/// // A light above the lobe: white, twice as bright in red.
+/// let light = [2.0, 1.0, 1.0].map(|c| Sg::new(z, 50.0, c).unwrap());
+/// let rgb = inner_asg_rgb_sgs(&lobe, &[light])?;
+/// assert!((rgb[0] / rgb[1] - 2.0).abs() < 1e-12 && rgb[1] > 0.0);
+/// // A light below the lobe's hemisphere adds 0 on this route.
+/// let below = [1.0; 3].map(|c| Sg::new(-z, 50.0, c).unwrap());
+/// assert_eq!(inner_asg_rgb_sgs(&lobe, &[light, below])?, rgb);
+/// # Ok::<(), asg::Error>(())
+/// ```
 pub fn inner_asg_rgb_sgs<T: Real>(asg: &Asg<T>, lights: &[[Sg<T>; 3]]) -> Result<[T; 3]> {
     let mut out = [T::zero(); 3];
     for light in lights {
