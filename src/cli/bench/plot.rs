@@ -18,11 +18,30 @@ const H: u32 = 800;
 const FLOOR: f64 = 1e-17;
 const FONT: &str = "sans-serif";
 
-/// Operator colours as `0xRRGGBB`: matplotlib's tab10 (its grey darker), then navy and gold.
-const PALETTE: [u32; 12] = [
+/// Operator colours as `0xRRGGBB`: matplotlib's tab10 (its grey darker), then navy, gold, dark
+/// red and jade (one per operator of `asg bench`: 14).
+const PALETTE: [u32; 14] = [
     0x1f77b4, 0xff7f0e, 0x2ca02c, 0xd62728, 0x9467bd, 0x8c564b, 0xe377c2, 0x505050, 0xbcbd22,
-    0x17becf, 0x000080, 0xffd700,
+    0x17becf, 0x000080, 0xffd700, 0x8b0000, 0x00a86b,
 ];
+
+/// Legend lines of at most this many characters (the legend is 250 pixels wide).
+const LEGEND_CHARS: usize = 26;
+
+/// `s` in lines of at most [`LEGEND_CHARS`] characters, broken at spaces.
+fn wrap(s: &str) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    for word in s.split(' ') {
+        match lines.last_mut() {
+            Some(l) if l.chars().count() + 1 + word.chars().count() <= LEGEND_CHARS => {
+                l.push(' ');
+                l.push_str(word);
+            }
+            _ => lines.push(word.to_string()),
+        }
+    }
+    lines
+}
 
 fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plot: {e:?}")
@@ -207,10 +226,13 @@ pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labe
                 color(op).filled(),
             ))
             .map_err(err)?;
-        legend
-            .draw(&Text::new(op.to_string(), (lx + 20, ly - 2), text.clone()))
-            .map_err(err)?;
-        ly += 22;
+        for line in wrap(op) {
+            legend
+                .draw(&Text::new(line, (lx + 20, ly - 2), text.clone()))
+                .map_err(err)?;
+            ly += 18;
+        }
+        ly += 4;
     }
     ly += 14;
     let mut marks: Vec<Mark> = Vec::new();
