@@ -16,7 +16,7 @@ use super::inner::convolve;
 use super::lanes::F;
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
-use crate::math::inner::inner_asg_rgb_sgs;
+use crate::math::inner::{channels_share_lobe, inner_asg_rgb_sgs};
 use crate::math::{Asg, Sg, Vec3};
 
 /// One convolution of the light loop: an SG (axis, bandwidth, `log c`) and the weight of its
@@ -34,10 +34,7 @@ struct Pass {
 fn passes(lights: &[[Sg<f32>; 3]]) -> Vec<Pass> {
     let mut out = Vec::with_capacity(lights.len());
     for l in lights {
-        let shared = l[1..]
-            .iter()
-            .all(|s| s.axis() == l[0].axis() && s.nu() == l[0].nu());
-        if shared {
+        if channels_share_lobe(l) {
             let max = l
                 .iter()
                 .map(|s| s.log_c())

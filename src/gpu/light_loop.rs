@@ -20,6 +20,7 @@ use super::run::{run_chunked, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
 use super::shaders;
 use super::timing::Timed;
 use crate::error::{Error, Result};
+use crate::math::inner::channels_share_lobe;
 use crate::math::{Asg, Sg};
 
 /// `glsl/light_loop.comp`: bindings 0 = [`GpuAsg`] lobes (texels), 1 = [`GpuLight`] lights
@@ -157,11 +158,7 @@ impl Context {
         let max_groups = self.info().max_compute_work_group_count[0] as usize;
         // Fitted lights share axis and bandwidth over the channels: the kernel's SHARED_AXES
         // form, the same values with the convolution's shared part computed once per light.
-        let shared = lights.iter().all(|[r, g, b]| {
-            [g, b]
-                .iter()
-                .all(|s| s.axis() == r.axis() && s.nu() == r.nu())
-        });
+        let shared = lights.iter().all(channels_share_lobe);
         let kernel = self.kernel(
             LIGHT_LOOP_KERNEL,
             &[self.workgroup_size(), u32::from(shared)],

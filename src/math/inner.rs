@@ -53,6 +53,15 @@ pub fn inner_asg_sg_paper<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
     finite("inner/asg-sg", convolve(asg, sg)?.eval(sg.axis()))
 }
 
+/// Whether a light's three channel SGs share axis and bandwidth (a fitted environment light,
+/// whose channels differ only in amplitude): then the light loop's convolution is the same for
+/// the three but for the amplitude.
+pub fn channels_share_lobe<T: Real>(light: &[Sg<T>; 3]) -> bool {
+    light[1..]
+        .iter()
+        .all(|s| s.axis() == light[0].axis() && s.nu() == light[0].nu())
+}
+
 /// `Σ_k ⟨G, H_k⟩` per colour channel by the paper's route: the light loop of the ASG shading
 /// (docs/math.md §5, §6.3), `out_c = Σ_k (G ⋆ H_{k,c})(p_{k,c})` with [`inner_asg_sg_paper`] for
 /// every light `k` and channel `c`, summed in light order. A light is one SG per channel

@@ -109,6 +109,44 @@ pub fn plain_inner_sg(l: &PlainLobe, s: &PlainSg) -> f32 {
         * (-lc * px * px - mc * py * py).exp()
 }
 
+/// A light as a user stores it: one SG of amplitude 1 and the RGB it scales.
+pub type PlainLight = (PlainSg, [f32; 3]);
+
+/// The user's copy of fitted RGB lights (channels sharing axis and bandwidth, as
+/// `asg::render::sgfit` makes them): red's axis and bandwidth, the three amplitudes.
+pub fn plain_lights(lights: &[[Sg<f32>; 3]]) -> Vec<PlainLight> {
+    lights
+        .iter()
+        .map(|l| {
+            let sg = PlainSg {
+                p: arr(l[0].axis()),
+                nu: l[0].nu(),
+                c: 1.0,
+            };
+            (sg, l.map(|s| s.c()))
+        })
+        .collect()
+}
+
+/// The plain light loop: the convolution at each light's axis once, times its RGB.
+pub fn plain_light_sum(l: &PlainLobe, lights: &[PlainLight]) -> [f32; 3] {
+    let mut out = [0f32; 3];
+    for (s, rgb) in lights {
+        let v = plain_inner_sg(l, s);
+        for (o, c) in out.iter_mut().zip(rgb) {
+            *o += c * v;
+        }
+    }
+    out
+}
+
+/// The relative L2 error of an RGB value against its reference (`None` where not finite).
+pub fn rgb_error(o: [f64; 3], t: [f64; 3]) -> Option<f64> {
+    let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let e = norm([0, 1, 2].map(|k| o[k] - t[k])) / norm(t);
+    e.is_finite().then_some(e)
+}
+
 /// A plain loop `f` measured as the peer of the library operator `of` (same sample, same
 /// error).
 pub struct Peer<'a, O: Operator, P> {
@@ -507,7 +545,7 @@ struct LightBatch {
     lobes: Vec<Asg<f32>>,
     plain_lobes: Vec<PlainLobe>,
     lights: Vec<[Sg<f32>; 3]>,
-    plain_lights: Vec<(PlainSg, [f32; 3])>,
+    plain_lights: Vec<PlainLight>,
     truth: Vec<[f64; 3]>,
     workload: String,
 }
@@ -527,25 +565,18 @@ impl LightBatch {
             .map(|i| round(&lobe(&mut rng, class_of(i, true))))
             .unzip();
         let truth = h.pool.map(&l64[..n.min(LIGHT_REF)], &|g| {
+            // One quadrature per light: its channels differ only in amplitude.
             let mut t = [0.0; 3];
             for l in &lights64 {
+                let unit = Sg::new(l[0].axis(), l[0].nu(), 1.0).expect("light");
+                let v = reference::inner_asg_sg(g, &unit).value;
                 for (t, s) in t.iter_mut().zip(l) {
-                    *t += reference::inner_asg_sg(g, s).value;
+                    *t += s.c() * v;
                 }
             }
             t
         });
-        let plain_lights = lights
-            .iter()
-            .map(|l| {
-                let sg = PlainSg {
-                    p: arr(l[0].axis()),
-                    nu: l[0].nu(),
-                    c: 1.0,
-                };
-                (sg, l.map(|s| s.c()))
-            })
-            .collect();
+        let plain_lights = plain_lights(&lights);
         Self {
             plain_lobes: lobes.iter().map(PlainLobe::of).collect(),
             lobes,
@@ -558,28 +589,10 @@ impl LightBatch {
 
     /// Relative L2 errors of the first RGB sums.
     fn errs(&self, values: &[[f32; 3]]) -> Vec<Option<f64>> {
-        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        self.truth
-            .iter()
-            .zip(values)
-            .map(|(t, v)| {
-                let e = norm([0, 1, 2].map(|c| f64::from(v[c]) - t[c])) / norm(*t);
-                e.is_finite().then_some(e)
-            })
+        let f64s = |v: &[f32; 3]| v.map(f64::from);
+        (self.truth.iter().zip(values))
+            .map(|(t, v)| rgb_error(f64s(v), *t))
             .collect()
-    }
-
-    /// The plain loop a user would write: the convolution at each light's axis once, times its
-    /// RGB.
-    fn plain(&self, l: &PlainLobe) -> [f32; 3] {
-        let mut out = [0f32; 3];
-        for (s, rgb) in &self.plain_lights {
-            let v = plain_inner_sg(l, s);
-            for (o, c) in out.iter_mut().zip(rgb) {
-                *o += c * v;
-            }
-        }
-        out
     }
 
     /// Plain loop, library scalar, `asg::bulk` and (with a device) the device's light loop.
@@ -607,15 +620,16 @@ impl LightBatch {
         };
         let plain_first: Vec<[f32; 3]> = self.plain_lobes[..k]
             .iter()
-            .map(|l| self.plain(l))
+            .map(|l| plain_light_sum(l, &self.plain_lights))
             .collect();
         let scalar_first: Vec<[f32; 3]> = self.lobes[..k].iter().map(scalar).collect();
         let mut v = vec![
             variant(PLAIN, Backend::Plain, self.errs(&plain_first), {
                 let mut o = o_plain;
                 Box::new(move || {
-                    h.pool
-                        .map_into(&self.plain_lobes, &mut o, &|l| self.plain(l));
+                    h.pool.map_into(&self.plain_lobes, &mut o, &|l| {
+                        plain_light_sum(l, &self.plain_lights)
+                    });
                     Ok(None)
                 }) as Pass<'a>
             }),

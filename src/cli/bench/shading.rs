@@ -31,7 +31,7 @@ use super::gpu;
 use super::harness::{Backend, Harness, Row};
 use super::inputs::{draw, lobe_inputs};
 use super::measure::{measure, Operator};
-use super::peers::{arr, peer, plain_inner_sg, PlainLobe, PlainSg};
+use super::peers::{peer, plain_light_sum, plain_lights, rgb_error, PlainLobe};
 use super::timing::{time_runs, GpuTimes, Throughput};
 
 /// The peer table's name of the light-loop workload.
@@ -95,10 +95,7 @@ impl Operator for LightLoop<'_> {
     }
     /// Relative L2 of the RGB sum.
     fn error(&self, i: usize, o: &[f64; 3]) -> Option<f64> {
-        let t = &self.truth[i];
-        let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let e = norm([0, 1, 2].map(|k| o[k] - t[k])) / norm(*t);
-        e.is_finite().then_some(e)
+        rgb_error(*o, self.truth[i])
     }
 }
 
@@ -132,27 +129,8 @@ pub fn light_loop(h: &mut Harness, sgs: &[RgbSg], seed: u64) {
         truth: &truth,
     };
     measure(h, &inputs.sample(), &op);
-    let plain: Vec<(PlainSg, [f32; 3])> = sgs
-        .iter()
-        .map(|s| {
-            let sg = PlainSg {
-                p: arr(s.axis.cast()),
-                nu: s.nu as f32,
-                c: 1.0,
-            };
-            (sg, s.c.map(|c| c as f32))
-        })
-        .collect();
-    let sum = |l: &PlainLobe| {
-        let mut out = [0f32; 3];
-        for (s, rgb) in &plain {
-            let v = plain_inner_sg(l, s);
-            for (o, c) in out.iter_mut().zip(rgb) {
-                *o += c * v;
-            }
-        }
-        Some(out)
-    };
+    let plain = plain_lights(&op.lights32);
+    let sum = |l: &PlainLobe| Some(plain_light_sum(l, &plain));
     peer(h, &inputs, &op, PlainLobe::of, &sum);
 }
 
