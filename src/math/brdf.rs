@@ -20,7 +20,8 @@
 
 use super::frame::Frame;
 use super::ndf::NdfModel;
-use super::real::{Real, Vec3};
+use super::real::Real;
+use super::vec3::Vec3;
 
 /// Schlick's approximation `F = F0 + (1 − F0)(1 − cos θ)⁵` with `cos θ = o·h` clamped to
 /// [0, 1]. GLSL twin: `fresnel_schlick`.

@@ -1,7 +1,8 @@
 //! Orthonormal frames `[x, y, z]`: `z` is a lobe's axis, `x` and `y` its tangent axes
 //! (docs/math.md §1.1).
 
-use super::real::{Real, Vec3};
+use super::real::Real;
+use super::vec3::Vec3;
 use crate::error::{Error, Result};
 
 /// How far from unit length and from orthogonal an input frame or direction may be

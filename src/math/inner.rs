@@ -33,7 +33,8 @@ use super::frame::Frame;
 use super::integral::{integral, IntegralMethod};
 use super::lobe::{Asg, Sg};
 use super::product::{product, ProductMethod};
-use super::real::{Real, Vec3};
+use super::real::Real;
+use super::vec3::Vec3;
 use crate::error::{Error, Result};
 
 /// `⟨G, H⟩` of an ASG and an SG by the default method, [`InnerSgMethod::Laplace`]

@@ -6,7 +6,8 @@
 //! `log c = −∞` (the zero lobe, what a product of disjoint lobes gives).
 
 use super::frame::{unit, Frame};
-use super::real::{Real, Vec3};
+use super::real::Real;
+use super::vec3::Vec3;
 use crate::error::{Error, Result};
 
 /// An anisotropic spherical Gaussian
@@ -215,11 +216,6 @@ impl<T: Real> Asg<T> {
                 log_c: self.log_c,
             }
         }
-    }
-
-    /// The same lobe with its amplitude multiplied by `e^{delta}`.
-    pub fn scaled_log(&self, delta: T) -> Self {
-        Self::from_parts(self.frame, self.lambda, self.mu, self.log_c + delta)
     }
 
     /// The lobe in another precision.

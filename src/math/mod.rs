@@ -14,8 +14,10 @@ pub mod ndf;
 pub mod product;
 pub mod real;
 pub mod special;
+pub mod vec3;
 pub mod warp;
 
 pub use frame::Frame;
 pub use lobe::{Asg, Sg};
-pub use real::{Real, Vec3};
+pub use real::Real;
+pub use vec3::Vec3;

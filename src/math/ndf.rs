@@ -41,7 +41,8 @@
 
 use super::frame::Frame;
 use super::lobe::{finite_non_negative, Asg};
-use super::real::{Real, Vec3};
+use super::real::Real;
+use super::vec3::Vec3;
 use crate::error::{Error, Result};
 
 /// How a model's true `D` is normalised over the hemisphere of `n`.

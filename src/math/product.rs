@@ -32,7 +32,8 @@
 
 use super::frame::Frame;
 use super::lobe::Asg;
-use super::real::{Real, Vec3};
+use super::real::Real;
+use super::vec3::Vec3;
 
 /// How to approximate the product lobe.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

@@ -45,7 +45,8 @@
 use super::frame::{unit, Frame};
 use super::lobe::Asg;
 use super::product::sym2_eigen;
-use super::real::{Real, Vec3};
+use super::real::Real;
+use super::vec3::Vec3;
 use crate::error::Result;
 
 /// How to warp.
