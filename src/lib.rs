@@ -33,4 +33,10 @@ pub mod render;
 pub mod eval;
 
 pub use error::{Error, Result};
+
+/// The README's library example, compiled and run as a doc test (`cargo test --doc readme`) so
+/// that it keeps to the API.
+#[cfg(all(doctest, feature = "loader"))]
+#[doc = include_str!("../README.md")]
+mod readme {}
 pub use math::{Asg, Frame, Real, Sg, Vec3};

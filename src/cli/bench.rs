@@ -43,8 +43,9 @@
 //! `bench.md` (provenance, the table, the peer table, bulk eval against a multi-threaded
 //! memory-bandwidth probe measured in the same run, GPU over CPU; also on stdout), `bench.csv`
 //! (`# key: value` provenance lines, then one row per operator–method–backend) and `bench.png`
-//! (log-log: median error against time per element, colour = operator, mark = backend, each
-//! mark labelled with its method; the provenance in its caption). Provenance = commit (`git
+//! (one log-log panel per operator: median error against time per element, mark = backend,
+//! colour = method, the accuracy–cost frontier drawn; the provenance in its caption;
+//! `--plot-from bench.csv` redraws it from a saved run). Provenance = commit (`git
 //! rev-parse HEAD` at run time, or `unknown`), device, CPU, the exact command, the date.
 //!
 //! `--fig1` runs the paper's Fig. 1 experiment instead ([`fig1`]: 1 ASG against 1, 3, …, 15 SGs,
@@ -131,6 +132,9 @@ pub struct BenchArgs {
     /// Only the bandwidth probe and the bulk-size rows (to measure a kernel change quickly).
     #[arg(long)]
     pub bulk_only: bool,
+    /// Measure nothing: redraw bench.png into --out from a saved bench.csv (its provenance kept).
+    #[arg(long, value_name = "CSV")]
+    pub plot_from: Option<PathBuf>,
 }
 
 impl Default for BenchArgs {
@@ -149,12 +153,21 @@ impl Default for BenchArgs {
             shading_grid: false,
             grid_step: None,
             bulk_only: false,
+            plot_from: None,
         }
     }
 }
 
 /// Runs `asg bench` (or, with `--fig1`, the Fig. 1 experiment of [`fig1`]).
 pub fn run(args: &BenchArgs) -> Result<()> {
+    if let Some(csv) = &args.plot_from {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+        let png = args.out.join("bench.png");
+        plot::replot(csv, &png).with_context(|| format!("writing {}", png.display()))?;
+        println!("wrote {} from {}", png.display(), csv.display());
+        return Ok(());
+    }
     if args.fig1 {
         fig1::run(&fig1::Fig1Options {
             size: args.fig1_size.max(1),

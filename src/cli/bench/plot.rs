@@ -1,6 +1,12 @@
-//! `bench.png`: median error against time per element, log-log, drawn with plotters; text in
-//! DejaVu Sans, bundled by the `dejavu` crate and rendered through plotters' `ab_glyph`
-//! feature (no system fonts, nothing loaded at run time). The caption is the run's provenance.
+//! The plots of `asg bench`, drawn with plotters; text in DejaVu Sans, bundled by the `dejavu`
+//! crate and rendered through plotters' `ab_glyph` feature (no system fonts, nothing loaded at
+//! run time). The caption is the run's provenance.
+//!
+//! - `bench.png` ([`plot`], [`replot`] from a saved `bench.csv`): small multiples, one log-log
+//!   panel of median error against time per element per operator, the backend as the mark, the
+//!   method as the colour (listed beside the panel), and the panel's accuracy–cost frontier (the
+//!   points no other point beats in both) as a grey staircase.
+//! - `shading-grid.png` ([`plot_labelled`]): one log-log plane, colour = the row's `op`.
 
 use std::path::Path;
 
@@ -11,6 +17,7 @@ use plotters::style::register_font;
 
 use super::harness::{Backend, Row};
 use super::output::Provenance;
+use super::timing::Throughput;
 
 const W: u32 = 1200;
 const H: u32 = 800;
@@ -91,6 +98,381 @@ fn draw_mark(
     r.map_err(err)
 }
 
+/// One mark of a plot: a row's error at one of its times.
+struct Pt {
+    op: String,
+    method: String,
+    mark: Mark,
+    /// Nanoseconds per element (best run).
+    ns: f64,
+    /// Median error (0 for an exact answer).
+    err: f64,
+}
+
+/// The marks of `rows`: each row at its device time (else wall time), a GPU row also at its
+/// wall time (end to end); rows without a finite error or time are left out.
+fn points(rows: &[Row]) -> Vec<Pt> {
+    let ns = |t: Option<Throughput>| {
+        t.map(|t| 1e9 / t.best)
+            .filter(|x| x.is_finite() && *x > 0.0)
+    };
+    let mut pts = Vec::new();
+    for r in rows.iter().filter(|r| r.median_err.is_finite()) {
+        let pt = |mark, ns| Pt {
+            op: r.op.clone(),
+            method: r.method.clone(),
+            mark,
+            ns,
+            err: r.median_err.max(0.0),
+        };
+        if let Some(t) = ns(r.device.or(r.wall)) {
+            pts.push(pt(Mark::Row(r.backend), t));
+        }
+        if r.backend == Backend::Gpu && r.device.is_some() {
+            if let Some(t) = ns(r.wall) {
+                pts.push(pt(Mark::GpuEndToEnd, t));
+            }
+        }
+    }
+    pts
+}
+
+/// Every backend, for reading a backend's name back.
+const BACKENDS: [Backend; 5] = [
+    Backend::CpuF64,
+    Backend::CpuF32,
+    Backend::Plain,
+    Backend::CpuBulk,
+    Backend::Gpu,
+];
+
+/// The provenance and rows of a `bench.csv` (as [`super::output::csv`] writes it).
+fn read_csv(text: &str) -> Result<(Provenance, Vec<Row>)> {
+    let mut field = |key: &str| {
+        text.lines()
+            .filter_map(|l| l.strip_prefix("# "))
+            .find_map(|l| l.strip_prefix(key)?.strip_prefix(": "))
+            .unwrap_or("unknown")
+            .to_string()
+    };
+    let prov = Provenance {
+        commit: field("commit"),
+        device: field("device"),
+        cpu: field("cpu"),
+        command: field("command"),
+        date: field("date"),
+    };
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| anyhow!("no header line"))?
+        .split(',')
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| anyhow!("no column {name:?} in the header"))
+    };
+    let [op, method, backend, samples, failed, median, max, batch, wb, wm, db, dm] = [
+        "op",
+        "method",
+        "backend",
+        "samples",
+        "failed",
+        "median_err",
+        "max_err",
+        "batch",
+        "wall_eps_best",
+        "wall_eps_median",
+        "device_eps_best",
+        "device_eps_median",
+    ]
+    .map(col);
+    let (op, method, backend) = (op?, method?, backend?);
+    let (samples, failed, median, max, batch) = (samples?, failed?, median?, max?, batch?);
+    let (wb, wm, db, dm) = (wb?, wm?, db?, dm?);
+    let mut rows = Vec::new();
+    for (k, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let cells: Vec<&str> = line.split(',').collect();
+        if cells.len() != header.len() {
+            return Err(anyhow!(
+                "row {}: {} cells, the header has {}",
+                k + 1,
+                cells.len(),
+                header.len()
+            ));
+        }
+        let num = |i: usize| {
+            cells[i]
+                .parse::<f64>()
+                .map_err(|e| anyhow!("row {}: column {:?}: {e}", k + 1, header[i]))
+        };
+        let count = |i: usize| {
+            cells[i]
+                .parse::<usize>()
+                .map_err(|e| anyhow!("row {}: column {:?}: {e}", k + 1, header[i]))
+        };
+        let rate = |b: usize, m: usize| -> Result<Option<Throughput>> {
+            if cells[b].is_empty() {
+                return Ok(None);
+            }
+            Ok(Some(Throughput {
+                best: num(b)?,
+                median: num(m)?,
+            }))
+        };
+        rows.push(Row {
+            op: cells[op].to_string(),
+            method: cells[method].to_string(),
+            backend: BACKENDS
+                .into_iter()
+                .find(|b| b.name() == cells[backend])
+                .ok_or_else(|| anyhow!("row {}: unknown backend {:?}", k + 1, cells[backend]))?,
+            samples: count(samples)?,
+            failed: count(failed)?,
+            median_err: num(median)?,
+            max_err: num(max)?,
+            batch: count(batch)?,
+            wall: rate(wb, wm)?,
+            device: rate(db, dm)?,
+        });
+    }
+    Ok((prov, rows))
+}
+
+/// Redraws `bench.png` at `png` from a saved `bench.csv`, without measuring anything; the
+/// caption keeps the provenance the CSV records.
+pub fn replot(csv: &Path, png: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(csv)
+        .map_err(|e| anyhow!("cannot read {}: {e}", csv.display()))?;
+    let (prov, rows) = read_csv(&text).map_err(|e| anyhow!("{}: {e}", csv.display()))?;
+    plot(&rows, &prov, png)
+}
+
+/// Colours of the methods within a panel as `0xRRGGBB` (matplotlib's tab10): a panel has at
+/// most 7 methods (the integral's six and its plain loop).
+const METHOD_COLOURS: [u32; 8] = [
+    0x1f77b4, 0xff7f0e, 0x2ca02c, 0xd62728, 0x9467bd, 0x8c564b, 0xe377c2, 0x17becf,
+];
+
+fn rgb(c: u32) -> RGBColor {
+    RGBColor((c >> 16) as u8, (c >> 8) as u8, c as u8)
+}
+
+/// Panels per row of `bench.png`, and one panel's size in pixels (plot and method list).
+const COLS: usize = 4;
+const PANEL_W: u32 = 470;
+const PANEL_H: u32 = 330;
+/// The method list on the right of each panel.
+const LIST_W: u32 = 118;
+
+/// The points of `pts` that no other point beats in both time and error, by increasing time.
+fn frontier(pts: &[&Pt]) -> Vec<(f64, f64)> {
+    let mut by_time: Vec<(f64, f64)> = pts.iter().map(|p| (p.ns, p.err)).collect();
+    by_time.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for p in by_time {
+        if front.last().is_none_or(|l| p.1 < l.1) {
+            front.push(p);
+        }
+    }
+    front
+}
+
+/// A method's name in a panel's list: the operator's only method and the plain loop (its mark
+/// says it) have none.
+fn method_name(m: &str) -> Option<&str> {
+    (m != "-" && m != "plain loop").then_some(m)
+}
+
+/// Writes `bench.png`: one log-log panel per operator (median error against ns per element),
+/// mark = backend, colour = method, the panel's accuracy–cost frontier as a grey staircase, a
+/// legend of the marks, the run's provenance as the caption.
+pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
+    register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
+        .map_err(|_| anyhow!("plot: the bundled DejaVu Sans does not load"))?;
+    let pts = points(rows);
+    let mut ops: Vec<&str> = Vec::new();
+    for p in &pts {
+        if !ops.contains(&p.op.as_str()) {
+            ops.push(&p.op);
+        }
+    }
+    // The mark legend takes the cell after the last panel.
+    let grid_rows = (ops.len() + 1).div_ceil(COLS);
+    let (w, h) = (PANEL_W * COLS as u32, 56 + PANEL_H * grid_rows as u32 + 70);
+    let root = BitMapBackend::new(path, (w, h)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let ink = RGBColor(30, 30, 30);
+    let (title, rest) = root.split_vertically(56);
+    let (grid, caption) = rest.split_vertically(PANEL_H * grid_rows as u32);
+    title
+        .draw(&Text::new(
+            "asg bench: median error against the f64 reference vs ns per element (best run), per operator",
+            (14, 16),
+            (FONT, 22).into_font().color(&ink),
+        ))
+        .map_err(err)?;
+    let cells = grid.split_evenly((grid_rows, COLS));
+    let small = (FONT, 13).into_font();
+    for (op, cell) in ops.iter().zip(&cells) {
+        let mine: Vec<&Pt> = pts.iter().filter(|p| p.op == *op).collect();
+        panel(cell, op, &mine)?;
+    }
+
+    // Legend: the marks, then how to read a panel.
+    let legend = &cells[ops.len()];
+    let text = (FONT, 15).into_font();
+    let (lx, mut ly) = (24, 20);
+    let mut marks: Vec<Mark> = Vec::new();
+    for p in &pts {
+        if !marks.contains(&p.mark) {
+            marks.push(p.mark);
+        }
+    }
+    for m in marks {
+        draw_mark(legend, m, (lx + 6, ly + 8), ink)?;
+        legend
+            .draw(&Text::new(m.label(), (lx + 22, ly), text.clone()))
+            .map_err(err)?;
+        ly += 24;
+    }
+    ly += 8;
+    legend
+        .draw(&PathElement::new(
+            vec![(lx - 2, ly + 8), (lx + 14, ly + 8)],
+            RGBColor(120, 120, 120).stroke_width(2),
+        ))
+        .map_err(err)?;
+    legend
+        .draw(&Text::new("frontier: nothing is both", (lx + 22, ly), text.clone()))
+        .map_err(err)?;
+    ly += 19;
+    legend
+        .draw(&Text::new("faster and more accurate", (lx + 22, ly), text.clone()))
+        .map_err(err)?;
+    ly += 28;
+    for line in [
+        "colour = method (listed right of each panel)",
+        "error 0 (f64 against its own definition)",
+        "is drawn on the bottom axis",
+    ] {
+        legend
+            .draw(&Text::new(line, (lx, ly), small.clone()))
+            .map_err(err)?;
+        ly += 18;
+    }
+    draw_caption(&caption, prov)?;
+    root.present().map_err(err)?;
+    Ok(())
+}
+
+/// One operator's panel: its log-log chart on the left, its methods' colours on the right.
+fn panel(cell: &DrawingArea<BitMapBackend<'_>, Shift>, op: &str, pts: &[&Pt]) -> Result<()> {
+    let (left, list) = cell.split_horizontally(PANEL_W - LIST_W);
+    let decade = |v: f64, up: bool| {
+        let l = v.log10();
+        10f64.powf(if up { l.ceil() } else { l.floor() })
+    };
+    let nonzero = pts.iter().map(|p| p.err).filter(|e| *e > 0.0);
+    let lo = nonzero.clone().fold(f64::MAX, f64::min);
+    let hi = nonzero.fold(0.0, f64::max);
+    let (mut y0, mut y1) = if hi > 0.0 {
+        (decade(lo, false), decade(hi, true))
+    } else {
+        (1e-8, 1.0)
+    };
+    if pts.iter().any(|p| p.err == 0.0) {
+        y0 /= 10.0;
+    }
+    y1 = y1.max(y0 * 100.0);
+    let x0 = decade(pts.iter().map(|p| p.ns).fold(f64::MAX, f64::min), false);
+    let x1 = decade(pts.iter().map(|p| p.ns).fold(0.0, f64::max), true).max(x0 * 10.0);
+    let mut chart = ChartBuilder::on(&left)
+        .caption(op, (FONT, 16))
+        .margin(8)
+        .margin_top(4)
+        .x_label_area_size(26)
+        .y_label_area_size(46)
+        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_label_formatter(&|v| format!("{v:.0e}"))
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style((FONT, 12))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(err)?;
+    let on_chart = |p: &Pt| (p.ns, if p.err > 0.0 { p.err } else { y0 });
+    // The frontier: right from each frontier point at its error, then down to the next one's.
+    let front: Vec<(f64, f64)> = frontier(&pts.iter().map(|p| *p).collect::<Vec<_>>())
+        .into_iter()
+        .map(|(t, e)| (t, if e > 0.0 { e } else { y0 }))
+        .collect();
+    let mut stairs = Vec::new();
+    for (k, &(t, e)) in front.iter().enumerate() {
+        stairs.push((t, e));
+        stairs.push((front.get(k + 1).map_or(x1, |n| n.0), e));
+    }
+    chart
+        .draw_series(std::iter::once(PathElement::new(
+            stairs,
+            RGBColor(150, 150, 150).stroke_width(2),
+        )))
+        .map_err(err)?;
+    let mut methods: Vec<&str> = Vec::new();
+    for p in pts {
+        if let Some(m) = method_name(&p.method) {
+            if !methods.contains(&m) {
+                methods.push(m);
+            }
+        }
+    }
+    let colour = |m: &str| {
+        let k = method_name(m)
+            .and_then(|m| methods.iter().position(|x| *x == m))
+            .unwrap_or(0);
+        rgb(METHOD_COLOURS[k % METHOD_COLOURS.len()])
+    };
+    for p in pts {
+        let xy = chart.backend_coord(&on_chart(p));
+        // Marks are drawn in the bitmap's coordinates: translate into the cell's.
+        let (cx, cy) = cell.get_base_pixel();
+        draw_mark(cell, p.mark, (xy.0 - cx, xy.1 - cy), colour(&p.method))?;
+    }
+    let small = (FONT, 13).into_font();
+    for (k, m) in methods.iter().enumerate() {
+        let y = 34 + 20 * k as i32;
+        list.draw(&Rectangle::new([(4, y), (15, y + 11)], colour(m).filled()))
+            .map_err(err)?;
+        list.draw(&Text::new(m.to_string(), (20, y - 1), small.clone()))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// The provenance, three lines, into `area`.
+fn draw_caption(area: &DrawingArea<BitMapBackend<'_>, Shift>, prov: &Provenance) -> Result<()> {
+    let cap = (FONT, 13).into_font();
+    let ink = RGBColor(30, 30, 30);
+    let lines = [
+        format!("commit {} · {}", prov.commit, prov.date),
+        format!("device: {} · CPU: {}", prov.device, prov.cpu),
+        format!("command: {}", prov.command),
+    ];
+    for (k, l) in lines.iter().enumerate() {
+        area.draw(&Text::new(
+            l.clone(),
+            (12, 6 + 18 * k as i32),
+            cap.clone().color(&ink),
+        ))
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
 /// The texts of a plot: title and axis descriptions.
 pub struct Labels<'a> {
     /// The title.
@@ -101,39 +483,14 @@ pub struct Labels<'a> {
     pub y: &'a str,
 }
 
-/// The labels of `bench.png`.
-const BENCH: Labels<'static> = Labels {
-    title: "asg bench: median error against time per element",
-    x: "ns per element (best run)",
-    y: "median error against the f64 reference",
-};
-
-/// Writes the log-log plot of median error against time per element.
-pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
-    plot_labelled(rows, prov, path, &BENCH)
-}
-
-/// [`plot`] with other texts: each row's `median_err` against its time per element, colour =
-/// `op`, mark = backend, labelled with `method`.
+/// One log-log plane of each row's `median_err` against its time per element, colour = `op`,
+/// mark = backend, labelled with `method` (`shading-grid.png`).
 pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labels) -> Result<()> {
     register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| anyhow!("plot: the bundled DejaVu Sans does not load"))?;
-    // (row, mark, ns per element, error)
-    let mut pts: Vec<(&Row, Mark, f64, f64)> = Vec::new();
-    for r in rows.iter().filter(|r| r.median_err.is_finite()) {
-        let e = r.median_err.max(FLOOR);
-        let ns = |t: Option<super::timing::Throughput>| {
-            t.map(|t| 1e9 / t.best)
-                .filter(|x| x.is_finite() && *x > 0.0)
-        };
-        if let Some(t) = ns(r.device.or(r.wall)) {
-            pts.push((r, Mark::Row(r.backend), t, e));
-        }
-        if r.backend == Backend::Gpu && r.device.is_some() {
-            if let Some(t) = ns(r.wall) {
-                pts.push((r, Mark::GpuEndToEnd, t, e));
-            }
-        }
+    let mut pts = points(rows);
+    for p in &mut pts {
+        p.err = p.err.max(FLOOR);
     }
     let decade = |v: f64, up: bool| {
         let l = v.log10();
@@ -141,10 +498,10 @@ pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labe
     };
     let (mut x0, mut x1, mut y0, mut y1) = (1.0, 1e3, 1e-8, 1.0);
     if !pts.is_empty() {
-        x0 = decade(pts.iter().map(|p| p.2).fold(f64::MAX, f64::min), false);
-        x1 = decade(pts.iter().map(|p| p.2).fold(0.0, f64::max), true).max(x0 * 10.0);
-        y0 = decade(pts.iter().map(|p| p.3).fold(f64::MAX, f64::min), false);
-        y1 = decade(pts.iter().map(|p| p.3).fold(0.0, f64::max), true).max(y0 * 10.0);
+        x0 = decade(pts.iter().map(|p| p.ns).fold(f64::MAX, f64::min), false);
+        x1 = decade(pts.iter().map(|p| p.ns).fold(0.0, f64::max), true).max(x0 * 10.0);
+        y0 = decade(pts.iter().map(|p| p.err).fold(f64::MAX, f64::min), false);
+        y1 = decade(pts.iter().map(|p| p.err).fold(0.0, f64::max), true).max(y0 * 10.0);
     }
 
     let root = BitMapBackend::new(path, (W, H)).into_drawing_area();
@@ -170,28 +527,25 @@ pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labe
         .map_err(err)?;
 
     let mut ops: Vec<&str> = Vec::new();
-    for (r, ..) in &pts {
-        if !ops.contains(&r.op.as_str()) {
-            ops.push(&r.op);
+    for p in &pts {
+        if !ops.contains(&p.op.as_str()) {
+            ops.push(&p.op);
         }
     }
-    let color = |op: &str| {
-        let c = PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()];
-        RGBColor((c >> 16) as u8, (c >> 8) as u8, c as u8)
-    };
+    let color = |op: &str| rgb(PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()]);
     let pixel: Vec<(i32, i32)> = pts
         .iter()
-        .map(|p| chart.backend_coord(&(p.2, p.3)))
+        .map(|p| chart.backend_coord(&(p.ns, p.err)))
         .collect();
-    for ((r, mark, ..), &xy) in pts.iter().zip(&pixel) {
-        draw_mark(&root, *mark, xy, color(&r.op))?;
+    for (p, &xy) in pts.iter().zip(&pixel) {
+        draw_mark(&root, p.mark, xy, color(&p.op))?;
     }
     // Method labels where they do not overlap one already written (tried at the mark and a few
     // rows below).
     let small = (FONT, 12).into_font();
     let mut taken: Vec<(i32, i32, i32, i32)> = Vec::new();
-    for ((r, mark, ..), &(px, py)) in pts.iter().zip(&pixel) {
-        if r.method == "-" || *mark == Mark::GpuEndToEnd {
+    for (r, &(px, py)) in pts.iter().zip(&pixel) {
+        if r.method == "-" || r.mark == Mark::GpuEndToEnd {
             continue;
         }
         let (w, h) = root
@@ -236,9 +590,9 @@ pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labe
     }
     ly += 14;
     let mut marks: Vec<Mark> = Vec::new();
-    for (_, m, ..) in &pts {
-        if !marks.contains(m) {
-            marks.push(*m);
+    for p in &pts {
+        if !marks.contains(&p.mark) {
+            marks.push(p.mark);
         }
     }
     for m in marks {
@@ -260,22 +614,7 @@ pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labe
         ly += 16;
     }
 
-    // Caption: the provenance.
-    let cap = (FONT, 13).into_font();
-    let lines = [
-        format!("commit {} · {}", prov.commit, prov.date),
-        format!("device: {} · CPU: {}", prov.device, prov.cpu),
-        format!("command: {}", prov.command),
-    ];
-    for (k, l) in lines.iter().enumerate() {
-        caption
-            .draw(&Text::new(
-                l.clone(),
-                (12, 6 + 18 * k as i32),
-                cap.clone().color(&ink),
-            ))
-            .map_err(err)?;
-    }
+    draw_caption(&caption, prov)?;
     root.present().map_err(err)?;
     Ok(())
 }
