@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The shading methods under real environment maps (issue: shading accuracy, item 4).
+# The shading methods under real environment maps: each variant's error per sphere against the references.
 #
 # Usage: scripts/real-maps.sh [OUT_DIR] [MAP ...]      (from the repo root; default OUT_DIR
 #        benches/results, default maps: the eight below). Writes OUT_DIR/real-maps.md; the renders
