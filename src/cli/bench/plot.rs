@@ -148,7 +148,7 @@ const BACKENDS: [Backend; 5] = [
 
 /// The provenance and rows of a `bench.csv` (as [`super::output::csv`] writes it).
 fn read_csv(text: &str) -> Result<(Provenance, Vec<Row>)> {
-    let mut field = |key: &str| {
+    let field = |key: &str| {
         text.lines()
             .filter_map(|l| l.strip_prefix("# "))
             .find_map(|l| l.strip_prefix(key)?.strip_prefix(": "))
@@ -244,8 +244,8 @@ fn read_csv(text: &str) -> Result<(Provenance, Vec<Row>)> {
 /// Redraws `bench.png` at `png` from a saved `bench.csv`, without measuring anything; the
 /// caption keeps the provenance the CSV records.
 pub fn replot(csv: &Path, png: &Path) -> Result<()> {
-    let text = std::fs::read_to_string(csv)
-        .map_err(|e| anyhow!("cannot read {}: {e}", csv.display()))?;
+    let text =
+        std::fs::read_to_string(csv).map_err(|e| anyhow!("cannot read {}: {e}", csv.display()))?;
     let (prov, rows) = read_csv(&text).map_err(|e| anyhow!("{}: {e}", csv.display()))?;
     plot(&rows, &prov, png)
 }
@@ -266,6 +266,28 @@ const PANEL_W: u32 = 470;
 const PANEL_H: u32 = 330;
 /// The method list on the right of each panel.
 const LIST_W: u32 = 118;
+
+/// The colour of the marks without a method name (an operator's only method, the plain loop).
+const UNNAMED: RGBColor = RGBColor(40, 40, 40);
+
+/// Log axis limits at whole decades around `values` (positive, finite), at least two decades
+/// wide: a narrow range grows on the side nearer to the data, so the labels stay at decades.
+fn span(values: &[f64]) -> (f64, f64) {
+    let lo = values.iter().copied().fold(f64::MAX, f64::min);
+    let hi = values.iter().copied().fold(0.0, f64::max);
+    let (mut a, mut b) = (lo.log10().floor(), hi.log10().ceil());
+    if b <= a {
+        b = a + 1.0;
+    }
+    while b - a < 2.0 {
+        if lo.log10() - a < b - hi.log10() {
+            a -= 1.0;
+        } else {
+            b += 1.0;
+        }
+    }
+    (10f64.powf(a), 10f64.powf(b))
+}
 
 /// The points of `pts` that no other point beats in both time and error, by increasing time.
 fn frontier(pts: &[&Pt]) -> Vec<(f64, f64)> {
@@ -315,7 +337,7 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
         ))
         .map_err(err)?;
     let cells = grid.split_evenly((grid_rows, COLS));
-    let small = (FONT, 13).into_font();
+    let small = (FONT, 15).into_font();
     for (op, cell) in ops.iter().zip(&cells) {
         let mine: Vec<&Pt> = pts.iter().filter(|p| p.op == *op).collect();
         panel(cell, op, &mine)?;
@@ -323,7 +345,7 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
 
     // Legend: the marks, then how to read a panel.
     let legend = &cells[ops.len()];
-    let text = (FONT, 15).into_font();
+    let text = (FONT, 17).into_font();
     let (lx, mut ly) = (24, 20);
     let mut marks: Vec<Mark> = Vec::new();
     for p in &pts {
@@ -346,22 +368,33 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
         ))
         .map_err(err)?;
     legend
-        .draw(&Text::new("frontier: nothing is both", (lx + 22, ly), text.clone()))
+        .draw(&Text::new(
+            "frontier: nothing is both",
+            (lx + 22, ly),
+            text.clone(),
+        ))
         .map_err(err)?;
     ly += 19;
     legend
-        .draw(&Text::new("faster and more accurate", (lx + 22, ly), text.clone()))
+        .draw(&Text::new(
+            "faster and more accurate",
+            (lx + 22, ly),
+            text.clone(),
+        ))
         .map_err(err)?;
     ly += 28;
     for line in [
-        "colour = method (listed right of each panel)",
-        "error 0 (f64 against its own definition)",
-        "is drawn on the bottom axis",
+        "x: ns per element, best run",
+        "y: median error against the f64 reference",
+        "colour: the method, listed right of each panel",
+        "(black: the operator's only method, the plain loop)",
+        "error 0 (f64 against its own definition) is",
+        "drawn on the bottom axis",
     ] {
         legend
             .draw(&Text::new(line, (lx, ly), small.clone()))
             .map_err(err)?;
-        ly += 18;
+        ly += 20;
     }
     draw_caption(&caption, prov)?;
     root.present().map_err(err)?;
@@ -371,37 +404,31 @@ pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
 /// One operator's panel: its log-log chart on the left, its methods' colours on the right.
 fn panel(cell: &DrawingArea<BitMapBackend<'_>, Shift>, op: &str, pts: &[&Pt]) -> Result<()> {
     let (left, list) = cell.split_horizontally(PANEL_W - LIST_W);
-    let decade = |v: f64, up: bool| {
-        let l = v.log10();
-        10f64.powf(if up { l.ceil() } else { l.floor() })
-    };
-    let nonzero = pts.iter().map(|p| p.err).filter(|e| *e > 0.0);
-    let lo = nonzero.clone().fold(f64::MAX, f64::min);
-    let hi = nonzero.fold(0.0, f64::max);
-    let (mut y0, mut y1) = if hi > 0.0 {
-        (decade(lo, false), decade(hi, true))
-    } else {
+    let nonzero: Vec<f64> = pts.iter().map(|p| p.err).filter(|e| *e > 0.0).collect();
+    let (mut y0, y1) = if nonzero.is_empty() {
         (1e-8, 1.0)
+    } else {
+        span(&nonzero)
     };
     if pts.iter().any(|p| p.err == 0.0) {
         y0 /= 10.0;
     }
-    y1 = y1.max(y0 * 100.0);
-    let x0 = decade(pts.iter().map(|p| p.ns).fold(f64::MAX, f64::min), false);
-    let x1 = decade(pts.iter().map(|p| p.ns).fold(0.0, f64::max), true).max(x0 * 10.0);
+    let (x0, x1) = span(&pts.iter().map(|p| p.ns).collect::<Vec<_>>());
     let mut chart = ChartBuilder::on(&left)
-        .caption(op, (FONT, 16))
+        .caption(op, (FONT, 19))
         .margin(8)
         .margin_top(4)
-        .x_label_area_size(26)
-        .y_label_area_size(46)
+        .x_label_area_size(28)
+        .y_label_area_size(52)
         .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())
         .map_err(err)?;
     chart
         .configure_mesh()
         .x_label_formatter(&|v| format!("{v:.0e}"))
         .y_label_formatter(&|v| format!("{v:.0e}"))
-        .label_style((FONT, 12))
+        .x_labels(4)
+        .y_labels(6)
+        .label_style((FONT, 14))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(err)?;
@@ -431,10 +458,9 @@ fn panel(cell: &DrawingArea<BitMapBackend<'_>, Shift>, op: &str, pts: &[&Pt]) ->
         }
     }
     let colour = |m: &str| {
-        let k = method_name(m)
+        method_name(m)
             .and_then(|m| methods.iter().position(|x| *x == m))
-            .unwrap_or(0);
-        rgb(METHOD_COLOURS[k % METHOD_COLOURS.len()])
+            .map_or(UNNAMED, |k| rgb(METHOD_COLOURS[k % METHOD_COLOURS.len()]))
     };
     for p in pts {
         let xy = chart.backend_coord(&on_chart(p));
@@ -442,11 +468,14 @@ fn panel(cell: &DrawingArea<BitMapBackend<'_>, Shift>, op: &str, pts: &[&Pt]) ->
         let (cx, cy) = cell.get_base_pixel();
         draw_mark(cell, p.mark, (xy.0 - cx, xy.1 - cy), colour(&p.method))?;
     }
-    let small = (FONT, 13).into_font();
+    let small = (FONT, 15).into_font();
     for (k, m) in methods.iter().enumerate() {
-        let y = 34 + 20 * k as i32;
-        list.draw(&Rectangle::new([(4, y), (15, y + 11)], colour(m).filled()))
-            .map_err(err)?;
+        let y = 36 + 22 * k as i32;
+        list.draw(&Rectangle::new(
+            [(4, y + 1), (16, y + 13)],
+            colour(m).filled(),
+        ))
+        .map_err(err)?;
         list.draw(&Text::new(m.to_string(), (20, y - 1), small.clone()))
             .map_err(err)?;
     }
@@ -532,7 +561,8 @@ pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labe
             ops.push(&p.op);
         }
     }
-    let color = |op: &str| rgb(PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()]);
+    let color =
+        |op: &str| rgb(PALETTE[ops.iter().position(|o| *o == op).unwrap_or(0) % PALETTE.len()]);
     let pixel: Vec<(i32, i32)> = pts
         .iter()
         .map(|p| chart.backend_coord(&(p.ns, p.err)))
