@@ -434,7 +434,7 @@ fn panel(cell: &DrawingArea<BitMapBackend<'_>, Shift>, op: &str, pts: &[&Pt]) ->
         .map_err(err)?;
     let on_chart = |p: &Pt| (p.ns, if p.err > 0.0 { p.err } else { y0 });
     // The frontier: right from each frontier point at its error, then down to the next one's.
-    let front: Vec<(f64, f64)> = frontier(&pts.iter().map(|p| *p).collect::<Vec<_>>())
+    let front: Vec<(f64, f64)> = frontier(pts)
         .into_iter()
         .map(|(t, e)| (t, if e > 0.0 { e } else { y0 }))
         .collect();
@@ -647,4 +647,110 @@ pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labe
     draw_caption(&caption, prov)?;
     root.present().map_err(err)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pt(ns: f64, err: f64) -> Pt {
+        Pt {
+            op: "op".into(),
+            method: "-".into(),
+            mark: Mark::Row(Backend::CpuF32),
+            ns,
+            err,
+        }
+    }
+
+    #[test]
+    fn the_frontier_keeps_only_the_points_nothing_beats_in_both() {
+        let pts = [
+            pt(10.0, 1e-3),
+            pt(1.0, 1e-2),
+            pt(5.0, 1e-2),
+            pt(100.0, 1e-6),
+            pt(50.0, 1e-3),
+            pt(20.0, 0.0),
+        ];
+        let refs: Vec<&Pt> = pts.iter().collect();
+        assert_eq!(
+            frontier(&refs),
+            vec![(1.0, 1e-2), (10.0, 1e-3), (20.0, 0.0)]
+        );
+    }
+
+    #[test]
+    fn spans_are_whole_decades_at_least_two_wide() {
+        let decades = |v: &[f64]| {
+            let (a, b) = span(v);
+            (a.log10(), b.log10())
+        };
+        let near =
+            |(a, b): (f64, f64), (x, y): (f64, f64)| (a - x).abs() < 1e-12 && (b - y).abs() < 1e-12;
+        // One decade of data near its top grows upwards, near its bottom downwards.
+        assert!(near(decades(&[120.0, 940.0]), (2.0, 4.0)));
+        assert!(near(decades(&[0.13, 0.14]), (-2.0, 0.0)));
+        assert!(near(decades(&[2.0, 3000.0]), (0.0, 4.0)));
+        assert!(near(decades(&[10.0]), (0.0, 2.0)));
+    }
+
+    #[test]
+    fn a_saved_csv_reads_back_as_its_rows_and_provenance() {
+        let prov = Provenance {
+            commit: "abc".into(),
+            device: "dev".into(),
+            cpu: "cpu".into(),
+            command: "asg bench --quick".into(),
+            date: "2026-01-01 00:00:00 UTC".into(),
+        };
+        let row = |backend, device| Row {
+            op: "integral 1048576 lobes".into(),
+            method: "exact".into(),
+            backend,
+            samples: 48,
+            failed: 1,
+            median_err: 4.5e-8,
+            max_err: 8.0e-6,
+            batch: 32768,
+            wall: Some(Throughput {
+                best: 1.25e7,
+                median: 1.0e7,
+            }),
+            device,
+        };
+        let rows = [
+            row(Backend::CpuF32, None),
+            row(
+                Backend::Gpu,
+                Some(Throughput {
+                    best: 2.0e7,
+                    median: 1.5e7,
+                }),
+            ),
+        ];
+        let (p, back) = read_csv(&super::super::output::csv(&prov, &rows)).unwrap();
+        assert_eq!(p.fields(), prov.fields());
+        assert_eq!(back.len(), 2);
+        for (a, b) in rows.iter().zip(&back) {
+            assert_eq!((&a.op, &a.method, a.backend), (&b.op, &b.method, b.backend));
+            assert_eq!(
+                (a.samples, a.failed, a.batch),
+                (b.samples, b.failed, b.batch)
+            );
+            assert_eq!((a.median_err, a.max_err), (b.median_err, b.max_err));
+            assert_eq!(
+                a.wall.map(|t| (t.best, t.median)),
+                b.wall.map(|t| (t.best, t.median))
+            );
+            assert_eq!(
+                a.device.map(|t| (t.best, t.median)),
+                b.device.map(|t| (t.best, t.median))
+            );
+        }
+        assert!(
+            read_csv("op,method\nx,y\n").is_err(),
+            "missing columns are an error"
+        );
+    }
 }
