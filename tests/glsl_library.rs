@@ -26,7 +26,7 @@ use common_gpu::{gpu_required, require_host_validation};
 /// The host's shader: its own names, then the library, then its forward shading. `EYE_OFFSET`
 /// is replaced by the eye's offset (zero, or a nudge for the check that the comparison can fail).
 const HOST_SHADER: &str = r#"#version 450
-// A host's names first: each was a global of the library before its prefix.
+// A host's names first: common unprefixed names the library must not define.
 struct Sg { vec3 axis; float sharpness; };
 struct RgbSg { vec3 axis; };
 struct Hit { float t; };

@@ -181,7 +181,7 @@ fn asg_sg_laplace_holds_for_wide_and_off_axis_sgs() {
     assert!(worst[2] > 10.0, "paper {}", worst[2]);
 }
 
-/// The night case: ASG (44, 450), SG contract ν 0.5 at 91°, 100°, 120° from the ASG
+/// The night map's case: ASG (44, 450), SG contract ν 0.5 at 91°, 100°, 120° from the ASG
 /// axis, where quadrature gives 0.0081, 0.0070, 0.0050 and the convolution route 0; the default
 /// holds.
 #[test]

@@ -238,7 +238,7 @@ pub fn laplace_sg_terms<T: Real>(
 /// lobe's own smooth term; clamped at 0), `log c' = log c_G + log c_H − Φ(v*)`, integrated by the
 /// exact integral of docs/math.md §2.5 — or, for a product wider than 0.125 rad every way
 /// ([`LAPLACE_WIDE`]), by the fixed [`hemisphere_rule`]. Unlike the convolution route it is not 0 for SG axes behind
-/// the ASG's hemisphere (the case: ASG (44, 450), SG ν = 0.5 at 91–120° from the axis),
+/// the ASG's hemisphere (e.g. ASG (44, 450) with an SG of ν = 0.5 at 91–120° from the axis),
 /// and it holds for wide SGs (accuracy in `tests/inner.rs`). GLSL twin: `inner_asg_sg_laplace`.
 pub fn inner_asg_sg_laplace<T: Real>(asg: &Asg<T>, sg: &Sg<T>) -> Result<T> {
     Ok(laplace_sg_peak(asg, sg)?.map_or(T::zero(), |(_, v)| v))
