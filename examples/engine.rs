@@ -46,10 +46,10 @@ use asg::math::warp::WarpMethod;
 use asg::render::envmap::tonemap_u8;
 use asg::render::gbuffer::{shade_gbuffer, GbufferImages, GbufferPass, GBUFFER_FORMAT};
 use asg::render::image::Image;
-use asg::render::method::ShadeMethod;
+use asg::render::material::Prepared;
+use asg::render::method::{Shading, ShadingMethod};
 use asg::render::scene::{Light, Material, Ndf};
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::Prepared;
 use glam::{Mat4, Vec3 as V3};
 
 #[allow(dead_code)] // only the host is used here
@@ -86,8 +86,9 @@ pub struct Options {
     /// (`tests/glsl_library.rs` compiles one at test time).
     pub forward_frag: Option<Vec<u32>>,
     /// The shading method of the pass (and of the forward path, which takes its
-    /// specialization); `cubature` builds a second pipeline after `GbufferPass::new`.
-    pub method: ShadeMethod,
+    /// specialization); another than [`ShadingMethod::ENGINE`] builds a second pipeline after
+    /// `GbufferPass::new`.
+    pub method: ShadingMethod,
 }
 
 impl Default for Options {
@@ -102,7 +103,7 @@ impl Default for Options {
             out_dir: None,
             ray_traced_baseline: false,
             forward_frag: None,
-            method: ShadeMethod::Paper,
+            method: ShadingMethod::ENGINE,
         }
     }
 }
@@ -1585,33 +1586,23 @@ fn read_back(t: &Targets) -> Readback {
     }
 }
 
-/// The CPU shading of the read-back G-buffer (on all cores).
-fn shade_cpu(r: &Readback, eye: [f32; 3], inputs: &Inputs, method: ShadeMethod) -> Vec<[f64; 4]> {
-    let n = r.radiance.len();
-    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
-    let chunk = n.div_ceil(threads).max(1);
-    let mut out = vec![[0.0; 4]; n];
-    std::thread::scope(|s| {
-        for (c, dst) in out.chunks_mut(chunk).enumerate() {
-            s.spawn(move || {
-                for (j, px) in dst.iter_mut().enumerate() {
-                    let i = c * chunk + j;
-                    *px = shade_gbuffer(
-                        r.gbuffer[0][i],
-                        r.gbuffer[1][i],
-                        r.gbuffer[2][i],
-                        eye,
-                        &inputs.prepared,
-                        &inputs.sgs,
-                        &inputs.lights,
-                        WARP,
-                        method,
-                    );
-                }
-            });
-        }
-    });
-    out
+/// The CPU shading of the read-back G-buffer (on all cores, rayon's pool).
+fn shade_cpu(
+    r: &Readback,
+    eye: [f32; 3],
+    inputs: &Inputs,
+    method: ShadingMethod,
+) -> Result<Vec<[f64; 4]>> {
+    use rayon::prelude::*;
+    let shading = Shading::new(method, &inputs.sgs, &inputs.lights).with_warp(WARP);
+    let texel = |i: usize| {
+        let g = &r.gbuffer;
+        shade_gbuffer(g[0][i], g[1][i], g[2][i], eye, &inputs.prepared, &shading)
+    };
+    Ok((0..r.radiance.len())
+        .into_par_iter()
+        .map(texel)
+        .collect::<asg::Result<Vec<_>>>()?)
 }
 
 /// Pixels whose view direction is within this cosine of the tangent plane (`n·o < GRAZING`) are
@@ -1903,10 +1894,12 @@ pub fn run(opts: &Options) -> Result<Summary> {
         }
         let r = read_back(&targets);
         let e = eye.to_array();
-        let cpu = shade_cpu(&r, e, &inputs, opts.method);
+        let cpu = shade_cpu(&r, e, &inputs, opts.method)?;
         let parity = compare(&r, &cpu, e);
-        let stale_parity =
-            stale.map(|old| compare(&r, &shade_cpu(&r, e, &old, opts.method), e).rel);
+        let stale_parity = match stale {
+            Some(old) => Some(compare(&r, &shade_cpu(&r, e, &old, opts.method)?, e).rel),
+            None => None,
+        };
         let gbuffer_as_before = previous.as_ref().is_some_and(|(p, _)| {
             p.gbuffer.iter().zip(&r.gbuffer).all(|(a, b)| {
                 bytemuck::cast_slice::<_, u32>(a) == bytemuck::cast_slice::<_, u32>(b)

@@ -53,7 +53,7 @@ void main() {
     }
     uint i = range.base + k;
     CubatureCase cs = cases[i];
-    AsgCubaturePoint c = AsgCubaturePoint(uint(cs.material.x), cs.material.yz, cs.material.w > 0.5,
+    AsgLightPoint c = AsgLightPoint(uint(cs.material.x), cs.material.yz, cs.material.w > 0.5,
         cs.o_nu.xyz, cs.p.xyz, cs.o_nu.w);
     values[i] = asg_cubature_specular(c);
 }

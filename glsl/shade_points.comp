@@ -4,8 +4,8 @@
 // surface point with at most one SG light and at most one directional light; the host sums a
 // point's terms (every term of the shading is a sum over the lights).
 // Bindings (set 0, std430): 0: AsgShadeTerm terms[] (288 B)   1: vec4 values[] (RGB, 0; 16 B).
-// Specialization constants: 0 workgroup size x, 1 ASG_METHOD (ASG_METHOD_PAPER or
-// ASG_METHOD_CUBATURE, as the render path's constant 12). Push constants: Range (layout.glsl).
+// Specialization constants: 0 workgroup size x, 1 ASG_METHOD (an ASG_METHOD_* of
+// shading_layout.glsl, as the render path's; always specialised by the host). Push constants: Range (layout.glsl).
 //
 // shading.glsl reads the tables asg_materials[], asg_sgs[], asg_lights[] and the loop bounds
 // ASG_SG_COUNT, ASG_LIGHT_COUNT: here one-element private tables and per-invocation counts

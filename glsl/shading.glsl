@@ -292,8 +292,9 @@ float asg_lobe_bound(uint model, vec2 params, bool shadowing, vec3 ks, vec3 kd, 
     return dot(c, ks * spec + kd / ASG_SHADE_PI * u);
 }
 
-// The point and light the cubature integrates (Rust: render::point::Point plus the light).
-struct AsgCubaturePoint {
+// The point and the unit SG light exp(2 nu (v.p - 1)) a per-light method integrates, in the local
+// frame (Rust: render::integrand::Point plus the light's p and nu).
+struct AsgLightPoint {
     uint model;
     vec2 params;
     bool shadowing;
@@ -303,16 +304,14 @@ struct AsgCubaturePoint {
 };
 
 // Outgoing radiance towards o (unit, towards the eye) by the method ASG_METHOD (docs/math.md
-// §6.3).
-// ASG_METHOD_PAPER: specular sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k>
-// (Ashikhmin-Shirley: its own (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse
-// (k_d/pi) sum_k <SG_k, cos>. ASG_METHOD_CUBATURE: per SG lobe k, c_k k_s (F0 a + (1 - F0) b) with
-// (a, b) = cubature_specular, diffuse c_k (k_d/pi) diffuse_sg_fitted. Both: directional lights
-// with the true BRDF. A feature whose specialization constant is off is compiled out. Rust twin:
-// render::method::shade_method (paper: render::shade::shade_asg, warp method ASG_WARP_CROSS;
-// cubature: render::method::shade_cubature_at).
-vec2 asg_cubature_specular(AsgCubaturePoint c);
-float asg_diffuse_sg_fitted(float cos_pn, float nu);
+// §6.3; the methods: render::method::ShadingMethod). ASG_METHOD_PAPER: specular
+// sum_j [F(o.z_h) G(z_i, o) / (4 n.o)] sum_k <W_j, SG_k> (Ashikhmin-Shirley: its own
+// (n.i)/(4 (o.z_h) max(n.i, n.o)) frozen at the lobe centre), diffuse (k_d/pi) sum_k <SG_k, cos>.
+// Every other method light by light: per SG lobe k, c_k (k_s (F0 a + (1 - F0) b) + k_d/pi d) with
+// (a, b, d) = asg_light_terms, lobes culled by ASG_PIXEL_CULL. All: directional lights with the
+// true BRDF. A feature whose specialization constant is off is compiled out. Rust twin:
+// render::method::Shading::shade.
+vec3 asg_light_terms(AsgLightPoint c, bool diffuse);
 
 vec3 asg_shade_asg(AsgHit hit, vec3 o) {
     mat3 f = hit.frame;
@@ -328,7 +327,8 @@ vec3 asg_shade_asg(AsgHit hit, vec3 o) {
     bool fresnel = ASG_FRESNEL && (m.info.y & ASG_MATERIAL_FRESNEL) != 0u;
     bool shadowing = ASG_SHADOWING && !is_as && (m.info.y & ASG_MATERIAL_SHADOWING) != 0u;
     uint lobes = min(m.info.z, uint(ASG_LOBE_COUNT_MAX));
-    if (ASG_METHOD == ASG_METHOD_CUBATURE) {
+    bool per_light = ASG_METHOD != ASG_METHOD_PAPER;
+    if (per_light) {
         vec3 lo = asg_to_local(f, o);
         uint cm = is_as ? ASG_NDF_ASHIKHMIN_SHIRLEY : model;
         bool diffuse = ASG_DIFFUSE && any(greaterThan(m.diffuse.rgb, vec3(0.0)));
@@ -343,17 +343,16 @@ vec3 asg_shade_asg(AsgHit hit, vec3 o) {
                                   c) <= ASG_PIXEL_CULL * total) {
                 continue;
             }
-            AsgCubaturePoint point = AsgCubaturePoint(cm, m.params.xy, shadowing, lo, pl, s.nu);
-            vec2 ab = asg_cubature_specular(point);
-            vec3 spec = fresnel ? m.fresnel.rgb * ab.x + (1.0 - m.fresnel.rgb) * ab.y
-                                : vec3(ab.x);
-            float dv = diffuse ? asg_diffuse_sg_fitted(pl.z, s.nu) : 0.0;
-            vec3 v = c * (m.specular.rgb * spec + kd / ASG_SHADE_PI * dv);
+            AsgLightPoint point = AsgLightPoint(cm, m.params.xy, shadowing, lo, pl, s.nu);
+            vec3 t = asg_light_terms(point, diffuse);
+            vec3 spec = fresnel ? m.fresnel.rgb * t.x + (1.0 - m.fresnel.rgb) * t.y
+                                : vec3(t.x);
+            vec3 v = c * (m.specular.rgb * spec + kd / ASG_SHADE_PI * t.z);
             out_rgb += v;
             total += v.x + v.y + v.z;
         }
     }
-    for (uint j = 0u; j < (ASG_METHOD == ASG_METHOD_CUBATURE ? 0u : ASG_LOBE_COUNT); ++j) {
+    for (uint j = 0u; j < (per_light ? 0u : ASG_LOBE_COUNT); ++j) {
         if (j >= lobes) {
             break;
         }
@@ -428,7 +427,7 @@ vec3 asg_shade_asg(AsgHit hit, vec3 o) {
 
 // The integrand J = L(i) f_s(i, o) (n.i) 4 (o.h) / (1 + x^2 + y^2)^(3/2) at the half-vector slope
 // (x, y), and o.h. Rust twin: render::cubature::eval (with point::specular_integrand).
-vec2 asg_cubature_eval(AsgCubaturePoint c, float x, float y) {
+vec2 asg_cubature_eval(AsgLightPoint c, float x, float y) {
     float q = 1.0 + x * x + y * y;
     vec3 h = vec3(x, y, 1.0) / sqrt(q);
     float oh = dot(c.o, h);
@@ -449,7 +448,7 @@ vec2 asg_cubature_eval(AsgCubaturePoint c, float x, float y) {
 }
 
 // -ln of the guide: J without Ashikhmin-Shirley's min(1, n.i/n.o). Rust twin: cubature::guide.
-float asg_cubature_guide(AsgCubaturePoint c, float x, float y) {
+float asg_cubature_guide(AsgLightPoint c, float x, float y) {
     vec2 e = asg_cubature_eval(c, x, y);
     if (!(e.x > 0.0)) {
         return 1.0 / 0.0;
@@ -475,7 +474,7 @@ const float ASG_CUB_GL8_W[4] = float[4](0.3626837833783620, 0.3137066458778873, 
 // (a, b) of point::LightTerms by the cubature (default rule: 6 radial nodes x 10 rays, 4 Newton
 // steps; 8 x 20 where the horizon passes within 4 whitened widths of the peak).
 // Rust twin: render::cubature::specular with Rule::default().
-vec2 asg_cubature_specular(AsgCubaturePoint c) {
+vec2 asg_cubature_specular(AsgLightPoint c) {
     float fx = asg_cubature_guide(c, 0.0, 0.0);
     float x = 0.0;
     float y = 0.0;
@@ -602,35 +601,85 @@ vec2 asg_cubature_specular(AsgCubaturePoint c) {
     return sum;
 }
 
-// The integral of exp(2 nu (v.p - 1)) max(n.v, 0) over the sphere, cos_pn = p.n (sharpness
-// lambda = 2 nu): an order-4 series below lambda = 1.5, Hill's fitted SG irradiance above.
-// Rust twin: render::method::diffuse_sg_fitted.
-float asg_diffuse_sg_fitted(float cos_pn, float nu) {
-    float lambda = 2.0 * nu;
-    if (lambda < 1.5) {
-        // The order-4 series for wide lobes (Rust: DIFFUSE_SERIES_BELOW).
-        float c = clamp(cos_pn, -1.0, 1.0);
-        float c2 = c * c;
-        float s2 = 1.0 - c2;
-        float m0 = ASG_SHADE_PI;
-        float m1 = 2.0 * ASG_SHADE_PI / 3.0 * c;
-        float m2 = ASG_SHADE_PI / 4.0 * (1.0 + c2);
-        float m3 = 2.0 * ASG_SHADE_PI / 5.0 * c;
-        float m4 = ASG_SHADE_PI * (s2 * s2 / 8.0 + s2 * c2 / 2.0 + c2 * c2 / 3.0);
-        float sum = m0 + lambda * (m1 + lambda / 2.0 * (m2 + lambda / 3.0 * (m3 + lambda / 4.0 * m4)));
-        return max(exp(-lambda) * sum, 0.0);
+// The azimuthal mean of the clamped cosine on the circle at angle theta (u = 1 - cos theta) around
+// an axis at gamma from n (cg = cos gamma, sg = sin gamma): a = cg cos theta, b = sg sin theta;
+// a for a >= |b|, 0 for a <= -|b|, else (a acos(-a/|b|) + sqrt(b^2 - a^2))/pi. Rust: the closure
+// `mean` of render::integrand::diffuse_integral.
+float asg_diffuse_mean(float cg, float sg, float u) {
+    float a = cg * (1.0 - u);
+    float b = sg * sqrt(max(u * (2.0 - u), 0.0));
+    if (a >= b) {
+        return a;
     }
-    float eml = exp(-lambda);
-    float em2l = eml * eml;
-    float rl = 1.0 / lambda;
-    float scale = 1.0 + 2.0 * em2l - rl;
-    float bias = (eml - em2l) * rl - em2l;
-    float x = sqrt(max(1.0 - scale, 0.0));
-    float x0 = 0.36 * cos_pn;
-    float x1 = x / (4.0 * 0.36);
-    float y = abs(x0) <= x1 ? (x0 + x1) * (x0 + x1) / x : clamp(cos_pn, 0.0, 1.0);
-    float integral = 2.0 * ASG_SHADE_PI * asg_one_minus_exp_over(2.0 * lambda) * 2.0;
-    return max((scale * y + bias) * integral, 0.0);
+    if (a <= -b) {
+        return 0.0;
+    }
+    return (a * acos(clamp(-a / b, -1.0, 1.0)) + sqrt(max(b * b - a * a, 0.0))) / ASG_SHADE_PI;
+}
+
+// One panel [u0, u1] of the diffuse integral: e^(-s u0) (T/s) sum_nodes w A(u0 - ln(1 - t T)/s),
+// T = 1 - e^(-s (u1 - u0)), t = (1 - cos pi y)/2 on 8-point Gauss-Legendre y in [0, 1]. Rust: the
+// closure `panel` of render::integrand::diffuse_integral.
+float asg_diffuse_panel(float cg, float sg, float s, float u0, float u1) {
+    float du = u1 - u0;
+    float k = asg_one_minus_exp_over(s * du);
+    float t_span = s * du * k;
+    float inner = 0.0;
+    for (int j = 0; j < 8; ++j) {
+        int m = j / 2;
+        float y = (j % 2 == 0) ? 0.5 - 0.5 * ASG_CUB_GL8_X[m] : 0.5 + 0.5 * ASG_CUB_GL8_X[m];
+        float w = 0.5 * ASG_CUB_GL8_W[m];
+        float t = 0.5 * (1.0 - cos(ASG_SHADE_PI * y));
+        float dt = 0.5 * ASG_SHADE_PI * sin(ASG_SHADE_PI * y);
+        inner += w * dt * asg_diffuse_mean(cg, sg, min(u0 - asg_log1p(-(t * t_span)) / s, u1));
+    }
+    return exp(max(-s * u0, ASG_EXP_FLOOR)) * du * k * inner;
+}
+
+// The integral of exp(2 nu (v.p - 1)) max(n.v, 0) over the sphere, p.n = cos gamma: around p,
+// 2 pi int_0^2 e^(-2 nu u) A(u) du with A the clamped cosine's azimuthal mean (asg_diffuse_mean),
+// each of the three pieces between A's kinks cut into panels of width 1/nu (12 at most, then one
+// for the rest). Rust twin: render::integrand::diffuse_integral.
+float asg_diffuse_integral(float cos_gamma, float nu) {
+    float c = clamp(cos_gamma, -1.0, 1.0);
+    float sg = sqrt(max(1.0 - c * c, 0.0));
+    float gamma = acos(c);
+    float s = 2.0 * nu;
+    float k1 = abs(0.5 * ASG_SHADE_PI - gamma);
+    float edges[4] = float[4](0.0, 1.0 - cos(k1), 1.0 - cos(ASG_SHADE_PI - k1), 2.0);
+    float sum = 0.0;
+    for (int piece = 0; piece < 3; ++piece) {
+        float u = edges[piece];
+        float end = edges[piece + 1];
+        for (int i = 0; i < 12; ++i) {
+            if (u >= end) {
+                break;
+            }
+            float next = min(u + 2.0 / s, end);
+            sum += asg_diffuse_panel(c, sg, s, u, next);
+            u = next;
+        }
+        if (u < end) {
+            sum += asg_diffuse_panel(c, sg, s, u, end);
+        }
+    }
+    return 2.0 * ASG_SHADE_PI * sum;
+}
+
+// (a, b, diffuse) of point::LightTerms by the cubature: asg_cubature_specular and, where
+// `diffuse`, asg_diffuse_integral. Rust twin: render::cubature::light_terms.
+vec3 asg_cubature_light_terms(AsgLightPoint c, bool diffuse) {
+    vec2 ab = asg_cubature_specular(c);
+    return vec3(ab, diffuse ? asg_diffuse_integral(c.p.z, c.nu) : 0.0);
+}
+
+// The per-light terms (a, b, diffuse) of the per-light method ASG_METHOD: one line per method
+// with a GPU kernel (render::method::ShadingMethod's table names the function).
+vec3 asg_light_terms(AsgLightPoint c, bool diffuse) {
+    if (ASG_METHOD == ASG_METHOD_CUBATURE) {
+        return asg_cubature_light_terms(c, diffuse);
+    }
+    return vec3(0.0);
 }
 
 #endif

@@ -61,8 +61,8 @@ struct AsgLightPacked {
     vec4 radiance;
 };
 
-// The shading methods, the values of ASG_METHOD (src/render/method.rs ShadeMethod: Paper,
-// Cubature).
+// The shading methods with a GPU kernel, the values of ASG_METHOD: ASG_METHOD_<NAME> is the value
+// in the table of src/render/method.rs ShadingMethod (tests/render.rs checks them).
 const uint ASG_METHOD_PAPER = 0u;
 const uint ASG_METHOD_CUBATURE = 1u;
 
@@ -84,7 +84,7 @@ const uint ASG_METHOD_CUBATURE = 1u;
     layout(constant_id = 9) const uint ASG_SG_COUNT = 1u; \
     layout(constant_id = 10) const uint ASG_LIGHT_COUNT = 0u; \
     layout(constant_id = 11) const uint ASG_LOBE_COUNT = 1u; \
-    layout(constant_id = 12) const uint ASG_METHOD = 0u; \
+    layout(constant_id = 12) const uint ASG_METHOD = ASG_METHOD_PAPER; \
     layout(constant_id = 13) const float ASG_PIXEL_CULL = 0.0;
 
 #endif

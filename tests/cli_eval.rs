@@ -1548,11 +1548,12 @@ fn rgb(answer: &Value) -> Result<[f64; 3]> {
 
 #[test]
 fn shade_answers_equal_shade_point() -> Result<()> {
-    use asg::render::point::{shade_point, PointMethod};
+    use asg::render::method::ShadingMethod;
+    use asg::render::point::shade_point;
     use asg::render::scene::{Light, Material, Ndf};
     use asg::render::sgfit::RgbSg;
     use asg::render::shade::Prepared;
-    let reqs: Vec<Value> = PointMethod::ALL
+    let reqs: Vec<Value> = ShadingMethod::ALL
         .iter()
         .map(|m| shade_request(m.name()))
         .collect();
@@ -1566,7 +1567,7 @@ fn shade_answers_equal_shade_point() -> Result<()> {
         fresnel: Some([0.04, 0.05, 0.06]),
         shadowing: true,
     })?;
-    for (m, (req, answer)) in PointMethod::ALL.iter().zip(reqs.iter().zip(&answers)) {
+    for (m, (req, answer)) in ShadingMethod::ALL.iter().zip(reqs.iter().zip(&answers)) {
         let v = |k: &str| vec_of(&req[k]);
         let frame = Frame::new(v("t")?, v("b")?, v("n")?)?;
         let sgs = req["sgs"]

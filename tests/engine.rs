@@ -247,13 +247,13 @@ fn ray_traced_device_time_is_within_its_wall_time() {
 
 /// The G-buffer pass shading by the `cubature` method (specialization constant 12
 /// `ASG_METHOD`; the pass's second pipeline, built by `set_method`) against its CPU twin
-/// (`shade_gbuffer` by `render::method::shade_method_culled`, f64) on the same read-back
+/// (`shade_gbuffer` by `render::method::Shading::shade`, f64) on the same read-back
 /// G-buffer, and the forward path (specialised alike) against it. Bound: PARITY_CUBATURE.
 #[test]
 fn cubature_gbuffer_matches_the_cpu_twin() {
     let opts = engine::Options {
         frames: 1,
-        method: asg::render::method::ShadeMethod::Cubature,
+        method: asg::render::method::ShadingMethod::Cubature,
         ..engine::Options::default()
     };
     let Some(s) = run("cubature_gbuffer_matches_the_cpu_twin", &opts) else {

@@ -21,11 +21,11 @@ use asg::eval::{parse_line, Answer, Request};
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::gpu::{render_gpu, LOBE_COUNT_MAX};
-use asg::render::method::{shade_cubature_at, ShadeMethod};
+use asg::render::material::Prepared;
+use asg::render::method::{Shading, ShadingMethod};
 use asg::render::point_gpu::{ShadePoints, ShadeQuery};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene};
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::{shade_asg, Prepared};
 use asg::render::trace::{intersect, CameraBasis};
 use asg::Vec3;
 use common_gpu::{context, with_context};
@@ -155,12 +155,11 @@ fn rel(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// Bounds of `--backend gpu` against `--backend cpu` (relative to the point's brightest
 /// channel), measured on lavapipe on [`requests`] with a margin: `paper` 1.3e-6 (the same
-/// pipeline in f32); `cubature` specular only 9.3e-6 (the cubature in f32); `cubature` with
-/// diffuse 2.2e-3 (the GPU, as the render path, integrates the diffuse term by Hill's fit, the
-/// CPU `shade_point` in 1-D: the fit's error).
+/// pipeline in f32); `cubature` specular only 9.3e-6 (the cubature in f32), with diffuse 8.9e-6
+/// (the diffuse integral `asg_diffuse_integral` in f32 beside it).
 const PAPER: f64 = 5e-6;
 const CUBATURE_SPECULAR: f64 = 2e-5;
-const CUBATURE_DIFFUSE: f64 = 4e-3;
+const CUBATURE_DIFFUSE: f64 = 2e-5;
 
 #[test]
 fn gpu_backend_shade_matches_the_cpu_backend() {
@@ -269,7 +268,8 @@ fn gpu_backend_refuses_what_the_gpu_has_not_and_checks_as_the_cpu() {
     assert!(err(&gpu[0]).contains("reference is CPU only"), "{}", gpu[0]);
     for a in &gpu[1..3] {
         assert!(
-            err(a).contains("has no GPU kernel; the GPU shades by cubature or paper"),
+            err(a)
+                .contains("is CPU only (it has no GPU kernel); the GPU shades by cubature, paper"),
             "{a}"
         );
     }
@@ -312,7 +312,7 @@ fn plane_scene(material: Material, lights: Vec<Light>, elevation: f64) -> Scene 
 /// Bounds of the operator against the render path's pixels at the same points (relative to the
 /// brightest channel; the points from the f64 trace, the pixels from the f32 one, so the view
 /// differs by f32 rounding): measured on lavapipe, `cubature` 2.2e-6, `paper` 1.8e-6 (and
-/// against the CPU render twin, `shade_cubature_at` / `shade_asg` in f64: 1.9e-6, 1.1e-6).
+/// against the CPU render twin, `Shading::shade` in f64: 1.9e-6, 1.1e-6).
 const RENDER_CUBATURE: f64 = 1e-5;
 const RENDER_PAPER: f64 = 1e-5;
 
@@ -365,7 +365,7 @@ fn shade_points_is_the_render_paths_pixel_at_the_same_point() {
                 ..*s
             })
             .collect();
-        for (m, method) in [ShadeMethod::Cubature, ShadeMethod::Paper]
+        for (m, method) in [ShadingMethod::Cubature, ShadingMethod::Paper]
             .into_iter()
             .enumerate()
         {
@@ -412,14 +412,9 @@ fn shade_points_is_the_render_paths_pixel_at_the_same_point() {
                         let pixel = [p[0], p[1], p[2]].map(f64::from);
                         let g = got[k].map(f64::from);
                         worst[m] = worst[m].max(rel(g, pixel));
-                        let cpu = match method {
-                            ShadeMethod::Cubature => {
-                                shade_cubature_at(&f, o, &prepared[0], &sgs, &lights)
-                            }
-                            ShadeMethod::Paper => {
-                                shade_asg(&f, o, &prepared[0], &sgs, &lights, WarpMethod::Full)
-                            }
-                        };
+                        let cpu = Shading::new(method, &sgs, &lights)
+                            .shade(&f, o, &prepared[0])
+                            .unwrap();
                         cpu_worst[m] = cpu_worst[m].max(rel(g, cpu));
                         wrong_off.push(rel(wrong[k].map(f64::from), pixel));
                     }

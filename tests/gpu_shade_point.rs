@@ -7,7 +7,8 @@ mod common_gpu;
 use asg::gpu::{shaders, Buffer, KernelSpec};
 use asg::render::cubature::{specular, Rule};
 use asg::render::grid;
-use asg::render::point::{Point, PointMethod};
+use asg::render::method::ShadingMethod;
+use asg::render::point::Point;
 use asg::render::shade::Prepared;
 use common_gpu::{host_submit, with_context};
 
@@ -56,7 +57,7 @@ fn cubature_matches_rust_twin() {
                 0.5 * c.sharpness,
                 &Rule::default(),
             );
-            let truth = grid::terms(c, PointMethod::Reference).unwrap();
+            let truth = grid::terms(c, ShadingMethod::Reference).unwrap();
             let (ga, gb) = (f64::from(got[k][0]), f64::from(got[k][1]));
             assert!(ga.is_finite() && gb.is_finite(), "{c:?}: {ga} {gb}");
             twin.push((ga / a - 1.0).abs().max((gb / b - 1.0).abs()));

@@ -4,9 +4,8 @@
 //! method error against the f64 reference under the same fitted SG light (the method's own error,
 //! apart from the fit). `scripts/real-maps.sh` runs the same at 144 × 48 on eight maps.
 
-use asg::math::warp::WarpMethod;
 use asg::render::features::cull;
-use asg::render::method::ShadeMethod;
+use asg::render::method::{Shading, ShadingMethod};
 use asg::render::scene::Scene;
 use asg::render::sgfit::{fit_sgs, fit_sgs_nnls, rel_l2_error, FitOptions};
 use asg::render::shade::Grid;
@@ -56,8 +55,15 @@ fn method_errors(map: &str) -> Vec<(f64, f64)> {
         nodes: 8,
     };
     let truth = render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
-    let by = |method| render::render_cpu_method(&scene, &prepared, &sgs, WarpMethod::Full, method);
-    let (cub, paper) = (by(ShadeMethod::Cubature), by(ShadeMethod::Paper));
+    let by = |method| {
+        render::render_cpu_with(
+            &scene,
+            &prepared,
+            &Shading::new(method, &sgs, &scene.lights),
+        )
+        .unwrap()
+    };
+    let (cub, paper) = (by(ShadingMethod::Cubature), by(ShadingMethod::Paper));
     assert!(
         cub.is_valid() && paper.is_valid(),
         "{map}: non-finite pixels"

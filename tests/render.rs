@@ -6,7 +6,7 @@ use asg::math::warp::WarpMethod;
 use asg::math::Vec3;
 use asg::render::envmap::EnvMap;
 use asg::render::features::cull;
-use asg::render::method::ShadeMethod;
+use asg::render::method::{Shading, ShadingMethod};
 use asg::render::scene::Scene;
 use asg::render::sgfit::{fit_sgs, FitOptions};
 use asg::render::shade::Grid;
@@ -169,13 +169,12 @@ fn default_sky_sun_is_resolved_and_method_error_is_bounded() {
 
     // The default method, cubature, on object pixels (whole and per object), against the same
     // SG-light truth: far below the paper's error on every object.
-    let cub = render::render_cpu_method(
+    let cub = render::render_cpu_with(
         &scene,
         &prepared,
-        &sgs,
-        WarpMethod::Full,
-        ShadeMethod::Cubature,
-    );
+        &Shading::new(ShadingMethod::Cubature, &sgs, &scene.lights),
+    )
+    .unwrap();
     assert!(cub.is_valid());
     let objects = render::object_map(&scene);
     let on = |img: &Image, j: Option<usize>| {
@@ -210,12 +209,13 @@ const BOUND_MAP: f64 = 0.19;
 const BOUND_CUBATURE: f64 = 0.0015;
 const BOUND_CUBATURE_OBJECT: f64 = 0.0015;
 
-/// The renderer's diffuse per SG lobe, Hill's fit (`render::method::diffuse_sg_fitted`), against
-/// adaptive sphere quadrature of `exp(2ν(v·p − 1)) (n·v)⁺`, and beside it the paper's route (the
-/// SG against the cosine SG `(1.0665, 1.17)`): error as a fraction of the lobe's head-on value
-/// (`p = n`), over ν from 0.05 to 1000 and angles 0–180°.
+/// The per-light methods' diffuse per SG lobe (`render::point::diffuse_integral`, the diffuse of
+/// `cubature` on the CPU and the GPU) against adaptive sphere quadrature of
+/// `exp(2ν(v·p − 1)) (n·v)⁺`, and beside it the paper's route (the SG against the cosine SG
+/// `(1.0665, 1.17)`): error as a fraction of the lobe's head-on value (`p = n`), over ν from 0.05
+/// to 1000 and angles 0–180°.
 #[test]
-fn diffuse_fit_against_quadrature() {
+fn diffuse_integral_against_quadrature() {
     use asg::math::brdf::COSINE_SG;
     use asg::math::inner::inner_sg_sg;
     use asg::math::Sg;
@@ -229,34 +229,34 @@ fn diffuse_fit_against_quadrature() {
         asg::reference::sg_clamped_cosine(&Sg::new(p, nu, 1.0).unwrap(), n, tol).value
     };
     let cosine = Sg::new(n, COSINE_SG.0, COSINE_SG.1).unwrap();
-    let (mut worst_fit, mut worst_cos) = (0.0f64, 0.0f64);
+    let (mut worst_int, mut worst_cos) = (0.0f64, 0.0f64);
     for nu in [
         0.05, 0.1, 0.3, 0.5, 0.7, 0.75, 0.8, 1.0, 1.5, 3.0, 10.0, 100.0, 1000.0,
     ] {
         let head_on = truth(n, nu);
-        let (mut row_fit, mut row_cos) = (0.0f64, 0.0f64);
+        let (mut row_int, mut row_cos) = (0.0f64, 0.0f64);
         for deg in (0..=180).step_by(10) {
             let g = (deg as f64).to_radians();
             let p = Vec3::new(g.sin(), 0.0, g.cos());
             let t = truth(p, nu);
-            let fit = render::method::diffuse_sg_fitted(g.cos(), nu);
+            let int = asg::render::point::diffuse_integral(g.cos(), nu);
             let cos = inner_sg_sg(&Sg::new(p, nu, 1.0).unwrap(), &cosine).unwrap();
-            assert!(fit.is_finite() && fit >= 0.0, "{nu} {deg}: {fit}");
-            row_fit = row_fit.max((fit - t).abs() / head_on);
+            assert!(int.is_finite() && int >= 0.0, "{nu} {deg}: {int}");
+            row_int = row_int.max((int - t).abs() / head_on);
             row_cos = row_cos.max((cos - t).abs() / head_on);
         }
-        println!("nu {nu:>7}: fit {row_fit:.4}, cosine SG {row_cos:.4} (of head-on)");
-        worst_fit = worst_fit.max(row_fit);
+        println!("nu {nu:>7}: integral {row_int:.2e}, cosine SG {row_cos:.4} (of head-on)");
+        worst_int = worst_int.max(row_int);
         worst_cos = worst_cos.max(row_cos);
     }
-    println!("worst: fit {worst_fit:.4}, cosine SG {worst_cos:.4}");
-    // Measured: the fit 0.0233 of head-on at its worst (ν = 0.75, just above the series'
-    // range; ≤ 0.0014 for ν ≤ 0.5 and ≤ 0.016 for ν ≥ 1), the cosine SG 0.169 (ν = 1000).
-    assert!((0.018..0.028).contains(&worst_fit), "{worst_fit}");
-    assert!(worst_cos > 5.0 * worst_fit, "{worst_cos} {worst_fit}");
+    println!("worst: integral {worst_int:.2e}, cosine SG {worst_cos:.4}");
+    // Measured: 1.39e-5 of head-on at its worst (ν = 0.05; ≤ 2e-6 for ν ≥ 1), the cosine SG
+    // 0.169 (ν = 1000). (Hill's fitted SG irradiance, measured the same way: 2.3e-2.)
+    assert!((5e-6..3e-5).contains(&worst_int), "{worst_int}");
+    assert!(worst_cos > 5.0 * worst_int, "{worst_cos} {worst_int}");
 }
 
-/// Per-pixel culling (`render::method::shade_cubature_culled`) keeps its guarantee: each pixel
+/// Per-pixel culling (`render::method::Shading::shade`, `pixel_cull`) keeps its guarantee: each pixel
 /// (summed over channels) within `s · fraction` of the unculled render, `s` the lobe count, at a
 /// fraction of 1e-3 and at an aggressive 0.05, and at 0.05 it does skip lobes (the images differ).
 #[test]
@@ -266,23 +266,12 @@ fn pixel_culling_keeps_its_bound() {
     let prepared = render::prepare(&scene).unwrap();
     let fit = fit_sgs(&env, scene.sg_lobes, &FitOptions::default()).unwrap();
     let sgs = asg::render::method::order_for_culling(&cull(&fit.lobes));
-    let full = render::render_cpu_method(
-        &scene,
-        &prepared,
-        &sgs,
-        WarpMethod::Full,
-        ShadeMethod::Cubature,
-    );
+    let shading = Shading::new(ShadingMethod::Cubature, &sgs, &scene.lights);
+    let full = render::render_cpu_with(&scene, &prepared, &shading).unwrap();
     let objects = render::object_map(&scene);
     for fraction in [1e-3, 0.05] {
-        let culled = render::render_cpu_culled(
-            &scene,
-            &prepared,
-            &sgs,
-            WarpMethod::Full,
-            ShadeMethod::Cubature,
-            fraction,
-        );
+        let culled =
+            render::render_cpu_with(&scene, &prepared, &shading.with_pixel_cull(fraction)).unwrap();
         let (mut worst, mut changed) = (0.0f64, 0usize);
         for (k, (a, b)) in culled.pixels.iter().zip(&full.pixels).enumerate() {
             if objects[k].is_none() {
@@ -304,7 +293,8 @@ fn pixel_culling_keeps_its_bound() {
             "fraction {fraction}: {changed} object pixels changed, worst {worst:.2e}, rel L2 {e:.2e}"
         );
         // At 1e-3 the bound (the NDF's peak value over the lobe's upper-hemisphere mass) culls
-        // nothing on this scene's sharp Ashikhmin–Shirley lobes; at 0.05 it must.
+        // little on this scene's sharp Ashikhmin–Shirley lobes (9 object pixels change); at 0.05
+        // it must cull.
         assert!(
             fraction < 0.01 || changed > 0,
             "fraction {fraction}: nothing culled"

@@ -16,11 +16,11 @@ use asg::render::gpu::{
     check_inputs, render_gpu, render_gpu_rows, shade_constants, LOBE_COUNT_MAX,
 };
 use asg::render::image::Image;
-use asg::render::method::ShadeMethod;
+use asg::render::material::Prepared;
+use asg::render::method::{Shading, ShadingMethod};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::Prepared;
-use asg::render::{object_map, prepare, render_cpu, render_cpu_culled};
+use asg::render::{object_map, prepare, render_cpu, render_cpu_with};
 use asg::{Error, Vec3};
 
 use common_gpu::{assert_clean, context, test_name, with_context};
@@ -219,7 +219,7 @@ fn prepared_features(scene: &Scene, sgs: &[RgbSg]) -> (Vec<Prepared>, Features) 
     (prepared, features)
 }
 
-/// The CPU twin's image (`render::render_cpu` / `render_cpu_culled`, f64 shading, the GPU
+/// The CPU twin's image (`render::render_cpu` / `render_cpu_with`, f64 shading, the GPU
 /// kernel's twin), pixel by pixel: (hit, radiance); a miss has the SG mixture's radiance.
 fn twin(scene: &Scene, image: &Image) -> Vec<(bool, [f64; 3])> {
     object_map(scene)
@@ -301,7 +301,8 @@ fn compare_within(
 
 fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: WarpMethod) {
     let prepared = prepare(scene).unwrap();
-    let features = Features::of_scene(scene, &prepared, sgs, warp);
+    let paper = ShadingMethod::Paper;
+    let features = Features::of_scene(scene, &prepared, sgs, warp).with_method(paper);
     let gpu = render_gpu(ctx, scene, &prepared, sgs, &features).unwrap();
     let cpu = twin(scene, &render_cpu(scene, &prepared, sgs, warp));
     compare(name, &gpu.value, &cpu);
@@ -311,15 +312,16 @@ fn gpu_vs_cpu(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg], warp: War
         features.sg_count,
         features.light_count,
         features.lobe_count,
-    );
+    )
+    .with_method(paper);
     let gpu = render_gpu(ctx, scene, &prepared, sgs, &general).unwrap();
     compare(&format!("{name} (general kernel)"), &gpu.value, &cpu);
 }
 
-/// Parity bound of the `cubature` kernel against its f64 twin (`render::method::shade_method_culled`),
+/// Parity bound of the `cubature` kernel against its f64 twin (`render::method::Shading::shade`),
 /// per channel of every pixel: `|gpu − cpu| ≤ CUBATURE_REL · |cpu| + CUBATURE_ABS · max`.
-/// Measured on lavapipe (printed by the test): worst error / image max 9.4e-5 (mixed scene; the
-/// default scene 2.2e-5), worst relative 5.6e-3 on a pixel at 1e-3 of the max, which the
+/// Measured on lavapipe (printed by the test): worst error / image max 9.0e-5 (mixed scene; the
+/// default scene 2.3e-5), worst relative 5.6e-3 on a pixel at 1e-3 of the max, which the
 /// absolute part covers; the bounds keep ~60 % margin. Beside
 /// the f32 rounding of the paper kernel's bound, the cubature's guide takes finite differences
 /// of `−ln J` (steps of a quarter lobe width, in f32) and picks its rule (10 or 20 rays) by a
@@ -340,10 +342,11 @@ fn gpu_matches_cpu_twin_cubature() {
         let sgs = test_sgs();
         // The twin by the method, with per-pixel culling at `fraction`.
         let cubature = |fraction| {
-            let (warp, method) = (WarpMethod::Full, ShadeMethod::Cubature);
+            let shading = Shading::new(ShadingMethod::Cubature, &sgs, &scene.lights)
+                .with_pixel_cull(fraction);
             twin(
                 &scene,
-                &render_cpu_culled(&scene, &prepared, &sgs, warp, method, fraction),
+                &render_cpu_with(&scene, &prepared, &shading).unwrap(),
             )
         };
         let cpu = cubature(0.0);
@@ -352,14 +355,14 @@ fn gpu_matches_cpu_twin_cubature() {
             &render_cpu(&scene, &prepared, &sgs, WarpMethod::Full),
         );
         let special = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full)
-            .with_method(ShadeMethod::Cubature);
+            .with_method(ShadingMethod::Cubature);
         let general = Features::general(
             WarpMethod::Full,
             special.sg_count,
             special.light_count,
             special.lobe_count,
         )
-        .with_method(ShadeMethod::Cubature);
+        .with_method(ShadingMethod::Cubature);
         for (kind, f) in [("specialised", special), ("general", general)] {
             let gpu = render_gpu(&ctx, &scene, &prepared, &sgs, &f).unwrap();
             let e = compare_within(
@@ -716,7 +719,8 @@ fn gpu_renders_match_the_reference_within_stated_bounds() {
             (WarpMethod::Full, GPU_VS_TRUTH_FULL),
             (WarpMethod::NoCross, GPU_VS_TRUTH_NOCROSS),
         ] {
-            let features = Features::of_scene(&scene, &prepared, &sgs, warp);
+            let features =
+                Features::of_scene(&scene, &prepared, &sgs, warp).with_method(ShadingMethod::Paper);
             let px = render_gpu(ctx, &scene, &prepared, &sgs, &features)
                 .unwrap()
                 .value;

@@ -6,20 +6,21 @@ use std::fmt::Display;
 
 use asg::math::Vec3;
 use asg::render::grid::{self, Record, Stats};
-use asg::render::point::{diffuse_integral, light_terms, shade_point, Point, PointMethod};
+use asg::render::material::{local_frame, Prepared};
+use asg::render::method::ShadingMethod;
+use asg::render::point::{diffuse_integral, light_terms, shade_point, Point};
 use asg::render::scene::{Material, Ndf};
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::{local_frame, Prepared};
 
-const METHODS: [PointMethod; 4] = [
-    PointMethod::Cubature,
-    PointMethod::PaperPeak,
-    PointMethod::Tok24,
-    PointMethod::Paper,
+const METHODS: [ShadingMethod; 4] = [
+    ShadingMethod::Cubature,
+    ShadingMethod::PaperPeak,
+    ShadingMethod::Tok24,
+    ShadingMethod::Paper,
 ];
 
 /// Runs the grid cases on all cores.
-fn run(cases: &[grid::Case], perturb: Option<(PointMethod, f64)>) -> Vec<Record> {
+fn run(cases: &[grid::Case], perturb: Option<(ShadingMethod, f64)>) -> Vec<Record> {
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
     let chunks: Vec<_> = cases.chunks(cases.len().div_ceil(threads).max(1)).collect();
     std::thread::scope(|s| {
@@ -57,7 +58,7 @@ fn sample() -> Vec<grid::Case> {
     grid::cases().into_iter().step_by(23).collect()
 }
 
-fn stats(records: &[Record], m: PointMethod, keep: impl Fn(&grid::Case, usize) -> bool) -> Stats {
+fn stats(records: &[Record], m: ShadingMethod, keep: impl Fn(&grid::Case, usize) -> bool) -> Stats {
     Stats::of(&grid::errors_where(records, m, keep))
 }
 
@@ -68,7 +69,7 @@ fn stats(records: &[Record], m: PointMethod, keep: impl Fn(&grid::Case, usize) -
 fn grid_sample_default_beats_the_anchors() {
     let records = run(&sample(), None);
     println!("{}", grid::table(&records, &METHODS));
-    let c = stats(&records, PointMethod::Cubature, |_, _| true);
+    let c = stats(&records, ShadingMethod::Cubature, |_, _| true);
     println!("cubature sample: {c:?}");
     // Measured on this sample: median 7.5e-4, p90 1.2e-3, max 8.8e-3.
     assert!(c.median < 1.0e-3 && c.median > 5e-4, "{c:?}");
@@ -83,8 +84,8 @@ fn grid_sample_default_beats_the_anchors() {
         buckets.push((format!("s {s}"), Box::new(move |c, _| c.sharpness == s)));
     }
     for (name, keep) in &buckets {
-        let ours = stats(&records, PointMethod::Cubature, keep);
-        for other in [PointMethod::Tok24, PointMethod::Paper] {
+        let ours = stats(&records, ShadingMethod::Cubature, keep);
+        for other in [ShadingMethod::Tok24, ShadingMethod::Paper] {
             let them = stats(&records, other, keep);
             if them.count == 0 {
                 continue;
@@ -98,7 +99,7 @@ fn grid_sample_default_beats_the_anchors() {
     }
     let refused = records
         .iter()
-        .filter(|r| r.errors(PointMethod::Tok24).is_none())
+        .filter(|r| r.errors(ShadingMethod::Tok24).is_none())
         .all(|r| r.case.model != 0);
     assert!(refused, "tok24 refuses exactly the non-GGX models");
 }
@@ -107,11 +108,11 @@ fn grid_sample_default_beats_the_anchors() {
 #[test]
 fn a_perturbed_method_shows_up_in_the_grid() {
     let cases: Vec<_> = grid::cases().into_iter().step_by(97).collect();
-    let records = run(&cases, Some((PointMethod::Cubature, 1.05)));
-    let s = stats(&records, PointMethod::Cubature, |_, _| true);
+    let records = run(&cases, Some((ShadingMethod::Cubature, 1.05)));
+    let s = stats(&records, ShadingMethod::Cubature, |_, _| true);
     println!("perturbed cubature: {s:?}");
     assert!((s.median - 0.05).abs() < 3e-3 && s.bias > 0.045, "{s:?}");
-    let t = stats(&records, PointMethod::Paper, |_, _| true);
+    let t = stats(&records, ShadingMethod::Paper, |_, _| true);
     assert!(t.median > 5e-3, "paper unchanged: {t:?}");
 }
 
@@ -133,7 +134,7 @@ fn diffuse_integral_matches_quadrature() {
         for deg in [0.0f64, 30.0, 80.0, 90.0, 95.0, 120.0, 170.0] {
             let t = deg.to_radians();
             let p = Vec3::new(t.sin(), 0.0, t.cos());
-            let truth = light_terms(PointMethod::Reference, &Point { mat: &mat, o }, p, nu)
+            let truth = light_terms(ShadingMethod::Reference, &Point { mat: &mat, o }, p, nu)
                 .unwrap()
                 .diffuse;
             let got = diffuse_integral(t.cos(), nu);
@@ -149,11 +150,11 @@ fn diffuse_integral_matches_quadrature() {
 }
 
 /// Relative error of `method` at one point under one SG light (contract ν) of colour 1.
-fn point_error(mat: &Material, o: Vec3<f64>, p: Vec3<f64>, nu: f64, method: PointMethod) -> f64 {
+fn point_error(mat: &Material, o: Vec3<f64>, p: Vec3<f64>, nu: f64, method: ShadingMethod) -> f64 {
     let prep = Prepared::new(mat).unwrap();
     let light = [RgbSg::new(p, nu, [1.0; 3]).unwrap()];
     let f = local_frame();
-    let truth = shade_point(PointMethod::Reference, &f, o, &prep, &light, &[]).unwrap()[0];
+    let truth = shade_point(ShadingMethod::Reference, &f, o, &prep, &light, &[]).unwrap()[0];
     let got = shade_point(method, &f, o, &prep, &light, &[]).unwrap()[0];
     got / truth - 1.0
 }
@@ -177,8 +178,8 @@ impl PointErrors {
 
     /// Both methods' errors at one point ([`point_error`]), printed under `label`.
     fn add(&mut self, mat: &Material, o: Vec3<f64>, p: Vec3<f64>, nu: f64, label: impl Display) {
-        let e = point_error(mat, o, p, nu, PointMethod::Cubature);
-        let ep = point_error(mat, o, p, nu, PointMethod::Paper);
+        let e = point_error(mat, o, p, nu, ShadingMethod::Cubature);
+        let ep = point_error(mat, o, p, nu, ShadingMethod::Paper);
         println!("{label}: cubature {e:+.2e}, paper {ep:+.3}");
         self.cubature = self.cubature.max(e.abs());
         self.paper_best = self.paper_best.min(ep.abs());
@@ -267,7 +268,7 @@ fn tok24_refuses_other_models() {
         let prep = Prepared::new(&mat).unwrap();
         let light = [RgbSg::new(Vec3::new(0.0, 0.0, 1.0), 5.0, [1.0; 3]).unwrap()];
         let r = shade_point(
-            PointMethod::Tok24,
+            ShadingMethod::Tok24,
             &local_frame(),
             Vec3::new(0.0, 0.0, 1.0),
             &prep,
@@ -287,7 +288,7 @@ fn rule_sweep() {
     let cases: Vec<_> = grid::cases().into_iter().step_by(7).collect();
     let refs: Vec<_> = cases
         .iter()
-        .map(|c| grid::terms(c, PointMethod::Reference).unwrap())
+        .map(|c| grid::terms(c, ShadingMethod::Reference).unwrap())
         .collect();
     for (radial, rays, newton) in [
         (1, 4, 0),

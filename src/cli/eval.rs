@@ -13,6 +13,7 @@ use asg::math::integral::{IntegralMethod, HYBRID_MU, K3};
 use asg::math::ndf::NdfModel;
 use asg::math::product::ProductMethod;
 use asg::math::warp::WarpMethod;
+use asg::render::method::ShadingMethod;
 
 /// Which implementation answers the requests.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -166,6 +167,18 @@ pub fn help_text() -> String {
         "Warp methods (\"method\" of warp",
         |m: WarpMethod| warp_method_about(m).to_string(),
     );
+    methods(
+        &mut s,
+        "Shade methods (\"method\" of shade",
+        |m: ShadingMethod| {
+            let on = if m.gpu_value().is_some() {
+                "CPU, GPU"
+            } else {
+                "CPU only"
+            };
+            format!("{} ({on})", m.info().about)
+        },
+    );
     let _ = write!(
         s,
         "\nAnswers: {{\"value\":F}}, {{\"asg\":ASG}} or {{\"asgs\":[ASG,..]}}; an answered ASG also carries \"log_c\" (ln c, \
@@ -175,8 +188,8 @@ pub fn help_text() -> String {
          JSON f64; with --precision f32, f32 results are written in their shortest f32 form.\n\
          \"ref. N\" is section N of docs/math.md.\n\n\
          --backend gpu batches the requests of each op and method into bulk dispatches (f32); \
-         it has kernels for\nevery op except ndf with the ggx model and shade's methods other \
-         than cubature and paper,\nwhose lines are answered with an error (use --backend cpu).\n\n\
+         it has kernels for\nevery op except ndf with the ggx model and shade's CPU-only methods, \
+         whose lines are answered\nwith an error (use --backend cpu).\n\n\
          Example: asg eval < examples/requests.jsonl"
     );
     s

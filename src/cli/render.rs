@@ -1,6 +1,7 @@
 //! `asg render` and the main job: render a scene (the built-in default or a scene file) by the
-//! shading methods (`cubature`, the default, and `paper` with the full warp and without its cross
-//! term) on the Vulkan device and on the CPU, against two ground-truth renders; write EXR (alpha =
+//! shading methods with a GPU kernel (`ShadingMethod::on_gpu`, [`ShadingMethod::ACCURATE`] first;
+//! those that take the paper's warp with the full warp and without its cross term, the per-light
+//! ones also with per-pixel culling) on the Vulkan device and on the CPU, against two ground-truth renders; write EXR (alpha =
 //! hit mask) and PNG images, a false-colour error image per variant and a contact sheet
 //! (reference | method | error), and print a table of relative L2 error (whole image, object
 //! pixels, per object) and run time.
@@ -13,7 +14,7 @@ use asg::math::warp::WarpMethod;
 use asg::render;
 use asg::render::features::{cull, Features};
 use asg::render::image::{error_image, write_sheet, Image};
-use asg::render::method::{order_for_culling, ShadeMethod};
+use asg::render::method::{order_for_culling, Shading, ShadingMethod};
 use asg::render::scene::{Scene, MAX_IMAGE_SIDE, MAX_SG_LOBES};
 use asg::render::sgfit::{fit_sgs_with_progress, FitOptions, RgbSg};
 use asg::render::shade::Grid;
@@ -31,6 +32,14 @@ fn count(max: usize) -> clap::builder::RangedU64ValueParser<usize> {
 /// A clap parser for an image side in pixels.
 fn side() -> clap::builder::RangedU64ValueParser<u32> {
     clap::builder::RangedU64ValueParser::new().range(1..=u64::from(MAX_IMAGE_SIDE))
+}
+
+/// A clap parser for a shading method with a GPU kernel (`asg render --method`).
+fn gpu_method() -> impl clap::builder::TypedValueParser<Value = ShadingMethod> {
+    use clap::builder::TypedValueParser as _;
+    let names: Vec<&'static str> = ShadingMethod::on_gpu().iter().map(|m| m.name()).collect();
+    clap::builder::PossibleValuesParser::new(names)
+        .try_map(|name| ShadingMethod::from_name(&name).ok_or("not a shading method"))
 }
 
 /// Options of `asg render`.
@@ -57,11 +66,13 @@ pub struct RenderArgs {
     /// Override the scene's SG lobe count, 1..=64.
     #[arg(long, value_parser = count(MAX_SG_LOBES))]
     pub sg_lobes: Option<usize>,
-    /// Shading method to render (default: both, `cubature` first).
-    #[arg(long, value_parser = ["cubature", "paper"])]
-    pub method: Option<String>,
-    /// Per-pixel culling fraction of the extra `cubature, culled` rows: a lobe whose bound is at
-    /// most this fraction of the pixel's running total is skipped (0: no such rows).
+    /// Shading method to render, one with a GPU kernel (default: all of them, the most accurate
+    /// first).
+    #[arg(long, value_parser = gpu_method())]
+    pub method: Option<ShadingMethod>,
+    /// Per-pixel culling fraction of the extra `<method>, culled` rows of the per-light methods:
+    /// a lobe whose bound is at most this fraction of the pixel's running total is skipped (0: no
+    /// such rows).
     #[arg(long, default_value_t = 1e-3)]
     pub pixel_cull: f64,
 }
@@ -279,9 +290,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     ];
 
     let gpu = if args.no_gpu { None } else { gpu_context() };
-    let methods: Vec<ShadeMethod> = match &args.method {
-        Some(name) => ShadeMethod::from_name(name).into_iter().collect(),
-        None => ShadeMethod::ALL.to_vec(),
+    let methods: Vec<ShadingMethod> = match args.method {
+        Some(m) => vec![m],
+        None => ShadingMethod::on_gpu(),
     };
     if !(args.pixel_cull.is_finite() && (0.0..1.0).contains(&args.pixel_cull)) {
         anyhow::bail!(
@@ -308,36 +319,33 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     // (method, warp, culling in millionths, label, file name).
     let mut variants = Vec::new();
     for method in methods {
-        match method {
-            ShadeMethod::Cubature => {
-                variants.push((
-                    method,
-                    WarpMethod::Full,
-                    0,
-                    "cubature".to_string(),
-                    "cubature".to_string(),
-                ));
-                if cull_ppm > 0 {
-                    variants.push((
-                        method,
-                        WarpMethod::Full,
-                        cull_ppm,
-                        format!("cubature, culled {:e}", args.pixel_cull),
-                        "cubature-culled".to_string(),
-                    ));
-                }
+        let name = method.name();
+        if method.uses_warp() {
+            for warp in WarpMethod::ALL {
+                let (label, file) = (
+                    format!("{name}, warp {}", warp.name()),
+                    format!("{name}-{}", warp.name()),
+                );
+                variants.push((method, warp, 0, label, file));
             }
-            ShadeMethod::Paper => {
-                for warp in WarpMethod::ALL {
-                    variants.push((
-                        method,
-                        warp,
-                        0,
-                        format!("paper, warp {}", warp.name()),
-                        format!("paper-{}", warp.name()),
-                    ));
-                }
-            }
+            continue;
+        }
+        variants.push((
+            method,
+            WarpMethod::Full,
+            0,
+            name.to_string(),
+            name.to_string(),
+        ));
+        if cull_ppm > 0 {
+            let label = format!("{name}, culled {:e}", args.pixel_cull);
+            variants.push((
+                method,
+                WarpMethod::Full,
+                cull_ppm,
+                label,
+                format!("{name}-culled"),
+            ));
         }
     }
     for (method, warp, ppm, label, file) in variants {
@@ -357,8 +365,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                 row(&img, name, variant, time, r.device_time)?;
             }
             let t = Instant::now();
-            let fraction = f64::from(ppm) * 1e-6;
-            let img = render::render_cpu_culled(&scene, &prepared, &sgs, warp, method, fraction);
+            let shading = Shading::new(method, &sgs, &scene.lights)
+                .with_warp(warp)
+                .with_pixel_cull(f64::from(ppm) * 1e-6);
+            let img = render::render_cpu_with(&scene, &prepared, &shading)?;
             let time = t.elapsed();
             let (name, variant) = (format!("asg-cpu-{file}"), format!("{label}, CPU f64"));
             row(&img, name, variant, time, None)?;

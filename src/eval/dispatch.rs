@@ -71,10 +71,10 @@ pub enum BatchKey {
     Ndf(&'static str),
     /// `warp` with this method.
     Warp(WarpMethod),
-    /// `shade` with this method (`cubature` and `paper` have a kernel,
+    /// `shade` with this method (those with a GPU kernel run
     /// [`crate::render::point_gpu::ShadePoints`]; the others are refused, naming them).
     #[cfg(feature = "render")]
-    Shade(crate::render::point::PointMethod),
+    Shade(crate::render::method::ShadingMethod),
     /// An op (by name) without a GPU kernel: answered with an error that says so, no device
     /// needed. (The GGX `ndf`: its fit is 1-4 lobes per element.)
     NoKernel(&'static str),

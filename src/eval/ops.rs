@@ -88,8 +88,7 @@ pub const OPS: &[OpInfo] = &[
         answer: r#"{"value":[r,g,b]}"#,
         about: "the radiance leaving a surface point towards o: the integral of L(i) f(i,o) (n.i)+ \
                 plus diffuse,\nMAT the scene format's material object, the SGs c*exp(2 nu (v.p - 1)); \
-                methods cubature (default),\npaper-peak, tok24, paper, reference (f64 quadrature); \
-                --backend gpu: cubature and paper (the render path's)",
+                methods: Shade methods below",
     },
 ];
 

@@ -6,23 +6,25 @@ use serde::de::Error as _;
 use serde::{Deserialize, Deserializer};
 
 use crate::math::{Frame, Vec3};
-use crate::render::point::{shade_point, PointMethod};
+use crate::render::material::Prepared;
+use crate::render::method::ShadingMethod;
+use crate::render::point::shade_point;
 use crate::render::scene::{Light, Material};
 use crate::render::sgfit::RgbSg;
-use crate::render::shade::{Prepared, Rgb};
+use crate::render::shade::Rgb;
 
 use super::fields::{method, unit_vec, why, Method};
 
-impl Method for PointMethod {
+impl Method for ShadingMethod {
     const OF: &'static str = "shade";
     fn all() -> &'static [Self] {
-        &PointMethod::ALL
+        &ShadingMethod::ALL
     }
     fn name(self) -> &'static str {
-        PointMethod::name(self)
+        ShadingMethod::name(self)
     }
     fn default_method() -> Self {
-        PointMethod::default()
+        ShadingMethod::ACCURATE
     }
 }
 
@@ -30,7 +32,7 @@ impl Method for PointMethod {
 #[derive(Clone, Debug)]
 pub struct Shade {
     /// How.
-    pub method: PointMethod,
+    pub method: ShadingMethod,
     /// The material, prepared (its NDF lobes fitted).
     pub material: Prepared,
     /// The shading frame `[t, b, n]`.
@@ -73,8 +75,8 @@ impl Shade {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct ShadeFields {
-    #[serde(default = "PointMethod::default", deserialize_with = "method")]
-    method: PointMethod,
+    #[serde(default = "ShadingMethod::default_method", deserialize_with = "method")]
+    method: ShadingMethod,
     material: Material,
     #[serde(deserialize_with = "unit_vec")]
     t: Vec3<f64>,

@@ -1,5 +1,6 @@
-//! The default per-light shading method: cubature of the true BRDF·cosine against one SG light
-//! in half-vector slope space (our method; docs/math.md §6.3).
+//! The `cubature` shading method: cubature of the true BRDF·cosine against one SG light in
+//! half-vector slope space (our method; docs/math.md §6.3), light by light ([`light_terms`]); its
+//! diffuse is [`diffuse_integral`](super::integrand::diffuse_integral). GLSL twin: `asg_cubature_light_terms` (`glsl/shading.glsl`).
 //!
 //! With `h ∝ (x, y, 1)` in the local frame, `i = 2(o·h)h − o` and `di = 4(o·h) dω_h`,
 //! `dω_h = dx dy / (1 + x² + y²)^{3/2}`, the specular integral is
@@ -16,9 +17,23 @@
 //!
 //! Cost: at most `9·newton + N_r·N_φ` evaluations of the true BRDF and the light per light.
 
-use super::integrand::{schlick_weight, specular_integrand, Point};
+use super::integrand::{schlick_weight, specular_integrand, LightTerms, Point};
+use crate::error::Result;
 use crate::math::ndf::NdfModel;
 use crate::math::Vec3;
+
+/// [`LightTerms`] of the unit SG light `exp(2ν(v·p − 1))` (`p` local, unit) by the cubature:
+/// `(a, b)` by [`specular`] with the default [`Rule`], the diffuse by [`diffuse_integral`](super::integrand::diffuse_integral) (where
+/// the material has one). Never fails (a `Result` as every method's terms). GLSL twin:
+/// `asg_cubature_light_terms`.
+pub fn light_terms(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> Result<LightTerms> {
+    let (a, b) = specular(pt, p, nu, &Rule::default());
+    Ok(LightTerms {
+        a,
+        b,
+        diffuse: pt.diffuse(p, nu),
+    })
+}
 
 thread_local! {
     /// Evaluations of the integrand on this thread (for cost reports, [`evaluations`]).

@@ -10,10 +10,10 @@
 use crate::math::special::one_minus_exp_over;
 use crate::math::warp::WarpMethod;
 
-use super::method::ShadeMethod;
+use super::material::Prepared;
+use super::method::ShadingMethod;
 use super::scene::Scene;
 use super::sgfit::RgbSg;
-use super::shade::Prepared;
 
 /// SG lobes with energy (the lobe's integral, summed over the channels) below this fraction of the
 /// environment's total are culled: their contribution to any pixel is bounded by the same
@@ -26,13 +26,15 @@ pub const CULL_FRACTION: f64 = 1e-6;
 pub struct Features {
     /// Some material is anisotropic (the warp's cross term and frame projections).
     pub anisotropic: bool,
-    /// The full warp (supplemental Eq. 9–11) or the one without Eq. 10 (`paper` only).
+    /// The full warp (supplemental Eq. 9–11) or the one without Eq. 10 (methods that warp:
+    /// [`ShadingMethod::uses_warp`]).
     pub warp: WarpMethod,
-    /// The shading method (`paper` where a caller does not choose: [`Features::with_method`]).
-    pub method: ShadeMethod,
-    /// Per-pixel culling of SG lobes (`cubature` only), in millionths: a lobe whose bound is at
-    /// most this fraction of the pixel's running total is skipped (0 = off;
-    /// [`super::method::shade_cubature_culled`]).
+    /// The shading method ([`ShadingMethod::ENGINE`] where a caller does not choose:
+    /// [`Features::with_method`]); one with a GPU kernel.
+    pub method: ShadingMethod,
+    /// Per-pixel culling of SG lobes (per-light methods), in millionths: a lobe whose bound is
+    /// at most this fraction of the pixel's running total is skipped (0 = off;
+    /// [`super::method::Shading::shade`]).
     pub pixel_cull_ppm: u32,
     /// Some material has Schlick Fresnel.
     pub fresnel: bool,
@@ -59,7 +61,7 @@ impl Features {
         Self {
             anisotropic: true,
             warp,
-            method: ShadeMethod::Paper,
+            method: ShadingMethod::ENGINE,
             pixel_cull_ppm: 0,
             fresnel: true,
             shadowing: true,
@@ -82,7 +84,7 @@ impl Features {
         Self {
             anisotropic: ms().any(|m| !m.ndf.is_isotropic()),
             warp,
-            method: ShadeMethod::Paper,
+            method: ShadingMethod::ENGINE,
             pixel_cull_ppm: 0,
             fresnel: ms().any(|m| m.fresnel.is_some()),
             shadowing: ms().any(|m| m.shadowing && !is_as(m)),
@@ -96,7 +98,7 @@ impl Features {
     }
 
     /// The same features with the shading method `method`.
-    pub fn with_method(self, method: ShadeMethod) -> Self {
+    pub fn with_method(self, method: ShadingMethod) -> Self {
         Self { method, ..self }
     }
 

@@ -10,7 +10,7 @@
 //! buffers, queues and synchronisation. The [`GbufferPass`] owns one compute pipeline (specialised
 //! by [`Features`], like the ray-traced kernel), its layouts, one descriptor set in its own pool,
 //! and three host-visible storage buffers: the material table ([`GpuMaterial`]), the environment's
-//! SG lobes ([`GpuRgbSg`]) and the directional lights ([`GpuLight`]). All of them are created in
+//! SG lobes ([`GpuRgbSg`]) and the directional lights ([`GpuDirectionalLight`]). All of them are created in
 //! [`GbufferPass::new`]; [`GbufferPass::update_materials`] / [`GbufferPass::update_lights`] write
 //! the buffers in place and [`GbufferPass::rebind`] rewrites the descriptor set for new images
 //! (a resized G-buffer). [`GbufferPass::record`] allocates nothing. A new pipeline is built only
@@ -91,14 +91,14 @@ use crate::math::Vec3;
 
 use super::features::Features;
 use super::gpu::{
-    check_inputs, pack_lights, pack_materials, pack_sgs, shade_constants, GpuLight, GpuMaterial,
-    GpuRgbSg, WORKGROUP,
+    check_gpu_method, check_inputs, pack_lights, pack_materials, pack_sgs, shade_constants,
+    GpuDirectionalLight, GpuMaterial, GpuRgbSg, WORKGROUP,
 };
-use super::method::{shade_method_culled, ShadeMethod};
+use super::material::Prepared;
+use super::method::{Shading, ShadingMethod};
 use super::scene::{Camera, Environment, Light, Object, Scene, Sphere};
 use super::sgfit::RgbSg;
-use super::shade::Prepared;
-use super::trace::{tangent_frame, Hit};
+use super::trace::tangent_frame;
 
 /// The format of every G-buffer image and of the radiance image.
 pub const GBUFFER_FORMAT: vk::Format = vk::Format::R32G32B32A32_SFLOAT;
@@ -122,51 +122,34 @@ pub struct GbufferImages {
 }
 
 /// The Rust twin of `asg_shade_gbuffer` in `glsl/gbuffer.glsl`: one G-buffer texel (as the pass
-/// reads it, f32) shaded in f64 by `method` ([`shade_method_culled`], no culling; `paper` is
-/// [`super::shade::shade_asg`]) for the eye at `eye`, with `prepared[material]`, the SG lobes and
-/// the lights. Returns `(RGB, 1)`, `[0; 4]` for no surface (`w < 0` or NaN) and
-/// `(0, 0, 0, −1)` for a material index beyond `prepared`.
-#[allow(clippy::too_many_arguments)]
+/// reads it, f32) shaded in f64 by `shading` ([`Shading::shade`]; its culling fraction as given,
+/// the pass's is 0) for the eye at `eye`, with `prepared[material]`. Returns `(RGB, 1)`, `[0; 4]`
+/// for no surface (`w < 0` or NaN) and `(0, 0, 0, −1)` for a material index beyond `prepared`.
+///
+/// Errors: those of [`Shading::shade`] (a per-light method's light check, `tok24`'s domain).
 pub fn shade_gbuffer(
     normal_material: [f32; 4],
     tangent: [f32; 4],
     position: [f32; 4],
     eye: [f32; 3],
     prepared: &[Prepared],
-    sgs: &[RgbSg],
-    lights: &[Light],
-    warp: WarpMethod,
-    method: ShadeMethod,
-) -> [f64; 4] {
+    shading: &Shading<'_>,
+) -> Result<[f64; 4]> {
     let m = normal_material[3];
     if m.is_nan() || m < 0.0 {
-        return [0.0; 4];
+        return Ok([0.0; 4]);
     }
     if f64::from(m) >= prepared.len() as f64 {
-        return [0.0, 0.0, 0.0, -1.0];
+        return Ok([0.0, 0.0, 0.0, -1.0]);
     }
     let v = |a: [f32; 4]| Vec3::new(f64::from(a[0]), f64::from(a[1]), f64::from(a[2]));
     let n = v(normal_material).normalize();
     let point = v(position);
     let e = Vec3::new(f64::from(eye[0]), f64::from(eye[1]), f64::from(eye[2]));
-    let hit = Hit {
-        t: 0.0,
-        point,
-        frame: tangent_frame(n, v(tangent)),
-        material: m as usize,
-    };
+    let frame = tangent_frame(n, v(tangent));
     let o = (e - point).normalize();
-    let c = shade_method_culled(
-        method,
-        &hit,
-        o,
-        &prepared[hit.material],
-        sgs,
-        lights,
-        warp,
-        0.0,
-    );
-    [c[0], c[1], c[2], 1.0]
+    let c = shading.shade(&frame, o, &prepared[m as usize])?;
+    Ok([c[0], c[1], c[2], 1.0])
 }
 
 /// A scene holding the pass's materials and lights, so that the ray tracer's checks and feature
@@ -258,7 +241,7 @@ pub struct GbufferPass<'a> {
     set: vk::DescriptorSet,
     materials: Buffer<'a, GpuMaterial>,
     sg_buf: Buffer<'a, GpuRgbSg>,
-    light_buf: Buffer<'a, GpuLight>,
+    light_buf: Buffer<'a, GpuDirectionalLight>,
     prepared: Vec<Prepared>,
     sgs: Vec<RgbSg>,
     lights: Vec<Light>,
@@ -331,7 +314,7 @@ impl<'a> GbufferPass<'a> {
     }
 
     /// The material, SG-lobe and light tables (std430 storage buffers of [`GpuMaterial`],
-    /// [`GpuRgbSg`], [`GpuLight`], bindings 4–6 of the pass), for a host's own shaders that
+    /// [`GpuRgbSg`], [`GpuDirectionalLight`], bindings 4–6 of the pass), for a host's own shaders that
     /// include `glsl/asg_library.glsl` (a forward path; [`GbufferPass::write_tables`]).
     /// Read-only for the host; valid until the next update (which may replace a buffer that has
     /// to grow) or the pass's drop.
@@ -360,13 +343,15 @@ impl<'a> GbufferPass<'a> {
         self.tile
     }
 
-    /// Shades by `method` from the next [`GbufferPass::record`] on (`paper` after
-    /// [`GbufferPass::new`]): a pipeline specialised on it when it is another (counted by
+    /// Shades by `method` from the next [`GbufferPass::record`] on ([`ShadingMethod::ENGINE`]
+    /// after [`GbufferPass::new`]): a pipeline specialised on it when it is another (counted by
     /// [`GbufferPass::pipelines_created`]); updates keep it. Call only while no submitted frame
     /// that recorded the pass is pending.
     ///
-    /// Errors: the device's (the pass is then unchanged).
-    pub fn set_method(&mut self, method: ShadeMethod) -> Result<()> {
+    /// Errors: [`Error::InvalidInput`] for a method without a GPU kernel, and the device's (the
+    /// pass is then unchanged).
+    pub fn set_method(&mut self, method: ShadingMethod) -> Result<()> {
+        check_gpu_method(method)?;
         if method == self.features.method {
             return Ok(());
         }
@@ -464,24 +449,23 @@ impl<'a> GbufferPass<'a> {
     }
 
     /// The CPU twin of what [`GbufferPass::record`] writes for one texel, with the pass's
-    /// current materials, SG lobes, lights and warp ([`shade_gbuffer`]).
+    /// current method, materials, SG lobes, lights and warp ([`shade_gbuffer`]; its errors).
     pub fn shade_cpu(
         &self,
         normal_material: [f32; 4],
         tangent: [f32; 4],
         position: [f32; 4],
         eye: [f32; 3],
-    ) -> [f64; 4] {
+    ) -> Result<[f64; 4]> {
+        let shading = Shading::new(self.features.method, &self.sgs, &self.lights)
+            .with_warp(self.features.warp);
         shade_gbuffer(
             normal_material,
             tangent,
             position,
             eye,
             &self.prepared,
-            &self.sgs,
-            &self.lights,
-            self.features.warp,
-            self.features.method,
+            &shading,
         )
     }
 
@@ -711,11 +695,9 @@ mod tests {
                     f32x4(hit.point, 1.0),
                     eye,
                     &prepared,
-                    &sgs,
-                    &[],
-                    WarpMethod::Full,
-                    ShadeMethod::Paper,
-                );
+                    &Shading::new(ShadingMethod::Paper, &sgs, &[]),
+                )
+                .unwrap();
                 assert_eq!(got[3], 1.0);
                 max = want.iter().fold(max, |m, &v| m.max(v));
                 pairs.push((want, got, f.z().dot(-dir)));
@@ -746,11 +728,9 @@ mod tests {
                 [0.0; 4],
                 [0.0, 0.0, 5.0],
                 &prepared,
-                &[],
-                &[],
-                WarpMethod::Full,
-                ShadeMethod::Paper,
+                &Shading::new(ShadingMethod::Paper, &[], &[]),
             )
+            .unwrap()
         };
         assert_eq!(shade(-1.0), [0.0; 4]);
         assert_eq!(shade(f32::NAN), [0.0; 4]);

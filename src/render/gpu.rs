@@ -1,6 +1,5 @@
 //! The shading kernel on the Vulkan device: `glsl/shade.comp`, one invocation per pixel, the
-//! f32 twin of [`super::method::shade_method_culled`] (`paper`: [`super::shade::shade_asg`];
-//! ray cast with `asg_intersect` (`glsl/trace.glsl`), the hit shaded as a G-buffer texel by
+//! f32 twin of [`super::render_cpu_with`] (each hit by [`super::method::Shading::shade`]; ray cast with `asg_intersect` (`glsl/trace.glsl`), the hit shaded as a G-buffer texel by
 //! `asg_shade_gbuffer` (`glsl/gbuffer.glsl`, the entry of [`super::gbuffer::GbufferPass`] too),
 //! i.e. `asg_shade_asg` of `glsl/shading.glsl`; the method
 //! and the culling fraction are [`Features::method`] and [`Features::pixel_cull_ppm`]).
@@ -21,7 +20,7 @@
 //! | 1 | [`GpuObject`] × objects | 64 | kind, material, shape parameters, tangent |
 //! | 2 | [`GpuMaterial`] × materials | 144 | diffuse, specular, F0, model parameters, model/flags/lobe count, ≤ [`LOBE_COUNT_MAX`] lobes `(λ, μ, log c)` |
 //! | 3 | [`GpuRgbSg`] × SG lobes | 32 | axis, ν, per-channel `log c` |
-//! | 4 | [`GpuLight`] × lights | 32 | unit direction, radiance |
+//! | 4 | [`GpuDirectionalLight`] × lights | 32 | unit direction, radiance |
 //! | 5 | `[f32; 4]` × pixels of a chunk | 16 | RGBA: alpha 1 where a ray hit, 0 for a miss (RGB = the SG mixture then, as [`super::background`]) |
 //!
 //! An empty SG or light list binds a one-element placeholder that the kernel never reads (its
@@ -38,10 +37,10 @@ use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, 
 use crate::math::warp::WarpMethod;
 
 use super::features::Features;
-use super::method::ShadeMethod;
+use super::material::Prepared;
+use super::method::ShadingMethod;
 use super::scene::{Ndf, Scene, MAX_LIGHTS, MAX_SG_LOBES};
 use super::sgfit::RgbSg;
-use super::shade::Prepared;
 use super::trace::CameraBasis;
 
 /// The most NDF lobes per material the kernel's material struct holds (GGX fits use 1 to 4).
@@ -131,7 +130,7 @@ pub struct GpuRgbSg {
 /// One directional light (std430 `LightPacked`, 32 bytes).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct GpuLight {
+pub struct GpuDirectionalLight {
     /// `(unit direction towards the light, 0)`.
     pub direction: [f32; 4],
     /// `(radiance RGB, 0)`.
@@ -151,14 +150,14 @@ pub const SHADE_KERNEL: KernelSpec = KernelSpec::new(
         size_of::<GpuObject>(),
         size_of::<GpuMaterial>(),
         size_of::<GpuRgbSg>(),
-        size_of::<GpuLight>(),
+        size_of::<GpuDirectionalLight>(),
         size_of::<[f32; 4]>(),
     ],
 );
 
 /// The kernel's specialization constants for `features`, by constant id: workgroup x, y,
 /// ANISOTROPIC, WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT,
-/// LIGHT_COUNT, LOBE_COUNT, METHOD (booleans as 0/1; METHOD 0 = `paper`, 1 = `cubature`),
+/// LIGHT_COUNT, LOBE_COUNT, METHOD (booleans as 0/1; METHOD [`ShadingMethod::gpu_value`]),
 /// PIXEL_CULL (the f32 bits of the fraction).
 pub fn shade_constants(features: &Features) -> Vec<u32> {
     let b = u32::from;
@@ -175,19 +174,34 @@ pub fn shade_constants(features: &Features) -> Vec<u32> {
         features.sg_count,
         features.light_count,
         features.lobe_count,
-        match features.method {
-            ShadeMethod::Paper => 0,
-            ShadeMethod::Cubature => 1,
-        },
+        // check_inputs refuses a method without a GPU kernel before any pipeline is built.
+        features.method.gpu_value().unwrap_or(u32::MAX),
         (features.pixel_cull() as f32).to_bits(),
     ]
+}
+
+/// `method` has a GPU kernel ([`ShadingMethod::gpu_value`]); else [`Error::InvalidInput`]
+/// naming the methods that have one.
+pub fn check_gpu_method(method: ShadingMethod) -> Result<()> {
+    if method.gpu_value().is_some() {
+        return Ok(());
+    }
+    Err(Error::invalid(
+        "method",
+        format!(
+            "{} is CPU only (it has no GPU kernel); the GPU shades by {}",
+            method.name(),
+            ShadingMethod::names(&ShadingMethod::on_gpu())
+        ),
+    ))
 }
 
 fn features_error(why: String) -> Error {
     Error::invalid("shading features", why)
 }
 
-/// Checks that `features` can render the scene on the kernel: the counts match the data and fit
+/// Checks that `features` can render the scene on the kernel: the method has a GPU kernel
+/// ([`check_gpu_method`]), the counts match the data and fit
 /// the kernel's arrays (SG lobes ≤ [`MAX_SG_LOBES`], lights ≤ [`MAX_LIGHTS`], 1 ≤ lobes ≤
 /// [`LOBE_COUNT_MAX`]), every material's lobes on-axis (no [`Prepared::with_lobes`] lists:
 /// [`Prepared::has_off_axis_lobes`]), every feature the scene uses is on (a feature that is off
@@ -203,6 +217,7 @@ pub fn check_inputs(
     features: &Features,
 ) -> Result<()> {
     scene.validate()?;
+    check_gpu_method(features.method)?;
     Error::check_count(
         "prepared materials",
         prepared.len(),
@@ -412,14 +427,14 @@ pub fn pack_sgs(sgs: &[RgbSg]) -> Vec<GpuRgbSg> {
 }
 
 /// The scene's directional lights, directions normalised.
-pub fn pack_lights(scene: &Scene) -> Vec<GpuLight> {
+pub fn pack_lights(scene: &Scene) -> Vec<GpuDirectionalLight> {
     scene.lights.iter().map(pack_light).collect()
 }
 
 /// One directional light, its direction normalised.
-pub fn pack_light(l: &super::scene::Light) -> GpuLight {
+pub fn pack_light(l: &super::scene::Light) -> GpuDirectionalLight {
     let d = crate::math::Vec3::from_array(l.direction).normalize();
-    GpuLight {
+    GpuDirectionalLight {
         direction: v4(d.to_array(), 0.0),
         radiance: v4(l.radiance, 0.0),
     }
@@ -458,8 +473,8 @@ impl Grid for Rows {
     }
 }
 
-/// Renders `scene` on the device by the ASG method (`glsl/shade.comp`, the f32 twin of
-/// [`super::shade::shade_asg`]) with the kernel specialised on `features` (e.g.
+/// Renders `scene` on the device by [`Features::method`] (`glsl/shade.comp`, the f32 twin of
+/// [`super::render_cpu_with`]) with the kernel specialised on `features` (e.g.
 /// [`Features::of_scene`], or [`Features::general`] for the everything-on kernel). `prepared` are
 /// the scene's materials, `sgs` the environment's SG lobes (already culled).
 ///

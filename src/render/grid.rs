@@ -1,4 +1,4 @@
-//! The shading accuracy grid of single SG lights (issue "The anchors"): every [`PointMethod`]
+//! The shading accuracy grid of single SG lights: every [`ShadingMethod`]
 //! against `reference`, case by case, and its summary tables. Shared by `asg bench
 //! --shading-grid`, the full table (`cargo test --release --test shade_point -- --ignored
 //! --nocapture full_grid`) and the CI sample in `tests/shade_point.rs`.
@@ -21,10 +21,12 @@
 use crate::error::Result;
 use crate::math::Vec3;
 
-use super::point::{light_terms, shade_point, LightTerms, Point, PointMethod};
+use super::integrand::{LightTerms, Point};
+use super::material::{local_frame, Prepared};
+use super::method::{light_terms, ShadingMethod};
+use super::point::shade_point;
 use super::scene::{Material, Ndf};
 use super::sgfit::RgbSg;
-use super::shade::{local_frame, Prepared};
 
 /// The models of the grid, by name.
 pub const MODELS: [&str; 3] = ["ggx", "beckmann", "ashikhmin-shirley"];
@@ -139,12 +141,12 @@ pub struct Record {
     /// The reference radiance of each of [`VARIANTS`].
     pub reference: [f64; 4],
     /// Per method, its radiance of each variant (`None` where the method refuses the model).
-    pub values: Vec<(PointMethod, Option<[f64; 4]>)>,
+    pub values: Vec<(ShadingMethod, Option<[f64; 4]>)>,
 }
 
 impl Record {
     /// Relative errors `value/reference − 1` of `method` in the four variants (`None` if refused).
-    pub fn errors(&self, method: PointMethod) -> Option<[f64; 4]> {
+    pub fn errors(&self, method: ShadingMethod) -> Option<[f64; 4]> {
         let (_, v) = self.values.iter().find(|(m, _)| *m == method)?;
         let v = (*v)?;
         Some(std::array::from_fn(|k| v[k] / self.reference[k] - 1.0))
@@ -157,7 +159,7 @@ fn combine(t: &LightTerms) -> [f64; 4] {
 }
 
 /// [`LightTerms`] of a case by a per-light method (all variants at once).
-pub fn terms(case: &Case, method: PointMethod) -> Result<LightTerms> {
+pub fn terms(case: &Case, method: ShadingMethod) -> Result<LightTerms> {
     let mat = Prepared::new(&case.material(0.04, DIFFUSE))?;
     let (o, p) = case.geometry();
     light_terms(method, &Point { mat: &mat, o }, p, 0.5 * case.sharpness)
@@ -167,24 +169,24 @@ pub fn terms(case: &Case, method: PointMethod) -> Result<LightTerms> {
 /// that shows the numbers come from the reference: `None` in normal use).
 pub fn run_case(
     case: &Case,
-    methods: &[PointMethod],
-    perturb: Option<(PointMethod, f64)>,
+    methods: &[ShadingMethod],
+    perturb: Option<(ShadingMethod, f64)>,
 ) -> Result<Record> {
-    let reference = combine(&terms(case, PointMethod::Reference)?);
+    let reference = combine(&terms(case, ShadingMethod::Reference)?);
     let mut values = Vec::new();
     for &m in methods {
-        let v = match m {
-            PointMethod::Paper => {
-                let (o, p) = case.geometry();
-                let light = RgbSg::new(p, 0.5 * case.sharpness, [1.0; 3])?;
-                let mut v = [0.0; 4];
-                for (k, (f0, kd)) in VARIANTS.into_iter().enumerate() {
-                    let mat = Prepared::new(&case.material(f0, kd))?;
-                    v[k] = shade_point(m, &local_frame(), o, &mat, &[light], &[])?[0];
-                }
-                Some(v)
+        let v = if m.per_light() {
+            terms(case, m).ok().map(|t| combine(&t))
+        } else {
+            // A whole-point method: each variant shaded by itself.
+            let (o, p) = case.geometry();
+            let light = RgbSg::new(p, 0.5 * case.sharpness, [1.0; 3])?;
+            let mut v = [0.0; 4];
+            for (k, (f0, kd)) in VARIANTS.into_iter().enumerate() {
+                let mat = Prepared::new(&case.material(f0, kd))?;
+                v[k] = shade_point(m, &local_frame(), o, &mat, &[light], &[])?[0];
             }
-            _ => terms(case, m).ok().map(|t| combine(&t)),
+            Some(v)
         };
         let v = match (perturb, v) {
             (Some((pm, f)), Some(v)) if pm == m => Some(v.map(|x| x * f)),
@@ -238,7 +240,7 @@ impl Stats {
 /// The errors of `method` over the records and variants that `keep(case, variant)` selects.
 pub fn errors_where(
     records: &[Record],
-    method: PointMethod,
+    method: ShadingMethod,
     keep: impl Fn(&Case, usize) -> bool,
 ) -> Vec<f64> {
     let mut out = Vec::new();
@@ -273,7 +275,7 @@ pub fn splits() -> Vec<Split> {
 
 /// The summary table: per method, every row of [`splits`]; median / p90 / max of `|error|` in
 /// percent and the median signed error.
-pub fn table(records: &[Record], methods: &[PointMethod]) -> String {
+pub fn table(records: &[Record], methods: &[ShadingMethod]) -> String {
     let mut out = format!("{:<22}", "split");
     for m in methods {
         out += &format!(" | {:^30}", m.name());

@@ -1,142 +1,341 @@
-//! The renderer's shading methods ([`ShadeMethod`]): `paper` (Xu et al. 2013's pipeline,
-//! [`super::shade::shade_asg`]) and `cubature` (the default: the half-vector cubature of
-//! [`super::cubature`] per SG light lobe, docs/math.md §6.3), on the CPU in f64 — the twins of
-//! `glsl/shading.glsl` `shade_asg` specialised on its `METHOD` constant.
+//! The shading methods: one type, [`ShadingMethod`], for every place that shades — the renderer
+//! on the CPU ([`super::render_cpu_with`]) and on the GPU (`render::gpu::render_gpu`, the
+//! G-buffer pass `render::gbuffer`), the per-point op ([`super::point::shade_point`], `asg eval`'s
+//! `shade`), its GPU twin (`render::point_gpu::ShadePoints`), `asg render --method` and the
+//! bench's shading grid.
 //!
-//! Per SG lobe `k` (contract convention `c_k exp(2ν(v·p − 1))`), `cubature` adds
-//! `c_k · k_s · (F0·a + (1 − F0)·b)` with `(a, b)` from [`super::cubature::specular`] (Schlick's
-//! Fresnel split, [`super::point::LightTerms`]) and the diffuse `c_k · k_d/π ·`
-//! [`diffuse_sg_fitted`]; directional lights take the true BRDF ([`add_lights`]).
+//! Each method is one row of the table [`ShadingMethod::info`]: its name, its Rust twin (the f64
+//! function, [`Kernel`]), its GLSL function in `glsl/shading.glsl` and its value of the
+//! specialization constant `ASG_METHOD` (`ASG_METHOD_<NAME>` in `glsl/shading_layout.glsl`), or
+//! none: CPU only. Every list of methods is derived from [`ShadingMethod::ALL`] and the table; no
+//! other code matches on the method. One default per purpose: [`ShadingMethod::ACCURATE`] and
+//! [`ShadingMethod::ENGINE`]. `docs/adding-a-shading-method.md`: how to add one.
+//!
+//! Every method but `paper` shades light by light ([`Kernel::PerLight`]): per SG lobe `k`
+//! (contract convention `c_k exp(2ν(v·p − 1))`) it adds `c_k (k_s (F0·a + (1 − F0)·b) + k_d/π ·
+//! diffuse)` with the method's [`LightTerms`] `(a, b, diffuse)` (Schlick's Fresnel split, so the
+//! three channels cost one integration), optionally culling lobes per pixel ([`lobe_bound`]);
+//! directional lights take the true BRDF ([`add_lights`]) in every method.
 
 use std::f64::consts::PI;
 
+use crate::error::{Error, Result};
 use crate::math::brdf::smith_g1;
 use crate::math::ndf::NdfModel;
 use crate::math::special::one_minus_exp_over;
 use crate::math::warp::WarpMethod;
 use crate::math::{Frame, Vec3};
 
-use super::cubature::{self, Rule};
-use super::integrand::Point;
+use super::integrand::{check_sg_light, LightTerms, Point};
+use super::material::Prepared;
 use super::scene::Light;
 use super::sgfit::RgbSg;
-use super::shade::{add_lights, shade_asg, Prepared, Rgb};
-use super::trace::Hit;
+use super::shade::{add_lights, shade_asg, Rgb};
+use super::{cubature, paper_peak, reference_terms, tok24};
 
-/// How the renderer shades a hit (specialization constant 12 of `glsl/shade.comp`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum ShadeMethod {
+/// A shading method (the table: [`ShadingMethod::info`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ShadingMethod {
+    /// Half-vector cubature of the true BRDF·cosine against each SG light
+    /// ([`super::cubature`]).
+    Cubature,
+    /// The paper's warped lobes with the Laplace ASG·SG inner product and the factors at the
+    /// peak of each product ([`super::paper_peak`]).
+    PaperPeak,
+    /// Tokuyoshi et al. 2024 (docs/math.md §6.3b) with the corrected `det S`: GGX with Smith
+    /// shadowing and roughness < 1 only (others are refused with [`Error::OutOfDomain`])
+    /// ([`super::tok24`]).
+    Tok24,
     /// Xu et al. 2013: warped ASG lobes, ASG·SG inner products, factors frozen at the lobe
     /// centre, diffuse by the cosine SG ([`shade_asg`]).
     Paper,
-    /// Half-vector cubature of the true BRDF·cosine per SG lobe, diffuse by
-    /// [`diffuse_sg_fitted`] (module docs).
-    #[default]
-    Cubature,
+    /// Ground truth by adaptive sphere quadrature (f64, CPU only; [`super::reference_terms`]).
+    Reference,
 }
 
-impl ShadeMethod {
-    /// Every method, the default first.
-    pub const ALL: [ShadeMethod; 2] = [ShadeMethod::Cubature, ShadeMethod::Paper];
+/// How a method's Rust twin shades a point.
+#[derive(Clone, Copy, Debug)]
+pub enum Kernel {
+    /// Light by light: the [`LightTerms`] of one unit SG light `exp(2ν(v·p − 1))` at a point
+    /// (`p` local and unit, `ν > 0`: checked before the call), summed over the lights by
+    /// [`Shading::shade`].
+    PerLight(fn(&Point<'_>, Vec3<f64>, f64) -> Result<LightTerms>),
+    /// The whole point at once: `f(frame, o, material, SG lights, lights, warp)`.
+    Whole(fn(&Frame<f64>, Vec3<f64>, &Prepared, &[RgbSg], &[Light], WarpMethod) -> Rgb),
+}
 
-    /// The method's name (`asg render --method`).
-    pub fn name(self) -> &'static str {
+/// A method's GPU form: its function in `glsl/shading.glsl` and its value of `ASG_METHOD`
+/// (`ASG_METHOD_<NAME>` in `glsl/shading_layout.glsl`, the name upper-cased, `-` as `_`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Glsl {
+    /// The GLSL function (`asg_<twin>`).
+    pub function: &'static str,
+    /// The specialization constant's value.
+    pub value: u32,
+}
+
+/// One row of the methods' table.
+#[derive(Clone, Copy, Debug)]
+pub struct MethodInfo {
+    /// The name (`asg eval`'s `"method"`, `asg render --method`, the bench's rows).
+    pub name: &'static str,
+    /// What it does, in a few words (help texts).
+    pub about: &'static str,
+    /// The Rust twin's path (for messages and docs; [`MethodInfo::kernel`] is the function).
+    pub twin: &'static str,
+    /// The Rust twin.
+    pub kernel: Kernel,
+    /// The GPU form; `None`: CPU only.
+    pub glsl: Option<Glsl>,
+}
+
+impl ShadingMethod {
+    /// Every method, the default ([`ShadingMethod::ACCURATE`]) first.
+    pub const ALL: [ShadingMethod; 5] = [
+        ShadingMethod::Cubature,
+        ShadingMethod::PaperPeak,
+        ShadingMethod::Tok24,
+        ShadingMethod::Paper,
+        ShadingMethod::Reference,
+    ];
+
+    /// The most accurate method with a GPU kernel: the default of the per-point op
+    /// (`asg eval`'s `shade`) and the first of `asg render`.
+    pub const ACCURATE: ShadingMethod = ShadingMethod::Cubature;
+
+    /// The engine's method: the default of the G-buffer pass, of [`super::features::Features`]
+    /// and of the GLSL entry point (`ASG_METHOD`'s default in `ASG_SHADING_CONSTANTS`).
+    pub const ENGINE: ShadingMethod = ShadingMethod::Paper;
+
+    /// The method's row of the table.
+    pub const fn info(self) -> MethodInfo {
         match self {
-            ShadeMethod::Paper => "paper",
-            ShadeMethod::Cubature => "cubature",
+            ShadingMethod::Cubature => MethodInfo {
+                name: "cubature",
+                about: "half-vector cubature of the true BRDF·cosine against each light lobe",
+                twin: "render::cubature::light_terms",
+                kernel: Kernel::PerLight(cubature::light_terms),
+                glsl: Some(Glsl {
+                    function: "asg_cubature_light_terms",
+                    value: 1,
+                }),
+            },
+            ShadingMethod::PaperPeak => MethodInfo {
+                name: "paper-peak",
+                about: "warped lobes, Laplace ASG·SG inner products, factors at the peak of \
+                        each product",
+                twin: "render::paper_peak::light_terms",
+                kernel: Kernel::PerLight(paper_peak::light_terms),
+                glsl: None,
+            },
+            ShadingMethod::Tok24 => MethodInfo {
+                name: "tok24",
+                about: "Tokuyoshi et al. 2024's SG lighting; GGX with Smith only",
+                twin: "render::tok24::light_terms",
+                kernel: Kernel::PerLight(tok24::light_terms),
+                glsl: None,
+            },
+            ShadingMethod::Paper => MethodInfo {
+                name: "paper",
+                about: "warped lobes, ASG·SG inner products, factors frozen at the lobe centre",
+                twin: "render::shade::shade_asg",
+                kernel: Kernel::Whole(shade_asg),
+                glsl: Some(Glsl {
+                    function: "asg_shade_asg",
+                    value: 0,
+                }),
+            },
+            ShadingMethod::Reference => MethodInfo {
+                name: "reference",
+                about: "f64 quadrature of the true BRDF against the SG light",
+                twin: "render::reference_terms::light_terms",
+                kernel: Kernel::PerLight(reference_terms::light_terms),
+                glsl: None,
+            },
         }
+    }
+
+    /// The method's name.
+    pub fn name(self) -> &'static str {
+        self.info().name
     }
 
     /// The method with the given name.
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|m| m.name() == name)
     }
+
+    /// The value of `ASG_METHOD` (`None`: CPU only).
+    pub fn gpu_value(self) -> Option<u32> {
+        self.info().glsl.map(|g| g.value)
+    }
+
+    /// The methods with a GPU kernel, in [`ShadingMethod::ALL`]'s order.
+    pub fn on_gpu() -> Vec<ShadingMethod> {
+        Self::ALL
+            .into_iter()
+            .filter(|m| m.gpu_value().is_some())
+            .collect()
+    }
+
+    /// True for a method that shades light by light ([`Kernel::PerLight`]: per-pixel culling
+    /// applies, the lights are checked one by one).
+    pub fn per_light(self) -> bool {
+        matches!(self.info().kernel, Kernel::PerLight(_))
+    }
+
+    /// True for a method that takes the paper's warp ([`Kernel::Whole`]).
+    pub fn uses_warp(self) -> bool {
+        !self.per_light()
+    }
+
+    /// The names of `methods`, comma-separated (help texts and errors).
+    pub fn names(methods: &[ShadingMethod]) -> String {
+        methods
+            .iter()
+            .map(|m| m.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
-/// Below this sharpness `λ = 2ν` [`diffuse_sg_fitted`] takes its series (Hill's fit fails there:
-/// its `scale` turns negative below `λ ≈ 0.65`).
-pub const DIFFUSE_SERIES_BELOW: f64 = 1.5;
+/// What a point is shaded with: the method, the paper's warp (`paper` only), the SG lights
+/// (contract convention `c·exp(2ν(v·p − 1))`), the directional lights, and the per-pixel
+/// culling fraction of per-light methods (0 culls nothing; [`Shading::shade`]).
+///
+/// ```
+/// use asg::math::{Frame, Vec3};
+/// use asg::render::material::Prepared;
+/// use asg::render::method::{Shading, ShadingMethod};
+/// use asg::render::scene::Scene;
+/// use asg::render::sgfit::RgbSg;
+///
+/// let mat = Prepared::new(&Scene::default_scene(1, 1).materials[0])?;
+/// let sgs = [RgbSg::new(Vec3::new(0.0, 0.6, 0.8), 20.0, [1.0, 0.9, 0.8])?];
+/// let frame = Frame::from_unit_axis(Vec3::new(0.0, 0.0, 1.0));
+/// let o = Vec3::new(0.0, -0.6, 0.8);
+/// let rgb = Shading::new(ShadingMethod::ACCURATE, &sgs, &[]).shade(&frame, o, &mat)?;
+/// assert!(rgb.iter().all(|&c| c > 0.0));
+/// # Ok::<(), asg::Error>(())
+/// ```
+#[derive(Clone, Copy, Debug)]
+pub struct Shading<'a> {
+    /// The method.
+    pub method: ShadingMethod,
+    /// The paper's warp (methods with [`ShadingMethod::uses_warp`]).
+    pub warp: WarpMethod,
+    /// The SG lights.
+    pub sgs: &'a [RgbSg],
+    /// The directional lights.
+    pub lights: &'a [Light],
+    /// Per-pixel culling of SG lobes (per-light methods): a lobe whose [`lobe_bound`] is at
+    /// most this fraction of the contribution of the lobes taken so far is skipped.
+    pub pixel_cull: f64,
+}
 
-/// `∫ exp(2ν(v·p − 1)) (n·v)⁺ dv` for a unit SG with `p·n = cos_pn`. For wide lobes
-/// (`λ = 2ν <` [`DIFFUSE_SERIES_BELOW`]) the Taylor series of `e^{λ p·v}` to order 4 with its
-/// moments against the clamped cosine in closed form (`π`, `2π/3 c`, `π/4 (1 + c²)`, `2π/5 c`,
-/// `π (s⁴/8 + s²c²/2 + c⁴/3)`, `c = cos_pn`, `s² = 1 − c²`); otherwise Hill's fitted
-/// approximation of the SG irradiance (S. Hill, in M. Pettineo, "SG Series Part 3: Diffuse
-/// Lighting From an SG Light Source", 2016; sharpness `λ = 2ν`): with `e = e^{−λ}`,
-/// `scale = 1 + 2e² − 1/λ`, `bias = (e − e²)/λ − e²`, `x = √(1 − scale)`, `x0 = 0.36 cos`,
-/// `x1 = x/(4·0.36)`, `y = (x0 + x1)²/x` where `|x0| ≤ x1`, else `max(cos, 0)`; the value is
-/// `(scale·y + bias) · 2π(1 − e^{−2λ})/λ`, clamped at 0. Against adaptive quadrature
-/// (`tests/render.rs` `diffuse_fit_against_quadrature`, ν 0.05–1000, angles 0–180°): within
-/// 2.3 % of the lobe's head-on value (0.14 % for ν ≤ 0.5, 1.6 % for ν ≥ 1), where the paper's
-/// cosine-SG route is 17 % off. About as cheap as that route. GLSL twin:
-/// `diffuse_sg_fitted`.
-pub fn diffuse_sg_fitted(cos_pn: f64, nu: f64) -> f64 {
-    let lambda = 2.0 * nu;
-    if lambda < DIFFUSE_SERIES_BELOW {
-        // e^{−λ} Σ_k λ^k/k! ∫ (p·v)^k (n·v)⁺ dv, the moments for k = 0..4 in closed form.
-        let c = cos_pn.clamp(-1.0, 1.0);
-        let (c2, s2) = (c * c, 1.0 - c * c);
-        let m = [
-            PI,
-            2.0 * PI / 3.0 * c,
-            PI / 4.0 * (1.0 + c2),
-            2.0 * PI / 5.0 * c,
-            PI * (s2 * s2 / 8.0 + s2 * c2 / 2.0 + c2 * c2 / 3.0),
-        ];
-        let (mut sum, mut term) = (0.0, 1.0);
-        for (k, mk) in m.iter().enumerate() {
-            sum += term * mk;
-            term *= lambda / (k + 1) as f64;
+impl<'a> Shading<'a> {
+    /// `method` under `sgs` and `lights`, with the full warp and no culling.
+    pub fn new(method: ShadingMethod, sgs: &'a [RgbSg], lights: &'a [Light]) -> Self {
+        Self {
+            method,
+            warp: WarpMethod::Full,
+            sgs,
+            lights,
+            pixel_cull: 0.0,
         }
-        return ((-lambda).exp() * sum).max(0.0);
     }
-    let (c0, c1) = (0.36, 1.0 / (4.0 * 0.36));
-    let eml = (-lambda).exp();
-    let em2l = eml * eml;
-    let rl = 1.0 / lambda;
-    let scale = 1.0 + 2.0 * em2l - rl;
-    let bias = (eml - em2l) * rl - em2l;
-    let x = (1.0 - scale).max(0.0).sqrt();
-    let (x0, x1) = (c0 * cos_pn, c1 * x);
-    let y = if x0.abs() <= x1 {
-        (x0 + x1) * (x0 + x1) / x
-    } else {
-        cos_pn.clamp(0.0, 1.0)
-    };
-    let integral = 4.0 * PI * one_minus_exp_over(2.0 * lambda);
-    ((scale * y + bias) * integral).max(0.0)
+
+    /// The same with the warp `warp`.
+    pub fn with_warp(self, warp: WarpMethod) -> Self {
+        Self { warp, ..self }
+    }
+
+    /// The same with the per-pixel culling fraction `fraction`.
+    pub fn with_pixel_cull(self, fraction: f64) -> Self {
+        Self {
+            pixel_cull: fraction,
+            ..self
+        }
+    }
+
+    /// The radiance leaving the point with shading frame `f = [t, b, n]` towards `o` (unit,
+    /// away from the surface) by the method's Rust twin (module docs): the CPU twin of
+    /// `asg_shade_asg` in `glsl/shading.glsl` specialised on `ASG_METHOD` (and
+    /// `ASG_PIXEL_CULL`). Per-light methods with culling: in the given lobe order, a lobe whose
+    /// [`lobe_bound`] is at most `pixel_cull` of the contribution (summed over channels) of the
+    /// lobes taken so far is skipped, so `s` skipped lobes add at most `s·pixel_cull` of the
+    /// pixel's total to the error; order the lobes brightest first ([`order_for_culling`]).
+    /// `o` below the surface (`n·o ≤ 0`) gives black.
+    ///
+    /// Errors (per-light methods, `o` above the surface): a light that is not a unit axis with
+    /// a finite `ν > 0` ([`Error::InvalidInput`]), and the method's own (`tok24` on a model it
+    /// does not hold, [`Error::OutOfDomain`]).
+    pub fn shade(&self, f: &Frame<f64>, o: Vec3<f64>, mat: &Prepared) -> Result<Rgb> {
+        match self.method.info().kernel {
+            Kernel::Whole(shade) => Ok(shade(f, o, mat, self.sgs, self.lights, self.warp)),
+            Kernel::PerLight(terms) => self.shade_per_light(terms, f, o, mat),
+        }
+    }
+
+    fn shade_per_light(
+        &self,
+        terms: fn(&Point<'_>, Vec3<f64>, f64) -> Result<LightTerms>,
+        f: &Frame<f64>,
+        o: Vec3<f64>,
+        mat: &Prepared,
+    ) -> Result<Rgb> {
+        let mut out = [0.0; 3];
+        let local_o = f.to_local(o);
+        if local_o.z <= 0.0 {
+            // Below the surface: black, directional lights included (as `shade_asg`).
+            return Ok(out);
+        }
+        let m = &mat.material;
+        let pt = Point { mat, o: local_o };
+        let fraction = self.pixel_cull;
+        let mut total = 0.0;
+        for sg in self.sgs {
+            let p = f.to_local(sg.axis);
+            if fraction > 0.0 && lobe_bound(mat, local_o.z, p.z, sg) <= fraction * total {
+                continue;
+            }
+            check_sg_light(p, sg.nu)?;
+            let t = terms(&pt, p, sg.nu)?;
+            for k in 0..3 {
+                let spec = match m.fresnel {
+                    Some(f0) => f0[k] * t.a + (1.0 - f0[k]) * t.b,
+                    None => t.a,
+                };
+                let v = sg.c[k] * (m.specular[k] * spec + m.diffuse[k] / PI * t.diffuse);
+                out[k] += v;
+                total += v;
+            }
+        }
+        add_lights(&mut out, f, o, mat, self.lights);
+        Ok(out)
+    }
 }
 
-/// The radiance leaving a hit towards `o` (unit, towards the eye) by `method`, with per-pixel
-/// culling of SG lobes at `fraction` (`cubature` only, [`shade_cubature_culled`]; `paper`
-/// ignores it; 0 culls nothing): the renderer's CPU twin of `glsl/shading.glsl` `shade_asg`
-/// (`warp` is the paper's warp; `cubature` does not use it).
-#[allow(clippy::too_many_arguments)]
-pub fn shade_method_culled(
-    method: ShadeMethod,
-    hit: &Hit,
-    o: Vec3<f64>,
-    mat: &Prepared,
-    sgs: &[RgbSg],
-    lights: &[Light],
-    warp: WarpMethod,
-    fraction: f64,
-) -> Rgb {
-    match method {
-        ShadeMethod::Paper => shade_asg(&hit.frame, o, mat, sgs, lights, warp),
-        ShadeMethod::Cubature => shade_cubature_culled(&hit.frame, o, mat, sgs, lights, fraction),
+/// [`LightTerms`] of the unit SG light `exp(2ν(v·p − 1))` (`p` local, unit) at a point by a
+/// per-light `method`, the light checked first ([`Error::InvalidInput`] for a non-unit axis or
+/// `ν` not finite and > 0). A whole-point method (`paper`) has no such split: an error.
+pub fn light_terms(
+    method: ShadingMethod,
+    pt: &Point<'_>,
+    p: Vec3<f64>,
+    nu: f64,
+) -> Result<LightTerms> {
+    check_sg_light(p, nu)?;
+    match method.info().kernel {
+        Kernel::PerLight(terms) => terms(pt, p, nu),
+        Kernel::Whole(_) => Err(Error::invalid(
+            "method",
+            format!(
+                "{} has no per-light split (shade_point runs it whole)",
+                method.name()
+            ),
+        )),
     }
-}
-
-/// The `cubature` method (module docs) at a shading frame `[t, b, n]`.
-pub fn shade_cubature_at(
-    f: &Frame<f64>,
-    o: Vec3<f64>,
-    mat: &Prepared,
-    sgs: &[RgbSg],
-    lights: &[Light],
-) -> Rgb {
-    shade_cubature_culled(f, o, mat, sgs, lights, 0.0)
 }
 
 /// An upper bound of the NDF, `max_h D(h)`: GGX `max(1, α_max)⁴/(π α_x α_y)`, Beckmann
@@ -205,63 +404,97 @@ fn smith_g1_bound(model: &NdfModel<f64>, o: Vec3<f64>) -> f64 {
         },
         m => m,
     };
-    smith_g1(&rough, &super::shade::local_frame(), o).max(1e-6)
-}
-
-/// [`shade_cubature_at`] with per-pixel culling: in the given lobe order, a lobe whose
-/// [`lobe_bound`] is at most `fraction` of the contribution (summed over channels) of the lobes
-/// taken so far is skipped. Each skipped lobe adds at most `fraction` of the pixel's total to
-/// the error, so `s` skipped lobes at most `s·fraction`; order the lobes brightest first
-/// ([`order_for_culling`]) so the running total grows early. `fraction = 0` culls nothing.
-/// GLSL twin: `shade_asg` with `PIXEL_CULL` (specialization constant 13).
-pub fn shade_cubature_culled(
-    f: &Frame<f64>,
-    o: Vec3<f64>,
-    mat: &Prepared,
-    sgs: &[RgbSg],
-    lights: &[Light],
-    fraction: f64,
-) -> Rgb {
-    let mut out = [0.0; 3];
-    let local_o = f.to_local(o);
-    if local_o.z <= 0.0 {
-        return out;
-    }
-    let m = &mat.material;
-    let pt = Point { mat, o: local_o };
-    let rule = Rule::default();
-    let with_diffuse = m.diffuse.iter().any(|&d| d > 0.0);
-    let mut total = 0.0;
-    for sg in sgs {
-        let p = f.to_local(sg.axis);
-        if fraction > 0.0 && lobe_bound(mat, local_o.z, p.z, sg) <= fraction * total {
-            continue;
-        }
-        let (a, b) = cubature::specular(&pt, p, sg.nu, &rule);
-        let diffuse = if with_diffuse {
-            diffuse_sg_fitted(p.z, sg.nu)
-        } else {
-            0.0
-        };
-        for k in 0..3 {
-            let spec = match m.fresnel {
-                Some(f0) => f0[k] * a + (1.0 - f0[k]) * b,
-                None => a,
-            };
-            let v = sg.c[k] * (m.specular[k] * spec + m.diffuse[k] / PI * diffuse);
-            out[k] += v;
-            total += v;
-        }
-    }
-    add_lights(&mut out, f, o, mat, lights);
-    out
+    smith_g1(&rough, &super::material::local_frame(), o).max(1e-6)
 }
 
 /// The lobes brightest first (by their integral summed over the channels), the order in which
-/// per-pixel culling ([`shade_cubature_culled`]) works best.
+/// per-pixel culling ([`Shading::shade`]) works best.
 pub fn order_for_culling(sgs: &[RgbSg]) -> Vec<RgbSg> {
     let energy = |s: &RgbSg| s.c.iter().sum::<f64>() * one_minus_exp_over(4.0 * s.nu);
     let mut v = sgs.to_vec();
     v.sort_by(|a, b| energy(b).total_cmp(&energy(a)));
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const LAYOUT: &str = include_str!("../../glsl/shading_layout.glsl");
+    const SHADING: &str = include_str!("../../glsl/shading.glsl");
+
+    /// `ASG_METHOD_<NAME>` of a method.
+    fn glsl_constant(m: ShadingMethod) -> String {
+        format!("ASG_METHOD_{}", m.name().to_uppercase().replace('-', "_"))
+    }
+
+    /// Names are unique and round-trip; the defaults have GPU kernels.
+    #[test]
+    fn names_and_defaults() {
+        for m in ShadingMethod::ALL {
+            assert_eq!(ShadingMethod::from_name(m.name()), Some(m));
+        }
+        let mut names: Vec<_> = ShadingMethod::ALL.iter().map(|m| m.name()).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), ShadingMethod::ALL.len());
+        assert_eq!(ShadingMethod::ALL[0], ShadingMethod::ACCURATE);
+        assert!(ShadingMethod::ACCURATE.gpu_value().is_some());
+        assert!(ShadingMethod::ENGINE.gpu_value().is_some());
+        assert_eq!(ShadingMethod::from_name("fresnel"), None);
+    }
+
+    /// The table's GPU values are the GLSL constants `ASG_METHOD_<NAME>` of
+    /// `glsl/shading_layout.glsl` (each once, distinct), a method without a GPU kernel has none,
+    /// `ASG_METHOD`'s default is [`ShadingMethod::ENGINE`]'s, and each GPU method's function is
+    /// defined in `glsl/shading.glsl`, a per-light one dispatched by `asg_light_terms`.
+    #[test]
+    fn glsl_constants_and_functions_match_the_table() {
+        let mut values = Vec::new();
+        for m in ShadingMethod::ALL {
+            let name = glsl_constant(m);
+            let lines: Vec<&str> = LAYOUT
+                .lines()
+                .filter(|l| l.starts_with(&format!("const uint {name} ")))
+                .collect();
+            match m.info().glsl {
+                Some(g) => {
+                    assert_eq!(
+                        lines,
+                        [format!("const uint {name} = {}u;", g.value)],
+                        "{name}"
+                    );
+                    values.push(g.value);
+                    let def = format!("{}(", g.function);
+                    assert!(
+                        SHADING
+                            .lines()
+                            .any(|l| !l.starts_with(' ') && l.contains(&def)),
+                        "{} is not defined in shading.glsl",
+                        g.function
+                    );
+                    if m.per_light() {
+                        let arm = format!(
+                            "if (ASG_METHOD == {name}) {{\n        return {}(c, diffuse);",
+                            g.function
+                        );
+                        assert!(SHADING.contains(&arm), "asg_light_terms lacks {name}");
+                    }
+                }
+                None => assert!(lines.is_empty(), "{name} defined for a CPU-only method"),
+            }
+        }
+        let n = values.len();
+        values.sort_unstable();
+        values.dedup();
+        assert_eq!(values.len(), n, "two methods share a value");
+        let default = format!(
+            "layout(constant_id = 12) const uint ASG_METHOD = {}; \\",
+            glsl_constant(ShadingMethod::ENGINE)
+        );
+        assert!(
+            LAYOUT.contains(&default),
+            "ASG_METHOD's default is not ENGINE's"
+        );
+    }
 }

@@ -3,16 +3,18 @@
 //!
 //! - [`scene`]: the scene format; [`trace`]: camera rays and intersection;
 //! - [`envmap`]: lat-long EXR environments and the built-in sky; [`sgfit`]: their SG mixtures;
-//! - [`shade`]: per-pixel shading by the ASG method (CPU twin of the GPU kernel) and by ground
-//!   truth; [`method`]: the renderer's methods (`paper`, the default `cubature`);
+//! - [`material`]: a material prepared for shading; [`method`]: the shading methods, one type
+//!   for the renderer, the point op, the G-buffer pass and the bench, and their table;
+//! - [`shade`]: per-pixel shading by the paper's method and by ground truth; the per-light
+//!   methods [`cubature`], [`paper_peak`], [`tok24`] and [`reference_terms`] over [`integrand`];
 //!   [`features`]: what a scene needs (the kernel's specialisation);
-//! - [`point`]: one point under SG lights, light by light, by `reference`, `paper`, `tok24`,
-//!   `paper-peak` and the default [`cubature`]; [`grid`]: their accuracy grid;
+//! - [`point`]: one point under SG lights by any method; [`grid`]: their accuracy grid;
 //! - [`gpu`]: the shading kernel on the Vulkan device; [`gbuffer`]: the same shading as a pass
 //!   over a host engine's G-buffer; [`image`]: images and their error.
 //!
-//! This module's functions render whole images on the CPU: [`render_reference`] (ground truth,
-//! threaded, with progress) and [`render_cpu`] (the ASG method in f64).
+//! This module's functions render whole images on the CPU, on rayon's pool: [`render_reference`]
+//! (ground truth, with progress), [`render_cpu`] (the paper's method in f64) and
+//! [`render_cpu_with`] (any method).
 
 pub mod cubature;
 pub mod envmap;
@@ -24,28 +26,36 @@ pub mod gpu;
 pub mod grid;
 pub mod image;
 pub mod integrand;
+pub mod material;
 pub mod method;
+pub mod paper_peak;
 pub mod point;
 #[cfg(feature = "gpu")]
 pub mod point_gpu;
+pub mod reference_terms;
 pub mod scene;
 pub mod sgfit;
 pub mod sgndf;
 pub mod shade;
+pub mod tok24;
 pub mod trace;
 pub mod truth;
 
+use std::convert::Infallible;
 use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::math::warp::WarpMethod;
 
 use envmap::EnvMap;
 use image::Image;
-use method::ShadeMethod;
+use material::Prepared;
+use method::Shading;
 use scene::{Environment, Scene};
 use sgfit::RgbSg;
-use shade::{shade_reference, Grid, Prepared, Rgb};
+use shade::{shade_reference, Grid, Rgb};
 use trace::{intersect, CameraBasis};
 pub use truth::{background, irradiance, irradiance_samples, split_hot, SplitEnv, TruthLight};
 
@@ -65,50 +75,30 @@ pub fn prepare(scene: &Scene) -> Result<Vec<Prepared>> {
     scene.materials.iter().map(Prepared::new).collect()
 }
 
-/// Runs `f(x, y)` for every pixel on all cores (row-interleaved), reporting finished rows to
-/// `progress(done, total)`.
-fn per_pixel(
+/// Runs `f(x, y)` for every pixel on rayon's pool (a row per task), reporting finished rows to
+/// `progress(done, total)`; the first error of a pixel (in row order) is returned instead.
+fn per_pixel<E: Send>(
     width: usize,
     height: usize,
     progress: &(dyn Fn(usize, usize) + Sync),
-    f: &(dyn Fn(usize, usize) -> Rgb + Sync),
-) -> Image {
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(height.max(1));
-    let next = AtomicUsize::new(0);
+    f: &(dyn Fn(usize, usize) -> std::result::Result<Rgb, E> + Sync),
+) -> std::result::Result<Image, E> {
     let done = AtomicUsize::new(0);
-    let mut rows: Vec<(usize, Vec<[f32; 3]>)> = std::thread::scope(|s| {
-        let workers: Vec<_> = (0..threads)
-            .map(|_| {
-                s.spawn(|| {
-                    let mut out = Vec::new();
-                    loop {
-                        let y = next.fetch_add(1, Ordering::Relaxed);
-                        if y >= height {
-                            break;
-                        }
-                        let row = (0..width)
-                            .map(|x| f(x, y).map(|c| c as f32))
-                            .collect::<Vec<_>>();
-                        out.push((y, row));
-                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, height);
-                    }
-                    out
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().expect("render worker panicked"))
-            .collect()
-    });
-    rows.sort_by_key(|r| r.0);
+    let rows = (0..height)
+        .into_par_iter()
+        .map(|y| {
+            let row = (0..width)
+                .map(|x| f(x, y).map(|c| c.map(|v| v as f32)))
+                .collect::<std::result::Result<Vec<_>, E>>()?;
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, height);
+            Ok(row)
+        })
+        .collect::<std::result::Result<Vec<_>, E>>()?;
     let mut img = Image::new(width, height);
-    for (y, row) in rows {
+    for (y, row) in rows.into_iter().enumerate() {
         img.pixels[y * width..(y + 1) * width].copy_from_slice(&row);
     }
-    img
+    Ok(img)
 }
 
 /// The ground-truth image: the true BRDF against `light` ([`shade_reference`]: composite
@@ -123,9 +113,9 @@ pub fn render_reference(
 ) -> Image {
     let cam = CameraBasis::new(&scene.camera);
     let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
-    per_pixel(w, h, progress, &|x, y| {
+    let img = per_pixel::<Infallible>(w, h, progress, &|x, y| {
         let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
-        match intersect(scene, cam.eye, dir) {
+        Ok(match intersect(scene, cam.eye, dir) {
             Some(hit) => shade_reference(
                 &hit,
                 -dir,
@@ -135,53 +125,51 @@ pub fn render_reference(
                 grid,
             ),
             None => (light.miss)(dir),
-        }
-    })
+        })
+    });
+    img.unwrap_or_else(|e| match e {})
 }
 
-/// The paper's method on the CPU in f64 ([`shade::shade_asg`]): [`render_cpu_method`] with `paper`.
+/// The paper's method on the CPU in f64 ([`shade::shade_asg`], which cannot fail):
+/// [`render_cpu_with`] by `paper` with the warp `warp`.
 pub fn render_cpu(scene: &Scene, prepared: &[Prepared], sgs: &[RgbSg], warp: WarpMethod) -> Image {
-    render_cpu_method(scene, prepared, sgs, warp, ShadeMethod::Paper)
-}
-
-/// The renderer on the CPU in f64 by `method` ([`method::shade_method_culled`], the GPU kernel's twin);
-/// misses show the SG mixture (what the method sees of the environment).
-pub fn render_cpu_method(
-    scene: &Scene,
-    prepared: &[Prepared],
-    sgs: &[RgbSg],
-    warp: WarpMethod,
-    method: ShadeMethod,
-) -> Image {
-    render_cpu_culled(scene, prepared, sgs, warp, method, 0.0)
-}
-
-/// [`render_cpu_method`] with per-pixel culling of SG lobes at `fraction`
-/// ([`method::shade_cubature_culled`]; `cubature` only).
-pub fn render_cpu_culled(
-    scene: &Scene,
-    prepared: &[Prepared],
-    sgs: &[RgbSg],
-    warp: WarpMethod,
-    method: ShadeMethod,
-    fraction: f64,
-) -> Image {
     let cam = CameraBasis::new(&scene.camera);
     let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
-    per_pixel(w, h, &|_, _| {}, &|x, y| {
+    let img = per_pixel::<Infallible>(w, h, &|_, _| {}, &|x, y| {
         let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
-        match intersect(scene, cam.eye, dir) {
-            Some(hit) => method::shade_method_culled(
-                method,
-                &hit,
+        Ok(match intersect(scene, cam.eye, dir) {
+            Some(hit) => shade::shade_asg(
+                &hit.frame,
                 -dir,
                 &prepared[hit.material],
                 sgs,
                 &scene.lights,
                 warp,
-                fraction,
             ),
             None => background(sgs, dir),
+        })
+    });
+    img.unwrap_or_else(|e| match e {})
+}
+
+/// The renderer on the CPU in f64 by `shading` ([`Shading::shade`] at each camera ray's hit;
+/// its lights are normally the scene's), the twin of `render::gpu::render_gpu`; misses show
+/// the SG mixture (what the methods see of the environment).
+///
+/// Errors: the first pixel's error of [`Shading::shade`] (e.g. `tok24` on a material it does
+/// not hold, or an SG lobe with `ν = 0` under a per-light method).
+pub fn render_cpu_with(
+    scene: &Scene,
+    prepared: &[Prepared],
+    shading: &Shading<'_>,
+) -> Result<Image> {
+    let cam = CameraBasis::new(&scene.camera);
+    let (w, h) = (scene.camera.width as usize, scene.camera.height as usize);
+    per_pixel(w, h, &|_, _| {}, &|x, y| {
+        let dir = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+        match intersect(scene, cam.eye, dir) {
+            Some(hit) => shading.shade(&hit.frame, -dir, &prepared[hit.material]),
+            None => Ok(background(shading.sgs, dir)),
         }
     })
 }

@@ -1,15 +1,13 @@
 //! Shading points on the device: [`ShadePoints`], an [`Op`] on the generic path of
 //! [`crate::gpu::op`] (blocking, timed, bindings, record), the f32 twin of
-//! [`super::point::shade_point`] for the methods the render path's GLSL has ([`ShadeMethod`]:
-//! `cubature`, the default, and `paper`). `asg eval --backend gpu` answers `shade` with it.
+//! [`super::point::shade_point`] for the methods with a GPU kernel ([`ShadingMethod::on_gpu`]).
+//! `asg eval --backend gpu` answers `shade` with it.
 //!
 //! The kernel, `glsl/shade_points.comp`, calls `asg_shade_asg` of `glsl/shading.glsl` — the
 //! function every pixel of the render path is shaded by (the ray-traced kernel and the G-buffer
 //! pass) — so a point shaded here is the render path's pixel by construction (up to the order of
-//! the f32 sums). Against the CPU: `paper` is [`super::shade::shade_asg`] in both;
-//! `cubature`'s specular is [`super::cubature::specular`] in both, its diffuse the render path's
-//! [`super::method::diffuse_sg_fitted`] (the CPU `shade_point` integrates the diffuse term in 1-D
-//! instead, [`super::point::diffuse_integral`]: within 2.3 % of a lobe's head-on diffuse value).
+//! the f32 sums), and the CPU twin of each method is the one [`super::point::shade_point`] runs
+//! ([`super::method::Shading::shade`]).
 //!
 //! # Variable-length light lists
 //!
@@ -18,12 +16,12 @@
 //! light and at most one directional light (`max(SGs, lights, 1)` terms per point): the kernel is
 //! element-wise over terms (fixed 288-byte elements, chunked like every operator), and the
 //! blocking forms sum each point's terms on the host (in f64, rounded to f32). The `paper`
-//! method's warp is redone per term (it depends on the point only); the `cubature`'s work is per
-//! light anyway.
+//! method's warp is redone per term (it depends on the point only); a per-light method's work is
+//! per light anyway.
 //!
 //! Bindings (std430): 0 = [`GpuShadeTerm`] terms, 1 = `[f32; 4]` RGB (alpha 0) per term.
-//! Specialization constant 1 = the method (`ASG_METHOD_*` of `glsl/shading_layout.glsl`, as the
-//! render path's constant 12).
+//! Specialization constant 1 = the method ([`ShadingMethod::gpu_value`], `ASG_METHOD_*` of
+//! `glsl/shading_layout.glsl`, as the render path's `ASG_METHOD`).
 
 use bytemuck::{Pod, Zeroable};
 
@@ -34,13 +32,14 @@ use crate::gpu::{shaders, KernelSpec};
 use crate::math::{Frame, Vec3};
 
 use super::gpu::{
-    pack_light, pack_materials, pack_sgs, GpuLight, GpuMaterial, GpuRgbSg, LOBE_COUNT_MAX,
+    check_gpu_method, pack_light, pack_materials, pack_sgs, GpuDirectionalLight, GpuMaterial,
+    GpuRgbSg, LOBE_COUNT_MAX,
 };
-use super::method::ShadeMethod;
-use super::point::{check_sg_light, check_view, PointMethod};
+use super::integrand::{check_sg_light, check_view};
+use super::material::Prepared;
+use super::method::ShadingMethod;
 use super::scene::Light;
 use super::sgfit::RgbSg;
-use super::shade::Prepared;
 
 /// One term of a point (std430 `AsgShadeTerm` of `glsl/shade_points.comp`, 288 bytes): the
 /// point with at most one SG light and one directional light.
@@ -58,7 +57,7 @@ pub struct GpuShadeTerm {
     /// The SG light (read where `counts[0] = 1`).
     pub sg: GpuRgbSg,
     /// The directional light (read where `counts[1] = 1`).
-    pub light: GpuLight,
+    pub light: GpuDirectionalLight,
 }
 
 /// One point to shade: what [`super::point::shade_point`] takes.
@@ -80,40 +79,27 @@ pub struct ShadeQuery<'a> {
 /// 0 = [`GpuShadeTerm`] terms, 1 = RGB per term; constant 1 = method. Input `points`; output
 /// RGB per point (f32). Errors: [`ShadePoints::check`]'s per point (element named), and
 /// [`Error::OutOfDomain`] where the device gave no finite value.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ShadePoints {
-    /// The shading method.
-    pub method: ShadeMethod,
+    /// The shading method (one with a GPU kernel: [`ShadePoints::of`]).
+    pub method: ShadingMethod,
 }
 
 impl ShadePoints {
-    /// The operator for a [`PointMethod`]: `cubature` and `paper`; the others are refused with
-    /// [`Error::InvalidInput`] naming the methods the GPU has (`reference`: "CPU only").
-    pub fn of(method: PointMethod) -> Result<Self> {
-        let has = "the GPU shades by cubature or paper, the render path's methods";
-        match method {
-            PointMethod::Cubature => Ok(Self {
-                method: ShadeMethod::Cubature,
-            }),
-            PointMethod::Paper => Ok(Self {
-                method: ShadeMethod::Paper,
-            }),
-            PointMethod::Reference => Err(Error::invalid(
-                "method",
-                format!("reference is CPU only (f64 quadrature); {has}"),
-            )),
-            m => Err(Error::invalid(
-                "method",
-                format!("{} has no GPU kernel; {has}", m.name()),
-            )),
-        }
+    /// The operator for `method`, one with a GPU kernel ([`ShadingMethod::on_gpu`]); the others
+    /// are refused with [`Error::InvalidInput`] naming the methods the GPU has.
+    pub fn of(method: ShadingMethod) -> Result<Self> {
+        check_gpu_method(method)?;
+        Ok(Self { method })
     }
 
     /// Checks one point as the CPU twin does: `o` finite and non-zero, the material's lobes
-    /// on-axis and at most [`LOBE_COUNT_MAX`] (what the packed material holds), and for
-    /// `cubature` with `o` above the surface every SG light as [`check_sg_light`] (unit axis,
-    /// finite `ν > 0`).
+    /// on-axis and at most [`LOBE_COUNT_MAX`] (what the packed material holds), and for a
+    /// per-light method ([`ShadingMethod::per_light`]) with `o` above the surface every SG light
+    /// as [`check_sg_light`] (unit axis, finite `ν > 0`); a method without a GPU kernel is
+    /// refused.
     pub fn check(&self, q: &ShadeQuery<'_>) -> Result<()> {
+        check_gpu_method(self.method)?;
         check_view(q.o)?;
         if q.material.frames.is_some() || q.material.lobes.len() > LOBE_COUNT_MAX {
             return Err(Error::invalid(
@@ -130,19 +116,12 @@ impl ShadePoints {
             ));
         }
         // As shade_point: the lights are checked where they are integrated, above the horizon.
-        if self.method == ShadeMethod::Cubature && q.frame.to_local(q.o.normalize()).z > 0.0 {
+        if self.method.per_light() && q.frame.to_local(q.o.normalize()).z > 0.0 {
             for sg in q.sgs {
                 check_sg_light(q.frame.to_local(sg.axis), sg.nu)?;
             }
         }
         Ok(())
-    }
-
-    fn method_name(&self) -> &'static str {
-        match self.method {
-            ShadeMethod::Paper => "shade/paper",
-            ShadeMethod::Cubature => "shade/cubature",
-        }
     }
 }
 
@@ -166,7 +145,7 @@ fn pack_terms(q: &ShadeQuery<'_>, out: &mut Vec<GpuShadeTerm>) {
             counts: [u32::from(sg.is_some()), u32::from(light.is_some()), 0, 0],
             material,
             sg: sg.map_or_else(GpuRgbSg::zeroed, |s| pack_sgs(std::slice::from_ref(s))[0]),
-            light: light.map_or_else(GpuLight::zeroed, pack_light),
+            light: light.map_or_else(GpuDirectionalLight::zeroed, pack_light),
         });
     }
 }
@@ -181,10 +160,8 @@ impl Op for ShadePoints {
         &[core::mem::size_of::<GpuShadeTerm>() as u32, 16],
     );
     fn constants(&self) -> Vec<u32> {
-        vec![match self.method {
-            ShadeMethod::Paper => 0,
-            ShadeMethod::Cubature => 1,
-        }]
+        // `sources` checks every point (check_gpu_method first) before a pipeline is built.
+        vec![self.method.gpu_value().unwrap_or(u32::MAX)]
     }
     fn sources<'a>(&self, points: Self::Input<'a>) -> Sources<'a> {
         let mut terms = Vec::with_capacity(points.iter().map(terms_of).sum());
@@ -216,8 +193,11 @@ impl Op for ShadePoints {
             let rgb = sum.map(|v| v as f32);
             if rgb.iter().any(|v| !v.is_finite()) {
                 return Err(Error::OutOfDomain {
-                    method: self.method_name(),
-                    why: format!("point {i}: the device found no finite value ({rgb:?})"),
+                    method: "shade",
+                    why: format!(
+                        "point {i}: the device found no finite value by {} ({rgb:?})",
+                        self.method.name()
+                    ),
                 });
             }
             out.push(rgb);

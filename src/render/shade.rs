@@ -12,189 +12,19 @@
 //! the point op's other methods (`cubature`, the default, `paper-peak`, `tok24`, `reference`) use
 //! [`add_lights`] and [`Prepared`] from here.
 
-use crate::error::Result;
-use crate::math::brdf::{fresnel_schlick, smith_g1, specular_brdf, COSINE_SG};
+use crate::math::brdf::{smith_g1, specular_brdf, COSINE_SG};
 use crate::math::inner::{inner_asg_sg_paper, inner_sg_sg};
 use crate::math::ndf::NdfModel;
 use crate::math::warp::{warp, WarpMethod};
-use crate::math::{Asg, Frame, Sg, Vec3};
+use crate::math::{Frame, Sg, Vec3};
 
-use super::scene::{Light, Material, Ndf};
+use super::scene::Light;
 use super::sgfit::RgbSg;
 use super::trace::Hit;
 use super::truth::{irradiance, TruthLight};
 
 pub use super::envmap::Rgb;
-
-/// A material ready for shading: its NDF model and the ASG lobes that stand for its NDF, in the
-/// local shading frame `[t, b, n] = identity` (bandwidths and log amplitudes).
-///
-/// Two kinds of lobe lists:
-/// - **on-axis** (`frames: None`, what [`Prepared::new`] makes and the GPU kernel holds): every
-///   lobe has the shading frame `[t, b, n]` itself as its frame (axis `n`, `λ` along `t`);
-/// - **off-axis** (`frames: Some`, [`Prepared::with_lobes`], e.g. the isotropic SG fits of
-///   [`super::sgndf`]): lobe `j` has its own frame `frames[j]`, given in `[t, b, n]`
-///   coordinates, which the hit's shading frame turns into a world frame ([`Prepared::lobes_at`]).
-///   The CPU shading ([`shade_asg`]) takes each lobe's own axis `z_h` for the frozen factors; the
-///   GPU kernel does not hold such lobes (`render_gpu` rejects them).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Prepared {
-    /// The scene material.
-    pub material: Material,
-    /// The NDF model.
-    pub model: NdfModel<f64>,
-    /// `(λ, μ, log c)` of each NDF lobe (`λ` along its frame's `x`).
-    pub lobes: Vec<(f64, f64, f64)>,
-    /// Each lobe's own frame in `[t, b, n]` coordinates (as many as `lobes`); `None` when every
-    /// lobe is on-axis (the shading frame itself).
-    pub frames: Option<Vec<Frame<f64>>>,
-}
-
-/// The math model of a scene NDF.
-pub fn ndf_model(ndf: &Ndf) -> NdfModel<f64> {
-    match *ndf {
-        Ndf::AshikhminShirley { nu, nv } => NdfModel::AshikhminShirley { nu, nv },
-        Ndf::Beckmann { ax, ay } => NdfModel::Beckmann { ax, ay },
-        Ndf::Ggx { ax, ay } => NdfModel::Ggx { ax, ay },
-    }
-}
-
-/// The identity frame `[t, b, n]` of local shading coordinates.
-pub fn local_frame() -> Frame<f64> {
-    Frame::from_orthonormal(
-        Vec3::new(1.0, 0.0, 0.0),
-        Vec3::new(0.0, 1.0, 0.0),
-        Vec3::new(0.0, 0.0, 1.0),
-    )
-}
-
-/// The model's own (on-axis) ASG lobes as `(λ along t, μ along b, log c)` (docs/math.md §6.1).
-pub fn model_lobes(model: &NdfModel<f64>) -> Result<Vec<(f64, f64, f64)>> {
-    let id = Frame::new(
-        Vec3::new(1.0, 0.0, 0.0),
-        Vec3::new(0.0, 1.0, 0.0),
-        Vec3::new(0.0, 0.0, 1.0),
-    )?;
-    Ok(model
-        .lobes(&id)?
-        .iter()
-        .map(|g| {
-            // The lobes share the frame's axes; keep λ along t even if a fit sorted them.
-            let along_t = g.frame().x().x.abs() > 0.5;
-            let (l, m) = if along_t {
-                (g.lambda(), g.mu())
-            } else {
-                (g.mu(), g.lambda())
-            };
-            (l, m, g.log_c())
-        })
-        .collect())
-}
-
-impl Prepared {
-    /// Fits the material's NDF by ASG lobes (docs/math.md §6.1).
-    pub fn new(material: &Material) -> Result<Self> {
-        let model = ndf_model(&material.ndf);
-        let lobes = model_lobes(&model)?;
-        Ok(Self {
-            material: material.clone(),
-            model,
-            lobes,
-            frames: None,
-        })
-    }
-
-    /// A material whose NDF is the given explicit lobe list instead of the model's own lobes
-    /// (e.g. the N isotropic SGs of [`super::sgndf::fit_sg_ndf`]): each lobe an ASG in local
-    /// shading coordinates `[t, b, n] = identity`, with its own frame (off-axis lobes). The
-    /// material's model still gives the true BRDF of direct lights and of the ground truth.
-    ///
-    /// Errors: an empty list, a zero-amplitude or non-finite lobe, a lobe whose axis is not in
-    /// the upper hemisphere (`z ≤ 0` locally), or an invalid material model.
-    pub fn with_lobes(material: &Material, lobes: &[Asg<f64>]) -> Result<Self> {
-        let model = ndf_model(&material.ndf);
-        model.validate()?;
-        if lobes.is_empty() {
-            return Err(crate::error::Error::invalid(
-                "NDF lobes",
-                "an empty lobe list (a material needs at least 1 lobe)",
-            ));
-        }
-        for (k, g) in lobes.iter().enumerate() {
-            let finite = g.lambda().is_finite() && g.mu().is_finite() && g.log_c().is_finite();
-            if !finite || g.frame().z().z <= 0.0 {
-                return Err(crate::error::Error::invalid(
-                    "NDF lobes",
-                    format!(
-                        "lobe {k} {g:?}: needs finite bandwidths, a non-zero finite amplitude \
-                         and an axis in the upper hemisphere"
-                    ),
-                ));
-            }
-        }
-        Ok(Self {
-            material: material.clone(),
-            model,
-            lobes: lobes
-                .iter()
-                .map(|g| (g.lambda(), g.mu(), g.log_c()))
-                .collect(),
-            frames: Some(lobes.iter().map(|g| *g.frame()).collect()),
-        })
-    }
-
-    /// True when some lobe has its own frame (not the shading frame itself): what the GPU
-    /// kernel does not hold.
-    pub fn has_off_axis_lobes(&self) -> bool {
-        self.frames.is_some()
-    }
-
-    /// The material's NDF lobes around a shading frame: on-axis lobes take `frame` itself,
-    /// off-axis ones their own frame turned into world coordinates by `frame`.
-    pub fn lobes_at(&self, frame: &Frame<f64>) -> Vec<Asg<f64>> {
-        match &self.frames {
-            None => self
-                .lobes
-                .iter()
-                .map(|&(l, m, c)| Asg::from_parts(*frame, l, m, c))
-                .collect(),
-            Some(frames) => self
-                .lobes
-                .iter()
-                .zip(frames)
-                .map(|(&(l, m, c), local)| {
-                    let world = Frame::from_orthonormal(
-                        frame.from_local(local.x()),
-                        frame.from_local(local.y()),
-                        frame.from_local(local.z()),
-                    );
-                    Asg::from_parts(world, l, m, c)
-                })
-                .collect(),
-        }
-    }
-
-    /// `(λ, μ)` along `t` and `b` that set the widths of the ground truth's quadrature: the first
-    /// lobe for on-axis lobes, the model's own first lobe otherwise.
-    fn quadrature_bandwidths(&self) -> (f64, f64) {
-        if self.frames.is_none() {
-            let (l, m, _) = self.lobes[0];
-            return (l, m);
-        }
-        match model_lobes(&self.model) {
-            Ok(v) if !v.is_empty() => (v[0].0, v[0].1),
-            _ => (self.lobes[0].0, self.lobes[0].1),
-        }
-    }
-
-    /// Schlick's Fresnel of the material at `cos = o·h` (1 without Fresnel), per channel.
-    pub fn fresnel(&self, cos: f64) -> Rgb {
-        match self.material.fresnel {
-            Some(f0) => f0.map(|f| fresnel_schlick(f, cos)),
-            None => [1.0; 3],
-        }
-    }
-}
+pub use super::material::{local_frame, model_lobes, ndf_model, Prepared};
 
 /// The per-channel SG of an RGB lobe (`None` for an invalid one).
 fn channel(sg: &RgbSg, k: usize) -> Option<Sg<f64>> {

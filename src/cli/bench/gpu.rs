@@ -124,7 +124,7 @@ pub fn shade(
 /// Points shaded one by one (`asg eval`'s `shade` on the GPU), RGB per point.
 pub fn shade_points(
     ctx: &Context,
-    method: asg::render::method::ShadeMethod,
+    method: asg::render::method::ShadingMethod,
     points: &[asg::render::point_gpu::ShadeQuery<'_>],
 ) -> Device<[f32; 3]> {
     ctx.run_timed(&asg::render::point_gpu::ShadePoints { method }, points)

@@ -1,7 +1,7 @@
 //! Shading (docs/math.md §6.3) in `asg bench`: the built-in three-sphere scene, small, under its
-//! sky's fitted SG light, rendered by the ASG method with the full warp and without its cross
-//! term, on the CPU (the f64 twin, [`asg::render::render_cpu`], which splits the image over
-//! its own scoped threads on every call: its wall time includes spawning them) and the GPU
+//! sky's fitted SG light, rendered by the paper's method (`paper`) with the full warp and without
+//! its cross term, on the CPU (the f64 twin, [`asg::render::render_cpu`], a row per task on
+//! rayon's global pool) and the GPU
 //! (device time and end to end), against the ground truth under the same SG light (the method's
 //! own error, apart from the light fit). One error sample per row: `median err` is the image's
 //! relative L2 error, `max err` the largest per-pixel error relative to the reference's brightest
@@ -24,6 +24,7 @@ use asg::math::inner::inner_asg_rgb_sgs;
 use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Real, Sg};
 use asg::reference;
+use asg::render::method::ShadingMethod;
 use asg::render::sgfit::RgbSg;
 use asg::render::{self, features::Features, image::Image, scene::Scene, shade::Grid};
 
@@ -200,7 +201,8 @@ pub fn run(h: &mut Harness, quick: bool) -> Result<Vec<RgbSg>> {
             None,
         ));
         if let Some(ctx) = &h.gpu {
-            let features = Features::of_scene(&scene, &prepared, &sgs, m);
+            let features =
+                Features::of_scene(&scene, &prepared, &sgs, m).with_method(ShadingMethod::Paper);
             let first = gpu::shade(ctx, &scene, &prepared, &sgs, &features)?;
             let mut img = Image::new(w as usize, hgt as usize);
             for (d, p) in img.pixels.iter_mut().zip(&first.value) {

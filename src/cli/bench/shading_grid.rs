@@ -1,6 +1,6 @@
 //! `asg bench --shading-grid`: the shading accuracy grid of single SG lights
 //! ([`asg::render::grid`]: GGX, Beckmann and Ashikhmin–Shirley, θo 0–85°, SG sharpness
-//! `s ∈ {10 … 1e4}`, F0 1 and 0.04, diffuse on and off), every [`PointMethod`] against
+//! `s ∈ {10 … 1e4}`, F0 1 and 0.04, diffuse on and off), every [`ShadingMethod`] against
 //! `reference` (the f64 sphere quadrature), and each method's CPU time per shaded point.
 //!
 //! - **error**: `|value/reference − 1|` of the outgoing radiance per case and variant; median,
@@ -12,10 +12,10 @@
 //!   have none beyond the light). The grid's points, cycled to a batch of at least
 //!   [`MIN_BATCH`], in one pass on the bench's warm rayon pool, every thread; `ns/point` = the
 //!   best pass's wall time over the batch (throughput of the whole pool, not one thread's
-//!   latency), after one untimed pass. `tok24` is timed on the GGX points only (it refuses the
-//!   others). The materials are prepared before timing.
-//! - **GPU** (unless `--no-gpu`; without a device the run says why and goes on): the render
-//!   path's methods, `cubature` and `paper`, on `ShadePoints` (`asg eval`'s `shade` on the GPU,
+//!   latency), after one untimed pass. Each method is timed on the points it takes (`tok24`
+//!   refuses all but GGX). The materials are prepared before timing.
+//! - **GPU** (unless `--no-gpu`; without a device the run says why and goes on): the methods
+//!   with a GPU kernel ([`ShadingMethod::on_gpu`]) on `ShadePoints` (`asg eval`'s `shade` on the GPU,
 //!   f32): their error against `reference` on every case and variant, and their time per shaded
 //!   point on the same points (cycled to the batch: 2048 with `--quick`, else [`MIN_BATCH`]), one
 //!   blocking call per pass, best of the timed passes after an untimed one: **device** time (the
@@ -28,8 +28,9 @@
 //! `shading-grid.png` (median and p90 error against ns per point, GPU methods at their device
 //! time); each headed by the provenance (commit, device, CPU, command, date).
 //!
-//! The hidden `--inject-wrong F` scales `cubature`'s values by `F` before the statistics (the
-//! harness check of `tests/bench_cli.rs`: its median error must become `|F − 1|`).
+//! The hidden `--inject-wrong F` scales [`ShadingMethod::ACCURATE`]'s values by `F` before the
+//! statistics (the harness check of `tests/bench_cli.rs`: its median error must become
+//! `|F − 1|`).
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -39,11 +40,11 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use asg::gpu::Context;
 use asg::render::grid::{self, Case, Record, Stats};
-use asg::render::method::ShadeMethod;
-use asg::render::point::{shade_point, PointMethod};
+use asg::render::material::{local_frame, Prepared};
+use asg::render::method::ShadingMethod;
+use asg::render::point::shade_point;
 use asg::render::point_gpu::ShadeQuery;
 use asg::render::sgfit::RgbSg;
-use asg::render::shade::{local_frame, Prepared};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::gpu;
@@ -52,13 +53,13 @@ use super::output::{provenance_csv, provenance_md, Provenance};
 use super::plot::{plot_labelled, Labels};
 use super::timing::{time_runs, GpuTimes, Pool, Throughput};
 
-/// The methods measured against `reference`, the default first.
-pub const METHODS: [PointMethod; 4] = [
-    PointMethod::Cubature,
-    PointMethod::PaperPeak,
-    PointMethod::Tok24,
-    PointMethod::Paper,
-];
+/// The methods measured against `reference` (every other one), the default first.
+pub fn methods() -> Vec<ShadingMethod> {
+    ShadingMethod::ALL
+        .into_iter()
+        .filter(|&m| m != ShadingMethod::Reference)
+        .collect()
+}
 
 /// Points per timed pass at least (the grid cycled).
 pub const MIN_BATCH: usize = 1 << 14;
@@ -71,7 +72,7 @@ pub struct GridOptions<'a> {
     pub runs: usize,
     /// Output folder.
     pub out: &'a Path,
-    /// The harness check: `cubature`'s values scaled by this factor.
+    /// The harness check: [`ShadingMethod::ACCURATE`]'s values scaled by this factor.
     pub inject: Option<f64>,
     /// Points per timed GPU call (`None`: no GPU, `--no-gpu`).
     pub gpu_batch: Option<usize>,
@@ -79,7 +80,7 @@ pub struct GridOptions<'a> {
 
 /// One method's time per shaded point, specular only (`k_d` 0) and with diffuse (`k_d` 0.2).
 struct Timing {
-    method: PointMethod,
+    method: ShadingMethod,
     points: usize,
     specular: Option<Throughput>,
     full: Option<Throughput>,
@@ -100,6 +101,7 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
     let pool = Pool::new(threads)?;
     let step = opts.step.max(1);
     let cases: Vec<Case> = grid::cases().into_iter().step_by(step).collect();
+    let methods = methods();
     let ctx = opts.gpu_batch.map(|_| gpu::open());
     let device = match &ctx {
         None => "none: CPU only (--no-gpu)".to_string(),
@@ -112,11 +114,11 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
          against reference, {} threads; results into {}/",
         cases.len(),
         grid::cases().len(),
-        METHODS.len(),
+        methods.len(),
         pool.threads(),
         opts.out.display()
     );
-    let perturb = opts.inject.map(|f| (PointMethod::Cubature, f));
+    let perturb = opts.inject.map(|f| (ShadingMethod::ACCURATE, f));
     let pb = ProgressBar::new(cases.len() as u64);
     pb.set_style(
         ProgressStyle::with_template("{msg:<24} [{bar:40}] {percent:>3}% ({elapsed})")
@@ -127,7 +129,7 @@ pub fn run(opts: &GridOptions<'_>) -> Result<()> {
     let t = Instant::now();
     let records = pool
         .indexed(cases.len(), &pb, &|i| {
-            grid::run_case(&cases[i], &METHODS, perturb)
+            grid::run_case(&cases[i], &methods, perturb)
         })
         .into_iter()
         .collect::<asg::Result<Vec<Record>>>()
@@ -206,15 +208,16 @@ fn points(cases: &[Case], kd: f64) -> asg::Result<Vec<(usize, PointInput)>> {
 /// The throughput of `m` on `points` (module docs); `None` where it takes none of them.
 fn time_one(
     pool: &Pool,
-    m: PointMethod,
+    m: ShadingMethod,
     points: &[(usize, PointInput)],
     runs: usize,
 ) -> (usize, Option<Throughput>) {
     let frame = local_frame();
+    // The points the method takes (tok24 refuses all but GGX).
     let own: Vec<&PointInput> = points
         .iter()
-        .filter(|(model, _)| m != PointMethod::Tok24 || *model == 0)
         .map(|(_, p)| p)
+        .filter(|p| shade_point(m, &frame, p.o, &p.mat, &p.light, &[]).is_ok())
         .collect();
     if own.is_empty() {
         return (0, None);
@@ -234,7 +237,7 @@ fn time_one(
 /// Each method's time per shaded point ([`Timing`]; module docs).
 fn time_methods(pool: &Pool, cases: &[Case], runs: usize) -> Result<Vec<Timing>> {
     let (specular, full) = (points(cases, 0.0)?, points(cases, grid::DIFFUSE)?);
-    Ok(METHODS
+    Ok(methods()
         .into_iter()
         .map(|m| {
             let (count, spec) = time_one(pool, m, &specular, runs);
@@ -275,9 +278,9 @@ fn pct(x: f64) -> String {
 }
 
 /// The method's name, marked when the harness check scales it.
-fn label(m: PointMethod, inject: Option<f64>) -> String {
+fn label(m: ShadingMethod, inject: Option<f64>) -> String {
     match inject {
-        Some(f) if m == PointMethod::Cubature => format!("{} × {f} (injected)", m.name()),
+        Some(f) if m == ShadingMethod::ACCURATE => format!("{} × {f} (injected)", m.name()),
         _ => m.name().to_string(),
     }
 }
@@ -303,22 +306,24 @@ fn markdown(
     if let Some(f) = opts.inject {
         let _ = writeln!(
             s,
-            "\n**Harness check: `cubature`'s values are scaled by {f} (--inject-wrong).**"
+            "\n**Harness check: `{}`'s values are scaled by {f} (--inject-wrong).**",
+            ShadingMethod::ACCURATE.name()
         );
     }
+    let methods = methods();
     s += "\n| split |";
-    for m in METHODS {
+    for &m in &methods {
         let _ = write!(s, " `{}` |", label(m, opts.inject));
     }
     for g in gpu_timings {
         let _ = write!(s, " `{}` GPU |", g.method.name());
     }
     s += "\n|---|";
-    s += &"---|".repeat(METHODS.len() + gpu_timings.len());
+    s += &"---|".repeat(methods.len() + gpu_timings.len());
     s += "\n";
     for (name, keep) in &grid::splits() {
         let _ = write!(s, "| {name} |");
-        for m in METHODS {
+        for &m in &methods {
             let _ = write!(s, " {} |", cell(&stats(records, m, keep)));
         }
         for g in gpu_timings {
@@ -361,7 +366,7 @@ fn markdown(
 }
 
 /// The statistics of `method` over a split.
-fn stats(records: &[Record], method: PointMethod, keep: &dyn Fn(&Case, usize) -> bool) -> Stats {
+fn stats(records: &[Record], method: ShadingMethod, keep: &dyn Fn(&Case, usize) -> bool) -> Stats {
     Stats::of(&grid::errors_where(records, method, keep))
 }
 
@@ -370,7 +375,7 @@ fn summary_csv(prov: &Provenance, records: &[Record], timings: &[Timing]) -> Str
     let mut s = provenance_csv(prov);
     s += "split,method,count,median,p90,max,bias,ns_per_point_specular,ns_per_point_diffuse\n";
     for (name, keep) in &grid::splits() {
-        for m in METHODS {
+        for m in methods() {
             let st = stats(records, m, keep);
             let time = |f: fn(&Timing) -> Option<Throughput>| {
                 timings
@@ -443,12 +448,6 @@ fn plot_rows(
     rows
 }
 
-/// The GPU's methods (the render path's), with their `shade_point` twins.
-pub const GPU_METHODS: [(ShadeMethod, PointMethod); 2] = [
-    (ShadeMethod::Cubature, PointMethod::Cubature),
-    (ShadeMethod::Paper, PointMethod::Paper),
-];
-
 /// Device and end-to-end throughput of one GPU method on one set of points.
 #[derive(Clone, Copy, Default)]
 struct GpuRate {
@@ -459,7 +458,7 @@ struct GpuRate {
 /// One GPU method: its time per shaded point (specular only and with diffuse, as [`Timing`])
 /// and its signed errors against `reference` per case and variant.
 struct GpuTiming {
-    method: ShadeMethod,
+    method: ShadingMethod,
     batch: usize,
     specular: GpuRate,
     full: GpuRate,
@@ -521,7 +520,7 @@ fn gpu_methods(
         }
     }
     let (specular, full) = (points(cases, 0.0)?, points(cases, grid::DIFFUSE)?);
-    let time = |m: ShadeMethod, pts: &[(usize, PointInput)]| -> Result<GpuRate> {
+    let time = |m: ShadingMethod, pts: &[(usize, PointInput)]| -> Result<GpuRate> {
         let n = batch.max(1);
         let queries: Vec<ShadeQuery<'_>> =
             pts.iter().map(|(_, p)| query(p)).cycle().take(n).collect();
@@ -534,9 +533,9 @@ fn gpu_methods(
                 .flatten(),
         })
     };
-    GPU_METHODS
+    ShadingMethod::on_gpu()
         .into_iter()
-        .map(|(m, _)| {
+        .map(|m| {
             let queries: Vec<ShadeQuery<'_>> = every.iter().map(query).collect();
             let values = gpu::shade_points(ctx, m, &queries)
                 .with_context(|| format!("GPU shading of the grid by {}", m.name()))?
@@ -581,41 +580,44 @@ fn gpu_markdown(timings: &[Timing], gpu_timings: &[GpuTiming], opts: &GridOption
             cell(&g.stats(&|_, _| true))
         );
     }
-    // cubature's ns per point over paper's, specular only and with diffuse.
+    // Each GPU method's ns per point over the paper's, specular only and with diffuse.
     let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
         (Some(a), Some(b)) => format!("{:.0}×", a / b),
         _ => "—".into(),
     };
-    let gpu_ns = |m: ShadeMethod, diffuse: bool| {
+    let gpu_ns = |m: ShadingMethod, diffuse: bool| {
         let g = gpu_timings.iter().find(|g| g.method == m)?;
         ns(if diffuse { g.full } else { g.specular }.device)
     };
-    let cpu_ns = |m: PointMethod, diffuse: bool| {
+    let cpu_ns = |m: ShadingMethod, diffuse: bool| {
         let t = timings.iter().find(|t| t.method == m)?;
         ns(if diffuse { t.full } else { t.specular })
     };
-    let [gs, gd, cs, cd] =
-        [(true, false), (true, true), (false, false), (false, true)].map(|(gpu, diffuse)| {
-            if gpu {
-                ratio(
-                    gpu_ns(ShadeMethod::Cubature, diffuse),
-                    gpu_ns(ShadeMethod::Paper, diffuse),
-                )
-            } else {
-                ratio(
-                    cpu_ns(PointMethod::Cubature, diffuse),
-                    cpu_ns(PointMethod::Paper, diffuse),
-                )
-            }
-        });
+    let base = ShadingMethod::Paper;
+    s += "\n";
+    for g in gpu_timings.iter().filter(|g| g.method != base) {
+        let m = g.method;
+        let [gs, gd, cs, cd] = [
+            ratio(gpu_ns(m, false), gpu_ns(base, false)),
+            ratio(gpu_ns(m, true), gpu_ns(base, true)),
+            ratio(cpu_ns(m, false), cpu_ns(base, false)),
+            ratio(cpu_ns(m, true), cpu_ns(base, true)),
+        ];
+        let _ = writeln!(
+            s,
+            "Cost of `{}` over `{}` per light: GPU (device time) {gs} specular only, {gd} with \
+             diffuse; CPU {cs} and {cd}.",
+            m.name(),
+            base.name()
+        );
+    }
     let _ = write!(
         s,
-        "\nCost of `cubature` over `paper` per light: GPU (device time) {gs} specular only, {gd} \
-         with diffuse; CPU {cs} and {cd}. The GPU runs `asg eval`'s `shade` operator \
-         (`ShadePoints`, the render path's `asg_shade_asg`, f32): the points above cycled to \
-         {} per blocking call, best of {} timed calls after an untimed one; device = the GPU \
-         timestamps around the dispatches, end to end = the whole call (check, pack, upload, \
-         dispatch, read back). Errors: every case and variant, against the same reference.\n",
+        "\nThe GPU runs `asg eval`'s `shade` operator (`ShadePoints`, the render path's \
+         `asg_shade_asg`, f32): the points above cycled to {} per blocking call, best of {} timed \
+         calls after an untimed one; device = the GPU timestamps around the dispatches, end to \
+         end = the whole call (check, pack, upload, dispatch, read back). Errors: every case and \
+         variant, against the same reference.\n",
         gpu_timings[0].batch,
         opts.runs.max(1)
     );
