@@ -22,7 +22,9 @@
 use anyhow::{anyhow, bail, ensure, Context as _, Result};
 use asg::gpu::ash::{self, vk};
 use asg::gpu::ops::Eval;
-use asg::gpu::{Context, GpuAsg, GpuDir, HostDevice, ValidationLog, ValidationSetup};
+use asg::gpu::{
+    Context, GpuAsg, GpuDir, HostDevice, ImportOptions, ValidationLog, ValidationSetup,
+};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Frame, Vec3};
 
@@ -684,7 +686,7 @@ pub fn run() -> Result<Summary> {
     // SAFETY: the handles are the host's, valid, created together, and outlive `lib` (dropped
     // below, before the host destroys anything); the host submits to the queue only from this
     // thread and never during the library's blocking calls (none are made here).
-    let lib = unsafe { Context::import(host.lend()) }?;
+    let lib = unsafe { Context::import(host.lend(), &ImportOptions::default()) }?;
     ensure!(
         !lib.is_owned(),
         "an imported context must not own the device"

@@ -41,7 +41,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, ensure, Context as _, Result};
 use asg::gpu::ash::vk;
-use asg::gpu::{shaders, Context};
+use asg::gpu::{shaders, Context, ImportOptions};
 use asg::math::warp::WarpMethod;
 use asg::render::envmap::tonemap_u8;
 use asg::render::gbuffer::{shade_gbuffer, GbufferImages, GbufferPass, GBUFFER_FORMAT};
@@ -1815,7 +1815,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
     // SAFETY: the handles are the host's, valid and created together, and outlive `lib`
     // (dropped below before the host); the host submits only from this thread and the library
     // makes no blocking call while a frame is in flight.
-    let lib = unsafe { Context::import(host.lend()) }?;
+    let lib = unsafe { Context::import(host.lend(), &ImportOptions::default()) }?;
     let mut inputs = inputs(false)?;
     let mut pass = GbufferPass::new(
         &lib,

@@ -3,8 +3,9 @@
 //! One variant per kind of mistake: a bad value ([`Error::InvalidInput`], a bad workgroup size
 //! included, wherever it is given), a malformed batch or binding ([`Error::Batch`]), no finite
 //! answer ([`Error::OutOfDomain`]), and for the device: none usable ([`Error::NoDevice`]), out
-//! of memory ([`Error::OutOfMemory`]), lost ([`Error::DeviceLost`]), any other failed call
-//! ([`Error::Vulkan`]), and host access to memory that cannot be mapped ([`Error::Memory`]).
+//! of memory ([`Error::OutOfMemory`]), lost ([`Error::DeviceLost`]), not finished in time
+//! ([`Error::Timeout`]), any other failed call (`Error::Vulkan`, feature `gpu`), and host
+//! access to memory that cannot be mapped ([`Error::Memory`]).
 
 /// Errors of the `asg` library.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -30,13 +31,43 @@ pub enum Error {
     /// No Vulkan loader or no usable device.
     #[error("no Vulkan device: {0}")]
     NoDevice(String),
-    /// A Vulkan call failed (other than running out of memory or losing the device).
-    #[error("Vulkan call {call} failed: {result}")]
+    /// A Vulkan call failed (other than running out of memory, losing the device or a fence
+    /// wait timing out).
+    ///
+    /// ```
+    /// use asg::gpu::ash::vk;
+    /// let e = asg::Error::from_vk("vkCreateBuffer", vk::Result::ERROR_INITIALIZATION_FAILED);
+    /// assert!(matches!(e, asg::Error::Vulkan { result: vk::Result::ERROR_INITIALIZATION_FAILED, .. }));
+    /// assert_eq!(e.to_string(), "Vulkan call vkCreateBuffer failed: ERROR_INITIALIZATION_FAILED");
+    /// ```
+    #[cfg(feature = "gpu")]
+    #[error("Vulkan call {call} failed: {result:?}")]
     Vulkan {
         /// The failing entry point.
         call: &'static str,
-        /// The `VkResult`, as text.
-        result: String,
+        /// The `VkResult` it returned.
+        result: ash::vk::Result,
+    },
+    /// The device did not finish a submission within the fence timeout
+    /// ([`crate::gpu::ContextOptions::fence_timeout`]): a kernel that runs too long, or a device
+    /// that stopped answering without reporting it lost.
+    ///
+    /// The work may still run; the library keeps its command buffer and every buffer and
+    /// descriptor set it may use until it finishes (they count in
+    /// [`crate::gpu::Device::usage`]). The context stays usable: each later call first waits
+    /// (up to the fence timeout again) for that work, then runs as usual, or fails with this
+    /// error while the work still runs. If the device never finishes, drop the context: it
+    /// then leaks its Vulkan objects (logged) rather than destroy what the device may use.
+    #[error(
+        "timed out after {waited:?} waiting for the device to finish {what}; the work keeps \
+         running and the context is usable once it ends (raise ContextOptions::fence_timeout \
+         for longer work; drop the context if the device never finishes)"
+    )]
+    Timeout {
+        /// What was running: the kernel and the elements of the submission.
+        what: String,
+        /// How long the call waited.
+        waited: std::time::Duration,
     },
     /// Device or host memory ran out (`VK_ERROR_OUT_OF_DEVICE_MEMORY`,
     /// `VK_ERROR_OUT_OF_HOST_MEMORY`, the allocator's out-of-memory, or the context's memory
@@ -104,10 +135,7 @@ impl Error {
                 "{call} returned {result:?} (a driver crash, a GPU reset or a kernel that ran \
                  too long); drop the context and create a new one"
             )),
-            _ => Error::Vulkan {
-                call,
-                result: format!("{result:?}"),
-            },
+            _ => Error::Vulkan { call, result },
         }
     }
 }

@@ -12,6 +12,7 @@ use std::path::PathBuf;
 
 use anyhow::{ensure, Context, Result};
 use asg::eval::{Evaluator, Mode};
+use asg::gpu::ContextOptions;
 
 /// The corpus files of `target`, sorted, with their bytes (a target without files fails).
 fn corpus(target: &str) -> Result<Vec<(PathBuf, Vec<u8>)>> {
@@ -120,7 +121,7 @@ fn gpu_ready(ev: &mut Evaluator) -> Result<bool> {
 
 #[test]
 fn eval_stream_corpus_on_the_gpu_gives_the_cpu_request_errors() -> Result<()> {
-    let mut gpu = Evaluator::new(Mode::Gpu);
+    let mut gpu = Evaluator::new(Mode::Gpu).with_gpu_options(ContextOptions::default().with_env());
     if !gpu_ready(&mut gpu)? {
         return Ok(());
     }

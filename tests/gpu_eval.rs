@@ -10,10 +10,8 @@ mod common_gpu;
 
 use asg::gpu::ash::vk;
 use asg::gpu::ops::Eval;
-use asg::gpu::parity::ScalarFn;
 use asg::gpu::{Buffer, BufferRange, Context, GpuAsg, GpuDir, HostDevice, MemoryUse};
 use asg::math::lobe::asg_eval;
-use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
 use common_gpu::{assert_clean, context, eval_bound, log_uniform, record_eval, unit, with_context};
 use rand::{Rng, SeedableRng};
@@ -155,40 +153,6 @@ fn eval_rejects_bad_batches() {
         match ctx.eval(&lobes, &dirs[..3]) {
             Err(Error::Batch(why)) => assert!(why.contains("4 lobes but 3 directions"), "{why}"),
             other => panic!("mismatched lengths: expected Error::Batch, got {other:?}"),
-        }
-        match ctx.eval_scalar(ScalarFn::BesselI0e, &[]) {
-            Err(Error::Batch(_)) => {}
-            other => panic!("empty scalar batch: expected Error::Batch, got {other:?}"),
-        }
-    });
-}
-
-#[test]
-fn special_functions_match_rust_twins() {
-    with_context(|ctx| {
-        // 0, then log-spaced 1e-9 .. 1e4 (both branches of each function and their joins).
-        let mut xs = vec![0.0f32, 1e-3, 0.5, 3.75];
-        xs.extend((0..=520).map(|i| 10f64.powf(-9.0 + 13.0 * f64::from(i) / 520.0) as f32));
-        for (f, name, rel) in [
-            (ScalarFn::OneMinusExpOver, "one_minus_exp_over", 8.0 * EPS),
-            (ScalarFn::BesselI0e, "bessel_i0e", 8.0 * EPS),
-        ] {
-            let gpu = ctx.eval_scalar(f, &xs).expect("gpu scalar");
-            let mut worst = 0.0f64;
-            for (&x, &got) in xs.iter().zip(&gpu) {
-                let x64 = f64::from(x);
-                let want = match f {
-                    ScalarFn::OneMinusExpOver => one_minus_exp_over(x64),
-                    ScalarFn::BesselI0e => bessel_i0e(x64),
-                };
-                let err = (f64::from(got) - want).abs() / want;
-                worst = worst.max(err);
-                assert!(
-                    err <= rel,
-                    "{name}({x:e}): gpu {got:e} vs f64 twin {want:e}, relative error {err:e} > {rel:e}"
-                );
-            }
-            eprintln!("{name}: worst relative error vs f64 twin {worst:.2e} (bound {rel:.2e})");
         }
     });
 }

@@ -6,7 +6,8 @@ use std::fmt::Write as _;
 use std::io::{Read, Write};
 
 use anyhow::Context as _;
-use asg::eval::{Evaluator, Method, Mode, OPS};
+use asg::eval::{Evaluator, Method, Mode, Window, OPS};
+use asg::gpu::ContextOptions;
 use asg::math::frame::FRAME_TOLERANCE;
 use asg::math::inner::InnerSgMethod;
 use asg::math::integral::{IntegralMethod, HYBRID_MU, K3};
@@ -19,7 +20,8 @@ use asg::math::warp::WarpMethod;
 pub enum Backend {
     /// Pure-Rust math on the CPU, one request at a time (answers stream as lines arrive).
     Cpu,
-    /// Bulk Vulkan dispatches, f32: reads all of stdin first, batches the requests of each op.
+    /// Bulk Vulkan dispatches, f32: reads stdin in windows (--window-lines, --window-bytes),
+    /// batches the requests of each op within a window, answers a window before reading the next.
     Gpu,
 }
 
@@ -43,6 +45,16 @@ pub struct EvalArgs {
     /// `--backend gpu` accepts only `--precision f32`.
     #[arg(long, value_enum)]
     pub precision: Option<Precision>,
+    /// --backend gpu: the most requests (lines) batched in one window; a window's answers are
+    /// written before the next window is read.
+    #[arg(long, default_value_t = Window::default().lines,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    pub window_lines: usize,
+    /// --backend gpu: the most bytes of input lines in one window (a window holds at least one
+    /// line); with --window-lines it bounds the memory the GPU backend holds.
+    #[arg(long, default_value_t = Window::default().bytes,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    pub window_bytes: usize,
 }
 
 impl EvalArgs {
@@ -174,10 +186,15 @@ pub fn help_text() -> String {
          stream goes on;\nthe exit status is 1 if any line failed, else 0. Blank lines are skipped.\nNumbers are \
          JSON f64; with --precision f32, f32 results are written in their shortest f32 form.\n\
          \"ref. N\" is section N of docs/math.md.\n\n\
-         --backend gpu batches the requests of each op and method into bulk dispatches (f32); \
-         it has kernels for\nevery op except ndf with the ggx model and shade's methods other \
+         --backend gpu reads the requests in windows of at most --window-lines lines and \
+         --window-bytes bytes\n(default {} lines, {} MiB), batches each window's requests of \
+         each op and method into bulk\ndispatches (f32) and writes its answers before reading the \
+         next window, so memory stays bounded\nwhatever the stream's length. It has kernels for \
+         every op except ndf with the ggx model and shade's methods other \
          than cubature and paper,\nwhose lines are answered with an error (use --backend cpu).\n\n\
-         Example: asg eval < examples/requests.jsonl"
+         Example: asg eval < examples/requests.jsonl",
+        Window::default().lines,
+        Window::default().bytes >> 20,
     );
     s
 }
@@ -191,11 +208,19 @@ fn methods<M: Method>(s: &mut String, title: &str, about: impl Fn(M) -> String) 
     }
 }
 
-/// Runs `asg eval`: requests from `input`, answers to `output`. Returns whether every line was
-/// answered without error; `Err` only for I/O failures and bad arguments ([`EvalArgs::mode`]).
+/// Runs `asg eval`: requests from `input`, answers to `output`, the GPU backend's context made
+/// with the environment's options (`ASG_DEVICE`, `ASG_VALIDATION`, …:
+/// [`ContextOptions::with_env`]). Returns whether every line was answered without error; `Err`
+/// only for I/O failures and bad arguments ([`EvalArgs::mode`]).
 pub fn run(args: &EvalArgs, input: impl Read, output: impl Write) -> anyhow::Result<bool> {
     let mode = args.mode().map_err(anyhow::Error::msg)?;
+    let window = Window {
+        lines: args.window_lines,
+        bytes: args.window_bytes,
+    };
     Evaluator::new(mode)
+        .with_window(window)
+        .with_gpu_options(ContextOptions::default().with_env())
         .run(input, output)
         .context("asg eval (stdin to stdout)")
 }

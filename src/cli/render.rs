@@ -418,7 +418,7 @@ fn writable_folder(dir: &Path) -> Result<()> {
 }
 
 fn gpu_context() -> Option<asg::gpu::Context> {
-    match asg::gpu::Context::new() {
+    match asg::gpu::Context::with_options(&asg::gpu::ContextOptions::default().with_env()) {
         Ok(c) => {
             println!("device: {}", c.info().name);
             Some(c)

@@ -10,8 +10,10 @@
 //! 1. [`request`]: bytes → JSON → a validated [`Request`] of library types in the working
 //!    precision (serde-derived, every error naming its field);
 //! 2. [`dispatch`]: [`dispatch::compute`] (the CPU backend, one request at a time, streamed) or
-//!    [`dispatch::gpu_batch`] (the GPU backend: all lines are read first, requests are grouped by
-//!    op and method ([`dispatch::BatchKey`]), one bulk call per group on one Vulkan context);
+//!    [`dispatch::gpu_batch`] (the GPU backend: the lines are read in windows ([`Window`]: at
+//!    most so many lines and bytes), a window's requests are grouped by op and method
+//!    ([`dispatch::BatchKey`]), one bulk call per group on one Vulkan context, and the window's
+//!    answers are written before the next window is read);
 //! 3. [`answer`]: an [`Answer`] (or error) → one JSON line.
 //!
 //! A panic inside a stage (a bug: nothing here is meant to panic) is caught per line (per batch
@@ -57,27 +59,101 @@ pub enum Mode {
     CpuF32,
     /// The CPU backend in f64 (the reference precision).
     CpuF64,
-    /// The GPU backend (f32): reads all input first, batches the requests of each op.
+    /// The GPU backend (f32): reads the input in windows ([`Window`]), batches the requests of
+    /// each op within a window.
     #[cfg(feature = "gpu")]
     Gpu,
+}
+
+/// How many requests the GPU backend batches at once: a window ends after `lines` lines or once
+/// its lines hold `bytes` bytes, whichever comes first (and at the end of the input); its
+/// answers are written, in input order, before the next window is read. Memory is bounded by
+/// the window, not by the stream; the answers are the same whatever the window (the kernels
+/// are element-wise).
+///
+/// ```
+/// let w = asg::eval::Window::default();
+/// assert_eq!((w.lines, w.bytes), (65_536, 16 << 20));
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Window {
+    /// The most lines (blank ones included) in one window, at least 1.
+    pub lines: usize,
+    /// The most bytes of input lines in one window (a window holds at least one line).
+    pub bytes: usize,
+}
+
+impl Default for Window {
+    /// 65,536 lines or 16 MiB: about 30 MB resident on top of the Vulkan context, and batches
+    /// large enough that the dispatches' fixed cost is small.
+    fn default() -> Self {
+        Self {
+            lines: 65_536,
+            bytes: 16 << 20,
+        }
+    }
 }
 
 /// Runs streams in one [`Mode`]; the GPU backend's Vulkan context is made on first need and kept
 /// for later streams.
 pub struct Evaluator {
     mode: Mode,
+    window: Window,
+    #[cfg(feature = "gpu")]
+    gpu_options: crate::gpu::ContextOptions,
     #[cfg(feature = "gpu")]
     gpu: Option<Result<crate::gpu::Context, String>>,
 }
 
 impl Evaluator {
-    /// An evaluator in `mode` (no device is touched yet).
+    /// An evaluator in `mode` (no device is touched yet), with the default [`Window`] and, for
+    /// the GPU backend, a context of the default [`crate::gpu::ContextOptions`].
     pub fn new(mode: Mode) -> Self {
         Self {
             mode,
+            window: Window::default(),
+            #[cfg(feature = "gpu")]
+            gpu_options: crate::gpu::ContextOptions::default(),
             #[cfg(feature = "gpu")]
             gpu: None,
         }
+    }
+
+    /// The same evaluator with the GPU backend's batching window `window` (the CPU backend
+    /// answers one line at a time and ignores it).
+    ///
+    /// ```
+    /// use asg::eval::{Evaluator, Mode, Window};
+    /// let e = Evaluator::new(Mode::CpuF64).with_window(Window { lines: 1000, bytes: 1 << 20 });
+    /// assert_eq!(e.window().lines, 1000);
+    /// ```
+    pub fn with_window(mut self, window: Window) -> Self {
+        self.window = Window {
+            lines: window.lines.max(1),
+            bytes: window.bytes.max(1),
+        };
+        self
+    }
+
+    /// The GPU backend's batching window.
+    pub fn window(&self) -> Window {
+        self.window
+    }
+
+    /// The same evaluator, its GPU context (made on first need) created with `options` (e.g.
+    /// `ContextOptions::default().with_env()`, as `asg eval` does).
+    ///
+    /// ```
+    /// use asg::eval::{Evaluator, Mode};
+    /// use asg::gpu::ContextOptions;
+    /// let options = ContextOptions { device: Some("lavapipe".into()), ..Default::default() };
+    /// let e = Evaluator::new(Mode::Gpu).with_gpu_options(options);
+    /// # let _ = e;
+    /// ```
+    #[cfg(feature = "gpu")]
+    pub fn with_gpu_options(mut self, options: crate::gpu::ContextOptions) -> Self {
+        self.gpu_options = options;
+        self
     }
 
     /// Answers every request of `input` on `output`. Returns whether every line was answered
@@ -88,7 +164,11 @@ impl Evaluator {
             Mode::CpuF32 => stream_cpu::<f32>(&mut reader, &mut output, dispatch::compute),
             Mode::CpuF64 => stream_cpu::<f64>(&mut reader, &mut output, dispatch::compute),
             #[cfg(feature = "gpu")]
-            Mode::Gpu => gpu::stream(&mut self.gpu, &mut reader, &mut output),
+            Mode::Gpu => {
+                let options = &self.gpu_options;
+                let make = || gpu::context(options);
+                gpu::stream(&mut self.gpu, &make, self.window, &mut reader, &mut output)
+            }
         }
     }
 }
@@ -169,28 +249,55 @@ fn stream_cpu<T: Real>(
 
 #[cfg(feature = "gpu")]
 mod gpu {
-    //! The GPU backend's stream: read all, validate in f32, batch, answer in input order.
+    //! The GPU backend's stream: read a window, validate in f32, batch, answer in input order.
 
     use super::*;
-    use crate::gpu::Context;
+    use crate::gpu::{Context, ContextOptions};
     use dispatch::{gpu_batch, BatchKey};
 
-    /// Reads every line, validates in f32, makes the Vulkan context (once, and only if some line
-    /// is a valid request of an op with a kernel), runs one [`gpu_batch`] per [`BatchKey`] (in
-    /// order of first appearance), then writes the answers in input order. Without a device
-    /// every request of an op with a kernel is answered with an error saying what to install.
+    /// Answers `reader` a [`Window`] at a time ([`window`]), writing and flushing each window's
+    /// answers before the next one is read. The Vulkan context is made by `make` (once, and only
+    /// if some line is a valid request of an op with a kernel).
     pub(super) fn stream(
         ctx: &mut Option<Result<Context, String>>,
+        make: &dyn Fn() -> Result<Context, String>,
+        limits: Window,
         reader: &mut BufReader<impl Read>,
         output: &mut impl Write,
     ) -> io::Result<bool> {
-        let mut lines: Vec<(usize, Parsed<f32>)> = Vec::new();
+        let mut all_ok = true;
         let mut buf = Vec::new();
         let mut number = 0;
-        while next_line(reader, &mut buf)? {
-            number += 1;
-            lines.extend(parse::<f32>(number, &buf));
+        let mut lines: Vec<(usize, Parsed<f32>)> = Vec::new();
+        loop {
+            lines.clear();
+            let (mut count, mut bytes, mut more) = (0, 0, true);
+            while count < limits.lines && bytes < limits.bytes {
+                more = next_line(reader, &mut buf)?;
+                if !more {
+                    break;
+                }
+                number += 1;
+                count += 1;
+                bytes += buf.len() + 1;
+                lines.extend(parse::<f32>(number, &buf));
+            }
+            all_ok &= window(ctx, make, &lines, output)?;
+            if !more {
+                return Ok(all_ok);
+            }
         }
+    }
+
+    /// Answers one window: runs one [`gpu_batch`] per [`BatchKey`] (in order of first
+    /// appearance), then writes the answers in input order and flushes. Without a device every
+    /// request of an op with a kernel is answered with an error saying what to install.
+    fn window(
+        ctx: &mut Option<Result<Context, String>>,
+        make: &dyn Fn() -> Result<Context, String>,
+        lines: &[(usize, Parsed<f32>)],
+        output: &mut impl Write,
+    ) -> io::Result<bool> {
         let mut answers: Vec<Result<Answer, String>> = lines
             .iter()
             .map(|(_, p)| match &p.request {
@@ -217,7 +324,7 @@ mod gpu {
             let results = if let Some(why) = key.refusal() {
                 vec![Err(why); jobs.len()]
             } else {
-                match ctx.get_or_insert_with(context) {
+                match ctx.get_or_insert_with(make) {
                     Ok(ctx) => guarded(|| Ok(gpu_batch(ctx, key, &jobs)))
                         .unwrap_or_else(|why| vec![Err(why); jobs.len()]),
                     Err(why) => vec![Err(why.clone()); jobs.len()],
@@ -239,11 +346,10 @@ mod gpu {
         Ok(all_ok)
     }
 
-    /// The Vulkan context for the GPU backend (the environment applies: `ASG_DEVICE`,
-    /// `ASG_VALIDATION`, see [`crate::gpu::ContextOptions`]), or the answer every GPU request
-    /// gets without one: what failed and what to install.
-    fn context() -> Result<Context, String> {
-        Context::new().map_err(|e| match e {
+    /// The Vulkan context for the GPU backend, made with `options`, or the answer every GPU
+    /// request gets without one: what failed and what to install.
+    pub(super) fn context(options: &ContextOptions) -> Result<Context, String> {
+        Context::with_options(options).map_err(|e| match e {
             // These already say what to install.
             crate::Error::NoDevice(why) => format!("the GPU backend has no Vulkan device: {why}"),
             other => format!(

@@ -13,7 +13,7 @@
 //!   persistent mapping; no command is recorded. Costs: on lavapipe and UMA nothing beyond the
 //!   copy; through a BAR, host reads are uncached and slow (writes are fine).
 //! - **Staging**, where it is not (most discrete GPUs), or when the context forces it
-//!   ([`Staging::Always`], `ASG_FORCE_STAGING=1`): a write fills a host-visible
+//!   ([`Staging::Always`]): a write fills a host-visible
 //!   [`MemoryUse::Upload`] buffer and records `vkCmdCopyBuffer` into the device-local one, a
 //!   read copies into a [`MemoryUse::Readback`] buffer and maps that. Costs: one extra copy each
 //!   way on the device (PCIe bandwidth on a discrete GPU), the staging buffer's memory, and for
@@ -40,8 +40,9 @@ use bytemuck::Pod;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 
-use super::device::Device;
+use super::device::{Device, Kind};
 use super::options::Staging;
+use super::pending::Retired;
 use crate::error::{Error, Result};
 
 /// Where a buffer's memory lives, by how it is used.
@@ -183,6 +184,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
             .ok_or_else(|| {
                 Error::Batch(format!("buffer {name}: {len} elements is not a valid size"))
             })?;
+        ctx.fault(&format!("buffer {name}"))?;
         let device = ctx.device();
         let info = vk::BufferCreateInfo::default()
             .size(size)
@@ -234,6 +236,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
             ctx.release(requirements.size);
             return Err(Error::from_vk("vkBindBufferMemory", r));
         }
+        ctx.count_live(Kind::Buffer);
         Ok(Self {
             ctx,
             raw,
@@ -398,7 +401,8 @@ impl<'a, T: Pod> Buffer<'a, T> {
         let ctx = self.ctx;
         let mut stage = Buffer::<T>::upload(ctx, data.len(), "staging upload")?;
         stage.write(0, data)?;
-        ctx.submit_and_wait(|cmd| {
+        let what = || format!("the upload of {} elements to buffer {:?}", data.len(), self.raw);
+        ctx.submit_and_wait(&what, |cmd| {
             memory_barrier(ctx, cmd, DEVICE_WRITES, TRANSFER_WRITE);
             // SAFETY: `cmd` is recording; both buffers outlive the wait in `submit_and_wait`.
             unsafe { stage.record_copy(cmd, 0, self, first, data.len()) }?;
@@ -424,7 +428,8 @@ impl<'a, T: Pod> Buffer<'a, T> {
         }
         let ctx = self.ctx;
         let stage = Buffer::<T>::readback(ctx, count, "staging readback")?;
-        ctx.submit_and_wait(|cmd| {
+        let what = || format!("the readback of {count} elements of buffer {:?}", self.raw);
+        ctx.submit_and_wait(&what, |cmd| {
             memory_barrier(ctx, cmd, DEVICE_WRITES, TRANSFER_READ);
             // SAFETY: `cmd` is recording; both buffers outlive the wait in `submit_and_wait`.
             unsafe { self.record_copy(cmd, first, &stage, 0, count) }?;
@@ -472,13 +477,13 @@ impl<'a, T: Pod> Buffer<'a, T> {
 
 impl<T: Pod> Drop for Buffer<'_, T> {
     fn drop(&mut self) {
-        // SAFETY: the buffer and its allocation were created by this object; the caller must not
-        // drop it while GPU work using it is pending (the blocking calls wait before returning).
-        unsafe { self.ctx.device().destroy_buffer(self.raw, None) };
-        if let Some(a) = self.allocation.take() {
-            let _ = self.ctx.allocator().free(a);
-        }
-        self.ctx.release(self.reserved);
+        // The caller must not drop it while its own GPU work using it is pending (the blocking
+        // calls wait before returning); work a timed-out call left running keeps it alive.
+        self.ctx.retire(Retired::Buffer {
+            raw: self.raw,
+            allocation: self.allocation.take(),
+            reserved: self.reserved,
+        });
     }
 }
 

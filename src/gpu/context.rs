@@ -6,9 +6,9 @@ use std::ops::Deref;
 use std::sync::Arc;
 
 use super::buffer::BufferRange;
-use super::device::{Device, HostDevice};
+use super::device::{Device, HostDevice, Usage};
 use super::kernel::{Bindings, Kernel, KernelCache, KernelSpec};
-use super::options::{env_workgroup_size, ContextOptions};
+use super::options::{ContextOptions, ImportOptions};
 use crate::error::Result;
 
 /// The Vulkan backend's context: a [`Device`] (one compute queue, memory) and the kernels. It
@@ -23,7 +23,7 @@ use crate::error::Result;
 ///   read from them; each chunk is one submission of the dispatch and a `SHADER_WRITE →
 ///   HOST_READ` barrier;
 /// - *staging* where it is not (most discrete GPUs) or when [`ContextOptions::staging`] is
-///   [`super::Staging::Always`] (`ASG_FORCE_STAGING=1`): inputs are packed into host-visible
+///   [`super::Staging::Always`]: inputs are packed into host-visible
 ///   upload buffers, and each chunk is one command buffer of upload copies, `TRANSFER_WRITE →
 ///   SHADER_READ`, the dispatch, `SHADER_WRITE → TRANSFER_READ`, the readback copy and
 ///   `TRANSFER_WRITE → HOST_READ`. It costs a device-side copy of every input and output
@@ -33,6 +33,23 @@ use crate::error::Result;
 /// Both paths give bitwise the same results. Running out of memory (the device's, or
 /// [`ContextOptions::memory_budget`]) is [`crate::Error::OutOfMemory`] and leaves the context usable.
 ///
+/// **Threads.** A context is `Send + Sync`: any number of threads may share one (`&Context`,
+/// or an `Arc`) and call every blocking operator at once; each call packs, allocates and reads
+/// back on its own thread, and the submissions are serialised by the context's command-pool
+/// lock (one chunk's submit and fence wait at a time), so results are bitwise those of the same
+/// calls made one after another. The host may meanwhile record the `record` forms into its
+/// own command buffers on any thread, and use every queue but the one the context submits to
+/// ([`Device::queue`]). An owned context's queue is its own. An imported context submits to
+/// [`HostDevice::queue`]: either the host leaves that queue alone during the blocking calls
+/// (the [`Context::import`] contract), or it passes its queue lock in
+/// [`ImportOptions::queue_lock`] and holds it around its own use of the queue; the library
+/// holds it only around each `vkQueueSubmit`, never while it waits for the fence.
+///
+/// **Waiting.** Every blocking call waits at most [`ContextOptions::fence_timeout`] (by default
+/// [`super::DEFAULT_FENCE_TIMEOUT`]) for each submission; past it the call fails with
+/// [`crate::Error::Timeout`], naming the kernel and the elements, and the context stays usable
+/// once that work ends (what it holds meanwhile: [`crate::Error::Timeout`]).
+///
 /// Dropping it destroys its kernels, then the device as [`Device`] says.
 pub struct Context {
     kernels: KernelCache,
@@ -41,8 +58,9 @@ pub struct Context {
 }
 
 impl Context {
-    /// An owned context with default options and the environment applied
-    /// (`ASG_VALIDATION`, `ASG_DEVICE`, …, see [`ContextOptions`]).
+    /// An owned context with default options ([`ContextOptions::default`]: no validation, the
+    /// best device, automatic staging, …). The environment is not read (a program that wants
+    /// `ASG_DEVICE` and the like: `Context::with_options(&ContextOptions::default().with_env())`).
     ///
     /// Fails with [`crate::Error::NoDevice`] (saying what to install) when there is no Vulkan loader or
     /// no device with a compute queue.
@@ -63,7 +81,7 @@ impl Context {
     }
 
     /// An owned context: loads the Vulkan loader (`libvulkan.so.1`), creates an instance and a
-    /// device as `options` (with the environment applied, see [`ContextOptions::resolved`]) say.
+    /// device as `options` say.
     #[cfg(feature = "loader")]
     pub fn with_options(options: &ContextOptions) -> Result<Self> {
         // SAFETY: loading the system loader runs its initialisers; it is the documented way to
@@ -79,26 +97,29 @@ impl Context {
 
     /// An owned context from an already loaded `entry` (e.g. a statically linked loader).
     pub fn with_entry(entry: ash::Entry, options: &ContextOptions) -> Result<Self> {
-        let options = options.resolved();
-        let device = Device::create(entry, &options)?;
+        let device = Device::create(entry, options)?;
         Self::on(
             device,
             options.workgroup_size_or_default(),
-            "set by ContextOptions::workgroup_size or ASG_WORKGROUP_SIZE (0 = not a number)",
+            "set by ContextOptions::workgroup_size",
         )
     }
 
-    /// A context on a host engine's device (the embedding case). The library creates only its
-    /// own allocator, command pool, pipeline cache and kernels, and destroys only those.
+    /// A context on a host engine's device (the embedding case), made as `options` say
+    /// (workgroup size, staging, memory budget, fence timeout, the host's queue lock). The
+    /// library creates only its own allocator, command pool, pipeline cache and kernels, and
+    /// destroys only those.
     ///
     /// ```no_run
-    /// use asg::gpu::{Context, HostDevice};
+    /// use asg::gpu::{Context, HostDevice, ImportOptions};
     /// # fn host_handles() -> HostDevice { unimplemented!() }
     /// // The engine's own instance, physical device, device and a compute queue.
     /// let host: HostDevice = host_handles();
+    /// let options = ImportOptions { workgroup_size: Some(128), ..Default::default() };
     /// // SAFETY: the handles are valid, belong together and outlive `ctx`; the engine does not
-    /// // use `host.queue` during the library's blocking calls.
-    /// let ctx = unsafe { Context::import(host.clone()) }?;
+    /// // use `host.queue` during the library's blocking calls (no queue lock is shared).
+    /// let ctx = unsafe { Context::import(host.clone(), &options) }?;
+    /// assert_eq!(ctx.workgroup_size(), 128);
     /// assert!(!ctx.is_owned());
     /// drop(ctx); // destroys the library's objects only; the engine's device lives on
     /// # Ok::<(), asg::Error>(())
@@ -107,14 +128,17 @@ impl Context {
     /// # Safety
     /// All handles in `host` must be valid, belong together, and outlive the returned context;
     /// the device must have been created with Vulkan 1.1 or later, and the host must not use
-    /// `host.queue` concurrently with this context's blocking calls.
-    pub unsafe fn import(host: HostDevice) -> Result<Self> {
+    /// `host.queue` concurrently with this context's blocking calls unless it holds
+    /// [`ImportOptions::queue_lock`] around each use.
+    pub unsafe fn import(host: HostDevice, options: &ImportOptions) -> Result<Self> {
         // SAFETY: forwarded caller contract.
-        let device = unsafe { Device::import(host) }?;
+        let device = unsafe { Device::import(host, options) }?;
         Self::on(
             device,
-            env_workgroup_size().unwrap_or(super::DEFAULT_WORKGROUP_SIZE),
-            "set by ASG_WORKGROUP_SIZE (0 = not a number)",
+            options
+                .workgroup_size
+                .unwrap_or(super::DEFAULT_WORKGROUP_SIZE),
+            "set by ImportOptions::workgroup_size",
         )
     }
 
@@ -130,10 +154,34 @@ impl Context {
     }
 
     /// The workgroup size every element-wise kernel is built with
-    /// ([`ContextOptions::workgroup_size`], `ASG_WORKGROUP_SIZE`, else
+    /// ([`ContextOptions::workgroup_size`] / [`ImportOptions::workgroup_size`], else
     /// [`super::DEFAULT_WORKGROUP_SIZE`]).
     pub fn workgroup_size(&self) -> u32 {
         self.workgroup_size
+    }
+
+    /// What the context holds right now: the device's [`Usage`] (the allocator's report, live
+    /// buffers, descriptor pools, buffer views, query pools, pending submissions) and the
+    /// compute pipelines built so far. Between blocking calls the allocations, buffers,
+    /// descriptor pools, views and query pools are 0; pipelines grow only with new
+    /// (kernel, constants) pairs.
+    ///
+    /// ```no_run
+    /// use asg::gpu::Context;
+    /// let ctx = Context::new()?;
+    /// let z = asg::Vec3::new(0.0, 0.0, 1.0);
+    /// let lobe = asg::Asg::new(asg::Frame::from_axis(z)?, 4.0, 2.0, 1.0)?;
+    /// ctx.eval(&[lobe], &[asg::Vec3::new(0.0, 0.0, 1.0)])?;
+    /// let usage = ctx.usage();
+    /// assert_eq!((usage.allocations, usage.buffers, usage.descriptor_pools), (0, 0, 0));
+    /// assert_eq!(usage.pipelines, 1);
+    /// # Ok::<(), asg::Error>(())
+    /// ```
+    pub fn usage(&self) -> Usage {
+        Usage {
+            pipelines: self.kernels.len(),
+            ..self.device.usage()
+        }
     }
 
     /// The kernel `spec` specialised with `constants` (constant 0 = workgroup size, which must
@@ -179,25 +227,30 @@ impl AsRef<Device> for Device {
 
 impl Drop for Context {
     fn drop(&mut self) {
-        // SAFETY: no Bindings can outlive the context (they borrow it); the device is idle
-        // first. The device itself is destroyed after this, when the field drops.
-        unsafe {
-            let _ = self.device.device().device_wait_idle();
-            self.kernels.destroy(&self.device);
+        // Work a timed-out call left running may still use the kernels: settle it first, and
+        // where it still runs leave them (and, as the device's drop then does, everything).
+        if !self.device.quiesce() {
+            return;
         }
+        // SAFETY: no Bindings can outlive the context (they borrow it), and no submission of
+        // the library runs (each was waited for or settled). The device itself is destroyed
+        // after this, when the field drops.
+        unsafe { self.kernels.destroy(&self.device) };
     }
 }
 
-/// The unit tests' device: a validated context on lavapipe (or `ASG_DEVICE`), or `None` with a
-/// SKIP line when there is none — unless `CI` is set or `ASG_REQUIRE_GPU=1`, then it panics
-/// (CI must never skip the GPU tests silently).
+/// The unit tests' device: a validated context on lavapipe (or `ASG_DEVICE`, the rest of the
+/// environment applied by [`ContextOptions::with_env`]), or `None` with a SKIP line when there
+/// is none — unless `CI` is set or `ASG_REQUIRE_GPU=1`, then it panics (CI must never skip the
+/// GPU tests silently).
 #[cfg(all(test, feature = "loader"))]
 pub(crate) fn test_context(test: &str) -> Option<Context> {
     let options = ContextOptions {
         validation: true,
         device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
         ..Default::default()
-    };
+    }
+    .with_env();
     match Context::with_options(&options) {
         Ok(c) => Some(c),
         Err(crate::Error::NoDevice(why))

@@ -5,14 +5,16 @@
 //! and the memory budget. Knows nothing of buffers or kernels.
 
 use std::mem::ManuallyDrop;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Mutex, MutexGuard};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
 
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
 use gpu_allocator::{AllocationSizes, AllocatorDebugSettings};
 
-use super::options::{resolve_staging, ContextOptions, Staging, INSTALL_HINT};
+use super::options::{ContextOptions, ImportOptions, Staging, INSTALL_HINT};
+use super::pending::{Pending, Retired, Submission};
 use super::physical::{device_info, pick_physical_device, DeviceInfo};
 use super::validation::{ValidationLog, ValidationSetup};
 use crate::error::{vk_error, Error, Result};
@@ -30,7 +32,8 @@ pub struct HostDevice {
     /// A queue family of `device` that supports compute.
     pub queue_family_index: u32,
     /// A queue of that family. The blocking calls submit to it; the host must not use it from
-    /// another thread during those calls (Vulkan requires external synchronisation).
+    /// another thread during those calls (Vulkan requires external synchronisation), unless
+    /// both hold the lock of [`super::ImportOptions::queue_lock`].
     pub queue: vk::Queue,
 }
 
@@ -64,6 +67,77 @@ pub struct Device {
     staging: Staging,
     memory_budget: Option<u64>,
     memory_in_use: AtomicU64,
+    /// The fence timeout in nanoseconds.
+    fence_timeout_ns: AtomicU64,
+    /// The host's queue lock (imported devices only).
+    queue_lock: Option<Arc<Mutex<()>>>,
+    /// Submissions that outlived their call, and the objects they may use.
+    pending: Mutex<Pending>,
+    /// Live library objects by kind, for [`Device::usage`].
+    live: LiveCounts,
+    /// Fault injection of the unit tests: the creation number that fails (0: none).
+    #[cfg(test)]
+    pub(crate) fail_creation: AtomicU64,
+    #[cfg(test)]
+    creations: AtomicU64,
+}
+
+/// Live library objects of a device, by kind.
+#[derive(Default)]
+struct LiveCounts {
+    buffers: AtomicUsize,
+    descriptor_pools: AtomicUsize,
+    buffer_views: AtomicUsize,
+    query_pools: AtomicUsize,
+}
+
+/// What a device holds right now ([`Device::usage`]; [`super::Context::usage`] adds the
+/// pipelines): the allocator's report and the library's live Vulkan objects. Between blocking
+/// calls every count but the allocator's memory blocks (kept for reuse) is 0 — whatever a call
+/// creates it destroys, on success and on error alike.
+///
+/// ```no_run
+/// let ctx = asg::gpu::Context::new()?;
+/// let before = ctx.usage();
+/// let z = asg::Vec3::new(0.0, 0.0, 1.0);
+/// let lobe = asg::Asg::new(asg::Frame::from_axis(z)?, 4.0, 2.0, 1.0)?;
+/// ctx.integral(&[lobe; 100], asg::math::integral::IntegralMethod::Exact)?;
+/// let after = ctx.usage();
+/// assert_eq!((after.allocations, after.allocated_bytes), (0, 0));
+/// assert_eq!(after.descriptor_pools, before.descriptor_pools);
+/// # Ok::<(), asg::Error>(())
+/// ```
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Usage {
+    /// Live allocations of the allocator (one per library buffer).
+    pub allocations: usize,
+    /// Bytes those allocations hold.
+    pub allocated_bytes: u64,
+    /// Memory blocks the allocator holds (`vkAllocateMemory`s, kept for reuse).
+    pub memory_blocks: usize,
+    /// Bytes of those blocks.
+    pub block_bytes: u64,
+    /// Live library buffers ([`super::Buffer`]).
+    pub buffers: usize,
+    /// Live descriptor pools (one per [`super::Bindings`]).
+    pub descriptor_pools: usize,
+    /// Live buffer views (texel bindings of [`super::Bindings`]).
+    pub buffer_views: usize,
+    /// Live timestamp query pools.
+    pub query_pools: usize,
+    /// Compute pipelines built ([`super::Context::usage`] only; 0 from [`Device::usage`]).
+    pub pipelines: usize,
+    /// Submissions still running after their call timed out ([`crate::Error::Timeout`]).
+    pub pending_submissions: usize,
+}
+
+/// Kinds of library object counted by [`Usage`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Kind {
+    Buffer,
+    DescriptorPool,
+    BufferView,
+    QueryPool,
 }
 
 impl Device {
@@ -154,7 +228,7 @@ impl Device {
             },
             Some(owned),
             validation,
-            options.staging,
+            &options.import_options(),
         );
         device.memory_budget = options.memory_budget;
         Ok(device)
@@ -164,7 +238,7 @@ impl Device {
     ///
     /// # Safety
     /// As [`super::Context::import`].
-    pub(crate) unsafe fn import(host: HostDevice) -> Result<Self> {
+    pub(crate) unsafe fn import(host: HostDevice, options: &ImportOptions) -> Result<Self> {
         let parts = LibraryParts::new(
             &host.instance,
             host.physical_device,
@@ -176,7 +250,7 @@ impl Device {
             host,
             None,
             ValidationLog::default(),
-            resolve_staging(Staging::Auto),
+            options,
         ))
     }
 
@@ -185,7 +259,7 @@ impl Device {
         host: HostDevice,
         owned: Option<Owned>,
         validation: ValidationLog,
-        staging: Staging,
+        options: &ImportOptions,
     ) -> Self {
         let info = device_info(
             &host.instance,
@@ -204,9 +278,17 @@ impl Device {
             info,
             owned,
             validation,
-            staging,
-            memory_budget: None,
+            staging: options.staging,
+            memory_budget: options.memory_budget,
             memory_in_use: AtomicU64::new(0),
+            fence_timeout_ns: AtomicU64::new(duration_ns(options.fence_timeout)),
+            queue_lock: options.queue_lock.clone(),
+            pending: Mutex::new(Pending::default()),
+            live: LiveCounts::default(),
+            #[cfg(test)]
+            fail_creation: AtomicU64::new(0),
+            #[cfg(test)]
+            creations: AtomicU64::new(0),
         }
     }
 
@@ -224,8 +306,7 @@ impl Device {
         self.validation.clone()
     }
     /// Whether device-local buffers are staged even where they could be mapped (see
-    /// [`ContextOptions::staging`]; an imported context is [`Staging::Auto`] unless
-    /// `ASG_FORCE_STAGING=1`).
+    /// [`ContextOptions::staging`] and [`ImportOptions::staging`]).
     pub fn staging(&self) -> Staging {
         self.staging
     }
@@ -258,6 +339,177 @@ impl Device {
     pub fn memory_budget(&self) -> Option<u64> {
         self.memory_budget
     }
+    /// How long each fence wait of a blocking call may take ([`ContextOptions::fence_timeout`]).
+    pub fn fence_timeout(&self) -> Duration {
+        Duration::from_nanos(self.fence_timeout_ns.load(Ordering::Relaxed))
+    }
+    /// Changes the fence timeout for the calls that start from now on (e.g. a long bake after
+    /// interactive use).
+    ///
+    /// ```no_run
+    /// let ctx = asg::gpu::Context::new()?;
+    /// ctx.set_fence_timeout(std::time::Duration::from_secs(60));
+    /// assert_eq!(ctx.fence_timeout().as_secs(), 60);
+    /// # Ok::<(), asg::Error>(())
+    /// ```
+    pub fn set_fence_timeout(&self, timeout: Duration) {
+        self.fence_timeout_ns
+            .store(duration_ns(timeout), Ordering::Relaxed);
+    }
+
+    /// The allocator's report and the library's live objects (see [`Usage`]).
+    pub fn usage(&self) -> Usage {
+        let report = self.allocator().generate_report();
+        let pending = self.pending().submissions.len();
+        Usage {
+            allocations: report.allocations.len(),
+            allocated_bytes: report.total_allocated_bytes,
+            memory_blocks: report.blocks.len(),
+            block_bytes: report.total_capacity_bytes,
+            buffers: self.live.buffers.load(Ordering::Relaxed),
+            descriptor_pools: self.live.descriptor_pools.load(Ordering::Relaxed),
+            buffer_views: self.live.buffer_views.load(Ordering::Relaxed),
+            query_pools: self.live.query_pools.load(Ordering::Relaxed),
+            pipelines: 0,
+            pending_submissions: pending,
+        }
+    }
+
+    /// In the unit tests, fails with [`Error::OutOfMemory`] where this creation (of a buffer,
+    /// descriptor pool, buffer view, query pool, fence or command buffer) is the one
+    /// [`Device::inject_failure_at`] names; `Ok` everywhere else.
+    pub(crate) fn fault(&self, what: &str) -> Result<()> {
+        #[cfg(test)]
+        {
+            let k = self.creations.fetch_add(1, Ordering::Relaxed) + 1;
+            if k == self.fail_creation.load(Ordering::Relaxed) {
+                return Err(Error::OutOfMemory(format!(
+                    "{what}: injected failure of creation {k} (the context stays usable)"
+                )));
+            }
+        }
+        #[cfg(not(test))]
+        let _ = what;
+        Ok(())
+    }
+
+    /// Counts one more live object of `kind` (destroyed through [`Device::retire`]).
+    pub(crate) fn count_live(&self, kind: Kind) {
+        self.counter(kind).fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// Resets the unit tests' creation counter and makes creation `k` fail (0: none).
+    #[cfg(test)]
+    pub(crate) fn inject_failure_at(&self, k: u64) {
+        self.creations.store(0, Ordering::Relaxed);
+        self.fail_creation.store(k, Ordering::Relaxed);
+    }
+    /// Creations counted since [`Device::inject_failure_at`].
+    #[cfg(test)]
+    pub(crate) fn creations(&self) -> u64 {
+        self.creations.load(Ordering::Relaxed)
+    }
+
+    fn counter(&self, kind: Kind) -> &AtomicUsize {
+        match kind {
+            Kind::Buffer => &self.live.buffers,
+            Kind::DescriptorPool => &self.live.descriptor_pools,
+            Kind::BufferView => &self.live.buffer_views,
+            Kind::QueryPool => &self.live.query_pools,
+        }
+    }
+
+    fn pending(&self) -> MutexGuard<'_, Pending> {
+        self.pending.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Destroys `obj` (dropped by its owner), or keeps it until no submission is pending when
+    /// one is ([`super::pending`]).
+    pub(crate) fn retire(&self, obj: Retired) {
+        let mut pending = self.pending();
+        if pending.submissions.is_empty() {
+            drop(pending);
+            // SAFETY: created by this device's library objects; no pending work uses it (every
+            // submission not pending has been waited for).
+            unsafe { self.destroy(obj) };
+        } else {
+            pending.retired.push(obj);
+        }
+    }
+
+    /// # Safety
+    /// `obj` was created on this device and no pending work uses it.
+    unsafe fn destroy(&self, obj: Retired) {
+        let d = &self.device;
+        // SAFETY: forwarded caller contract.
+        let kind = unsafe {
+            match obj {
+                Retired::Buffer {
+                    raw,
+                    allocation,
+                    reserved,
+                } => {
+                    d.destroy_buffer(raw, None);
+                    if let Some(a) = allocation {
+                        let _ = self.allocator().free(a);
+                    }
+                    self.release(reserved);
+                    Kind::Buffer
+                }
+                Retired::DescriptorPool(p) => {
+                    d.destroy_descriptor_pool(p, None);
+                    Kind::DescriptorPool
+                }
+                Retired::BufferView(v) => {
+                    d.destroy_buffer_view(v, None);
+                    Kind::BufferView
+                }
+                Retired::QueryPool(q) => {
+                    d.destroy_query_pool(q, None);
+                    Kind::QueryPool
+                }
+            }
+        };
+        self.counter(kind).fetch_sub(1, Ordering::Relaxed);
+    }
+
+    /// Waits up to the fence timeout for the submissions that outlived their calls, then frees
+    /// them and what they used; [`Error::Timeout`] if they are still running. `pool` is the
+    /// locked command pool.
+    fn settle(&self, pool: vk::CommandPool) -> Result<()> {
+        let mut pending = self.pending();
+        if pending.submissions.is_empty() {
+            return Ok(());
+        }
+        let fences: Vec<vk::Fence> = pending.submissions.iter().map(|s| s.fence).collect();
+        let timeout = self.fence_timeout();
+        // SAFETY: the fences belong to this device.
+        match unsafe { self.device.wait_for_fences(&fences, true, duration_ns(timeout)) } {
+            Ok(()) => {}
+            Err(vk::Result::TIMEOUT) => {
+                return Err(Error::Timeout {
+                    what: format!("{} (still running from an earlier call)", pending.what()),
+                    waited: timeout,
+                })
+            }
+            Err(r) => return Err(Error::from_vk("vkWaitForFences", r)),
+        }
+        let done = std::mem::take(&mut *pending);
+        drop(pending);
+        for s in done.submissions {
+            // SAFETY: the submission finished; fence and command buffer are ours, the pool is
+            // locked by the caller.
+            unsafe {
+                self.device.destroy_fence(s.fence, None);
+                self.device.free_command_buffers(pool, &[s.cmd]);
+            }
+        }
+        for obj in done.retired {
+            // SAFETY: every submission that could use it finished.
+            unsafe { self.destroy(obj) };
+        }
+        Ok(())
+    }
 
     /// Accounts `bytes` more of buffer memory for `name`, or fails with [`Error::OutOfMemory`]
     /// (accounting nothing) where that would pass the budget.
@@ -289,12 +541,19 @@ impl Device {
     }
 
     /// Records commands with `record` into a fresh primary command buffer, submits it to the
-    /// queue and waits for it to finish. Submissions are serialised by the command-pool lock.
+    /// queue and waits for it to finish, at most the fence timeout: past it [`Error::Timeout`]
+    /// naming `what()` (the work: kernel and elements), and the submission with every library
+    /// object dropped from then on is kept until it finishes ([`super::pending`]). Submissions
+    /// are serialised by the command-pool lock; each first settles the earlier ones that timed
+    /// out (or fails with [`Error::Timeout`] if they still run).
     pub(crate) fn submit_and_wait<R>(
         &self,
+        what: &dyn Fn() -> String,
         record: impl FnOnce(vk::CommandBuffer) -> Result<R>,
     ) -> Result<R> {
         let pool = self.command_pool.lock().unwrap_or_else(|p| p.into_inner());
+        self.settle(*pool)?;
+        self.fault("vkAllocateCommandBuffers")?;
         let alloc = vk::CommandBufferAllocateInfo::default()
             .command_pool(*pool)
             .level(vk::CommandBufferLevel::PRIMARY)
@@ -302,18 +561,23 @@ impl Device {
         // SAFETY: the pool is ours and locked.
         let cmd = unsafe { self.device.allocate_command_buffers(&alloc) }
             .map_err(vk_error("vkAllocateCommandBuffers"))?[0];
-        // SAFETY: creating a fence on a valid device.
-        let fence = match unsafe {
-            self.device
-                .create_fence(&vk::FenceCreateInfo::default(), None)
-        } {
+        let fence = self.fault("vkCreateFence").and_then(|()| {
+            // SAFETY: creating a fence on a valid device.
+            unsafe {
+                self.device
+                    .create_fence(&vk::FenceCreateInfo::default(), None)
+            }
+            .map_err(vk_error("vkCreateFence"))
+        });
+        let fence = match fence {
             Ok(f) => f,
-            Err(r) => {
+            Err(e) => {
                 // SAFETY: `cmd` was never submitted.
                 unsafe { self.device.free_command_buffers(*pool, &[cmd]) };
-                return Err(Error::from_vk("vkCreateFence", r));
+                return Err(e);
             }
         };
+        let mut timed_out = false;
         let result = (|| {
             let begin = vk::CommandBufferBeginInfo::default()
                 .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
@@ -326,21 +590,64 @@ impl Device {
                 .map_err(vk_error("vkEndCommandBuffer"))?;
             let cmds = [cmd];
             let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
-            // SAFETY: the queue is externally synchronised by the pool lock held here.
-            unsafe { self.device.queue_submit(self.queue, &submit, fence) }
-                .map_err(vk_error("vkQueueSubmit"))?;
+            {
+                // The host's own submissions to a lent queue hold its lock too.
+                let _host = self
+                    .queue_lock
+                    .as_ref()
+                    .map(|l| l.lock().unwrap_or_else(|p| p.into_inner()));
+                // SAFETY: the queue is externally synchronised by the pool lock held here (and
+                // the host's lock where it shares the queue).
+                unsafe { self.device.queue_submit(self.queue, &submit, fence) }
+                    .map_err(vk_error("vkQueueSubmit"))?;
+            }
+            let timeout = self.fence_timeout();
             // SAFETY: the fence belongs to this device.
-            unsafe { self.device.wait_for_fences(&[fence], true, u64::MAX) }
-                .map_err(vk_error("vkWaitForFences"))?;
-            Ok(out)
+            match unsafe { self.device.wait_for_fences(&[fence], true, duration_ns(timeout)) } {
+                Ok(()) => Ok(out),
+                Err(vk::Result::TIMEOUT) => {
+                    timed_out = true;
+                    Err(Error::Timeout {
+                        what: what(),
+                        waited: timeout,
+                    })
+                }
+                Err(r) => Err(Error::from_vk("vkWaitForFences", r)),
+            }
         })();
-        // SAFETY: the work finished (or was never submitted); on a failed wait the device is
-        // lost and destroying is still allowed.
-        unsafe {
-            self.device.destroy_fence(fence, None);
-            self.device.free_command_buffers(*pool, &[cmd]);
+        if timed_out {
+            // Still running: kept, with what it uses, until it finishes.
+            self.pending().submissions.push(Submission {
+                fence,
+                cmd,
+                what: what(),
+            });
+        } else {
+            // SAFETY: the work finished (or was never submitted); on a failed wait the device
+            // is lost and destroying is still allowed.
+            unsafe {
+                self.device.destroy_fence(fence, None);
+                self.device.free_command_buffers(*pool, &[cmd]);
+            }
         }
         result
+    }
+
+    /// Settles the submissions that outlived their calls before the device is dropped: true
+    /// when none runs any more (everything can be destroyed), false when one still runs after
+    /// the fence timeout (then nothing may be destroyed).
+    pub(crate) fn quiesce(&self) -> bool {
+        let pool = self.command_pool.lock().unwrap_or_else(|p| p.into_inner());
+        match self.settle(*pool) {
+            Ok(()) => true,
+            Err(e) => {
+                log::error!(
+                    "dropping a context whose device still runs work ({e}): its Vulkan objects \
+                     are leaked rather than destroyed under the running work"
+                );
+                false
+            }
+        }
     }
 }
 
@@ -352,13 +659,24 @@ const _: () = {
 
 impl Drop for Device {
     fn drop(&mut self) {
-        // SAFETY: everything destroyed here was created by this device (or, when owned, the
-        // device, messenger and instance), no other thread can use `self` any more, and the
-        // device is idle first (the context destroyed its kernels before). Order: cache, pool,
+        // What is destroyed below was created by this device (or, when owned, the device,
+        // messenger and instance), no other thread can use `self` any more, and no library work
+        // runs (the context destroyed its kernels before). Order: cache, pool,
         // allocator (frees its memory), then for an owned device the device, the messenger
         // and the instance.
+        if !self.quiesce() {
+            // Work still runs on the device: destroying anything it may use (the device and
+            // the loader above all) is undefined; leak it all.
+            if let Some(owned) = self.owned.take() {
+                std::mem::forget(owned);
+            }
+            return;
+        }
+        // SAFETY: as above. Every submission of the library has finished (each was waited for,
+        // or settled just now), so no wait for the device is needed: an imported device's
+        // queues, which the host may be using, are not touched (vkDeviceWaitIdle would need all
+        // of them locked).
         unsafe {
-            let _ = self.device.device_wait_idle();
             self.device
                 .destroy_pipeline_cache(self.pipeline_cache, None);
             let pool = *self
@@ -455,4 +773,9 @@ impl Drop for Partial {
             }
         }
     }
+}
+
+/// `d` in nanoseconds, saturating at `u64::MAX` (no limit).
+fn duration_ns(d: Duration) -> u64 {
+    u64::try_from(d.as_nanos()).unwrap_or(u64::MAX)
 }

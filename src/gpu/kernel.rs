@@ -11,8 +11,9 @@ use std::sync::{Arc, Mutex};
 use ash::vk;
 
 use super::buffer::BufferRange;
-use super::device::Device;
+use super::device::{Device, Kind};
 use super::layout::DispatchRange;
+use super::pending::Retired;
 use crate::error::{vk_error, Error, Result};
 
 /// Static description of one `glsl/*.comp` kernel.
@@ -280,6 +281,11 @@ impl KernelCache {
         Ok(kernel)
     }
 
+    /// The number of kernels (compute pipelines) built.
+    pub(crate) fn len(&self) -> usize {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).len()
+    }
+
     /// Destroys every kernel.
     ///
     /// # Safety
@@ -307,16 +313,16 @@ pub struct Bindings<'a> {
 
 /// The buffer views of one [`Bindings`], destroyed with it (or when its construction fails).
 struct Views<'a> {
-    device: &'a ash::Device,
+    dev: &'a Device,
     list: Vec<vk::BufferView>,
 }
 
 impl Drop for Views<'_> {
     fn drop(&mut self) {
         for v in self.list.drain(..) {
-            // SAFETY: created on this device in `Bindings::new`; the owner guarantees no
-            // pending command buffer uses it.
-            unsafe { self.device.destroy_buffer_view(v, None) };
+            // Created on this device in `Bindings::new`; the owner guarantees that no command
+            // buffer of its own still uses it (work of a timed-out call keeps it alive).
+            self.dev.retire(Retired::BufferView(v));
         }
     }
 }
@@ -397,7 +403,7 @@ impl<'a> Bindings<'a> {
         let device = dev.device();
         let spec = kernel.spec;
         let mut views = Views {
-            device,
+            dev,
             list: Vec::new(),
         };
         // One view per texel binding, in binding order.
@@ -408,9 +414,11 @@ impl<'a> Bindings<'a> {
                 .format(TEXEL_FORMAT)
                 .offset(b.offset)
                 .range(b.size);
+            dev.fault("vkCreateBufferView")?;
             // SAFETY: valid device and buffer (checked range above); destroyed by `Views`.
             let view = unsafe { device.create_buffer_view(&info, None) }
                 .map_err(vk_error("vkCreateBufferView"))?;
+            dev.count_live(Kind::BufferView);
             views.list.push(view);
         }
         let n_texels = spec.texels.len() as u32;
@@ -431,9 +439,11 @@ impl<'a> Bindings<'a> {
         let pool_info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(1)
             .pool_sizes(&sizes);
+        dev.fault("vkCreateDescriptorPool")?;
         // SAFETY: valid device; the pool is destroyed by `Bindings::drop` (or below).
         let pool = unsafe { device.create_descriptor_pool(&pool_info, None) }
             .map_err(vk_error("vkCreateDescriptorPool"))?;
+        dev.count_live(Kind::DescriptorPool);
         let layouts = [kernel.set_layout];
         let alloc = vk::DescriptorSetAllocateInfo::default()
             .descriptor_pool(pool)
@@ -442,8 +452,8 @@ impl<'a> Bindings<'a> {
         let set = match unsafe { device.allocate_descriptor_sets(&alloc) } {
             Ok(s) => s[0],
             Err(r) => {
-                // SAFETY: the pool is unused.
-                unsafe { device.destroy_descriptor_pool(pool, None) };
+                // The pool is unused.
+                dev.retire(Retired::DescriptorPool(pool));
                 return Err(Error::from_vk("vkAllocateDescriptorSets", r));
             }
         };
@@ -612,8 +622,9 @@ impl<'a> Bindings<'a> {
 
 impl Drop for Bindings<'_> {
     fn drop(&mut self) {
-        // SAFETY: created in `Bindings::new`; destroying the pool frees the set. The caller
-        // guarantees no pending command buffer uses it. The views go with `self.views`.
-        unsafe { self.dev.device().destroy_descriptor_pool(self.pool, None) };
+        // Created in `Bindings::new`; destroying the pool frees the set. The caller guarantees
+        // that no command buffer of its own still uses it (work of a timed-out call keeps it
+        // alive). The views go with `self.views`.
+        self.dev.retire(Retired::DescriptorPool(self.pool));
     }
 }

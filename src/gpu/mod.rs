@@ -4,28 +4,34 @@
 //!
 //! | layer | file | what |
 //! |---|---|---|
-//! | device | `options.rs`, `validation.rs`, `physical.rs`, `device.rs` | [`ContextOptions`], [`ValidationLog`], [`DeviceInfo`], [`Device`]: instance, device, queue, allocator, the one submission path, the memory budget |
+//! | device | `options.rs`, `validation.rs`, `physical.rs`, `pending.rs`, `device.rs` | [`ContextOptions`] and [`ImportOptions`], [`ValidationLog`], [`DeviceInfo`], the work a timed-out call left running, [`Device`]: instance, device, queue, allocator, the one submission path with its fence timeout, the memory budget, [`Usage`] |
 //! | memory, kernels, timing | `buffer.rs`, `layout.rs`, `kernel.rs`, `timing.rs` | [`Buffer`], [`BufferRange`], the std430 twins ([`GpuAsg`], …) and [`Source`], [`Kernel`] and [`Bindings`], [`Timed`] |
 //! | context | `context.rs` | [`Context`]: a [`Device`] plus its kernels |
 //! | dispatch | `run.rs` | the one chunked dispatch every blocking call runs on |
-//! | operators | `op.rs`, `ops.rs`, `eval_dirs.rs`, `light_loop.rs`, `parity.rs` | [`Op`] and its generic forms; the operators; eval over directions; the shading's light loop; the parity test hook |
+//! | operators | `op.rs`, `ops.rs`, `eval_dirs.rs`, `light_loop.rs` | [`Op`] and its generic forms; the operators; eval over directions; the shading's light loop |
+//!
+//! `parity.rs` (unit tests only) runs the scalar special functions of the GLSL library on the
+//! device for their parity tests.
 //!
 //! `impl Context` blocks, one per concern, in the file that owns it: `context.rs` (creation,
 //! [`Context::kernel`], [`Context::bind`]), `op.rs` (the generic forms [`Context::run`],
 //! [`Context::run_timed`], [`Context::bindings`], [`Context::record`]), `ops.rs` (one blocking
 //! shorthand per operator: [`Context::eval`], [`Context::integral`], …), `eval_dirs.rs`
 //! ([`Context::eval_directions`] and its timed form), `light_loop.rs`
-//! ([`Context::inner_asg_rgb_sgs`] and its timed form), `parity.rs` ([`Context::eval_scalar`]).
+//! ([`Context::inner_asg_rgb_sgs`] and its timed form).
 //! Everything about the device itself is `impl Device` in `device.rs`; a context dereferences
 //! to its device.
 //!
 //! - [`Context`]: owned ([`Context::new`], feature `loader`) or imported from a host engine
-//!   ([`Context::import`]); picks a real GPU, or lavapipe (`ASG_DEVICE=lavapipe`); optional
-//!   validation with the messages collected ([`ValidationLog`], `ASG_VALIDATION=1`) and logged
-//!   through the `log` crate; an optional memory budget ([`ContextOptions::memory_budget`]).
+//!   ([`Context::import`]); picks a real GPU, or lavapipe ([`ContextOptions::device`]); optional
+//!   validation with the messages collected ([`ValidationLog`]) and logged through the `log`
+//!   crate; an optional memory budget ([`ContextOptions::memory_budget`]); a fence timeout
+//!   ([`ContextOptions::fence_timeout`]). Every option is a field of [`ContextOptions`] /
+//!   [`ImportOptions`]: the library reads no environment variable
+//!   ([`ContextOptions::with_env`] is the `asg` binary's and the tests').
 //! - [`Buffer`]: typed buffers on gpu-allocator, device-local for the kernels, reached by direct
-//!   mapping where that memory is host-visible and by staging copies where not ([`Staging`],
-//!   `ASG_FORCE_STAGING=1`); [`BufferRange`]: what kernels bind.
+//!   mapping where that memory is host-visible and by staging copies where not
+//!   ([`Staging`]); [`BufferRange`]: what kernels bind.
 //! - [`Kernel`]: compute pipelines from the SPIR-V that `build.rs` compiles from `glsl/*.comp`,
 //!   created lazily with specialization constants (0 = workgroup size).
 //! - [`layout`]: the `#[repr(C)]` twins of the kernels' std430 structs.
@@ -44,7 +50,9 @@ mod light_loop;
 pub mod op;
 pub mod ops;
 mod options;
-pub mod parity;
+#[cfg(all(test, feature = "loader"))]
+mod parity;
+mod pending;
 mod physical;
 pub(crate) mod run;
 pub mod shaders;
@@ -54,13 +62,16 @@ mod validation;
 pub use ash;
 pub use buffer::{Buffer, BufferRange, MemoryUse};
 pub use context::Context;
-pub use device::{Device, HostDevice};
+pub use device::{Device, HostDevice, Usage};
 #[cfg(feature = "render")]
 pub(crate) use kernel::{compute_pipeline, pipeline_layout};
 pub use kernel::{Bindings, Kernel, KernelSpec, TEXEL_FORMAT};
 pub use layout::{DispatchRange, GpuAsg, GpuDir, GpuNdf, GpuSg, Source};
 pub use op::{Op, OpBindings};
-pub use options::{ContextOptions, Staging, DEFAULT_WORKGROUP_SIZE, INSTALL_HINT};
+pub use options::{
+    ContextOptions, ImportOptions, Staging, DEFAULT_FENCE_TIMEOUT, DEFAULT_WORKGROUP_SIZE,
+    INSTALL_HINT,
+};
 pub use physical::DeviceInfo;
 pub use run::MAX_CHUNK_ELEMENTS;
 pub use timing::Timed;

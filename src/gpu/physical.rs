@@ -159,7 +159,7 @@ pub(crate) fn pick_physical_device(
             };
             Err(Error::NoDevice(match wanted {
                 Some(w) => format!(
-                    "no Vulkan 1.1 compute device matches ASG_DEVICE / ContextOptions::device \
+                    "no Vulkan 1.1 compute device matches ContextOptions::device \
                      = {w:?} (devices found: {found}); for lavapipe {INSTALL_HINT}"
                 ),
                 None => format!(

@@ -193,7 +193,8 @@ pub(crate) fn run_chunked<O: Pod>(
             *size = bytes.len();
         }
         let written = grid.output_len(units);
-        dev.submit_and_wait(|cmd| {
+        let what = || format!("kernel {name} on units {start}..{end} of {n}");
+        dev.submit_and_wait(&what, |cmd| {
             let mut uploaded = false;
             for (buf, &size) in in_bufs.iter().zip(&upload) {
                 if let (Some(stage), true) = (&buf.stage, size > 0) {

@@ -5,7 +5,8 @@ use std::time::{Duration, Instant};
 
 use ash::vk;
 
-use super::device::Device;
+use super::device::{Device, Kind};
+use super::pending::Retired;
 use crate::error::{vk_error, Result};
 
 /// A result with the time it took.
@@ -50,9 +51,11 @@ impl<'a> Timer<'a> {
         let info = vk::QueryPoolCreateInfo::default()
             .query_type(vk::QueryType::TIMESTAMP)
             .query_count(2);
+        dev.fault("vkCreateQueryPool")?;
         // SAFETY: valid device; destroyed in Drop.
         let pool = unsafe { dev.device().create_query_pool(&info, None) }
             .map_err(vk_error("vkCreateQueryPool"))?;
+        dev.count_live(Kind::QueryPool);
         Ok(Some(Self {
             dev,
             pool,
@@ -131,7 +134,7 @@ impl<'a> Timer<'a> {
 
 impl Drop for Timer<'_> {
     fn drop(&mut self) {
-        // SAFETY: created in `new`; every submission using it has completed.
-        unsafe { self.dev.device().destroy_query_pool(self.pool, None) };
+        // Created in `new`; every submission using it has completed or is pending.
+        self.dev.retire(Retired::QueryPool(self.pool));
     }
 }

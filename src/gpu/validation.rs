@@ -44,7 +44,7 @@ impl ValidationSetup {
             .any(|l| l.layer_name_as_c_str() == Ok(VALIDATION_LAYER))
         {
             return Err(Error::NoDevice(
-                "validation was requested (ASG_VALIDATION=1 or ContextOptions::validation) but \
+                "validation was requested (ContextOptions::validation) but \
                  VK_LAYER_KHRONOS_validation is not installed; install it with \
                  `apt-get install vulkan-validationlayers`"
                     .into(),

@@ -103,8 +103,10 @@ pub fn with_context(body: impl FnOnce(&Context)) {
     assert_clean(&log);
 }
 
-/// As [`context`], with `options` for the rest (e.g. `staging`); validation is always on, and
-/// the device is lavapipe / `ASG_DEVICE` unless `options.device` names one.
+/// As [`context`], with `options` for the rest (e.g. `staging`); validation is always on, the
+/// device is lavapipe / `ASG_DEVICE` unless `options.device` names one, and the rest of the
+/// test environment (`ASG_FORCE_STAGING`, `ASG_WORKGROUP_SIZE`) applies where `options` leaves
+/// the default ([`ContextOptions::with_env`]).
 pub fn context_with(options: ContextOptions) -> Option<Context> {
     let test = test_name();
     let options = ContextOptions {
@@ -114,7 +116,8 @@ pub fn context_with(options: ContextOptions) -> Option<Context> {
             .clone()
             .or_else(|| Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into()))),
         ..options
-    };
+    }
+    .with_env();
     match Context::with_options(&options) {
         Ok(ctx) => {
             eprintln!(
