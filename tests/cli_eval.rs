@@ -1698,3 +1698,124 @@ fn shade_reference_and_cubature_agree_within_the_grid_bounds() -> Result<()> {
     ensure!(e > 1e-9, "cubature equals the reference exactly: {ours:?}");
     Ok(())
 }
+
+/// `--backend gpu` reads in windows: a stream of many windows (3 lines each, or a few hundred
+/// bytes each) gets the answers of one window holding everything, in input order, bit for bit
+/// (blank and bad lines included); `--help` states the window.
+#[test]
+fn gpu_backend_answers_window_by_window_in_order_and_bit_for_bit() -> Result<()> {
+    with_gpu(|| {
+        let mut input = String::new();
+        let mut id = 0;
+        for round in 0..3 {
+            for mut req in every_request().into_iter().chain(shading_requests()) {
+                req["id"] = json!(id);
+                id += 1;
+                input.push_str(&format!("{req}\n"));
+            }
+            if round == 1 {
+                input.push_str("\n{oops\n");
+                id += 1;
+            }
+        }
+        let whole = ["eval", "--backend", "gpu", "--window-lines", "100000"];
+        let (want, want_code, stderr) = run_env(&whole, &input, &[])?;
+        ensure_no_validation_messages(&stderr)?;
+        ensure!(want.len() == id, "{} answers for {id} requests", want.len());
+        let ids: Vec<&Value> = want.iter().map(|a| &a["id"]).collect();
+        let bad = ids
+            .iter()
+            .position(|v| v.is_null())
+            .context("no bad line")?;
+        for (k, v) in ids.iter().enumerate().filter(|&(k, _)| k != bad) {
+            ensure!(
+                **v == json!(k - usize::from(k > bad)),
+                "answer {k} has id {v}"
+            );
+        }
+        ensure!(want.iter().filter(|a| a.get("error").is_none()).count() > id / 2);
+        for window in [
+            ["--window-lines", "3"],
+            ["--window-lines", "1"],
+            ["--window-bytes", "700"],
+        ] {
+            let args = ["eval", "--backend", "gpu", window[0], window[1]];
+            let (got, code, stderr) = run_env(&args, &input, &[])?;
+            ensure_no_validation_messages(&stderr)?;
+            ensure!(
+                code == want_code,
+                "{window:?}: exit {code}, want {want_code}"
+            );
+            ensure!(got.len() == want.len(), "{window:?}: {} answers", got.len());
+            for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                ensure!(g == w, "{window:?}: answer {k} differs: {g} vs {w}");
+            }
+        }
+        let out = Command::new(env!("CARGO_BIN_EXE_asg"))
+            .args(["eval", "--help"])
+            .output()?;
+        let help = String::from_utf8(out.stdout)?;
+        for needle in ["--window-lines", "--window-bytes", "65536 lines, 16 MiB"] {
+            ensure!(help.contains(needle), "--help lacks {needle:?}:\n{help}");
+        }
+        Ok(())
+    })
+}
+
+/// `--backend gpu` answers a full window before the input ends: a caller writes one window of
+/// requests, reads their answers while stdin is still open, then writes one more line and
+/// closes it.
+#[test]
+fn gpu_backend_answers_a_full_window_before_stdin_closes() -> Result<()> {
+    use std::io::{BufRead, BufReader};
+    use std::sync::mpsc;
+    use std::time::Duration;
+    with_gpu(|| {
+        let window = 4;
+        let reqs = eval_requests(window + 1);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_asg"))
+            .args([
+                "eval",
+                "--backend",
+                "gpu",
+                "--window-lines",
+                &window.to_string(),
+            ])
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .context("starting asg")?;
+        let mut stdin = child.stdin.take().context("no stdin")?;
+        let stdout = child.stdout.take().context("no stdout")?;
+        let (tx, rx) = mpsc::channel();
+        let reader = std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines() {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        stdin.write_all(lines(&reqs[..window]).as_bytes())?;
+        stdin.flush()?;
+        for k in 0..window {
+            let line = rx
+                .recv_timeout(Duration::from_secs(120))
+                .with_context(|| format!("answer {k} of the first window before stdin closed"))??;
+            let a: Value = serde_json::from_str(&line)?;
+            ensure!(a.get("value").is_some(), "answer {k}: {a}");
+        }
+        stdin.write_all(lines(&reqs[window..]).as_bytes())?;
+        drop(stdin);
+        let last = rx.recv_timeout(Duration::from_secs(120))??;
+        ensure!(
+            serde_json::from_str::<Value>(&last)?.get("value").is_some(),
+            "{last}"
+        );
+        let status = child.wait()?;
+        reader.join().map_err(|_| anyhow!("reader panicked"))?;
+        ensure!(rx.try_recv().is_err(), "more answers than requests");
+        ensure!(status.success(), "{status}");
+        Ok(())
+    })
+}

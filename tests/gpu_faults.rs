@@ -6,12 +6,20 @@
 //!
 //! The memory budget ([`ContextOptions::memory_budget`]) makes the first case cheap on
 //! lavapipe: no real allocation of gigabytes is needed to reach the out-of-memory path.
+//!
+//! A fence timeout far below a batch's run time ([`ContextOptions::fence_timeout`]) is a typed
+//! [`Error::Timeout`] naming the kernel and elements, and the context is usable once the work
+//! ends. (Failing every allocation of a call in turn is a unit test, `src/gpu/faults.rs`: its
+//! hook is not public.)
 #![cfg(all(feature = "loader", feature = "render"))]
 
 mod common_gpu;
 
+use std::time::Duration;
+
 use asg::gpu::ash::vk;
 use asg::gpu::{Buffer, Context, ContextOptions};
+use asg::math::integral::IntegralMethod;
 use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Frame, Vec3};
 use asg::render::features::Features;
@@ -165,7 +173,93 @@ fn vulkan_faults_map_to_typed_errors_that_say_what_to_do() {
         Error::from_vk("vkCreateBuffer", vk::Result::ERROR_INITIALIZATION_FAILED),
         Error::Vulkan {
             call: "vkCreateBuffer",
-            ..
+            result: vk::Result::ERROR_INITIALIZATION_FAILED,
         }
     ));
+}
+
+/// A fence timeout far below what a batch takes: the call fails with [`Error::Timeout`] naming
+/// the kernel and the elements; what the running work uses stays allocated (and counted) until
+/// it ends; with a sane timeout the same context then answers as a fresh one, frees
+/// everything, and the validation layer (synchronization validation included) saw nothing wrong
+/// with the deferred destruction.
+#[test]
+fn a_fence_timeout_is_a_typed_error_and_the_context_stays_usable() {
+    let Some(ctx) = context_with(ContextOptions {
+        fence_timeout: Duration::from_nanos(1),
+        ..Default::default()
+    }) else {
+        return;
+    };
+    let Some(free) = context() else { return };
+    assert_eq!(ctx.fence_timeout(), Duration::from_nanos(1));
+    assert_eq!(free.fence_timeout(), asg::gpu::DEFAULT_FENCE_TIMEOUT);
+    // Four chunks of 2^20 elements: the first one's wait gives up at once.
+    let n = 4 * asg::gpu::MAX_CHUNK_ELEMENTS;
+    let (lobes, dirs) = batch(n);
+    match ctx.eval(&lobes, &dirs) {
+        Err(Error::Timeout { what, waited }) => {
+            assert!(what.contains("kernel eval"), "{what}");
+            assert!(what.contains(&format!("units 0..1048576 of {n}")), "{what}");
+            assert_eq!(waited, Duration::from_nanos(1));
+        }
+        other => panic!("expected Error::Timeout, got {:?}", other.map(|v| v.len())),
+    }
+    let during = ctx.usage();
+    assert!(during.pending_submissions <= 1, "{during:?}");
+    if during.pending_submissions == 1 {
+        // The work still runs: its buffers and descriptor set are kept for it.
+        assert!(
+            during.buffers > 0 && during.descriptor_pools > 0,
+            "{during:?}"
+        );
+        assert!(ctx.memory_in_use() > 0);
+    }
+    // Still the tiny timeout: the next call waits for the earlier work or its own, and fails
+    // the same typed way.
+    match ctx.integral(&lobes[..100], IntegralMethod::Exact) {
+        Err(Error::Timeout { .. }) => {}
+        other => panic!("expected Error::Timeout, got {other:?}"),
+    }
+    // A sane timeout: the same context answers as a fresh one and holds nothing after.
+    ctx.set_fence_timeout(Duration::from_secs(30));
+    let small = 5000;
+    let got = ctx.eval(&lobes[..small], &dirs[..small]).unwrap();
+    assert_eq!(got, free.eval(&lobes[..small], &dirs[..small]).unwrap());
+    assert!(got.iter().any(|&v| v > 0.1));
+    let after = ctx.usage();
+    assert_eq!(after.pending_submissions, 0, "{after:?}");
+    assert_eq!(
+        (
+            after.allocations,
+            after.buffers,
+            after.descriptor_pools,
+            after.buffer_views,
+            after.query_pools
+        ),
+        (0, 0, 0, 0, 0),
+        "{after:?}"
+    );
+    assert_eq!(ctx.memory_in_use(), 0);
+    drop_clean(ctx);
+    drop_clean(free);
+}
+
+/// Dropping a context right after a timeout waits (up to the fence timeout) for the work still
+/// running, then destroys everything: no validation message, no hang.
+#[test]
+fn a_context_dropped_after_a_timeout_settles_its_work_first() {
+    let Some(ctx) = context_with(ContextOptions {
+        fence_timeout: Duration::from_nanos(1),
+        ..Default::default()
+    }) else {
+        return;
+    };
+    let (lobes, dirs) = batch(asg::gpu::MAX_CHUNK_ELEMENTS);
+    assert!(matches!(
+        ctx.eval(&lobes, &dirs),
+        Err(Error::Timeout { .. })
+    ));
+    ctx.set_fence_timeout(Duration::from_secs(30));
+    drop_clean(ctx);
 }

@@ -28,8 +28,8 @@ use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Frame, Sg, Vec3};
 use asg::render::point_gpu::{ShadePoints, ShadeQuery};
 use asg::render::scene::Scene;
-use asg::render::shade::Prepared;
 use asg::render::sgfit::RgbSg;
+use asg::render::shade::Prepared;
 use common_gpu::{assert_clean, context, gpu_required, require_host_validation};
 
 /// Threads sharing the context.
@@ -125,7 +125,9 @@ fn operators(x: Arc<Inputs>) -> Vec<(&'static str, Call)> {
             ops.push(($name, Box::new(move |$ctx: &Context| $body)));
         }};
     }
-    op!("eval", |c, x| value_bits(c.eval(&x.lobes, &x.dirs).unwrap()));
+    op!("eval", |c, x| value_bits(
+        c.eval(&x.lobes, &x.dirs).unwrap()
+    ));
     op!("eval_directions", |c, x| value_bits(
         c.eval_directions(&x.lobes[..4], &x.dirs).unwrap()
     ));
@@ -151,7 +153,9 @@ fn operators(x: Arc<Inputs>) -> Vec<(&'static str, Call)> {
         )
         .unwrap()
     ));
-    op!("ndf", |c, x| lobe_bits(c.ndf(&x.frames, &x.models).unwrap()));
+    op!("ndf", |c, x| lobe_bits(
+        c.ndf(&x.frames, &x.models).unwrap()
+    ));
     op!("warp", |c, x| {
         let ndfs = c.ndf(&x.frames, &x.models).unwrap();
         lobe_bits(c.warp(&ndfs, &x.dirs, WarpMethod::Full).unwrap())

@@ -401,7 +401,13 @@ impl<'a, T: Pod> Buffer<'a, T> {
         let ctx = self.ctx;
         let mut stage = Buffer::<T>::upload(ctx, data.len(), "staging upload")?;
         stage.write(0, data)?;
-        let what = || format!("the upload of {} elements to buffer {:?}", data.len(), self.raw);
+        let what = || {
+            format!(
+                "the upload of {} elements to buffer {:?}",
+                data.len(),
+                self.raw
+            )
+        };
         ctx.submit_and_wait(&what, |cmd| {
             memory_barrier(ctx, cmd, DEVICE_WRITES, TRANSFER_WRITE);
             // SAFETY: `cmd` is recording; both buffers outlive the wait in `submit_and_wait`.

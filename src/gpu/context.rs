@@ -245,10 +245,19 @@ impl Drop for Context {
 /// GPU tests silently).
 #[cfg(all(test, feature = "loader"))]
 pub(crate) fn test_context(test: &str) -> Option<Context> {
+    test_context_with(test, ContextOptions::default())
+}
+
+/// As [`test_context`], with `options` for the rest (validation is always on).
+#[cfg(all(test, feature = "loader"))]
+pub(crate) fn test_context_with(test: &str, options: ContextOptions) -> Option<Context> {
     let options = ContextOptions {
         validation: true,
-        device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
-        ..Default::default()
+        device: options
+            .device
+            .clone()
+            .or_else(|| Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into()))),
+        ..options
     }
     .with_env();
     match Context::with_options(&options) {

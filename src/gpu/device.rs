@@ -484,7 +484,10 @@ impl Device {
         let fences: Vec<vk::Fence> = pending.submissions.iter().map(|s| s.fence).collect();
         let timeout = self.fence_timeout();
         // SAFETY: the fences belong to this device.
-        match unsafe { self.device.wait_for_fences(&fences, true, duration_ns(timeout)) } {
+        match unsafe {
+            self.device
+                .wait_for_fences(&fences, true, duration_ns(timeout))
+        } {
             Ok(()) => {}
             Err(vk::Result::TIMEOUT) => {
                 return Err(Error::Timeout {
@@ -603,7 +606,10 @@ impl Device {
             }
             let timeout = self.fence_timeout();
             // SAFETY: the fence belongs to this device.
-            match unsafe { self.device.wait_for_fences(&[fence], true, duration_ns(timeout)) } {
+            match unsafe {
+                self.device
+                    .wait_for_fences(&[fence], true, duration_ns(timeout))
+            } {
                 Ok(()) => Ok(out),
                 Err(vk::Result::TIMEOUT) => {
                     timed_out = true;

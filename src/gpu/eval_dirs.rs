@@ -17,14 +17,12 @@
 //! directions, one invocation covers sixteen directions), so it has no `bindings`/`record`
 //! form.
 
-use std::time::Instant;
-
 use ash::vk;
 
 use super::context::Context;
 use super::kernel::{Bindings, KernelSpec};
 use super::layout::{packed, DispatchRange, GpuAsg, Source};
-use super::run::{run_chunked, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
+use super::run::{timed, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
 use super::shaders;
 use super::timing::Timed;
 use crate::error::{Error, Result};
@@ -127,66 +125,60 @@ impl Context {
         dirs: &[Vec3<f32>],
         max_chunk: usize,
     ) -> Result<Timed<Vec<f32>>> {
-        let start = Instant::now();
-        let name = EVAL_DIRS_KERNEL.name;
-        let (nl, n) = (lobes.len(), dirs.len());
-        if nl == 0 || n == 0 {
-            return Err(Error::Batch(format!(
-                "{name}: empty batch ({nl} lobes, {n} directions)"
-            )));
-        }
-        let range = self.info().max_storage_buffer_range as usize;
-        if nl > range / 64 {
-            return Err(Error::Batch(format!(
+        timed(self, |d| {
+            let name = EVAL_DIRS_KERNEL.name;
+            let (nl, n) = (lobes.len(), dirs.len());
+            if nl == 0 || n == 0 {
+                return Err(Error::Batch(format!(
+                    "{name}: empty batch ({nl} lobes, {n} directions)"
+                )));
+            }
+            let range = self.info().max_storage_buffer_range as usize;
+            if nl > range / 64 {
+                return Err(Error::Batch(format!(
                 "{name}: {nl} lobes exceed one storage-buffer binding (maxStorageBufferRange = \
                  {range} bytes)"
             )));
-        }
-        if n.checked_mul(nl).is_none_or(|t| t > u32::MAX as usize) {
-            return Err(Error::Batch(format!(
-                "{name}: {n} directions × {nl} lobes exceed the u32 index range"
-            )));
-        }
-        let wg = self.workgroup_size() as usize;
-        let max_groups = self.info().max_compute_work_group_count[0] as usize;
-        let kernel = self.kernel(EVAL_DIRS_KERNEL, &[self.workgroup_size()])?;
-        // Directions per chunk: a multiple of PER_INVOCATION, the output within
-        // maxStorageBufferRange, the texels within maxTexelBufferElements, the groups within
-        // maxComputeWorkGroupCount[0].
-        let per = PER_INVOCATION;
-        let limit = (range / 4 / nl)
-            .min(4 * self.info().max_texel_buffer_elements as usize)
-            .min(max_groups.saturating_mul(wg).saturating_mul(per));
-        let chunk = n
-            .min(max_chunk)
-            .min(limit)
-            .next_multiple_of(per)
-            .min(limit / per * per)
-            .max(per);
-        let grid = Directions {
-            lobes: nl,
-            workgroup: wg,
-        };
-        let chunks = Chunks {
-            units: n,
-            size: chunk,
-        };
-        let lobe_source = packed::<_, GpuAsg>(lobes);
-        let axes = [0, 1, 2].map(|axis| Axis { dirs, axis });
-        let inputs = [
-            Input::Whole(&lobe_source),
-            Input::Chunked(&axes[0]),
-            Input::Chunked(&axes[1]),
-            Input::Chunked(&axes[2]),
-        ];
-        let mut values = vec![0.0f32; n * nl];
-        let device_time = run_chunked::<f32>(
-            self,
-            kernel,
-            &inputs,
-            chunks,
-            &grid,
-            &mut |first, count, out| {
+            }
+            if n.checked_mul(nl).is_none_or(|t| t > u32::MAX as usize) {
+                return Err(Error::Batch(format!(
+                    "{name}: {n} directions × {nl} lobes exceed the u32 index range"
+                )));
+            }
+            let wg = self.workgroup_size() as usize;
+            let max_groups = self.info().max_compute_work_group_count[0] as usize;
+            let kernel = self.kernel(EVAL_DIRS_KERNEL, &[self.workgroup_size()])?;
+            // Directions per chunk: a multiple of PER_INVOCATION, the output within
+            // maxStorageBufferRange, the texels within maxTexelBufferElements, the groups within
+            // maxComputeWorkGroupCount[0].
+            let per = PER_INVOCATION;
+            let limit = (range / 4 / nl)
+                .min(4 * self.info().max_texel_buffer_elements as usize)
+                .min(max_groups.saturating_mul(wg).saturating_mul(per));
+            let chunk = n
+                .min(max_chunk)
+                .min(limit)
+                .next_multiple_of(per)
+                .min(limit / per * per)
+                .max(per);
+            let grid = Directions {
+                lobes: nl,
+                workgroup: wg,
+            };
+            let chunks = Chunks {
+                units: n,
+                size: chunk,
+            };
+            let lobe_source = packed::<_, GpuAsg>(lobes);
+            let axes = [0, 1, 2].map(|axis| Axis { dirs, axis });
+            let inputs = [
+                Input::Whole(&lobe_source),
+                Input::Chunked(&axes[0]),
+                Input::Chunked(&axes[1]),
+                Input::Chunked(&axes[2]),
+            ];
+            let mut values = vec![0.0f32; n * nl];
+            d.run::<f32>(kernel, &inputs, chunks, &grid, &mut |first, count, out| {
                 for (l, row) in out
                     .chunks_exact(count.next_multiple_of(PER_INVOCATION))
                     .enumerate()
@@ -194,9 +186,9 @@ impl Context {
                     values[l * n + first..l * n + first + count].copy_from_slice(&row[..count]);
                 }
                 Ok(())
-            },
-        )?;
-        Ok(Timed::since(start, values, device_time))
+            })?;
+            Ok(values)
+        })
     }
 }
 

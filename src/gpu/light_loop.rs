@@ -8,15 +8,13 @@
 //! Like [`Context::eval_directions`] it runs on the chunked dispatch ([`super::run`]) but is not
 //! an [`super::Op`]: one input is bound whole.
 
-use std::time::Instant;
-
 use ash::vk;
 
 use super::context::Context;
 use super::kernel::{Bindings, KernelSpec};
 use super::layout::{packed, DispatchRange, GpuAsg};
 use super::op::check_elementwise;
-use super::run::{run_chunked, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
+use super::run::{timed, Chunk, Chunks, Grid, Input, MAX_CHUNK_ELEMENTS};
 use super::shaders;
 use super::timing::Timed;
 use crate::error::{Error, Result};
@@ -142,68 +140,68 @@ impl Context {
         lights: &[[Sg<f32>; 3]],
         max_chunk: usize,
     ) -> Result<Timed<Vec<[f32; 3]>>> {
-        let start = Instant::now();
-        let name = LIGHT_LOOP_KERNEL.name;
-        let n = check_elementwise(name, &["lobes"], &[lobes.len()])?;
-        let texels = self.info().max_texel_buffer_elements as usize;
-        if lights.is_empty() || lights.len() > texels / LIGHT_TEXELS {
-            return Err(Error::Batch(format!(
-                "{name}: {} lights outside 1..={} ({LIGHT_TEXELS} texels each, \
+        timed(self, |d| {
+            let name = LIGHT_LOOP_KERNEL.name;
+            let n = check_elementwise(name, &["lobes"], &[lobes.len()])?;
+            let texels = self.info().max_texel_buffer_elements as usize;
+            if lights.is_empty() || lights.len() > texels / LIGHT_TEXELS {
+                return Err(Error::Batch(format!(
+                    "{name}: {} lights outside 1..={} ({LIGHT_TEXELS} texels each, \
                  maxTexelBufferElements = {texels})",
-                lights.len(),
-                texels / LIGHT_TEXELS
-            )));
-        }
-        let wg = self.workgroup_size() as usize;
-        let max_groups = self.info().max_compute_work_group_count[0] as usize;
-        // Fitted lights share axis and bandwidth over the channels: the kernel's SHARED_AXES
-        // form, the same values with the convolution's shared part computed once per light.
-        let shared = lights.iter().all(channels_share_lobe);
-        let kernel = self.kernel(
-            LIGHT_LOOP_KERNEL,
-            &[self.workgroup_size(), u32::from(shared)],
-        )?;
-        let range = self.info().max_storage_buffer_range as usize;
-        let chunk = n
-            .min(max_chunk)
-            .min(texels / 3)
-            .min(range / 16)
-            .min(max_groups.saturating_mul(wg))
-            .max(1);
-        let lobe_source = packed::<_, GpuAsg>(lobes);
-        let light_source = packed::<_, GpuLight>(lights);
-        let inputs = [Input::Chunked(&lobe_source), Input::Whole(&light_source)];
-        let mut values = Vec::with_capacity(n);
-        let mut bad = None;
-        let device_time = run_chunked::<[f32; 4]>(
-            self,
-            kernel,
-            &inputs,
-            Chunks {
-                units: n,
-                size: chunk,
-            },
-            &PerLobe { workgroup: wg },
-            &mut |first, count, out| {
-                for (k, v) in out[..count].iter().enumerate() {
-                    if bad.is_none() && !v[..3].iter().all(|x| x.is_finite()) {
-                        bad = Some((first + k, *v));
+                    lights.len(),
+                    texels / LIGHT_TEXELS
+                )));
+            }
+            let wg = self.workgroup_size() as usize;
+            let max_groups = self.info().max_compute_work_group_count[0] as usize;
+            // Fitted lights share axis and bandwidth over the channels: the kernel's SHARED_AXES
+            // form, the same values with the convolution's shared part computed once per light.
+            let shared = lights.iter().all(channels_share_lobe);
+            let kernel = self.kernel(
+                LIGHT_LOOP_KERNEL,
+                &[self.workgroup_size(), u32::from(shared)],
+            )?;
+            let range = self.info().max_storage_buffer_range as usize;
+            let chunk = n
+                .min(max_chunk)
+                .min(texels / 3)
+                .min(range / 16)
+                .min(max_groups.saturating_mul(wg))
+                .max(1);
+            let lobe_source = packed::<_, GpuAsg>(lobes);
+            let light_source = packed::<_, GpuLight>(lights);
+            let inputs = [Input::Chunked(&lobe_source), Input::Whole(&light_source)];
+            let mut values = Vec::with_capacity(n);
+            let mut bad = None;
+            d.run::<[f32; 4]>(
+                kernel,
+                &inputs,
+                Chunks {
+                    units: n,
+                    size: chunk,
+                },
+                &PerLobe { workgroup: wg },
+                &mut |first, count, out| {
+                    for (k, v) in out[..count].iter().enumerate() {
+                        if bad.is_none() && !v[..3].iter().all(|x| x.is_finite()) {
+                            bad = Some((first + k, *v));
+                        }
+                        values.push([v[0], v[1], v[2]]);
                     }
-                    values.push([v[0], v[1], v[2]]);
-                }
-                Ok(())
-            },
-        )?;
-        if let Some((i, v)) = bad {
-            return Err(Error::OutOfDomain {
-                method: "inner/asg-rgb-sgs",
-                why: format!(
+                    Ok(())
+                },
+            )?;
+            if let Some((i, v)) = bad {
+                return Err(Error::OutOfDomain {
+                    method: "inner/asg-rgb-sgs",
+                    why: format!(
                     "lobe {i}: the device found no finite value ({:?}); the CPU twin errs there \
                      too",
                     &v[..3]
                 ),
-            });
-        }
-        Ok(Timed::since(start, values, device_time))
+                });
+            }
+            Ok(values)
+        })
     }
 }

@@ -10,8 +10,8 @@
 //! | dispatch | `run.rs` | the one chunked dispatch every blocking call runs on |
 //! | operators | `op.rs`, `ops.rs`, `eval_dirs.rs`, `light_loop.rs` | [`Op`] and its generic forms; the operators; eval over directions; the shading's light loop |
 //!
-//! `parity.rs` (unit tests only) runs the scalar special functions of the GLSL library on the
-//! device for their parity tests.
+//! Unit tests only: `parity.rs` runs the scalar special functions of the GLSL library on the
+//! device for their parity tests; `faults.rs` fails every creation of a call in turn.
 //!
 //! `impl Context` blocks, one per concern, in the file that owns it: `context.rs` (creation,
 //! [`Context::kernel`], [`Context::bind`]), `op.rs` (the generic forms [`Context::run`],
@@ -44,6 +44,8 @@ pub mod buffer;
 mod context;
 mod device;
 mod eval_dirs;
+#[cfg(all(test, feature = "loader"))]
+mod faults;
 mod kernel;
 pub mod layout;
 mod light_loop;

@@ -13,7 +13,6 @@
 //! ([`Context::eval`], [`Context::integral`], …).
 
 use std::marker::PhantomData;
-use std::time::Instant;
 
 use ash::vk;
 use bytemuck::Pod;
@@ -22,7 +21,7 @@ use super::buffer::BufferRange;
 use super::context::Context;
 use super::kernel::{Bindings, KernelSpec};
 use super::layout::{packed, GpuAsg, Source};
-use super::run::{run_chunked, Elementwise, Input, MAX_CHUNK_ELEMENTS};
+use super::run::{timed, Elementwise, Input, MAX_CHUNK_ELEMENTS};
 use super::timing::Timed;
 use crate::error::{Error, Result};
 use crate::math::Asg;
@@ -110,33 +109,26 @@ impl Context {
         input: O::Input<'_>,
         max_chunk: usize,
     ) -> Result<Timed<Vec<O::Output>>> {
-        let start = Instant::now();
-        let sources = op.sources(input)?;
-        let n = sources.first().map_or(0, |s| s.len());
-        let widest = sources
-            .iter()
-            .map(|s| s.stride())
-            .chain([core::mem::size_of::<O::Raw>()])
-            .max()
-            .unwrap_or(1);
-        let texels = !O::KERNEL.texels.is_empty();
-        let chunks = Elementwise::chunks(self, n, widest, texels, max_chunk);
-        let inputs: Vec<_> = sources.iter().map(|s| Input::Chunked(&**s)).collect();
-        let kernel = self.kernel(O::KERNEL, &self.op_constants(op))?;
-        let mut raw = Vec::with_capacity(n);
-        let device_time = run_chunked::<O::Raw>(
-            self,
-            kernel,
-            &inputs,
-            chunks,
-            &Elementwise,
-            &mut |_, _, v| {
+        timed(self, |d| {
+            let sources = op.sources(input)?;
+            let n = sources.first().map_or(0, |s| s.len());
+            let widest = sources
+                .iter()
+                .map(|s| s.stride())
+                .chain([core::mem::size_of::<O::Raw>()])
+                .max()
+                .unwrap_or(1);
+            let texels = !O::KERNEL.texels.is_empty();
+            let chunks = Elementwise::chunks(self, n, widest, texels, max_chunk);
+            let inputs: Vec<_> = sources.iter().map(|s| Input::Chunked(&**s)).collect();
+            let kernel = self.kernel(O::KERNEL, &self.op_constants(op))?;
+            let mut raw = Vec::with_capacity(n);
+            d.run::<O::Raw>(kernel, &inputs, chunks, &Elementwise, &mut |_, _, v| {
                 raw.extend(v);
                 Ok(())
-            },
-        )?;
-        let value = op.outputs(input, raw)?;
-        Ok(Timed::since(start, value, device_time))
+            })?;
+            op.outputs(input, raw)
+        })
     }
 
     /// Binds `op`'s kernel to buffers the host owns, for [`Context::record`]: one range per

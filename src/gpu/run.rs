@@ -5,9 +5,15 @@
 //! What differs between callers is only the [`Grid`]: how many units of work (elements,
 //! directions, image rows) there are, how many fit one chunk, what a chunk writes and how it
 //! is dispatched. Knows buffers, kernels and timing, no ASG math.
+//!
+//! Every blocking call is one [`timed`] body: the one place a call's wall time starts and its
+//! [`Timed`] is made, with the device time of every [`Dispatcher::run`] inside it summed. The
+//! element-wise operators ([`super::Op`], [`Elementwise`] grid) and the calls with a grid of
+//! their own (few × many: [`super::Context::eval_directions`], the light loop, the shading
+//! kernel's image rows) differ only in their [`Grid`] and inputs.
 
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use ash::vk;
 use bytemuck::Pod;
@@ -18,7 +24,7 @@ use super::buffer::{
 use super::device::Device;
 use super::kernel::{Bindings, Kernel};
 use super::layout::Source;
-use super::timing::Timer;
+use super::timing::{Timed, Timer};
 use crate::error::{Error, Result};
 
 /// Upper bound on the units (elements) one blocking chunk uploads (48 MiB of lobes), so a huge
@@ -128,6 +134,54 @@ impl<'a, T: Pod> Staged<'a, T> {
     fn host(&mut self) -> &mut Buffer<'a, T> {
         self.stage.as_mut().unwrap_or(&mut self.buffer)
     }
+}
+
+/// The dispatches of one blocking call (see [`timed`]): runs kernels on the chunked path and
+/// sums their device time.
+pub(crate) struct Dispatcher<'d> {
+    dev: &'d Device,
+    device_time: Option<Duration>,
+}
+
+impl Dispatcher<'_> {
+    /// [`run_chunked`] on the call's device, its device time added to the call's.
+    pub(crate) fn run<O: Pod>(
+        &mut self,
+        kernel: Arc<Kernel>,
+        inputs: &[Input<'_>],
+        chunks: Chunks,
+        grid: &dyn Grid,
+        sink: &mut dyn FnMut(usize, usize, Vec<O>) -> Result<()>,
+    ) -> Result<()> {
+        if let Some(t) = run_chunked(self.dev, kernel, inputs, chunks, grid, sink)? {
+            *self.device_time.get_or_insert(Duration::ZERO) += t;
+        }
+        Ok(())
+    }
+}
+
+/// Runs one blocking call, `body` (checking and packing its inputs, its dispatches through the
+/// [`Dispatcher`], checking its outputs), and returns its value with the device time of the
+/// dispatches and the wall time of the whole body: the one producer of [`Timed`].
+///
+/// A call with a grid of its own (rows of an image, lobes × directions) is
+/// `timed(dev, |d| { check; let kernel = …; d.run(kernel, &inputs, chunks, &grid, &mut sink)?;
+/// Ok(value) })`.
+pub(crate) fn timed<T>(
+    dev: &Device,
+    body: impl FnOnce(&mut Dispatcher<'_>) -> Result<T>,
+) -> Result<Timed<T>> {
+    let start = Instant::now();
+    let mut dispatcher = Dispatcher {
+        dev,
+        device_time: None,
+    };
+    let value = body(&mut dispatcher)?;
+    Ok(Timed {
+        value,
+        device_time: dispatcher.device_time,
+        wall_time: start.elapsed(),
+    })
 }
 
 /// Runs `kernel` (bindings: `inputs` in order, then one output of `O`) over every unit of

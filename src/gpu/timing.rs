@@ -1,5 +1,6 @@
 //! Timing of the blocking calls: [`Timed`] (device time between timestamps around the
-//! dispatches, and the wall time of the whole call) and the timestamp queries behind it.
+//! dispatches, and the wall time of the whole call; made by [`super::run::timed`]) and the
+//! timestamp queries behind it.
 
 use std::time::{Duration, Instant};
 
@@ -25,7 +26,8 @@ pub struct Timed<T> {
 }
 
 impl<T> Timed<T> {
-    /// `value` with the device time `device_time` and the wall time since `start`.
+    /// `value` with the device time `device_time` and the wall time since `start` (for a call
+    /// that runs [`super::run::run_chunked`] itself; [`super::run::timed`] makes it otherwise).
     pub(crate) fn since(start: Instant, value: T, device_time: Option<Duration>) -> Self {
         Self {
             value,
