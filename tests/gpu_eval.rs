@@ -10,14 +10,16 @@ mod common_gpu;
 
 use asg::gpu::ash::vk;
 use asg::gpu::ops::Eval;
-use asg::gpu::{Buffer, BufferRange, Context, GpuAsg, GpuDir, HostDevice, MemoryUse};
+use std::time::Duration;
+
+use asg::gpu::{
+    Buffer, BufferRange, Context, GpuAsg, GpuDir, HostDevice, ImportOptions, MemoryUse, Staging,
+};
 use asg::math::lobe::asg_eval;
 use asg::{Asg, Error, Frame, Vec3};
 use common_gpu::{assert_clean, context, eval_bound, log_uniform, record_eval, unit, with_context};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const EPS: f64 = f32::EPSILON as f64;
 
 fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
     let z = unit(rng);
@@ -247,10 +249,20 @@ fn imported_context_leaves_host_objects_alone() {
                 queue_family_index: host.queue_family_index(),
                 queue: host.queue(),
             };
+            // The import options are the context's, as given (the environment plays no part).
+            let options = ImportOptions {
+                staging: Staging::Always,
+                workgroup_size: Some(32),
+                fence_timeout: Duration::from_secs(5),
+                ..Default::default()
+            };
             // SAFETY: the handles belong together and outlive `guest` (dropped in this block);
             // nothing else submits to the queue meanwhile.
-            let guest = unsafe { Context::import(lent) }.expect("import");
+            let guest = unsafe { Context::import(lent, &options) }.expect("import");
             assert!(!guest.is_owned());
+            assert_eq!(guest.workgroup_size(), 32);
+            assert_eq!(guest.staging(), Staging::Always);
+            assert_eq!(guest.fence_timeout(), Duration::from_secs(5));
             assert_eq!(guest.eval(&lobes, &dirs).expect("guest eval"), expected);
         }
         assert_eq!(
