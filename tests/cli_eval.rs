@@ -1727,11 +1727,9 @@ fn gpu_backend_answers_window_by_window_in_order_and_bit_for_bit() -> Result<()>
             .iter()
             .position(|v| v.is_null())
             .context("no bad line")?;
+        // Line k carries id k (the bad line, which has none, takes its place in the count).
         for (k, v) in ids.iter().enumerate().filter(|&(k, _)| k != bad) {
-            ensure!(
-                **v == json!(k - usize::from(k > bad)),
-                "answer {k} has id {v}"
-            );
+            ensure!(**v == json!(k), "answer {k} has id {v}");
         }
         ensure!(want.iter().filter(|a| a.get("error").is_none()).count() > id / 2);
         for window in [
