@@ -49,8 +49,11 @@ struct Owned {
 /// one of these plus its kernels (and dereferences to it), so every method here is also a
 /// method of the context.
 ///
-/// Dropping it waits for the device to go idle and destroys what the library created, in
-/// reverse order; an imported device leaves the host's device and instance alone.
+/// Dropping it waits (up to the fence timeout) for work a timed-out call left running, then
+/// destroys what the library created, in reverse order; an owned device is first waited idle,
+/// an imported one is not (its queues are the host's) and its device and instance are left
+/// alone. Where left-over work still runs after the fence timeout, nothing is destroyed (the
+/// objects leak, with an error logged) rather than pulled from under the device.
 pub struct Device {
     pipeline_cache: vk::PipelineCache,
     /// The command pool; its lock also serialises submissions to `queue`.
@@ -683,6 +686,10 @@ impl Drop for Device {
         // queues, which the host may be using, are not touched (vkDeviceWaitIdle would need all
         // of them locked).
         unsafe {
+            if self.owned.is_some() {
+                // Our own device: also covers host work recorded into `record` forms.
+                let _ = self.device.device_wait_idle();
+            }
             self.device
                 .destroy_pipeline_cache(self.pipeline_cache, None);
             let pool = *self

@@ -14,8 +14,15 @@ use crate::math::integral::IntegralMethod;
 use crate::math::product::ProductMethod;
 use crate::math::{Asg, Frame, Sg, Vec3};
 
+/// Lobes, directions and SGs of one batch.
+struct Batch {
+    lobes: Vec<Asg<f32>>,
+    dirs: Vec<Vec3<f32>>,
+    sgs: Vec<Sg<f32>>,
+}
+
 /// `n` lobes, directions and SGs, varied over the elements.
-fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>, Vec<Sg<f32>>) {
+fn batch(n: usize) -> Batch {
     let axis = |i: usize, k: f32| {
         let t = i as f32 * k;
         Vec3::new(t.sin() * 0.6, t.cos() * 0.6, 0.8).normalize()
@@ -30,7 +37,7 @@ fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>, Vec<Sg<f32>>) {
     let sgs = (0..n)
         .map(|i| Sg::new(axis(i, 0.017), 3.0, 0.5).unwrap())
         .collect();
-    (lobes, dirs, sgs)
+    Batch { lobes, dirs, sgs }
 }
 
 /// A call under test: its result as bits.
@@ -126,7 +133,7 @@ fn calls<'a>(
 
 #[test]
 fn every_creation_of_a_call_can_fail_without_a_leak() {
-    let (lobes, dirs, sgs) = batch(3000);
+    let Batch { lobes, dirs, sgs } = batch(3000);
     for staging in [Staging::Auto, Staging::Always] {
         let Some(ctx) = super::context::test_context_with(
             "every_creation_of_a_call_can_fail_without_a_leak",
