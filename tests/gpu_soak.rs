@@ -4,19 +4,21 @@
 //! memory blocks and the pipelines exactly as after the warm-up — and the process's resident
 //! memory within 8 MiB of where it was after the warm-up; the validation layer stays silent.
 //!
-//! The suite runs 40 rounds (440 calls); the long run, 2,000 rounds:
-//! `ASG_SOAK_ROUNDS=2000 ASG_REQUIRE_GPU=1 ASG_VALIDATION=1 cargo test --test gpu_soak -- --nocapture`.
+//! The suite runs 40 rounds (440 calls) with validation on. The long run, 2,000 rounds (22,000
+//! calls), without the layer, whose own bookkeeping grows with every object created (about
+//! 55 KiB a round on lavapipe, measured: 117 → 226 MiB over 2,000 rounds with it, flat at
+//! 89.5 MiB without):
+//! `ASG_VALIDATION=0 ASG_SOAK_ROUNDS=2000 ASG_REQUIRE_GPU=1 cargo test --test gpu_soak -- --nocapture`.
 #![cfg(feature = "loader")]
 
 mod common_gpu;
 
-use asg::gpu::Context;
+use asg::gpu::{Context, ContextOptions};
 use asg::math::integral::IntegralMethod;
 use asg::math::ndf::NdfModel;
 use asg::math::product::ProductMethod;
 use asg::math::warp::WarpMethod;
 use asg::math::{Asg, Frame, Sg, Vec3};
-use common_gpu::with_context;
 
 /// Resident memory may grow by at most this much after the warm-up (allocator caches of the
 /// driver and the validation layer settle within it).
@@ -83,9 +85,25 @@ fn round(ctx: &Context, r: usize) -> f64 {
     sum
 }
 
+/// The context of the soak: validated ([`common_gpu::context`]), unless `ASG_VALIDATION=0`
+/// asks for none (to tell the layer's own memory from the library's).
+fn soak_context() -> Option<Context> {
+    if std::env::var("ASG_VALIDATION").as_deref() == Ok("0") {
+        let options = ContextOptions {
+            device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
+            ..Default::default()
+        };
+        return Some(Context::with_options(&options).expect("a Vulkan device"));
+    }
+    common_gpu::context()
+}
+
 #[test]
 fn many_calls_leave_device_and_host_memory_flat() {
-    with_context(|ctx| {
+    let Some(ctx) = soak_context() else { return };
+    let log = ctx.validation_log();
+    let ctx = &ctx;
+    {
         let warm = round(ctx, 0);
         assert!(warm.is_finite() && warm > 0.0, "{warm}");
         // Every size of the cycle once, so the allocator has seen them all.
@@ -127,5 +145,6 @@ fn many_calls_leave_device_and_host_memory_flat() {
             );
             assert!(m <= b + RSS_MARGIN, "resident grew from {b} to {m} bytes");
         }
-    });
+    }
+    common_gpu::assert_clean(&log);
 }
