@@ -205,21 +205,22 @@ fn a_fence_timeout_is_a_typed_error_and_the_context_stays_usable() {
         }
         other => panic!("expected Error::Timeout, got {:?}", other.map(|v| v.len())),
     }
+    // The timed-out submission is kept (until a later call or the drop settles it), with the
+    // buffers and descriptor set it may still use.
     let during = ctx.usage();
-    assert!(during.pending_submissions <= 1, "{during:?}");
-    if during.pending_submissions == 1 {
-        // The work still runs: its buffers and descriptor set are kept for it.
-        assert!(
-            during.buffers > 0 && during.descriptor_pools > 0,
-            "{during:?}"
-        );
-        assert!(ctx.memory_in_use() > 0);
-    }
-    // Still the tiny timeout: the next call waits for the earlier work or its own, and fails
-    // the same typed way.
+    assert_eq!(during.pending_submissions, 1, "{during:?}");
+    assert!(
+        during.buffers > 0 && during.descriptor_pools > 0,
+        "{during:?}"
+    );
+    assert!(ctx.memory_in_use() > 0);
+    // Still the tiny timeout: the next (small) call waits for the earlier work, then its own;
+    // lavapipe may finish both within the nanosecond, else it is the same typed error.
+    let want = free.integral(&lobes[..100], IntegralMethod::Exact).unwrap();
     match ctx.integral(&lobes[..100], IntegralMethod::Exact) {
+        Ok(got) => assert_eq!(got, want),
         Err(Error::Timeout { .. }) => {}
-        other => panic!("expected Error::Timeout, got {other:?}"),
+        Err(other) => panic!("expected Error::Timeout or the answer, got {other:?}"),
     }
     // A sane timeout: the same context answers as a fresh one and holds nothing after.
     ctx.set_fence_timeout(Duration::from_secs(30));
