@@ -40,9 +40,10 @@ use bytemuck::Pod;
 use gpu_allocator::vulkan::{Allocation, AllocationCreateDesc, AllocationScheme};
 use gpu_allocator::MemoryLocation;
 
-use super::device::{Device, Kind};
+use super::device::Device;
 use super::options::Staging;
 use super::pending::Retired;
+use super::usage::Kind;
 use crate::error::{Error, Result};
 
 /// Where a buffer's memory lives, by how it is used.

@@ -6,9 +6,10 @@ use std::ops::Deref;
 use std::sync::Arc;
 
 use super::buffer::BufferRange;
-use super::device::{Device, HostDevice, Usage};
+use super::device::{Device, HostDevice};
 use super::kernel::{Bindings, Kernel, KernelCache, KernelSpec};
 use super::options::{ContextOptions, ImportOptions};
+use super::usage::Usage;
 use crate::error::Result;
 
 /// The Vulkan backend's context: a [`Device`] (one compute queue, memory) and the kernels. It

@@ -11,9 +11,10 @@ use std::sync::{Arc, Mutex};
 use ash::vk;
 
 use super::buffer::BufferRange;
-use super::device::{Device, Kind};
+use super::device::Device;
 use super::layout::DispatchRange;
 use super::pending::Retired;
+use super::usage::Kind;
 use crate::error::{vk_error, Error, Result};
 
 /// Static description of one `glsl/*.comp` kernel.

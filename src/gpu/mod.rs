@@ -4,7 +4,7 @@
 //!
 //! | layer | file | what |
 //! |---|---|---|
-//! | device | `options.rs`, `validation.rs`, `physical.rs`, `pending.rs`, `device.rs` | [`ContextOptions`] and [`ImportOptions`], [`ValidationLog`], [`DeviceInfo`], the work a timed-out call left running, [`Device`]: instance, device, queue, allocator, the one submission path with its fence timeout, the memory budget, [`Usage`] |
+//! | device | `options.rs`, `validation.rs`, `physical.rs`, `pending.rs`, `usage.rs`, `device.rs` | [`ContextOptions`] and [`ImportOptions`], [`ValidationLog`], [`DeviceInfo`], the work a timed-out call left running, [`Device`]: instance, device, queue, allocator, the one submission path with its fence timeout, the memory budget, [`Usage`] |
 //! | memory, kernels, timing | `buffer.rs`, `layout.rs`, `kernel.rs`, `timing.rs` | [`Buffer`], [`BufferRange`], the std430 twins ([`GpuAsg`], …) and [`Source`], [`Kernel`] and [`Bindings`], [`Timed`] |
 //! | context | `context.rs` | [`Context`]: a [`Device`] plus its kernels |
 //! | dispatch | `run.rs` | the one chunked dispatch every blocking call runs on |
@@ -59,12 +59,13 @@ mod physical;
 pub(crate) mod run;
 pub mod shaders;
 mod timing;
+mod usage;
 mod validation;
 
 pub use ash;
 pub use buffer::{Buffer, BufferRange, MemoryUse};
 pub use context::Context;
-pub use device::{Device, HostDevice, Usage};
+pub use device::{Device, HostDevice};
 #[cfg(feature = "render")]
 pub(crate) use kernel::{compute_pipeline, pipeline_layout};
 pub use kernel::{Bindings, Kernel, KernelSpec, TEXEL_FORMAT};
@@ -77,6 +78,7 @@ pub use options::{
 pub use physical::DeviceInfo;
 pub use run::MAX_CHUNK_ELEMENTS;
 pub use timing::Timed;
+pub use usage::Usage;
 pub use validation::{ValidationLog, ValidationSetup, VALIDATION_LAYER};
 
 #[cfg(all(test, feature = "loader"))]

@@ -6,8 +6,9 @@ use std::time::{Duration, Instant};
 
 use ash::vk;
 
-use super::device::{Device, Kind};
+use super::device::Device;
 use super::pending::Retired;
+use super::usage::Kind;
 use crate::error::{vk_error, Result};
 
 /// A result with the time it took.
