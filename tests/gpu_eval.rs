@@ -10,16 +10,16 @@ mod common_gpu;
 
 use asg::gpu::ash::vk;
 use asg::gpu::ops::Eval;
-use asg::gpu::parity::ScalarFn;
-use asg::gpu::{Buffer, BufferRange, Context, GpuAsg, GpuDir, HostDevice, MemoryUse};
+use std::time::Duration;
+
+use asg::gpu::{
+    Buffer, BufferRange, Context, GpuAsg, GpuDir, HostDevice, ImportOptions, MemoryUse, Staging,
+};
 use asg::math::lobe::asg_eval;
-use asg::math::special::{bessel_i0e, one_minus_exp_over};
 use asg::{Asg, Error, Frame, Vec3};
 use common_gpu::{assert_clean, context, eval_bound, log_uniform, record_eval, unit, with_context};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-const EPS: f64 = f32::EPSILON as f64;
 
 fn random_frame(rng: &mut ChaCha8Rng) -> Frame<f64> {
     let z = unit(rng);
@@ -156,40 +156,6 @@ fn eval_rejects_bad_batches() {
             Err(Error::Batch(why)) => assert!(why.contains("4 lobes but 3 directions"), "{why}"),
             other => panic!("mismatched lengths: expected Error::Batch, got {other:?}"),
         }
-        match ctx.eval_scalar(ScalarFn::BesselI0e, &[]) {
-            Err(Error::Batch(_)) => {}
-            other => panic!("empty scalar batch: expected Error::Batch, got {other:?}"),
-        }
-    });
-}
-
-#[test]
-fn special_functions_match_rust_twins() {
-    with_context(|ctx| {
-        // 0, then log-spaced 1e-9 .. 1e4 (both branches of each function and their joins).
-        let mut xs = vec![0.0f32, 1e-3, 0.5, 3.75];
-        xs.extend((0..=520).map(|i| 10f64.powf(-9.0 + 13.0 * f64::from(i) / 520.0) as f32));
-        for (f, name, rel) in [
-            (ScalarFn::OneMinusExpOver, "one_minus_exp_over", 8.0 * EPS),
-            (ScalarFn::BesselI0e, "bessel_i0e", 8.0 * EPS),
-        ] {
-            let gpu = ctx.eval_scalar(f, &xs).expect("gpu scalar");
-            let mut worst = 0.0f64;
-            for (&x, &got) in xs.iter().zip(&gpu) {
-                let x64 = f64::from(x);
-                let want = match f {
-                    ScalarFn::OneMinusExpOver => one_minus_exp_over(x64),
-                    ScalarFn::BesselI0e => bessel_i0e(x64),
-                };
-                let err = (f64::from(got) - want).abs() / want;
-                worst = worst.max(err);
-                assert!(
-                    err <= rel,
-                    "{name}({x:e}): gpu {got:e} vs f64 twin {want:e}, relative error {err:e} > {rel:e}"
-                );
-            }
-            eprintln!("{name}: worst relative error vs f64 twin {worst:.2e} (bound {rel:.2e})");
-        }
     });
 }
 
@@ -283,10 +249,20 @@ fn imported_context_leaves_host_objects_alone() {
                 queue_family_index: host.queue_family_index(),
                 queue: host.queue(),
             };
+            // The import options are the context's, as given (the environment plays no part).
+            let options = ImportOptions {
+                staging: Staging::Always,
+                workgroup_size: Some(32),
+                fence_timeout: Duration::from_secs(5),
+                ..Default::default()
+            };
             // SAFETY: the handles belong together and outlive `guest` (dropped in this block);
             // nothing else submits to the queue meanwhile.
-            let guest = unsafe { Context::import(lent) }.expect("import");
+            let guest = unsafe { Context::import(lent, &options) }.expect("import");
             assert!(!guest.is_owned());
+            assert_eq!(guest.workgroup_size(), 32);
+            assert_eq!(guest.staging(), Staging::Always);
+            assert_eq!(guest.fence_timeout(), Duration::from_secs(5));
             assert_eq!(guest.eval(&lobes, &dirs).expect("guest eval"), expected);
         }
         assert_eq!(
