@@ -92,6 +92,36 @@ impl Isa {
     }
 }
 
+impl std::str::FromStr for Isa {
+    type Err = Error;
+
+    /// The instruction set of a [`Isa::name`], or `"avx2"` for [`Isa::Avx2Fma`] (whether this
+    /// CPU has it is [`Bulk::with_isa`]'s question).
+    ///
+    /// Errors: [`Error::InvalidInput`] for any other name.
+    ///
+    /// ```
+    /// use asg::bulk::Isa;
+    ///
+    /// assert_eq!("avx2".parse::<Isa>()?, Isa::Avx2Fma);
+    /// assert_eq!(Isa::Avx512.name().parse::<Isa>()?, Isa::Avx512);
+    /// assert!("neon".parse::<Isa>().is_err());
+    /// # Ok::<(), asg::Error>(())
+    /// ```
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "avx2" => Ok(Isa::Avx2Fma),
+            _ => Isa::ALL.into_iter().find(|i| i.name() == s).ok_or_else(|| {
+                let names: Vec<&str> = Isa::ALL.iter().map(|i| i.name()).collect();
+                Error::invalid(
+                    "isa",
+                    format!("unknown instruction set {s:?}; one of {names:?} or \"avx2\""),
+                )
+            }),
+        }
+    }
+}
+
 /// Runs the bulk kernels on one instruction set. `Bulk::default()` picks [`Isa::best`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Bulk {

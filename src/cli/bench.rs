@@ -6,8 +6,9 @@
 //! method and the exact integral); warp: full, no-cross; shading) on each backend — `cpu-f64`
 //! and `cpu-f32` (the library's Rust math on a warm rayon pool, every core), `plain-f32` (the
 //! peers: the straightforward scalar loop a user would write, same pool; [`peers`]),
-//! `cpu-bulk-f32` (reserved for the library's batch CPU paths, none yet) and `gpu-f32` (Vulkan,
-//! lavapipe on the CI machines) — the harness measures
+//! `cpu-bulk-f32` (the library's batch SIMD CPU paths, `asg::bulk`, on the instruction set
+//! `--isa` names or the best this CPU has; eval, integral, inner ASG·SG, the shading light loop)
+//! and `gpu-f32` (Vulkan, lavapipe on the CI machines) — the harness measures
 //!
 //! - **error** against the f64 ground truth of [`asg::reference`] (never against the formulas
 //!   under test) on a fixed-seed sample of inputs, median and maximum;
@@ -61,11 +62,13 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result};
+use asg::bulk::{Bulk, Isa};
 use asg::math::integral::IntegralMethod;
 use asg::math::product::ProductMethod;
 use asg::math::warp::WarpMethod;
 use indicatif::{ProgressBar, ProgressStyle};
 
+mod bulk_rows;
 pub mod fig1;
 mod gpu;
 mod harness;
@@ -131,6 +134,18 @@ pub struct BenchArgs {
     /// Only the bandwidth probe and the bulk-size rows (to measure a kernel change quickly).
     #[arg(long)]
     pub bulk_only: bool,
+    /// The instruction set of the library's bulk CPU rows (`baseline`, `avx2` or `avx2+fma`,
+    /// `avx512`; default: the fastest this CPU has, `asg::bulk::Isa::best`).
+    #[arg(long, value_parser = parse_isa)]
+    pub isa: Option<Isa>,
+}
+
+/// `--isa`: a name of [`Isa`] that this CPU runs.
+fn parse_isa(s: &str) -> Result<Isa, String> {
+    let isa: Isa = s.parse().map_err(|e: asg::Error| e.to_string())?;
+    Bulk::with_isa(isa)
+        .map(|b| b.isa())
+        .map_err(|e| e.to_string())
 }
 
 impl Default for BenchArgs {
@@ -149,6 +164,7 @@ impl Default for BenchArgs {
             shading_grid: false,
             grid_step: None,
             bulk_only: false,
+            isa: None,
         }
     }
 }
@@ -211,7 +227,21 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
     };
     println!("device: {device}");
-    let prov = output::Provenance::collect(device, pool.threads());
+    let bulk = match args.isa {
+        Some(isa) => Bulk::with_isa(isa)?,
+        None => Bulk::new(),
+    };
+    let isa = format!(
+        "{} ({})",
+        bulk.isa().name(),
+        if args.isa.is_some() {
+            "forced by --isa"
+        } else {
+            "the best this CPU has"
+        }
+    );
+    println!("bulk CPU kernels: {isa}");
+    let prov = output::Provenance::collect(device, pool.threads()).with_isa(isa);
 
     // Progress: one tick per backend of a case and per reference or error evaluation.
     let cases = 1
@@ -235,6 +265,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         cfg,
         pool,
         gpu,
+        bulk,
         pb,
         rows: Vec::new(),
     };
@@ -264,7 +295,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     } else {
         (1 << 22, 1 << 24)
     };
-    let bulk = peers::bulk_eval(&h, pairs, dirs);
+    let bulk = bulk_rows::rows(&h, pairs, dirs);
     stage("bulk eval", t);
     h.pb.finish_and_clear();
 

@@ -2,6 +2,7 @@
 //! A leaf of `bench`: the stages (operators, peers, shading, output, plot) import it and
 //! `bench.rs` re-exports it; it imports none of them.
 
+use asg::bulk::Bulk;
 use asg::gpu::Context;
 use indicatif::ProgressBar;
 
@@ -16,8 +17,8 @@ pub enum Backend {
     CpuF32,
     /// A peer: the plain scalar f32 loop a user would write, on the same pool ([`super::peers`]).
     Plain,
-    /// The library's bulk (batch, SIMD) CPU paths — the place for them: no operator has one yet
-    /// ([`super::measure::Operator::bulk`]), so no row has this backend.
+    /// The library's bulk (batch, SIMD) CPU paths, `asg::bulk`, on the run's instruction set
+    /// ([`super::measure::Operator::bulk`], and the bulk-size rows).
     CpuBulk,
     /// The Vulkan kernels (f32).
     Gpu,
@@ -79,11 +80,13 @@ pub struct Config {
     pub(super) runs: usize,
 }
 
-/// The state of one run: sizes, pool, device, progress, rows so far.
+/// The state of one run: sizes, pool, device, bulk kernels, progress, rows so far.
 pub struct Harness {
     pub(super) cfg: Config,
     pub(super) pool: Pool,
     pub(super) gpu: Option<Context>,
+    /// The library's bulk CPU kernels on the run's instruction set (`--isa`).
+    pub(super) bulk: Bulk,
     pub(super) pb: ProgressBar,
     pub(super) rows: Vec<Row>,
 }

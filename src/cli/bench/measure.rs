@@ -4,6 +4,7 @@
 
 use std::ops::Range;
 
+use asg::bulk::Bulk;
 use asg::gpu::Context;
 use asg::math::Asg;
 
@@ -100,11 +101,12 @@ pub trait Operator: Sync {
     }
     /// The f32 CPU code (the library's, or for a peer the plain loop).
     fn cpu32(&self, x: &Self::In32) -> Option<Self::Out32>;
-    /// **The library's bulk CPU path** (`cpu-bulk-f32` rows; src/bulk, merged separately): on the
-    /// inputs as [`Operator::split`] lays them out (split before timing, as for the device),
-    /// writes `out` and returns `true` where there is one (eval, integral, inner ASG·SG, the
-    /// shading light loop).
-    fn bulk(&self, _xs: &Self::Soa, _out: &mut [Option<Self::Out32>]) -> bool {
+    /// **The library's bulk CPU path** (`cpu-bulk-f32` rows, `asg::bulk` on `bulk`'s
+    /// instruction set): on the inputs as [`Operator::split`] lays them out (split before timing,
+    /// as for the device), writes `out` and returns `true`; `false` (and `out` untouched) where
+    /// the operator has no bulk path. Eval, integral, inner ASG·SG and the shading light loop
+    /// have one.
+    fn bulk(&self, _bulk: &Bulk, _xs: &Self::Soa, _out: &mut [Option<Self::Out32>]) -> bool {
         false
     }
     /// Splits f32 inputs for [`Operator::gpu`] and [`Operator::bulk`].
@@ -251,14 +253,14 @@ fn bulk_row<O: Operator>(h: &Harness, s: &Sample<'_, O::In64, O::In32>, op: &O) 
     let fresh = |n: usize| -> Vec<Option<O::Out32>> { (0..n).map(|_| None).collect() };
     let (err_in, thr_in) = (op.split(s.err32), op.split(s.thr32));
     let mut outs = fresh(s.err32.len());
-    if !op.bulk(&err_in, &mut outs) {
+    if !op.bulk(&h.bulk, &err_in, &mut outs) {
         return None;
     }
     let outs: Vec<Option<O::Out>> = outs.into_iter().map(|o| o.map(Widen::widen)).collect();
     let errs = errors(h, op, &outs);
     let mut out = fresh(s.thr32.len());
     let t = time_runs(h.cfg.runs, || {
-        op.bulk(&thr_in, &mut out);
+        op.bulk(&h.bulk, &thr_in, &mut out);
     });
     let batch = s.thr32.len();
     Some(row(

@@ -30,12 +30,12 @@ type Pairs<A, B> = (Vec<A>, Vec<B>);
 /// Runs a bulk CPU call into `out`. The bulk paths stop at the first element they reject (the
 /// closed integral forms reject μ ≪ 1, which the sample holds), so where the call fails every
 /// element is answered by `scalar` instead: the row's errors stay per element; its time then
-/// includes that fallback (the note under the table says so).
+/// includes that fallback.
 fn bulk_into(
     out: &mut [Option<f32>],
     call: impl FnOnce(&mut [f32]) -> asg::Result<()>,
     scalar: impl Fn(usize) -> Option<f32>,
-) -> bool {
+) {
     let mut values = vec![0.0f32; out.len()];
     let ok = call(&mut values).is_ok();
     for (i, (o, v)) in out.iter_mut().zip(values).enumerate() {
@@ -45,7 +45,6 @@ fn bulk_into(
             scalar(i)
         };
     }
-    true
 }
 
 /// `G(v)` of a lobe at a direction near its axis, relative to the f64 definition.
@@ -67,12 +66,13 @@ impl Operator for Eval<'_> {
     fn cpu32(&self, (a, v): &Self::In32) -> Option<f32> {
         Some(a.eval(*v))
     }
-    fn bulk(&self, (l, d): &Self::Soa, out: &mut [Option<f32>]) -> bool {
+    fn bulk(&self, b: &Bulk, (l, d): &Self::Soa, out: &mut [Option<f32>]) -> bool {
         bulk_into(
             out,
-            |o| Bulk::new().eval_each(l, Dirs::Vec3(d), o),
+            |o| b.eval_each(l, Dirs::Vec3(d), o),
             |i| Some(l[i].eval(d[i])),
-        )
+        );
+        true
     }
     fn split(&self, xs: &[Self::In32]) -> Self::Soa {
         unzip2(xs)
@@ -117,17 +117,18 @@ impl Operator for Integral<'_> {
             .ok()
             .map(|x| x * self.factor as f32)
     }
-    fn bulk(&self, l: &Self::Soa, out: &mut [Option<f32>]) -> bool {
+    fn bulk(&self, b: &Bulk, l: &Self::Soa, out: &mut [Option<f32>]) -> bool {
         let f = self.factor as f32;
         bulk_into(
             out,
             |o| {
-                Bulk::new().integral(l, self.method, o)?;
+                b.integral(l, self.method, o)?;
                 o.iter_mut().for_each(|x| *x *= f);
                 Ok(())
             },
             |i| self.cpu32(&l[i]),
-        )
+        );
+        true
     }
     fn split(&self, xs: &[Asg<f32>]) -> Self::Soa {
         xs.to_vec()
@@ -237,12 +238,13 @@ impl Operator for InnerSg<'_> {
     fn cpu32(&self, (a, s): &Self::In32) -> Option<f32> {
         inner_asg_sg_paper(a, s).ok()
     }
-    fn bulk(&self, (a, s): &Self::Soa, out: &mut [Option<f32>]) -> bool {
+    fn bulk(&self, b: &Bulk, (a, s): &Self::Soa, out: &mut [Option<f32>]) -> bool {
         bulk_into(
             out,
-            |o| Bulk::new().inner_asg_sg(a, s, o),
+            |o| b.inner_asg_sg(a, s, o),
             |i| inner_asg_sg_paper(&a[i], &s[i]).ok(),
-        )
+        );
+        true
     }
     fn split(&self, xs: &[Self::In32]) -> Self::Soa {
         unzip2(xs)

@@ -6,8 +6,9 @@ use std::fmt::Write as _;
 use std::process::Command;
 use std::time::{SystemTime, UNIX_EPOCH};
 
+use super::bulk_rows::BulkRow;
 use super::harness::{Backend, Row};
-use super::peers::{BulkRow, PLAIN};
+use super::peers::PLAIN;
 use super::timing::{Bandwidth, Throughput};
 
 /// Where and how a run was made.
@@ -24,6 +25,8 @@ pub struct Provenance {
     pub command: String,
     /// UTC date and time of the start.
     pub date: String,
+    /// The instruction set of the bulk CPU rows and how it was picked (runs with such rows).
+    pub isa: Option<String>,
 }
 
 fn git(args: &[&str]) -> Option<String> {
@@ -86,18 +89,28 @@ impl Provenance {
             cpu: format!("{model}, {threads} threads"),
             command,
             date: utc(secs),
+            isa: None,
+        }
+    }
+
+    /// The same, recording the bulk rows' instruction set.
+    pub fn with_isa(self, isa: String) -> Self {
+        Self {
+            isa: Some(isa),
+            ..self
         }
     }
 
     /// `(key, value)` pairs, in the order written.
-    pub fn fields(&self) -> [(&'static str, &str); 5] {
-        [
-            ("commit", &self.commit),
+    pub fn fields(&self) -> Vec<(&'static str, &str)> {
+        let mut f = vec![
+            ("commit", self.commit.as_str()),
             ("device", &self.device),
             ("cpu", &self.cpu),
-            ("command", &self.command),
-            ("date", &self.date),
-        ]
+        ];
+        f.extend(self.isa.as_deref().map(|i| ("bulk isa", i)));
+        f.extend([("command", self.command.as_str()), ("date", &self.date)]);
+        f
     }
 }
 

@@ -73,9 +73,9 @@ impl Operator for LightLoop<'_> {
     fn cpu32(&self, w: &Asg<f32>) -> Option<[f32; 3]> {
         inner_asg_rgb_sgs(w, &self.lights32).ok()
     }
-    fn bulk(&self, xs: &Vec<Asg<f32>>, out: &mut [Option<[f32; 3]>]) -> bool {
+    fn bulk(&self, b: &Bulk, xs: &Vec<Asg<f32>>, out: &mut [Option<[f32; 3]>]) -> bool {
         let mut values = vec![[0.0; 3]; xs.len()];
-        match Bulk::new().inner_asg_rgb_sgs(xs, &self.lights32, &mut values) {
+        match b.inner_asg_rgb_sgs(xs, &self.lights32, &mut values) {
             Ok(()) => out.iter_mut().zip(values).for_each(|(o, v)| *o = Some(v)),
             // A lobe the scalar path rejects fails the call: every lobe answered by it instead.
             Err(_) => out.iter_mut().zip(xs).for_each(|(o, x)| *o = self.cpu32(x)),
