@@ -295,10 +295,30 @@ fn quick_bench_writes_table_csv_and_plot() -> Result<()> {
             "bench.md records no {key}"
         );
     }
+    ensure!(
+        md.contains("- bulk isa: `"),
+        "bench.md does not say which instruction set the bulk rows ran on"
+    );
     for part in ["Memory bandwidth probe", "| workload | library method |"] {
         ensure!(md.contains(part), "bench.md lacks {part:?}");
     }
     std::fs::remove_dir_all(&out).ok();
+    Ok(())
+}
+
+/// `--isa` takes only instruction sets of `asg::bulk::Isa`, and says which it knows.
+#[test]
+fn unknown_instruction_set_is_refused_by_name() -> Result<()> {
+    let o = Command::new(env!("CARGO_BIN_EXE_asg"))
+        .args(["bench", "--bulk-only", "--isa", "neon"])
+        .output()
+        .context("starting asg bench")?;
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    ensure!(!o.status.success(), "--isa neon was accepted");
+    ensure!(
+        stderr.contains("neon") && stderr.contains("avx2+fma"),
+        "the error names neither the value nor the known sets: {stderr}"
+    );
     Ok(())
 }
 

@@ -5,7 +5,7 @@
 use super::exp::{exp, ln};
 use core::mem::MaybeUninit;
 
-use super::lanes::{block, deinterleave3, flat, lanes_of, load, transpose, F};
+use super::lanes::{block, deinterleave3, flat, load, transpose, F};
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
 use crate::math::{Asg, Vec3};
@@ -106,12 +106,28 @@ impl<const N: usize> LobeLanes<N> {
         }
     }
 
-    /// `lobes[at ..]` (repeating the last one past the end).
+    /// `lobes[at ..]` (repeating the last one past the end), for the kernels of `FMA`.
+    ///
+    /// With FMA at 8 lanes (AVX2: the one such instantiation), the transpose is
+    /// [`super::lanes::x86::transpose8`]'s SSE shuffles: the generic one came out as scalar
+    /// loads and inserts through the stack there (one core, element-wise eval: 8.2 → 6.1 ns per
+    /// element). The SSE2 baseline keeps the generic one (the SSE shuffles made its integral
+    /// `simple` 3.2 → 11.6 ns per element, through the stack).
     #[inline(always)]
-    pub fn gather(lobes: &[Asg<f32>], at: usize) -> Self {
+    pub fn gather<const FMA: bool>(lobes: &[Asg<f32>], at: usize) -> Self {
         let mut pad = MaybeUninit::uninit();
-        let [xx, xy, xz, yx, yy, yz, zx, zy, zz, lambda, mu, log_c] =
-            transpose::<N, 12>(flat(block::<N, _>(lobes, at, &mut pad)));
+        let s = flat(block::<N, _>(lobes, at, &mut pad));
+        #[cfg(target_arch = "x86_64")]
+        let t = if N == 8 && FMA {
+            let t = super::lanes::x86::transpose8::<12>(s, 12, 0);
+            // SAFETY: `N == 8`, so `[F<8>; 12]` and `[F<N>; 12]` are the same type.
+            unsafe { core::mem::transmute_copy::<[F<8>; 12], [F<N>; 12]>(&t) }
+        } else {
+            transpose::<N, 12>(s)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let t = transpose::<N, 12>(s);
+        let [xx, xy, xz, yx, yy, yz, zx, zy, zz, lambda, mu, log_c] = t;
         Self {
             axes: [[xx, xy, xz], [yx, yy, yz], [zx, zy, zz]],
             lambda,
@@ -136,27 +152,6 @@ impl<const N: usize> LobeLanes<N> {
 #[inline(always)]
 pub(crate) fn splat3<const N: usize>(a: Vec3<f32>) -> [F<N>; 3] {
     [F::splat(a.x), F::splat(a.y), F::splat(a.z)]
-}
-
-/// `f(&src[at + i])` for `N` lanes, as three lanes of components (lanes past the end repeat
-/// the last element).
-#[inline(always)]
-pub(crate) fn gather3<const N: usize, T: Copy>(
-    src: &[T],
-    at: usize,
-    f: impl Fn(&T) -> Vec3<f32>,
-) -> [F<N>; 3] {
-    lanes3(block(src, at, &mut MaybeUninit::uninit()), f)
-}
-
-/// `f(&b[i])` for `N` lanes, as three lanes of components.
-#[inline(always)]
-fn lanes3<const N: usize, T>(b: &[T; N], f: impl Fn(&T) -> Vec3<f32>) -> [F<N>; 3] {
-    [
-        lanes_of(b, |g| f(g).x),
-        lanes_of(b, |g| f(g).y),
-        lanes_of(b, |g| f(g).z),
-    ]
 }
 
 /// `v · a` in the order of [`Vec3::dot`].
@@ -185,8 +180,8 @@ pub(crate) fn asg_eval<const N: usize, const FMA: bool>(g: &LobeLanes<N>, v: &[F
 
 /// A source of lobe lanes (one type per source, as [`DirLanes`]).
 trait LobeSource: Sync {
-    /// Lobes `at .. at + N`.
-    fn lanes<const N: usize>(&self, at: usize) -> LobeLanes<N>;
+    /// Lobes `at .. at + N`, for the kernels of `FMA`.
+    fn lanes<const N: usize, const FMA: bool>(&self, at: usize) -> LobeLanes<N>;
 }
 
 /// One lobe for every direction.
@@ -194,7 +189,7 @@ struct One<'a>(&'a Asg<f32>);
 
 impl LobeSource for One<'_> {
     #[inline(always)]
-    fn lanes<const N: usize>(&self, _at: usize) -> LobeLanes<N> {
+    fn lanes<const N: usize, const FMA: bool>(&self, _at: usize) -> LobeLanes<N> {
         LobeLanes::splat(self.0)
     }
 }
@@ -204,8 +199,8 @@ struct Each<'a>(&'a [Asg<f32>]);
 
 impl LobeSource for Each<'_> {
     #[inline(always)]
-    fn lanes<const N: usize>(&self, at: usize) -> LobeLanes<N> {
-        LobeLanes::gather(self.0, at)
+    fn lanes<const N: usize, const FMA: bool>(&self, at: usize) -> LobeLanes<N> {
+        LobeLanes::gather::<FMA>(self.0, at)
     }
 }
 
@@ -218,7 +213,7 @@ impl<L: LobeSource, D: DirLanes> Kernel for Eval<L, D> {
     const CHUNK: usize = 1 << 14;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        asg_eval::<N, FMA>(&self.lobes.lanes(at), &self.dirs.lanes(at))
+        asg_eval::<N, FMA>(&self.lobes.lanes::<N, FMA>(at), &self.dirs.lanes(at))
     }
 }
 

@@ -4,9 +4,11 @@
 //! [`crate::math::convolve::convolve`] followed by [`crate::math::lobe::asg_eval`] at the SG's axis, the same operations in the same order with
 //! the vectorised `exp` and `ln`.
 
-use super::eval::{asg_eval, gather3, LobeLanes};
+use core::mem::MaybeUninit;
+
+use super::eval::{asg_eval, LobeLanes};
 use super::exp::ln;
-use super::lanes::{gather, F};
+use super::lanes::{block, lanes_of, F};
 use super::{same_len, Bulk, Kernel};
 use crate::error::Result;
 use crate::math::inner::inner_asg_sg_paper;
@@ -56,10 +58,14 @@ impl Kernel for InnerAsgSg<'_> {
     const FALLBACK: bool = true;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        let g = LobeLanes::<N>::gather(self.asgs, at);
-        let axis = gather3(self.sgs, at, |s| s.axis());
-        let nu = gather(self.sgs, at, |s| s.nu());
-        let sg_log_c = gather(self.sgs, at, |s| s.log_c());
+        let g = LobeLanes::<N>::gather::<FMA>(self.asgs, at);
+        // One load per lane (measured on AVX2, one thread: 4 × 4 transposes of the 5-f32 SGs
+        // were 20 % slower).
+        let mut pad = MaybeUninit::uninit();
+        let b = block::<N, _>(self.sgs, at, &mut pad);
+        let axis = [0, 1, 2].map(|k| lanes_of(b, |s| s.axis().to_array()[k]));
+        let nu = lanes_of(b, Sg::nu);
+        let sg_log_c = lanes_of(b, Sg::log_c);
         let (conv, log_scale) = convolve::<N, FMA>(&g, nu, sg_log_c, self.ln_pi);
         let value = asg_eval::<N, FMA>(&conv, &axis);
         let ok = log_scale.is_finite().and(value.is_finite());

@@ -233,7 +233,7 @@ impl<const M: usize> Kernel for Integral<'_, M> {
             let lane = |f: fn(&Asg<f32>) -> f32| lanes_of(b, f);
             (lane(Asg::lambda), lane(Asg::mu), lane(Asg::log_c))
         } else {
-            let g = LobeLanes::<N>::gather(self.lobes, at);
+            let g = LobeLanes::<N>::gather::<FMA>(self.lobes, at);
             (g.lambda, g.mu, g.log_c)
         };
         let unit = unit_integral::<N, FMA>(lambda, mu, Self::METHOD);

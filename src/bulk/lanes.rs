@@ -254,12 +254,6 @@ pub(crate) fn block<'a, const N: usize, T: Copy>(
     }
 }
 
-/// Gathers `f(&src[at + i])` for `N` lanes; lanes past the end repeat the last element.
-#[inline(always)]
-pub(crate) fn gather<const N: usize, T: Copy>(src: &[T], at: usize, f: impl Fn(&T) -> f32) -> F<N> {
-    lanes_of(block(src, at, &mut MaybeUninit::uninit()), f)
-}
-
 /// `f(&b[i])` for `N` lanes.
 #[inline(always)]
 pub(crate) fn lanes_of<const N: usize, T>(b: &[T; N], f: impl Fn(&T) -> f32) -> F<N> {
@@ -297,14 +291,45 @@ pub(crate) fn flat<T: Flat, const N: usize>(b: &[T; N]) -> &[f32] {
     unsafe { core::slice::from_raw_parts(b.as_ptr().cast::<f32>(), T::K * N) }
 }
 
-/// `s = [x0, y0, z0, x1, …]` (`3N` values) as lanes of x, y and z: three contiguous loads, then
-/// lanes picked at constant indices, which LLVM turns into shuffles (AVX-512: `vpermt2ps`; AVX2:
-/// `vblendps` + `vpermps`) instead of one load per lane.
+/// `s = [x0, y0, z0, x1, …]` (`3N` values) as lanes of x, y and z, without a load per lane.
+///
+/// 16 lanes (AVX-512): three contiguous loads, then lanes picked at constant indices, which
+/// LLVM turns into two-source permutes (`vpermt2ps`, two per component). 4 or 8 lanes (SSE2,
+/// AVX2): each group of 4 lanes deinterleaves its own 12 values, read as three 16-byte loads
+/// (`vinsertf128` pairs them into 8-lane registers), by five in-lane two-source shuffles
+/// (`shufps` / `vshufps`); the 16-lane picks compile on AVX2 to a cross-lane `vpermps` per
+/// source register and component plus blends, twice the shuffles.
 #[inline(always)]
 pub(crate) fn deinterleave3<const N: usize>(s: &[f32]) -> [F<N>; 3] {
-    let v: [F<N>; 3] = [load(s, 0, 0.0), load(s, N, 0.0), load(s, 2 * N, 0.0)];
-    let pick = |k: usize| v[k / N].0[k % N];
-    core::array::from_fn(|c| F(core::array::from_fn(|i| pick(3 * i + c))))
+    if N % 4 != 0 || N > 8 {
+        let v: [F<N>; 3] = [load(s, 0, 0.0), load(s, N, 0.0), load(s, 2 * N, 0.0)];
+        let pick = |k: usize| v[k / N].0[k % N];
+        return core::array::from_fn(|c| F(core::array::from_fn(|i| pick(3 * i + c))));
+    }
+    let s = &s[..3 * N];
+    // Lane 4g + t of m[k]: value 4k + t of group g (values 12g .. 12g + 12).
+    let m: [F<N>; 3] =
+        core::array::from_fn(|k| F(core::array::from_fn(|l| s[12 * (l / 4) + 4 * k + l % 4])));
+    // Within each group of 4 lanes, [a[i], a[j], b[k], b[l]] (a `shufps` of a and b).
+    let shuf = |a: F<N>, b: F<N>, [i, j, k, l]: [usize; 4]| {
+        F(lanewise!(N, |q| {
+            let g = q - q % 4;
+            match q % 4 {
+                0 => a.0[g + i],
+                1 => a.0[g + j],
+                2 => b.0[g + k],
+                _ => b.0[g + l],
+            }
+        }))
+    };
+    // Per group: m0 = x0 y0 z0 x1, m1 = y1 z1 x2 y2, m2 = z2 x3 y3 z3.
+    let xy = shuf(m[1], m[2], [2, 3, 1, 2]); // x2 y2 x3 y3
+    let yz = shuf(m[0], m[1], [1, 2, 0, 1]); // y0 z0 y1 z1
+    [
+        shuf(m[0], xy, [0, 3, 0, 2]), // x0 x1 x2 x3
+        shuf(yz, xy, [0, 2, 1, 3]),   // y0 y1 y2 y3
+        shuf(yz, m[2], [1, 3, 0, 3]), // z0 z1 z2 z3
+    ]
 }
 
 /// `s = N` records of `W` f32 (`W` and `N` multiples of 4) as `W` lanes of their fields: each
@@ -367,4 +392,57 @@ pub(crate) fn transpose<const N: usize, const W: usize>(s: &[f32]) -> [F<N>; W] 
 pub(crate) fn store<const N: usize>(v: F<N>, out: &mut [f32]) {
     let n = out.len();
     out.copy_from_slice(&v.0[..n]);
+}
+
+/// The 8-lane transposes by SSE shuffles (part of every x86-64, so one code for the baseline and,
+/// VEX-encoded, for AVX2): each 4 × 4 block is four 16-byte loads and eight `unpcklps` /
+/// `unpckhps` / `movlhps` / `movhlps`. Written with the generic lane code, LLVM turned the AVX2
+/// transpose of 8 lobes into scalar loads and inserts through the stack (5 ns of an element-wise
+/// eval's 8 ns on one core).
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod x86 {
+    use super::F;
+    use core::arch::x86_64::{
+        __m128, _mm_loadu_ps, _mm_movehl_ps, _mm_movelh_ps, _mm_storeu_ps, _mm_unpackhi_ps,
+        _mm_unpacklo_ps,
+    };
+
+    /// Fields `offset .. offset + W` of 8 records of `stride` f32 at `s`, as 8 lanes each.
+    #[inline(always)]
+    pub(crate) fn transpose8<const W: usize>(s: &[f32], stride: usize, offset: usize) -> [F<8>; W] {
+        assert!(offset + W <= stride && s.len() >= 8 * stride);
+        // Record `r`'s fields `f .. f + 4`.
+        let row = |r: usize, f: usize| -> __m128 {
+            let at = stride * r + offset + f;
+            let q: &[f32; 4] = s[at..at + 4].try_into().expect("4 values");
+            // SAFETY: `q` is 4 readable f32 (an unaligned load).
+            unsafe { _mm_loadu_ps(q.as_ptr()) }
+        };
+        let mut out = [F([0.0; 8]); W];
+        for q in 0..W / 4 {
+            for half in 0..2 {
+                let r = 4 * half;
+                let [a, b, c, d] = [0, 1, 2, 3].map(|k| row(r + k, 4 * q));
+                // SAFETY: SSE is a baseline feature of every x86-64 target.
+                let cols = unsafe {
+                    let (t0, t1) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
+                    let (t2, t3) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d));
+                    [
+                        _mm_movelh_ps(t0, t1),
+                        _mm_movehl_ps(t1, t0),
+                        _mm_movelh_ps(t2, t3),
+                        _mm_movehl_ps(t3, t2),
+                    ]
+                };
+                for (k, v) in cols.into_iter().enumerate() {
+                    let lanes: &mut [f32; 4] = (&mut out[4 * q + k].0[r..r + 4])
+                        .try_into()
+                        .expect("4 lanes");
+                    // SAFETY: `lanes` is 4 writable f32 (an unaligned store).
+                    unsafe { _mm_storeu_ps(lanes.as_mut_ptr(), v) };
+                }
+            }
+        }
+        out
+    }
 }

@@ -86,7 +86,7 @@ impl Kernel<[f32; 3]> for Shade<'_> {
     }
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> [F<N>; 3] {
-        let g = LobeLanes::<N>::gather(self.asgs, at);
+        let g = LobeLanes::<N>::gather::<FMA>(self.asgs, at);
         let mut sum = [F::splat(0.0); 3];
         for p in &self.passes {
             let (conv, log_scale) =

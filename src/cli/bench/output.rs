@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 use std::process::Command;
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::SystemTime;
 
 use super::bulk_rows::BulkRow;
 use super::harness::{Backend, Row};
@@ -23,7 +23,7 @@ pub struct Provenance {
     pub cpu: String,
     /// The command line as run.
     pub command: String,
-    /// UTC date and time of the start.
+    /// UTC date and time of the start (RFC 3339, `2026-01-31T12:00:00Z`).
     pub date: String,
     /// The instruction set of the bulk CPU rows and how it was picked (runs with such rows).
     pub isa: Option<String>,
@@ -34,27 +34,6 @@ fn git(args: &[&str]) -> Option<String> {
     o.status
         .success()
         .then(|| String::from_utf8_lossy(&o.stdout).trim().to_string())
-}
-
-/// `YYYY-MM-DD HH:MM:SS UTC` of seconds since the Unix epoch (proleptic Gregorian calendar).
-pub fn utc(secs: u64) -> String {
-    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
-    // Days to civil date (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
 }
 
 impl Provenance {
@@ -80,15 +59,12 @@ impl Provenance {
             .map(|a| if a.contains(' ') { format!("'{a}'") } else { a })
             .collect::<Vec<_>>()
             .join(" ");
-        let secs = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs());
         Self {
             commit,
             device,
             cpu: format!("{model}, {threads} threads"),
             command,
-            date: utc(secs),
+            date: humantime::format_rfc3339_seconds(SystemTime::now()).to_string(),
             isa: None,
         }
     }
@@ -189,12 +165,27 @@ fn key_cells(r: &Row) -> Vec<String> {
     ]
 }
 
-/// The CSV: `# key: value` provenance lines, the header, one line per row.
+/// The CSV: `# key: value` provenance lines, the header, one line per row (fields quoted where
+/// RFC 4180 needs it).
 pub fn csv(p: &Provenance, rows: &[Row]) -> String {
-    let mut s = provenance_csv(p);
-    s += "op,method,backend,samples,failed,median_err,max_err,batch,wall_eps_best,wall_eps_median,\
-          device_eps_best,device_eps_median,ns_per_elem\n";
+    let header = [
+        "op",
+        "method",
+        "backend",
+        "samples",
+        "failed",
+        "median_err",
+        "max_err",
+        "batch",
+        "wall_eps_best",
+        "wall_eps_median",
+        "device_eps_best",
+        "device_eps_median",
+        "ns_per_elem",
+    ];
     let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let mut records = vec![header.map(String::from).to_vec()];
     for r in rows {
         let mut cells = key_cells(r);
         cells.extend([
@@ -207,9 +198,14 @@ pub fn csv(p: &Provenance, rows: &[Row]) -> String {
             opt(r.device.map(|t| t.median)),
             opt(r.ns_per_element()),
         ]);
-        let _ = writeln!(s, "{}", cells.join(","));
+        records.push(cells);
     }
-    s
+    for cells in records {
+        // Writing into a Vec<u8> cannot fail.
+        w.write_record(&cells).expect("CSV into memory");
+    }
+    let body = w.into_inner().expect("CSV into memory");
+    provenance_csv(p) + &String::from_utf8_lossy(&body)
 }
 
 fn find<'a>(rows: &'a [Row], op: &str, method: &str, b: Backend) -> Option<&'a Row> {
@@ -323,16 +319,4 @@ pub fn gpu_over_cpu(rows: &[Row]) -> String {
         );
     }
     s
-}
-
-#[cfg(test)]
-mod tests {
-    use super::utc;
-
-    #[test]
-    fn utc_dates() {
-        assert_eq!(utc(0), "1970-01-01 00:00:00 UTC");
-        assert_eq!(utc(951_782_400), "2000-02-29 00:00:00 UTC");
-        assert_eq!(utc(1_700_000_000), "2023-11-14 22:13:20 UTC");
-    }
 }
