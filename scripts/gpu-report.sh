@@ -11,7 +11,10 @@
 # detected from the device name) or with --small, 320x180 and one timed run of the bulk rows
 # (under two minutes on 2 cores).
 #
-#   scripts/gpu-report.sh [--small] [--out FILE]
+#   scripts/gpu-report.sh [--small] [--no-build] [--out FILE]
+#
+# --no-build: use the binaries already in target/release (the engine part is left out, with a
+# note, where its example is not built).
 #
 # METHODS (environment): the shading methods to render, space-separated; default: the values
 # `asg render --help` lists for --method.
@@ -20,21 +23,26 @@ cd "$(dirname "$0")/.."
 
 command_line="scripts/gpu-report.sh${*:+ $*}"
 small=0
+build=1
 out=""
 while [ $# -gt 0 ]; do
     case "$1" in
         --small) small=1 ;;
+        --no-build) build=0 ;;
         --out) out="$2"; shift ;;
         -h | --help) sed -n '2,18p' "$0"; exit 0 ;;
-        *) echo "gpu-report: unknown argument $1 (known: --small, --out FILE)" >&2; exit 2 ;;
+        *) echo "gpu-report: unknown argument $1 (known: --small, --no-build, --out FILE)" >&2; exit 2 ;;
     esac
     shift
 done
 
-echo "gpu-report: building asg and the engine example (release)"
-cargo build --release --quiet --bin asg --example engine
 asg=target/release/asg
 engine=target/release/examples/engine
+if [ "$build" = 1 ]; then
+    echo "gpu-report: building asg and the engine example (release)"
+    cargo build --release --quiet --bin asg --example engine
+fi
+[ -x "$asg" ] || { echo "gpu-report: no $asg (run without --no-build)" >&2; exit 1; }
 
 # The device and driver, from vulkaninfo where it is installed, else from asg bench's own line.
 device="" driver=""
@@ -138,8 +146,12 @@ done
     echo "| method | frame ms | G-buffer (shading) pass ms | shading pixels/s | host wall ms / frame |"
     echo "|---|---|---|---|---|"
 } >"$work/engine.md"
-engine_help=$("$engine" --help 2>&1 || true)
-if grep -q -- '--method' <<<"$engine_help"; then
+engine_help=$([ -x "$engine" ] && "$engine" --help 2>&1 || true)
+if [ ! -x "$engine" ]; then
+    engine_methods=""
+    echo >>"$work/engine.md"
+    echo "(Not measured: $engine is not built; run without --no-build.)" >>"$work/engine.md"
+elif grep -q -- '--method' <<<"$engine_help"; then
     engine_methods=$methods
 else
     engine_methods="default"
@@ -153,7 +165,7 @@ for m in $engine_methods; do
         echo "| $m | $f | $s | $r | $w |" >>"$work/engine.md"
     done
 done
-if [ "$engine_methods" = default ]; then
+if [ "$engine_methods" = default ] && [ -x "$engine" ]; then
     echo >>"$work/engine.md"
     echo "(The engine example takes no --method: one row, its default shading method.)" >>"$work/engine.md"
 fi
