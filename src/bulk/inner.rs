@@ -59,13 +59,17 @@ impl Kernel for InnerAsgSg<'_> {
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
         let g = LobeLanes::<N>::gather::<FMA>(self.asgs, at);
-        // One load per lane (measured on AVX2, one thread: 4 × 4 transposes of the 5-f32 SGs
-        // were 20 % slower).
+        // One load per lane (on AVX2, one thread, 4 × 4 transposes of the 5-f32 SGs were
+        // slower), each component by its own field access.
         let mut pad = MaybeUninit::uninit();
         let b = block::<N, _>(self.sgs, at, &mut pad);
-        let axis = [0, 1, 2].map(|k| lanes_of(b, |s| s.axis().to_array()[k]));
-        let nu = lanes_of(b, Sg::nu);
-        let sg_log_c = lanes_of(b, Sg::log_c);
+        let axis = [
+            lanes_of(b, |s| s.axis().x),
+            lanes_of(b, |s| s.axis().y),
+            lanes_of(b, |s| s.axis().z),
+        ];
+        let nu = lanes_of(b, |s| s.nu());
+        let sg_log_c = lanes_of(b, |s| s.log_c());
         let (conv, log_scale) = convolve::<N, FMA>(&g, nu, sg_log_c, self.ln_pi);
         let value = asg_eval::<N, FMA>(&conv, &axis);
         let ok = log_scale.is_finite().and(value.is_finite());

@@ -394,11 +394,11 @@ pub(crate) fn store<const N: usize>(v: F<N>, out: &mut [f32]) {
     out.copy_from_slice(&v.0[..n]);
 }
 
-/// The 8-lane transposes by SSE shuffles (part of every x86-64, so one code for the baseline and,
-/// VEX-encoded, for AVX2): each 4 × 4 block is four 16-byte loads and eight `unpcklps` /
-/// `unpckhps` / `movlhps` / `movhlps`. Written with the generic lane code, LLVM turned the AVX2
-/// transpose of 8 lobes into scalar loads and inserts through the stack (5 ns of an element-wise
-/// eval's 8 ns on one core).
+/// The 8-lane transpose of the AVX2 kernels by SSE shuffles (VEX-encoded there): each 4 × 4
+/// block is four 16-byte loads and eight `unpcklps` / `unpckhps` / `movlhps` / `movhlps`.
+/// Written with the generic lane code, LLVM turned the AVX2 transpose of 8 lobes into scalar
+/// loads and inserts through the stack (one core, element-wise eval: 8.2 → 6.1 ns per element
+/// with this one). [`crate::bulk`]'s `LobeLanes::gather` picks it.
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod x86 {
     use super::F;
