@@ -93,14 +93,19 @@ fn eval_dirs(c: &mut Criterion, n: usize) {
     let f = *lobe.frame();
     let (lam, mu, amp) = (lobe.lambda(), lobe.mu(), lobe.c());
     let mut g = group(c, "eval one lobe × many directions", n);
-    bench(&mut g, "plain loop c·max(v·z,0)·exp(−λ(v·x)²−μ(v·y)²)", n, |o| {
-        threaded(o, |at, o| {
-            for (v, o) in dirs[at..].iter().zip(o) {
-                let (a, b) = (v.dot(f.x()), v.dot(f.y()));
-                *o = amp * v.dot(f.z()).max(0.0) * (-lam * a * a - mu * b * b).exp();
-            }
-        })
-    });
+    bench(
+        &mut g,
+        "plain loop c·max(v·z,0)·exp(−λ(v·x)²−μ(v·y)²)",
+        n,
+        |o| {
+            threaded(o, |at, o| {
+                for (v, o) in dirs[at..].iter().zip(o) {
+                    let (a, b) = (v.dot(f.x()), v.dot(f.y()));
+                    *o = amp * v.dot(f.z()).max(0.0) * (-lam * a * a - mu * b * b).exp();
+                }
+            })
+        },
+    );
     bench(&mut g, "scalar library Asg::eval", n, |o| {
         threaded(o, |at, o| {
             for (v, o) in dirs[at..].iter().zip(o) {
@@ -137,7 +142,8 @@ fn eval_each(c: &mut Criterion, n: usize) {
         })
     });
     per_isa(&mut g, n, "eval_each", |b, o| {
-        b.eval_each(&each, Dirs::Vec3(&dirs), o).expect("bulk eval_each")
+        b.eval_each(&each, Dirs::Vec3(&dirs), o)
+            .expect("bulk eval_each")
     });
     g.finish();
 }
@@ -180,13 +186,18 @@ fn inner_asg_sg(c: &mut Criterion, n: usize) {
         })
         .collect();
     let mut g = group(c, "inner product ASG·SG element-wise", n);
-    bench(&mut g, "plain loop (scalar library inner_asg_sg_paper)", n, |o| {
-        threaded(o, |at, o| {
-            for ((g, s), o) in asgs[at..].iter().zip(&sgs[at..]).zip(o) {
-                *o = inner_asg_sg_paper(g, s).unwrap_or(f32::NAN);
-            }
-        })
-    });
+    bench(
+        &mut g,
+        "plain loop (scalar library inner_asg_sg_paper)",
+        n,
+        |o| {
+            threaded(o, |at, o| {
+                for ((g, s), o) in asgs[at..].iter().zip(&sgs[at..]).zip(o) {
+                    *o = inner_asg_sg_paper(g, s).unwrap_or(f32::NAN);
+                }
+            })
+        },
+    );
     per_isa(&mut g, n, "inner_asg_sg", |b, o| {
         b.inner_asg_sg(&asgs, &sgs, o).expect("bulk inner_asg_sg")
     });

@@ -140,7 +140,8 @@ fn cpu(c: &mut Criterion) {
 }
 
 fn gpu(c: &mut Criterion) {
-    let ctx = match asg::gpu::Context::new() {
+    let ctx = match asg::gpu::Context::with_options(&asg::gpu::ContextOptions::default().with_env())
+    {
         Ok(ctx) => ctx,
         Err(e) => {
             println!("SKIP gpu benchmarks: no Vulkan device ({e})");

@@ -13,9 +13,10 @@ use asg::render::{features::Features, scene::Scene, sgfit::RgbSg, shade::Prepare
 /// A device result with its timestamps.
 pub type Device<T> = asg::Result<Timed<Vec<T>>>;
 
-/// Opens the default device; `Err` says why there is none.
+/// Opens the default device, the binary's environment applied
+/// ([`asg::gpu::ContextOptions::with_env`]); `Err` says why there is none.
 pub fn open() -> asg::Result<Context> {
-    Context::new()
+    Context::with_options(&asg::gpu::ContextOptions::default().with_env())
 }
 
 /// The device's name.

@@ -161,6 +161,7 @@ fn read_csv(text: &str) -> Result<(Provenance, Vec<Row>)> {
         cpu: field("cpu"),
         command: field("command"),
         date: field("date"),
+        isa: Some(field("bulk isa")).filter(|i| i != "unknown"),
     };
     let mut lines = text.lines().filter(|l| !l.starts_with('#'));
     let header: Vec<&str> = lines
@@ -702,7 +703,8 @@ mod tests {
             device: "dev".into(),
             cpu: "cpu".into(),
             command: "asg bench --quick".into(),
-            date: "2026-01-01 00:00:00 UTC".into(),
+            date: "2026-01-01T00:00:00Z".into(),
+            isa: Some("avx2+fma (best this CPU has)".into()),
         };
         let row = |backend, device| Row {
             op: "integral 1048576 lobes".into(),
