@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The shading methods under real environment maps (issue: shading accuracy, item 4).
+# The shading methods under real environment maps.
 #
 # Usage: scripts/real-maps.sh [OUT_DIR] [MAP ...]      (from the repo root; default OUT_DIR
 #        benches/results, default maps: the eight below). Writes OUT_DIR/real-maps.md; the renders
@@ -7,7 +7,9 @@
 # Env:   ASG (default target/release/asg), SIZE (default 144x48), LOBES (default 24; a list such as
 #        "8 24 64" sweeps the SG lobe count), RENDER_ARGS (extra `asg render` arguments, e.g. --no-gpu),
 #        WORK_DIR (default target/real-maps), NAME (default real-maps: the results file's name),
-#        REUSE=1 (keep the renders already in WORK_DIR and only rebuild the table)
+#        REUSE=1 (keep the renders already in WORK_DIR and only rebuild the table),
+#        FETCH_ONLY=1 (only fetch the maps, by default all 18 of the npm set, into WORK_DIR/maps:
+#        what `asg bench --fits` reads there)
 #
 # Maps: the CC0 lat-long HDRIs of the npm package @pmndrs/assets (512 x 256). Three are vendored in
 # tests/data/hdri (see its LICENSE.md); the others are fetched once with `npm pack` and decoded from
@@ -82,6 +84,17 @@ scene() { # exr lobes -> scene JSON on stdout
 }
 EOF
 }
+
+if [ "${FETCH_ONLY:-0}" = 1 ]; then
+    [ $# -gt 0 ] || maps=(apartment bridge city dawn esplanade forest hall lab lobby night park sky
+        studio sunrise sunset venice warehouse workshop)
+    for m in "${maps[@]}"; do
+        exr=$(fetch "$m")
+        [ -f "$work/maps/$m.exr" ] || cp "$exr" "$work/maps/$m.exr"
+        echo "$work/maps/$m.exr"
+    done
+    exit 0
+fi
 
 for m in "${maps[@]}"; do
     exr=$(fetch "$m")

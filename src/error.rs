@@ -4,7 +4,8 @@
 //! included, wherever it is given), a malformed batch or binding ([`Error::Batch`]), no finite
 //! answer ([`Error::OutOfDomain`]), and for the device: none usable ([`Error::NoDevice`]), out
 //! of memory ([`Error::OutOfMemory`]), lost ([`Error::DeviceLost`]), any other failed call
-//! ([`Error::Vulkan`]), and host access to memory that cannot be mapped ([`Error::Memory`]).
+//! ([`Error::Vulkan`]), and host access to memory that cannot be mapped ([`Error::Memory`]); a
+//! fitted light that broke its stated limits is [`Error::Fit`].
 
 /// Errors of the `asg` library.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -54,6 +55,18 @@ pub enum Error {
     /// A batch was malformed (empty, mismatched lengths, too large for a binding or a dispatch).
     #[error("bad batch: {0}")]
     Batch(String),
+    /// A fitted light broke its stated limits (a non-finite or out-of-range lobe, an energy off
+    /// the map's by more than the stated tolerance, an error above the fit it started from).
+    /// Nothing is rendered from it.
+    #[error("the fit of {lobes} lobes to {map} failed its check: {why}")]
+    Fit {
+        /// The environment map (its file, or its size where it has none).
+        map: String,
+        /// The lobe count asked for.
+        lobes: usize,
+        /// Which limit was broken, with the values.
+        why: String,
+    },
 }
 
 /// `Result` with the crate's [`Error`].

@@ -40,7 +40,7 @@ fn render_counts_of_zero_are_refused() -> Result<()> {
         &["render", "--reference-panels", "0"],
         &["--reference-panels", "1..=128"],
     )?;
-    refused(&["render", "--sg-lobes", "0"], &["--sg-lobes", "1..=64"])?;
+    refused(&["render", "--sg-lobes", "0"], &["--sg-lobes", "1..=256"])?;
     refused(&["render", "--width", "0"], &["--width", "1..=8192"])?;
     refused(&["render", "--height", "0"], &["--height", "1..=8192"])
 }
@@ -48,7 +48,7 @@ fn render_counts_of_zero_are_refused() -> Result<()> {
 #[test]
 fn render_huge_values_are_refused_with_the_limit() -> Result<()> {
     refused(&["render", "--reference-panels", "100000"], &["1..=128"])?;
-    refused(&["render", "--sg-lobes", "65"], &["1..=64"])?;
+    refused(&["render", "--sg-lobes", "257"], &["1..=256"])?;
     refused(
         &["render", "--width", "1000000", "--height", "1000000"],
         &["1..=8192"],

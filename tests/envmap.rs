@@ -493,3 +493,167 @@ fn rgb_sg_validates_and_splits_into_channels() {
     let i = l.integral();
     assert!((i[1] - 2.0 * PI * (1.0 - (-12.0f64).exp()) / 3.0).abs() < 1e-12);
 }
+
+// ---------------------------------------------------------------------------------------------
+// The fit's limits and checks.
+
+/// An interior-like map, `2h × h`: a dim room (0.05), a bright window larger than a hot spot
+/// (radiance 40 over about 0.09 sr), two thin lamp strips one texel high (radiance 300), and a
+/// scatter of single bright texels (radiance 20), none of them a hot spot: the features a block
+/// sample cannot resolve.
+fn interior(h: usize) -> EnvMap {
+    let w = 2 * h;
+    let mut seed = 2013u64;
+    let mut rnd = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 33) as f64 / (1u64 << 31) as f64
+    };
+    let mut t = vec![[0.05f32, 0.045, 0.04]; w * h];
+    for j in h / 3..h / 2 {
+        for i in w / 8..w / 8 + w / 12 {
+            t[j * w + i] = [40.0, 38.0, 35.0];
+        }
+    }
+    for i in w / 2..w / 2 + w / 6 {
+        t[(h / 6) * w + i] = [300.0, 290.0, 260.0];
+        t[(h / 5) * w + i + w / 5] = [280.0, 300.0, 310.0];
+    }
+    for _ in 0..40 {
+        let (i, j) = ((rnd() * w as f64) as usize, (rnd() * h as f64) as usize);
+        t[j.min(h - 1) * w + i.min(w - 1)] = [20.0, 18.0, 15.0];
+    }
+    EnvMap::new(w, h, t)
+        .unwrap()
+        .with_name("generated interior")
+}
+
+/// Every invariant of a finished fit that the library states, checked from outside.
+fn assert_within_limits(env: &EnvMap, n: usize, fit: &SgFit) {
+    let what = format!("{} at {n} lobes", env.describe());
+    assert_eq!(fit.lobes.len(), n, "{what}");
+    let max_texel = env
+        .texels()
+        .iter()
+        .flat_map(|t| t.iter().copied())
+        .fold(0.0f32, f32::max) as f64;
+    for (k, l) in fit.lobes.iter().enumerate() {
+        assert!(
+            l.nu.is_finite() && (NU_MIN..=NU_MAX).contains(&l.nu),
+            "{what}: {k} {l:?}"
+        );
+        assert!(
+            l.c.iter().all(|c| c.is_finite() && *c >= 0.0),
+            "{what}: {k} {l:?}"
+        );
+        if k >= fit.hot_spot_lobes {
+            assert!(l.nu <= nu_max_background(env.height()), "{what}: {k} {l:?}");
+            assert!(
+                l.c.iter().all(|&c| c <= AMPLITUDE_FACTOR * max_texel),
+                "{what}: {k} {l:?}"
+            );
+        }
+    }
+    // The error against the map never above the fit it started from, nor above no light.
+    assert!(
+        fit.rel_l2 <= fit.rel_l2_start && fit.rel_l2 < 1.0,
+        "{what}: {fit:?}"
+    );
+    // The reported error is the public measure, and the energy within the stated tolerance.
+    assert!(
+        (rel_l2_error(env, &fit.lobes) / fit.rel_l2 - 1.0).abs() < 1e-9,
+        "{what}"
+    );
+    for r in fit.energy_ratio {
+        assert!(
+            r <= ENERGY_FACTOR && r >= 1.0 / ENERGY_FACTOR,
+            "{what}: {:?}",
+            fit.energy_ratio
+        );
+    }
+    assert!(check_fit(env, n, fit).is_ok(), "{what}");
+}
+
+/// Sharp features that block samples cannot resolve: no background lobe becomes sharper than
+/// the map's texels or brighter than `AMPLITUDE_FACTOR` × its brightest texel (a lobe that
+/// slips between the samples could otherwise grow without bound and carry the energy of the
+/// whole map), at counts on both sides of the joint/neighbourhood switch (48 background lobes)
+/// and at 128. Measured (test profile): rel L2 0.70 / 0.60 / 0.47 / 0.35 at 8 / 32 / 64 / 128.
+#[test]
+fn fits_of_unresolved_features_stay_within_their_limits() {
+    let env = interior(32);
+    let mut last = 1.0;
+    for n in [8, 32, 64, 128] {
+        let fit = fit_sgs(&env, n, &FitOptions::default()).unwrap();
+        println!(
+            "interior {n}: rel L2 {:.4} (start {:.4}, refined {}), energy {:.3?}, {:.2} s",
+            fit.rel_l2, fit.rel_l2_start, fit.refined, fit.energy_ratio, fit.seconds
+        );
+        assert_within_limits(&env, n, &fit);
+        // More lobes do not make the fit worse (within 2 %).
+        assert!(fit.rel_l2 < last * 1.02, "{n}: {} after {last}", fit.rel_l2);
+        last = fit.rel_l2;
+    }
+    assert!(last < 0.6, "{last}");
+}
+
+/// A fit that breaks a stated limit is an `Error::Fit` naming the map and the lobe count: an
+/// amplified lobe (the energy blow-up, whose culled light keeps one lobe), a non-finite lobe, an
+/// error above the fit it started from.
+#[test]
+fn a_fit_that_breaks_its_limits_is_an_error_naming_the_map() {
+    let env = interior(16);
+    let fit = fit_sgs(&env, 6, &FitOptions::default()).unwrap();
+    assert!(check_fit(&env, 6, &fit).is_ok());
+    let integral = |lobes: &[RgbSg]| {
+        lobes.iter().fold([0.0; 3], |e, l| {
+            let i = l.integral();
+            [e[0] + i[0], e[1] + i[1], e[2] + i[2]]
+        })
+    };
+    let mut blown = fit.clone();
+    blown.lobes[2].c = blown.lobes[2].c.map(|c| c * 1e14);
+    blown.fit_energy = integral(&blown.lobes);
+    let mut nan = fit.clone();
+    nan.lobes[1].nu = f64::NAN;
+    let mut worse = fit.clone();
+    worse.rel_l2 = worse.rel_l2_start * 1.01;
+    for (bad, says) in [(blown, "energy"), (nan, "lobe 1"), (worse, "relative L2")] {
+        match check_fit(&env, 6, &bad) {
+            Err(Error::Fit { map, lobes, why }) => {
+                assert_eq!(map, "generated interior (32x16 texels)");
+                assert_eq!(lobes, 6);
+                assert!(why.contains(says), "{why}");
+                let e = check_fit(&env, 6, &bad).unwrap_err().to_string();
+                assert!(
+                    e.contains("generated interior") && e.contains("6 lobes"),
+                    "{e}"
+                );
+            }
+            other => panic!("{says}: {other:?}"),
+        }
+    }
+    // Counts beyond the stated maximum are rejected up front.
+    assert!(fit_sgs(&env, MAX_FIT_LOBES + 1, &FitOptions::default()).is_err());
+}
+
+/// The vendored real maps at 48 and 64 lobes (the counts where fits of real maps diverged):
+/// every invariant holds. Measured (test profile): rel L2 apartment 0.24 / 0.23, studio 0.30 /
+/// 0.28, night 0.31 / 0.30.
+#[test]
+fn vendored_maps_fit_within_their_limits_at_48_and_64_lobes() {
+    for map in ["apartment", "studio", "night"] {
+        let p = format!("{}/tests/data/hdri/{map}.exr", env!("CARGO_MANIFEST_DIR"));
+        let env = EnvMap::read_exr(&p).unwrap();
+        assert_eq!(env.name(), p);
+        for n in [48, 64] {
+            let fit = fit_sgs(&env, n, &FitOptions::default()).unwrap();
+            println!(
+                "{map} {n}: rel L2 {:.4} (start {:.4}, refined {}), energy {:.3?}, {:.2} s",
+                fit.rel_l2, fit.rel_l2_start, fit.refined, fit.energy_ratio, fit.seconds
+            );
+            assert_within_limits(&env, n, &fit);
+        }
+    }
+}

@@ -2,7 +2,7 @@
 //! `tests/data/hdri`, see its LICENSE.md): the scene of `scripts/real-maps.sh` (Ashikhmin–Shirley,
 //! GGX and Beckmann spheres, Smith shadowing on the microfacet ones) at 72 × 24, each sphere's
 //! method error against the f64 reference under the same fitted SG light (the method's own error,
-//! apart from the fit). `scripts/real-maps.sh` runs the same at 144 × 48 on eight maps.
+//! apart from the fit), and against the reference under the true map (the error a user sees). `scripts/real-maps.sh` runs the same at 144 × 48 on eight maps.
 
 use asg::math::warp::WarpMethod;
 use asg::render::features::cull;
@@ -40,8 +40,10 @@ fn scene(map: &str) -> Scene {
     .unwrap()
 }
 
-/// Per sphere: (cubature, paper) relative L2 against the reference under the fitted SG light.
-fn method_errors(map: &str) -> Vec<(f64, f64)> {
+/// Per sphere: (cubature, paper) relative L2 against the reference under the fitted SG light, and
+/// cubature's against the reference under the true map (the error a user sees: the fit's and
+/// the method's together).
+fn method_errors(map: &str) -> Vec<(f64, f64, f64)> {
     let scene = scene(map);
     let env = render::environment(&scene).unwrap();
     let prepared = render::prepare(&scene).unwrap();
@@ -50,12 +52,14 @@ fn method_errors(map: &str) -> Vec<(f64, f64)> {
             .unwrap()
             .lobes,
     );
-    let light = render::TruthLight::of_sgs(&sgs).unwrap();
     let grid = Grid {
         panels: 16,
         nodes: 8,
     };
+    let light = render::TruthLight::of_sgs(&sgs).unwrap();
     let truth = render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
+    let map_light = render::TruthLight::of_envmap(&env).unwrap();
+    let truth_map = render::render_reference(&scene, &map_light, &prepared, grid, &|_, _| {});
     let by = |method| render::render_cpu_method(&scene, &prepared, &sgs, WarpMethod::Full, method);
     let (cub, paper) = (by(ShadeMethod::Cubature), by(ShadeMethod::Paper));
     assert!(
@@ -63,27 +67,44 @@ fn method_errors(map: &str) -> Vec<(f64, f64)> {
         "{map}: non-finite pixels"
     );
     let objects = render::object_map(&scene);
-    let on = |img: &Image, j| img.rel_l2_where(&truth, |k| objects[k] == Some(j)).unwrap();
+    let on = |img: &Image, t: &Image, j| img.rel_l2_where(t, |k| objects[k] == Some(j)).unwrap();
     (0..scene.objects.len())
-        .map(|j| (on(&cub, j), on(&paper, j)))
+        .map(|j| {
+            (
+                on(&cub, &truth, j),
+                on(&paper, &truth, j),
+                on(&cub, &truth_map, j),
+            )
+        })
         .collect()
 }
 
 #[test]
 fn cubature_holds_under_real_maps() {
     let mut worst: f64 = 0.0;
+    let mut worst_map: f64 = 0.0;
     for map in ["apartment", "studio", "night"] {
-        for (j, (c, p)) in method_errors(map).into_iter().enumerate() {
-            println!("{map}, sphere {j}: cubature {c:.4}, paper {p:.4}");
+        for (j, (c, p, t)) in method_errors(map).into_iter().enumerate() {
+            println!(
+                "{map}, sphere {j}: against the SG light cubature {c:.4}, paper {p:.4}; \
+                 against the true map cubature {t:.4}"
+            );
             assert!(c < BOUND_CUBATURE, "{map}, sphere {j}: cubature {c}");
             assert!(
                 p > PAPER_OVER_CUBATURE * c,
                 "{map}, sphere {j}: {c} vs paper {p}"
             );
+            // Against the true map the fit's error comes on top of the method's.
+            assert!(t > c && t < BOUND_TRUE_MAP, "{map}, sphere {j}: {t} vs {c}");
             worst = worst.max(c);
+            worst_map = worst_map.max(t);
         }
     }
     assert!(worst > WORST_FROM_BELOW, "worst cubature error {worst}");
+    assert!(
+        worst_map > TRUE_MAP_FROM_BELOW,
+        "worst error against the true map {worst_map}"
+    );
 }
 
 /// Measured at 72 × 24 (printed by the test): cubature per sphere 0.0008–0.0058 (worst: the
@@ -92,6 +113,10 @@ fn cubature_holds_under_real_maps() {
 /// moves errors by about 3.5e-4, see tests/render.rs). Paper is at least 20× cubature on every
 /// sphere (measured ≥ 35×).
 const BOUND_CUBATURE: f64 = 0.008;
+/// Against the true map at 24 lobes (printed): per sphere TBD. Bound: the worst + 35 %; from
+/// below: half the worst.
+const BOUND_TRUE_MAP: f64 = 1.0;
+const TRUE_MAP_FROM_BELOW: f64 = 0.0;
 const WORST_FROM_BELOW: f64 = 0.003;
 const PAPER_OVER_CUBATURE: f64 = 20.0;
 

@@ -67,6 +67,7 @@ use asg::math::warp::WarpMethod;
 use indicatif::{ProgressBar, ProgressStyle};
 
 pub mod fig1;
+pub mod fits;
 mod gpu;
 mod harness;
 mod inputs;
@@ -131,6 +132,19 @@ pub struct BenchArgs {
     /// Only the bandwidth probe and the bulk-size rows (to measure a kernel change quickly).
     #[arg(long)]
     pub bulk_only: bool,
+    /// Run the environment fit table instead ([`fits`]: every map at every lobe count, with the
+    /// fit's check); writes fits.md and fits.csv.
+    #[arg(long)]
+    pub fits: bool,
+    /// Maps of --fits: EXR files or folders (default tests/data/hdri and target/real-maps/maps).
+    #[arg(long, num_args = 1..)]
+    pub fit_maps: Vec<PathBuf>,
+    /// Lobe counts of --fits.
+    #[arg(long, num_args = 1.., default_values_t = fits::COUNTS)]
+    pub fit_lobes: Vec<usize>,
+    /// With --fits: the lobe-count curve (error against the true map per sphere, 72 x 24).
+    #[arg(long)]
+    pub fit_curve: bool,
 }
 
 impl Default for BenchArgs {
@@ -149,6 +163,10 @@ impl Default for BenchArgs {
             shading_grid: false,
             grid_step: None,
             bulk_only: false,
+            fits: false,
+            fit_maps: Vec::new(),
+            fit_lobes: fits::COUNTS.to_vec(),
+            fit_curve: false,
         }
     }
 }
@@ -163,6 +181,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             out: &args.out,
         })?;
         return Ok(());
+    }
+    if args.fits {
+        let (maps, lobes, out) = (&args.fit_maps, &args.fit_lobes, &args.out);
+        let o = fits::FitsOptions { maps, lobes, out };
+        return if args.fit_curve {
+            fits::curve(&o, 72, 24).map(|_| ())
+        } else {
+            fits::run(&o).map(|_| ())
+        };
     }
     if args.shading_grid {
         return shading_grid::run(&shading_grid::GridOptions {

@@ -54,7 +54,7 @@ pub struct RenderArgs {
     /// Skip the Vulkan device (CPU variants only).
     #[arg(long)]
     pub no_gpu: bool,
-    /// Override the scene's SG lobe count, 1..=64.
+    /// Override the scene's SG lobe count, 1..=256.
     #[arg(long, value_parser = count(MAX_SG_LOBES))]
     pub sg_lobes: Option<usize>,
     /// Shading method to render (default: both, `cubature` first).

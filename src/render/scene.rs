@@ -206,7 +206,7 @@ fn default_sg_lobes() -> usize {
 }
 
 /// The most SG lobes a scene may ask for (the shading kernel's light loop is specialised on it).
-pub const MAX_SG_LOBES: usize = 64;
+pub const MAX_SG_LOBES: usize = 256;
 /// The most directional lights.
 pub const MAX_LIGHTS: usize = 16;
 /// The largest image side in pixels (a larger image is refused, not allocated).

@@ -33,7 +33,7 @@
 //! 384² quadrature), against 5.02e-3 for the model's single ASG: one ASG holds the NDF about as
 //! well as 9 SGs. About 1.8 s for all eight fits on 2 cores.
 
-use super::sgfit::{add_outer_upper, mirror_upper, nnls_descent, Damping, Step};
+use super::sgfit::{add_outer_upper, mirror_upper, nnls_descent, Lm, Problem};
 use crate::error::{Error, Result};
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
@@ -232,61 +232,33 @@ fn nnls(q: &NdfQuadrature, lobes: &mut [Lobe]) {
     }
     mirror_upper(&mut gram, n);
     let mut c: Vec<f64> = lobes.iter().map(|l| l.c).collect();
-    nnls_descent(&gram, &rhs, &mut c, 2000, 1e-13, 1e-300);
+    nnls_descent(&gram, &rhs, &mut c, f64::INFINITY, 2000, 1e-13, 1e-300);
     let cmax = c.iter().copied().fold(0.0f64, f64::max).max(1e-300);
     for (l, ck) in lobes.iter_mut().zip(c) {
         l.c = ck.max(1e-9 * cmax);
     }
 }
 
-/// The lobes moved by the Levenberg–Marquardt step `delta` (`PER` entries per lobe: the axis step
-/// along its frame's `x` and `y`, clamped to 0.2 and kept above the horizon, then `ln ν` and
-/// `ln c` steps clamped to ±2 and ±3).
-fn moved(lobes: &[Lobe], frames: &[Frame<f64>], delta: &[f64]) -> Vec<Lobe> {
-    lobes
-        .iter()
-        .zip(frames)
-        .zip(delta.chunks_exact(PER))
-        .map(|((l, fr), d)| {
-            let (mut dx, mut dy) = (d[0], d[1]);
-            let len = (dx * dx + dy * dy).sqrt();
-            if len > 0.2 {
-                dx *= 0.2 / len;
-                dy *= 0.2 / len;
-            }
-            let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
-            if axis.z <= 1e-3 {
-                axis = l.p;
-            }
-            Lobe {
-                p: axis,
-                nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
-                c: l.c * d[3].clamp(-3.0, 3.0).exp(),
-            }
-        })
-        .collect()
+/// The NDF fit as a least-squares problem for the crate's one Levenberg–Marquardt loop
+/// ([`Lm`]): the lobe sum against the true `D` on the quadrature `q`, each lobe on (a
+/// tangent-plane step of its axis, `log ν`, `log c`).
+struct NdfProblem<'a> {
+    q: &'a NdfQuadrature,
 }
 
-/// Levenberg–Marquardt from `lobes` until a step lowers the objective by less than `tol`
-/// (relative) or after `iterations`; returns the iterations taken.
-fn levenberg_marquardt(
-    q: &NdfQuadrature,
-    lobes: &mut [Lobe],
-    iterations: usize,
-    tol: f64,
-) -> usize {
-    let n = lobes.len();
-    let p = n * PER;
-    let mut damping = Damping {
-        lambda: 1e-3,
-        f: objective(q, lobes),
-        tries: 12,
-    };
-    let mut act: Vec<(usize, [f64; PER])> = Vec::with_capacity(n);
-    for it in 0..iterations {
+impl Problem for NdfProblem<'_> {
+    type Block = Lobe;
+    const PER: usize = PER;
+
+    fn objective(&self, lobes: &[Lobe]) -> f64 {
+        objective(self.q, lobes)
+    }
+
+    fn normal_equations(&self, lobes: &[Lobe], a: &mut [f64], grad: &mut [f64]) {
+        let p = grad.len();
         let frames: Vec<Frame<f64>> = lobes.iter().map(|l| Frame::from_unit_axis(l.p)).collect();
-        let mut a = vec![0.0; p * p];
-        let mut grad = vec![0.0; p];
+        let mut act: Vec<(usize, [f64; PER])> = Vec::with_capacity(lobes.len());
+        let q = self.q;
         for ((h, w), d) in q.dirs.iter().zip(&q.weights).zip(&q.truth) {
             act.clear();
             let mut model = 0.0;
@@ -327,15 +299,50 @@ fn levenberg_marquardt(
                 }
             }
         }
-        let trial = |delta: &[f64], lobes: &[Lobe]| moved(lobes, &frames, delta);
-        let step = damping.step(&mut a, &grad, lobes, |t| objective(q, t), trial);
-        match step {
-            Step::Flat => return it,
-            Step::Accepted { improvement } if improvement > tol => {}
-            Step::Accepted { .. } | Step::Rejected => return it + 1,
-        }
     }
-    iterations
+
+    /// The axis step along the lobe's frame's `x` and `y`, clamped to 0.2 and kept above the
+    /// horizon, then `ln ν` and `ln c` steps clamped to ±2 and ±3; ν stays in
+    /// `[NU_MIN, NU_MAX]`.
+    fn moved(&self, lobes: &[Lobe], delta: &[f64]) -> Vec<Lobe> {
+        lobes
+            .iter()
+            .zip(delta.chunks_exact(PER))
+            .map(|(l, d)| {
+                let fr = Frame::from_unit_axis(l.p);
+                let (mut dx, mut dy) = (d[0], d[1]);
+                let len = (dx * dx + dy * dy).sqrt();
+                if len > 0.2 {
+                    dx *= 0.2 / len;
+                    dy *= 0.2 / len;
+                }
+                let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
+                if axis.z <= 1e-3 {
+                    axis = l.p;
+                }
+                Lobe {
+                    p: axis,
+                    nu: (l.nu * d[2].clamp(-2.0, 2.0).exp()).clamp(NU_MIN, NU_MAX),
+                    c: l.c * d[3].clamp(-3.0, 3.0).exp(),
+                }
+            })
+            .collect()
+    }
+}
+
+/// Levenberg–Marquardt ([`Lm`], 12 dampings per iteration) from `lobes` until a step lowers
+/// the objective by less than `tol` (relative) or after `iterations`; returns the iterations
+/// taken.
+fn levenberg_marquardt(
+    q: &NdfQuadrature,
+    lobes: &mut [Lobe],
+    iterations: usize,
+    tol: f64,
+) -> usize {
+    let problem = NdfProblem { q };
+    let mut lm = Lm::new(&problem, lobes);
+    lm.tries = 12;
+    lm.run(&problem, lobes, iterations, tol, &mut |_| {})
 }
 
 /// Fits the model's true `D` by `n` isotropic SG lobes (module docs) on `opts.grid`.

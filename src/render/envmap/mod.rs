@@ -77,12 +77,22 @@ impl std::fmt::Display for LoadWarning {
 
 /// An equirectangular RGB radiance image (`width = 2 · height`, row-major, row 0 at the zenith;
 /// see the module docs for the direction convention). Texels are finite and non-negative.
-#[derive(Clone, Debug, PartialEq)]
+/// Two maps are equal when their sizes, texels and warnings are ([`EnvMap::name`] aside).
+#[derive(Clone, Debug)]
 pub struct EnvMap {
     width: usize,
     height: usize,
     texels: Vec<[f32; 3]>,
     warnings: Vec<LoadWarning>,
+    name: String,
+}
+
+impl PartialEq for EnvMap {
+    fn eq(&self, other: &Self) -> bool {
+        (self.width, self.height) == (other.width, other.height)
+            && self.texels == other.texels
+            && self.warnings == other.warnings
+    }
 }
 
 fn invalid(why: impl Into<String>) -> Error {
@@ -159,7 +169,38 @@ impl EnvMap {
             height,
             texels,
             warnings,
+            name: String::new(),
         })
+    }
+
+    /// The same map with the name `name` (what errors about it, e.g. a failed fit, call it).
+    ///
+    /// ```
+    /// use asg::render::envmap::EnvMap;
+    ///
+    /// let env = EnvMap::new(4, 2, vec![[1.0; 3]; 8]).unwrap().with_name("grey");
+    /// assert_eq!(env.name(), "grey");
+    /// assert_eq!(env.describe(), "grey (4x2 texels)");
+    /// ```
+    pub fn with_name(mut self, name: impl Into<String>) -> Self {
+        self.name = name.into();
+        self
+    }
+
+    /// The map's name: the file [`EnvMap::read_exr`] read it from, the one given by
+    /// [`EnvMap::with_name`], or empty.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The name and size as errors show them: `"<name> (WxH texels)"`, or `"a WxH map"` for a
+    /// map without a name.
+    pub fn describe(&self) -> String {
+        if self.name.is_empty() {
+            format!("a {}x{} map", self.width, self.height)
+        } else {
+            format!("{} ({}x{} texels)", self.name, self.width, self.height)
+        }
     }
 
     /// A `2·height × height` map whose texels are `f` at the texel centres (point samples).
@@ -397,7 +438,7 @@ impl EnvMap {
                 px.w, px.h
             )));
         }
-        Self::checked(px.w, px.h, px.data, &format!("{shown}: "))
+        Ok(Self::checked(px.w, px.h, px.data, &format!("{shown}: "))?.with_name(shown))
     }
 
     /// Writes the map as an OpenEXR file: `R`, `G`, `B` as 32-bit floats (bit-exact round trip

@@ -252,7 +252,7 @@ pub fn default_sky(height: usize) -> Result<EnvMap> {
         .iter()
         .map(|v| [v[0] as f32, v[1] as f32, v[2] as f32])
         .collect();
-    EnvMap::new(width, height, texels)
+    Ok(EnvMap::new(width, height, texels)?.with_name("the built-in sky"))
 }
 
 #[cfg(test)]

@@ -1,11 +1,8 @@
 //! Greedy placement of background lobes (stage 2 of the fit, module docs of [`super`]): the best
 //! single new lobe for the residual, and the joint non-negative amplitudes.
 
-// Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
-#![allow(clippy::needless_range_loop)]
-
 use super::linalg::{add_outer_upper, mirror_upper, nnls_descent};
-use super::lobes::{lum, RgbSg, CUTOFF};
+use super::lobes::{lum, rgb, RgbSg, CUTOFF};
 use super::samples::Samples;
 use crate::math::Vec3;
 
@@ -26,17 +23,22 @@ const FIXED_DIRS: [[f64; 3]; 14] = [
     [-1.0, -1.0, -1.0],
 ];
 
-/// The best single new lobe for the residual `val − model` (module docs, stage 2).
-pub(super) fn greedy_candidate(s: &Samples, model: &[[f64; 3]], nu_cap: f64, floor: f64) -> RgbSg {
-    let resid: Vec<[f64; 3]> = (0..s.len())
-        .map(|k| {
-            [
-                s.val[k][0] - model[k][0],
-                s.val[k][1] - model[k][1],
-                s.val[k][2] - model[k][2],
-            ]
-        })
-        .collect();
+/// The amplitude limits of the fit's lobes: `[floor, c_max]`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Amplitudes {
+    pub(super) floor: f64,
+    pub(super) c_max: f64,
+}
+
+/// The best single new lobe for the residual `val − model` (module docs, stage 2), `ν ≤ nu_cap`,
+/// amplitudes within `amp`.
+pub(super) fn greedy_candidate(
+    s: &Samples,
+    model: &[[f64; 3]],
+    nu_cap: f64,
+    amp: Amplitudes,
+) -> RgbSg {
+    let resid: Vec<[f64; 3]> = (0..s.len()).map(|k| rgb::sub(s.val[k], model[k])).collect();
     // Candidate axes: the brightest residual samples, at least 8° apart, then fixed ones.
     let mut order: Vec<usize> = (0..s.len()).collect();
     order.sort_by(|&a, &b| lum(&resid[b]).total_cmp(&lum(&resid[a])).then(a.cmp(&b)));
@@ -62,7 +64,7 @@ pub(super) fn greedy_candidate(s: &Samples, model: &[[f64; 3]], nu_cap: f64, flo
         RgbSg {
             axis: axes[0],
             nu: 1.0,
-            c: [floor; 3],
+            c: [amp.floor; 3],
         },
     );
     let mut q = vec![0.0; s.len()];
@@ -73,17 +75,15 @@ pub(super) fn greedy_candidate(s: &Samples, model: &[[f64; 3]], nu_cap: f64, flo
         for &nu in &nus {
             let mut num = [0.0; 3];
             let mut den = 0.0;
-            for k in 0..s.len() {
-                let t = nu * q[k];
+            for ((&qk, &w), r) in q.iter().zip(&s.w).zip(&resid) {
+                let t = nu * qk;
                 if t >= CUTOFF {
                     continue;
                 }
                 let g = (-t).exp();
-                let wg = s.w[k] * g;
+                let wg = w * g;
                 den += wg * g;
-                for ch in 0..3 {
-                    num[ch] += wg * resid[k][ch];
-                }
+                num = rgb::add(num, rgb::scale(*r, wg));
             }
             if den <= 0.0 {
                 continue;
@@ -95,11 +95,7 @@ pub(super) fn greedy_candidate(s: &Samples, model: &[[f64; 3]], nu_cap: f64, flo
                     RgbSg {
                         axis: p,
                         nu,
-                        c: [
-                            (num[0] / den).max(floor),
-                            (num[1] / den).max(floor),
-                            (num[2] / den).max(floor),
-                        ],
+                        c: rgb::map(num, |x| (x / den).clamp(amp.floor, amp.c_max)),
                     },
                 );
             }
@@ -108,27 +104,29 @@ pub(super) fn greedy_candidate(s: &Samples, model: &[[f64; 3]], nu_cap: f64, flo
     best.1
 }
 
-/// Re-solves all amplitudes for fixed axes and bandwidths: per channel, non-negative least
-/// squares on the Gram matrix by projected coordinate descent.
-pub(super) fn nnls_amplitudes(s: &Samples, lobes: &mut [RgbSg], floor: f64) {
+/// Re-solves all amplitudes of `lobes` against `val − base` for fixed axes and bandwidths: per
+/// channel, least squares with the amplitudes in `[0, amp.c_max]` on the Gram matrix by
+/// projected coordinate descent (then floored at `amp.floor`).
+pub(super) fn nnls_amplitudes(
+    s: &Samples,
+    base: &[[f64; 3]],
+    lobes: &mut [RgbSg],
+    amp: Amplitudes,
+) {
     let n = lobes.len();
     let mut gram = vec![0.0; n * n];
     let mut rhs = vec![[0.0; 3]; n];
     let mut g = vec![0.0; n];
-    for k in 0..s.len() {
-        for (l, lobe) in lobes.iter().enumerate() {
-            let t = lobe.nu * (s.dir[k] - lobe.axis).length_squared();
-            g[l] = if t < CUTOFF { (-t).exp() } else { 0.0 };
+    for (((&d, &w), &val), &b) in s.dir.iter().zip(&s.w).zip(&s.val).zip(base) {
+        for (gl, lobe) in g.iter_mut().zip(lobes.iter()) {
+            let t = lobe.nu * (d - lobe.axis).length_squared();
+            *gl = if t < CUTOFF { (-t).exp() } else { 0.0 };
         }
-        let w = s.w[k];
         add_outer_upper(&mut gram, &g, w);
-        for a in 0..n {
-            if g[a] == 0.0 {
-                continue;
-            }
-            let wa = w * g[a];
-            for ch in 0..3 {
-                rhs[a][ch] += wa * s.val[k][ch];
+        let target = rgb::sub(val, b);
+        for (r, &ga) in rhs.iter_mut().zip(&g) {
+            if ga != 0.0 {
+                *r = rgb::add(*r, rgb::scale(target, w * ga));
             }
         }
     }
@@ -136,9 +134,9 @@ pub(super) fn nnls_amplitudes(s: &Samples, lobes: &mut [RgbSg], floor: f64) {
     for ch in 0..3 {
         let mut c: Vec<f64> = lobes.iter().map(|l| l.c[ch]).collect();
         let rhs_ch: Vec<f64> = rhs.iter().map(|r| r[ch]).collect();
-        nnls_descent(&gram, &rhs_ch, &mut c, 500, 1e-12, floor);
-        for (l, lobe) in lobes.iter_mut().enumerate() {
-            lobe.c[ch] = c[l].max(floor);
+        nnls_descent(&gram, &rhs_ch, &mut c, amp.c_max, 500, 1e-12, amp.floor);
+        for (lobe, ck) in lobes.iter_mut().zip(c) {
+            lobe.c[ch] = ck.max(amp.floor);
         }
     }
 }

@@ -1,11 +1,8 @@
 //! Stage 1 of the fit (module docs of [`super`]): hot spots found, split off the map and fitted
 //! one lobe each.
 
-// Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
-#![allow(clippy::needless_range_loop)]
-
-use super::levenberg_marquardt::lm;
-use super::lobes::{lum, FitOptions, Grid, RgbSg, NU_MAX, NU_MIN};
+use super::levenberg_marquardt::{lm, SgProblem};
+use super::lobes::{lum, rgb, FitOptions, Grid, RgbSg, AMPLITUDE_FACTOR, NU_MAX, NU_MIN};
 use super::samples::Samples;
 use crate::math::Vec3;
 
@@ -91,23 +88,16 @@ pub(super) fn split_hot_spot(
     let mut wsum = 0.0;
     for &k in &ring {
         let om = grid.om(k);
-        for ch in 0..3 {
-            mean[ch] += om * background[k][ch];
-        }
+        mean = rgb::add(mean, rgb::scale(background[k], om));
         wsum += om;
     }
     if wsum > 0.0 {
-        for m in &mut mean {
-            *m /= wsum;
-        }
+        mean = rgb::scale(mean, 1.0 / wsum);
     }
     region
         .into_iter()
         .map(|k| {
-            let mut ex = [0.0; 3];
-            for ch in 0..3 {
-                ex[ch] = (background[k][ch] - mean[ch]).max(0.0);
-            }
+            let ex = rgb::map(rgb::sub(background[k], mean), |x| x.max(0.0));
             background[k] = mean;
             (k, ex)
         })
@@ -129,9 +119,7 @@ pub(super) fn fit_hot_spot(
         let y = lum(&ex) * grid.om(k);
         sum_d = sum_d + grid.dirs[k] * y;
         ysum += y;
-        for ch in 0..3 {
-            energy[ch] += ex[ch] * grid.om(k);
-        }
+        energy = rgb::add(energy, rgb::scale(ex, grid.om(k)));
     }
     let axis = if sum_d.length() > 0.0 {
         sum_d.normalize()
@@ -147,10 +135,12 @@ pub(super) fn fit_hot_spot(
     } else {
         NU_MAX
     };
-    let mut c = [0.0; 3];
-    for ch in 0..3 {
-        c[ch] = (energy[ch] * nu / std::f64::consts::PI).max(floor);
-    }
+    // The free amplitudes stay within AMPLITUDE_FACTOR × the excess's brightest channel.
+    let c_max =
+        (AMPLITUDE_FACTOR * hot.iter().map(|(_, ex)| rgb::max(*ex)).fold(0.0, f64::max)).max(floor);
+    let c = rgb::map(energy, |e| {
+        (e * nu / std::f64::consts::PI).clamp(floor, c_max)
+    });
     let mut lobe = [RgbSg { axis, nu, c }];
     // Samples: the region and a margin as wide as the region around it, excess 0 outside.
     let radius = ((spot.texels.len() as f64).sqrt().ceil() as usize).max(2) + HOT_MARGIN;
@@ -170,7 +160,14 @@ pub(super) fn fit_hot_spot(
         );
     }
     let zero = vec![[0.0; 3]; s.len()];
-    lm(&s, &zero, &mut lobe, 40, floor);
+    let problem = SgProblem {
+        s: &s,
+        base: &zero,
+        floor,
+        nu_max: NU_MAX,
+        c_max,
+    };
+    lm(&problem, &mut lobe, 40);
     if !preserve_energy {
         return lobe[0];
     }
@@ -185,11 +182,7 @@ pub(super) fn fit_hot_spot(
         RgbSg {
             axis,
             nu,
-            c: [
-                (energy[0] / unit).max(floor),
-                (energy[1] / unit).max(floor),
-                (energy[2] / unit).max(floor),
-            ],
+            c: rgb::map(energy, |e| (e / unit).max(floor)),
         }
     };
     let err = |ln_nu: f64| s.error2(&s.model(&[tied(ln_nu)]));

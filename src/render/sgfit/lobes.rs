@@ -1,9 +1,6 @@
 //! The fit's shared vocabulary: the RGB lobe, the options, the lobe sum and the texel grid.
 //! A leaf: the fitting stages (the sibling modules) and `mod.rs` import it, it imports none of them.
 
-// Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
-#![allow(clippy::needless_range_loop)]
-
 use crate::error::{Error, Result};
 use crate::math::integral::sg_integral;
 use crate::math::{Sg, Vec3};
@@ -53,7 +50,7 @@ impl RgbSg {
     /// form of docs/math.md §8.5).
     pub fn eval(&self, v: Vec3<f64>) -> [f64; 3] {
         let g = (-self.nu * (v - self.axis).length_squared()).exp();
-        [self.c[0] * g, self.c[1] * g, self.c[2] * g]
+        rgb::scale(self.c, g)
     }
 
     /// `∫ G dω` per channel, in closed form ([`sg_integral`]).
@@ -123,20 +120,61 @@ pub(super) fn eval_lobes(lobes: &[RgbSg], v: Vec3<f64>) -> [f64; 3] {
     for l in lobes {
         let t = l.nu * (v - l.axis).length_squared();
         if t < CUTOFF {
-            let g = (-t).exp();
-            for ch in 0..3 {
-                out[ch] += l.c[ch] * g;
-            }
+            out = rgb::add(out, rgb::scale(l.c, (-t).exp()));
         }
     }
     out
 }
 
+/// Per-channel arithmetic on `[f64; 3]` (R, G, B), so the fit reads without channel indices.
+pub(super) mod rgb {
+    /// `a + b`.
+    pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    }
+    /// `a − b`.
+    pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+        [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    }
+    /// `a · s`.
+    pub(crate) fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+        [a[0] * s, a[1] * s, a[2] * s]
+    }
+    /// `|a|²`.
+    pub(crate) fn norm2(a: [f64; 3]) -> f64 {
+        a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+    }
+    /// `f` applied to each channel.
+    pub(crate) fn map(a: [f64; 3], f: impl Fn(f64) -> f64) -> [f64; 3] {
+        [f(a[0]), f(a[1]), f(a[2])]
+    }
+    /// The largest channel.
+    pub(crate) fn max(a: [f64; 3]) -> f64 {
+        a[0].max(a[1]).max(a[2])
+    }
+}
+
 /// `exp(−t)` is treated as 0 beyond this (`e^{−50} ≈ 2e-22`, far below any radiance ratio a map
 /// in `f32` can hold).
 pub(super) const CUTOFF: f64 = 50.0;
-pub(super) const NU_MIN: f64 = 1e-2;
-pub(super) const NU_MAX: f64 = 1e7;
+/// The broadest lobe any fit produces: `ν ≥ NU_MIN` (a lobe that falls to `e^{−0.04}` at the
+/// antipode, nearly constant).
+pub const NU_MIN: f64 = 1e-2;
+/// The sharpest lobe any fit produces (`ν ≤ NU_MAX`, about 0.02° across): the limit of hot-spot
+/// lobes, whose energy is tied to the hot spot's. Background lobes are held to
+/// [`nu_max_background`] of the map's resolution.
+pub const NU_MAX: f64 = 1e7;
+/// A background lobe's amplitude is at most this multiple of the background's brightest texel
+/// channel (a mixture of non-negative lobes that fits a map has no reason for a peak above the
+/// map's; the margin leaves room for overlapping lobes that dip between them).
+pub const AMPLITUDE_FACTOR: f64 = 4.0;
+
+/// The sharpest background lobe on a map `height` texels high: `ν = 4 (height/π)²`, a lobe whose
+/// width `1/√ν` is half a texel's angle `π/height`, clamped to `[16, NU_MAX]`. Sharper lobes
+/// would fall between the fitting samples.
+pub fn nu_max_background(height: usize) -> f64 {
+    ((height as f64 / std::f64::consts::PI).powi(2) * 4.0).clamp(16.0, NU_MAX)
+}
 
 /// The full-resolution texel grid of the map: per-row solid angles and texel directions.
 pub(super) struct Grid<'a> {

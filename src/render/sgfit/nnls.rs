@@ -9,6 +9,7 @@ use crate::math::{Sg, Vec3};
 use crate::render::envmap::EnvMap;
 
 use super::linalg::{add_outer_upper, mirror_upper, nnls_descent};
+use super::lobes::rgb;
 use super::RgbSg;
 
 /// `n` unit directions spread evenly over the sphere (the spherical Fibonacci lattice: heights
@@ -75,10 +76,9 @@ pub fn fit_sgs_nnls(env: &EnvMap, n: usize, scale: f64) -> Result<Vec<RgbSg>> {
                 *ga = sg.eval(d);
             }
             add_outer_upper(&mut gram, &g, om);
+            let t = t.map(f64::from);
             for (r, &ga) in rhs.iter_mut().zip(&g) {
-                for ch in 0..3 {
-                    r[ch] += om * ga * t[ch] as f64;
-                }
+                *r = rgb::add(*r, rgb::scale(t, om * ga));
             }
         }
     }
@@ -87,7 +87,7 @@ pub fn fit_sgs_nnls(env: &EnvMap, n: usize, scale: f64) -> Result<Vec<RgbSg>> {
     for ch in 0..3 {
         let b: Vec<f64> = rhs.iter().map(|r| r[ch]).collect();
         let mut c = vec![0.0; n];
-        nnls_descent(&gram, &b, &mut c, 2000, 1e-9, 1e-12);
+        nnls_descent(&gram, &b, &mut c, f64::INFINITY, 2000, 1e-9, 1e-12);
         for (a, x) in amps.iter_mut().zip(c) {
             a[ch] = x;
         }

@@ -1,10 +1,7 @@
 //! The fitting samples: directions, solid-angle weights and radiance values, and the adaptive
 //! block samples of the background (stage 2 of the fit, module docs of [`super`]).
 
-// Per-channel loops index several parallel `[f64; 3]` arrays at once; indices read clearest.
-#![allow(clippy::needless_range_loop)]
-
-use super::lobes::{eval_lobes, FitOptions, Grid, RgbSg};
+use super::lobes::{eval_lobes, rgb, FitOptions, Grid, RgbSg};
 use crate::math::Vec3;
 
 #[derive(Default)]
@@ -27,20 +24,26 @@ impl Samples {
         self.val
             .iter()
             .zip(&self.w)
-            .map(|(v, w)| w * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+            .map(|(v, w)| w * rgb::norm2(*v))
             .sum()
     }
     pub(super) fn model(&self, lobes: &[RgbSg]) -> Vec<[f64; 3]> {
         self.dir.iter().map(|&d| eval_lobes(lobes, d)).collect()
     }
+    /// `Σ w |model − val|²`.
     pub(super) fn error2(&self, model: &[[f64; 3]]) -> f64 {
-        let mut e = 0.0;
-        for s in 0..self.len() {
-            for ch in 0..3 {
-                e += self.w[s] * (model[s][ch] - self.val[s][ch]).powi(2);
-            }
-        }
-        e
+        (0..self.len())
+            .map(|s| self.w[s] * rgb::norm2(rgb::sub(model[s], self.val[s])))
+            .sum()
+    }
+    /// `Σ w |base + model − val|²`.
+    pub(super) fn error2_with_base(&self, model: &[[f64; 3]], base: &[[f64; 3]]) -> f64 {
+        (0..self.len())
+            .map(|s| {
+                let m = rgb::add(base[s], model[s]);
+                self.w[s] * rgb::norm2(rgb::sub(m, self.val[s]))
+            })
+            .sum()
     }
 }
 
@@ -49,7 +52,7 @@ pub(super) fn build_samples(grid: &Grid, l: &[[f64; 3]], opts: &FitOptions) -> S
     let e2: f64 = l
         .iter()
         .enumerate()
-        .map(|(k, t)| grid.om(k) * (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]))
+        .map(|(k, t)| grid.om(k) * rgb::norm2(*t))
         .sum();
     let limit = opts.refine_tolerance * e2;
     let f = grid.h.div_ceil(opts.fit_height).max(1);
@@ -71,13 +74,11 @@ pub(super) fn build_samples(grid: &Grid, l: &[[f64; 3]], opts: &FitOptions) -> S
                 let k = y * grid.w + x;
                 om += o;
                 d = d + grid.dirs[k] * o;
-                for ch in 0..3 {
-                    s1[ch] += o * l[k][ch];
-                    s2 += o * l[k][ch] * l[k][ch];
-                }
+                s1 = rgb::add(s1, rgb::scale(l[k], o));
+                s2 += o * rgb::norm2(l[k]);
             }
         }
-        let var = s2 - (s1[0] * s1[0] + s1[1] * s1[1] + s1[2] * s1[2]) / om;
+        let var = s2 - rgb::norm2(s1) / om;
         let splittable = x1 - x0 > 1 || y1 - y0 > 1;
         if var > limit && splittable {
             let xm = if x1 - x0 > 1 { (x0 + x1) / 2 } else { x1 };
@@ -90,7 +91,7 @@ pub(super) fn build_samples(grid: &Grid, l: &[[f64; 3]], opts: &FitOptions) -> S
                 }
             }
         } else {
-            out.push(d.normalize(), om, [s1[0] / om, s1[1] / om, s1[2] / om]);
+            out.push(d.normalize(), om, rgb::scale(s1, 1.0 / om));
         }
     }
     out

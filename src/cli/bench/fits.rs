@@ -1,0 +1,470 @@
+//! `asg bench --fits`: the environment fit ([`asg::render::sgfit::fit_sgs`], default options) of
+//! every map at every lobe count, with the fit's own check: the texel error against the map
+//! (and of the fit it started from), the energy per channel against the map's, the hot-spot
+//! lobes, the wall time of the fit, and the verdict (`ok`, or the [`asg::Error::Fit`] it
+//! returned).
+//!
+//! Maps: the EXR files given with `--fit-maps` (files or folders of `*.exr`), by default the
+//! vendored `tests/data/hdri` and, where `scripts/real-maps.sh` has fetched them, the npm set in
+//! `target/real-maps/maps`. Counts: `--fit-lobes` (default 8, 16, 24, 32, 48, 64, 128, 256).
+//! The fits run one per thread on the rayon pool. Writes `fits.md` (provenance, the table, a
+//! summary per count; also on stdout) and `fits.csv` into `--out`.
+//!
+//! With `--fit-curve` it measures the lobe-count curve instead ([`curve`]): the error a user sees
+//! (`cubature` under the fitted light against the reference under the true map, per sphere of
+//! the `scripts/real-maps.sh` scene) with fit and shading time; `lobe-curve.md`, `lobe-curve.csv`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result};
+use asg::math::warp::WarpMethod;
+use asg::render;
+use asg::render::envmap::EnvMap;
+use asg::render::features::cull;
+use asg::render::method::ShadeMethod;
+use asg::render::scene::Scene;
+use asg::render::sgfit::{fit_sgs, FitOptions, SgFit};
+use asg::render::shade::Grid;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use super::output::{provenance_csv, provenance_md, Provenance};
+
+/// The default lobe counts.
+pub const COUNTS: [usize; 8] = [8, 16, 24, 32, 48, 64, 128, 256];
+
+/// Options of `asg bench --fits`.
+pub struct FitsOptions<'a> {
+    /// EXR files or folders of them (empty: the defaults of the module docs).
+    pub maps: &'a [PathBuf],
+    /// Lobe counts.
+    pub lobes: &'a [usize],
+    /// Output folder.
+    pub out: &'a Path,
+}
+
+/// One fit: the map, the count and the result (or the error's text).
+pub struct FitRow {
+    /// The map's file stem.
+    pub map: String,
+    /// `W×H`.
+    pub size: String,
+    /// Lobes asked for.
+    pub lobes: usize,
+    /// The fit, or the error's text.
+    pub result: std::result::Result<SgFit, String>,
+    /// Wall seconds of the call (also for a failed one).
+    pub seconds: f64,
+}
+
+/// The EXR files of `paths` (folders expanded, sorted), or the default set.
+pub fn map_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let roots: Vec<PathBuf> = if paths.is_empty() {
+        ["tests/data/hdri", "target/real-maps/maps"]
+            .iter()
+            .map(PathBuf::from)
+            .filter(|p| p.is_dir())
+            .collect()
+    } else {
+        paths.to_vec()
+    };
+    let mut files = Vec::new();
+    for r in &roots {
+        if r.is_dir() {
+            let mut here: Vec<PathBuf> = std::fs::read_dir(r)
+                .with_context(|| format!("reading {}", r.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "exr"))
+                .collect();
+            here.sort();
+            files.extend(here);
+        } else {
+            files.push(r.clone());
+        }
+    }
+    // A map of the same name twice (vendored and fetched) is fitted once.
+    let mut seen = std::collections::BTreeSet::new();
+    files.retain(|p| seen.insert(p.file_stem().map(|s| s.to_owned())));
+    anyhow::ensure!(!files.is_empty(), "no EXR maps found in {roots:?}");
+    Ok(files)
+}
+
+/// Runs every fit and writes the table.
+pub fn run(opts: &FitsOptions) -> Result<Vec<FitRow>> {
+    let files = map_files(opts.maps)?;
+    let maps: Vec<(String, EnvMap)> = files
+        .iter()
+        .map(|p| {
+            let stem = p
+                .file_stem()
+                .map_or("map".into(), |s| s.to_string_lossy().into());
+            EnvMap::read_exr(p)
+                .map(|m| (stem, m))
+                .with_context(|| format!("reading {}", p.display()))
+        })
+        .collect::<Result<_>>()?;
+    std::fs::create_dir_all(opts.out)
+        .with_context(|| format!("cannot create the output folder {}", opts.out.display()))?;
+    let threads = rayon::current_num_threads();
+    let prov = Provenance::collect("none (CPU only: the fit runs on the host)".into(), threads);
+    println!(
+        "asg bench --fits: {} maps × {} lobe counts, one fit per thread ({threads} threads); results into {}/",
+        maps.len(),
+        opts.lobes.len(),
+        opts.out.display()
+    );
+    let jobs: Vec<(usize, usize)> = (0..maps.len())
+        .flat_map(|m| opts.lobes.iter().map(move |&n| (m, n)))
+        .collect();
+    // Progress in lobe-count units (a fit's cost grows with it).
+    let pb = ProgressBar::new(jobs.iter().map(|j| j.1 as u64).sum());
+    pb.set_style(
+        ProgressStyle::with_template("{msg:<24} [{bar:40}] {percent:>3}% ({elapsed}, eta {eta})")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    pb.set_message("fitting");
+    // The largest counts first, so the pool is not left waiting on one long fit at the end.
+    let mut order: Vec<usize> = (0..jobs.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(jobs[i].1));
+    let mut rows: Vec<(usize, FitRow)> = order
+        .par_iter()
+        .map(|&i| {
+            let (m, n) = jobs[i];
+            let (name, env) = &maps[m];
+            let t = std::time::Instant::now();
+            let result = fit_sgs(env, n, &FitOptions::default()).map_err(|e| e.to_string());
+            pb.inc(n as u64);
+            let row = FitRow {
+                map: name.clone(),
+                size: format!("{}x{}", env.width(), env.height()),
+                lobes: n,
+                result,
+                seconds: t.elapsed().as_secs_f64(),
+            };
+            (i, row)
+        })
+        .collect();
+    pb.finish_and_clear();
+    rows.sort_by_key(|r| r.0);
+    let rows: Vec<FitRow> = rows.into_iter().map(|r| r.1).collect();
+    let md = format!(
+        "# asg bench --fits\n\n{}\n{}",
+        provenance_md(&prov),
+        markdown(&rows, opts.lobes)
+    );
+    print!("\n{md}");
+    let md_path = opts.out.join("fits.md");
+    std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
+    let csv_path = opts.out.join("fits.csv");
+    std::fs::write(&csv_path, csv(&prov, &rows))
+        .with_context(|| format!("writing {}", csv_path.display()))?;
+    println!("wrote {} and {}", md_path.display(), csv_path.display());
+    Ok(rows)
+}
+
+fn markdown(rows: &[FitRow], counts: &[usize]) -> String {
+    let mut s = String::from(
+        "Texel relative L2 against the map (all channels, every texel); `start`: the fit before \
+         the joint refinement (the fit never ends above it); energy: `∫ L_fit / ∫ L` per channel; \
+         time: wall seconds of one fit on one thread (the check included).\n\n\
+         | map | size | lobes | hot | rel L2 | start | refined | energy R / G / B | time (s) | check |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        match &r.result {
+            Ok(f) => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | {} | {:.4} | {:.4} | {} | {:.3} / {:.3} / {:.3} | {:.2} | ok |",
+                    r.map,
+                    r.size,
+                    r.lobes,
+                    f.hot_spot_lobes,
+                    f.rel_l2,
+                    f.rel_l2_start,
+                    if f.refined { "yes" } else { "no" },
+                    f.energy_ratio[0],
+                    f.energy_ratio[1],
+                    f.energy_ratio[2],
+                    r.seconds
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {} | — | — | — | — | — | {:.2} | **{}** |",
+                    r.map,
+                    r.size,
+                    r.lobes,
+                    r.seconds,
+                    e.replace('|', "/")
+                );
+            }
+        }
+    }
+    s += "\nPer lobe count over the maps: median and worst texel rel L2, worst energy ratio off 1, \
+          median and worst fit time, failed checks.\n\n\
+          | lobes | median rel L2 | worst rel L2 | worst |energy − 1| | median time (s) | worst time (s) | failed |\n\
+          |---|---|---|---|---|---|---|\n";
+    for &n in counts {
+        let ok: Vec<&SgFit> = rows
+            .iter()
+            .filter(|r| r.lobes == n)
+            .filter_map(|r| r.result.as_ref().ok())
+            .collect();
+        let failed = rows
+            .iter()
+            .filter(|r| r.lobes == n && r.result.is_err())
+            .count();
+        let mut times: Vec<f64> = rows
+            .iter()
+            .filter(|r| r.lobes == n)
+            .map(|r| r.seconds)
+            .collect();
+        let mut errs: Vec<f64> = ok.iter().map(|f| f.rel_l2).collect();
+        let energy = ok
+            .iter()
+            .flat_map(|f| f.energy_ratio)
+            .map(|e| (e - 1.0).abs())
+            .fold(0.0f64, f64::max);
+        let _ = writeln!(
+            s,
+            "| {n} | {:.4} | {:.4} | {:.3} | {:.2} | {:.2} | {failed} |",
+            median(&mut errs),
+            errs.iter().copied().fold(f64::NAN, f64::max),
+            energy,
+            median(&mut times),
+            times.iter().copied().fold(f64::NAN, f64::max),
+        );
+    }
+    s
+}
+
+fn median(xs: &mut [f64]) -> f64 {
+    if xs.is_empty() {
+        return f64::NAN;
+    }
+    xs.sort_by(f64::total_cmp);
+    let m = xs.len() / 2;
+    if xs.len() % 2 == 1 {
+        xs[m]
+    } else {
+        0.5 * (xs[m - 1] + xs[m])
+    }
+}
+
+fn csv(prov: &Provenance, rows: &[FitRow]) -> String {
+    let mut s = provenance_csv(prov);
+    s += "map,size,lobes,hot_spot_lobes,rel_l2,rel_l2_start,refined,energy_r,energy_g,energy_b,seconds,check\n";
+    for r in rows {
+        match &r.result {
+            Ok(f) => {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{:.6e},{:.6e},{},{:.6},{:.6},{:.6},{:.3},ok",
+                    r.map,
+                    r.size,
+                    r.lobes,
+                    f.hot_spot_lobes,
+                    f.rel_l2,
+                    f.rel_l2_start,
+                    f.refined,
+                    f.energy_ratio[0],
+                    f.energy_ratio[1],
+                    f.energy_ratio[2],
+                    r.seconds
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},,,,,,,,{:.3},\"{}\"",
+                    r.map,
+                    r.size,
+                    r.lobes,
+                    r.seconds,
+                    e.replace('"', "'")
+                );
+            }
+        }
+    }
+    s
+}
+
+/// The scene of `scripts/real-maps.sh` (Ashikhmin–Shirley, GGX and Beckmann spheres) at
+/// `w × h` under the map `exr` with `lobes` SG lobes.
+pub fn spheres_scene(exr: &Path, w: u32, h: u32, lobes: usize) -> Result<Scene> {
+    let exr = exr.canonicalize().unwrap_or_else(|_| exr.to_path_buf());
+    let exr = serde_json::to_string(&exr.to_string_lossy())?;
+    let f = "[0.95, 0.64, 0.54]";
+    Ok(Scene::from_json(&format!(
+        r#"{{
+  "camera": {{"eye": [0, -7.5, 1.2], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 18.92,
+             "width": {w}, "height": {h}}},
+  "environment": {{"exr": {exr}}},
+  "sg_lobes": {lobes},
+  "materials": [
+    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {f}, "shadowing": false,
+      "ndf": {{"model": "ashikhmin-shirley", "nu": 88.9, "nv": 900}}}},
+    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {f}, "shadowing": true,
+      "ndf": {{"model": "ggx", "ax": 0.1, "ay": 0.4}}}},
+    {{"diffuse": [0.2, 0.2, 0.2], "specular": [1, 1, 1], "fresnel": [0.04, 0.04, 0.04],
+      "shadowing": true, "ndf": {{"model": "beckmann", "ax": 0.3, "ay": 0.05}}}}
+  ],
+  "objects": [
+    {{"sphere": {{"center": [-2.2, 0, 0], "radius": 1}}, "material": 0, "tangent_axis": [0, 0, 1]}},
+    {{"sphere": {{"center": [0, 0, 0], "radius": 1}}, "material": 1, "tangent_axis": [0.5, 0, 1]}},
+    {{"sphere": {{"center": [2.2, 0, 0], "radius": 1}}, "material": 2, "tangent_axis": [0, 0, 1]}}
+  ]
+}}"#
+    ))?)
+}
+
+/// One point of the lobe-count curve.
+pub struct CurveRow {
+    /// The map's file stem.
+    pub map: String,
+    /// Lobes fitted (before culling).
+    pub lobes: usize,
+    /// Lobes after culling (what is shaded).
+    pub shaded: usize,
+    /// Texel rel L2 of the fit.
+    pub fit_rel_l2: f64,
+    /// Wall seconds of the fit.
+    pub fit_seconds: f64,
+    /// Wall seconds of the `cubature` CPU render (f64, every pixel).
+    pub shade_seconds: f64,
+    /// Per sphere (AS, GGX, Beckmann): rel L2 on its pixels against the reference under the true
+    /// map.
+    pub per_sphere: [f64; 3],
+}
+
+/// The lobe-count curve: per map the reference under the true map once (f64 quadrature, 16
+/// panels × 8 nodes), then per count the fit, `cubature` on the CPU under the culled fit, and
+/// each sphere's error against that reference. Writes `lobe-curve.md` and `lobe-curve.csv`.
+pub fn curve(opts: &FitsOptions, w: u32, h: u32) -> Result<Vec<CurveRow>> {
+    let files = map_files(opts.maps)?;
+    std::fs::create_dir_all(opts.out)
+        .with_context(|| format!("cannot create the output folder {}", opts.out.display()))?;
+    let threads = rayon::current_num_threads();
+    let prov = Provenance::collect("none (CPU only: cubature cpu-f64)".into(), threads);
+    let grid = Grid {
+        panels: 16,
+        nodes: 8,
+    };
+    let pb = ProgressBar::new((files.len() * (1 + opts.lobes.len())) as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{msg:<24} [{bar:40}] {percent:>3}% ({elapsed}, eta {eta})")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    let mut rows = Vec::new();
+    for file in &files {
+        let name: String = file
+            .file_stem()
+            .map_or("map".into(), |s| s.to_string_lossy().into());
+        pb.set_message(format!("{name}: reference"));
+        let scene = spheres_scene(file, w, h, 24)?;
+        let env = render::environment(&scene)?;
+        let prepared = render::prepare(&scene)?;
+        let light = render::TruthLight::of_envmap(&env)?;
+        let truth = render::render_reference(&scene, &light, &prepared, grid, &|_, _| {});
+        let objects = render::object_map(&scene);
+        pb.inc(1);
+        for &n in opts.lobes {
+            pb.set_message(format!("{name}: {n} lobes"));
+            let fit = fit_sgs(&env, n, &FitOptions::default())
+                .with_context(|| format!("{name}, {n} lobes"))?;
+            let sgs = cull(&fit.lobes);
+            let t = std::time::Instant::now();
+            let img = render::render_cpu_method(
+                &scene,
+                &prepared,
+                &sgs,
+                WarpMethod::Full,
+                ShadeMethod::Cubature,
+            );
+            let shade_seconds = t.elapsed().as_secs_f64();
+            let on = |j| img.rel_l2_where(&truth, |k| objects[k] == Some(j));
+            rows.push(CurveRow {
+                map: name.clone(),
+                lobes: n,
+                shaded: sgs.len(),
+                fit_rel_l2: fit.rel_l2,
+                fit_seconds: fit.seconds,
+                shade_seconds,
+                per_sphere: [on(0)?, on(1)?, on(2)?],
+            });
+            pb.inc(1);
+        }
+    }
+    pb.finish_and_clear();
+    let mut md = format!(
+        "# asg bench --fits --fit-curve\n\n{}\n\
+         Image relative L2 per sphere (0 Ashikhmin–Shirley, 1 GGX, 2 Beckmann; the scene of \
+         `scripts/real-maps.sh` at {w} × {h}) of `cubature` (CPU, f64) under the fitted SG light \
+         (culled) against the reference under the true map (f64 quadrature, 16 × 8): the error a \
+         user sees, the fit's and the method's together. Fit: wall seconds of `fit_sgs` on one \
+         thread; shade: wall seconds of the CPU render ({threads} threads).\n\n\
+         | map | lobes | shaded | fit rel L2 | fit (s) | shade (s) | AS | GGX | Beckmann |\n\
+         |---|---|---|---|---|---|---|---|---|\n",
+        provenance_md(&prov)
+    );
+    let mut csv = provenance_csv(&prov);
+    csv += "map,lobes,shaded,fit_rel_l2,fit_seconds,shade_seconds,as,ggx,beckmann\n";
+    for r in &rows {
+        let p = r.per_sphere;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.4} | {:.2} | {:.3} | {:.2} % | {:.2} % | {:.2} % |",
+            r.map,
+            r.lobes,
+            r.shaded,
+            r.fit_rel_l2,
+            r.fit_seconds,
+            r.shade_seconds,
+            100.0 * p[0],
+            100.0 * p[1],
+            100.0 * p[2]
+        );
+        let _ = writeln!(
+            csv,
+            "{},{},{},{:.6e},{:.3},{:.4},{:.6e},{:.6e},{:.6e}",
+            r.map,
+            r.lobes,
+            r.shaded,
+            r.fit_rel_l2,
+            r.fit_seconds,
+            r.shade_seconds,
+            p[0],
+            p[1],
+            p[2]
+        );
+    }
+    md += "\nOver maps × spheres, per lobe count (against the true map):\n\n\
+           | lobes | median | worst | median fit (s) | median shade (s) |\n|---|---|---|---|---|\n";
+    for &n in opts.lobes {
+        let at: Vec<&CurveRow> = rows.iter().filter(|r| r.lobes == n).collect();
+        let mut errs: Vec<f64> = at.iter().flat_map(|r| r.per_sphere).collect();
+        let mut fit: Vec<f64> = at.iter().map(|r| r.fit_seconds).collect();
+        let mut shade: Vec<f64> = at.iter().map(|r| r.shade_seconds).collect();
+        let worst = errs.iter().copied().fold(f64::NAN, f64::max);
+        let _ = writeln!(
+            md,
+            "| {n} | {:.2} % | {:.2} % | {:.2} | {:.3} |",
+            100.0 * median(&mut errs),
+            100.0 * worst,
+            median(&mut fit),
+            median(&mut shade)
+        );
+    }
+    print!("\n{md}");
+    let md_path = opts.out.join("lobe-curve.md");
+    std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
+    let csv_path = opts.out.join("lobe-curve.csv");
+    std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
+    println!("wrote {} and {}", md_path.display(), csv_path.display());
+    Ok(rows)
+}
