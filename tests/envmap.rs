@@ -566,11 +566,7 @@ fn assert_within_limits(env: &EnvMap, n: usize, fit: &SgFit) {
         "{what}"
     );
     for r in fit.energy_ratio {
-        assert!(
-            r <= ENERGY_FACTOR && r >= 1.0 / ENERGY_FACTOR,
-            "{what}: {:?}",
-            fit.energy_ratio
-        );
+        assert!(r <= ENERGY_FACTOR, "{what}: {:?}", fit.energy_ratio);
     }
     assert!(check_fit(env, n, fit).is_ok(), "{what}");
 }
@@ -579,7 +575,7 @@ fn assert_within_limits(env: &EnvMap, n: usize, fit: &SgFit) {
 /// the map's texels or brighter than `AMPLITUDE_FACTOR` × its brightest texel (a lobe that
 /// slips between the samples could otherwise grow without bound and carry the energy of the
 /// whole map), at counts on both sides of the joint/neighbourhood switch (48 background lobes)
-/// and at 128. Measured (test profile): rel L2 0.70 / 0.60 / 0.47 / 0.35 at 8 / 32 / 64 / 128.
+/// and at 128.
 #[test]
 fn fits_of_unresolved_features_stay_within_their_limits() {
     let env = interior(32);
@@ -639,8 +635,8 @@ fn a_fit_that_breaks_its_limits_is_an_error_naming_the_map() {
 }
 
 /// The vendored real maps at 48 and 64 lobes (the counts where fits of real maps diverged):
-/// every invariant holds. Measured (test profile): rel L2 apartment 0.24 / 0.23, studio 0.30 /
-/// 0.28, night 0.31 / 0.30.
+/// every invariant holds. Measured (`asg bench --fits`, benches/results/fits.md): rel L2
+/// apartment 0.245 / 0.232, studio 0.340 / 0.340, night 0.253 / 0.223.
 #[test]
 fn vendored_maps_fit_within_their_limits_at_48_and_64_lobes() {
     for map in ["apartment", "studio", "night"] {

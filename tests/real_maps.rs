@@ -113,10 +113,12 @@ fn cubature_holds_under_real_maps() {
 /// moves errors by about 3.5e-4, see tests/render.rs). Paper is at least 20× cubature on every
 /// sphere (measured ≥ 35×).
 const BOUND_CUBATURE: f64 = 0.008;
-/// Against the true map at 24 lobes (printed): per sphere TBD. Bound: the worst + 35 %; from
-/// below: half the worst.
-const BOUND_TRUE_MAP: f64 = 1.0;
-const TRUE_MAP_FROM_BELOW: f64 = 0.0;
+/// Against the true map at 24 lobes (printed; also `asg bench --fits --fit-curve`,
+/// benches/results/lobe-curve.md): cubature per sphere (AS, GGX, Beckmann) apartment 9.3 / 5.7 /
+/// 3.7 %, night 18.9 / 9.4 / 15.0 %, studio 16.8 / 3.9 / 11.9 %: the fit's error, far above the
+/// method's own (under 0.6 %). Bound: the worst + 35 %; from below: half the worst.
+const BOUND_TRUE_MAP: f64 = 0.255;
+const TRUE_MAP_FROM_BELOW: f64 = 0.094;
 const WORST_FROM_BELOW: f64 = 0.003;
 const PAPER_OVER_CUBATURE: f64 = 20.0;
 

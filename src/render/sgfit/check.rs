@@ -8,15 +8,16 @@ use super::SgFit;
 use crate::error::{Error, Result};
 use crate::render::envmap::EnvMap;
 
-/// A fit's energy per channel is within this factor of the map's: `∫ L_fit / ∫ L ≤
-/// ENERGY_FACTOR`, and `≥ 1 / ENERGY_FACTOR` where the fit has background lobes (a fit whose few
-/// lobes all went to hot spots holds only their share). A channel carrying under 1 % of the
-/// brightest channel's energy is measured against 1 % of it. A least-squares fit does not
-/// conserve energy exactly, but a diverged one is off by orders of magnitude.
+/// A fit's energy per channel is at most this factor of the map's: `∫ L_fit / ∫ L ≤
+/// ENERGY_FACTOR` (a channel carrying under 1 % of the brightest channel's energy is measured
+/// against 1 % of it). A diverged fit is off by orders of magnitude; the fits of the npm set in
+/// `asg bench --fits` stay within 1.05 at 8–64 lobes. Energy is not checked from below: a coarse
+/// fit of a map whose energy sits in many small lamps holds less of it (measured: ratios down to
+/// 0.27 at 8 lobes), which is the count's limit, not a failure.
 pub const ENERGY_FACTOR: f64 = 2.0;
 
 /// Checks a finished fit of `n` lobes to `env`: every lobe finite with `NU_MIN ≤ ν ≤ NU_MAX` and
-/// amplitudes `≥ 0`, the energy per channel within [`ENERGY_FACTOR`] of the map's, and
+/// amplitudes `≥ 0`, the energy per channel at most [`ENERGY_FACTOR`] × the map's, and
 /// `rel_l2` finite, not above `rel_l2_start` and not above 1 (the empty mixture's error). The
 /// lobe-specific limits of background and hot-spot lobes are checked inside
 /// [`super::fit_sgs`], where they arise.
@@ -46,19 +47,14 @@ pub fn check_fit(env: &EnvMap, n: usize, fit: &SgFit) -> Result<()> {
     }
     let map = env.integral();
     let top = rgb::max(map);
-    let has_background = fit.lobes.len() > fit.hot_spot_lobes;
     if top > 0.0 {
         for (ch, (&fe, &me)) in fit.fit_energy.iter().zip(&map).enumerate() {
             let ratio = fe / me.max(0.01 * top);
-            let low = has_background && ratio < 1.0 / ENERGY_FACTOR;
-            if ratio.is_nan() || ratio > ENERGY_FACTOR || low {
+            if ratio.is_nan() || ratio > ENERGY_FACTOR {
                 return Err(fail(format!(
-                    "channel {} energy {:.4e} against the map's {:.4e} (ratio {ratio:.4}, \
-                     limit {}{ENERGY_FACTOR})",
+                    "channel {} energy {fe:.4e} against the map's {me:.4e} (ratio {ratio:.4}, \
+                     limit {ENERGY_FACTOR})",
                     ["R", "G", "B"][ch],
-                    fe,
-                    me,
-                    if has_background { "1/2 .. " } else { "" },
                 )));
             }
         }

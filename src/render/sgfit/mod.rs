@@ -50,7 +50,7 @@
 //! `≤` [`AMPLITUDE_FACTOR`] × the background's brightest channel; a hot-spot lobe's energy is the
 //! hot spot's (or, with free amplitudes, its amplitudes `≤ AMPLITUDE_FACTOR` × the hot spot's
 //! brightest channel). The result is checked before it is returned: every lobe finite and within
-//! its limits, the energy per channel within [`ENERGY_FACTOR`] of the map's, and the error not
+//! its limits, the energy per channel at most [`ENERGY_FACTOR`] × the map's, and the error not
 //! above the fit it started from (nor above the empty mixture's, 1). A fit that fails is an
 //! [`Error::Fit`] naming the map ([`EnvMap::describe`]), the lobe count and the broken limit.
 //!
@@ -161,9 +161,10 @@ impl SgFit {
 }
 
 /// Fits `n` RGB SG lobes (`1 ≤ n ≤` [`MAX_FIT_LOBES`]) to `env` (see the module docs for the
-/// method, the limits and the check). Deterministic. Cost (measured, `opt-level = 2`, one core,
-/// 512 × 256 maps): about 0.5 s at 16 lobes, 3 s at 64, 20 s at 256 (the joint refinement grows
-/// like `n²` per sample and `n³` per solve).
+/// method, the limits and the check). Deterministic. Cost: up to 48 background lobes the joint
+/// refinement grows like `n²` per sample and `n³` per solve; beyond, each lobe costs about the
+/// same (its neighbourhood's solves). `asg bench --fits` measures it per map and count
+/// ([`SgFit::seconds`]).
 ///
 /// Errors: `n` out of range or invalid options ([`Error::InvalidInput`]); a fit that breaks its
 /// limits ([`Error::Fit`]).
