@@ -71,6 +71,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 mod bulk_rows;
 pub mod fig1;
+pub mod fits;
 mod gpu;
 mod harness;
 mod inputs;
@@ -142,6 +143,19 @@ pub struct BenchArgs {
     /// `avx512`; default: the fastest this CPU has, `asg::bulk::Isa::best`).
     #[arg(long, value_parser = parse_isa)]
     pub isa: Option<Isa>,
+    /// Run the environment fit table instead ([`fits`]: every map at every lobe count, with the
+    /// fit's check); writes fits.md and fits.csv.
+    #[arg(long)]
+    pub fits: bool,
+    /// Maps of --fits: EXR files or folders (default tests/data/hdri and target/real-maps/maps).
+    #[arg(long, num_args = 1..)]
+    pub fit_maps: Vec<PathBuf>,
+    /// Lobe counts of --fits.
+    #[arg(long, num_args = 1.., default_values_t = fits::COUNTS)]
+    pub fit_lobes: Vec<usize>,
+    /// With --fits: the lobe-count curve (error against the true map per sphere, 72 x 24).
+    #[arg(long)]
+    pub fit_curve: bool,
 }
 
 /// `--isa`: a name of [`Isa`] that this CPU runs.
@@ -170,6 +184,10 @@ impl Default for BenchArgs {
             bulk_only: false,
             plot_from: None,
             isa: None,
+            fits: false,
+            fit_maps: Vec::new(),
+            fit_lobes: fits::COUNTS.to_vec(),
+            fit_curve: false,
         }
     }
 }
@@ -192,6 +210,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             out: &args.out,
         })?;
         return Ok(());
+    }
+    if args.fits {
+        let (maps, lobes, out) = (&args.fit_maps, &args.fit_lobes, &args.out);
+        let o = fits::FitsOptions { maps, lobes, out };
+        return if args.fit_curve {
+            fits::curve(&o, 72, 24).map(|_| ())
+        } else {
+            fits::run(&o).map(|_| ())
+        };
     }
     if args.shading_grid {
         return shading_grid::run(&shading_grid::GridOptions {
