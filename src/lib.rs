@@ -16,6 +16,11 @@
 //! `docs/math.md`; section numbers in the docs (§n.m) refer to it.
 
 #![warn(missing_docs)]
+// Every `unsafe` states why it holds; an `unsafe fn` marks each of its own unsafe calls; no
+// `unwrap` in library code (tests may).
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+#![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
 pub mod bulk;
 pub mod error;

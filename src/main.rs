@@ -7,6 +7,9 @@
 //! - `asg` with no subcommand: the main job ([`main_job`]), `asg render` on the built-in scene.
 
 #![warn(missing_docs)]
+#![deny(unsafe_op_in_unsafe_fn)]
+#![warn(clippy::undocumented_unsafe_blocks)]
+#![cfg_attr(not(test), warn(clippy::unwrap_used))]
 
 mod cli;
 

@@ -66,7 +66,7 @@ fn sg_fit_error_decreases_with_lobe_count() {
         );
         last = fit.rel_l2;
     }
-    // The stated bound of the issue: 15 SGs within measured + 20 %, and better than 1 ASG's NDF.
+    // 15 SGs within the measured error + 20 %, and better than 1 ASG's NDF.
     assert!(last < 1.2 * MEASURED_FIT[7] && last < asg_err);
 }
 

@@ -1,6 +1,6 @@
 //! Bulk ASG·SG inner products (docs/math.md §4–5) by the paper's convolution route: the lane
 //! twin of [`crate::math::inner::inner_asg_sg_paper`] (not of the Laplace default
-//! [`crate::math::inner::inner_asg_sg`], which has no lane path yet), i.e.
+//! [`crate::math::inner::inner_asg_sg`], which has no lane path), i.e.
 //! [`crate::math::convolve::convolve`] followed by [`crate::math::lobe::asg_eval`] at the SG's axis, the same operations in the same order with
 //! the vectorised `exp` and `ln`.
 

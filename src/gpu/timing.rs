@@ -69,8 +69,8 @@ impl<'a> Timer<'a> {
     /// Records the reset of both queries, the start timestamp and an execution barrier after
     /// it. The barrier costs a real GPU nothing (nothing runs yet) and makes lavapipe write the
     /// timestamp before the dispatches: it writes a timestamp at its next flush, and flushes at
-    /// a barrier or a later timestamp; without it the start timestamp was taken after the
-    /// dispatches had run, and the device time came out 10³–10⁴ times too short.
+    /// a barrier or a later timestamp; without the barrier the start timestamp would be taken
+    /// after the dispatches ran (device time 10³–10⁴ times too short).
     pub(crate) fn begin(&self, cmd: vk::CommandBuffer) {
         // SAFETY: `cmd` is recording; the pool has 2 queries, reset before they are written.
         unsafe {
