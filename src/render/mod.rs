@@ -15,7 +15,9 @@
 //! threaded, with progress) and [`render_cpu`] (the ASG method in f64).
 
 pub mod cubature;
+pub mod domain;
 pub mod envmap;
+pub mod fast;
 pub mod features;
 #[cfg(feature = "gpu")]
 pub mod gbuffer;

@@ -1,0 +1,260 @@
+//! `fast` against ground truth at a large size: the shading grid (`asg::render::grid`, every
+//! case or every `--step`-th) and the whole-domain sample (`asg::render::domain`), with
+//! `cubature`, `tok24` and `paper` beside it, as median / p90 / max of `|error|` in percent.
+//!
+//! `cargo run --release --example fast_accuracy -- [--step N] [--domain N] [--seed S]
+//! [--threads T] [--nodes N] [--newton N] [--worst N] [--theta DEG]`
+
+use std::f64::consts::PI;
+
+use asg::render::domain::{self, DomainCase};
+use asg::render::fast::{self, Settings};
+use asg::render::grid::{self, Stats};
+use asg::render::integrand::Point;
+use asg::render::method::diffuse_sg_fitted;
+use asg::render::point::{light_terms, PointMethod};
+use asg::render::shade::Prepared;
+
+fn arg(name: &str, default: usize) -> usize {
+    let args: Vec<String> = std::env::args().collect();
+    args.iter()
+        .position(|a| a == name)
+        .and_then(|k| args.get(k + 1))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// Errors per method name: (label of the bucket, error).
+type Rows = Vec<(String, Vec<(String, f64)>)>;
+
+fn parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let chunk = items.len().div_ceil(threads.max(1)).max(1);
+    std::thread::scope(|s| {
+        let hs: Vec<_> = items
+            .chunks(chunk)
+            .map(|c| s.spawn(|| c.iter().map(&f).collect::<Vec<_>>()))
+            .collect();
+        hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    })
+}
+
+fn fast_terms(pt: &Point<'_>, p: asg::Vec3<f64>, nu: f64, set: &Settings) -> (f64, f64, f64) {
+    let (a, b) = fast::specular_with(pt, p, nu, set);
+    (a, b, diffuse_sg_fitted(p.z, nu))
+}
+
+fn print(rows: &Rows, methods: &[&str]) {
+    let mut buckets: Vec<String> = Vec::new();
+    for (_, es) in rows {
+        for (b, _) in es {
+            if !buckets.contains(b) {
+                buckets.push(b.clone());
+            }
+        }
+    }
+    print!("{:<24}", "bucket");
+    for m in methods {
+        print!(" | {m:^22}");
+    }
+    println!();
+    for b in &buckets {
+        print!("{b:<24}");
+        for m in methods {
+            let e: Vec<f64> = rows
+                .iter()
+                .filter(|(name, _)| name == m)
+                .flat_map(|(_, es)| es.iter().filter(|(k, _)| k == b).map(|(_, e)| *e))
+                .collect();
+            let s = Stats::of(&e);
+            if s.count == 0 {
+                print!(" | {:^22}", "-");
+            } else {
+                print!(
+                    " | {:>6.2} {:>6.2} {:>8.2}",
+                    100.0 * s.median,
+                    100.0 * s.p90,
+                    100.0 * s.max
+                );
+            }
+        }
+        println!();
+    }
+}
+
+fn main() {
+    let step = arg("--step", 1);
+    let n_domain = arg("--domain", 2000);
+    let seed = arg("--seed", 1) as u64;
+    let threads = arg("--threads", 2);
+    let set = Settings {
+        nodes: arg("--nodes", Settings::default().nodes),
+        newton: arg("--newton", Settings::default().newton),
+    };
+    println!("fast settings {set:?}");
+    let others = [
+        PointMethod::Cubature,
+        PointMethod::Tok24,
+        PointMethod::Paper,
+    ];
+    if step > 0 {
+        let th = arg("--theta", 999);
+        let cases: Vec<_> = grid::cases()
+            .into_iter()
+            .step_by(step)
+            .filter(|c| th == 999 || c.theta_o == th as f64)
+            .collect();
+        let t = std::time::Instant::now();
+        let per_case = parallel(&cases, threads, |c| {
+            let rec = grid::run_case(c, &others, None).expect("grid case");
+            let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
+            let (o, p) = c.geometry();
+            let (a, b, d) = fast_terms(&Point { mat: &mat, o }, p, 0.5 * c.sharpness, &set);
+            let fast: [f64; 4] = std::array::from_fn(|k| {
+                let (f0, kd) = grid::VARIANTS[k];
+                (f0 * a + (1.0 - f0) * b + kd / PI * d) / rec.reference[k] - 1.0
+            });
+            (rec, fast)
+        });
+        println!("grid: {} cases in {:.1?}", cases.len(), t.elapsed());
+        let mut rows: Rows = Vec::new();
+        for (rec, fe) in &per_case {
+            let c = &rec.case;
+            let labels = |k: usize| {
+                vec![
+                    "all".to_string(),
+                    grid::MODELS[c.model].to_string(),
+                    format!("theta_o {}", c.theta_o),
+                    format!("s {:e}", c.sharpness),
+                    format!("F0 {} kd {}", grid::VARIANTS[k].0, grid::VARIANTS[k].1),
+                    format!(
+                        "{} F0 {} kd {}",
+                        grid::MODELS[c.model],
+                        grid::VARIANTS[k].0,
+                        grid::VARIANTS[k].1
+                    ),
+                ]
+            };
+            let mut push = |name: &str, e: [f64; 4]| {
+                let mut es = Vec::new();
+                for (k, &ek) in e.iter().enumerate() {
+                    for l in labels(k) {
+                        es.push((l, ek));
+                    }
+                }
+                rows.push((name.to_string(), es));
+            };
+            push("fast", *fe);
+            for m in others {
+                if let Some(e) = rec.errors(m) {
+                    push(m.name(), e);
+                }
+            }
+        }
+        print(&rows, &["fast", "cubature", "tok24", "paper"]);
+        let mut worst: Vec<(f64, usize, usize)> = Vec::new();
+        for (j, (_, fe)) in per_case.iter().enumerate() {
+            for k in 0..4 {
+                worst.push((fe[k].abs(), j, k));
+            }
+        }
+        worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for &(_, j, k) in worst.iter().take(arg("--worst", 8)) {
+            let (rec, fe) = &per_case[j];
+            println!(
+                "fast {:+.3} variant {k}: {:?} cub {:?}",
+                fe[k],
+                rec.case,
+                rec.errors(PointMethod::Cubature).map(|e| e[k])
+            );
+            if arg("--diag", 0) == 1 {
+                let c = &rec.case;
+                let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
+                let (o, p) = c.geometry();
+                let r = light_terms(
+                    PointMethod::Reference,
+                    &Point { mat: &mat, o },
+                    p,
+                    0.5 * c.sharpness,
+                )
+                .unwrap();
+                println!("  reference a {:.4e}", r.a);
+            }
+        }
+    }
+    if n_domain > 0 {
+        let cases = domain::sample(n_domain, seed);
+        let t = std::time::Instant::now();
+        let per_case = parallel(&cases, threads, |c: &DomainCase| {
+            let mat = Prepared::new(&c.material).expect("material");
+            let pt = Point { mat: &mat, o: c.o };
+            let r = light_terms(PointMethod::Reference, &pt, c.p, c.nu).expect("reference");
+            let reference = c.radiance(r.a, r.b, r.diffuse);
+            let (a, b, d) = fast_terms(&pt, c.p, c.nu, &set);
+            let mut out = vec![("fast".to_string(), c.radiance(a, b, d) / reference - 1.0)];
+            for m in [PointMethod::Cubature, PointMethod::Tok24] {
+                if let Ok(t) = light_terms(m, &pt, c.p, c.nu) {
+                    out.push((
+                        m.name().into(),
+                        c.radiance(t.a, t.b, t.diffuse) / reference - 1.0,
+                    ));
+                }
+            }
+            (reference, out)
+        });
+        println!("domain: {} cases in {:.1?}", cases.len(), t.elapsed());
+        let mut rows: Rows = Vec::new();
+        let mut worst: Vec<(f64, usize)> = Vec::new();
+        for (k, (c, (_, out))) in cases.iter().zip(&per_case).enumerate() {
+            let model = c.material.ndf;
+            let mname = match model {
+                asg::render::scene::Ndf::Ggx { .. } => "ggx",
+                asg::render::scene::Ndf::Beckmann { .. } => "beckmann",
+                asg::render::scene::Ndf::AshikhminShirley { .. } => "ashikhmin-shirley",
+            };
+            let th = c.o.z.acos().to_degrees();
+            let labels = vec![
+                "all".to_string(),
+                mname.to_string(),
+                if c.near { "near lobe" } else { "horizon" }.to_string(),
+                format!("theta_o {}", (th / 30.0).floor() as u32 * 30),
+                format!(
+                    "light z {}",
+                    if c.p.z < 0.0 {
+                        "< 0"
+                    } else if c.p.z < 0.2 {
+                        "0-0.2"
+                    } else {
+                        ">= 0.2"
+                    }
+                ),
+                format!("s 10^{}", (2.0 * c.nu).log10().floor()),
+            ];
+            for (name, e) in out {
+                if name == "fast" {
+                    worst.push((e.abs(), k));
+                }
+                rows.push((
+                    name.clone(),
+                    labels.iter().map(|l| (l.clone(), *e)).collect(),
+                ));
+            }
+        }
+        print(&rows, &["fast", "cubature", "tok24"]);
+        worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for &(e, k) in worst.iter().take(arg("--worst", 8)) {
+            let c = &cases[k];
+            println!(
+                "fast {:+.3}: {:?} sh {} F {:?} kd {:.2} o {:?} p {:?} nu {:.3} ref {:.3e}",
+                e,
+                c.material.ndf,
+                c.material.shadowing,
+                c.material.fresnel.map(|f| f[0]),
+                c.material.diffuse[0],
+                c.o,
+                c.p,
+                c.nu,
+                per_case[k].0
+            );
+        }
+    }
+}

@@ -1,0 +1,535 @@
+//! `fast`: one SG light against the true microfacet BRDF by blurring the NDF's slope density
+//! with the light, the NDF taken as a scale mixture of Gaussians (our method; docs/math.md §6.5).
+//!
+//! With `h ∝ (x, y, 1)` (slope `x`), `i = 2(o·h)h − o`, `di = 4(o·h) dω_h` and
+//! `dω_h = (h·n)³ dx`, the specular integral under one unit SG light `L(i) = exp(s(i·p − 1))`
+//! (`s = 2ν`) is `a = ∫ L(i(x)) P(x) K(x) dx`, with `P` the NDF's slope density (`∫ P dx = 1`)
+//! and `K` the rest of the BRDF·cosine: `K = G2(i, o) (o·h)/((n·o)(n·h))` for Beckmann and GGX
+//! (`G2 = G1(i) G1(o)`, 1 without shadowing), `K = min(1, n·i/n·o)` for Ashikhmin–Shirley; `b`
+//! has the extra Fresnel weight `(1 − o·h)⁵`.
+//!
+//! 1. **The NDF as Gaussians**: `P(x) = E_W[N(x; 0, B/(2W))]`, `B = diag(b_x, b_y)`. Beckmann
+//!    is one Gaussian (`W ≡ 1`, `B = diag(α_x², α_y²)`); GGX is the Student-t of 2 degrees of
+//!    freedom, `W ~ Gamma(1)`, `B = diag(α_x², α_y²)` (exact); Ashikhmin–Shirley's slope density
+//!    `∝ (1 + r²)^{−(e(φ)+3)/2}` is taken as the Student-t of `m − 2` degrees of freedom,
+//!    `W ~ Gamma(m/2 − 1)`, `B = m·diag(1/(n_u + 3), 1/(n_v + 3))`, `m` = [`as_tail`] (exact
+//!    when `n_u = n_v`). So `ln P = −(k + 1) ln(1 + xᵀB⁻¹x)` (`W ~ Gamma(k)`), or `−xᵀB⁻¹x`.
+//! 2. **The product's peak**: `ln L = s(2(o·v)(p·v)/|v|² − o·p − 1)`, `v = (x, y, 1)`, exactly, so
+//!    its gradient and Hessian are closed forms; damped Newton steps ([`Settings::newton`]) on
+//!    `ln L + ln P` from the better of `h = n` and the light's half vector `normalize(o + p)`
+//!    find the peak `x*`.
+//! 3. **The light as a Gaussian in slope space** at `x*`: `ln L ≈ l + gᵀδ − ½ δᵀHδ` with the exact
+//!    Hessian (Gauss–Newton's `s JᵀJ`, `J = ∂i/∂x`, where it is not positive definite): mean
+//!    `x_L = x* + H⁻¹g`, covariance `Σ = H⁻¹`, peak `l* = l + ½ gᵀH⁻¹g`.
+//! 4. **The blur is exact per Gaussian**: `∫ L N(x; 0, C) dx = e^{l*} (2π/√|H|) N(x_L; 0, C + Σ)`.
+//!    The expectation over `W ~ Gamma(k)` is taken in `t = ln W`: the integrand
+//!    `e^{kt − e^t} N(x_L; 0, B/(2e^t) + Σ)/Γ(k)` is found at its peak `t*` (Newton, central
+//!    differences) with its curvature `c`, and integrated by [`Settings::nodes`]-point
+//!    Gauss–Hermite around `t*` with spread `1/√c` ([`hermite`]).
+//! 5. **Per node** `w` the product lobe `N(x; 0, B/(2w)) · L` is the Gaussian of covariance
+//!    `C_w = ((B/(2w))⁻¹ + H)⁻¹` and mean `m_w = C_w H x_L`; its share above the horizon (the disc
+//!    `|x − o_xy/o_z| < 1/o_z`, taken as the half-plane tangent at the point nearest `m_w`) is
+//!    `Φ(d/σ)`, and `K` and the Fresnel weight are averaged over three sigma points (an
+//!    equilateral triangle of radius √2 in `C_w`'s whitened coordinates around the mean of the
+//!    lobe cut by that half-plane), or taken at that mean where a sigma point lies beyond the
+//!    horizon. So a light behind the lobe or below the horizon keeps its share: no hard zero.
+//!
+//! Diffuse: [`super::method::diffuse_sg_fitted`].
+//!
+//! ```
+//! use asg::render::fast::specular;
+//! use asg::render::integrand::Point;
+//! use asg::render::scene::{Material, Ndf};
+//! use asg::render::shade::Prepared;
+//! use asg::Vec3;
+//!
+//! let mat = Prepared::new(&Material {
+//!     diffuse: [0.0; 3],
+//!     specular: [1.0; 3],
+//!     ndf: Ndf::Ggx { ax: 0.2, ay: 0.2 },
+//!     fresnel: None,
+//!     shadowing: true,
+//! })?;
+//! let o = Vec3::new(0.5f64.sin(), 0.0, 0.5f64.cos());
+//! let mirror = Vec3::new(-o.x, -o.y, o.z);
+//! let (a, b) = specular(&Point { mat: &mat, o }, mirror, 50.0);
+//! assert!(a > 0.0 && b > 0.0 && b < a);
+//! # Ok::<(), asg::Error>(())
+//! ```
+
+use std::f64::consts::PI;
+
+use crate::math::brdf::smith_g1;
+use crate::math::ndf::NdfModel;
+use crate::math::product::sym2_eigen;
+use crate::math::Vec3;
+
+use super::integrand::{identity, schlick_weight, Point};
+
+/// The method's sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Settings {
+    /// Gauss–Hermite nodes of the mixture integral (1 to [`MAX_NODES`]).
+    pub nodes: usize,
+    /// Most Newton steps of the product's peak (and of the mixture integrand's peak).
+    pub newton: usize,
+}
+
+impl Default for Settings {
+    /// 4 nodes, at most 4 Newton steps.
+    fn default() -> Self {
+        Self {
+            nodes: 4,
+            newton: 4,
+        }
+    }
+}
+
+/// The most Gauss–Hermite nodes.
+pub const MAX_NODES: usize = 5;
+
+/// Ashikhmin–Shirley's slope density as a Student-t: `m = ν_t + 2 = √((n_u + 3)(n_v + 3))`
+/// (`n + 3`, exact, when the exponents are equal).
+///
+/// ```
+/// assert_eq!(asg::render::fast::as_tail(10.0, 10.0), 13.0);
+/// ```
+pub fn as_tail(nu: f64, nv: f64) -> f64 {
+    (nu + 3.0).sqrt() * (nv + 3.0).sqrt()
+}
+
+/// The probabilists' Gauss–Hermite rule of `n` points (1 to [`MAX_NODES`], clamped): nodes and
+/// weights (summing to 1) for `E[f(Z)]`, `Z ~ N(0, 1)`.
+///
+/// ```
+/// let (z, w, n) = asg::render::fast::hermite(3);
+/// assert_eq!(n, 3);
+/// let var: f64 = (0..n).map(|j| w[j] * z[j] * z[j]).sum();
+/// assert!((var - 1.0).abs() < 1e-12);
+/// ```
+pub fn hermite(n: usize) -> ([f64; MAX_NODES], [f64; MAX_NODES], usize) {
+    let s6 = 6f64.sqrt();
+    let s10 = 10f64.sqrt();
+    let s3 = 3f64.sqrt();
+    match n.clamp(1, MAX_NODES) {
+        1 => ([0.0; 5], [1.0, 0.0, 0.0, 0.0, 0.0], 1),
+        2 => ([-1.0, 1.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.0, 0.0, 0.0], 2),
+        3 => (
+            [-s3, 0.0, s3, 0.0, 0.0],
+            [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0, 0.0, 0.0],
+            3,
+        ),
+        4 => {
+            let (a, b) = ((3.0 - s6).sqrt(), (3.0 + s6).sqrt());
+            let (wa, wb) = ((3.0 + s6) / 12.0, (3.0 - s6) / 12.0);
+            ([-b, -a, a, b, 0.0], [wb, wa, wa, wb, 0.0], 4)
+        }
+        _ => {
+            let (a, b) = ((5.0 - s10).sqrt(), (5.0 + s10).sqrt());
+            let (wa, wb) = ((7.0 + 2.0 * s10) / 60.0, (7.0 - 2.0 * s10) / 60.0);
+            ([-b, -a, 0.0, a, b], [wb, wa, 8.0 / 15.0, wa, wb], 5)
+        }
+    }
+}
+
+/// `ln Γ(x)` for `x > 0` (Stirling's series after shifting to `x ≥ 8`), to 1e-12.
+///
+/// ```
+/// let g = asg::render::fast::ln_gamma(5.0);
+/// assert!((g - 24f64.ln()).abs() < 1e-12);
+/// ```
+pub fn ln_gamma(mut x: f64) -> f64 {
+    let mut shift = 0.0;
+    while x < 8.0 {
+        shift -= x.ln();
+        x += 1.0;
+    }
+    let z = 1.0 / (x * x);
+    shift + (x - 0.5) * x.ln() - x
+        + 0.5 * (2.0 * PI).ln()
+        + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / x
+}
+
+/// The NDF's slope density as a mixture (module docs, step 1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Mixture {
+    /// One Gaussian `N(0, B/2)` (Beckmann).
+    Gauss,
+    /// `W ~ Gamma(k)`.
+    Gamma(f64),
+}
+
+/// `B` and the mixture of the model (module docs, step 1).
+fn mixture(model: &NdfModel<f64>) -> ((f64, f64), Mixture) {
+    match *model {
+        NdfModel::Beckmann { ax, ay } => ((ax * ax, ay * ay), Mixture::Gauss),
+        NdfModel::Ggx { ax, ay } => ((ax * ax, ay * ay), Mixture::Gamma(1.0)),
+        NdfModel::AshikhminShirley { nu, nv } => {
+            let m = as_tail(nu, nv);
+            (
+                (m / (nu + 3.0), m / (nv + 3.0)),
+                Mixture::Gamma(0.5 * m - 1.0),
+            )
+        }
+    }
+}
+
+/// A symmetric 2×2 matrix `[a, b; b, c]`.
+#[derive(Clone, Copy, Debug)]
+struct Sym {
+    a: f64,
+    b: f64,
+    c: f64,
+}
+
+impl Sym {
+    fn det(&self) -> f64 {
+        self.a * self.c - self.b * self.b
+    }
+    fn inv(&self) -> Sym {
+        let d = self.det();
+        Sym {
+            a: self.c / d,
+            b: -self.b / d,
+            c: self.a / d,
+        }
+    }
+    fn add(&self, o: &Sym) -> Sym {
+        Sym {
+            a: self.a + o.a,
+            b: self.b + o.b,
+            c: self.c + o.c,
+        }
+    }
+    fn mul(&self, v: [f64; 2]) -> [f64; 2] {
+        [self.a * v[0] + self.b * v[1], self.b * v[0] + self.c * v[1]]
+    }
+    fn quad(&self, v: [f64; 2]) -> f64 {
+        v[0] * (self.a * v[0] + self.b * v[1]) + v[1] * (self.b * v[0] + self.c * v[1])
+    }
+    fn diag(x: f64, y: f64) -> Sym {
+        Sym { a: x, b: 0.0, c: y }
+    }
+}
+
+/// `i(x)` and `∂i/∂x` (columns) at the slope `x`.
+fn incident(o: Vec3<f64>, x: [f64; 2]) -> (Vec3<f64>, Vec3<f64>, Vec3<f64>, Vec3<f64>) {
+    let rho = (1.0 + x[0] * x[0] + x[1] * x[1]).sqrt();
+    let h = Vec3::new(x[0], x[1], 1.0) * (1.0 / rho);
+    let oh = o.dot(h);
+    let i = h * (2.0 * oh) - o;
+    let dh = |e: Vec3<f64>, ha: f64| (e - h * ha) * (1.0 / rho);
+    let dhx = dh(Vec3::new(1.0, 0.0, 0.0), h.x);
+    let dhy = dh(Vec3::new(0.0, 1.0, 0.0), h.y);
+    let di = |d: Vec3<f64>| h * (2.0 * o.dot(d)) + d * (2.0 * oh);
+    (i, di(dhx), di(dhy), h)
+}
+
+/// The light as a Gaussian in slope space, linearised at `xc` (module docs, step 2):
+/// `(l*, H, x_L)`.
+/// `ln L`, its gradient and its Hessian at the slope `x` exactly (module docs, step 2), and
+/// the Gauss–Newton Hessian `−s JᵀJ` (both of `ln L`, negative definite where they are).
+fn light_derivs(o: Vec3<f64>, p: Vec3<f64>, s: f64, x: [f64; 2]) -> (f64, [f64; 2], Sym, Sym) {
+    let (i, jx, jy, _) = incident(o, x);
+    let gn = Sym {
+        a: -s * jx.dot(jx),
+        b: -s * jx.dot(jy),
+        c: -s * jy.dot(jy),
+    };
+    let g = [s * jx.dot(p), s * jy.dot(p)];
+    // ln L = s(2AB/R − o·p − 1), A = o·v, B = p·v, R = 1 + |x|².
+    let r = 1.0 + x[0] * x[0] + x[1] * x[1];
+    let aa = o.x * x[0] + o.y * x[1] + o.z;
+    let bb = p.x * x[0] + p.y * x[1] + p.z;
+    let (ov, pv) = ([o.x, o.y], [p.x, p.y]);
+    let u = [bb * ov[0] + aa * pv[0], bb * ov[1] + aa * pv[1]];
+    let ab = aa * bb;
+    let hess = |a: usize, b: usize| {
+        let delta = if a == b { 1.0 } else { 0.0 };
+        let v = (ov[a] * pv[b] + pv[a] * ov[b]) / r
+            - 2.0 * (u[a] * x[b] + x[a] * u[b]) / (r * r)
+            - 2.0 * ab * delta / (r * r)
+            + 8.0 * ab * x[a] * x[b] / (r * r * r);
+        2.0 * s * v
+    };
+    let ex = Sym {
+        a: hess(0, 0),
+        b: hess(0, 1),
+        c: hess(1, 1),
+    };
+    (s * (i.dot(p) - 1.0), g, ex, gn)
+}
+
+/// The exact Hessian of `ln L` where it is negative definite, else Gauss–Newton's.
+fn concave(ex: Sym, gn: Sym) -> Sym {
+    if ex.a < 0.0 && ex.det() > 0.0 {
+        ex
+    } else {
+        gn
+    }
+}
+
+/// `ln P` (up to a constant), its gradient, and a negative definite Hessian (the Student-t's
+/// without its positive rank-one part).
+fn ndf_derivs(model: &NdfModel<f64>, x: [f64; 2]) -> (f64, [f64; 2], Sym) {
+    let ((bx, by), mix) = mixture(model);
+    let (gx, gy) = (x[0] / bx, x[1] / by);
+    let q = x[0] * gx + x[1] * gy;
+    match mix {
+        Mixture::Gauss => (-q, [-2.0 * gx, -2.0 * gy], Sym::diag(-2.0 / bx, -2.0 / by)),
+        Mixture::Gamma(k) => {
+            let c = 2.0 * (k + 1.0) / (1.0 + q);
+            (
+                -(k + 1.0) * q.ln_1p(),
+                [-c * gx, -c * gy],
+                Sym::diag(-c / bx, -c / by),
+            )
+        }
+    }
+}
+
+/// Damped Newton on `ln L + ln P` (module docs, step 2) from the better of `h = n` and `start`.
+fn product_peak(pt: &Point<'_>, p: Vec3<f64>, s: f64, start: [f64; 2], steps: usize) -> [f64; 2] {
+    let o = pt.o;
+    let model = pt.mat.model;
+    let f = |x: [f64; 2]| light_derivs(o, p, s, x).0 + ndf_derivs(&model, x).0;
+    let mut x = [0.0, 0.0];
+    let mut fx = f(x);
+    let fs = f(start);
+    if fs > fx {
+        (x, fx) = (start, fs);
+    }
+    for _ in 0..steps {
+        let (_, gl, ex, gn) = light_derivs(o, p, s, x);
+        let (_, gp, hp) = ndf_derivs(&model, x);
+        let h = concave(ex, gn).add(&hp);
+        let g = [gl[0] + gp[0], gl[1] + gp[1]];
+        let step = h.inv().mul(g);
+        let mut d = [-step[0], -step[1]];
+        let mut moved = false;
+        for _ in 0..6 {
+            let xn = [x[0] + d[0], x[1] + d[1]];
+            let fnew = f(xn);
+            if fnew > fx {
+                (x, fx) = (xn, fnew);
+                moved = true;
+                break;
+            }
+            d = [0.5 * d[0], 0.5 * d[1]];
+        }
+        if !moved || d[0].hypot(d[1]) < 1e-9 * (1.0 + x[0].hypot(x[1])) {
+            break;
+        }
+    }
+    x
+}
+
+/// The mixture integral over `W ~ Gamma(k)` in `t = ln W` (module docs, step 4): per node
+/// `(ln weight, w)` such that `E_W[φ(W)] ≈ Σ e^{ln weight} φ(w)`; returns the count.
+fn gamma_nodes(
+    k: f64,
+    (bx, by): (f64, f64),
+    sigma: &Sym,
+    xl: [f64; 2],
+    set: &Settings,
+    out: &mut [(f64, f64); MAX_NODES],
+) -> usize {
+    let ln_phi = |w: f64| ln_normal(&Sym::diag(bx / (2.0 * w), by / (2.0 * w)).add(sigma), xl);
+    let h = |t: f64| k * t - t.exp() + ln_phi(t.exp());
+    let q0 = Sym::diag(1.0 / bx, 1.0 / by).quad(xl);
+    // The peak where the NDF dominates (Gamma(k + 1) at rate 1 + q0) or the light (Gamma(k)).
+    let (t1, t2) = (((k + 1.0) / (1.0 + q0)).ln(), k.ln());
+    let mut t = if h(t1) > h(t2) { t1 } else { t2 };
+    let d = 1e-3;
+    let mut curv = k.max(1e-3);
+    for _ in 0..set.newton {
+        let (hm, h0, hp) = (h(t - d), h(t), h(t + d));
+        let g = (hp - hm) / (2.0 * d);
+        let c = -(hp - 2.0 * h0 + hm) / (d * d);
+        if !(g.is_finite() && c.is_finite()) {
+            break;
+        }
+        if c > 1e-6 {
+            curv = c;
+            let step = (g / c).clamp(-2.0, 2.0);
+            t += step;
+            if step.abs() < 1e-4 {
+                break;
+            }
+        } else {
+            t += 0.5 * g.signum();
+        }
+    }
+    let sd = 1.0 / curv.sqrt();
+    let (z, om, n) = hermite(set.nodes);
+    let lg = ln_gamma(k);
+    for j in 0..n {
+        let tj = t + sd * z[j];
+        let w = tj.exp();
+        let lw = (sd * (2.0 * PI).sqrt() * om[j]).ln() + 0.5 * z[j] * z[j] + k * tj - w - lg;
+        out[j] = (lw, w);
+    }
+    n
+}
+
+/// `ln N(x; 0, C)` of a 2-D Gaussian.
+fn ln_normal(c: &Sym, x: [f64; 2]) -> f64 {
+    -(2.0 * PI).ln() - 0.5 * c.det().ln() - 0.5 * c.inv().quad(x)
+}
+
+/// The standard normal's `Φ(z)` and `φ(z)/Φ(z)`.
+fn normal_cdf_ratio(z: f64) -> (f64, f64) {
+    let pdf = (-0.5 * z * z).exp() / (2.0 * PI).sqrt();
+    if z < -6.0 {
+        let z2 = 1.0 / (z * z);
+        let ratio = -z / (1.0 - z2 + 3.0 * z2 * z2 - 15.0 * z2 * z2 * z2);
+        return (pdf / ratio, ratio);
+    }
+    let cdf = 0.5 * erfc(-z / std::f64::consts::SQRT_2);
+    (cdf, pdf / cdf)
+}
+
+/// The complementary error function to 1.2e-7 relative (Numerical Recipes' Chebyshev fit).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87
+                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
+}
+
+/// `K` and the Fresnel weight at the slope `x` (module docs); `x` is above the horizon.
+fn factors(pt: &Point<'_>, x: [f64; 2]) -> (f64, f64) {
+    let o = pt.o;
+    let (i, _, _, h) = incident(o, x);
+    let oh = o.dot(h).max(0.0);
+    let iz = i.z.max(1e-9);
+    let k = match pt.mat.model {
+        NdfModel::AshikhminShirley { .. } => (iz / o.z).min(1.0),
+        model => {
+            let g = if pt.mat.material.shadowing {
+                let id = identity();
+                let i = Vec3::new(i.x, i.y, iz).normalize();
+                smith_g1(&model, &id, i) * smith_g1(&model, &id, o)
+            } else {
+                1.0
+            };
+            g * oh / (o.z * h.z)
+        }
+    };
+    (k, schlick_weight(oh))
+}
+
+/// `K` and the Fresnel weight of the product lobe of mean `at` and covariance `c` (module docs,
+/// step 5): averaged over three sigma points where all lie above the horizon (the disc of
+/// centre `cxy`, radius `r`), else at `at`.
+fn lobe_factors(pt: &Point<'_>, at: [f64; 2], c: &Sym, cxy: [f64; 2], r: f64) -> (f64, f64) {
+    let (e1, e2, psi) = sym2_eigen(c.a, c.b, c.c);
+    let (cp, sp) = (psi.cos(), psi.sin());
+    let (s1, s2) = (e1.max(0.0).sqrt(), e2.max(0.0).sqrt());
+    let (mut ka, mut kb) = (0.0, 0.0);
+    for j in 0..3 {
+        let ang = 0.5 + j as f64 * 2.0 * PI / 3.0;
+        let (z1, z2) = (2f64.sqrt() * ang.cos(), 2f64.sqrt() * ang.sin());
+        let x = [
+            at[0] + s1 * z1 * cp - s2 * z2 * sp,
+            at[1] + s1 * z1 * sp + s2 * z2 * cp,
+        ];
+        if (x[0] - cxy[0]).hypot(x[1] - cxy[1]) >= r {
+            let (k, fw) = factors(pt, at);
+            return (k, k * fw);
+        }
+        let (k, fw) = factors(pt, x);
+        ka += k / 3.0;
+        kb += k * fw / 3.0;
+    }
+    (ka, kb)
+}
+
+/// `(a, b)` of [`super::point::LightTerms`] for the unit SG light `exp(2ν(v·p − 1))` (`p`
+/// local, `pt.o` above the surface) by the method of the module docs with
+/// [`Settings::default`].
+pub fn specular(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> (f64, f64) {
+    specular_with(pt, p, nu, &Settings::default())
+}
+
+/// [`specular`] with the given [`Settings`].
+pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (f64, f64) {
+    let o = pt.o;
+    if !(o.z > 0.0) {
+        return (0.0, 0.0);
+    }
+    let s = 2.0 * nu;
+    let hl = o + p;
+    let start = if hl.z > 1e-3 * hl.length() {
+        [hl.x / hl.z, hl.y / hl.z]
+    } else {
+        [0.0, 0.0]
+    };
+    let xs = product_peak(pt, p, s, start, set.newton);
+    // The light as a Gaussian at the peak (step 3).
+    let (l, g, ex, gn) = light_derivs(o, p, s, xs);
+    let nh = concave(ex, gn);
+    let h = Sym {
+        a: -nh.a,
+        b: -nh.b,
+        c: -nh.c,
+    };
+    let sigma = h.inv();
+    let dl = sigma.mul(g);
+    let xl = [xs[0] + dl[0], xs[1] + dl[1]];
+    let lstar = l + 0.5 * (g[0] * dl[0] + g[1] * dl[1]);
+    let light_norm = lstar + (2.0 * PI).ln() - 0.5 * h.det().ln();
+    // The mixture's nodes (step 4).
+    let ((bx, by), mix) = mixture(&pt.mat.model);
+    let mut nodes = [(0.0, 1.0); MAX_NODES];
+    let count = match mix {
+        Mixture::Gauss => 1,
+        Mixture::Gamma(k) => gamma_nodes(k, (bx, by), &sigma, xl, set, &mut nodes),
+    };
+    // Per node the product lobe, its horizon share and its factors (step 5).
+    let (cxy, r) = ([o.x / o.z, o.y / o.z], 1.0 / o.z);
+    let hx = h.mul(xl);
+    let (mut a, mut b) = (0.0, 0.0);
+    for &(lw, w) in &nodes[..count] {
+        let cn = Sym::diag(bx / (2.0 * w), by / (2.0 * w));
+        let value = (light_norm + lw + ln_normal(&cn.add(&sigma), xl)).exp();
+        if !(value.is_finite() && value > 0.0) {
+            continue;
+        }
+        let c = Sym::diag(2.0 * w / bx, 2.0 * w / by).add(&h).inv();
+        let m = c.mul(hx);
+        let (dx, dy) = (m[0] - cxy[0], m[1] - cxy[1]);
+        let dist = dx.hypot(dy);
+        let (frac, at) = if dist > 1e-12 * r {
+            let u = [dx / dist, dy / dist];
+            let sd = c.quad(u).sqrt();
+            let (cdf, ratio) = normal_cdf_ratio((r - dist) / sd);
+            let shift = -sd * ratio;
+            (cdf, [m[0] + u[0] * shift, m[1] + u[1] * shift])
+        } else {
+            (1.0, m)
+        };
+        let (ka, kb) = lobe_factors(pt, at, &c, cxy, r);
+        a += value * frac * ka;
+        b += value * frac * kb;
+    }
+    if a.is_finite() && b.is_finite() {
+        (a, b)
+    } else {
+        (0.0, 0.0)
+    }
+}
