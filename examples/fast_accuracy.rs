@@ -204,7 +204,13 @@ fn main() {
         println!("domain: {} cases in {:.1?}", cases.len(), t.elapsed());
         let mut rows: Rows = Vec::new();
         let mut worst: Vec<(f64, usize)> = Vec::new();
-        for (k, (c, (_, out))) in cases.iter().zip(&per_case).enumerate() {
+        let mut cub_worst: Vec<(f64, usize)> = Vec::new();
+        let zero = per_case.iter().filter(|(r, _)| !(*r > 0.0)).count();
+        println!("{zero} cases with a zero reference left out");
+        for (k, (c, (reference, out))) in cases.iter().zip(&per_case).enumerate() {
+            if !(*reference > 0.0) {
+                continue;
+            }
             let model = c.material.ndf;
             let mname = match model {
                 asg::render::scene::Ndf::Ggx { .. } => "ggx",
@@ -233,13 +239,32 @@ fn main() {
                 if name == "fast" {
                     worst.push((e.abs(), k));
                 }
+                if name == "cubature" {
+                    cub_worst.push((e.abs(), k));
+                }
                 rows.push((
                     name.clone(),
                     labels.iter().map(|l| (l.clone(), *e)).collect(),
                 ));
             }
         }
+        cub_worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for &(e, k) in cub_worst.iter().take(arg("--worst", 8)) {
+            let c = &cases[k];
+            println!(
+                "cubature {:+.3}: {:?} sh {} o {:?} p {:?} nu {:.3} ref {:.3e}",
+                e, c.material.ndf, c.material.shadowing, c.o, c.p, c.nu, per_case[k].0
+            );
+        }
         print(&rows, &["fast", "cubature", "tok24"]);
+        cub_worst.sort_by(|a, b| b.0.total_cmp(&a.0));
+        for &(e, k) in cub_worst.iter().take(arg("--worst", 8)) {
+            let c = &cases[k];
+            println!(
+                "cubature {:+.3}: {:?} sh {} o {:?} p {:?} nu {:.3} ref {:.3e}",
+                e, c.material.ndf, c.material.shadowing, c.o, c.p, c.nu, per_case[k].0
+            );
+        }
         worst.sort_by(|a, b| b.0.total_cmp(&a.0));
         for &(e, k) in worst.iter().take(arg("--worst", 8)) {
             let c = &cases[k];

@@ -12,8 +12,9 @@
 //! - the light sharpness `s = 2ν` log-uniform in `[1, 1e4]`;
 //! - the light axis: the mirror direction turned by up to 3 lobe widths
 //!   `w = min(√(1/s + α²), 0.5)` in a random direction; in half the cases (`near == false`) its
-//!   elevation is then replaced by one uniform from `max(2/√s, 15°)` below the horizon to 20°
-//!   above it (lights at and below the horizon);
+//!   elevation is then replaced by one uniform from `min(2/√s, 15°)` below the horizon to 20°
+//!   above it (lights at and below the horizon); an axis more than `min(2/√s, 15°)` below the
+//!   horizon (a light whose share above it is below `e^{−4}` of its peak) is drawn again;
 //! - Smith shadowing on or off, Fresnel none or `F0` uniform in `[0, 1]`, diffuse albedo `0` or
 //!   uniform in `[0, 1]`.
 //!
@@ -123,6 +124,24 @@ fn draw(r: &mut Stream) -> DomainCase {
     let o = Vec3::new(th.sin() * az.cos(), th.sin() * az.sin(), th.cos());
     let s = r.log_range(1.0, 1e4);
     let near = r.coin();
+    let below = (2.0 / s.sqrt()).min(15f64.to_radians());
+    let p = loop {
+        let p = axis(r, o, s, alpha, near, below);
+        if p.z >= -below.sin() {
+            break p;
+        }
+    };
+    DomainCase {
+        material,
+        o,
+        p,
+        nu: 0.5 * s,
+        near,
+    }
+}
+
+/// A light axis of the module docs' distribution.
+fn axis(r: &mut Stream, o: Vec3<f64>, s: f64, alpha: f64, near: bool, below: f64) -> Vec3<f64> {
     let mirror = Vec3::new(-o.x, -o.y, o.z);
     let w = (1.0 / s + alpha * alpha).sqrt().min(0.5);
     let d = r.range(0.0, 3.0) * w;
@@ -135,19 +154,11 @@ fn draw(r: &mut Stream) -> DomainCase {
     let v = mirror.cross(u);
     let side = u * psi.cos() + v * psi.sin();
     let turned = (mirror * d.cos() + side * d.sin()).normalize();
-    let p = if near {
+    if near {
         turned
     } else {
-        let below = (2.0 / s.sqrt()).max(15f64.to_radians());
         let e = r.range(-below, 20f64.to_radians());
         let az = turned.y.atan2(turned.x);
         Vec3::new(e.cos() * az.cos(), e.cos() * az.sin(), e.sin())
-    };
-    DomainCase {
-        material,
-        o,
-        p,
-        nu: 0.5 * s,
-        near,
     }
 }

@@ -11,16 +11,19 @@
 //! 1. **The NDF as Gaussians**: `P(x) = E_W[N(x; 0, B/(2W))]`, `B = diag(b_x, b_y)`. Beckmann
 //!    is one Gaussian (`W ≡ 1`, `B = diag(α_x², α_y²)`); GGX is the Student-t of 2 degrees of
 //!    freedom, `W ~ Gamma(1)`, `B = diag(α_x², α_y²)` (exact); Ashikhmin–Shirley's slope density
-//!    `∝ (1 + r²)^{−(e(φ)+3)/2}` is taken as the Student-t of `m − 2` degrees of freedom,
-//!    `W ~ Gamma(m/2 − 1)`, `B = m·diag(1/(n_u + 3), 1/(n_v + 3))`, `m` = [`as_tail`] (exact
-//!    when `n_u = n_v`). So `ln P = −(k + 1) ln(1 + xᵀB⁻¹x)` (`W ~ Gamma(k)`), or `−xᵀB⁻¹x`.
+//!    `∝ (1 + r²)^{−(e(φ)+3)/2}`, `e(φ) = n_u cos²φ + n_v sin²φ`, is taken as the Student-t of
+//!    `m − 2` degrees of freedom, `W ~ Gamma(m/2 − 1)`, `B = m·diag(1/(n_u + 3), 1/(n_v + 3))`
+//!    (the same curvature at `h = n`; exact when `n_u = n_v`), with `m = e(φ*) + 3` in the
+//!    direction `φ*` of the product's peak (step 2; [`as_tail`] while that peak is sought). So
+//!    `ln P = −(k + 1) ln(1 + xᵀB⁻¹x)` (`W ~ Gamma(k)`), or `−xᵀB⁻¹x`.
 //! 2. **The product's peak**: `ln L = s(2(o·v)(p·v)/|v|² − o·p − 1)`, `v = (x, y, 1)`, exactly, so
 //!    its gradient and Hessian are closed forms; damped Newton steps ([`Settings::newton`]) on
 //!    `ln L + ln P` from the better of `h = n` and the light's half vector `normalize(o + p)`
 //!    find the peak `x*`.
 //! 3. **The light as a Gaussian in slope space** at `x*`: `ln L ≈ l + gᵀδ − ½ δᵀHδ` with the exact
-//!    Hessian (Gauss–Newton's `s JᵀJ`, `J = ∂i/∂x`, where it is not positive definite): mean
-//!    `x_L = x* + H⁻¹g`, covariance `Σ = H⁻¹`, peak `l* = l + ½ gᵀH⁻¹g`.
+//!    Hessian (Gauss–Newton's `s JᵀJ`, `J = ∂i/∂x`, where it is not positive definite or where
+//!    its peak would exceed `ln L ≤ 0` by more than 1): mean `x_L = x* + H⁻¹g`, covariance `Σ = H⁻¹`, peak
+//!    `l* = l + ½ gᵀH⁻¹g`.
 //! 4. **The blur is exact per Gaussian**: `∫ L N(x; 0, C) dx = e^{l*} (2π/√|H|) N(x_L; 0, C + Σ)`.
 //!    The expectation over `W ~ Gamma(k)` is taken in `t = ln W`: the integrand
 //!    `e^{kt − e^t} N(x_L; 0, B/(2e^t) + Σ)/Γ(k)` is found at its peak `t*` (Newton, central
@@ -88,8 +91,8 @@ impl Default for Settings {
 /// The most Gauss–Hermite nodes.
 pub const MAX_NODES: usize = 5;
 
-/// Ashikhmin–Shirley's slope density as a Student-t: `m = ν_t + 2 = √((n_u + 3)(n_v + 3))`
-/// (`n + 3`, exact, when the exponents are equal).
+/// Ashikhmin–Shirley's slope density as a Student-t while the product's peak is sought:
+/// `m = ν_t + 2 = √((n_u + 3)(n_v + 3))` (`n + 3`, exact, when the exponents are equal).
 ///
 /// ```
 /// assert_eq!(asg::render::fast::as_tail(10.0, 10.0), 13.0);
@@ -132,7 +135,7 @@ pub fn hermite(n: usize) -> ([f64; MAX_NODES], [f64; MAX_NODES], usize) {
     }
 }
 
-/// `ln Γ(x)` for `x > 0` (Stirling's series after shifting to `x ≥ 8`), to 1e-12.
+/// `ln Γ(x)` for `x > 0` (Stirling's series after shifting to `x ≥ 8`), to 1e-9.
 ///
 /// ```
 /// let g = asg::render::fast::ln_gamma(5.0);
@@ -160,12 +163,17 @@ enum Mixture {
 }
 
 /// `B` and the mixture of the model (module docs, step 1).
-fn mixture(model: &NdfModel<f64>) -> ((f64, f64), Mixture) {
+fn mixture(model: &NdfModel<f64>, at: Option<[f64; 2]>) -> ((f64, f64), Mixture) {
     match *model {
         NdfModel::Beckmann { ax, ay } => ((ax * ax, ay * ay), Mixture::Gauss),
         NdfModel::Ggx { ax, ay } => ((ax * ax, ay * ay), Mixture::Gamma(1.0)),
         NdfModel::AshikhminShirley { nu, nv } => {
-            let m = as_tail(nu, nv);
+            let m = match at {
+                Some([x, y]) if x.hypot(y) > 1e-9 => {
+                    (nu * x * x + nv * y * y) / (x * x + y * y) + 3.0
+                }
+                _ => as_tail(nu, nv),
+            };
             (
                 (m / (nu + 3.0), m / (nv + 3.0)),
                 Mixture::Gamma(0.5 * m - 1.0),
@@ -272,7 +280,7 @@ fn concave(ex: Sym, gn: Sym) -> Sym {
 /// `ln P` (up to a constant), its gradient, and a negative definite Hessian (the Student-t's
 /// without its positive rank-one part).
 fn ndf_derivs(model: &NdfModel<f64>, x: [f64; 2]) -> (f64, [f64; 2], Sym) {
-    let ((bx, by), mix) = mixture(model);
+    let ((bx, by), mix) = mixture(model, None);
     let (gx, gy) = (x[0] / bx, x[1] / by);
     let q = x[0] * gx + x[1] * gy;
     match mix {
@@ -482,19 +490,26 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
     let xs = product_peak(pt, p, s, start, set.newton);
     // The light as a Gaussian at the peak (step 3).
     let (l, g, ex, gn) = light_derivs(o, p, s, xs);
-    let nh = concave(ex, gn);
-    let h = Sym {
-        a: -nh.a,
-        b: -nh.b,
-        c: -nh.c,
+    let gaussian = |nh: Sym| {
+        let h = Sym {
+            a: -nh.a,
+            b: -nh.b,
+            c: -nh.c,
+        };
+        let sigma = h.inv();
+        let dl = sigma.mul(g);
+        let lstar = l + 0.5 * (g[0] * dl[0] + g[1] * dl[1]);
+        (h, sigma, [xs[0] + dl[0], xs[1] + dl[1]], lstar)
     };
-    let sigma = h.inv();
-    let dl = sigma.mul(g);
-    let xl = [xs[0] + dl[0], xs[1] + dl[1]];
-    let lstar = l + 0.5 * (g[0] * dl[0] + g[1] * dl[1]);
+    // ln L ≤ 0: a quadratic whose peak exceeds it by more than 1 is no model of the light (Gauss–Newton's
+    // peak never does).
+    let (h, sigma, xl, lstar) = match gaussian(concave(ex, gn)) {
+        (.., lstar) if lstar > 1.0 => gaussian(gn),
+        model => model,
+    };
     let light_norm = lstar + (2.0 * PI).ln() - 0.5 * h.det().ln();
     // The mixture's nodes (step 4).
-    let ((bx, by), mix) = mixture(&pt.mat.model);
+    let ((bx, by), mix) = mixture(&pt.mat.model, Some(xs));
     let mut nodes = [(0.0, 1.0); MAX_NODES];
     let count = match mix {
         Mixture::Gauss => 1,
