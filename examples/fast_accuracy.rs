@@ -153,8 +153,8 @@ fn main() {
         print(&rows, &["fast", "cubature", "tok24", "paper"]);
         let mut worst: Vec<(f64, usize, usize)> = Vec::new();
         for (j, (_, fe)) in per_case.iter().enumerate() {
-            for k in 0..4 {
-                worst.push((fe[k].abs(), j, k));
+            for (k, e) in fe.iter().enumerate() {
+                worst.push((e.abs(), j, k));
             }
         }
         worst.sort_by(|a, b| b.0.total_cmp(&a.0));
@@ -205,10 +205,10 @@ fn main() {
         let mut rows: Rows = Vec::new();
         let mut worst: Vec<(f64, usize)> = Vec::new();
         let mut cub_worst: Vec<(f64, usize)> = Vec::new();
-        let zero = per_case.iter().filter(|(r, _)| !(*r > 0.0)).count();
+        let zero = per_case.iter().filter(|(r, _)| r.is_nan() || *r <= 0.0).count();
         println!("{zero} cases with a zero reference left out");
         for (k, (c, (reference, out))) in cases.iter().zip(&per_case).enumerate() {
-            if !(*reference > 0.0) {
+            if reference.is_nan() || *reference <= 0.0 {
                 continue;
             }
             let model = c.material.ndf;
@@ -218,7 +218,7 @@ fn main() {
                 asg::render::scene::Ndf::AshikhminShirley { .. } => "ashikhmin-shirley",
             };
             let th = c.o.z.acos().to_degrees();
-            let labels = vec![
+            let labels = [
                 "all".to_string(),
                 mname.to_string(),
                 if c.near { "near lobe" } else { "horizon" }.to_string(),

@@ -477,7 +477,7 @@ pub fn specular(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> (f64, f64) {
 /// [`specular`] with the given [`Settings`].
 pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (f64, f64) {
     let o = pt.o;
-    if !(o.z > 0.0) {
+    if o.z.is_nan() || o.z <= 0.0 {
         return (0.0, 0.0);
     }
     let s = 2.0 * nu;
