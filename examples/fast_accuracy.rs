@@ -3,7 +3,8 @@
 //! `cubature`, `tok24` and `paper` beside it, as median / p90 / max of `|error|` in percent.
 //!
 //! `cargo run --release --example fast_accuracy -- [--step N] [--domain N] [--seed S]
-//! [--threads T] [--nodes N] [--newton N] [--worst N] [--theta DEG]`
+//! [--threads T] [--nodes N] [--newton N] [--worst N] [--theta DEG] [--time REPS]`
+//! (`--time`: CPU ns per shaded point of each method on every grid case, one thread).
 
 use std::f64::consts::PI;
 
@@ -91,6 +92,9 @@ fn main() {
         newton: arg("--newton", Settings::default().newton),
     };
     println!("fast settings {set:?}");
+    if arg("--time", 0) > 0 {
+        time_methods(&set, arg("--time", 0));
+    }
     let others = [
         PointMethod::Cubature,
         PointMethod::Tok24,
@@ -205,7 +209,10 @@ fn main() {
         let mut rows: Rows = Vec::new();
         let mut worst: Vec<(f64, usize)> = Vec::new();
         let mut cub_worst: Vec<(f64, usize)> = Vec::new();
-        let zero = per_case.iter().filter(|(r, _)| r.is_nan() || *r <= 0.0).count();
+        let zero = per_case
+            .iter()
+            .filter(|(r, _)| r.is_nan() || *r <= 0.0)
+            .count();
         println!("{zero} cases with a zero reference left out");
         for (k, (c, (reference, out))) in cases.iter().zip(&per_case).enumerate() {
             if reference.is_nan() || *reference <= 0.0 {
@@ -282,4 +289,65 @@ fn main() {
             );
         }
     }
+}
+
+/// CPU ns per shaded point (one SG light, F0 0.04, k_d 0.2) of `fast`, `cubature`, `tok24`
+/// (GGX cases only) and `paper` on every grid case, `reps` times, one thread.
+fn time_methods(set: &Settings, reps: usize) {
+    use asg::render::point::shade_point;
+    use asg::render::sgfit::RgbSg;
+    use asg::render::shade::local_frame;
+    let cases = grid::cases();
+    let inputs: Vec<_> = cases
+        .iter()
+        .map(|c| {
+            let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
+            let (o, p) = c.geometry();
+            (mat, o, p, 0.5 * c.sharpness, c.model)
+        })
+        .collect();
+    let time = |name: &str,
+                ggx_only: bool,
+                f: &dyn Fn(&Prepared, asg::Vec3<f64>, asg::Vec3<f64>, f64) -> f64| {
+        let mut sink = 0.0;
+        let mut count = 0usize;
+        let t = std::time::Instant::now();
+        for _ in 0..reps {
+            for (mat, o, p, nu, model) in &inputs {
+                if ggx_only && *model != 0 {
+                    continue;
+                }
+                sink += f(mat, *o, *p, *nu);
+                count += 1;
+            }
+        }
+        let ns = t.elapsed().as_nanos() as f64 / count as f64;
+        println!("{name:<10} {ns:>9.0} ns/point ({count} points, checksum {sink:.3e})");
+        ns
+    };
+    println!("CPU, one thread, test profile (opt-level 2), every grid case x {reps}:");
+    time("fast", false, &|mat, o, p, nu| {
+        let (a, b, d) = fast_terms(&Point { mat, o }, p, nu, set);
+        0.04 * a + 0.96 * b + 0.2 / PI * d
+    });
+    time("cubature", false, &|mat, o, p, nu| {
+        let t = light_terms(PointMethod::Cubature, &Point { mat, o }, p, nu).unwrap();
+        0.04 * t.a + 0.96 * t.b + 0.2 / PI * t.diffuse
+    });
+    time("paper", false, &|mat, o, p, nu| {
+        let light = RgbSg::new(p, nu, [1.0; 3]).unwrap();
+        shade_point(PointMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
+    });
+    time("fast ggx", true, &|mat, o, p, nu| {
+        let (a, b, d) = fast_terms(&Point { mat, o }, p, nu, set);
+        0.04 * a + 0.96 * b + 0.2 / PI * d
+    });
+    time("tok24 ggx", true, &|mat, o, p, nu| {
+        let t = light_terms(PointMethod::Tok24, &Point { mat, o }, p, nu).unwrap();
+        0.04 * t.a + 0.96 * t.b + 0.2 / PI * t.diffuse
+    });
+    time("paper ggx", true, &|mat, o, p, nu| {
+        let light = RgbSg::new(p, nu, [1.0; 3]).unwrap();
+        shade_point(PointMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
+    });
 }
