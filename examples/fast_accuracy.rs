@@ -292,7 +292,7 @@ fn main() {
 }
 
 /// One shaded point's radiance from `(material, o, p, ν)`.
-type PointFn = dyn Fn(&Prepared, asg::Vec3<f64>, asg::Vec3<f64>, f64) -> f64;
+type PointFn<'a> = dyn Fn(&Prepared, asg::Vec3<f64>, asg::Vec3<f64>, f64) -> f64 + 'a;
 
 /// CPU ns per shaded point (one SG light, F0 0.04, k_d 0.2) of `fast`, `cubature`, `tok24`
 /// (GGX cases only) and `paper` on every grid case, `reps` times, one thread.
@@ -309,7 +309,7 @@ fn time_methods(set: &Settings, reps: usize) {
             (mat, o, p, 0.5 * c.sharpness, c.model)
         })
         .collect();
-    let time = |name: &str, ggx_only: bool, f: &PointFn| {
+    let time = |name: &str, ggx_only: bool, f: &PointFn<'_>| {
         let mut sink = 0.0;
         let mut count = 0usize;
         let t = std::time::Instant::now();
