@@ -1,11 +1,14 @@
 //! Timing of the blocking calls: [`Timed`] (device time between timestamps around the
-//! dispatches, and the wall time of the whole call) and the timestamp queries behind it.
+//! dispatches, and the wall time of the whole call; made by [`super::run::timed`]) and the
+//! timestamp queries behind it.
 
 use std::time::{Duration, Instant};
 
 use ash::vk;
 
 use super::device::Device;
+use super::pending::Retired;
+use super::usage::Kind;
 use crate::error::{vk_error, Result};
 
 /// A result with the time it took.
@@ -24,7 +27,8 @@ pub struct Timed<T> {
 }
 
 impl<T> Timed<T> {
-    /// `value` with the device time `device_time` and the wall time since `start`.
+    /// `value` with the device time `device_time` and the wall time since `start` (for a call
+    /// that runs [`super::run::run_chunked`] itself; [`super::run::timed`] makes it otherwise).
     pub(crate) fn since(start: Instant, value: T, device_time: Option<Duration>) -> Self {
         Self {
             value,
@@ -50,9 +54,11 @@ impl<'a> Timer<'a> {
         let info = vk::QueryPoolCreateInfo::default()
             .query_type(vk::QueryType::TIMESTAMP)
             .query_count(2);
+        dev.fault("vkCreateQueryPool")?;
         // SAFETY: valid device; destroyed in Drop.
         let pool = unsafe { dev.device().create_query_pool(&info, None) }
             .map_err(vk_error("vkCreateQueryPool"))?;
+        dev.count_live(Kind::QueryPool);
         Ok(Some(Self {
             dev,
             pool,
@@ -131,7 +137,7 @@ impl<'a> Timer<'a> {
 
 impl Drop for Timer<'_> {
     fn drop(&mut self) {
-        // SAFETY: created in `new`; every submission using it has completed.
-        unsafe { self.dev.device().destroy_query_pool(self.pool, None) };
+        // Created in `new`; every submission using it has completed or is pending.
+        self.dev.retire(Retired::QueryPool(self.pool));
     }
 }
