@@ -12,8 +12,8 @@ use asg::render::domain::{self, DomainCase};
 use asg::render::fast::{self, Settings};
 use asg::render::grid::{self, Stats};
 use asg::render::integrand::Point;
-use asg::render::method::diffuse_sg_fitted;
-use asg::render::point::{light_terms, PointMethod};
+use asg::render::method::ShadingMethod;
+use asg::render::point::light_terms;
 use asg::render::shade::Prepared;
 
 fn arg(name: &str, default: usize) -> usize {
@@ -41,7 +41,7 @@ fn parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R +
 
 fn fast_terms(pt: &Point<'_>, p: asg::Vec3<f64>, nu: f64, set: &Settings) -> (f64, f64, f64) {
     let (a, b) = fast::specular_with(pt, p, nu, set);
-    (a, b, diffuse_sg_fitted(p.z, nu))
+    (a, b, pt.diffuse(p, nu))
 }
 
 fn print(rows: &Rows, methods: &[&str]) {
@@ -96,9 +96,9 @@ fn main() {
         time_methods(&set, arg("--time", 0));
     }
     let others = [
-        PointMethod::Cubature,
-        PointMethod::Tok24,
-        PointMethod::Paper,
+        ShadingMethod::Cubature,
+        ShadingMethod::Tok24,
+        ShadingMethod::Paper,
     ];
     if step > 0 {
         let th = arg("--theta", 999);
@@ -168,14 +168,14 @@ fn main() {
                 "fast {:+.3} variant {k}: {:?} cub {:?}",
                 fe[k],
                 rec.case,
-                rec.errors(PointMethod::Cubature).map(|e| e[k])
+                rec.errors(ShadingMethod::Cubature).map(|e| e[k])
             );
             if arg("--diag", 0) == 1 {
                 let c = &rec.case;
                 let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
                 let (o, p) = c.geometry();
                 let r = light_terms(
-                    PointMethod::Reference,
+                    ShadingMethod::Reference,
                     &Point { mat: &mat, o },
                     p,
                     0.5 * c.sharpness,
@@ -191,11 +191,11 @@ fn main() {
         let per_case = parallel(&cases, threads, |c: &DomainCase| {
             let mat = Prepared::new(&c.material).expect("material");
             let pt = Point { mat: &mat, o: c.o };
-            let r = light_terms(PointMethod::Reference, &pt, c.p, c.nu).expect("reference");
+            let r = light_terms(ShadingMethod::Reference, &pt, c.p, c.nu).expect("reference");
             let reference = c.radiance(r.a, r.b, r.diffuse);
             let (a, b, d) = fast_terms(&pt, c.p, c.nu, &set);
             let mut out = vec![("fast".to_string(), c.radiance(a, b, d) / reference - 1.0)];
-            for m in [PointMethod::Cubature, PointMethod::Tok24] {
+            for m in [ShadingMethod::Cubature, ShadingMethod::Tok24] {
                 if let Ok(t) = light_terms(m, &pt, c.p, c.nu) {
                     out.push((
                         m.name().into(),
@@ -332,23 +332,23 @@ fn time_methods(set: &Settings, reps: usize) {
         0.04 * a + 0.96 * b + 0.2 / PI * d
     });
     time("cubature", false, &|mat, o, p, nu| {
-        let t = light_terms(PointMethod::Cubature, &Point { mat, o }, p, nu).unwrap();
+        let t = light_terms(ShadingMethod::Cubature, &Point { mat, o }, p, nu).unwrap();
         0.04 * t.a + 0.96 * t.b + 0.2 / PI * t.diffuse
     });
     time("paper", false, &|mat, o, p, nu| {
         let light = RgbSg::new(p, nu, [1.0; 3]).unwrap();
-        shade_point(PointMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
+        shade_point(ShadingMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
     });
     time("fast ggx", true, &|mat, o, p, nu| {
         let (a, b, d) = fast_terms(&Point { mat, o }, p, nu, set);
         0.04 * a + 0.96 * b + 0.2 / PI * d
     });
     time("tok24 ggx", true, &|mat, o, p, nu| {
-        let t = light_terms(PointMethod::Tok24, &Point { mat, o }, p, nu).unwrap();
+        let t = light_terms(ShadingMethod::Tok24, &Point { mat, o }, p, nu).unwrap();
         0.04 * t.a + 0.96 * t.b + 0.2 / PI * t.diffuse
     });
     time("paper ggx", true, &|mat, o, p, nu| {
         let light = RgbSg::new(p, nu, [1.0; 3]).unwrap();
-        shade_point(PointMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
+        shade_point(ShadingMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
     });
 }

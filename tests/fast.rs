@@ -13,8 +13,8 @@ use asg::render::domain::{self, DomainCase};
 use asg::render::fast::{self, hermite, ln_gamma};
 use asg::render::grid::{self, Stats};
 use asg::render::integrand::Point;
-use asg::render::method::diffuse_sg_fitted;
-use asg::render::point::{light_terms, LightTerms, PointMethod};
+use asg::render::method::ShadingMethod;
+use asg::render::point::{light_terms, LightTerms};
 use asg::render::scene::{Material, Ndf};
 use asg::render::shade::Prepared;
 
@@ -25,7 +25,7 @@ fn fast_terms(pt: &Point<'_>, p: Vec3<f64>, nu: f64, scale: f64) -> LightTerms {
     LightTerms {
         a: scale * a,
         b: scale * b,
-        diffuse: scale * diffuse_sg_fitted(p.z, nu),
+        diffuse: scale * pt.diffuse(p, nu),
     }
 }
 
@@ -44,9 +44,9 @@ fn parallel<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R>
 /// Per grid case: the record of the other methods and `fast`'s four variant errors.
 fn grid_run(cases: &[grid::Case], scale: f64) -> Vec<(grid::Record, [f64; 4])> {
     let others = [
-        PointMethod::Cubature,
-        PointMethod::Tok24,
-        PointMethod::Paper,
+        ShadingMethod::Cubature,
+        ShadingMethod::Tok24,
+        ShadingMethod::Paper,
     ];
     parallel(cases, |c| {
         let rec = grid::run_case(c, &others, None).expect("grid case");
@@ -102,7 +102,7 @@ fn check_grid(run: &[(grid::Record, [f64; 4])]) -> Result<(), String> {
     }
     for (name, keep) in &buckets()[4..] {
         let ours = fast_errors(run, keep);
-        for m in [PointMethod::Tok24, PointMethod::Paper] {
+        for m in [ShadingMethod::Tok24, ShadingMethod::Paper] {
             let them = Stats::of(&grid::errors_where(
                 &run.iter().map(|(r, _)| r.clone()).collect::<Vec<_>>(),
                 m,
@@ -131,7 +131,7 @@ fn domain_errors(cases: &[DomainCase], scale: f64) -> Vec<f64> {
     let e: Vec<Option<f64>> = parallel(cases, |c| {
         let mat = Prepared::new(&c.material).expect("material");
         let pt = Point { mat: &mat, o: c.o };
-        let r = light_terms(PointMethod::Reference, &pt, c.p, c.nu).expect("reference");
+        let r = light_terms(ShadingMethod::Reference, &pt, c.p, c.nu).expect("reference");
         let t = fast_terms(&pt, c.p, c.nu, scale);
         let reference = c.radiance(r.a, r.b, r.diffuse);
         (reference > 0.0).then(|| c.radiance(t.a, t.b, t.diffuse) / reference - 1.0)
@@ -147,9 +147,9 @@ fn domain_errors(cases: &[DomainCase], scale: f64) -> Vec<f64> {
 
 fn check_domain(e: &[f64]) -> Result<(), String> {
     let s = Stats::of(e);
-    // Measured on the 60 cases of seed 7 (59 kept): median 3.5e-2, p90 0.295 (the goal,
-    // median ≤ 1.5 % and p90 ≤ 8 %, is not met).
-    let (med, p90) = ((2.8e-2, 4.4e-2), (0.24, 0.36));
+    // Measured on the 60 cases of seed 7 (59 kept): median 1.66e-2, p90 0.196 (the issue's
+    // goal, median ≤ 1.5 % and p90 ≤ 8 %, is not met).
+    let (med, p90) = ((1.3e-2, 2.1e-2), (0.16, 0.24));
     if !(s.median > med.0 && s.median < med.1 && s.p90 > p90.0 && s.p90 < p90.1) {
         return Err(format!("fast on the domain sample: {s:?}"));
     }
@@ -242,7 +242,7 @@ fn no_hard_zeros_no_blow_ups() {
                 let pt = Point { mat: &mat, o };
                 for nu in [2.0, 50.0] {
                     let (fa, fb) = fast::specular(&pt, p, nu);
-                    let r = light_terms(PointMethod::Reference, &pt, p, nu).unwrap();
+                    let r = light_terms(ShadingMethod::Reference, &pt, p, nu).unwrap();
                     assert!(fa.is_finite() && fb.is_finite(), "{ndf:?} {o:?} {p:?} {nu}");
                     if r.a > 1e-12 {
                         let ratio = fa / r.a;

@@ -37,7 +37,8 @@
 //!    lobe cut by that half-plane), or taken at that mean where a sigma point lies beyond the
 //!    horizon. So a light behind the lobe or below the horizon keeps its share: no hard zero.
 //!
-//! Diffuse: [`super::method::diffuse_sg_fitted`].
+//! Diffuse: [`Point::diffuse`] ([`super::integrand::diffuse_integral`]). CPU only (no GLSL
+//! twin yet).
 //!
 //! ```
 //! use asg::render::fast::specular;
@@ -67,7 +68,8 @@ use crate::math::ndf::NdfModel;
 use crate::math::product::sym2_eigen;
 use crate::math::Vec3;
 
-use super::integrand::{identity, schlick_weight, Point};
+use super::integrand::{identity, schlick_weight, LightTerms, Point};
+use crate::error::Result;
 
 /// The method's sizes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -467,7 +469,19 @@ fn lobe_factors(pt: &Point<'_>, at: [f64; 2], c: &Sym, cxy: [f64; 2], r: f64) ->
     (ka, kb)
 }
 
-/// `(a, b)` of [`super::point::LightTerms`] for the unit SG light `exp(2ν(v·p − 1))` (`p`
+/// The [`LightTerms`] of the unit SG light `exp(2ν(v·p − 1))` (`p` local) at a point by the
+/// method of the module docs: `(a, b)` of [`specular`], the diffuse of [`Point::diffuse`]
+/// (the `fast` row of [`super::method::ShadingMethod`]).
+pub fn light_terms(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> Result<LightTerms> {
+    let (a, b) = specular(pt, p, nu);
+    Ok(LightTerms {
+        a,
+        b,
+        diffuse: pt.diffuse(p, nu),
+    })
+}
+
+/// `(a, b)` of [`LightTerms`] for the unit SG light `exp(2ν(v·p − 1))` (`p`
 /// local, `pt.o` above the surface) by the method of the module docs with
 /// [`Settings::default`].
 pub fn specular(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> (f64, f64) {

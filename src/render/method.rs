@@ -31,11 +31,14 @@ use super::material::Prepared;
 use super::scene::Light;
 use super::sgfit::RgbSg;
 use super::shade::{add_lights, shade_asg, Rgb};
-use super::{cubature, paper_peak, reference_terms, tok24};
+use super::{cubature, fast, paper_peak, reference_terms, tok24};
 
 /// A shading method (the table: [`ShadingMethod::info`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ShadingMethod {
+    /// The NDF as a scale mixture of Gaussians blurred by each SG light (f64, CPU only;
+    /// [`super::fast`]).
+    Fast,
     /// Half-vector cubature of the true BRDF·cosine against each SG light
     /// ([`super::cubature`]).
     Cubature,
@@ -91,8 +94,9 @@ pub struct MethodInfo {
 
 impl ShadingMethod {
     /// Every method, the default ([`ShadingMethod::ACCURATE`]) first.
-    pub const ALL: [ShadingMethod; 5] = [
+    pub const ALL: [ShadingMethod; 6] = [
         ShadingMethod::Cubature,
+        ShadingMethod::Fast,
         ShadingMethod::PaperPeak,
         ShadingMethod::Tok24,
         ShadingMethod::Paper,
@@ -110,6 +114,13 @@ impl ShadingMethod {
     /// The method's row of the table.
     pub const fn info(self) -> MethodInfo {
         match self {
+            ShadingMethod::Fast => MethodInfo {
+                name: "fast",
+                about: "the NDF as a scale mixture of Gaussians blurred by each light lobe",
+                twin: "render::fast::light_terms",
+                kernel: Kernel::PerLight(fast::light_terms),
+                glsl: None,
+            },
             ShadingMethod::Cubature => MethodInfo {
                 name: "cubature",
                 about: "half-vector cubature of the true BRDF·cosine against each light lobe",
