@@ -17,7 +17,9 @@
 //! [`render_cpu_with`] (any method).
 
 pub mod cubature;
+pub mod domain;
 pub mod envmap;
+pub mod fast;
 pub mod features;
 #[cfg(feature = "gpu")]
 pub mod gbuffer;
