@@ -1768,9 +1768,9 @@ fn ray_traced(lib: &Context, width: u32, height: u32) -> Result<Option<(Option<f
         .collect::<Result<Vec<_>>>()?;
     let features = asg::render::features::Features::of_scene(&scene, &prepared, &sgs, WARP);
     // Once to build the pipeline, then timed.
-    asg::render::gpu::render_gpu(lib, &scene, &prepared, &sgs, &features)?;
+    asg::render::raytrace::render_gpu(lib, &scene, &prepared, &sgs, &features)?;
     let start = std::time::Instant::now();
-    let r = asg::render::gpu::render_gpu(lib, &scene, &prepared, &sgs, &features)?;
+    let r = asg::render::raytrace::render_gpu(lib, &scene, &prepared, &sgs, &features)?;
     let wall = start.elapsed().as_secs_f64();
     let px = f64::from(width) * f64::from(height);
     Ok(Some((

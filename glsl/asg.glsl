@@ -29,6 +29,10 @@ struct AsgSg {
 // unspecified, the clamp gives the same 0 the Rust twin gets.
 const float ASG_EXP_FLOOR = -128.0;
 
+// The largest finite f32 (Rust's f32::MAX; src/glsl.rs checks it): a value above it has
+// overflowed.
+const float ASG_F32_MAX = 3.4028235e38;
+
 // 2^126 and log2(e) for asg_eval's exponent.
 const float ASG_TWO_126 = 8.507059e37;
 const float ASG_LOG2_E = 1.44269504;

@@ -15,7 +15,7 @@
 //   6: AsgLightPacked asg_lights[]  (std430, declared by asg_library.glsl)
 // Push constants: GbufferPush (the eye, the tile, the material count).
 // Specialization constants: 0, 1 the workgroup size, 2 to 13 those of ASG_SHADING_CONSTANTS
-// (shading_layout.glsl; src/render/gpu.rs shade_constants).
+// (shading_layout.glsl; render::features::ShadeConstant).
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;
 

@@ -30,7 +30,7 @@ float asg_inner_asg_sg(Asg g, AsgSg h) {
         return asg_nan();
     }
     float v = asg_eval(c, h.p);
-    return v <= 3.4e38 ? v : asg_nan();
+    return v <= ASG_F32_MAX ? v : asg_nan();
 }
 
 // <G1, G2> ~= integral of the product lobe (docs/math.md §5). NaN where the Rust twin errs.
@@ -124,7 +124,7 @@ float asg_inner_asg_sg_laplace(Asg g, AsgSg h) {
             s = -cur.yz / gn * 0.25;
         }
         float len = length(s);
-        if (!(len <= 3.4e38) || len <= 4.0 * 1.1920929e-7) {
+        if (!(len <= ASG_F32_MAX) || len <= 4.0 * 1.1920929e-7) {
             break;
         }
         if (len > 0.5) {
@@ -149,7 +149,7 @@ float asg_inner_asg_sg_laplace(Asg g, AsgSg h) {
             break;
         }
     }
-    if (!(cur.x <= 3.4e38)) {
+    if (!(cur.x <= ASG_F32_MAX)) {
         return 0.0;
     }
     vec4 e = asg_sym2_eigen(hess.x, hess.y, hess.z);
@@ -163,7 +163,7 @@ float asg_inner_asg_sg_laplace(Asg g, AsgSg h) {
     } else {
         value = asg_integral_exact(bl, bm) * exp(max(g.log_c + h.log_c - cur.x, ASG_EXP_FLOOR));
     }
-    return value <= 3.4e38 ? value : asg_nan();
+    return value <= ASG_F32_MAX ? value : asg_nan();
 }
 
 #endif

@@ -162,11 +162,11 @@ float asg_integral(Asg g, uint method) {
     }
     float unit = asg_unit_integral(g.lambda, g.mu, method);
     // Written so that NaN fails it too.
-    if (!(unit >= 0.0 && unit <= 3.4e38)) {
+    if (!(unit >= 0.0 && unit <= ASG_F32_MAX)) {
         return asg_nan();
     }
     float value = unit * exp(min(g.log_c, 88.75));
-    if (!(value <= 3.4e38)) {
+    if (!(value <= ASG_F32_MAX)) {
         return asg_nan();
     }
     return value;

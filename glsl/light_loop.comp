@@ -55,7 +55,7 @@ vec3 asg_inner_asg_rgb_sgs(Asg g) {
         sum += vec3(asg_inner_asg_sg(g, r), asg_inner_asg_sg(g, gr), asg_inner_asg_sg(g, b));
     }
     // Overflow to +-inf is the Rust twin's error (a comparison, not isinf(): see asg_is_zero).
-    return mix(sum, vec3(asg_nan()), greaterThan(abs(sum), vec3(3.4028235e38)));
+    return mix(sum, vec3(asg_nan()), greaterThan(abs(sum), vec3(ASG_F32_MAX)));
 }
 
 void main() {

@@ -57,7 +57,7 @@ void main() {
                                   : ashikhmin_shirley(p.t_p.xyz, p.b_q.xyz, p.n.xyz, p.t_p.w, p.b_q.w);
     // Not finite in f32 (1/alpha^2 beyond f32 for alpha below about 1e-19): flag it. Written as
     // comparisons (a compiler may assume no infinities for isinf).
-    if (!(g.lambda <= 3.4e38) || !(g.mu <= 3.4e38)) {
+    if (!(g.lambda <= ASG_F32_MAX) || !(g.mu <= ASG_F32_MAX)) {
         g.log_c = asg_nan();
     }
     lobes_out[i] = asg_pack(g);

@@ -4,7 +4,7 @@
 // shaded as a G-buffer texel by asg_shade_gbuffer (gbuffer.glsl): the very entry the G-buffer
 // pass (gbuffer.comp) runs on a host's G-buffer, so the main job and the engine path share the
 // shading code. RGBA32F out (alpha 1 = hit; a miss gets the SG mixture's radiance and alpha 0).
-// Host side and the #[repr(C)] twins of the buffers: src/render/gpu.rs.
+// Host side and the #[repr(C)] twins of the buffers: src/render/raytrace.rs.
 //
 // Bindings (set 0, std430 storage buffers):
 //   0: AsgShadeHeader asg_header (camera basis, image size, object count)
@@ -14,7 +14,7 @@
 //   5: vec4 pixels[] (the rows [range.base, range.base + range.count) of the image, row-major
 //      from row range.base)
 // Push constants: Range { count, base } = the rows of this dispatch.
-// Specialization constants (src/render/gpu.rs shade_constants, from render::features::Features):
+// Specialization constants (render::features::ShadeConstant, from render::features::Features):
 //   0, 1: workgroup size x, y; 2 to 13: ASG_SHADING_CONSTANTS (shading_layout.glsl).
 
 layout(local_size_x_id = 0, local_size_y_id = 1, local_size_z = 1) in;

@@ -183,7 +183,7 @@ vec3 asg_inner_asg_rgb_sg(Asg g, AsgRgbSg h) {
     float quad = lh * lx * lx + mh * ly * ly;
     vec3 e = (vec3(g.log_c) + h.log_c + log_scale) - quad;
     vec3 v = exp(max(e, vec3(ASG_EXP_FLOOR))) * pz;
-    return mix(v, vec3(0.0), greaterThan(v, vec3(3.4e38)));
+    return mix(v, vec3(0.0), greaterThan(v, vec3(ASG_F32_MAX)));
 }
 
 // The amplitude-independent part of the exact SG inner product (docs/math.md §5, 8.9): with
@@ -487,7 +487,7 @@ vec2 asg_cubature_specular(AsgLightPoint c) {
             y = hl.y / hl.z;
         }
     }
-    if (!(fx <= 3.4e38)) {
+    if (!(fx <= ASG_F32_MAX)) {
         return vec2(0.0);
     }
     float alpha = c.model == ASG_NDF_ASHIKHMIN_SHIRLEY

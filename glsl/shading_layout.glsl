@@ -1,11 +1,11 @@
 // Buffer layouts of the shading (std430): the twins of the #[repr(C)] structs in
-// src/render/gpu.rs, the shading methods, and the declarations a shader that shades makes
+// src/render/raytrace.rs, the shading methods, and the declarations a shader that shades makes
 // (ASG_SHADING_CONSTANTS, used by asg_library.glsl). Data layout only; the functions are in
 // shading.glsl. Names: types Asg<Name>, constants and macros ASG_<NAME> (asg_library.glsl).
 #ifndef ASG_SHADING_LAYOUT_GLSL
 #define ASG_SHADING_LAYOUT_GLSL
 
-// The most NDF lobes per material (GGX fits have 1 to 4): src/render/gpu.rs LOBE_COUNT_MAX.
+// The most NDF lobes per material (GGX fits have 1 to 4): src/render/raytrace.rs LOBE_COUNT_MAX.
 #define ASG_LOBE_COUNT_MAX 4
 
 // Camera basis (src/render/trace.rs CameraBasis; xyz used) and (width, height, objects, 0).
@@ -66,8 +66,7 @@ struct AsgLightPacked {
 const uint ASG_METHOD_PAPER = 0u;
 const uint ASG_METHOD_CUBATURE = 1u;
 
-// The specialization constants of the shading, by constant id (src/render/gpu.rs
-// shade_constants, render::gbuffer::GbufferPass::specialization; ids 0 and 1 are a compute
+// The specialization constants of the shading, by constant id (render::features::ShadeConstant, render::gbuffer::GbufferPass::specialization; ids 0 and 1 are a compute
 // kernel's workgroup size): 2 ASG_ANISOTROPIC, 3 ASG_WARP_CROSS (full warp, else no Eq. 10),
 // 4 ASG_FRESNEL, 5 ASG_SHADOWING, 6 ASG_DIFFUSE, 7 ASG_HAS_AS, 8 ASG_HAS_MICROFACET,
 // 9 ASG_SG_COUNT, 10 ASG_LIGHT_COUNT, 11 ASG_LOBE_COUNT (loop bounds), 12 ASG_METHOD,

@@ -10,7 +10,7 @@
 // The includer defines ASG_TRACE_SET and ASG_TRACE_BINDING first: the scene is then the two
 // std430 storage buffers at bindings ASG_TRACE_BINDING (AsgShadeHeader asg_header) and
 // ASG_TRACE_BINDING + 1 (AsgObjectPacked asg_objects[]) of that set (the structs of
-// shading_layout.glsl; src/render/gpu.rs GpuShadeHeader, GpuObject).
+// shading_layout.glsl; src/render/raytrace.rs GpuShadeHeader, GpuObject).
 #ifndef ASG_TRACE_GLSL
 #define ASG_TRACE_GLSL
 
@@ -35,7 +35,11 @@ vec3 asg_camera_ray(AsgShadeHeader cam, float x, float y) {
     return normalize(cam.forward.xyz + cam.right.xyz * sx + cam.up.xyz * sy);
 }
 
-// The nearest hit of origin + t dir (t > 1e-9, dir unit) among the header's objects. Spheres use
+// The least ray parameter t of a hit (a ray does not hit the surface it starts on). Rust twin:
+// render::trace::RAY_EPSILON.
+const float ASG_RAY_EPSILON = 1e-9;
+
+// The nearest hit of origin + t dir (t > ASG_RAY_EPSILON, dir unit) among the header's objects. Spheres use
 // the stable discriminant r^2 - |oc - (oc.dir) dir|^2 (Hearn-Baker; the same number as the Rust
 // twin's b^2 - (|oc|^2 - r^2) without its cancellation) and the normal normalize(oc + t dir).
 // Rust twin: render::trace::intersect.
@@ -61,8 +65,8 @@ AsgHit asg_intersect(vec3 origin, vec3 dir) {
                 continue;
             }
             float sq = sqrt(disc);
-            t = -b - sq > 1e-9 ? -b - sq : -b + sq;
-            if (t <= 1e-9) {
+            t = -b - sq > ASG_RAY_EPSILON ? -b - sq : -b + sq;
+            if (t <= ASG_RAY_EPSILON) {
                 continue;
             }
             n = normalize(oc + dir * t);
@@ -74,7 +78,7 @@ AsgHit asg_intersect(vec3 origin, vec3 dir) {
                 continue;
             }
             t = dot(ob.a.xyz - origin, n) / denom;
-            if (t <= 1e-9) {
+            if (t <= ASG_RAY_EPSILON) {
                 continue;
             }
             tangent = ob.c.xyz;

@@ -146,4 +146,24 @@ mod tests {
         assert!(source(ENTRY).is_some());
         assert!(source("shade.comp").is_none() && source("nope.glsl").is_none());
     }
+
+    /// `ASG_F32_MAX` of `asg.glsl` is Rust's `f32::MAX`, and no kernel or include writes the
+    /// maximum as a literal of its own.
+    #[test]
+    fn f32_max_is_named_once() {
+        let decl = "const float ASG_F32_MAX = ";
+        let text = source("asg.glsl").unwrap();
+        let line = text.lines().find(|l| l.starts_with(decl)).unwrap();
+        let value: f32 = line[decl.len()..].trim_end_matches(';').parse().unwrap();
+        assert_eq!(value, f32::MAX);
+        for e in std::fs::read_dir(DIR).unwrap() {
+            let path = e.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            for literal in ["3.4e38", "3.40282e38", "3.4028235e38"] {
+                let n = text.matches(literal).count();
+                let own = usize::from(path.ends_with("asg.glsl") && literal == "3.4028235e38");
+                assert_eq!(n, own, "{} writes {literal}", path.display());
+            }
+        }
+    }
 }

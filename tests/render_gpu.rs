@@ -1,4 +1,4 @@
-//! The shading kernel (`glsl/shade.comp`, `asg::render::gpu::render_gpu`) against its CPU twin
+//! The shading kernel (`glsl/shade.comp`, `asg::render::raytrace::render_gpu`) against its CPU twin
 //! (`render::render_cpu`: `trace::intersect` + `shade::shade_asg` in f64), and its
 //! specialisations against the general kernel, on lavapipe (or `ASG_DEVICE`) with the validation
 //! layer on and every validation message an error.
@@ -12,12 +12,10 @@ mod common_gpu;
 use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
-use asg::render::gpu::{
-    check_inputs, render_gpu, render_gpu_rows, shade_constants, LOBE_COUNT_MAX,
-};
 use asg::render::image::Image;
 use asg::render::material::Prepared;
 use asg::render::method::{Shading, ShadingMethod};
+use asg::render::raytrace::{check_inputs, render_gpu, render_gpu_rows, LOBE_COUNT_MAX};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene, Sphere};
 use asg::render::sgfit::RgbSg;
 use asg::render::{object_map, prepare, render_cpu, render_cpu_with};
@@ -461,7 +459,7 @@ fn specialised_vs_general(ctx: &Context, name: &str, scene: &Scene, sgs: &[RgbSg
             special.light_count,
             special.lobe_count,
         );
-        assert_ne!(shade_constants(&special), shade_constants(&general));
+        assert_ne!(special.spec_constants(), general.spec_constants());
         let a = render_gpu(ctx, scene, &prepared, sgs, &special)
             .unwrap()
             .value;

@@ -232,7 +232,7 @@ fn gpu_kernel_rejects_off_axis_lobes() {
     let fit = fit_sg_ndf(&AS_FIG1, 3, &SgNdfOptions::default()).unwrap();
     let prepared = vec![Prepared::with_lobes(&scene.materials[0], &fit.lobes).unwrap()];
     let features = Features::of_scene(&scene, &prepared, &sgs, WarpMethod::Full);
-    let e = asg::render::gpu::check_inputs(&scene, &prepared, &sgs, &features).unwrap_err();
+    let e = asg::render::raytrace::check_inputs(&scene, &prepared, &sgs, &features).unwrap_err();
     assert!(
         matches!(e, asg::Error::InvalidInput { .. }) && e.to_string().contains("off-axis"),
         "{e}"
@@ -240,7 +240,7 @@ fn gpu_kernel_rejects_off_axis_lobes() {
     // The same material with its own lobe passes.
     let own = render::prepare(&scene).unwrap();
     let features = Features::of_scene(&scene, &own, &sgs, WarpMethod::Full);
-    asg::render::gpu::check_inputs(&scene, &own, &sgs, &features).unwrap();
+    asg::render::raytrace::check_inputs(&scene, &own, &sgs, &features).unwrap();
 }
 
 /// Measured on the 48 × 48 Fig. 1 scene (reference 96² nodes per pixel under the sky's SG

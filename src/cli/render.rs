@@ -356,9 +356,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
                     ..Features::of_scene(&scene, &prepared, &sgs, warp).with_method(method)
                 };
                 // Warm-up: the first call builds the specialised pipeline.
-                render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
+                render::raytrace::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
                 let t = Instant::now();
-                let r = render::gpu::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
+                let r = render::raytrace::render_gpu(ctx, &scene, &prepared, &sgs, &features)?;
                 let time = t.elapsed();
                 let img = rgba_to_image(&r.value, scene.camera.width, scene.camera.height);
                 let (name, variant) = (format!("asg-gpu-{file}"), format!("{label}, GPU f32"));

@@ -31,7 +31,7 @@
 //! - [`layout`]: the `#[repr(C)]` twins of the kernels' std430 structs.
 //! - [`ops`]: the bulk operators, each an [`Op`] with the blocking, timed, bindings and record
 //!   forms derived by one generic path ([`op`]); [`Context::eval_directions`] (few lobes × many
-//!   directions) and the shading kernel ([`crate::render::gpu`]) run on the same chunked
+//!   directions) and the shading kernel ([`crate::render::raytrace`]) run on the same chunked
 //!   dispatch.
 
 pub mod buffer;

@@ -1,6 +1,6 @@
 //! Shading an engine's frame: a host's G-buffer in, radiance out, recorded into the host's own
 //! command buffer (`glsl/gbuffer.comp`). The shading is `asg_shade_gbuffer` of
-//! `glsl/gbuffer.glsl`, the very entry the ray-traced kernel ([`super::gpu::render_gpu`]) calls on
+//! `glsl/gbuffer.glsl`, the very entry the ray-traced kernel ([`super::raytrace::render_gpu`]) calls on
 //! each traced hit (it is one producer of G-buffer texels) and a host's own shaders call; only
 //! where the texel comes from differs. CPU twin of one texel: [`shade_gbuffer`].
 //!
@@ -89,13 +89,13 @@ use crate::gpu::{Buffer, Context};
 use crate::math::warp::WarpMethod;
 use crate::math::Vec3;
 
-use super::features::Features;
-use super::gpu::{
-    check_gpu_method, check_inputs, pack_lights, pack_materials, pack_sgs, shade_constants,
-    GpuDirectionalLight, GpuMaterial, GpuRgbSg, WORKGROUP,
-};
+use super::features::{Features, WORKGROUP};
 use super::material::Prepared;
 use super::method::{Shading, ShadingMethod};
+use super::raytrace::{
+    check_gpu_method, check_inputs, pack_lights, pack_materials, pack_sgs, GpuDirectionalLight,
+    GpuMaterial, GpuRgbSg,
+};
 use super::scene::{Camera, Environment, Light, Object, Scene, Sphere};
 use super::sgfit::RgbSg;
 use super::trace::tangent_frame;
@@ -257,7 +257,7 @@ impl<'a> GbufferPass<'a> {
     /// the warp `warp`.
     ///
     /// Errors: [`check_inputs`]' for the data (materials with off-axis lobes or more than
-    /// [`super::gpu::LOBE_COUNT_MAX`] lobes, too many SG lobes or lights, invalid lobes,
+    /// [`super::raytrace::LOBE_COUNT_MAX`] lobes, too many SG lobes or lights, invalid lobes,
     /// lights or materials, no material), [`Error::InvalidInput`] for a zero-sized image or a
     /// null view, and the device's.
     pub fn new(
@@ -296,7 +296,7 @@ impl<'a> GbufferPass<'a> {
             pipelines_created: 0,
         };
         pass.set_max_tile(u32::MAX);
-        pass.pipeline = create_pipeline(ctx, pipeline_layout, &shade_constants(&features))?;
+        pass.pipeline = create_pipeline(ctx, pipeline_layout, &features.spec_constants())?;
         pass.pipelines_created = 1;
         pass.write_descriptors();
         Ok(pass)
@@ -326,10 +326,10 @@ impl<'a> GbufferPass<'a> {
         ]
     }
 
-    /// The specialization constants of the pass's pipeline, by constant id ([`shade_constants`]
-    /// of [`GbufferPass::features`]), for a host's shaders that declare the same constants.
+    /// The specialization constants of the pass's pipeline, by constant id
+    /// ([`Features::spec_constants`] of [`GbufferPass::features`]), for a host's shaders that declare the same constants.
     pub fn specialization(&self) -> Vec<u32> {
-        shade_constants(&self.features)
+        self.features.spec_constants()
     }
 
     /// The images currently bound.
@@ -538,7 +538,7 @@ impl<'a> GbufferPass<'a> {
         let Some(need) = need else {
             return Ok(());
         };
-        let pipeline = create_pipeline(self.ctx, self.pipeline_layout, &shade_constants(&need))?;
+        let pipeline = create_pipeline(self.ctx, self.pipeline_layout, &need.spec_constants())?;
         // SAFETY: per the update contract no pending command buffer uses the old pipeline.
         unsafe { self.ctx.device().destroy_pipeline(self.pipeline, None) };
         self.pipeline = pipeline;

@@ -1,5 +1,5 @@
 //! The shading methods: one type, [`ShadingMethod`], for every place that shades — the renderer
-//! on the CPU ([`super::render_cpu_with`]) and on the GPU (`render::gpu::render_gpu`, the
+//! on the CPU ([`super::render_cpu_with`]) and on the GPU (`render::raytrace::render_gpu`, the
 //! G-buffer pass `render::gbuffer`), the per-point op ([`super::point::shade_point`], `asg eval`'s
 //! `shade`), its GPU twin (`render::point_gpu::ShadePoints`), `asg render --method` and the
 //! bench's shading grid.
@@ -53,15 +53,23 @@ pub enum ShadingMethod {
     Reference,
 }
 
+/// A per-light method's Rust twin ([`Kernel::PerLight`]).
+pub type LightTermsFn = fn(&Point<'_>, Vec3<f64>, f64) -> Result<LightTerms>;
+
+/// A whole-point method's Rust twin ([`Kernel::Whole`]):
+/// `f(frame, o, material, SG lights, lights, warp)`.
+pub type WholePointFn =
+    fn(&Frame<f64>, Vec3<f64>, &Prepared, &[RgbSg], &[Light], WarpMethod) -> Rgb;
+
 /// How a method's Rust twin shades a point.
 #[derive(Clone, Copy, Debug)]
 pub enum Kernel {
     /// Light by light: the [`LightTerms`] of one unit SG light `exp(2ν(v·p − 1))` at a point
     /// (`p` local and unit, `ν > 0`: checked before the call), summed over the lights by
     /// [`Shading::shade`].
-    PerLight(fn(&Point<'_>, Vec3<f64>, f64) -> Result<LightTerms>),
+    PerLight(LightTermsFn),
     /// The whole point at once: `f(frame, o, material, SG lights, lights, warp)`.
-    Whole(fn(&Frame<f64>, Vec3<f64>, &Prepared, &[RgbSg], &[Light], WarpMethod) -> Rgb),
+    Whole(WholePointFn),
 }
 
 /// A method's GPU form: its function in `glsl/shading.glsl` and its value of `ASG_METHOD`
@@ -279,7 +287,7 @@ impl<'a> Shading<'a> {
 
     fn shade_per_light(
         &self,
-        terms: fn(&Point<'_>, Vec3<f64>, f64) -> Result<LightTerms>,
+        terms: LightTermsFn,
         f: &Frame<f64>,
         o: Vec3<f64>,
         mat: &Prepared,

@@ -9,7 +9,7 @@
 //!   methods [`cubature`], [`paper_peak`], [`tok24`] and [`reference_terms`] over [`integrand`];
 //!   [`features`]: what a scene needs (the kernel's specialisation);
 //! - [`point`]: one point under SG lights by any method; [`grid`]: their accuracy grid;
-//! - [`gpu`]: the shading kernel on the Vulkan device; [`gbuffer`]: the same shading as a pass
+//! - [`raytrace`]: the ray-traced shading kernel on the Vulkan device; [`gbuffer`]: the same shading as a pass
 //!   over a host engine's G-buffer; [`image`]: images and their error.
 //!
 //! This module's functions render whole images on the CPU, on rayon's pool: [`render_reference`]
@@ -21,8 +21,6 @@ pub mod envmap;
 pub mod features;
 #[cfg(feature = "gpu")]
 pub mod gbuffer;
-#[cfg(feature = "gpu")]
-pub mod gpu;
 pub mod grid;
 pub mod image;
 pub mod integrand;
@@ -32,6 +30,8 @@ pub mod paper_peak;
 pub mod point;
 #[cfg(feature = "gpu")]
 pub mod point_gpu;
+#[cfg(feature = "gpu")]
+pub mod raytrace;
 pub mod reference_terms;
 pub mod scene;
 pub mod sgfit;
@@ -153,7 +153,7 @@ pub fn render_cpu(scene: &Scene, prepared: &[Prepared], sgs: &[RgbSg], warp: War
 }
 
 /// The renderer on the CPU in f64 by `shading` ([`Shading::shade`] at each camera ray's hit;
-/// its lights are normally the scene's), the twin of `render::gpu::render_gpu`; misses show
+/// its lights are normally the scene's), the twin of `render::raytrace::render_gpu`; misses show
 /// the SG mixture (what the methods see of the environment).
 ///
 /// Errors: the first pixel's error of [`Shading::shade`] (e.g. `tok24` on a material it does

@@ -31,13 +31,13 @@ use crate::gpu::ops::at_element;
 use crate::gpu::{shaders, KernelSpec};
 use crate::math::{Frame, Vec3};
 
-use super::gpu::{
-    check_gpu_method, pack_light, pack_materials, pack_sgs, GpuDirectionalLight, GpuMaterial,
-    GpuRgbSg, LOBE_COUNT_MAX,
-};
 use super::integrand::{check_sg_light, check_view};
 use super::material::Prepared;
 use super::method::ShadingMethod;
+use super::raytrace::{
+    check_gpu_method, pack_light, pack_materials, pack_sgs, GpuDirectionalLight, GpuMaterial,
+    GpuRgbSg, LOBE_COUNT_MAX,
+};
 use super::scene::Light;
 use super::sgfit::RgbSg;
 

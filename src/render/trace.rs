@@ -60,7 +60,11 @@ pub struct Hit {
     pub material: usize,
 }
 
-/// The nearest hit of the ray `origin + t·dir` (`t > 1e-9`) in the scene, if any.
+/// The least ray parameter `t` of a hit (`t > RAY_EPSILON`): a ray does not hit the surface it
+/// starts on. GLSL twin: `ASG_RAY_EPSILON` (`glsl/trace.glsl`).
+pub const RAY_EPSILON: f64 = 1e-9;
+
+/// The nearest hit of the ray `origin + t·dir` (`t >` [`RAY_EPSILON`]) in the scene, if any.
 /// GLSL twin: `intersect`.
 pub fn intersect(scene: &Scene, origin: Vec3<f64>, dir: Vec3<f64>) -> Option<Hit> {
     let mut best: Option<Hit> = None;
@@ -74,8 +78,12 @@ pub fn intersect(scene: &Scene, origin: Vec3<f64>, dir: Vec3<f64>) -> Option<Hit
                 continue;
             }
             let sq = disc.sqrt();
-            let t = if -b - sq > 1e-9 { -b - sq } else { -b + sq };
-            if t <= 1e-9 {
+            let t = if -b - sq > RAY_EPSILON {
+                -b - sq
+            } else {
+                -b + sq
+            };
+            if t <= RAY_EPSILON {
                 continue;
             }
             let p = origin + dir * t;
@@ -91,7 +99,7 @@ pub fn intersect(scene: &Scene, origin: Vec3<f64>, dir: Vec3<f64>) -> Option<Hit
                 continue;
             }
             let t = (Vec3::from_array(pl.point) - origin).dot(n) / denom;
-            if t <= 1e-9 {
+            if t <= RAY_EPSILON {
                 continue;
             }
             let tangent = pl
@@ -124,4 +132,19 @@ pub fn tangent_frame(n: Vec3<f64>, tangent: Vec3<f64>) -> Frame<f64> {
     let t = t.normalize();
     let b = n.cross(t);
     Frame::new(t, b, n).unwrap_or_else(|_| Frame::from_unit_axis(n))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The GLSL twin's `ASG_RAY_EPSILON` is [`super::RAY_EPSILON`] (as an f32), and the
+    /// intersection uses no other literal.
+    #[test]
+    fn glsl_ray_epsilon_is_the_rust_one() {
+        let glsl = include_str!("../../glsl/trace.glsl");
+        let decl = "const float ASG_RAY_EPSILON = ";
+        let line = glsl.lines().find(|l| l.starts_with(decl)).unwrap();
+        let value: f32 = line[decl.len()..].trim_end_matches(';').parse().unwrap();
+        assert_eq!(value, super::RAY_EPSILON as f32);
+        assert_eq!(glsl.matches("1e-9").count(), 1);
+    }
 }

@@ -118,7 +118,7 @@ pub fn shade(
     sgs: &[RgbSg],
     features: &Features,
 ) -> Device<[f32; 4]> {
-    asg::render::gpu::render_gpu(ctx, scene, prepared, sgs, features)
+    asg::render::raytrace::render_gpu(ctx, scene, prepared, sgs, features)
 }
 
 /// Points shaded one by one (`asg eval`'s `shade` on the GPU), RGB per point.

@@ -1,8 +1,10 @@
-//! The shading kernel on the Vulkan device: `glsl/shade.comp`, one invocation per pixel, the
-//! f32 twin of [`super::render_cpu_with`] (each hit by [`super::method::Shading::shade`]; ray cast with `asg_intersect` (`glsl/trace.glsl`), the hit shaded as a G-buffer texel by
-//! `asg_shade_gbuffer` (`glsl/gbuffer.glsl`, the entry of [`super::gbuffer::GbufferPass`] too),
-//! i.e. `asg_shade_asg` of `glsl/shading.glsl`; the method
-//! and the culling fraction are [`Features::method`] and [`Features::pixel_cull_ppm`]).
+//! The ray-traced shading kernel on the Vulkan device: `glsl/shade.comp`, one invocation per
+//! pixel, the f32 twin of [`super::render_cpu_with`]: a camera ray cast with `asg_intersect`
+//! (`glsl/trace.glsl`), the hit shaded as a G-buffer texel by `asg_shade_gbuffer`
+//! (`glsl/gbuffer.glsl`, the entry of [`super::gbuffer::GbufferPass`] too), i.e. `asg_shade_asg`
+//! of `glsl/shading.glsl`, the twin of [`super::method::Shading::shade`]; the method and the
+//! culling fraction are [`Features::method`] and [`Features::pixel_cull_ppm`], the kernel's
+//! specialization constants [`super::features::ShadeConstant`].
 //!
 //! [`render_gpu`] packs the scene into the buffers below, builds the kernel specialised on the
 //! [`Features`] (lazily; the [`Context`] caches it by its constants), dispatches an 8×8-workgroup
@@ -34,9 +36,8 @@ use bytemuck::{Pod, Zeroable};
 use crate::error::{Error, Result};
 use crate::gpu::run::{run_chunked, Chunk, Chunks, Grid, Input};
 use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, Timed};
-use crate::math::warp::WarpMethod;
 
-use super::features::Features;
+use super::features::{Features, WORKGROUP};
 use super::material::Prepared;
 use super::method::ShadingMethod;
 use super::scene::{Ndf, Scene, MAX_LIGHTS, MAX_SG_LOBES};
@@ -45,9 +46,6 @@ use super::trace::CameraBasis;
 
 /// The most NDF lobes per material the kernel's material struct holds (GGX fits use 1 to 4).
 pub const LOBE_COUNT_MAX: usize = 4;
-
-/// The kernel's workgroup: 8 × 8 pixels (specialization constants 0 and 1).
-pub const WORKGROUP: [u32; 2] = [8, 8];
 
 /// `log c` packed for a zero amplitude: finite (no `−∞` reaches the device), and so negative
 /// that every exponent it enters is clamped to `ASG_EXP_FLOOR` and gives exactly 0.
@@ -154,31 +152,6 @@ pub const SHADE_KERNEL: KernelSpec = KernelSpec::new(
         size_of::<[f32; 4]>(),
     ],
 );
-
-/// The kernel's specialization constants for `features`, by constant id: workgroup x, y,
-/// ANISOTROPIC, WARP_CROSS, FRESNEL, SHADOWING, DIFFUSE, HAS_AS, HAS_MICROFACET, SG_COUNT,
-/// LIGHT_COUNT, LOBE_COUNT, METHOD (booleans as 0/1; METHOD [`ShadingMethod::gpu_value`]),
-/// PIXEL_CULL (the f32 bits of the fraction).
-pub fn shade_constants(features: &Features) -> Vec<u32> {
-    let b = u32::from;
-    vec![
-        WORKGROUP[0],
-        WORKGROUP[1],
-        b(features.anisotropic),
-        b(features.warp == WarpMethod::Full),
-        b(features.fresnel),
-        b(features.shadowing),
-        b(features.diffuse),
-        b(features.ashikhmin_shirley),
-        b(features.microfacet),
-        features.sg_count,
-        features.light_count,
-        features.lobe_count,
-        // check_inputs refuses a method without a GPU kernel before any pipeline is built.
-        features.method.gpu_value().unwrap_or(u32::MAX),
-        (features.pixel_cull() as f32).to_bits(),
-    ]
-}
 
 /// `method` has a GPU kernel ([`ShadingMethod::gpu_value`]); else [`Error::InvalidInput`]
 /// naming the methods that have one.
@@ -545,7 +518,7 @@ pub fn render_gpu_rows(
         )));
     }
 
-    let kernel = ctx.kernel(SHADE_KERNEL, &shade_constants(features))?;
+    let kernel = ctx.kernel(SHADE_KERNEL, &features.spec_constants())?;
     let header = vec![pack_header(scene)];
     let objects = whole(pack_objects(scene));
     let materials = whole(pack_materials(prepared));
