@@ -7,10 +7,10 @@
 //! - [`shade_reference`]: ground truth in f64 — the true BRDF integrated against the true
 //!   (unfitted) environment map by composite Gauss–Legendre quadrature in half-vector space.
 //!
-//! [`shade_asg`] takes a bare shading frame: the per-point shading op
-//! ([`super::point`], method `paper`) runs it, so the renderer and the op share one implementation;
-//! the point op's other methods (`cubature`, the default, `paper-peak`, `tok24`, `reference`) use
-//! [`add_lights`] and [`Prepared`] from here.
+//! [`shade_asg`] takes a bare shading frame: it is the `paper` method's Rust twin
+//! ([`super::method::ShadingMethod::Paper`]), run by the renderer and the per-point op alike; every
+//! method takes the directional lights from [`add_lights`]. [`Prepared`] lives in
+//! [`super::material`] (re-exported here).
 
 use crate::math::brdf::{smith_g1, specular_brdf, COSINE_SG};
 use crate::math::inner::{inner_asg_sg_paper, inner_sg_sg};
@@ -34,7 +34,7 @@ fn channel(sg: &RgbSg, k: usize) -> Option<Sg<f64>> {
 /// Outgoing radiance towards `o` (unit, from the surface towards the eye) at the shading frame
 /// `f = [t, b, n]` (a hit's [`Hit::frame`]) by the ASG method (module docs): the one
 /// implementation of the paper's pipeline, run by the renderer and by the per-point shading op
-/// ([`super::point::PointMethod::Paper`]). `warp_method` selects the full warp or the one
+/// ([`super::method::ShadingMethod::Paper`]). `warp_method` selects the full warp or the one
 /// without the cross term.
 ///
 /// Each lobe's factors are frozen at its own centre: `h = z_h` (its axis: `n` for on-axis lobes,
