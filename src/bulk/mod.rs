@@ -240,6 +240,7 @@ fn dispatch<O: Out, K: Kernel<O>>(isa: Isa, k: &K, start: usize, out: &mut [O]) 
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2Fma => unsafe { x86::avx2(k, start, out) },
         #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above, `Avx512` only after `Isa::is_available` said yes.
         Isa::Avx512 => unsafe { x86::avx512(k, start, out) },
         #[cfg(not(target_arch = "x86_64"))]
         _ => drive::<O, K, 8, false>(k, start, out),

@@ -227,10 +227,10 @@ impl<'a, T: Pod> Buffer<'a, T> {
                 return Err(e);
             }
         };
-        // SAFETY: the allocation satisfies `requirements` and is not bound to anything else.
-        if let Err(r) =
-            unsafe { device.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) }
-        {
+        let bound =
+            // SAFETY: the allocation satisfies `requirements` and is not bound to anything else.
+            unsafe { device.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) };
+        if let Err(r) = bound {
             // SAFETY: unused buffer; the allocation is returned to the allocator.
             unsafe { device.destroy_buffer(raw, None) };
             let _ = ctx.allocator().free(allocation);

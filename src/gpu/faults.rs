@@ -165,7 +165,7 @@ fn every_creation_of_a_call_can_fail_without_a_leak() {
 fn every_creation_of_a_render_can_fail_without_a_leak() {
     use crate::math::warp::WarpMethod;
     use crate::render::features::Features;
-    use crate::render::gpu::render_gpu;
+    use crate::render::raytrace::render_gpu;
     use crate::render::scene::Scene;
     use crate::render::sgfit::RgbSg;
 
