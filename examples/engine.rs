@@ -89,6 +89,11 @@ pub struct Options {
     /// specialization); another than [`ShadingMethod::ENGINE`] builds a second pipeline after
     /// `GbufferPass::new`.
     pub method: ShadingMethod,
+    /// Every this many frames after [`UPDATE_FRAME`] the lights and materials change again
+    /// (the sun, the directional light and the sphere's specular colour and roughness move with
+    /// the frame, [`varied`]) through the pass's updates; 0: only the update before
+    /// [`UPDATE_FRAME`].
+    pub vary_every: usize,
 }
 
 impl Default for Options {
@@ -104,9 +109,14 @@ impl Default for Options {
             ray_traced_baseline: false,
             forward_frag: None,
             method: ShadingMethod::ENGINE,
+            vary_every: 0,
         }
     }
 }
+
+/// Frames after which the library's usage and the resident memory are taken as warmed up
+/// (the "over time" line of `main`, `tests/engine.rs`).
+pub const WARM_UP: usize = 10;
 
 /// The frame the light and the material are updated before (its camera is the previous one's).
 pub const UPDATE_FRAME: usize = 2;
@@ -131,6 +141,18 @@ pub struct Frame {
     pub forward: Forward,
     /// Pipelines the shading pass had created after this frame.
     pub pipelines_created: u32,
+    /// The library context's [`asg::gpu::Usage`] after this frame.
+    pub usage: asg::gpu::Usage,
+    /// The process's resident memory in bytes after this frame (`None` without
+    /// `/proc/self/statm`).
+    pub resident: Option<u64>,
+}
+
+/// The process's resident memory in bytes (`/proc/self/statm`), `None` where there is none.
+pub fn resident() -> Option<u64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4096)
 }
 
 /// What [`run`] did and saw.
@@ -255,6 +277,29 @@ fn inputs(updated: bool) -> Result<Inputs> {
             radiance: [1.5, 1.4, 1.2],
         }],
     })
+}
+
+/// The inputs after the update of frame `k` ([`Options::vary_every`]): those of
+/// `inputs(true)` with the sun and the directional light turned about the vertical by an angle
+/// that grows with `k`, the sphere's specular colour and its GGX roughness moved with it (the
+/// same features: the pipeline stays).
+fn varied(k: usize) -> Result<Inputs> {
+    let mut v = inputs(true)?;
+    let a = 0.37 * k as f64;
+    let turn = |d: [f64; 3]| [d[0] * a.cos() - d[1] * a.sin(), d[0] * a.sin() + d[1] * a.cos(), d[2]];
+    v.sgs[2] = sg(turn([-0.6, 0.5, 0.45]), 200.0, [60.0, 54.0, 45.0])?;
+    v.lights[0].direction = turn(v.lights[0].direction);
+    let t = 0.5 + 0.5 * (0.71 * k as f64).sin();
+    v.prepared[1] = Prepared::new(&material(
+        [0.05, 0.05, 0.05],
+        [0.3 + 0.6 * t, 0.9 - 0.5 * t, 0.5],
+        Ndf::Ggx {
+            ax: 0.08 + 0.2 * t,
+            ay: 0.4 - 0.2 * t,
+        },
+        Some([0.9, 0.7, 0.5]),
+    ))?;
+    Ok(v)
 }
 
 /// The eye of frame `k`: an orbit around the scene, frame [`UPDATE_FRAME`] repeating the one
@@ -1848,6 +1893,12 @@ pub fn run(opts: &Options) -> Result<Summary> {
             pass.update_lights(&inputs.sgs, &inputs.lights)?;
             pass.update_materials(&inputs.prepared)?;
             passes.bind_tables(&pass, forward_frag)?;
+        } else if opts.vary_every > 0 && k > UPDATE_FRAME && k % opts.vary_every == 0 {
+            stale = Some(inputs.clone());
+            inputs = varied(k)?;
+            pass.update_lights(&inputs.sgs, &inputs.lights)?;
+            pass.update_materials(&inputs.prepared)?;
+            passes.bind_tables(&pass, forward_frag)?;
         }
         if let (Some((w, h)), true) = (opts.resize_last, k + 1 == opts.frames && k > 0) {
             // The last frame's fence was waited for: nothing uses the old targets.
@@ -1914,6 +1965,8 @@ pub fn run(opts: &Options) -> Result<Summary> {
             tonemap_mismatches: tonemap_mismatches(&r, opts.exposure),
             forward: compare_forward(&r),
             pipelines_created: pass.pipelines_created(),
+            usage: lib.usage(),
+            resident: resident(),
         });
         if k == 0 {
             first = Some(r.radiance.clone());
@@ -1961,7 +2014,8 @@ pub fn run(opts: &Options) -> Result<Summary> {
     })
 }
 
-/// `--size WxH`, `--frames N`, `--out DIR`, `--max-tile N`, `--exposure STOPS`, `--ray-traced`.
+/// `--size WxH`, `--frames N`, `--out DIR`, `--max-tile N`, `--exposure STOPS`, `--ray-traced`,
+/// `--vary N` ([`Options::vary_every`]).
 fn parse_args() -> Result<Options> {
     let mut o = Options {
         out_dir: Some(PathBuf::from("target/engine-example")),
@@ -1982,7 +2036,8 @@ fn parse_args() -> Result<Options> {
             "--max-tile" => o.max_tile = value()?.parse()?,
             "--exposure" => o.exposure = value()?.parse()?,
             "--ray-traced" => o.ray_traced_baseline = true,
-            _ => bail!("unknown argument {a} (known: --size WxH, --frames N, --out DIR, --max-tile N, --exposure STOPS, --ray-traced)"),
+            "--vary" => o.vary_every = value()?.parse()?,
+            _ => bail!("unknown argument {a} (known: --size WxH, --frames N, --out DIR, --max-tile N, --exposure STOPS, --ray-traced, --vary N)"),
         }
     }
     Ok(o)
@@ -1993,7 +2048,12 @@ fn main() -> Result<()> {
     let opts = parse_args()?;
     let s = run(&opts)?;
     println!("device: {}", s.device);
+    // Long runs (`--frames` above 16) print the first and last frames only.
+    let long = s.frames.len() > 16;
     for (k, f) in s.frames.iter().enumerate() {
+        if long && k >= 2 && k + 2 < s.frames.len() {
+            continue;
+        }
         println!(
             "frame {k}: {}x{}, {} covered pixels, parity {:.2e} (lit) / {:.2e} (lit, grazing) / \
              {:.2e} (of max), {} mask mismatches, {} tonemap mismatches, pipelines {}{}",
@@ -2030,6 +2090,25 @@ fn main() -> Result<()> {
             "ray-traced kernel (main job's scene, 24 SG lobes), same device: {} pixels/s by its \
              timestamps, {wall:.3e} pixels/s by host wall time (upload and readback included)",
             device.map_or("n/a".into(), |d| format!("{d:.3e}"))
+        );
+    }
+    if let Some(w) = s.frames.get(WARM_UP) {
+        // After the warm-up: how far the library's usage and the resident memory moved.
+        let later = &s.frames[WARM_UP..];
+        let moved = later.iter().filter(|f| f.usage != w.usage).count();
+        let mib = |b: Option<u64>| b.map_or("n/a".into(), |b| format!("{:.1}", b as f64 / 1048576.0));
+        let max = later.iter().filter_map(|f| f.resident).max();
+        let last = later.last().and_then(|f| f.resident);
+        println!(
+            "over time: usage after frame {WARM_UP} {:?}; {moved} of {} later frames differ; \
+             resident {} MiB after frame {WARM_UP}, at most {} MiB, {} MiB after the last; \
+             pipelines of the pass {}",
+            w.usage,
+            later.len() - 1,
+            mib(w.resident),
+            mib(max),
+            mib(last),
+            later.last().map_or(0, |f| f.pipelines_created)
         );
     }
     if let Some(dir) = &opts.out_dir {

@@ -290,3 +290,67 @@ fn cubature_gbuffer_matches_the_cpu_twin() {
         "{differ} pixels differ"
     );
 }
+
+/// Resident memory may grow by at most this much after the warm-up of the frame soak (the
+/// driver's and the validation layer's caches settle within it).
+const SOAK_RSS_MARGIN: u64 = 8 << 20;
+
+/// Flat over time: many frames at a small size with the lights and materials changing every 5
+/// frames through the pass's updates. After [`engine::WARM_UP`] frames the library's `Usage`
+/// (allocations and bytes, memory blocks, buffers, descriptor pools, views, query pools,
+/// pipelines) is the same after every frame, the pass built one pipeline, the resident memory
+/// stays within [`SOAK_RSS_MARGIN`], every frame matches its CPU twin and the validation layer
+/// is silent. `ASG_ENGINE_SOAK_FRAMES` sets the count (default 50); the long run, without the
+/// layer: `ASG_VALIDATION=0 ASG_ENGINE_SOAK_FRAMES=2000 ASG_REQUIRE_GPU=1 cargo test --test
+/// engine many_frames -- --nocapture` (scripts/soak.sh; the example alike:
+/// `--frames 2000 --size 32x24 --vary 5`).
+#[test]
+fn many_frames_leave_device_and_host_memory_flat() {
+    let frames = std::env::var("ASG_ENGINE_SOAK_FRAMES")
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(50);
+    let opts = engine::Options {
+        width: 32,
+        height: 24,
+        frames,
+        vary_every: 5,
+        ..engine::Options::default()
+    };
+    let Some(s) = run("many_frames_leave_device_and_host_memory_flat", &opts) else {
+        return;
+    };
+    require_validation(&s);
+    assert_eq!(s.frames.len(), frames);
+    let base = &s.frames[engine::WARM_UP];
+    assert!(base.usage.allocations >= 3, "{:?}", base.usage);
+    for (k, f) in s.frames.iter().enumerate() {
+        assert_eq!(f.pipelines_created, 1, "frame {k}");
+        assert_eq!(f.parity.mask_mismatches, 0, "frame {k}");
+        assert!(f.parity.rel <= PARITY_REL, "frame {k}: {:e}", f.parity.rel);
+        if k > engine::WARM_UP {
+            assert_eq!(f.usage, base.usage, "frame {k}: usage moved");
+        }
+        if k > engine::UPDATE_FRAME && k % 5 == 0 {
+            // The update changed the image as the CPU twin predicts.
+            let stale = f.stale_parity.expect("an update frame");
+            assert!(stale > 10.0 * PARITY_REL, "frame {k}: stale {stale:e}");
+        }
+    }
+    if let Some(b) = base.resident {
+        let max = s.frames[engine::WARM_UP..]
+            .iter()
+            .filter_map(|f| f.resident)
+            .max()
+            .unwrap_or(b);
+        eprintln!(
+            "engine soak: {frames} frames; usage flat {:?}; resident {:.1} MiB after frame {}, \
+             at most {:.1} MiB",
+            base.usage,
+            b as f64 / 1048576.0,
+            engine::WARM_UP,
+            max as f64 / 1048576.0
+        );
+        assert!(max <= b + SOAK_RSS_MARGIN, "resident grew from {b} to {max}");
+    }
+}
