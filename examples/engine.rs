@@ -286,7 +286,13 @@ fn inputs(updated: bool) -> Result<Inputs> {
 fn varied(k: usize) -> Result<Inputs> {
     let mut v = inputs(true)?;
     let a = 0.37 * k as f64;
-    let turn = |d: [f64; 3]| [d[0] * a.cos() - d[1] * a.sin(), d[0] * a.sin() + d[1] * a.cos(), d[2]];
+    let turn = |d: [f64; 3]| {
+        [
+            d[0] * a.cos() - d[1] * a.sin(),
+            d[0] * a.sin() + d[1] * a.cos(),
+            d[2],
+        ]
+    };
     v.sgs[2] = sg(turn([-0.6, 0.5, 0.45]), 200.0, [60.0, 54.0, 45.0])?;
     v.lights[0].direction = turn(v.lights[0].direction);
     let t = 0.5 + 0.5 * (0.71 * k as f64).sin();
@@ -2096,7 +2102,8 @@ fn main() -> Result<()> {
         // After the warm-up: how far the library's usage and the resident memory moved.
         let later = &s.frames[WARM_UP..];
         let moved = later.iter().filter(|f| f.usage != w.usage).count();
-        let mib = |b: Option<u64>| b.map_or("n/a".into(), |b| format!("{:.1}", b as f64 / 1048576.0));
+        let mib =
+            |b: Option<u64>| b.map_or("n/a".into(), |b| format!("{:.1}", b as f64 / 1048576.0));
         let max = later.iter().filter_map(|f| f.resident).max();
         let last = later.last().and_then(|f| f.resident);
         println!(

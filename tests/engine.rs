@@ -351,6 +351,9 @@ fn many_frames_leave_device_and_host_memory_flat() {
             engine::WARM_UP,
             max as f64 / 1048576.0
         );
-        assert!(max <= b + SOAK_RSS_MARGIN, "resident grew from {b} to {max}");
+        assert!(
+            max <= b + SOAK_RSS_MARGIN,
+            "resident grew from {b} to {max}"
+        );
     }
 }
