@@ -158,7 +158,7 @@ fn every_creation_of_a_call_can_fail_without_a_leak() {
     }
 }
 
-/// The render path (`render::gpu::render_gpu`, on the same chunked dispatch): every creation
+/// The render path (`render::raytrace::render_gpu`, on the same chunked dispatch): every creation
 /// failing in turn, as above.
 #[cfg(feature = "render")]
 #[test]
