@@ -882,7 +882,7 @@ fn ndf_and_warp_in_f32_answer_close_to_f64() -> Result<()> {
     Ok(())
 }
 
-/// `--backend gpu` has no kernel for the GGX `ndf` (1-4 lobes per element) yet: its line gets
+/// `--backend gpu` has no kernel for the GGX `ndf` (1-4 lobes per element): its line gets
 /// an error saying so (and pointing at the CPU backend), whether or not a device exists — it never
 /// needs one — while the other lines, `ndf` of the other models and `warp` included, are answered
 /// as before (here, without a device, with what to install).
@@ -1104,7 +1104,7 @@ fn gpu_backend_answers_every_line_in_order_not_a_crash() -> Result<()> {
             ensure!(a["id"] == req["id"], "order or id lost: {req} -> {a}");
             match (req["op"].as_str(), a["error"].as_str()) {
                 (Some("eval"), _) => expect_keys(req, a)?,
-                // An op whose kernel is not wired yet says so; a wired one answers in full.
+                // An op without a GPU kernel says so; one with a kernel answers in full.
                 (_, Some(why)) => ensure!(why.contains("GPU backend"), "{req} -> {a}"),
                 (_, None) => expect_keys(req, a)?,
             }

@@ -30,7 +30,7 @@ use common_gpu::{gpu_required, require_host_validation};
 /// of the frame's brightest value, at 256 × 192. Measured on lavapipe: at most 4.9e-6 over the
 /// four frames (f32 warp, inner products and normalisations against f64 on the same f32
 /// G-buffer; the sharpest lobe is the sun's SG, ν = 200), 2.4e-6 on grazing pixels
-/// (`n·o < engine::GRAZING`). The target is 1e-4. At 1920 × 1080 the non-grazing
+/// (`n·o < engine::GRAZING`). Against a target of 1e-4: At 1920 × 1080 the non-grazing
 /// pixels stay at 8.3e-6 but the 1.4M covered pixels include silhouette texels with
 /// `n·o ≈ 4e-5`, where the `1/(n·o)` factors turn the f32 rounding of `n` and `o` into 1.7e-3:
 /// the conditioning of the shading there, not a difference between the two codes.
@@ -46,7 +46,7 @@ const PARITY_FLOOR: f64 = 1e-8;
 /// value absolute), far above the paper method's 4.9e-6 and above the ray-traced kernel's
 /// cubature on its mixed scene (5.6e-3, tests/render_gpu.rs): the f32 cubature
 /// (`asg_cubature_specular`, finite-difference Newton steps) on this frame's sharp lobes is not
-/// yet explained. A regression beyond it fails.
+/// explained. A regression beyond it fails.
 const PARITY_CUBATURE: f64 = 0.1;
 
 fn require_validation(s: &engine::Summary) {
@@ -218,9 +218,9 @@ fn tiled_dispatch_gives_the_same_image() {
 
 /// The library's timestamps of a render after the host's frames (the ray-traced baseline on the
 /// host's device) lie within its wall time, and on lavapipe, where the dispatches run on the
-/// host's cores and dominate the call, are most of it: the start timestamp used to be written
-/// after the dispatches (lavapipe writes a timestamp at its next flush), which gave 10³–10⁴
-/// times the pixels/s of the wall time.
+/// host's cores and dominate the call, are most of it (a start timestamp written after the
+/// dispatches, as lavapipe does without the barrier of `gpu::timing`, would give 10³–10⁴ times
+/// the pixels/s of the wall time).
 #[test]
 fn ray_traced_device_time_is_within_its_wall_time() {
     let Some(s) = default_run() else { return };

@@ -1,5 +1,5 @@
 //! Per-point shading against ground truth on the single-light grid (`asg::render::grid`), and
-//! the failure modes the issue found in renders: the night map's wide light off or behind the
+//! two failure modes of the paper's pipeline in renders: the night map's wide light off or behind the
 //! warped lobe, and Beckmann's bright rim at grazing view.
 
 use std::fmt::Display;
@@ -220,7 +220,7 @@ fn night_wide_light_off_and_behind_the_lobe() {
     assert!(paper > 0.35, "paper's best {paper}");
 }
 
-/// Beckmann's bright rim: the issue's sphere 3 material at grazing views under wide and medium
+/// Beckmann's bright rim: the real-map scene's Beckmann material (α 0.3, 0.05) at grazing views under wide and medium
 /// lights at the mirror direction and overhead.
 #[test]
 fn grazing_rim_beckmann() {
