@@ -3,8 +3,7 @@
 //! lobe count, the lobe and the stage.
 
 use super::greedy::Amplitudes;
-use super::lobes::{rgb, RgbSg, AMPLITUDE_FACTOR, NU_MAX, NU_MIN};
-use super::SgFit;
+use super::lobes::{rgb, RgbSg, SgFit, AMPLITUDE_FACTOR, NU_MAX, NU_MIN};
 use crate::error::{Error, Result};
 use crate::render::envmap::EnvMap;
 

@@ -210,3 +210,44 @@ impl Grid<'_> {
 pub(super) fn lum(t: &[f64; 3]) -> f64 {
     (t[0] + t[1] + t[2]) / 3.0
 }
+
+/// The result of [`fit_sgs`](super::fit_sgs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SgFit {
+    /// The lobes: first the hot-spot lobes, then the background lobes.
+    pub lobes: Vec<RgbSg>,
+    /// How many of the first [`SgFit::lobes`] belong to hot spots.
+    pub hot_spot_lobes: usize,
+    /// `√(∫ |L_fit − L|² dω / ∫ |L|² dω)` over the whole full-resolution map, all channels
+    /// (midpoint rule over texels; 0 for a black map).
+    pub rel_l2: f64,
+    /// The same error of the fit before the joint refinement (hot spots and greedy background
+    /// lobes): the fit the refinement started from. `rel_l2 ≤ rel_l2_start` always (a refinement
+    /// that would raise it is not kept).
+    pub rel_l2_start: f64,
+    /// Whether the joint refinement was kept (false where it would have raised the
+    /// full-resolution error, or where there was none).
+    pub refined: bool,
+    /// The same error of the background lobes alone against the map with its hot spots
+    /// removed (what the sky, not the sun, is fitted to). Equal to `rel_l2` when there are no
+    /// hot spots.
+    pub rel_l2_background: f64,
+    /// Per channel `∫ L_fit / ∫ L` (the fit's integral in closed form, the map's by the
+    /// midpoint rule; 1 where both are 0).
+    pub energy_ratio: [f64; 3],
+    /// Per channel `∫ L dω` of the map.
+    pub map_energy: [f64; 3],
+    /// Per channel `∫ L_fit dω` (closed form).
+    pub fit_energy: [f64; 3],
+    /// How many background fitting samples the adaptive grid produced.
+    pub samples: usize,
+    /// Wall time of the fit in seconds (the check included).
+    pub seconds: f64,
+}
+
+impl SgFit {
+    /// The fitted radiance `Σ lobes` in direction `v` (unit).
+    pub fn eval(&self, v: Vec3<f64>) -> [f64; 3] {
+        eval_lobes(&self.lobes, v)
+    }
+}

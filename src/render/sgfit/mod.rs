@@ -81,7 +81,7 @@ use levenberg_marquardt::{lm, SgProblem};
 pub(crate) use levenberg_marquardt::{Lm, Problem};
 pub(crate) use linalg::{add_outer_upper, mirror_upper, nnls_descent};
 use lobes::{eval_lobes, rgb, Grid};
-pub use lobes::{nu_max_background, FitOptions, RgbSg, AMPLITUDE_FACTOR, NU_MAX, NU_MIN};
+pub use lobes::{nu_max_background, FitOptions, RgbSg, SgFit, AMPLITUDE_FACTOR, NU_MAX, NU_MIN};
 use neighbourhood::{neighbourhood, refine_local, JOINT_LOBES};
 pub use nnls::{fibonacci_directions, fit_sgs_nnls, fixed_sharpness};
 use samples::build_samples;
@@ -117,47 +117,6 @@ pub struct FitProgress {
     /// The current relative squared error of the background on its fitting samples
     /// (`Σ w |F − L|² / Σ w |L|²`; 1 before any background lobe).
     pub rel_err2: f64,
-}
-
-/// The result of [`fit_sgs`].
-#[derive(Clone, Debug, PartialEq)]
-pub struct SgFit {
-    /// The lobes: first the hot-spot lobes, then the background lobes.
-    pub lobes: Vec<RgbSg>,
-    /// How many of the first [`SgFit::lobes`] belong to hot spots.
-    pub hot_spot_lobes: usize,
-    /// `√(∫ |L_fit − L|² dω / ∫ |L|² dω)` over the whole full-resolution map, all channels
-    /// (midpoint rule over texels; 0 for a black map).
-    pub rel_l2: f64,
-    /// The same error of the fit before the joint refinement (hot spots and greedy background
-    /// lobes): the fit the refinement started from. `rel_l2 ≤ rel_l2_start` always (a refinement
-    /// that would raise it is not kept).
-    pub rel_l2_start: f64,
-    /// Whether the joint refinement was kept (false where it would have raised the
-    /// full-resolution error, or where there was none).
-    pub refined: bool,
-    /// The same error of the background lobes alone against the map with its hot spots
-    /// removed (what the sky, not the sun, is fitted to). Equal to `rel_l2` when there are no
-    /// hot spots.
-    pub rel_l2_background: f64,
-    /// Per channel `∫ L_fit / ∫ L` (the fit's integral in closed form, the map's by the
-    /// midpoint rule; 1 where both are 0).
-    pub energy_ratio: [f64; 3],
-    /// Per channel `∫ L dω` of the map.
-    pub map_energy: [f64; 3],
-    /// Per channel `∫ L_fit dω` (closed form).
-    pub fit_energy: [f64; 3],
-    /// How many background fitting samples the adaptive grid produced.
-    pub samples: usize,
-    /// Wall time of the fit in seconds (the check included).
-    pub seconds: f64,
-}
-
-impl SgFit {
-    /// The fitted radiance `Σ lobes` in direction `v` (unit).
-    pub fn eval(&self, v: Vec3<f64>) -> [f64; 3] {
-        eval_lobes(&self.lobes, v)
-    }
 }
 
 /// Fits `n` RGB SG lobes (`1 ≤ n ≤` [`MAX_FIT_LOBES`]) to `env` (see the module docs for the
