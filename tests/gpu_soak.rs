@@ -25,17 +25,7 @@ use asg::math::{Asg, Frame, Sg, Vec3};
 const RSS_MARGIN: u64 = 8 << 20;
 
 fn rounds() -> usize {
-    std::env::var("ASG_SOAK_ROUNDS")
-        .ok()
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or(40)
-}
-
-/// The process's resident memory in bytes (`/proc/self/statm`), `None` where there is none.
-fn resident() -> Option<u64> {
-    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
-    let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
-    Some(pages * 4096)
+    common_gpu::env_count("ASG_SOAK_ROUNDS", 40)
 }
 
 /// One round: every operator once, on sizes that vary with the round (so buffers of several
@@ -111,7 +101,7 @@ fn many_calls_leave_device_and_host_memory_flat() {
             round(ctx, r);
         }
         let base = ctx.usage();
-        let rss_base = resident();
+        let rss_base = common_gpu::resident();
         assert_eq!(
             (
                 base.allocations,
@@ -130,7 +120,7 @@ fn many_calls_leave_device_and_host_memory_flat() {
             assert!(sum.is_finite(), "round {r}: {sum}");
             let usage = ctx.usage();
             assert_eq!(usage, base, "round {r}: usage moved from {base:?}");
-            rss_max = rss_max.max(resident());
+            rss_max = rss_max.max(common_gpu::resident());
         }
         if let (Some(b), Some(m)) = (rss_base, rss_max) {
             eprintln!(

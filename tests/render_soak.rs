@@ -36,17 +36,7 @@ const PARITY_REL: f64 = 1e-3;
 const PARITY_ABS: f64 = 1e-4;
 
 fn renders() -> usize {
-    std::env::var("ASG_SOAK_RENDERS")
-        .ok()
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or(120)
-}
-
-/// The process's resident memory in bytes (`/proc/self/statm`), `None` where there is none.
-fn resident() -> Option<u64> {
-    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
-    let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
-    Some(pages * 4096)
+    common_gpu::env_count("ASG_SOAK_RENDERS", 120)
 }
 
 /// Scene `v` of the cycle: the default scene at one of three small sizes, its materials'
@@ -139,7 +129,7 @@ fn many_renders_leave_device_and_host_memory_flat() {
             first.push(img);
         }
         let base = ctx.usage();
-        let rss_base = resident();
+        let rss_base = common_gpu::resident();
         assert_eq!(
             (
                 base.allocations,
@@ -164,7 +154,7 @@ fn many_renders_leave_device_and_host_memory_flat() {
             assert!(same, "render {r}: scene {v} differs from its warm-up image");
             let usage = ctx.usage();
             assert_eq!(usage, base, "render {r}: usage moved from {base:?}");
-            rss_max = rss_max.max(resident());
+            rss_max = rss_max.max(common_gpu::resident());
         }
         if let (Some(b), Some(m)) = (rss_base, rss_max) {
             eprintln!(

@@ -395,31 +395,10 @@ fn normal_cdf_ratio(z: f64) -> (f64, f64) {
         let ratio = -z / (1.0 - z2 + 3.0 * z2 * z2 - 15.0 * z2 * z2 * z2);
         return (pdf / ratio, ratio);
     }
-    let cdf = 0.5 * erfc(-z / std::f64::consts::SQRT_2);
+    let cdf = 0.5 * libm::erfc(-z / std::f64::consts::SQRT_2);
     (cdf, pdf / cdf)
 }
 
-/// The complementary error function to 1.2e-7 relative (Numerical Recipes' Chebyshev fit).
-fn erfc(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let r = t
-        * (-z * z - 1.265_512_23
-            + t * (1.000_023_68
-                + t * (0.374_091_96
-                    + t * (0.096_784_18
-                        + t * (-0.186_288_06
-                            + t * (0.278_868_07
-                                + t * (-1.135_203_98
-                                    + t * (1.488_515_87
-                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-            .exp();
-    if x >= 0.0 {
-        r
-    } else {
-        2.0 - r
-    }
-}
 
 /// `K` and the Fresnel weight at the slope `x` (module docs); `x` is above the horizon.
 fn factors(pt: &Point<'_>, x: [f64; 2]) -> (f64, f64) {

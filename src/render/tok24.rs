@@ -22,34 +22,13 @@ pub fn light_terms(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> Result<LightTerms> 
     })
 }
 
-/// The error function to 1.2e-7 absolute (Numerical Recipes' `erfc` by Chebyshev fit).
-fn erf(x: f64) -> f64 {
-    let z = x.abs();
-    let t = 1.0 / (1.0 + 0.5 * z);
-    let r = t
-        * (-z * z - 1.265_512_23
-            + t * (1.000_023_68
-                + t * (0.374_091_96
-                    + t * (0.096_784_18
-                        + t * (-0.186_288_06
-                            + t * (0.278_868_07
-                                + t * (-1.135_203_98
-                                    + t * (1.488_515_87
-                                        + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
-            .exp();
-    if x >= 0.0 {
-        1.0 - r
-    } else {
-        r - 1.0
-    }
-}
 
 /// The vMF hemispherical integral fraction of docs/math.md §6.3b step 4: the share of a vMF of
 /// sharpness `s` whose axis makes `cos θ` with the pole that lies above the horizon.
 fn vmf_hemispherical(cos: f64, s: f64) -> f64 {
     let steep = s * ((0.5 * s + 0.6517) / ((s + 1.3418) * s + 7.2217)).sqrt();
     let lerp = if steep > 0.0 {
-        0.5 + 0.5 * erf(steep * cos) / erf(steep)
+        0.5 + 0.5 * libm::erf(steep * cos) / libm::erf(steep)
     } else {
         0.5 + 0.5 * cos
     };

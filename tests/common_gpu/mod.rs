@@ -69,6 +69,21 @@ pub fn inner_sg_bound(g: &Asg<f64>, s: &Sg<f64>) -> f64 {
     16.0 * EPS * (1.0 + e.abs() + sum) * asg_eval(&c, v) + 16.0 * EPS * e.exp() + 2e-38
 }
 
+/// The process's resident memory in bytes (`/proc/self/statm`), `None` where there is none.
+pub fn resident() -> Option<u64> {
+    let statm = std::fs::read_to_string("/proc/self/statm").ok()?;
+    let pages: u64 = statm.split_whitespace().nth(1)?.parse().ok()?;
+    Some(pages * 4096)
+}
+
+/// A count from the environment variable `name` (a long run's size), else `default`.
+pub fn env_count(name: &str, default: usize) -> usize {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or(default)
+}
+
 /// True when a missing device must fail the test (`CI` or `ASG_REQUIRE_GPU` set and not "0").
 pub fn gpu_required() -> bool {
     let set = |name: &str| {

@@ -165,24 +165,27 @@ fn key_cells(r: &Row) -> Vec<String> {
     ]
 }
 
+/// The columns of `bench.csv`, in order ([`csv`] writes them, the plot reads them back).
+pub const CSV_HEADER: [&str; 13] = [
+    "op",
+    "method",
+    "backend",
+    "samples",
+    "failed",
+    "median_err",
+    "max_err",
+    "batch",
+    "wall_eps_best",
+    "wall_eps_median",
+    "device_eps_best",
+    "device_eps_median",
+    "ns_per_elem",
+];
+
 /// The CSV: `# key: value` provenance lines, the header, one line per row (fields quoted where
 /// RFC 4180 needs it).
 pub fn csv(p: &Provenance, rows: &[Row]) -> String {
-    let header = [
-        "op",
-        "method",
-        "backend",
-        "samples",
-        "failed",
-        "median_err",
-        "max_err",
-        "batch",
-        "wall_eps_best",
-        "wall_eps_median",
-        "device_eps_best",
-        "device_eps_median",
-        "ns_per_elem",
-    ];
+    let header = CSV_HEADER;
     let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
     let mut w = csv::Writer::from_writer(Vec::new());
     let mut records = vec![header.map(String::from).to_vec()];

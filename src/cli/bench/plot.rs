@@ -175,21 +175,8 @@ fn read_csv(text: &str) -> Result<(Provenance, Vec<Row>)> {
             .position(|h| *h == name)
             .ok_or_else(|| anyhow!("no column {name:?} in the header"))
     };
-    let [op, method, backend, samples, failed, median, max, batch, wb, wm, db, dm] = [
-        "op",
-        "method",
-        "backend",
-        "samples",
-        "failed",
-        "median_err",
-        "max_err",
-        "batch",
-        "wall_eps_best",
-        "wall_eps_median",
-        "device_eps_best",
-        "device_eps_median",
-    ]
-    .map(col);
+    let [op, method, backend, samples, failed, median, max, batch, wb, wm, db, dm, _] =
+        super::output::CSV_HEADER.map(col);
     let (op, method, backend) = (op?, method?, backend?);
     let (samples, failed, median, max, batch) = (samples?, failed?, median?, max?, batch?);
     let (wb, wm, db, dm) = (wb?, wm?, db?, dm?);
