@@ -14,29 +14,7 @@ use asg::render::{self, image::Image};
 /// The script's scene at 72 × 24 under `tests/data/hdri/<map>.exr`.
 fn scene(map: &str) -> Scene {
     let exr = format!("{}/tests/data/hdri/{map}.exr", env!("CARGO_MANIFEST_DIR"));
-    let fresnel = "[0.95, 0.64, 0.54]";
-    Scene::from_json(&format!(
-        r#"{{
-  "camera": {{"eye": [0, -7.5, 1.2], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 18.92,
-             "width": 72, "height": 24}},
-  "environment": {{"exr": "{exr}"}},
-  "sg_lobes": 24,
-  "materials": [
-    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {fresnel}, "shadowing": false,
-      "ndf": {{"model": "ashikhmin-shirley", "nu": 88.9, "nv": 900}}}},
-    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {fresnel}, "shadowing": true,
-      "ndf": {{"model": "ggx", "ax": 0.1, "ay": 0.4}}}},
-    {{"diffuse": [0.2, 0.2, 0.2], "specular": [1, 1, 1], "fresnel": [0.04, 0.04, 0.04],
-      "shadowing": true, "ndf": {{"model": "beckmann", "ax": 0.3, "ay": 0.05}}}}
-  ],
-  "objects": [
-    {{"sphere": {{"center": [-2.2, 0, 0], "radius": 1}}, "material": 0, "tangent_axis": [0, 0, 1]}},
-    {{"sphere": {{"center": [0, 0, 0], "radius": 1}}, "material": 1, "tangent_axis": [0.5, 0, 1]}},
-    {{"sphere": {{"center": [2.2, 0, 0], "radius": 1}}, "material": 2, "tangent_axis": [0, 0, 1]}}
-  ]
-}}"#
-    ))
-    .unwrap()
+    Scene::real_map_spheres(exr.as_ref(), 72, 24, 24).unwrap()
 }
 
 /// Per sphere: (cubature, paper) relative L2 against the reference under the fitted SG light, and

@@ -399,7 +399,6 @@ fn normal_cdf_ratio(z: f64) -> (f64, f64) {
     (cdf, pdf / cdf)
 }
 
-
 /// `K` and the Fresnel weight at the slope `x` (module docs); `x` is above the horizon.
 fn factors(pt: &Point<'_>, x: [f64; 2]) -> (f64, f64) {
     let o = pt.o;

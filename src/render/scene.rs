@@ -262,6 +262,44 @@ impl Scene {
         Ok(scene)
     }
 
+    /// The three-sphere scene of `scripts/real-maps.sh` at `width × height` under the lat-long
+    /// map `exr` fitted by `lobes` SG lobes: an Ashikhmin–Shirley sphere (88.9, 900), a tilted
+    /// GGX (0.1, 0.4) and a Beckmann (0.3, 0.05) with diffuse, the first two with a copper-ish
+    /// Schlick Fresnel.
+    ///
+    /// ```
+    /// let exr = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/hdri/studio.exr");
+    /// let scene = asg::render::scene::Scene::real_map_spheres(exr.as_ref(), 72, 24, 24)?;
+    /// assert_eq!(scene.materials.len(), 3);
+    /// # Ok::<(), asg::Error>(())
+    /// ```
+    pub fn real_map_spheres(exr: &Path, width: u32, height: u32, lobes: usize) -> Result<Self> {
+        let exr = serde_json::to_string(&exr.to_string_lossy())
+            .map_err(|e| Error::invalid("scene", format!("map path: {e}")))?;
+        let f = "[0.95, 0.64, 0.54]";
+        Self::from_json(&format!(
+            r#"{{
+  "camera": {{"eye": [0, -7.5, 1.2], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 18.92,
+             "width": {width}, "height": {height}}},
+  "environment": {{"exr": {exr}}},
+  "sg_lobes": {lobes},
+  "materials": [
+    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {f}, "shadowing": false,
+      "ndf": {{"model": "ashikhmin-shirley", "nu": 88.9, "nv": 900}}}},
+    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {f}, "shadowing": true,
+      "ndf": {{"model": "ggx", "ax": 0.1, "ay": 0.4}}}},
+    {{"diffuse": [0.2, 0.2, 0.2], "specular": [1, 1, 1], "fresnel": [0.04, 0.04, 0.04],
+      "shadowing": true, "ndf": {{"model": "beckmann", "ax": 0.3, "ay": 0.05}}}}
+  ],
+  "objects": [
+    {{"sphere": {{"center": [-2.2, 0, 0], "radius": 1}}, "material": 0, "tangent_axis": [0, 0, 1]}},
+    {{"sphere": {{"center": [0, 0, 0], "radius": 1}}, "material": 1, "tangent_axis": [0.5, 0, 1]}},
+    {{"sphere": {{"center": [2.2, 0, 0], "radius": 1}}, "material": 2, "tangent_axis": [0, 0, 1]}}
+  ]
+}}"#
+        ))
+    }
+
     /// Reads a scene file; relative EXR paths are resolved against the file's folder.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path)

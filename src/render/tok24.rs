@@ -22,7 +22,6 @@ pub fn light_terms(pt: &Point<'_>, p: Vec3<f64>, nu: f64) -> Result<LightTerms> 
     })
 }
 
-
 /// The vMF hemispherical integral fraction of docs/math.md §6.3b step 4: the share of a vMF of
 /// sharpness `s` whose axis makes `cos θ` with the pole that lies above the horizon.
 fn vmf_hemispherical(cos: f64, s: f64) -> f64 {

@@ -292,33 +292,10 @@ fn csv(prov: &Provenance, rows: &[FitRow]) -> String {
     s
 }
 
-/// The scene of `scripts/real-maps.sh` (Ashikhmin–Shirley, GGX and Beckmann spheres) at
-/// `w × h` under the map `exr` with `lobes` SG lobes.
+/// The scene of `scripts/real-maps.sh` ([`Scene::real_map_spheres`]) under the map `exr`.
 pub fn spheres_scene(exr: &Path, w: u32, h: u32, lobes: usize) -> Result<Scene> {
     let exr = exr.canonicalize().unwrap_or_else(|_| exr.to_path_buf());
-    let exr = serde_json::to_string(&exr.to_string_lossy())?;
-    let f = "[0.95, 0.64, 0.54]";
-    Ok(Scene::from_json(&format!(
-        r#"{{
-  "camera": {{"eye": [0, -7.5, 1.2], "target": [0, 0, 0], "up": [0, 0, 1], "fov_deg": 18.92,
-             "width": {w}, "height": {h}}},
-  "environment": {{"exr": {exr}}},
-  "sg_lobes": {lobes},
-  "materials": [
-    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {f}, "shadowing": false,
-      "ndf": {{"model": "ashikhmin-shirley", "nu": 88.9, "nv": 900}}}},
-    {{"diffuse": [0.02, 0.02, 0.02], "specular": [1, 1, 1], "fresnel": {f}, "shadowing": true,
-      "ndf": {{"model": "ggx", "ax": 0.1, "ay": 0.4}}}},
-    {{"diffuse": [0.2, 0.2, 0.2], "specular": [1, 1, 1], "fresnel": [0.04, 0.04, 0.04],
-      "shadowing": true, "ndf": {{"model": "beckmann", "ax": 0.3, "ay": 0.05}}}}
-  ],
-  "objects": [
-    {{"sphere": {{"center": [-2.2, 0, 0], "radius": 1}}, "material": 0, "tangent_axis": [0, 0, 1]}},
-    {{"sphere": {{"center": [0, 0, 0], "radius": 1}}, "material": 1, "tangent_axis": [0.5, 0, 1]}},
-    {{"sphere": {{"center": [2.2, 0, 0], "radius": 1}}, "material": 2, "tangent_axis": [0, 0, 1]}}
-  ]
-}}"#
-    ))?)
+    Ok(Scene::real_map_spheres(&exr, w, h, lobes)?)
 }
 
 /// One point of the lobe-count curve.
