@@ -1589,8 +1589,10 @@ fn shade_answers_equal_shade_point() -> Result<()> {
         let got = rgb(answer)?;
         for k in 0..3 {
             ensure!(want[k] > 0.0, "{m:?}: {want:?}");
+            // The stream's inputs pass through JSON text; `fast`'s Newton steps move a last-bit
+            // difference of the frame to about 1e-12 of the value.
             ensure!(
-                close(got[k], want[k], 1e-12),
+                close(got[k], want[k], 1e-10),
                 "{m:?} channel {k}: eval {} vs shade_point {}",
                 got[k],
                 want[k]
