@@ -23,11 +23,11 @@ echo "test: + cargo test --all-targets $*"
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 set +e
-cargo test --all-targets "$@" 2>&1 | tee "$log"
+cargo test --all-targets --no-fail-fast "$@" 2>&1 | tee "$log"
 status=${PIPESTATUS[0]}
 # --all-targets leaves out the doc tests (the examples in the API docs): run them too.
 echo "test: + cargo test --doc $*"
-cargo test --doc "$@" 2>&1 | tee -a "$log"
+cargo test --doc --no-fail-fast "$@" 2>&1 | tee -a "$log"
 doc_status=${PIPESTATUS[0]}
 [ "$status" -ne 0 ] || status=$doc_status
 set -e
