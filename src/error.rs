@@ -113,7 +113,9 @@ impl Error {
     }
 
     /// `Ok` where two counts that must agree do, else [`Error::InvalidInput`] for `what` saying
-    /// "`got` `items` for `want` `of`" (e.g. `3 alpha values for 4 pixels`).
+    /// "`got` `items` for `want` `of`" (e.g. `3 alpha values for 4 pixels`). Used by the
+    /// shading application's images and kernels.
+    #[cfg(feature = "render")]
     pub(crate) fn check_count(
         what: &'static str,
         got: usize,
@@ -164,6 +166,7 @@ mod tests {
     use super::Error;
 
     #[test]
+    #[cfg(feature = "render")]
     fn check_count_names_both_counts() {
         assert!(Error::check_count("image", 4, "alpha values", 4, "pixels").is_ok());
         let e = Error::check_count("image", 3, "alpha values", 4, "pixels").unwrap_err();
