@@ -161,12 +161,11 @@ pub(crate) fn vk_error(call: &'static str) -> impl Fn(ash::vk::Result) -> Error 
     move |r| Error::from_vk(call, r)
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "render"))]
 mod tests {
     use super::Error;
 
     #[test]
-    #[cfg(feature = "render")]
     fn check_count_names_both_counts() {
         assert!(Error::check_count("image", 4, "alpha values", 4, "pixels").is_ok());
         let e = Error::check_count("image", 3, "alpha values", 4, "pixels").unwrap_err();

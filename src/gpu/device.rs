@@ -620,6 +620,9 @@ impl Drop for Device {
             // Work still runs on the device: destroying anything it may use (the device and
             // the loader above all) is undefined; leak it all.
             if let Some(owned) = self.owned.take() {
+                // Without the `loader` feature `ash::Entry` unloads nothing; with it, forgetting
+                // keeps the loader library mapped.
+                #[allow(clippy::forget_non_drop)]
                 std::mem::forget(owned);
             }
             return;

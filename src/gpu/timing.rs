@@ -2,7 +2,7 @@
 //! dispatches, and the wall time of the whole call; made by [`super::run::timed`]) and the
 //! timestamp queries behind it.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use ash::vk;
 
@@ -29,7 +29,12 @@ pub struct Timed<T> {
 impl<T> Timed<T> {
     /// `value` with the device time `device_time` and the wall time since `start` (for a call
     /// that runs [`super::run::run_chunked`] itself; [`super::run::timed`] makes it otherwise).
-    pub(crate) fn since(start: Instant, value: T, device_time: Option<Duration>) -> Self {
+    #[cfg(feature = "render")]
+    pub(crate) fn since(
+        start: std::time::Instant,
+        value: T,
+        device_time: Option<Duration>,
+    ) -> Self {
         Self {
             value,
             device_time,
