@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The test command: system setup, the device in the log, then every target's tests and the doc
-# tests on the Vulkan device (lavapipe where there is no GPU) with validation on. A missing device fails
+# The test command: system setup, the device in the log, fmt and clippy on every feature set
+# (scripts/features.sh), then every target's tests and the doc tests on the Vulkan device (lavapipe where there is no GPU) with validation on. A missing device fails
 # (ASG_REQUIRE_GPU=1) instead of skipping.
 #
 # Not --release: the test profile is opt-level 2 (dependencies too, Cargo.toml), so one
@@ -18,6 +18,9 @@ if command -v vulkaninfo >/dev/null 2>&1; then
     # vulkaninfo warns about a missing display / XDG_RUNTIME_DIR on headless hosts; harmless.
     vulkaninfo --summary 2>/dev/null || echo "test: vulkaninfo failed (no device?)"
 fi
+
+# Formatting, clippy with warnings denied, and every feature set an embedder takes.
+scripts/features.sh
 
 echo "test: + cargo test --all-targets $*"
 log=$(mktemp)
