@@ -327,28 +327,24 @@ fn time_methods(set: &Settings, reps: usize) {
         ns
     };
     println!("CPU, one thread, test profile (opt-level 2), every grid case x {reps}:");
-    time("fast", false, &|mat, o, p, nu| {
+    let fast: &PointFn<'_> = &|mat, o, p, nu| {
         let (a, b, d) = fast_terms(&Point { mat, o }, p, nu, set);
         0.04 * a + 0.96 * b + 0.2 / PI * d
-    });
-    time("cubature", false, &|mat, o, p, nu| {
-        let t = light_terms(ShadingMethod::Cubature, &Point { mat, o }, p, nu).unwrap();
-        0.04 * t.a + 0.96 * t.b + 0.2 / PI * t.diffuse
-    });
-    time("paper", false, &|mat, o, p, nu| {
+    };
+    let per_light = |method| {
+        move |mat: &Prepared, o, p, nu| {
+            let t = light_terms(method, &Point { mat, o }, p, nu).unwrap();
+            0.04 * t.a + 0.96 * t.b + 0.2 / PI * t.diffuse
+        }
+    };
+    let paper: &PointFn<'_> = &|mat, o, p, nu| {
         let light = RgbSg::new(p, nu, [1.0; 3]).unwrap();
         shade_point(ShadingMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
-    });
-    time("fast ggx", true, &|mat, o, p, nu| {
-        let (a, b, d) = fast_terms(&Point { mat, o }, p, nu, set);
-        0.04 * a + 0.96 * b + 0.2 / PI * d
-    });
-    time("tok24 ggx", true, &|mat, o, p, nu| {
-        let t = light_terms(ShadingMethod::Tok24, &Point { mat, o }, p, nu).unwrap();
-        0.04 * t.a + 0.96 * t.b + 0.2 / PI * t.diffuse
-    });
-    time("paper ggx", true, &|mat, o, p, nu| {
-        let light = RgbSg::new(p, nu, [1.0; 3]).unwrap();
-        shade_point(ShadingMethod::Paper, &local_frame(), o, mat, &[light], &[]).unwrap()[0]
-    });
+    };
+    time("fast", false, fast);
+    time("cubature", false, &per_light(ShadingMethod::Cubature));
+    time("paper", false, paper);
+    time("fast ggx", true, fast);
+    time("tok24 ggx", true, &per_light(ShadingMethod::Tok24));
+    time("paper ggx", true, paper);
 }

@@ -156,18 +156,12 @@ fn many_renders_leave_device_and_host_memory_flat() {
             assert_eq!(usage, base, "render {r}: usage moved from {base:?}");
             rss_max = rss_max.max(common_gpu::resident());
         }
-        if let (Some(b), Some(m)) = (rss_base, rss_max) {
-            eprintln!(
-                "render soak: {renders} renders of {SCENES} scenes; usage flat ({} blocks, {} \
-                 bytes, {} pipelines); resident {:.1} MiB after warm-up, at most {:.1} MiB",
-                base.memory_blocks,
-                base.block_bytes,
-                base.pipelines,
-                b as f64 / 1048576.0,
-                m as f64 / 1048576.0
-            );
-            assert!(m <= b + RSS_MARGIN, "resident grew from {b} to {m} bytes");
-        }
+        eprintln!(
+            "render soak: {renders} renders of {SCENES} scenes; usage flat ({} blocks, {} \
+             bytes, {} pipelines)",
+            base.memory_blocks, base.block_bytes, base.pipelines,
+        );
+        common_gpu::assert_resident_flat("render soak", rss_base, rss_max, RSS_MARGIN);
     }
     common_gpu::assert_clean(&log);
 }

@@ -76,6 +76,23 @@ pub fn resident() -> Option<u64> {
     Some(pages * 4096)
 }
 
+/// Resident memory after a soak (`max`) stays within `margin` bytes of its value after the
+/// warm-up (`base`); prints both. Where the platform has no `/proc/self/statm`, nothing is checked.
+pub fn assert_resident_flat(what: &str, base: Option<u64>, max: Option<u64>, margin: u64) {
+    if let (Some(b), Some(m)) = (base, max) {
+        let mib = |x: u64| x as f64 / 1048576.0;
+        eprintln!(
+            "{what}: resident {:.1} MiB after warm-up, at most {:.1} MiB",
+            mib(b),
+            mib(m)
+        );
+        assert!(
+            m <= b + margin,
+            "{what}: resident grew from {b} to {m} bytes"
+        );
+    }
+}
+
 /// A count from the environment variable `name` (a long run's size), else `default`.
 pub fn env_count(name: &str, default: usize) -> usize {
     std::env::var(name)
