@@ -688,7 +688,7 @@ pub fn run() -> Result<Summary> {
     // thread and never during the library's blocking calls (none are made here).
     let lib = unsafe { Context::import(host.lend(), &ImportOptions::default()) }?;
     ensure!(
-        !lib.is_owned(),
+        !lib.device().is_owned(),
         "an imported context must not own the device"
     );
     let bindings = lib.bindings(

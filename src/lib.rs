@@ -35,7 +35,7 @@ pub mod gpu;
 pub mod render;
 
 #[cfg(feature = "eval")]
-pub mod eval;
+pub mod stream;
 
 pub use error::{Error, Result};
 

@@ -11,8 +11,8 @@ mod harness;
 use std::path::PathBuf;
 
 use anyhow::{ensure, Context, Result};
-use asg::eval::{Evaluator, Mode};
 use asg::gpu::ContextOptions;
+use asg::stream::{Evaluator, Mode};
 
 /// The corpus files of `target`, sorted, with their bytes (a target without files fails).
 fn corpus(target: &str) -> Result<Vec<(PathBuf, Vec<u8>)>> {

@@ -69,7 +69,7 @@ fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
 fn a_batch_larger_than_one_binding_equals_the_same_work_in_pieces() {
     let test = test_name();
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let lobe_bytes = (N * std::mem::size_of::<GpuAsg>()) as u64;
     let range = u64::from(ctx.info().max_storage_buffer_range);
     eprintln!(

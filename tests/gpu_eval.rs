@@ -66,7 +66,7 @@ fn random_batch(n: usize, seed: u64) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
 #[test]
 fn eval_matches_f64_reference() {
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let n = 4096;
     let (lobes, dirs) = random_batch(n, 0x5eed_a5a5);
     let timed = ctx.run_timed(&Eval, (&lobes, &dirs)).expect("gpu eval");
@@ -215,15 +215,15 @@ fn validation_layer_is_active() {
     // (but harmless) call must be reported. Buffer usage 0 violates
     // VUID-VkBufferCreateInfo-usage-requiredbitmask; drivers ignore the usage of an unbound buffer.
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let info = vk::BufferCreateInfo::default()
         .size(16)
         .usage(vk::BufferUsageFlags::empty());
     // SAFETY (test): deliberately invalid usage flags on an otherwise valid create call; the
     // buffer is destroyed right away.
     unsafe {
-        if let Ok(b) = ctx.device().create_buffer(&info, None) {
-            ctx.device().destroy_buffer(b, None);
+        if let Ok(b) = ctx.device().raw().create_buffer(&info, None) {
+            ctx.device().raw().destroy_buffer(b, None);
         }
     }
     let messages = log.take();
@@ -243,11 +243,11 @@ fn imported_context_leaves_host_objects_alone() {
         let expected = host.eval(&lobes, &dirs).expect("host eval");
         {
             let lent = HostDevice {
-                instance: host.instance().clone(),
-                physical_device: host.physical_device(),
-                device: host.device().clone(),
-                queue_family_index: host.queue_family_index(),
-                queue: host.queue(),
+                instance: host.device().instance().clone(),
+                physical_device: host.device().physical_device(),
+                device: host.device().raw().clone(),
+                queue_family_index: host.device().queue_family_index(),
+                queue: host.device().queue(),
             };
             // The import options are the context's, as given (the environment plays no part).
             let options = ImportOptions {
@@ -259,10 +259,10 @@ fn imported_context_leaves_host_objects_alone() {
             // SAFETY: the handles belong together and outlive `guest` (dropped in this block);
             // nothing else submits to the queue meanwhile.
             let guest = unsafe { Context::import(lent, &options) }.expect("import");
-            assert!(!guest.is_owned());
+            assert!(!guest.device().is_owned());
             assert_eq!(guest.workgroup_size(), 32);
-            assert_eq!(guest.staging(), Staging::Always);
-            assert_eq!(guest.fence_timeout(), Duration::from_secs(5));
+            assert_eq!(guest.device().staging(), Staging::Always);
+            assert_eq!(guest.device().fence_timeout(), Duration::from_secs(5));
             assert_eq!(guest.eval(&lobes, &dirs).expect("guest eval"), expected);
         }
         assert_eq!(

@@ -99,7 +99,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], dirs: &[Vec3<f32>]) -> Vec<f32> {
 #[test]
 fn eval_directions_matches_f64_and_elementwise() {
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let (lobes, dirs) = batch(5, 3001, 0xd1_5eed);
     check(&ctx, &lobes, &dirs);
     // The single-lobe form is column 1 of the same call.
@@ -127,14 +127,14 @@ fn eval_directions_staged_equals_mapped() {
     let (lobes, dirs) = batch(3, 2000, 77);
     let Some(mapped) = context() else { return };
     let want = mapped.eval_directions_timed(&lobes, &dirs).unwrap().value;
-    assert_clean(&mapped.validation_log());
+    assert_clean(&mapped.device().validation_log());
     drop(mapped);
     let staged = context_with(ContextOptions {
         staging: Staging::Always,
         ..Default::default()
     })
     .expect("a device was found above");
-    let log = staged.validation_log();
+    let log = staged.device().validation_log();
     assert_eq!(
         staged.eval_directions_timed(&lobes, &dirs).unwrap().value,
         want
@@ -162,7 +162,7 @@ fn workgroup_size_changes_no_value() {
         if let Some(w) = wg {
             assert_eq!(ctx.workgroup_size(), w);
         }
-        let log = ctx.validation_log();
+        let log = ctx.device().validation_log();
         let pairs = ctx.eval(&pair_lobes, &dirs).unwrap();
         let grid = ctx.eval_directions_timed(&lobes, &dirs).unwrap().value;
         match &reference {

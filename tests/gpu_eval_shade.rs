@@ -16,8 +16,6 @@ mod stderr;
 use std::io::Write;
 use std::process::{Command, Stdio};
 
-use asg::eval::dispatch::{gpu_batch, BatchKey};
-use asg::eval::{parse_line, Answer, Request};
 use asg::math::warp::WarpMethod;
 use asg::render::features::Features;
 use asg::render::material::Prepared;
@@ -27,6 +25,8 @@ use asg::render::raytrace::{render_gpu, LOBE_COUNT_MAX};
 use asg::render::scene::{Camera, Environment, Light, Material, Ndf, Object, Plane, Scene};
 use asg::render::sgfit::RgbSg;
 use asg::render::trace::{intersect, CameraBasis};
+use asg::stream::dispatch::{gpu_batch, BatchKey};
+use asg::stream::{parse_line, Answer, Request};
 use asg::Vec3;
 use common_gpu::{context, with_context};
 use serde_json::{json, Value};

@@ -80,11 +80,11 @@ fn out_of_memory<T: std::fmt::Debug>(what: &str, r: Result<T, Error>, needle: &s
 fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable() {
     let Some(ctx) = budget_context() else { return };
     let Some(free) = context() else { return };
-    assert_eq!(ctx.memory_budget(), Some(BUDGET));
+    assert_eq!(ctx.device().memory_budget(), Some(BUDGET));
     let (lobes, dirs) = batch(100_000);
     out_of_memory("eval over budget", ctx.eval(&lobes, &dirs), "memory budget");
     assert_eq!(
-        ctx.memory_in_use(),
+        ctx.device().memory_in_use(),
         0,
         "the failed call left buffers behind"
     );
@@ -94,7 +94,7 @@ fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable(
         ctx.eval_directions(&lobes[..4], &dirs),
         "memory budget",
     );
-    assert_eq!(ctx.memory_in_use(), 0);
+    assert_eq!(ctx.device().memory_in_use(), 0);
     // A buffer of the host's own over the budget.
     out_of_memory(
         "buffer over budget",
@@ -106,7 +106,7 @@ fn a_batch_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable(
     let got = ctx.eval(&lobes[..small], &dirs[..small]).unwrap();
     assert_eq!(got, free.eval(&lobes[..small], &dirs[..small]).unwrap());
     assert!(got.iter().any(|&v| v > 0.1));
-    assert_eq!(ctx.memory_in_use(), 0);
+    assert_eq!(ctx.device().memory_in_use(), 0);
     drop_clean(ctx);
 }
 
@@ -126,7 +126,7 @@ fn an_image_over_the_memory_budget_is_a_typed_error_and_the_context_stays_usable
     };
     // 512 × 512 pixels of 16 bytes: 4 MiB of output in one chunk.
     out_of_memory("512x512 image", render(512, 512), "memory budget");
-    assert_eq!(ctx.memory_in_use(), 0);
+    assert_eq!(ctx.device().memory_in_use(), 0);
     let image = render(20, 13).unwrap().value;
     assert_eq!(image.len(), 20 * 13);
     assert!(image.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
@@ -142,7 +142,7 @@ fn a_buffer_larger_than_the_device_heap_is_a_typed_error() {
         Buffer::<u8>::storage(&ctx, (2 * heap) as usize, "beyond the heap").map(|_| ()),
         "beyond the heap",
     );
-    assert_eq!(ctx.memory_in_use(), 0);
+    assert_eq!(ctx.device().memory_in_use(), 0);
     let (lobes, dirs) = batch(100);
     assert_eq!(ctx.eval(&lobes, &dirs).unwrap().len(), 100);
     drop_clean(ctx);
@@ -192,8 +192,11 @@ fn a_fence_timeout_is_a_typed_error_and_the_context_stays_usable() {
         return;
     };
     let Some(free) = context() else { return };
-    assert_eq!(ctx.fence_timeout(), Duration::from_nanos(1));
-    assert_eq!(free.fence_timeout(), asg::gpu::DEFAULT_FENCE_TIMEOUT);
+    assert_eq!(ctx.device().fence_timeout(), Duration::from_nanos(1));
+    assert_eq!(
+        free.device().fence_timeout(),
+        asg::gpu::DEFAULT_FENCE_TIMEOUT
+    );
     // Four chunks of 2^20 elements: the first one's wait gives up at once.
     let n = 4 * asg::gpu::MAX_CHUNK_ELEMENTS;
     let (lobes, dirs) = batch(n);
@@ -213,7 +216,7 @@ fn a_fence_timeout_is_a_typed_error_and_the_context_stays_usable() {
         during.buffers > 0 && during.descriptor_pools > 0,
         "{during:?}"
     );
-    assert!(ctx.memory_in_use() > 0);
+    assert!(ctx.device().memory_in_use() > 0);
     // Still the tiny timeout: the next (small) call waits for the earlier work, then its own;
     // lavapipe may finish both within the nanosecond, else it is the same typed error.
     let want = free.integral(&lobes[..100], IntegralMethod::Exact).unwrap();
@@ -223,7 +226,7 @@ fn a_fence_timeout_is_a_typed_error_and_the_context_stays_usable() {
         Err(other) => panic!("expected Error::Timeout or the answer, got {other:?}"),
     }
     // A sane timeout: the same context answers as a fresh one and holds nothing after.
-    ctx.set_fence_timeout(Duration::from_secs(30));
+    ctx.device().set_fence_timeout(Duration::from_secs(30));
     let small = 5000;
     let got = ctx.eval(&lobes[..small], &dirs[..small]).unwrap();
     assert_eq!(got, free.eval(&lobes[..small], &dirs[..small]).unwrap());
@@ -241,7 +244,7 @@ fn a_fence_timeout_is_a_typed_error_and_the_context_stays_usable() {
         (0, 0, 0, 0, 0),
         "{after:?}"
     );
-    assert_eq!(ctx.memory_in_use(), 0);
+    assert_eq!(ctx.device().memory_in_use(), 0);
     drop_clean(ctx);
     drop_clean(free);
 }
@@ -261,6 +264,6 @@ fn a_context_dropped_after_a_timeout_settles_its_work_first() {
         ctx.eval(&lobes, &dirs),
         Err(Error::Timeout { .. })
     ));
-    ctx.set_fence_timeout(Duration::from_secs(30));
+    ctx.device().set_fence_timeout(Duration::from_secs(30));
     drop_clean(ctx);
 }

@@ -19,7 +19,7 @@ fn inner_asg_sg_default_matches_rust_twin() {
     let Some(ctx) = context() else {
         return;
     };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     assert_eq!(InnerAsgSg::default().method, InnerSgMethod::Laplace);
     let r = &mut rng(810);
     let n = 4000;
@@ -92,7 +92,7 @@ fn inner_asg_sg_default_answers_the_flat_pair() {
     let Some(ctx) = context() else {
         return;
     };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let z = Vec3::new(0.0f32, 0.0, 1.0);
     let bare = Asg::new(Frame::from_unit_axis(z), 0.0f32, 0.0, 1.0).unwrap();
     let flat = Sg::new(z, 0.0f32, 1.0).unwrap();

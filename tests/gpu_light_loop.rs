@@ -122,7 +122,7 @@ fn check(ctx: &Context, lobes: &[Asg<f32>], lights: &[[Sg<f32>; 3]]) {
 #[test]
 fn light_loop_equals_elementwise_sum_and_its_f64_twin() {
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let (lobes, lights) = batch(3001, 8, 0x11_9e7);
     // The last light has an axis per channel: the general form.
     check(&ctx, &lobes, &lights);
@@ -138,7 +138,7 @@ fn light_loop_equals_elementwise_sum_and_its_f64_twin() {
 #[test]
 fn light_loop_errors_are_typed() {
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let (lobes, lights) = batch(10, 2, 3);
     assert!(matches!(
         ctx.inner_asg_rgb_sgs(&[], &lights),

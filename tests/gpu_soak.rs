@@ -91,7 +91,7 @@ fn soak_context() -> Option<Context> {
 #[test]
 fn many_calls_leave_device_and_host_memory_flat() {
     let Some(ctx) = soak_context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let ctx = &ctx;
     {
         let warm = round(ctx, 0);

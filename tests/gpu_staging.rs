@@ -53,7 +53,10 @@ fn with_contexts(body: impl FnOnce(&Context, &Context)) {
 /// No validation message from either context, before and after dropping them.
 fn assert_both_clean(direct: Context, staged: Context) {
     let test = test_name();
-    let (log_d, log_s) = (direct.validation_log(), staged.validation_log());
+    let (log_d, log_s) = (
+        direct.device().validation_log(),
+        staged.device().validation_log(),
+    );
     assert_clean_as(&format!("{test} (direct)"), &log_d);
     assert_clean_as(&format!("{test} (staged)"), &log_s);
     drop((direct, staged));
@@ -66,7 +69,7 @@ fn contexts() -> Option<(Context, Context)> {
     let test = test_name();
     let direct = context_with(ContextOptions::default())?;
     let staged = staged_context()?;
-    assert_eq!(staged.staging(), Staging::Always);
+    assert_eq!(staged.device().staging(), Staging::Always);
     let probe = |ctx: &Context| {
         Buffer::<u32>::storage(ctx, 1, "probe")
             .expect("probe buffer")
@@ -252,7 +255,7 @@ fn staged_chunked_eval_equals_direct_mapping_bitwise() {
 fn buffer_write_read_round_trip_through_staging() {
     let test = test_name();
     let Some(ctx) = staged_context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     // Host buffers are never staged (they are what staging goes through).
     assert!(!Buffer::<u32>::upload(&ctx, 4, "up").unwrap().is_staged());
     assert!(!Buffer::<u32>::readback(&ctx, 4, "rb").unwrap().is_staged());
@@ -300,7 +303,7 @@ fn record_eval_on_staged_buffers_needs_no_host_barriers() {
     // with one after every earlier kernel or copy write, so the host's own submission between
     // them records just the dispatch.
     let Some(ctx) = staged_context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let n = 1000usize;
     let a = lobes(n, 7);
     let v = dirs_near(&a, 8);

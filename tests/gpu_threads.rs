@@ -230,7 +230,7 @@ fn hammer(ctx: &Context, while_running: impl FnOnce()) -> usize {
 #[test]
 fn eight_threads_share_one_owned_context() {
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let calls = hammer(&ctx, || {});
     eprintln!(
         "owned context on {}: {calls} calls from {THREADS} threads, {} rounds, bitwise the serial \

@@ -404,7 +404,7 @@ fn gpu_matches_cpu_twin_cubature() {
     );
     // From below: the bounds are not far above what f32 gives.
     assert!(worst.1 > CUBATURE_ABS / 10.0, "{worst:?}");
-    assert_clean(&ctx.validation_log());
+    assert_clean(&ctx.device().validation_log());
 }
 
 #[test]
@@ -415,7 +415,7 @@ fn gpu_matches_cpu_twin_default_scene() {
         let name = format!("default scene, warp {}", warp.name());
         gpu_vs_cpu(&ctx, &name, &scene, &test_sgs(), warp);
     }
-    assert_clean(&ctx.validation_log());
+    assert_clean(&ctx.device().validation_log());
 }
 
 #[test]
@@ -438,7 +438,7 @@ fn gpu_matches_cpu_twin_mixed_scene() {
         &[],
         WarpMethod::Full,
     );
-    assert_clean(&ctx.validation_log());
+    assert_clean(&ctx.device().validation_log());
 }
 
 /// Bound of the specialised kernel against the general one, per channel:
@@ -514,7 +514,7 @@ fn specialised_kernel_equals_general_kernel() {
         m.diffuse = [0.0; 3];
     }
     specialised_vs_general(&ctx, "Ashikhmin-Shirley only", &scene, &sgs);
-    assert_clean(&ctx.validation_log());
+    assert_clean(&ctx.device().validation_log());
 }
 
 /// Prints (does not assert) the device time of the general and the specialised kernel on the
@@ -563,7 +563,7 @@ fn specialised_kernel_timing() {
         ),
         _ => eprintln!("{test}: the device has no timestamps"),
     }
-    assert_clean(&ctx.validation_log());
+    assert_clean(&ctx.device().validation_log());
 }
 
 /// The device time of a render lies within its wall time, and on a CPU device (lavapipe, where
@@ -603,7 +603,7 @@ fn render_device_time_is_within_its_wall_time() {
             );
         }
     }
-    assert_clean(&ctx.validation_log());
+    assert_clean(&ctx.device().validation_log());
 }
 
 /// Rows rendered in chunks of 3 (5 submissions for 13 rows, the last one partial) give the image
@@ -622,7 +622,7 @@ fn row_chunks_equal_one_dispatch() {
     assert_eq!(whole.value, chunked.value);
     assert!(whole.value.iter().any(|p| p[3] == 1.0 && p[0] > 0.0));
     assert!(whole.value.iter().any(|p| p[3] == 0.0));
-    assert_clean(&ctx.validation_log());
+    assert_clean(&ctx.device().validation_log());
 }
 
 #[test]

@@ -110,7 +110,7 @@ fn parity(s: &Scene, sgs: &[RgbSg], gpu: &[[f32; 4]]) -> f64 {
 #[test]
 fn many_renders_leave_device_and_host_memory_flat() {
     let Some(ctx) = soak_context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     let ctx = &ctx;
     {
         let env = environment(&Scene::default_scene(1, 1)).unwrap();

@@ -7,12 +7,12 @@
 
 use std::io::Write as _;
 
-use asg::eval::{parse_line, Evaluator, Mode};
 use asg::math::integral::{integral, IntegralMethod};
 use asg::math::ndf::NdfModel;
 use asg::math::product::{product, ProductMethod};
 use asg::math::warp::{warp, WarpMethod};
 use asg::math::{convolve::convolve, inner, Asg, Frame, Real, Sg, Vec3};
+use asg::stream::{parse_line, Evaluator, Mode};
 use serde_json::Value;
 
 /// `asg eval` on the bytes as a stream, on the CPU in f64 and in f32: [`check_stream`] on each.
@@ -47,7 +47,7 @@ pub fn request_lines(data: &[u8]) -> Vec<(usize, &[u8])> {
             let end = l.iter().rposition(|&b| b != b'\r').map_or(0, |p| p + 1);
             (i + 1, &l[..end])
         })
-        .filter(|(_, l)| !asg::eval::is_blank(l))
+        .filter(|(_, l)| !asg::stream::is_blank(l))
         .collect()
 }
 

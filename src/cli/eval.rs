@@ -1,12 +1,11 @@
 //! `asg eval`: the command-line face of [`asg::eval`] (docs/eval.md): flags, `--help`, and the
 //! run on stdin and stdout. Parsing, dispatch and answer writing live in the library
-//! (`asg::eval::{request, dispatch, answer}`), where the fuzz targets call the same stream.
+//! (`asg::stream::{request, dispatch, answer}`), where the fuzz targets call the same stream.
 
 use std::fmt::Write as _;
 use std::io::{Read, Write};
 
 use anyhow::Context as _;
-use asg::eval::{Evaluator, Method, Mode, Window, OPS};
 use asg::gpu::ContextOptions;
 use asg::math::frame::FRAME_TOLERANCE;
 use asg::math::inner::InnerSgMethod;
@@ -15,6 +14,7 @@ use asg::math::ndf::NdfModel;
 use asg::math::product::ProductMethod;
 use asg::math::warp::WarpMethod;
 use asg::render::method::ShadingMethod;
+use asg::stream::{Evaluator, Method, Mode, Window, OPS};
 
 /// Which implementation answers the requests.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -126,7 +126,7 @@ pub(crate) fn memory_barrier(dev: &Device, cmd: vk::CommandBuffer, src: Access, 
     // SAFETY: callers pass a command buffer of this device in the recording state (all of them
     // record inside `Device::submit_and_wait`).
     unsafe {
-        dev.device().cmd_pipeline_barrier(
+        dev.raw().cmd_pipeline_barrier(
             cmd,
             src.stage,
             dst.stage,
@@ -186,7 +186,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
                 Error::Batch(format!("buffer {name}: {len} elements is not a valid size"))
             })?;
         ctx.fault(&format!("buffer {name}"))?;
-        let device = ctx.device();
+        let device = ctx.raw();
         let info = vk::BufferCreateInfo::default()
             .size(size)
             .usage(usage)
@@ -475,7 +475,7 @@ impl<'a, T: Pod> Buffer<'a, T> {
         // SAFETY: per the caller contract; the region lies within both buffers (checked above).
         unsafe {
             self.ctx
-                .device()
+                .raw()
                 .cmd_copy_buffer(cmd, self.raw, dst.raw, &region)
         };
         Ok(())

@@ -2,7 +2,6 @@
 //! built with. Owned ([`Context::new`], [`Context::with_options`], [`Context::with_entry`]) or
 //! imported from a host engine ([`Context::import`]).
 
-use std::ops::Deref;
 use std::sync::Arc;
 
 use super::buffer::BufferRange;
@@ -12,8 +11,9 @@ use super::options::{ContextOptions, ImportOptions};
 use super::usage::Usage;
 use crate::error::Result;
 
-/// The Vulkan backend's context: a [`Device`] (one compute queue, memory) and the kernels. It
-/// dereferences to its [`Device`], so [`Device::info`], [`Device::device`], … are its methods.
+/// The Vulkan backend's context: a [`Device`] (one compute queue, memory) and the kernels. The
+/// device's own methods ([`Device::raw`], [`Device::validation_log`], …) are reached through
+/// [`Context::device`].
 ///
 /// **Memory.** The blocking calls ([`Context::eval`], [`Context::integral`], …, and
 /// [`Context::run`] for any [`super::Op`]) keep their kernels' buffers in device-local memory
@@ -121,7 +121,7 @@ impl Context {
     /// // use `host.queue` during the library's blocking calls (no queue lock is shared).
     /// let ctx = unsafe { Context::import(host.clone(), &options) }?;
     /// assert_eq!(ctx.workgroup_size(), 128);
-    /// assert!(!ctx.is_owned());
+    /// assert!(!ctx.device().is_owned());
     /// drop(ctx); // destroys the library's objects only; the engine's device lives on
     /// # Ok::<(), asg::Error>(())
     /// ```
@@ -152,6 +152,23 @@ impl Context {
             workgroup_size,
             device,
         })
+    }
+
+    /// The Vulkan device the context runs on: its [`Device::info`], buffers, staging and
+    /// submissions (the layer below the operators).
+    ///
+    /// ```no_run
+    /// let ctx = asg::gpu::Context::new()?;
+    /// println!("{}", ctx.device().info().name);
+    /// # Ok::<(), asg::Error>(())
+    /// ```
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// What the device is and can do (the same as `self.device().info()`).
+    pub fn info(&self) -> &super::DeviceInfo {
+        self.device.info()
     }
 
     /// The workgroup size every element-wise kernel is built with
@@ -204,13 +221,6 @@ impl Context {
     /// Errors: [`crate::Error::Batch`] for a wrong number of buffers or a range the device cannot bind.
     pub fn bind(&self, kernel: Arc<Kernel>, buffers: &[BufferRange]) -> Result<Bindings<'_>> {
         Bindings::new(&self.device, kernel, buffers)
-    }
-}
-
-impl Deref for Context {
-    type Target = Device;
-    fn deref(&self) -> &Device {
-        &self.device
     }
 }
 
@@ -277,6 +287,6 @@ pub(crate) fn test_context_with(test: &str, options: ContextOptions) -> Option<C
 /// Fails a unit test if the validation layer reported anything on `ctx`.
 #[cfg(all(test, feature = "loader"))]
 pub(crate) fn assert_validation_clean(ctx: &Context) {
-    let messages = ctx.validation_log().messages();
+    let messages = ctx.device().validation_log().messages();
     assert!(messages.is_empty(), "{messages:?}");
 }

@@ -47,8 +47,7 @@ struct Owned {
 
 /// A Vulkan device as the library uses it: the instance, physical and logical device, one
 /// compute queue, the allocator, a command pool and a pipeline cache. A [`super::Context`] is
-/// one of these plus its kernels (and dereferences to it), so every method here is also a
-/// method of the context.
+/// one of these plus its kernels ([`super::Context::device`] lends it).
 ///
 /// Dropping it waits (up to the fence timeout) for work a timed-out call left running, then
 /// destroys what the library created, in reverse order; an owned device is first waited idle,
@@ -256,8 +255,8 @@ impl Device {
     pub fn staging(&self) -> Staging {
         self.staging
     }
-    /// The logical device (for hosts recording the `record` forms).
-    pub fn device(&self) -> &ash::Device {
+    /// The `ash` logical device, for raw Vulkan calls (hosts recording the `record` forms).
+    pub fn raw(&self) -> &ash::Device {
         &self.device
     }
     /// The instance.
@@ -294,8 +293,8 @@ impl Device {
     ///
     /// ```no_run
     /// let ctx = asg::gpu::Context::new()?;
-    /// ctx.set_fence_timeout(std::time::Duration::from_secs(60));
-    /// assert_eq!(ctx.fence_timeout().as_secs(), 60);
+    /// ctx.device().set_fence_timeout(std::time::Duration::from_secs(60));
+    /// assert_eq!(ctx.device().fence_timeout().as_secs(), 60);
     /// # Ok::<(), asg::Error>(())
     /// ```
     pub fn set_fence_timeout(&self, timeout: Duration) {

@@ -125,7 +125,7 @@ impl Context {
         dirs: &[Vec3<f32>],
         max_chunk: usize,
     ) -> Result<Timed<Vec<f32>>> {
-        timed(self, |d| {
+        timed(self.device(), |d| {
             let name = EVAL_DIRS_KERNEL.name;
             let (nl, n) = (lobes.len(), dirs.len());
             if nl == 0 || n == 0 {

@@ -58,12 +58,12 @@ fn lobe_bits(v: Vec<Asg<f32>>) -> Vec<u32> {
 
 /// Fails every creation of `call` in turn on `ctx`; returns how many creations it makes.
 fn fail_each_creation(ctx: &Context, name: &str, call: &Call) -> u64 {
-    ctx.inject_failure_at(0);
+    ctx.device().inject_failure_at(0);
     let want = call(ctx).unwrap_or_else(|e| panic!("{name}: {e}"));
-    let creations = ctx.creations();
+    let creations = ctx.device().creations();
     assert!(creations >= 4, "{name}: only {creations} creations counted");
     for k in 1..=creations {
-        ctx.inject_failure_at(k);
+        ctx.device().inject_failure_at(k);
         match call(ctx) {
             Err(Error::OutOfMemory(why)) => {
                 assert!(
@@ -87,8 +87,8 @@ fn fail_each_creation(ctx: &Context, name: &str, call: &Call) -> u64 {
             (0, 0, 0, 0, 0, 0, 0),
             "{name}, creation {k} failing: left behind {usage:?}"
         );
-        assert_eq!(ctx.memory_in_use(), 0, "{name}, creation {k}");
-        ctx.inject_failure_at(0);
+        assert_eq!(ctx.device().memory_in_use(), 0, "{name}, creation {k}");
+        ctx.device().inject_failure_at(0);
         assert_eq!(call(ctx).unwrap(), want, "{name} after creation {k} failed");
     }
     creations
@@ -151,7 +151,7 @@ fn every_creation_of_a_call_can_fail_without_a_leak() {
         }
         eprintln!(
             "staging {staging:?} ({:?}): failed creations k = {}; 0 leaks",
-            ctx.staging(),
+            ctx.device().staging(),
             tried.join(", ")
         );
         super::assert_validation_clean(&ctx);

@@ -132,7 +132,7 @@ impl Kernel {
     }
 
     fn build(dev: &Device, spec: KernelSpec, constants: Vec<u32>) -> Result<Self> {
-        let device = dev.device();
+        let device = dev.raw();
         let bindings: Vec<_> = (0..spec.strides.len() as u32)
             .map(|b| {
                 vk::DescriptorSetLayoutBinding::default()
@@ -223,7 +223,7 @@ pub(crate) fn compute_pipeline(
     layout: vk::PipelineLayout,
     constants: &[u32],
 ) -> Result<vk::Pipeline> {
-    let device = dev.device();
+    let device = dev.raw();
     let module_info = vk::ShaderModuleCreateInfo::default().code(spirv);
     // SAFETY: `spirv` is a complete SPIR-V module compiled by build.rs; destroyed below.
     let module = unsafe { device.create_shader_module(&module_info, None) }
@@ -294,7 +294,7 @@ impl KernelCache {
     pub(crate) unsafe fn destroy(&mut self, dev: &Device) {
         for (_, kernel) in self.0.get_mut().unwrap_or_else(|p| p.into_inner()).drain() {
             // SAFETY: per the caller contract.
-            unsafe { kernel.destroy(dev.device()) };
+            unsafe { kernel.destroy(dev.raw()) };
         }
     }
 }
@@ -401,7 +401,7 @@ impl<'a> Bindings<'a> {
             capacity = capacity.min(b.size / u64::from(stride));
         }
 
-        let device = dev.device();
+        let device = dev.raw();
         let spec = kernel.spec;
         let mut views = Views {
             dev,
@@ -506,7 +506,7 @@ impl<'a> Bindings<'a> {
     /// # Safety
     /// `cmd` is recording on this context's device (as for [`Bindings::record`]).
     unsafe fn bind_pipeline_and_set(&self, cmd: vk::CommandBuffer) {
-        let device = self.dev.device();
+        let device = self.dev.raw();
         // SAFETY: per the caller contract; pipeline, layout and set are alive.
         unsafe {
             device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.kernel.pipeline);
@@ -528,7 +528,7 @@ impl<'a> Bindings<'a> {
     unsafe fn push_range(&self, cmd: vk::CommandBuffer, range: DispatchRange) {
         // SAFETY: per the caller contract; the push range matches the layout's.
         unsafe {
-            self.dev.device().cmd_push_constants(
+            self.dev.raw().cmd_push_constants(
                 cmd,
                 self.kernel.pipeline_layout,
                 vk::ShaderStageFlags::COMPUTE,
@@ -561,7 +561,7 @@ impl<'a> Bindings<'a> {
                 self.kernel.spec.name, self.capacity
             )));
         }
-        let device = self.dev.device();
+        let device = self.dev.raw();
         let wg = u64::from(self.kernel.workgroup_size());
         let per = u64::from(self.kernel.spec.per_invocation.max(1));
         let max_groups = u64::from(self.dev.info().max_compute_work_group_count[0]);
@@ -610,7 +610,7 @@ impl<'a> Bindings<'a> {
                 self.kernel.spec.name
             )));
         }
-        let device = self.dev.device();
+        let device = self.dev.raw();
         // SAFETY: per the caller contract.
         unsafe {
             self.bind_pipeline_and_set(cmd);

@@ -140,7 +140,7 @@ impl Context {
         lights: &[[Sg<f32>; 3]],
         max_chunk: usize,
     ) -> Result<Timed<Vec<[f32; 3]>>> {
-        timed(self, |d| {
+        timed(self.device(), |d| {
             let name = LIGHT_LOOP_KERNEL.name;
             let n = check_elementwise(name, &["lobes"], &[lobes.len()])?;
             let texels = self.info().max_texel_buffer_elements as usize;

@@ -19,8 +19,8 @@
 //! shorthand per operator: [`Context::eval`], [`Context::integral`], …), `eval_dirs.rs`
 //! ([`Context::eval_directions`] and its timed form), `light_loop.rs`
 //! ([`Context::inner_asg_rgb_sgs`] and its timed form).
-//! Everything about the device itself is `impl Device` in `device.rs`; a context dereferences
-//! to its device.
+//! Everything about the device itself is `impl Device` in `device.rs`, reached from a context
+//! through [`Context::device`].
 //!
 //! - [`Context`]: owned ([`Context::new`], feature `loader`) or imported from a host engine
 //!   ([`Context::import`]); picks a real GPU, or lavapipe ([`ContextOptions::device`]); optional

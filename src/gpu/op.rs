@@ -109,7 +109,7 @@ impl Context {
         input: O::Input<'_>,
         max_chunk: usize,
     ) -> Result<Timed<Vec<O::Output>>> {
-        timed(self, |d| {
+        timed(self.device(), |d| {
             let sources = op.sources(input)?;
             let n = sources.first().map_or(0, |s| s.len());
             let widest = sources
@@ -119,7 +119,7 @@ impl Context {
                 .max()
                 .unwrap_or(1);
             let texels = !O::KERNEL.texels.is_empty();
-            let chunks = Elementwise::chunks(self, n, widest, texels, max_chunk);
+            let chunks = Elementwise::chunks(self.device(), n, widest, texels, max_chunk);
             let inputs: Vec<_> = sources.iter().map(|s| Input::Chunked(&**s)).collect();
             let kernel = self.kernel(O::KERNEL, &self.op_constants(op))?;
             let mut raw = Vec::with_capacity(n);

@@ -26,23 +26,6 @@ pub struct Timed<T> {
     pub wall_time: Duration,
 }
 
-impl<T> Timed<T> {
-    /// `value` with the device time `device_time` and the wall time since `start` (for a call
-    /// that runs [`super::run::run_chunked`] itself; [`super::run::timed`] makes it otherwise).
-    #[cfg(feature = "render")]
-    pub(crate) fn since(
-        start: std::time::Instant,
-        value: T,
-        device_time: Option<Duration>,
-    ) -> Self {
-        Self {
-            value,
-            device_time,
-            wall_time: start.elapsed(),
-        }
-    }
-}
-
 /// Two timestamp queries around a chunk's dispatches, and their sum over chunks.
 pub(crate) struct Timer<'a> {
     dev: &'a Device,
@@ -61,7 +44,7 @@ impl<'a> Timer<'a> {
             .query_count(2);
         dev.fault("vkCreateQueryPool")?;
         // SAFETY: valid device; destroyed in Drop.
-        let pool = unsafe { dev.device().create_query_pool(&info, None) }
+        let pool = unsafe { dev.raw().create_query_pool(&info, None) }
             .map_err(vk_error("vkCreateQueryPool"))?;
         dev.count_live(Kind::QueryPool);
         Ok(Some(Self {
@@ -79,7 +62,7 @@ impl<'a> Timer<'a> {
     pub(crate) fn begin(&self, cmd: vk::CommandBuffer) {
         // SAFETY: `cmd` is recording; the pool has 2 queries, reset before they are written.
         unsafe {
-            let device = self.dev.device();
+            let device = self.dev.raw();
             device.cmd_reset_query_pool(cmd, self.pool, 0, 2);
             device.cmd_write_timestamp(cmd, vk::PipelineStageFlags::TOP_OF_PIPE, self.pool, 0);
             device.cmd_pipeline_barrier(
@@ -98,7 +81,7 @@ impl<'a> Timer<'a> {
     pub(crate) fn end(&self, cmd: vk::CommandBuffer) {
         // SAFETY: as in `begin`.
         unsafe {
-            self.dev.device().cmd_write_timestamp(
+            self.dev.raw().cmd_write_timestamp(
                 cmd,
                 vk::PipelineStageFlags::BOTTOM_OF_PIPE,
                 self.pool,
@@ -113,7 +96,7 @@ impl<'a> Timer<'a> {
         let mut ticks = [0u64; 2];
         // SAFETY: both queries were written by a completed submission.
         unsafe {
-            self.dev.device().get_query_pool_results(
+            self.dev.raw().get_query_pool_results(
                 self.pool,
                 0,
                 &mut ticks,

@@ -484,7 +484,7 @@ impl<'a> GbufferPass<'a> {
         if !eye.iter().all(|x| x.is_finite()) {
             return Err(Error::invalid("eye", format!("{eye:?} is not finite")));
         }
-        let device = self.ctx.device();
+        let device = self.ctx.device().raw();
         let (w, h) = (self.images.width, self.images.height);
         // SAFETY: per the caller contract; pipeline, layout and set are alive.
         unsafe {
@@ -540,7 +540,12 @@ impl<'a> GbufferPass<'a> {
         };
         let pipeline = create_pipeline(self.ctx, self.pipeline_layout, &need.spec_constants())?;
         // SAFETY: per the update contract no pending command buffer uses the old pipeline.
-        unsafe { self.ctx.device().destroy_pipeline(self.pipeline, None) };
+        unsafe {
+            self.ctx
+                .device()
+                .raw()
+                .destroy_pipeline(self.pipeline, None)
+        };
         self.pipeline = pipeline;
         self.features = need;
         self.pipelines_created += 1;
@@ -568,7 +573,7 @@ impl<'a> GbufferPass<'a> {
                 .buffer_info(info)
         });
         // SAFETY: per the caller contract; the buffers are the pass's, alive.
-        unsafe { self.ctx.device().update_descriptor_sets(&writes, &[]) };
+        unsafe { self.ctx.device().raw().update_descriptor_sets(&writes, &[]) };
     }
 
     /// Points the descriptor set at the current images and buffers.
@@ -588,7 +593,7 @@ impl<'a> GbufferPass<'a> {
         // SAFETY: the set is not in use (update contract); the views are valid, the set's
         // bindings from IMAGE_BINDINGS on are the tables' storage buffers.
         unsafe {
-            self.ctx.device().update_descriptor_sets(&writes, &[]);
+            self.ctx.device().raw().update_descriptor_sets(&writes, &[]);
             self.write_tables(self.set, IMAGE_BINDINGS);
         }
     }
@@ -617,7 +622,7 @@ fn descriptor_writes<'a, I>(
 
 impl Drop for GbufferPass<'_> {
     fn drop(&mut self) {
-        let d = self.ctx.device();
+        let d = self.ctx.device().raw();
         // SAFETY: created by this pass; no pending command buffer uses them (drop contract);
         // destroying the pool frees the set. Null handles (a failed `new`) are ignored.
         unsafe {

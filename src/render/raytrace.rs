@@ -28,13 +28,11 @@
 //! An empty SG or light list binds a one-element placeholder that the kernel never reads (its
 //! loop bound, the specialization constant, is 0).
 
-use std::time::Instant;
-
 use ash::vk;
 use bytemuck::{Pod, Zeroable};
 
 use crate::error::{Error, Result};
-use crate::gpu::run::{run_chunked, Chunk, Chunks, Grid, Input};
+use crate::gpu::run::{timed, Chunk, Chunks, Grid, Input};
 use crate::gpu::{shaders, Bindings, Context, DispatchRange, KernelSpec, Source, Timed};
 
 use super::features::{Features, WORKGROUP};
@@ -483,67 +481,68 @@ pub fn render_gpu_rows(
     features: &Features,
     max_rows: u32,
 ) -> Result<Timed<Vec<[f32; 4]>>> {
-    let start = Instant::now();
-    check_inputs(scene, prepared, sgs, features)?;
-    let (width, height) = (scene.camera.width, scene.camera.height);
-    let info = ctx.info();
-    if WORKGROUP[1] > info.max_compute_work_group_size[1]
-        || WORKGROUP[0] * WORKGROUP[1] > info.max_compute_work_group_invocations
-    {
-        return Err(Error::invalid(
-            "workgroup_size",
-            format!(
-                "shade: {}x{} outside the device's maxComputeWorkGroupSize / \
-                 maxComputeWorkGroupInvocations",
-                WORKGROUP[0], WORKGROUP[1]
-            ),
-        ));
-    }
-    let groups_x = width.div_ceil(WORKGROUP[0]);
-    if groups_x > info.max_compute_work_group_count[0] {
-        return Err(Error::Batch(format!(
-            "shade: {width} pixels per row need {groups_x} workgroups, the device allows {}",
-            info.max_compute_work_group_count[0]
-        )));
-    }
-    // Rows per chunk: within the dispatch limit and the output binding's range (the kernel
-    // checks `row < range.count`, so the last workgroup row may stick out).
-    let row_bytes = u64::from(width) * 16;
-    let by_range = (u64::from(info.max_storage_buffer_range) / row_bytes).min(u64::from(u32::MAX));
-    let by_groups = info.max_compute_work_group_count[1].saturating_mul(WORKGROUP[1]);
-    let chunk_rows = height.min(by_groups).min(by_range as u32).min(max_rows);
-    if chunk_rows == 0 {
-        return Err(Error::Batch(format!(
-            "shade: one row of {width} pixels exceeds maxStorageBufferRange"
-        )));
-    }
+    timed(ctx.device(), |d| {
+        check_inputs(scene, prepared, sgs, features)?;
+        let (width, height) = (scene.camera.width, scene.camera.height);
+        let info = ctx.info();
+        if WORKGROUP[1] > info.max_compute_work_group_size[1]
+            || WORKGROUP[0] * WORKGROUP[1] > info.max_compute_work_group_invocations
+        {
+            return Err(Error::invalid(
+                "workgroup_size",
+                format!(
+                    "shade: {}x{} outside the device's maxComputeWorkGroupSize / \
+                     maxComputeWorkGroupInvocations",
+                    WORKGROUP[0], WORKGROUP[1]
+                ),
+            ));
+        }
+        let groups_x = width.div_ceil(WORKGROUP[0]);
+        if groups_x > info.max_compute_work_group_count[0] {
+            return Err(Error::Batch(format!(
+                "shade: {width} pixels per row need {groups_x} workgroups, the device allows {}",
+                info.max_compute_work_group_count[0]
+            )));
+        }
+        // Rows per chunk: within the dispatch limit and the output binding's range (the kernel
+        // checks `row < range.count`, so the last workgroup row may stick out).
+        let row_bytes = u64::from(width) * 16;
+        let by_range =
+            (u64::from(info.max_storage_buffer_range) / row_bytes).min(u64::from(u32::MAX));
+        let by_groups = info.max_compute_work_group_count[1].saturating_mul(WORKGROUP[1]);
+        let chunk_rows = height.min(by_groups).min(by_range as u32).min(max_rows);
+        if chunk_rows == 0 {
+            return Err(Error::Batch(format!(
+                "shade: one row of {width} pixels exceeds maxStorageBufferRange"
+            )));
+        }
 
-    let kernel = ctx.kernel(SHADE_KERNEL, &features.spec_constants())?;
-    let header = vec![pack_header(scene)];
-    let objects = whole(pack_objects(scene));
-    let materials = whole(pack_materials(prepared));
-    let sg_lobes = whole(pack_sgs(sgs));
-    let lights = whole(pack_lights(scene));
-    let inputs: [&dyn Source; 5] = [&header, &objects, &materials, &sg_lobes, &lights];
-    let grid = Rows {
-        width: width as usize,
-        groups_x,
-    };
-    let chunks = Chunks {
-        units: height as usize,
-        size: chunk_rows as usize,
-    };
-    let mut out = Vec::with_capacity(width as usize * height as usize);
-    let device_time = run_chunked::<[f32; 4]>(
-        ctx,
-        kernel,
-        &inputs.map(Input::Whole),
-        chunks,
-        &grid,
-        &mut |_, _, pixels| {
-            out.extend(pixels);
-            Ok(())
-        },
-    )?;
-    Ok(Timed::since(start, out, device_time))
+        let kernel = ctx.kernel(SHADE_KERNEL, &features.spec_constants())?;
+        let header = vec![pack_header(scene)];
+        let objects = whole(pack_objects(scene));
+        let materials = whole(pack_materials(prepared));
+        let sg_lobes = whole(pack_sgs(sgs));
+        let lights = whole(pack_lights(scene));
+        let inputs: [&dyn Source; 5] = [&header, &objects, &materials, &sg_lobes, &lights];
+        let grid = Rows {
+            width: width as usize,
+            groups_x,
+        };
+        let chunks = Chunks {
+            units: height as usize,
+            size: chunk_rows as usize,
+        };
+        let mut out = Vec::with_capacity(width as usize * height as usize);
+        d.run::<[f32; 4]>(
+            kernel,
+            &inputs.map(Input::Whole),
+            chunks,
+            &grid,
+            &mut |_, _, pixels| {
+                out.extend(pixels);
+                Ok(())
+            },
+        )?;
+        Ok(out)
+    })
 }

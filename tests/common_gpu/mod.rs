@@ -130,7 +130,7 @@ pub fn context() -> Option<Context> {
 /// the validation layer reported anything.
 pub fn with_context(body: impl FnOnce(&Context)) {
     let Some(ctx) = context() else { return };
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     body(&ctx);
     assert_clean(&log);
 }
@@ -157,7 +157,7 @@ pub fn context_with(options: ContextOptions) -> Option<Context> {
                 ctx.info().name,
                 ctx.info().device_type,
                 ctx.info().api_version_string(),
-                ctx.staging()
+                ctx.device().staging()
             );
             Some(ctx)
         }
@@ -290,7 +290,7 @@ pub fn record_eval(
 /// Drops `ctx` (destroying its device) and fails the test if the validation layer reported
 /// anything, destruction included.
 pub fn drop_clean(ctx: Context) {
-    let log = ctx.validation_log();
+    let log = ctx.device().validation_log();
     drop(ctx);
     assert_clean(&log);
 }
@@ -298,13 +298,14 @@ pub fn drop_clean(ctx: Context) {
 /// Runs `record` into a command buffer the test owns (as a host engine would), followed by a
 /// COMPUTE → HOST barrier when `host_barrier` is set, submits it on the context's queue and waits.
 pub fn host_submit(ctx: &Context, host_barrier: bool, record: impl FnOnce(vk::CommandBuffer)) {
-    let device = ctx.device();
+    let device = ctx.device().raw();
     // SAFETY (test as host): plain object creation / recording / submission on the context's
     // device and queue, each object destroyed after the fence wait.
     unsafe {
         let pool = device
             .create_command_pool(
-                &vk::CommandPoolCreateInfo::default().queue_family_index(ctx.queue_family_index()),
+                &vk::CommandPoolCreateInfo::default()
+                    .queue_family_index(ctx.device().queue_family_index()),
                 None,
             )
             .unwrap();
@@ -341,7 +342,7 @@ pub fn host_submit(ctx: &Context, host_barrier: bool, record: impl FnOnce(vk::Co
         let cmds = [cmd];
         device
             .queue_submit(
-                ctx.queue(),
+                ctx.device().queue(),
                 &[vk::SubmitInfo::default().command_buffers(&cmds)],
                 fence,
             )

@@ -48,7 +48,7 @@ pub(super) type Layouts = (
 /// The set layout (bindings 0–3 storage images, 4–6 storage buffers), the pipeline layout (push
 /// constants [`GbufferPush`]) and one set in its own pool.
 pub(super) fn create_layouts(ctx: &Context) -> Result<Layouts> {
-    let d = ctx.device();
+    let d = ctx.device().raw();
     let binding = |b: u32, ty| {
         vk::DescriptorSetLayoutBinding::default()
             .binding(b)
@@ -127,5 +127,5 @@ pub(super) fn create_pipeline(
     layout: vk::PipelineLayout,
     constants: &[u32],
 ) -> Result<vk::Pipeline> {
-    compute_pipeline(ctx, shaders::GBUFFER, layout, constants)
+    compute_pipeline(ctx.device(), shaders::GBUFFER, layout, constants)
 }

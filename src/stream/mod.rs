@@ -20,7 +20,7 @@
 //! on the GPU) and answered `{"error":"line N: internal error: …"}`; the stream goes on.
 //!
 //! ```
-//! use asg::eval::{Evaluator, Mode};
+//! use asg::stream::{Evaluator, Mode};
 //! let input = br#"{"id":1,"op":"integral","asg":{"x":[1,0,0],"y":[0,1,0],"z":[0,0,1],"lambda":4,"mu":1,"c":1}}
 //! {"op":"eval","v":[1,0,0]}
 //! "#;
@@ -35,9 +35,9 @@
 //! ```
 
 pub mod answer;
+mod catalog;
 pub mod dispatch;
 mod fields;
-mod ops;
 pub mod request;
 #[cfg(feature = "render")]
 pub mod shade;
@@ -48,8 +48,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use crate::math::Real;
 
 pub use answer::{Answer, Lobe, Precision};
+pub use catalog::{known_ops, OpInfo, ASG_SHAPE, OPS, SG_SHAPE};
 pub use fields::Method;
-pub use ops::{known_ops, OpInfo, ASG_SHAPE, OPS, SG_SHAPE};
 pub use request::{parse_line, Parsed, Request};
 
 /// Which backend answers, in which precision.
@@ -72,7 +72,7 @@ pub enum Mode {
 /// are element-wise).
 ///
 /// ```
-/// let w = asg::eval::Window::default();
+/// let w = asg::stream::Window::default();
 /// assert_eq!((w.lines, w.bytes), (65_536, 16 << 20));
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -123,7 +123,7 @@ impl Evaluator {
     /// answers one line at a time and ignores it).
     ///
     /// ```
-    /// use asg::eval::{Evaluator, Mode, Window};
+    /// use asg::stream::{Evaluator, Mode, Window};
     /// let e = Evaluator::new(Mode::CpuF64).with_window(Window { lines: 1000, bytes: 1 << 20 });
     /// assert_eq!(e.window().lines, 1000);
     /// ```
@@ -144,7 +144,7 @@ impl Evaluator {
     /// `ContextOptions::default().with_env()`, as `asg eval` does).
     ///
     /// ```
-    /// use asg::eval::{Evaluator, Mode};
+    /// use asg::stream::{Evaluator, Mode};
     /// use asg::gpu::ContextOptions;
     /// let options = ContextOptions { device: Some("lavapipe".into()), ..Default::default() };
     /// let e = Evaluator::new(Mode::Gpu).with_gpu_options(options);

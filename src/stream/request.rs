@@ -19,8 +19,8 @@ use crate::math::product::ProductMethod;
 use crate::math::warp::WarpMethod;
 use crate::math::{Asg, Frame, Real, Sg, Vec3};
 
+use super::catalog::{known_ops, shape_of_op, ASG_SHAPE, SG_SHAPE};
 use super::fields::{asg, kind, method, sg, some_number, unit_vec, why, Method};
-use super::ops::{known_ops, shape_of_op, ASG_SHAPE, SG_SHAPE};
 
 /// A validated request of one op. Serde derives its parsing: the variant is named by `"op"`,
 /// its fields are the request's other fields (validated by their `deserialize_with` types).

@@ -105,12 +105,6 @@ impl BatchKey {
         }
     }
 
-    /// Whether [`gpu_batch`] has a kernel for this batch (else no Vulkan context is needed).
-    #[cfg(feature = "gpu")]
-    pub fn has_gpu_kernel(self) -> bool {
-        self.refusal().is_none()
-    }
-
     /// The error every request of a batch without a GPU kernel gets (an op, or a method of
     /// `shade`, the GPU does not have), `None` where [`gpu_batch`] answers it.
     #[cfg(feature = "gpu")]
@@ -128,9 +122,7 @@ impl BatchKey {
 
 /// The error of every request of an op without a GPU kernel.
 pub fn no_gpu_kernel(op: &str) -> String {
-    format!(
-        "the GPU backend has no GPU kernel for op {op} yet; use --backend cpu for \"op\":\"{op}\""
-    )
+    format!("the GPU backend has no GPU kernel for op {op}; use --backend cpu for \"op\":\"{op}\"")
 }
 
 /// Answers a batch of requests with the same [`BatchKey`] on the GPU, one result per request, in
