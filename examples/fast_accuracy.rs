@@ -6,9 +6,10 @@
 //! [--threads T] [--nodes N] [--newton N] [--worst N] [--theta DEG] [--time REPS]`
 //! (`--time`: CPU ns per shaded point of each method on every grid case, one thread).
 
+use rayon::prelude::*;
 use std::f64::consts::PI;
 
-use asg::render::domain::{self, DomainCase};
+use asg::render::domain;
 use asg::render::fast::{self, Settings};
 use asg::render::grid::{self, Stats};
 use asg::render::integrand::Point;
@@ -27,17 +28,6 @@ fn arg(name: &str, default: usize) -> usize {
 
 /// Errors per method name: (label of the bucket, error).
 type Rows = Vec<(String, Vec<(String, f64)>)>;
-
-fn parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let chunk = items.len().div_ceil(threads.max(1)).max(1);
-    std::thread::scope(|s| {
-        let hs: Vec<_> = items
-            .chunks(chunk)
-            .map(|c| s.spawn(|| c.iter().map(&f).collect::<Vec<_>>()))
-            .collect();
-        hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    })
-}
 
 fn fast_terms(pt: &Point<'_>, p: asg::Vec3<f64>, nu: f64, set: &Settings) -> (f64, f64, f64) {
     let (a, b) = fast::specular_with(pt, p, nu, set);
@@ -87,6 +77,10 @@ fn main() {
     let n_domain = arg("--domain", 2000);
     let seed = arg("--seed", 1) as u64;
     let threads = arg("--threads", 2);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .expect("the thread pool");
     let set = Settings {
         nodes: arg("--nodes", Settings::default().nodes),
         newton: arg("--newton", Settings::default().newton),
@@ -108,17 +102,20 @@ fn main() {
             .filter(|c| th == 999 || c.theta_o == th as f64)
             .collect();
         let t = std::time::Instant::now();
-        let per_case = parallel(&cases, threads, |c| {
-            let rec = grid::run_case(c, &others, None).expect("grid case");
-            let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
-            let (o, p) = c.geometry();
-            let (a, b, d) = fast_terms(&Point { mat: &mat, o }, p, 0.5 * c.sharpness, &set);
-            let fast: [f64; 4] = std::array::from_fn(|k| {
-                let (f0, kd) = grid::VARIANTS[k];
-                (f0 * a + (1.0 - f0) * b + kd / PI * d) / rec.reference[k] - 1.0
-            });
-            (rec, fast)
-        });
+        let per_case: Vec<_> = cases
+            .par_iter()
+            .map(|c| {
+                let rec = grid::run_case(c, &others, None).expect("grid case");
+                let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
+                let (o, p) = c.geometry();
+                let (a, b, d) = fast_terms(&Point { mat: &mat, o }, p, 0.5 * c.sharpness, &set);
+                let fast: [f64; 4] = std::array::from_fn(|k| {
+                    let (f0, kd) = grid::VARIANTS[k];
+                    (f0 * a + (1.0 - f0) * b + kd / PI * d) / rec.reference[k] - 1.0
+                });
+                (rec, fast)
+            })
+            .collect();
         println!("grid: {} cases in {:.1?}", cases.len(), t.elapsed());
         let mut rows: Rows = Vec::new();
         for (rec, fe) in &per_case {
@@ -188,23 +185,26 @@ fn main() {
     if n_domain > 0 {
         let cases = domain::sample(n_domain, seed);
         let t = std::time::Instant::now();
-        let per_case = parallel(&cases, threads, |c: &DomainCase| {
-            let mat = Prepared::new(&c.material).expect("material");
-            let pt = Point { mat: &mat, o: c.o };
-            let r = light_terms(ShadingMethod::Reference, &pt, c.p, c.nu).expect("reference");
-            let reference = c.radiance(r.a, r.b, r.diffuse);
-            let (a, b, d) = fast_terms(&pt, c.p, c.nu, &set);
-            let mut out = vec![("fast".to_string(), c.radiance(a, b, d) / reference - 1.0)];
-            for m in [ShadingMethod::Cubature, ShadingMethod::Tok24] {
-                if let Ok(t) = light_terms(m, &pt, c.p, c.nu) {
-                    out.push((
-                        m.name().into(),
-                        c.radiance(t.a, t.b, t.diffuse) / reference - 1.0,
-                    ));
+        let per_case: Vec<_> = cases
+            .par_iter()
+            .map(|c| {
+                let mat = Prepared::new(&c.material).expect("material");
+                let pt = Point { mat: &mat, o: c.o };
+                let r = light_terms(ShadingMethod::Reference, &pt, c.p, c.nu).expect("reference");
+                let reference = c.radiance(r.a, r.b, r.diffuse);
+                let (a, b, d) = fast_terms(&pt, c.p, c.nu, &set);
+                let mut out = vec![("fast".to_string(), c.radiance(a, b, d) / reference - 1.0)];
+                for m in [ShadingMethod::Cubature, ShadingMethod::Tok24] {
+                    if let Ok(t) = light_terms(m, &pt, c.p, c.nu) {
+                        out.push((
+                            m.name().into(),
+                            c.radiance(t.a, t.b, t.diffuse) / reference - 1.0,
+                        ));
+                    }
                 }
-            }
-            (reference, out)
-        });
+                (reference, out)
+            })
+            .collect();
         println!("domain: {} cases in {:.1?}", cases.len(), t.elapsed());
         let mut rows: Rows = Vec::new();
         let mut worst: Vec<(f64, usize)> = Vec::new();

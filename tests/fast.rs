@@ -6,6 +6,7 @@
 //!
 //! The large samples: `cargo run --release --example fast_accuracy -- --step 1 --domain 4000`.
 
+use rayon::prelude::*;
 use std::f64::consts::PI;
 
 use asg::math::Vec3;
@@ -29,18 +30,6 @@ fn fast_terms(pt: &Point<'_>, p: Vec3<f64>, nu: f64, scale: f64) -> LightTerms {
     }
 }
 
-fn parallel<T: Sync, R: Send>(items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let chunk = items.len().div_ceil(threads).max(1);
-    std::thread::scope(|s| {
-        let hs: Vec<_> = items
-            .chunks(chunk)
-            .map(|c| s.spawn(|| c.iter().map(&f).collect::<Vec<_>>()))
-            .collect();
-        hs.into_iter().flat_map(|h| h.join().unwrap()).collect()
-    })
-}
-
 /// Per grid case: the record of the other methods and `fast`'s four variant errors.
 fn grid_run(cases: &[grid::Case], scale: f64) -> Vec<(grid::Record, [f64; 4])> {
     let others = [
@@ -48,17 +37,20 @@ fn grid_run(cases: &[grid::Case], scale: f64) -> Vec<(grid::Record, [f64; 4])> {
         ShadingMethod::Tok24,
         ShadingMethod::Paper,
     ];
-    parallel(cases, |c| {
-        let rec = grid::run_case(c, &others, None).expect("grid case");
-        let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
-        let (o, p) = c.geometry();
-        let t = fast_terms(&Point { mat: &mat, o }, p, 0.5 * c.sharpness, scale);
-        let e = std::array::from_fn(|k| {
-            let (f0, kd) = grid::VARIANTS[k];
-            (f0 * t.a + (1.0 - f0) * t.b + kd / PI * t.diffuse) / rec.reference[k] - 1.0
-        });
-        (rec, e)
-    })
+    cases
+        .par_iter()
+        .map(|c| {
+            let rec = grid::run_case(c, &others, None).expect("grid case");
+            let mat = Prepared::new(&c.material(0.04, grid::DIFFUSE)).expect("material");
+            let (o, p) = c.geometry();
+            let t = fast_terms(&Point { mat: &mat, o }, p, 0.5 * c.sharpness, scale);
+            let e = std::array::from_fn(|k| {
+                let (f0, kd) = grid::VARIANTS[k];
+                (f0 * t.a + (1.0 - f0) * t.b + kd / PI * t.diffuse) / rec.reference[k] - 1.0
+            });
+            (rec, e)
+        })
+        .collect()
 }
 
 /// Every 29th case of the grid (every model, view, sharpness and offset occurs).
@@ -128,14 +120,17 @@ fn grid_sample_within_the_measured_bounds_and_beats_the_anchors() {
 /// Radiance errors of `fast` (scaled by `scale`) on the domain sample, leaving out the cases
 /// whose reference underflows to 0 (a sharp light far from a sharp lobe).
 fn domain_errors(cases: &[DomainCase], scale: f64) -> Vec<f64> {
-    let e: Vec<Option<f64>> = parallel(cases, |c| {
-        let mat = Prepared::new(&c.material).expect("material");
-        let pt = Point { mat: &mat, o: c.o };
-        let r = light_terms(ShadingMethod::Reference, &pt, c.p, c.nu).expect("reference");
-        let t = fast_terms(&pt, c.p, c.nu, scale);
-        let reference = c.radiance(r.a, r.b, r.diffuse);
-        (reference > 0.0).then(|| c.radiance(t.a, t.b, t.diffuse) / reference - 1.0)
-    });
+    let e: Vec<Option<f64>> = cases
+        .par_iter()
+        .map(|c| {
+            let mat = Prepared::new(&c.material).expect("material");
+            let pt = Point { mat: &mat, o: c.o };
+            let r = light_terms(ShadingMethod::Reference, &pt, c.p, c.nu).expect("reference");
+            let t = fast_terms(&pt, c.p, c.nu, scale);
+            let reference = c.radiance(r.a, r.b, r.diffuse);
+            (reference > 0.0).then(|| c.radiance(t.a, t.b, t.diffuse) / reference - 1.0)
+        })
+        .collect();
     let kept: Vec<f64> = e.iter().flatten().copied().collect();
     println!(
         "{} of {} cases with a zero reference left out",

@@ -13,7 +13,7 @@
 
 mod common_gpu;
 
-use asg::gpu::{Context, ContextOptions};
+use asg::gpu::Context;
 use asg::math::integral::IntegralMethod;
 use asg::math::ndf::NdfModel;
 use asg::math::product::ProductMethod;
@@ -75,22 +75,11 @@ fn round(ctx: &Context, r: usize) -> f64 {
     sum
 }
 
-/// The context of the soak: validated ([`common_gpu::context`]), unless `ASG_VALIDATION=0`
-/// asks for none (to tell the layer's own memory from the library's).
-fn soak_context() -> Option<Context> {
-    if std::env::var("ASG_VALIDATION").as_deref() == Ok("0") {
-        let options = ContextOptions {
-            device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
-            ..Default::default()
-        };
-        return Some(Context::with_options(&options).expect("a Vulkan device"));
-    }
-    common_gpu::context()
-}
-
 #[test]
 fn many_calls_leave_device_and_host_memory_flat() {
-    let Some(ctx) = soak_context() else { return };
+    let Some(ctx) = common_gpu::soak_context() else {
+        return;
+    };
     let log = ctx.device().validation_log();
     let ctx = &ctx;
     {

@@ -16,7 +16,7 @@
 
 mod common_gpu;
 
-use asg::gpu::{Context, ContextOptions};
+use asg::gpu::Context;
 use asg::math::warp::WarpMethod;
 use asg::render::features::{cull, Features};
 use asg::render::scene::{Light, Ndf, Scene};
@@ -60,19 +60,6 @@ fn scene(v: usize) -> Scene {
     s
 }
 
-/// The context of the soak: validated ([`common_gpu::context`]), unless `ASG_VALIDATION=0`
-/// asks for none (to tell the layer's own memory from the library's).
-fn soak_context() -> Option<Context> {
-    if std::env::var("ASG_VALIDATION").as_deref() == Ok("0") {
-        let options = ContextOptions {
-            device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
-            ..Default::default()
-        };
-        return Some(Context::with_options(&options).expect("a Vulkan device"));
-    }
-    common_gpu::context()
-}
-
 /// Renders scene `v` with the SG lobes `sgs` on the device.
 fn render(ctx: &Context, v: usize, sgs: &[RgbSg]) -> (Scene, Vec<[f32; 4]>) {
     let s = scene(v);
@@ -109,7 +96,9 @@ fn parity(s: &Scene, sgs: &[RgbSg], gpu: &[[f32; 4]]) -> f64 {
 
 #[test]
 fn many_renders_leave_device_and_host_memory_flat() {
-    let Some(ctx) = soak_context() else { return };
+    let Some(ctx) = common_gpu::soak_context() else {
+        return;
+    };
     let log = ctx.device().validation_log();
     let ctx = &ctx;
     {

@@ -262,15 +262,12 @@ pub(crate) fn test_context(test: &str) -> Option<Context> {
 /// As [`test_context`], with `options` for the rest (validation is always on).
 #[cfg(all(test, feature = "loader"))]
 pub(crate) fn test_context_with(test: &str, options: ContextOptions) -> Option<Context> {
-    let options = ContextOptions {
+    let mut options = ContextOptions {
         validation: true,
-        device: options
-            .device
-            .clone()
-            .or_else(|| Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into()))),
         ..options
     }
     .with_env();
+    options.device.get_or_insert_with(|| "lavapipe".into());
     match Context::with_options(&options) {
         Ok(c) => Some(c),
         Err(crate::Error::NoDevice(why))

@@ -93,6 +93,19 @@ pub fn assert_resident_flat(what: &str, base: Option<u64>, max: Option<u64>, mar
     }
 }
 
+/// The context of a soak: validated ([`context`]), unless `ASG_VALIDATION=0` asks for none (to
+/// tell the layer's own memory from the library's).
+pub fn soak_context() -> Option<Context> {
+    if std::env::var("ASG_VALIDATION").as_deref() == Ok("0") {
+        let options = ContextOptions {
+            device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
+            ..Default::default()
+        };
+        return Some(Context::with_options(&options).expect("a Vulkan device"));
+    }
+    context()
+}
+
 /// A count from the environment variable `name` (a long run's size), else `default`.
 pub fn env_count(name: &str, default: usize) -> usize {
     std::env::var(name)
@@ -141,15 +154,12 @@ pub fn with_context(body: impl FnOnce(&Context)) {
 /// the default ([`ContextOptions::with_env`]).
 pub fn context_with(options: ContextOptions) -> Option<Context> {
     let test = test_name();
-    let options = ContextOptions {
+    let mut options = ContextOptions {
         validation: true,
-        device: options
-            .device
-            .clone()
-            .or_else(|| Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into()))),
         ..options
     }
     .with_env();
+    options.device.get_or_insert_with(|| "lavapipe".into());
     match Context::with_options(&options) {
         Ok(ctx) => {
             eprintln!(

@@ -28,7 +28,7 @@ use asg::render::shade::Grid;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
-use super::output::{provenance_csv, provenance_md, Provenance};
+use super::output::{csv_table, md_table, provenance_md, Provenance};
 
 /// The default lobe counts.
 pub const COUNTS: [usize; 8] = [8, 16, 24, 32, 48, 64, 128, 256];
@@ -163,46 +163,63 @@ pub fn run(opts: &FitsOptions) -> Result<Vec<FitRow>> {
     Ok(rows)
 }
 
-fn markdown(rows: &[FitRow], counts: &[usize]) -> String {
-    let mut s = String::from(
-        "Texel relative L2 against the map (all channels, every texel); `start`: the fit before \
-         the joint refinement (the fit never ends above it); energy: `∫ L_fit / ∫ L` per channel; \
-         time: wall seconds of one fit on one thread (the check included).\n\n\
-         | map | size | lobes | hot | rel L2 | start | refined | energy R / G / B | time (s) | check |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
-    );
-    for r in rows {
-        match &r.result {
-            Ok(f) => {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | {} | {:.4} | {:.4} | {} | {:.3} / {:.3} / {:.3} | {:.2} | ok |",
-                    r.map,
-                    r.size,
-                    r.lobes,
-                    f.hot_spot_lobes,
-                    f.rel_l2,
-                    f.rel_l2_start,
-                    if f.refined { "yes" } else { "no" },
-                    f.energy_ratio[0],
-                    f.energy_ratio[1],
-                    f.energy_ratio[2],
-                    r.seconds
-                );
-            }
-            Err(e) => {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {} | — | — | — | — | — | {:.2} | **{}** |",
-                    r.map,
-                    r.size,
-                    r.lobes,
-                    r.seconds,
-                    e.replace('|', "/")
-                );
-            }
+/// `x` with `digits` decimals, or at full precision in exponent form (`precise`).
+fn number(x: f64, digits: usize, precise: bool) -> String {
+    if precise {
+        format!("{x:.6e}")
+    } else {
+        format!("{x:.digits$}")
+    }
+}
+
+/// The columns of the fit table, the Markdown's and the CSV's.
+const FIT_HEADER: [&str; 12] = [
+    "map",
+    "size",
+    "lobes",
+    "hot_spot_lobes",
+    "rel_l2",
+    "rel_l2_start",
+    "refined",
+    "energy_r",
+    "energy_g",
+    "energy_b",
+    "seconds",
+    "check",
+];
+
+/// One fit's cells under [`FIT_HEADER`]: rounded for the Markdown table, at full precision for
+/// the CSV (`precise`); a failed fit has its error's text in `check` and no numbers.
+fn fit_cells(r: &FitRow, precise: bool) -> Vec<String> {
+    let num = |x: f64, digits: usize| number(x, digits, precise);
+    let mut cells = vec![r.map.clone(), r.size.clone(), r.lobes.to_string()];
+    match &r.result {
+        Ok(f) => {
+            cells.extend([
+                f.hot_spot_lobes.to_string(),
+                num(f.rel_l2, 4),
+                num(f.rel_l2_start, 4),
+                f.refined.to_string(),
+            ]);
+            cells.extend(f.energy_ratio.map(|e| num(e, 3)));
+            cells.extend([num(r.seconds, 2), "ok".into()]);
+        }
+        Err(e) => {
+            cells.extend(std::iter::repeat_n(String::new(), 7));
+            cells.extend([num(r.seconds, 2), e.clone()]);
         }
     }
+    cells
+}
+
+fn markdown(rows: &[FitRow], counts: &[usize]) -> String {
+    let mut s = String::from(
+        "Texel relative L2 against the map (all channels, every texel); `rel_l2_start`: the fit \
+         before the joint refinement (the fit never ends above it); energy: `∫ L_fit / ∫ L` per \
+         channel; seconds: wall time of one fit on one thread (the check included).\n\n",
+    );
+    let cells: Vec<Vec<String>> = rows.iter().map(|r| fit_cells(r, false)).collect();
+    s += &md_table(&FIT_HEADER, &cells);
     s += "\nPer lobe count over the maps: median and worst texel rel L2, worst energy ratio off 1, \
           median and worst fit time, failed checks.\n\n\
           | lobes | median rel L2 | worst rel L2 | worst |energy − 1| | median time (s) | worst time (s) | failed |\n\
@@ -255,41 +272,8 @@ fn median(xs: &mut [f64]) -> f64 {
 }
 
 fn csv(prov: &Provenance, rows: &[FitRow]) -> String {
-    let mut s = provenance_csv(prov);
-    s += "map,size,lobes,hot_spot_lobes,rel_l2,rel_l2_start,refined,energy_r,energy_g,energy_b,seconds,check\n";
-    for r in rows {
-        match &r.result {
-            Ok(f) => {
-                let _ = writeln!(
-                    s,
-                    "{},{},{},{},{:.6e},{:.6e},{},{:.6},{:.6},{:.6},{:.3},ok",
-                    r.map,
-                    r.size,
-                    r.lobes,
-                    f.hot_spot_lobes,
-                    f.rel_l2,
-                    f.rel_l2_start,
-                    f.refined,
-                    f.energy_ratio[0],
-                    f.energy_ratio[1],
-                    f.energy_ratio[2],
-                    r.seconds
-                );
-            }
-            Err(e) => {
-                let _ = writeln!(
-                    s,
-                    "{},{},{},,,,,,,,{:.3},\"{}\"",
-                    r.map,
-                    r.size,
-                    r.lobes,
-                    r.seconds,
-                    e.replace('"', "'")
-                );
-            }
-        }
-    }
-    s
+    let cells: Vec<Vec<String>> = rows.iter().map(|r| fit_cells(r, true)).collect();
+    csv_table(prov, &FIT_HEADER, &cells)
 }
 
 /// The scene of `scripts/real-maps.sh` ([`Scene::real_map_spheres`]) under the map `exr`.
@@ -315,6 +299,41 @@ pub struct CurveRow {
     /// Per sphere (AS, GGX, Beckmann): rel L2 on its pixels against the reference under the true
     /// map.
     pub per_sphere: [f64; 3],
+}
+
+/// The columns of the lobe-count curve (the three spheres: Ashikhmin–Shirley, GGX, Beckmann).
+const CURVE_HEADER: [&str; 9] = [
+    "map",
+    "lobes",
+    "shaded",
+    "fit_rel_l2",
+    "fit_seconds",
+    "shade_seconds",
+    "as",
+    "ggx",
+    "beckmann",
+];
+
+/// One curve row's cells under [`CURVE_HEADER`]: rounded, errors in % (Markdown), or at full
+/// precision, errors as fractions (CSV, `precise`).
+fn curve_cells(r: &CurveRow, precise: bool) -> Vec<String> {
+    let num = |x: f64, digits: usize| number(x, digits, precise);
+    let mut cells = vec![
+        r.map.clone(),
+        r.lobes.to_string(),
+        r.shaded.to_string(),
+        num(r.fit_rel_l2, 4),
+        num(r.fit_seconds, 2),
+        num(r.shade_seconds, 3),
+    ];
+    cells.extend(r.per_sphere.map(|e| {
+        if precise {
+            num(e, 0)
+        } else {
+            format!("{:.2} %", 100.0 * e)
+        }
+    }));
+    cells
 }
 
 /// The lobe-count curve: per map the reference under the true map once (f64 quadrature, 16
@@ -381,42 +400,24 @@ pub fn curve(opts: &FitsOptions, w: u32, h: u32) -> Result<Vec<CurveRow>> {
          `scripts/real-maps.sh` at {w} × {h}) of `cubature` (CPU, f64) under the fitted SG light \
          (culled) against the reference under the true map (f64 quadrature, 16 × 8): the error a \
          user sees, the fit's and the method's together. Fit: wall seconds of `fit_sgs` on one \
-         thread; shade: wall seconds of the CPU render ({threads} threads).\n\n\
-         | map | lobes | shaded | fit rel L2 | fit (s) | shade (s) | AS | GGX | Beckmann |\n\
-         |---|---|---|---|---|---|---|---|---|\n",
+         thread; shade: wall seconds of the CPU render ({threads} threads).\n\n",
         provenance_md(&prov)
     );
-    let mut csv = provenance_csv(&prov);
-    csv += "map,lobes,shaded,fit_rel_l2,fit_seconds,shade_seconds,as,ggx,beckmann\n";
-    for r in &rows {
-        let p = r.per_sphere;
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {:.4} | {:.2} | {:.3} | {:.2} % | {:.2} % | {:.2} % |",
-            r.map,
-            r.lobes,
-            r.shaded,
-            r.fit_rel_l2,
-            r.fit_seconds,
-            r.shade_seconds,
-            100.0 * p[0],
-            100.0 * p[1],
-            100.0 * p[2]
-        );
-        let _ = writeln!(
-            csv,
-            "{},{},{},{:.6e},{:.3},{:.4},{:.6e},{:.6e},{:.6e}",
-            r.map,
-            r.lobes,
-            r.shaded,
-            r.fit_rel_l2,
-            r.fit_seconds,
-            r.shade_seconds,
-            p[0],
-            p[1],
-            p[2]
-        );
-    }
+    md += &md_table(
+        &CURVE_HEADER,
+        &rows
+            .iter()
+            .map(|r| curve_cells(r, false))
+            .collect::<Vec<_>>(),
+    );
+    let csv = csv_table(
+        &prov,
+        &CURVE_HEADER,
+        &rows
+            .iter()
+            .map(|r| curve_cells(r, true))
+            .collect::<Vec<_>>(),
+    );
     md += "\nOver maps × spheres, per lobe count (against the true map):\n\n\
            | lobes | median | worst | median fit (s) | median shade (s) |\n|---|---|---|---|---|\n";
     for &n in opts.lobes {

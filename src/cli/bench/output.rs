@@ -133,6 +133,30 @@ pub fn provenance_csv(p: &Provenance) -> String {
         .collect()
 }
 
+/// A Markdown table: `header`, then one line per row of `cells` (a `|` in a cell becomes `/`).
+pub fn md_table(header: &[&str], cells: &[Vec<String>]) -> String {
+    let line = |cells: Vec<String>| format!("| {} |\n", cells.join(" | "));
+    let mut s = line(header.iter().map(|h| h.to_string()).collect());
+    s += &line(vec!["---".into(); header.len()]);
+    for row in cells {
+        s += &line(row.iter().map(|c| c.replace('|', "/")).collect());
+    }
+    s
+}
+
+/// A CSV: `# key: value` provenance lines, `header`, one record per row of `cells` (fields
+/// quoted where RFC 4180 needs it).
+pub fn csv_table(p: &Provenance, header: &[&str], cells: &[Vec<String>]) -> String {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    // Writing into a Vec<u8> cannot fail.
+    w.write_record(header).expect("CSV into memory");
+    for row in cells {
+        w.write_record(row).expect("CSV into memory");
+    }
+    let body = w.into_inner().expect("CSV into memory");
+    provenance_csv(p) + &String::from_utf8_lossy(&body)
+}
+
 /// The Markdown table of the rows.
 pub fn markdown(rows: &[Row]) -> String {
     let mut s = String::from(
@@ -185,30 +209,25 @@ pub const CSV_HEADER: [&str; 13] = [
 /// The CSV: `# key: value` provenance lines, the header, one line per row (fields quoted where
 /// RFC 4180 needs it).
 pub fn csv(p: &Provenance, rows: &[Row]) -> String {
-    let header = CSV_HEADER;
     let opt = |x: Option<f64>| x.map_or(String::new(), |x| format!("{x:e}"));
-    let mut w = csv::Writer::from_writer(Vec::new());
-    let mut records = vec![header.map(String::from).to_vec()];
-    for r in rows {
-        let mut cells = key_cells(r);
-        cells.extend([
-            format!("{:e}", r.median_err),
-            format!("{:e}", r.max_err),
-            r.batch.to_string(),
-            opt(r.wall.map(|t| t.best)),
-            opt(r.wall.map(|t| t.median)),
-            opt(r.device.map(|t| t.best)),
-            opt(r.device.map(|t| t.median)),
-            opt(r.ns_per_element()),
-        ]);
-        records.push(cells);
-    }
-    for cells in records {
-        // Writing into a Vec<u8> cannot fail.
-        w.write_record(&cells).expect("CSV into memory");
-    }
-    let body = w.into_inner().expect("CSV into memory");
-    provenance_csv(p) + &String::from_utf8_lossy(&body)
+    let cells: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let mut cells = key_cells(r);
+            cells.extend([
+                format!("{:e}", r.median_err),
+                format!("{:e}", r.max_err),
+                r.batch.to_string(),
+                opt(r.wall.map(|t| t.best)),
+                opt(r.wall.map(|t| t.median)),
+                opt(r.device.map(|t| t.best)),
+                opt(r.device.map(|t| t.median)),
+                opt(r.ns_per_element()),
+            ]);
+            cells
+        })
+        .collect();
+    csv_table(p, &CSV_HEADER, &cells)
 }
 
 fn find<'a>(rows: &'a [Row], op: &str, method: &str, b: Backend) -> Option<&'a Row> {
