@@ -264,14 +264,6 @@ fn main() {
             );
         }
         print(&rows, &["fast", "cubature", "tok24"]);
-        cub_worst.sort_by(|a, b| b.0.total_cmp(&a.0));
-        for &(e, k) in cub_worst.iter().take(arg("--worst", 8)) {
-            let c = &cases[k];
-            println!(
-                "cubature {:+.3}: {:?} sh {} o {:?} p {:?} nu {:.3} ref {:.3e}",
-                e, c.material.ndf, c.material.shadowing, c.o, c.p, c.nu, per_case[k].0
-            );
-        }
         worst.sort_by(|a, b| b.0.total_cmp(&a.0));
         for &(e, k) in worst.iter().take(arg("--worst", 8)) {
             let c = &cases[k];

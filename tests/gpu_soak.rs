@@ -77,48 +77,21 @@ fn round(ctx: &Context, r: usize) -> f64 {
 
 #[test]
 fn many_calls_leave_device_and_host_memory_flat() {
-    let Some(ctx) = common_gpu::soak_context() else {
-        return;
-    };
-    let log = ctx.device().validation_log();
-    let ctx = &ctx;
-    {
+    let rounds = rounds();
+    let warm_up = |ctx: &Context| {
         let warm = round(ctx, 0);
         assert!(warm.is_finite() && warm > 0.0, "{warm}");
         // Every size of the cycle once, so the allocator has seen them all.
         for r in 1..7 {
             round(ctx, r);
         }
-        let base = ctx.usage();
-        let rss_base = common_gpu::resident();
-        assert_eq!(
-            (
-                base.allocations,
-                base.buffers,
-                base.descriptor_pools,
-                base.buffer_views
-            ),
-            (0, 0, 0, 0),
-            "{base:?}"
-        );
+    };
+    let step = |ctx: &Context, _: &(), r| {
+        let sum = round(ctx, r);
+        assert!(sum.is_finite(), "round {r}: {sum}");
+    };
+    if let Some(base) = common_gpu::soak("soak", rounds, RSS_MARGIN, warm_up, step) {
         assert!(base.pipelines >= 9, "{base:?}");
-        let rounds = rounds();
-        let mut rss_max = rss_base;
-        for r in 0..rounds {
-            let sum = round(ctx, r);
-            assert!(sum.is_finite(), "round {r}: {sum}");
-            let usage = ctx.usage();
-            assert_eq!(usage, base, "round {r}: usage moved from {base:?}");
-            rss_max = rss_max.max(common_gpu::resident());
-        }
-        eprintln!(
-            "soak: {rounds} rounds, {} calls; usage flat ({} blocks, {} bytes, {} pipelines)",
-            rounds * 11,
-            base.memory_blocks,
-            base.block_bytes,
-            base.pipelines,
-        );
-        common_gpu::assert_resident_flat("soak", rss_base, rss_max, RSS_MARGIN);
+        eprintln!("soak: {rounds} rounds of 11 calls");
     }
-    common_gpu::assert_clean(&log);
 }

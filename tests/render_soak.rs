@@ -96,61 +96,36 @@ fn parity(s: &Scene, sgs: &[RgbSg], gpu: &[[f32; 4]]) -> f64 {
 
 #[test]
 fn many_renders_leave_device_and_host_memory_flat() {
-    let Some(ctx) = common_gpu::soak_context() else {
-        return;
+    let env = environment(&Scene::default_scene(1, 1)).unwrap();
+    let fits: Vec<Vec<RgbSg>> = [2, 4]
+        .iter()
+        .map(|&n| cull(&fit_sgs(&env, n, &FitOptions::default()).unwrap().lobes))
+        .collect();
+    let sgs = |v: usize| &fits[v % 2][..];
+    // Warm-up: every scene once, checked against the CPU twin, its image kept.
+    let warm_up = |ctx: &Context| {
+        (0..SCENES)
+            .map(|v| {
+                let (s, img) = render(ctx, v, sgs(v));
+                let p = parity(&s, sgs(v), &img);
+                assert!(p <= 1.0, "scene {v}: {p} of the parity bound");
+                assert!(img.iter().any(|p| p[3] == 1.0), "scene {v}: no hit");
+                img
+            })
+            .collect::<Vec<_>>()
     };
-    let log = ctx.device().validation_log();
-    let ctx = &ctx;
-    {
-        let env = environment(&Scene::default_scene(1, 1)).unwrap();
-        let fits: Vec<Vec<RgbSg>> = [2, 4]
+    let step = |ctx: &Context, first: &Vec<Vec<[f32; 4]>>, r| {
+        let v = r % SCENES;
+        let (_, img) = render(ctx, v, sgs(v));
+        let same = img
             .iter()
-            .map(|&n| cull(&fit_sgs(&env, n, &FitOptions::default()).unwrap().lobes))
-            .collect();
-        let sgs = |v: usize| &fits[v % 2][..];
-        // Warm-up: every scene once, checked against the CPU twin, its image kept.
-        let mut first = Vec::new();
-        for v in 0..SCENES {
-            let (s, img) = render(ctx, v, sgs(v));
-            let p = parity(&s, sgs(v), &img);
-            assert!(p <= 1.0, "scene {v}: {p} of the parity bound");
-            assert!(img.iter().any(|p| p[3] == 1.0), "scene {v}: no hit");
-            first.push(img);
-        }
-        let base = ctx.usage();
-        let rss_base = common_gpu::resident();
-        assert_eq!(
-            (
-                base.allocations,
-                base.buffers,
-                base.descriptor_pools,
-                base.buffer_views,
-                base.query_pools
-            ),
-            (0, 0, 0, 0, 0),
-            "{base:?}"
-        );
+            .zip(&first[v])
+            .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
+        assert!(same, "render {r}: scene {v} differs from its warm-up image");
+    };
+    let renders = renders();
+    if let Some(base) = common_gpu::soak("render soak", renders, RSS_MARGIN, warm_up, step) {
         assert!(base.pipelines >= 2, "{base:?}");
-        let renders = renders();
-        let mut rss_max = rss_base;
-        for r in 0..renders {
-            let v = r % SCENES;
-            let (_, img) = render(ctx, v, sgs(v));
-            let same = img
-                .iter()
-                .zip(&first[v])
-                .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
-            assert!(same, "render {r}: scene {v} differs from its warm-up image");
-            let usage = ctx.usage();
-            assert_eq!(usage, base, "render {r}: usage moved from {base:?}");
-            rss_max = rss_max.max(common_gpu::resident());
-        }
-        eprintln!(
-            "render soak: {renders} renders of {SCENES} scenes; usage flat ({} blocks, {} \
-             bytes, {} pipelines)",
-            base.memory_blocks, base.block_bytes, base.pipelines,
-        );
-        common_gpu::assert_resident_flat("render soak", rss_base, rss_max, RSS_MARGIN);
+        eprintln!("render soak: {renders} renders of {SCENES} scenes");
     }
-    common_gpu::assert_clean(&log);
 }

@@ -262,11 +262,8 @@ pub(crate) fn test_context(test: &str) -> Option<Context> {
 /// As [`test_context`], with `options` for the rest (validation is always on).
 #[cfg(all(test, feature = "loader"))]
 pub(crate) fn test_context_with(test: &str, options: ContextOptions) -> Option<Context> {
-    let mut options = ContextOptions {
-        validation: true,
-        ..options
-    }
-    .with_env();
+    let mut options = options.with_env();
+    options.validation = true;
     options.device.get_or_insert_with(|| "lavapipe".into());
     match Context::with_options(&options) {
         Ok(c) => Some(c),

@@ -106,6 +106,52 @@ pub fn soak_context() -> Option<Context> {
     context()
 }
 
+/// A soak on [`soak_context`] (nothing when it is skipped): `warm_up` once, then `step(r)` for
+/// every `r` in `0..steps`, each followed by the context's [`Context::usage`], which must equal
+/// the one after the warm-up (which holds no allocation, buffer, descriptor pool, view or query
+/// pool); resident memory must stay within `margin` bytes of where it was after the warm-up
+/// ([`assert_resident_flat`]) and the validation layer silent. Returns the usage after the
+/// warm-up (`None` when skipped).
+pub fn soak<W>(
+    what: &str,
+    steps: usize,
+    margin: u64,
+    warm_up: impl FnOnce(&Context) -> W,
+    mut step: impl FnMut(&Context, &W, usize),
+) -> Option<asg::gpu::Usage> {
+    let ctx = soak_context()?;
+    let log = ctx.device().validation_log();
+    let warm = warm_up(&ctx);
+    let base = ctx.usage();
+    let rss_base = resident();
+    assert_eq!(
+        (
+            base.allocations,
+            base.buffers,
+            base.descriptor_pools,
+            base.buffer_views,
+            base.query_pools
+        ),
+        (0, 0, 0, 0, 0),
+        "{what}: after the warm-up {base:?}"
+    );
+    let mut rss_max = rss_base;
+    for r in 0..steps {
+        step(&ctx, &warm, r);
+        let usage = ctx.usage();
+        assert_eq!(usage, base, "{what}, step {r}: usage moved from {base:?}");
+        rss_max = rss_max.max(resident());
+    }
+    eprintln!(
+        "{what}: {steps} steps; usage flat ({} blocks, {} bytes, {} pipelines)",
+        base.memory_blocks, base.block_bytes, base.pipelines,
+    );
+    assert_resident_flat(what, rss_base, rss_max, margin);
+    drop(ctx);
+    assert_clean_as(what, &log);
+    Some(base)
+}
+
 /// A count from the environment variable `name` (a long run's size), else `default`.
 pub fn env_count(name: &str, default: usize) -> usize {
     std::env::var(name)

@@ -140,6 +140,26 @@ pub fn fit_sgs(env: &EnvMap, n: usize, opts: &FitOptions) -> Result<SgFit> {
     fit_sgs_with_progress(env, n, opts, &mut |_| {})
 }
 
+/// The fit's step counter: each step done is reported to the hook.
+struct Steps<'p> {
+    done: usize,
+    total: usize,
+    progress: &'p mut dyn FnMut(&FitProgress),
+}
+
+impl Steps<'_> {
+    /// One more step of `stage` done, the relative squared error now `rel_err2`.
+    fn next(&mut self, stage: FitStage, rel_err2: f64) {
+        self.done += 1;
+        (self.progress)(&FitProgress {
+            stage,
+            step: self.done,
+            total: self.total,
+            rel_err2,
+        });
+    }
+}
+
 /// [`fit_sgs`] with a progress hook, called once per hot spot, per greedy lobe and per
 /// refinement iteration.
 pub fn fit_sgs_with_progress(
@@ -201,20 +221,17 @@ pub fn fit_sgs_with_progress(
         n if n > JOINT_LOBES => local_sweeps * n,
         _ => opts.iterations,
     };
-    let total = spots.len() + n_bg + refine_steps;
-    let mut step = 0usize;
+    let mut steps = Steps {
+        done: 0,
+        total: spots.len() + n_bg + refine_steps,
+        progress,
+    };
     let mut lobes: Vec<RgbSg> = Vec::with_capacity(n);
     for (k, (spot, hot)) in spots.iter().zip(&hot_values).enumerate() {
         let lobe = fit_hot_spot(&grid, spot, hot, floor, opts.preserve_hot_spot_energy);
         checker.lobe(&lobe, LobeKind::HotSpot(k), "after its hot-spot fit")?;
         lobes.push(lobe);
-        step += 1;
-        progress(&FitProgress {
-            stage: FitStage::HotSpots,
-            step,
-            total,
-            rel_err2: 1.0,
-        });
+        steps.next(FitStage::HotSpots, 1.0);
     }
 
     // Stage 2: background samples and greedy placement.
@@ -270,13 +287,7 @@ pub fn fit_sgs_with_progress(
         for (k, l) in bg.iter().enumerate() {
             checker.lobe(l, LobeKind::Background(k), "after a greedy addition")?;
         }
-        step += 1;
-        progress(&FitProgress {
-            stage: FitStage::Greedy,
-            step,
-            total,
-            rel_err2: rel(samples.error2(&model)),
-        });
+        steps.next(FitStage::Greedy, rel(samples.error2(&model)));
     }
     let start: Vec<RgbSg> = lobes.iter().chain(&bg).copied().collect();
     let hot_spot_lobes = lobes.len();
@@ -297,38 +308,24 @@ pub fn fit_sgs_with_progress(
                     false,
                     LOCAL_ITERATIONS,
                 );
-                step += 1;
-                progress(&FitProgress {
-                    stage: FitStage::Refine,
-                    step,
-                    total,
-                    rel_err2: rel(samples.error2(&model)),
-                });
+                steps.next(FitStage::Refine, rel(samples.error2(&model)));
             }
         }
     } else if !bg.is_empty() && opts.iterations > 0 {
         let mut state = Lm::new(&joint, &refined_bg);
         state.run(&joint, &mut refined_bg, opts.iterations, 1e-12, &mut |f| {
-            step += 1;
-            progress(&FitProgress {
-                stage: FitStage::Refine,
-                step,
-                total,
-                rel_err2: rel(f),
-            });
+            steps.next(FitStage::Refine, rel(f));
         });
     }
     for (k, l) in refined_bg.iter().enumerate() {
         checker.lobe(l, LobeKind::Background(k), "after the refinement")?;
     }
-    if step < total {
-        step = total;
-        progress(&FitProgress {
-            stage: FitStage::Refine,
-            step,
-            total,
-            rel_err2: rel(samples.error2(&samples.model(&refined_bg))),
-        });
+    if steps.done < steps.total {
+        steps.done = steps.total - 1;
+        steps.next(
+            FitStage::Refine,
+            rel(samples.error2(&samples.model(&refined_bg))),
+        );
     }
     let mut candidate = lobes.clone();
     candidate.extend(&refined_bg);
