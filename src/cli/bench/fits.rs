@@ -163,6 +163,11 @@ pub fn run(opts: &FitsOptions) -> Result<Vec<FitRow>> {
     Ok(rows)
 }
 
+/// The column names of a comma-separated header.
+fn columns(header: &str) -> Vec<&str> {
+    header.split(',').collect()
+}
+
 /// `x` with `digits` decimals, or at full precision in exponent form (`precise`).
 fn number(x: f64, digits: usize, precise: bool) -> String {
     if precise {
@@ -173,20 +178,7 @@ fn number(x: f64, digits: usize, precise: bool) -> String {
 }
 
 /// The columns of the fit table, the Markdown's and the CSV's.
-const FIT_HEADER: [&str; 12] = [
-    "map",
-    "size",
-    "lobes",
-    "hot_spot_lobes",
-    "rel_l2",
-    "rel_l2_start",
-    "refined",
-    "energy_r",
-    "energy_g",
-    "energy_b",
-    "seconds",
-    "check",
-];
+const FIT_HEADER: &str = "map,size,lobes,hot_spot_lobes,rel_l2,rel_l2_start,refined,energy_r,energy_g,energy_b,seconds,check";
 
 /// One fit's cells under [`FIT_HEADER`]: rounded for the Markdown table, at full precision for
 /// the CSV (`precise`); a failed fit has its error's text in `check` and no numbers.
@@ -219,10 +211,10 @@ fn markdown(rows: &[FitRow], counts: &[usize]) -> String {
          channel; seconds: wall time of one fit on one thread (the check included).\n\n",
     );
     let cells: Vec<Vec<String>> = rows.iter().map(|r| fit_cells(r, false)).collect();
-    s += &md_table(&FIT_HEADER, &cells);
+    s += &md_table(&columns(FIT_HEADER), &cells);
     s += "\nPer lobe count over the maps: median and worst texel rel L2, worst energy ratio off 1, \
           median and worst fit time, failed checks.\n\n\
-          | lobes | median rel L2 | worst rel L2 | worst |energy − 1| | median time (s) | worst time (s) | failed |\n\
+          | lobes | median rel L2 | worst rel L2 | worst energy off 1 | median time (s) | worst time (s) | failed |\n\
           |---|---|---|---|---|---|---|\n";
     for &n in counts {
         let ok: Vec<&SgFit> = rows
@@ -273,7 +265,7 @@ fn median(xs: &mut [f64]) -> f64 {
 
 fn csv(prov: &Provenance, rows: &[FitRow]) -> String {
     let cells: Vec<Vec<String>> = rows.iter().map(|r| fit_cells(r, true)).collect();
-    csv_table(prov, &FIT_HEADER, &cells)
+    csv_table(prov, &columns(FIT_HEADER), &cells)
 }
 
 /// The scene of `scripts/real-maps.sh` ([`Scene::real_map_spheres`]) under the map `exr`.
@@ -302,17 +294,7 @@ pub struct CurveRow {
 }
 
 /// The columns of the lobe-count curve (the three spheres: Ashikhmin–Shirley, GGX, Beckmann).
-const CURVE_HEADER: [&str; 9] = [
-    "map",
-    "lobes",
-    "shaded",
-    "fit_rel_l2",
-    "fit_seconds",
-    "shade_seconds",
-    "as",
-    "ggx",
-    "beckmann",
-];
+const CURVE_HEADER: &str = "map,lobes,shaded,fit_rel_l2,fit_seconds,shade_seconds,as,ggx,beckmann";
 
 /// One curve row's cells under [`CURVE_HEADER`]: rounded, errors in % (Markdown), or at full
 /// precision, errors as fractions (CSV, `precise`).
@@ -404,7 +386,7 @@ pub fn curve(opts: &FitsOptions, w: u32, h: u32) -> Result<Vec<CurveRow>> {
         provenance_md(&prov)
     );
     md += &md_table(
-        &CURVE_HEADER,
+        &columns(CURVE_HEADER),
         &rows
             .iter()
             .map(|r| curve_cells(r, false))
@@ -412,7 +394,7 @@ pub fn curve(opts: &FitsOptions, w: u32, h: u32) -> Result<Vec<CurveRow>> {
     );
     let csv = csv_table(
         &prov,
-        &CURVE_HEADER,
+        &columns(CURVE_HEADER),
         &rows
             .iter()
             .map(|r| curve_cells(r, true))
