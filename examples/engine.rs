@@ -34,12 +34,13 @@
 //! path against the compute pass on the pixels both shade. The last
 //! frame is written as PNG (the device's tonemap) and EXR (the radiance).
 //!
-//! `cargo run --release --example engine [-- --size 1920x1080 --frames 4 --out DIR]`;
+//! `cargo run --release --example engine [-- --size 1920x1080 --frames 4 --method cubature --out DIR]`
+//! (`-- --help` lists every option);
 //! `tests/engine.rs` runs [`run`] with validation and synchronization validation on.
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, ensure, Context as _, Result};
+use anyhow::{ensure, Context as _, Result};
 use asg::gpu::ash::vk;
 use asg::gpu::{shaders, Context, ImportOptions};
 use asg::math::warp::WarpMethod;
@@ -2020,38 +2021,77 @@ pub fn run(opts: &Options) -> Result<Summary> {
     })
 }
 
-/// `--size WxH`, `--frames N`, `--out DIR`, `--max-tile N`, `--exposure STOPS`, `--ray-traced`,
-/// `--vary N` ([`Options::vary_every`]).
-fn parse_args() -> Result<Options> {
-    let mut o = Options {
-        out_dir: Some(PathBuf::from("target/engine-example")),
-        ..Options::default()
-    };
-    let mut args = std::env::args().skip(1);
-    while let Some(a) = args.next() {
-        let mut value = || args.next().with_context(|| format!("{a} needs a value"));
-        match a.as_str() {
-            "--size" => {
-                let v = value()?;
-                let (w, h) = v.split_once('x').with_context(|| format!("--size {v}: want WxH"))?;
-                o.width = w.parse()?;
-                o.height = h.parse()?;
-            }
-            "--frames" => o.frames = value()?.parse()?,
-            "--out" => o.out_dir = Some(PathBuf::from(value()?)),
-            "--max-tile" => o.max_tile = value()?.parse()?,
-            "--exposure" => o.exposure = value()?.parse()?,
-            "--ray-traced" => o.ray_traced_baseline = true,
-            "--vary" => o.vary_every = value()?.parse()?,
-            _ => bail!("unknown argument {a} (known: --size WxH, --frames N, --out DIR, --max-tile N, --exposure STOPS, --ray-traced, --vary N)"),
+/// The example's command line (`--help` lists it).
+#[derive(clap::Parser, Debug)]
+#[command(
+    name = "engine",
+    about = "A headless raster engine shading its G-buffer with asg"
+)]
+pub struct Args {
+    /// Frame size in pixels.
+    #[arg(long, default_value = "256x192", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Frames rendered (the light and material update happens before frame 2).
+    #[arg(long, default_value_t = Options::default().frames)]
+    pub frames: usize,
+    /// Where the last frame's engine.png and engine.exr go.
+    #[arg(long, default_value = "target/engine-example")]
+    pub out: PathBuf,
+    /// Limit the shading pass's tiles to this many pixels per axis.
+    #[arg(long, default_value_t = u32::MAX)]
+    pub max_tile: u32,
+    /// Tonemap exposure in stops.
+    #[arg(long, default_value_t = Options::default().exposure)]
+    pub exposure: f32,
+    /// Also time the ray-traced kernel on the main job's scene at the same size.
+    #[arg(long)]
+    pub ray_traced: bool,
+    /// Change the lights and materials every N frames after the first update (0: once).
+    #[arg(long, default_value_t = 0)]
+    pub vary: usize,
+    /// The pass's shading method (one with a GLSL function).
+    #[arg(long, default_value = ShadingMethod::ENGINE.name(), value_parser = parse_method)]
+    pub method: ShadingMethod,
+}
+
+/// `WxH`, both positive.
+pub fn parse_size(v: &str) -> std::result::Result<(u32, u32), String> {
+    let (w, h) = v.split_once('x').ok_or(format!("{v}: want WxH"))?;
+    let n = |x: &str| x.parse::<u32>().ok().filter(|&n| n > 0);
+    n(w).zip(n(h))
+        .ok_or(format!("{v}: want WxH, two positive integers"))
+}
+
+/// A shading method the G-buffer pass runs (its name, `ShadingMethod::name`).
+pub fn parse_method(v: &str) -> std::result::Result<ShadingMethod, String> {
+    ShadingMethod::from_name(v)
+        .filter(|m| m.gpu_value().is_some())
+        .ok_or(format!(
+            "{v}: not a method of the G-buffer pass (known: {})",
+            ShadingMethod::names(&ShadingMethod::on_gpu())
+        ))
+}
+
+impl From<Args> for Options {
+    fn from(a: Args) -> Self {
+        Options {
+            width: a.size.0,
+            height: a.size.1,
+            frames: a.frames,
+            out_dir: Some(a.out),
+            max_tile: a.max_tile,
+            exposure: a.exposure,
+            ray_traced_baseline: a.ray_traced,
+            vary_every: a.vary,
+            method: a.method,
+            ..Options::default()
         }
     }
-    Ok(o)
 }
 
 #[allow(dead_code)] // `tests/engine.rs` includes this file and calls `run` instead.
 fn main() -> Result<()> {
-    let opts = parse_args()?;
+    let opts = Options::from(<Args as clap::Parser>::parse());
     let s = run(&opts)?;
     println!("device: {}", s.device);
     // Long runs (`--frames` above 16) print the first and last frames only.
@@ -2122,10 +2162,12 @@ fn main() -> Result<()> {
         println!("wrote {0}/engine.png and {0}/engine.exr", dir.display());
     }
     println!(
-        "engine: {}x{}, {} frames, device {} ms/frame, parity {:.2e} vs CPU, validation messages {}",
+        "engine: {}x{}, {} frames, method {}, device {} ms/frame, parity {:.2e} vs CPU, \
+         validation messages {}",
         opts.width,
         opts.height,
         opts.frames,
+        opts.method.name(),
         s.frame_ms.map_or("n/a".into(), |m| format!("{m:.3}")),
         s.parity(),
         s.validation_messages.len()

@@ -85,6 +85,86 @@ fn default_run() -> Option<&'static engine::Summary> {
     .as_ref()
 }
 
+/// The example's command line: with no arguments the options are [`engine::Options::default`]'s
+/// (but for the output folder); each flag lands in its option; a method the pass cannot run and
+/// a bad size are refused with messages that say why. (No device needed.)
+#[test]
+fn command_line_sets_the_options_and_refuses_with_reasons() {
+    use clap::Parser;
+    let parse = |args: &[&str]| {
+        engine::Args::try_parse_from(std::iter::once("engine").chain(args.iter().copied()))
+            .map(engine::Options::from)
+    };
+    let (o, d) = (parse(&[]).unwrap(), engine::Options::default());
+    assert_eq!(
+        (
+            o.width,
+            o.height,
+            o.frames,
+            o.max_tile,
+            o.exposure,
+            o.method,
+            o.vary_every
+        ),
+        (
+            d.width,
+            d.height,
+            d.frames,
+            d.max_tile,
+            d.exposure,
+            d.method,
+            d.vary_every
+        )
+    );
+    assert!(!o.ray_traced_baseline);
+    let o = parse(&[
+        "--size",
+        "1920x1080",
+        "--frames",
+        "7",
+        "--method",
+        "cubature",
+        "--vary",
+        "5",
+        "--ray-traced",
+        "--max-tile",
+        "64",
+    ])
+    .unwrap();
+    assert_eq!(
+        (
+            o.width,
+            o.height,
+            o.frames,
+            o.method,
+            o.vary_every,
+            o.max_tile
+        ),
+        (
+            1920,
+            1080,
+            7,
+            asg::render::method::ShadingMethod::Cubature,
+            5,
+            64
+        )
+    );
+    assert!(o.ray_traced_baseline);
+    for (args, want) in [
+        (
+            &["--method", "reference"][..],
+            "not a method of the G-buffer pass (known: ",
+        ),
+        (&["--method", "nope"][..], "nope: not a method"),
+        (&["--size", "0x10"][..], "two positive integers"),
+        (&["--size", "1920"][..], "want WxH"),
+        (&["--frames", "many"][..], "many"),
+    ] {
+        let e = parse(args).err().map(|e| e.to_string()).unwrap_or_default();
+        assert!(e.contains(want), "{args:?}: {e}");
+    }
+}
+
 #[test]
 fn engine_frames_match_the_cpu_twin_with_validation_silent() {
     let Some(s) = default_run() else { return };
