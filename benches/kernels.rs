@@ -32,7 +32,7 @@ fn lobes<T: Real>(n: usize, salt: usize) -> Vec<Asg<T>> {
     (0..n)
         .map(|i| {
             let t = (i as f64 + 0.5) / n as f64;
-            let phi = (i + salt) as f64 * 2.399_963_229_728_653;
+            let phi = (i + salt) as f64 * asg::math::vec3::GOLDEN_ANGLE;
             let z = 1.0 - 2.0 * t;
             let r = (1.0 - z * z).sqrt();
             let axis = Vec3::new(T::of(r * phi.cos()), T::of(r * phi.sin()), T::of(z));

@@ -598,12 +598,8 @@ fn batch(n: usize) -> Result<Batch> {
     let mut dirs = Vec::with_capacity(n);
     for i in 0..n {
         let t = i as f64;
-        // Golden-angle spiral of axes over the sphere.
-        let zc = 1.0 - 2.0 * (t + 0.5) / n as f64;
-        let r = (1.0 - zc * zc).sqrt();
-        let phi = t * 2.399_963_229_728_653;
-        let z = Vec3::new(r * phi.cos(), r * phi.sin(), zc);
-        let frame = Frame::from_axis(z)?;
+        // Axes spread over the sphere (the Fibonacci lattice).
+        let frame = Frame::from_axis(asg::math::vec3::fibonacci_direction(i, n))?;
         let frame = if i % 2 == 0 {
             frame
         } else {

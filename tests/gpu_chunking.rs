@@ -39,12 +39,8 @@ fn batch(n: usize) -> (Vec<Asg<f32>>, Vec<Vec3<f32>>) {
     let mut lobes = Vec::with_capacity(n);
     let mut dirs = Vec::with_capacity(n);
     for i in 0..n {
-        let t = i as f32;
-        let zc = 1.0 - 2.0 * (t + 0.5) / n as f32;
-        let r = (1.0 - zc * zc).max(0.0).sqrt();
-        let phi = (i as f64 * 2.399_963_229_728_653).rem_euclid(std::f64::consts::TAU) as f32;
-        let frame =
-            Frame::from_axis(Vec3::new(r * phi.cos(), r * phi.sin(), zc)).expect("unit axis");
+        let axis = asg::math::vec3::fibonacci_direction(i, n);
+        let frame = Frame::from_axis(axis.cast::<f32>().normalize()).expect("unit axis");
         let frame = if i % 2 == 0 {
             frame
         } else {

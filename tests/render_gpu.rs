@@ -66,15 +66,11 @@ fn test_sgs() -> Vec<RgbSg> {
 
 /// `count` SG lobes on a spiral over the sphere plus the sun (for the timing scene).
 fn spiral_sgs(count: usize) -> Vec<RgbSg> {
-    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let mut out: Vec<RgbSg> = (0..count - 1)
         .map(|k| {
-            let z = 1.0 - 2.0 * (k as f64 + 0.5) / (count - 1) as f64;
-            let r = (1.0 - z * z).sqrt();
-            let phi = golden * k as f64;
             let t = k as f64 / count as f64;
             RgbSg {
-                axis: dir(r * phi.cos(), r * phi.sin(), z),
+                axis: asg::math::vec3::fibonacci_direction(k, count - 1),
                 nu: 2.0 + 60.0 * t,
                 c: [0.5 + t, 0.8 - 0.5 * t, 0.3 + 0.2 * t],
             }

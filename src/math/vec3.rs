@@ -131,3 +131,37 @@ impl<T: Real> From<[T; 3]> for Vec3<T> {
         Self::from_array(a)
     }
 }
+
+/// The golden angle `π (3 − √5)` in radians: the azimuth step of the spherical Fibonacci
+/// lattice ([`fibonacci_direction`]).
+pub const GOLDEN_ANGLE: f64 = 2.399_963_229_728_653;
+
+/// Direction `k` of the `n` of the spherical Fibonacci lattice, `n` points spread evenly over
+/// the sphere: height `z = 1 − (2k + 1)/n`, azimuth `k ·` [`GOLDEN_ANGLE`].
+///
+/// ```
+/// use asg::math::vec3::fibonacci_direction;
+/// let d = fibonacci_direction(0, 4);
+/// assert!((d.z - 0.75).abs() < 1e-15 && (d.length() - 1.0).abs() < 1e-15);
+/// ```
+pub fn fibonacci_direction(k: usize, n: usize) -> Vec3<f64> {
+    let z = 1.0 - (2 * k + 1) as f64 / n as f64;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = GOLDEN_ANGLE * k as f64;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn golden_angle_is_pi_times_three_minus_root_five() {
+        let exact = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        assert!((GOLDEN_ANGLE - exact).abs() <= 2.0 * f64::EPSILON * exact);
+        // Consecutive lattice points step by the golden angle in azimuth.
+        let (a, b) = (fibonacci_direction(3, 50), fibonacci_direction(4, 50));
+        let step = (b.y.atan2(b.x) - a.y.atan2(a.x)).rem_euclid(std::f64::consts::TAU);
+        assert!((step - GOLDEN_ANGLE).abs() < 1e-12, "{step}");
+    }
+}

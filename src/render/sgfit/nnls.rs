@@ -8,22 +8,16 @@ use crate::error::{Error, Result};
 use crate::math::{Sg, Vec3};
 use crate::render::envmap::EnvMap;
 
+use crate::math::vec3::fibonacci_direction;
+
 use super::linalg::{add_outer_upper, mirror_upper, nnls_descent};
 use super::lobes::rgb;
 use super::RgbSg;
 
-/// `n` unit directions spread evenly over the sphere (the spherical Fibonacci lattice: heights
-/// `1 − (2k + 1)/n`, azimuths stepped by the golden angle).
+/// `n` unit directions spread evenly over the sphere (the spherical Fibonacci lattice,
+/// [`crate::math::vec3::fibonacci_direction`]).
 pub fn fibonacci_directions(n: usize) -> Vec<Vec3<f64>> {
-    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-    (0..n)
-        .map(|k| {
-            let z = 1.0 - (2 * k + 1) as f64 / n as f64;
-            let r = (1.0 - z * z).max(0.0).sqrt();
-            let phi = golden * k as f64;
-            Vec3::new(r * phi.cos(), r * phi.sin(), z)
-        })
-        .collect()
+    (0..n).map(|k| fibonacci_direction(k, n)).collect()
 }
 
 /// The sharpness `ν` (contract convention `exp(2ν(v·p − 1))`) at which an SG falls to half its
