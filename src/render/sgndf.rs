@@ -33,7 +33,7 @@
 //! 384² quadrature), against 5.02e-3 for the model's single ASG: one ASG holds the NDF about as
 //! well as 9 SGs. About 1.8 s for all eight fits on 2 cores.
 
-use super::sgfit::{add_outer_upper, mirror_upper, nnls_descent, Lm, Problem};
+use super::sgfit::{add_outer_upper, mirror_upper, nnls_descent, tilted_axis, Lm, Problem};
 use crate::error::{Error, Result};
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
@@ -309,14 +309,7 @@ impl Problem for NdfProblem<'_> {
             .iter()
             .zip(delta.chunks_exact(PER))
             .map(|(l, d)| {
-                let fr = Frame::from_unit_axis(l.p);
-                let (mut dx, mut dy) = (d[0], d[1]);
-                let len = (dx * dx + dy * dy).sqrt();
-                if len > 0.2 {
-                    dx *= 0.2 / len;
-                    dy *= 0.2 / len;
-                }
-                let mut axis = (l.p + fr.x() * dx + fr.y() * dy).normalize();
+                let mut axis = tilted_axis(l.p, [d[0], d[1]], 0.2);
                 if axis.z <= 1e-3 {
                     axis = l.p;
                 }

@@ -12,7 +12,7 @@
 use super::linalg::{cholesky_solve, mirror_upper};
 use super::lobes::{RgbSg, CUTOFF, NU_MIN};
 use super::samples::Samples;
-use crate::math::Frame;
+use crate::math::{Frame, Vec3};
 
 /// A weighted least-squares problem over blocks of [`Problem::PER`] parameters each.
 pub(crate) trait Problem {
@@ -217,14 +217,7 @@ impl Problem for SgProblem<'_> {
             .iter()
             .zip(delta.chunks_exact(Self::PER))
             .map(|(lobe, d)| {
-                let frame = Frame::from_unit_axis(lobe.axis);
-                let (mut da, mut db) = (d[0], d[1]);
-                let len = (da * da + db * db).sqrt();
-                if len > 0.5 {
-                    da *= 0.5 / len;
-                    db *= 0.5 / len;
-                }
-                let axis = (lobe.axis + frame.x() * da + frame.y() * db).normalize();
+                let axis = tilted_axis(lobe.axis, [d[0], d[1]], 0.5);
                 let nu = (lobe.nu * d[2].clamp(-3.0, 3.0).exp()).clamp(NU_MIN, self.nu_max);
                 let c = std::array::from_fn(|ch| {
                     (lobe.c[ch] * d[3 + ch].clamp(-5.0, 5.0).exp()).clamp(self.floor, self.c_max)
@@ -233,6 +226,16 @@ impl Problem for SgProblem<'_> {
             })
             .collect()
     }
+}
+
+/// The unit `axis` moved by the tangent step `d` (in the axis's frame [`Frame::from_unit_axis`],
+/// `axis + d₀ x + d₁ y`, normalised), the step's length clamped to `max`: the axis update of
+/// both fits (a trust region on the step's angle, about `max` radians).
+pub(crate) fn tilted_axis(axis: Vec3<f64>, d: [f64; 2], max: f64) -> Vec3<f64> {
+    let frame = Frame::from_unit_axis(axis);
+    let len = d[0].hypot(d[1]);
+    let k = if len > max { max / len } else { 1.0 };
+    (axis + frame.x() * (k * d[0]) + frame.y() * (k * d[1])).normalize()
 }
 
 /// Levenberg–Marquardt on `lobes` against `s.val − base` for at most `iters` iterations (stops

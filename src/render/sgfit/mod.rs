@@ -78,7 +78,7 @@ use check::{Checker, LobeKind};
 use greedy::{greedy_candidate, nnls_amplitudes, Amplitudes};
 use hot_spots::{find_hot_spots, fit_hot_spot, split_hot_spot};
 use levenberg_marquardt::{lm, SgProblem};
-pub(crate) use levenberg_marquardt::{Lm, Problem};
+pub(crate) use levenberg_marquardt::{tilted_axis, Lm, Problem};
 pub(crate) use linalg::{add_outer_upper, mirror_upper, nnls_descent};
 use lobes::{eval_lobes, rgb, Grid};
 pub use lobes::{nu_max_background, FitOptions, RgbSg, SgFit, AMPLITUDE_FACTOR, NU_MAX, NU_MIN};
