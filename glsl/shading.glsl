@@ -471,6 +471,26 @@ const float ASG_CUB_GL8_X[4] = float[4](0.1834346424956498, 0.5255324099163290, 
 const float ASG_CUB_GL8_W[4] = float[4](0.3626837833783620, 0.3137066458778873, 0.2223810344533745,
     0.1012285362903763);
 
+// The slope (xy) of the half vector toward the direction where the light times the cosine peaks:
+// in the light's azimuth at elevation e* = (e_p + sqrt(e_p^2 + 2/nu))/2 (e_p the axis's
+// elevation); false for a light at the zenith or a half vector below the horizon.
+// Rust twin: render::cubature::horizon_start.
+bool asg_cubature_horizon_start(vec3 o, vec3 p, float nu, out vec3 slope) {
+    slope = vec3(0.0);
+    float horizontal = length(p.xy);
+    if (horizontal < 1e-9) {
+        return false;
+    }
+    float ep = asin(clamp(p.z, -1.0, 1.0));
+    float e = clamp(0.5 * (ep + sqrt(ep * ep + 2.0 / nu)), 1e-4, 1.5707963267948966);
+    vec3 h = o + vec3(cos(e) * p.xy / horizontal, sin(e));
+    if (h.z <= 1e-6) {
+        return false;
+    }
+    slope = vec3(h.xy / h.z, 0.0);
+    return true;
+}
+
 // (a, b) of point::LightTerms by the cubature (default rule: 6 radial nodes x 10 rays, 4 Newton
 // steps; 8 x 20 where the horizon passes within 4 whitened widths of the peak).
 // Rust twin: render::cubature::specular with Rule::default().
@@ -485,6 +505,15 @@ vec2 asg_cubature_specular(AsgLightPoint c) {
             fx = v;
             x = hl.x / hl.z;
             y = hl.y / hl.z;
+        }
+    }
+    vec3 hs;
+    if (asg_cubature_horizon_start(c.o, c.p, c.nu, hs)) {
+        float v = asg_cubature_guide(c, hs.x, hs.y);
+        if (v < fx) {
+            fx = v;
+            x = hs.x;
+            y = hs.y;
         }
     }
     if (!(fx <= ASG_F32_MAX)) {

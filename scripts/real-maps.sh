@@ -131,10 +131,15 @@ for m in maps:
             cells = [c.strip() for c in line.strip().strip("|").split("|")]
             if len(cells) < 9 or cells[0].startswith(("variant", "---")):
                 continue
+            # | variant | image vs true map | image vs SG light | objects vs true map | k objects
+            # | objects vs SG light | k objects | time (host) | time (device) |
+            k = (len(cells) - 7) // 2
             pct = lambda c: float(c.rstrip(" %")) if c.endswith("%") else None
             rows.append(dict(map=m, lobes=n, variant=cells[0], true_map=pct(cells[1]),
-                             sg_img=pct(cells[2]), obj=pct(cells[3]),
-                             per_obj=[pct(c) for c in cells[4:7]], host=cells[7], device=cells[8]))
+                             sg_img=pct(cells[2]), obj_true=pct(cells[3]),
+                             per_true=[pct(c) for c in cells[4:4 + k]], obj=pct(cells[4 + k]),
+                             per_obj=[pct(c) for c in cells[5 + k:5 + 2 * k]],
+                             host=cells[-2], device=cells[-1]))
 o = open(os.path.join(out, f"{name}.md"), "w")
 p = lambda *a: print(*a, file=o)
 p("# scripts/real-maps.sh\n")
@@ -143,27 +148,30 @@ p(f"- device: `{device or 'none (CPU only)'}`")
 p(f"- command: `SIZE={size} LOBES=\"{lobes}\" NAME={name} scripts/real-maps.sh {out} {' '.join(maps)}`"
   + (f" with RENDER_ARGS=\"{extra}\"" if extra else "") + f", asg = `{asg}`; renders in `{work}`")
 p(f"- date: `{datetime.datetime.utcnow():%Y-%m-%d %H:%M:%S} UTC`\n")
-p("Relative L2 error on object pixels against the reference under the fitted SG light (the method's")
-p("own error) per sphere (0 Ashikhmin–Shirley, 1 GGX, 2 Beckmann), and of the whole image against")
-p("the reference under the true map (method + SG fit). `time`: device time for GPU rows, host time\n"
-  "for CPU rows (the references' host times are in the last table).\n")
-p("| map | SG lobes | SG fit rel L2 (fit time) | variant | objects vs SG light | AS | GGX | Beckmann | image vs true map | time |")
-p("|---|---|---|---|---|---|---|---|---|---|")
+p("Relative L2 error on object pixels per sphere (0 Ashikhmin–Shirley, 1 GGX, 2 Beckmann) against")
+p("the reference under the true map (what a user sees: the SG fit's error and the method's) and")
+p("against the reference under the fitted SG light (the method's own error). `time`: device time")
+p("for GPU rows, host time for CPU rows (the references' host times are in the last table).\n")
+p("| map | SG lobes | SG fit rel L2 (fit time) | variant | AS vs true map | GGX | Beckmann | AS vs SG light | GGX | Beckmann | time |")
+p("|---|---|---|---|---|---|---|---|---|---|---|")
+fmt = lambda xs: " | ".join("—" if x is None else f"{x:.2f} %" for x in xs)
 for r in rows:
     if r["variant"].startswith("reference"):
         continue
     fit, t = fits[(r["map"], r["lobes"])]
-    po = " | ".join(f"{x:.2f} %" for x in r["per_obj"])
-    p(f"| {r['map']} | {r['lobes']} | {fit:.3f} ({t:.1f} s) | {r['variant']} | {r['obj']:.2f} % | {po} "
-      f"| {r['true_map']:.2f} % | {r['device'] if r['device'] not in ('—', '-') else r['host']} |")
-p("\nOver maps × materials (per-object errors against the SG-light reference):\n")
-p("| variant | SG lobes | median | worst |")
-p("|---|---|---|---|")
+    p(f"| {r['map']} | {r['lobes']} | {fit:.3f} ({t:.1f} s) | {r['variant']} | {fmt(r['per_true'])} "
+      f"| {fmt(r['per_obj'])} | {r['device'] if r['device'] not in ('—', '-') else r['host']} |")
+p("\nOver maps × spheres, per variant and lobe count:\n")
+p("| variant | SG lobes | vs true map: median | worst | vs SG light: median | worst |")
+p("|---|---|---|---|---|---|")
 for v in dict.fromkeys(r["variant"] for r in rows if not r["variant"].startswith("reference")):
     for n in lobes.split():
-        xs = [x for r in rows if r["variant"] == v and r["lobes"] == n for x in r["per_obj"] if x is not None]
-        if xs:
-            p(f"| {v} | {n} | {statistics.median(xs):.2f} % | {max(xs):.2f} % |")
+        at = [r for r in rows if r["variant"] == v and r["lobes"] == n]
+        xt = [x for r in at for x in r["per_true"] if x is not None]
+        xs = [x for r in at for x in r["per_obj"] if x is not None]
+        if xs and xt:
+            p(f"| {v} | {n} | {statistics.median(xt):.2f} % | {max(xt):.2f} % "
+              f"| {statistics.median(xs):.2f} % | {max(xs):.2f} % |")
 p("\nReference renders (f64 quadrature, every pixel), host time:\n")
 p("| map | SG lobes | variant | time | object pixels: true map vs SG light |")
 p("|---|---|---|---|---|")

@@ -80,6 +80,7 @@ mod operators;
 mod output;
 mod peers;
 mod plot;
+mod plot_lines;
 mod shading;
 mod shading_grid;
 mod timing;

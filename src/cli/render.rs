@@ -98,6 +98,8 @@ struct Row {
     variant: String,
     rel_l2: Option<f64>,
     rel_l2_sg: Option<f64>,
+    /// Against the true-map reference on object pixels: all of them, then per object.
+    objects: Option<(f64, Vec<Option<f64>>)>,
     /// Against the SG-light reference on object pixels: all of them, then per object.
     objects_sg: Option<(f64, Vec<Option<f64>>)>,
     time: Duration,
@@ -275,6 +277,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             variant: format!("reference, true map ({}² nodes/pixel)", 8 * grid.panels),
             rel_l2: None,
             rel_l2_sg: reference.rel_l2(reference_sg).ok(),
+            objects: None,
             objects_sg: px.errors(reference, reference_sg),
             time: truth[0].1,
             device_time: None,
@@ -283,6 +286,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             variant: "reference, SG light".into(),
             rel_l2: reference_sg.rel_l2(reference).ok(),
             rel_l2_sg: None,
+            objects: px.errors(reference_sg, reference),
             objects_sg: None,
             time: truth[1].1,
             device_time: None,
@@ -310,6 +314,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             variant,
             rel_l2: Some(img.rel_l2(reference)?),
             rel_l2_sg: Some(img.rel_l2(reference_sg)?),
+            objects: px.errors(img, reference),
             objects_sg: px.errors(img, reference_sg),
             time,
             device_time,
@@ -380,24 +385,42 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     drop(gpu);
 
     let pct = |x: Option<f64>| x.map_or("—".to_string(), |x| format!("{:.2} %", 100.0 * x));
-    let objects: Vec<String> = (0..px.count).map(|j| format!("object {j}")).collect();
+    let objects = |against: &str| -> String {
+        (0..px.count)
+            .map(|j| format!("object {j} vs {against}"))
+            .collect::<Vec<_>>()
+            .join(" | ")
+    };
     println!(
-        "\n| variant | rel. L2 vs reference (true map) | rel. L2 vs reference (SG light) | object pixels vs SG light | {} (vs SG light) | time (host) | time (device) |",
-        objects.join(" | ")
+        "\n| variant | image vs reference (true map) | image vs reference (SG light) | object \
+         pixels vs true map | {} | object pixels vs SG light | {} | time (host) | time (device) |",
+        objects("true map"),
+        objects("SG light")
     );
-    println!("|---|---|---|---|{}---|---|", "---|".repeat(px.count));
-    for r in &rows {
-        let (all, per) = match &r.objects_sg {
+    println!(
+        "|---|---|---|{}|{}---|---|",
+        "---|".repeat(px.count + 1),
+        "---|".repeat(px.count)
+    );
+    let cells = |o: &Option<(f64, Vec<Option<f64>>)>| -> String {
+        let (all, per) = match o {
             Some((all, per)) => (Some(*all), per.clone()),
             None => (None, vec![None; px.count]),
         };
+        std::iter::once(all)
+            .chain(per)
+            .map(pct)
+            .collect::<Vec<_>>()
+            .join(" | ")
+    };
+    for r in &rows {
         println!(
             "| {} | {} | {} | {} | {} | {:.1} ms | {} |",
             r.variant,
             pct(r.rel_l2),
             pct(r.rel_l2_sg),
-            pct(all),
-            per.iter().map(|&e| pct(e)).collect::<Vec<_>>().join(" | "),
+            cells(&r.objects),
+            cells(&r.objects_sg),
             r.time.as_secs_f64() * 1e3,
             r.device_time
                 .map_or("—".into(), |d| format!("{:.2} ms", d.as_secs_f64() * 1e3))

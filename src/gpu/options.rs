@@ -175,6 +175,7 @@ impl ContextOptions {
     /// | `ASG_DEVICE=NAME` | [`ContextOptions::device`] | it is `None` |
     /// | `ASG_FORCE_STAGING=1` | [`ContextOptions::staging`] = [`Staging::Always`] | it is [`Staging::Auto`] |
     /// | `ASG_WORKGROUP_SIZE=N` | [`ContextOptions::workgroup_size`] (not a number: 0, which creation rejects) | it is `None` |
+    /// | `ASG_FENCE_TIMEOUT=SECONDS` | [`ContextOptions::fence_timeout`] (a positive number of seconds; anything else is ignored) | it is [`DEFAULT_FENCE_TIMEOUT`] |
     ///
     /// The library never calls this: a program that wants its users to set these variables
     /// calls it (`asg` does, for every context it makes).
@@ -198,6 +199,12 @@ impl ContextOptions {
             }),
             staging,
             workgroup_size: self.workgroup_size.or_else(env_workgroup_size),
+            fence_timeout: match self.fence_timeout {
+                DEFAULT_FENCE_TIMEOUT => {
+                    env_seconds("ASG_FENCE_TIMEOUT").unwrap_or(DEFAULT_FENCE_TIMEOUT)
+                }
+                t => t,
+            },
             ..self
         }
     }
@@ -211,6 +218,14 @@ impl ContextOptions {
 /// Whether the environment variable `name` is set to `1`, `true`, `yes` or `on`.
 fn env_flag(name: &str) -> bool {
     std::env::var(name).is_ok_and(|v| matches!(v.trim(), "1" | "true" | "yes" | "on"))
+}
+
+/// The environment variable `name` as a positive, finite number of seconds (else `None`).
+fn env_seconds(name: &str) -> Option<Duration> {
+    let v: f64 = std::env::var(name).ok()?.trim().parse().ok()?;
+    (v.is_finite() && v > 0.0)
+        .then(|| Duration::try_from_secs_f64(v).ok())
+        .flatten()
 }
 
 /// `ASG_WORKGROUP_SIZE` as a number; unset or blank is `None`, anything else not a `u32` is

@@ -7,8 +7,10 @@
 //! `∫∫ J(x, y) dx dy`, `J = L(i) f_s(i, o) (n·i) 4(o·h) / (1 + x² + y²)^{3/2}`, and `n·i > 0` is the
 //! disc `|(x, y) − o_xy/o_z| < 1/o_z` (the horizon, cut exactly on every ray).
 //!
-//! 1. **Guide**: a few damped Newton steps on `−ln J` (finite differences; Ashikhmin–Shirley's
-//!    `min(1, n·i/n·o)` kink is left out of the guide) find the peak `x*` and the Hessian `H`.
+//! 1. **Guide**: from the best of three starts (`h = n`, the half vector of the light's axis,
+//!    and that of the light's brightest direction above the horizon, [`horizon_start`]) a few
+//!    damped Newton steps on `−ln J` (finite differences; Ashikhmin–Shirley's `min(1, n·i/n·o)`
+//!    kink is left out of the guide) find the peak `x*` and the Hessian `H`.
 //! 2. **Rule**: in the whitened coordinates `w` (`x = x* + H^{−1/2} w`) a polar rule: `N_φ`
 //!    equally spaced rays, and on each `N_r`-point Gauss–Legendre in `u = 1 − (1 + r²/4)^{−1}`,
 //!    the radial CDF of the Student-t(2) profile `g(r) = (1 + r²/4)^{−2}` of unit curvature, so
@@ -116,6 +118,40 @@ fn first_width(pt: &Point<'_>, nu: f64) -> f64 {
         .max(1e-6)
 }
 
+/// The slope of the half vector toward the direction `i*` where the light times the cosine,
+/// `exp(2ν(i·p − 1)) (n·i)`, peaks: in the light's azimuth at the elevation `e*` where
+/// `2ν sin(e − e_p) = cot e`, to first order `e* = (e_p + √(e_p² + 2/ν))/2` (`e_p` the
+/// axis's elevation, negative below the horizon). For a sharp light well above the horizon
+/// `i* ≈ p`; for one at or below it `i*` lies just above the horizon, where the integrand's
+/// mass is when the BRDF's lobe is elsewhere. `None` for a light at the zenith or a half
+/// vector below the horizon. GLSL twin: `asg_cubature_horizon_start`.
+///
+/// ```
+/// use asg::math::Vec3;
+/// use asg::render::cubature::horizon_start;
+/// // Seen from the zenith, a light 4° below the horizon: the start's direction lies above it
+/// // in the light's azimuth, so the half vector leans toward +x.
+/// let (o, e) = (Vec3::new(0.0, 0.0, 1.0), -4f64.to_radians());
+/// let p = Vec3::new(e.cos(), 0.0, e.sin());
+/// let (x, y) = horizon_start(o, p, 100.0).unwrap();
+/// assert!(x > 0.5 && y == 0.0);
+/// ```
+pub fn horizon_start(o: Vec3<f64>, p: Vec3<f64>, nu: f64) -> Option<(f64, f64)> {
+    let horizontal = p.x.hypot(p.y);
+    if horizontal < 1e-9 {
+        return None;
+    }
+    let ep = p.z.clamp(-1.0, 1.0).asin();
+    let e = (0.5 * (ep + (ep * ep + 2.0 / nu).sqrt())).clamp(1e-4, 0.5 * std::f64::consts::PI);
+    let i = Vec3::new(
+        e.cos() * p.x / horizontal,
+        e.cos() * p.y / horizontal,
+        e.sin(),
+    );
+    let h = o + i;
+    (h.z > 1e-6).then(|| (h.x / h.z, h.y / h.z))
+}
+
 /// Distance from `(x, y)` to the horizon circle (negative outside).
 fn to_horizon(pt: &Point<'_>, x: f64, y: f64) -> f64 {
     let (cx, cy) = (pt.o.x / pt.o.z, pt.o.y / pt.o.z);
@@ -150,11 +186,18 @@ fn derivatives(
 /// by the cubature of the module docs.
 pub fn specular(pt: &Point<'_>, p: Vec3<f64>, nu: f64, rule: &Rule) -> (f64, f64) {
     let f = |x: f64, y: f64| guide(pt, p, nu, x, y);
-    // Starts: h = n and the half vector of the light's axis.
+    // Starts: h = n, the half vector of the light's axis and that of the light's brightest
+    // direction above the horizon.
     let mut best = (f(0.0, 0.0), 0.0, 0.0);
     let hl = pt.o + p;
     if hl.z > 1e-6 {
         let (x, y) = (hl.x / hl.z, hl.y / hl.z);
+        let v = f(x, y);
+        if v < best.0 {
+            best = (v, x, y);
+        }
+    }
+    if let Some((x, y)) = horizon_start(pt.o, p, nu) {
         let v = f(x, y);
         if v < best.0 {
             best = (v, x, y);

@@ -29,6 +29,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use super::output::{csv_table, md_table, provenance_md, Provenance};
+use super::plot::Labels;
+use super::plot_lines::{plot_lines, Panel, Series};
 
 /// The default lobe counts.
 pub const COUNTS: [usize; 8] = [8, 16, 24, 32, 48, 64, 128, 256];
@@ -161,6 +163,44 @@ pub fn run(opts: &FitsOptions) -> Result<Vec<FitRow>> {
         .with_context(|| format!("writing {}", csv_path.display()))?;
     println!("wrote {} and {}", md_path.display(), csv_path.display());
     Ok(rows)
+}
+
+/// `lobe-curve.png`: a panel per sphere, a line per map, image error against lobe count.
+fn plot_curve(rows: &[CurveRow], prov: &Provenance, path: &Path) -> Result<()> {
+    let maps: Vec<&str> = rows.iter().fold(Vec::new(), |mut v, r| {
+        if !v.contains(&r.map.as_str()) {
+            v.push(&r.map);
+        }
+        v
+    });
+    let panels: Vec<Panel> = [
+        "Ashikhmin–Shirley (88.9, 900)",
+        "GGX (0.1, 0.4)",
+        "Beckmann (0.3, 0.05)",
+    ]
+    .iter()
+    .enumerate()
+    .map(|(j, title)| Panel {
+        title: (*title).into(),
+        series: maps
+            .iter()
+            .map(|&m| Series {
+                name: m.into(),
+                points: rows
+                    .iter()
+                    .filter(|r| r.map == m)
+                    .map(|r| (r.lobes as f64, r.per_sphere[j]))
+                    .collect(),
+            })
+            .collect(),
+    })
+    .collect();
+    let labels = Labels {
+        title: "cubature under the fitted SG light against the true map: image rel. L2 per sphere vs lobe count",
+        x: "SG lobes fitted",
+        y: "rel. L2 vs true map",
+    };
+    plot_lines(&panels, prov, path, &labels)
 }
 
 /// The column names of a comma-separated header.
@@ -422,6 +462,13 @@ pub fn curve(opts: &FitsOptions, w: u32, h: u32) -> Result<Vec<CurveRow>> {
     std::fs::write(&md_path, &md).with_context(|| format!("writing {}", md_path.display()))?;
     let csv_path = opts.out.join("lobe-curve.csv");
     std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
-    println!("wrote {} and {}", md_path.display(), csv_path.display());
+    let png_path = opts.out.join("lobe-curve.png");
+    plot_curve(&rows, &prov, &png_path)?;
+    println!(
+        "wrote {}, {} and {}",
+        md_path.display(),
+        csv_path.display(),
+        png_path.display()
+    );
     Ok(rows)
 }

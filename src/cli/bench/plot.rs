@@ -23,7 +23,7 @@ const W: u32 = 1200;
 const H: u32 = 800;
 /// Exact answers (error 0, e.g. the f64 eval against its own definition) sit on this floor.
 const FLOOR: f64 = 1e-17;
-const FONT: &str = "sans-serif";
+pub(super) const FONT: &str = "sans-serif";
 
 /// Operator colours as `0xRRGGBB`: matplotlib's tab10 (its grey darker), then navy, gold, dark
 /// red and jade (one per operator of `asg bench`: 14).
@@ -240,7 +240,7 @@ pub fn replot(csv: &Path, png: &Path) -> Result<()> {
 
 /// Colours of the methods within a panel as `0xRRGGBB` (matplotlib's tab10): a panel has at
 /// most 7 methods (the integral's six and its plain loop).
-const METHOD_COLOURS: [u32; 8] = [
+pub(super) const METHOD_COLOURS: [u32; 8] = [
     0x1f77b4, 0xff7f0e, 0x2ca02c, 0xd62728, 0x9467bd, 0x8c564b, 0xe377c2, 0x17becf,
 ];
 
@@ -471,7 +471,10 @@ fn panel(cell: &DrawingArea<BitMapBackend<'_>, Shift>, op: &str, pts: &[&Pt]) ->
 }
 
 /// The provenance, three lines, into `area`.
-fn draw_caption(area: &DrawingArea<BitMapBackend<'_>, Shift>, prov: &Provenance) -> Result<()> {
+pub(super) fn draw_caption(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    prov: &Provenance,
+) -> Result<()> {
     let cap = (FONT, 13).into_font();
     let ink = RGBColor(30, 30, 30);
     let lines = [
