@@ -473,7 +473,8 @@ const float ASG_CUB_GL8_W[4] = float[4](0.3626837833783620, 0.3137066458778873, 
 
 // The slope (xy) of the half vector toward the direction where the light times the cosine peaks:
 // in the light's azimuth at elevation e* = (e_p + sqrt(e_p^2 + 2/nu))/2 (e_p the axis's
-// elevation); false for a light at the zenith or a half vector below the horizon.
+// elevation); false for a light whose axis is above the horizon (the axis is a start of its own),
+// one at the zenith, or a half vector below the horizon.
 // Rust twin: render::cubature::horizon_start.
 bool asg_cubature_horizon_start(vec3 o, vec3 p, float nu, out vec3 slope) {
     slope = vec3(0.0);
@@ -482,6 +483,9 @@ bool asg_cubature_horizon_start(vec3 o, vec3 p, float nu, out vec3 slope) {
         return false;
     }
     float ep = asin(clamp(p.z, -1.0, 1.0));
+    if (ep > 0.0) {
+        return false;
+    }
     float e = clamp(0.5 * (ep + sqrt(ep * ep + 2.0 / nu)), 1e-4, 1.5707963267948966);
     vec3 h = o + vec3(cos(e) * p.xy / horizontal, sin(e));
     if (h.z <= 1e-6) {

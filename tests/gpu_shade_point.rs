@@ -64,6 +64,10 @@ fn cubature_matches_rust_twin() {
             gpu_ref.push((ga / truth.a - 1.0).abs());
             cpu_ref.push((a / truth.a - 1.0).abs());
         }
+        let worst = (0..twin.len()).max_by(|&i, &j| twin[i].total_cmp(&twin[j]));
+        if let Some(k) = worst {
+            eprintln!("worst against the twin: {:.2e} at {:?}", twin[k], cases[k]);
+        }
         let stats = |v: &[f64]| grid::Stats::of(v);
         let (t, g, c) = (stats(&twin), stats(&gpu_ref), stats(&cpu_ref));
         eprintln!("gpu vs rust twin: {t:?}\ngpu vs reference: {g:?}\ncpu vs reference: {c:?}");

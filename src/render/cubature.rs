@@ -7,8 +7,9 @@
 //! `∫∫ J(x, y) dx dy`, `J = L(i) f_s(i, o) (n·i) 4(o·h) / (1 + x² + y²)^{3/2}`, and `n·i > 0` is the
 //! disc `|(x, y) − o_xy/o_z| < 1/o_z` (the horizon, cut exactly on every ray).
 //!
-//! 1. **Guide**: from the best of three starts (`h = n`, the half vector of the light's axis,
-//!    and that of the light's brightest direction above the horizon, [`horizon_start`]) a few
+//! 1. **Guide**: from the best of the starts `h = n`, the half vector of the light's axis and,
+//!    for an axis at or below the horizon, that of the light's brightest direction above it
+//!    ([`horizon_start`]), a few
 //!    damped Newton steps on `−ln J` (finite differences; Ashikhmin–Shirley's `min(1, n·i/n·o)`
 //!    kink is left out of the guide) find the peak `x*` and the Hessian `H`.
 //! 2. **Rule**: in the whitened coordinates `w` (`x = x* + H^{−1/2} w`) a polar rule: `N_φ`
@@ -123,8 +124,10 @@ fn first_width(pt: &Point<'_>, nu: f64) -> f64 {
 /// `2ν sin(e − e_p) = cot e`, to first order `e* = (e_p + √(e_p² + 2/ν))/2` (`e_p` the
 /// axis's elevation, negative below the horizon). For a sharp light well above the horizon
 /// `i* ≈ p`; for one at or below it `i*` lies just above the horizon, where the integrand's
-/// mass is when the BRDF's lobe is elsewhere. `None` for a light at the zenith or a half
-/// vector below the horizon. GLSL twin: `asg_cubature_horizon_start`.
+/// mass is when the BRDF's lobe is elsewhere. `None` for a light whose axis is above the
+/// horizon (the axis is a start of its own there: a start at `i*` can pull the guide onto the
+/// light's side of a two-peaked integrand, away from most of its mass), one at the zenith, or a
+/// half vector below the horizon. GLSL twin: `asg_cubature_horizon_start`.
 ///
 /// ```
 /// use asg::math::Vec3;
@@ -142,6 +145,10 @@ pub fn horizon_start(o: Vec3<f64>, p: Vec3<f64>, nu: f64) -> Option<(f64, f64)> 
         return None;
     }
     let ep = p.z.clamp(-1.0, 1.0).asin();
+    if ep > 0.0 {
+        // Above the horizon the light's axis itself is a start.
+        return None;
+    }
     let e = (0.5 * (ep + (ep * ep + 2.0 / nu).sqrt())).clamp(1e-4, 0.5 * std::f64::consts::PI);
     let i = Vec3::new(
         e.cos() * p.x / horizontal,
