@@ -6,7 +6,8 @@
 //! of memory ([`Error::OutOfMemory`]), lost ([`Error::DeviceLost`]), not finished in time
 //! ([`Error::Timeout`]), any other failed call (`Error::Vulkan`, feature `gpu`), and host
 //! access to memory that cannot be mapped ([`Error::Memory`]); a fitted light that broke its
-//! stated limits is [`Error::Fit`].
+//! stated limits is [`Error::Fit`], other derived data that did (a prepared material, a warped
+//! lobe) [`Error::Invariant`].
 
 /// Errors of the `asg` library.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -86,6 +87,30 @@ pub enum Error {
     /// A batch was malformed (empty, mismatched lengths, too large for a binding or a dispatch).
     #[error("bad batch: {0}")]
     Batch(String),
+    /// A value derived from valid inputs broke its stated limits: a prepared material's NDF
+    /// lobes (`render::material::Prepared::check`) or a warped lobe
+    /// ([`crate::math::warp::warp`]) — a non-finite value, a bandwidth above the
+    /// maximum, an energy off by more than the stated factor. Nothing is computed from it.
+    ///
+    /// ```
+    /// use asg::{math::warp::{warp, WarpMethod}, Asg, Frame, Vec3};
+    /// // An NDF lobe at the largest bandwidth seen almost edge-on: its warp would be sharper
+    /// // than any lobe may be.
+    /// let ndf = Asg::new(Frame::from_axis(Vec3::new(0.0, 0.0, 1.0))?, 1e150, 1e150, 1.0)?;
+    /// let o = Vec3::new(1.0, 0.0, 1e-6).normalize();
+    /// let e = warp(&ndf, o, WarpMethod::Full).unwrap_err();
+    /// assert!(matches!(e, asg::Error::Invariant { what: "warped lobe", .. }), "{e}");
+    /// # Ok::<(), asg::Error>(())
+    /// ```
+    #[error("{what} from {input} broke its limits: {why}")]
+    Invariant {
+        /// What was derived (e.g. "warped lobe", "prepared material").
+        what: &'static str,
+        /// The input it was derived from, with its values.
+        input: String,
+        /// Which limit was broken, with the values.
+        why: String,
+    },
     /// A fitted light broke its stated limits (a non-finite or out-of-range lobe, an energy off
     /// the map's by more than the stated tolerance, an error above the fit it started from).
     /// Nothing is rendered from it.

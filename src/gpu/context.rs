@@ -179,10 +179,11 @@ impl Context {
     }
 
     /// What the context holds right now: the device's [`Usage`] (the allocator's report, live
-    /// buffers, descriptor pools, buffer views, query pools, pending submissions) and the
-    /// compute pipelines built so far. Between blocking calls the allocations, buffers,
-    /// descriptor pools, views and query pools are 0; pipelines grow only with new
-    /// (kernel, constants) pairs.
+    /// buffers, descriptor pools, buffer views, query pools, pending submissions, the live
+    /// G-buffer passes' layouts and pipelines) and the kernels built so far (a set layout, a
+    /// pipeline layout and a pipeline each). Between blocking calls, with no pass alive, the
+    /// allocations, buffers, descriptor pools, views and query pools are 0; layouts and
+    /// pipelines grow only with new (kernel, constants) pairs.
     ///
     /// ```no_run
     /// use asg::gpu::Context;
@@ -196,9 +197,12 @@ impl Context {
     /// # Ok::<(), asg::Error>(())
     /// ```
     pub fn usage(&self) -> Usage {
+        let (device, kernels) = (self.device.usage(), self.kernels.len());
         Usage {
-            pipelines: self.kernels.len(),
-            ..self.device.usage()
+            descriptor_set_layouts: device.descriptor_set_layouts + kernels,
+            pipeline_layouts: device.pipeline_layouts + kernels,
+            pipelines: device.pipelines + kernels,
+            ..device
         }
     }
 

@@ -315,14 +315,17 @@ impl Device {
             descriptor_pools: self.live.descriptor_pools.load(Ordering::Relaxed),
             buffer_views: self.live.buffer_views.load(Ordering::Relaxed),
             query_pools: self.live.query_pools.load(Ordering::Relaxed),
-            pipelines: 0,
+            descriptor_set_layouts: self.live.set_layouts.load(Ordering::Relaxed),
+            pipeline_layouts: self.live.pipeline_layouts.load(Ordering::Relaxed),
+            pipelines: self.live.pipelines.load(Ordering::Relaxed),
             pending_submissions: pending,
         }
     }
 
     /// In the unit tests, fails with [`Error::OutOfMemory`] where this creation (of a buffer,
-    /// descriptor pool, buffer view, query pool, fence or command buffer) is the one
-    /// [`Device::inject_failure_at`] names; `Ok` everywhere else.
+    /// descriptor pool or set, buffer view, query pool, fence, command buffer, or a pass's set
+    /// layout, pipeline layout or pipeline) is the one [`Device::inject_failure_at`] names; `Ok`
+    /// everywhere else.
     pub(crate) fn fault(&self, what: &str) -> Result<()> {
         #[cfg(test)]
         {
@@ -338,9 +341,14 @@ impl Device {
         Ok(())
     }
 
-    /// Counts one more live object of `kind` (destroyed through [`Device::retire`]).
+    /// Counts one more live object of `kind` (destroyed through [`Device::retire`], or by its
+    /// owner with [`Device::count_destroyed`]).
     pub(crate) fn count_live(&self, kind: Kind) {
         self.counter(kind).fetch_add(1, Ordering::Relaxed);
+    }
+    /// Counts one live object of `kind` fewer: its owner destroyed it.
+    pub(crate) fn count_destroyed(&self, kind: Kind) {
+        self.counter(kind).fetch_sub(1, Ordering::Relaxed);
     }
 
     /// Resets the unit tests' creation counter and makes creation `k` fail (0: none).
@@ -361,6 +369,9 @@ impl Device {
             Kind::DescriptorPool => &self.live.descriptor_pools,
             Kind::BufferView => &self.live.buffer_views,
             Kind::QueryPool => &self.live.query_pools,
+            Kind::SetLayout => &self.live.set_layouts,
+            Kind::PipelineLayout => &self.live.pipeline_layouts,
+            Kind::Pipeline => &self.live.pipelines,
         }
     }
 

@@ -3,12 +3,15 @@
 //! query pools, command buffers, fences: [`super::Device::fault`]), then once per `k` with the
 //! `k`-th creation failing. Each time: a typed [`Error::OutOfMemory`] naming the injected
 //! failure, nothing left allocated (the allocator's report and the live-object counts of
-//! [`Context::usage`] back at zero), and the same context then answering bitwise as before;
-//! the validation layer stays silent throughout. On the mapped path (lavapipe's) and the
-//! staging path (twice the buffers).
+//! [`Context::usage`] back where they were before the call: zero for the blocking calls), and
+//! the same context then answering bitwise as before; the validation layer stays silent
+//! throughout. The blocking calls on the mapped path (lavapipe's) and the staging path (twice
+//! the buffers); a render; the G-buffer pass's set-up, a frame, an update that builds a new
+//! pipeline and grows a table, and a second frame (`faults/gbuffer.rs`).
 
 use super::context::Context;
 use super::options::{ContextOptions, Staging};
+use super::usage::Usage;
 use crate::error::Error;
 use crate::math::integral::IntegralMethod;
 use crate::math::product::ProductMethod;
@@ -56,12 +59,28 @@ fn lobe_bits(v: Vec<Asg<f32>>) -> Vec<u32> {
         .collect()
 }
 
-/// Fails every creation of `call` in turn on `ctx`; returns how many creations it makes.
+/// What a failed call must leave as it found: the live objects of [`Context::usage`] (all but
+/// the allocator's memory blocks, kept for reuse) and the budget's bytes in use.
+fn held(ctx: &Context) -> (Usage, u64) {
+    let usage = Usage {
+        memory_blocks: 0,
+        block_bytes: 0,
+        ..ctx.usage()
+    };
+    (usage, ctx.device().memory_in_use())
+}
+
+/// Fails every creation of `call` in turn on `ctx`; returns how many creations it makes. After
+/// a first, counting call (which also builds the kernels it needs) what the context holds is
+/// the baseline each failing call must return to ([`held`]: 0 allocations, buffers,
+/// descriptor pools, views, query pools and pending submissions where the test itself holds
+/// nothing).
 fn fail_each_creation(ctx: &Context, name: &str, call: &Call) -> u64 {
     ctx.device().inject_failure_at(0);
     let want = call(ctx).unwrap_or_else(|e| panic!("{name}: {e}"));
     let creations = ctx.device().creations();
     assert!(creations >= 4, "{name}: only {creations} creations counted");
+    let base = held(ctx);
     for k in 1..=creations {
         ctx.device().inject_failure_at(k);
         match call(ctx) {
@@ -73,21 +92,11 @@ fn fail_each_creation(ctx: &Context, name: &str, call: &Call) -> u64 {
             }
             other => panic!("{name}, creation {k} failing: expected OutOfMemory, got {other:?}"),
         }
-        let usage = ctx.usage();
         assert_eq!(
-            (
-                usage.allocations,
-                usage.allocated_bytes,
-                usage.buffers,
-                usage.descriptor_pools,
-                usage.buffer_views,
-                usage.query_pools,
-                usage.pending_submissions,
-            ),
-            (0, 0, 0, 0, 0, 0, 0),
-            "{name}, creation {k} failing: left behind {usage:?}"
+            held(ctx),
+            base,
+            "{name}, creation {k} failing: left behind (usage, bytes in use)"
         );
-        assert_eq!(ctx.device().memory_in_use(), 0, "{name}, creation {k}");
         ctx.device().inject_failure_at(0);
         assert_eq!(call(ctx).unwrap(), want, "{name} after creation {k} failed");
     }
@@ -144,6 +153,11 @@ fn every_creation_of_a_call_can_fail_without_a_leak() {
         ) else {
             return;
         };
+        assert_eq!(
+            held(&ctx),
+            (Usage::default(), 0),
+            "a fresh context holds nothing"
+        );
         let mut tried = Vec::new();
         for (name, call) in calls(&lobes, &dirs, &sgs) {
             let n = fail_each_creation(&ctx, name, &call);
@@ -189,3 +203,6 @@ fn every_creation_of_a_render_can_fail_without_a_leak() {
     eprintln!("render: failed creations k = 1..={n}; 0 leaks");
     super::assert_validation_clean(&ctx);
 }
+
+#[cfg(feature = "render")]
+mod gbuffer;

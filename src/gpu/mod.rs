@@ -78,6 +78,8 @@ pub use options::{
 pub use physical::DeviceInfo;
 pub use run::MAX_CHUNK_ELEMENTS;
 pub use timing::Timed;
+#[cfg(feature = "render")]
+pub(crate) use usage::Kind;
 pub use usage::Usage;
 pub use validation::{ValidationLog, ValidationSetup, VALIDATION_LAYER};
 

@@ -10,12 +10,18 @@ pub(crate) struct LiveCounts {
     pub descriptor_pools: AtomicUsize,
     pub buffer_views: AtomicUsize,
     pub query_pools: AtomicUsize,
+    pub set_layouts: AtomicUsize,
+    pub pipeline_layouts: AtomicUsize,
+    pub pipelines: AtomicUsize,
 }
 
 /// What a device holds right now ([`super::Device::usage`]; [`super::Context::usage`] adds the
-/// pipelines): the allocator's report and the library's live Vulkan objects. Between blocking
-/// calls every count but the allocator's memory blocks (kept for reuse) is 0 — whatever a call
-/// creates it destroys, on success and on error alike.
+/// kernels' layouts and pipelines): the allocator's report and the library's live Vulkan
+/// objects. Between blocking calls every count but the allocator's memory blocks (kept for
+/// reuse), the kernels' and the live passes' objects is 0 — whatever a call creates it
+/// destroys, on success and on error alike. A G-buffer pass
+/// (`render::gbuffer::GbufferPass`) holds, while it lives, 3 buffers (its tables), 1
+/// descriptor pool, 1 descriptor set layout, 1 pipeline layout and 1 pipeline.
 ///
 /// ```no_run
 /// let ctx = asg::gpu::Context::new()?;
@@ -40,13 +46,20 @@ pub struct Usage {
     pub block_bytes: u64,
     /// Live library buffers ([`super::Buffer`]).
     pub buffers: usize,
-    /// Live descriptor pools (one per [`super::Bindings`]).
+    /// Live descriptor pools (one per [`super::Bindings`] and per G-buffer pass).
     pub descriptor_pools: usize,
     /// Live buffer views (texel bindings of [`super::Bindings`]).
     pub buffer_views: usize,
     /// Live timestamp query pools.
     pub query_pools: usize,
-    /// Compute pipelines built ([`super::Context::usage`] only; 0 from [`super::Device::usage`]).
+    /// Live descriptor set layouts: one per kernel built ([`super::Context::usage`] only) and
+    /// per G-buffer pass.
+    pub descriptor_set_layouts: usize,
+    /// Live pipeline layouts: one per kernel built ([`super::Context::usage`] only) and per
+    /// G-buffer pass.
+    pub pipeline_layouts: usize,
+    /// Live compute pipelines: the kernels built ([`super::Context::usage`] only) and the
+    /// G-buffer passes' (one each).
     pub pipelines: usize,
     /// Submissions still running after their call timed out ([`crate::Error::Timeout`]).
     pub pending_submissions: usize,
@@ -59,4 +72,7 @@ pub(crate) enum Kind {
     DescriptorPool,
     BufferView,
     QueryPool,
+    SetLayout,
+    PipelineLayout,
+    Pipeline,
 }

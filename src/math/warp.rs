@@ -43,11 +43,11 @@
 //! ```
 
 use super::frame::{unit, Frame};
-use super::lobe::Asg;
+use super::lobe::{max_bandwidth, Asg};
 use super::product::sym2_eigen;
 use super::real::Real;
 use super::vec3::Vec3;
-use crate::error::Result;
+use crate::error::{Error, Result};
 
 /// How to warp.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -108,8 +108,10 @@ fn facing<T: Real>(ndf: &Asg<T>, o: Vec3<T>) -> Result<(Vec3<T>, T)> {
 /// eigen-decomposition of `[[A, B], [B, C]]` ([`sym2_eigen`]; `λ_i ≥ μ_i`, right-handed frame).
 /// The amplitude is unchanged and the Jacobian is not applied (module docs, [`warp_jacobian`]).
 ///
-/// Back-facing (`o·z_h ≤ 0`): the zero lobe. Errors when `o` is not a finite unit vector.
-/// GLSL twin: `warp`.
+/// Back-facing (`o·z_h ≤ 0`): the zero lobe. Errors when `o` is not a finite unit vector, and
+/// [`Error::Invariant`] for a lobe that would break the warped lobe's limits (non-finite, a
+/// bandwidth above [`max_bandwidth`], an energy off the form's by more than
+/// [`WARP_ENERGY_FACTOR`]: `check_warped`). GLSL twin: `warp` (which does not check).
 pub fn warp<T: Real>(ndf: &Asg<T>, o: Vec3<T>, method: WarpMethod) -> Result<Asg<T>> {
     let (o, oz) = facing(ndf, o)?;
     let f = ndf.frame();
@@ -140,13 +142,15 @@ pub fn warp<T: Real>(ndf: &Asg<T>, o: Vec3<T>, method: WarpMethod) -> Result<Asg
     };
     let big_c = (m * a * a + l * b * b) / four;
     let (e1, e2, psi) = sym2_eigen(big_a, big_b, big_c);
-    // Bandwidths near the type's maximum, or a grazing view, can warp past it: no finite lobe.
-    if !(e1.is_finite() && e2.is_finite()) {
-        return Err(crate::error::Error::OutOfDomain {
-            method: "warp",
-            why: format!("lambda={l}, mu={m} at o.z={oz}: the warped bandwidths overflow"),
-        });
-    }
+    // The determinant of the form, in closed form (`a² + b² = 1` but at normal view).
+    let det = match method {
+        WarpMethod::Full => {
+            let s = a * a + b * b;
+            l * m * s * s / (T::of(16.0) * d * d)
+        }
+        WarpMethod::NoCross => big_a * big_c,
+    };
+    check_warped(ndf, o, e1, e2, det)?;
     let (s, co) = psi.sin_cos();
     let xi = xp * co + yp * s;
     let yi = zi.cross(xi);
@@ -156,6 +160,65 @@ pub fn warp<T: Real>(ndf: &Asg<T>, o: Vec3<T>, method: WarpMethod) -> Result<Asg
         e2,
         ndf.log_c(),
     ))
+}
+
+/// The warped lobe's energy, by its Laplace estimate `π c / √(λ_i μ_i)`, is within this factor
+/// of the one its quadratic form (Eq. 9–11) gives, `π c / √det` with `det = AC − B²` in closed
+/// form: `λμ/(16 d²)` for [`WarpMethod::Full`] (so that, with [`warp_jacobian`], the lobe keeps
+/// the NDF's Laplace energy) and `AC` for [`WarpMethod::NoCross`]. Checked where the form's
+/// smaller bandwidth `det/λ_i` is at least [`WARP_ENERGY_MIN_BANDWIDTH`]. The eigen-solve keeps
+/// the determinant to rounding except where it cancels: `μ_i` loses about `ε_T λ/μ` of itself
+/// (`ε_T` the precision's), so in `f32` an NDF lobe with `λ/μ ≳ 1e7` rotated against the
+/// incidence plane breaks it.
+pub const WARP_ENERGY_FACTOR: f64 = 2.0;
+
+/// Below this smaller bandwidth of the warped form the lobe is nearly flat across its minor axis
+/// and the Laplace estimate is not its energy: [`WARP_ENERGY_FACTOR`] is not checked there.
+pub const WARP_ENERGY_MIN_BANDWIDTH: f64 = 1.0;
+
+/// The warped lobe's limits, checked on every lobe [`warp`] makes (an [`Error::Invariant`] naming
+/// the NDF lobe and the view otherwise): finite bandwidths, at most
+/// [`max_bandwidth`] of the precision (every lobe a constructor accepts is, so that the
+/// operators downstream stay finite), and the energy within [`WARP_ENERGY_FACTOR`] of the form's.
+fn check_warped<T: Real>(ndf: &Asg<T>, o: Vec3<T>, e1: T, e2: T, det: T) -> Result<()> {
+    let fail = |why: String| Error::Invariant {
+        what: "warped lobe",
+        input: format!(
+            "the NDF lobe lambda={}, mu={}, axis {:?} at the view o={o:?}",
+            ndf.lambda(),
+            ndf.mu(),
+            ndf.frame().z()
+        ),
+        why,
+    };
+    if !(e1.is_finite() && e2.is_finite()) {
+        let (e1, e2) = (e1.f64(), e2.f64());
+        return Err(fail(format!("bandwidths {e1}, {e2} overflow (not finite)")));
+    }
+    let max = max_bandwidth::<T>();
+    if e1 > max {
+        return Err(fail(format!(
+            "bandwidth {:e} above the maximum {:e} (math::lobe::max_bandwidth)",
+            e1.f64(),
+            max.f64()
+        )));
+    }
+    if det.is_finite() && det / e1 >= T::of(WARP_ENERGY_MIN_BANDWIDTH) {
+        // (Laplace energy / the form's)² = det / (λ_i μ_i); μ_i ≤ 0 is an infinite energy.
+        let ratio = (det / e1 / e2).sqrt();
+        let f = T::of(WARP_ENERGY_FACTOR);
+        if !(e2 > T::zero() && ratio <= f && ratio >= T::one() / f) {
+            return Err(fail(format!(
+                "energy {:e} times the form's (bandwidths {:e}, {:e}; the form's determinant \
+                 {:e}; limit a factor {WARP_ENERGY_FACTOR})",
+                ratio.f64(),
+                e1.f64(),
+                e2.f64(),
+                det.f64()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The Jacobian `dh/di = 1/(4 (o·h))` of the half-vector map, frozen at the lobe centre

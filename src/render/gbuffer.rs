@@ -71,16 +71,18 @@
 //!
 //! `Context::device` (the raw `ash::Device` for recording and destroying), `Context::info`
 //! (the dispatch limits, in [`GbufferPass::set_max_tile`]); in the submodule `device`, which
-//! builds the Vulkan objects: `Context::pipeline_cache`, `vk_error`, [`Buffer::upload`],
-//! [`Buffer::write`], [`Buffer::len`]; and [`Buffer::raw`] for the descriptors. The pipeline and
-//! its layouts are the pass's own (not a [`crate::gpu::Kernel`]: those bind storage buffers
-//! only, and the G-buffer is storage images).
+//! builds the Vulkan objects: `compute_pipeline`, `pipeline_layout`, `vk_error`, the device's
+//! counted creations (`Device::fault`, `Device::count_live`, `Device::count_destroyed`: each
+//! object is in [`crate::gpu::Usage`] while it lives), [`Buffer::upload`], [`Buffer::write`],
+//! [`Buffer::len`]; and [`Buffer::raw`] for the descriptors. The pipeline and its layouts are
+//! the pass's own (not a [`crate::gpu::Kernel`]: those bind storage buffers only, and the
+//! G-buffer is storage images).
 
 use ash::vk;
 
 mod device;
 mod layout;
-use device::{create_layouts, create_pipeline, fill, filled};
+use device::{fill, filled, PassObjects};
 pub use layout::GbufferPush;
 use layout::IMAGE_BINDINGS;
 
@@ -234,11 +236,7 @@ fn needed_features(
 pub struct GbufferPass<'a> {
     ctx: &'a Context,
     features: Features,
-    set_layout: vk::DescriptorSetLayout,
-    pipeline_layout: vk::PipelineLayout,
-    pipeline: vk::Pipeline,
-    pool: vk::DescriptorPool,
-    set: vk::DescriptorSet,
+    objects: PassObjects<'a>,
     materials: Buffer<'a, GpuMaterial>,
     sg_buf: Buffer<'a, GpuRgbSg>,
     light_buf: Buffer<'a, GpuDirectionalLight>,
@@ -275,16 +273,11 @@ impl<'a> GbufferPass<'a> {
         let materials = filled(ctx, &pack_materials(prepared), "gbuffer materials")?;
         let sg_buf = filled(ctx, &pack_sgs(sgs), "gbuffer SG lobes")?;
         let light_buf = filled(ctx, &pack_lights(&scene), "gbuffer lights")?;
-        let (set_layout, pipeline_layout, pool, set) = create_layouts(ctx)?;
-        // From here on `Drop` destroys what exists (null handles are ignored).
+        let objects = PassObjects::new(ctx)?;
         let mut pass = Self {
             ctx,
             features,
-            set_layout,
-            pipeline_layout,
-            pipeline: vk::Pipeline::null(),
-            pool,
-            set,
+            objects,
             materials,
             sg_buf,
             light_buf,
@@ -296,7 +289,7 @@ impl<'a> GbufferPass<'a> {
             pipelines_created: 0,
         };
         pass.set_max_tile(u32::MAX);
-        pass.pipeline = create_pipeline(ctx, pipeline_layout, &features.spec_constants())?;
+        pass.objects.set_pipeline(&features.spec_constants())?;
         pass.pipelines_created = 1;
         pass.write_descriptors();
         Ok(pass)
@@ -488,13 +481,13 @@ impl<'a> GbufferPass<'a> {
         let (w, h) = (self.images.width, self.images.height);
         // SAFETY: per the caller contract; pipeline, layout and set are alive.
         unsafe {
-            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.pipeline);
+            device.cmd_bind_pipeline(cmd, vk::PipelineBindPoint::COMPUTE, self.objects.pipeline);
             device.cmd_bind_descriptor_sets(
                 cmd,
                 vk::PipelineBindPoint::COMPUTE,
-                self.pipeline_layout,
+                self.objects.pipeline_layout,
                 0,
-                &[self.set],
+                &[self.objects.set],
                 &[],
             );
         }
@@ -514,7 +507,7 @@ impl<'a> GbufferPass<'a> {
                 unsafe {
                     device.cmd_push_constants(
                         cmd,
-                        self.pipeline_layout,
+                        self.objects.pipeline_layout,
                         vk::ShaderStageFlags::COMPUTE,
                         0,
                         bytemuck::bytes_of(&push),
@@ -538,15 +531,8 @@ impl<'a> GbufferPass<'a> {
         let Some(need) = need else {
             return Ok(());
         };
-        let pipeline = create_pipeline(self.ctx, self.pipeline_layout, &need.spec_constants())?;
-        // SAFETY: per the update contract no pending command buffer uses the old pipeline.
-        unsafe {
-            self.ctx
-                .device()
-                .raw()
-                .destroy_pipeline(self.pipeline, None)
-        };
-        self.pipeline = pipeline;
+        // Per the update contract no pending command buffer uses the old pipeline.
+        self.objects.set_pipeline(&need.spec_constants())?;
         self.features = need;
         self.pipelines_created += 1;
         Ok(())
@@ -586,7 +572,7 @@ impl<'a> GbufferPass<'a> {
                 image_layout: vk::ImageLayout::GENERAL,
             }]
         });
-        let writes = descriptor_writes(self.set, 0, &images, |w, info| {
+        let writes = descriptor_writes(self.objects.set, 0, &images, |w, info| {
             w.descriptor_type(vk::DescriptorType::STORAGE_IMAGE)
                 .image_info(info)
         });
@@ -594,7 +580,7 @@ impl<'a> GbufferPass<'a> {
         // bindings from IMAGE_BINDINGS on are the tables' storage buffers.
         unsafe {
             self.ctx.device().raw().update_descriptor_sets(&writes, &[]);
-            self.write_tables(self.set, IMAGE_BINDINGS);
+            self.write_tables(self.objects.set, IMAGE_BINDINGS);
         }
     }
 }
@@ -618,20 +604,6 @@ fn descriptor_writes<'a, I>(
             )
         })
         .collect()
-}
-
-impl Drop for GbufferPass<'_> {
-    fn drop(&mut self) {
-        let d = self.ctx.device().raw();
-        // SAFETY: created by this pass; no pending command buffer uses them (drop contract);
-        // destroying the pool frees the set. Null handles (a failed `new`) are ignored.
-        unsafe {
-            d.destroy_pipeline(self.pipeline, None);
-            d.destroy_descriptor_pool(self.pool, None);
-            d.destroy_pipeline_layout(self.pipeline_layout, None);
-            d.destroy_descriptor_set_layout(self.set_layout, None);
-        }
-    }
 }
 
 fn check_images(images: &GbufferImages) -> Result<()> {

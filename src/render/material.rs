@@ -1,8 +1,10 @@
 //! A material ready for shading ([`Prepared`]): the scene material, its NDF model and the ASG
 //! lobes that stand for its NDF in the local shading frame `[t, b, n]` (docs/math.md §6.1).
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::math::brdf::fresnel_schlick;
+use crate::math::integral::integral_exact;
+use crate::math::lobe::max_bandwidth;
 use crate::math::ndf::NdfModel;
 use crate::math::{Asg, Frame, Vec3};
 
@@ -32,6 +34,16 @@ pub struct Prepared {
     /// lobe is on-axis (the shading frame itself).
     pub frames: Option<Vec<Frame<f64>>>,
 }
+
+/// A prepared material's NDF lobes hold at most this factor of the energy of the NDF they stand
+/// for: `Σ_j c_j I(λ_j, μ_j) ≤ ENERGY_FACTOR`, with `I` the lobe's integral over the sphere
+/// ([`integral_exact`]), where the model's `D` has `∫ D dω = 1` (Ashikhmin–Shirley) or
+/// `∫ D (n·h) dω = 1` (Beckmann, GGX). Over the domain the scene accepts the models' own lobes
+/// hold at most 1.09 (Ashikhmin–Shirley), 1.00 (Beckmann), 1.22 (GGX) of it (`tests/invariants.rs`);
+/// more is an amplitude gone wrong. Not checked
+/// from below: a rough Beckmann material's one lobe holds far less (its true `D` sits at grazing
+/// half vectors), the model's limit, not a failure.
+pub const ENERGY_FACTOR: f64 = 2.0;
 
 /// The math model of a scene NDF.
 pub fn ndf_model(ndf: &Ndf) -> NdfModel<f64> {
@@ -76,15 +88,80 @@ pub fn model_lobes(model: &NdfModel<f64>) -> Result<Vec<(f64, f64, f64)>> {
 
 impl Prepared {
     /// Fits the material's NDF by ASG lobes (docs/math.md §6.1).
+    ///
+    /// Errors: an invalid model, and [`Error::Invariant`] where the lobes break their limits
+    /// ([`Prepared::check`]).
     pub fn new(material: &Material) -> Result<Self> {
         let model = ndf_model(&material.ndf);
         let lobes = model_lobes(&model)?;
-        Ok(Self {
+        let prepared = Self {
             material: material.clone(),
             model,
             lobes,
             frames: None,
-        })
+        };
+        prepared.check()?;
+        Ok(prepared)
+    }
+
+    /// The limits of a prepared material's lobes (checked by [`Prepared::new`] and
+    /// [`Prepared::with_lobes`]; call it on one built by hand): at least one lobe, every
+    /// bandwidth finite, `≥ 0` and at most `max_bandwidth::<f32>()` (4.6e18: the GPU kernels and
+    /// the G-buffer pass hold the lobes in `f32`), every `log c` finite (or `−∞`, a zero lobe),
+    /// every own frame finite, and the energy at most [`ENERGY_FACTOR`] times the NDF's.
+    ///
+    /// Errors: [`Error::Invariant`] naming the material's NDF, the lobe and the limit.
+    ///
+    /// ```
+    /// use asg::render::material::Prepared;
+    /// use asg::render::scene::Scene;
+    /// let mut p = Prepared::new(&Scene::default_scene(1, 1).materials[0])?;
+    /// assert!(p.check().is_ok());
+    /// p.lobes[0].2 += 10.0; // e^10 times the amplitude
+    /// assert!(matches!(p.check(), Err(asg::Error::Invariant { .. })));
+    /// # Ok::<(), asg::Error>(())
+    /// ```
+    pub fn check(&self) -> Result<()> {
+        let fail = |why: String| Error::Invariant {
+            what: "prepared material",
+            input: format!("the material with NDF {:?}", self.material.ndf),
+            why,
+        };
+        if self.lobes.is_empty() {
+            return Err(fail("no NDF lobe".into()));
+        }
+        let max = f64::from(max_bandwidth::<f32>());
+        let mut energy = 0.0;
+        for (k, &(l, m, log_c)) in self.lobes.iter().enumerate() {
+            for (name, b) in [("lambda", l), ("mu", m)] {
+                if !(0.0..=max).contains(&b) {
+                    return Err(fail(format!(
+                        "lobe {k}: {name} = {b:e} outside [0, {max:e}] (the GPU's f32 tables)"
+                    )));
+                }
+            }
+            if log_c.is_nan() || log_c == f64::INFINITY {
+                return Err(fail(format!("lobe {k}: log c = {log_c} is not finite")));
+            }
+            energy += log_c.exp() * integral_exact(l, m);
+        }
+        if let Some(frames) = &self.frames {
+            let finite =
+                |f: &Frame<f64>| f.x().is_finite() && f.y().is_finite() && f.z().is_finite();
+            if let Some(k) = frames.iter().position(|f| !finite(f)) {
+                return Err(fail(format!(
+                    "lobe {k}: frame {:?} is not finite",
+                    frames[k]
+                )));
+            }
+        }
+        if !(energy.is_finite() && energy <= ENERGY_FACTOR) {
+            return Err(fail(format!(
+                "the lobes' energy {energy:.4e} against the NDF's 1 (limit a factor \
+                 {ENERGY_FACTOR})"
+            )));
+        }
+        Ok(())
     }
 
     /// A material whose NDF is the given explicit lobe list instead of the model's own lobes
@@ -93,7 +170,8 @@ impl Prepared {
     /// material's model still gives the true BRDF of direct lights and of the ground truth.
     ///
     /// Errors: an empty list, a zero-amplitude or non-finite lobe, a lobe whose axis is not in
-    /// the upper hemisphere (`z ≤ 0` locally), or an invalid material model.
+    /// the upper hemisphere (`z ≤ 0` locally), or an invalid material model; and
+    /// [`Error::Invariant`] where the lobes break their limits ([`Prepared::check`]).
     pub fn with_lobes(material: &Material, lobes: &[Asg<f64>]) -> Result<Self> {
         let model = ndf_model(&material.ndf);
         model.validate()?;
@@ -115,7 +193,7 @@ impl Prepared {
                 ));
             }
         }
-        Ok(Self {
+        let prepared = Self {
             material: material.clone(),
             model,
             lobes: lobes
@@ -123,7 +201,9 @@ impl Prepared {
                 .map(|g| (g.lambda(), g.mu(), g.log_c()))
                 .collect(),
             frames: Some(lobes.iter().map(|g| *g.frame()).collect()),
-        })
+        };
+        prepared.check()?;
+        Ok(prepared)
     }
 
     /// True when some lobe has its own frame (not the shading frame itself): what the GPU
