@@ -85,9 +85,9 @@ pub struct Sg<T> {
 /// 3.4e153 in `f64`), so that the squares and sums of bandwidths that the operators form (the
 /// product's quadratic form and its Jacobi eigen-solve square matrix entries) stay finite.
 /// Without it, a bandwidth near the type's maximum (which the math fuzzer found: λ = `f64::MAX`)
-/// gave the paper product an infinite bandwidth. Operators may hand out lobes beyond it (a
-/// product adds bandwidths, the warp scales them by up to 1e8 at grazing views); those stay
-/// finite, since the ceiling leaves that much headroom.
+/// gave the paper product an infinite bandwidth. A product may hand out lobes beyond it (it adds
+/// bandwidths); those stay finite, since the ceiling leaves that much headroom. The warp, which
+/// scales them by up to 2.5e7 at grazing views, refuses a lobe beyond it (`math::warp`'s check).
 pub fn max_bandwidth<T: Real>() -> T {
     T::max_value().sqrt() * T::of(0.25)
 }
