@@ -181,7 +181,36 @@ pub const WARP_ENERGY_MIN_BANDWIDTH: f64 = 1.0;
 /// [`max_bandwidth`] of the precision (every lobe a constructor accepts is, so that the
 /// operators downstream stay finite), and the energy within [`WARP_ENERGY_FACTOR`] of the form's.
 fn check_warped<T: Real>(ndf: &Asg<T>, o: Vec3<T>, e1: T, e2: T, det: T) -> Result<()> {
-    let fail = |why: String| Error::Invariant {
+    let finite = e1.is_finite() && e2.is_finite();
+    let sharp = finite && e1 > max_bandwidth::<T>();
+    // (Laplace energy / the form's)² = det / (λ_i μ_i), compared without a division.
+    let checked = det.is_finite() && det >= e1 * T::of(WARP_ENERGY_MIN_BANDWIDTH);
+    let f2 = T::of(WARP_ENERGY_FACTOR * WARP_ENERGY_FACTOR);
+    let p = e1 * e2;
+    let energy_off = checked && !(e2 > T::zero() && det <= f2 * p && p <= f2 * det);
+    if finite && !sharp && !energy_off {
+        return Ok(());
+    }
+    Err(warp_failure(ndf, o, e1, e2, det))
+}
+
+/// The [`Error::Invariant`] of a warped lobe that broke its limits ([`check_warped`]).
+#[cold]
+#[inline(never)]
+fn warp_failure<T: Real>(ndf: &Asg<T>, o: Vec3<T>, e1: T, e2: T, det: T) -> Error {
+    let (e1, e2, det, max) = (e1.f64(), e2.f64(), det.f64(), max_bandwidth::<T>().f64());
+    let why = if !(e1.is_finite() && e2.is_finite()) {
+        format!("bandwidths {e1}, {e2} overflow (not finite)")
+    } else if e1 > max {
+        format!("bandwidth {e1:e} above the maximum {max:e} (math::lobe::max_bandwidth)")
+    } else {
+        format!(
+            "energy {:e} times the form's (bandwidths {e1:e}, {e2:e}; the form's determinant \
+             {det:e}; limit a factor {WARP_ENERGY_FACTOR})",
+            (det / e1 / e2).sqrt()
+        )
+    };
+    Error::Invariant {
         what: "warped lobe",
         input: format!(
             "the NDF lobe lambda={}, mu={}, axis {:?} at the view o={o:?}",
@@ -190,35 +219,7 @@ fn check_warped<T: Real>(ndf: &Asg<T>, o: Vec3<T>, e1: T, e2: T, det: T) -> Resu
             ndf.frame().z()
         ),
         why,
-    };
-    if !(e1.is_finite() && e2.is_finite()) {
-        let (e1, e2) = (e1.f64(), e2.f64());
-        return Err(fail(format!("bandwidths {e1}, {e2} overflow (not finite)")));
     }
-    let max = max_bandwidth::<T>();
-    if e1 > max {
-        return Err(fail(format!(
-            "bandwidth {:e} above the maximum {:e} (math::lobe::max_bandwidth)",
-            e1.f64(),
-            max.f64()
-        )));
-    }
-    if det.is_finite() && det / e1 >= T::of(WARP_ENERGY_MIN_BANDWIDTH) {
-        // (Laplace energy / the form's)² = det / (λ_i μ_i); μ_i ≤ 0 is an infinite energy.
-        let ratio = (det / e1 / e2).sqrt();
-        let f = T::of(WARP_ENERGY_FACTOR);
-        if !(e2 > T::zero() && ratio <= f && ratio >= T::one() / f) {
-            return Err(fail(format!(
-                "energy {:e} times the form's (bandwidths {:e}, {:e}; the form's determinant \
-                 {:e}; limit a factor {WARP_ENERGY_FACTOR})",
-                ratio.f64(),
-                e1.f64(),
-                e2.f64(),
-                det.f64()
-            )));
-        }
-    }
-    Ok(())
 }
 
 /// The Jacobian `dh/di = 1/(4 (o·h))` of the half-vector map, frozen at the lobe centre
