@@ -346,7 +346,9 @@ impl Device {
     pub(crate) fn count_live(&self, kind: Kind) {
         self.counter(kind).fetch_add(1, Ordering::Relaxed);
     }
-    /// Counts one live object of `kind` fewer: its owner destroyed it.
+    /// Counts one live object of `kind` fewer: its owner destroyed it (the G-buffer pass,
+    /// feature `render`).
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
     pub(crate) fn count_destroyed(&self, kind: Kind) {
         self.counter(kind).fetch_sub(1, Ordering::Relaxed);
     }

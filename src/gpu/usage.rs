@@ -72,7 +72,11 @@ pub(crate) enum Kind {
     DescriptorPool,
     BufferView,
     QueryPool,
+    /// The G-buffer pass's objects (feature `render`).
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
     SetLayout,
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
     PipelineLayout,
+    #[cfg_attr(not(feature = "render"), allow(dead_code))]
     Pipeline,
 }
