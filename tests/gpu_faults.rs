@@ -193,9 +193,10 @@ fn a_fence_timeout_is_a_typed_error_and_the_context_stays_usable() {
     };
     let Some(free) = context() else { return };
     assert_eq!(ctx.device().fence_timeout(), Duration::from_nanos(1));
+    // The default, or ASG_FENCE_TIMEOUT where the environment sets one.
     assert_eq!(
         free.device().fence_timeout(),
-        asg::gpu::DEFAULT_FENCE_TIMEOUT
+        asg::gpu::ContextOptions::default().with_env().fence_timeout
     );
     // Four chunks of 2^20 elements: the first one's wait gives up at once.
     let n = 4 * asg::gpu::MAX_CHUNK_ELEMENTS;
