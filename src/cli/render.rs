@@ -397,11 +397,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         objects("true map"),
         objects("SG light")
     );
-    println!(
-        "|---|---|---|{}|{}---|---|",
-        "---|".repeat(px.count + 1),
-        "---|".repeat(px.count)
-    );
+    println!("|{}", "---|".repeat(7 + 2 * px.count));
     let cells = |o: &Option<(f64, Vec<Option<f64>>)>| -> String {
         let (all, per) = match o {
             Some((all, per)) => (Some(*all), per.clone()),
