@@ -8,7 +8,7 @@
 #      the example takes `--method`, and its shading pass alone (the library's G-buffer pass).
 #
 # Sizes: 1920x1080 on a real GPU (a few minutes); on lavapipe / llvmpipe (Mesa's CPU Vulkan,
-# detected from the device name) or with --small, 320x180 and one timed run of the bulk rows
+# detected from the device name) or with --small, 160x90 and one timed run of the bulk rows
 # (under two minutes on 2 cores).
 #
 #   scripts/gpu-report.sh [--small] [--no-build] [--out FILE]
@@ -61,7 +61,7 @@ case "$device" in
     *llvmpipe* | *lavapipe*) small=1 ;;
 esac
 if [ "$small" = 1 ]; then
-    width=320 height=180 runs=1
+    width=160 height=90 runs=1
 else
     width=1920 height=1080 runs=3
 fi

@@ -401,19 +401,27 @@ fn stiff_sgs(r: &mut impl Rng, asgs: &[Asg<f32>]) -> Vec<Sg<f32>> {
 }
 
 /// The magnitude of the exponent of the inner product (`log c_G + log c_H + ln π − ½ ln(λ+ν) −
-/// ½ ln(μ+ν)`, term by term): f32 holds it to `ε` times this, so the value to that many `ε`.
+/// ½ ln(μ+ν) − λ' (p·x)² − μ' (p·y)²`, term by term): f32 holds it to `ε` times this, so the
+/// value to that many `ε`.
 fn exponent_size(g: &Asg<f32>, s: &Sg<f32>) -> f64 {
-    let (l, m, nu) = (g.lambda() as f64, g.mu() as f64, s.nu() as f64);
-    1.0 + (g.log_c() as f64).abs()
-        + (s.log_c() as f64).abs()
+    let (g, s) = (g.cast::<f64>(), s.cast::<f64>());
+    let (l, m, nu) = (g.lambda(), g.mu(), s.nu());
+    let (px, py) = (s.axis().dot(g.frame().x()), s.axis().dot(g.frame().y()));
+    let (lc, mc) = (l * nu / (l + nu), m * nu / (m + nu));
+    1.0 + g.log_c().abs()
+        + s.log_c().abs()
         + 0.5 * (l + nu).ln().abs()
         + 0.5 * (m + nu).ln().abs()
+        + lc * px * px
+        + mc * py * py
 }
 
-/// Stated bound of the bulk ASG·SG inner product: `INNER_ULPS_PER_EXPONENT` ulps per unit of
-/// [`exponent_size`] (the `ln`s differ from libm's by an ulp, and the exponent's rounding turns
-/// that into a relative error of `ε` times the exponent's magnitude).
-const INNER_ULPS_PER_EXPONENT: f64 = 2.0;
+/// Stated bound of the bulk ASG·SG inner product against the scalar one:
+/// `INNER_ULPS_PER_EXPONENT` ulps per unit of [`exponent_size`]. The scalar route rounds the
+/// scale's logarithm into the exponent and the bulk kernel's product form does not (its
+/// accuracy of its own: [`inner_asg_sg_is_within_its_bound_of_the_f64_route`]), so this is
+/// the two routes' rounding of an exponent of that magnitude together.
+const INNER_ULPS_PER_EXPONENT: f64 = 3.0;
 
 #[test]
 fn inner_asg_sg_agrees_with_the_scalar_inner_product() {
@@ -448,6 +456,107 @@ fn inner_asg_sg_agrees_with_the_scalar_inner_product() {
             b.isa().name()
         );
         assert!(worst <= INNER_ULPS_PER_EXPONENT && worst > 0.5);
+    }
+}
+
+/// The condition of the ASG·SG inner product in f32, in units of `ε` of relative error: the
+/// exponent's magnitude ([`exponent_size`]) and the rounding of the projections of the unit
+/// axis `p` (absolute `~1.5 ε` each): `2 λ' |p·x| · 1.5 ε` and `2 μ' |p·y| · 1.5 ε` in the
+/// exponent, `1.5 ε / p·z` relative in the smooth term.
+fn inner_condition(g: &Asg<f32>, s: &Sg<f32>) -> f64 {
+    let (g, s) = (g.cast::<f64>(), s.cast::<f64>());
+    let (l, m, nu) = (g.lambda(), g.mu(), s.nu());
+    let f = g.frame();
+    let p = s.axis();
+    let (px, py, pz) = (p.dot(f.x()), p.dot(f.y()), p.dot(f.z()));
+    let (lc, mc) = (l * nu / (l + nu), m * nu / (m + nu));
+    exponent_size(&g.cast(), &s.cast())
+        + 3.0 * (lc * px.abs() + mc * py.abs())
+        + 1.5 / pz.max(1e-300)
+}
+
+/// Stated bound of the bulk ASG·SG inner product against the convolution route evaluated in
+/// `f64` from the same f32 inputs, in `ε` of relative error per unit of [`inner_condition`].
+const INNER_F64_EPS_PER_CONDITION: f64 = 1.3;
+
+/// Pairs at the edges of the bulk inner product's product form: bandwidth sums whose product
+/// is subnormal or 0 (`λ = 0`, tiny `μ` and `ν`), and SG axes barely in front of the lobe
+/// (`p·z` from `1e-30` to `1e-6`, either side of the form's `2^−40`).
+fn inner_edge_pairs(r: &mut impl Rng, n: usize) -> Vec<(Asg<f32>, Sg<f32>)> {
+    (0..n)
+        .map(|i| {
+            let f = random_frame(r).cast::<f32>();
+            let tiny = |r: &mut _| log_uniform(r, 1e-30, 1e-15) as f32;
+            let (lambda, mu, nu) = match i % 3 {
+                0 => (0.0, tiny(r), tiny(r)),
+                1 => (tiny(r), log_uniform(r, 1e-3, 1e3) as f32, tiny(r)),
+                _ => (
+                    log_uniform(r, 1e-3, 1e3) as f32,
+                    log_uniform(r, 1e-3, 1e3) as f32,
+                    log_uniform(r, 1e-3, 1e3) as f32,
+                ),
+            };
+            let pz = log_uniform(r, 1e-30, 1e-6);
+            let t = r.random_range(0.0..std::f64::consts::TAU);
+            let f64f = f.cast::<f64>();
+            let p = (f64f.x() * t.cos() + f64f.y() * t.sin() + f64f.z() * pz).normalize();
+            let g = Asg::with_log_amplitude(f, lambda, mu, r.random_range(-40.0..40.0f32));
+            let s = Sg::with_log_amplitude(p.cast(), nu, r.random_range(-40.0..40.0f32));
+            (g.unwrap(), s.unwrap())
+        })
+        .collect()
+}
+
+/// The stiff pairs of [`stiff_lobes`] and [`stiff_sgs`] and the [`inner_edge_pairs`] for which
+/// the scalar function has a value.
+fn inner_pairs(r: &mut impl Rng) -> (Vec<Asg<f32>>, Vec<Sg<f32>>) {
+    let asgs: Vec<Asg<f32>> = stiff_lobes(r, 20_000);
+    let sgs = stiff_sgs(r, &asgs);
+    let mut pairs: Vec<(Asg<f32>, Sg<f32>)> = asgs.into_iter().zip(sgs).collect();
+    pairs.extend(inner_edge_pairs(r, 3000));
+    pairs
+        .into_iter()
+        .filter(|(g, s)| inner_asg_sg(g, s).is_ok())
+        .unzip()
+}
+
+#[test]
+fn inner_asg_sg_is_within_its_bound_of_the_f64_route() {
+    let (a, s) = inner_pairs(&mut rng(1209));
+    let want: Vec<f64> = a
+        .iter()
+        .zip(&s)
+        .map(|(g, s)| inner_asg_sg(&g.cast::<f64>(), &s.cast::<f64>()).unwrap())
+        .collect();
+    let nonzero = want.iter().filter(|v| **v > 0.0).count();
+    assert!(nonzero > a.len() / 3, "{nonzero} of {}", a.len());
+    // Relative error in units of ε (against the smallest normal f32 where the value is below
+    // it: the subnormals' absolute precision) per unit of condition.
+    let per_condition = |got: &[f32]| {
+        (got.iter().zip(&want).zip(a.iter().zip(&s)))
+            .map(|((x, y), (g, s))| {
+                let e = (f64::from(*x) - y).abs() / y.abs().max(f32::MIN_POSITIVE as f64);
+                e / f64::from(f32::EPSILON) / inner_condition(g, s)
+            })
+            .fold(0f64, f64::max)
+    };
+    let scalar: Vec<f32> = a
+        .iter()
+        .zip(&s)
+        .map(|(g, s)| inner_asg_sg(g, s).unwrap())
+        .collect();
+    for b in bulks() {
+        let mut got = vec![0.0; a.len()];
+        b.inner_asg_sg(&a, &s, &mut got).unwrap();
+        let worst = per_condition(&got);
+        println!(
+            "inner_asg_sg {} against f64: max {worst:.3} ε per unit of condition \
+             [the scalar f32 route: {:.3}], {} pairs",
+            b.isa().name(),
+            per_condition(&scalar),
+            a.len()
+        );
+        assert!(worst <= INNER_F64_EPS_PER_CONDITION && worst > 0.6);
     }
 }
 

@@ -61,17 +61,30 @@ impl<'a> Dirs<'a> {
 /// layout: a `match` on [`Dirs`] inside the block loop merged the two layouts' lanes into scalars
 /// rebuilt through the stack).
 trait DirLanes: Sync {
-    /// Directions `at .. at + N` (repeating or padding past the end).
-    fn lanes<const N: usize>(&self, at: usize) -> [F<N>; 3];
+    /// Directions `at .. at + N` (repeating or padding past the end), for the kernels of `FMA`.
+    fn lanes<const N: usize, const FMA: bool>(&self, at: usize) -> [F<N>; 3];
 }
 
 /// [`Dirs::Vec3`].
 struct Aos<'a>(&'a [Vec3<f32>]);
 
 impl DirLanes for Aos<'_> {
+    /// With FMA at 8 lanes (AVX2), [`super::lanes::x86::deinterleave3`]'s AVX shuffles.
     #[inline(always)]
-    fn lanes<const N: usize>(&self, at: usize) -> [F<N>; 3] {
-        deinterleave3(flat::<_, N>(block(self.0, at, &mut MaybeUninit::uninit())))
+    fn lanes<const N: usize, const FMA: bool>(&self, at: usize) -> [F<N>; 3] {
+        let mut pad = MaybeUninit::uninit();
+        let s = flat::<_, N>(block(self.0, at, &mut pad));
+        #[cfg(target_arch = "x86_64")]
+        if N == 8 && FMA {
+            // SAFETY: `N == 8` with `FMA` is only the AVX2 + FMA instantiation, which runs only
+            // where the CPU has them ([`super::dispatch`]); `[F<8>; 3]` is `[F<N>; 3]`.
+            return unsafe {
+                core::mem::transmute_copy::<[F<8>; 3], [F<N>; 3]>(
+                    &super::lanes::x86::deinterleave3(s),
+                )
+            };
+        }
+        deinterleave3(s)
     }
 }
 
@@ -80,8 +93,11 @@ struct Soa<'a>([&'a [f32]; 3]);
 
 impl DirLanes for Soa<'_> {
     #[inline(always)]
-    fn lanes<const N: usize>(&self, at: usize) -> [F<N>; 3] {
-        self.0.map(|c| load(c, at, 0.0))
+    fn lanes<const N: usize, const FMA: bool>(&self, at: usize) -> [F<N>; 3] {
+        // Not `self.0.map(..)`: `array::map` stayed a call per block (`try_map`), its lanes
+        // returned through the stack.
+        let [x, y, z] = self.0;
+        [load(x, at), load(y, at), load(z, at)]
     }
 }
 
@@ -119,9 +135,12 @@ impl<const N: usize> LobeLanes<N> {
         let s = flat(block::<N, _>(lobes, at, &mut pad));
         #[cfg(target_arch = "x86_64")]
         let t = if N == 8 && FMA {
-            let t = super::lanes::x86::transpose8::<12>(s, 12, 0);
-            // SAFETY: `N == 8`, so `[F<8>; 12]` and `[F<N>; 12]` are the same type.
-            unsafe { core::mem::transmute_copy::<[F<8>; 12], [F<N>; 12]>(&t) }
+            // SAFETY: `N == 8` with `FMA` is only the AVX2 + FMA instantiation, which runs only
+            // where the CPU has them ([`super::dispatch`]); `[F<8>; 12]` is `[F<N>; 12]`.
+            unsafe {
+                let t = super::lanes::x86::transpose8::<12>(s, 12, 0);
+                core::mem::transmute_copy::<[F<8>; 12], [F<N>; 12]>(&t)
+            }
         } else {
             transpose::<N, 12>(s)
         };
@@ -156,7 +175,7 @@ pub(crate) fn splat3<const N: usize>(a: Vec3<f32>) -> [F<N>; 3] {
 
 /// `v · a` in the order of [`Vec3::dot`].
 #[inline(always)]
-fn dot<const N: usize>(v: &[F<N>; 3], a: &[F<N>; 3]) -> F<N> {
+pub(crate) fn dot<const N: usize>(v: &[F<N>; 3], a: &[F<N>; 3]) -> F<N> {
     v[0] * a[0] + v[1] * a[1] + v[2] * a[2]
 }
 
@@ -204,6 +223,9 @@ impl LobeSource for Each<'_> {
     }
 }
 
+/// Whether [`Eval`] runs two blocks per step.
+const PAIRS: bool = true;
+
 struct Eval<L, D> {
     lobes: L,
     dirs: D,
@@ -211,9 +233,13 @@ struct Eval<L, D> {
 
 impl<L: LobeSource, D: DirLanes> Kernel for Eval<L, D> {
     const CHUNK: usize = 1 << 14;
+    const PAIRS: bool = PAIRS;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        asg_eval::<N, FMA>(&self.lobes.lanes::<N, FMA>(at), &self.dirs.lanes(at))
+        asg_eval::<N, FMA>(
+            &self.lobes.lanes::<N, FMA>(at),
+            &self.dirs.lanes::<N, FMA>(at),
+        )
     }
 }
 

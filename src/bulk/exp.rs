@@ -8,7 +8,7 @@
 //! (The `exp` that `wide` ships is no substitute: it returns 0 for every `|x| ≥ 87.3`, overflow and
 //! NaN included, and has no subnormal results.)
 
-use super::lanes::F;
+use super::lanes::{F, U};
 use super::{Bulk, Kernel};
 use crate::error::Result;
 
@@ -29,7 +29,6 @@ const LN2_LO: f32 = -2.121_944_40e-4;
 /// `e^x` lane-wise: `x = n ln 2 + r`, `|r| ≤ ½ ln 2`, `e^r` by the degree-7 Cephes polynomial
 /// (`1 + r + r² P(r)`), and `2^n` applied as two exact power-of-two factors so that the one
 /// rounding into the subnormal range (or to `+∞`) happens in the last multiplication.
-#[allow(clippy::excessive_precision)] // the published constants, digit for digit
 #[inline(always)]
 pub(crate) fn exp<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
     // Lanes below EXP_LO are +0 by a select, not by underflow: an instruction whose result
@@ -38,6 +37,15 @@ pub(crate) fn exp<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
     let zero = x.lt(EXP_LO);
     let x = zero.select(F::splat(0.0), x);
     let x = x.gt(EXP_HI).select(F::splat(EXP_HI), x);
+    let (p, n) = reduce::<N, FMA>(x);
+    zero.select(F::splat(0.0), pow2(p, n))
+}
+
+/// `e^x = p · 2^n` for `|x| < 2^15 ln 2`: `n = round(x / ln 2)` (as i32 lanes) and `p = e^r`,
+/// `r = x − n ln 2` (Cody–Waite), `p ∈ [0.7, 1.42]` by the degree-7 Cephes polynomial.
+#[allow(clippy::excessive_precision)] // the published constants, digit for digit
+#[inline(always)]
+fn reduce<const N: usize, const FMA: bool>(x: F<N>) -> (F<N>, U<N>) {
     let t = x.mul_add::<FMA>(core::f32::consts::LOG2_E, SHIFTER);
     let n = t - SHIFTER;
     let r = n.mul_add::<FMA>(-LN2_HI, x);
@@ -49,13 +57,45 @@ pub(crate) fn exp<const N: usize, const FMA: bool>(x: F<N>) -> F<N> {
         .mul_add::<FMA>(r, 1.666_666_545_9e-1)
         .mul_add::<FMA>(r, 5.000_000_120_1e-1);
     let p = p.mul_add::<FMA>(r * r, r) + 1.0;
-    // n ∈ [−150, 129] as an integer; 2^n = 2^{n1} · 2^{n2} with both factors normal.
-    let ni = t.bits().sub(F::<N>::splat(SHIFTER).bits());
-    let n1 = ni.sar(1);
-    let n2 = ni.sub(n1);
+    (p, t.bits().sub(F::<N>::splat(SHIFTER).bits()))
+}
+
+/// `p · 2^n` for `n ∈ [−152, 130]` (i32 lanes), as `p · 2^{n1} · 2^{n2}` with both factors
+/// normal (`n1 = ⌊n/2⌋`), so that for `p · 2^{n1}` normal the only rounding is the last one.
+#[inline(always)]
+fn pow2<const N: usize>(p: F<N>, n: U<N>) -> F<N> {
+    let n1 = n.sar(1);
+    let n2 = n.sub(n1);
     let s1 = n1.add(127).shl(23).to_f32();
     let s2 = n2.add(127).shl(23).to_f32();
-    zero.select(F::splat(0.0), p * s1 * s2)
+    p * s1 * s2
+}
+
+/// `x` is clamped to this magnitude in [`exp_scaled`]: `n` and `n + k` stay far inside i32 and
+/// the Cody–Waite reduction, and every lane beyond it is `+0` or beyond `2^128` whatever `k`.
+const EXP_SCALED_X: f32 = 300.0;
+/// The smallest `m` of [`exp_scaled`]: `p · m · 2^{n1}` stays normal down to `n = −152`.
+pub(crate) const EXP_SCALED_M_MIN: f32 = 1.0 / (1u64 << 40) as f32;
+
+/// `e^x · 2^k · m` lane-wise for `m ∈ [2^−40, 2)` (or `m = 0`) and `|k| < 2^20` (i32 lanes),
+/// with one rounding into the subnormal range: `e^x = p · 2^n` by [`exp`]'s reduction, then
+/// `(p · m) · 2^{n + k}` as [`pow2`]. `+0` where `n + k < −151` (the value is below half the
+/// smallest subnormal, so by a select as in [`exp`]); `+∞` where `n + k > 128`, which includes
+/// lanes whose value would still be finite (`m < 1/2`): a caller that needs those recomputes
+/// the `+∞` lanes. NaN `x` gives NaN.
+#[inline(always)]
+pub(crate) fn exp_scaled<const N: usize, const FMA: bool>(x: F<N>, k: U<N>, m: F<N>) -> F<N> {
+    let x = x.lt(-EXP_SCALED_X).select(F::splat(-EXP_SCALED_X), x);
+    let x = x.gt(EXP_SCALED_X).select(F::splat(EXP_SCALED_X), x);
+    let (p, n) = reduce::<N, FMA>(x);
+    let n = n.add_lanes(k);
+    let nf = n.i32_to_f32();
+    let (zero, big) = (nf.lt(-151.5), nf.gt(128.5));
+    let n = zero.or(big).select(F::splat(0.0), n.to_f32()).bits();
+    let v = pow2(p * m, n);
+    let v = big.select(F::splat(f32::INFINITY), v);
+    let v = zero.select(F::splat(0.0), v);
+    x.is_nan().select(x, v)
 }
 
 /// `√½`: the mantissa is reduced to `[√½, √2)`.
@@ -104,7 +144,7 @@ impl Kernel for Elementwise<'_> {
     const CHUNK: usize = 1 << 14;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        let x = super::lanes::load(self.x, at, 1.0);
+        let x = super::lanes::load(self.x, at);
         if self.ln {
             ln::<N, FMA>(x)
         } else {

@@ -154,6 +154,11 @@ impl<const N: usize> U<N> {
     pub fn add(self, o: u32) -> Self {
         U(lanewise!(N, |i| self.0[i].wrapping_add(o)))
     }
+    /// Wrapping `self + o`, lane by lane.
+    #[inline(always)]
+    pub fn add_lanes(self, o: Self) -> Self {
+        U(lanewise!(N, |i| self.0[i].wrapping_add(o.0[i])))
+    }
     /// Wrapping `self − o`.
     #[inline(always)]
     pub fn sub(self, o: Self) -> Self {
@@ -205,6 +210,11 @@ impl<const N: usize> M<N> {
     pub fn and(self, o: Self) -> Self {
         M(lanewise!(N, |i| self.0[i] & o.0[i]))
     }
+    /// Lane-wise `self || o`.
+    #[inline(always)]
+    pub fn or(self, o: Self) -> Self {
+        M(lanewise!(N, |i| self.0[i] | o.0[i]))
+    }
     /// Lane-wise `!self`.
     #[inline(always)]
     pub fn not(self) -> Self {
@@ -221,19 +231,13 @@ impl<const N: usize> M<N> {
     }
 }
 
-/// Reads `N` consecutive values from `src[at..]`, padding past the end with `pad`.
+/// Reads `N` consecutive values from `src[at..]` (`src` not empty), repeating the last one past
+/// the end ([`block`]: the lanes are read through a reference to either `src` or the padded
+/// copy; copying both paths into one array made every block's loads a `memcpy` call and a
+/// reload through the stack).
 #[inline(always)]
-pub(crate) fn load<const N: usize>(src: &[f32], at: usize, pad: f32) -> F<N> {
-    let s = &src[at.min(src.len())..];
-    if s.len() >= N {
-        let mut r = [0.0; N];
-        r.copy_from_slice(&s[..N]);
-        F(r)
-    } else {
-        let mut r = [pad; N];
-        r[..s.len()].copy_from_slice(s);
-        F(r)
-    }
+pub(crate) fn load<const N: usize>(src: &[f32], at: usize) -> F<N> {
+    F(*block(src, at, &mut MaybeUninit::uninit()))
 }
 
 /// `src[at .. at + N]`, or where fewer are left, `pad` filled with them and then the last one
@@ -282,6 +286,11 @@ unsafe impl Flat for crate::math::Asg<f32> {
     const K: usize = 12;
 }
 
+// SAFETY: `Sg<f32>` is `repr(C)` over a `repr(C)` `Vec3<f32>` and `nu, log_c: f32`.
+unsafe impl Flat for crate::math::Sg<f32> {
+    const K: usize = 5;
+}
+
 /// The f32 of `b` in memory order (`T::K · N` of them).
 #[inline(always)]
 pub(crate) fn flat<T: Flat, const N: usize>(b: &[T; N]) -> &[f32] {
@@ -302,7 +311,7 @@ pub(crate) fn flat<T: Flat, const N: usize>(b: &[T; N]) -> &[f32] {
 #[inline(always)]
 pub(crate) fn deinterleave3<const N: usize>(s: &[f32]) -> [F<N>; 3] {
     if N % 4 != 0 || N > 8 {
-        let v: [F<N>; 3] = [load(s, 0, 0.0), load(s, N, 0.0), load(s, 2 * N, 0.0)];
+        let v: [F<N>; 3] = [load(s, 0), load(s, N), load(s, 2 * N)];
         let pick = |k: usize| v[k / N].0[k % N];
         return core::array::from_fn(|c| F(core::array::from_fn(|i| pick(3 * i + c))));
     }
@@ -394,53 +403,98 @@ pub(crate) fn store<const N: usize>(v: F<N>, out: &mut [f32]) {
     out.copy_from_slice(&v.0[..n]);
 }
 
-/// The 8-lane transpose of the AVX2 kernels by SSE shuffles (VEX-encoded there): each 4 × 4
-/// block is four 16-byte loads and eight `unpcklps` / `unpckhps` / `movlhps` / `movhlps`.
-/// Written with the generic lane code, LLVM turned the AVX2 transpose of 8 lobes into scalar
-/// loads and inserts through the stack (one core, element-wise eval: 8.2 → 6.1 ns per element
-/// with this one). [`crate::bulk`]'s `LobeLanes::gather` picks it.
+/// The 8-lane shuffles of the AVX2 kernels, written with AVX intrinsics: for 8 lanes the
+/// generic lane code of [`deinterleave3`] and [`transpose`] came out as 128-bit halves,
+/// `vinsertps` chains and scalar loads through the stack (one core, one lobe × `[Vec3]`
+/// directions and element-wise eval). Each 8-lane register is two 16-byte loads
+/// (`vinsertf128`), then in-lane two-source shuffles. The kernels pick them where `N == 8` and
+/// `FMA` (the AVX2 instantiation, [`super::dispatch`]'s one with 8 lanes and FMA).
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod x86 {
     use super::F;
     use core::arch::x86_64::{
-        __m128, _mm_loadu_ps, _mm_movehl_ps, _mm_movelh_ps, _mm_storeu_ps, _mm_unpackhi_ps,
-        _mm_unpacklo_ps,
+        __m256, _mm256_castps128_ps256, _mm256_insertf128_ps, _mm256_shuffle_ps,
+        _mm256_unpackhi_ps, _mm256_unpacklo_ps, _mm_loadu_ps,
     };
 
-    /// Fields `offset .. offset + W` of 8 records of `stride` f32 at `s`, as 8 lanes each.
+    /// The lanes of an AVX register.
     #[inline(always)]
-    pub(crate) fn transpose8<const W: usize>(s: &[f32], stride: usize, offset: usize) -> [F<8>; W] {
-        assert!(offset + W <= stride && s.len() >= 8 * stride);
-        // Record `r`'s fields `f .. f + 4`.
-        let row = |r: usize, f: usize| -> __m128 {
-            let at = stride * r + offset + f;
-            let q: &[f32; 4] = s[at..at + 4].try_into().expect("4 values");
-            // SAFETY: `q` is 4 readable f32 (an unaligned load).
-            unsafe { _mm_loadu_ps(q.as_ptr()) }
-        };
+    fn lanes(v: __m256) -> F<8> {
+        // SAFETY: `__m256` is 8 f32, as `[f32; 8]`; a by-value transmute.
+        F(unsafe { core::mem::transmute::<__m256, [f32; 8]>(v) })
+    }
+
+    /// `s[lo .. lo + 4]` in the low half and `s[hi .. hi + 4]` in the high half.
+    ///
+    /// # Safety
+    /// The CPU has AVX.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    unsafe fn pair(s: &[f32], lo: usize, hi: usize) -> __m256 {
+        let (a, b): (&[f32; 4], &[f32; 4]) = (
+            s[lo..lo + 4].try_into().expect("4 values"),
+            s[hi..hi + 4].try_into().expect("4 values"),
+        );
+        // SAFETY: `a` and `b` are 4 readable f32 each (unaligned loads); AVX by the contract.
+        unsafe {
+            _mm256_insertf128_ps(
+                _mm256_castps128_ps256(_mm_loadu_ps(a.as_ptr())),
+                _mm_loadu_ps(b.as_ptr()),
+                1,
+            )
+        }
+    }
+
+    /// [`super::deinterleave3`] for 8 lanes: `s = [x0, y0, z0, x1, …]` (24 values) as lanes of
+    /// x, y and z, by six 16-byte loads and five `vshufps`.
+    ///
+    /// # Safety
+    /// The CPU has AVX.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub(crate) unsafe fn deinterleave3(s: &[f32]) -> [F<8>; 3] {
+        // SAFETY: AVX by the contract (`pair` and the shuffles).
+        unsafe {
+            // Per half: m0 = x0 y0 z0 x1, m1 = y1 z1 x2 y2, m2 = z2 x3 y3 z3.
+            let (m0, m1, m2) = (pair(s, 0, 12), pair(s, 4, 16), pair(s, 8, 20));
+            // `_mm256_shuffle_ps(a, b, [i, j, k, l])` = a[i] a[j] b[k] b[l] per half.
+            let xy = _mm256_shuffle_ps::<0b10_01_11_10>(m1, m2); // x2 y2 x3 y3
+            let yz = _mm256_shuffle_ps::<0b01_00_10_01>(m0, m1); // y0 z0 y1 z1
+            [
+                lanes(_mm256_shuffle_ps::<0b10_00_11_00>(m0, xy)), // x0 x1 x2 x3
+                lanes(_mm256_shuffle_ps::<0b11_01_10_00>(yz, xy)), // y0 y1 y2 y3
+                lanes(_mm256_shuffle_ps::<0b11_00_11_01>(yz, m2)), // z0 z1 z2 z3
+            ]
+        }
+    }
+
+    /// Fields `offset .. offset + W` (`W` a multiple of 4) of 8 records of `stride` f32 at `s`,
+    /// as 8 lanes each: per 4 fields, records `r` and `r + 4` paired in one register, then a
+    /// 4 × 4 transpose within each half (`vunpcklps`, `vunpckhps`, two `vshufps`).
+    ///
+    /// # Safety
+    /// The CPU has AVX.
+    #[inline]
+    #[target_feature(enable = "avx")]
+    pub(crate) unsafe fn transpose8<const W: usize>(
+        s: &[f32],
+        stride: usize,
+        offset: usize,
+    ) -> [F<8>; W] {
+        assert!(W % 4 == 0 && offset + W <= stride && s.len() >= 8 * stride);
         let mut out = [F([0.0; 8]); W];
         for q in 0..W / 4 {
-            for half in 0..2 {
-                let r = 4 * half;
-                let [a, b, c, d] = [0, 1, 2, 3].map(|k| row(r + k, 4 * q));
-                // SAFETY: SSE is a baseline feature of every x86-64 target.
-                let cols = unsafe {
-                    let (t0, t1) = (_mm_unpacklo_ps(a, b), _mm_unpacklo_ps(c, d));
-                    let (t2, t3) = (_mm_unpackhi_ps(a, b), _mm_unpackhi_ps(c, d));
-                    [
-                        _mm_movelh_ps(t0, t1),
-                        _mm_movehl_ps(t1, t0),
-                        _mm_movelh_ps(t2, t3),
-                        _mm_movehl_ps(t3, t2),
-                    ]
-                };
-                for (k, v) in cols.into_iter().enumerate() {
-                    let lanes: &mut [f32; 4] = (&mut out[4 * q + k].0[r..r + 4])
-                        .try_into()
-                        .expect("4 lanes");
-                    // SAFETY: `lanes` is 4 writable f32 (an unaligned store).
-                    unsafe { _mm_storeu_ps(lanes.as_mut_ptr(), v) };
-                }
+            let at = |r: usize| stride * r + offset + 4 * q;
+            // SAFETY: AVX by the contract.
+            unsafe {
+                let (a, b) = (pair(s, at(0), at(4)), pair(s, at(1), at(5)));
+                let (c, d) = (pair(s, at(2), at(6)), pair(s, at(3), at(7)));
+                let (t0, t1) = (_mm256_unpacklo_ps(a, b), _mm256_unpacklo_ps(c, d));
+                let (t2, t3) = (_mm256_unpackhi_ps(a, b), _mm256_unpackhi_ps(c, d));
+                out[4 * q] = lanes(_mm256_shuffle_ps::<0b01_00_01_00>(t0, t1));
+                out[4 * q + 1] = lanes(_mm256_shuffle_ps::<0b11_10_11_10>(t0, t1));
+                out[4 * q + 2] = lanes(_mm256_shuffle_ps::<0b01_00_01_00>(t2, t3));
+                out[4 * q + 3] = lanes(_mm256_shuffle_ps::<0b11_10_11_10>(t2, t3));
             }
         }
         out

@@ -198,6 +198,9 @@ trait Kernel<O: Out = f32>: Sync {
     /// Elements per parallel task (a few tens of microseconds of work, so that rayon's overhead
     /// stays small and a short slice stays on the calling thread).
     const CHUNK: usize;
+    /// Whether [`drive`] computes two blocks per step (two independent dependency chains in
+    /// flight, for kernels short enough that this spills nothing).
+    const PAIRS: bool = false;
     /// Whether non-finite values are recomputed by [`Kernel::scalar`] (operators that return
     /// errors); the others pass them on as the scalar path does.
     const FALLBACK: bool = false;
@@ -225,8 +228,17 @@ fn drive<O: Out, K: Kernel<O>, const N: usize, const FMA: bool>(
 ) {
     let whole = out.len() / N * N;
     let (head, rest) = out.split_at_mut(whole);
-    for (b, o) in head.chunks_exact_mut(N).enumerate() {
-        O::put(&k.block::<N, FMA>(start + b * N), o);
+    let pairs = if K::PAIRS { whole / (2 * N) * 2 * N } else { 0 };
+    let (two, one) = head.split_at_mut(pairs);
+    for (b, o) in two.chunks_exact_mut(2 * N).enumerate() {
+        let at = start + b * 2 * N;
+        let (v0, v1) = (k.block::<N, FMA>(at), k.block::<N, FMA>(at + N));
+        let (o0, o1) = o.split_at_mut(N);
+        O::put(&v0, o0);
+        O::put(&v1, o1);
+    }
+    for (b, o) in one.chunks_exact_mut(N).enumerate() {
+        O::put(&k.block::<N, FMA>(start + pairs + b * N), o);
     }
     if !rest.is_empty() {
         O::put(&k.block::<N, FMA>(start + whole), rest);

@@ -75,6 +75,7 @@ pub struct Asg<T> {
 /// # Ok::<(), asg::Error>(())
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)] // axis, ν, log c in this order (read as such by `asg::bulk`)
 pub struct Sg<T> {
     axis: Vec3<T>,
     nu: T,
