@@ -94,10 +94,7 @@ struct Soa<'a>([&'a [f32]; 3]);
 impl DirLanes for Soa<'_> {
     #[inline(always)]
     fn lanes<const N: usize, const FMA: bool>(&self, at: usize) -> [F<N>; 3] {
-        // Not `self.0.map(..)`: `array::map` stayed a call per block (`try_map`), its lanes
-        // returned through the stack.
-        let [x, y, z] = self.0;
-        [load(x, at), load(y, at), load(z, at)]
+        self.0.map(|c| load(c, at, 0.0))
     }
 }
 

@@ -144,7 +144,7 @@ impl Kernel for Elementwise<'_> {
     const CHUNK: usize = 1 << 14;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
-        let x = super::lanes::load(self.x, at);
+        let x = super::lanes::load(self.x, at, 1.0);
         if self.ln {
             ln::<N, FMA>(x)
         } else {

@@ -231,13 +231,19 @@ impl<const N: usize> M<N> {
     }
 }
 
-/// Reads `N` consecutive values from `src[at..]` (`src` not empty), repeating the last one past
-/// the end ([`block`]: the lanes are read through a reference to either `src` or the padded
-/// copy; copying both paths into one array made every block's loads a `memcpy` call and a
-/// reload through the stack).
+/// Reads `N` consecutive values from `src[at..]`, padding past the end with `pad`.
 #[inline(always)]
-pub(crate) fn load<const N: usize>(src: &[f32], at: usize) -> F<N> {
-    F(*block(src, at, &mut MaybeUninit::uninit()))
+pub(crate) fn load<const N: usize>(src: &[f32], at: usize, pad: f32) -> F<N> {
+    let s = &src[at.min(src.len())..];
+    if s.len() >= N {
+        let mut r = [0.0; N];
+        r.copy_from_slice(&s[..N]);
+        F(r)
+    } else {
+        let mut r = [pad; N];
+        r[..s.len()].copy_from_slice(s);
+        F(r)
+    }
 }
 
 /// `src[at .. at + N]`, or where fewer are left, `pad` filled with them and then the last one
@@ -311,7 +317,7 @@ pub(crate) fn flat<T: Flat, const N: usize>(b: &[T; N]) -> &[f32] {
 #[inline(always)]
 pub(crate) fn deinterleave3<const N: usize>(s: &[f32]) -> [F<N>; 3] {
     if N % 4 != 0 || N > 8 {
-        let v: [F<N>; 3] = [load(s, 0), load(s, N), load(s, 2 * N)];
+        let v: [F<N>; 3] = [load(s, 0, 0.0), load(s, N, 0.0), load(s, 2 * N, 0.0)];
         let pick = |k: usize| v[k / N].0[k % N];
         return core::array::from_fn(|c| F(core::array::from_fn(|i| pick(3 * i + c))));
     }
