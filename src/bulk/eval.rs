@@ -122,10 +122,10 @@ impl<const N: usize> LobeLanes<N> {
     /// `lobes[at ..]` (repeating the last one past the end), for the kernels of `FMA`.
     ///
     /// With FMA at 8 lanes (AVX2: the one such instantiation), the transpose is
-    /// [`super::lanes::x86::transpose8`]'s SSE shuffles: the generic one came out as scalar
-    /// loads and inserts through the stack there (one core, element-wise eval: 8.2 → 6.1 ns per
-    /// element). The SSE2 baseline keeps the generic one (the SSE shuffles made its integral
-    /// `simple` 3.2 → 11.6 ns per element, through the stack).
+    /// [`super::lanes::x86::transpose8`]'s AVX shuffles: the generic one came out as scalar
+    /// loads and inserts through the stack there (one core, element-wise eval: 5.8 ns per
+    /// element with SSE shuffles, 4.4 with these). The SSE2 baseline keeps the generic one (SSE
+    /// shuffles made its integral `simple` 3.2 → 11.6 ns per element, through the stack).
     #[inline(always)]
     pub fn gather<const FMA: bool>(lobes: &[Asg<f32>], at: usize) -> Self {
         let mut pad = MaybeUninit::uninit();

@@ -145,7 +145,10 @@ impl Kernel for InnerAsgSg<'_> {
 
 impl Bulk {
     /// `out[i] = inner_asg_sg_paper(&asgs[i], &sgs[i])`
-    /// ([`crate::math::inner::inner_asg_sg_paper`], the convolution route), element-wise.
+    /// ([`crate::math::inner::inner_asg_sg_paper`], the convolution route), element-wise, in
+    /// the product form of `convolved_at` (one `exp`, no `ln`): within 1.3 ε per unit of the
+    /// f32 condition of the route in `f64` (the scalar f32 route: 1.5), and within 3 ulp per unit
+    /// of the exponent's magnitude of the scalar function (`tests/bulk.rs`).
     ///
     /// Errors: the scalar function's [`crate::Error::OutOfDomain`] for the first pair it rejects
     /// (`out` is then only partly written); [`crate::Error::Batch`] when the slices differ in

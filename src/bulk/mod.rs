@@ -12,8 +12,10 @@
 //! | [`Bulk::exp`], [`Bulk::ln`] | the vectorised `exp` and `ln` the kernels use |
 //!
 //! **Same results as the scalar path**, operation for operation, except that `exp` and `ln` are
-//! the vectorised ones of this module and the polynomials use FMA where the CPU has it; the
-//! differences are bounded in ulps in `tests/bulk.rs`. Where the scalar function returns an error
+//! the vectorised ones of this module, the polynomials use FMA where the CPU has it, and
+//! [`Bulk::inner_asg_sg`] computes the convolution route in an algebraically equal form with one
+//! `exp` and no `ln` (its module `inner`); the differences are bounded in ulps in
+//! `tests/bulk.rs`, the inner product's also against the route in `f64`. Where the scalar function returns an error
 //! (or the bulk value is not finite), the element is recomputed by the scalar function, so errors
 //! and special values are exactly the scalar path's: the call returns the error of the first
 //! failing element (lowest index), and `out` is then only partly written.
