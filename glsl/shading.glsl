@@ -7,6 +7,8 @@
 //                       three channels at once)
 //   src/render/trace.rs tangent_frame (camera_ray, intersect: trace.glsl)
 //   src/render/shade.rs shade_asg; src/render/mod.rs background
+//   src/render/cubature.rs (asg_cubature_*); src/render/fast.rs (asg_fast_*: in fast.glsl,
+//                       included here)
 // f32 numerics follow docs/math.md section 8. Included by gbuffer.glsl (asg_library.glsl, the
 // entry point) and by the cubature's parity kernel (shade_point.comp).
 //
@@ -673,11 +675,16 @@ vec3 asg_cubature_light_terms(AsgLightPoint c, bool diffuse) {
     return vec3(ab, diffuse ? asg_diffuse_integral(c.p.z, c.nu) : 0.0);
 }
 
+#include "fast.glsl"
+
 // The per-light terms (a, b, diffuse) of the per-light method ASG_METHOD: one line per method
 // with a GPU kernel (render::method::ShadingMethod's table names the function).
 vec3 asg_light_terms(AsgLightPoint c, bool diffuse) {
     if (ASG_METHOD == ASG_METHOD_CUBATURE) {
         return asg_cubature_light_terms(c, diffuse);
+    }
+    if (ASG_METHOD == ASG_METHOD_FAST) {
+        return asg_fast_light_terms(c, diffuse);
     }
     return vec3(0.0);
 }

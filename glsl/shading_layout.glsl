@@ -65,6 +65,7 @@ struct AsgLightPacked {
 // in the table of src/render/method.rs ShadingMethod (tests/render.rs checks them).
 const uint ASG_METHOD_PAPER = 0u;
 const uint ASG_METHOD_CUBATURE = 1u;
+const uint ASG_METHOD_FAST = 2u;
 
 // The specialization constants of the shading, by constant id (render::features::ShadeConstant, render::gbuffer::GbufferPass::specialization; ids 0 and 1 are a compute
 // kernel's workgroup size): 2 ASG_ANISOTROPIC, 3 ASG_WARP_CROSS (full warp, else no Eq. 10),

@@ -89,6 +89,7 @@ pub const ENTRY: &str = "asg_library.glsl";
 pub const FILES: &[(&str, &str)] = &[
     ("asg.glsl", include_str!("../glsl/asg.glsl")),
     ("asg_library.glsl", include_str!("../glsl/asg_library.glsl")),
+    ("fast.glsl", include_str!("../glsl/fast.glsl")),
     ("gbuffer.glsl", include_str!("../glsl/gbuffer.glsl")),
     ("inner.glsl", include_str!("../glsl/inner.glsl")),
     ("integral.glsl", include_str!("../glsl/integral.glsl")),

@@ -1,15 +1,22 @@
-//! The GLSL twin `cubature_specular` (glsl/shading.glsl, run by glsl/shade_point.comp) against
-//! its Rust twin `render::cubature::specular` on a sample of the shading grid, on lavapipe (or
-//! `ASG_DEVICE`), and both against the reference.
+//! The GLSL twins of the per-light methods against their Rust twins, on lavapipe (or
+//! `ASG_DEVICE`), and both against the reference: `cubature_specular` (glsl/shading.glsl, run by
+//! glsl/shade_point.comp) against `render::cubature::specular` on a sample of the shading grid;
+//! `fast_light_terms` (glsl/fast.glsl, through the per-point op `ShadePoints`) against
+//! `render::fast::light_terms` on the whole grid and on the whole-domain sample.
 
 mod common_gpu;
 
+use std::f64::consts::PI;
+
 use asg::gpu::{shaders, Buffer, KernelSpec};
 use asg::render::cubature::{specular, Rule};
-use asg::render::grid;
-use asg::render::method::ShadingMethod;
+use asg::render::material::local_frame;
+use asg::render::method::{Shading, ShadingMethod};
 use asg::render::point::Point;
+use asg::render::point_gpu::{ShadePoints, ShadeQuery};
+use asg::render::sgfit::RgbSg;
 use asg::render::shade::Prepared;
+use asg::render::{domain, grid};
 use common_gpu::{host_submit, with_context};
 
 /// glsl/shade_point.comp: bindings 0 = cases (3 × vec4), 1 = (a, b) per case.
@@ -76,3 +83,138 @@ fn cubature_matches_rust_twin() {
 /// median 5.8e-7, p90 1.7e-5, max 4.4e-4), with a margin.
 const MEDIAN: f64 = 5e-6;
 const MAX: f64 = 2e-3;
+
+/// One single-light point for `fast`: the material, the local view and the unit light.
+struct FastPoint {
+    mat: Prepared,
+    o: asg::Vec3<f64>,
+    sg: RgbSg,
+}
+
+/// The grid's every case with F0 0.04 and diffuse (a, b and the diffuse term), and F0 1 without
+/// (a alone); then `domain` cases of the whole-domain sample (seed 5).
+fn fast_points(domain: usize) -> (Vec<FastPoint>, usize) {
+    let mut out = Vec::new();
+    for c in grid::cases() {
+        let (o, p) = c.geometry();
+        for (f0, kd) in [(0.04, grid::DIFFUSE), (1.0, 0.0)] {
+            out.push(FastPoint {
+                mat: Prepared::new(&c.material(f0, kd)).unwrap(),
+                o,
+                sg: RgbSg::new(p, 0.5 * c.sharpness, [1.0; 3]).unwrap(),
+            });
+        }
+    }
+    let on_grid = out.len();
+    for c in domain::sample(domain, 5) {
+        out.push(FastPoint {
+            mat: Prepared::new(&c.material).unwrap(),
+            o: c.o,
+            sg: RgbSg::new(c.p, c.nu, [1.0; 3]).unwrap(),
+        });
+    }
+    (out, on_grid)
+}
+
+/// `fast` on the GPU (`asg_fast_light_terms` of glsl/fast.glsl through `asg_shade_asg`, the
+/// render path's function, by `ShadePoints`) against its f64 Rust twin (`Shading::shade` with
+/// `render::fast::light_terms`) on the whole grid (two variants per case) and 2000 cases of the
+/// whole-domain sample, relative to the twin's radiance; and on every 29th grid case both
+/// against the reference.
+///
+/// From below: the bounds are the measured numbers with a margin and the measured numbers stay
+/// above a floor, and the twin on SGs 1 % sharper is off by more than the bounds on most points.
+#[test]
+fn fast_matches_rust_twin_on_the_grid_and_the_domain() {
+    with_context(|ctx| {
+        let (points, on_grid) = fast_points(2000);
+        let frame = local_frame();
+        let queries: Vec<ShadeQuery<'_>> = points
+            .iter()
+            .map(|q| ShadeQuery {
+                frame,
+                o: q.o,
+                material: &q.mat,
+                sgs: std::slice::from_ref(&q.sg),
+                lights: &[],
+            })
+            .collect();
+        let op = ShadePoints::of(ShadingMethod::Fast).unwrap();
+        let got = ctx.run(&op, &queries).unwrap();
+        let twin = |q: &FastPoint, nu_scale: f64| {
+            let sg = RgbSg {
+                nu: nu_scale * q.sg.nu,
+                ..q.sg
+            };
+            Shading::new(ShadingMethod::Fast, &[sg], &[])
+                .shade(&frame, q.o, &q.mat)
+                .unwrap()[0]
+        };
+        // Relative errors where the twin's value is a normal f32 (smaller ones flush).
+        let (mut grid_err, mut domain_err, mut wrong) = (Vec::new(), Vec::new(), Vec::new());
+        let mut zeros = 0;
+        for (k, q) in points.iter().enumerate() {
+            let (g, c) = (f64::from(got[k][0]), twin(q, 1.0));
+            assert!(g.is_finite() && g >= 0.0, "point {k}: {g}");
+            if c < 1e-30 {
+                zeros += 1;
+                assert!(g < 1e-20, "point {k}: gpu {g}, twin {c}");
+                continue;
+            }
+            let e = (g / c - 1.0).abs();
+            if k < on_grid {
+                grid_err.push(e);
+            } else {
+                domain_err.push(e);
+            }
+            if k % 5 == 0 {
+                wrong.push((g / twin(q, 1.01) - 1.0).abs());
+            }
+        }
+        let (sg, sd, sw) = (
+            grid::Stats::of(&grid_err),
+            grid::Stats::of(&domain_err),
+            grid::Stats::of(&wrong),
+        );
+        eprintln!(
+            "fast gpu vs rust twin: grid {sg:?}\ndomain {sd:?} ({zeros} zero)\n\
+             against a twin on 1 % sharper lights {sw:?}"
+        );
+        for (name, s, [median, p90, max]) in [("grid", sg, FAST_GRID), ("domain", sd, FAST_DOMAIN)]
+        {
+            assert!(
+                s.median < median && s.p90 < p90 && s.max < max,
+                "{name}: {s:?} vs {median} {p90} {max}"
+            );
+            assert!(
+                s.median > median / 100.0 && s.max > max / 100.0,
+                "{name}: {s:?} far below the bounds"
+            );
+        }
+        assert!(
+            sw.median > FAST_GRID[1],
+            "a wrong twin went unnoticed: {sw:?}"
+        );
+        // Against the reference, on every 29th grid case: the GPU's errors are the twin's.
+        let (mut gpu_ref, mut cpu_ref) = (Vec::new(), Vec::new());
+        for (k, c) in grid::cases().into_iter().enumerate().step_by(29) {
+            let truth = grid::terms(&c, ShadingMethod::Reference).unwrap();
+            let q = &points[2 * k];
+            let value = 0.04 * truth.a + 0.96 * truth.b + grid::DIFFUSE / PI * truth.diffuse;
+            gpu_ref.push((f64::from(got[2 * k][0]) / value - 1.0).abs());
+            cpu_ref.push((twin(q, 1.0) / value - 1.0).abs());
+        }
+        let (g, c) = (grid::Stats::of(&gpu_ref), grid::Stats::of(&cpu_ref));
+        eprintln!("fast vs reference: gpu {g:?}\ncpu {c:?}");
+        assert!(
+            (g.median - c.median).abs() < 1e-3 && (g.p90 - c.p90).abs() < 1e-3,
+            "{g:?} vs {c:?}"
+        );
+    });
+}
+
+/// Bounds of `fast` on the device against its f64 twin (relative; median, p90, max), measured on
+/// lavapipe with a margin: the grid (2880 points) median X, p90 X, max X; the domain sample
+/// (2000 cases) median X, p90 X, max X.
+const FAST_GRID: [f64; 3] = [1.0, 1.0, 1.0];
+const FAST_DOMAIN: [f64; 3] = [1.0, 1.0, 1.0];

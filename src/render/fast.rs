@@ -25,10 +25,12 @@
 //!    its peak would exceed `ln L ≤ 0` by more than 1): mean `x_L = x* + H⁻¹g`, covariance `Σ = H⁻¹`, peak
 //!    `l* = l + ½ gᵀH⁻¹g`.
 //! 4. **The blur is exact per Gaussian**: `∫ L N(x; 0, C) dx = e^{l*} (2π/√|H|) N(x_L; 0, C + Σ)`.
-//!    The expectation over `W ~ Gamma(k)` is taken in `t = ln W`: the integrand
-//!    `e^{kt − e^t} N(x_L; 0, B/(2e^t) + Σ)/Γ(k)` is found at its peak `t*` (Newton, central
-//!    differences) with its curvature `c`, and integrated by [`Settings::nodes`]-point
-//!    Gauss–Hermite around `t*` with spread `1/√c` ([`hermite`]).
+//!    The expectation over `W ~ Gamma(k)` is taken in `τ = ln(W/k)`: the integrand
+//!    `e^{−k(e^τ − 1 − τ)} N(x_L; 0, B/(2w) + Σ)` (`w = k e^τ`, up to a constant) is found at
+//!    its peak `τ*` (Newton on its exact derivatives, `mixture_log_integrand`) with its
+//!    curvature `c`, and integrated by [`Settings::nodes`]-point Gauss–Hermite around `τ*` with
+//!    spread `1/√c` ([`hermite`]), Gamma(k)'s normaliser as [`ln_gamma_gap`] (no large terms
+//!    cancel for large `k`).
 //! 5. **Per node** `w` the product lobe `N(x; 0, B/(2w)) · L` is the Gaussian of covariance
 //!    `C_w = ((B/(2w))⁻¹ + H)⁻¹` and mean `m_w = C_w H x_L`; its share above the horizon (the disc
 //!    `|x − o_xy/o_z| < 1/o_z`, taken as the half-plane tangent at the point nearest `m_w`) is
@@ -37,8 +39,11 @@
 //!    lobe cut by that half-plane), or taken at that mean where a sigma point lies beyond the
 //!    horizon. So a light behind the lobe or below the horizon keeps its share: no hard zero.
 //!
-//! Diffuse: [`Point::diffuse`] ([`super::integrand::diffuse_integral`]). CPU only (no GLSL
-//! twin yet).
+//! Diffuse: [`Point::diffuse`] ([`super::integrand::diffuse_integral`]).
+//!
+//! GLSL twin: `glsl/fast.glsl`, function by function (`asg_fast_<name>` is `<name>` here;
+//! `asg_fast_light_terms`, the `fast` row's, is [`light_terms`]) at [`Settings::default`],
+//! in f32 forms that do not cancel: `ln L = −ν|i − p|²`, and the mixture in `τ` as here.
 //!
 //! ```
 //! use asg::render::fast::specular;
@@ -298,11 +303,16 @@ fn ndf_derivs(model: &NdfModel<f64>, x: [f64; 2]) -> (f64, [f64; 2], Sym) {
     }
 }
 
+/// `ln L + ln P` (up to a constant) at the slope `x` (module docs, step 2).
+fn ln_product(pt: &Point<'_>, p: Vec3<f64>, s: f64, x: [f64; 2]) -> f64 {
+    light_derivs(pt.o, p, s, x).0 + ndf_derivs(&pt.mat.model, x).0
+}
+
 /// Damped Newton on `ln L + ln P` (module docs, step 2) from the better of `h = n` and `start`.
 fn product_peak(pt: &Point<'_>, p: Vec3<f64>, s: f64, start: [f64; 2], steps: usize) -> [f64; 2] {
     let o = pt.o;
     let model = pt.mat.model;
-    let f = |x: [f64; 2]| light_derivs(o, p, s, x).0 + ndf_derivs(&model, x).0;
+    let f = |x: [f64; 2]| ln_product(pt, p, s, x);
     let mut x = [0.0, 0.0];
     let mut fx = f(x);
     let fs = f(start);
@@ -334,28 +344,107 @@ fn product_peak(pt: &Point<'_>, p: Vec3<f64>, s: f64, start: [f64; 2], steps: us
     x
 }
 
-/// The mixture integral over `W ~ Gamma(k)` in `t = ln W` (module docs, step 4): per node
+/// `e^τ − 1 − τ` without cancellation near `τ = 0` (its series to `τ⁹` for `|τ| < 1/4`).
+///
+/// ```
+/// let v = asg::render::fast::exp_minus_linear(1e-3);
+/// assert!((v / 5.001667e-7 - 1.0).abs() < 1e-6);
+/// ```
+pub fn exp_minus_linear(t: f64) -> f64 {
+    if t.abs() < 0.25 {
+        // Σ_{n=2}^{9} tⁿ/n! (the rest below 1e-11 of the value).
+        let mut term = 0.5 * t * t;
+        let mut sum = term;
+        for n in 3..=9 {
+            term *= t / f64::from(n);
+            sum += term;
+        }
+        sum
+    } else {
+        t.exp() - 1.0 - t
+    }
+}
+
+/// `ln Γ(k) − k ln k + k` for `k > 0`: Stirling's remainder `½ ln(2π/k) + …` for `k ≥ 8`
+/// (no cancellation of the large terms), else from [`ln_gamma`].
+///
+/// ```
+/// use asg::render::fast::{ln_gamma, ln_gamma_gap};
+/// let k = 30.0;
+/// assert!((ln_gamma_gap(k) - (ln_gamma(k) - k * f64::ln(k) + k)).abs() < 1e-9);
+/// ```
+pub fn ln_gamma_gap(k: f64) -> f64 {
+    if k < 8.0 {
+        return ln_gamma(k) - k * k.ln() + k;
+    }
+    let z = 1.0 / (k * k);
+    -0.5 * k.ln()
+        + 0.5 * (2.0 * PI).ln()
+        + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / k
+}
+
+/// The log of the mixture integrand in `τ = ln(W/k)` (module docs, step 4), up to a constant,
+/// and its first two derivatives, exactly: `h(τ) = −k(e^τ − 1 − τ) + ln N(x_L; 0, D + Σ)` with
+/// `D = B/(2w)`, `w = k e^τ` (`dD/dτ = −D`).
+fn mixture_log_integrand(
+    k: f64,
+    (bx, by): (f64, f64),
+    sigma: &Sym,
+    xl: [f64; 2],
+    tau: f64,
+) -> (f64, f64, f64) {
+    let w = k * tau.exp();
+    let (da, dc) = (bx / (2.0 * w), by / (2.0 * w));
+    let c = Sym::diag(da, dc).add(sigma);
+    let ci = c.inv();
+    let u = ci.mul(xl);
+    let du = [da * u[0], dc * u[1]];
+    let udu = u[0] * du[0] + u[1] * du[1];
+    // tr(C⁻¹D) and tr((C⁻¹D)²).
+    let tr1 = ci.a * da + ci.c * dc;
+    let tr2 = (ci.a * da).powi(2) + 2.0 * ci.b * ci.b * da * dc + (ci.c * dc).powi(2);
+    let ln_phi = -(2.0 * PI).ln() - 0.5 * c.det().ln() - 0.5 * (u[0] * xl[0] + u[1] * xl[1]);
+    let em = exp_minus_linear(tau);
+    (
+        -k * em + ln_phi,
+        -k * (em + tau) + 0.5 * (tr1 - udu),
+        -k * tau.exp() + 0.5 * (tr2 - tr1) - ci.quad(du) + 0.5 * udu,
+    )
+}
+
+/// The light as a Gaussian at the slope `xs` (module docs, step 3) from `ln L`'s value `l`,
+/// gradient `g` and a negative definite Hessian `nh` there: `(H, Σ = H⁻¹, x_L, l*)`.
+fn light_gaussian(l: f64, g: [f64; 2], nh: Sym, xs: [f64; 2]) -> (Sym, Sym, [f64; 2], f64) {
+    let h = Sym {
+        a: -nh.a,
+        b: -nh.b,
+        c: -nh.c,
+    };
+    let sigma = h.inv();
+    let dl = sigma.mul(g);
+    let lstar = l + 0.5 * (g[0] * dl[0] + g[1] * dl[1]);
+    (h, sigma, [xs[0] + dl[0], xs[1] + dl[1]], lstar)
+}
+
+/// The mixture integral over `W ~ Gamma(k)` in `τ = ln(W/k)` (module docs, step 4): per node
 /// `(ln weight, w)` such that `E_W[φ(W)] ≈ Σ e^{ln weight} φ(w)`; returns the count.
 fn gamma_nodes(
     k: f64,
-    (bx, by): (f64, f64),
+    b: (f64, f64),
     sigma: &Sym,
     xl: [f64; 2],
     set: &Settings,
     out: &mut [(f64, f64); MAX_NODES],
 ) -> usize {
-    let ln_phi = |w: f64| ln_normal(&Sym::diag(bx / (2.0 * w), by / (2.0 * w)).add(sigma), xl);
-    let h = |t: f64| k * t - t.exp() + ln_phi(t.exp());
-    let q0 = Sym::diag(1.0 / bx, 1.0 / by).quad(xl);
+    let h = |t: f64| mixture_log_integrand(k, b, sigma, xl, t);
+    let q0 = Sym::diag(1.0 / b.0, 1.0 / b.1).quad(xl);
     // The peak where the NDF dominates (Gamma(k + 1) at rate 1 + q0) or the light (Gamma(k)).
-    let (t1, t2) = (((k + 1.0) / (1.0 + q0)).ln(), k.ln());
-    let mut t = if h(t1) > h(t2) { t1 } else { t2 };
-    let d = 1e-3;
+    let (t1, t2) = (((k + 1.0) / (k * (1.0 + q0))).ln(), 0.0);
+    let mut t = if h(t1).0 > h(t2).0 { t1 } else { t2 };
     let mut curv = k.max(1e-3);
     for _ in 0..set.newton {
-        let (hm, h0, hp) = (h(t - d), h(t), h(t + d));
-        let g = (hp - hm) / (2.0 * d);
-        let c = -(hp - 2.0 * h0 + hm) / (d * d);
+        let (_, g, h2) = h(t);
+        let c = -h2;
         if !(g.is_finite() && c.is_finite()) {
             break;
         }
@@ -372,12 +461,14 @@ fn gamma_nodes(
     }
     let sd = 1.0 / curv.sqrt();
     let (z, om, n) = hermite(set.nodes);
-    let lg = ln_gamma(k);
+    let gap = ln_gamma_gap(k);
     for j in 0..n {
         let tj = t + sd * z[j];
-        let w = tj.exp();
-        let lw = (sd * (2.0 * PI).sqrt() * om[j]).ln() + 0.5 * z[j] * z[j] + k * tj - w - lg;
-        out[j] = (lw, w);
+        // ln of Gamma(k)'s density in τ: k ln w − w − ln Γ(k) = −k(e^τ − 1 − τ) − gap.
+        let lw = (sd * (2.0 * PI).sqrt() * om[j]).ln() + 0.5 * z[j] * z[j]
+            - k * exp_minus_linear(tj)
+            - gap;
+        out[j] = (lw, k * tj.exp());
     }
     n
 }
@@ -482,17 +573,7 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
     let xs = product_peak(pt, p, s, start, set.newton);
     // The light as a Gaussian at the peak (step 3).
     let (l, g, ex, gn) = light_derivs(o, p, s, xs);
-    let gaussian = |nh: Sym| {
-        let h = Sym {
-            a: -nh.a,
-            b: -nh.b,
-            c: -nh.c,
-        };
-        let sigma = h.inv();
-        let dl = sigma.mul(g);
-        let lstar = l + 0.5 * (g[0] * dl[0] + g[1] * dl[1]);
-        (h, sigma, [xs[0] + dl[0], xs[1] + dl[1]], lstar)
-    };
+    let gaussian = |nh: Sym| light_gaussian(l, g, nh, xs);
     // ln L ≤ 0: a quadratic whose peak exceeds it by more than 1 is no model of the light (Gauss–Newton's
     // peak never does).
     let (h, sigma, xl, lstar) = match gaussian(concave(ex, gn)) {
@@ -538,5 +619,38 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
         (a, b)
     } else {
         (0.0, 0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GLSL: &str = include_str!("../../glsl/fast.glsl");
+
+    /// The GLSL twin's sizes are [`Settings::default`]'s.
+    #[test]
+    fn glsl_settings_are_the_default() {
+        let set = Settings::default();
+        for (name, value) in [("NODES", set.nodes), ("NEWTON", set.newton)] {
+            let line = format!("const int ASG_FAST_{name} = {value};");
+            assert!(GLSL.contains(&line), "fast.glsl lacks {line}");
+        }
+    }
+
+    /// The stable forms equal the direct ones where those do not cancel.
+    #[test]
+    fn stable_forms() {
+        for t in [-1.0f64, -0.3, -0.2, -1e-3, 0.0, 1e-3, 0.2, 0.3, 1.0] {
+            let direct: f64 = t.exp_m1() - t;
+            assert!(
+                (exp_minus_linear(t) - direct).abs() <= 1e-10 * direct.abs(),
+                "{t}"
+            );
+        }
+        for k in [0.6, 1.0, 7.9, 8.0, 50.0, 5e4] {
+            let direct = ln_gamma(k) - k * k.ln() + k;
+            assert!((ln_gamma_gap(k) - direct).abs() < 1e-9 * (1.0 + k), "{k}");
+        }
     }
 }

@@ -36,8 +36,8 @@ use super::{cubature, fast, paper_peak, reference_terms, tok24};
 /// A shading method (the table: [`ShadingMethod::info`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ShadingMethod {
-    /// The NDF as a scale mixture of Gaussians blurred by each SG light (f64, CPU only;
-    /// [`super::fast`]).
+    /// The NDF as a scale mixture of Gaussians blurred by each SG light ([`super::fast`];
+    /// GLSL in `glsl/fast.glsl`).
     Fast,
     /// Half-vector cubature of the true BRDF·cosine against each SG light
     /// ([`super::cubature`]).
@@ -75,7 +75,8 @@ pub enum Kernel {
     Whole(WholePointFn),
 }
 
-/// A method's GPU form: its function in `glsl/shading.glsl` and its value of `ASG_METHOD`
+/// A method's GPU form: its function in `glsl/shading.glsl` (or a file it includes, as
+/// `glsl/fast.glsl`) and its value of `ASG_METHOD`
 /// (`ASG_METHOD_<NAME>` in `glsl/shading_layout.glsl`, the name upper-cased, `-` as `_`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Glsl {
@@ -127,7 +128,10 @@ impl ShadingMethod {
                 about: "the NDF as a scale mixture of Gaussians blurred by each light lobe",
                 twin: "render::fast::light_terms",
                 kernel: Kernel::PerLight(fast::light_terms),
-                glsl: None,
+                glsl: Some(Glsl {
+                    function: "asg_fast_light_terms",
+                    value: 2,
+                }),
             },
             ShadingMethod::Cubature => MethodInfo {
                 name: "cubature",
@@ -441,6 +445,8 @@ mod tests {
 
     const LAYOUT: &str = include_str!("../../glsl/shading_layout.glsl");
     const SHADING: &str = include_str!("../../glsl/shading.glsl");
+    /// The files with the methods' GLSL functions: shading.glsl and what it includes for them.
+    const METHOD_FILES: [&str; 2] = [SHADING, include_str!("../../glsl/fast.glsl")];
 
     /// `ASG_METHOD_<NAME>` of a method.
     fn glsl_constant(m: ShadingMethod) -> String {
@@ -466,7 +472,8 @@ mod tests {
     /// The table's GPU values are the GLSL constants `ASG_METHOD_<NAME>` of
     /// `glsl/shading_layout.glsl` (each once, distinct), a method without a GPU kernel has none,
     /// `ASG_METHOD`'s default is [`ShadingMethod::ENGINE`]'s, and each GPU method's function is
-    /// defined in `glsl/shading.glsl`, a per-light one dispatched by `asg_light_terms`.
+    /// defined in `glsl/shading.glsl` or `glsl/fast.glsl`, a per-light one dispatched by
+    /// `asg_light_terms`.
     #[test]
     fn glsl_constants_and_functions_match_the_table() {
         let mut values = Vec::new();
@@ -486,10 +493,11 @@ mod tests {
                     values.push(g.value);
                     let def = format!("{}(", g.function);
                     assert!(
-                        SHADING
-                            .lines()
+                        METHOD_FILES
+                            .iter()
+                            .flat_map(|f| f.lines())
                             .any(|l| !l.starts_with(' ') && l.contains(&def)),
-                        "{} is not defined in shading.glsl",
+                        "{} is not defined in shading.glsl or fast.glsl",
                         g.function
                     );
                     if m.per_light() {
