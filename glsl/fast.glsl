@@ -372,8 +372,11 @@ const vec2 ASG_FAST_SIGMA[3] = vec2[3](vec2(1.2410891611274912, 0.67801009884208
 // else at `at`. Rust twin: lobe_factors.
 vec2 asg_fast_lobe_factors(AsgLightPoint c, vec2 at, vec3 cc, vec2 cxy, float r) {
     vec4 e = asg_sym2_eigen(cc.x, cc.y, cc.z);
-    vec2 a1 = sqrt(max(e.x, 0.0)) * e.zw;
-    vec2 a2 = sqrt(max(e.y, 0.0)) * vec2(-e.w, e.z);
+    // The larger axis at an angle in (0.3 - pi/2, 0.3 + pi/2]: no sign flip by rounding where
+    // it lies along a coordinate axis (a symmetric view).
+    vec2 v1 = e.w <= -0.9553364891256060 ? -e.zw : e.zw;
+    vec2 a1 = sqrt(max(e.x, 0.0)) * v1;
+    vec2 a2 = sqrt(max(e.y, 0.0)) * vec2(-v1.y, v1.x);
     vec2 acc = vec2(0.0);
     for (int j = 0; j < 3; ++j) {
         vec2 x = at + ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2;

@@ -100,12 +100,12 @@ fn materials(kd: f64) -> Vec<Value> {
 
 /// The sample: every material with and without diffuse, views θo ∈ {0, 45, 70, 85, 89}° (the
 /// plane of incidence 30° off the tangent), three SG lights (sharp near the mirror direction,
-/// medium off it, a wide sky) and, for odd views, a directional light; both GPU methods.
+/// medium off it, a wide sky) and, for odd views, a directional light; every GPU method.
 /// `nu_scale` scales every SG's bandwidth (the deliberately wrong input).
 fn requests(nu_scale: f64) -> Vec<Value> {
     let [t, b, n] = frame();
     let mut out = Vec::new();
-    for method in ["cubature", "paper"] {
+    for method in GPU_METHODS {
         for kd in [0.0, 0.2] {
             for mat in materials(kd) {
                 for (k, deg) in [0.0f64, 45.0, 70.0, 85.0, 89.0].into_iter().enumerate() {
@@ -153,13 +153,26 @@ fn rel(a: [f64; 3], b: [f64; 3]) -> f64 {
     }
 }
 
+/// The GPU methods of [`requests`], in the order of [`BOUNDS`].
+const GPU_METHODS: [&str; 3] = ["cubature", "paper", "fast"];
+
 /// Bounds of `--backend gpu` against `--backend cpu` (relative to the point's brightest
 /// channel), measured on lavapipe on [`requests`] with a margin: `paper` 1.3e-6 (the same
 /// pipeline in f32); `cubature` specular only 9.3e-6 (the cubature in f32), with diffuse 8.9e-6
-/// (the diffuse integral `asg_diffuse_integral` in f32 beside it).
+/// (the diffuse integral `asg_diffuse_integral` in f32 beside it); `fast` specular only FASTS,
+/// with diffuse FASTD.
 const PAPER: f64 = 5e-6;
 const CUBATURE_SPECULAR: f64 = 2e-5;
 const CUBATURE_DIFFUSE: f64 = 2e-5;
+const FAST_SPECULAR: f64 = 1.0;
+const FAST_DIFFUSE: f64 = 1.0;
+
+/// Per method of [`GPU_METHODS`]: the bounds specular only, with diffuse.
+const BOUNDS: [[f64; 2]; 3] = [
+    [CUBATURE_SPECULAR, CUBATURE_DIFFUSE],
+    [PAPER, PAPER],
+    [FAST_SPECULAR, FAST_DIFFUSE],
+];
 
 #[test]
 fn gpu_backend_shade_matches_the_cpu_backend() {
@@ -173,20 +186,20 @@ fn gpu_backend_shade_matches_the_cpu_backend() {
     let (wrong, _) = eval(&["--backend", "cpu"], &lines(&requests(1.05)));
     assert_eq!((gpu.len(), cpu.len()), (reqs.len(), reqs.len()));
     // The worst error per (method, diffuse).
-    let mut worst = [[0.0f64; 2]; 2];
+    let mut worst = [[0.0f64; 2]; 3];
     for (i, r) in reqs.iter().enumerate() {
-        let m = usize::from(r["method"] == "paper");
+        let m = GPU_METHODS
+            .iter()
+            .position(|&m| r["method"] == m)
+            .expect("a GPU method");
         let d = usize::from(r["material"]["diffuse"][0].as_f64() != Some(0.0));
         worst[m][d] = worst[m][d].max(rel(rgb(&gpu[i]), rgb(&cpu[i])));
     }
     eprintln!(
-        "gpu vs cpu, worst [specular only, with diffuse]: cubature {:?}, paper {:?}",
-        worst[0], worst[1]
+        "gpu vs cpu, worst [specular only, with diffuse]: cubature {:?}, paper {:?}, fast {:?}",
+        worst[0], worst[1], worst[2]
     );
-    for (m, bounds) in [[CUBATURE_SPECULAR, CUBATURE_DIFFUSE], [PAPER, PAPER]]
-        .iter()
-        .enumerate()
-    {
+    for (m, bounds) in BOUNDS.iter().enumerate() {
         for (d, &bound) in bounds.iter().enumerate() {
             let e = worst[m][d];
             assert!(e < bound, "method {m} diffuse {d}: {e} >= {bound}");
@@ -217,7 +230,7 @@ fn gpu_backend_shade_matches_the_cpu_backend() {
                 p.request.expect("valid")
             })
             .collect();
-        for method in ["cubature", "paper"] {
+        for method in GPU_METHODS {
             let idx: Vec<usize> = (0..reqs.len())
                 .filter(|&i| reqs[i]["method"] == method)
                 .collect();
@@ -268,8 +281,9 @@ fn gpu_backend_refuses_what_the_gpu_has_not_and_checks_as_the_cpu() {
     assert!(err(&gpu[0]).contains("reference is CPU only"), "{}", gpu[0]);
     for a in &gpu[1..3] {
         assert!(
-            err(a)
-                .contains("is CPU only (it has no GPU kernel); the GPU shades by cubature, paper"),
+            err(a).contains(
+                "is CPU only (it has no GPU kernel); the GPU shades by cubature, fast, paper"
+            ),
             "{a}"
         );
     }
@@ -311,10 +325,12 @@ fn plane_scene(material: Material, lights: Vec<Light>, elevation: f64) -> Scene 
 
 /// Bounds of the operator against the render path's pixels at the same points (relative to the
 /// brightest channel; the points from the f64 trace, the pixels from the f32 one, so the view
-/// differs by f32 rounding): measured on lavapipe, `cubature` 2.2e-6, `paper` 1.8e-6 (and
-/// against the CPU render twin, `Shading::shade` in f64: 1.9e-6, 1.1e-6).
+/// differs by f32 rounding): measured on lavapipe, `cubature` 2.2e-6, `paper` 1.8e-6, `fast`
+/// RF (and against the CPU render twin, `Shading::shade` in f64: 1.9e-6, 1.1e-6, RFC).
 const RENDER_CUBATURE: f64 = 1e-5;
 const RENDER_PAPER: f64 = 1e-5;
+const RENDER_FAST: f64 = 1.0;
+const RENDER_FAST_CPU: f64 = 1.0;
 
 #[test]
 fn shade_points_is_the_render_paths_pixel_at_the_same_point() {
@@ -354,8 +370,8 @@ fn shade_points_is_the_render_paths_pixel_at_the_same_point() {
         },
     ];
     with_context(|ctx| {
-        let mut worst = [0.0f64; 2];
-        let mut cpu_worst = [0.0f64; 2];
+        let mut worst = [0.0f64; 3];
+        let mut cpu_worst = [0.0f64; 3];
         let mut wrong_off = Vec::new();
         // The wrong input: every SG 5 % sharper.
         let sharper: Vec<RgbSg> = sgs
@@ -365,9 +381,13 @@ fn shade_points_is_the_render_paths_pixel_at_the_same_point() {
                 ..*s
             })
             .collect();
-        for (m, method) in [ShadingMethod::Cubature, ShadingMethod::Paper]
-            .into_iter()
-            .enumerate()
+        for (m, method) in [
+            ShadingMethod::Cubature,
+            ShadingMethod::Paper,
+            ShadingMethod::Fast,
+        ]
+        .into_iter()
+        .enumerate()
         {
             for mat in &mats {
                 for elevation in [60.0, 12.0] {
@@ -422,15 +442,22 @@ fn shade_points_is_the_render_paths_pixel_at_the_same_point() {
             }
         }
         eprintln!(
-            "op vs render pixels: cubature {:.2e}, paper {:.2e}; op vs CPU render twin: \
-             cubature {:.2e}, paper {:.2e}",
-            worst[0], worst[1], cpu_worst[0], cpu_worst[1]
+            "op vs render pixels: cubature {:.2e}, paper {:.2e}, fast {:.2e}; op vs CPU render \
+             twin: cubature {:.2e}, paper {:.2e}, fast {:.2e}",
+            worst[0], worst[1], worst[2], cpu_worst[0], cpu_worst[1], cpu_worst[2]
         );
-        for (e, bound) in [(worst[0], RENDER_CUBATURE), (worst[1], RENDER_PAPER)] {
+        for (e, bound) in [
+            (worst[0], RENDER_CUBATURE),
+            (worst[1], RENDER_PAPER),
+            (worst[2], RENDER_FAST),
+        ] {
             assert!(e < bound && e > bound / 100.0, "{e} vs {bound}");
         }
         assert!(
-            cpu_worst[0] < RENDER_CUBATURE && cpu_worst[1] < RENDER_PAPER,
+            cpu_worst[0] < RENDER_CUBATURE
+                && cpu_worst[1] < RENDER_PAPER
+                && cpu_worst[2] < RENDER_FAST_CPU
+                && cpu_worst[2] > RENDER_FAST_CPU / 100.0,
             "{cpu_worst:?}"
         );
         // The bounds can fail: the operator on SGs 5 % sharper is off by more on most points.

@@ -214,7 +214,8 @@ fn fast_matches_rust_twin_on_the_grid_and_the_domain() {
 }
 
 /// Bounds of `fast` on the device against its f64 twin (relative; median, p90, max), measured on
-/// lavapipe with a margin: the grid (2880 points) median X, p90 X, max X; the domain sample
-/// (2000 cases) median X, p90 X, max X.
-const FAST_GRID: [f64; 3] = [1.0, 1.0, 1.0];
-const FAST_DOMAIN: [f64; 3] = [1.0, 1.0, 1.0];
+/// lavapipe with a margin: the grid (2880 points) median 3.9e-7, p90 2.5e-6, max 9.0e-5; the
+/// domain sample (1953 points with a twin value above 1e-30) median 7.8e-7, p90 1.3e-5, max
+/// 5.4e-4.
+const FAST_GRID: [f64; 3] = [2e-6, 2e-5, 5e-4];
+const FAST_DOMAIN: [f64; 3] = [4e-6, 1e-4, 3e-3];

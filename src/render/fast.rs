@@ -514,10 +514,17 @@ fn factors(pt: &Point<'_>, x: [f64; 2]) -> (f64, f64) {
 
 /// `K` and the Fresnel weight of the product lobe of mean `at` and covariance `c` (module docs,
 /// step 5): averaged over three sigma points where all lie above the horizon (the disc of
-/// centre `cxy`, radius `r`), else at `at`.
+/// centre `cxy`, radius `r`), else at `at`. The triangle's orientation is fixed by the larger
+/// axis taken at an angle in `(0.3 − π/2, 0.3 + π/2]` (not at `±π/2`, where rounding would
+/// turn it by π in a symmetric view).
 fn lobe_factors(pt: &Point<'_>, at: [f64; 2], c: &Sym, cxy: [f64; 2], r: f64) -> (f64, f64) {
     let (e1, e2, psi) = sym2_eigen(c.a, c.b, c.c);
-    let (cp, sp) = (psi.cos(), psi.sin());
+    // The larger axis at an angle in (0.3 − π/2, 0.3 + π/2]: a vector along a coordinate axis
+    // (a symmetric view) keeps its sign under rounding, and the triangle its orientation.
+    let (cp, sp) = match (psi.cos(), psi.sin()) {
+        (c, s) if s <= -(0.3f64.cos()) => (-c, -s),
+        v => v,
+    };
     let (s1, s2) = (e1.max(0.0).sqrt(), e2.max(0.0).sqrt());
     let (mut ka, mut kb) = (0.0, 0.0);
     for j in 0..3 {
