@@ -116,8 +116,9 @@ float asg_fast_as_tail(float nu, float nv) {
 }
 
 // B = (bx, by) and the mixture W ~ Gamma(k) as (bx, by, k); k = 0 for Beckmann's one Gaussian
-// N(0, B/2). Ashikhmin-Shirley's m in the direction of x where at_peak (and x != 0), else
-// as_tail. Rust twin: mixture (Mixture::Gauss as k = 0).
+// N(0, B/2). Ashikhmin-Shirley's m in the direction of x where at_peak (going over to as_tail
+// within 1e-3 of the NDF's width of x = 0), else as_tail. Rust twin: mixture (Mixture::Gauss as
+// k = 0).
 vec3 asg_fast_mixture(uint model, vec2 params, bool at_peak, vec2 x) {
     if (model == ASG_NDF_BECKMANN) {
         return vec3(params * params, 0.0);
@@ -125,10 +126,12 @@ vec3 asg_fast_mixture(uint model, vec2 params, bool at_peak, vec2 x) {
     if (model == ASG_NDF_GGX) {
         return vec3(params * params, 1.0);
     }
-    float r2 = dot(x, x);
-    float m = at_peak && sqrt(r2) > 1e-9
-        ? (params.x * x.x * x.x + params.y * x.y * x.y) / r2 + 3.0
-        : asg_fast_as_tail(params.x, params.y);
+    float tail = asg_fast_as_tail(params.x, params.y);
+    float eps = 1e-6 * (1.0 / (params.x + 3.0) + 1.0 / (params.y + 3.0));
+    float m = at_peak
+        ? (params.x * x.x * x.x + params.y * x.y * x.y + eps * (tail - 3.0)) / (dot(x, x) + eps)
+            + 3.0
+        : tail;
     return vec3(m / (params.x + 3.0), m / (params.y + 3.0), 0.5 * m - 1.0);
 }
 

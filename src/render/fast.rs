@@ -14,7 +14,8 @@
 //!    `∝ (1 + r²)^{−(e(φ)+3)/2}`, `e(φ) = n_u cos²φ + n_v sin²φ`, is taken as the Student-t of
 //!    `m − 2` degrees of freedom, `W ~ Gamma(m/2 − 1)`, `B = m·diag(1/(n_u + 3), 1/(n_v + 3))`
 //!    (the same curvature at `h = n`; exact when `n_u = n_v`), with `m = e(φ*) + 3` in the
-//!    direction `φ*` of the product's peak (step 2; [`as_tail`] while that peak is sought). So
+//!    direction `φ*` of the product's peak `x*` (step 2; [`as_tail`] while that peak is sought,
+//!    and continuously towards it where `|x*|` is within 1e-3 of the NDF's width). So
 //!    `ln P = −(k + 1) ln(1 + xᵀB⁻¹x)` (`W ~ Gamma(k)`), or `−xᵀB⁻¹x`.
 //! 2. **The product's peak**: `ln L = s(2(o·v)(p·v)/|v|² − o·p − 1)`, `v = (x, y, 1)`, exactly, so
 //!    its gradient and Hessian are closed forms; damped Newton steps ([`Settings::newton`]) on
@@ -176,10 +177,15 @@ fn mixture(model: &NdfModel<f64>, at: Option<[f64; 2]>) -> ((f64, f64), Mixture)
         NdfModel::Ggx { ax, ay } => ((ax * ax, ay * ay), Mixture::Gamma(1.0)),
         NdfModel::AshikhminShirley { nu, nv } => {
             let m = match at {
-                Some([x, y]) if x.hypot(y) > 1e-9 => {
-                    (nu * x * x + nv * y * y) / (x * x + y * y) + 3.0
+                // e(φ*) + 3, going over to as_tail continuously within 1e-3 of the NDF's width
+                // of h = n (where φ* is rounding noise).
+                Some([x, y]) => {
+                    let eps = 1e-6 * (1.0 / (nu + 3.0) + 1.0 / (nv + 3.0));
+                    (nu * x * x + nv * y * y + eps * (as_tail(nu, nv) - 3.0))
+                        / (x * x + y * y + eps)
+                        + 3.0
                 }
-                _ => as_tail(nu, nv),
+                None => as_tail(nu, nv),
             };
             (
                 (m / (nu + 3.0), m / (nv + 3.0)),

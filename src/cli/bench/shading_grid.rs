@@ -582,7 +582,7 @@ fn gpu_markdown(timings: &[Timing], gpu_timings: &[GpuTiming], opts: &GridOption
     }
     // Each GPU method's ns per point over the paper's, specular only and with diffuse.
     let ratio = |a: Option<f64>, b: Option<f64>| match (a, b) {
-        (Some(a), Some(b)) => format!("{:.0}×", a / b),
+        (Some(a), Some(b)) => format!("{:.1}×", a / b),
         _ => "—".into(),
     };
     let gpu_ns = |m: ShadingMethod, diffuse: bool| {
