@@ -85,8 +85,11 @@ float asg_fast_ln_gamma(float x) {
         + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / x;
 }
 
-// ln Gamma(k) - k ln k + k. Rust twin: ln_gamma_gap.
+// ln Gamma(k) - k ln k + k (1 at GGX's k = 1). Rust twin: ln_gamma_gap.
 float asg_fast_ln_gamma_gap(float k) {
+    if (k == 1.0) {
+        return 1.0;
+    }
     if (k < 8.0) {
         return asg_fast_ln_gamma(k) - k * log(k) + k;
     }
@@ -343,8 +346,9 @@ vec2 asg_fast_normal_cdf_ratio(float z) {
 }
 
 // K and the Fresnel weight (1 - o.h)^5 at the slope x (above the horizon): Ashikhmin-Shirley
-// K = min(1, n.i/n.o), the others G2(i, o) (o.h)/((n.o)(n.h)). Rust twin: factors.
-vec2 asg_fast_factors(AsgLightPoint c, vec2 x) {
+// K = min(1, n.i/n.o), the others G2(i, o) (o.h)/((n.o)(n.h)) with G1(o) = g1o given.
+// Rust twin: factors.
+vec2 asg_fast_factors(AsgLightPoint c, vec2 x, float g1o) {
     vec3 h = vec3(x, 1.0) * inversesqrt(1.0 + dot(x, x));
     float ohr = dot(c.o, h);
     vec3 i = h * (2.0 * ohr) - c.o;
@@ -355,8 +359,7 @@ vec2 asg_fast_factors(AsgLightPoint c, vec2 x) {
         k = min(iz / c.o.z, 1.0);
     } else {
         float g = c.shadowing
-            ? asg_smith_g1(c.model, c.params, mat3(1.0), normalize(vec3(i.xy, iz)))
-                * asg_smith_g1(c.model, c.params, mat3(1.0), c.o)
+            ? asg_smith_g1(c.model, c.params, mat3(1.0), normalize(vec3(i.xy, iz))) * g1o
             : 1.0;
         k = g * oh / (c.o.z * h.z);
     }
@@ -373,7 +376,7 @@ const vec2 ASG_FAST_SIGMA[3] = vec2[3](vec2(1.2410891611274912, 0.67801009884208
 // (K, K times the Fresnel weight) of the product lobe of mean `at` and covariance cc: averaged
 // over the three sigma points where all lie above the horizon (the disc of centre cxy, radius r),
 // else at `at`. Rust twin: lobe_factors.
-vec2 asg_fast_lobe_factors(AsgLightPoint c, vec2 at, vec3 cc, vec2 cxy, float r) {
+vec2 asg_fast_lobe_factors(AsgLightPoint c, vec2 at, vec3 cc, vec2 cxy, float r, float g1o) {
     vec4 e = asg_sym2_eigen(cc.x, cc.y, cc.z);
     // The larger axis at an angle in (0.3 - pi/2, 0.3 + pi/2]: no sign flip by rounding where
     // it lies along a coordinate axis (a symmetric view).
@@ -384,10 +387,10 @@ vec2 asg_fast_lobe_factors(AsgLightPoint c, vec2 at, vec3 cc, vec2 cxy, float r)
     for (int j = 0; j < 3; ++j) {
         vec2 x = at + ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2;
         if (length(x - cxy) >= r) {
-            vec2 f = asg_fast_factors(c, at);
+            vec2 f = asg_fast_factors(c, at, g1o);
             return vec2(f.x, f.x * f.y);
         }
-        vec2 f = asg_fast_factors(c, x);
+        vec2 f = asg_fast_factors(c, x, g1o);
         acc += vec2(f.x, f.x * f.y) / 3.0;
     }
     return acc;
@@ -425,6 +428,8 @@ vec2 asg_fast_specular(AsgLightPoint c) {
     vec2 cxy = o.xy / o.z;
     float r = 1.0 / o.z;
     vec2 hx = asg_fast_sym_mul(lg.h, lg.xl);
+    float g1o = c.shadowing && c.model != ASG_NDF_ASHIKHMIN_SHIRLEY
+        ? asg_smith_g1(c.model, c.params, mat3(1.0), o) : 1.0;
     vec2 ab = vec2(0.0);
     for (int j = 0; j < count; ++j) {
         float w = ws[j];
@@ -448,7 +453,7 @@ vec2 asg_fast_specular(AsgLightPoint c) {
             frac = cr.x;
             at = m - u * (sd * cr.y);
         }
-        ab += value * frac * asg_fast_lobe_factors(c, at, cc, cxy, r);
+        ab += value * frac * asg_fast_lobe_factors(c, at, cc, cxy, r, g1o);
     }
     if (any(isnan(ab)) || any(isinf(ab))) {
         return vec2(0.0);

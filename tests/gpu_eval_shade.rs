@@ -159,13 +159,16 @@ const GPU_METHODS: [&str; 3] = ["cubature", "paper", "fast"];
 /// Bounds of `--backend gpu` against `--backend cpu` (relative to the point's brightest
 /// channel), measured on lavapipe on [`requests`] with a margin: `paper` 1.3e-6 (the same
 /// pipeline in f32); `cubature` specular only 9.3e-6 (the cubature in f32), with diffuse 8.9e-6
-/// (the diffuse integral `asg_diffuse_integral` in f32 beside it); `fast` specular only FASTS,
-/// with diffuse FASTD.
+/// (the diffuse integral `asg_diffuse_integral` in f32 beside it); `fast` specular only 9.5e-4,
+/// with diffuse 2.3e-4: at the normal view under the wide sky lobe (`o = p = n`, `ν = 0.6`),
+/// where the f64 twin itself moves by 1.2e-3 in `a` and 5.4e-3 in `b` when `o` tilts by 1e-7
+/// (its horizon cut is skipped where the product lobe's mean is exactly the horizon disc's
+/// centre), and f32 places it 1e-8 off; elsewhere 1e-5 and below.
 const PAPER: f64 = 5e-6;
 const CUBATURE_SPECULAR: f64 = 2e-5;
 const CUBATURE_DIFFUSE: f64 = 2e-5;
-const FAST_SPECULAR: f64 = 1.0;
-const FAST_DIFFUSE: f64 = 1.0;
+const FAST_SPECULAR: f64 = 2e-3;
+const FAST_DIFFUSE: f64 = 1e-3;
 
 /// Per method of [`GPU_METHODS`]: the bounds specular only, with diffuse.
 const BOUNDS: [[f64; 2]; 3] = [
@@ -326,11 +329,11 @@ fn plane_scene(material: Material, lights: Vec<Light>, elevation: f64) -> Scene 
 /// Bounds of the operator against the render path's pixels at the same points (relative to the
 /// brightest channel; the points from the f64 trace, the pixels from the f32 one, so the view
 /// differs by f32 rounding): measured on lavapipe, `cubature` 2.2e-6, `paper` 1.8e-6, `fast`
-/// RF (and against the CPU render twin, `Shading::shade` in f64: 1.9e-6, 1.1e-6, RFC).
+/// 8.0e-6 (and against the CPU render twin, `Shading::shade` in f64: 1.9e-6, 1.1e-6, 8.2e-6).
 const RENDER_CUBATURE: f64 = 1e-5;
 const RENDER_PAPER: f64 = 1e-5;
-const RENDER_FAST: f64 = 1.0;
-const RENDER_FAST_CPU: f64 = 1.0;
+const RENDER_FAST: f64 = 3e-5;
+const RENDER_FAST_CPU: f64 = 3e-5;
 
 #[test]
 fn shade_points_is_the_render_paths_pixel_at_the_same_point() {

@@ -383,6 +383,10 @@ pub fn exp_minus_linear(t: f64) -> f64 {
 /// assert!((ln_gamma_gap(k) - (ln_gamma(k) - k * f64::ln(k) + k)).abs() < 1e-9);
 /// ```
 pub fn ln_gamma_gap(k: f64) -> f64 {
+    if k == 1.0 {
+        // GGX's Gamma(1): ln Γ(1) − 0 + 1.
+        return 1.0;
+    }
     if k < 8.0 {
         return ln_gamma(k) - k * k.ln() + k;
     }
@@ -499,8 +503,9 @@ fn normal_cdf_ratio(z: f64) -> (f64, f64) {
     (cdf, pdf / cdf)
 }
 
-/// `K` and the Fresnel weight at the slope `x` (module docs); `x` is above the horizon.
-fn factors(pt: &Point<'_>, x: [f64; 2]) -> (f64, f64) {
+/// `K` and the Fresnel weight at the slope `x` (module docs), with `G1(o) = g1o` given; `x` is
+/// above the horizon.
+fn factors(pt: &Point<'_>, x: [f64; 2], g1o: f64) -> (f64, f64) {
     let o = pt.o;
     let (i, _, _, h) = incident(o, x);
     let oh = o.dot(h).max(0.0);
@@ -511,7 +516,7 @@ fn factors(pt: &Point<'_>, x: [f64; 2]) -> (f64, f64) {
             let g = if pt.mat.material.shadowing {
                 let id = identity();
                 let i = Vec3::new(i.x, i.y, iz).normalize();
-                smith_g1(&model, &id, i) * smith_g1(&model, &id, o)
+                smith_g1(&model, &id, i) * g1o
             } else {
                 1.0
             };
@@ -526,7 +531,14 @@ fn factors(pt: &Point<'_>, x: [f64; 2]) -> (f64, f64) {
 /// centre `cxy`, radius `r`), else at `at`. The triangle's orientation is fixed by the larger
 /// axis taken at an angle in `(0.3 − π/2, 0.3 + π/2]` (not at `±π/2`, where rounding would
 /// turn it by π in a symmetric view).
-fn lobe_factors(pt: &Point<'_>, at: [f64; 2], c: &Sym, cxy: [f64; 2], r: f64) -> (f64, f64) {
+fn lobe_factors(
+    pt: &Point<'_>,
+    at: [f64; 2],
+    c: &Sym,
+    cxy: [f64; 2],
+    r: f64,
+    g1o: f64,
+) -> (f64, f64) {
     let (e1, e2, psi) = sym2_eigen(c.a, c.b, c.c);
     // The larger axis at an angle in (0.3 − π/2, 0.3 + π/2]: a vector along a coordinate axis
     // (a symmetric view) keeps its sign under rounding, and the triangle its orientation.
@@ -544,10 +556,10 @@ fn lobe_factors(pt: &Point<'_>, at: [f64; 2], c: &Sym, cxy: [f64; 2], r: f64) ->
             at[1] + s1 * z1 * sp + s2 * z2 * cp,
         ];
         if (x[0] - cxy[0]).hypot(x[1] - cxy[1]) >= r {
-            let (k, fw) = factors(pt, at);
+            let (k, fw) = factors(pt, at, g1o);
             return (k, k * fw);
         }
-        let (k, fw) = factors(pt, x);
+        let (k, fw) = factors(pt, x, g1o);
         ka += k / 3.0;
         kb += k * fw / 3.0;
     }
@@ -729,6 +741,11 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
     // Per node the product lobe, its horizon share and its factors (step 5).
     let (cxy, r) = ([o.x / o.z, o.y / o.z], 1.0 / o.z);
     let hx = h.mul(xl);
+    let g1o = match pt.mat.model {
+        NdfModel::AshikhminShirley { .. } => 1.0,
+        _ if !pt.mat.material.shadowing => 1.0,
+        model => smith_g1(&model, &identity(), o),
+    };
     let (mut a, mut b) = (0.0, 0.0);
     for &(lw, w) in &nodes[..count] {
         let cn = Sym::diag(bx / (2.0 * w), by / (2.0 * w));
@@ -749,7 +766,7 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
         } else {
             (1.0, m)
         };
-        let (ka, kb) = lobe_factors(pt, at, &c, cxy, r);
+        let (ka, kb) = lobe_factors(pt, at, &c, cxy, r, g1o);
         a += value * frac * ka;
         b += value * frac * kb;
     }
