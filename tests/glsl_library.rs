@@ -118,6 +118,7 @@ fn host_shader(eye_offset: [f32; 3]) -> Vec<u32> {
         "asg_library.glsl",
         "gbuffer.glsl",
         "shading.glsl",
+        "fast.glsl",
         "warp.glsl",
     ] {
         assert!(
