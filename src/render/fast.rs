@@ -627,7 +627,7 @@ fn diffuse_panel(cg: f64, sg: f64, s: f64, u0: f64, u1: f64) -> f64 {
 /// `c e^{−s u0} Δ (Δ (e^{−x} − 1 + x)/x² + k (1 − u1))`, `x = sΔ`, `k = (1 − e^{−x})/x`.
 fn diffuse_linear(c: f64, s: f64, u0: f64, u1: f64) -> f64 {
     let du = u1 - u0;
-    if !(du > 0.0) {
+    if du.is_nan() || du <= 0.0 {
         return 0.0;
     }
     let x = s * du;
