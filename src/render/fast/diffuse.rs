@@ -1,0 +1,156 @@
+//! The diffuse term of `fast` ([`diffuse`]; GLSL twins in `glsl/fast.glsl`): the integral of
+//! [`crate::render::integrand::diffuse_integral`] with its pieces where the light's circles lie
+//! wholly above or below the horizon in closed form and two panels across it.
+
+use std::f64::consts::PI;
+
+use super::exp_minus_linear;
+use crate::math::special::one_minus_exp_over;
+
+/// The 8-point Gauss–Legendre rule on `[0, 1]` under the cosine map `t = (1 − cos πy)/2`:
+/// `(t, w·dt/dy)` (nodes crowded at both ends).
+fn cosine_gl8() -> [(f64, f64); 8] {
+    const X: [f64; 4] = [
+        0.183_434_642_495_65,
+        0.525_532_409_916_329,
+        0.796_666_477_413_626_7,
+        0.960_289_856_497_536_3,
+    ];
+    const W: [f64; 4] = [
+        0.362_683_783_378_362,
+        0.313_706_645_877_887_3,
+        0.222_381_034_453_374_5,
+        0.101_228_536_290_376_3,
+    ];
+    std::array::from_fn(|j| {
+        let (x, w) = (X[j / 2], W[j / 2]);
+        let y = if j % 2 == 0 {
+            0.5 - 0.5 * x
+        } else {
+            0.5 + 0.5 * x
+        };
+        (
+            0.5 * (1.0 - (PI * y).cos()),
+            0.5 * w * 0.5 * PI * (PI * y).sin(),
+        )
+    })
+}
+
+/// The azimuthal mean of the clamped cosine on the circle at `u = 1 − cos θ` around an axis at
+/// `γ` from `n` (`cg = cos γ`, `sg = sin γ`; `a = cg cos θ`, `b = sg sin θ`): `a` for `a ≥ |b|`,
+/// 0 for `a ≤ −|b|`, else `(a acos(−a/|b|) + √(b² − a²))/π` (the `mean` of
+/// [`crate::render::integrand::diffuse_integral`]). GLSL twin: `asg_diffuse_mean`.
+fn diffuse_mean(cg: f64, sg: f64, u: f64) -> f64 {
+    let a = cg * (1.0 - u);
+    let b = sg * (u * (2.0 - u)).max(0.0).sqrt();
+    if a >= b {
+        a
+    } else if a <= -b {
+        0.0
+    } else {
+        (a * (-a / b).clamp(-1.0, 1.0).acos() + (b * b - a * a).max(0.0).sqrt()) / PI
+    }
+}
+
+/// `∫_{u0}^{u1} e^{−su} A(u) du` by one panel of [`cosine_gl8`] after taking the exponential
+/// out (`t ∝ 1 − e^{−s(u − u0)}`).
+fn diffuse_panel(cg: f64, sg: f64, s: f64, u0: f64, u1: f64) -> f64 {
+    let du = u1 - u0;
+    let t_span = s * du * one_minus_exp_over(s * du);
+    let inner: f64 = cosine_gl8()
+        .iter()
+        .map(|&(t, w)| w * diffuse_mean(cg, sg, (u0 - (-(t * t_span)).ln_1p() / s).min(u1)))
+        .sum();
+    (-s * u0).exp() * du * one_minus_exp_over(s * du) * inner
+}
+
+/// `∫_{u0}^{u1} e^{−su} c(1 − u) du` exactly:
+/// `c e^{−s u0} Δ (Δ (e^{−x} − 1 + x)/x² + k (1 − u1))`, `x = sΔ`, `k = (1 − e^{−x})/x`.
+fn diffuse_linear(c: f64, s: f64, u0: f64, u1: f64) -> f64 {
+    let du = u1 - u0;
+    if du.is_nan() || du <= 0.0 {
+        return 0.0;
+    }
+    let x = s * du;
+    let k = one_minus_exp_over(x);
+    c * (-s * u0).exp() * du * (du * exp_minus_linear(-x) / (x * x) + k * (1.0 - u1))
+}
+
+/// The diffuse term of `fast`, `∫ exp(2ν(v·p − 1)) max(n·v, 0) dv` (`p·n = cos γ`; what
+/// [`crate::render::integrand::diffuse_integral`] computes to 4e-5): `2π ∫_0^2 e^{−su} A(u) du`
+/// (`s = 2ν`, `A` the azimuthal mean of the clamped cosine on the circle `θ` around `p`) in
+/// three pieces between `A`'s kinks `u = 1 ∓ sin γ`: where the circle is wholly above the
+/// horizon `A = cos γ (1 − u)` exactly (`diffuse_linear`), wholly below it 0, and where it
+/// crosses the horizon [`DIFFUSE_PANELS`] panels of `diffuse_panel` (each `sΔ = 4` but the last).
+///
+/// ```
+/// use asg::render::fast::diffuse;
+/// use asg::render::integrand::diffuse_integral;
+///
+/// for (c, nu) in [(0.9, 50.0), (0.1, 5.0), (-0.05, 500.0)] {
+///     let (a, b) = (diffuse(c, nu), diffuse_integral(c, nu));
+///     assert!((a / b - 1.0).abs() < 1e-3, "{c} {nu}: {a} {b}");
+/// }
+/// ```
+pub fn diffuse(cos_gamma: f64, nu: f64) -> f64 {
+    diffuse_with(cos_gamma, nu, DIFFUSE_PANELS)
+}
+
+/// Panels of [`diffuse`] across the horizon.
+pub const DIFFUSE_PANELS: usize = 2;
+
+fn diffuse_with(cos_gamma: f64, nu: f64, panels: usize) -> f64 {
+    let c = cos_gamma.clamp(-1.0, 1.0);
+    let sg = (1.0 - c * c).max(0.0).sqrt();
+    let s = 2.0 * nu;
+    let (ua, ub) = (1.0 - sg, 1.0 + sg);
+    let mut sum = if c > 0.0 {
+        diffuse_linear(c, s, 0.0, ua)
+    } else {
+        diffuse_linear(c, s, ub, 2.0)
+    };
+    let mut u = ua;
+    for j in 0..panels {
+        if u >= ub {
+            break;
+        }
+        let next = if j + 1 == panels {
+            ub
+        } else {
+            (u + 4.0 / s).min(ub)
+        };
+        sum += diffuse_panel(c, sg, s, u, next);
+        u = next;
+    }
+    2.0 * PI * sum
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`diffuse`] against [`crate::render::integrand::diffuse_integral`] (itself within 4.3e-5
+    /// of quadrature) over `cos γ ∈ [−1, 1]` (401 values) and `ν` from 0.05 to 5e4 (31): measured
+    /// worst 1.12e-4 with two panels (at `cos γ = −0.865`, `ν = 2`), 2.1e-3 with one.
+    #[test]
+    fn diffuse_against_the_integral() {
+        use crate::render::integrand::diffuse_integral;
+        let worst = |panels| {
+            let mut worst = 0.0f64;
+            for i in 0..=400 {
+                let c = -1.0 + f64::from(i) / 200.0;
+                for j in 0..=30 {
+                    let nu = 0.05 * 10f64.powf(f64::from(j) / 5.0);
+                    let (a, b) = (diffuse_with(c, nu, panels), diffuse_integral(c, nu));
+                    if b > 1e-300 {
+                        worst = worst.max((a / b - 1.0).abs());
+                    }
+                }
+            }
+            worst
+        };
+        let (two, one) = (worst(DIFFUSE_PANELS), worst(1));
+        assert!(two < 2e-4 && two > 5e-5, "{two}");
+        assert!(one > 1e-3, "one panel: {one}");
+    }
+}
