@@ -153,4 +153,38 @@ mod tests {
         assert!(two < 2e-4 && two > 5e-5, "{two}");
         assert!(one > 1e-3, "one panel: {one}");
     }
+
+    /// [`diffuse`] against ground truth, the sphere quadrature
+    /// `crate::reference::sg_clamped_cosine` (tolerance 1e-9), over `cos γ ∈ [−1, 1]` (41 values)
+    /// and `ν` from 0.05 to 5e4 (11), values below 1e-30 left out (sharp lights far below the
+    /// horizon, 1e-95 and less, where `diffuse_integral` is as far off): measured worst 7.9e-5 of
+    /// 367.
+    #[test]
+    fn diffuse_against_ground_truth() {
+        use crate::math::{Sg, Vec3};
+        use crate::reference::{sg_clamped_cosine, Tolerance};
+        let tol = Tolerance {
+            rel: 1e-9,
+            abs: 0.0,
+        };
+        let n = Vec3::new(0.0, 0.0, 1.0);
+        let (mut worst, mut count) = (0.0f64, 0);
+        for i in 0..=40 {
+            let c = -1.0 + f64::from(i) / 20.0;
+            let p = Vec3::new((1.0 - c * c).max(0.0).sqrt(), 0.0, c);
+            for j in 0..=10 {
+                let nu = 0.05 * 10f64.powf(f64::from(j) * 0.6);
+                let truth = sg_clamped_cosine(&Sg::new(p, nu, 1.0).unwrap(), n, tol).value;
+                if truth > 1e-30 {
+                    worst = worst.max((diffuse(c, nu) / truth - 1.0).abs());
+                    count += 1;
+                }
+            }
+        }
+        println!("fast::diffuse against ground truth: worst {worst:e} of {count}");
+        assert!(
+            count > 360 && worst < 2e-4 && worst > 2e-5,
+            "{worst} of {count}"
+        );
+    }
 }
