@@ -42,7 +42,8 @@
 //!
 //! Diffuse: [`diffuse`], the integral of [`super::integrand::diffuse_integral`] with its pieces
 //! where the light's circles lie wholly above or below the horizon in closed form and two
-//! panels across it (within 1.2e-4 of it over `cos γ ∈ [−1, 1]`, `ν` 0.05 to 5e4, and 7.9e-5 of ground truth).
+//! panels across it (within 1.2e-4 of it over `cos γ ∈ [−1, 1]`, `ν` 0.05 to 5e4, and 7.9e-5
+//! of ground truth).
 //!
 //! GLSL twin: `glsl/fast.glsl`, function by function (`asg_fast_<name>` is `<name>` here;
 //! `asg_fast_light_terms`, the `fast` row's, is [`light_terms`]) at [`Settings::default`],
