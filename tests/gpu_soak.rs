@@ -13,7 +13,7 @@
 
 mod common_gpu;
 
-use asg::gpu::{Context, ContextOptions};
+use asg::gpu::Context;
 use asg::math::integral::IntegralMethod;
 use asg::math::ndf::NdfModel;
 use asg::math::product::ProductMethod;
@@ -75,61 +75,23 @@ fn round(ctx: &Context, r: usize) -> f64 {
     sum
 }
 
-/// The context of the soak: validated ([`common_gpu::context`]), unless `ASG_VALIDATION=0`
-/// asks for none (to tell the layer's own memory from the library's).
-fn soak_context() -> Option<Context> {
-    if std::env::var("ASG_VALIDATION").as_deref() == Ok("0") {
-        let options = ContextOptions {
-            device: Some(std::env::var("ASG_DEVICE").unwrap_or_else(|_| "lavapipe".into())),
-            ..Default::default()
-        };
-        return Some(Context::with_options(&options).expect("a Vulkan device"));
-    }
-    common_gpu::context()
-}
-
 #[test]
 fn many_calls_leave_device_and_host_memory_flat() {
-    let Some(ctx) = soak_context() else { return };
-    let log = ctx.device().validation_log();
-    let ctx = &ctx;
-    {
+    let rounds = rounds();
+    let warm_up = |ctx: &Context| {
         let warm = round(ctx, 0);
         assert!(warm.is_finite() && warm > 0.0, "{warm}");
         // Every size of the cycle once, so the allocator has seen them all.
         for r in 1..7 {
             round(ctx, r);
         }
-        let base = ctx.usage();
-        let rss_base = common_gpu::resident();
-        assert_eq!(
-            (
-                base.allocations,
-                base.buffers,
-                base.descriptor_pools,
-                base.buffer_views
-            ),
-            (0, 0, 0, 0),
-            "{base:?}"
-        );
+    };
+    let step = |ctx: &Context, _: &(), r| {
+        let sum = round(ctx, r);
+        assert!(sum.is_finite(), "round {r}: {sum}");
+    };
+    if let Some(base) = common_gpu::soak("soak", rounds, RSS_MARGIN, warm_up, step) {
         assert!(base.pipelines >= 9, "{base:?}");
-        let rounds = rounds();
-        let mut rss_max = rss_base;
-        for r in 0..rounds {
-            let sum = round(ctx, r);
-            assert!(sum.is_finite(), "round {r}: {sum}");
-            let usage = ctx.usage();
-            assert_eq!(usage, base, "round {r}: usage moved from {base:?}");
-            rss_max = rss_max.max(common_gpu::resident());
-        }
-        eprintln!(
-            "soak: {rounds} rounds, {} calls; usage flat ({} blocks, {} bytes, {} pipelines)",
-            rounds * 11,
-            base.memory_blocks,
-            base.block_bytes,
-            base.pipelines,
-        );
-        common_gpu::assert_resident_flat("soak", rss_base, rss_max, RSS_MARGIN);
+        eprintln!("soak: {rounds} rounds of 11 calls");
     }
-    common_gpu::assert_clean(&log);
 }
