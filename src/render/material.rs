@@ -20,7 +20,7 @@ use super::scene::{Material, Ndf};
 /// - **off-axis** (`frames: Some`, [`Prepared::with_lobes`], e.g. the isotropic SG fits of
 ///   [`super::sgndf`]): lobe `j` has its own frame `frames[j]`, given in `[t, b, n]`
 ///   coordinates, which the hit's shading frame turns into a world frame ([`Prepared::lobes_at`]).
-///   The CPU shading ([`shade_asg`]) takes each lobe's own axis `z_h` for the frozen factors; the
+///   The CPU shading ([`shade_asg`](super::shade::shade_asg)) takes each lobe's own axis `z_h` for the frozen factors; the
 ///   GPU kernel does not hold such lobes (`render_gpu` rejects them).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Prepared {
