@@ -96,7 +96,7 @@ pub fn check_sg_light(p: Vec3<f64>, nu: f64) -> Result<()> {
 }
 
 /// 8-point Gauss–Legendre nodes and weights on [0, 1].
-fn gl8_unit() -> [(f64, f64); 8] {
+pub(crate) fn gl8_unit() -> [(f64, f64); 8] {
     const X: [f64; 4] = [
         0.183_434_642_495_65,
         0.525_532_409_916_329,

@@ -6,34 +6,12 @@ use std::f64::consts::PI;
 
 use super::exp_minus_linear;
 use crate::math::special::one_minus_exp_over;
+use crate::render::integrand::gl8_unit;
 
 /// The 8-point Gauss–Legendre rule on `[0, 1]` under the cosine map `t = (1 − cos πy)/2`:
 /// `(t, w·dt/dy)` (nodes crowded at both ends).
 fn cosine_gl8() -> [(f64, f64); 8] {
-    const X: [f64; 4] = [
-        0.183_434_642_495_65,
-        0.525_532_409_916_329,
-        0.796_666_477_413_626_7,
-        0.960_289_856_497_536_3,
-    ];
-    const W: [f64; 4] = [
-        0.362_683_783_378_362,
-        0.313_706_645_877_887_3,
-        0.222_381_034_453_374_5,
-        0.101_228_536_290_376_3,
-    ];
-    std::array::from_fn(|j| {
-        let (x, w) = (X[j / 2], W[j / 2]);
-        let y = if j % 2 == 0 {
-            0.5 - 0.5 * x
-        } else {
-            0.5 + 0.5 * x
-        };
-        (
-            0.5 * (1.0 - (PI * y).cos()),
-            0.5 * w * 0.5 * PI * (PI * y).sin(),
-        )
-    })
+    gl8_unit().map(|(y, w)| (0.5 * (1.0 - (PI * y).cos()), w * 0.5 * PI * (PI * y).sin()))
 }
 
 /// The azimuthal mean of the clamped cosine on the circle at `u = 1 − cos θ` around an axis at
