@@ -91,19 +91,19 @@ fn cubature_holds_under_real_maps() {
     );
 }
 
-/// Measured at 72 × 24 (printed by the test): cubature per sphere 0.0008–0.0058 (worst: the
+/// Measured at 72 × 24 (printed by the test): cubature per sphere 0.0007–0.0023 (worst: the
 /// Beckmann sphere under `night`), paper 0.088–0.50. Bound: the worst + 35 %; from below: half the
 /// worst, so a change that moves the worst case either way is seen (the reference's own quadrature
 /// moves errors by about 3.5e-4, see tests/render.rs). Paper is at least 20× cubature on every
-/// sphere (measured ≥ 35×).
-const BOUND_CUBATURE: f64 = 0.008;
+/// sphere (measured ≥ 38×).
+const BOUND_CUBATURE: f64 = 0.0032;
 /// Against the true map at 24 lobes (printed; also `asg bench --fits --fit-curve`,
 /// benches/results/lobe-curve.md): cubature per sphere (AS, GGX, Beckmann) apartment 9.3 / 5.7 /
 /// 3.7 %, night 18.9 / 9.4 / 15.0 %, studio 16.8 / 3.9 / 11.9 %: the fit's error, far above the
 /// method's own (under 0.6 %). Bound: the worst + 35 %; from below: half the worst.
 const BOUND_TRUE_MAP: f64 = 0.255;
 const TRUE_MAP_FROM_BELOW: f64 = 0.094;
-const WORST_FROM_BELOW: f64 = 0.003;
+const WORST_FROM_BELOW: f64 = 0.0011;
 const PAPER_OVER_CUBATURE: f64 = 20.0;
 
 /// The adaptive environment fit (`fit_sgs`) against the plain baseline, NNLS amplitudes on a fixed
