@@ -89,7 +89,7 @@ const MEDIAN: f64 = 5e-6;
 const MAX: f64 = 2e-3;
 
 /// One single-light point for `fast`: the material, the local view and the unit light.
-struct FastPoint {
+struct LightPoint {
     mat: Prepared,
     o: asg::Vec3<f64>,
     sg: RgbSg,
@@ -97,12 +97,12 @@ struct FastPoint {
 
 /// The grid's every case with F0 0.04 and diffuse (a, b and the diffuse term), and F0 1 without
 /// (a alone); then `domain` cases of the whole-domain sample (seed 5).
-fn fast_points(domain: usize) -> (Vec<FastPoint>, usize) {
+fn fast_points(domain: usize) -> (Vec<LightPoint>, usize) {
     let mut out = Vec::new();
     for c in grid::cases() {
         let (o, p) = c.geometry();
         for (f0, kd) in [(0.04, grid::DIFFUSE), (1.0, 0.0)] {
-            out.push(FastPoint {
+            out.push(LightPoint {
                 mat: Prepared::new(&c.material(f0, kd)).unwrap(),
                 o,
                 sg: RgbSg::new(p, 0.5 * c.sharpness, [1.0; 3]).unwrap(),
@@ -111,7 +111,7 @@ fn fast_points(domain: usize) -> (Vec<FastPoint>, usize) {
     }
     let on_grid = out.len();
     for c in domain::sample(domain, 5) {
-        out.push(FastPoint {
+        out.push(LightPoint {
             mat: Prepared::new(&c.material).unwrap(),
             o: c.o,
             sg: RgbSg::new(c.p, c.nu, [1.0; 3]).unwrap(),
@@ -145,7 +145,7 @@ fn fast_matches_rust_twin_on_the_grid_and_the_domain() {
             .collect();
         let op = ShadePoints::of(ShadingMethod::Fast).unwrap();
         let got = ctx.run(&op, &queries).unwrap();
-        let twin = |q: &FastPoint, nu_scale: f64| {
+        let twin = |q: &LightPoint, nu_scale: f64| {
             let sg = RgbSg {
                 nu: nu_scale * q.sg.nu,
                 ..q.sg
@@ -223,3 +223,73 @@ fn fast_matches_rust_twin_on_the_grid_and_the_domain() {
 /// 5.4e-4.
 const FAST_GRID: [f64; 3] = [2e-6, 2e-5, 5e-4];
 const FAST_DOMAIN: [f64; 3] = [4e-6, 1e-4, 3e-3];
+
+/// `cubature` on the GPU (through `ShadePoints`, the render path's `asg_shade_asg`) against its
+/// f64 Rust twin where the guide starts above the horizon (`asg_cubature_horizon_start` and
+/// `cubature::horizon_start`): the whole-domain sample's lights whose axis is at or below the
+/// horizon (seed 11), relative to the twin's radiance where it is above 1e-12 (below, the f32
+/// rule's rounding is the value). From below: a twin on a light 1 % sharper must differ by more.
+#[test]
+fn cubature_matches_rust_twin_for_lights_at_and_below_the_horizon() {
+    with_context(|ctx| {
+        let cases: Vec<_> = domain::sample(320, 11)
+            .into_iter()
+            .filter(|c| c.p.z <= 0.0)
+            .collect();
+        let points: Vec<LightPoint> = cases
+            .iter()
+            .map(|c| LightPoint {
+                mat: Prepared::new(&c.material).unwrap(),
+                o: c.o,
+                sg: RgbSg::new(c.p, c.nu, [1.0; 3]).unwrap(),
+            })
+            .collect();
+        let frame = local_frame();
+        let queries: Vec<ShadeQuery<'_>> = points
+            .iter()
+            .map(|q| ShadeQuery {
+                frame,
+                o: q.o,
+                material: &q.mat,
+                sgs: std::slice::from_ref(&q.sg),
+                lights: &[],
+            })
+            .collect();
+        let op = ShadePoints::of(ShadingMethod::Cubature).unwrap();
+        let got = ctx.run(&op, &queries).unwrap();
+        let twin = |q: &LightPoint, nu_scale: f64| {
+            let sg = RgbSg {
+                nu: nu_scale * q.sg.nu,
+                ..q.sg
+            };
+            Shading::new(ShadingMethod::Cubature, &[sg], &[])
+                .shade(&frame, q.o, &q.mat)
+                .unwrap()[0]
+        };
+        let (mut err, mut wrong) = (Vec::new(), Vec::new());
+        for (k, q) in points.iter().enumerate() {
+            let (g, c) = (f64::from(got[k][0]), twin(q, 1.0));
+            assert!(g.is_finite() && g >= 0.0, "point {k}: {g}");
+            if c < 1e-12 {
+                continue;
+            }
+            err.push((g / c - 1.0).abs());
+            wrong.push((g / twin(q, 1.01) - 1.0).abs());
+        }
+        let (s, sw) = (grid::Stats::of(&err), grid::Stats::of(&wrong));
+        eprintln!("cubature below the horizon, gpu vs rust twin: {s:?}\n1 % sharper: {sw:?}");
+        assert!(s.count >= 30, "{s:?}");
+        let [median, p90] = CUBATURE_HORIZON;
+        assert!(s.median < median && s.p90 < p90, "{s:?}");
+        assert!(s.median > median / 100.0, "{s:?} far below the bounds");
+        let apart = err.iter().filter(|&&e| e > 1e-2).count();
+        assert!(apart <= 1, "{apart} points more than 1 % from the twin");
+        assert!(sw.median > p90, "a wrong twin went unnoticed: {sw:?}");
+    });
+}
+
+/// Bounds of the cubature twin where the light's axis is at or below the horizon (median, p90
+/// relative): measured on lavapipe on 59 points median 3.1e-6, p90 3.8e-4. One point is 26×
+/// apart (the f32 and f64 guides end at different peaks of a two-peaked integrand); the test
+/// allows that one and no second.
+const CUBATURE_HORIZON: [f64; 2] = [2e-5, 1e-3];

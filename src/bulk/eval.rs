@@ -220,9 +220,6 @@ impl LobeSource for Each<'_> {
     }
 }
 
-/// Whether [`Eval`] runs two blocks per step.
-const PAIRS: bool = true;
-
 struct Eval<L, D> {
     lobes: L,
     dirs: D,
@@ -230,7 +227,8 @@ struct Eval<L, D> {
 
 impl<L: LobeSource, D: DirLanes> Kernel for Eval<L, D> {
     const CHUNK: usize = 1 << 14;
-    const PAIRS: bool = PAIRS;
+    /// Two blocks per step.
+    const PAIRS: bool = true;
     #[inline(always)]
     fn block<const N: usize, const FMA: bool>(&self, at: usize) -> F<N> {
         asg_eval::<N, FMA>(

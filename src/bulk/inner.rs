@@ -50,7 +50,7 @@ pub(super) fn convolve<const N: usize, const FMA: bool>(
     (conv, log_scale)
 }
 
-/// `(G ⋆ H)(p)` in the product form: with `a = λ + ν`, `b = μ + ν` and the harmonic bandwidths
+/// `(G ⋆ H)(p)` in the product form (docs/math.md §4): with `a = λ + ν`, `b = μ + ν` and the harmonic bandwidths
 /// `λ' = λν/a`, `μ' = μν/b` of [`convolve`],
 ///
 /// `(G ⋆ H)(p) = e^{log c_G + log c_H − λ' (p·x)² − μ' (p·y)²} · π / √(ab) · max(p·z, 0)`,

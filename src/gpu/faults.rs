@@ -114,7 +114,7 @@ fn calls<'a>(
         (
             "product",
             Box::new(move |c| {
-                c.product(lobes, &lobes[..lobes.len()], ProductMethod::Laplace)
+                c.product(lobes, lobes, ProductMethod::Laplace)
                     .map(lobe_bits)
             }),
         ),

@@ -163,7 +163,7 @@ pub fn warp<T: Real>(ndf: &Asg<T>, o: Vec3<T>, method: WarpMethod) -> Result<Asg
 }
 
 /// The warped lobe's energy, by its Laplace estimate `π c / √(λ_i μ_i)`, is within this factor
-/// of the one its quadratic form (Eq. 9–11) gives, `π c / √det` with `det = AC − B²` in closed
+/// of the one its quadratic form (Eq. 9–11, docs/math.md §6.2) gives, `π c / √det` with `det = AC − B²` in closed
 /// form: `λμ/(16 d²)` for [`WarpMethod::Full`] (so that, with [`warp_jacobian`], the lobe keeps
 /// the NDF's Laplace energy) and `AC` for [`WarpMethod::NoCross`]. Checked where the form's
 /// smaller bandwidth `det/λ_i` is at least [`WARP_ENERGY_MIN_BANDWIDTH`]. The eigen-solve keeps

@@ -252,8 +252,6 @@ fn incident(o: Vec3<f64>, x: [f64; 2]) -> (Vec3<f64>, Vec3<f64>, Vec3<f64>, Vec3
     (i, di(dhx), di(dhy), h)
 }
 
-/// The light as a Gaussian in slope space, linearised at `xc` (module docs, step 2):
-/// `(l*, H, x_L)`.
 /// `ln L`, its gradient and its Hessian at the slope `x` exactly (module docs, step 2), and
 /// the Gauss–Newton Hessian `−s JᵀJ` (both of `ln L`, negative definite where they are).
 fn light_derivs(o: Vec3<f64>, p: Vec3<f64>, s: f64, x: [f64; 2]) -> (f64, [f64; 2], Sym, Sym) {

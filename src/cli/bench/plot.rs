@@ -50,7 +50,13 @@ fn wrap(s: &str) -> Vec<String> {
     lines
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
+/// Registers the bundled DejaVu Sans as [`FONT`] (every plot's text).
+pub(super) fn register_dejavu() -> Result<()> {
+    register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
+        .map_err(|_| anyhow!("plot: the bundled DejaVu Sans does not load"))
+}
+
+pub(super) fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
     anyhow!("plot: {e:?}")
 }
 
@@ -244,7 +250,7 @@ pub(super) const METHOD_COLOURS: [u32; 8] = [
     0x1f77b4, 0xff7f0e, 0x2ca02c, 0xd62728, 0x9467bd, 0x8c564b, 0xe377c2, 0x17becf,
 ];
 
-fn rgb(c: u32) -> RGBColor {
+pub(super) fn rgb(c: u32) -> RGBColor {
     RGBColor((c >> 16) as u8, (c >> 8) as u8, c as u8)
 }
 
@@ -260,7 +266,7 @@ const UNNAMED: RGBColor = RGBColor(40, 40, 40);
 
 /// Log axis limits at whole decades around `values` (positive, finite), at least two decades
 /// wide: a narrow range grows on the side nearer to the data, so the labels stay at decades.
-fn span(values: &[f64]) -> (f64, f64) {
+pub(super) fn span(values: &[f64]) -> (f64, f64) {
     let lo = values.iter().copied().fold(f64::MAX, f64::min);
     let hi = values.iter().copied().fold(0.0, f64::max);
     let (mut a, mut b) = (lo.log10().floor(), hi.log10().ceil());
@@ -300,8 +306,7 @@ fn method_name(m: &str) -> Option<&str> {
 /// mark = backend, colour = method, the panel's accuracy–cost frontier as a grey staircase, a
 /// legend of the marks, the run's provenance as the caption.
 pub fn plot(rows: &[Row], prov: &Provenance, path: &Path) -> Result<()> {
-    register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-        .map_err(|_| anyhow!("plot: the bundled DejaVu Sans does not load"))?;
+    register_dejavu()?;
     let pts = points(rows);
     let mut ops: Vec<&str> = Vec::new();
     for p in &pts {
@@ -506,8 +511,7 @@ pub struct Labels<'a> {
 /// One log-log plane of each row's `median_err` against its time per element, colour = `op`,
 /// mark = backend, labelled with `method` (`shading-grid.png`).
 pub fn plot_labelled(rows: &[Row], prov: &Provenance, path: &Path, labels: &Labels) -> Result<()> {
-    register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-        .map_err(|_| anyhow!("plot: the bundled DejaVu Sans does not load"))?;
+    register_dejavu()?;
     let mut pts = points(rows);
     for p in &mut pts {
         p.err = p.err.max(FLOOR);

@@ -4,12 +4,11 @@
 
 use std::path::Path;
 
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use plotters::prelude::*;
-use plotters::style::register_font;
 
 use super::output::Provenance;
-use super::plot::{draw_caption, Labels, FONT, METHOD_COLOURS};
+use super::plot::{draw_caption, err, register_dejavu, rgb, span, Labels, FONT, METHOD_COLOURS};
 
 /// One line: its name and its `(x, y)` points (positive, finite; others are left out).
 pub struct Series {
@@ -28,30 +27,20 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-fn err<E: std::fmt::Debug>(e: E) -> anyhow::Error {
-    anyhow!("plot: {e:?}")
-}
-
-/// `[lo, hi]` at whole decades around the positive finite `values`.
+/// Whole-decade limits around the positive finite `values` ([`span`]; `[0.1, 10]` for none).
 fn decades(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .fold((f64::INFINITY, 0.0f64), |(l, h), v| (l.min(v), h.max(v)));
-    if !lo.is_finite() {
-        return (0.1, 10.0);
+    let v: Vec<f64> = values.filter(|v| v.is_finite() && *v > 0.0).collect();
+    if v.is_empty() {
+        (0.1, 10.0)
+    } else {
+        span(&v)
     }
-    let (l, h) = (
-        10f64.powf(lo.log10().floor()),
-        10f64.powf(hi.log10().ceil()),
-    );
-    (l, if h > l { h } else { 10.0 * l })
 }
 
 /// Draws `panels` side by side into the PNG `path` (log x, log y, shared ranges), the legend of
 /// the first panel's series in the last, the provenance under them.
 pub fn plot_lines(panels: &[Panel], prov: &Provenance, path: &Path, labels: &Labels) -> Result<()> {
-    register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-        .map_err(|_| anyhow!("plot: the bundled DejaVu Sans does not load"))?;
+    register_dejavu()?;
     let all = || {
         panels
             .iter()
@@ -74,10 +63,7 @@ pub fn plot_lines(panels: &[Panel], prov: &Provenance, path: &Path, labels: &Lab
             (FONT, 20).into_font().color(&ink),
         ))
         .map_err(err)?;
-    let colour = |k: usize| {
-        let c = METHOD_COLOURS[k % METHOD_COLOURS.len()];
-        RGBColor((c >> 16) as u8, (c >> 8) as u8, c as u8)
-    };
+    let colour = |k: usize| rgb(METHOD_COLOURS[k % METHOD_COLOURS.len()]);
     for (k, (panel, cell)) in panels
         .iter()
         .zip(grid.split_evenly((1, panels.len())))
