@@ -142,6 +142,9 @@ pub struct Frame {
     pub forward: Forward,
     /// Pipelines the shading pass had created after this frame.
     pub pipelines_created: u32,
+    /// Device time of the frame and of its shading pass alone, ms (by timestamps, where the
+    /// queue has them).
+    pub device_ms: Option<(f64, f64)>,
     /// The library context's [`asg::gpu::Usage`] after this frame.
     pub usage: asg::gpu::Usage,
     /// The process's resident memory in bytes after this frame (`None` without
@@ -167,9 +170,11 @@ pub struct Summary {
     pub validation_messages: Vec<String>,
     /// Each frame.
     pub frames: Vec<Frame>,
-    /// Mean device time of a frame (G-buffer, shading, tonemap; not the readback copies), ms.
+    /// Median over the frames of a frame's device time (G-buffer, shading, tonemap; not the
+    /// readback copies), ms. The median, not the mean: a frame after a new pipeline can carry a
+    /// driver's deferred shader compilation (lavapipe's first dispatch of a pipeline does).
     pub frame_ms: Option<f64>,
-    /// Mean device time of the shading pass alone, ms.
+    /// Median over the frames of the shading pass's device time, ms.
     pub shade_ms: Option<f64>,
     /// Mean host wall time of a frame from `vkQueueSubmit` to the fence (readback copies
     /// included), ms.
@@ -1879,7 +1884,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
     let cmd = host.command_buffer()?;
 
     let mut frames = Vec::new();
-    let (mut frame_ns, mut shade_ns, mut wall) = (0.0f64, 0.0f64, 0.0f64);
+    let mut wall = 0.0f64;
     let mut previous: Option<(Readback, Inputs)> = None;
     let mut last = None;
     let mut first = None;
@@ -1915,6 +1920,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
             targets = fresh;
         }
         let eye = eye(k);
+        let mut device_ms = None;
         // SAFETY: the previous submission finished (fence waited), so the pool may be reset
         // and the command buffer re-recorded; submission on the host's queue and fence.
         unsafe {
@@ -1947,8 +1953,10 @@ pub fn run(opts: &Options) -> Result<Summary> {
                     vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
                 )
             }?;
-            frame_ns += ts[3].wrapping_sub(ts[0]) as f64 * period;
-            shade_ns += ts[2].wrapping_sub(ts[1]) as f64 * period;
+            device_ms = Some((
+                ts[3].wrapping_sub(ts[0]) as f64 * period * 1e-6,
+                ts[2].wrapping_sub(ts[1]) as f64 * period * 1e-6,
+            ));
         }
         let r = read_back(&targets);
         let e = eye.to_array();
@@ -1972,6 +1980,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
             tonemap_mismatches: tonemap_mismatches(&r, opts.exposure),
             forward: compare_forward(&r),
             pipelines_created: pass.pipelines_created(),
+            device_ms,
             usage: lib.usage(),
             resident: resident(),
         });
@@ -1986,12 +1995,15 @@ pub fn run(opts: &Options) -> Result<Summary> {
         }
         previous = Some((r, inputs.clone()));
     }
-    let n = opts.frames as f64;
-    let (frame_ms, shade_ms) = if timestamps {
-        (Some(frame_ns / n * 1e-6), Some(shade_ns / n * 1e-6))
-    } else {
-        (None, None)
+    let median = |pick: fn((f64, f64)) -> f64| {
+        let mut v: Vec<f64> = frames
+            .iter()
+            .filter_map(|f| f.device_ms.map(pick))
+            .collect();
+        v.sort_by(f64::total_cmp);
+        (!v.is_empty()).then(|| v[v.len() / 2])
     };
+    let (frame_ms, shade_ms) = (median(|t| t.0), median(|t| t.1));
 
     let tile = pass.tile();
     let ray_traced_pixels_per_s = if opts.ray_traced_baseline {
@@ -2012,7 +2024,7 @@ pub fn run(opts: &Options) -> Result<Summary> {
         frames,
         frame_ms,
         shade_ms,
-        frame_wall_ms: wall / n * 1e3,
+        frame_wall_ms: wall / opts.frames as f64 * 1e3,
         first_radiance: first.unwrap_or_default(),
         radiance: last.unwrap_or_default(),
         tile,
@@ -2102,7 +2114,7 @@ fn main() -> Result<()> {
         }
         println!(
             "frame {k}: {}x{}, {} covered pixels, parity {:.2e} (lit) / {:.2e} (lit, grazing) / \
-             {:.2e} (of max), {} mask mismatches, {} tonemap mismatches, pipelines {}{}",
+             {:.2e} (of max), {} mask mismatches, {} tonemap mismatches, pipelines {}{}{}",
             f.size.0,
             f.size.1,
             f.covered,
@@ -2112,6 +2124,9 @@ fn main() -> Result<()> {
             f.parity.mask_mismatches,
             f.tonemap_mismatches,
             f.pipelines_created,
+            f.device_ms
+                .map(|(a, b)| format!(", device {a:.3} ms (shading {b:.3} ms)"))
+                .unwrap_or_default(),
             f.stale_parity
                 .map(|p| format!(", vs the CPU with the old light and material {p:.2e}"))
                 .unwrap_or_default()
@@ -2125,8 +2140,8 @@ fn main() -> Result<()> {
     if let (Some(f), Some(sh)) = (s.frame_ms, s.shade_ms) {
         let px = f64::from(opts.width) * f64::from(opts.height);
         println!(
-            "device time: frame {f:.3} ms, shading pass {sh:.3} ms ({:.3e} pixels/s); host wall \
-             time per frame {:.3} ms (readback included)",
+            "device time (median over the frames): frame {f:.3} ms, shading pass {sh:.3} ms \
+             ({:.3e} pixels/s); host wall time per frame {:.3} ms (mean, readback included)",
             px / (sh * 1e-3),
             s.frame_wall_ms
         );

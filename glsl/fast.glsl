@@ -243,60 +243,76 @@ vec2 asg_fast_product_peak(AsgLightPoint c, float s, vec2 start) {
     return x;
 }
 
-// The light as a Gaussian at the slope xs: H, Sigma = H^-1, x_L and l*.
-struct AsgFastGauss {
+// The light's quadratic at the product's peak xs: ln L ~ l + g.d - d.H.d/2, d = x - xs, H positive
+// semi-definite (singular where i(x) is, at o.h = 0; never inverted). Rust twin: LightQuad.
+struct AsgFastLightQuad {
+    float l;
+    vec2 g;
     vec3 h;
-    vec3 sigma;
-    vec2 xl;
-    float lstar;
+    vec2 xs;
 };
 
-// The light as a Gaussian at xs from ln L's value l, gradient g and a negative definite Hessian
-// nh there. Rust twin: light_gaussian.
-AsgFastGauss asg_fast_light_gaussian(float l, vec2 g, vec3 nh, vec2 xs) {
-    vec3 h = -nh;
-    vec3 sigma = asg_fast_sym_inv(h);
-    vec2 dl = asg_fast_sym_mul(sigma, g);
-    return AsgFastGauss(h, sigma, xs + dl, l + 0.5 * dot(g, dl));
+// The light's precision: -ex where positive definite with its quadratic's peak at most 1 above
+// ln L <= 0 (g.adj(H).g / 2 <= (1 - l)|H|, no division), else -gn. Rust twin: light_precision.
+vec3 asg_fast_light_precision(float l, vec2 g, vec3 ex, vec3 gn) {
+    vec3 h = -ex;
+    float det = asg_fast_sym_det(h);
+    bool model = h.x > 0.0 && det > 0.0
+        && 0.5 * asg_fast_sym_quad(vec3(h.z, -h.y, h.x), g) <= (1.0 - l) * det;
+    return model ? h : -gn;
 }
 
-// ln N(x; 0, C) of a 2-D Gaussian. Rust twin: ln_normal.
-float asg_fast_ln_normal(vec3 c, vec2 x) {
-    return -ASG_FAST_LN_2PI - 0.5 * log(asg_fast_sym_det(c))
-        - 0.5 * asg_fast_sym_quad(asg_fast_sym_inv(c), x);
+// One NDF Gaussian N(x; 0, (wD)^-1), D = diag(2/b), blurred by the light's quadratic, in
+// precision form (Q = wD, A = H + Q, b = g - Q xs): the log of the blur
+// l - xs.Q.xs/2 + b.A^-1.b/2 + ln(|Q|/|A|)/2, the product lobe's mean m = xs + A^-1 b and
+// covariance A^-1, and the log's first two derivatives in ln w. Rust twin: blur.
+struct AsgFastBlur {
+    float ln;
+    vec2 m;
+    vec3 cov;
+    float d1;
+    float d2;
+};
+
+AsgFastBlur asg_fast_blur(AsgFastLightQuad q, vec2 d, float w) {
+    vec2 qd = w * d;
+    vec3 a = q.h + vec3(qd.x, 0.0, qd.y);
+    vec3 ai = asg_fast_sym_inv(a);
+    vec2 b = q.g - qd * q.xs;
+    vec2 u = asg_fast_sym_mul(ai, b);
+    vec2 m = q.xs + u;
+    float ln = q.l - 0.5 * dot(qd * q.xs, q.xs) + 0.5 * dot(b, u)
+        + 0.5 * log(qd.x * qd.y / asg_fast_sym_det(a));
+    vec2 qm = qd * m;
+    float tr1 = ai.x * qd.x + ai.z * qd.y;
+    float ma = ai.x * qd.x;
+    float mc = ai.z * qd.y;
+    float tr2 = ma * ma + 2.0 * ai.y * ai.y * qd.x * qd.y + mc * mc;
+    float d1 = -0.5 * dot(m, qm) + 1.0 - 0.5 * tr1;
+    float d2 = asg_fast_sym_quad(ai, qm) - 1.0 + 0.5 * tr2;
+    return AsgFastBlur(ln, m, ai, d1, d2);
 }
 
 // The mixture's log integrand in tau = ln(W/k) and its first two derivatives, exactly:
-// h = -k(e^tau - 1 - tau) + ln N(x_L; 0, D + Sigma), D = B/(2w), w = k e^tau.
+// f = -k(e^tau - 1 - tau) + ln I(w), w = k e^tau, ln I of asg_fast_blur.
 // Rust twin: mixture_log_integrand.
-vec3 asg_fast_mixture_log_integrand(float k, vec2 b, vec3 sigma, vec2 xl, float tau) {
+vec3 asg_fast_mixture_log_integrand(float k, AsgFastLightQuad q, vec2 d, float tau) {
     float e = exp(tau);
-    vec2 dd = b / (2.0 * k * e);
-    vec3 c = vec3(dd.x, 0.0, dd.y) + sigma;
-    vec3 ci = asg_fast_sym_inv(c);
-    vec2 u = asg_fast_sym_mul(ci, xl);
-    vec2 du = dd * u;
-    float udu = dot(u, du);
-    float tr1 = ci.x * dd.x + ci.z * dd.y;
-    float ma = ci.x * dd.x;
-    float mc = ci.z * dd.y;
-    float tr2 = ma * ma + 2.0 * ci.y * ci.y * dd.x * dd.y + mc * mc;
-    float ln_phi = -ASG_FAST_LN_2PI - 0.5 * log(asg_fast_sym_det(c)) - 0.5 * dot(u, xl);
+    AsgFastBlur bl = asg_fast_blur(q, d, k * e);
     float em = asg_fast_exp_minus_linear(tau);
-    return vec3(-k * em + ln_phi, -k * (em + tau) + 0.5 * (tr1 - udu),
-                -k * e + 0.5 * (tr2 - tr1) - asg_fast_sym_quad(ci, du) + 0.5 * udu);
+    return vec3(-k * em + bl.ln, -k * (em + tau) + bl.d1, -k * e + bl.d1 + bl.d2);
 }
 
 // The mixture integral over W ~ Gamma(k) in tau = ln(W/k): per node (ln weight, w) in lw[j],
 // ws[j]; returns the count. Rust twin: gamma_nodes.
-int asg_fast_gamma_nodes(float k, vec2 b, vec3 sigma, vec2 xl, out float lw[5], out float ws[5]) {
-    float q0 = dot(xl, xl / b);
+int asg_fast_gamma_nodes(float k, AsgFastLightQuad q, vec2 d, out float lw[5], out float ws[5]) {
+    float q0 = 0.5 * dot(d * q.xs, q.xs);
     float t1 = log((k + 1.0) / (k * (1.0 + q0)));
-    float t = asg_fast_mixture_log_integrand(k, b, sigma, xl, t1).x
-        > asg_fast_mixture_log_integrand(k, b, sigma, xl, 0.0).x ? t1 : 0.0;
+    float t = asg_fast_mixture_log_integrand(k, q, d, t1).x
+        > asg_fast_mixture_log_integrand(k, q, d, 0.0).x ? t1 : 0.0;
     float curv = max(k, 1e-3);
     for (int it = 0; it < ASG_FAST_NEWTON; ++it) {
-        vec3 hd = asg_fast_mixture_log_integrand(k, b, sigma, xl, t);
+        vec3 hd = asg_fast_mixture_log_integrand(k, q, d, t);
         float g = hd.y;
         float cv = -hd.z;
         if (isnan(g) || isinf(g) || isnan(cv) || isinf(cv)) {
@@ -325,15 +341,16 @@ int asg_fast_gamma_nodes(float k, vec2 b, vec3 sigma, vec2 xl, out float lw[5], 
     return ASG_FAST_NODES;
 }
 
-// The standard normal's (Phi(z), phi(z)/Phi(z)): the asymptotic ratio below z = -6, else erfc
-// by the rational Chebyshev form of Numerical Recipes' erfcc (relative error < 1.2e-7; the Rust
-// twin takes libm's). Rust twin: normal_cdf_ratio.
-vec2 asg_fast_normal_cdf_ratio(float z) {
-    float pdf = exp(-0.5 * z * z) * 0.3989422804014327;
+// The standard normal's (ln Phi(z), phi(z)/Phi(z)), in logs (a lobe far beyond the horizon is a
+// tiny Phi times a Gaussian value out of f32's range): the asymptotic ratio below z = -6, else
+// erfc by the rational Chebyshev form of Numerical Recipes' erfcc (relative error < 1.2e-7; the
+// Rust twin takes libm's). Rust twin: ln_normal_cdf_ratio.
+vec2 asg_fast_ln_normal_cdf_ratio(float z) {
+    float ln_pdf = -0.5 * z * z - 0.5 * ASG_FAST_LN_2PI;
     if (z < -6.0) {
         float z2 = 1.0 / (z * z);
         float ratio = -z / (1.0 - z2 + 3.0 * z2 * z2 - 15.0 * z2 * z2 * z2);
-        return vec2(pdf / ratio, ratio);
+        return vec2(ln_pdf - log(ratio), ratio);
     }
     float x = -z * 0.7071067811865476;
     float ax = abs(x);
@@ -342,7 +359,7 @@ vec2 asg_fast_normal_cdf_ratio(float z) {
         + t * (0.09678418 + t * (-0.18628806 + t * (0.27886807 + t * (-1.13520398
         + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))));
     float cdf = 0.5 * (x >= 0.0 ? e : 2.0 - e);
-    return vec2(cdf, pdf / cdf);
+    return vec2(log(cdf), exp(ln_pdf) / cdf);
 }
 
 // K and the Fresnel weight (1 - o.h)^5 at the slope x (above the horizon): Ashikhmin-Shirley
@@ -407,53 +424,46 @@ vec2 asg_fast_specular(AsgLightPoint c) {
     vec3 hl = o + c.p;
     vec2 start = hl.z > 1e-3 * length(hl) ? hl.xy / hl.z : vec2(0.0);
     vec2 xs = asg_fast_product_peak(c, s, start);
-    // The light as a Gaussian at the peak.
+    // The light's quadratic at the peak.
     AsgFastLight ld = asg_fast_light_derivs(o, c.p, s, xs);
-    AsgFastGauss lg = asg_fast_light_gaussian(ld.l, ld.g, asg_fast_concave(ld.ex, ld.gn), xs);
-    if (lg.lstar > 1.0) {
-        lg = asg_fast_light_gaussian(ld.l, ld.g, ld.gn, xs);
-    }
-    float light_norm = lg.lstar + ASG_FAST_LN_2PI - 0.5 * log(asg_fast_sym_det(lg.h));
+    AsgFastLightQuad q = AsgFastLightQuad(ld.l, ld.g,
+                                          asg_fast_light_precision(ld.l, ld.g, ld.ex, ld.gn), xs);
     // The mixture's nodes.
     vec3 mix = asg_fast_mixture(c.model, c.params, true, xs);
+    vec2 d = 2.0 / mix.xy;
     float lw[5];
     float ws[5];
     int count = 1;
     lw[0] = 0.0;
     ws[0] = 1.0;
     if (mix.z > 0.0) {
-        count = asg_fast_gamma_nodes(mix.z, mix.xy, lg.sigma, lg.xl, lw, ws);
+        count = asg_fast_gamma_nodes(mix.z, q, d, lw, ws);
     }
     // Per node the product lobe, its horizon share and its factors.
     vec2 cxy = o.xy / o.z;
     float r = 1.0 / o.z;
-    vec2 hx = asg_fast_sym_mul(lg.h, lg.xl);
     float g1o = c.shadowing && c.model != ASG_NDF_ASHIKHMIN_SHIRLEY
         ? asg_smith_g1(c.model, c.params, mat3(1.0), o) : 1.0;
     vec2 ab = vec2(0.0);
     for (int j = 0; j < count; ++j) {
-        float w = ws[j];
-        vec2 cn = mix.xy / (2.0 * w);
-        float value = exp(light_norm + lw[j]
-            + asg_fast_ln_normal(vec3(cn.x, 0.0, cn.y) + lg.sigma, lg.xl));
-        if (!(value > 0.0 && value <= ASG_F32_MAX)) {
-            continue;
-        }
-        vec2 prec = 2.0 * w / mix.xy;
-        vec3 cc = asg_fast_sym_inv(vec3(prec.x, 0.0, prec.y) + lg.h);
-        vec2 m = asg_fast_sym_mul(cc, hx);
-        vec2 dxy = m - cxy;
+        AsgFastBlur bl = asg_fast_blur(q, d, ws[j]);
+        vec2 dxy = bl.m - cxy;
         float dist = length(dxy);
-        float frac = 1.0;
-        vec2 at = m;
+        float ln_frac = 0.0;
+        vec2 at = bl.m;
         if (dist > 1e-12 * r) {
             vec2 u = dxy / dist;
-            float sd = sqrt(asg_fast_sym_quad(cc, u));
-            vec2 cr = asg_fast_normal_cdf_ratio((r - dist) / sd);
-            frac = cr.x;
-            at = m - u * (sd * cr.y);
+            float sd = sqrt(asg_fast_sym_quad(bl.cov, u));
+            vec2 cr = asg_fast_ln_normal_cdf_ratio((r - dist) / sd);
+            ln_frac = cr.x;
+            at = bl.m - u * (sd * cr.y);
         }
-        ab += value * frac * asg_fast_lobe_factors(c, at, cc, cxy, r, g1o);
+        // The lobe's value above the horizon: its weight, blur and share as one exponent.
+        float weight = exp(lw[j] + bl.ln + ln_frac);
+        if (!(weight > 0.0 && weight <= ASG_F32_MAX)) {
+            continue;
+        }
+        ab += weight * asg_fast_lobe_factors(c, at, bl.cov, cxy, r, g1o);
     }
     if (any(isnan(ab)) || any(isinf(ab))) {
         return vec2(0.0);

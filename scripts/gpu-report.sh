@@ -141,7 +141,8 @@ done
     echo
     echo "Device time per frame (G-buffer raster, the library's shading pass, tonemap, forward"
     echo "path, copies) and of the shading pass alone (\`GbufferPass::record\`: the G-buffer pass),"
-    echo "by its timestamps."
+    echo "by its timestamps, the median over 5 frames (a frame after a new pipeline can carry the"
+    echo "driver's deferred shader compilation); host wall time the mean, readback included."
     echo
     echo "| method | frame ms | G-buffer (shading) pass ms | shading pixels/s | host wall ms / frame |"
     echo "|---|---|---|---|---|"
@@ -157,10 +158,10 @@ else
     engine_methods="default"
 fi
 for m in $engine_methods; do
-    flags=(--size "${width}x${height}" --frames 3 --out "$work/engine-$m")
+    flags=(--size "${width}x${height}" --frames 5 --out "$work/engine-$m")
     [ "$m" = default ] || flags+=(--method "$m")
     run "$engine" "${flags[@]}"
-    sed -n 's/^device time: frame \([0-9.]*\) ms, shading pass \([0-9.]*\) ms (\([0-9.e+]*\) pixels\/s); host wall time per frame \([0-9.]*\) ms.*/\1 \2 \3 \4/p' \
+    sed -n 's/^device time (median over the frames): frame \([0-9.]*\) ms, shading pass \([0-9.]*\) ms (\([0-9.e+]*\) pixels\/s); host wall time per frame \([0-9.]*\) ms.*/\1 \2 \3 \4/p' \
         "$work/log" | while read -r f s r w; do
         echo "| $m | $f | $s | $r | $w |" >>"$work/engine.md"
     done

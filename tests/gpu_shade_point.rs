@@ -293,3 +293,92 @@ fn cubature_matches_rust_twin_for_lights_at_and_below_the_horizon() {
 /// apart (the f32 and f64 guides end at different peaks of a two-peaked integrand); the test
 /// allows that one and no second.
 const CUBATURE_HORIZON: [f64; 2] = [2e-5, 1e-3];
+
+/// `fast` on the GPU against its f64 twin for lights at and near the antipode of the normal
+/// (the ground's bounce light in the engine example's frame): the product's peak is then where
+/// `o·h ≈ 0`, where `i(x)` is singular and the light's slope-space precision is of rank one.
+/// The blur works with precisions only (`asg_fast_blur`, no `H⁻¹`) and the horizon share in logs
+/// (`asg_fast_ln_normal_cdf_ratio`): a GLSL twin that inverted `H` returned 0 there (its
+/// determinant rounds to ≤ 0 in f32) while the f64 twin's value is finite. Every NDF, views from
+/// 5° to 85°, `ν` 0.3 to 30; relative to the twin's value.
+#[test]
+fn fast_matches_rust_twin_for_lights_at_the_antipode() {
+    use asg::render::scene::{Material, Ndf};
+    use asg::Vec3;
+    with_context(|ctx| {
+        let mut points = Vec::new();
+        for ndf in [
+            Ndf::Beckmann { ax: 0.35, ay: 0.35 },
+            Ndf::Ggx { ax: 0.12, ay: 0.4 },
+            Ndf::AshikhminShirley {
+                nu: 100.0,
+                nv: 800.0,
+            },
+            Ndf::Ggx { ax: 0.8, ay: 0.8 },
+        ] {
+            let mat = Prepared::new(&Material {
+                diffuse: [0.0; 3],
+                specular: [1.0; 3],
+                ndf,
+                fresnel: None,
+                shadowing: true,
+            })
+            .unwrap();
+            for deg in [5.0f64, 30.0, 60.0, 77.2, 85.0] {
+                let (t, phi) = (deg.to_radians(), 0.3 + deg);
+                let o = Vec3::new(t.sin() * phi.cos(), t.sin() * phi.sin(), t.cos());
+                for tilt in [0.0, 1e-4, 1e-2] {
+                    let p = Vec3::new(tilt, 0.5 * tilt, -1.0).normalize();
+                    for nu in [0.3, 1.0, 5.0, 30.0] {
+                        let sg = RgbSg::new(p, nu, [1.0; 3]).unwrap();
+                        points.push((mat.clone(), o, sg));
+                    }
+                }
+            }
+        }
+        let frame = local_frame();
+        let queries: Vec<ShadeQuery<'_>> = points
+            .iter()
+            .map(|(mat, o, sg)| ShadeQuery {
+                frame,
+                o: *o,
+                material: mat,
+                sgs: std::slice::from_ref(sg),
+                lights: &[],
+            })
+            .collect();
+        let got = ctx
+            .run(&ShadePoints::of(ShadingMethod::Fast).unwrap(), &queries)
+            .unwrap();
+        let mut err = Vec::new();
+        for (k, (mat, o, sg)) in points.iter().enumerate() {
+            let twin = Shading::new(ShadingMethod::Fast, std::slice::from_ref(sg), &[])
+                .shade(&frame, *o, mat)
+                .unwrap()[0];
+            let g = f64::from(got[k][0]);
+            if twin < 1e-30 {
+                assert!(g < 1e-20, "point {k}: gpu {g}, twin {twin}");
+                continue;
+            }
+            assert!(g > 0.0, "point {k} ({o:?}, {sg:?}): gpu 0, twin {twin}");
+            err.push((g / twin - 1.0).abs());
+        }
+        let s = grid::Stats::of(&err);
+        eprintln!(
+            "fast at the antipode, gpu vs rust twin ({} points): {s:?}",
+            err.len()
+        );
+        assert!(
+            err.len() > points.len() / 2,
+            "{} of {}",
+            err.len(),
+            points.len()
+        );
+        assert!(s.median < ANTIPODE[0] && s.max < ANTIPODE[1], "{s:?}");
+        assert!(s.max > ANTIPODE[1] / 1000.0, "{s:?}: far below the bound");
+    });
+}
+
+/// Bound of the test above (median, max) with a margin: measured on lavapipe over 225 points
+/// median 9.9e-7, max 2.6e-4.
+const ANTIPODE: [f64; 2] = [5e-6, 2e-3];

@@ -21,24 +21,27 @@
 //!    its gradient and Hessian are closed forms; damped Newton steps ([`Settings::newton`]) on
 //!    `ln L + ln P` from the better of `h = n` and the light's half vector `normalize(o + p)`
 //!    find the peak `x*`.
-//! 3. **The light as a Gaussian in slope space** at `x*`: `ln L ≈ l + gᵀδ − ½ δᵀHδ` with the exact
-//!    Hessian (Gauss–Newton's `s JᵀJ`, `J = ∂i/∂x`, where it is not positive definite or where
-//!    its peak would exceed `ln L ≤ 0` by more than 1): mean `x_L = x* + H⁻¹g`, covariance `Σ = H⁻¹`, peak
-//!    `l* = l + ½ gᵀH⁻¹g`.
-//! 4. **The blur is exact per Gaussian**: `∫ L N(x; 0, C) dx = e^{l*} (2π/√|H|) N(x_L; 0, C + Σ)`.
+//! 3. **The light as a quadratic in slope space** at `x*` (`LightQuad`): `ln L ≈ l + gᵀδ − ½ δᵀHδ`,
+//!    `δ = x − x*`, with the exact Hessian (Gauss–Newton's `s JᵀJ`, `J = ∂i/∂x`, where it is not
+//!    positive definite or where the quadratic's peak would exceed `ln L ≤ 0` by more than 1).
+//!    `H` is singular where `J` is (a peak at `o·h = 0`, as for a light at the antipode of the
+//!    normal), so nothing below inverts it.
+//! 4. **The blur is exact per Gaussian**, in precision form (`blur`): for the NDF Gaussian
+//!    `N(x; 0, Q⁻¹)`, `Q = 2w B⁻¹`, with `A = H + Q` and `b = g − Q x*`,
+//!    `ln ∫ L N(x; 0, Q⁻¹) dx = l − ½ x*ᵀQx* + ½ bᵀA⁻¹b + ½ ln(|Q|/|A|)`.
 //!    The expectation over `W ~ Gamma(k)` is taken in `τ = ln(W/k)`: the integrand
-//!    `e^{−k(e^τ − 1 − τ)} N(x_L; 0, B/(2w) + Σ)` (`w = k e^τ`, up to a constant) is found at
-//!    its peak `τ*` (Newton on its exact derivatives, `mixture_log_integrand`) with its
-//!    curvature `c`, and integrated by [`Settings::nodes`]-point Gauss–Hermite around `τ*` with
-//!    spread `1/√c` ([`hermite`]), Gamma(k)'s normaliser as [`ln_gamma_gap`] (no large terms
-//!    cancel for large `k`).
-//! 5. **Per node** `w` the product lobe `N(x; 0, B/(2w)) · L` is the Gaussian of covariance
-//!    `C_w = ((B/(2w))⁻¹ + H)⁻¹` and mean `m_w = C_w H x_L`; its share above the horizon (the disc
+//!    `e^{−k(e^τ − 1 − τ)} I(w)` (`w = k e^τ`, `I` the blur above) is found at its peak `τ*`
+//!    (Newton on its exact derivatives, `mixture_log_integrand`) with its curvature `c`, and
+//!    integrated by [`Settings::nodes`]-point Gauss–Hermite around `τ*` with spread `1/√c`
+//!    ([`hermite`]), Gamma(k)'s normaliser as [`ln_gamma_gap`] (no large terms cancel for large
+//!    `k`).
+//! 5. **Per node** `w` the product lobe `N(x; 0, Q⁻¹) · L` is the Gaussian of covariance `A⁻¹`
+//!    and mean `m_w = x* + A⁻¹b`; its share above the horizon (the disc
 //!    `|x − o_xy/o_z| < 1/o_z`, taken as the half-plane tangent at the point nearest `m_w`) is
-//!    `Φ(d/σ)`, and `K` and the Fresnel weight are averaged over three sigma points (an
-//!    equilateral triangle of radius √2 in `C_w`'s whitened coordinates around the mean of the
-//!    lobe cut by that half-plane), or taken at that mean where a sigma point lies beyond the
-//!    horizon. So a light behind the lobe or below the horizon keeps its share: no hard zero.
+//!    `Φ(d/σ)` (as `ln Φ`, into one exponent with the blur's log), and `K` and the Fresnel weight
+//!    are averaged over three sigma points (an equilateral triangle of radius √2 in `A⁻¹`'s
+//!    whitened coordinates around the mean of the lobe cut by that half-plane), or taken at that
+//!    mean where a sigma point lies beyond the horizon. So a light behind the lobe or below the horizon keeps its share: no hard zero.
 //!
 //! Diffuse: [`diffuse`], the integral of [`super::integrand::diffuse_integral`] with its pieces
 //! where the light's circles lie wholly above or below the horizon in closed form and two
@@ -397,62 +400,88 @@ pub fn ln_gamma_gap(k: f64) -> f64 {
         + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / k
 }
 
-/// The log of the mixture integrand in `τ = ln(W/k)` (module docs, step 4), up to a constant,
-/// and its first two derivatives, exactly: `h(τ) = −k(e^τ − 1 − τ) + ln N(x_L; 0, D + Σ)` with
-/// `D = B/(2w)`, `w = k e^τ` (`dD/dτ = −D`).
-fn mixture_log_integrand(
-    k: f64,
-    (bx, by): (f64, f64),
-    sigma: &Sym,
-    xl: [f64; 2],
-    tau: f64,
-) -> (f64, f64, f64) {
-    let w = k * tau.exp();
-    let (da, dc) = (bx / (2.0 * w), by / (2.0 * w));
-    let c = Sym::diag(da, dc).add(sigma);
-    let ci = c.inv();
-    let u = ci.mul(xl);
-    let du = [da * u[0], dc * u[1]];
-    let udu = u[0] * du[0] + u[1] * du[1];
-    // tr(C⁻¹D) and tr((C⁻¹D)²).
-    let tr1 = ci.a * da + ci.c * dc;
-    let tr2 = (ci.a * da).powi(2) + 2.0 * ci.b * ci.b * da * dc + (ci.c * dc).powi(2);
-    let ln_phi = -(2.0 * PI).ln() - 0.5 * c.det().ln() - 0.5 * (u[0] * xl[0] + u[1] * xl[1]);
-    let em = exp_minus_linear(tau);
-    (
-        -k * em + ln_phi,
-        -k * (em + tau) + 0.5 * (tr1 - udu),
-        -k * tau.exp() + 0.5 * (tr2 - tr1) - ci.quad(du) + 0.5 * udu,
-    )
+/// The light's quadratic at the product's peak `xs` (module docs, step 3):
+/// `ln L ≈ l + gᵀδ − ½ δᵀHδ`, `δ = x − xs`, `H` positive semi-definite. `H` is singular where
+/// `i(x)` is (at `o·h = 0`): the step after works with precisions only and never inverts it.
+#[derive(Clone, Copy, Debug)]
+struct LightQuad {
+    l: f64,
+    g: [f64; 2],
+    h: Sym,
+    xs: [f64; 2],
 }
 
-/// The light as a Gaussian at the slope `xs` (module docs, step 3) from `ln L`'s value `l`,
-/// gradient `g` and a negative definite Hessian `nh` there: `(H, Σ = H⁻¹, x_L, l*)`.
-fn light_gaussian(l: f64, g: [f64; 2], nh: Sym, xs: [f64; 2]) -> (Sym, Sym, [f64; 2], f64) {
-    let h = Sym {
-        a: -nh.a,
-        b: -nh.b,
-        c: -nh.c,
+/// The light's precision at a slope from `ln L`'s value `l`, gradient `g`, exact Hessian `ex` and
+/// Gauss–Newton's `gn` there: `−ex` where it is positive definite and its quadratic's peak
+/// `l + ½gᵀ(−ex)⁻¹g` lies at most 1 above `ln L ≤ 0` (tested as `½gᵀadj(H)g ≤ (1 − l)|H|`, no
+/// division), else `−gn` (whose quadratic's peak never exceeds it).
+fn light_precision(l: f64, g: [f64; 2], ex: Sym, gn: Sym) -> Sym {
+    let neg = |m: Sym| Sym {
+        a: -m.a,
+        b: -m.b,
+        c: -m.c,
     };
-    let sigma = h.inv();
-    let dl = sigma.mul(g);
-    let lstar = l + 0.5 * (g[0] * dl[0] + g[1] * dl[1]);
-    (h, sigma, [xs[0] + dl[0], xs[1] + dl[1]], lstar)
+    let h = neg(ex);
+    let adj = Sym {
+        a: h.c,
+        b: -h.b,
+        c: h.a,
+    };
+    if h.a > 0.0 && h.det() > 0.0 && 0.5 * adj.quad(g) <= (1.0 - l) * h.det() {
+        h
+    } else {
+        neg(gn)
+    }
+}
+
+/// One Gaussian of the NDF, `N(x; 0, (wD)⁻¹)` with `D = diag(2/b_x, 2/b_y)`, blurred by the
+/// light's quadratic `q` (module docs, step 4) in precision form: with `Q = wD`, `A = H + Q`,
+/// `b = g − Q xs`, the product lobe is `N(m, A⁻¹)`, `m = xs + A⁻¹b`, and
+/// `ln ∫ e^{quadratic} N(x; 0, Q⁻¹) dx = l − ½ xsᵀQ xs + ½ bᵀA⁻¹b + ½ ln(|Q|/|A|)`.
+/// Returns that log, `m`, `A⁻¹`, and its first two derivatives in `ln w` exactly:
+/// `w ∂/∂w = w(−½ mᵀDm + 1/w − ½ tr(A⁻¹D))`,
+/// `w² ∂²/∂w² = w²((Dm)ᵀA⁻¹(Dm) − 1/w² + ½ tr((A⁻¹D)²))`.
+fn blur(q: &LightQuad, (dx, dy): (f64, f64), w: f64) -> (f64, [f64; 2], Sym, f64, f64) {
+    let (qa, qc) = (w * dx, w * dy);
+    let a = q.h.add(&Sym::diag(qa, qc));
+    let ai = a.inv();
+    let b = [q.g[0] - qa * q.xs[0], q.g[1] - qc * q.xs[1]];
+    let u = ai.mul(b);
+    let m = [q.xs[0] + u[0], q.xs[1] + u[1]];
+    let ln = q.l - 0.5 * (qa * q.xs[0] * q.xs[0] + qc * q.xs[1] * q.xs[1])
+        + 0.5 * (b[0] * u[0] + b[1] * u[1])
+        + 0.5 * (qa * qc / a.det()).ln();
+    // With M = A⁻¹Q (= w A⁻¹D): tr M, tr M², and w² (Dm)ᵀA⁻¹(Dm) = (Qm)ᵀA⁻¹(Qm).
+    let qm = [qa * m[0], qc * m[1]];
+    let tr1 = ai.a * qa + ai.c * qc;
+    let tr2 = (ai.a * qa).powi(2) + 2.0 * ai.b * ai.b * qa * qc + (ai.c * qc).powi(2);
+    let mqm = m[0] * qm[0] + m[1] * qm[1];
+    let d1 = -0.5 * mqm + 1.0 - 0.5 * tr1;
+    let d2 = ai.quad(qm) - 1.0 + 0.5 * tr2;
+    (ln, m, ai, d1, d2)
+}
+
+/// The log of the mixture integrand in `τ = ln(W/k)` (module docs, step 4) and its first two
+/// derivatives, exactly: `f(τ) = −k(e^τ − 1 − τ) + ln I(w)`, `w = k e^τ`, `ln I` of [`blur`].
+fn mixture_log_integrand(k: f64, q: &LightQuad, d: (f64, f64), tau: f64) -> (f64, f64, f64) {
+    let (ln, _, _, d1, d2) = blur(q, d, k * tau.exp());
+    let em = exp_minus_linear(tau);
+    (-k * em + ln, -k * (em + tau) + d1, -k * tau.exp() + d1 + d2)
 }
 
 /// The mixture integral over `W ~ Gamma(k)` in `τ = ln(W/k)` (module docs, step 4): per node
 /// `(ln weight, w)` such that `E_W[φ(W)] ≈ Σ e^{ln weight} φ(w)`; returns the count.
 fn gamma_nodes(
     k: f64,
-    b: (f64, f64),
-    sigma: &Sym,
-    xl: [f64; 2],
+    q: &LightQuad,
+    d: (f64, f64),
     set: &Settings,
     out: &mut [(f64, f64); MAX_NODES],
 ) -> usize {
-    let h = |t: f64| mixture_log_integrand(k, b, sigma, xl, t);
-    let q0 = Sym::diag(1.0 / b.0, 1.0 / b.1).quad(xl);
-    // The peak where the NDF dominates (Gamma(k + 1) at rate 1 + q0) or the light (Gamma(k)).
+    let h = |t: f64| mixture_log_integrand(k, q, d, t);
+    let q0 = 0.5 * Sym::diag(d.0, d.1).quad(q.xs);
+    // The peak where the NDF dominates (Gamma(k + 1) at rate 1 + xsᵀB⁻¹xs, the weight's
+    // posterior at the product's peak) or the light (Gamma(k)).
     let (t1, t2) = (((k + 1.0) / (k * (1.0 + q0))).ln(), 0.0);
     let mut t = if h(t1).0 > h(t2).0 { t1 } else { t2 };
     let mut curv = k.max(1e-3);
@@ -487,21 +516,18 @@ fn gamma_nodes(
     n
 }
 
-/// `ln N(x; 0, C)` of a 2-D Gaussian.
-fn ln_normal(c: &Sym, x: [f64; 2]) -> f64 {
-    -(2.0 * PI).ln() - 0.5 * c.det().ln() - 0.5 * c.inv().quad(x)
-}
-
-/// The standard normal's `Φ(z)` and `φ(z)/Φ(z)`.
-fn normal_cdf_ratio(z: f64) -> (f64, f64) {
-    let pdf = (-0.5 * z * z).exp() / (2.0 * PI).sqrt();
+/// The standard normal's `ln Φ(z)` and `φ(z)/Φ(z)`, in logs so that a lobe far beyond the
+/// horizon (a tiny `Φ` times a huge Gaussian value) is a sum of logs, not an overflow times an
+/// underflow (in f32 the product is out of range long before it is small).
+fn ln_normal_cdf_ratio(z: f64) -> (f64, f64) {
+    let ln_pdf = -0.5 * z * z - 0.5 * (2.0 * PI).ln();
     if z < -6.0 {
         let z2 = 1.0 / (z * z);
         let ratio = -z / (1.0 - z2 + 3.0 * z2 * z2 - 15.0 * z2 * z2 * z2);
-        return (pdf / ratio, ratio);
+        return (ln_pdf - ratio.ln(), ratio);
     }
     let cdf = 0.5 * libm::erfc(-z / std::f64::consts::SQRT_2);
-    (cdf, pdf / cdf)
+    (cdf.ln(), ln_pdf.exp() / cdf)
 }
 
 /// `K` and the Fresnel weight at the slope `x` (module docs), with `G1(o) = g1o` given; `x` is
@@ -604,26 +630,24 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
         [0.0, 0.0]
     };
     let xs = product_peak(pt, p, s, start, set.newton);
-    // The light as a Gaussian at the peak (step 3).
+    // The light's quadratic at the peak (step 3).
     let (l, g, ex, gn) = light_derivs(o, p, s, xs);
-    let gaussian = |nh: Sym| light_gaussian(l, g, nh, xs);
-    // ln L ≤ 0: a quadratic whose peak exceeds it by more than 1 is no model of the light (Gauss–Newton's
-    // peak never does).
-    let (h, sigma, xl, lstar) = match gaussian(concave(ex, gn)) {
-        (.., lstar) if lstar > 1.0 => gaussian(gn),
-        model => model,
+    let q = LightQuad {
+        l,
+        g,
+        h: light_precision(l, g, ex, gn),
+        xs,
     };
-    let light_norm = lstar + (2.0 * PI).ln() - 0.5 * h.det().ln();
     // The mixture's nodes (step 4).
     let ((bx, by), mix) = mixture(&pt.mat.model, Some(xs));
+    let d = (2.0 / bx, 2.0 / by);
     let mut nodes = [(0.0, 1.0); MAX_NODES];
     let count = match mix {
         Mixture::Gauss => 1,
-        Mixture::Gamma(k) => gamma_nodes(k, (bx, by), &sigma, xl, set, &mut nodes),
+        Mixture::Gamma(k) => gamma_nodes(k, &q, d, set, &mut nodes),
     };
     // Per node the product lobe, its horizon share and its factors (step 5).
     let (cxy, r) = ([o.x / o.z, o.y / o.z], 1.0 / o.z);
-    let hx = h.mul(xl);
     let g1o = match pt.mat.model {
         NdfModel::AshikhminShirley { .. } => 1.0,
         _ if !pt.mat.material.shadowing => 1.0,
@@ -631,27 +655,26 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
     };
     let (mut a, mut b) = (0.0, 0.0);
     for &(lw, w) in &nodes[..count] {
-        let cn = Sym::diag(bx / (2.0 * w), by / (2.0 * w));
-        let value = (light_norm + lw + ln_normal(&cn.add(&sigma), xl)).exp();
-        if !(value.is_finite() && value > 0.0) {
-            continue;
-        }
-        let c = Sym::diag(2.0 * w / bx, 2.0 * w / by).add(&h).inv();
-        let m = c.mul(hx);
+        let (ln_blur, m, c, _, _) = blur(&q, d, w);
         let (dx, dy) = (m[0] - cxy[0], m[1] - cxy[1]);
         let dist = dx.hypot(dy);
-        let (frac, at) = if dist > 1e-12 * r {
+        let (ln_frac, at) = if dist > 1e-12 * r {
             let u = [dx / dist, dy / dist];
             let sd = c.quad(u).sqrt();
-            let (cdf, ratio) = normal_cdf_ratio((r - dist) / sd);
+            let (ln_cdf, ratio) = ln_normal_cdf_ratio((r - dist) / sd);
             let shift = -sd * ratio;
-            (cdf, [m[0] + u[0] * shift, m[1] + u[1] * shift])
+            (ln_cdf, [m[0] + u[0] * shift, m[1] + u[1] * shift])
         } else {
-            (1.0, m)
+            (0.0, m)
         };
+        // The lobe's value above the horizon: its weight, blur and share as one exponent.
+        let weight = (lw + ln_blur + ln_frac).exp();
+        if !(weight.is_finite() && weight > 0.0) {
+            continue;
+        }
         let (ka, kb) = lobe_factors(pt, at, &c, cxy, r, g1o);
-        a += value * frac * ka;
-        b += value * frac * kb;
+        a += weight * ka;
+        b += weight * kb;
     }
     if a.is_finite() && b.is_finite() {
         (a, b)
@@ -665,6 +688,95 @@ mod tests {
     use super::*;
 
     const GLSL: &str = include_str!("../../glsl/fast.glsl");
+
+    /// [`blur`] against a brute-force 2-D quadrature of the light's quadratic times the NDF's
+    /// Gaussian, with a positive definite, a nearly singular and a singular light precision, and
+    /// its derivatives in `ln w` against central differences of its log.
+    #[test]
+    fn blur_against_quadrature_and_differences() {
+        let cases = [
+            (
+                Sym {
+                    a: 3.0,
+                    b: 0.5,
+                    c: 1.0,
+                },
+                [0.8, -0.4],
+                [0.2, 0.1],
+            ),
+            // Rank one up to 1e-9 (the peak at o·h ≈ 0) and exactly rank one.
+            (
+                Sym {
+                    a: 4.544,
+                    b: 3.498,
+                    c: 3.498 * 3.498 / 4.544 + 1e-9,
+                },
+                [2.94, 2.26],
+                [0.18, 0.14],
+            ),
+            (
+                Sym {
+                    a: 1.0,
+                    b: 2.0,
+                    c: 4.0,
+                },
+                [1.0, -0.5],
+                [-0.3, 0.05],
+            ),
+            (
+                Sym {
+                    a: 0.0,
+                    b: 0.0,
+                    c: 0.0,
+                },
+                [0.3, 0.2],
+                [0.1, -0.2],
+            ),
+        ];
+        for (h, g, xs) in cases {
+            let q = LightQuad { l: -0.7, g, h, xs };
+            for (d, w) in [((16.0, 9.0), 1.0), ((2.0, 50.0), 0.3), ((8.0, 8.0), 4.0)] {
+                let (ln, m, cov, d1, d2) = blur(&q, d, w);
+                let (qa, qc) = (w * d.0, w * d.1);
+                // Midpoint rule over ±9 standard deviations of the product lobe.
+                let (sa, sc) = (cov.a.sqrt() * 9.0, cov.c.sqrt() * 9.0);
+                let n = 600;
+                let mut sum = 0.0;
+                for i in 0..n {
+                    for j in 0..n {
+                        let x = m[0] + sa * (2.0 * (i as f64 + 0.5) / n as f64 - 1.0);
+                        let y = m[1] + sc * (2.0 * (j as f64 + 0.5) / n as f64 - 1.0);
+                        let dl = [x - xs[0], y - xs[1]];
+                        let light = q.l + g[0] * dl[0] + g[1] * dl[1] - 0.5 * h.quad(dl);
+                        let ndf = (qa * qc).sqrt() / (2.0 * PI)
+                            * (-0.5 * (qa * x * x + qc * y * y)).exp();
+                        sum += light.exp() * ndf;
+                    }
+                }
+                let brute = sum * (2.0 * sa / n as f64) * (2.0 * sc / n as f64);
+                assert!(
+                    (ln - brute.ln()).abs() < 1e-6,
+                    "{h:?} {w}: {ln} vs {}",
+                    brute.ln()
+                );
+                let e = 1e-4;
+                let at = |t: f64| blur(&q, d, w * t.exp()).0;
+                let (fd1, fd2) = (
+                    (at(e) - at(-e)) / (2.0 * e),
+                    (at(e) - 2.0 * at(0.0) + at(-e)) / (e * e),
+                );
+                let fd2_of_d1 =
+                    (blur(&q, d, w * e.exp()).3 - blur(&q, d, w * (-e).exp()).3) / (2.0 * e);
+                assert!((d1 - fd1).abs() < 1e-6 * (1.0 + d1.abs()), "{d1} vs {fd1}");
+                assert!(
+                    (d1 + d2 - fd2).abs() < 1e-4 * (1.0 + fd2.abs()),
+                    "{} vs {fd2}",
+                    d1 + d2
+                );
+                assert!((d1 + d2 - fd2_of_d1).abs() < 1e-6 * (1.0 + fd2_of_d1.abs()));
+            }
+        }
+    }
 
     /// The GLSL twin's sizes are [`Settings::default`]'s.
     #[test]
