@@ -17,6 +17,7 @@
 //! `ASG_REQUIRE_GPU=1`: then a missing device fails them.
 #![cfg(all(feature = "loader", feature = "render"))]
 
+use asg::render::method::ShadingMethod;
 use std::sync::OnceLock;
 
 #[allow(dead_code)] // the example's `main` is not called here
@@ -41,13 +42,17 @@ const PARITY_ABS: f64 = 1e-5;
 /// Below this the comparison would be of the device with itself (f32 against f64 always
 /// differs somewhere).
 const PARITY_FLOOR: f64 = 1e-8;
-/// Parity bound of the cubature method on the G-buffer path (same measure as PARITY_REL):
-/// measured 8.5e-2 on lavapipe at 256 × 192 (9.7e-2 on grazing pixels, 4.7e-3 of the brightest
-/// value absolute), far above the paper method's 4.9e-6 and above the ray-traced kernel's
-/// cubature on its mixed scene (5.6e-3, tests/render_gpu.rs): the f32 cubature
-/// (`asg_cubature_specular`, finite-difference Newton steps) on this frame's sharp lobes is not
-/// explained. A regression beyond it fails.
-const PARITY_CUBATURE: f64 = 0.1;
+/// Parity bound of the cubature method on the G-buffer path (same measure as PARITY_REL),
+/// and on grazing pixels: measured on lavapipe at 256 × 192 1.64e-3 (9.7e-2 grazing, 4.7e-3 of
+/// the brightest value absolute), far above the paper method's 4.9e-6. Not the rounding of the
+/// G-buffer: the f64 twin moves by at most 1.5e-5 when each input is moved by up to 4 f32 ulps.
+/// It is the f32 search of the cubature (`asg_cubature_specular`: Newton steps on
+/// finite differences of the guide, whose slopes reach `1/(n·o)` at grazing views) placing its
+/// nodes elsewhere, where the rule is not converged: at the worst pixels the f64 cubature itself
+/// is 0.9 % (non-grazing) and 11 % (grazing, GGX 0.12 × 0.4 under the ν = 200 sun) off the
+/// reference. A regression beyond it fails.
+const PARITY_CUBATURE: f64 = 4e-3;
+const PARITY_CUBATURE_GRAZING: f64 = 0.15;
 
 fn require_validation(s: &engine::Summary) {
     require_host_validation(s.validation, &s.validation_messages);
@@ -140,14 +145,7 @@ fn command_line_sets_the_options_and_refuses_with_reasons() {
             o.vary_every,
             o.max_tile
         ),
-        (
-            1920,
-            1080,
-            7,
-            asg::render::method::ShadingMethod::Cubature,
-            5,
-            64
-        )
+        (1920, 1080, 7, ShadingMethod::Cubature, 5, 64)
     );
     assert!(o.ray_traced_baseline);
     for (args, want) in [
@@ -325,39 +323,43 @@ fn ray_traced_device_time_is_within_its_wall_time() {
     }
 }
 
-/// The G-buffer pass shading by the `cubature` method (specialization constant 12
-/// `ASG_METHOD`; the pass's second pipeline, built by `set_method`) against its CPU twin
-/// (`shade_gbuffer` by `render::method::Shading::shade`, f64) on the same read-back
-/// G-buffer, and the forward path (specialised alike) against it. Bound: PARITY_CUBATURE.
-#[test]
-fn cubature_gbuffer_matches_the_cpu_twin() {
+/// The G-buffer pass shading by a per-light method (specialization constant 12 `ASG_METHOD`;
+/// the pass's second pipeline, built by `set_method`) against its CPU twin (`shade_gbuffer` by
+/// `render::method::Shading::shade`, f64) on the same read-back G-buffer, within `(rel,
+/// grazing)`, and the forward path (specialised alike) against it. The default run shades by
+/// `paper`: the methods differ on this frame (the same camera and inputs as the default run's
+/// first frame), so the parity is of the method.
+fn per_light_gbuffer_matches_the_cpu_twin(
+    name: &str,
+    method: ShadingMethod,
+    (rel, grazing): (f64, f64),
+) {
     let opts = engine::Options {
         frames: 1,
-        method: asg::render::method::ShadingMethod::Cubature,
+        method,
         ..engine::Options::default()
     };
-    let Some(s) = run("cubature_gbuffer_matches_the_cpu_twin", &opts) else {
+    let Some(s) = run(name, &opts) else {
         return;
     };
     require_validation(&s);
     let f = &s.frames[0];
-    eprintln!("cubature frame: {f:?}");
+    eprintln!("{} frame: {f:?}", method.name());
     assert_eq!(f.pipelines_created, 2);
     assert_eq!(f.parity.mask_mismatches, 0);
     assert!(
-        f.parity.rel <= PARITY_CUBATURE && f.parity.rel > PARITY_FLOOR,
-        "cubature parity {:e} outside ({PARITY_FLOOR:e}, {PARITY_CUBATURE:e}]",
+        f.parity.rel <= rel && f.parity.rel > PARITY_FLOOR,
+        "{} parity {:e} outside ({PARITY_FLOOR:e}, {rel:e}]",
+        method.name(),
         f.parity.rel
     );
     assert!(
-        f.parity.rel_grazing <= PARITY_CUBATURE,
+        f.parity.rel_grazing <= grazing,
         "{:e}",
         f.parity.rel_grazing
     );
     assert_eq!(f.forward.mismatches, 0, "{:?}", f.forward);
     assert!(f.forward.rel <= 1e-6, "{:?}", f.forward);
-    // The default run shades by `paper`: the two methods differ on this frame (the same camera
-    // and inputs as the default run's first frame), so the parity above is of the cubature.
     let Some(paper) = default_run() else { return };
     let differ = paper
         .first_radiance
@@ -368,6 +370,28 @@ fn cubature_gbuffer_matches_the_cpu_twin() {
     assert!(
         differ > s.first_radiance.len() / 10,
         "{differ} pixels differ"
+    );
+}
+
+/// `cubature` on the G-buffer pass. Bounds: PARITY_CUBATURE.
+#[test]
+fn cubature_gbuffer_matches_the_cpu_twin() {
+    per_light_gbuffer_matches_the_cpu_twin(
+        "cubature_gbuffer_matches_the_cpu_twin",
+        ShadingMethod::Cubature,
+        (PARITY_CUBATURE, PARITY_CUBATURE_GRAZING),
+    );
+}
+
+/// `fast` on the G-buffer pass: measured on lavapipe at 256 × 192 2.2e-4 (3.0e-4 grazing),
+/// bound 1e-3 both (the ground's bounce light, at the antipode of the normal, is the case
+/// `tests/gpu_shade_point.rs` names).
+#[test]
+fn fast_gbuffer_matches_the_cpu_twin() {
+    per_light_gbuffer_matches_the_cpu_twin(
+        "fast_gbuffer_matches_the_cpu_twin",
+        ShadingMethod::Fast,
+        (1e-3, 1e-3),
     );
 }
 
