@@ -203,14 +203,24 @@ AsgFastNdf asg_fast_ndf_derivs(uint model, vec2 params, vec2 x) {
     return AsgFastNdf(-(k + 1.0) * asg_log1p(q), -c * gx, vec3(-c / mix.x, 0.0, -c / mix.y));
 }
 
-// ln L + ln P (up to a constant) at the slope x. Rust twin: ln_product.
+// Whether the slope x reflects o above the horizon: 2(o_xy.x + o_z) > o_z(1 + |x|^2).
+// Rust twin: above_horizon.
+bool asg_fast_above_horizon(vec3 o, vec2 x) {
+    return 2.0 * (dot(o.xy, x) + o.z) > o.z * (1.0 + dot(x, x));
+}
+
+// ln L + ln P (up to a constant) at the slope x, -inf beyond the horizon. Rust twin: ln_product.
 float asg_fast_ln_product(AsgLightPoint c, float s, vec2 x) {
+    if (!asg_fast_above_horizon(c.o, x)) {
+        return -1.0 / 0.0;
+    }
     vec3 h = vec3(x, 1.0) * inversesqrt(1.0 + dot(x, x));
     vec3 d = h * (2.0 * dot(c.o, h)) - c.o - c.p;
     return -0.5 * s * dot(d, d) + asg_fast_ndf_derivs(c.model, c.params, x).f;
 }
 
-// Damped Newton on ln L + ln P from the better of h = n and `start`. Rust twin: product_peak.
+// Damped Newton on ln L + ln P from the better of h = n and `start`, inside the horizon.
+// Rust twin: product_peak.
 vec2 asg_fast_product_peak(AsgLightPoint c, float s, vec2 start) {
     vec2 x = vec2(0.0);
     float fx = asg_fast_ln_product(c, s, x);
@@ -252,14 +262,21 @@ struct AsgFastLightQuad {
     vec2 xs;
 };
 
-// The light's precision: -ex where positive definite with its quadratic's peak at most 1 above
-// ln L <= 0 (g.adj(H).g / 2 <= (1 - l)|H|, no division), else -gn. Rust twin: light_precision.
+// The light's precision: -ex where positive definite with its quadratic's peak excess
+// g.H^-1.g/2 at most ASG_FAST_PRECISION_BLEND of the headroom 1 - l above ln L <= 0, -gn where
+// not positive definite or the excess reaches the headroom, blended linearly in the excess ratio
+// between (continuous). Rust twin: light_precision (PRECISION_BLEND).
+const float ASG_FAST_PRECISION_BLEND = 0.75;
+
 vec3 asg_fast_light_precision(float l, vec2 g, vec3 ex, vec3 gn) {
     vec3 h = -ex;
     float det = asg_fast_sym_det(h);
-    bool model = h.x > 0.0 && det > 0.0
-        && 0.5 * asg_fast_sym_quad(vec3(h.z, -h.y, h.x), g) <= (1.0 - l) * det;
-    return model ? h : -gn;
+    if (!(h.x > 0.0 && det > 0.0)) {
+        return -gn;
+    }
+    float rho = 0.5 * asg_fast_sym_quad(vec3(h.z, -h.y, h.x), g) / ((1.0 - l) * det);
+    float t = clamp((rho - ASG_FAST_PRECISION_BLEND) / (1.0 - ASG_FAST_PRECISION_BLEND), 0.0, 1.0);
+    return (1.0 - t) * h - t * gn;
 }
 
 // One NDF Gaussian N(x; 0, (wD)^-1), D = diag(2/b), blurred by the light's quadratic, in
@@ -391,8 +408,12 @@ const vec2 ASG_FAST_SIGMA[3] = vec2[3](vec2(1.2410891611274912, 0.67801009884208
     vec2(-0.033370610944098315, -1.4138197913189707));
 
 // (K, K times the Fresnel weight) of the product lobe of mean `at` and covariance cc: averaged
-// over the three sigma points where all lie above the horizon (the disc of centre cxy, radius r),
-// else at `at`. Rust twin: lobe_factors.
+// over three sigma points, the triangle ASG_FAST_SIGMA scaled by ASG_FAST_SIGMA_SCALE in cc's
+// whitened coordinates and shrunk as a whole to ASG_FAST_SIGMA_SCALE of the scale at which its
+// first point would reach the horizon (the disc of centre cxy, radius r) where that is nearer
+// (continuous in the inputs). Rust twin: lobe_factors (SIGMA_SCALE).
+const float ASG_FAST_SIGMA_SCALE = 0.7;
+
 vec2 asg_fast_lobe_factors(AsgLightPoint c, vec2 at, vec3 cc, vec2 cxy, float r, float g1o) {
     vec4 e = asg_sym2_eigen(cc.x, cc.y, cc.z);
     // The larger axis at an angle in (0.3 - pi/2, 0.3 + pi/2]: no sign flip by rounding where
@@ -400,14 +421,21 @@ vec2 asg_fast_lobe_factors(AsgLightPoint c, vec2 at, vec3 cc, vec2 cxy, float r,
     vec2 v1 = e.w <= -0.9553364891256060 ? -e.zw : e.zw;
     vec2 a1 = sqrt(max(e.x, 0.0)) * v1;
     vec2 a2 = sqrt(max(e.y, 0.0)) * vec2(-v1.y, v1.x);
+    // The scale rho <= 1 at which the first point reaches the horizon: the positive root of
+    // |q + rho u|^2 = r^2, q = at - cxy (0 where `at` itself is not inside).
+    vec2 q = at - cxy;
+    float cq = dot(q, q) - r * r;
+    float rho = cq < 0.0 ? 1.0 : 0.0;
+    for (int j = 0; j < 3 && cq < 0.0; ++j) {
+        vec2 u = ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2;
+        float uq = dot(u, q);
+        rho = min(rho, -cq / (uq + sqrt(uq * uq - dot(u, u) * cq)));
+    }
+    float scale = ASG_FAST_SIGMA_SCALE * rho;
     vec2 acc = vec2(0.0);
     for (int j = 0; j < 3; ++j) {
-        vec2 x = at + ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2;
-        if (length(x - cxy) >= r) {
-            vec2 f = asg_fast_factors(c, at, g1o);
-            return vec2(f.x, f.x * f.y);
-        }
-        vec2 f = asg_fast_factors(c, x, g1o);
+        vec2 f = asg_fast_factors(c, at + scale * (ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2),
+                                  g1o);
         acc += vec2(f.x, f.x * f.y) / 3.0;
     }
     return acc;

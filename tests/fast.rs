@@ -85,9 +85,9 @@ fn fast_errors(run: &[(grid::Record, [f64; 4])], keep: &Keep) -> Stats {
 /// The grid's goal and bounds: `Err` names the first that fails.
 fn check_grid(run: &[(grid::Record, [f64; 4])]) -> Result<(), String> {
     let all = fast_errors(run, &buckets()[0].1);
-    // Measured on this sample (step 29, 200 errors): median 8.9e-3, p90 0.137, max 0.434 (above
+    // Measured on this sample (step 29, 200 errors): median 6.5e-3, p90 0.070, max 0.441 (above
     // the targets p90 ≤ 5 % and max ≤ 30 %: grazing views under wide lights).
-    let (med, p90, max) = ((7.0e-3, 1.1e-2), (0.11, 0.17), (0.34, 0.55));
+    let (med, p90, max) = ((5.5e-3, 8.0e-3), (0.06, 0.085), (0.37, 0.52));
     let within = |v: f64, (lo, hi): (f64, f64)| v > lo && v < hi;
     if !(within(all.median, med) && within(all.p90, p90) && within(all.max, max)) {
         return Err(format!("fast on the grid sample: {all:?}"));
@@ -142,9 +142,9 @@ fn domain_errors(cases: &[DomainCase], scale: f64) -> Vec<f64> {
 
 fn check_domain(e: &[f64]) -> Result<(), String> {
     let s = Stats::of(e);
-    // Measured on the 60 cases of seed 7 (59 kept): median 1.66e-2, p90 0.196 (above the
+    // Measured on the 60 cases of seed 7 (59 kept): median 1.79e-2, p90 0.171 (above the
     // targets median ≤ 1.5 % and p90 ≤ 8 %).
-    let (med, p90) = ((1.3e-2, 2.1e-2), (0.16, 0.24));
+    let (med, p90) = ((1.5e-2, 2.1e-2), (0.145, 0.2));
     if !(s.median > med.0 && s.median < med.1 && s.p90 > p90.0 && s.p90 < p90.1) {
         return Err(format!("fast on the domain sample: {s:?}"));
     }

@@ -88,11 +88,42 @@ fn cubature_matches_rust_twin() {
 const MEDIAN: f64 = 5e-6;
 const MAX: f64 = 2e-3;
 
-/// One single-light point for `fast`: the material, the local view and the unit light.
+/// One single-light point: the material, the local view and the unit light.
 struct LightPoint {
     mat: Prepared,
     o: asg::Vec3<f64>,
     sg: RgbSg,
+}
+
+/// The red channel of `method` on the GPU (`ShadePoints`, the render path's `asg_shade_asg`) at
+/// each point, in the local frame.
+fn on_gpu(ctx: &asg::gpu::Context, method: ShadingMethod, points: &[LightPoint]) -> Vec<f64> {
+    let frame = local_frame();
+    let queries: Vec<ShadeQuery<'_>> = points
+        .iter()
+        .map(|q| ShadeQuery {
+            frame,
+            o: q.o,
+            material: &q.mat,
+            sgs: std::slice::from_ref(&q.sg),
+            lights: &[],
+        })
+        .collect();
+    let op = ShadePoints::of(method).unwrap();
+    let got = ctx.run(&op, &queries).unwrap();
+    got.iter().map(|v| f64::from(v[0])).collect()
+}
+
+/// The red channel of `method`'s f64 twin (`Shading::shade`) at `q`, its light's `ν` scaled by
+/// `nu_scale`.
+fn twin(method: ShadingMethod, q: &LightPoint, nu_scale: f64) -> f64 {
+    let sg = RgbSg {
+        nu: nu_scale * q.sg.nu,
+        ..q.sg
+    };
+    Shading::new(method, &[sg], &[])
+        .shade(&local_frame(), q.o, &q.mat)
+        .unwrap()[0]
 }
 
 /// The grid's every case with F0 0.04 and diffuse (a, b and the diffuse term), and F0 1 without
@@ -132,33 +163,13 @@ fn fast_points(domain: usize) -> (Vec<LightPoint>, usize) {
 fn fast_matches_rust_twin_on_the_grid_and_the_domain() {
     with_context(|ctx| {
         let (points, on_grid) = fast_points(2000);
-        let frame = local_frame();
-        let queries: Vec<ShadeQuery<'_>> = points
-            .iter()
-            .map(|q| ShadeQuery {
-                frame,
-                o: q.o,
-                material: &q.mat,
-                sgs: std::slice::from_ref(&q.sg),
-                lights: &[],
-            })
-            .collect();
-        let op = ShadePoints::of(ShadingMethod::Fast).unwrap();
-        let got = ctx.run(&op, &queries).unwrap();
-        let twin = |q: &LightPoint, nu_scale: f64| {
-            let sg = RgbSg {
-                nu: nu_scale * q.sg.nu,
-                ..q.sg
-            };
-            Shading::new(ShadingMethod::Fast, &[sg], &[])
-                .shade(&frame, q.o, &q.mat)
-                .unwrap()[0]
-        };
+        let got = on_gpu(ctx, ShadingMethod::Fast, &points);
+        let twin = |q: &LightPoint, nu_scale: f64| twin(ShadingMethod::Fast, q, nu_scale);
         // Relative errors where the twin's value is a normal f32 (smaller ones flush).
         let (mut grid_err, mut domain_err, mut wrong) = (Vec::new(), Vec::new(), Vec::new());
         let mut zeros = 0;
         for (k, q) in points.iter().enumerate() {
-            let (g, c) = (f64::from(got[k][0]), twin(q, 1.0));
+            let (g, c) = (got[k], twin(q, 1.0));
             assert!(g.is_finite() && g >= 0.0, "point {k}: {g}");
             if c < 1e-30 {
                 zeros += 1;
@@ -205,7 +216,7 @@ fn fast_matches_rust_twin_on_the_grid_and_the_domain() {
             let truth = grid::terms(&c, ShadingMethod::Reference).unwrap();
             let q = &points[2 * k];
             let value = 0.04 * truth.a + 0.96 * truth.b + grid::DIFFUSE / PI * truth.diffuse;
-            gpu_ref.push((f64::from(got[2 * k][0]) / value - 1.0).abs());
+            gpu_ref.push((got[2 * k] / value - 1.0).abs());
             cpu_ref.push((twin(q, 1.0) / value - 1.0).abs());
         }
         let (g, c) = (grid::Stats::of(&gpu_ref), grid::Stats::of(&cpu_ref));
@@ -218,9 +229,9 @@ fn fast_matches_rust_twin_on_the_grid_and_the_domain() {
 }
 
 /// Bounds of `fast` on the device against its f64 twin (relative; median, p90, max), measured on
-/// lavapipe with a margin: the grid (2880 points) median 3.9e-7, p90 2.5e-6, max 9.0e-5; the
-/// domain sample (1953 points with a twin value above 1e-30) median 7.8e-7, p90 1.3e-5, max
-/// 5.4e-4.
+/// lavapipe with a margin: the grid (2880 points) median 2.7e-7, p90 2.2e-6, max 9.2e-5; the
+/// domain sample (1952 points with a twin value above 1e-30) median 6.3e-7, p90 1.3e-5, max
+/// 7.0e-4.
 const FAST_GRID: [f64; 3] = [2e-6, 2e-5, 5e-4];
 const FAST_DOMAIN: [f64; 3] = [4e-6, 1e-4, 3e-3];
 
@@ -244,31 +255,11 @@ fn cubature_matches_rust_twin_for_lights_at_and_below_the_horizon() {
                 sg: RgbSg::new(c.p, c.nu, [1.0; 3]).unwrap(),
             })
             .collect();
-        let frame = local_frame();
-        let queries: Vec<ShadeQuery<'_>> = points
-            .iter()
-            .map(|q| ShadeQuery {
-                frame,
-                o: q.o,
-                material: &q.mat,
-                sgs: std::slice::from_ref(&q.sg),
-                lights: &[],
-            })
-            .collect();
-        let op = ShadePoints::of(ShadingMethod::Cubature).unwrap();
-        let got = ctx.run(&op, &queries).unwrap();
-        let twin = |q: &LightPoint, nu_scale: f64| {
-            let sg = RgbSg {
-                nu: nu_scale * q.sg.nu,
-                ..q.sg
-            };
-            Shading::new(ShadingMethod::Cubature, &[sg], &[])
-                .shade(&frame, q.o, &q.mat)
-                .unwrap()[0]
-        };
+        let got = on_gpu(ctx, ShadingMethod::Cubature, &points);
+        let twin = |q: &LightPoint, nu_scale: f64| twin(ShadingMethod::Cubature, q, nu_scale);
         let (mut err, mut wrong) = (Vec::new(), Vec::new());
         for (k, q) in points.iter().enumerate() {
-            let (g, c) = (f64::from(got[k][0]), twin(q, 1.0));
+            let (g, c) = (got[k], twin(q, 1.0));
             assert!(g.is_finite() && g >= 0.0, "point {k}: {g}");
             if c < 1e-12 {
                 continue;
@@ -330,37 +321,30 @@ fn fast_matches_rust_twin_for_lights_at_the_antipode() {
                 for tilt in [0.0, 1e-4, 1e-2] {
                     let p = Vec3::new(tilt, 0.5 * tilt, -1.0).normalize();
                     for nu in [0.3, 1.0, 5.0, 30.0] {
-                        let sg = RgbSg::new(p, nu, [1.0; 3]).unwrap();
-                        points.push((mat.clone(), o, sg));
+                        points.push(LightPoint {
+                            mat: mat.clone(),
+                            o,
+                            sg: RgbSg::new(p, nu, [1.0; 3]).unwrap(),
+                        });
                     }
                 }
             }
         }
-        let frame = local_frame();
-        let queries: Vec<ShadeQuery<'_>> = points
-            .iter()
-            .map(|(mat, o, sg)| ShadeQuery {
-                frame,
-                o: *o,
-                material: mat,
-                sgs: std::slice::from_ref(sg),
-                lights: &[],
-            })
-            .collect();
-        let got = ctx
-            .run(&ShadePoints::of(ShadingMethod::Fast).unwrap(), &queries)
-            .unwrap();
+        let got = on_gpu(ctx, ShadingMethod::Fast, &points);
         let mut err = Vec::new();
-        for (k, (mat, o, sg)) in points.iter().enumerate() {
-            let twin = Shading::new(ShadingMethod::Fast, std::slice::from_ref(sg), &[])
-                .shade(&frame, *o, mat)
-                .unwrap()[0];
-            let g = f64::from(got[k][0]);
+        for (k, q) in points.iter().enumerate() {
+            let twin = twin(ShadingMethod::Fast, q, 1.0);
+            let g = got[k];
             if twin < 1e-30 {
                 assert!(g < 1e-20, "point {k}: gpu {g}, twin {twin}");
                 continue;
             }
-            assert!(g > 0.0, "point {k} ({o:?}, {sg:?}): gpu 0, twin {twin}");
+            assert!(
+                g > 0.0,
+                "point {k} ({:?}, {:?}): gpu 0, twin {twin}",
+                q.o,
+                q.sg
+            );
             err.push((g / twin - 1.0).abs());
         }
         let s = grid::Stats::of(&err);
@@ -375,10 +359,10 @@ fn fast_matches_rust_twin_for_lights_at_the_antipode() {
             points.len()
         );
         assert!(s.median < ANTIPODE[0] && s.max < ANTIPODE[1], "{s:?}");
-        assert!(s.max > ANTIPODE[1] / 1000.0, "{s:?}: far below the bound");
+        assert!(s.max > ANTIPODE[1] / 100.0, "{s:?}: far below the bound");
     });
 }
 
-/// Bound of the test above (median, max) with a margin: measured on lavapipe over 225 points
-/// median 9.9e-7, max 2.6e-4.
-const ANTIPODE: [f64; 2] = [5e-6, 2e-3];
+/// Bound of the test above (median, max) with a margin: measured on lavapipe over 207 points
+/// median 6.6e-7, max 2.0e-5.
+const ANTIPODE: [f64; 2] = [5e-6, 2e-4];

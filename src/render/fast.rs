@@ -20,10 +20,12 @@
 //! 2. **The product's peak**: `ln L = s(2(o·v)(p·v)/|v|² − o·p − 1)`, `v = (x, y, 1)`, exactly, so
 //!    its gradient and Hessian are closed forms; damped Newton steps ([`Settings::newton`]) on
 //!    `ln L + ln P` from the better of `h = n` and the light's half vector `normalize(o + p)`
-//!    find the peak `x*`.
+//!    find the peak `x*` inside the horizon (`i_z > 0`: beyond it the BRDF is 0, and a light below
+//!    the horizon would draw the search out to where `i` points at it).
 //! 3. **The light as a quadratic in slope space** at `x*` (`LightQuad`): `ln L ≈ l + gᵀδ − ½ δᵀHδ`,
 //!    `δ = x − x*`, with the exact Hessian (Gauss–Newton's `s JᵀJ`, `J = ∂i/∂x`, where it is not
-//!    positive definite or where the quadratic's peak would exceed `ln L ≤ 0` by more than 1).
+//!    positive definite or where the quadratic's peak would exceed `ln L ≤ 0` by more than 1,
+//!    blended linearly from [`PRECISION_BLEND`] of that headroom: no jump between the two).
 //!    `H` is singular where `J` is (a peak at `o·h = 0`, as for a light at the antipode of the
 //!    normal), so nothing below inverts it.
 //! 4. **The blur is exact per Gaussian**, in precision form (`blur`): for the NDF Gaussian
@@ -39,9 +41,11 @@
 //!    and mean `m_w = x* + A⁻¹b`; its share above the horizon (the disc
 //!    `|x − o_xy/o_z| < 1/o_z`, taken as the half-plane tangent at the point nearest `m_w`) is
 //!    `Φ(d/σ)` (as `ln Φ`, into one exponent with the blur's log), and `K` and the Fresnel weight
-//!    are averaged over three sigma points (an equilateral triangle of radius √2 in `A⁻¹`'s
-//!    whitened coordinates around the mean of the lobe cut by that half-plane), or taken at that
-//!    mean where a sigma point lies beyond the horizon. So a light behind the lobe or below the horizon keeps its share: no hard zero.
+//!    are averaged over three sigma points (an equilateral triangle of radius
+//!    [`SIGMA_SCALE`]`·√2` in `A⁻¹`'s whitened coordinates around the mean of the lobe cut by
+//!    that half-plane, shrunk as a whole to [`SIGMA_SCALE`] of the scale at which its first
+//!    point would reach the horizon where that is nearer: continuous, no jump where rounding
+//!    moves a point across the horizon). So a light behind the lobe or below the horizon keeps its share: no hard zero.
 //!
 //! Diffuse: [`diffuse`], the integral of [`super::integrand::diffuse_integral`] with its pieces
 //! where the light's circles lie wholly above or below the horizon in closed form and two
@@ -240,6 +244,13 @@ impl Sym {
     fn diag(x: f64, y: f64) -> Sym {
         Sym { a: x, b: 0.0, c: y }
     }
+    fn scale(&self, k: f64) -> Sym {
+        Sym {
+            a: k * self.a,
+            b: k * self.b,
+            c: k * self.c,
+        }
+    }
 }
 
 /// `i(x)` and `∂i/∂x` (columns) at the slope `x`.
@@ -316,12 +327,25 @@ fn ndf_derivs(model: &NdfModel<f64>, x: [f64; 2]) -> (f64, [f64; 2], Sym) {
     }
 }
 
-/// `ln L + ln P` (up to a constant) at the slope `x` (module docs, step 2).
+/// `ln L + ln P` (up to a constant) at the slope `x` (module docs, step 2); `−∞` beyond the
+/// horizon.
 fn ln_product(pt: &Point<'_>, p: Vec3<f64>, s: f64, x: [f64; 2]) -> f64 {
+    if !above_horizon(pt.o, x) {
+        return f64::NEG_INFINITY;
+    }
     light_derivs(pt.o, p, s, x).0 + ndf_derivs(&pt.mat.model, x).0
 }
 
-/// Damped Newton on `ln L + ln P` (module docs, step 2) from the better of `h = n` and `start`.
+/// Whether the slope `x` reflects `o` above the horizon: `i_z > 0`, i.e.
+/// `2(o_xy·x + o_z) > o_z(1 + |x|²)` (the disc `|x − o_xy/o_z| < 1/o_z`). The product's peak is
+/// sought inside it: beyond it the BRDF is 0, and a light below the horizon would draw the
+/// search out to where `i` points at it.
+fn above_horizon(o: Vec3<f64>, x: [f64; 2]) -> bool {
+    2.0 * (o.x * x[0] + o.y * x[1] + o.z) > o.z * (1.0 + x[0] * x[0] + x[1] * x[1])
+}
+
+/// Damped Newton on `ln L + ln P` (module docs, step 2) from the better of `h = n` and `start`,
+/// inside the horizon ([`ln_product`] is `−∞` beyond it).
 fn product_peak(pt: &Point<'_>, p: Vec3<f64>, s: f64, start: [f64; 2], steps: usize) -> [f64; 2] {
     let o = pt.o;
     let model = pt.mat.model;
@@ -411,27 +435,30 @@ struct LightQuad {
     xs: [f64; 2],
 }
 
+/// Where [`light_precision`] starts to blend the exact Hessian into Gauss–Newton's: the share of
+/// the headroom `1 − l` that the exact quadratic's peak excess may take before it does.
+pub const PRECISION_BLEND: f64 = 0.75;
+
 /// The light's precision at a slope from `ln L`'s value `l`, gradient `g`, exact Hessian `ex` and
-/// Gauss–Newton's `gn` there: `−ex` where it is positive definite and its quadratic's peak
-/// `l + ½gᵀ(−ex)⁻¹g` lies at most 1 above `ln L ≤ 0` (tested as `½gᵀadj(H)g ≤ (1 − l)|H|`, no
-/// division), else `−gn` (whose quadratic's peak never exceeds it).
+/// Gauss–Newton's `gn` there. The exact `H = −ex` where it is positive definite and its
+/// quadratic's peak excess `½gᵀH⁻¹g` is at most [`PRECISION_BLEND`] of the headroom `1 − l`
+/// above `ln L ≤ 0`; `−gn` (whose peak never exceeds it) where `H` is not positive definite or
+/// the excess reaches the headroom; linearly blended between, in the excess ratio
+/// `ρ = ½gᵀadj(H)g / ((1 − l)|H|)`. Continuous: a ratio that rounding moves (f32 against f64)
+/// moves the precision by as little.
 fn light_precision(l: f64, g: [f64; 2], ex: Sym, gn: Sym) -> Sym {
-    let neg = |m: Sym| Sym {
-        a: -m.a,
-        b: -m.b,
-        c: -m.c,
-    };
-    let h = neg(ex);
+    let (h, hg) = (ex.scale(-1.0), gn.scale(-1.0));
+    if !(h.a > 0.0 && h.det() > 0.0) {
+        return hg;
+    }
     let adj = Sym {
         a: h.c,
         b: -h.b,
         c: h.a,
     };
-    if h.a > 0.0 && h.det() > 0.0 && 0.5 * adj.quad(g) <= (1.0 - l) * h.det() {
-        h
-    } else {
-        neg(gn)
-    }
+    let rho = 0.5 * adj.quad(g) / ((1.0 - l) * h.det());
+    let t = ((rho - PRECISION_BLEND) / (1.0 - PRECISION_BLEND)).clamp(0.0, 1.0);
+    h.scale(1.0 - t).add(&hg.scale(t))
 }
 
 /// One Gaussian of the NDF, `N(x; 0, (wD)⁻¹)` with `D = diag(2/b_x, 2/b_y)`, blurred by the
@@ -553,11 +580,21 @@ fn factors(pt: &Point<'_>, x: [f64; 2], g1o: f64) -> (f64, f64) {
     (k, schlick_weight(oh))
 }
 
+/// The sigma points' scale: they lie at `SIGMA_SCALE · √2` in the product lobe's whitened
+/// coordinates, or at `SIGMA_SCALE` of the scale at which the first would reach the horizon where
+/// that is nearer. Measured (`examples/fast_accuracy --step 23 --domain 400 --seed 11`), grid
+/// median / p90 / max and domain median / p90: 0.55 / 5.4 / 30.1 % and 0.96 / 20.9 % at 0.7;
+/// 0.76 / 7.5 / 57.7 % and 0.95 / 22.1 % at 1 (the covariance-matching triangle); 0.72 / 11.4 /
+/// 30.0 % and 1.20 / 25.6 % at 0 (the mean alone).
+pub const SIGMA_SCALE: f64 = 0.7;
+
 /// `K` and the Fresnel weight of the product lobe of mean `at` and covariance `c` (module docs,
-/// step 5): averaged over three sigma points where all lie above the horizon (the disc of
-/// centre `cxy`, radius `r`), else at `at`. The triangle's orientation is fixed by the larger
-/// axis taken at an angle in `(0.3 − π/2, 0.3 + π/2]` (not at `±π/2`, where rounding would
-/// turn it by π in a symmetric view).
+/// step 5): averaged over three sigma points, an equilateral triangle in `c`'s whitened
+/// coordinates scaled by [`SIGMA_SCALE`] and shrunk as a whole where needed to stay inside the
+/// horizon (the disc of centre `cxy`, radius `r`): continuous in its inputs, so that rounding
+/// (f32 against f64) moves the value by as little. The triangle's orientation is fixed by the
+/// larger axis taken at an angle in `(0.3 − π/2, 0.3 + π/2]` (not at `±π/2`, where rounding
+/// would turn it by π in a symmetric view).
 fn lobe_factors(
     pt: &Point<'_>,
     at: [f64; 2],
@@ -574,19 +611,30 @@ fn lobe_factors(
         v => v,
     };
     let (s1, s2) = (e1.max(0.0).sqrt(), e2.max(0.0).sqrt());
-    let (mut ka, mut kb) = (0.0, 0.0);
-    for j in 0..3 {
+    // The triangle's offsets from `at` at whitened radius √2.
+    let offsets: [[f64; 2]; 3] = std::array::from_fn(|j| {
         let ang = 0.5 + j as f64 * 2.0 * PI / 3.0;
         let (z1, z2) = (2f64.sqrt() * ang.cos(), 2f64.sqrt() * ang.sin());
-        let x = [
-            at[0] + s1 * z1 * cp - s2 * z2 * sp,
-            at[1] + s1 * z1 * sp + s2 * z2 * cp,
-        ];
-        if (x[0] - cxy[0]).hypot(x[1] - cxy[1]) >= r {
-            let (k, fw) = factors(pt, at, g1o);
-            return (k, k * fw);
-        }
-        let (k, fw) = factors(pt, x, g1o);
+        [s1 * z1 * cp - s2 * z2 * sp, s1 * z1 * sp + s2 * z2 * cp]
+    });
+    // The scale ρ ≤ 1 at which the first point reaches the horizon: the positive root of
+    // |q + ρu|² = r², q = at − cxy (0 where `at` itself is not inside).
+    let q = [at[0] - cxy[0], at[1] - cxy[1]];
+    let cq = q[0] * q[0] + q[1] * q[1] - r * r;
+    let rho = match cq < 0.0 {
+        false => 0.0,
+        true => offsets
+            .iter()
+            .map(|u| {
+                let (uu, uq) = (u[0] * u[0] + u[1] * u[1], u[0] * q[0] + u[1] * q[1]);
+                -cq / (uq + (uq * uq - uu * cq).sqrt())
+            })
+            .fold(1.0f64, f64::min),
+    };
+    let scale = SIGMA_SCALE * rho;
+    let (mut ka, mut kb) = (0.0, 0.0);
+    for u in offsets {
+        let (k, fw) = factors(pt, [at[0] + scale * u[0], at[1] + scale * u[1]], g1o);
         ka += k / 3.0;
         kb += k * fw / 3.0;
     }
@@ -788,6 +836,13 @@ mod tests {
             ("DIFFUSE_PANELS", diffuse::DIFFUSE_PANELS),
         ] {
             let line = format!("const int ASG_FAST_{name} = {value};");
+            assert!(GLSL.contains(&line), "fast.glsl lacks {line}");
+        }
+        for (name, value) in [
+            ("SIGMA_SCALE", SIGMA_SCALE),
+            ("PRECISION_BLEND", PRECISION_BLEND),
+        ] {
+            let line = format!("const float ASG_FAST_{name} = {value};");
             assert!(GLSL.contains(&line), "fast.glsl lacks {line}");
         }
     }
