@@ -435,8 +435,9 @@ struct LightQuad {
     xs: [f64; 2],
 }
 
-/// Where [`light_precision`] starts to blend the exact Hessian into Gauss–Newton's: the share of
-/// the headroom `1 − l` that the exact quadratic's peak excess may take before it does.
+/// Where the light's precision (module docs, step 3) starts to blend the exact Hessian into
+/// Gauss–Newton's: the share of the headroom `1 − l` that the exact quadratic's peak excess may
+/// take before it does.
 pub const PRECISION_BLEND: f64 = 0.75;
 
 /// The light's precision at a slope from `ln L`'s value `l`, gradient `g`, exact Hessian `ex` and
