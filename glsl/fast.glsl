@@ -73,6 +73,13 @@ vec2 asg_fast_hermite(int j, int n) {
     return vec2(j < 2 ? -v.x : v.x, v.y);
 }
 
+// ln Gamma(x) - (x ln x - x) for x >= 8 by Stirling's series. Rust twin: stirling_remainder.
+float asg_fast_stirling_remainder(float x) {
+    float z = 1.0 / (x * x);
+    return -0.5 * log(x) + 0.5 * ASG_FAST_LN_2PI
+        + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / x;
+}
+
 // ln Gamma(x) for x > 0 (Stirling's series after shifting to x >= 8). Rust twin: ln_gamma.
 float asg_fast_ln_gamma(float x) {
     float shift = 0.0;
@@ -80,9 +87,7 @@ float asg_fast_ln_gamma(float x) {
         shift -= log(x);
         x += 1.0;
     }
-    float z = 1.0 / (x * x);
-    return shift + (x - 0.5) * log(x) - x + 0.5 * ASG_FAST_LN_2PI
-        + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / x;
+    return shift + x * log(x) - x + asg_fast_stirling_remainder(x);
 }
 
 // ln Gamma(k) - k ln k + k (1 at GGX's k = 1). Rust twin: ln_gamma_gap.
@@ -93,9 +98,7 @@ float asg_fast_ln_gamma_gap(float k) {
     if (k < 8.0) {
         return asg_fast_ln_gamma(k) - k * log(k) + k;
     }
-    float z = 1.0 / (k * k);
-    return -0.5 * log(k) + 0.5 * ASG_FAST_LN_2PI
-        + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / k;
+    return asg_fast_stirling_remainder(k);
 }
 
 // e^t - 1 - t (its series to t^9 for |t| < 1/4). Rust twin: exp_minus_linear.
@@ -423,19 +426,21 @@ vec2 asg_fast_lobe_factors(AsgLightPoint c, vec2 at, vec3 cc, vec2 cxy, float r,
     vec2 a2 = sqrt(max(e.y, 0.0)) * vec2(-v1.y, v1.x);
     // The scale rho <= 1 at which the first point reaches the horizon: the positive root of
     // |q + rho u|^2 = r^2, q = at - cxy (0 where `at` itself is not inside).
+    vec2 u[3];
+    for (int j = 0; j < 3; ++j) {
+        u[j] = ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2;
+    }
     vec2 q = at - cxy;
     float cq = dot(q, q) - r * r;
     float rho = cq < 0.0 ? 1.0 : 0.0;
     for (int j = 0; j < 3 && cq < 0.0; ++j) {
-        vec2 u = ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2;
-        float uq = dot(u, q);
-        rho = min(rho, -cq / (uq + sqrt(uq * uq - dot(u, u) * cq)));
+        float uq = dot(u[j], q);
+        rho = min(rho, -cq / (uq + sqrt(uq * uq - dot(u[j], u[j]) * cq)));
     }
     float scale = ASG_FAST_SIGMA_SCALE * rho;
     vec2 acc = vec2(0.0);
     for (int j = 0; j < 3; ++j) {
-        vec2 f = asg_fast_factors(c, at + scale * (ASG_FAST_SIGMA[j].x * a1 + ASG_FAST_SIGMA[j].y * a2),
-                                  g1o);
+        vec2 f = asg_fast_factors(c, at + scale * u[j], g1o);
         acc += vec2(f.x, f.x * f.y) / 3.0;
     }
     return acc;

@@ -169,7 +169,7 @@ fn a_perturbed_fast_fails() {
 }
 
 /// The Gauss–Hermite rules integrate `z^j` exactly for `j < 2n` against `N(0, 1)`
-/// (`E z^{2m} = (2m − 1)!!`), and `ln Γ` matches the factorials and `Γ(½) = √π`.
+/// (`E z^{2m} = (2m − 1)!!`), and `ln Γ` matches the factorials, `Γ(½) = √π` and libm's `lgamma`.
 #[test]
 fn hermite_rule_and_ln_gamma() {
     for n in 1..=fast::MAX_NODES {
@@ -197,11 +197,16 @@ fn hermite_rule_and_ln_gamma() {
         fact *= k as f64;
     }
     assert!((ln_gamma(0.5) - PI.sqrt().ln()).abs() < 1e-9);
-    assert!(
-        (ln_gamma(1e5) - (1e5 * (1e5f64.ln() - 1.0) - 0.5 * 1e5f64.ln() + 0.5 * (2.0 * PI).ln()))
-            .abs()
-            < 1e-5
-    );
+    // Against libm's lgamma over 0.05 to 1e5 (log-spaced).
+    for j in 0..=120 {
+        let x = 0.05 * 10f64.powf(j as f64 / 20.0);
+        let truth = libm::lgamma(x);
+        assert!(
+            (ln_gamma(x) - truth).abs() < 1e-9 * (1.0 + truth.abs()),
+            "{x}: {} vs {truth}",
+            ln_gamma(x)
+        );
+    }
 }
 
 fn material(ndf: Ndf, shadowing: bool) -> Prepared {

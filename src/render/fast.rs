@@ -45,14 +45,16 @@
 //!    [`SIGMA_SCALE`]`·√2` in `A⁻¹`'s whitened coordinates around the mean of the lobe cut by
 //!    that half-plane, shrunk as a whole to [`SIGMA_SCALE`] of the scale at which its first
 //!    point would reach the horizon where that is nearer: continuous, no jump where rounding
-//!    moves a point across the horizon). So a light behind the lobe or below the horizon keeps its share: no hard zero.
+//!    moves a point across the horizon). So a light behind the lobe or below the horizon keeps
+//!    its share: no hard zero.
 //!
 //! Diffuse: [`diffuse`], the integral of [`super::integrand::diffuse_integral`] with its pieces
 //! where the light's circles lie wholly above or below the horizon in closed form and two
 //! panels across it (within 1.2e-4 of it over `cos γ ∈ [−1, 1]`, `ν` 0.05 to 5e4, and 7.9e-5
 //! of ground truth).
 //!
-//! GLSL twin: `glsl/fast.glsl`, function by function (`asg_fast_<name>` is `<name>` here;
+//! GLSL twin: `glsl/fast.glsl`, function by function (`asg_fast_<name>` is `<name>` here or in
+//! the submodules `mixture` (step 4) and `sym` (`Sym::<op>` for `asg_fast_sym_<op>`);
 //! `asg_fast_light_terms`, the `fast` row's, is [`light_terms`]) at [`Settings::default`],
 //! in f32 forms that do not cancel: `ln L = −ν|i − p|²`, and the mixture in `τ` as here.
 //!
@@ -87,8 +89,13 @@ use crate::math::Vec3;
 use super::integrand::{identity, schlick_weight, LightTerms, Point};
 
 mod diffuse;
+mod mixture;
+mod sym;
 use crate::error::Result;
 pub use diffuse::{diffuse, DIFFUSE_PANELS};
+use mixture::{blur, gamma_nodes, LightQuad};
+pub use mixture::{exp_minus_linear, hermite, ln_gamma, ln_gamma_gap, MAX_NODES};
+use sym::Sym;
 
 /// The method's sizes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -109,9 +116,6 @@ impl Default for Settings {
     }
 }
 
-/// The most Gauss–Hermite nodes.
-pub const MAX_NODES: usize = 5;
-
 /// Ashikhmin–Shirley's slope density as a Student-t while the product's peak is sought:
 /// `m = ν_t + 2 = √((n_u + 3)(n_v + 3))` (`n + 3`, exact, when the exponents are equal).
 ///
@@ -120,58 +124,6 @@ pub const MAX_NODES: usize = 5;
 /// ```
 pub fn as_tail(nu: f64, nv: f64) -> f64 {
     (nu + 3.0).sqrt() * (nv + 3.0).sqrt()
-}
-
-/// The probabilists' Gauss–Hermite rule of `n` points (1 to [`MAX_NODES`], clamped): nodes and
-/// weights (summing to 1) for `E[f(Z)]`, `Z ~ N(0, 1)`.
-///
-/// ```
-/// let (z, w, n) = asg::render::fast::hermite(3);
-/// assert_eq!(n, 3);
-/// let var: f64 = (0..n).map(|j| w[j] * z[j] * z[j]).sum();
-/// assert!((var - 1.0).abs() < 1e-12);
-/// ```
-pub fn hermite(n: usize) -> ([f64; MAX_NODES], [f64; MAX_NODES], usize) {
-    let s6 = 6f64.sqrt();
-    let s10 = 10f64.sqrt();
-    let s3 = 3f64.sqrt();
-    match n.clamp(1, MAX_NODES) {
-        1 => ([0.0; 5], [1.0, 0.0, 0.0, 0.0, 0.0], 1),
-        2 => ([-1.0, 1.0, 0.0, 0.0, 0.0], [0.5, 0.5, 0.0, 0.0, 0.0], 2),
-        3 => (
-            [-s3, 0.0, s3, 0.0, 0.0],
-            [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0, 0.0, 0.0],
-            3,
-        ),
-        4 => {
-            let (a, b) = ((3.0 - s6).sqrt(), (3.0 + s6).sqrt());
-            let (wa, wb) = ((3.0 + s6) / 12.0, (3.0 - s6) / 12.0);
-            ([-b, -a, a, b, 0.0], [wb, wa, wa, wb, 0.0], 4)
-        }
-        _ => {
-            let (a, b) = ((5.0 - s10).sqrt(), (5.0 + s10).sqrt());
-            let (wa, wb) = ((7.0 + 2.0 * s10) / 60.0, (7.0 - 2.0 * s10) / 60.0);
-            ([-b, -a, 0.0, a, b], [wb, wa, 8.0 / 15.0, wa, wb], 5)
-        }
-    }
-}
-
-/// `ln Γ(x)` for `x > 0` (Stirling's series after shifting to `x ≥ 8`), to 1e-9.
-///
-/// ```
-/// let g = asg::render::fast::ln_gamma(5.0);
-/// assert!((g - 24f64.ln()).abs() < 1e-9);
-/// ```
-pub fn ln_gamma(mut x: f64) -> f64 {
-    let mut shift = 0.0;
-    while x < 8.0 {
-        shift -= x.ln();
-        x += 1.0;
-    }
-    let z = 1.0 / (x * x);
-    shift + (x - 0.5) * x.ln() - x
-        + 0.5 * (2.0 * PI).ln()
-        + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / x
 }
 
 /// The NDF's slope density as a mixture (module docs, step 1).
@@ -204,51 +156,6 @@ fn mixture(model: &NdfModel<f64>, at: Option<[f64; 2]>) -> ((f64, f64), Mixture)
                 (m / (nu + 3.0), m / (nv + 3.0)),
                 Mixture::Gamma(0.5 * m - 1.0),
             )
-        }
-    }
-}
-
-/// A symmetric 2×2 matrix `[a, b; b, c]`.
-#[derive(Clone, Copy, Debug)]
-struct Sym {
-    a: f64,
-    b: f64,
-    c: f64,
-}
-
-impl Sym {
-    fn det(&self) -> f64 {
-        self.a * self.c - self.b * self.b
-    }
-    fn inv(&self) -> Sym {
-        let d = self.det();
-        Sym {
-            a: self.c / d,
-            b: -self.b / d,
-            c: self.a / d,
-        }
-    }
-    fn add(&self, o: &Sym) -> Sym {
-        Sym {
-            a: self.a + o.a,
-            b: self.b + o.b,
-            c: self.c + o.c,
-        }
-    }
-    fn mul(&self, v: [f64; 2]) -> [f64; 2] {
-        [self.a * v[0] + self.b * v[1], self.b * v[0] + self.c * v[1]]
-    }
-    fn quad(&self, v: [f64; 2]) -> f64 {
-        v[0] * (self.a * v[0] + self.b * v[1]) + v[1] * (self.b * v[0] + self.c * v[1])
-    }
-    fn diag(x: f64, y: f64) -> Sym {
-        Sym { a: x, b: 0.0, c: y }
-    }
-    fn scale(&self, k: f64) -> Sym {
-        Sym {
-            a: k * self.a,
-            b: k * self.b,
-            c: k * self.c,
         }
     }
 }
@@ -381,60 +288,6 @@ fn product_peak(pt: &Point<'_>, p: Vec3<f64>, s: f64, start: [f64; 2], steps: us
     x
 }
 
-/// `e^τ − 1 − τ` without cancellation near `τ = 0` (its series to `τ⁹` for `|τ| < 1/4`).
-///
-/// ```
-/// let v = asg::render::fast::exp_minus_linear(1e-3);
-/// assert!((v / 5.001667e-7 - 1.0).abs() < 1e-6);
-/// ```
-pub fn exp_minus_linear(t: f64) -> f64 {
-    if t.abs() < 0.25 {
-        // Σ_{n=2}^{9} tⁿ/n! (the rest below 1e-11 of the value).
-        let mut term = 0.5 * t * t;
-        let mut sum = term;
-        for n in 3..=9 {
-            term *= t / f64::from(n);
-            sum += term;
-        }
-        sum
-    } else {
-        t.exp() - 1.0 - t
-    }
-}
-
-/// `ln Γ(k) − k ln k + k` for `k > 0`: Stirling's remainder `½ ln(2π/k) + …` for `k ≥ 8`
-/// (no cancellation of the large terms), else from [`ln_gamma`].
-///
-/// ```
-/// use asg::render::fast::{ln_gamma, ln_gamma_gap};
-/// let k = 30.0;
-/// assert!((ln_gamma_gap(k) - (ln_gamma(k) - k * f64::ln(k) + k)).abs() < 1e-9);
-/// ```
-pub fn ln_gamma_gap(k: f64) -> f64 {
-    if k == 1.0 {
-        // GGX's Gamma(1): ln Γ(1) − 0 + 1.
-        return 1.0;
-    }
-    if k < 8.0 {
-        return ln_gamma(k) - k * k.ln() + k;
-    }
-    let z = 1.0 / (k * k);
-    -0.5 * k.ln()
-        + 0.5 * (2.0 * PI).ln()
-        + (1.0 / 12.0 - z * (1.0 / 360.0 - z * (1.0 / 1260.0 - z / 1680.0))) / k
-}
-
-/// The light's quadratic at the product's peak `xs` (module docs, step 3):
-/// `ln L ≈ l + gᵀδ − ½ δᵀHδ`, `δ = x − xs`, `H` positive semi-definite. `H` is singular where
-/// `i(x)` is (at `o·h = 0`): the step after works with precisions only and never inverts it.
-#[derive(Clone, Copy, Debug)]
-struct LightQuad {
-    l: f64,
-    g: [f64; 2],
-    h: Sym,
-    xs: [f64; 2],
-}
-
 /// Where the light's precision (module docs, step 3) starts to blend the exact Hessian into
 /// Gauss–Newton's: the share of the headroom `1 − l` that the exact quadratic's peak excess may
 /// take before it does.
@@ -460,88 +313,6 @@ fn light_precision(l: f64, g: [f64; 2], ex: Sym, gn: Sym) -> Sym {
     let rho = 0.5 * adj.quad(g) / ((1.0 - l) * h.det());
     let t = ((rho - PRECISION_BLEND) / (1.0 - PRECISION_BLEND)).clamp(0.0, 1.0);
     h.scale(1.0 - t).add(&hg.scale(t))
-}
-
-/// One Gaussian of the NDF, `N(x; 0, (wD)⁻¹)` with `D = diag(2/b_x, 2/b_y)`, blurred by the
-/// light's quadratic `q` (module docs, step 4) in precision form: with `Q = wD`, `A = H + Q`,
-/// `b = g − Q xs`, the product lobe is `N(m, A⁻¹)`, `m = xs + A⁻¹b`, and
-/// `ln ∫ e^{quadratic} N(x; 0, Q⁻¹) dx = l − ½ xsᵀQ xs + ½ bᵀA⁻¹b + ½ ln(|Q|/|A|)`.
-/// Returns that log, `m`, `A⁻¹`, and its first two derivatives in `ln w` exactly:
-/// `w ∂/∂w = w(−½ mᵀDm + 1/w − ½ tr(A⁻¹D))`,
-/// `w² ∂²/∂w² = w²((Dm)ᵀA⁻¹(Dm) − 1/w² + ½ tr((A⁻¹D)²))`.
-fn blur(q: &LightQuad, (dx, dy): (f64, f64), w: f64) -> (f64, [f64; 2], Sym, f64, f64) {
-    let (qa, qc) = (w * dx, w * dy);
-    let a = q.h.add(&Sym::diag(qa, qc));
-    let ai = a.inv();
-    let b = [q.g[0] - qa * q.xs[0], q.g[1] - qc * q.xs[1]];
-    let u = ai.mul(b);
-    let m = [q.xs[0] + u[0], q.xs[1] + u[1]];
-    let ln = q.l - 0.5 * (qa * q.xs[0] * q.xs[0] + qc * q.xs[1] * q.xs[1])
-        + 0.5 * (b[0] * u[0] + b[1] * u[1])
-        + 0.5 * (qa * qc / a.det()).ln();
-    // With M = A⁻¹Q (= w A⁻¹D): tr M, tr M², and w² (Dm)ᵀA⁻¹(Dm) = (Qm)ᵀA⁻¹(Qm).
-    let qm = [qa * m[0], qc * m[1]];
-    let tr1 = ai.a * qa + ai.c * qc;
-    let tr2 = (ai.a * qa).powi(2) + 2.0 * ai.b * ai.b * qa * qc + (ai.c * qc).powi(2);
-    let mqm = m[0] * qm[0] + m[1] * qm[1];
-    let d1 = -0.5 * mqm + 1.0 - 0.5 * tr1;
-    let d2 = ai.quad(qm) - 1.0 + 0.5 * tr2;
-    (ln, m, ai, d1, d2)
-}
-
-/// The log of the mixture integrand in `τ = ln(W/k)` (module docs, step 4) and its first two
-/// derivatives, exactly: `f(τ) = −k(e^τ − 1 − τ) + ln I(w)`, `w = k e^τ`, `ln I` of [`blur`].
-fn mixture_log_integrand(k: f64, q: &LightQuad, d: (f64, f64), tau: f64) -> (f64, f64, f64) {
-    let (ln, _, _, d1, d2) = blur(q, d, k * tau.exp());
-    let em = exp_minus_linear(tau);
-    (-k * em + ln, -k * (em + tau) + d1, -k * tau.exp() + d1 + d2)
-}
-
-/// The mixture integral over `W ~ Gamma(k)` in `τ = ln(W/k)` (module docs, step 4): per node
-/// `(ln weight, w)` such that `E_W[φ(W)] ≈ Σ e^{ln weight} φ(w)`; returns the count.
-fn gamma_nodes(
-    k: f64,
-    q: &LightQuad,
-    d: (f64, f64),
-    set: &Settings,
-    out: &mut [(f64, f64); MAX_NODES],
-) -> usize {
-    let h = |t: f64| mixture_log_integrand(k, q, d, t);
-    let q0 = 0.5 * Sym::diag(d.0, d.1).quad(q.xs);
-    // The peak where the NDF dominates (Gamma(k + 1) at rate 1 + xsᵀB⁻¹xs, the weight's
-    // posterior at the product's peak) or the light (Gamma(k)).
-    let (t1, t2) = (((k + 1.0) / (k * (1.0 + q0))).ln(), 0.0);
-    let mut t = if h(t1).0 > h(t2).0 { t1 } else { t2 };
-    let mut curv = k.max(1e-3);
-    for _ in 0..set.newton {
-        let (_, g, h2) = h(t);
-        let c = -h2;
-        if !(g.is_finite() && c.is_finite()) {
-            break;
-        }
-        if c > 1e-6 {
-            curv = c;
-            let step = (g / c).clamp(-2.0, 2.0);
-            t += step;
-            if step.abs() < 1e-4 {
-                break;
-            }
-        } else {
-            t += 0.5 * g.signum();
-        }
-    }
-    let sd = 1.0 / curv.sqrt();
-    let (z, om, n) = hermite(set.nodes);
-    let gap = ln_gamma_gap(k);
-    for j in 0..n {
-        let tj = t + sd * z[j];
-        // ln of Gamma(k)'s density in τ: k ln w − w − ln Γ(k) = −k(e^τ − 1 − τ) − gap.
-        let lw = (sd * (2.0 * PI).sqrt() * om[j]).ln() + 0.5 * z[j] * z[j]
-            - k * exp_minus_linear(tj)
-            - gap;
-        out[j] = (lw, k * tj.exp());
-    }
-    n
 }
 
 /// The standard normal's `ln Φ(z)` and `φ(z)/Φ(z)`, in logs so that a lobe far beyond the
@@ -693,7 +464,7 @@ pub fn specular_with(pt: &Point<'_>, p: Vec3<f64>, nu: f64, set: &Settings) -> (
     let mut nodes = [(0.0, 1.0); MAX_NODES];
     let count = match mix {
         Mixture::Gauss => 1,
-        Mixture::Gamma(k) => gamma_nodes(k, &q, d, set, &mut nodes),
+        Mixture::Gamma(k) => gamma_nodes(k, &q, d, (set.nodes, set.newton), &mut nodes),
     };
     // Per node the product lobe, its horizon share and its factors (step 5).
     let (cxy, r) = ([o.x / o.z, o.y / o.z], 1.0 / o.z);
@@ -738,95 +509,6 @@ mod tests {
 
     const GLSL: &str = include_str!("../../glsl/fast.glsl");
 
-    /// [`blur`] against a brute-force 2-D quadrature of the light's quadratic times the NDF's
-    /// Gaussian, with a positive definite, a nearly singular and a singular light precision, and
-    /// its derivatives in `ln w` against central differences of its log.
-    #[test]
-    fn blur_against_quadrature_and_differences() {
-        let cases = [
-            (
-                Sym {
-                    a: 3.0,
-                    b: 0.5,
-                    c: 1.0,
-                },
-                [0.8, -0.4],
-                [0.2, 0.1],
-            ),
-            // Rank one up to 1e-9 (the peak at o·h ≈ 0) and exactly rank one.
-            (
-                Sym {
-                    a: 4.544,
-                    b: 3.498,
-                    c: 3.498 * 3.498 / 4.544 + 1e-9,
-                },
-                [2.94, 2.26],
-                [0.18, 0.14],
-            ),
-            (
-                Sym {
-                    a: 1.0,
-                    b: 2.0,
-                    c: 4.0,
-                },
-                [1.0, -0.5],
-                [-0.3, 0.05],
-            ),
-            (
-                Sym {
-                    a: 0.0,
-                    b: 0.0,
-                    c: 0.0,
-                },
-                [0.3, 0.2],
-                [0.1, -0.2],
-            ),
-        ];
-        for (h, g, xs) in cases {
-            let q = LightQuad { l: -0.7, g, h, xs };
-            for (d, w) in [((16.0, 9.0), 1.0), ((2.0, 50.0), 0.3), ((8.0, 8.0), 4.0)] {
-                let (ln, m, cov, d1, d2) = blur(&q, d, w);
-                let (qa, qc) = (w * d.0, w * d.1);
-                // Midpoint rule over ±9 standard deviations of the product lobe.
-                let (sa, sc) = (cov.a.sqrt() * 9.0, cov.c.sqrt() * 9.0);
-                let n = 600;
-                let mut sum = 0.0;
-                for i in 0..n {
-                    for j in 0..n {
-                        let x = m[0] + sa * (2.0 * (i as f64 + 0.5) / n as f64 - 1.0);
-                        let y = m[1] + sc * (2.0 * (j as f64 + 0.5) / n as f64 - 1.0);
-                        let dl = [x - xs[0], y - xs[1]];
-                        let light = q.l + g[0] * dl[0] + g[1] * dl[1] - 0.5 * h.quad(dl);
-                        let ndf = (qa * qc).sqrt() / (2.0 * PI)
-                            * (-0.5 * (qa * x * x + qc * y * y)).exp();
-                        sum += light.exp() * ndf;
-                    }
-                }
-                let brute = sum * (2.0 * sa / n as f64) * (2.0 * sc / n as f64);
-                assert!(
-                    (ln - brute.ln()).abs() < 1e-6,
-                    "{h:?} {w}: {ln} vs {}",
-                    brute.ln()
-                );
-                let e = 1e-4;
-                let at = |t: f64| blur(&q, d, w * t.exp()).0;
-                let (fd1, fd2) = (
-                    (at(e) - at(-e)) / (2.0 * e),
-                    (at(e) - 2.0 * at(0.0) + at(-e)) / (e * e),
-                );
-                let fd2_of_d1 =
-                    (blur(&q, d, w * e.exp()).3 - blur(&q, d, w * (-e).exp()).3) / (2.0 * e);
-                assert!((d1 - fd1).abs() < 1e-6 * (1.0 + d1.abs()), "{d1} vs {fd1}");
-                assert!(
-                    (d1 + d2 - fd2).abs() < 1e-4 * (1.0 + fd2.abs()),
-                    "{} vs {fd2}",
-                    d1 + d2
-                );
-                assert!((d1 + d2 - fd2_of_d1).abs() < 1e-6 * (1.0 + fd2_of_d1.abs()));
-            }
-        }
-    }
-
     /// The GLSL twin's sizes are [`Settings::default`]'s.
     #[test]
     fn glsl_settings_are_the_default() {
@@ -845,22 +527,6 @@ mod tests {
         ] {
             let line = format!("const float ASG_FAST_{name} = {value};");
             assert!(GLSL.contains(&line), "fast.glsl lacks {line}");
-        }
-    }
-
-    /// The stable forms equal the direct ones where those do not cancel.
-    #[test]
-    fn stable_forms() {
-        for t in [-1.0f64, -0.3, -0.2, -1e-3, 0.0, 1e-3, 0.2, 0.3, 1.0] {
-            let direct: f64 = t.exp_m1() - t;
-            assert!(
-                (exp_minus_linear(t) - direct).abs() <= 1e-10 * direct.abs(),
-                "{t}"
-            );
-        }
-        for k in [0.6, 1.0, 7.9, 8.0, 50.0, 5e4] {
-            let direct = ln_gamma(k) - k * k.ln() + k;
-            assert!((ln_gamma_gap(k) - direct).abs() < 1e-9 * (1.0 + k), "{k}");
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use std::f64::consts::PI;
 
-use super::exp_minus_linear;
+use super::mixture::exp_minus_linear;
 use crate::math::special::one_minus_exp_over;
 use crate::render::integrand::gl8_unit;
 
