@@ -504,30 +504,6 @@ vec2 asg_fast_specular(AsgLightPoint c) {
     return ab;
 }
 
-// The 8-point Gauss-Legendre rule on [0, 1] under the cosine map t = (1 - cos pi y)/2: t and
-// w dt/dy. Rust twin: cosine_gl8.
-const float ASG_FAST_GL8_T[8] = float[8](0.3579160380490354, 0.6420839619509645,
-    0.1325550306222838, 0.8674449693777162, 0.02528730785059058, 0.9747126921494094,
-    0.0009723930747466136, 0.9990276069252535);
-const float ASG_FAST_GL8_W[8] = float[8](0.27310805245210346, 0.27310805245210346,
-    0.16709469807274444, 0.16709469807274446, 0.05484123566760759, 0.05484123566760764,
-    0.0049560138075432775, 0.0049560138075432575);
-
-// int_{u0}^{u1} e^(-s u) A(u) du by one panel after taking the exponential out (A:
-// asg_diffuse_mean, whose Rust twin here is diffuse_mean). Rust twin: diffuse_panel.
-float asg_fast_diffuse_panel(float cg, float sg, float s, float u0, float u1) {
-    float du = u1 - u0;
-    float k = asg_one_minus_exp_over(s * du);
-    float t_span = s * du * k;
-    float inner = 0.0;
-    for (int j = 0; j < 8; ++j) {
-        float u = min(u0 - asg_log1p(-(ASG_FAST_GL8_T[j] * t_span)) / s, u1);
-        inner += ASG_FAST_GL8_W[j] * asg_diffuse_mean(cg, sg, u);
-    }
-    return exp(max(-s * u0, ASG_EXP_FLOOR)) * du * k * inner;
-}
-
-// int_{u0}^{u1} e^(-s u) c (1 - u) du exactly. Rust twin: diffuse_linear.
 float asg_fast_diffuse_linear(float c, float s, float u0, float u1) {
     float du = u1 - u0;
     if (!(du > 0.0)) {
@@ -558,7 +534,7 @@ float asg_fast_diffuse(float cos_gamma, float nu) {
             break;
         }
         float next = j + 1 == ASG_FAST_DIFFUSE_PANELS ? ub : min(u + 4.0 / s, ub);
-        sum += asg_fast_diffuse_panel(c, sg, s, u, next);
+        sum += asg_diffuse_panel(c, sg, s, u, next);
         u = next;
     }
     return 2.0 * ASG_SHADE_PI * sum;

@@ -638,8 +638,8 @@ vec2 asg_cubature_specular(AsgLightPoint c) {
 
 // The azimuthal mean of the clamped cosine on the circle at angle theta (u = 1 - cos theta) around
 // an axis at gamma from n (cg = cos gamma, sg = sin gamma): a = cg cos theta, b = sg sin theta;
-// a for a >= |b|, 0 for a <= -|b|, else (a acos(-a/|b|) + sqrt(b^2 - a^2))/pi. Rust: the closure
-// `mean` of render::integrand::diffuse_integral.
+// a for a >= |b|, 0 for a <= -|b|, else (a acos(-a/|b|) + sqrt(b^2 - a^2))/pi. Rust twin:
+// render::integrand::diffuse_mean.
 float asg_diffuse_mean(float cg, float sg, float u) {
     float a = cg * (1.0 - u);
     float b = sg * sqrt(max(u * (2.0 - u), 0.0));
@@ -652,21 +652,25 @@ float asg_diffuse_mean(float cg, float sg, float u) {
     return (a * acos(clamp(-a / b, -1.0, 1.0)) + sqrt(max(b * b - a * a, 0.0))) / ASG_SHADE_PI;
 }
 
+// The 8-point Gauss-Legendre rule on [0, 1] under the cosine map t = (1 - cos pi y)/2: t and
+// w dt/dy. Rust twin: render::integrand::cosine_gl8.
+const float ASG_DIFFUSE_GL8_T[8] = float[8](0.3579160380490354, 0.6420839619509645,
+    0.1325550306222838, 0.8674449693777162, 0.02528730785059058, 0.9747126921494094,
+    0.0009723930747466136, 0.9990276069252535);
+const float ASG_DIFFUSE_GL8_W[8] = float[8](0.27310805245210346, 0.27310805245210346,
+    0.16709469807274444, 0.16709469807274446, 0.05484123566760759, 0.05484123566760764,
+    0.0049560138075432775, 0.0049560138075432575);
+
 // One panel [u0, u1] of the diffuse integral: e^(-s u0) (T/s) sum_nodes w A(u0 - ln(1 - t T)/s),
-// T = 1 - e^(-s (u1 - u0)), t = (1 - cos pi y)/2 on 8-point Gauss-Legendre y in [0, 1]. Rust: the
-// closure `panel` of render::integrand::diffuse_integral.
+// T = 1 - e^(-s (u1 - u0)), on ASG_DIFFUSE_GL8. Rust twin: render::integrand::diffuse_panel.
 float asg_diffuse_panel(float cg, float sg, float s, float u0, float u1) {
     float du = u1 - u0;
     float k = asg_one_minus_exp_over(s * du);
     float t_span = s * du * k;
     float inner = 0.0;
     for (int j = 0; j < 8; ++j) {
-        int m = j / 2;
-        float y = (j % 2 == 0) ? 0.5 - 0.5 * ASG_CUB_GL8_X[m] : 0.5 + 0.5 * ASG_CUB_GL8_X[m];
-        float w = 0.5 * ASG_CUB_GL8_W[m];
-        float t = 0.5 * (1.0 - cos(ASG_SHADE_PI * y));
-        float dt = 0.5 * ASG_SHADE_PI * sin(ASG_SHADE_PI * y);
-        inner += w * dt * asg_diffuse_mean(cg, sg, min(u0 - asg_log1p(-(t * t_span)) / s, u1));
+        float u = min(u0 - asg_log1p(-(ASG_DIFFUSE_GL8_T[j] * t_span)) / s, u1);
+        inner += ASG_DIFFUSE_GL8_W[j] * asg_diffuse_mean(cg, sg, u);
     }
     return exp(max(-s * u0, ASG_EXP_FLOOR)) * du * k * inner;
 }

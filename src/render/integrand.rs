@@ -7,6 +7,7 @@ use std::f64::consts::PI;
 
 use crate::error::{Error, Result};
 use crate::math::brdf::specular_brdf;
+use crate::math::special::one_minus_exp_over;
 use crate::math::{Frame, Vec3};
 
 use super::material::Prepared;
@@ -117,6 +118,42 @@ pub(crate) fn gl8_unit() -> [(f64, f64); 8] {
     out
 }
 
+/// The 8-point Gauss–Legendre rule on `[0, 1]` under the cosine map `t = (1 − cos πy)/2`:
+/// `(t, w·dt/dy)` (nodes crowded at both ends, where `A` has √-type behaviour at a kink:
+/// `A − a ∝ ε^{3/2}`, and `√(u(2 − u))` at `γ = 90°`). GLSL twin: `ASG_DIFFUSE_GL8_T`, `_W`.
+pub(crate) fn cosine_gl8() -> [(f64, f64); 8] {
+    gl8_unit().map(|(y, w)| (0.5 * (1.0 - (PI * y).cos()), w * 0.5 * PI * (PI * y).sin()))
+}
+
+/// The azimuthal mean of the clamped cosine on the circle at `u = 1 − cos θ` around an axis at
+/// `γ` from `n` (`cg = cos γ`, `sg = sin γ`; `a = cg cos θ`, `b = sg sin θ`): `a` for `a ≥ |b|`,
+/// 0 for `a ≤ −|b|`, else `(a acos(−a/|b|) + √(b² − a²))/π` (the `A` of
+/// [`diffuse_integral`]). GLSL twin: `asg_diffuse_mean`.
+pub(crate) fn diffuse_mean(cg: f64, sg: f64, u: f64) -> f64 {
+    let a = cg * (1.0 - u);
+    let b = sg * (u * (2.0 - u)).max(0.0).sqrt();
+    if a >= b {
+        a
+    } else if a <= -b {
+        0.0
+    } else {
+        (a * (-a / b).clamp(-1.0, 1.0).acos() + (b * b - a * a).max(0.0).sqrt()) / PI
+    }
+}
+
+/// `∫_{u0}^{u1} e^{−su} A(u) du` by one panel of [`cosine_gl8`] after taking the exponential
+/// out (`t ∝ 1 − e^{−s(u − u0)}`).
+pub(crate) fn diffuse_panel(cg: f64, sg: f64, s: f64, u0: f64, u1: f64) -> f64 {
+    let du = u1 - u0;
+    let k = one_minus_exp_over(s * du);
+    let t_span = s * du * k;
+    let inner: f64 = cosine_gl8()
+        .iter()
+        .map(|&(t, w)| w * diffuse_mean(cg, sg, (u0 - (-(t * t_span)).ln_1p() / s).min(u1)))
+        .sum();
+    (-s * u0).exp() * du * k * inner
+}
+
 /// `∫ exp(2ν(v·p − 1)) max(v·n, 0) dv` for a unit SG with `p·n = cos γ` (our diffuse term):
 /// around `p`, with `u = 1 − cos θ`, it is `2π ∫_0^2 e^{−2νu} A(u) du` where `A` is the azimuthal
 /// mean of the clamped cosine on the circle `θ` (`a = cos γ cos θ`, `b = sin γ sin θ`: `a` for
@@ -130,33 +167,6 @@ pub fn diffuse_integral(cos_gamma: f64, nu: f64) -> f64 {
     let (sg, cg) = ((1.0 - c * c).max(0.0).sqrt(), c);
     let gamma = cg.acos();
     let s = 2.0 * nu;
-    let mean = |u: f64| {
-        let ct = 1.0 - u;
-        let st = (u * (2.0 - u)).max(0.0).sqrt();
-        let (a, b) = (cg * ct, sg * st);
-        if a >= b {
-            a
-        } else if a <= -b {
-            0.0
-        } else {
-            (a * (-a / b).clamp(-1.0, 1.0).acos() + (b * b - a * a).max(0.0).sqrt()) / PI
-        }
-    };
-    // ∫_{u0}^{u1} e^{−su} A du = e^{−s u0} (T/s) ∫_0^1 A(u0 − ln(1 − tT)/s) dt, T = 1 − e^{−sΔ}.
-    let panel = |u0: f64, u1: f64| {
-        let t_span = -(-s * (u1 - u0)).exp_m1();
-        // The cosine map t = (1 − cos πy)/2 crowds the nodes at the panel's ends, where A has
-        // √-type behaviour at a kink (A − a ∝ ε^{3/2}, and √(u(2 − u)) at γ = 90°).
-        let inner: f64 = gl8_unit()
-            .iter()
-            .map(|&(y, w)| {
-                let t = 0.5 * (1.0 - (PI * y).cos());
-                let dt = 0.5 * PI * (PI * y).sin();
-                w * dt * mean((u0 - (-(t * t_span)).ln_1p() / s).min(u1))
-            })
-            .sum();
-        (-s * u0).exp() * t_span / s * inner
-    };
     // The kinks of A: θ = |π/2 − γ| and π − |π/2 − γ| (where |a| = |b|).
     let k1 = (PI / 2.0 - gamma).abs();
     let edges = [0.0, 1.0 - k1.cos(), 1.0 - (PI - k1).cos(), 2.0];
@@ -170,12 +180,45 @@ pub fn diffuse_integral(cos_gamma: f64, nu: f64) -> f64 {
                 break;
             }
             let next = (u + 2.0 / s).min(end);
-            sum += panel(u, next);
+            sum += diffuse_panel(cg, sg, s, u, next);
             u = next;
         }
         if u < end {
-            sum += panel(u, end);
+            sum += diffuse_panel(cg, sg, s, u, end);
         }
     }
     2.0 * PI * sum
+}
+
+#[cfg(test)]
+mod tests {
+    use super::cosine_gl8;
+
+    /// The GLSL twin's tables `ASG_DIFFUSE_GL8_T` and `_W` (glsl/shading.glsl) are
+    /// [`cosine_gl8`]'s nodes and weights.
+    #[test]
+    fn glsl_diffuse_nodes_are_the_rust_rule() {
+        let glsl = include_str!("../../glsl/shading.glsl");
+        let table = |name: &str| -> Vec<f64> {
+            let start = glsl.find(name).expect(name) + name.len();
+            let body = &glsl[start..];
+            let (open, close) = (body.find('(').unwrap(), body.find(')').unwrap());
+            body[open + 1..close]
+                .split(',')
+                .map(|v| v.trim().parse().expect(v))
+                .collect()
+        };
+        let (t, w) = (
+            table("ASG_DIFFUSE_GL8_T[8] = float[8]"),
+            table("ASG_DIFFUSE_GL8_W[8] = float[8]"),
+        );
+        let rule = cosine_gl8();
+        assert_eq!((t.len(), w.len()), (8, 8));
+        for (j, &(tr, wr)) in rule.iter().enumerate() {
+            assert!(
+                (t[j] - tr).abs() < 1e-15 && (w[j] - wr).abs() < 1e-15,
+                "{j}"
+            );
+        }
+    }
 }

@@ -6,41 +6,7 @@ use std::f64::consts::PI;
 
 use super::mixture::exp_minus_linear;
 use crate::math::special::one_minus_exp_over;
-use crate::render::integrand::gl8_unit;
-
-/// The 8-point Gauss–Legendre rule on `[0, 1]` under the cosine map `t = (1 − cos πy)/2`:
-/// `(t, w·dt/dy)` (nodes crowded at both ends).
-fn cosine_gl8() -> [(f64, f64); 8] {
-    gl8_unit().map(|(y, w)| (0.5 * (1.0 - (PI * y).cos()), w * 0.5 * PI * (PI * y).sin()))
-}
-
-/// The azimuthal mean of the clamped cosine on the circle at `u = 1 − cos θ` around an axis at
-/// `γ` from `n` (`cg = cos γ`, `sg = sin γ`; `a = cg cos θ`, `b = sg sin θ`): `a` for `a ≥ |b|`,
-/// 0 for `a ≤ −|b|`, else `(a acos(−a/|b|) + √(b² − a²))/π` (the `mean` of
-/// [`crate::render::integrand::diffuse_integral`]). GLSL twin: `asg_diffuse_mean`.
-fn diffuse_mean(cg: f64, sg: f64, u: f64) -> f64 {
-    let a = cg * (1.0 - u);
-    let b = sg * (u * (2.0 - u)).max(0.0).sqrt();
-    if a >= b {
-        a
-    } else if a <= -b {
-        0.0
-    } else {
-        (a * (-a / b).clamp(-1.0, 1.0).acos() + (b * b - a * a).max(0.0).sqrt()) / PI
-    }
-}
-
-/// `∫_{u0}^{u1} e^{−su} A(u) du` by one panel of [`cosine_gl8`] after taking the exponential
-/// out (`t ∝ 1 − e^{−s(u − u0)}`).
-fn diffuse_panel(cg: f64, sg: f64, s: f64, u0: f64, u1: f64) -> f64 {
-    let du = u1 - u0;
-    let t_span = s * du * one_minus_exp_over(s * du);
-    let inner: f64 = cosine_gl8()
-        .iter()
-        .map(|&(t, w)| w * diffuse_mean(cg, sg, (u0 - (-(t * t_span)).ln_1p() / s).min(u1)))
-        .sum();
-    (-s * u0).exp() * du * one_minus_exp_over(s * du) * inner
-}
+use crate::render::integrand::diffuse_panel;
 
 /// `∫_{u0}^{u1} e^{−su} c(1 − u) du` exactly:
 /// `c e^{−s u0} Δ (Δ (e^{−x} − 1 + x)/x² + k (1 − u1))`, `x = sΔ`, `k = (1 − e^{−x})/x`.
